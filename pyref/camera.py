@@ -1,0 +1,78 @@
+"""Pinhole camera model and mounting, as an ASL/EuRoC ``sensor.yaml`` describes it.
+
+``T_BS`` maps points from the sensor (camera) frame into the body frame: p_B = T_BS p_S.
+The camera frame is the usual one: x right, y down, z along the optical axis.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class CameraModel:
+    width: int
+    height: int
+    fu: float
+    fv: float
+    cu: float
+    cv: float
+    T_BS: np.ndarray = field(default_factory=lambda: np.eye(4))
+    distortion_model: str = "radial-tangential"
+    distortion: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    rate_hz: float = 20.0
+
+    @property
+    def K(self) -> np.ndarray:
+        return np.array([[self.fu, 0.0, self.cu], [0.0, self.fv, self.cv], [0.0, 0.0, 1.0]])
+
+    @property
+    def R_BS(self) -> np.ndarray:
+        """Rotation of the camera frame into the body frame."""
+        return np.asarray(self.T_BS, dtype=float)[:3, :3]
+
+    @property
+    def has_distortion(self) -> bool:
+        return any(abs(c) > 0.0 for c in self.distortion)
+
+    @classmethod
+    def from_sensor_yaml(cls, data: dict) -> "CameraModel":
+        """Build from a parsed cam0/sensor.yaml; raises ValueError naming the bad field."""
+        def need(key):
+            if key not in data:
+                raise ValueError(f"camera sensor.yaml: missing field '{key}'")
+            return data[key]
+
+        res = need("resolution")
+        intr = need("intrinsics")
+        if len(res) != 2 or len(intr) != 4:
+            raise ValueError("camera sensor.yaml: 'resolution' needs 2 values and 'intrinsics' 4 ([fu, fv, cu, cv])")
+        T = data.get("T_BS", {"data": list(np.eye(4).ravel())})
+        T = np.asarray(T["data"] if isinstance(T, dict) else T, dtype=float)
+        if T.size != 16:
+            raise ValueError("camera sensor.yaml: 'T_BS' needs 16 values")
+        T = T.reshape(4, 4)
+        R = T[:3, :3]
+        if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+            raise ValueError("camera sensor.yaml: the rotation in 'T_BS' is not a proper rotation")
+        dist = tuple(float(c) for c in data.get("distortion_coefficients", (0.0, 0.0, 0.0, 0.0)))
+        return cls(
+            width=int(res[0]), height=int(res[1]),
+            fu=float(intr[0]), fv=float(intr[1]), cu=float(intr[2]), cv=float(intr[3]),
+            T_BS=T, distortion_model=str(data.get("distortion_model", "radial-tangential")),
+            distortion=dist, rate_hz=float(data.get("rate_hz", 20.0)),
+        )
+
+    def to_sensor_yaml(self) -> dict:
+        return {
+            "sensor_type": "camera",
+            "comment": "written by hoverfuse",
+            "T_BS": {"cols": 4, "rows": 4, "data": [float(v) for v in np.asarray(self.T_BS).ravel()]},
+            "rate_hz": float(self.rate_hz),
+            "resolution": [int(self.width), int(self.height)],
+            "camera_model": "pinhole",
+            "intrinsics": [float(self.fu), float(self.fv), float(self.cu), float(self.cv)],
+            "distortion_model": self.distortion_model,
+            "distortion_coefficients": [float(c) for c in self.distortion],
+        }
