@@ -1,0 +1,220 @@
+"""Build the C filter with gcc and drive it from Python through ctypes.
+
+The library is compiled on first use into a cache folder keyed by a hash of the sources and flags,
+so an edited source or a regenerated kernel is always rebuilt.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+RUNTIME_SOURCES = ("hf_ekf.c",)
+# -ffp-contract=off: no fused multiply-adds, so every build rounds the same way (host, MCU, tests).
+BASE_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
+STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")
+
+SETTINGS_FIELDS = (
+    "gyro_noise_density", "gyro_sigma", "accel_sigma", "heading_sigma", "gravity",
+    "initial_tilt_sigma", "initial_yaw_sigma", "dt_max", "gyro_max", "accel_max",
+    "accel_norm_gate", "accel_innovation_gate", "heading_innovation_gate",
+)
+
+
+def c_sources(precision: str, generated_dir: Path | None = None) -> list[Path]:
+    gen = Path(generated_dir) if generated_dir else HERE / "generated" / precision
+    return [HERE / s for s in RUNTIME_SOURCES] + [gen / "hf_kernels.c"]
+
+
+def compile_flags(precision: str, generated_dir: Path | None = None) -> list[str]:
+    gen = Path(generated_dir) if generated_dir else HERE / "generated" / precision
+    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", f"-I{gen}"]
+    if precision == "double":
+        flags.append("-DHF_DOUBLE")
+    return flags
+
+
+def build(precision: str = "float", generated_dir: Path | None = None, extra_cflags=(),
+          out_dir: Path | None = None) -> Path:
+    """Compile runtime + kernels into a shared library; return its path (cached by content hash)."""
+    if precision not in ("float", "double"):
+        raise ValueError("precision must be 'float' or 'double'")
+    sources = c_sources(precision, generated_dir)
+    flags = compile_flags(precision, generated_dir) + list(extra_cflags)
+    h = hashlib.sha256(" ".join(flags).encode())
+    for src in sources + [HERE / "hf_ekf.h", sources[-1].with_suffix(".h")]:
+        h.update(src.read_bytes())
+    out = Path(out_dir) if out_dir else Path(tempfile.gettempdir()) / f"hoverfuse-{h.hexdigest()[:16]}"
+    lib = out / f"libhoverfuse_{precision}.so"
+    if not lib.exists():
+        out.mkdir(parents=True, exist_ok=True)
+        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
+        cmd = [os.environ.get("CC", "gcc"), *flags, "-shared", "-o", str(tmp), *map(str, sources), "-lm"]
+        result = subprocess.run(cmd, capture_output=True, text=True)
+        if result.returncode != 0:
+            raise RuntimeError(f"building the C filter failed:\n{' '.join(cmd)}\n{result.stderr}")
+        tmp.replace(lib)  # atomic, so parallel test workers never load a half-written library
+    return lib
+
+
+def _structs(real):
+    class Settings(ctypes.Structure):
+        _fields_ = [(name, real) for name in SETTINGS_FIELDS]
+
+    class Ekf(ctypes.Structure):
+        _fields_ = [
+            ("settings", Settings), ("q", real * 4), ("P", real * 10),
+            ("accel_innovation", real * 3), ("accel_S", real * 6), ("accel_nis", real),
+            ("heading_innovation", real * 2), ("heading_S", real * 3), ("heading_nis", real),
+            ("flags", ctypes.c_uint32), ("n_accel_skipped", ctypes.c_uint32),
+            ("n_accel_rejected", ctypes.c_uint32), ("n_heading_rejected", ctypes.c_uint32),
+        ]
+    return Settings, Ekf
+
+
+class CLibrary:
+    """A loaded build of the C filter with its ctypes signatures."""
+
+    def __init__(self, precision: str = "float", path: Path | None = None):
+        self.precision = precision
+        self.real = ctypes.c_double if precision == "double" else ctypes.c_float
+        self.dtype = np.float64 if precision == "double" else np.float32
+        self.path = Path(path) if path else build(precision)
+        self.lib = ctypes.CDLL(str(self.path))
+        self.Settings, self.Ekf = _structs(self.real)
+        vec = ctypes.POINTER(self.real)
+        ekf = ctypes.POINTER(self.Ekf)
+        u32 = ctypes.POINTER(ctypes.c_uint32)
+        sig = {
+            "hf_settings_check": (ctypes.c_int, [ctypes.POINTER(self.Settings)]),
+            "hf_setup": (ctypes.c_int, [ekf, ctypes.POINTER(self.Settings)]),
+            "hf_init": (ctypes.c_int, [ekf, vec, self.real]),
+            "hf_predict": (ctypes.c_int, [ekf, vec, self.real]),
+            "hf_update_accel": (ctypes.c_int, [ekf, vec]),
+            "hf_update_heading": (ctypes.c_int, [ekf, self.real]),
+            "hf_get_quaternion": (None, [ekf, vec]),
+            "hf_get_covariance": (None, [ekf, vec]),
+            "hf_get_euler": (None, [ekf, vec]),
+            "hf_get_accel_innovation": (None, [ekf, vec, vec, vec]),
+            "hf_get_heading_innovation": (None, [ekf, vec, vec, vec]),
+            "hf_get_flags": (ctypes.c_uint32, [ekf]),
+            "hf_get_counters": (None, [ekf, u32, u32, u32]),
+        }
+        for name, (restype, argtypes) in sig.items():
+            fn = getattr(self.lib, name)
+            fn.restype, fn.argtypes = restype, argtypes
+
+    def settings(self, source=None, **overrides):
+        """A C settings struct from the library defaults, an object with the same field names, and overrides.
+
+        ``None`` for gyro_sigma (the Python reference's "use the density") maps to the C's 0.
+        """
+        s = self.Settings.in_dll(self.lib, "hf_default_settings")
+        out = self.Settings()
+        ctypes.pointer(out)[0] = s
+        for name in SETTINGS_FIELDS:
+            value = overrides.get(name, getattr(source, name, None) if source is not None else None)
+            if name in overrides or (source is not None and hasattr(source, name)):
+                setattr(out, name, 0.0 if value is None else float(value))
+        return out
+
+
+class CEkf:
+    """The C filter with the same calls and properties as ``hoverfuse.pyref.ekf.Ekf``."""
+
+    def __init__(self, settings=None, precision: str = "float", library: CLibrary | None = None, **overrides):
+        self.c = library or CLibrary(precision)
+        self._ekf = self.c.Ekf()
+        self._ptr = ctypes.byref(self._ekf)
+        status = self.c.lib.hf_setup(self._ptr, ctypes.byref(self.c.settings(settings, **overrides)))
+        if status != 0:
+            raise ValueError(f"the C filter rejected the settings (status {status})")
+
+    def _vec(self, values, n):
+        a = np.ascontiguousarray(values, dtype=self.c.dtype)
+        if a.shape != (n,):
+            raise ValueError(f"expected {n} values, got shape {a.shape}")
+        return a, a.ctypes.data_as(ctypes.POINTER(self.c.real))
+
+    def _out(self, n):
+        a = np.empty(n, dtype=self.c.dtype)
+        return a, a.ctypes.data_as(ctypes.POINTER(self.c.real))
+
+    def init(self, acc, yaw=0.0) -> int:
+        _, p = self._vec(acc, 3)
+        return self.c.lib.hf_init(self._ptr, p, yaw)
+
+    def predict(self, gyro, dt) -> int:
+        _, p = self._vec(gyro, 3)
+        return self.c.lib.hf_predict(self._ptr, p, dt)
+
+    def update_accel(self, acc) -> int:
+        _, p = self._vec(acc, 3)
+        return self.c.lib.hf_update_accel(self._ptr, p)
+
+    def update_heading(self, yaw) -> int:
+        return self.c.lib.hf_update_heading(self._ptr, yaw)
+
+    @property
+    def q(self) -> np.ndarray:
+        a, p = self._out(4)
+        self.c.lib.hf_get_quaternion(self._ptr, p)
+        return a.astype(np.float64)
+
+    @property
+    def P(self) -> np.ndarray:
+        a, p = self._out(16)
+        self.c.lib.hf_get_covariance(self._ptr, p)
+        return a.reshape(4, 4).astype(np.float64)
+
+    @property
+    def euler(self) -> np.ndarray:
+        a, p = self._out(3)
+        self.c.lib.hf_get_euler(self._ptr, p)
+        return a.astype(np.float64)
+
+    def _innovation(self, getter, n):
+        y, py = self._out(n)
+        S, pS = self._out(n * n)
+        nis, pn = self._out(1)
+        getter(self._ptr, py, pS, pn)
+        return y.astype(np.float64), S.reshape(n, n).astype(np.float64), float(nis[0])
+
+    @property
+    def accel_innovation(self):
+        """(y, S, nis) of the last accelerometer update."""
+        return self._innovation(self.c.lib.hf_get_accel_innovation, 3)
+
+    @property
+    def heading_innovation(self):
+        return self._innovation(self.c.lib.hf_get_heading_innovation, 2)
+
+    @property
+    def flags(self) -> int:
+        return int(self.c.lib.hf_get_flags(self._ptr))
+
+    @property
+    def initialized(self) -> bool:
+        return bool(self.flags & 0x01)
+
+    @property
+    def counters(self) -> tuple[int, int, int]:
+        """(accel skipped as dynamic, accel rejected by the gate, heading rejected by the gate)."""
+        a, b, c = ctypes.c_uint32(), ctypes.c_uint32(), ctypes.c_uint32()
+        self.c.lib.hf_get_counters(self._ptr, ctypes.byref(a), ctypes.byref(b), ctypes.byref(c))
+        return a.value, b.value, c.value
+
+    def state_bytes(self) -> bytes:
+        """The whole filter struct, for bit-exact comparisons and save/restore."""
+        return ctypes.string_at(self._ptr, ctypes.sizeof(self._ekf))
+
+    def restore(self, state: bytes) -> None:
+        if len(state) != ctypes.sizeof(self._ekf):
+            raise ValueError("state of the wrong size for this build")
+        ctypes.memmove(self._ptr, state, len(state))

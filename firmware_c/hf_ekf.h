@@ -1,0 +1,121 @@
+/*
+ * hoverfuse: quaternion EKF fusing a gyro, an accelerometer and a visual yaw
+ * (Araguás et al., J Intell Robot Syst 2014). C99, no heap, no mutable globals.
+ *
+ * Conventions: q = [q0 q1 q2 q3], scalar first, Hamilton, body-to-world, world z up; SI units and
+ * radians; the accelerometer reads +g on body z when level and still.
+ *
+ * Usage:
+ *   HfEkf ekf;
+ *   hf_setup(&ekf, NULL);                 // NULL: hf_default_settings
+ *   hf_init(&ekf, acc, 0.0f);             // first accelerometer sample, initial yaw
+ *   every IMU sample:   hf_predict(&ekf, gyro, dt); hf_update_accel(&ekf, acc);
+ *   every camera frame: hf_update_heading(&ekf, visual_yaw);
+ *   hf_get_quaternion(&ekf, q); hf_get_euler(&ekf, rpy);
+ *
+ * Every call returns an HfStatus. Anything but HF_OK leaves the filter state bit-identical.
+ * Build with -DHF_DOUBLE for the double-precision variant (against generated/double).
+ */
+#ifndef HF_EKF_H
+#define HF_EKF_H
+
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#ifdef HF_DOUBLE
+typedef double hf_real;
+#else
+typedef float hf_real;
+#endif
+
+typedef enum {
+    HF_OK = 0,
+    HF_ERR_ARG = 1,             /* NULL pointer or invalid settings */
+    HF_ERR_NOT_INITIALIZED = 2, /* hf_init has not succeeded yet */
+    HF_ERR_NONFINITE = 3,       /* NaN or Inf in an argument */
+    HF_ERR_DT = 4,              /* dt <= 0 or dt > settings.dt_max */
+    HF_ERR_RANGE = 5,           /* |gyro_i| > gyro_max or |acc_i| > accel_max */
+    HF_ERR_ZERO_ACCEL = 6,      /* acceleration (0, 0, 0): no direction */
+    HF_ERR_NUMERIC = 7,         /* the step produced a non-finite state */
+    HF_SKIPPED_DYNAMIC = 8,     /* |a| too far from g: dynamic acceleration, update skipped */
+    HF_REJECTED_GATE = 9        /* innovation failed the chi-square gate, update rejected */
+} HfStatus;
+
+typedef struct {
+    hf_real gyro_noise_density;      /* rad/s/sqrt(Hz); per-sample variance density^2/dt */
+    hf_real gyro_sigma;              /* rad/s per sample; > 0 overrides the density */
+    hf_real accel_sigma;             /* m/s^2 per sample: R_a = sigma^2 I3 */
+    hf_real heading_sigma;           /* rad: R_h = sigma^2 I2 on [cos psi, sin psi] */
+    hf_real gravity;                 /* m/s^2 */
+    hf_real initial_tilt_sigma;      /* rad, roll and pitch at hf_init */
+    hf_real initial_yaw_sigma;       /* rad, yaw at hf_init */
+    hf_real dt_max;                  /* s: larger steps are rejected */
+    hf_real gyro_max;                /* rad/s per axis */
+    hf_real accel_max;               /* m/s^2 per axis */
+    hf_real accel_norm_gate;         /* skip accel update if | |a|/g - 1 | > gate; 0 = off */
+    hf_real accel_innovation_gate;   /* chi-square (3 dof) gate on the accel NIS; 0 = off */
+    hf_real heading_innovation_gate; /* chi-square (2 dof) gate on the heading NIS; 0 = off */
+} HfSettings;
+
+extern const HfSettings hf_default_settings;
+
+/* Status flags of the most recent calls (hf_get_flags). */
+#define HF_FLAG_INITIALIZED       0x01u
+#define HF_FLAG_ACCEL_SKIPPED     0x02u /* last accel update skipped: dynamic acceleration */
+#define HF_FLAG_ACCEL_REJECTED    0x04u /* last accel update failed its gate */
+#define HF_FLAG_HEADING_REJECTED  0x08u /* last heading update failed its gate */
+
+/* The filter. Treat the members as private: use the functions below. */
+typedef struct {
+    HfSettings settings;
+    hf_real q[4];
+    hf_real P[10];             /* upper triangle, row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33 */
+    hf_real accel_innovation[3];
+    hf_real accel_S[6];        /* upper triangle of the innovation covariance */
+    hf_real accel_nis;
+    hf_real heading_innovation[2];
+    hf_real heading_S[3];
+    hf_real heading_nis;
+    uint32_t flags;
+    uint32_t n_accel_skipped;
+    uint32_t n_accel_rejected;
+    uint32_t n_heading_rejected;
+} HfEkf;
+
+/* Check settings: every sigma, gravity, dt_max, gyro_max and accel_max finite and > 0, gates >= 0. */
+HfStatus hf_settings_check(const HfSettings *settings);
+
+/* Store the settings (NULL: defaults) and clear the state; the filter is not yet initialized. */
+HfStatus hf_setup(HfEkf *ekf, const HfSettings *settings);
+
+/* Initialize q from one accelerometer sample (roll, pitch) and a yaw; P from the initial sigmas. */
+HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw);
+
+/* Propagate by one gyro sample (rad/s, body frame) over dt seconds. */
+HfStatus hf_predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt);
+
+/* Correct with one accelerometer sample (m/s^2, body frame) as a gravity measurement. */
+HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3]);
+
+/* Correct with a measured yaw (rad, any range: it enters as [cos yaw, sin yaw]). */
+HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw);
+
+void hf_get_quaternion(const HfEkf *ekf, hf_real q[4]);
+void hf_get_covariance(const HfEkf *ekf, hf_real P[16]); /* full 4x4, row-major */
+void hf_get_euler(const HfEkf *ekf, hf_real rpy[3]);     /* roll, pitch, yaw (Z-Y-X) */
+/* Last accel innovation y (3), its covariance S (3x3 row-major) and NIS; any pointer may be NULL. */
+void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis);
+void hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis);
+uint32_t hf_get_flags(const HfEkf *ekf);
+/* Updates skipped (dynamic acceleration) or rejected by the gates since hf_setup; NULLs allowed. */
+void hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
+                     uint32_t *heading_rejected);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* HF_EKF_H */

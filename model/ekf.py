@@ -1,0 +1,142 @@
+"""Whole EKF steps as symbolic functions, so the generated C does the complete algebra at once.
+
+The generic pieces (``ekf_predict``, ``ekf_update``) know nothing about quaternions: they take the
+state's process and measurement expressions and differentiate them. ``attitude_kernels`` instantiates
+them for the paper's 4-state quaternion filter; a variant with gyro-bias states reuses the generic
+pieces with a longer state vector and its own ``normalize_state``.
+
+The covariance travels as its upper triangle (row by row), so every kernel sees and returns a
+symmetric P by construction and never computes the redundant lower half.
+"""
+from dataclasses import dataclass
+
+import casadi as ca
+
+from . import measurement, process
+from .quaternion import from_euler, normalize, xi
+
+
+def symmetric_from_upper(p, n):
+    """n×n symmetric matrix whose (i, j) and (j, i) entries are the same element of p."""
+    rows = [[None] * n for _ in range(n)]
+    k = 0
+    for i in range(n):
+        for j in range(i, n):
+            rows[i][j] = rows[j][i] = p[k]
+            k += 1
+    return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+
+def upper(M):
+    n = M.shape[0]
+    return ca.vertcat(*[M[i, j] for i in range(n) for j in range(i, n)])
+
+
+def n_upper(n):
+    return n * (n + 1) // 2
+
+
+def small_inverse(S):
+    """(adj(S), det(S)) for n ≤ 3, so callers divide once instead of n² times."""
+    n = S.shape[0]
+    if n == 1:
+        return ca.SX.ones(1, 1), S[0, 0]
+    if n == 2:
+        adj = ca.vertcat(ca.horzcat(S[1, 1], -S[0, 1]), ca.horzcat(-S[1, 0], S[0, 0]))
+        return adj, S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
+    if n == 3:
+        def cof(i, j):
+            r = [k for k in range(3) if k != i]
+            c = [k for k in range(3) if k != j]
+            return (-1) ** (i + j) * (S[r[0], c[0]] * S[r[1], c[1]] - S[r[0], c[1]] * S[r[1], c[0]])
+        adj = ca.vertcat(*[ca.horzcat(*[cof(j, i) for j in range(3)]) for i in range(3)])
+        det = S[0, 0] * adj[0, 0] + S[0, 1] * adj[1, 0] + S[0, 2] * adj[2, 0]
+        return adj, det
+    raise ValueError("small_inverse handles measurement dimensions 1 to 3")
+
+
+def ekf_predict(x, P, x_next, Q):
+    """x⁻ = f(x), P⁻ = F P Fᵀ + Q with F = ∂f/∂x (Eq. 32–33)."""
+    F = ca.jacobian(x_next, x)
+    return x_next, ca.mtimes([F, P, F.T]) + Q
+
+
+def ekf_update(x, P, z, h, R):
+    """Eq. 34–36: K = P Hᵀ S⁻¹, x⁺ = x + K y, P⁺ = (I − K H) P; also y, S and the NIS yᵀ S⁻¹ y."""
+    H = ca.jacobian(h, x)
+    y = z - h
+    HP = ca.mtimes(H, P)
+    S = ca.mtimes(HP, H.T) + R
+    adj, det = small_inverse(S)
+    inv_det = 1 / det
+    K = ca.mtimes(HP.T, adj) * inv_det
+    x_new = x + ca.mtimes(K, y)
+    P_new = P - ca.mtimes(K, HP)
+    nis = ca.mtimes([y.T, adj, y]) * inv_det
+    return x_new, P_new, y, S, nis
+
+
+@dataclass(frozen=True)
+class FilterOptions:
+    transition: str = "linear"  # "linear" (Eq. 21/24) or "exact" (Eq. 20)
+    heading: str = "full"       # "full" ([c, s]/‖(c, s)‖) or "paper" (Eq. 31)
+
+    def __post_init__(self):
+        if self.transition not in process.TRANSITIONS:
+            raise ValueError(f"transition must be one of {sorted(process.TRANSITIONS)}")
+        if self.heading not in measurement.HEADINGS:
+            raise ValueError(f"heading must be one of {sorted(measurement.HEADINGS)}")
+
+
+def _function(name, inputs, outputs):
+    """A CasADi Function whose outputs share their common subexpressions."""
+    names_in = [n for n, _ in inputs]
+    names_out = [n for n, _ in outputs]
+    expr = ca.cse([e for _, e in outputs])
+    return ca.Function(name, [s for _, s in inputs], expr, names_in, names_out)
+
+
+def attitude_kernels(options=FilterOptions()):
+    """The four kernels of the paper's filter: init, predict, update_accel, update_heading."""
+    q = ca.SX.sym("q", 4)
+    p = ca.SX.sym("P", n_upper(4))
+    P = symmetric_from_upper(p, 4)
+
+    acc = ca.SX.sym("acc", 3)
+    yaw0 = ca.SX.sym("yaw0")
+    tilt_var = ca.SX.sym("tilt_var")
+    yaw_var = ca.SX.sym("yaw_var")
+    roll = ca.atan2(acc[1], acc[2])
+    pitch = ca.atan2(-acc[0], ca.sqrt(acc[1] ** 2 + acc[2] ** 2))
+    q_init = from_euler(roll, pitch, yaw0)
+    X = xi(q_init)
+    P_init = 0.25 * (ca.mtimes([X, ca.diag(ca.vertcat(tilt_var, tilt_var, yaw_var)), X.T])
+                     + tilt_var * ca.mtimes(q_init, q_init.T))
+    init = _function("init", [("acc", acc), ("yaw0", yaw0), ("tilt_var", tilt_var), ("yaw_var", yaw_var)],
+                     [("q", q_init), ("P", upper(P_init))])
+
+    w = ca.SX.sym("gyro", 3)
+    dt = ca.SX.sym("dt")
+    gyro_var = ca.SX.sym("gyro_var")
+    q_next = process.predict_state(q, w, dt, options.transition)
+    Q = process.process_noise(q, w, dt, gyro_var, options.transition)
+    q_pred, P_pred = ekf_predict(q, P, q_next, Q)
+    predict = _function("predict", [("q", q), ("P", p), ("gyro", w), ("dt", dt), ("gyro_var", gyro_var)],
+                        [("q_out", normalize(q_pred)), ("P_out", upper(P_pred))])
+
+    g = ca.SX.sym("g")
+    accel_var = ca.SX.sym("accel_var")
+    qa, Pa, ya, Sa, nisa = ekf_update(q, P, acc, measurement.h_accel(q, g), accel_var * ca.SX.eye(3))
+    update_accel = _function(
+        "update_accel", [("q", q), ("P", p), ("acc", acc), ("accel_var", accel_var), ("g", g)],
+        [("q_out", normalize(qa)), ("P_out", upper(Pa)), ("innovation", ya), ("S", upper(Sa)), ("nis", nisa)])
+
+    zh = ca.SX.sym("z", 2)
+    heading_var = ca.SX.sym("heading_var")
+    h_h = measurement.HEADINGS[options.heading](q)
+    qh, Ph, yh, Sh, nish = ekf_update(q, P, zh, h_h, heading_var * ca.SX.eye(2))
+    update_heading = _function(
+        "update_heading", [("q", q), ("P", p), ("z", zh), ("heading_var", heading_var)],
+        [("q_out", normalize(qh)), ("P_out", upper(Ph)), ("innovation", yh), ("S", upper(Sh)), ("nis", nish)])
+
+    return [init, predict, update_accel, update_heading]

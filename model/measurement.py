@@ -1,0 +1,40 @@
+"""The two measurement models (Section 4.2)."""
+import casadi as ca
+
+
+def h_accel(q, g):
+    """Eq. 26: gravity [0, 0, g] rotated into the body frame, R(q)ᵀ [0, 0, g]."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    return g * ca.vertcat(
+        2 * (q1 * q3 - q0 * q2),
+        2 * (q2 * q3 + q0 * q1),
+        q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
+    )
+
+
+def yaw_components(q):
+    """c, s with ψ = atan2(s, c) (Eq. 28 writes γ = s / c)."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    return q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2 * (q0 * q3 + q1 * q2)
+
+
+def h_heading_full(q):
+    """[cos ψ, sin ψ] on the whole circle: [c, s] / ‖(c, s)‖.
+
+    Eq. 31 builds the same vector from arctan(γ), which only covers |ψ| < π/2: beyond it the paper's
+    prediction is the antipode. This form has no such fold and is the default.
+    """
+    c, s = yaw_components(q)
+    r = ca.sqrt(c * c + s * s)
+    return ca.vertcat(c / r, s / r)
+
+
+def h_heading_paper(q):
+    """Eq. 29–31 literally: [1, γ] / √(1 + γ²), γ = s / c  (= sign(c)·[c, s]/‖(c, s)‖)."""
+    c, s = yaw_components(q)
+    gamma = s / c
+    d = ca.sqrt(gamma * gamma + 1)
+    return ca.vertcat(1 / d, gamma / d)
+
+
+HEADINGS = {"full": h_heading_full, "paper": h_heading_paper}

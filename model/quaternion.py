@@ -1,0 +1,41 @@
+"""Quaternion algebra on CasADi symbols: q = [q0, q1, q2, q3], scalar first, Hamilton, body-to-world."""
+import casadi as ca
+
+
+def omega(w):
+    """Ω(ω) of Eq. 18, so that q̇ = ½ Ω(ω) q = ½ q ⊗ [0, ω]."""
+    wx, wy, wz = w[0], w[1], w[2]
+    return ca.vertcat(
+        ca.horzcat(0, -wx, -wy, -wz),
+        ca.horzcat(wx, 0, wz, -wy),
+        ca.horzcat(wy, -wz, 0, wx),
+        ca.horzcat(wz, wy, -wx, 0),
+    )
+
+
+def xi(q):
+    """Ξ(q), 4×3, with q ⊗ [0, v] = Ξ(q) v: maps a body-frame rotation vector to a quaternion change."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    return ca.vertcat(
+        ca.horzcat(-q1, -q2, -q3),
+        ca.horzcat(q0, -q3, q2),
+        ca.horzcat(q3, q0, -q1),
+        ca.horzcat(-q2, q1, q0),
+    )
+
+
+def from_euler(roll, pitch, yaw):
+    """q of R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr = ca.cos(roll / 2), ca.sin(roll / 2)
+    cp, sp = ca.cos(pitch / 2), ca.sin(pitch / 2)
+    cy, sy = ca.cos(yaw / 2), ca.sin(yaw / 2)
+    return ca.vertcat(
+        cy * cp * cr + sy * sp * sr,
+        cy * cp * sr - sy * sp * cr,
+        cy * sp * cr + sy * cp * sr,
+        sy * cp * cr - cy * sp * sr,
+    )
+
+
+def normalize(q):
+    return q / ca.norm_2(q)
