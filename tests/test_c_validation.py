@@ -1,0 +1,138 @@
+"""Every C entry point rejects bad input with its status code and leaves the state bit-identical."""
+import ctypes
+import math
+
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.binding import CEkf
+
+OK, ERR_ARG, NOT_INIT, NONFINITE, ERR_DT, ERR_RANGE, ZERO_ACCEL, NUMERIC, SKIPPED, REJECTED = range(10)
+LEVEL = [0.0, 0.0, 9.81]
+
+
+@pytest.fixture(params=["float", "double"])
+def lib(request, clib_float, clib_double):
+    return clib_float if request.param == "float" else clib_double
+
+
+def started(lib, **settings):
+    ekf = CEkf(library=lib, **settings)
+    assert ekf.init([0.3, -0.2, 9.7], 0.4) == OK
+    assert ekf.predict([0.01, 0.02, 0.03], 0.005) == OK
+    assert ekf.update_accel([0.3, -0.2, 9.7]) == OK
+    return ekf
+
+
+def test_settings_are_checked(lib):
+    for bad in ({"accel_sigma": 0.0}, {"heading_sigma": -1.0}, {"dt_max": math.nan},
+                {"gyro_sigma": 0.0, "gyro_noise_density": 0.0}, {"accel_norm_gate": -0.1}):
+        with pytest.raises(ValueError):
+            CEkf(library=lib, **bad)
+    assert lib.lib.hf_setup(None, None) == ERR_ARG
+    assert lib.lib.hf_settings_check(None) == ERR_ARG
+
+
+def test_calls_before_init_are_refused(lib):
+    ekf = CEkf(library=lib)
+    before = ekf.state_bytes()
+    assert ekf.predict([0, 0, 0], 0.005) == NOT_INIT
+    assert ekf.update_accel(LEVEL) == NOT_INIT
+    assert ekf.update_heading(0.0) == NOT_INIT
+    assert not ekf.initialized and ekf.state_bytes() == before
+
+
+def test_init_from_gravity(lib):
+    ekf = CEkf(library=lib)
+    roll, pitch, yaw = 0.1, -0.2, 2.5
+    g = 9.81
+    acc = [-g * math.sin(pitch), g * math.cos(pitch) * math.sin(roll), g * math.cos(pitch) * math.cos(roll)]
+    assert ekf.init(acc, yaw) == OK and ekf.initialized
+    np.testing.assert_allclose(ekf.euler, [roll, pitch, yaw], atol=2e-6)
+    np.testing.assert_allclose(ekf.P, 0.25 * 0.05 ** 2 * np.eye(4), atol=1e-9)  # σt = σψ: isotropic
+
+
+@pytest.mark.parametrize("acc, yaw, status", [
+    ([math.nan, 0, 9.8], 0.0, NONFINITE), ([0, math.inf, 9.8], 0.0, NONFINITE), (LEVEL, math.nan, NONFINITE),
+    ([0, 0, 1e6], 0.0, ERR_RANGE), ([0, 0, 0], 0.0, ZERO_ACCEL),
+])
+def test_init_rejections(lib, acc, yaw, status):
+    ekf = started(lib)
+    before = ekf.state_bytes()
+    assert ekf.init(acc, yaw) == status
+    assert ekf.state_bytes() == before
+
+
+@pytest.mark.parametrize("gyro, dt, status", [
+    ([math.nan, 0, 0], 0.005, NONFINITE), ([0, -math.inf, 0], 0.005, NONFINITE), ([0, 0, 0], math.nan, NONFINITE),
+    ([0, 0, 0], 0.0, ERR_DT), ([0, 0, 0], -0.005, ERR_DT), ([0, 0, 0], 0.5, ERR_DT), ([0, 0, 0], math.inf, NONFINITE),
+    ([0, 0, 40.0], 0.005, ERR_RANGE), ([-1e30, 0, 0], 0.005, ERR_RANGE),
+])
+def test_predict_rejections(lib, gyro, dt, status):
+    ekf = started(lib)
+    before = ekf.state_bytes()
+    assert ekf.predict(gyro, dt) == status
+    assert ekf.state_bytes() == before
+
+
+@pytest.mark.parametrize("acc, status", [
+    ([math.nan, 0, 9.8], NONFINITE), ([0, 0, -math.inf], NONFINITE), ([200.0, 0, 0], ERR_RANGE),
+    ([0.0, 0.0, 0.0], ZERO_ACCEL),
+])
+def test_update_accel_rejections(lib, acc, status):
+    ekf = started(lib)
+    before = ekf.state_bytes()
+    assert ekf.update_accel(acc) == status
+    assert ekf.state_bytes() == before
+
+
+def test_update_heading_rejects_nonfinite(lib):
+    ekf = started(lib)
+    before = ekf.state_bytes()
+    for yaw in (math.nan, math.inf, -math.inf):
+        assert ekf.update_heading(yaw) == NONFINITE
+    assert ekf.state_bytes() == before
+
+
+def test_null_pointers_are_refused(lib):
+    ekf = started(lib)
+    before = ekf.state_bytes()
+    ptr = ctypes.byref(ekf._ekf)
+    assert lib.lib.hf_init(ptr, None, 0.0) == ERR_ARG
+    assert lib.lib.hf_predict(ptr, None, 0.005) == ERR_ARG
+    assert lib.lib.hf_update_accel(ptr, None) == ERR_ARG
+    assert lib.lib.hf_update_heading(None, 0.0) == ERR_ARG
+    assert ekf.state_bytes() == before
+
+
+def test_overflowing_step_is_refused_and_state_stays_finite(lib):
+    """With the range checks opened wide, a huge rate overflows F q: the step must not be committed."""
+    big = 1e38 if lib.precision == "float" else 1e300
+    ekf = started(lib, gyro_max=big, dt_max=big)
+    before = ekf.state_bytes()
+    assert ekf.predict([big, big, big], big) == NUMERIC
+    assert ekf.state_bytes() == before
+    assert np.all(np.isfinite(ekf.q)) and np.all(np.isfinite(ekf.P))
+
+
+def test_dynamic_acceleration_gate(lib):
+    ekf = started(lib, accel_norm_gate=0.1)
+    before = ekf.state_bytes()
+    assert ekf.update_accel([0.0, 0.0, 1.2 * 9.81]) == SKIPPED
+    assert ekf.counters == (1, 0, 0) and ekf.flags & 0x02
+    assert ekf.state_bytes()[:-16] == before[:-16]  # only flags and counters changed
+    assert ekf.update_accel([0.0, 0.0, 1.05 * 9.81]) == OK
+    assert not ekf.flags & 0x02
+
+
+def test_innovation_gate_rejects_an_outlier_but_records_it(lib):
+    ekf = started(lib, heading_innovation_gate=9.21)  # χ²(2) at 99 %
+    q, P = ekf.q, ekf.P
+    assert ekf.update_heading(0.4 + 1.0) == REJECTED
+    y, S, nis = ekf.heading_innovation
+    assert nis > 9.21 and ekf.counters == (0, 0, 1) and ekf.flags & 0x08
+    np.testing.assert_array_equal(ekf.q, q)
+    np.testing.assert_array_equal(ekf.P, P)
+    # the recorded NIS is yᵀ S⁻¹ y of the recorded innovation
+    assert nis == pytest.approx(float(y @ np.linalg.solve(S, y)), rel=1e-4)
+    assert ekf.update_heading(0.41) == OK and not ekf.flags & 0x08
