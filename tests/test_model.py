@@ -1,0 +1,174 @@
+"""The CasADi model against the paper's equations, written out independently here, and finite differences."""
+import casadi as ca
+import numpy as np
+import pytest
+
+from hoverfuse.model import measurement, process
+from hoverfuse.model.ekf import FilterOptions, attitude_kernels, symmetric_from_upper, upper
+from hoverfuse.model.quaternion import omega, xi
+
+rng = np.random.default_rng(7)
+Q_SYM = ca.SX.sym("q", 4)
+W_SYM = ca.SX.sym("w", 3)
+DT_SYM = ca.SX.sym("dt")
+
+
+def random_quaternions(n=20):
+    q = rng.normal(size=(n, 4))
+    return q / np.linalg.norm(q, axis=1, keepdims=True)
+
+
+def numeric(expr, *syms):
+    return ca.Function("f", list(syms), [expr])
+
+
+def hamilton(p, q):
+    p0, pv, q0, qv = p[0], np.asarray(p[1:]), q[0], np.asarray(q[1:])
+    return np.concatenate([[p0 * q0 - pv @ qv], p0 * qv + q0 * pv + np.cross(pv, qv)])
+
+
+def rotation(q):
+    q0, q1, q2, q3 = q
+    return np.array([
+        [q0*q0 + q1*q1 - q2*q2 - q3*q3, 2*(q1*q2 - q0*q3), 2*(q1*q3 + q0*q2)],
+        [2*(q1*q2 + q0*q3), q0*q0 - q1*q1 + q2*q2 - q3*q3, 2*(q2*q3 - q0*q1)],
+        [2*(q1*q3 - q0*q2), 2*(q2*q3 + q0*q1), q0*q0 - q1*q1 - q2*q2 + q3*q3]])
+
+
+def quat_exp(v):
+    a = np.linalg.norm(v)
+    return np.concatenate([[np.cos(a)], np.sin(a) * v / a]) if a > 0 else np.array([1.0, 0, 0, 0])
+
+
+def test_omega_is_the_hamilton_product_eq16_17():
+    f_omega = numeric(omega(W_SYM), W_SYM)
+    f_xi = numeric(xi(Q_SYM), Q_SYM)
+    for q in random_quaternions():
+        w = rng.normal(size=3)
+        expected = hamilton(q, np.concatenate([[0.0], w]))
+        np.testing.assert_allclose(np.array(f_omega(w)) @ q, expected, atol=1e-14)
+        np.testing.assert_allclose(np.array(f_xi(q)) @ w, expected, atol=1e-14)
+
+
+@pytest.mark.parametrize("transition", ["linear", "exact"])
+def test_transitions_eq20_eq21(transition):
+    f = numeric(process.predict_state(Q_SYM, W_SYM, DT_SYM, transition), Q_SYM, W_SYM, DT_SYM)
+    for q in random_quaternions(10):
+        w, dt = rng.normal(size=3), 0.005
+        exact = hamilton(q, quat_exp(0.5 * w * dt))  # q ⊗ exp(½ω Δt): the solution of Eq. 16
+        got = np.array(f(q, w, dt)).ravel()
+        if transition == "exact":
+            np.testing.assert_allclose(got, exact, atol=1e-15)
+        else:
+            linear = q + 0.5 * dt * hamilton(q, np.concatenate([[0.0], w]))
+            np.testing.assert_allclose(got, linear, atol=1e-15)
+            # first order: the error is O((|ω|Δt)²)
+            assert np.linalg.norm(got - exact) < (np.linalg.norm(w) * dt) ** 2
+    # the exact form is smooth through ω = 0 (its series branch): no NaN, identity at 0
+    np.testing.assert_allclose(np.array(f([1, 0, 0, 0], [0, 0, 0], 0.005)).ravel(), [1, 0, 0, 0])
+    np.testing.assert_allclose(np.array(f([1, 0, 0, 0], [1e-9, 0, 0], 0.005)).ravel(),
+                               [1, 0.5e-9 * 0.005, 0, 0], atol=1e-20)
+
+
+@pytest.mark.parametrize("transition", ["linear", "exact"])
+def test_process_noise_is_G_sigma_Gt(transition):
+    var = ca.SX.sym("var")
+    f_q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, var, transition), Q_SYM, W_SYM, DT_SYM, var)
+    f_x = numeric(process.predict_state(Q_SYM, W_SYM, DT_SYM, transition), Q_SYM, W_SYM, DT_SYM)
+    for q in random_quaternions(5):
+        w, dt, v = rng.normal(size=3), 0.005, 3e-4
+        G = np.empty((4, 3))
+        for j in range(3):
+            e = np.zeros(3)
+            e[j] = 1e-6
+            G[:, j] = (np.array(f_x(q, w + e, dt)) - np.array(f_x(q, w - e, dt))).ravel() / 2e-6
+        np.testing.assert_allclose(np.array(f_q(q, w, dt, v)), v * G @ G.T, atol=1e-14)
+        if transition == "linear":
+            X = np.array([[-q[1], -q[2], -q[3]], [q[0], -q[3], q[2]], [q[3], q[0], -q[1]], [-q[2], q[1], q[0]]])
+            np.testing.assert_allclose(np.array(f_q(q, w, dt, v)), v * dt * dt / 4 * X @ X.T, atol=1e-18)
+
+
+def test_h_accel_is_gravity_in_the_body_frame_eq25_26():
+    g = ca.SX.sym("g")
+    f = numeric(measurement.h_accel(Q_SYM, g), Q_SYM, g)
+    for q in random_quaternions():
+        np.testing.assert_allclose(np.array(f(q, 9.81)).ravel(), rotation(q).T @ [0, 0, 9.81], atol=1e-13)
+
+
+def yaw_quaternion(psi, tilt=(0.05, -0.03)):
+    """q with yaw psi and a small roll/pitch (R = Rz Ry Rx)."""
+    qz = np.array([np.cos(psi / 2), 0, 0, np.sin(psi / 2)])
+    qy = np.array([np.cos(tilt[1] / 2), 0, np.sin(tilt[1] / 2), 0])
+    qx = np.array([np.cos(tilt[0] / 2), np.sin(tilt[0] / 2), 0, 0])
+    return hamilton(hamilton(qz, qy), qx)
+
+
+EDGES = [np.pi / 2 - 1e-3, np.pi / 2 + 1e-3, -np.pi / 2 - 1e-3, -np.pi / 2 + 1e-3, np.pi - 1e-3, -np.pi + 1e-3, 0.0]
+
+
+@pytest.mark.parametrize("psi", EDGES)
+def test_heading_models_around_the_folds_eq28_31(psi):
+    full = numeric(measurement.h_heading_full(Q_SYM), Q_SYM)
+    paper = numeric(measurement.h_heading_paper(Q_SYM), Q_SYM)
+    q = yaw_quaternion(psi)
+    np.testing.assert_allclose(np.array(full(q)).ravel(), [np.cos(psi), np.sin(psi)], atol=1e-12)
+    # Eq. 31 is [cos ψ, sin ψ] only for |ψ| < π/2: beyond it, the antipode
+    sign = 1.0 if abs(psi) < np.pi / 2 else -1.0
+    np.testing.assert_allclose(np.array(paper(q)).ravel(), sign * np.array([np.cos(psi), np.sin(psi)]), atol=1e-12)
+
+
+def test_full_heading_is_continuous_across_pi():
+    full = numeric(measurement.h_heading_full(Q_SYM), Q_SYM)
+    a = np.array(full(yaw_quaternion(np.pi - 1e-6))).ravel()
+    b = np.array(full(yaw_quaternion(-np.pi + 1e-6))).ravel()
+    assert np.linalg.norm(a - b) < 3e-6
+
+
+def finite_difference_jacobian(f, x, eps=1e-6):
+    cols = []
+    for j in range(len(x)):
+        e = np.zeros(len(x))
+        e[j] = eps
+        cols.append((np.array(f(x + e)).ravel() - np.array(f(x - e)).ravel()) / (2 * eps))
+    return np.stack(cols, axis=1)
+
+
+@pytest.mark.parametrize("model", ["accel", "full", "paper"])
+def test_casadi_jacobians_match_finite_differences(model):
+    h = measurement.h_accel(Q_SYM, 9.81) if model == "accel" else measurement.HEADINGS[model](Q_SYM)
+    f_h = numeric(h, Q_SYM)
+    f_H = numeric(ca.jacobian(h, Q_SYM), Q_SYM)
+    for q in random_quaternions(10):
+        np.testing.assert_allclose(np.array(f_H(q)), finite_difference_jacobian(f_h, q), atol=1e-7)
+
+
+def test_packed_covariance_round_trip():
+    p = ca.SX.sym("p", 10)
+    f = numeric(upper(symmetric_from_upper(p, 4)), p)
+    values = np.arange(10.0)
+    np.testing.assert_array_equal(np.array(f(values)).ravel(), values)
+
+
+def test_update_kernel_equals_the_textbook_equations_34_36():
+    """The whole-step kernel (adjugate inverse, packed P) against Eq. 34–36 computed with numpy."""
+    _, _, update_accel, _ = attitude_kernels(FilterOptions())
+    f_h = numeric(measurement.h_accel(Q_SYM, 9.81), Q_SYM)
+    f_H = numeric(ca.jacobian(measurement.h_accel(Q_SYM, 9.81), Q_SYM), Q_SYM)
+    q = random_quaternions(1)[0]
+    A = rng.normal(size=(4, 4)) * 0.01
+    P = A @ A.T + 1e-4 * np.eye(4)
+    z = np.array([0.3, -0.1, 9.7])
+    R = 0.25 * np.eye(3)
+    H = np.array(f_H(q))
+    y = z - np.array(f_h(q)).ravel()
+    S = H @ P @ H.T + R
+    K = P @ H.T @ np.linalg.inv(S)
+    x = q + K @ y
+    P_new = (np.eye(4) - K @ H) @ P
+    iu = np.triu_indices(4)
+    q_out, P_out, y_out, S_out, nis = update_accel(q, P[iu], z, 0.25, 9.81)
+    np.testing.assert_allclose(np.array(q_out).ravel(), x / np.linalg.norm(x), atol=1e-14)
+    np.testing.assert_allclose(np.array(P_out).ravel(), P_new[iu], atol=1e-15)
+    np.testing.assert_allclose(np.array(y_out).ravel(), y, atol=1e-14)
+    np.testing.assert_allclose(np.array(S_out).ravel(), S[np.triu_indices(3)], atol=1e-14)
+    assert float(nis) == pytest.approx(y @ np.linalg.solve(S, y), rel=1e-12)
