@@ -1,0 +1,103 @@
+"""The generated C filter against the independent Python reference, step by step.
+
+A simulated 106.94 s hover at 200 Hz (21,388 IMU samples, the paper's size) with gyro bias, bias
+random walk and noise; prediction and accelerometer update every sample, a heading update every 10th.
+"""
+import numpy as np
+import pytest
+
+from hoverfuse.codegen.generate import generate
+from hoverfuse.firmware_c.binding import CEkf, CLibrary, build
+from hoverfuse.model.ekf import FilterOptions
+from hoverfuse.pyref.ekf import Ekf, EkfSettings
+from hoverfuse.pyref.simulator import imu_timestamps, synthesize_imu
+from hoverfuse.pyref.trajectory import make_trajectory
+
+N_PAPER = 21388
+# Tolerances (issue #2). Double: both sides round the same exact algebra in double, and the filter is
+# contractive, so differences stay at a few ulps of q and P. Float: the C rounds to 24 bits (ε ≈ 6e-8)
+# at every step; the measurement updates pull the two back together, so the gap stays bounded.
+DOUBLE_TOL = 1e-12
+FLOAT_TOL = 1e-5
+
+
+def hover(n, seed=3):
+    rng = np.random.default_rng(seed)
+    t_ns = imu_timestamps(n / 200.0, 200.0)
+    sim = synthesize_imu(make_trajectory("hover", n / 200.0, rng), t_ns, rng)
+    q = sim.q
+    yaw_true = np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]),
+                          q[:, 0] ** 2 + q[:, 1] ** 2 - q[:, 2] ** 2 - q[:, 3] ** 2)
+    heading = np.unwrap(yaw_true) + rng.normal(0.0, 0.01, n)  # a visual yaw: continuous, noisy
+    return t_ns, sim.gyro, sim.accel, heading
+
+
+def run_side_by_side(filters, t_ns, gyro, accel, heading, every=10):
+    """Step all filters identically; return per-step (q, P) arrays of each, and all statuses."""
+    n = len(t_ns)
+    qs = [np.empty((n, 4)) for _ in filters]
+    Ps = [np.empty((n, 4, 4)) for _ in filters]
+    statuses = []
+    for f in filters:
+        statuses.append(int(f.init(accel[0], float(heading[0]))))
+    dt = np.diff(t_ns) * 1e-9
+    for k in range(n):
+        for i, f in enumerate(filters):
+            if k > 0:
+                statuses.append(int(f.predict(gyro[k], float(dt[k - 1]))))
+                statuses.append(int(f.update_accel(accel[k])))
+                if k % every == 0:
+                    statuses.append(int(f.update_heading(float(heading[k]))))
+            qs[i][k] = f.q
+            Ps[i][k] = f.P
+    return qs, Ps, statuses
+
+
+@pytest.fixture(scope="module")
+def paper_length_run(clib_float, clib_double):
+    settings = EkfSettings(heading_sigma=0.02)
+    filters = [Ekf(settings), CEkf(settings, library=clib_double), CEkf(settings, library=clib_float)]
+    return run_side_by_side(filters, *hover(N_PAPER))
+
+
+def test_double_build_matches_reference_at_every_step(paper_length_run):
+    (q_ref, q_dbl, _), (P_ref, P_dbl, _), statuses = paper_length_run
+    assert set(statuses) == {0}
+    dq = np.abs(q_dbl - q_ref).max()
+    dP = np.abs(P_dbl - P_ref).max()
+    print(f"\ndouble build vs pyref over {N_PAPER} steps: max|Δq| = {dq:.2e}, max|ΔP| = {dP:.2e}")
+    assert dq <= DOUBLE_TOL and dP <= DOUBLE_TOL
+
+
+def test_float_build_matches_reference_over_the_whole_run(paper_length_run):
+    (q_ref, _, q_flt), (P_ref, _, P_flt), _ = paper_length_run
+    dq = np.abs(q_flt - q_ref).max(axis=1)
+    print(f"\nfloat build vs pyref: max|Δq| = {dq.max():.2e} (median {np.median(dq):.2e}), "
+          f"max|ΔP|/max|P| = {np.abs(P_flt - P_ref).max() / np.abs(P_ref).max():.2e}")
+    assert dq.max() <= FLOAT_TOL
+    # no drift: the error over the last tenth is no worse than a few times the first tenth's
+    tenth = len(dq) // 10
+    assert dq[-tenth:].max() <= 5 * max(dq[:tenth].max(), 1e-7)
+
+
+def test_the_run_is_a_real_filter(paper_length_run):
+    """The compared trajectories are a working estimate, not trivially equal constants."""
+    (q_ref, _, _), (P_ref, _, _), _ = paper_length_run
+    yaw = np.unwrap(np.arctan2(2 * (q_ref[:, 0] * q_ref[:, 3] + q_ref[:, 1] * q_ref[:, 2]),
+                               1 - 2 * (q_ref[:, 2] ** 2 + q_ref[:, 3] ** 2)))
+    assert np.ptp(yaw) > 0.5  # the hover turns (net change ~1.4 rad, range smaller)
+    assert np.all(np.linalg.eigvalsh(P_ref[-1]) > 0)
+
+
+@pytest.mark.parametrize("transition, heading", [("exact", "full"), ("linear", "paper")])
+def test_kernel_options_match_reference(tmp_path, transition, heading):
+    generate(tmp_path, "double", options=FilterOptions(transition, heading))
+    lib = CLibrary("double", path=build("double", generated_dir=tmp_path, out_dir=tmp_path))
+    settings = EkfSettings(heading_sigma=0.02, transition=transition, heading_model=heading)
+    t_ns, gyro, accel, heading_meas = hover(2000, seed=5)
+    if heading == "paper":
+        heading_meas = heading_meas - heading_meas[0] + 0.2  # keep |ψ| < π/2, where Eq. 31 is valid
+    (q_ref, q_c), (P_ref, P_c), statuses = run_side_by_side(
+        [Ekf(settings), CEkf(settings, library=lib)], t_ns, gyro, accel, heading_meas)
+    assert set(statuses) == {0}
+    assert np.abs(q_c - q_ref).max() <= DOUBLE_TOL and np.abs(P_c - P_ref).max() <= DOUBLE_TOL
