@@ -1,0 +1,546 @@
+"""Independent numpy reference of the paper's quaternion EKF (Araguás et al. 2014, Sec. 4.2).
+
+This is the cross-check of the CasADi-generated C filter, so it deliberately imports nothing from
+``hoverfuse.model``/``codegen`` and has every Jacobian derived by hand (each one is tested against
+central finite differences).  It follows README "The filter" exactly:
+
+- predict: ``F = I + ½Ω(ω)Δt`` (Eq. 21/24) or the exact Eq. 20; ``q⁻ = Fq/‖Fq‖``;
+  ``P⁻ = FPFᵀ + σω² G Gᵀ`` with ``G = ∂(F(ω)q)/∂ω`` at the prior q;
+- update (Eq. 34–36): ``y = z − h(q)``, ``S = HPHᵀ + R``, ``K = PHᵀS⁻¹``, ``q⁺ = q + Ky``,
+  ``P⁺ = (I − KH)P``, then ``q⁺/‖q⁺‖``; ``nis = yᵀS⁻¹y``;
+- every returned P is rebuilt from its upper triangle (the C stores only P00 P01 P02 P03 P11 P12 P13
+  P22 P23 P33), and so is every P passed in.
+
+Exact transition (Eq. 20).  With θ = |ω|Δt/2 and s(θ) = sin θ/θ, ``F = cos θ I + (Δt/2) s(θ) Ω(ω)``,
+and since Ω(ω)q = Ξ(q)ω,  ``F(ω)q = cos θ q + (Δt/2) s(θ) Ξ(q) ω``.  Using ∂θ/∂ω = (Δt/2) ωᵀ/|ω|,
+∂cos θ/∂ω = −(Δt/2)² s(θ) ωᵀ and ∂s/∂ω = (Δt/2)² u(θ) ωᵀ with u(θ) = s'(θ)/θ = (θcos θ − sin θ)/θ³:
+
+    G = (Δt/2) [ s Ξ(q) + (Δt/2)² u (Ξ(q)ω) ωᵀ − (Δt/2) s q ωᵀ ]
+
+s and u are even power series in θ, so both are smooth through ω = 0 (where G = ½Δt Ξ(q), the linear
+one); below a threshold they are evaluated by their Taylor series (u's closed form cancels badly).
+
+Heading models.  ``c = q0² + q1² − q2² − q3²``, ``s = 2(q0q3 + q1q2)``, ``n = ‖(c, s)‖``.
+"full": ``h = [c, s]/n``, ``H = (I₂ − hhᵀ) J / n`` with J = ∂(c, s)/∂q.  "paper" (Eq. 31):
+``[1, γ]/√(1 + γ²) = sign(c)·[c, s]/n``, so ``H = sign(c)·H_full``; it only covers |ψ| < π/2 (beyond,
+it predicts the antipode of the true heading) and is undefined at c = 0, where NaN is returned.
+
+Appendix A, checked by numbers (see ``paper_H_accel_printed``, ``paper_H_heading_printed`` and the
+tests).  With N = q0q3 + q1q2, D = c, W = 1 + 4N²/D² (= 1 + γ²):
+
+- Eq. 38 (H_a) is the correct derivative of Eq. 26 *divided by g*: Eq. 26 carries the factor g and
+  the printed Jacobian drops it, so it must be multiplied by g (what ``H_accel`` does).
+- Eqs. 40–43 (h11…h14), 45 (h21) and 47 (h23) are right as printed (agree with the derivative of
+  Eq. 31 to rounding, reading the leading "−" of h11…h14 as applying to the whole numerator, the
+  only reading that typesets as printed), as are d1 = D√W, d2 = D²√W, d3 = D W^{3/2} (Eqs. 49–51).
+- Eq. 46 (h22) is wrong: its second term is printed "4q1(q1q2)/d2"; the correct term is
+  "4q1(q0q3 + q1q2)/d2" (the q0q3 is dropped).  The extracted text of Eq. 46 also ends in a
+  dangling "−" with no operand (most likely a line-break artifact), which is ignored.
+- Eq. 48 (h24) is wrong: its inner term is printed "8q0(q0q3+)/D²"; the correct term is
+  "8q0(q0q3 + q1q2)/D²" (the q1q2 is dropped; read literally it is 8q0·q0q3).
+So printed − correct is 4q0q1q3/d2 for h22 and 8q0q1q2N/(D² d3) for h24: zero at a level attitude
+(q1 = q2 = 0, which may be why the misprints went unnoticed), typically 0.01–1 at a generic tilted one.
+The filter uses the hand-derived ``H_heading`` (checked by finite differences), not the printed entries.
+"""
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import quaternion as quat
+
+__all__ = [
+    "Status", "EkfSettings", "Ekf", "pack_upper", "unpack_upper", "symmetrize_upper",
+    "transition_matrix", "noise_jacobian", "predict", "h_accel", "H_accel", "h_heading", "H_heading",
+    "update", "update_accel", "update_heading", "init_state",
+    "paper_H_accel_printed", "paper_H_heading_printed",
+]
+
+_IU = np.triu_indices(4)  # row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33
+
+
+class Status(enum.IntEnum):
+    """Return codes; the C runtime uses the same numbers."""
+    OK = 0
+    ERR_ARG = 1
+    ERR_NOT_INITIALIZED = 2
+    ERR_NONFINITE = 3
+    ERR_DT = 4
+    ERR_RANGE = 5
+    ERR_ZERO_ACCEL = 6
+    ERR_NUMERIC = 7
+    SKIPPED_DYNAMIC = 8
+    REJECTED_GATE = 9
+
+
+# ----------------------------------------------------------------------------------------- helpers
+
+def _arr(x, shape: tuple, name: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {a.shape}")
+    return a
+
+
+def pack_upper(P) -> np.ndarray:
+    """The 10 upper-triangle entries of a 4×4 P, row by row (the C storage order)."""
+    return _arr(P, (4, 4), "P")[_IU].copy()
+
+
+def unpack_upper(p10) -> np.ndarray:
+    """The symmetric 4×4 matrix whose upper triangle is p10 (inverse of pack_upper)."""
+    p10 = _arr(p10, (10,), "p10")
+    P = np.zeros((4, 4))
+    P[_IU] = p10
+    return np.triu(P) + np.triu(P, 1).T
+
+
+def symmetrize_upper(P) -> np.ndarray:
+    """triu(P) + triu(P, 1)ᵀ: only the upper triangle counts, as in the C (bit-exactly symmetric)."""
+    P = _arr(P, (4, 4), "P")
+    return np.triu(P) + np.triu(P, 1).T
+
+
+# --------------------------------------------------------------------------------------- predict
+
+_SINC_SERIES_BELOW = 1e-4  # s(θ): next Taylor term θ⁶/5040 < 2e-28
+_U_SERIES_BELOW = 0.1      # u(θ): closed form loses ~3ε/θ² relative; series truncation < 1e-18 here
+
+
+def _sinc(theta: float) -> float:
+    """s(θ) = sin θ / θ, smooth through 0."""
+    if theta < _SINC_SERIES_BELOW:
+        t2 = theta * theta
+        return 1.0 - t2 / 6.0 + t2 * t2 / 120.0
+    return math.sin(theta) / theta
+
+
+def _u(theta: float) -> float:
+    """u(θ) = s'(θ)/θ = (θ cos θ − sin θ)/θ³ = Σ_{k≥1} (−1)^k 2k/(2k+1)! θ^(2k−2)."""
+    if theta < _U_SERIES_BELOW:
+        t2 = theta * theta
+        # k = 1..6: −1/3, 1/30, −1/840, 1/45360, −1/3991680, 1/518918400
+        return -1.0 / 3.0 + t2 * (1.0 / 30.0 + t2 * (-1.0 / 840.0 + t2 * (
+            1.0 / 45360.0 + t2 * (-1.0 / 3991680.0 + t2 / 518918400.0))))
+    return (theta * math.cos(theta) - math.sin(theta)) / theta ** 3
+
+
+def _theta(w: np.ndarray, dt: float) -> float:
+    return math.sqrt(float(w @ w)) * dt / 2.0
+
+
+def transition_matrix(w, dt, exact: bool = False) -> np.ndarray:
+    """F(ω, Δt): I + ½Ω(ω)Δt (Eq. 24), or exact Eq. 20 written as cos θ I + (Δt/2) s(θ) Ω(ω)."""
+    w = _arr(w, (3,), "w")
+    dt = float(dt)
+    Om = quat.omega(w)
+    if not exact:
+        return np.eye(4) + 0.5 * dt * Om
+    theta = _theta(w, dt)
+    return math.cos(theta) * np.eye(4) + (0.5 * dt * _sinc(theta)) * Om
+
+
+def noise_jacobian(q, w, dt, exact: bool = False) -> np.ndarray:
+    """G = ∂(F(ω)q)/∂ω (4×3) at q: ½Δt Ξ(q), or the exact-transition G of the module docstring."""
+    q = _arr(q, (4,), "q")
+    w = _arr(w, (3,), "w")
+    dt = float(dt)
+    X = quat.xi(q)
+    h = 0.5 * dt
+    if not exact:
+        return h * X
+    theta = _theta(w, dt)
+    s = _sinc(theta)
+    u = _u(theta)
+    return h * (s * X + (h * h * u) * np.outer(X @ w, w) - (h * s) * np.outer(q, w))
+
+
+def predict(q, P, w, dt, gyro_var, exact: bool = False):
+    """One time update; returns (q⁻, P⁻).  Q = σω² G Gᵀ with G at the prior q (README)."""
+    q = _arr(q, (4,), "q")
+    P = symmetrize_upper(P)
+    w = _arr(w, (3,), "w")
+    F = transition_matrix(w, dt, exact)
+    G = noise_jacobian(q, w, dt, exact)
+    qn = quat.normalize(F @ q)
+    Pn = F @ P @ F.T + float(gyro_var) * (G @ G.T)
+    return qn, symmetrize_upper(Pn)
+
+
+# ----------------------------------------------------------------------------------- measurements
+
+def h_accel(q, g) -> np.ndarray:
+    """Eq. 26: gravity [0, 0, g] seen in the body frame, R(q)ᵀ[0, 0, g] (for unit q)."""
+    q0, q1, q2, q3 = _arr(q, (4,), "q")
+    return float(g) * np.array([
+        2 * (q1 * q3 - q0 * q2),
+        2 * (q2 * q3 + q0 * q1),
+        q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
+    ])
+
+
+def H_accel(q, g) -> np.ndarray:
+    """∂h_a/∂q (3×4): g times the matrix printed as Eq. 38."""
+    q0, q1, q2, q3 = _arr(q, (4,), "q")
+    return 2.0 * float(g) * np.array([
+        [-q2, q3, -q0, q1],
+        [q1, q0, q3, q2],
+        [q0, -q1, -q2, q3],
+    ])
+
+
+def _heading_parts(q):
+    q0, q1, q2, q3 = _arr(q, (4,), "q")
+    c = q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3
+    s = 2 * (q0 * q3 + q1 * q2)
+    J = 2.0 * np.array([[q0, q1, -q2, -q3], [q3, q2, q1, q0]])  # ∂(c, s)/∂q
+    return c, s, J
+
+
+def _paper_sign(c: float) -> float:
+    # Eq. 31 is [1, γ]/√(1+γ²) = sign(c)·[c, s]/n; at c = 0 (γ = ±∞) it is undefined.
+    return math.copysign(1.0, c) if c != 0 else math.nan
+
+
+def _check_model(model: str) -> None:
+    if model not in ("full", "paper"):
+        raise ValueError(f"heading model must be 'full' or 'paper', got {model!r}")
+
+
+def h_heading(q, model: str = "full") -> np.ndarray:
+    """Predicted [cos ψ, sin ψ]: [c, s]/‖(c, s)‖ ("full"), or Eq. 31 ("paper", |ψ| < π/2 only)."""
+    _check_model(model)
+    c, s, _ = _heading_parts(q)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        h = np.array([c, s]) / math.hypot(c, s) if (c or s) else np.full(2, np.nan)
+    return h if model == "full" else _paper_sign(c) * h
+
+
+def H_heading(q, model: str = "full") -> np.ndarray:
+    """∂h_h/∂q (2×4): (I − hhᵀ) J / n for "full"; sign(c) times that for "paper"."""
+    _check_model(model)
+    c, s, J = _heading_parts(q)
+    n = math.hypot(c, s)
+    if n == 0:
+        return np.full((2, 4), np.nan)
+    h = np.array([c, s]) / n
+    H = (np.eye(2) - np.outer(h, h)) @ J / n
+    return H if model == "full" else _paper_sign(c) * H
+
+
+# ----------------------------------------------------------------------------------------- update
+
+def update(q, P, z, h, H, R):
+    """Eq. 34–36 at the incoming q; returns (q⁺, P⁺, y, S, nis).
+
+    h and H are the predicted measurement and its Jacobian at q (arrays, or callables of q).
+    A singular S raises numpy.linalg.LinAlgError.
+    """
+    q = _arr(q, (4,), "q")
+    P = symmetrize_upper(P)
+    z = np.asarray(z, dtype=float)
+    if z.ndim != 1:
+        raise ValueError(f"z must be a vector, got shape {z.shape}")
+    m = z.shape[0]
+    h = _arr(h(q) if callable(h) else h, (m,), "h")
+    H = _arr(H(q) if callable(H) else H, (m, 4), "H")
+    R = _arr(R, (m, m), "R")
+    y = z - h
+    PHt = P @ H.T
+    S = H @ PHt + R
+    K = np.linalg.solve(S.T, PHt.T).T  # K = P Hᵀ S⁻¹
+    nis = float(y @ np.linalg.solve(S, y))
+    qn = quat.normalize(q + K @ y)
+    Pn = (np.eye(4) - K @ H) @ P
+    return qn, symmetrize_upper(Pn), y, S, nis
+
+
+def update_accel(q, P, a, accel_var, g):
+    """Accelerometer update (z = a, R = σa² I₃); returns (q⁺, P⁺, y, S, nis)."""
+    a = _arr(a, (3,), "a")
+    return update(q, P, a, h_accel(q, g), H_accel(q, g), float(accel_var) * np.eye(3))
+
+
+def update_heading(q, P, yaw, heading_var, model: str = "full"):
+    """Heading update (z = [cos ψ, sin ψ], R = σh² I₂); returns (q⁺, P⁺, y, S, nis)."""
+    yaw = float(yaw)
+    z = np.array([math.cos(yaw), math.sin(yaw)])
+    return update(q, P, z, h_heading(q, model), H_heading(q, model), float(heading_var) * np.eye(2))
+
+
+# ------------------------------------------------------------------------------------------- init
+
+def init_state(acc, yaw0, tilt_sigma, yaw_sigma):
+    """q from the accelerometer's roll/pitch and a given yaw; P0 = ¼(Ξ diag(σt²,σt²,σψ²) Ξᵀ + σt² qqᵀ).
+
+    ¼Ξ Σ Ξᵀ is the covariance of δq = ½ q⊗[0, δθ] for small body-frame angle errors δθ; the
+    σt² qqᵀ term keeps P full rank along q itself (the norm direction the accelerometer observes).
+    """
+    ax, ay, az = _arr(acc, (3,), "acc")
+    roll = math.atan2(ay, az)
+    pitch = math.atan2(-ax, math.hypot(ay, az))
+    q = quat.from_euler(roll, pitch, float(yaw0))
+    X = quat.xi(q)
+    t2, y2 = float(tilt_sigma) ** 2, float(yaw_sigma) ** 2
+    P = 0.25 * (X @ np.diag([t2, t2, y2]) @ X.T + t2 * np.outer(q, q))
+    return q, symmetrize_upper(P)
+
+
+# ------------------------------------------------------------------------------ Appendix A (printed)
+
+def paper_H_accel_printed(q) -> np.ndarray:
+    """Eq. 38 exactly as printed (no factor g, although Eq. 26 has one)."""
+    q0, q1, q2, q3 = _arr(q, (4,), "q")
+    return np.array([
+        [-2 * q2, 2 * q3, -2 * q0, 2 * q1],
+        [2 * q1, 2 * q0, 2 * q3, 2 * q2],
+        [2 * q0, -2 * q1, -2 * q2, 2 * q3],
+    ])
+
+
+def paper_H_heading_printed(q, corrected: bool = False) -> np.ndarray:
+    """Eqs. 39–51 transcribed literally (2×4).  corrected=True repairs the two misprints:
+    Eq. 46's "4q1(q1q2)" -> 4q1(q0q3 + q1q2) and Eq. 48's "8q0(q0q3+)" -> 8q0(q0q3 + q1q2)."""
+    q0, q1, q2, q3 = _arr(q, (4,), "q")
+    N = q0 * q3 + q1 * q2                       # (q0q3 + q1q2)
+    D = -q3 ** 2 - q2 ** 2 + q1 ** 2 + q0 ** 2  # (−q3² − q2² + q1² + q0²)
+    W = 4 * N ** 2 / D ** 2 + 1                 # (4(q0q3+q1q2)²/(…)² + 1)
+    den = 2 * W ** 1.5
+    h11 = -(8 * q3 * N / D ** 2 - 16 * q0 * N ** 2 / D ** 3) / den   # Eq. 40
+    h12 = -(8 * q2 * N / D ** 2 - 16 * q1 * N ** 2 / D ** 3) / den   # Eq. 41
+    h13 = -(8 * q1 * N / D ** 2 + 16 * q2 * N ** 2 / D ** 3) / den   # Eq. 42
+    h14 = -(8 * q0 * N / D ** 2 + 16 * q3 * N ** 2 / D ** 3) / den   # Eq. 43
+    d1 = D * math.sqrt(W)                                            # Eq. 49
+    d2 = D ** 2 * math.sqrt(W)                                       # Eq. 50
+    d3 = D * W ** 1.5                                                # Eq. 51
+    h21 = 2 * q3 / d1 - 4 * q0 * N / d2 - N * (8 * q3 * N / D ** 2 - 16 * q0 * N ** 2 / D ** 3) / d3  # 45
+    n46 = N if corrected else q1 * q2            # printed: 4q1(q1q2)
+    h22 = 2 * q2 / d1 - 4 * q1 * n46 / d2 - N * (8 * q2 * N / D ** 2 - 16 * q1 * N ** 2 / D ** 3) / d3  # 46
+    h23 = 2 * q1 / d1 + 4 * q2 * N / d2 - N * (8 * q1 * N / D ** 2 + 16 * q2 * N ** 2 / D ** 3) / d3  # 47
+    n48 = N if corrected else q0 * q3            # printed: 8q0(q0q3+)
+    h24 = 2 * q0 / d1 + 4 * q3 * N / d2 - N * (8 * q0 * n48 / D ** 2 + 16 * q3 * N ** 2 / D ** 3) / d3  # 48
+    return np.array([[h11, h12, h13, h14], [h21, h22, h23, h24]])
+
+
+# ------------------------------------------------------------------------------------- the filter
+
+@dataclass
+class EkfSettings:
+    """Noise model, limits and options of the filter (same meaning as the C runtime's settings)."""
+    gyro_noise_density: float = 1.7e-4   # rad/s/√Hz; gyro_var = density²/Δt when gyro_sigma is None
+    gyro_sigma: float | None = None      # rad/s per sample; gyro_var = σ² (overrides the density)
+    accel_sigma: float = 0.5             # m/s² per sample
+    heading_sigma: float = 0.05          # rad
+    gravity: float = 9.81                # m/s²
+    initial_tilt_sigma: float = 0.05     # rad
+    initial_yaw_sigma: float = 0.05      # rad
+    dt_max: float = 0.1                  # s
+    gyro_max: float = 35.0               # rad/s, per axis
+    accel_max: float = 160.0             # m/s², per axis
+    transition: str = "linear"           # "linear" (Eq. 24) or "exact" (Eq. 20)
+    heading_model: str = "full"          # "full" or "paper" (Eq. 31)
+    accel_norm_gate: float = 0.0         # >0: skip accel updates with |‖a‖/g − 1| > gate
+    accel_innovation_gate: float = 0.0   # >0: reject accel updates with nis > gate
+    heading_innovation_gate: float = 0.0  # >0: reject heading updates with nis > gate
+
+    def validate(self) -> "EkfSettings":
+        """Raise ValueError for settings that make no sense; returns self."""
+        def positive(name):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{name} must be a finite number > 0, got {v!r}")
+
+        def non_negative(name):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+
+        for name in ("gyro_noise_density", "accel_sigma", "heading_sigma", "gravity", "initial_tilt_sigma",
+                     "initial_yaw_sigma", "dt_max", "gyro_max", "accel_max"):
+            positive(name)
+        if self.gyro_sigma is not None:
+            positive("gyro_sigma")
+        for name in ("accel_norm_gate", "accel_innovation_gate", "heading_innovation_gate"):
+            non_negative(name)
+        if self.transition not in ("linear", "exact"):
+            raise ValueError(f"transition must be 'linear' or 'exact', got {self.transition!r}")
+        _check_model(self.heading_model)
+        return self
+
+
+def _finite(*xs) -> bool:
+    return all(bool(np.all(np.isfinite(x))) for x in xs)
+
+
+class Ekf:
+    """Stateful filter with the C runtime's validation semantics.
+
+    Order of checks (as in the C): not initialized → non-finite argument → dt → range → zero accel →
+    dynamic skip → compute → non-finite result (ERR_NUMERIC) → innovation gate.  Any non-OK status
+    leaves q and P bit-identical.  Wrong argument shapes are Python bugs and raise ValueError first.
+    "last_*" diagnostics are recorded on OK and on REJECTED_GATE (None before the first update).
+    """
+
+    def __init__(self, settings: EkfSettings | None = None):
+        self._settings = dataclasses.replace(settings or EkfSettings()).validate()
+        self._q = np.array([1.0, 0.0, 0.0, 0.0])
+        self._P = np.zeros((4, 4))
+        self._initialized = False
+        self._reset_diagnostics()
+
+    def _reset_diagnostics(self) -> None:
+        self.last_accel_innovation = None
+        self.last_accel_innovation_cov = None
+        self.last_accel_nis = None
+        self.last_heading_innovation = None
+        self.last_heading_innovation_cov = None
+        self.last_heading_nis = None
+        self.n_accel_skipped_dynamic = 0
+        self.n_accel_rejected_gate = 0
+        self.n_heading_rejected_gate = 0
+
+    # --- properties
+    @property
+    def settings(self) -> EkfSettings:
+        return dataclasses.replace(self._settings)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._q.copy()
+
+    @property
+    def P(self) -> np.ndarray:
+        return self._P.copy()
+
+    @property
+    def euler(self):
+        return quat.to_euler(self._q)
+
+    @property
+    def initialized(self) -> bool:
+        return self._initialized
+
+    # --- checks shared by init and update_accel
+    def _check_accel(self, a: np.ndarray) -> Status:
+        if np.any(np.abs(a) > self._settings.accel_max):
+            return Status.ERR_RANGE
+        if np.all(a == 0):
+            return Status.ERR_ZERO_ACCEL
+        return Status.OK
+
+    def _commit(self, q, P) -> Status:
+        if not _finite(q, P):
+            return Status.ERR_NUMERIC
+        self._q, self._P = q, P
+        return Status.OK
+
+    # --- filter steps
+    def init(self, acc, yaw: float = 0.0) -> Status:
+        """(Re)start from an accelerometer sample and a yaw; resets counters and diagnostics on OK."""
+        a = _arr(acc, (3,), "acc")
+        yaw = float(yaw)
+        if not _finite(a, yaw):
+            return Status.ERR_NONFINITE
+        st = self._check_accel(a)
+        if st != Status.OK:
+            return st
+        s = self._settings
+        with np.errstate(all="ignore"):
+            q, P = init_state(a, yaw, s.initial_tilt_sigma, s.initial_yaw_sigma)
+        if not _finite(q, P):
+            return Status.ERR_NUMERIC
+        self._q, self._P, self._initialized = q, P, True
+        self._reset_diagnostics()
+        return Status.OK
+
+    def predict(self, gyro, dt) -> Status:
+        w = _arr(gyro, (3,), "gyro")
+        dt = float(dt)
+        if not self._initialized:
+            return Status.ERR_NOT_INITIALIZED
+        if not _finite(w, dt):
+            return Status.ERR_NONFINITE
+        s = self._settings
+        if dt <= 0 or dt > s.dt_max:
+            return Status.ERR_DT
+        if np.any(np.abs(w) > s.gyro_max):
+            return Status.ERR_RANGE
+        gyro_var = s.gyro_sigma ** 2 if s.gyro_sigma is not None else s.gyro_noise_density ** 2 / dt
+        with np.errstate(all="ignore"):
+            q, P = predict(self._q, self._P, w, dt, gyro_var, exact=(s.transition == "exact"))
+        return self._commit(q, P)
+
+    def update_accel(self, acc) -> Status:
+        a = _arr(acc, (3,), "acc")
+        if not self._initialized:
+            return Status.ERR_NOT_INITIALIZED
+        if not _finite(a):
+            return Status.ERR_NONFINITE
+        st = self._check_accel(a)
+        if st != Status.OK:
+            return st
+        s = self._settings
+        if s.accel_norm_gate > 0 and abs(float(np.linalg.norm(a)) / s.gravity - 1.0) > s.accel_norm_gate:
+            self.n_accel_skipped_dynamic += 1
+            return Status.SKIPPED_DYNAMIC
+        try:
+            with np.errstate(all="ignore"):
+                q, P, y, S, nis = update_accel(self._q, self._P, a, s.accel_sigma ** 2, s.gravity)
+        except np.linalg.LinAlgError:
+            return Status.ERR_NUMERIC
+        if not _finite(q, P):
+            return Status.ERR_NUMERIC
+        self.last_accel_innovation, self.last_accel_innovation_cov, self.last_accel_nis = y, S, nis
+        if s.accel_innovation_gate > 0 and nis > s.accel_innovation_gate:
+            self.n_accel_rejected_gate += 1
+            return Status.REJECTED_GATE
+        return self._commit(q, P)
+
+    def update_heading(self, yaw) -> Status:
+        yaw = float(yaw)
+        if not self._initialized:
+            return Status.ERR_NOT_INITIALIZED
+        if not math.isfinite(yaw):
+            return Status.ERR_NONFINITE
+        s = self._settings
+        try:
+            with np.errstate(all="ignore"):
+                q, P, y, S, nis = update_heading(self._q, self._P, yaw, s.heading_sigma ** 2, s.heading_model)
+        except np.linalg.LinAlgError:
+            return Status.ERR_NUMERIC
+        if not _finite(q, P):
+            return Status.ERR_NUMERIC
+        self.last_heading_innovation, self.last_heading_innovation_cov, self.last_heading_nis = y, S, nis
+        if s.heading_innovation_gate > 0 and nis > s.heading_innovation_gate:
+            self.n_heading_rejected_gate += 1
+            return Status.REJECTED_GATE
+        return self._commit(q, P)
+
+    # --- save / restore
+    _DIAG = ("last_accel_innovation", "last_accel_innovation_cov", "last_accel_nis",
+             "last_heading_innovation", "last_heading_innovation_cov", "last_heading_nis",
+             "n_accel_skipped_dynamic", "n_accel_rejected_gate", "n_heading_rejected_gate")
+
+    def get_state(self) -> dict:
+        """Everything but the settings, as independent copies (q, P, initialized, diagnostics)."""
+        state = {"q": self._q.copy(), "P": self._P.copy(), "initialized": self._initialized}
+        for k in self._DIAG:
+            v = getattr(self, k)
+            state[k] = v.copy() if isinstance(v, np.ndarray) else v
+        return state
+
+    def set_state(self, state: dict) -> None:
+        """Restore a get_state() dict (P is rebuilt from its upper triangle, as everywhere)."""
+        q = _arr(state["q"], (4,), "q").copy()
+        P = symmetrize_upper(state["P"])
+        if not _finite(q, P):
+            raise ValueError("state q and P must be finite")
+        self._q, self._P = q, P
+        self._initialized = bool(state.get("initialized", True))
+        for k in self._DIAG:
+            v = state.get(k, 0 if k.startswith("n_") else None)
+            setattr(self, k, v.copy() if isinstance(v, np.ndarray) else v)
