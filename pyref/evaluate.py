@@ -1,0 +1,400 @@
+"""``hoverfuse evaluate``: score a ``hoverfuse run`` output folder against ground truth (paper Section 5).
+
+Reads the run's ``estimates.csv`` / ``estimates_imu_only.csv`` (falling back to ``fused.tum`` /
+``imu_only.tum``, which carry no covariance) and ``visual_yaw.csv``, interpolates the ground truth to their
+timestamps, aligns each estimate by its initial yaw offset only, and writes ``report.json``, ``report.md``
+and the PNGs of Figs. 4–9. Missing inputs drop their sections; malformed ones raise a ValueError naming the
+file. Programmatic entry point: :func:`evaluate_run`.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from hoverfuse.pyref import metrics as m
+
+EPS_FRAMES = (10, 100)  # ε_N on the camera frame timeline (Fig. 5: 0.5 s and 5 s at 20 fps)
+EPS_SAMPLES = 100  # ε_N on the IMU timeline, N = 100 samples as in Fig. 8b
+FILTERS = {  # report key -> (estimates file, TUM fallback, label)
+    "imu_only": ("estimates_imu_only.csv", "imu_only.tum", "IMU-only EKF"),
+    "fused": ("estimates.csv", "fused.tum", "IMU/camera EKF"),
+}
+
+# --------------------------------------------------------------------------- input files
+
+
+@dataclass
+class Estimates:
+    source: str
+    t_ns: np.ndarray  # int64
+    q: np.ndarray  # (n, 4) scalar first
+    P: np.ndarray | None = None  # (n, 4) diagonal P00 P11 P22 P33
+    columns: dict | None = None  # every other named column of estimates.csv
+
+
+def _read_csv(path: Path, required: list[str]) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """A ``#timestamp [ns],name,...`` CSV: int64 timestamps and float columns by header name."""
+    try:
+        with open(path) as f:
+            header = f.readline()
+        names = [h.strip() for h in header.lstrip("#").split(",")]
+        missing = [r for r in required if r not in names]
+        if not header.startswith("#") or missing:
+            raise ValueError(f"header must start with '#' and name {missing or required}")
+        data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, dtype=float)
+        t_ns = np.loadtxt(path, delimiter=",", comments="#", ndmin=1, usecols=0, dtype=np.int64)
+        if data.shape[1] != len(names):
+            raise ValueError(f"{data.shape[1]} columns but {len(names)} header names")
+    except (ValueError, IndexError) as exc:
+        raise ValueError(f"{path}: malformed: {exc}") from None
+    if len(t_ns) == 0:
+        raise ValueError(f"{path}: no data rows")
+    if np.any(np.diff(t_ns) < 0):
+        raise ValueError(f"{path}: timestamps are not increasing")
+    return t_ns, {n: data[:, i] for i, n in enumerate(names)}
+
+
+def load_estimates(path: Path) -> Estimates:
+    qn, pn = ["q0", "q1", "q2", "q3"], ["P00", "P11", "P22", "P33"]
+    t_ns, cols = _read_csv(path, qn + pn)
+    q = np.stack([cols[n] for n in qn], axis=1)
+    if not np.all(np.isfinite(q)) or np.any(np.linalg.norm(q, axis=1) == 0):
+        raise ValueError(f"{path}: non-finite or zero quaternion rows")
+    return Estimates(path.name, t_ns, q, np.stack([cols[n] for n in pn], axis=1), cols)
+
+
+def load_tum(path: Path) -> Estimates:
+    """TUM ``t tx ty tz qx qy qz qw`` (t in seconds, parsed as text so nanoseconds stay exact)."""
+    rows = [ln.split() for ln in Path(path).read_text().splitlines() if ln.strip() and not ln.startswith("#")]
+    try:
+        if not rows or any(len(r) != 8 for r in rows):
+            raise ValueError("expected 8 fields per line: t tx ty tz qx qy qz qw")
+        t_ns = np.array([_seconds_to_ns(r[0]) for r in rows], dtype=np.int64)
+        xyzw = np.array([[float(v) for v in r[4:8]] for r in rows])
+    except ValueError as exc:
+        raise ValueError(f"{path}: malformed: {exc}") from None
+    return Estimates(path.name, t_ns, xyzw[:, [3, 0, 1, 2]])
+
+
+def _seconds_to_ns(s: str) -> int:
+    whole, _, frac = s.partition(".")
+    sign = -1 if whole.startswith("-") else 1
+    return int(whole) * 10**9 + sign * int((frac + "000000000")[:9])
+
+
+def load_visual_yaw(path: Path):
+    t_ns, cols = _read_csv(path, ["yaw [rad]", "valid"])
+    valid = (cols["valid"] == 1) & np.isfinite(cols["yaw [rad]"])
+    return t_ns, cols["yaw [rad]"], valid
+
+
+def _load_groundtruth(seq: Path):
+    """``(t_ns, q, path)`` from an ASL ``state_groundtruth_estimate0`` or ``vicon0`` data.csv.
+
+    ``seq`` may hold ``mav0/``, be ``mav0/`` itself, or be the data.csv. A ``sensor.yaml`` next to it with
+    a ``T_BS`` (sensor-to-body, e.g. the Vicon marker frame) is applied: ``q_WB = q_WS ⊗ q_BS*``.
+    """
+    seq = Path(seq)
+    tried = [seq] if seq.is_file() else [seq / mav / s / "data.csv" for s in
+                                         ("state_groundtruth_estimate0", "vicon0") for mav in ("mav0", "")]
+    path = next((p for p in tried if p.is_file()), None)
+    if path is None:
+        raise FileNotFoundError(f"no ground truth: tried {', '.join(map(str, tried))}")
+    try:
+        data = np.loadtxt(path, delimiter=",", comments="#", ndmin=2, usecols=range(8))
+        t_ns = np.loadtxt(path, delimiter=",", comments="#", ndmin=1, usecols=0, dtype=np.int64)
+    except (ValueError, IndexError) as exc:
+        raise ValueError(f"{path}: malformed ground truth: {exc}") from None
+    if len(t_ns) < 2 or np.any(np.diff(t_ns) <= 0) or not np.all(np.isfinite(data[:, 4:8])):
+        raise ValueError(f"{path}: need >= 2 rows, increasing timestamps and finite quaternions")
+    q = m.quat_normalize(data[:, 4:8])
+    yml = path.parent / "sensor.yaml"
+    if yml.is_file():
+        text = "\n".join(ln for ln in yml.read_text().splitlines() if not ln.startswith("%"))
+        T = (yaml.safe_load(text) or {}).get("T_BS")
+        if T is not None:
+            R_BS = np.asarray(T["data"] if isinstance(T, dict) else T, float).reshape(4, 4)[:3, :3]
+            q = m.quat_mul(q, m.quat_conj(m.quat_from_rotmat(R_BS)))
+    return t_ns, q, path
+
+
+# --------------------------------------------------------------------------- evaluation
+
+
+def _stats(e) -> dict:
+    return {"rmse": m.rmse(e), "max_abs": m.max_abs(e)}
+
+
+def _eps(e, N: int):
+    r = m.mean_accumulated_error(e, N)
+    return r, {"N": N, "mean": r.mean, "max": r.max}
+
+
+def _secs(t_ns, t_ref: int) -> np.ndarray:
+    return (np.asarray(t_ns, dtype=np.int64) - t_ref) / 1e9
+
+
+def _status_counts(cols: dict | None) -> dict:
+    out = {}
+    for stage, nis in (("predict", None), ("accel", "nis_a"), ("heading", "nis_h")):
+        s = (cols or {}).get(f"status_{stage}")
+        if s is None:
+            continue
+        attempted, accepted = int(np.sum(s != -1)), int(np.sum(s == 0))
+        out[stage] = {"attempted": attempted, "accepted": accepted, "rejected": attempted - accepted}
+        if nis in cols:
+            v = cols[nis][(s == 0) & np.isfinite(cols[nis])]
+            out[stage]["nis_mean"] = float(v.mean()) if v.size else float("nan")
+    return out
+
+
+def _evaluate_filter(est: Estimates, t_gt, q_gt, t_ref: int, frame_t_ns):
+    q_ref, inside = m.interpolate_groundtruth(t_gt, q_gt, est.t_ns)
+    if not inside.any():
+        raise ValueError(f"{est.source}: no estimate lies within the ground-truth time span")
+    t_ns, q_est = est.t_ns[inside], est.q[inside]
+    q_al, dpsi = m.align_yaw(q_est, q_ref)
+    err = m.euler_errors(q_al, q_ref)
+    eul_gt = m.euler_from_quat(q_ref)
+    G = np.stack([np.unwrap(eul_gt[:, 0]), eul_gt[:, 1], np.unwrap(eul_gt[:, 2])], axis=1)
+    E = G + err  # the estimate on the same unwrapped branch as the ground truth
+    names = ("roll", "pitch", "yaw")
+    alpha = {n: m.cosine_similarity(E[:, i], G[:, i]) for i, n in enumerate(names)}
+    t = _secs(t_ns, t_ref)
+    sec = {
+        "source": est.source,
+        "samples": {"total": int(len(est.t_ns)), "evaluated": int(inside.sum()),
+                    "outside_groundtruth": int((~inside).sum())},
+        "time_span": [float(t[0]), float(t[-1])],
+        "yaw_offset": dpsi,
+        "errors": {n: _stats(err[:, i]) for i, n in enumerate(names)},
+        "alpha": alpha,
+    }
+    eps_s, sec[f"eps{EPS_SAMPLES}_samples"] = _eps(err[:, 2], EPS_SAMPLES)
+    series = {"t": t, "q_gt": q_ref, "q_est": q_al, "euler_gt": G, "euler_est": E, "alpha": alpha,
+              "yaw_err": err[:, 2], "eps_samples": (t[:len(eps_s.series)], eps_s.series)}
+    if frame_t_ns is not None and len(t_ns) >= 2:
+        # the filter's yaw error at each camera frame: nearest estimate sample (exact when clocks coincide)
+        ft = frame_t_ns[(frame_t_ns >= t_ns[0]) & (frame_t_ns <= t_ns[-1])]
+        j = np.clip(np.searchsorted(t_ns, ft), 1, len(t_ns) - 1)
+        j = np.where(ft - t_ns[j - 1] <= t_ns[j] - ft, j - 1, j)
+        ef, tf = err[j, 2], _secs(ft, t_ref)
+        series["eps_frames"] = {}
+        for N in EPS_FRAMES:
+            r, sec[f"eps{N}"] = _eps(ef, N)
+            series["eps_frames"][N] = (tf[:len(r.series)], r.series)
+    if est.P is not None:
+        qe = m.quat_errors_in_estimate_frame(q_est, q_ref, dpsi)
+        P = est.P[inside]
+        frac = m.sigma_bound_fraction(qe, P, 3.0)
+        sec["sigma3_fraction"] = {f"q{i}": float(frac[i]) for i in range(4)}
+        series["q_err"], series["sigma3"] = qe, 3.0 * np.sqrt(np.maximum(P, 0.0))
+    if est.columns:
+        sec["updates"] = _status_counts(est.columns)
+    return sec, series
+
+
+def _evaluate_visual(source: str, t_ns, yaw, valid, t_gt, q_gt, t_ref: int):
+    q_ref, inside = m.interpolate_groundtruth(t_gt, q_gt, t_ns[valid])
+    frames = {"total": int(len(t_ns)), "valid": int(valid.sum()), "invalid": int((~valid).sum()),
+              "evaluated": int(inside.sum()), "outside_groundtruth": int((~inside).sum())}
+    if not inside.any():
+        return {"source": source, "frames": frames}, None
+    t = _secs(t_ns[valid][inside], t_ref)
+    psi_gt = m.euler_from_quat(q_ref)[:, 2]
+    psi = yaw[valid][inside]
+    dpsi = float(m.wrap_angle(psi_gt[0] - psi[0]))  # initial offset only, as for the filters
+    e = m.angle_error(psi + dpsi, psi_gt)
+    G = np.unwrap(psi_gt)
+    sec = {"source": source, "frames": frames, "time_span": [float(t[0]), float(t[-1])],
+           "yaw_offset": dpsi, "errors": {"yaw": _stats(e)},
+           "alpha": {"yaw": m.cosine_similarity(G + e, G)}}
+    series = {"t": t, "yaw_gt": G, "yaw_est": G + e, "yaw_err": e, "alpha": sec["alpha"]["yaw"], "eps": {}}
+    for N in EPS_FRAMES:  # N counts valid frames: invalid ones are dropped before Eq. 37
+        r, sec[f"eps{N}"] = _eps(e, N)
+        series["eps"][N] = (t[:len(r.series)], r.series)
+    return sec, series
+
+
+def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True) -> dict:
+    """Evaluate ``run_dir`` against the ground truth of ``seq_dir``; write the report into ``out_dir``.
+
+    ``out_dir`` defaults to ``run_dir/eval``. Returns the report dict (also written as report.json).
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise FileNotFoundError(f"run folder not found: {run_dir}")
+    out_dir = Path(out_dir) if out_dir is not None else run_dir / "eval"
+    t_gt, q_gt, gt_path = _load_groundtruth(Path(seq_dir))
+
+    estimates = {}
+    for key, (csv_name, tum_name, _) in FILTERS.items():
+        if (run_dir / csv_name).is_file():
+            estimates[key] = load_estimates(run_dir / csv_name)
+        elif (run_dir / tum_name).is_file():
+            estimates[key] = load_tum(run_dir / tum_name)
+    vis_path = run_dir / "visual_yaw.csv"
+    visual = load_visual_yaw(vis_path) if vis_path.is_file() else None
+    if not estimates and visual is None:
+        raise ValueError(f"{run_dir}: no estimates*.csv, *.tum or visual_yaw.csv to evaluate")
+
+    starts = [e.t_ns[0] for e in estimates.values()] + ([visual[0][0]] if visual else [])
+    ends = [e.t_ns[-1] for e in estimates.values()] + ([visual[0][-1]] if visual else [])
+    t_ref = int(min(starts))  # report times are seconds since the first run timestamp
+    report = {
+        "run_dir": str(run_dir), "groundtruth": str(gt_path), "t_ref_ns": t_ref,
+        "time_span": {"run": [0.0, float(_secs(max(ends), t_ref))],
+                      "groundtruth": [float(_secs(t_gt[0], t_ref)), float(_secs(t_gt[-1], t_ref))]},
+        "alignment": "initial yaw offset only (q_aligned = q_z(dpsi) * q_est); no best-fit alignment",
+    }
+    series = {}
+    if visual is not None:
+        report["visual"], vis_series = _evaluate_visual(vis_path.name, *visual, t_gt, q_gt, t_ref)
+        if vis_series is not None:
+            series["visual"] = vis_series
+    for key, est in estimates.items():
+        report[key], series[key] = _evaluate_filter(est, t_gt, q_gt, t_ref, visual[0] if visual else None)
+    summary = run_dir / "summary.json"
+    if summary.is_file():
+        try:
+            report["run_summary"] = json.loads(summary.read_text())
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{summary}: malformed JSON: {exc}") from None
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report["plots"], report["plots_skipped"] = [], None
+    if not plots:
+        report["plots_skipped"] = "disabled (--no-plots)"
+    else:
+        try:
+            from hoverfuse.pyref import plots as plotting
+            report["plots"] = plotting.write_figures(series, out_dir)
+        except ImportError as exc:  # matplotlib is optional: the numbers do not need it
+            report["plots_skipped"] = f"matplotlib not available ({exc})"
+    report = _json_clean(report)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out_dir / "report.md").write_text(render_markdown(report))
+    return report
+
+
+def _json_clean(x):
+    """numpy scalars -> Python, NaN/inf -> null (strict JSON has no NaN)."""
+    if isinstance(x, dict):
+        return {k: _json_clean(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_json_clean(v) for v in x]
+    if isinstance(x, np.generic):
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+# --------------------------------------------------------------------------- markdown
+
+
+def _f(x, nd=4) -> str:
+    return "—" if x is None else f"{x:.{nd}f}"
+
+
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def render_markdown(r: dict) -> str:
+    cols = [("visual", "visual yaw")] + [(k, lab) for k, (_, _, lab) in FILTERS.items()]
+    cols = [(k, lab) for k, lab in cols if k in r]
+
+    def row(label, fn):
+        return f"| {label} | " + " | ".join(fn(r[k]) for k, _ in cols) + " |"
+
+    def pair(*path, a="mean", b="max"):
+        return lambda s: ("—" if _get(s, *path) is None else
+                          f"{_f(_get(s, *path, a))} / {_f(_get(s, *path, b))}")
+
+    def one(*path, nd=4):
+        return lambda s: _f(_get(s, *path), nd)
+
+    def frac(s):
+        f = s.get("sigma3_fraction")
+        return "—" if f is None else " ".join(f"{100 * v:.1f}%" if v is not None else "—" for v in f.values())
+
+    def heading(s):
+        u = _get(s, "updates", "heading")
+        return "—" if u is None else f"{u['accepted']} / {u['attempted']}"
+
+    def count(s):
+        n = s.get("samples") or s.get("frames")
+        return f"{n['evaluated']} / {n['outside_groundtruth']}"
+
+    lines = ["# hoverfuse evaluation", "",
+             f"- run: `{r['run_dir']}`", f"- ground truth: `{r['groundtruth']}`",
+             f"- time span [s, since the first run timestamp]: run {_f(r['time_span']['run'][1], 3)} s; "
+             f"ground truth {_f(r['time_span']['groundtruth'][0], 3)} … {_f(r['time_span']['groundtruth'][1], 3)}",
+             f"- alignment: {r['alignment']}"]
+    if "visual" in r:
+        fr = r["visual"]["frames"]
+        lines.append(f"- visual frames: {fr['total']} total, {fr['valid']} valid, {fr['invalid']} invalid")
+    lines += ["", "| metric (rad unless noted) | " + " | ".join(lab for _, lab in cols) + " |",
+              "|---" * (len(cols) + 1) + "|",
+              row("yaw max abs error (Fig. 4b / 8a)", one("errors", "yaw", "max_abs")),
+              row("yaw RMSE", one("errors", "yaw", "rmse")),
+              row("ε10, 10 frames: mean / max (Eq. 37, Fig. 5)", pair("eps10")),
+              row("ε100, 100 frames: mean / max (Fig. 5)", pair("eps100")),
+              row(f"ε, N = {EPS_SAMPLES} IMU samples: mean / max (Fig. 8b)", pair(f"eps{EPS_SAMPLES}_samples")),
+              row("α roll (Fig. 7)", one("alpha", "roll", nd=5)),
+              row("α pitch (Fig. 7)", one("alpha", "pitch", nd=5)),
+              row("α yaw (Fig. 4a / 7)", one("alpha", "yaw", nd=5)),
+              row("roll RMSE / max abs", pair("errors", "roll", a="rmse", b="max_abs")),
+              row("pitch RMSE / max abs", pair("errors", "pitch", a="rmse", b="max_abs")),
+              row("inside ±3σ, q0 q1 q2 q3 (Fig. 9)", frac),
+              row("initial yaw offset removed", one("yaw_offset")),
+              row("heading updates accepted / attempted", heading),
+              row("samples evaluated / outside GT span", count), ""]
+    lines.append("α ignores scale and rewards a constant offset; ε_N shows local drift that a later "
+                 "opposite rotation would hide from the absolute error. For reference the paper "
+                 "(hoveringDown) reports visual α = 0.99558, max abs error ≈ 0.12 rad, ε10 peak ≈ 0.025 rad, "
+                 "ε100 max ≈ 0.05 rad, and a fused ε (N = 100 samples) mostly below 0.004 rad.")
+    lines.append("")
+    if r.get("plots"):
+        lines += ["## Figures", ""] + [f"![{p}]({p})" for p in r["plots"]]
+    else:
+        lines.append(f"Plots skipped: {r.get('plots_skipped')}.")
+    if "run_summary" in r:
+        lines += ["", "## Run summary (summary.json)", "", "```json",
+                  json.dumps(r["run_summary"], indent=2), "```"]
+    return "\n".join(lines) + "\n"
+
+
+# --------------------------------------------------------------------------- CLI
+
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("evaluate", help="score a run folder against ground truth (paper Section 5)",
+                              description="Score a `hoverfuse run` folder against ground truth (paper Section 5).")
+    p.add_argument("run_dir", help="output folder of `hoverfuse run`")
+    p.add_argument("--groundtruth", required=True, metavar="SEQ",
+                   help="ASL sequence folder (containing mav0/, or mav0/ itself) or a ground-truth data.csv")
+    p.add_argument("--out", default=None, metavar="OUTDIR", help="report folder (default RUN_DIR/eval)")
+    p.add_argument("--no-plots", action="store_true", help="write report.json/report.md only")
+    p.set_defaults(func=_cmd_evaluate)
+
+
+def _cmd_evaluate(args) -> int:
+    out = Path(args.out) if args.out else Path(args.run_dir) / "eval"
+    r = evaluate_run(args.run_dir, args.groundtruth, out, plots=not args.no_plots)
+    for key in ("visual", *FILTERS):
+        if key in r and "errors" in r[key]:
+            y = r[key]["errors"]["yaw"]
+            print(f"{key:9s} yaw max abs {_f(y['max_abs'])} rad, RMSE {_f(y['rmse'])} rad")
+    print(f"report: {out / 'report.md'}" + (f" (plots skipped: {r['plots_skipped']})" if r["plots_skipped"] else ""))
+    return 0
