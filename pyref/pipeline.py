@@ -182,6 +182,24 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         visual_yaw[i] = m.yaw if m.valid else np.nan
         return m.yaw if m.valid else math.nan
 
+    def fuse_frame(i: int, gyro) -> None:
+        """Visual yaw of frame i, and its heading update at the frame's own time."""
+        t_f = int(frames_t[i])
+        yaw = process_frame(i)
+        if fused.t_state is None or t_f < fused.t_state:
+            heading_counts["before_filter_init"] += int(not math.isnan(yaw))
+            return
+        for track in (fused, imu_only):
+            _first_failure(track.status, k, 0, track.predict_to(gyro, t_f))
+        if not math.isnan(yaw):
+            status = int(fused.f.update_heading(yaw))
+            fused.status[k, 2] = status
+            fused._count("heading", status)
+            heading_counts["used" if status == Status.OK else "rejected_by_filter"] += 1
+            y, nis = _innovation(fused.f, "heading")
+            if y is not None and status in (Status.OK, Status.REJECTED_GATE):
+                fused.innov_h[k] = [*y, nis]
+
     j = 0  # next frame
     progress = config.progress and sys.stderr.isatty()
     t_loop = time.perf_counter()
@@ -194,23 +212,9 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
                 track.status[k, 1] = status
                 if status == Status.OK:
                     track.t_state = t_k
-        # frames up to t_k, each applied at its own time
-        while j < n_frames and frames_t[j] <= t_k:
-            t_f = int(frames_t[j])
-            yaw = process_frame(j)
-            if fused.t_state is None or t_f < fused.t_state:
-                heading_counts["before_filter_init"] += int(not math.isnan(yaw))
-            else:
-                for track in (fused, imu_only):
-                    _first_failure(track.status, k, 0, track.predict_to(gyro, t_f))
-                if not math.isnan(yaw):
-                    status = int(fused.f.update_heading(yaw))
-                    fused.status[k, 2] = status
-                    fused._count("heading", status)
-                    heading_counts["used" if status == Status.OK else "rejected_by_filter"] += 1
-                    y, nis = _innovation(fused.f, "heading")
-                    if y is not None and status in (Status.OK, Status.REJECTED_GATE):
-                        fused.innov_h[k] = [*y, nis]
+        # frames inside (t_{k-1}, t_k): split the prediction there (Algorithm 2 order otherwise)
+        while j < n_frames and frames_t[j] < t_k:
+            fuse_frame(j, gyro)
             j += 1
         for track in (fused, imu_only):
             if track.t_state is not None and t_k > track.t_state:
@@ -223,6 +227,11 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
                 y, nis = _innovation(track.f, "accel")
                 if y is not None and status in (Status.OK, Status.REJECTED_GATE):
                     track.innov_a[k] = [*y, nis]
+        # a frame taken with this IMU sample: after its prediction and accelerometer update
+        while j < n_frames and frames_t[j] == t_k:
+            fuse_frame(j, gyro)
+            j += 1
+        for track in (fused, imu_only):
             if track.f.initialized:
                 track.record(k)
         if progress and (k % 2000 == 0 or k == n - 1):

@@ -6,6 +6,9 @@
  * with rad/s, m/s^2 and rad; an empty or "nan" yaw means no heading measurement at that sample.
  * Output, one line per sample: timestamp_ns,q0,q1,q2,q3,roll,pitch,yaw,status
  * (status: the first non-OK status of that sample's calls, 0 when all succeeded).
+ *
+ * Usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [FILE]   (default: stdin and
+ * the library's default settings; sigmas as in HfSettings).
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -38,17 +41,37 @@ static int next_field(char **cursor, hf_real *value)
 int main(int argc, char **argv)
 {
     char line[512];
-    FILE *in = argc > 1 ? fopen(argv[1], "r") : stdin;
+    FILE *in = stdin;
     HfEkf ekf;
+    HfSettings settings = hf_default_settings;
     long long t_prev = 0;
     unsigned long line_no = 0;
-    int started = 0;
-    if (in == NULL) {
-        fprintf(stderr, "hf_example: cannot open %s\n", argv[1]);
-        return 1;
+    int started = 0, arg;
+    for (arg = 1; arg < argc; ++arg) {
+        hf_real *target = NULL;
+        if (strcmp(argv[arg], "-g") == 0) {
+            target = &settings.gyro_sigma;
+        } else if (strcmp(argv[arg], "-a") == 0) {
+            target = &settings.accel_sigma;
+        } else if (strcmp(argv[arg], "-h") == 0) {
+            target = &settings.heading_sigma;
+        } else if (in == stdin) {
+            in = fopen(argv[arg], "r");
+            if (in == NULL) {
+                fprintf(stderr, "hf_example: cannot open %s\n", argv[arg]);
+                return 1;
+            }
+            continue;
+        }
+        if (target == NULL || ++arg >= argc) {
+            fprintf(stderr, "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [FILE]\n");
+            return 2;
+        }
+        *target = parse_real(argv[arg], NULL);
     }
-    if (hf_setup(&ekf, NULL) != HF_OK) {
-        return 1;
+    if (hf_setup(&ekf, &settings) != HF_OK) {
+        fprintf(stderr, "hf_example: invalid settings\n");
+        return 2;
     }
     printf("#timestamp [ns],q0,q1,q2,q3,roll [rad],pitch [rad],yaw [rad],status\n");
     while (fgets(line, sizeof line, in) != NULL) {
@@ -84,7 +107,7 @@ int main(int argc, char **argv)
             status = hf_init(&ekf, acc, has_yaw ? yaw : (hf_real)0);
             started = status == HF_OK;
         } else {
-            status = hf_predict(&ekf, gyro, (hf_real)(t - t_prev) * (hf_real)1e-9);
+            status = hf_predict(&ekf, gyro, (hf_real)((double)(t - t_prev) * 1e-9));
             s = hf_update_accel(&ekf, acc);
             status = status != HF_OK ? status : s;
             if (has_yaw) {
