@@ -1,0 +1,318 @@
+"""``hoverfuse simulate``: a synthetic hoveringDown-like flight written as an ASL/EuRoC folder.
+
+OUT/mav0/{imu0, cam0, state_groundtruth_estimate0} plus OUT/simulation.yaml (what was simulated).
+
+- Motion: ``trajectory.make_trajectory`` (smooth analytic profiles, see there for the scenarios).
+- IMU (200 Hz): the gyro sample stamped t_k is the constant body rate over the interval that ENDS
+  at t_k (as a real IMU averages over its last period, and as ``pipeline`` integrates: predict from
+  t_{k−1} to t_k with sample k): ω_k = Log(q_{k−1}⁻¹ ⊗ q_k)/Δt, so q_k = q_{k−1} ⊗ Exp(ω_k Δt) exactly;
+  plus bias (initial value + random walk) and white noise. Accel = R_WBᵀ(a_W + g e_z) at t_k + bias + noise.
+  The true biases are written to the ground truth's b_w / b_a columns.
+- Camera (20 Hz, every 10th IMU timestamp, stamped at mid-exposure): downward-looking, rendered with
+  ``render.render_floor``; then blur σ 0.5 px, slow gain drift (±5 %), noise σ 2 grey levels, uint8 PNG.
+  The fast-yaw scenario averages sub-frame renders over a 5 ms exposure (motion blur; up to 5, as
+  many as the motion during the exposure needs, so hovering frames still cost one render).
+Everything random comes from ``seed``, so the same arguments give byte-identical files.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+
+from . import asl
+from . import quaternion as quat
+from .camera import CameraModel
+from .trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
+
+T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
+
+# Scenario defaults; explicit arguments override them.
+SCENARIO_DEFAULTS = {
+    "hover": {"texture": "brick", "exposure_ms": 0.0},
+    "fast-yaw": {"texture": "brick", "exposure_ms": 5.0},
+    "low-texture": {"texture": "tiles", "exposure_ms": 0.0},
+    "spin": {"texture": "brick", "exposure_ms": 0.0},
+}
+
+# EuRoC cam0 (752x480) intrinsics, no distortion
+EUROC_K = {"width": 752, "height": 480, "fu": 458.654, "fv": 457.296, "cu": 367.215, "cv": 248.375}
+R_BS_DOWN = np.diag([1.0, -1.0, -1.0])  # camera x = body x, y = body −y, optical axis = body −z
+T_BS_LEVER = np.array([0.02, 0.0, -0.03])
+TEXTURE_SIZE_M = 1.0  # the 512-texel textures span ~1 m of floor
+# Huffman-only deflate (noisy frames gain nothing from LZ matching) and the "up" row filter (no
+# per-row filter search): ~2x faster than the defaults and ~10 % smaller files
+PNG_FLAGS = [cv2.IMWRITE_PNG_COMPRESSION, 1, cv2.IMWRITE_PNG_STRATEGY, cv2.IMWRITE_PNG_STRATEGY_HUFFMAN_ONLY]
+if hasattr(cv2, "IMWRITE_PNG_FILTER"):  # OpenCV >= 4.10
+    PNG_FLAGS += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
+
+
+@dataclass(frozen=True)
+class ImuNoise:
+    """ADIS16448 / EuRoC densities; biases chosen so IMU-only yaw drifts a few tenths of a rad in 106 s."""
+    gyroscope_noise_density: float = 1.6968e-4   # rad/s/√Hz
+    gyroscope_random_walk: float = 1.9393e-5     # rad/s²/√Hz
+    accelerometer_noise_density: float = 2.0e-3  # m/s²/√Hz
+    accelerometer_random_walk: float = 3.0e-3    # m/s³/√Hz
+    gyro_bias_sigma: float = 2.0e-3              # rad/s, initial x/y bias std
+    gyro_bias_z: tuple[float, float] = (2.0e-3, 3.5e-3)  # rad/s, |initial z bias| ~ U(lo, hi), random sign
+    accel_bias_sigma: float = 0.03               # m/s², initial bias std per axis
+
+
+@dataclass
+class ImuSimulation:
+    t_ns: np.ndarray
+    gyro: np.ndarray        # measured
+    accel: np.ndarray
+    omega: np.ndarray       # true body rates, row k over (t_{k-1}, t_k]
+    force: np.ndarray       # true specific force
+    gyro_bias: np.ndarray   # (N, 3) true biases
+    accel_bias: np.ndarray
+    position: np.ndarray    # ground truth at t_ns
+    velocity: np.ndarray
+    q: np.ndarray
+
+
+def imu_timestamps(duration: float, rate_hz: float, t0_ns: int = T0_NS) -> np.ndarray:
+    n = int(round(duration * rate_hz))
+    return t0_ns + np.round(np.arange(n) * (1e9 / rate_hz)).astype(np.int64)
+
+
+def synthesize_imu(traj: Trajectory, t_ns: np.ndarray, rng: np.random.Generator,
+                   noise: ImuNoise = ImuNoise(), t0_ns: int = T0_NS) -> ImuSimulation:
+    """True and measured IMU samples along ``traj`` at ``t_ns`` (trajectory time 0 = ``t0_ns``)."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    step = int(t_ns[1] - t_ns[0]) if len(t_ns) > 1 else 5_000_000
+    t_ext = np.insert(t_ns, 0, t_ns[0] - step)  # one earlier pose: sample 0 has a preceding interval too
+    t_s = (t_ext - t0_ns).astype(float) * 1e-9
+    q = traj.quaternion(t_s)
+    omega = body_rates(t_ext, q)  # row k: the interval (t_{k-1}, t_k]
+    q, t_s = q[1:], t_s[1:]
+    force = specific_force(q, traj.acceleration(t_s), G)
+
+    n = len(t_ns)
+    dt = np.diff(t_ext).astype(float) * 1e-9
+    rate = 1.0 / float(np.mean(dt))
+    bg0 = np.array([*rng.normal(0.0, noise.gyro_bias_sigma, 2),
+                    rng.choice([-1.0, 1.0]) * rng.uniform(*noise.gyro_bias_z)])
+    ba0 = rng.normal(0.0, noise.accel_bias_sigma, 3)
+    # bias random walk: b_{k+1} = b_k + σ_rw √Δt ξ_k
+    def walk(b0, sigma):
+        steps = sigma * np.sqrt(dt[1:, None]) * rng.standard_normal((n - 1, 3))
+        return b0 + np.vstack([np.zeros((1, 3)), np.cumsum(steps, axis=0)])
+    bg = walk(bg0, noise.gyroscope_random_walk)
+    ba = walk(ba0, noise.accelerometer_random_walk)
+    # white noise: per-sample std = density · √rate
+    gyro = omega + bg + noise.gyroscope_noise_density * np.sqrt(rate) * rng.standard_normal((n, 3))
+    accel = force + ba + noise.accelerometer_noise_density * np.sqrt(rate) * rng.standard_normal((n, 3))
+    return ImuSimulation(t_ns=t_ns, gyro=gyro, accel=accel, omega=omega, force=force, gyro_bias=bg,
+                         accel_bias=ba, position=traj.position(t_s), velocity=traj.velocity(t_s), q=q)
+
+
+def camera_model(width: int = 752, height: int = 480, roll_deg: float = 0.0, rate_hz: float = 20.0) -> CameraModel:
+    """EuRoC intrinsics (scaled for another resolution: same lens, other pixel pitch), looking down.
+
+    ``roll_deg`` turns the camera about its optical axis: R_BS = diag(1, −1, −1) · Rz(roll).
+    """
+    sx, sy = width / EUROC_K["width"], height / EUROC_K["height"]
+    c, s = np.cos(np.radians(roll_deg)), np.sin(np.radians(roll_deg))
+    T = np.eye(4)
+    T[:3, :3] = R_BS_DOWN @ np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    T[:3, 3] = T_BS_LEVER
+    return CameraModel(width=int(width), height=int(height), fu=EUROC_K["fu"] * sx, fv=EUROC_K["fv"] * sy,
+                       cu=EUROC_K["cu"] * sx, cv=EUROC_K["cv"] * sy, T_BS=T, rate_hz=float(rate_hz))
+
+
+@dataclass(frozen=True)
+class ImageEffects:
+    blur_sigma_px: float = 0.5
+    gain_amplitude: float = 0.05
+    noise_sigma: float = 2.0      # grey levels
+    exposure_s: float = 0.0       # > 0: average up to ``subframes`` renders over the exposure (motion blur)
+    subframes: int = 5
+    subframe_step_px: float = 0.5  # sub-frames so the image moves ≤ this between them (1 if it moves less)
+
+
+class FrameRenderer:
+    """Renders frame i at time t (s, trajectory time); deterministic per (seed, i)."""
+
+    def __init__(self, traj: Trajectory, camera: CameraModel, texture: np.ndarray, metres_per_texel: float,
+                 effects: ImageEffects, seed: int, render_floor):
+        self.traj, self.camera, self.texture, self.mpt = traj, camera, texture, metres_per_texel
+        self.fx, self.seed, self.render_floor = effects, seed, render_floor
+        phase = np.random.default_rng([seed, 3]).uniform(0, 2 * np.pi, 2)
+        # slow gain drift, |gain − 1| ≤ amplitude (periods ~48 s and ~15 s)
+        self.gain = lambda t: 1.0 + effects.gain_amplitude * (0.6 * np.sin(2 * np.pi * 0.021 * t + phase[0])
+                                                              + 0.4 * np.sin(2 * np.pi * 0.067 * t + phase[1]))
+
+    def subframes(self, t: float) -> int:
+        """Renders to average for the frame at t: enough that the image moves ≤ subframe_step_px between
+        them (rotation angle × focal length bounds the pixel motion), so slow frames cost one render."""
+        fx = self.fx
+        if not (fx.exposure_s > 0 and fx.subframes > 1):
+            return 1
+        qa, qb = self.traj.quaternion(t - fx.exposure_s / 2), self.traj.quaternion(t + fx.exposure_s / 2)
+        angle = float(np.linalg.norm(quat_log(quat.multiply(quat.conjugate(qa), qb))))
+        shift = float(np.linalg.norm(self.traj.position(t + fx.exposure_s / 2) - self.traj.position(t - fx.exposure_s / 2)))
+        focal = max(self.camera.fu, self.camera.fv, 0.5 * np.hypot(self.camera.width, self.camera.height))
+        motion_px = angle * focal + shift * self.camera.fu / 0.5  # translation seen from ≥ 0.5 m
+        if motion_px < fx.subframe_step_px:
+            return 1  # blur below the step is invisible
+        return int(min(fx.subframes, 1 + np.ceil(motion_px / fx.subframe_step_px)))
+
+    def _render_at(self, t: float) -> np.ndarray:
+        R_WB = quat.to_rotation_matrix(self.traj.quaternion(t))
+        p_WB = self.traj.position(t)
+        R_WC = R_WB @ self.camera.R_BS
+        p_WC = p_WB + R_WB @ self.camera.T_BS[:3, 3]
+        return self.render_floor(self.texture, self.camera, R_WC, p_WC, self.mpt, supersample=2)
+
+    def __call__(self, i: int, t: float) -> np.ndarray:
+        fx = self.fx
+        n = self.subframes(t)
+        if n > 1:
+            offsets = (np.arange(n) / (n - 1) - 0.5) * fx.exposure_s
+            img = sum(self._render_at(t + dt) for dt in offsets) / np.float32(n)
+        else:
+            img = self._render_at(t)
+        img = np.asarray(img, dtype=np.float32)
+        if fx.blur_sigma_px > 0:
+            img = cv2.GaussianBlur(img, (0, 0), fx.blur_sigma_px)
+        img = img * np.float32(self.gain(t))
+        if fx.noise_sigma > 0:
+            # OpenCV's generator is ~8x faster than numpy's here; its state is per thread, so seeding it
+            # per frame keeps the output independent of which worker thread renders which frame
+            cv2.setRNGSeed(int(np.random.SeedSequence([self.seed, 2, i]).generate_state(1)[0] & 0x7FFFFFFF))
+            noise = np.empty_like(img)
+            cv2.randn(noise, 0.0, float(fx.noise_sigma))
+            img += noise
+        return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+def _load_render():
+    from . import render  # a separate module: rendering needs only OpenCV
+    return render
+
+
+def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.PathLike | None = None,
+             scenario: str = "hover", imu_rate: float = 200.0, cam_rate: float = 20.0, width: int = 752,
+             height: int = 480, camera_roll_deg: float = 0.0, exposure_ms: float | None = None,
+             noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None) -> Path:
+    """Simulate a flight into ``out_dir`` (an ASL sequence root) and return it.
+
+    ``texture`` and ``exposure_ms`` default to the scenario's (SCENARIO_DEFAULTS). An existing
+    ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}' (one of: {', '.join(SCENARIOS)})")
+    if not duration > 0 or not imu_rate > 0 or not cam_rate > 0:
+        raise ValueError("duration, imu_rate and cam_rate must be > 0")
+    every = imu_rate / cam_rate
+    if abs(every - round(every)) > 1e-9 or round(every) < 1:
+        raise ValueError(f"imu_rate / cam_rate must be a whole number (got {every:g}): frames sit on the IMU grid")
+    every = int(round(every))
+    defaults = SCENARIO_DEFAULTS[scenario]
+    texture = defaults["texture"] if texture is None else texture
+    exposure_ms = defaults["exposure_ms"] if exposure_ms is None else float(exposure_ms)
+
+    out = Path(out_dir)
+    mav0 = out / "mav0"
+    if mav0.exists():
+        if not overwrite:
+            raise ValueError(f"{mav0} already exists (use --overwrite to replace it)")
+        shutil.rmtree(mav0)
+    out.mkdir(parents=True, exist_ok=True)
+
+    motion_rng, imu_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    traj = make_trajectory(scenario, duration, motion_rng)
+    t_ns = imu_timestamps(duration, imu_rate)
+    if len(t_ns) < 2:
+        raise ValueError("duration too short for two IMU samples")
+    sim = synthesize_imu(traj, t_ns, imu_rng, noise)
+
+    sensor = asl.ImuSensor(rate_hz=float(imu_rate), gyroscope_noise_density=noise.gyroscope_noise_density,
+                           gyroscope_random_walk=noise.gyroscope_random_walk,
+                           accelerometer_noise_density=noise.accelerometer_noise_density,
+                           accelerometer_random_walk=noise.accelerometer_random_walk)
+    asl.write_imu(out, asl.ImuData(t_ns=t_ns, gyro=sim.gyro, accel=sim.accel, sensor=sensor))
+    asl.write_groundtruth(out, asl.GroundTruth(t_ns=t_ns, position=sim.position, q=sim.q, velocity=sim.velocity,
+                                               gyro_bias=sim.gyro_bias, accel_bias=sim.accel_bias))
+
+    render = _load_render()
+    camera = camera_model(width, height, camera_roll_deg, cam_rate)
+    mpt = TEXTURE_SIZE_M / 512.0
+    tex = render.load_texture(texture, mpt)  # (only the procedural "tiles" uses mpt)
+    if str(texture) not in render.NAMED_TEXTURES:
+        mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
+    cam_t = t_ns[::every]
+    names = [f"{int(t)}.png" for t in cam_t]
+    cam_dir = asl.write_camera_index(out, cam_t, names, camera)
+    effects = ImageEffects(exposure_s=exposure_ms * 1e-3)
+    renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
+
+    def one(i: int) -> None:
+        img = renderer(i, float(cam_t[i] - T0_NS) * 1e-9)
+        if not cv2.imwrite(str(cam_dir / "data" / names[i]), img, PNG_FLAGS):
+            raise OSError(f"cannot write {cam_dir / 'data' / names[i]}")
+
+    one(0)  # first frame alone: fills the renderer's texture caches before threads share them
+    n_workers = workers or min(4, os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=n_workers) as pool:
+        list(pool.map(one, range(1, len(cam_t))))
+
+    meta = {
+        "generator": "hoverfuse simulate", "scenario": scenario, "seed": int(seed), "duration_s": float(duration),
+        "imu_rate_hz": float(imu_rate), "cam_rate_hz": float(cam_rate), "t0_ns": T0_NS,
+        "texture": str(texture), "metres_per_texel": float(mpt), "camera_roll_deg": float(camera_roll_deg),
+        "exposure_ms": float(exposure_ms), "gravity": G,
+        "initial_gyro_bias": [float(v) for v in sim.gyro_bias[0]],
+        "initial_accel_bias": [float(v) for v in sim.accel_bias[0]],
+        "yaw_segments": [{"t_start": s.t_start, "t_end": s.t_end, "rate": s.rate, "corner": s.corner}
+                         for s in traj.yaw_segments],
+        "images": {"blur_sigma_px": effects.blur_sigma_px, "gain_amplitude": effects.gain_amplitude,
+                   "noise_sigma": effects.noise_sigma, "max_subframes": effects.subframes,
+                   "subframe_step_px": effects.subframe_step_px},
+    }
+    (out / "simulation.yaml").write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
+    return out
+
+
+# ------------------------------------------------------------------------------------------- CLI
+
+def register(subparsers) -> None:
+    p = subparsers.add_parser("simulate", help="write a synthetic hovering flight as an ASL/EuRoC folder",
+                              description=__doc__.splitlines()[0])
+    p.add_argument("out", metavar="OUT", help="sequence folder to create (gets OUT/mav0/...)")
+    p.add_argument("--duration", type=float, default=106.0, help="seconds (default 106, like hoveringDown)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--scenario", choices=SCENARIOS, default="hover")
+    p.add_argument("--texture", default=None, metavar="NAME|PATH",
+                   help="brick, grass, gravel, tiles or an image file (default: the scenario's)")
+    p.add_argument("--imu-rate", type=float, default=200.0, help="Hz")
+    p.add_argument("--cam-rate", type=float, default=20.0, help="Hz (must divide the IMU rate)")
+    p.add_argument("--width", type=int, default=752)
+    p.add_argument("--height", type=int, default=480)
+    p.add_argument("--camera-roll-deg", type=float, default=0.0, help="camera rotation about its optical axis")
+    p.add_argument("--exposure-ms", type=float, default=None,
+                   help="motion-blur exposure (default: 5 for fast-yaw, else 0 = none)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/mav0")
+    p.set_defaults(func=_run)
+
+
+def _run(args: argparse.Namespace) -> int:
+    start = time.perf_counter()
+    out = simulate(args.out, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
+                   imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
+                   camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite)
+    seq = asl.read_sequence(out)
+    print(f"hoverfuse simulate: {args.scenario}, {len(seq.imu.t_ns)} IMU samples, {len(seq.cam.t_ns)} frames "
+          f"-> {out} ({time.perf_counter() - start:.1f} s)")
+    return 0
