@@ -73,6 +73,11 @@ def make_filter(settings: EkfSettings, config: RunConfig):
     return CEkf(settings, precision=config.precision)
 
 
+def make_visual(camera, mode: str, initial_yaw: float = 0.0) -> VisualYaw:
+    """The visual-yaw estimator of a --visual-mode."""
+    return VisualYaw(camera, VisualYawSettings(mode=mode), initial_yaw=initial_yaw)
+
+
 def _innovation(f, kind: str):
     """(y, nis) of the filter's last update of that kind, for either backend."""
     if isinstance(f, Ekf):
@@ -173,7 +178,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         t1 = time.perf_counter()
         current_yaw = float(fused.f.euler[2]) if fused.f.initialized else config.initial_yaw
         if visual is None:  # the world's yaw reference is the filter's: start the chain there
-            visual = VisualYaw(seq.cam.camera, VisualYawSettings(mode=config.visual_mode), initial_yaw=current_yaw)
+            visual = make_visual(seq.cam.camera, config.visual_mode, current_yaw)
         m = visual.process(image, fallback_yaw=current_yaw)
         timing["png_decode_s"] += t1 - t0
         timing["visual_yaw_s"] += time.perf_counter() - t1
