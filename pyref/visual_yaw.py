@@ -1,0 +1,419 @@
+"""Visual yaw from a downward camera: spectral features + homography (paper Section 3.3, Algorithm 1).
+
+A fixed grid of 2^n x 2^n patches is phase-correlated against the same patches of the reference
+(last good) frame, whose whitened FFTs are cached ("Previous patch FFT can be saved").
+Correspondences m_prev = patch centre, m_cur = centre + d (Eq. 14) give a RANSAC homography H
+(prev pixels -> cur pixels), whose rotation about the optical axis is converted to a body yaw change
+through the camera mounting, and accumulated.
+
+Sign convention (proven with rendered views in tests/test_visual_yaw.py):
+    M = K^-1 H K,   alpha = atan2(M10 - M01, M00 + M11)
+alpha is the rotation of the image *content* from prev to cur in pixel axes (x right, y down).
+The camera turning by +delta about its own +z (optical) axis makes the content turn by -delta, so
+delta = -alpha. A body rotation dpsi about body z is, in the camera frame, a rotation about R_SB e_z,
+whose optical-axis component is dpsi * w with w = (R_BS e_z) . e_z. Hence
+
+    dpsi = -alpha / w        (downward camera, w = -1:  dpsi = +alpha)
+
+i.e. a downward camera turns by -dpsi about its optical axis when the body yaws by +dpsi (as the
+README says), and the floor in its image turns by +dpsi in (x right, y down) pixel axes, which is
+clockwise on screen. Dividing by w (not only taking its sign) also corrects a mounting tilted a few
+degrees off the body z axis.
+
+Beyond Algorithm 1 (each measured on rendered floors; tests/test_visual_yaw.py):
+- refinement (``refine``, default on; off = the paper's single pass): a similarity fitted to the first
+  pass predicts every patch's shift, and each pair is correlated again with its windows moved by that
+  integer shift, so both hold the same content. A single pass shrank rotations by ~0.7 % (fixed-window
+  bias) and at 0.05 rad per frame its corner patches (20+ px shifts) often locked onto wrong peaks;
+- patch gates before RANSAC: peak height ``min_peak`` and uniqueness ``min_peak_ratio`` (primary over
+  secondary peak). Unrelated 64 x 64 patches peak at ~0.12 (p99 0.17) with the default spectral weight,
+  so the 0.05 first proposed for min_peak gates nothing; it is 0.1, and the ratio (noise and
+  aperture-limited patches ~1, textured ones > 3) does most of the work;
+- registration gates: the homography must be near a rotation about the optical axis (scale, shear,
+  perspective) and its inliers near a similarity (Eq. 8). Without these a noise or low-texture pair
+  (four points plus a chance fifth) gave a small but wrong yaw in ~1 of 5 pairs;
+- mode "plane": the rotation from M applied to two vectors in the floor plane (known from the
+  mounting and, optionally, the filter's tilt) instead of Eq. 8's 2x2 reading, which translation
+  leaks into whenever the floor normal is off the optical axis (rms 0.08 vs 0.34 mrad per frame
+  pair on rendered floors with 2 deg tilts and 2 cm drift). "paper" stays the default.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from hoverfuse.pyref.camera import CameraModel
+from hoverfuse.pyref.phase_correlation import (DEFAULT_LOWPASS, DEFAULT_METHOD, SUBPIXEL_METHODS, hann_window,
+                                               is_power_of_two, phase_correlate_many, rfft2, whiten)
+
+REASONS = ("ok", "first_frame", "no_image", "dark", "saturated", "textureless",
+           "weak_peaks", "too_few_inliers", "homography_failed")
+MODES = ("paper", "similarity", "plane")
+
+
+@dataclass
+class VisualYawSettings:
+    patch_size: int = 64                 # 2^n; sets the largest displacement measurable (< n/2 px)
+    grid: tuple[int, int] = (3, 3)       # (columns, rows) of patches
+    margin_px: int = 0                   # 0: grid centres span the whole image minus half a patch
+    subpixel: bool = True                # False: integer peaks (paper-literal)
+    subpixel_method: str = DEFAULT_METHOD  # see phase_correlation ("gaussian" goes with lowpass)
+    lowpass: float | None = DEFAULT_LOWPASS  # Gaussian weight of the cross-power spectrum (cycles/px);
+                                         # None = Eq. 11 as printed (then use "foroosh")
+    refine: bool = True                  # second pass with the windows moved by the integer shift
+    ransac_threshold_px: float = 1.0
+    min_inliers: int = 5
+    min_peak: float = 0.1                # weaker patches are dropped before RANSAC (noise: ~0.12)
+    min_peak_ratio: float = 1.3          # so are ambiguous ones: primary/secondary peak (noise, ridges ~1)
+    dark_mean: float = 8.0               # frame gates on the image mean / std (0..255 scale)
+    saturated_mean: float = 247.0
+    min_std: float = 2.0
+    max_scale_change: float = 0.2        # hovering gates on M = K^-1 H K (M22 = 1): |det - 1| and the
+                                         # 2x2 block's singular-value ratio - 1 at most this, and
+    max_perspective: float = 0.1         # |(M20, M21)| (~ per-frame tilt change, rad) at most this
+    hover_check_px: float = 3.0          # the inliers must also fit a similarity (Eq. 8) this well
+    mode: str = "paper"                  # "paper": homography, in-plane angle (Eq. 8, 15);
+                                         # "similarity": 4-dof RANSAC fit instead of the homography;
+                                         # "plane": homography, rotation from vectors in the floor plane
+
+    def validate(self) -> "VisualYawSettings":
+        n_patches = int(self.grid[0]) * int(self.grid[1]) if len(self.grid) == 2 else 0
+        if not is_power_of_two(self.patch_size) or self.patch_size < 8:
+            raise ValueError(f"patch_size must be a power of two >= 8, got {self.patch_size}")
+        if len(self.grid) != 2 or min(int(g) for g in self.grid) < 1:
+            raise ValueError(f"grid must be (columns, rows) >= 1, got {self.grid}")
+        if n_patches < 4:
+            raise ValueError("grid must hold at least 4 patches (a homography needs 4 points)")
+        if self.margin_px < 0:
+            raise ValueError("margin_px must be >= 0")
+        if self.subpixel_method not in SUBPIXEL_METHODS:
+            raise ValueError(f"subpixel_method must be one of {SUBPIXEL_METHODS}")
+        if self.lowpass is not None and not self.lowpass > 0:
+            raise ValueError("lowpass must be > 0 (cycles/px) or None")
+        if not self.ransac_threshold_px > 0:
+            raise ValueError("ransac_threshold_px must be > 0")
+        if not 4 <= self.min_inliers <= n_patches:
+            raise ValueError("min_inliers must be between 4 and the number of patches")
+        if not 0.0 <= self.min_peak < 1.0:
+            raise ValueError("min_peak must be in [0, 1)")
+        if not self.min_peak_ratio >= 1.0:
+            raise ValueError("min_peak_ratio must be >= 1")
+        if not 0.0 <= self.dark_mean < self.saturated_mean <= 255.0:
+            raise ValueError("need 0 <= dark_mean < saturated_mean <= 255")
+        if self.min_std < 0:
+            raise ValueError("min_std must be >= 0")
+        if not 0.0 < self.max_scale_change < 1.0:
+            raise ValueError("max_scale_change must be in (0, 1)")
+        if not self.max_perspective > 0.0:
+            raise ValueError("max_perspective must be > 0")
+        if not self.hover_check_px > 0.0:
+            raise ValueError("hover_check_px must be > 0")
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got '{self.mode}'")
+        return self
+
+
+@dataclass
+class YawMeasurement:
+    valid: bool
+    yaw: float                  # accumulated body yaw (rad, unwrapped); NaN when not valid
+    delta: float                # body-yaw change vs the reference frame; NaN when not valid
+    reason: str                 # one of REASONS
+    n_patches_used: int = 0     # patches that passed the peak gates
+    n_inliers: int = 0
+    peaks: np.ndarray = field(default_factory=lambda: np.zeros(0))        # per-patch peak strengths
+    peak_ratios: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per-patch uniqueness
+
+
+class VisualYaw:
+    """Stateful Algorithm 1: call ``process`` once per frame, in time order."""
+
+    def __init__(self, camera: CameraModel, settings: VisualYawSettings | None = None,
+                 initial_yaw: float = 0.0):
+        self.camera = camera
+        self.settings = (settings or VisualYawSettings()).validate()
+        s = self.settings
+        self.axis_z = float(camera.R_BS[2, 2])  # w = (R_BS e_z) . e_z
+        if abs(self.axis_z) < 0.5:
+            raise ValueError("VisualYaw: the camera's optical axis must be within 60 deg of the body z axis "
+                             f"(got (R_BS e_z).e_z = {self.axis_z:.3f})")
+        P, (nc, nr) = s.patch_size, (int(s.grid[0]), int(s.grid[1]))
+        W, H = camera.width, camera.height
+        if P + 2 * s.margin_px > min(W, H):
+            raise ValueError(f"VisualYaw: {P}px patches with margin {s.margin_px} do not fit {W}x{H}")
+
+        def span(length, count):  # patch origins spread evenly over [margin, length - margin - P]
+            if count == 1:
+                return np.array([(length - P) // 2])
+            return np.linspace(s.margin_px, length - s.margin_px - P, count).round().astype(int)
+
+        self._origins = np.array([(x, y) for y in span(H, nr) for x in span(W, nc)])  # top-left (x, y)
+        self.centres = self._origins + (P - 1) / 2.0                                   # = Hann peak
+        self._max_origin = np.array([W - P, H - P])
+        self._window = hann_window(P)
+        self._buf = np.empty((len(self._origins), P, P), np.float32)
+        self._K = camera.K
+        self._K_inv = np.linalg.inv(self._K)
+        self._dist = np.asarray(camera.distortion, dtype=float)
+        self.yaw = float(initial_yaw)
+        self._ref = None       # whitened patch spectra of the reference (last good) frame
+        self._ref_img = None   # and the frame itself (refinement near the border re-cuts its patches)
+        self.counts = {r: 0 for r in REASONS}
+
+    # ------------------------------------------------------------------------------ helpers
+    def _features(self, img: np.ndarray, origins: np.ndarray) -> np.ndarray:
+        """Whitened spectra of the patches with top-left corners ``origins``."""
+        P, buf = self.settings.patch_size, self._buf[:len(origins)]
+        for i, (x, y) in enumerate(origins):
+            buf[i] = img[y:y + P, x:x + P]
+        buf -= buf.mean(axis=(1, 2), keepdims=True)
+        buf *= self._window
+        return whiten(rfft2(buf), self.settings.lowpass)
+
+    def _as_grey(self, image: np.ndarray) -> np.ndarray:
+        img = np.asarray(image)
+        if img.ndim == 3:
+            img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+        if img.shape != (self.camera.height, self.camera.width):
+            raise ValueError(f"VisualYaw: image is {img.shape[::-1]}, camera is "
+                             f"{self.camera.width}x{self.camera.height}")
+        if img.dtype == np.uint16:
+            img = img.astype(np.float32) * np.float32(255.0 / 65535.0)
+        return img
+
+    def _undistort(self, pts: np.ndarray) -> np.ndarray:
+        if not self.camera.has_distortion:
+            return pts
+        p = pts.reshape(-1, 1, 2).astype(np.float64)
+        if self.camera.distortion_model == "equidistant":
+            out = cv2.fisheye.undistortPoints(p, self._K, self._dist, P=self._K)
+        else:  # radial-tangential (k1, k2, p1, p2[, k3])
+            out = cv2.undistortPoints(p, self._K, self._dist, P=self._K)
+        return out.reshape(-1, 2)
+
+    def _result(self, reason: str, peaks=None, ratios=None, n_used: int = 0, n_inl: int = 0,
+                delta: float = math.nan) -> YawMeasurement:
+        self.counts[reason] += 1
+        ok = reason == "ok"
+        return YawMeasurement(valid=ok, yaw=self.yaw if ok else math.nan, delta=delta if ok else math.nan,
+                              reason=reason, n_patches_used=n_used, n_inliers=n_inl,
+                              peaks=np.zeros(0) if peaks is None else peaks,
+                              peak_ratios=np.zeros(0) if ratios is None else ratios)
+
+    def _set_reference(self, img: np.ndarray, S: np.ndarray) -> None:
+        self._ref = S
+        # copied: the caller may reuse its frame buffer
+        self._ref_img = np.array(img, copy=True) if self.settings.refine else None
+
+    def _break_chain(self, img, S_cur, fallback_yaw, reason, **kw) -> YawMeasurement:
+        # registration failed between two usable frames: restart the chain from this frame
+        self._set_reference(img, S_cur)
+        if fallback_yaw is not None and math.isfinite(fallback_yaw):
+            self.yaw = float(fallback_yaw)
+        return self._result(reason, **kw)
+
+    def _guide(self, d: np.ndarray, peaks: np.ndarray) -> np.ndarray | None:
+        """Displacements predicted by a similarity fitted (RANSAC, 3 px) to the first pass, or None.
+
+        Patches far from the rotation centre move most and share least content with their first-pass
+        window, so their first estimate may be a wrong (e.g. periodic) peak; the inner patches' motion
+        tells where to look instead.
+        """
+        ok = peaks >= self.settings.min_peak
+        if ok.sum() < 3:
+            return None
+        src = self.centres[ok].astype(np.float32)
+        A, inl = cv2.estimateAffinePartial2D(src, src + d[ok].astype(np.float32), method=cv2.RANSAC,
+                                             ransacReprojThreshold=3.0)
+        if A is None or inl is None or int(inl.sum()) < 3:
+            return None
+        return self.centres @ A[:, :2].T + A[:, 2] - self.centres
+
+    def _refine(self, img: np.ndarray, d: np.ndarray, peaks: np.ndarray, ratios: np.ndarray):
+        """Second pass with the windows moved by the integer predicted shift n; returns
+        (reference points, d, peaks, ratios).
+
+        n comes from the first-pass similarity (``_guide``), else from each patch's own first estimate.
+        The current window moves to o + n; where that would leave the image it stays inside and the
+        reference window moves the other way instead (re-cut from the kept reference frame). A pair
+        keeps its first-pass estimate if the second pass finds no peak within 3 px of n (or, unguided,
+        a lower one).
+        """
+        s = self.settings
+        pred = self._guide(d, peaks)
+        n = np.round(d if pred is None else pred).astype(int)
+        cur_o = np.clip(self._origins + n, 0, self._max_origin)
+        prev_o = cur_o - n
+        S_prev = self._ref
+        moved = np.any(prev_o != self._origins, axis=1)
+        if np.any(moved):
+            S_prev = S_prev.copy()
+            S_prev[moved] = self._features(self._ref_img, prev_o[moved])
+        d_res, peaks_res, ratios_res = phase_correlate_many(S_prev, self._features(img, cur_o), s.subpixel,
+                                                            s.subpixel_method, whitened=True, with_ratio=True)
+        use = np.abs(d_res).max(axis=1) <= 3.0
+        if pred is None:
+            use &= peaks_res >= peaks
+        prev_pts = np.where(use[:, None], prev_o + (s.patch_size - 1) / 2.0, self.centres)
+        return (prev_pts, np.where(use[:, None], n + d_res, d), np.where(use, peaks_res, peaks),
+                np.where(use, ratios_res, ratios))
+
+    def _hovering(self, M: np.ndarray, prev: np.ndarray, cur: np.ndarray) -> bool:
+        """Is the registration a hovering one: M (normalized coordinates) near a rotation about the
+        optical axis and the inlier pairs near a similarity (Eq. 8)?
+
+        Unrelated patches (noise, aperture-limited grout lines) still give a homography through four
+        points plus a chance fifth; these gates reject it instead of turning it into a yaw.
+        """
+        s = self.settings
+        if not M[2, 2] > 1e-6:
+            return False
+        M = M / M[2, 2]
+        sv = np.linalg.svd(M[:2, :2], compute_uv=False)
+        if not (abs(sv[0] * sv[1] - 1.0) <= s.max_scale_change and sv[0] / sv[1] - 1.0 <= s.max_scale_change
+                and math.hypot(M[2, 0], M[2, 1]) <= s.max_perspective):
+            return False
+        # least-squares similarity u' = a u - b v + tx, v' = b u + a v + ty over the inliers
+        x, y = prev[:, 0] - prev[:, 0].mean(), prev[:, 1] - prev[:, 1].mean()
+        X, Y = cur[:, 0] - cur[:, 0].mean(), cur[:, 1] - cur[:, 1].mean()
+        q = float(np.sum(x * x + y * y))
+        a, b = np.sum(x * X + y * Y) / q, np.sum(x * Y - y * X) / q
+        res = np.hypot(a * x - b * y - X, b * x + a * y - Y)
+        return bool(res.max() <= s.hover_check_px)
+
+    def _body_yaw_change(self, M: np.ndarray, up_body) -> float:
+        """Body yaw change from M = K^-1 H K (normalized camera coordinates, prev -> cur, M22 = 1)."""
+        if self.settings.mode != "plane":
+            # Eq. 8 / 15: in-plane rotation of the image content, then through the mounting
+            alpha = math.atan2(M[1, 0] - M[0, 1], M[0, 0] + M[1, 1])
+            return -alpha / self.axis_z
+        # M ~ R + t n^T / d, so M v = R v exactly for v in the floor plane (n . v = 0): this removes
+        # the leakage of translation x (floor normal off the optical axis) into the 2x2 reading
+        up = np.array([0.0, 0.0, 1.0]) if up_body is None else np.asarray(up_body, dtype=float)
+        up = up / np.linalg.norm(up)
+        n = self.camera.R_BS.T @ up                       # floor normal in the (prev) camera frame
+        v1 = np.cross(n, [0.0, 1.0, 0.0] if abs(n[1]) < 0.9 else [1.0, 0.0, 0.0])
+        v1 /= np.linalg.norm(v1)
+        v2 = np.cross(n, v1)
+        a1, a2 = M @ v1, M @ v2
+        a3 = np.cross(a1, a2)
+        B = np.column_stack([a1 / np.linalg.norm(a1), a2 / np.linalg.norm(a2), a3 / np.linalg.norm(a3)])
+        U, _, Vt = np.linalg.svd(B @ np.column_stack([v1, v2, n]).T)   # Procrustes: R [v1 v2 n] ~ B
+        R_c = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt       # prev-camera -> cur-camera
+        R_b = self.camera.R_BS @ R_c.T @ self.camera.R_BS.T             # body rotation, prev -> cur
+        # about world up: conjugate by the tilt that takes up to z (identity when level)
+        k = np.cross(up, [0.0, 0.0, 1.0])
+        sk = np.linalg.norm(k)
+        if sk > 1e-12:
+            k /= sk
+            Kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+            T = np.eye(3) + sk * Kx + (1.0 - up[2]) * Kx @ Kx
+            R_b = T @ R_b @ T.T
+        return math.atan2(R_b[1, 0] - R_b[0, 1], R_b[0, 0] + R_b[1, 1])
+
+    # ------------------------------------------------------------------------------ main
+    def process(self, image: np.ndarray | None, fallback_yaw: float | None = None,
+                up_body: np.ndarray | None = None) -> YawMeasurement:
+        """Register ``image`` (grey or BGR, camera size; None = missing frame) against the reference.
+
+        ``fallback_yaw``: where to re-anchor the yaw if the chain breaks (e.g. the filter's yaw).
+        ``up_body``: world up in the body frame (e.g. from the filter); used by mode "plane" only,
+        default level (body z).
+        """
+        s = self.settings
+        if image is None:
+            return self._result("no_image")
+        img = self._as_grey(image)
+
+        # frame gates on a sparse sample: a bad frame gives no measurement and keeps the reference
+        mean, std = (float(v[0, 0]) for v in cv2.meanStdDev(np.ascontiguousarray(img[::4, ::4])))
+        if mean < s.dark_mean:
+            return self._result("dark")
+        if mean > s.saturated_mean:
+            return self._result("saturated")
+        if std < s.min_std:
+            return self._result("textureless")
+
+        S_cur = self._features(img, self._origins)
+        if self._ref is None:
+            self._set_reference(img, S_cur)
+            return self._result("first_frame")
+
+        d, peaks, ratios = phase_correlate_many(self._ref, S_cur, s.subpixel, s.subpixel_method,
+                                                whitened=True, with_ratio=True)
+        prev_pts = self.centres
+        if s.refine:
+            prev_pts, d, peaks, ratios = self._refine(img, d, peaks, ratios)
+
+        strong = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio)
+        n_used = int(strong.sum())
+        if n_used < max(4, s.min_inliers):
+            return self._break_chain(img, S_cur, fallback_yaw, "weak_peaks", peaks=peaks, ratios=ratios,
+                                     n_used=n_used)
+
+        prev = self._undistort(prev_pts[strong])
+        cur = self._undistort(prev_pts[strong] + d[strong])
+        if s.mode == "similarity":
+            A, mask = cv2.estimateAffinePartial2D(prev, cur, method=cv2.RANSAC,
+                                                  ransacReprojThreshold=s.ransac_threshold_px)
+            Hm = None if A is None else np.vstack([A, [0.0, 0.0, 1.0]])
+        else:
+            Hm, mask = cv2.findHomography(prev, cur, cv2.RANSAC, s.ransac_threshold_px)
+        kw = dict(peaks=peaks, ratios=ratios, n_used=n_used)
+        if Hm is None or mask is None or not np.all(np.isfinite(Hm)):
+            return self._break_chain(img, S_cur, fallback_yaw, "homography_failed", **kw)
+        kw["n_inl"] = int(mask.sum())
+        if kw["n_inl"] < s.min_inliers:
+            return self._break_chain(img, S_cur, fallback_yaw, "too_few_inliers", **kw)
+
+        M = self._K_inv @ Hm @ self._K
+        if not self._hovering(M, prev[mask.ravel() > 0], cur[mask.ravel() > 0]):
+            return self._break_chain(img, S_cur, fallback_yaw, "homography_failed", **kw)
+        delta = self._body_yaw_change(M / M[2, 2], up_body)
+        if not math.isfinite(delta):
+            return self._break_chain(img, S_cur, fallback_yaw, "homography_failed", **kw)
+        self.yaw += delta
+        self._set_reference(img, S_cur)
+        return self._result("ok", delta=delta, **kw)
+
+    def reset(self, yaw: float | None = None) -> None:
+        """Forget the reference frame (the next frame is a first frame); optionally set the yaw."""
+        self._ref = None
+        self._ref_img = None
+        if yaw is not None:
+            self.yaw = float(yaw)
+
+
+def benchmark_throughput(n_frames: int = 200, texture: str = "brick",
+                         settings: VisualYawSettings | None = None, repeats: int = 3) -> float:
+    """Frames per CPU-second of ``VisualYaw.process`` on rendered 752x480 uint8 frames (best of
+    ``repeats``; rendering and decoding not timed). CPU time, so other load on the machine counts less."""
+    import time
+
+    from hoverfuse.pyref.render import load_texture, render_floor
+
+    T = np.eye(4)
+    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    cam = CameraModel(752, 480, 458.0, 458.0, 367.0, 248.0, T_BS=T)
+    tex = load_texture(texture)
+    frames = []
+    for k in range(8):  # a back-and-forth turn, 0.01 rad per frame
+        a = 0.01 * (k if k < 5 else 8 - k)
+        R_WB = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
+        frames.append(render_floor(tex, cam, R_WB @ cam.R_BS, [0.0, 0.0, 1.0], 0.002).astype(np.uint8))
+    vy = VisualYaw(cam, settings)
+    vy.process(frames[0])
+    best = math.inf
+    for _ in range(repeats):
+        t0 = time.process_time()
+        for i in range(n_frames):
+            vy.process(frames[(i + 1) % len(frames)])
+        best = min(best, time.process_time() - t0)
+    return n_frames / best
+
+
+if __name__ == "__main__":
+    print(f"visual yaw: {benchmark_throughput():.0f} frames/s (CPU time, one thread)")
