@@ -82,6 +82,45 @@ def _silence_unused(code: str) -> str:
         r"\1  (void)iw; (void)w; (void)mem;\n", code)
 
 
+def _signature(k: ca.Function) -> str:
+    """Direct C parameters: an array per vector input, a value per scalar input, an array per output."""
+    params = [f"casadi_real {n}" if k.numel_in(i) == 1 else f"const casadi_real *{n}"
+              for i, n in enumerate(k.name_in())]
+    params += [f"casadi_real *{n}" for n in k.name_out()]
+    if len(set(k.name_in() + k.name_out())) != k.n_in() + k.n_out():
+        raise ValueError(f"{k.name()}: input and output names must all differ")
+    return f"void {k.name()}({', '.join(params)})"
+
+
+def _direct_arguments(code: str, header: str, kernels: list[ca.Function]) -> tuple[str, str]:
+    """Give each kernel plain C parameters instead of CasADi's arg/res pointer tables.
+
+    The runtime would otherwise fill the tables (two stores per argument) and each kernel load every
+    pointer back: on a Cortex-M4F that is ~20 instructions and ~50 bytes of stack per call, for nothing.
+    The static casadi_fN body becomes the exported function; arg[i][j] becomes name_i[j] (or name_i
+    for a scalar) and res[i][j] name_out_i[j]."""
+    for n, k in enumerate(kernels):
+        start = code.index(f"static int casadi_f{n}(const casadi_real** arg, casadi_real** res, "
+                           "casadi_int* iw, casadi_real* w, int mem) {\n  (void)iw; (void)w; (void)mem;\n")
+        end = code.index("\n  return 0;\n}\n", start)
+        body = code[code.index("\n", code.index("(void)mem;", start)) + 1:end]
+        names_in, names_out = k.name_in(), k.name_out()
+        body = re.sub(r"arg\[(\d+)\]\[(\d+)\]", lambda m: names_in[int(m.group(1))] if
+                      k.numel_in(int(m.group(1))) == 1 else f"{names_in[int(m.group(1))]}[{m.group(2)}]", body)
+        body = re.sub(r"res\[(\d+)\]\[(\d+)\]", lambda m: f"{names_out[int(m.group(1))]}[{m.group(2)}]", body)
+        code = code[:start] + f"CASADI_SYMBOL_EXPORT {_signature(k)} {{\n" + body + "\n}\n" + \
+            code[end + len("\n  return 0;\n}\n"):]
+        code = re.sub(rf"CASADI_SYMBOL_EXPORT int {k.name()}\(const casadi_real\*\* arg, casadi_real\*\* res, "
+                      rf"casadi_int\* iw, casadi_real\* w, int mem\)\{{\n  return casadi_f{n}\(arg, res, iw, w, mem\);"
+                      rf"\n\}}\n\n?", "", code)
+        code = code.replace(f"#define casadi_f{n} CASADI_PREFIX(f{n})\n", "")
+        header = re.sub(rf"int {k.name()}\(const casadi_real\*\* arg.*?\);\n(#define {k.name()}_SZ_\w+ \d+\n)*",
+                        _signature(k) + ";\n", header)
+    # casadi_sq is only called from this file (and inlined): no exported symbol
+    code = code.replace("casadi_real casadi_sq(casadi_real x)", "static casadi_real casadi_sq(casadi_real x)")
+    return code, header
+
+
 def render(precision: str = "float", prefix: str = "hfk_",
            options: model_ekf.FilterOptions = model_ekf.FilterOptions()) -> dict[str, str]:
     """The generated sources as {file name: text}."""
@@ -104,6 +143,7 @@ def render(precision: str = "float", prefix: str = "hfk_",
     code = _silence_unused(_drop_sparsity(_drop_functions(_strip_casadi_comment(code), dropped)))
     code = drop_null_checks(code)
     header = _drop_declarations(_strip_casadi_comment(header), dropped)
+    code, header = _direct_arguments(code, header, kernels)
     if precision == "float":
         code = to_float(code)
     guard = f"{prefix.upper()}KERNELS_{precision.upper()}_H"

@@ -2,6 +2,8 @@
 #   make                     float build in build/float/
 #   make PRECISION=double    double build in build/double/
 #   make example-run         run the example on examples/hover.csv
+#   make arm                 Cortex-M4F library in build/arm/ (arm-none-eabi-gcc), with sizes and stack use
+#   make arm-check ARM_INPUTS=dir   bit-exactness program build/arm/hf_check.elf for QEMU mps2-an386
 PRECISION ?= float
 CC ?= gcc
 OPT ?= -O2
@@ -13,7 +15,7 @@ DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
 CPPFLAGS := -I. -I$(GEN) $(DEFS)
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_kernels.o
 
-.PHONY: all clean example-run
+.PHONY: all clean example-run arm arm-check arm-bench
 all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example
 
 $(BUILD):
@@ -36,3 +38,50 @@ example-run: $(BUILD)/hf_example
 
 clean:
 	rm -rf build
+
+# Cortex-M4F (float only). -ffunction-sections lets the linker drop unused entry points;
+# -fstack-usage writes a .su file per object (stack bytes of each function), -fcallgraph-info a .ci
+# call graph with them (bench/c_filter.py sums the worst chain). -fno-math-errno: sqrtf
+# becomes the single vsqrt.f32 instruction (same result; the filter never reads errno).
+ARM_CC ?= arm-none-eabi-gcc
+ARM_AR ?= arm-none-eabi-ar
+ARM_SIZE ?= arm-none-eabi-size
+ARM_BUILD ?= build/arm
+ARM_CPU := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
+ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdata-sections -fstack-usage \
+	-fcallgraph-info=su
+ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_kernels.o
+
+$(ARM_BUILD):
+	mkdir -p $@
+
+$(ARM_BUILD)/hf_ekf.o: hf_ekf.c hf_ekf.h generated/float/hf_kernels.h | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+
+$(ARM_BUILD)/hf_kernels.o: generated/float/hf_kernels.c generated/float/hf_kernels.h | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+
+$(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS)
+	$(ARM_AR) rcs $@ $^
+
+arm: $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_SIZE) $(ARM_OBJS)
+	@echo "stack (bytes) per function:"
+	@cat $(ARM_BUILD)/hf_ekf.su $(ARM_BUILD)/hf_kernels.su
+
+# The QEMU test programs: start-up, semihosting and a linker script for mps2-an386 (arm/).
+ARM_INPUTS ?= $(ARM_BUILD)
+ARM_LDFLAGS := $(ARM_CPU) -nostartfiles -T arm/mps2_an386.ld -Wl,--gc-sections --specs=nosys.specs
+
+$(ARM_BUILD)/hf_check.elf: arm/check_main.c arm/startup.c arm/semihost.h $(ARM_INPUTS)/hf_check_inputs.h \
+		$(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/check_main.c arm/startup.c \
+		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
+
+arm-check: $(ARM_BUILD)/hf_check.elf
+
+$(ARM_BUILD)/hf_bench.elf: arm/bench_main.c arm/startup.c arm/semihost.h $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm arm/bench_main.c arm/startup.c $(ARM_BUILD)/libhoverfuse.a \
+		$(ARM_LDFLAGS) -lm -o $@
+
+arm-bench: $(ARM_BUILD)/hf_bench.elf

@@ -105,6 +105,8 @@ class CLibrary:
             "hf_get_heading_innovation": (None, [ekf, vec, vec, vec]),
             "hf_get_flags": (ctypes.c_uint32, [ekf]),
             "hf_get_counters": (None, [ekf, u32, u32, u32]),
+            "hf_run_batch": (ctypes.c_int, [ekf, ctypes.c_size_t, vec, vec, vec, vec, vec, vec,
+                                            ctypes.POINTER(ctypes.c_uint8)]),
         }
         for name, (restype, argtypes) in sig.items():
             fn = getattr(self.lib, name)
@@ -160,6 +162,31 @@ class CEkf:
 
     def update_heading(self, yaw) -> int:
         return self.c.lib.hf_update_heading(self._ptr, yaw)
+
+    def run_batch(self, gyro, acc, dt, yaw=None, with_P: bool = False):
+        """Run n samples in C (hf_run_batch): predict, accel update, heading update where yaw is not NaN.
+
+        gyro, acc: (n, 3); dt: (n,); yaw: (n,) or None. Returns (q (n, 4), status (n,) uint8), plus the
+        upper triangles of P (n, 10) when with_P. Arrays are in the build's precision.
+        """
+        real = ctypes.POINTER(self.c.real)
+        gyro = np.ascontiguousarray(gyro, dtype=self.c.dtype)
+        n = gyro.shape[0]
+        acc = np.ascontiguousarray(acc, dtype=self.c.dtype)
+        dt = np.ascontiguousarray(dt, dtype=self.c.dtype)
+        if gyro.shape != (n, 3) or acc.shape != (n, 3) or dt.shape != (n,):
+            raise ValueError("gyro and acc must be (n, 3) and dt (n,)")
+        if yaw is not None:
+            yaw = np.ascontiguousarray(yaw, dtype=self.c.dtype)
+            if yaw.shape != (n,):
+                raise ValueError("yaw must be (n,)")
+        q = np.empty((n, 4), dtype=self.c.dtype)
+        P = np.empty((n, 10), dtype=self.c.dtype) if with_P else None
+        status = np.empty(n, dtype=np.uint8)
+        ptr = (lambda a: None if a is None else a.ctypes.data_as(real))
+        self.c.lib.hf_run_batch(self._ptr, n, ptr(gyro), ptr(acc), ptr(dt), ptr(yaw), ptr(q), ptr(P),
+                                status.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)))
+        return (q, status, P) if with_P else (q, status)
 
     @property
     def q(self) -> np.ndarray:

@@ -10,18 +10,84 @@
 #define HF_R(x) (x)
 #define hf_sqrt sqrt
 #define hf_fabs fabs
-#define hf_cos cos
-#define hf_sin sin
-#define hf_atan2 atan2
-#define hf_asin asin
+#define HF_NORM_TOL 1e-12 /* |q.q - 1| accepted after a step (renormalization leaves ~1e-16) */
+#define HF_PIVOT_MIN 1e-10 /* smallest LDL^T pivot of P relative to its diagonal entry (healthy) */
+#define HF_MAX 1.7976931348623157e308
 #else
 #define HF_R(x) (x##f)
 #define hf_sqrt sqrtf
 #define hf_fabs fabsf
-#define hf_cos cosf
-#define hf_sin sinf
-#define hf_atan2 atan2f
-#define hf_asin asinf
+#define HF_NORM_TOL 1e-6f /* float renormalization leaves ~2e-7 */
+#define HF_PIVOT_MIN 1e-4f
+#define HF_MAX 3.40282347e38f
+#endif
+
+#ifdef HF_DOUBLE
+/* Double: libm, the same functions the Python reference calls. */
+static void sincos_r(hf_real x, hf_real *s, hf_real *c)
+{
+    *s = sin(x);
+    *c = cos(x);
+}
+static hf_real atan2_r(hf_real y, hf_real x) { return atan2(y, x); }
+static hf_real asin_r(hf_real x) { return asin(x); }
+#else
+/*
+ * Float: own sin/cos/atan2, because newlib's and glibc's sinf/cosf/atan2f differ in the last bit
+ * (measured: 9 % of sinf, 12 % of cosf and 0.1 % of atan2f results on |x| < 4), and the float filter
+ * must give the same bits on the MCU and on a PC. Only +, -, *, / and sqrt, which IEEE 754 rounds
+ * correctly everywhere. Accuracy (bench/trig_accuracy.c, against double libm): sin and cos within
+ * 1.6 ulp where |value| > 0.1 and 1e-7 absolute everywhere for |x| <= 6434 rad, where the Cody-Waite
+ * reduction is exact; beyond, the reduction error grows like ulp(x), the input's own resolution.
+ * atan2 within 2.8 ulp.
+ */
+static void sincos_r(float x, float *s, float *c)
+{
+    /* x = k pi/2 + r, |r| <= pi/4; pi/2 in three parts, the first two with 12 bits, so k*part is exact
+     * for |k| < 2^12. Adding and subtracting 1.5*2^23 rounds v to an integer (|v| < 2^22). */
+    const float v = x * 0.636619772f;
+    const float k = fabsf(v) < 4194304.0f ? (v + 12582912.0f) - 12582912.0f : v;
+    const float r = ((x - k * 0x1.92p+0f) - k * 0x1.fb4p-12f) - k * 0x1.4442d2p-24f;
+    const float r2 = r * r;
+    /* Taylor to r^9 and r^10: the next terms are below 2e-9 on |r| <= pi/4. */
+    const float sr = r + r * r2 * (-1.66666667e-1f + r2 * (8.33333333e-3f + r2 * (-1.98412698e-4f +
+                                                                              r2 * 2.75573192e-6f)));
+    const float cr = 1.0f - 0.5f * r2 + r2 * r2 * (4.16666667e-2f + r2 * (-1.38888889e-3f + r2 * (
+                                                       2.48015873e-5f + r2 * -2.75573192e-7f)));
+    /* k beyond 2^30 is a multiple of 4 (floats that large are multiples of 128). */
+    const unsigned quadrant = fabsf(k) < 1073741824.0f ? (unsigned)(int)k & 3u : 0u;
+    switch (quadrant) {
+    case 0u: *s = sr; *c = cr; break;
+    case 1u: *s = cr; *c = -sr; break;
+    case 2u: *s = -sr; *c = -cr; break;
+    default: *s = -cr; *c = sr; break;
+    }
+}
+
+/* atan(t) for |t| <= tan(pi/8): t (1 + u p(u)), u = t^2, a Chebyshev fit (relative error 4e-9). */
+static float atan_small(float t)
+{
+    const float u = t * t;
+    return t + t * u * (-0.333332986f + u * (0.19998014f + u * (-0.142381147f + u * (0.105664872f +
+                                                                                    u * -0.0602951013f))));
+}
+
+static float atan2_r(float y, float x)
+{
+    const float ax = fabsf(x), ay = fabsf(y);
+    const float hi = ax > ay ? ax : ay, lo = ax > ay ? ay : ax;
+    float t, a;
+    if (!(hi > 0.0f)) {
+        return 0.0f; /* atan2(0, 0): libm returns +-0 or +-pi by the zeros' signs; no direction here */
+    }
+    t = lo / hi;
+    a = t > 0.414213562f ? 0.785398163f + atan_small((t - 1.0f) / (t + 1.0f)) : atan_small(t);
+    a = ay > ax ? 1.57079633f - a : a;
+    a = x < 0.0f ? 3.14159265f - a : a;
+    return y < 0.0f ? -a : a;
+}
+
+static float asin_r(float x) { return atan2_r(x, sqrtf((1.0f - x) * (1.0f + x))); }
 #endif
 
 const HfSettings hf_default_settings = {
@@ -86,37 +152,80 @@ HfStatus hf_setup(HfEkf *ekf, const HfSettings *settings)
 /* Shared checks of an accelerometer sample, in the order the reference implementation applies them. */
 static HfStatus check_accel(const HfEkf *ekf, const hf_real acc[3])
 {
+    const hf_real max = ekf->settings.accel_max;
     int i;
+    /* Fast path: in range (false for NaN and Inf) and not all zero. */
+    if (hf_fabs(acc[0]) <= max && hf_fabs(acc[1]) <= max && hf_fabs(acc[2]) <= max &&
+        (acc[0] != HF_R(0.0) || acc[1] != HF_R(0.0) || acc[2] != HF_R(0.0))) {
+        return HF_OK;
+    }
     if (!all_finite(acc, 3)) {
         return HF_ERR_NONFINITE;
     }
     for (i = 0; i < 3; ++i) {
-        if (hf_fabs(acc[i]) > ekf->settings.accel_max) {
+        if (hf_fabs(acc[i]) > max) {
             return HF_ERR_RANGE;
         }
     }
-    if (acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0)) {
-        return HF_ERR_ZERO_ACCEL;
-    }
-    return HF_OK;
+    return HF_ERR_ZERO_ACCEL;
 }
 
-/* Copy a finished step into the filter only if it is finite, so a bad step never corrupts the state. */
-static HfStatus commit(HfEkf *ekf, const hf_real q[4], const hf_real P[10])
+/* x * 0 is 0 for finite x and NaN for NaN and +-Inf: a branch-free finiteness test of a few values.
+ * The accelerometer innovation y = a - h(q) needs none: a is checked and h is bounded for a unit q. */
+static int accel_innovation_finite(const HfAccelInnovation *d)
 {
-    if (!all_finite(q, 4) || !all_finite(P, 10)) {
+    const hf_real *S = d->S;
+    return (S[0] * HF_R(0.0) + S[1] * HF_R(0.0) + S[2] * HF_R(0.0) + S[3] * HF_R(0.0) + S[4] * HF_R(0.0) +
+            S[5] * HF_R(0.0) + d->nis * HF_R(0.0)) == HF_R(0.0);
+}
+
+static int heading_innovation_finite(const HfHeadingInnovation *d)
+{
+    return (d->y[0] * HF_R(0.0) + d->y[1] * HF_R(0.0) + d->S[0] * HF_R(0.0) + d->S[1] * HF_R(0.0) +
+            d->S[2] * HF_R(0.0) + d->nis * HF_R(0.0)) == HF_R(0.0);
+}
+
+/*
+ * A step's result is kept only if q is unit (|q.q - 1| <= HF_NORM_TOL) and P is safely positive definite:
+ * P00 positive and finite, and each further LDL^T pivot d_i (the variance of state i not explained by
+ * states 0..i-1) at least HF_PIVOT_MIN times P_ii. Every entry of P enters a pivot, so a NaN or Inf
+ * anywhere fails too. P = (I - KH)P in float can lose definiteness when an update is far more
+ * informative than the prior (huge P after large rates and steps); such a step is refused with
+ * HF_ERR_NUMERIC instead of leaving an indefinite P that would make the filter diverge. The margin makes
+ * the float test trustworthy (a pivot that small would be mostly rounding error); in normal operation
+ * the smallest ratio is ~0.07 (along q), and tests/test_hostile.py drives it to the edge.
+ */
+static int healthy(const HfState *x)
+{
+    const hf_real *q = x->q, *P = x->P;
+    const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+    const hf_real d0 = P[0];
+    const hf_real l1 = P[1] / d0, l2 = P[2] / d0, l3 = P[3] / d0;
+    const hf_real d1 = P[4] - l1 * P[1];
+    const hf_real r12 = P[5] - l1 * P[2], r13 = P[6] - l1 * P[3];
+    const hf_real m2 = r12 / d1, m3 = r13 / d1;
+    const hf_real d2 = P[7] - l2 * P[2] - m2 * r12;
+    const hf_real a23 = P[8] - l2 * P[3] - m2 * r13;
+    const hf_real d3 = P[9] - l3 * P[3] - m3 * r13 - a23 * a23 / d2;
+    /* d_i <= P_ii, so d_i > HF_PIVOT_MIN P_ii also makes P_ii > 0; comparisons with NaN are false. */
+    return hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL && d0 > HF_R(0.0) && d0 <= HF_MAX &&
+           d1 > HF_PIVOT_MIN * P[4] && d2 > HF_PIVOT_MIN * P[7] && d3 > HF_PIVOT_MIN * P[9];
+}
+
+/* Copy a finished step into the filter only if it is healthy, so a bad step never corrupts the state. */
+static HfStatus commit(HfEkf *ekf, const HfState *x)
+{
+    if (!healthy(x)) {
         return HF_ERR_NUMERIC;
     }
-    memcpy(ekf->q, q, sizeof(ekf->q));
-    memcpy(ekf->P, P, sizeof(ekf->P));
+    ekf->state = *x;
     return HF_OK;
 }
 
 HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
 {
-    hf_real tilt_var, yaw_var, q[4], P[10];
-    const hf_real *arg[hfk_init_SZ_ARG];
-    hf_real *res[hfk_init_SZ_RES];
+    hf_real tilt_var, yaw_var, half[6];
+    HfState x;
     HfStatus status;
     if (ekf == NULL || acc == NULL) {
         return HF_ERR_ARG;
@@ -128,16 +237,14 @@ HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
     if (status != HF_OK) {
         return status;
     }
+    /* [cos, sin] of half the roll, pitch and yaw; |acc_i| <= accel_max, so the squares cannot overflow. */
+    sincos_r(HF_R(0.5) * atan2_r(acc[1], acc[2]), &half[1], &half[0]);
+    sincos_r(HF_R(0.5) * atan2_r(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
+    sincos_r(HF_R(0.5) * yaw, &half[5], &half[4]);
     tilt_var = ekf->settings.initial_tilt_sigma * ekf->settings.initial_tilt_sigma;
     yaw_var = ekf->settings.initial_yaw_sigma * ekf->settings.initial_yaw_sigma;
-    arg[0] = acc;
-    arg[1] = &yaw;
-    arg[2] = &tilt_var;
-    arg[3] = &yaw_var;
-    res[0] = q;
-    res[1] = P;
-    (void)hfk_init(arg, res, NULL, NULL, 0);
-    status = commit(ekf, q, P);
+    hfk_init(half, tilt_var, yaw_var, x.q, x.P);
+    status = commit(ekf, &x);
     if (status == HF_OK) {
         ekf->flags = HF_FLAG_INITIALIZED;
     }
@@ -146,57 +253,51 @@ HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
 
 static int initialized(const HfEkf *ekf) { return (ekf->flags & HF_FLAG_INITIALIZED) != 0u; }
 
-HfStatus hf_predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
+/* The steps after the NULL and initialization checks, which hf_run_batch makes once per batch. */
+static HfStatus predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
 {
-    hf_real gyro_var, q[4], P[10];
-    const hf_real *arg[hfk_predict_SZ_ARG];
-    hf_real *res[hfk_predict_SZ_RES];
+    hf_real gyro_var, max;
+    HfState x;
     int i;
-    if (ekf == NULL || gyro == NULL) {
-        return HF_ERR_ARG;
-    }
-    if (!initialized(ekf)) {
-        return HF_ERR_NOT_INITIALIZED;
-    }
-    if (!all_finite(gyro, 3) || !isfinite(dt)) {
-        return HF_ERR_NONFINITE;
-    }
-    if (dt <= HF_R(0.0) || dt > ekf->settings.dt_max) {
-        return HF_ERR_DT;
-    }
-    for (i = 0; i < 3; ++i) {
-        if (hf_fabs(gyro[i]) > ekf->settings.gyro_max) {
-            return HF_ERR_RANGE;
+    max = ekf->settings.gyro_max;
+    /* Fast path (every comparison is false for NaN; Inf fails the range), else the checks in order. */
+    if (!(hf_fabs(gyro[0]) <= max && hf_fabs(gyro[1]) <= max && hf_fabs(gyro[2]) <= max && dt > HF_R(0.0) &&
+          dt <= ekf->settings.dt_max)) {
+        if (!all_finite(gyro, 3) || !isfinite(dt)) {
+            return HF_ERR_NONFINITE;
+        }
+        if (dt <= HF_R(0.0) || dt > ekf->settings.dt_max) {
+            return HF_ERR_DT;
+        }
+        for (i = 0; i < 3; ++i) {
+            if (hf_fabs(gyro[i]) > max) {
+                return HF_ERR_RANGE;
+            }
         }
     }
     /* White rate noise of density n sampled over dt has variance n^2/dt per sample. */
     gyro_var = ekf->settings.gyro_sigma > HF_R(0.0)
                    ? ekf->settings.gyro_sigma * ekf->settings.gyro_sigma
                    : ekf->settings.gyro_noise_density * ekf->settings.gyro_noise_density / dt;
-    arg[0] = ekf->q;
-    arg[1] = ekf->P;
-    arg[2] = gyro;
-    arg[3] = &dt;
-    arg[4] = &gyro_var;
-    res[0] = q;
-    res[1] = P;
-    (void)hfk_predict(arg, res, NULL, NULL, 0);
-    return commit(ekf, q, P);
+    hfk_predict(ekf->state.q, ekf->state.P, gyro, dt, gyro_var, x.q, x.P);
+    return commit(ekf, &x);
 }
 
-HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3])
+HfStatus hf_predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
 {
-    hf_real accel_var, q[4], P[10], y[3], S[6], nis, norm, deviation;
-    const hf_real *arg[hfk_update_accel_SZ_ARG];
-    hf_real *res[hfk_update_accel_SZ_RES];
-    const HfSettings *s;
-    HfStatus status;
-    if (ekf == NULL || acc == NULL) {
+    if (ekf == NULL || gyro == NULL) {
         return HF_ERR_ARG;
     }
-    if (!initialized(ekf)) {
-        return HF_ERR_NOT_INITIALIZED;
-    }
+    return initialized(ekf) ? predict(ekf, gyro, dt) : HF_ERR_NOT_INITIALIZED;
+}
+
+static HfStatus update_accel(HfEkf *ekf, const hf_real acc[3])
+{
+    hf_real accel_var, norm, deviation;
+    HfState x;
+    HfAccelInnovation d;
+    const HfSettings *s;
+    HfStatus status;
     status = check_accel(ekf, acc);
     if (status != HF_OK) {
         return status;
@@ -213,75 +314,63 @@ HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3])
         }
     }
     accel_var = s->accel_sigma * s->accel_sigma;
-    arg[0] = ekf->q;
-    arg[1] = ekf->P;
-    arg[2] = acc;
-    arg[3] = &accel_var;
-    arg[4] = &s->gravity;
-    res[0] = q;
-    res[1] = P;
-    res[2] = y;
-    res[3] = S;
-    res[4] = &nis;
-    (void)hfk_update_accel(arg, res, NULL, NULL, 0);
-    if (!all_finite(q, 4) || !all_finite(P, 10) || !all_finite(y, 3) || !all_finite(S, 6) || !isfinite(nis)) {
+    hfk_update_accel(ekf->state.q, ekf->state.P, acc, accel_var, s->gravity, x.q, x.P, d.y, d.S, &d.nis);
+    if (!healthy(&x) || !accel_innovation_finite(&d)) {
         return HF_ERR_NUMERIC;
     }
-    memcpy(ekf->accel_innovation, y, sizeof(y));
-    memcpy(ekf->accel_S, S, sizeof(S));
-    ekf->accel_nis = nis;
+    ekf->accel = d;
     ekf->flags &= ~(HF_FLAG_ACCEL_SKIPPED | HF_FLAG_ACCEL_REJECTED);
-    if (s->accel_innovation_gate > HF_R(0.0) && nis > s->accel_innovation_gate) {
+    if (s->accel_innovation_gate > HF_R(0.0) && d.nis > s->accel_innovation_gate) {
         ekf->flags |= HF_FLAG_ACCEL_REJECTED;
         ekf->n_accel_rejected++;
         return HF_REJECTED_GATE;
     }
-    return commit(ekf, q, P);
+    ekf->state = x;
+    return HF_OK;
 }
 
-HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw)
+HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3])
 {
-    hf_real heading_var, z[2], q[4], P[10], y[2], S[3], nis;
-    const hf_real *arg[hfk_update_heading_SZ_ARG];
-    hf_real *res[hfk_update_heading_SZ_RES];
-    const HfSettings *s;
-    if (ekf == NULL) {
+    if (ekf == NULL || acc == NULL) {
         return HF_ERR_ARG;
     }
-    if (!initialized(ekf)) {
-        return HF_ERR_NOT_INITIALIZED;
-    }
+    return initialized(ekf) ? update_accel(ekf, acc) : HF_ERR_NOT_INITIALIZED;
+}
+
+static HfStatus update_heading(HfEkf *ekf, hf_real yaw)
+{
+    hf_real heading_var, z[2];
+    HfState x;
+    HfHeadingInnovation d;
+    const HfSettings *s;
     if (!isfinite(yaw)) {
         return HF_ERR_NONFINITE;
     }
     s = &ekf->settings;
     /* The yaw enters as a point on the unit circle, so its +-pi wrap never shows in the innovation. */
-    z[0] = hf_cos(yaw);
-    z[1] = hf_sin(yaw);
+    sincos_r(yaw, &z[1], &z[0]);
     heading_var = s->heading_sigma * s->heading_sigma;
-    arg[0] = ekf->q;
-    arg[1] = ekf->P;
-    arg[2] = z;
-    arg[3] = &heading_var;
-    res[0] = q;
-    res[1] = P;
-    res[2] = y;
-    res[3] = S;
-    res[4] = &nis;
-    (void)hfk_update_heading(arg, res, NULL, NULL, 0);
-    if (!all_finite(q, 4) || !all_finite(P, 10) || !all_finite(y, 2) || !all_finite(S, 3) || !isfinite(nis)) {
+    hfk_update_heading(ekf->state.q, ekf->state.P, z, heading_var, x.q, x.P, d.y, d.S, &d.nis);
+    if (!healthy(&x) || !heading_innovation_finite(&d)) {
         return HF_ERR_NUMERIC;
     }
-    memcpy(ekf->heading_innovation, y, sizeof(y));
-    memcpy(ekf->heading_S, S, sizeof(S));
-    ekf->heading_nis = nis;
+    ekf->heading = d;
     ekf->flags &= ~HF_FLAG_HEADING_REJECTED;
-    if (s->heading_innovation_gate > HF_R(0.0) && nis > s->heading_innovation_gate) {
+    if (s->heading_innovation_gate > HF_R(0.0) && d.nis > s->heading_innovation_gate) {
         ekf->flags |= HF_FLAG_HEADING_REJECTED;
         ekf->n_heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    return commit(ekf, q, P);
+    ekf->state = x;
+    return HF_OK;
+}
+
+HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw)
+{
+    if (ekf == NULL) {
+        return HF_ERR_ARG;
+    }
+    return initialized(ekf) ? update_heading(ekf, yaw) : HF_ERR_NOT_INITIALIZED;
 }
 
 /* Expand an upper triangle of an n x n symmetric matrix (row by row) to a full row-major matrix. */
@@ -300,14 +389,14 @@ static void unpack_symmetric(const hf_real *upper, int n, hf_real *full)
 void hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
 {
     if (ekf != NULL && q != NULL) {
-        memcpy(q, ekf->q, sizeof(ekf->q));
+        memcpy(q, ekf->state.q, sizeof(ekf->state.q));
     }
 }
 
 void hf_get_covariance(const HfEkf *ekf, hf_real P[16])
 {
     if (ekf != NULL && P != NULL) {
-        unpack_symmetric(ekf->P, 4, P);
+        unpack_symmetric(ekf->state.P, 4, P);
     }
 }
 
@@ -318,15 +407,15 @@ void hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
     if (ekf == NULL || rpy == NULL) {
         return;
     }
-    q = ekf->q;
-    rpy[0] = hf_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
-                      q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
+    q = ekf->state.q;
+    rpy[0] = atan2_r(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
+                     q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
     sin_pitch = HF_R(2.0) * (q[0] * q[2] - q[1] * q[3]);
     /* Rounding can push |sin| a hair past 1 at +-90 deg pitch; asin would return NaN there. */
     sin_pitch = sin_pitch > HF_R(1.0) ? HF_R(1.0) : (sin_pitch < HF_R(-1.0) ? HF_R(-1.0) : sin_pitch);
-    rpy[1] = hf_asin(sin_pitch);
-    rpy[2] = hf_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
-                      q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
+    rpy[1] = asin_r(sin_pitch);
+    rpy[2] = atan2_r(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
+                     q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
 }
 
 void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
@@ -335,13 +424,13 @@ void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_re
         return;
     }
     if (y != NULL) {
-        memcpy(y, ekf->accel_innovation, sizeof(ekf->accel_innovation));
+        memcpy(y, ekf->accel.y, sizeof(ekf->accel.y));
     }
     if (S != NULL) {
-        unpack_symmetric(ekf->accel_S, 3, S);
+        unpack_symmetric(ekf->accel.S, 3, S);
     }
     if (nis != NULL) {
-        *nis = ekf->accel_nis;
+        *nis = ekf->accel.nis;
     }
 }
 
@@ -351,13 +440,13 @@ void hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_
         return;
     }
     if (y != NULL) {
-        memcpy(y, ekf->heading_innovation, sizeof(ekf->heading_innovation));
+        memcpy(y, ekf->heading.y, sizeof(ekf->heading.y));
     }
     if (S != NULL) {
-        unpack_symmetric(ekf->heading_S, 2, S);
+        unpack_symmetric(ekf->heading.S, 2, S);
     }
     if (nis != NULL) {
-        *nis = ekf->heading_nis;
+        *nis = ekf->heading.nis;
     }
 }
 
@@ -378,4 +467,39 @@ void hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_
     if (heading_rejected != NULL) {
         *heading_rejected = ekf->n_heading_rejected;
     }
+}
+
+HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
+                      const hf_real *yaw, hf_real *q_out, hf_real *P_out, uint8_t *status_out)
+{
+    HfStatus first = HF_OK;
+    const int ready = ekf != NULL && initialized(ekf);
+    size_t k;
+    if (ekf == NULL || (n > 0u && (gyro == NULL || acc == NULL || dt == NULL))) {
+        return HF_ERR_ARG;
+    }
+    for (k = 0; k < n; ++k) {
+        HfStatus status = HF_ERR_NOT_INITIALIZED;
+        if (ready) {
+            HfStatus s;
+            status = predict(ekf, &gyro[3u * k], dt[k]);
+            s = update_accel(ekf, &acc[3u * k]);
+            status = status != HF_OK ? status : s;
+            if (yaw != NULL && !isnan(yaw[k])) {
+                s = update_heading(ekf, yaw[k]);
+                status = status != HF_OK ? status : s;
+            }
+        }
+        first = first != HF_OK ? first : status;
+        if (q_out != NULL) {
+            memcpy(&q_out[4u * k], ekf->state.q, sizeof(ekf->state.q));
+        }
+        if (P_out != NULL) {
+            memcpy(&P_out[10u * k], ekf->state.P, sizeof(ekf->state.P));
+        }
+        if (status_out != NULL) {
+            status_out[k] = (uint8_t)status;
+        }
+    }
+    return first;
 }

@@ -13,12 +13,16 @@
  *   every camera frame: hf_update_heading(&ekf, visual_yaw);
  *   hf_get_quaternion(&ekf, q); hf_get_euler(&ekf, rpy);
  *
- * Every call returns an HfStatus. Anything but HF_OK leaves the filter state bit-identical.
+ *   or a whole buffer of samples at once: hf_run_batch(&ekf, n, gyro, acc, dt, yaw, q_out, NULL, status);
+ *
+ * Every call returns an HfStatus. Anything but HF_OK leaves q and P bit-identical (a gated update also
+ * records its innovation, flags and counters); an error (HF_ERR_*) leaves the whole struct bit-identical.
  * Build with -DHF_DOUBLE for the double-precision variant (against generated/double).
  */
 #ifndef HF_EKF_H
 #define HF_EKF_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -39,7 +43,7 @@ typedef enum {
     HF_ERR_DT = 4,              /* dt <= 0 or dt > settings.dt_max */
     HF_ERR_RANGE = 5,           /* |gyro_i| > gyro_max or |acc_i| > accel_max */
     HF_ERR_ZERO_ACCEL = 6,      /* acceleration (0, 0, 0): no direction */
-    HF_ERR_NUMERIC = 7,         /* the step produced a non-finite state */
+    HF_ERR_NUMERIC = 7,         /* the step's result is not finite, q not unit or P not positive definite */
     HF_SKIPPED_DYNAMIC = 8,     /* |a| too far from g: dynamic acceleration, update skipped */
     HF_REJECTED_GATE = 9        /* innovation failed the chi-square gate, update rejected */
 } HfStatus;
@@ -70,15 +74,27 @@ extern const HfSettings hf_default_settings;
 
 /* The filter. Treat the members as private: use the functions below. */
 typedef struct {
-    HfSettings settings;
     hf_real q[4];
-    hf_real P[10];             /* upper triangle, row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33 */
-    hf_real accel_innovation[3];
-    hf_real accel_S[6];        /* upper triangle of the innovation covariance */
-    hf_real accel_nis;
-    hf_real heading_innovation[2];
-    hf_real heading_S[3];
-    hf_real heading_nis;
+    hf_real P[10]; /* upper triangle, row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33 */
+} HfState;
+
+typedef struct { /* the last accelerometer update's innovation, its covariance (upper) and NIS */
+    hf_real y[3];
+    hf_real S[6];
+    hf_real nis;
+} HfAccelInnovation;
+
+typedef struct { /* the same for the heading */
+    hf_real y[2];
+    hf_real S[3];
+    hf_real nis;
+} HfHeadingInnovation;
+
+typedef struct {
+    HfSettings settings;
+    HfState state;
+    HfAccelInnovation accel;
+    HfHeadingInnovation heading;
     uint32_t flags;
     uint32_t n_accel_skipped;
     uint32_t n_accel_rejected;
@@ -102,6 +118,16 @@ HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3]);
 
 /* Correct with a measured yaw (rad, any range: it enters as [cos yaw, sin yaw]). */
 HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw);
+
+/*
+ * Run n IMU samples in one call: per sample k, hf_predict(gyro[3k..], dt[k]), hf_update_accel(acc[3k..])
+ * and, when yaw is not NULL and yaw[k] is not NaN, hf_update_heading(yaw[k]). Each call runs even if an
+ * earlier one of the sample failed (a failed call leaves the state untouched). Outputs, each optional
+ * (NULL): q after the sample (n x 4), P's upper triangle after it (n x 10), and the sample's first
+ * non-OK status (n). Returns HF_ERR_ARG for a NULL filter or input, else the batch's first non-OK status.
+ */
+HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
+                      const hf_real *yaw, hf_real *q_out, hf_real *P_out, uint8_t *status_out);
 
 void hf_get_quaternion(const HfEkf *ekf, hf_real q[4]);
 void hf_get_covariance(const HfEkf *ekf, hf_real P[16]); /* full 4x4, row-major */

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from . import measurement, process
-from .quaternion import from_euler, normalize, xi
+from .quaternion import from_half_angles, normalize, xi
 
 
 def symmetric_from_upper(p, n):
@@ -76,6 +76,42 @@ def ekf_update(x, P, z, h, R):
     return x_new, P_new, y, S, nis
 
 
+def ekf_update_sequential(x, P, z, h, r):
+    """Eq. 34–36 for R = r I, one measurement component at a time: the same x⁺, P⁺, S and NIS in exact
+    arithmetic as ``ekf_update`` (it is the LDLᵀ factorization of S applied in place), with fewer
+    operations and far fewer values alive at once (P, x, one column), so an MCU keeps it in registers.
+
+    Component i, with P_i the covariance after components 0..i−1 and c_i = P_i H_iᵀ:
+      s_i = H_i c_i + r,  ν_i = y_i − Σ_{j<i} (H_i c_j / s_j) ν_j  (y_i minus the part already used),
+      x += c_i ν_i / s_i,  P_{i+1} = P_i − c_i c_iᵀ / s_i,  NIS = Σ ν_i² / s_i,
+    and S itself from the same dot products: S_ij = H_j c_i + Σ_{l<i} (H_i c_l)(H_j c_l) / s_l (i ≤ j).
+    """
+    H = ca.jacobian(h, x)
+    m, n = H.shape
+    y = z - h
+    x_new, Pi = x, P
+    s, inv_s, nu, cross = [], [], [], {}  # cross[(j, i)] = H_j c_i
+    nis = 0
+    for i in range(m):
+        c = ca.mtimes(Pi, H[i, :].T)
+        for j in range(i, m):
+            cross[(j, i)] = ca.mtimes(H[j, :], c)
+        s.append(cross[(i, i)] + r)
+        inv_s.append(1 / s[i])
+        nu.append(y[i] - sum(cross[(i, j)] * inv_s[j] * nu[j] for j in range(i)))
+        k = c * inv_s[i]
+        x_new = x_new + k * nu[i]
+        nis = nis + nu[i] * nu[i] * inv_s[i]
+        Pi = symmetric_from_upper(upper(Pi - ca.mtimes(k, c.T)), n)  # only the upper triangle is computed
+    S = [[None] * m for _ in range(m)]
+    for i in range(m):
+        for j in range(i, m):
+            S[i][j] = S[j][i] = (cross[(j, i)] + (r if i == j else 0)
+                                 + sum(cross[(i, l)] * cross[(j, l)] * inv_s[l] for l in range(i)))
+    S = ca.vertcat(*[ca.horzcat(*row) for row in S])
+    return x_new, Pi, y, S, nis
+
+
 @dataclass(frozen=True)
 class FilterOptions:
     transition: str = "linear"  # "linear" (Eq. 21/24) or "exact" (Eq. 20)
@@ -102,19 +138,21 @@ def attitude_kernels(options=FilterOptions()):
     p = ca.SX.sym("P", n_upper(4))
     P = symmetric_from_upper(p, 4)
 
-    acc = ca.SX.sym("acc", 3)
-    yaw0 = ca.SX.sym("yaw0")
+    # Init takes [cos, sin] of the half roll, pitch and yaw, computed by the runtime (roll = atan2(ay, az),
+    # pitch = atan2(-ax, sqrt(ay^2 + az^2))): the float runtime uses its own trigonometry so an MCU and
+    # a PC give bit-identical results (their libm sinf/cosf/atan2f differ in the last bit).
+    half = ca.SX.sym("half_cs", 6)
     tilt_var = ca.SX.sym("tilt_var")
     yaw_var = ca.SX.sym("yaw_var")
-    roll = ca.atan2(acc[1], acc[2])
-    pitch = ca.atan2(-acc[0], ca.sqrt(acc[1] ** 2 + acc[2] ** 2))
-    q_init = from_euler(roll, pitch, yaw0)
-    X = xi(q_init)
-    P_init = 0.25 * (ca.mtimes([X, ca.diag(ca.vertcat(tilt_var, tilt_var, yaw_var)), X.T])
-                     + tilt_var * ca.mtimes(q_init, q_init.T))
-    init = _function("init", [("acc", acc), ("yaw0", yaw0), ("tilt_var", tilt_var), ("yaw_var", yaw_var)],
+    q_init = from_half_angles(*[half[i] for i in range(6)])
+    # P0 = ¼ (Ξ diag(σt², σt², σψ²) Ξᵀ + σt² q qᵀ) = ¼ (σt² ‖q‖² I + (σψ² − σt²) ξ3 ξ3ᵀ), ξ3 = Ξ's yaw column,
+    # because Ξ Ξᵀ + q qᵀ = ‖q‖² I (see process.process_noise): the same matrix with a third of the work.
+    xi3 = xi(q_init)[:, 2]
+    P_init = 0.25 * (tilt_var * ca.sumsqr(q_init) * ca.SX.eye(4) + (yaw_var - tilt_var) * ca.mtimes(xi3, xi3.T))
+    init = _function("init", [("half_cs", half), ("tilt_var", tilt_var), ("yaw_var", yaw_var)],
                      [("q", q_init), ("P", upper(P_init))])
 
+    acc = ca.SX.sym("acc", 3)
     w = ca.SX.sym("gyro", 3)
     dt = ca.SX.sym("dt")
     gyro_var = ca.SX.sym("gyro_var")
@@ -126,7 +164,7 @@ def attitude_kernels(options=FilterOptions()):
 
     g = ca.SX.sym("g")
     accel_var = ca.SX.sym("accel_var")
-    qa, Pa, ya, Sa, nisa = ekf_update(q, P, acc, measurement.h_accel(q, g), accel_var * ca.SX.eye(3))
+    qa, Pa, ya, Sa, nisa = ekf_update_sequential(q, P, acc, measurement.h_accel(q, g), accel_var)
     update_accel = _function(
         "update_accel", [("q", q), ("P", p), ("acc", acc), ("accel_var", accel_var), ("g", g)],
         [("q_out", normalize(qa)), ("P_out", upper(Pa)), ("innovation", ya), ("S", upper(Sa)), ("nis", nisa)])
@@ -134,7 +172,7 @@ def attitude_kernels(options=FilterOptions()):
     zh = ca.SX.sym("z", 2)
     heading_var = ca.SX.sym("heading_var")
     h_h = measurement.HEADINGS[options.heading](q)
-    qh, Ph, yh, Sh, nish = ekf_update(q, P, zh, h_h, heading_var * ca.SX.eye(2))
+    qh, Ph, yh, Sh, nish = ekf_update_sequential(q, P, zh, h_h, heading_var)
     update_heading = _function(
         "update_heading", [("q", q), ("P", p), ("z", zh), ("heading_var", heading_var)],
         [("q_out", normalize(qh)), ("P_out", upper(Ph)), ("innovation", yh), ("S", upper(Sh)), ("nis", nish)])

@@ -36,7 +36,12 @@ def process_noise(q, w, dt, gyro_var, transition="linear"):
 
     The paper only names Q_k; this is the gyro's white noise pushed through the kinematics. σω² is the
     per-sample variance of the rate; for a noise density n (rad/s/√Hz, EuRoC convention) it is n²/Δt.
-    For the linear F, G = ½ Δt Ξ(q).
+    For the linear F, G = ½ Δt Ξ(q), and since [q Ξ(q)] is the matrix of left multiplication by q
+    (whose rows and columns are orthogonal with norm ‖q‖), Ξ Ξᵀ = ‖q‖² I − q qᵀ: 10 products instead
+    of the 30 of G Gᵀ, identical for every q.
     """
+    if transition == "linear":
+        h = 0.5 * dt
+        return (gyro_var * h * h) * (ca.sumsqr(q) * ca.SX.eye(4) - ca.mtimes(q, q.T))
     G = ca.jacobian(predict_state(q, w, dt, transition), w)
     return gyro_var * ca.mtimes(G, G.T)

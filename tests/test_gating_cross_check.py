@@ -1,0 +1,100 @@
+"""Gating in C and in pyref: the same status at every call and the same state, on a hover with injected
+dynamic accelerations (skipped by the norm gate or rejected by the innovation gate) and heading outliers."""
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.binding import CEkf
+from hoverfuse.pyref.ekf import Ekf, EkfSettings
+from test_cross_check import hover
+
+OK, SKIPPED, REJECTED = 0, 8, 9
+GATED = dict(heading_sigma=0.02, accel_norm_gate=0.15, accel_innovation_gate=16.27,  # chi2(3) 99.9 %
+             heading_innovation_gate=13.82)                                           # chi2(2) 99.9 %
+
+
+def gated_sequence(n=3000, seed=11):
+    """(gyro, acc, dt, yaw, acc0, yaw0): a hover at 200 Hz, heading every 10th sample (NaN elsewhere),
+    with bursts of dynamic acceleration (|a| +30 %: the norm gate; a 3 m/s^2 sideways push at 1 g: the
+    innovation gate) and heading outliers (+1.2 rad: the heading gate)."""
+    t_ns, gyro, acc, heading = hover(n + 1, seed=seed)
+    acc = acc.copy()
+    rng = np.random.default_rng(seed)
+    for start in rng.choice(np.arange(200, n - 50), 12, replace=False):
+        acc[start:start + 20] *= 1.3
+    for start in rng.choice(np.arange(200, n - 50), 8, replace=False):
+        side = np.cross(acc[start], [0.0, 0.0, 1.0]) + np.array([1.0, 0.0, 0.0])
+        acc[start:start + 15] += 3.0 * side / np.linalg.norm(side)
+    yaw = np.full(n + 1, np.nan)
+    yaw[::10] = heading[::10]
+    outliers = rng.choice(np.arange(20, n // 10), 15, replace=False) * 10
+    yaw[outliers] += 1.2
+    dt = np.diff(t_ns) * 1e-9
+    return gyro[1:], acc[1:], dt, yaw[1:], acc[0], float(heading[0])
+
+
+def run_calls(f, gyro, acc, dt, yaw, acc0, yaw0):
+    """Every call's status, and q and P after every sample."""
+    statuses = [int(f.init(acc0, yaw0))]
+    q, P = np.empty((len(dt), 4)), np.empty((len(dt), 4, 4))
+    for k in range(len(dt)):
+        statuses.append(int(f.predict(gyro[k], float(dt[k]))))
+        statuses.append(int(f.update_accel(acc[k])))
+        if not np.isnan(yaw[k]):
+            statuses.append(int(f.update_heading(float(yaw[k]))))
+        q[k], P[k] = f.q, f.P
+    return np.array(statuses), q, P
+
+
+@pytest.fixture(scope="module")
+def runs(clib_float, clib_double):
+    seq = gated_sequence()
+    settings = EkfSettings(**GATED)
+    ref = run_calls(Ekf(settings), *seq)
+    dbl = run_calls(CEkf(settings, library=clib_double), *seq)
+    flt = run_calls(CEkf(settings, library=clib_float), *seq)
+    return seq, ref, dbl, flt
+
+
+def test_the_sequence_exercises_every_gate(runs):
+    _, (st, _, _), _, _ = runs
+    counts = {s: int(np.sum(st == s)) for s in (OK, SKIPPED, REJECTED)}
+    assert counts[SKIPPED] >= 100 and counts[REJECTED] >= 20, counts
+    assert set(st) == {OK, SKIPPED, REJECTED}
+
+
+@pytest.mark.parametrize("which, tol", [("double", 1e-12), ("float", 1e-5)])
+def test_c_and_pyref_agree_on_every_status_and_state(runs, which, tol):
+    _, (st_ref, q_ref, P_ref), dbl, flt = runs
+    st, q, P = dbl if which == "double" else flt
+    np.testing.assert_array_equal(st, st_ref)
+    assert np.abs(q - q_ref).max() <= tol
+    assert np.abs(P - P_ref).max() <= tol
+
+
+def test_counters_match_pyref(clib_double):
+    gyro, acc, dt, yaw, acc0, yaw0 = gated_sequence(1500, seed=4)
+    settings = EkfSettings(**GATED)
+    ref, c = Ekf(settings), CEkf(settings, library=clib_double)
+    run_calls(ref, gyro, acc, dt, yaw, acc0, yaw0)
+    run_calls(c, gyro, acc, dt, yaw, acc0, yaw0)
+    assert c.counters == (ref.n_accel_skipped_dynamic, ref.n_accel_rejected_gate, ref.n_heading_rejected_gate)
+    assert min(c.counters) > 0
+
+
+def test_batch_equals_single_calls(clib_float):
+    """hf_run_batch is the same calls in a C loop: identical bits, first non-OK status per sample."""
+    seq = gated_sequence(1000, seed=2)
+    gyro, acc, dt, yaw, acc0, yaw0 = seq
+    settings = EkfSettings(**GATED)
+    one, batch = CEkf(settings, library=clib_float), CEkf(settings, library=clib_float)
+    assert batch.init(acc0, yaw0) == OK
+    q_b, st_b, P_b = batch.run_batch(gyro, acc, dt, yaw, with_P=True)
+    assert one.init(acc0, yaw0) == OK
+    for k in range(len(dt)):
+        s = [one.predict(gyro[k], float(dt[k])), one.update_accel(acc[k])]
+        if not np.isnan(yaw[k]):
+            s.append(one.update_heading(float(yaw[k])))
+        assert st_b[k] == next((x for x in s if x != OK), OK)
+        np.testing.assert_array_equal(q_b[k], one.q.astype(np.float32))
+    assert batch.state_bytes() == one.state_bytes()
+    assert np.any(st_b == SKIPPED) and np.any(st_b == REJECTED)
