@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from . import measurement, process
-from .quaternion import from_half_angles, normalize, xi
+from .quaternion import conjugate, from_half_angles, multiply, normalize, right_product_matrix, xi
 
 
 def symmetric_from_upper(p, n):
@@ -112,6 +112,13 @@ def ekf_update_sequential(x, P, z, h, r):
     return x_new, Pi, y, S, nis
 
 
+# Variance of P along q. No measurement sees the norm of q (H q = 0 for both models), predictions keep
+# this variance constant and updates carry it along, so it never affects the estimate: its only job is
+# to keep P positive definite and well conditioned. Far above float rounding of P (~1e-11), far below
+# the yaw variance's range, so the float cancellations in P Hᵀ (H q = 0) stay small.
+NORM_VAR = 1e-6
+
+
 @dataclass(frozen=True)
 class FilterOptions:
     transition: str = "linear"  # "linear" (Eq. 21/24) or "exact" (Eq. 20)
@@ -122,6 +129,19 @@ class FilterOptions:
             raise ValueError(f"transition must be one of {sorted(process.TRANSITIONS)}")
         if self.heading not in measurement.HEADINGS:
             raise ValueError(f"heading must be one of {sorted(measurement.HEADINGS)}")
+
+
+def carry_covariance(q, q_new, P):
+    """P, the covariance of an update made at the unit q, re-expressed at the unit result q_new.
+
+    The additive update q + K y moves the state, but P still describes errors around q: its yaw
+    direction [0, 0, 0, 1] ⊗ q is no longer the yaw direction at q_new, so later accelerometer updates
+    would see part of the (large, unobservable) yaw variance as tilt and feed it back into yaw.
+    T = right multiplication by d = q* ⊗ q_new maps q to q_new and v ⊗ q to v ⊗ q_new for every world-frame
+    error v, so T P Tᵀ is the same world-frame uncertainty around the new state (T is orthogonal).
+    """
+    T = right_product_matrix(multiply(conjugate(q), q_new))
+    return ca.mtimes([T, P, T.T])
 
 
 def _function(name, inputs, outputs):
@@ -145,10 +165,11 @@ def attitude_kernels(options=FilterOptions()):
     tilt_var = ca.SX.sym("tilt_var")
     yaw_var = ca.SX.sym("yaw_var")
     q_init = from_half_angles(*[half[i] for i in range(6)])
-    # P0 = ¼ (Ξ diag(σt², σt², σψ²) Ξᵀ + σt² q qᵀ) = ¼ (σt² ‖q‖² I + (σψ² − σt²) ξ3 ξ3ᵀ), ξ3 = Ξ's yaw column,
-    # because Ξ Ξᵀ + q qᵀ = ‖q‖² I (see process.process_noise): the same matrix with a third of the work.
+    # P0 = ¼ Ξ diag(σt², σt², σψ²) Ξᵀ + σr² q qᵀ = ¼ σt² ‖q‖² I + ¼ (σψ² − σt²) ξ3 ξ3ᵀ + (σr² − ¼ σt²) q qᵀ,
+    # ξ3 = Ξ's yaw column, because Ξ Ξᵀ + q qᵀ = ‖q‖² I (see process.process_noise).
     xi3 = xi(q_init)[:, 2]
-    P_init = 0.25 * (tilt_var * ca.sumsqr(q_init) * ca.SX.eye(4) + (yaw_var - tilt_var) * ca.mtimes(xi3, xi3.T))
+    P_init = (0.25 * (tilt_var * ca.sumsqr(q_init) * ca.SX.eye(4) + (yaw_var - tilt_var) * ca.mtimes(xi3, xi3.T))
+              + (NORM_VAR - 0.25 * tilt_var) * ca.mtimes(q_init, q_init.T))
     init = _function("init", [("half_cs", half), ("tilt_var", tilt_var), ("yaw_var", yaw_var)],
                      [("q", q_init), ("P", upper(P_init))])
 
@@ -159,22 +180,28 @@ def attitude_kernels(options=FilterOptions()):
     q_next = process.predict_state(q, w, dt, options.transition)
     Q = process.process_noise(q, w, dt, gyro_var, options.transition)
     q_pred, P_pred = ekf_predict(q, P, q_next, Q)
+    # Normalizing q by ‖F q‖ scales its errors by the same factor: carry it to P (F grows both by
+    # √(1 + |ω|²Δt²/4)), so the variance along q, which no measurement sees, stays constant.
     predict = _function("predict", [("q", q), ("P", p), ("gyro", w), ("dt", dt), ("gyro_var", gyro_var)],
-                        [("q_out", normalize(q_pred)), ("P_out", upper(P_pred))])
+                        [("q_out", normalize(q_pred)), ("P_out", upper(P_pred / ca.sumsqr(q_pred)))])
 
     g = ca.SX.sym("g")
     accel_var = ca.SX.sym("accel_var")
     qa, Pa, ya, Sa, nisa = ekf_update_sequential(q, P, acc, measurement.h_accel(q, g), accel_var)
+    qa = normalize(qa)
     update_accel = _function(
         "update_accel", [("q", q), ("P", p), ("acc", acc), ("accel_var", accel_var), ("g", g)],
-        [("q_out", normalize(qa)), ("P_out", upper(Pa)), ("innovation", ya), ("S", upper(Sa)), ("nis", nisa)])
+        [("q_out", qa), ("P_out", upper(carry_covariance(q, qa, Pa))), ("innovation", ya), ("S", upper(Sa)),
+         ("nis", nisa)])
 
     zh = ca.SX.sym("z", 2)
     heading_var = ca.SX.sym("heading_var")
     h_h = measurement.HEADINGS[options.heading](q)
     qh, Ph, yh, Sh, nish = ekf_update_sequential(q, P, zh, h_h, heading_var)
+    qh = normalize(qh)
     update_heading = _function(
         "update_heading", [("q", q), ("P", p), ("z", zh), ("heading_var", heading_var)],
-        [("q_out", normalize(qh)), ("P_out", upper(Ph)), ("innovation", yh), ("S", upper(Sh)), ("nis", nish)])
+        [("q_out", qh), ("P_out", upper(carry_covariance(q, qh, Ph))), ("innovation", yh), ("S", upper(Sh)),
+         ("nis", nish)])
 
     return [init, predict, update_accel, update_heading]

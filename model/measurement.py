@@ -2,14 +2,25 @@
 import casadi as ca
 
 
-def h_accel(q, g):
-    """Eq. 26: gravity [0, 0, g] rotated into the body frame, R(q)ᵀ [0, 0, g]."""
+def h_accel_paper(q, g):
+    """Eq. 26: gravity [0, 0, g] rotated into the body frame, R(q)ᵀ [0, 0, g] for a unit q."""
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
     return g * ca.vertcat(
         2 * (q1 * q3 - q0 * q2),
         2 * (q2 * q3 + q0 * q1),
         q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
     )
+
+
+def h_accel(q, g):
+    """Eq. 26 divided by ‖q‖²: the same value on the unit sphere, but blind to the norm of q.
+
+    Eq. 26 grows as ‖q‖², so its Jacobian (Eq. 38) lets the accelerometer's magnitude error |a| − g
+    (bias, vibration) "correct" the norm of q; any correlation between the norm and the yaw then turns
+    it into a yaw change, which the accelerometer cannot observe. With the division, H q = 0, like the
+    heading model, and only the attitude is updated.
+    """
+    return h_accel_paper(q, g) / ca.sumsqr(q)
 
 
 def yaw_components(q):

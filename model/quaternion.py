@@ -42,3 +42,23 @@ def from_half_angles(cr, sr, cp, sp, cy, sy):
 
 def normalize(q):
     return q / ca.norm_2(q)
+
+
+def conjugate(q):
+    return ca.vertcat(q[0], -q[1], -q[2], -q[3])
+
+
+def right_product_matrix(d):
+    """The 4×4 matrix of v ↦ v ⊗ d (Ω(ω) is this matrix for d = [0, ω])."""
+    d0, d1, d2, d3 = d[0], d[1], d[2], d[3]
+    return ca.vertcat(
+        ca.horzcat(d0, -d1, -d2, -d3),
+        ca.horzcat(d1, d0, d3, -d2),
+        ca.horzcat(d2, -d3, d0, d1),
+        ca.horzcat(d3, d2, -d1, d0),
+    )
+
+
+def multiply(p, q):
+    """Hamilton product p ⊗ q."""
+    return ca.mtimes(right_product_matrix(q), p)

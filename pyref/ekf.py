@@ -56,7 +56,8 @@ from . import quaternion as quat
 __all__ = [
     "Status", "EkfSettings", "Ekf", "pack_upper", "unpack_upper", "symmetrize_upper",
     "transition_matrix", "noise_jacobian", "predict", "h_accel", "H_accel", "h_heading", "H_heading",
-    "update", "update_accel", "update_heading", "init_state",
+    "update", "update_accel", "update_heading", "init_state", "h_accel_paper", "H_accel_paper",
+    "carry_covariance", "right_product_matrix",
     "paper_H_accel_printed", "paper_H_heading_printed",
 ]
 
@@ -166,14 +167,16 @@ def predict(q, P, w, dt, gyro_var, exact: bool = False):
     w = _arr(w, (3,), "w")
     F = transition_matrix(w, dt, exact)
     G = noise_jacobian(q, w, dt, exact)
-    qn = quat.normalize(F @ q)
-    Pn = F @ P @ F.T + float(gyro_var) * (G @ G.T)
+    q_raw = F @ q
+    qn = quat.normalize(q_raw)
+    # normalizing by ‖Fq‖ scales the errors too, so the variance along q stays constant
+    Pn = (F @ P @ F.T + float(gyro_var) * (G @ G.T)) / float(q_raw @ q_raw)
     return qn, symmetrize_upper(Pn)
 
 
 # ----------------------------------------------------------------------------------- measurements
 
-def h_accel(q, g) -> np.ndarray:
+def h_accel_paper(q, g) -> np.ndarray:
     """Eq. 26: gravity [0, 0, g] seen in the body frame, R(q)ᵀ[0, 0, g] (for unit q)."""
     q0, q1, q2, q3 = _arr(q, (4,), "q")
     return float(g) * np.array([
@@ -183,14 +186,31 @@ def h_accel(q, g) -> np.ndarray:
     ])
 
 
-def H_accel(q, g) -> np.ndarray:
-    """∂h_a/∂q (3×4): g times the matrix printed as Eq. 38."""
+def H_accel_paper(q, g) -> np.ndarray:
+    """∂(Eq. 26)/∂q (3×4): g times the matrix printed as Eq. 38."""
     q0, q1, q2, q3 = _arr(q, (4,), "q")
     return 2.0 * float(g) * np.array([
         [-q2, q3, -q0, q1],
         [q1, q0, q3, q2],
         [q0, -q1, -q2, q3],
     ])
+
+
+def h_accel(q, g) -> np.ndarray:
+    """The filter's accelerometer model: Eq. 26 / ‖q‖², equal on unit q but blind to ‖q‖ (H q = 0).
+
+    Eq. 26 is homogeneous of degree 2, so with it the accelerometer's magnitude error would correct the
+    quaternion's norm, and through any norm–yaw correlation, the (unobservable) yaw.
+    """
+    q = _arr(q, (4,), "q")
+    return h_accel_paper(q, g) / float(q @ q)
+
+
+def H_accel(q, g) -> np.ndarray:
+    """∂(h_a/‖q‖²)/∂q = H_a/‖q‖² − 2 h_a qᵀ/‖q‖⁴, with h_a, H_a of Eq. 26 / Eq. 38."""
+    q = _arr(q, (4,), "q")
+    n2 = float(q @ q)
+    return H_accel_paper(q, g) / n2 - 2.0 * np.outer(h_accel_paper(q, g), q) / (n2 * n2)
 
 
 def _heading_parts(q):
@@ -255,8 +275,24 @@ def update(q, P, z, h, H, R):
     K = np.linalg.solve(S.T, PHt.T).T  # K = P Hᵀ S⁻¹
     nis = float(y @ np.linalg.solve(S, y))
     qn = quat.normalize(q + K @ y)
-    Pn = (np.eye(4) - K @ H) @ P
+    Pn = carry_covariance(q, qn, symmetrize_upper((np.eye(4) - K @ H) @ P))
     return qn, symmetrize_upper(Pn), y, S, nis
+
+
+def right_product_matrix(d) -> np.ndarray:
+    """The matrix of v ↦ v ⊗ d."""
+    d0, d1, d2, d3 = d
+    return np.array([[d0, -d1, -d2, -d3], [d1, d0, d3, -d2], [d2, -d3, d0, d1], [d3, d2, -d1, d0]])
+
+
+def carry_covariance(q, q_new, P) -> np.ndarray:
+    """P of an update made at unit q, re-expressed at the unit result q_new: T P Tᵀ, T = (v ↦ v ⊗ q*⊗q_new).
+
+    T maps q to q_new and every world-frame error direction v ⊗ q to v ⊗ q_new, so the yaw variance stays
+    along the yaw direction of the new state instead of leaking into what the accelerometer sees.
+    """
+    T = right_product_matrix(quat.multiply(quat.conjugate(q), q_new))
+    return T @ P @ T.T
 
 
 def update_accel(q, P, a, accel_var, g):
@@ -274,11 +310,16 @@ def update_heading(q, P, yaw, heading_var, model: str = "full"):
 
 # ------------------------------------------------------------------------------------------- init
 
+# Variance of P along q (see README "The filter"): no measurement sees ‖q‖ (H q = 0), predictions keep
+# it and updates carry it, so it never changes the estimate; it keeps P positive definite.
+NORM_VAR = 1e-6
+
+
 def init_state(acc, yaw0, tilt_sigma, yaw_sigma):
-    """q from the accelerometer's roll/pitch and a given yaw; P0 = ¼(Ξ diag(σt²,σt²,σψ²) Ξᵀ + σt² qqᵀ).
+    """q from the accelerometer's roll/pitch and a given yaw; P0 = ¼Ξ diag(σt²,σt²,σψ²) Ξᵀ + NORM_VAR qqᵀ.
 
     ¼Ξ Σ Ξᵀ is the covariance of δq = ½ q⊗[0, δθ] for small body-frame angle errors δθ; the
-    σt² qqᵀ term keeps P full rank along q itself (the norm direction the accelerometer observes).
+    NORM_VAR qqᵀ term keeps P full rank along q itself.
     """
     ax, ay, az = _arr(acc, (3,), "acc")
     roll = math.atan2(ay, az)
@@ -286,7 +327,7 @@ def init_state(acc, yaw0, tilt_sigma, yaw_sigma):
     q = quat.from_euler(roll, pitch, float(yaw0))
     X = quat.xi(q)
     t2, y2 = float(tilt_sigma) ** 2, float(yaw_sigma) ** 2
-    P = 0.25 * (X @ np.diag([t2, t2, y2]) @ X.T + t2 * np.outer(q, q))
+    P = 0.25 * (X @ np.diag([t2, t2, y2]) @ X.T) + NORM_VAR * np.outer(q, q)
     return q, symmetrize_upper(P)
 
 
@@ -372,6 +413,27 @@ class EkfSettings:
         return self
 
 
+NORM_TOL = 1e-12   # |q·q − 1| accepted after a step (the C double build's threshold)
+PIVOT_MIN = 1e-10  # smallest LDLᵀ pivot of P relative to its diagonal entry
+
+
+def healthy(q, P) -> bool:
+    """The C runtime's acceptance test of a step's result: q unit and P safely positive definite.
+
+    P00 > 0 and every further LDLᵀ pivot d_i (the variance of component i not explained by the
+    components before it) at least PIVOT_MIN·P_ii.
+    """
+    if not abs(float(q @ q) - 1.0) <= NORM_TOL or not P[0, 0] > 0:
+        return False
+    A = np.array(P, dtype=float)
+    for i in range(4):
+        d = A[i, i]
+        if i > 0 and not d > PIVOT_MIN * P[i, i]:
+            return False
+        A[i + 1:, i + 1:] -= np.outer(A[i + 1:, i], A[i, i + 1:]) / d
+    return True
+
+
 def _finite(*xs) -> bool:
     return all(bool(np.all(np.isfinite(x))) for x in xs)
 
@@ -433,7 +495,7 @@ class Ekf:
         return Status.OK
 
     def _commit(self, q, P) -> Status:
-        if not _finite(q, P):
+        if not _finite(q, P) or not healthy(q, P):
             return Status.ERR_NUMERIC
         self._q, self._P = q, P
         return Status.OK
@@ -492,7 +554,7 @@ class Ekf:
                 q, P, y, S, nis = update_accel(self._q, self._P, a, s.accel_sigma ** 2, s.gravity)
         except np.linalg.LinAlgError:
             return Status.ERR_NUMERIC
-        if not _finite(q, P):
+        if not _finite(q, P, S, nis):
             return Status.ERR_NUMERIC
         self.last_accel_innovation, self.last_accel_innovation_cov, self.last_accel_nis = y, S, nis
         if s.accel_innovation_gate > 0 and nis > s.accel_innovation_gate:
@@ -512,7 +574,7 @@ class Ekf:
                 q, P, y, S, nis = update_heading(self._q, self._P, yaw, s.heading_sigma ** 2, s.heading_model)
         except np.linalg.LinAlgError:
             return Status.ERR_NUMERIC
-        if not _finite(q, P):
+        if not _finite(q, P, S, nis):
             return Status.ERR_NUMERIC
         self.last_heading_innovation, self.last_heading_innovation_cov, self.last_heading_nis = y, S, nis
         if s.heading_innovation_gate > 0 and nis > s.heading_innovation_gate:

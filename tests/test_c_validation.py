@@ -49,7 +49,9 @@ def test_init_from_gravity(lib):
     acc = [-g * math.sin(pitch), g * math.cos(pitch) * math.sin(roll), g * math.cos(pitch) * math.cos(roll)]
     assert ekf.init(acc, yaw) == OK and ekf.initialized
     np.testing.assert_allclose(ekf.euler, [roll, pitch, yaw], atol=2e-6)
-    np.testing.assert_allclose(ekf.P, 0.25 * 0.05 ** 2 * np.eye(4), atol=1e-9)  # σt = σψ: isotropic
+    q = ekf.q  # σt = σψ: isotropic across attitudes, the small norm variance along q
+    np.testing.assert_allclose(ekf.P, 0.25 * 0.05 ** 2 * (np.eye(4) - np.outer(q, q)) + 1e-6 * np.outer(q, q),
+                               atol=1e-9)
 
 
 @pytest.mark.parametrize("acc, yaw, status", [

@@ -95,6 +95,17 @@ def test_h_accel_is_gravity_in_the_body_frame_eq25_26():
         np.testing.assert_allclose(np.array(f(q, 9.81)).ravel(), rotation(q).T @ [0, 0, 9.81], atol=1e-13)
 
 
+def test_filter_accel_model_is_eq26_on_unit_q_and_norm_blind():
+    g = ca.SX.sym("g")
+    f = numeric(measurement.h_accel(Q_SYM, g), Q_SYM, g)
+    f_paper = numeric(measurement.h_accel_paper(Q_SYM, g), Q_SYM, g)
+    f_H = numeric(ca.jacobian(measurement.h_accel(Q_SYM, 9.81), Q_SYM), Q_SYM)
+    for q in random_quaternions(5):
+        np.testing.assert_allclose(np.array(f(q, 9.81)), np.array(f_paper(q, 9.81)), atol=1e-14)
+        np.testing.assert_allclose(np.array(f(2.5 * q, 9.81)), np.array(f(q, 9.81)), atol=1e-13)
+        np.testing.assert_allclose(np.array(f_H(q)) @ q, 0.0, atol=1e-13)
+
+
 def yaw_quaternion(psi, tilt=(0.05, -0.03)):
     """q with yaw psi and a small roll/pitch (R = Rz Ry Rx)."""
     qz = np.array([np.cos(psi / 2), 0, 0, np.sin(psi / 2)])
@@ -150,7 +161,7 @@ def test_packed_covariance_round_trip():
 
 
 def test_update_kernel_equals_the_textbook_equations_34_36():
-    """The whole-step kernel (adjugate inverse, packed P) against Eq. 34–36 computed with numpy."""
+    """The whole-step kernel (sequential, packed P, carried covariance) against Eq. 34–36 with numpy."""
     _, _, update_accel, _ = attitude_kernels(FilterOptions())
     f_h = numeric(measurement.h_accel(Q_SYM, 9.81), Q_SYM)
     f_H = numeric(ca.jacobian(measurement.h_accel(Q_SYM, 9.81), Q_SYM), Q_SYM)
@@ -164,10 +175,16 @@ def test_update_kernel_equals_the_textbook_equations_34_36():
     S = H @ P @ H.T + R
     K = P @ H.T @ np.linalg.inv(S)
     x = q + K @ y
-    P_new = (np.eye(4) - K @ H) @ P
+    x = x / np.linalg.norm(x)
+    # P is carried to the new state: T (I − K H) P Tᵀ, T = right multiplication by q* ⊗ x
+    d = hamilton(q * [1, -1, -1, -1], x)
+    T = np.array([[d[0], -d[1], -d[2], -d[3]], [d[1], d[0], d[3], -d[2]],
+                  [d[2], -d[3], d[0], d[1]], [d[3], d[2], -d[1], d[0]]])
+    np.testing.assert_allclose(T @ np.array([1.0, 2, 3, 4]), hamilton([1.0, 2, 3, 4], d), atol=1e-14)
+    P_new = T @ (np.eye(4) - K @ H) @ P @ T.T
     iu = np.triu_indices(4)
     q_out, P_out, y_out, S_out, nis = update_accel(q, P[iu], z, 0.25, 9.81)
-    np.testing.assert_allclose(np.array(q_out).ravel(), x / np.linalg.norm(x), atol=1e-14)
+    np.testing.assert_allclose(np.array(q_out).ravel(), x, atol=1e-14)
     np.testing.assert_allclose(np.array(P_out).ravel(), P_new[iu], atol=1e-15)
     np.testing.assert_allclose(np.array(y_out).ravel(), y, atol=1e-14)
     np.testing.assert_allclose(np.array(S_out).ravel(), S[np.triu_indices(3)], atol=1e-14)

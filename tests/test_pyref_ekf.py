@@ -172,11 +172,21 @@ def test_linear_and_exact_transition_differ_at_second_order():
 
 # ------------------------------------------------------------------------------------ Appendix A
 
+def test_accel_model_is_eq26_on_the_unit_sphere_and_blind_to_the_norm():
+    for q in [rand_q() for _ in range(10)]:
+        np.testing.assert_allclose(ekf.h_accel(q, G0), ekf.h_accel_paper(q, G0), atol=1e-13)
+        np.testing.assert_allclose(ekf.h_accel(3.0 * q, G0), ekf.h_accel(q, G0), atol=1e-13)
+        np.testing.assert_allclose(ekf.H_accel(q, G0) @ q, 0.0, atol=1e-12)
+        assert np.abs(ekf.H_accel_paper(q, G0) @ q).max() > 1.0  # Eq. 38 sees the norm: H q = 2 h
+
+
 def test_appendix_a_eq38_is_H_accel_without_g():
     for _ in range(10):
         q = rand_q()
-        np.testing.assert_allclose(G0 * ekf.paper_H_accel_printed(q), ekf.H_accel(q, G0), atol=1e-13)
-        assert np.abs(ekf.paper_H_accel_printed(q) - ekf.H_accel(q, G0)).max() > 1.0  # the missing g matters
+        np.testing.assert_allclose(G0 * ekf.paper_H_accel_printed(q), ekf.H_accel_paper(q, G0), atol=1e-13)
+        num = fd_jacobian(lambda x: ekf.h_accel_paper(x, G0), q, 1e-5)
+        np.testing.assert_allclose(ekf.H_accel_paper(q, G0), num, atol=1e-8)
+        assert np.abs(ekf.paper_H_accel_printed(q) - ekf.H_accel_paper(q, G0)).max() > 1.0  # the missing g
 
 
 def test_appendix_a_heading_jacobian_printed_vs_derivative_of_eq31():
@@ -213,12 +223,13 @@ def test_predict_matches_independent_assembly():
         F = fd_jacobian(lambda x: ekf.transition_matrix(w, dt, exact) @ x, q, 1e-3)  # F q is linear in q
         G = fd_jacobian(lambda v: ekf.transition_matrix(v, dt, exact) @ q, w, 1e-4)
         np.testing.assert_allclose(qn, (F @ q) / np.linalg.norm(F @ q), atol=1e-15)
-        np.testing.assert_allclose(Pn, F @ P @ F.T + var * G @ G.T, atol=1e-12)
+        np.testing.assert_allclose(Pn, (F @ P @ F.T + var * G @ G.T) / np.sum((F @ q) ** 2), atol=1e-12)
         np.testing.assert_array_equal(Pn, Pn.T)
 
 
 def test_update_identities():
-    """(I−KH)P with the optimal K equals the Joseph form and the information form, and K = P⁺HᵀR⁻¹."""
+    """(I−KH)P with the optimal K equals the Joseph form and the information form, and K = P⁺HᵀR⁻¹;
+    the returned P is that matrix carried to the new state, T P⁺ Tᵀ with T = (v ↦ v ⊗ q*⊗q⁺)."""
     for kind in ("accel", "full", "paper"):
         q = quats_with_c_away_from_zero(1)[0]
         P = rand_spd(scale=1e-3)
@@ -237,10 +248,14 @@ def test_update_identities():
         assert abs(nis - y @ np.linalg.inv(S) @ y) < 1e-9 * max(1, nis)
         K = P @ H.T @ np.linalg.inv(S)
         I_KH = np.eye(4) - K @ H
-        np.testing.assert_allclose(Pp, I_KH @ P @ I_KH.T + K @ R @ K.T, atol=1e-12)
-        np.testing.assert_allclose(np.linalg.inv(Pp), np.linalg.inv(P) + H.T @ np.linalg.inv(R) @ H,
+        T = ekf.right_product_matrix(Q.multiply(Q.conjugate(q), qp))
+        np.testing.assert_allclose(T @ T.T, np.eye(4), atol=1e-14)
+        np.testing.assert_allclose(T @ q, qp, atol=1e-14)
+        Pu = T.T @ Pp @ T  # the covariance at q, before it is carried to q⁺
+        np.testing.assert_allclose(Pu, I_KH @ P @ I_KH.T + K @ R @ K.T, atol=1e-12)
+        np.testing.assert_allclose(np.linalg.inv(Pu), np.linalg.inv(P) + H.T @ np.linalg.inv(R) @ H,
                                    rtol=1e-8)
-        np.testing.assert_allclose(qp, Q.normalize(q + Pp @ H.T @ np.linalg.solve(R, y)), atol=1e-12)
+        np.testing.assert_allclose(qp, Q.normalize(q + Pu @ H.T @ np.linalg.solve(R, y)), atol=1e-12)
         np.testing.assert_array_equal(Pp, Pp.T)
         # the generic update with callables gives the same numbers
         gen = ekf.update(q, P, z, lambda x: h, lambda x: H, R)
@@ -257,10 +272,11 @@ def test_init_state():
         np.testing.assert_allclose(ekf.h_accel(q, 1.0), acc / np.linalg.norm(acc), atol=1e-14)
         X = Q.xi(q)
         np.testing.assert_allclose(X.T @ P @ X, 0.25 * np.diag([0.05 ** 2, 0.05 ** 2, 0.2 ** 2]), atol=1e-16)
-        np.testing.assert_allclose(q @ P @ q, 0.25 * 0.05 ** 2, atol=1e-16)
+        np.testing.assert_allclose(q @ P @ q, ekf.NORM_VAR, atol=1e-16)
         np.testing.assert_array_equal(P, P.T)
     q, P = ekf.init_state([0.0, 0.0, 9.81], 0.3, 0.1, 0.1)
-    np.testing.assert_allclose(P, 0.25 * 0.01 * np.eye(4), atol=1e-17)
+    np.testing.assert_allclose(P, 0.25 * 0.01 * (np.eye(4) - np.outer(q, q)) + ekf.NORM_VAR * np.outer(q, q),
+                               atol=1e-17)
 
 
 # ------------------------------------------------------------------------------ filter behaviour
@@ -383,7 +399,7 @@ def test_class_follows_the_pure_functions_bit_for_bit():
     np.testing.assert_array_equal(f.last_accel_innovation_cov, S)
     assert f.last_accel_nis == nis
     f.update_heading(0.35)
-    q, P, y, S, nis = ekf.update_heading(q, P, 0.35, 0.0025, "paper")
+    q, P, y, S, nis = ekf.update_heading(q, P, 0.35, s.heading_sigma ** 2, "paper")
     np.testing.assert_array_equal(f.q, q)
     np.testing.assert_array_equal(f.P, P)
     assert f.last_heading_nis == nis
@@ -575,3 +591,19 @@ def test_get_set_state_round_trip():
     assert run(g) == a
     saved["q"][0] = 7.0  # get_state returns copies
     assert g.q[0] != 7.0
+
+
+def test_an_indefinite_result_is_refused_like_the_c_runtime():
+    assert ekf.healthy(Q.normalize(np.array([1.0, 0.1, 0.0, 0.2])), np.diag([1e-4, 2e-4, 3e-4, 1e-6]))
+    q = np.array([1.0, 0.0, 0.0, 0.0])
+    assert not ekf.healthy(q * 1.001, 1e-4 * np.eye(4))  # not unit
+    bad = 1e-4 * np.eye(4)
+    bad[0, 1] = bad[1, 0] = 1e-4  # singular: component 1 fully explained by 0
+    assert not ekf.healthy(q, bad)
+    f = Ekf(EkfSettings())
+    assert f.init([0.0, 0.0, 9.81]) == Status.OK
+    state = f.get_state()
+    f.set_state({**state, "P": np.diag([1e-4, -1e-4, 1e-4, 1e-4])})  # indefinite, stays so
+    before = f.get_state()
+    assert f.predict([0.0, 0.0, 0.0], 0.005) == Status.ERR_NUMERIC
+    np.testing.assert_array_equal(f.P, before["P"])
