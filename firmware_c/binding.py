@@ -98,6 +98,7 @@ class CLibrary:
             "hf_predict": (ctypes.c_int, [ekf, vec, self.real]),
             "hf_update_accel": (ctypes.c_int, [ekf, vec]),
             "hf_update_heading": (ctypes.c_int, [ekf, self.real]),
+            "hf_update_heading_sigma": (ctypes.c_int, [ekf, self.real, self.real]),
             "hf_get_quaternion": (None, [ekf, vec]),
             "hf_get_covariance": (None, [ekf, vec]),
             "hf_get_euler": (None, [ekf, vec]),
@@ -160,8 +161,11 @@ class CEkf:
         _, p = self._vec(acc, 3)
         return self.c.lib.hf_update_accel(self._ptr, p)
 
-    def update_heading(self, yaw) -> int:
-        return self.c.lib.hf_update_heading(self._ptr, yaw)
+    def update_heading(self, yaw, sigma=None) -> int:
+        """Heading update with the settings' sigma, or this measurement's own (rad)."""
+        if sigma is None:
+            return self.c.lib.hf_update_heading(self._ptr, yaw)
+        return self.c.lib.hf_update_heading_sigma(self._ptr, yaw, sigma)
 
     def run_batch(self, gyro, acc, dt, yaw=None, with_P: bool = False):
         """Run n samples in C (hf_run_batch): predict, accel update, heading update where yaw is not NaN.

@@ -337,19 +337,22 @@ HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3])
     return initialized(ekf) ? update_accel(ekf, acc) : HF_ERR_NOT_INITIALIZED;
 }
 
-static HfStatus update_heading(HfEkf *ekf, hf_real yaw)
+static HfStatus update_heading(HfEkf *ekf, hf_real yaw, hf_real sigma)
 {
     hf_real heading_var, z[2];
     HfState x;
     HfHeadingInnovation d;
     const HfSettings *s;
-    if (!isfinite(yaw)) {
+    if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
+    }
+    if (sigma <= HF_R(0.0)) {
+        return HF_ERR_RANGE;
     }
     s = &ekf->settings;
     /* The yaw enters as a point on the unit circle, so its +-pi wrap never shows in the innovation. */
     sincos_r(yaw, &z[1], &z[0]);
-    heading_var = s->heading_sigma * s->heading_sigma;
+    heading_var = sigma * sigma;
     hfk_update_heading(ekf->state.q, ekf->state.P, z, heading_var, x.q, x.P, d.y, d.S, &d.nis);
     if (!healthy(&x) || !heading_innovation_finite(&d)) {
         return HF_ERR_NUMERIC;
@@ -370,7 +373,15 @@ HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw)
     if (ekf == NULL) {
         return HF_ERR_ARG;
     }
-    return initialized(ekf) ? update_heading(ekf, yaw) : HF_ERR_NOT_INITIALIZED;
+    return initialized(ekf) ? update_heading(ekf, yaw, ekf->settings.heading_sigma) : HF_ERR_NOT_INITIALIZED;
+}
+
+HfStatus hf_update_heading_sigma(HfEkf *ekf, hf_real yaw, hf_real sigma)
+{
+    if (ekf == NULL) {
+        return HF_ERR_ARG;
+    }
+    return initialized(ekf) ? update_heading(ekf, yaw, sigma) : HF_ERR_NOT_INITIALIZED;
 }
 
 /* Expand an upper triangle of an n x n symmetric matrix (row by row) to a full row-major matrix. */
@@ -486,7 +497,7 @@ HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *
             s = update_accel(ekf, &acc[3u * k]);
             status = status != HF_OK ? status : s;
             if (yaw != NULL && !isnan(yaw[k])) {
-                s = update_heading(ekf, yaw[k]);
+                s = update_heading(ekf, yaw[k], ekf->settings.heading_sigma);
                 status = status != HF_OK ? status : s;
             }
         }

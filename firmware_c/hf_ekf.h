@@ -119,6 +119,10 @@ HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3]);
 /* Correct with a measured yaw (rad, any range: it enters as [cos yaw, sin yaw]). */
 HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw);
 
+/* The same with this measurement's own sigma (rad, finite and > 0; else HF_ERR_NONFINITE / HF_ERR_RANGE),
+ * e.g. from the visual fit's quality. */
+HfStatus hf_update_heading_sigma(HfEkf *ekf, hf_real yaw, hf_real sigma);
+
 /*
  * Run n IMU samples in one call: per sample k, hf_predict(gyro[3k..], dt[k]), hf_update_accel(acc[3k..])
  * and, when yaw is not NULL and yaw[k] is not NaN, hf_update_heading(yaw[k]). Each call runs even if an

@@ -562,16 +562,20 @@ class Ekf:
             return Status.REJECTED_GATE
         return self._commit(q, P)
 
-    def update_heading(self, yaw) -> Status:
+    def update_heading(self, yaw, sigma=None) -> Status:
+        """Heading update with the settings' sigma, or this measurement's own (rad, finite, > 0)."""
         yaw = float(yaw)
+        sigma = self._settings.heading_sigma if sigma is None else float(sigma)
         if not self._initialized:
             return Status.ERR_NOT_INITIALIZED
-        if not math.isfinite(yaw):
+        if not (math.isfinite(yaw) and math.isfinite(sigma)):
             return Status.ERR_NONFINITE
+        if sigma <= 0:
+            return Status.ERR_RANGE
         s = self._settings
         try:
             with np.errstate(all="ignore"):
-                q, P, y, S, nis = update_heading(self._q, self._P, yaw, s.heading_sigma ** 2, s.heading_model)
+                q, P, y, S, nis = update_heading(self._q, self._P, yaw, sigma ** 2, s.heading_model)
         except np.linalg.LinAlgError:
             return Status.ERR_NUMERIC
         if not _finite(q, P, S, nis):

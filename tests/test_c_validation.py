@@ -138,3 +138,28 @@ def test_innovation_gate_rejects_an_outlier_but_records_it(lib):
     # the recorded NIS is yᵀ S⁻¹ y of the recorded innovation
     assert nis == pytest.approx(float(y @ np.linalg.solve(S, y)), rel=1e-4)
     assert ekf.update_heading(0.41) == OK and not ekf.flags & 0x08
+
+
+def test_heading_with_its_own_sigma(lib):
+    from hoverfuse.pyref.ekf import Ekf
+
+    ekf = started(lib)
+    before = ekf.state_bytes()
+    for sigma, status in ((math.nan, NONFINITE), (math.inf, NONFINITE), (0.0, ERR_RANGE), (-0.1, ERR_RANGE)):
+        assert ekf.update_heading(0.5, sigma) == status
+    assert ekf.state_bytes() == before
+    # a smaller sigma pulls harder, exactly as the reference does with the same sigma
+    ref = Ekf()
+    ref.init([0.3, -0.2, 9.7], 0.4)
+    ref.predict([0.01, 0.02, 0.03], 0.005)
+    ref.update_accel([0.3, -0.2, 9.7])
+    weak, strong = CEkf(library=lib), CEkf(library=lib)
+    weak.restore(before)
+    strong.restore(before)
+    assert weak.update_heading(0.6, 0.5) == OK and strong.update_heading(0.6, 0.005) == OK
+    assert ref.update_heading(0.6, 0.005) == OK
+    assert abs(strong.euler[2] - 0.6) < 0.1 * abs(weak.euler[2] - 0.6)
+    tol = 1e-6 if lib.precision == "float" else 1e-13
+    np.testing.assert_allclose(strong.q, ref.q, atol=tol)
+    for sigma, status in ((math.nan, NONFINITE), (0.0, ERR_RANGE)):
+        assert ref.update_heading(0.5, sigma) == status
