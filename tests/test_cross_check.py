@@ -15,10 +15,14 @@ from hoverfuse.pyref.trajectory import make_trajectory
 
 N_PAPER = 21388
 # Tolerances (issue #2). Double: both sides round the same exact algebra in double, and the filter is
-# contractive, so differences stay at a few ulps of q and P. Float: the C rounds to 24 bits (ε ≈ 6e-8)
-# at every step; the measurement updates pull the two back together, so the gap stays bounded.
+# contractive, so differences stay at a few ulps of q and P. Float: storing q in float adds ~6e-8 of
+# rounding per step in every direction. Tilt rounding is pulled back by every accelerometer update, but
+# yaw rounding only by the heading updates, so it random-walks with their time constant τ (in steps):
+# |Δq| ~ 6e-8·√(τ/2). With the pipeline's settings (below) τ ≈ 300 and the gap stays ~1e-6; with
+# 20x less process noise and 2x more heading noise, τ ≈ 5000 and it reaches ~1e-5.
 DOUBLE_TOL = 1e-12
 FLOAT_TOL = 1e-5
+SETTINGS = EkfSettings(gyro_sigma=0.02, accel_sigma=0.1, heading_sigma=0.01)  # hoverfuse run's defaults
 
 
 def hover(n, seed=3):
@@ -55,8 +59,7 @@ def run_side_by_side(filters, t_ns, gyro, accel, heading, every=10):
 
 @pytest.fixture(scope="module")
 def paper_length_run(clib_float, clib_double):
-    settings = EkfSettings(heading_sigma=0.02)
-    filters = [Ekf(settings), CEkf(settings, library=clib_double), CEkf(settings, library=clib_float)]
+    filters = [Ekf(SETTINGS), CEkf(SETTINGS, library=clib_double), CEkf(SETTINGS, library=clib_float)]
     return run_side_by_side(filters, *hover(N_PAPER))
 
 
@@ -93,7 +96,8 @@ def test_the_run_is_a_real_filter(paper_length_run):
 def test_kernel_options_match_reference(tmp_path, transition, heading):
     generate(tmp_path, "double", options=FilterOptions(transition, heading))
     lib = CLibrary("double", path=build("double", generated_dir=tmp_path, out_dir=tmp_path))
-    settings = EkfSettings(heading_sigma=0.02, transition=transition, heading_model=heading)
+    settings = EkfSettings(gyro_sigma=0.02, accel_sigma=0.1, heading_sigma=0.01, transition=transition,
+                           heading_model=heading)
     t_ns, gyro, accel, heading_meas = hover(2000, seed=5)
     if heading == "paper":
         heading_meas = heading_meas - heading_meas[0] + 0.2  # keep |ψ| < π/2, where Eq. 31 is valid
