@@ -22,6 +22,7 @@ import numpy as np  # noqa: E402
 
 from hoverfuse.pyref import asl  # noqa: E402
 from hoverfuse.pyref.evaluate import evaluate_run  # noqa: E402
+from hoverfuse.pyref.metrics import interpolate_groundtruth  # noqa: E402
 from hoverfuse.pyref.pipeline import VISUAL_MODES, RunConfig, make_visual, run  # noqa: E402
 from hoverfuse.pyref.simulator import simulate  # noqa: E402
 
@@ -36,16 +37,21 @@ def sequence(work: Path, scenario: str, duration: float, seed: int) -> Path:
 
 
 def throughput(seq: Path, mode: str, n: int = 300) -> tuple[float, float]:
-    """(visual-yaw frames/s, PNG decodes/s) on the sequence's first n frames, one thread."""
+    """(visual-yaw frames/s, PNG decodes/s) on the sequence's first n frames, one thread.
+
+    Mode "improved" gets the ground-truth attitude, as the pipeline gives it the filter's."""
     cam = asl.read_camera(seq / "mav0" / "cam0")
+    gt = asl.read_sequence(seq).groundtruth
+    q, _ = interpolate_groundtruth(gt.t_ns, gt.q, cam.t_ns[:n])
     t0 = time.perf_counter()
     frames = [asl.load_frame(cam, i) for i in range(min(n, len(cam.files)))]
     decode = len(frames) / (time.perf_counter() - t0)
     vy = make_visual(cam.camera, mode)
-    vy.process(frames[0])
+    att = (lambda i: q[i]) if mode == "improved" else (lambda i: None)
+    vy.process(frames[0], attitude=att(0))
     t0 = time.perf_counter()
-    for f in frames[1:]:
-        vy.process(f)
+    for i, f in enumerate(frames[1:], 1):
+        vy.process(f, attitude=att(i))
     return (len(frames) - 1) / (time.perf_counter() - t0), decode
 
 
@@ -74,7 +80,8 @@ def _dig(d, keys):
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "low-texture", "spin"])
-    p.add_argument("--modes", nargs="+", default=list(VISUAL_MODES), choices=VISUAL_MODES)
+    p.add_argument("--modes", nargs="+", default=list(VISUAL_MODES), choices=VISUAL_MODES,
+                   help="visual modes to compare (paper: Algorithm 1; improved: levelled keyframes)")
     p.add_argument("--duration", type=float, default=106.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--work", default="/tmp/hoverfuse-bench")

@@ -26,7 +26,7 @@ from .ekf import Ekf, EkfSettings, Status
 from .visual_yaw import VisualYaw, VisualYawSettings
 
 NOT_ATTEMPTED = -1
-VISUAL_MODES = ("paper",)
+VISUAL_MODES = ("paper", "improved")
 
 
 @dataclass
@@ -74,7 +74,8 @@ def make_filter(settings: EkfSettings, config: RunConfig):
 
 
 def make_visual(camera, mode: str, initial_yaw: float = 0.0) -> VisualYaw:
-    """The visual-yaw estimator of a --visual-mode."""
+    """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
+    levelled keyframe registration with a per-frame sigma, pyref/keyframe.py)."""
     return VisualYaw(camera, VisualYawSettings(mode=mode), initial_yaw=initial_yaw)
 
 
@@ -167,8 +168,8 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     heading_counts = {"used": 0, "rejected_by_filter": 0, "before_filter_init": 0}
     timing = {"png_decode_s": 0.0, "visual_yaw_s": 0.0, "filter_s": 0.0}
 
-    def process_frame(i: int) -> float:
-        """Visual yaw of frame i (NaN when no valid measurement)."""
+    def process_frame(i: int) -> tuple[float, float | None]:
+        """(visual yaw, its sigma or None for the filter's own) of frame i; yaw NaN when not valid."""
         nonlocal visual
         t0 = time.perf_counter()
         try:
@@ -179,25 +180,29 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         current_yaw = float(fused.f.euler[2]) if fused.f.initialized else config.initial_yaw
         if visual is None:  # the world's yaw reference is the filter's: start the chain there
             visual = make_visual(seq.cam.camera, config.visual_mode, current_yaw)
-        m = visual.process(image, fallback_yaw=current_yaw)
+        # improved mode levels with the filter's roll/pitch and predicts with its yaw change
+        attitude = fused.f.q if config.visual_mode == "improved" and fused.f.initialized else None
+        m = visual.process(image, fallback_yaw=current_yaw, attitude=attitude)
         timing["png_decode_s"] += t1 - t0
         timing["visual_yaw_s"] += time.perf_counter() - t1
         frame_reasons[m.reason] = frame_reasons.get(m.reason, 0) + 1
         visual_valid[i] = m.valid
         visual_yaw[i] = m.yaw if m.valid else np.nan
-        return m.yaw if m.valid else math.nan
+        if not m.valid:
+            return math.nan, None
+        return m.yaw, (m.sigma if math.isfinite(m.sigma) else None)
 
     def fuse_frame(i: int, gyro) -> None:
         """Visual yaw of frame i, and its heading update at the frame's own time."""
         t_f = int(frames_t[i])
-        yaw = process_frame(i)
+        yaw, sigma = process_frame(i)
         if fused.t_state is None or t_f < fused.t_state:
             heading_counts["before_filter_init"] += int(not math.isnan(yaw))
             return
         for track in (fused, imu_only):
             _first_failure(track.status, k, 0, track.predict_to(gyro, t_f))
         if not math.isnan(yaw):
-            status = int(fused.f.update_heading(yaw))
+            status = int(fused.f.update_heading(yaw, sigma))
             fused.status[k, 2] = status
             fused._count("heading", status)
             heading_counts["used" if status == Status.OK else "rejected_by_filter"] += 1
@@ -300,7 +305,9 @@ def register(subparsers) -> None:
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
     p.add_argument("--visual-mode", choices=VISUAL_MODES, default="paper",
-                   help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1)")
+                   help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
+                        "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
+                        "by the predicted motion, texture-aware windows, per-frame sigma for the heading update")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
     p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad")
     p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma, help="m/s^2")

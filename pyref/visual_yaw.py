@@ -35,7 +35,13 @@ Beyond Algorithm 1 (each measured on rendered floors; tests/test_visual_yaw.py):
 - mode "plane": the rotation from M applied to two vectors in the floor plane (known from the
   mounting and, optionally, the filter's tilt) instead of Eq. 8's 2x2 reading, which translation
   leaks into whenever the floor normal is off the optical axis (rms 0.08 vs 0.34 mrad per frame
-  pair on rendered floors with 2 deg tilts and 2 cm drift). "paper" stays the default.
+  pair on rendered floors with 2 deg tilts and 2 cm drift). "paper" stays the default;
+- mode "improved" (pyref/keyframe.py, pyref/levelling.py): correspondences levelled with the filter's
+  roll/pitch (``attitude``) and fitted by a 2-D similarity, so the camera measures body yaw; registered
+  against a keyframe with the frame re-sampled by the predicted motion (no accumulated drift, no
+  shrinkage bias); texture-scored windows, stricter peak gates; a rejected frame keeps the key and
+  gives no yaw. Each valid measurement carries ``sigma`` (rad) for the heading update. On the
+  simulator's 106 s scenarios its visual yaw errs by <= 0.005 rad (paper: 0.008-0.27).
 """
 from __future__ import annotations
 
@@ -45,13 +51,16 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
+from hoverfuse.pyref import quaternion as quat
 from hoverfuse.pyref.camera import CameraModel
+from hoverfuse.pyref.keyframe import KeyframeSettings, KeyframeTracker
+from hoverfuse.pyref.levelling import tilt_from_up, tilt_matrix
 from hoverfuse.pyref.phase_correlation import (DEFAULT_LOWPASS, DEFAULT_METHOD, SUBPIXEL_METHODS, hann_window,
                                                is_power_of_two, phase_correlate_many, rfft2, whiten)
 
 REASONS = ("ok", "first_frame", "no_image", "dark", "saturated", "textureless",
-           "weak_peaks", "too_few_inliers", "homography_failed")
-MODES = ("paper", "similarity", "plane")
+           "weak_peaks", "too_few_inliers", "homography_failed", "out_of_view")
+MODES = ("paper", "similarity", "plane", "improved")
 
 
 @dataclass
@@ -77,7 +86,9 @@ class VisualYawSettings:
     hover_check_px: float = 3.0          # the inliers must also fit a similarity (Eq. 8) this well
     mode: str = "paper"                  # "paper": homography, in-plane angle (Eq. 8, 15);
                                          # "similarity": 4-dof RANSAC fit instead of the homography;
-                                         # "plane": homography, rotation from vectors in the floor plane
+                                         # "plane": homography, rotation from vectors in the floor plane;
+                                         # "improved": levelled keyframe registration (pyref/keyframe.py)
+    keyframe: KeyframeSettings = field(default_factory=KeyframeSettings)  # mode "improved" only
 
     def validate(self) -> "VisualYawSettings":
         n_patches = int(self.grid[0]) * int(self.grid[1]) if len(self.grid) == 2 else 0
@@ -126,6 +137,8 @@ class YawMeasurement:
     n_inliers: int = 0
     peaks: np.ndarray = field(default_factory=lambda: np.zeros(0))        # per-patch peak strengths
     peak_ratios: np.ndarray = field(default_factory=lambda: np.zeros(0))  # per-patch uniqueness
+    sigma: float = math.nan     # rad, standard deviation of yaw (mode "improved"; NaN: use the filter's)
+    keyframe_switched: bool = False  # mode "improved": this frame became the new keyframe
 
 
 class VisualYaw:
@@ -161,7 +174,12 @@ class VisualYaw:
         self.yaw = float(initial_yaw)
         self._ref = None       # whitened patch spectra of the reference (last good) frame
         self._ref_img = None   # and the frame itself (refinement near the border re-cuts its patches)
+        self._last_yaw = self.yaw  # mode "improved": yaw of the last measurement (for delta)
         self.counts = {r: 0 for r in REASONS}
+        k = s.keyframe
+        self._tracker = None if s.mode != "improved" else KeyframeTracker(camera, KeyframeSettings(
+            **{**k.__dict__, "patch_size": s.patch_size, "n_windows": nc * nr, "lowpass": s.lowpass,
+               "subpixel_method": s.subpixel_method}), self.yaw)  # own peak gates: aligned windows
 
     # ------------------------------------------------------------------------------ helpers
     def _features(self, img: np.ndarray, origins: np.ndarray) -> np.ndarray:
@@ -316,12 +334,14 @@ class VisualYaw:
 
     # ------------------------------------------------------------------------------ main
     def process(self, image: np.ndarray | None, fallback_yaw: float | None = None,
-                up_body: np.ndarray | None = None) -> YawMeasurement:
+                up_body: np.ndarray | None = None, attitude: np.ndarray | None = None) -> YawMeasurement:
         """Register ``image`` (grey or BGR, camera size; None = missing frame) against the reference.
 
         ``fallback_yaw``: where to re-anchor the yaw if the chain breaks (e.g. the filter's yaw).
-        ``up_body``: world up in the body frame (e.g. from the filter); used by mode "plane" only,
-        default level (body z).
+        ``up_body``: world up in the body frame (e.g. from the filter); used by modes "plane" and
+        "improved", default level (body z).
+        ``attitude``: the filter's body-to-world quaternion (scalar first); mode "improved" levels with
+        its roll and pitch (instead of ``up_body``) and predicts the rotation from its yaw change.
         """
         s = self.settings
         if image is None:
@@ -337,6 +357,8 @@ class VisualYaw:
         if std < s.min_std:
             return self._result("textureless")
 
+        if self._tracker is not None:
+            return self._improved(img, fallback_yaw, up_body, attitude)
         S_cur = self._features(img, self._origins)
         if self._ref is None:
             self._set_reference(img, S_cur)
@@ -379,12 +401,33 @@ class VisualYaw:
         self._set_reference(img, S_cur)
         return self._result("ok", delta=delta, **kw)
 
+    def _improved(self, img, fallback_yaw, up_body, attitude) -> YawMeasurement:
+        filter_yaw = None
+        if attitude is not None:
+            R = quat.to_rotation_matrix(np.asarray(attitude, dtype=float))
+            T, filter_yaw = tilt_matrix(R), math.atan2(R[1, 0], R[0, 0])
+        else:
+            T = np.eye(3) if up_body is None else tilt_from_up(up_body)
+        o = self._tracker.process(np.asarray(img, dtype=np.float32), T, filter_yaw, fallback_yaw)
+        self.yaw = self._tracker.yaw
+        m = self._result(o.reason, o.peaks, o.ratios, o.n_used, o.n_inliers,
+                         delta=o.yaw - self._last_yaw if o.reason == "ok" else math.nan)
+        if o.reason == "ok":
+            self._last_yaw = o.yaw
+            m.sigma, m.keyframe_switched = o.sigma, o.switched
+        elif o.reason == "first_frame":
+            self._last_yaw = self.yaw
+        return m
+
     def reset(self, yaw: float | None = None) -> None:
         """Forget the reference frame (the next frame is a first frame); optionally set the yaw."""
         self._ref = None
         self._ref_img = None
         if yaw is not None:
             self.yaw = float(yaw)
+        if self._tracker is not None:
+            self._tracker.key = None
+            self._tracker.yaw = self.yaw
 
 
 def benchmark_throughput(n_frames: int = 200, texture: str = "brick",

@@ -1,0 +1,306 @@
+"""Keyframe registration for the visual yaw's "improved" mode (beyond the paper's Algorithm 1).
+
+Each frame is registered against a reference keyframe, not the previous frame, so hovering over one
+spot accumulates no drift. Per frame:
+
+1. predict the key -> frame similarity of the levelled floor points (``levelling``): rotation from the
+   filter's yaw change since the key (else constant velocity), scale and translation by constant
+   velocity;
+2. for every key window, re-sample the frame with the predicted motion (a local affine map, cubic
+   interpolation) onto the key window's pixel grid. The two windows then hold the same content up to
+   a sub-pixel residual, which phase correlation measures without the shrinkage bias of fixed windows
+   under rotation (yaw scale ~ -0.7 % at 64 px) and at any accumulated rotation;
+3. gate the windows (peak height and primary/secondary ratio), level the corrected correspondences
+   with each view's own tilt, fit a similarity by consensus + least squares; if the residual shifts
+   were large (poor prediction), re-sample with the fit and measure again (second pass).
+   yaw = key yaw - beta.
+
+The keyframe is replaced by the current frame once fewer than ``min_in_view`` of its windows would
+stay inside the image, or its scale drifts; the new key takes the frame's measured yaw, so the yaw is
+continuous. A frame that fails gives no measurement and keeps the key (the gyro carries on); after
+``max_failures`` in a row, or when the key is out of view, the tracker re-keys on the current frame,
+bridging the yaw with the filter's yaw change (or the caller's fallback).
+
+Key windows are chosen by texture: candidates on a half-window grid are scored by the smaller
+eigenvalue of their structure tensor (Shi-Tomasi: high only with gradients in two directions, so a
+lone grout line or a uniform tile scores low), and the best are taken greedily with a minimum spacing.
+
+sigma (rad) of each measurement: sqrt(key_var + sigma_fit^2 + sigma_model^2), with sigma_fit the
+rotation's standard error from the fit residuals and the inliers' spread (``levelling.robust_fit``),
+key_var the variance accumulated along the keyframe chain (each switch adds the switching frame's
+sigma_fit^2, each re-key a bridging term) and sigma_model a floor for unmodelled effects.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from hoverfuse.pyref.levelling import Similarity, level, robust_fit, unlevel
+from hoverfuse.pyref.phase_correlation import hann_window, phase_correlate_many, rfft2, whiten
+
+
+@dataclass
+class KeyframeSettings:
+    patch_size: int = 64
+    n_windows: int = 9
+    min_in_view: int = 7          # switch key when fewer of its windows (of 9) would stay in view
+    min_inliers: int = 3
+    threshold_px: float = 1.0     # consensus threshold (pixels at the image centre)
+    min_peak: float = 0.25        # re-sampled windows of a true match peak at 0.5-0.9; unrelated ones
+    min_peak_ratio: float = 2.0   # at ~0.12 (p99 0.17), ratio ~1-1.5 (noise, lone grout lines)
+    max_scale_change: float = 0.1  # switch key beyond this; reject a frame beyond 2x this
+    max_innovation: float = 0.1    # rad: |fitted - predicted rotation| (filter prediction only)
+    max_failures: int = 10         # consecutive rejected frames before re-keying
+    second_pass_px: float = 0.3    # re-sample and measure again if an inlier moved more than this
+    sigma_floor_px: float = 0.03   # floor of the per-point noise in the fit
+    sigma_model: float = 2e-4      # rad, added to every sigma
+    sigma_rekey: float = 0.003     # rad, added to the chain at a re-key (the gyro's drift over <= 0.5 s)
+    min_score: float = 4.0         # structure-tensor min eigenvalue (grey^2/px^2, 2x downsampled; sensor
+    rel_score: float = 0.1         # noise alone ~0.2, brick 15-190) and at least this times the best
+    lowpass: float | None = 1.0 / 6.0
+    subpixel_method: str = "gaussian"
+
+
+@dataclass
+class Keyframe:
+    image: np.ndarray        # grey float32 copy
+    origins: np.ndarray      # (n, 2) int window corners (x, y)
+    centres: np.ndarray      # (n, 2) pixel centres
+    spectra: np.ndarray      # whitened window spectra
+    p: np.ndarray            # (n, 2) levelled floor points of the centres
+    T: np.ndarray            # tilt matrix of the key
+    yaw: float               # visual yaw at the key
+    filter_yaw: float | None  # the caller's (filter's) yaw at the key
+    var: float               # chain variance of yaw
+
+
+@dataclass
+class Outcome:
+    reason: str                     # "ok", "first_frame", "weak_peaks", "too_few_inliers", "out_of_view", ...
+    yaw: float = math.nan
+    sigma: float = math.nan
+    n_used: int = 0
+    n_inliers: int = 0
+    peaks: np.ndarray | None = None
+    ratios: np.ndarray | None = None
+    switched: bool = False
+
+
+class KeyframeTracker:
+    def __init__(self, camera, settings: KeyframeSettings, yaw: float = 0.0):
+        self.cam = camera
+        self.s = settings
+        self.R_BS = camera.R_BS
+        self.K = camera.K
+        self.f = 0.5 * (camera.fu + camera.fv)
+        self.dist = np.asarray(camera.distortion, dtype=float)
+        self.W, self.H = camera.width, camera.height
+        self.window = hann_window(settings.patch_size)
+        self.yaw = float(yaw)
+        self.key: Keyframe | None = None
+        self.last: Similarity | None = None     # key -> last accepted frame
+        self.vel = (0.0, np.zeros(2))           # per-frame (beta, t) velocity
+        self.gap = 0                            # frames since the last accepted one
+        self.failures = 0
+        self.n_keys = 0
+
+    # ------------------------------------------------------------------ camera
+    def _normalized(self, px: np.ndarray) -> np.ndarray:
+        p = np.asarray(px, dtype=np.float64).reshape(-1, 1, 2)
+        if not self.cam.has_distortion:
+            return ((p.reshape(-1, 2) - self.K[:2, 2]) / [self.K[0, 0], self.K[1, 1]])
+        if self.cam.distortion_model == "equidistant":
+            return cv2.fisheye.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
+        return cv2.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
+
+    def _pixels(self, xn: np.ndarray) -> np.ndarray:
+        if not self.cam.has_distortion:
+            return xn * [self.K[0, 0], self.K[1, 1]] + self.K[:2, 2]
+        ok = np.all(np.isfinite(xn), axis=1)
+        out = np.full_like(xn, np.nan)
+        if ok.any():
+            obj = np.column_stack([xn[ok], np.ones(ok.sum())]).reshape(-1, 1, 3)
+            if self.cam.distortion_model == "equidistant":
+                out[ok] = cv2.fisheye.distortPoints(xn[ok].reshape(-1, 1, 2), self.K, self.dist).reshape(-1, 2)
+            else:
+                out[ok] = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), self.K, self.dist)[0].reshape(-1, 2)
+        return out
+
+    # ------------------------------------------------------------------ key windows
+    def _select(self, img: np.ndarray) -> np.ndarray:
+        """Window origins (k, 2), best-textured first, spread by a minimum spacing."""
+        P = self.s.patch_size
+        small = cv2.resize(img, (self.W // 2, self.H // 2), interpolation=cv2.INTER_AREA)
+        gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
+        gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
+        k = (P // 2, P // 2)
+        a, b, c = (cv2.boxFilter(m, -1, k) for m in (gx * gx, gx * gy, gy * gy))
+        score = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)  # smaller eigenvalue
+        margin = P // 4  # keep clear of the border: the windows must survive some motion
+        xs = np.arange(margin, self.W - P - margin + 1, P // 2)
+        ys = np.arange(margin, self.H - P - margin + 1, P // 2)
+        cand = np.array([(x, y) for y in ys for x in xs])
+        cx = np.clip((cand[:, 0] + P // 2) // 2, 0, small.shape[1] - 1)
+        cy = np.clip((cand[:, 1] + P // 2) // 2, 0, small.shape[0] - 1)
+        sc = score[cy, cx]
+        order = np.argsort(-sc)
+        order = order[sc[order] >= max(self.s.min_score, self.s.rel_score * sc.max())]
+        chosen: list[int] = []
+        spacing = 0.4 * math.hypot(self.W, self.H) / math.sqrt(self.s.n_windows)
+        while len(chosen) < self.s.n_windows and spacing >= P / 2:
+            for i in order:
+                if len(chosen) >= self.s.n_windows:
+                    break
+                if i in chosen:
+                    continue
+                if all(np.hypot(*(cand[i] - cand[j])) >= spacing for j in chosen):
+                    chosen.append(int(i))
+            spacing *= 0.7
+        return cand[chosen] if chosen else np.zeros((0, 2), int)
+
+    def _spectra(self, patches: np.ndarray) -> np.ndarray:
+        patches = patches - patches.mean(axis=(1, 2), keepdims=True)
+        return whiten(rfft2(patches * self.window), self.s.lowpass)
+
+    def _make_key(self, img, T, yaw, filter_yaw, var) -> bool:
+        P = self.s.patch_size
+        origins = self._select(img)
+        if len(origins) < self.s.min_inliers:
+            self.key = None
+            return False
+        centres = origins + (P - 1) / 2.0
+        patches = np.stack([img[y:y + P, x:x + P] for x, y in origins]).astype(np.float32)
+        self.key = Keyframe(np.array(img, dtype=np.float32, copy=True), origins, centres, self._spectra(patches),
+                            level(self._normalized(centres), self.R_BS, T), T, float(yaw), filter_yaw, float(var))
+        self.last, self.vel, self.gap, self.failures = None, (0.0, np.zeros(2)), 0, 0
+        self.n_keys += 1
+        return True
+
+    # ------------------------------------------------------------------ registration
+    def _predict(self, filter_yaw) -> Similarity:
+        g = self.gap + 1
+        if self.last is None:
+            sim = Similarity(1.0, 0.0, np.zeros(2))
+        else:
+            sim = Similarity(self.last.s, self.last.beta + self.vel[0] * g, self.last.t + self.vel[1] * g)
+        if filter_yaw is not None and self.key.filter_yaw is not None:
+            sim.beta = -_wrap(filter_yaw - self.key.filter_yaw)
+        return sim
+
+    def _maps(self, sim: Similarity, T: np.ndarray):
+        """Per key window: predicted frame centre m (n, 2) and local Jacobian J (n, 2, 2)."""
+        key, h = self.key, 8.0
+        pts = np.concatenate([key.centres, key.centres + [h, 0.0], key.centres + [0.0, h]])
+        cur = self._pixels(unlevel(sim.apply(level(self._normalized(pts), self.R_BS, key.T)), self.R_BS, T))
+        n = len(key.centres)
+        m = cur[:n]
+        J = np.stack([(cur[n:2 * n] - m) / h, (cur[2 * n:] - m) / h], axis=2)  # columns: d/dx, d/dy
+        return m, J
+
+    def _in_view(self, m, J) -> np.ndarray:
+        """Windows whose re-sampled footprint (plus the cubic kernel) lies inside the frame."""
+        half = self.s.patch_size / 2.0
+        corners = np.array([[-half, -half], [half, -half], [-half, half], [half, half]])
+        foot = m[:, None, :] + np.einsum("nij,cj->nci", J, corners)
+        ok = np.all(np.isfinite(foot), axis=(1, 2))
+        foot = np.where(np.isfinite(foot), foot, -1.0)
+        return ok & np.all((foot[..., 0] >= 2) & (foot[..., 0] <= self.W - 3)
+                           & (foot[..., 1] >= 2) & (foot[..., 1] <= self.H - 3), axis=1)
+
+    def _measure(self, img, sim, T, s):
+        """One pass: (fit or None, reason, idx, d, peaks, ratios, n_used)."""
+        key, P = self.key, self.s.patch_size
+        m, J = self._maps(sim, T)
+        idx = np.flatnonzero(self._in_view(m, J))
+        if len(idx) < s.min_inliers:
+            return None, "out_of_view", idx, None, None, None, 0
+        patches = np.empty((len(idx), P, P), np.float32)
+        for k, i in enumerate(idx):
+            o = key.origins[i] - key.centres[i]  # window pixel (0, 0) relative to its centre
+            A = np.column_stack([J[i], J[i] @ o + m[i]])
+            patches[k] = cv2.warpAffine(img, A, (P, P), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)
+        d, peaks, ratios = phase_correlate_many(key.spectra[idx], self._spectra(patches), True,
+                                                s.subpixel_method, whitened=True, with_ratio=True)
+        strong = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio)
+        n_used = int(strong.sum())
+        if n_used < s.min_inliers:
+            return None, "weak_peaks", idx, d, peaks, ratios, n_used
+        sel = idx[strong]
+        cur_px = m[sel] + np.einsum("nij,nj->ni", J[sel], d[strong])  # key(x) = frame(A(x + d))
+        p_cur = level(self._normalized(cur_px), self.R_BS, T)
+        ok = np.all(np.isfinite(p_cur), axis=1)
+        fit = robust_fit(key.p[sel][ok], p_cur[ok], s.threshold_px / self.f, s.min_inliers,
+                         s.sigma_floor_px / self.f)
+        if fit is None:
+            return None, "too_few_inliers", idx, d, peaks, ratios, n_used
+        fit.moved = float(np.abs(d[strong][ok][fit.inliers]).max())
+        return fit, "ok", idx, d, peaks, ratios, n_used
+
+    def process(self, img: np.ndarray, T: np.ndarray, filter_yaw: float | None,
+                fallback_yaw: float | None) -> Outcome:
+        s = self.s
+        if self.key is None:
+            ok = self._make_key(img, T, self.yaw, filter_yaw, 0.0 if self.n_keys == 0 else s.sigma_rekey ** 2)
+            return Outcome("first_frame" if ok else "weak_peaks")
+        pred = self._predict(filter_yaw)
+        fit, reason, idx, d, peaks, ratios, n_used = self._measure(img, pred, T, s)
+        if fit is not None and fit.moved > s.second_pass_px:  # poor prediction: measure again
+            fit2, reason2, idx2, d2, peaks2, ratios2, n_used2 = self._measure(img, fit.sim, T, s)
+            if fit2 is not None:
+                fit, reason, idx, d, peaks, ratios, n_used = fit2, reason2, idx2, d2, peaks2, ratios2, n_used2
+        if fit is not None:
+            if abs(fit.sim.s - 1.0) > 2 * s.max_scale_change:
+                fit, reason = None, "homography_failed"
+            elif (filter_yaw is not None and self.key.filter_yaw is not None
+                  and abs(_wrap(fit.sim.beta - pred.beta)) > s.max_innovation):
+                fit, reason = None, "homography_failed"
+        full = lambda a: None if a is None else _scatter(a, idx, len(self.key.centres))  # noqa: E731
+        out = Outcome(reason, n_used=n_used, peaks=full(peaks), ratios=full(ratios))
+        if fit is None:
+            return self._failed(out, img, T, filter_yaw, fallback_yaw)
+        key = self.key
+        self.yaw = key.yaw - fit.sim.beta
+        var_fit = fit.sigma_beta ** 2
+        out.yaw, out.n_inliers = self.yaw, int(fit.inliers.sum())
+        out.sigma = math.sqrt(key.var + var_fit + s.sigma_model ** 2)
+        if self.last is not None:
+            g = self.gap + 1
+            self.vel = ((fit.sim.beta - self.last.beta) / g, (fit.sim.t - self.last.t) / g)
+        self.last, self.gap, self.failures = fit.sim, 0, 0
+        # switch now, while this frame still registers well, if the key is about to leave the view
+        nxt = Similarity(fit.sim.s, fit.sim.beta + self.vel[0], fit.sim.t + self.vel[1])
+        need = min(s.min_in_view, max(s.min_inliers, math.ceil(s.min_in_view / 9 * len(key.centres))))
+        m, J = self._maps(nxt, T)
+        if int(self._in_view(m, J).sum()) < need or abs(fit.sim.s - 1.0) > s.max_scale_change:
+            last = self.last
+            if self._make_key(img, T, self.yaw, filter_yaw, key.var + var_fit):
+                out.switched = True
+            else:  # no texture to key on here: keep the old key
+                self.key, self.last = key, last
+        return out
+
+    def _failed(self, out: Outcome, img, T, filter_yaw, fallback_yaw) -> Outcome:
+        self.failures += 1
+        self.gap += 1
+        if out.reason == "out_of_view" or self.failures >= self.s.max_failures:
+            key = self.key
+            if filter_yaw is not None and key.filter_yaw is not None:
+                self.yaw = key.yaw + _wrap(filter_yaw - key.filter_yaw)  # bridged by the gyro
+            elif fallback_yaw is not None and math.isfinite(fallback_yaw):
+                self.yaw = float(fallback_yaw)
+            if not self._make_key(img, T, self.yaw, filter_yaw, key.var + self.s.sigma_rekey ** 2):
+                self.key = key  # nothing to key on: keep trying the old one
+        return out
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+def _scatter(values: np.ndarray, idx: np.ndarray, n: int) -> np.ndarray:
+    out = np.zeros(n)
+    out[idx] = values
+    return out
