@@ -549,18 +549,8 @@ class Ekf:
         if s.accel_norm_gate > 0 and abs(float(np.linalg.norm(a)) / s.gravity - 1.0) > s.accel_norm_gate:
             self.n_accel_skipped_dynamic += 1
             return Status.SKIPPED_DYNAMIC
-        try:
-            with np.errstate(all="ignore"):
-                q, P, y, S, nis = update_accel(self._q, self._P, a, s.accel_sigma ** 2, s.gravity)
-        except np.linalg.LinAlgError:
-            return Status.ERR_NUMERIC
-        if not _finite(q, P, S, nis):
-            return Status.ERR_NUMERIC
-        self.last_accel_innovation, self.last_accel_innovation_cov, self.last_accel_nis = y, S, nis
-        if s.accel_innovation_gate > 0 and nis > s.accel_innovation_gate:
-            self.n_accel_rejected_gate += 1
-            return Status.REJECTED_GATE
-        return self._commit(q, P)
+        return self._apply_update("accel", s.accel_innovation_gate,
+                                  lambda: update_accel(self._q, self._P, a, s.accel_sigma ** 2, s.gravity))
 
     def update_heading(self, yaw, sigma=None) -> Status:
         """Heading update with the settings' sigma, or this measurement's own (rad, finite, > 0)."""
@@ -573,16 +563,23 @@ class Ekf:
         if sigma <= 0:
             return Status.ERR_RANGE
         s = self._settings
+        return self._apply_update("heading", s.heading_innovation_gate,
+                                  lambda: update_heading(self._q, self._P, yaw, sigma ** 2, s.heading_model))
+
+    def _apply_update(self, kind: str, gate: float, step) -> Status:
+        """Run an update step; record its innovation, apply the χ² gate, commit if healthy (as the C)."""
         try:
             with np.errstate(all="ignore"):
-                q, P, y, S, nis = update_heading(self._q, self._P, yaw, sigma ** 2, s.heading_model)
+                q, P, y, S, nis = step()
         except np.linalg.LinAlgError:
             return Status.ERR_NUMERIC
         if not _finite(q, P, S, nis):
             return Status.ERR_NUMERIC
-        self.last_heading_innovation, self.last_heading_innovation_cov, self.last_heading_nis = y, S, nis
-        if s.heading_innovation_gate > 0 and nis > s.heading_innovation_gate:
-            self.n_heading_rejected_gate += 1
+        setattr(self, f"last_{kind}_innovation", y)
+        setattr(self, f"last_{kind}_innovation_cov", S)
+        setattr(self, f"last_{kind}_nis", nis)
+        if gate > 0 and nis > gate:
+            setattr(self, f"n_{kind}_rejected_gate", getattr(self, f"n_{kind}_rejected_gate") + 1)
             return Status.REJECTED_GATE
         return self._commit(q, P)
 

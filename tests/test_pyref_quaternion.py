@@ -5,27 +5,13 @@ import numpy as np
 import pytest
 
 from hoverfuse.pyref import quaternion as Q
+from rotations import rx as Rx, ry as Ry, rz as Rz
 
 RNG = np.random.default_rng(20140101)
 
 
 def rand_q(n=None):
     return Q.normalize(RNG.normal(size=(4,) if n is None else (n, 4)))
-
-
-def Rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1, 0, 0], [0, c, -s], [0, s, c]])
-
-
-def Ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]])
-
-
-def Rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]])
 
 
 def test_multiply_identity_inverse_associative():

@@ -16,24 +16,10 @@ from hoverfuse.pyref.pipeline import RunConfig, run
 from hoverfuse.pyref.render import load_texture, render_floor
 from hoverfuse.pyref.simulator import simulate
 from hoverfuse.pyref.visual_yaw import VisualYaw, VisualYawSettings
+from rotations import rx, ry, rz
 
 MPT = 0.002
 DOWN = np.diag([1.0, -1.0, -1.0])
-
-
-def rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 def body_R(yaw, roll=0.0, pitch=0.0):

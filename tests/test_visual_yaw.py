@@ -13,25 +13,11 @@ from hoverfuse.pyref.camera import CameraModel
 from hoverfuse.pyref.render import load_texture, render_floor
 from hoverfuse.pyref.visual_yaw import (REASONS, VisualYaw, VisualYawSettings, YawMeasurement,
                                         benchmark_throughput)
+from rotations import rx, ry, rz
 
 MPT = 0.002                          # metres per texel
 T_BS = (0.05, 0.02, -0.03)           # camera offset from the IMU (lever arm)
 EUROC_DISTORTION = (-0.28340811, 0.07395907, 0.00019359, 1.76187114e-05)
-
-
-def rx(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
-
-
-def ry(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
-
-
-def rz(a):
-    c, s = math.cos(a), math.sin(a)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
 DOWN = np.diag([1.0, -1.0, -1.0])                    # (a) looking down, camera y along body -y
