@@ -19,6 +19,8 @@ def register(subparsers) -> None:
     p.add_argument("--out", default="hoverfuse-demo", help="output folder (default ./hoverfuse-demo)")
     p.add_argument("--duration", type=float, default=106.0, help="simulated flight in s (default 106)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--visual-mode", choices=("paper", "improved"), default="paper",
+                   help="paper: Algorithm 1 (default); improved: levelled keyframes (see README)")
     p.set_defaults(func=_main)
 
 
@@ -65,8 +67,9 @@ def _main(args) -> int:
     out = Path(args.out)
     print(f"[1/3] simulating a {args.duration:g} s hover -> {out / 'sequence'}")
     seq = simulate(out / "sequence", duration=args.duration, seed=args.seed, overwrite=True)  # the demo owns it
-    print("[2/3] running the IMU+camera and IMU-only filters (generated C, float) and evaluating")
-    summary = run(seq, out / "run", RunConfig())
+    print(f"[2/3] running the IMU+camera ({args.visual_mode} visual yaw) and IMU-only filters "
+          "(generated C, float) and evaluating")
+    summary = run(seq, out / "run", RunConfig(visual_mode=args.visual_mode))
     report = evaluate_run(out / "run", seq, out / "run" / "eval")
     print(f"      {summary['imu_samples']} IMU samples, {summary['frames']['total']} frames, "
           f"{summary['heading_updates']['used']} heading updates, {summary['timing']['total_s']:.1f} s")
