@@ -23,6 +23,8 @@ BASENAME = "hf_kernels"
 _METADATA = ("checkout", "release", "incref", "decref", "n_in", "n_out", "default_in", "name_in",
              "name_out", "sparsity_in", "sparsity_out", "work", "work_bytes")
 
+_EVALUATE_FIRST = ("innovation", "S", "nis")
+
 
 def model_hash() -> str:
     """sha256 over the model's source files: a changed model without regenerated C fails the test."""
@@ -82,40 +84,74 @@ def _silence_unused(code: str) -> str:
         r"\1  (void)iw; (void)w; (void)mem;\n", code)
 
 
-def _signature(k: ca.Function) -> str:
-    """Direct C parameters: an array per vector input, a value per scalar input, an array per output."""
+def _share_reciprocals(body: str) -> str:
+    """Divide once per divisor: x/d, y/d, ... (the same d, not reassigned between) become r = 1/d, x*r, y*r.
+
+    CasADi folds x*(1/d) back into x/d, so this is done on its C: a division takes 14 cycles on a
+    Cortex-M4F, a multiplication 1. Equal in exact arithmetic."""
+    lines = body.split("\n")
+    version, uses = {}, {}  # version of each variable; (divisor, version) -> lines dividing by it
+    for n, line in enumerate(lines):
+        for d in re.findall(r"/(a\d+)\)", line):
+            uses.setdefault((d, version.get(d, 0)), []).append(n)
+        if (m := re.match(r"\s*(a\d+)=", line)):
+            version[m.group(1)] = version.get(m.group(1), 0) + 1
+    names = []
+    inserts = {}
+    for (d, _), at in sorted(uses.items(), key=lambda kv: kv[1][0]):
+        if len(at) < 2:
+            continue
+        r = f"r{len(names):02d}"
+        names.append(r)
+        inserts.setdefault(at[0], []).append(f"  {r}=(1./{d});")
+        for n in at:
+            lines[n] = lines[n].replace(f"/{d})", f"*{r})")
+    if not names:
+        return body
+    out = []
+    for n, line in enumerate(lines):
+        out += inserts.get(n, []) + [line]
+    body = "\n".join(out)
+    decl = "".join(f"  casadi_real {', '.join(names[i:i + 12])};\n" for i in range(0, len(names), 12))
+    return decl + body
+
+
+def _signature(k: ca.Function, api_out: list[str]) -> str:
+    """Direct C parameters: an array per vector input, a value per scalar input, an array per output
+    (outputs in the model's order, api_out, whatever order the kernel computes them in)."""
     params = [f"casadi_real {n}" if k.numel_in(i) == 1 else f"const casadi_real *{n}"
               for i, n in enumerate(k.name_in())]
-    params += [f"casadi_real *{n}" for n in k.name_out()]
+    params += [f"casadi_real *{n}" for n in api_out]
     if len(set(k.name_in() + k.name_out())) != k.n_in() + k.n_out():
         raise ValueError(f"{k.name()}: input and output names must all differ")
     return f"void {k.name()}({', '.join(params)})"
 
 
-def _direct_arguments(code: str, header: str, kernels: list[ca.Function]) -> tuple[str, str]:
+def _direct_arguments(code: str, header: str, kernels: list[ca.Function],
+                      api_outs: list[list[str]]) -> tuple[str, str]:
     """Give each kernel plain C parameters instead of CasADi's arg/res pointer tables.
 
     The runtime would otherwise fill the tables (two stores per argument) and each kernel load every
     pointer back: on a Cortex-M4F that is ~20 instructions and ~50 bytes of stack per call, for nothing.
     The static casadi_fN body becomes the exported function; arg[i][j] becomes name_i[j] (or name_i
     for a scalar) and res[i][j] name_out_i[j]."""
-    for n, k in enumerate(kernels):
+    for n, (k, api_out) in enumerate(zip(kernels, api_outs)):
         start = code.index(f"static int casadi_f{n}(const casadi_real** arg, casadi_real** res, "
                            "casadi_int* iw, casadi_real* w, int mem) {\n  (void)iw; (void)w; (void)mem;\n")
         end = code.index("\n  return 0;\n}\n", start)
-        body = code[code.index("\n", code.index("(void)mem;", start)) + 1:end]
+        body = _share_reciprocals(code[code.index("\n", code.index("(void)mem;", start)) + 1:end])
         names_in, names_out = k.name_in(), k.name_out()
         body = re.sub(r"arg\[(\d+)\]\[(\d+)\]", lambda m: names_in[int(m.group(1))] if
                       k.numel_in(int(m.group(1))) == 1 else f"{names_in[int(m.group(1))]}[{m.group(2)}]", body)
         body = re.sub(r"res\[(\d+)\]\[(\d+)\]", lambda m: f"{names_out[int(m.group(1))]}[{m.group(2)}]", body)
-        code = code[:start] + f"CASADI_SYMBOL_EXPORT {_signature(k)} {{\n" + body + "\n}\n" + \
+        code = code[:start] + f"CASADI_SYMBOL_EXPORT {_signature(k, api_out)} {{\n" + body + "\n}\n" + \
             code[end + len("\n  return 0;\n}\n"):]
         code = re.sub(rf"CASADI_SYMBOL_EXPORT int {k.name()}\(const casadi_real\*\* arg, casadi_real\*\* res, "
                       rf"casadi_int\* iw, casadi_real\* w, int mem\)\{{\n  return casadi_f{n}\(arg, res, iw, w, mem\);"
                       rf"\n\}}\n\n?", "", code)
         code = code.replace(f"#define casadi_f{n} CASADI_PREFIX(f{n})\n", "")
         header = re.sub(rf"int {k.name()}\(const casadi_real\*\* arg.*?\);\n(#define {k.name()}_SZ_\w+ \d+\n)*",
-                        _signature(k) + ";\n", header)
+                        _signature(k, api_out) + ";\n", header)
     # casadi_sq is only called from this file (and inlined): no exported symbol
     code = code.replace("casadi_real casadi_sq(casadi_real x)", "static casadi_real casadi_sq(casadi_real x)")
     return code, header
@@ -128,8 +164,16 @@ def render(precision: str = "float", prefix: str = "hfk_",
         raise ValueError("precision must be 'float' or 'double'")
     if not re.fullmatch(r"[A-Za-z_]\w*", prefix):
         raise ValueError(f"prefix {prefix!r} is not a C identifier")
-    kernels = [ca.Function(prefix + k.name(), k.sx_in(), k(*k.sx_in()), k.name_in(), k.name_out())
-               for k in model_ekf.attitude_kernels(options)]
+    models = model_ekf.attitude_kernels(options)
+    api_outs = [k.name_out() for k in models]
+    kernels = []
+    for k in models:
+        # CasADi emits each output's operations in output order: the small outputs first, so they are
+        # stored as soon as they are known instead of living in registers (or spilled) through the rest.
+        order = sorted(range(k.n_out()), key=lambda i: _EVALUATE_FIRST.index(k.name_out()[i]) if k.name_out()[i] in _EVALUATE_FIRST else len(_EVALUATE_FIRST))
+        out = k(*k.sx_in())
+        kernels.append(ca.Function(prefix + k.name(), k.sx_in(), [out[i] for i in order], k.name_in(),
+                                   [k.name_out()[i] for i in order]))
     dropped = {f"{k.name()}_{m}" for k in kernels for m in _METADATA}
     dropped |= {f"{prefix}_casadi_{m}" for m in ("version", "int_size", "real_size")}
     with tempfile.TemporaryDirectory() as tmp:
@@ -143,7 +187,7 @@ def render(precision: str = "float", prefix: str = "hfk_",
     code = _silence_unused(_drop_sparsity(_drop_functions(_strip_casadi_comment(code), dropped)))
     code = drop_null_checks(code)
     header = _drop_declarations(_strip_casadi_comment(header), dropped)
-    code, header = _direct_arguments(code, header, kernels)
+    code, header = _direct_arguments(code, header, kernels, api_outs)
     if precision == "float":
         code = to_float(code)
     guard = f"{prefix.upper()}KERNELS_{precision.upper()}_H"

@@ -11,9 +11,10 @@ symmetric P by construction and never computes the redundant lower half.
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from . import measurement, process
-from .quaternion import conjugate, from_half_angles, multiply, normalize, right_product_matrix, xi
+from .quaternion import conjugate, from_half_angles, left_product_matrix, multiply, normalize, right_product_matrix, xi
 
 
 def symmetric_from_upper(p, n):
@@ -131,6 +132,57 @@ class FilterOptions:
             raise ValueError(f"heading must be one of {sorted(measurement.HEADINGS)}")
 
 
+def _signed_sum(terms):
+    """Σ s·x over (s, x), s = ±1, as additions and subtractions only (a positive term first)."""
+    terms = sorted(terms, key=lambda t: -t[0])
+    if terms[0][0] < 0:
+        return -_signed_sum([(1, x) for _, x in terms])
+    total = terms[0][1]
+    for sign, x in terms[1:]:
+        total = total + x if sign > 0 else total - x
+    return total
+
+
+# B[i][j] = L(e_i) R(e_j) for the unit quaternions e_1..e_3 (L, R: left and right product matrices):
+# symmetric, four entries ±1 each, and with I a basis of the symmetric 4×4 matrices.
+_E = np.eye(4)
+_B = [[np.array(ca.mtimes(left_product_matrix(_E[i]), right_product_matrix(_E[j]))).astype(int)
+       for j in (1, 2, 3)] for i in (1, 2, 3)]
+
+
+def right_congruence(d, P):
+    """R(d) P R(d)ᵀ for a symmetric P, R(d) the matrix of v ↦ v ⊗ d: ~100 operations instead of ~180.
+
+    Write P = p I + Σ_ij M_ij B_ij. L(e_i) commutes with R(d), and R(d) R(e_j) R(d)ᵀ = R(d* ⊗ e_j ⊗ d),
+    so the congruence only maps p ↦ ‖d‖² p and M ↦ M C, C = ‖d‖² Rot(d) (Rot: v ↦ d ⊗ v ⊗ d*/‖d‖²),
+    a 3×3 product. M_ij = tr(B_ij P)/4 is a signed sum of two off-diagonal entries of P (i ≠ j) or of
+    the four diagonal ones (i = j). Identical to the 4×4 products in exact arithmetic, for any d and P.
+    """
+    X = [[None] * 3 for _ in range(3)]  # X = 2 M, and C/2 below, so that X (C/2) = M C
+    for i in range(3):
+        for j in range(3):
+            B = _B[i][j]
+            if i == j:
+                X[i][j] = 0.5 * _signed_sum([(B[a, a], P[a, a]) for a in range(4)])
+            else:
+                X[i][j] = _signed_sum([(B[a, b], P[a, b]) for a in range(4) for b in range(a + 1, 4) if B[a, b]])
+    d0, d1, d2, d3 = d[0], d[1], d[2], d[3]
+    dd = ca.sumsqr(d)
+    half = 0.5 * dd
+    C_half = ca.vertcat(
+        ca.horzcat(d0 * d0 + d1 * d1 - half, d1 * d2 - d0 * d3, d1 * d3 + d0 * d2),
+        ca.horzcat(d1 * d2 + d0 * d3, d0 * d0 + d2 * d2 - half, d2 * d3 - d0 * d1),
+        ca.horzcat(d1 * d3 - d0 * d2, d2 * d3 + d0 * d1, d0 * d0 + d3 * d3 - half))
+    M_new = ca.mtimes(ca.vertcat(*[ca.horzcat(*row) for row in X]), C_half)
+    p_new = 0.25 * dd * (P[0, 0] + P[1, 1] + P[2, 2] + P[3, 3])
+    rows = [[None] * 4 for _ in range(4)]
+    for a in range(4):
+        for b in range(a, 4):
+            terms = [(_B[i][j][a, b], M_new[i, j]) for i in range(3) for j in range(3) if _B[i][j][a, b]]
+            rows[a][b] = rows[b][a] = _signed_sum(terms if a != b else [(1, p_new)] + terms)
+    return ca.vertcat(*[ca.horzcat(*r) for r in rows])
+
+
 def carry_covariance(q, q_new, P):
     """P, the covariance of an update made at the unit q, re-expressed at the unit result q_new.
 
@@ -140,8 +192,7 @@ def carry_covariance(q, q_new, P):
     T = right multiplication by d = q* ⊗ q_new maps q to q_new and v ⊗ q to v ⊗ q_new for every world-frame
     error v, so T P Tᵀ is the same world-frame uncertainty around the new state (T is orthogonal).
     """
-    T = right_product_matrix(multiply(conjugate(q), q_new))
-    return ca.mtimes([T, P, T.T])
+    return right_congruence(multiply(conjugate(q), q_new), P)
 
 
 def _function(name, inputs, outputs):

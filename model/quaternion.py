@@ -59,6 +59,17 @@ def right_product_matrix(d):
     )
 
 
+def left_product_matrix(p):
+    """The 4×4 matrix of v ↦ p ⊗ v."""
+    p0, p1, p2, p3 = p[0], p[1], p[2], p[3]
+    return ca.vertcat(
+        ca.horzcat(p0, -p1, -p2, -p3),
+        ca.horzcat(p1, p0, -p3, p2),
+        ca.horzcat(p2, p3, p0, -p1),
+        ca.horzcat(p3, -p2, p1, p0),
+    )
+
+
 def multiply(p, q):
     """Hamilton product p ⊗ q."""
     return ca.mtimes(right_product_matrix(q), p)
