@@ -263,6 +263,8 @@ class VisualYaw:
         s = self.settings
         pred = self._guide(d, peaks)
         n = np.round(d if pred is None else pred).astype(int)
+        if not n.any():  # no window would move: the second pass would repeat the first exactly
+            return self.centres, d, peaks, ratios
         cur_o = np.clip(self._origins + n, 0, self._max_origin)
         prev_o = cur_o - n
         S_prev = self._ref
