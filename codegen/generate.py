@@ -116,14 +116,44 @@ def _share_reciprocals(body: str) -> str:
     return decl + body
 
 
+# Arguments the runtime keeps side by side in one struct (HfState: q then P; the innovation structs:
+# y, S, nis) travel as one pointer with offsets: a Cortex-M4F passes four pointers in registers, so no
+# kernel takes an argument on the stack, and the caller sets up fewer.
+_PACKED_IN = {("q", "P"): "x"}
+_PACKED_OUT = {("q_out", "P_out"): "x_out", ("q", "P"): "x_out", ("innovation", "S", "nis"): "d"}
+
+
+def _layout(names: list[str], sizes: list[int], packed: dict) -> tuple[list[str], dict[str, tuple[str, int]]]:
+    """C parameter names in order, and each CasADi argument's (parameter, offset; -1 if unpacked)."""
+    params, where, i = [], {}, 0
+    while i < len(names):
+        group = next((g for g in packed if tuple(names[i:i + len(g)]) == g), None)
+        if group is None:
+            params.append(names[i])
+            where[names[i]] = (names[i], -1)
+            i += 1
+            continue
+        offset = 0
+        for name, size in zip(group, sizes[i:i + len(group)]):
+            where[name] = (packed[group], offset)
+            offset += size
+        params.append(packed[group])
+        i += len(group)
+    return params, where
+
+
 def _signature(k: ca.Function, api_out: list[str]) -> str:
     """Direct C parameters: an array per vector input, a value per scalar input, an array per output
-    (outputs in the model's order, api_out, whatever order the kernel computes them in)."""
-    params = [f"casadi_real {n}" if k.numel_in(i) == 1 else f"const casadi_real *{n}"
-              for i, n in enumerate(k.name_in())]
-    params += [f"casadi_real *{n}" for n in api_out]
+    (outputs in the model's order, api_out, whatever order the kernel computes them in); packed groups
+    (_PACKED_IN, _PACKED_OUT) as one array."""
     if len(set(k.name_in() + k.name_out())) != k.n_in() + k.n_out():
         raise ValueError(f"{k.name()}: input and output names must all differ")
+    sizes_in = [k.numel_in(i) for i in range(k.n_in())]
+    p_in, w_in = _layout(k.name_in(), sizes_in, _PACKED_IN)
+    p_out, _ = _layout(api_out, [k.numel_out(k.name_out().index(n)) for n in api_out], _PACKED_OUT)
+    params = [f"casadi_real {n}" if n in w_in and w_in[n][1] < 0 and sizes_in[k.name_in().index(n)] == 1
+              else f"const casadi_real *{n}" for n in p_in]
+    params += [f"casadi_real *{n}" for n in p_out]
     return f"void {k.name()}({', '.join(params)})"
 
 
@@ -141,9 +171,17 @@ def _direct_arguments(code: str, header: str, kernels: list[ca.Function],
         end = code.index("\n  return 0;\n}\n", start)
         body = _share_reciprocals(code[code.index("\n", code.index("(void)mem;", start)) + 1:end])
         names_in, names_out = k.name_in(), k.name_out()
+        _, w_in = _layout(names_in, [k.numel_in(i) for i in range(k.n_in())], _PACKED_IN)
+        _, w_out = _layout(api_out, [k.numel_out(names_out.index(n)) for n in api_out], _PACKED_OUT)
+
+        def ref(where, name, j):
+            param, offset = where[name]
+            return f"{param}[{offset + j}]" if offset >= 0 else f"{param}[{j}]"
         body = re.sub(r"arg\[(\d+)\]\[(\d+)\]", lambda m: names_in[int(m.group(1))] if
-                      k.numel_in(int(m.group(1))) == 1 else f"{names_in[int(m.group(1))]}[{m.group(2)}]", body)
-        body = re.sub(r"res\[(\d+)\]\[(\d+)\]", lambda m: f"{names_out[int(m.group(1))]}[{m.group(2)}]", body)
+                      k.numel_in(int(m.group(1))) == 1 and w_in[names_in[int(m.group(1))]][1] < 0
+                      else ref(w_in, names_in[int(m.group(1))], int(m.group(2))), body)
+        body = re.sub(r"res\[(\d+)\]\[(\d+)\]",
+                      lambda m: ref(w_out, names_out[int(m.group(1))], int(m.group(2))), body)
         code = code[:start] + f"CASADI_SYMBOL_EXPORT {_signature(k, api_out)} {{\n" + body + "\n}\n" + \
             code[end + len("\n  return 0;\n}\n"):]
         code = re.sub(rf"CASADI_SYMBOL_EXPORT int {k.name()}\(const casadi_real\*\* arg, casadi_real\*\* res, "

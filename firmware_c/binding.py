@@ -69,9 +69,8 @@ def _structs(real):
 
     class Ekf(ctypes.Structure):
         _fields_ = [
-            ("settings", Settings), ("q", real * 4), ("P", real * 10),
-            ("accel_innovation", real * 3), ("accel_S", real * 6), ("accel_nis", real),
-            ("heading_innovation", real * 2), ("heading_S", real * 3), ("heading_nis", real),
+            # HfState x: q (4), then P's upper triangle (10); innovations: y, S's upper triangle, NIS
+            ("settings", Settings), ("x", real * 14), ("accel", real * 10), ("heading", real * 6),
             ("flags", ctypes.c_uint32), ("n_accel_skipped", ctypes.c_uint32),
             ("n_accel_rejected", ctypes.c_uint32), ("n_heading_rejected", ctypes.c_uint32),
         ]

@@ -6,6 +6,14 @@
 
 #include "hf_kernels.h"
 
+/* q and P inside an HfState; y, S and the NIS inside an innovation (see hf_ekf.h). */
+#define STATE_Q(s) ((s)->x)
+#define STATE_P(s) ((s)->x + 4)
+#define ACCEL_S 3
+#define ACCEL_NIS 9
+#define HEADING_S 2
+#define HEADING_NIS 5
+
 #ifdef HF_DOUBLE
 #define HF_R(x) (x)
 #define hf_sqrt sqrt
@@ -117,20 +125,23 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-static int positive(hf_real x) { return isfinite(x) && x > HF_R(0.0); }
-static int non_negative(hf_real x) { return isfinite(x) && x >= HF_R(0.0); }
+/* The settings are 13 hf_real in a row (hf_ekf.h): entries 2..9 (the sigmas, gravity, dt_max, gyro_max,
+ * accel_max) must be > 0, the rest (noise densities, gates) >= 0. A loop instead of 13 tests: less code. */
+#define N_SETTINGS 13
+typedef char settings_are_an_array[sizeof(HfSettings) == N_SETTINGS * sizeof(hf_real) ? 1 : -1];
 
 HfStatus hf_settings_check(const HfSettings *s)
 {
+    int i;
     if (s == NULL) {
         return HF_ERR_ARG;
     }
-    if (!positive(s->accel_sigma) || !positive(s->heading_sigma) || !positive(s->gravity) ||
-        !positive(s->initial_tilt_sigma) || !positive(s->initial_yaw_sigma) || !positive(s->dt_max) ||
-        !positive(s->gyro_max) || !positive(s->accel_max) || !non_negative(s->gyro_sigma) ||
-        !non_negative(s->gyro_noise_density) || !non_negative(s->accel_norm_gate) ||
-        !non_negative(s->accel_innovation_gate) || !non_negative(s->heading_innovation_gate)) {
-        return HF_ERR_ARG;
+    for (i = 0; i < N_SETTINGS; ++i) {
+        hf_real v;
+        memcpy(&v, (const char *)s + (size_t)i * sizeof(hf_real), sizeof(v));
+        if (!isfinite(v) || !(i >= 2 && i <= 9 ? v > HF_R(0.0) : v >= HF_R(0.0))) {
+            return HF_ERR_ARG;
+        }
     }
     if (s->gyro_sigma <= HF_R(0.0) && s->gyro_noise_density <= HF_R(0.0)) {
         return HF_ERR_ARG; /* no process noise: P would collapse and the filter stop listening */
@@ -174,15 +185,16 @@ static HfStatus check_accel(const HfEkf *ekf, const hf_real acc[3])
  * The accelerometer innovation y = a - h(q) needs none: a is checked and h is bounded for a unit q. */
 static int accel_innovation_finite(const HfAccelInnovation *d)
 {
-    const hf_real *S = d->S;
+    const hf_real *S = d->v + ACCEL_S;
     return (S[0] * HF_R(0.0) + S[1] * HF_R(0.0) + S[2] * HF_R(0.0) + S[3] * HF_R(0.0) + S[4] * HF_R(0.0) +
-            S[5] * HF_R(0.0) + d->nis * HF_R(0.0)) == HF_R(0.0);
+            S[5] * HF_R(0.0) + S[6] * HF_R(0.0)) == HF_R(0.0); /* S[6] is the NIS */
 }
 
 static int heading_innovation_finite(const HfHeadingInnovation *d)
 {
-    return (d->y[0] * HF_R(0.0) + d->y[1] * HF_R(0.0) + d->S[0] * HF_R(0.0) + d->S[1] * HF_R(0.0) +
-            d->S[2] * HF_R(0.0) + d->nis * HF_R(0.0)) == HF_R(0.0);
+    const hf_real *v = d->v;
+    return (v[0] * HF_R(0.0) + v[1] * HF_R(0.0) + v[2] * HF_R(0.0) + v[3] * HF_R(0.0) + v[4] * HF_R(0.0) +
+            v[5] * HF_R(0.0)) == HF_R(0.0);
 }
 
 /*
@@ -197,7 +209,7 @@ static int heading_innovation_finite(const HfHeadingInnovation *d)
  */
 static int healthy(const HfState *x)
 {
-    const hf_real *q = x->q, *P = x->P;
+    const hf_real *q = STATE_Q(x), *P = STATE_P(x);
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     const hf_real d0 = P[0];
     const hf_real l1 = P[1] / d0, l2 = P[2] / d0, l3 = P[3] / d0;
@@ -243,7 +255,7 @@ HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
     sincos_r(HF_R(0.5) * yaw, &half[5], &half[4]);
     tilt_var = ekf->settings.initial_tilt_sigma * ekf->settings.initial_tilt_sigma;
     yaw_var = ekf->settings.initial_yaw_sigma * ekf->settings.initial_yaw_sigma;
-    hfk_init(half, tilt_var, yaw_var, x.q, x.P);
+    hfk_init(half, tilt_var, yaw_var, x.x);
     status = commit(ekf, &x);
     if (status == HF_OK) {
         ekf->flags = HF_FLAG_INITIALIZED;
@@ -279,7 +291,7 @@ static HfStatus predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
     gyro_var = ekf->settings.gyro_sigma > HF_R(0.0)
                    ? ekf->settings.gyro_sigma * ekf->settings.gyro_sigma
                    : ekf->settings.gyro_noise_density * ekf->settings.gyro_noise_density / dt;
-    hfk_predict(ekf->state.q, ekf->state.P, gyro, dt, gyro_var, x.q, x.P);
+    hfk_predict(ekf->state.x, gyro, dt, gyro_var, x.x);
     return commit(ekf, &x);
 }
 
@@ -314,13 +326,13 @@ static HfStatus update_accel(HfEkf *ekf, const hf_real acc[3])
         }
     }
     accel_var = s->accel_sigma * s->accel_sigma;
-    hfk_update_accel(ekf->state.q, ekf->state.P, acc, accel_var, s->gravity, x.q, x.P, d.y, d.S, &d.nis);
+    hfk_update_accel(ekf->state.x, acc, accel_var, s->gravity, x.x, d.v);
     if (!healthy(&x) || !accel_innovation_finite(&d)) {
         return HF_ERR_NUMERIC;
     }
     ekf->accel = d;
     ekf->flags &= ~(HF_FLAG_ACCEL_SKIPPED | HF_FLAG_ACCEL_REJECTED);
-    if (s->accel_innovation_gate > HF_R(0.0) && d.nis > s->accel_innovation_gate) {
+    if (s->accel_innovation_gate > HF_R(0.0) && d.v[ACCEL_NIS] > s->accel_innovation_gate) {
         ekf->flags |= HF_FLAG_ACCEL_REJECTED;
         ekf->n_accel_rejected++;
         return HF_REJECTED_GATE;
@@ -353,13 +365,13 @@ static HfStatus update_heading(HfEkf *ekf, hf_real yaw, hf_real sigma)
     /* The yaw enters as a point on the unit circle, so its +-pi wrap never shows in the innovation. */
     sincos_r(yaw, &z[1], &z[0]);
     heading_var = sigma * sigma;
-    hfk_update_heading(ekf->state.q, ekf->state.P, z, heading_var, x.q, x.P, d.y, d.S, &d.nis);
+    hfk_update_heading(ekf->state.x, z, heading_var, x.x, d.v);
     if (!healthy(&x) || !heading_innovation_finite(&d)) {
         return HF_ERR_NUMERIC;
     }
     ekf->heading = d;
     ekf->flags &= ~HF_FLAG_HEADING_REJECTED;
-    if (s->heading_innovation_gate > HF_R(0.0) && d.nis > s->heading_innovation_gate) {
+    if (s->heading_innovation_gate > HF_R(0.0) && d.v[HEADING_NIS] > s->heading_innovation_gate) {
         ekf->flags |= HF_FLAG_HEADING_REJECTED;
         ekf->n_heading_rejected++;
         return HF_REJECTED_GATE;
@@ -400,14 +412,14 @@ static void unpack_symmetric(const hf_real *upper, int n, hf_real *full)
 void hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
 {
     if (ekf != NULL && q != NULL) {
-        memcpy(q, ekf->state.q, sizeof(ekf->state.q));
+        memcpy(q, STATE_Q(&ekf->state), 4 * sizeof(hf_real));
     }
 }
 
 void hf_get_covariance(const HfEkf *ekf, hf_real P[16])
 {
     if (ekf != NULL && P != NULL) {
-        unpack_symmetric(ekf->state.P, 4, P);
+        unpack_symmetric(STATE_P(&ekf->state), 4, P);
     }
 }
 
@@ -418,7 +430,7 @@ void hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
     if (ekf == NULL || rpy == NULL) {
         return;
     }
-    q = ekf->state.q;
+    q = STATE_Q(&ekf->state);
     rpy[0] = atan2_r(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
                      q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
     sin_pitch = HF_R(2.0) * (q[0] * q[2] - q[1] * q[3]);
@@ -429,35 +441,31 @@ void hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
                      q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
 }
 
-void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
+/* y (m), S (m x m, from its upper triangle) and the NIS of an innovation array laid out as in hf_ekf.h. */
+static void get_innovation(const hf_real *v, int m, hf_real *y, hf_real *S, hf_real *nis)
 {
-    if (ekf == NULL) {
-        return;
-    }
     if (y != NULL) {
-        memcpy(y, ekf->accel.y, sizeof(ekf->accel.y));
+        memcpy(y, v, (size_t)m * sizeof(hf_real));
     }
     if (S != NULL) {
-        unpack_symmetric(ekf->accel.S, 3, S);
+        unpack_symmetric(v + m, m, S);
     }
     if (nis != NULL) {
-        *nis = ekf->accel.nis;
+        *nis = v[m + m * (m + 1) / 2];
+    }
+}
+
+void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
+{
+    if (ekf != NULL) {
+        get_innovation(ekf->accel.v, 3, y, S, nis);
     }
 }
 
 void hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis)
 {
-    if (ekf == NULL) {
-        return;
-    }
-    if (y != NULL) {
-        memcpy(y, ekf->heading.y, sizeof(ekf->heading.y));
-    }
-    if (S != NULL) {
-        unpack_symmetric(ekf->heading.S, 2, S);
-    }
-    if (nis != NULL) {
-        *nis = ekf->heading.nis;
+    if (ekf != NULL) {
+        get_innovation(ekf->heading.v, 2, y, S, nis);
     }
 }
 
@@ -484,32 +492,37 @@ HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *
                       const hf_real *yaw, hf_real *q_out, hf_real *P_out, uint8_t *status_out)
 {
     HfStatus first = HF_OK;
-    const int ready = ekf != NULL && initialized(ekf);
-    size_t k;
     if (ekf == NULL || (n > 0u && (gyro == NULL || acc == NULL || dt == NULL))) {
         return HF_ERR_ARG;
     }
-    for (k = 0; k < n; ++k) {
+    /* Pointers that advance, and the initialized flag read from ekf (no call clears it): fewer values
+     * live across the calls, so this frame, the base of the deepest stack chain, stays small. */
+    for (; n > 0u; --n, gyro += 3, acc += 3, ++dt) {
         HfStatus status = HF_ERR_NOT_INITIALIZED;
-        if (ready) {
+        if (initialized(ekf)) {
             HfStatus s;
-            status = predict(ekf, &gyro[3u * k], dt[k]);
-            s = update_accel(ekf, &acc[3u * k]);
+            status = predict(ekf, gyro, *dt);
+            s = update_accel(ekf, acc);
             status = status != HF_OK ? status : s;
-            if (yaw != NULL && !isnan(yaw[k])) {
-                s = update_heading(ekf, yaw[k], ekf->settings.heading_sigma);
+            if (yaw != NULL && !isnan(*yaw)) {
+                s = update_heading(ekf, *yaw, ekf->settings.heading_sigma);
                 status = status != HF_OK ? status : s;
             }
         }
         first = first != HF_OK ? first : status;
+        if (yaw != NULL) {
+            ++yaw;
+        }
         if (q_out != NULL) {
-            memcpy(&q_out[4u * k], ekf->state.q, sizeof(ekf->state.q));
+            memcpy(q_out, STATE_Q(&ekf->state), 4 * sizeof(hf_real));
+            q_out += 4;
         }
         if (P_out != NULL) {
-            memcpy(&P_out[10u * k], ekf->state.P, sizeof(ekf->state.P));
+            memcpy(P_out, STATE_P(&ekf->state), 10 * sizeof(hf_real));
+            P_out += 10;
         }
         if (status_out != NULL) {
-            status_out[k] = (uint8_t)status;
+            *status_out++ = (uint8_t)status;
         }
     }
     return first;

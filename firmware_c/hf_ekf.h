@@ -72,22 +72,18 @@ extern const HfSettings hf_default_settings;
 #define HF_FLAG_ACCEL_REJECTED    0x04u /* last accel update failed its gate */
 #define HF_FLAG_HEADING_REJECTED  0x08u /* last heading update failed its gate */
 
-/* The filter. Treat the members as private: use the functions below. */
+/* The filter. Treat the members as private: use the functions below. Each group is one array because
+ * the generated kernels take it as one pointer (fewer arguments, none on an MCU's stack). */
 typedef struct {
-    hf_real q[4];
-    hf_real P[10]; /* upper triangle, row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33 */
+    hf_real x[14]; /* q (4), then P's upper triangle row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33 */
 } HfState;
 
-typedef struct { /* the last accelerometer update's innovation, its covariance (upper) and NIS */
-    hf_real y[3];
-    hf_real S[6];
-    hf_real nis;
+typedef struct { /* the last accelerometer update's innovation y (3), its covariance S (upper, 6), NIS */
+    hf_real v[10];
 } HfAccelInnovation;
 
-typedef struct { /* the same for the heading */
-    hf_real y[2];
-    hf_real S[3];
-    hf_real nis;
+typedef struct { /* the same for the heading: y (2), S (3), NIS */
+    hf_real v[6];
 } HfHeadingInnovation;
 
 typedef struct {

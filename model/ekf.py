@@ -77,7 +77,7 @@ def ekf_update(x, P, z, h, R):
     return x_new, P_new, y, S, nis
 
 
-def ekf_update_sequential(x, P, z, h, r):
+def ekf_update_sequential(x, P, z, h, r, H=None):
     """Eq. 34–36 for R = r I, one measurement component at a time: the same x⁺, P⁺, S and NIS in exact
     arithmetic as ``ekf_update`` (it is the LDLᵀ factorization of S applied in place), with fewer
     operations and far fewer values alive at once (P, x, one column), so an MCU keeps it in registers.
@@ -86,8 +86,9 @@ def ekf_update_sequential(x, P, z, h, r):
       s_i = H_i c_i + r,  ν_i = y_i − Σ_{j<i} (H_i c_j / s_j) ν_j  (y_i minus the part already used),
       x += c_i ν_i / s_i,  P_{i+1} = P_i − c_i c_iᵀ / s_i,  NIS = Σ ν_i² / s_i,
     and S itself from the same dot products: S_ij = H_j c_i + Σ_{l<i} (H_i c_l)(H_j c_l) / s_l (i ≤ j).
+    H, if given, is ∂h/∂x in a closed form (cheaper than differentiating h).
     """
-    H = ca.jacobian(h, x)
+    H = ca.jacobian(h, x) if H is None else H
     m, n = H.shape
     y = z - h
     x_new, Pi = x, P
@@ -238,7 +239,8 @@ def attitude_kernels(options=FilterOptions()):
 
     g = ca.SX.sym("g")
     accel_var = ca.SX.sym("accel_var")
-    qa, Pa, ya, Sa, nisa = ekf_update_sequential(q, P, acc, measurement.h_accel(q, g), accel_var)
+    qa, Pa, ya, Sa, nisa = ekf_update_sequential(q, P, acc, measurement.h_accel(q, g), accel_var,
+                                                 measurement.jacobian_accel(q, g))
     qa = normalize(qa)
     update_accel = _function(
         "update_accel", [("q", q), ("P", p), ("acc", acc), ("accel_var", accel_var), ("g", g)],

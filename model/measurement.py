@@ -23,6 +23,29 @@ def h_accel(q, g):
     return h_accel_paper(q, g) / ca.sumsqr(q)
 
 
+def jacobian_accel(q, g):
+    """∂h_accel/∂q in closed form: (H_a − 2 h_a qᵀ/‖q‖²)/‖q‖², H_a = Eq. 38 (the Jacobian of Eq. 26).
+
+    Equal to ca.jacobian(h_accel(q, g), q), but as 2g/‖q‖² times ±q_k plus (−2 h_i/‖q‖²) q_j: one
+    product and one sum per entry, where automatic differentiation scales every partial derivative
+    separately (~30 more operations in the update kernel)."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    inv = 1 / ca.sumsqr(q)
+    c = 2 * g * inv
+    h = h_accel(q, g)
+    # Eq. 38 as (sign, index) per entry: H_a = 2g [[−q2, q3, −q0, q1], [q1, q0, q3, q2], [q0, −q1, −q2, q3]]
+    pattern = (((-1, 2), (1, 3), (-1, 0), (1, 1)), ((1, 1), (1, 0), (1, 3), (1, 2)),
+               ((1, 0), (-1, 1), (-1, 2), (1, 3)))
+    qs = (q0, q1, q2, q3)
+    cq = [c * qk for qk in qs]
+    rows = []
+    for i in range(3):
+        v = -2 * inv * h[i]  # −2 h_i/‖q‖²
+        rows.append(ca.horzcat(*[v * qs[j] + cq[k] if sign > 0 else v * qs[j] - cq[k]
+                                 for j, (sign, k) in enumerate(pattern[i])]))
+    return ca.vertcat(*rows)
+
+
 def yaw_components(q):
     """c, s with ψ = atan2(s, c) (Eq. 28 writes γ = s / c)."""
     q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
