@@ -26,7 +26,7 @@
 #define hf_sqrt sqrtf
 #define hf_fabs fabsf
 #define HF_NORM_TOL 1e-6f /* float renormalization leaves ~2e-7 */
-#define HF_PIVOT_MIN 1e-4f
+#define HF_PIVOT_MIN 1e-6f /* ~4x above the rounding error of a float pivot (~4 eps P_ii) */
 #define HF_MAX 3.40282347e38f
 #endif
 

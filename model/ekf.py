@@ -121,6 +121,21 @@ def ekf_update_sequential(x, P, z, h, r, H=None):
 NORM_VAR = 1e-6
 
 
+def renormalized_covariance(q_raw, q_unit, P):
+    """P carried through q ↦ q/‖q‖: J P Jᵀ with J = (I − q̂q̂ᵀ)/‖q‖, plus NORM_VAR along q̂.
+
+    In exact arithmetic this changes nothing but the scale (the variance along q is NORM_VAR already and
+    uncorrelated with the rest), but in float that variance is the small difference of large entries
+    once the yaw variance grows (IMU-only), and it would decay until P looked singular. Re-imposing it
+    every prediction keeps P's conditioning at (largest variance)/NORM_VAR for good.
+    With M = P/‖q‖², v = M q̂ and a = q̂ᵀ v: J P Jᵀ + N q̂q̂ᵀ = M − v q̂ᵀ − q̂ vᵀ + (a + N) q̂q̂ᵀ.
+    """
+    M = P / ca.sumsqr(q_raw)
+    v = ca.mtimes(M, q_unit)
+    a = ca.dot(q_unit, v)
+    return M - ca.mtimes(v, q_unit.T) - ca.mtimes(q_unit, v.T) + (a + NORM_VAR) * ca.mtimes(q_unit, q_unit.T)
+
+
 @dataclass(frozen=True)
 class FilterOptions:
     transition: str = "linear"  # "linear" (Eq. 21/24) or "exact" (Eq. 20)
@@ -232,10 +247,9 @@ def attitude_kernels(options=FilterOptions()):
     q_next = process.predict_state(q, w, dt, options.transition)
     Q = process.process_noise(q, w, dt, gyro_var, options.transition)
     q_pred, P_pred = ekf_predict(q, P, q_next, Q)
-    # Normalizing q by ‖F q‖ scales its errors by the same factor: carry it to P (F grows both by
-    # √(1 + |ω|²Δt²/4)), so the variance along q, which no measurement sees, stays constant.
+    q_out = normalize(q_pred)
     predict = _function("predict", [("q", q), ("P", p), ("gyro", w), ("dt", dt), ("gyro_var", gyro_var)],
-                        [("q_out", normalize(q_pred)), ("P_out", upper(P_pred / ca.sumsqr(q_pred)))])
+                        [("q_out", q_out), ("P_out", upper(renormalized_covariance(q_pred, q_out, P_pred)))])
 
     g = ca.SX.sym("g")
     accel_var = ca.SX.sym("accel_var")

@@ -62,6 +62,9 @@ __all__ = [
 ]
 
 _IU = np.triu_indices(4)  # row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33
+# Variance of P along q (see README "The filter"): no measurement sees ‖q‖ (H q = 0), updates carry it
+# and each prediction re-imposes it, so it never changes the estimate; it keeps P positive definite.
+NORM_VAR = 1e-6
 
 
 class Status(enum.IntEnum):
@@ -169,8 +172,10 @@ def predict(q, P, w, dt, gyro_var, exact: bool = False):
     G = noise_jacobian(q, w, dt, exact)
     q_raw = F @ q
     qn = quat.normalize(q_raw)
-    # normalizing by ‖Fq‖ scales the errors too, so the variance along q stays constant
-    Pn = (F @ P @ F.T + float(gyro_var) * (G @ G.T)) / float(q_raw @ q_raw)
+    # J P Jᵀ + NORM_VAR q̂q̂ᵀ, J = (I − q̂q̂ᵀ)/‖Fq‖: the errors scale with the normalization, and the
+    # (unobservable) variance along q is re-imposed so float rounding cannot erode it
+    J = (np.eye(4) - np.outer(qn, qn)) / math.sqrt(float(q_raw @ q_raw))
+    Pn = J @ (F @ P @ F.T + float(gyro_var) * (G @ G.T)) @ J.T + NORM_VAR * np.outer(qn, qn)
     return qn, symmetrize_upper(Pn)
 
 
@@ -309,11 +314,6 @@ def update_heading(q, P, yaw, heading_var, model: str = "full"):
 
 
 # ------------------------------------------------------------------------------------------- init
-
-# Variance of P along q (see README "The filter"): no measurement sees ‖q‖ (H q = 0), predictions keep
-# it and updates carry it, so it never changes the estimate; it keeps P positive definite.
-NORM_VAR = 1e-6
-
 
 def init_state(acc, yaw0, tilt_sigma, yaw_sigma):
     """q from the accelerometer's roll/pitch and a given yaw; P0 = ¼Ξ diag(σt²,σt²,σψ²) Ξᵀ + NORM_VAR qqᵀ.

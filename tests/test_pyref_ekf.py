@@ -223,7 +223,11 @@ def test_predict_matches_independent_assembly():
         F = fd_jacobian(lambda x: ekf.transition_matrix(w, dt, exact) @ x, q, 1e-3)  # F q is linear in q
         G = fd_jacobian(lambda v: ekf.transition_matrix(v, dt, exact) @ q, w, 1e-4)
         np.testing.assert_allclose(qn, (F @ q) / np.linalg.norm(F @ q), atol=1e-15)
-        np.testing.assert_allclose(Pn, (F @ P @ F.T + var * G @ G.T) / np.sum((F @ q) ** 2), atol=1e-12)
+        # normalization's Jacobian J = (I − q̂q̂ᵀ)/‖Fq‖, and the fixed variance along q̂
+        qh = qn
+        J = (np.eye(4) - np.outer(qh, qh)) / np.linalg.norm(F @ q)
+        expected = J @ (F @ P @ F.T + var * G @ G.T) @ J.T + ekf.NORM_VAR * np.outer(qh, qh)
+        np.testing.assert_allclose(Pn, expected, atol=1e-12)
         np.testing.assert_array_equal(Pn, Pn.T)
 
 
