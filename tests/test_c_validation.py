@@ -165,7 +165,7 @@ def test_heading_with_its_own_sigma(lib):
         assert ref.update_heading(0.5, sigma) == status
 
 
-@pytest.mark.parametrize("roll", [0.0, 0.8, 1.2])
+@pytest.mark.parametrize("roll", [0.0, 0.5, 0.8, 1.2])
 def test_imu_only_hour_with_a_growing_yaw_variance_never_locks_up(clib_float, roll):
     """Without heading the yaw variance grows without bound; the float P must stay acceptable to the
     health test (no ERR_NUMERIC) at any attitude, here up to a yaw sigma of ~0.85 rad."""
