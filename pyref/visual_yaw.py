@@ -263,17 +263,21 @@ class VisualYaw:
         s = self.settings
         pred = self._guide(d, peaks)
         n = np.round(d if pred is None else pred).astype(int)
-        if not n.any():  # no window would move: the second pass would repeat the first exactly
+        # only windows that move get a second pass: for the others it would repeat the first exactly
+        again = np.any(n != 0, axis=1)
+        if not again.any():
             return self.centres, d, peaks, ratios
         cur_o = np.clip(self._origins + n, 0, self._max_origin)
         prev_o = cur_o - n
-        S_prev = self._ref
-        moved = np.any(prev_o != self._origins, axis=1)
+        S_prev = self._ref[again]
+        moved = np.any(prev_o[again] != self._origins[again], axis=1)
         if np.any(moved):
-            S_prev = S_prev.copy()
-            S_prev[moved] = self._features(self._ref_img, prev_o[moved])
-        d_res, peaks_res, ratios_res = phase_correlate_many(S_prev, self._features(img, cur_o), s.subpixel,
-                                                            s.subpixel_method, whitened=True, with_ratio=True)
+            S_prev[moved] = self._features(self._ref_img, prev_o[again][moved])
+        d_res, peaks_res, ratios_res = d.copy(), peaks.copy(), ratios.copy()
+        d_res[again], peaks_res[again], ratios_res[again] = phase_correlate_many(
+            S_prev, self._features(img, cur_o[again]), s.subpixel, s.subpixel_method, whitened=True,
+            with_ratio=True)
+        # (a window with n = 0 keeps d_res = its first-pass d, exactly what its second pass would give)
         use = np.abs(d_res).max(axis=1) <= 3.0
         if pred is None:
             use &= peaks_res >= peaks
