@@ -103,7 +103,7 @@ class _Track:
         self.status = np.full((n, 3), NOT_ATTEMPTED, dtype=np.int64)  # predict, accel, heading
         self.rejections = {"predict": {}, "accel": {}, "heading": {}}
 
-    def _count(self, kind, status):
+    def count(self, kind, status):
         if status != Status.OK:
             name = Status(status).name
             self.rejections[kind][name] = self.rejections[kind].get(name, 0) + 1
@@ -192,8 +192,8 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
             return math.nan, None
         return m.yaw, (m.sigma if math.isfinite(m.sigma) else None)
 
-    def fuse_frame(i: int, gyro) -> None:
-        """Visual yaw of frame i, and its heading update at the frame's own time."""
+    def fuse_frame(i: int, k: int, gyro) -> None:
+        """Visual yaw of frame i, and its heading update at the frame's own time (IMU sample k's interval)."""
         t_f = int(frames_t[i])
         yaw, sigma = process_frame(i)
         if fused.t_state is None or t_f < fused.t_state:
@@ -204,7 +204,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         if not math.isnan(yaw):
             status = int(fused.f.update_heading(yaw, sigma))
             fused.status[k, 2] = status
-            fused._count("heading", status)
+            fused.count("heading", status)
             heading_counts["used" if status == Status.OK else "rejected_by_filter"] += 1
             y, nis = _innovation(fused.f, "heading")
             if y is not None and status in (Status.OK, Status.REJECTED_GATE):
@@ -224,22 +224,22 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
                     track.t_state = t_k
         # frames inside (t_{k-1}, t_k): split the prediction there (Algorithm 2 order otherwise)
         while j < n_frames and frames_t[j] < t_k:
-            fuse_frame(j, gyro)
+            fuse_frame(j, k, gyro)
             j += 1
         for track in (fused, imu_only):
             if track.t_state is not None and t_k > track.t_state:
                 status = track.predict_to(gyro, t_k)
                 _first_failure(track.status, k, 0, status)
-                track._count("predict", status)
+                track.count("predict", status)
                 status = int(track.f.update_accel(acc))
                 track.status[k, 1] = status
-                track._count("accel", status)
+                track.count("accel", status)
                 y, nis = _innovation(track.f, "accel")
                 if y is not None and status in (Status.OK, Status.REJECTED_GATE):
                     track.innov_a[k] = [*y, nis]
         # a frame taken with this IMU sample: after its prediction and accelerometer update
         while j < n_frames and frames_t[j] == t_k:
-            fuse_frame(j, gyro)
+            fuse_frame(j, k, gyro)
             j += 1
         for track in (fused, imu_only):
             if track.f.initialized:
