@@ -1,9 +1,9 @@
 """Whole EKF steps as symbolic functions, so the generated C does the complete algebra at once.
 
-The generic pieces (``ekf_predict``, ``ekf_update``) know nothing about quaternions: they take the
-state's process and measurement expressions and differentiate them. ``attitude_kernels`` instantiates
-them for the paper's 4-state quaternion filter; a variant with gyro-bias states reuses the generic
-pieces with a longer state vector and its own ``normalize_state``.
+The generic pieces (``ekf_predict``, ``ekf_update_sequential``) know nothing about quaternions: they
+take the state's process and measurement expressions and differentiate them. ``attitude_kernels``
+instantiates them for the paper's 4-state quaternion filter; a variant with gyro-bias states reuses the
+generic pieces with a longer state vector (normalizing and carrying only its quaternion part).
 
 The covariance travels as its upper triangle (row by row), so every kernel sees and returns a
 symmetric P by construction and never computes the redundant lower half.
@@ -37,49 +37,15 @@ def n_upper(n):
     return n * (n + 1) // 2
 
 
-def small_inverse(S):
-    """(adj(S), det(S)) for n ≤ 3, so callers divide once instead of n² times."""
-    n = S.shape[0]
-    if n == 1:
-        return ca.SX.ones(1, 1), S[0, 0]
-    if n == 2:
-        adj = ca.vertcat(ca.horzcat(S[1, 1], -S[0, 1]), ca.horzcat(-S[1, 0], S[0, 0]))
-        return adj, S[0, 0] * S[1, 1] - S[0, 1] * S[1, 0]
-    if n == 3:
-        def cof(i, j):
-            r = [k for k in range(3) if k != i]
-            c = [k for k in range(3) if k != j]
-            return (-1) ** (i + j) * (S[r[0], c[0]] * S[r[1], c[1]] - S[r[0], c[1]] * S[r[1], c[0]])
-        adj = ca.vertcat(*[ca.horzcat(*[cof(j, i) for j in range(3)]) for i in range(3)])
-        det = S[0, 0] * adj[0, 0] + S[0, 1] * adj[1, 0] + S[0, 2] * adj[2, 0]
-        return adj, det
-    raise ValueError("small_inverse handles measurement dimensions 1 to 3")
-
-
 def ekf_predict(x, P, x_next, Q):
     """x⁻ = f(x), P⁻ = F P Fᵀ + Q with F = ∂f/∂x (Eq. 32–33)."""
     F = ca.jacobian(x_next, x)
     return x_next, ca.mtimes([F, P, F.T]) + Q
 
 
-def ekf_update(x, P, z, h, R):
-    """Eq. 34–36: K = P Hᵀ S⁻¹, x⁺ = x + K y, P⁺ = (I − K H) P; also y, S and the NIS yᵀ S⁻¹ y."""
-    H = ca.jacobian(h, x)
-    y = z - h
-    HP = ca.mtimes(H, P)
-    S = ca.mtimes(HP, H.T) + R
-    adj, det = small_inverse(S)
-    inv_det = 1 / det
-    K = ca.mtimes(HP.T, adj) * inv_det
-    x_new = x + ca.mtimes(K, y)
-    P_new = P - ca.mtimes(K, HP)
-    nis = ca.mtimes([y.T, adj, y]) * inv_det
-    return x_new, P_new, y, S, nis
-
-
 def ekf_update_sequential(x, P, z, h, r, H=None):
     """Eq. 34–36 for R = r I, one measurement component at a time: the same x⁺, P⁺, S and NIS in exact
-    arithmetic as ``ekf_update`` (it is the LDLᵀ factorization of S applied in place), with fewer
+    arithmetic as the batch form K = P Hᵀ S⁻¹ (it is the LDLᵀ factorization of S applied in place), with fewer
     operations and far fewer values alive at once (P, x, one column), so an MCU keeps it in registers.
 
     Component i, with P_i the covariance after components 0..i−1 and c_i = P_i H_iᵀ:

@@ -24,14 +24,8 @@ def xi(q):
     )
 
 
-def from_euler(roll, pitch, yaw):
-    """q of R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    return from_half_angles(ca.cos(roll / 2), ca.sin(roll / 2), ca.cos(pitch / 2), ca.sin(pitch / 2),
-                            ca.cos(yaw / 2), ca.sin(yaw / 2))
-
-
 def from_half_angles(cr, sr, cp, sp, cy, sy):
-    """from_euler given the cosines and sines of the half angles (no trigonometry in the expression)."""
+    """q of R = Rz(yaw) Ry(pitch) Rx(roll) from the cosines and sines of the half angles (no trigonometry)."""
     return ca.vertcat(
         cy * cp * cr + sy * sp * sr,
         cy * cp * sr - sy * sp * cr,
