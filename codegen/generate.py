@@ -116,11 +116,11 @@ def _share_reciprocals(body: str) -> str:
     return decl + body
 
 
-# Arguments the runtime keeps side by side in one struct (HfState: q then P; the innovation structs:
+# Arguments the runtime keeps side by side in one struct (HfState: q then Σ; the innovation structs:
 # y, S, nis) travel as one pointer with offsets: a Cortex-M4F passes four pointers in registers, so no
 # kernel takes an argument on the stack, and the caller sets up fewer.
-_PACKED_IN = {("q", "P"): "x"}
-_PACKED_OUT = {("q_out", "P_out"): "x_out", ("q", "P"): "x_out", ("innovation", "S", "nis"): "d"}
+_PACKED_IN = {("q", "Sigma"): "x"}
+_PACKED_OUT = {("q_out", "Sigma_out"): "x_out", ("q", "Sigma"): "x_out", ("innovation", "S", "nis"): "d"}
 
 
 def _layout(names: list[str], sizes: list[int], packed: dict) -> tuple[list[str], dict[str, tuple[str, int]]]:
@@ -209,7 +209,7 @@ def render(precision: str = "float", prefix: str = "hfk_",
         # CasADi emits each output's operations in output order: the small outputs first, so they are
         # stored as soon as they are known instead of living in registers (or spilled) through the rest.
         order = sorted(range(k.n_out()), key=lambda i: _EVALUATE_FIRST.index(k.name_out()[i]) if k.name_out()[i] in _EVALUATE_FIRST else len(_EVALUATE_FIRST))
-        out = k(*k.sx_in())
+        out = k.call(k.sx_in())  # a list even for one output
         kernels.append(ca.Function(prefix + k.name(), k.sx_in(), [out[i] for i in order], k.name_in(),
                                    [k.name_out()[i] for i in order]))
     dropped = {f"{k.name()}_{m}" for k in kernels for m in _METADATA}

@@ -69,8 +69,8 @@ def _structs(real):
 
     class Ekf(ctypes.Structure):
         _fields_ = [
-            # HfState x: q (4), then P's upper triangle (10); innovations: y, S's upper triangle, NIS
-            ("settings", Settings), ("x", real * 14), ("accel", real * 10), ("heading", real * 6),
+            # HfState x: q (4), then Σ's upper triangle (6); innovations: y, S's upper triangle, NIS
+            ("settings", Settings), ("x", real * 10), ("accel", real * 10), ("heading", real * 6),
             ("flags", ctypes.c_uint32), ("n_accel_skipped", ctypes.c_uint32),
             ("n_accel_rejected", ctypes.c_uint32), ("n_heading_rejected", ctypes.c_uint32),
         ]
@@ -100,6 +100,7 @@ class CLibrary:
             "hf_update_heading_sigma": (ctypes.c_int, [ekf, self.real, self.real]),
             "hf_get_quaternion": (None, [ekf, vec]),
             "hf_get_covariance": (None, [ekf, vec]),
+            "hf_get_error_covariance": (None, [ekf, vec]),
             "hf_get_euler": (None, [ekf, vec]),
             "hf_get_accel_innovation": (None, [ekf, vec, vec, vec]),
             "hf_get_heading_innovation": (None, [ekf, vec, vec, vec]),
@@ -202,6 +203,13 @@ class CEkf:
         a, p = self._out(16)
         self.c.lib.hf_get_covariance(self._ptr, p)
         return a.reshape(4, 4).astype(np.float64)
+
+    @property
+    def Sigma(self) -> np.ndarray:
+        """The state's 3×3 world-frame error covariance (P = E Σ Eᵀ + NORM_VAR q qᵀ)."""
+        a, p = self._out(9)
+        self.c.lib.hf_get_error_covariance(self._ptr, p)
+        return a.reshape(3, 3).astype(np.float64)
 
     @property
     def euler(self) -> np.ndarray:

@@ -6,9 +6,9 @@
 
 #include "hf_kernels.h"
 
-/* q and P inside an HfState; y, S and the NIS inside an innovation (see hf_ekf.h). */
+/* q and Sigma inside an HfState; y, S and the NIS inside an innovation (see hf_ekf.h). */
 #define STATE_Q(s) ((s)->x)
-#define STATE_P(s) ((s)->x + 4)
+#define STATE_SIGMA(s) ((s)->x + 4)
 #define ACCEL_S 3
 #define ACCEL_NIS 9
 #define HEADING_S 2
@@ -19,7 +19,7 @@
 #define hf_sqrt sqrt
 #define hf_fabs fabs
 #define HF_NORM_TOL 1e-12 /* |q.q - 1| accepted after a step (renormalization leaves ~1e-16) */
-#define HF_PIVOT_MIN 1e-10 /* smallest LDL^T pivot of P relative to its diagonal entry (healthy) */
+#define HF_PIVOT_MIN 1e-10 /* smallest LDL^T pivot of Sigma relative to its diagonal entry (healthy) */
 #define HF_MAX 1.7976931348623157e308
 #else
 #define HF_R(x) (x##f)
@@ -198,30 +198,27 @@ static int heading_innovation_finite(const HfHeadingInnovation *d)
 }
 
 /*
- * A step's result is kept only if q is unit (|q.q - 1| <= HF_NORM_TOL) and P is safely positive definite:
- * P00 positive and finite, and each further LDL^T pivot d_i (the variance of state i not explained by
- * states 0..i-1) at least HF_PIVOT_MIN times P_ii. Every entry of P enters a pivot, so a NaN or Inf
- * anywhere fails too. P = (I - KH)P in float can lose definiteness when an update is far more
- * informative than the prior (huge P after large rates and steps); such a step is refused with
- * HF_ERR_NUMERIC instead of leaving an indefinite P that would make the filter diverge. The margin makes
- * the float test trustworthy (a pivot that small would be mostly rounding error); in normal operation
- * the smallest ratio is ~0.07 (along q), and tests/test_hostile.py drives it to the edge.
+ * A step's result is kept only if q is unit (|q.q - 1| <= HF_NORM_TOL) and Sigma is safely positive
+ * definite: Sigma00 positive and finite, and each further LDL^T pivot d_i (the variance of error i not
+ * explained by errors 0..i-1) at least HF_PIVOT_MIN times Sigma_ii. Every entry enters a pivot, so a NaN
+ * or Inf anywhere fails too. Sigma - K H Sigma in float can lose definiteness when an update is far more
+ * informative than the prior (huge Sigma after large rates and steps); such a step is refused with
+ * HF_ERR_NUMERIC instead of leaving an indefinite Sigma that would make the filter diverge. The margin
+ * makes the float test trustworthy (a pivot that small would be mostly rounding error);
+ * tests/test_hostile.py drives it to the edge.
  */
 static int healthy(const HfState *x)
 {
-    const hf_real *q = STATE_Q(x), *P = STATE_P(x);
+    const hf_real *q = STATE_Q(x), *S = STATE_SIGMA(x);
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
-    const hf_real d0 = P[0];
-    const hf_real l1 = P[1] / d0, l2 = P[2] / d0, l3 = P[3] / d0;
-    const hf_real d1 = P[4] - l1 * P[1];
-    const hf_real r12 = P[5] - l1 * P[2], r13 = P[6] - l1 * P[3];
-    const hf_real m2 = r12 / d1, m3 = r13 / d1;
-    const hf_real d2 = P[7] - l2 * P[2] - m2 * r12;
-    const hf_real a23 = P[8] - l2 * P[3] - m2 * r13;
-    const hf_real d3 = P[9] - l3 * P[3] - m3 * r13 - a23 * a23 / d2;
-    /* d_i <= P_ii, so d_i > HF_PIVOT_MIN P_ii also makes P_ii > 0; comparisons with NaN are false. */
+    const hf_real d0 = S[0];
+    const hf_real l1 = S[1] / d0, l2 = S[2] / d0;
+    const hf_real d1 = S[3] - l1 * S[1];
+    const hf_real r12 = S[4] - l1 * S[2];
+    const hf_real d2 = S[5] - l2 * S[2] - r12 * r12 / d1;
+    /* d_i <= Sigma_ii, so d_i > HF_PIVOT_MIN Sigma_ii also makes Sigma_ii > 0; comparisons with NaN are false. */
     return hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL && d0 > HF_R(0.0) && d0 <= HF_MAX &&
-           d1 > HF_PIVOT_MIN * P[4] && d2 > HF_PIVOT_MIN * P[7] && d3 > HF_PIVOT_MIN * P[9];
+           d1 > HF_PIVOT_MIN * S[3] && d2 > HF_PIVOT_MIN * S[5];
 }
 
 /* Copy a finished step into the filter only if it is healthy, so a bad step never corrupts the state. */
@@ -418,8 +415,17 @@ void hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
 
 void hf_get_covariance(const HfEkf *ekf, hf_real P[16])
 {
+    hf_real upper[10];
     if (ekf != NULL && P != NULL) {
-        unpack_symmetric(STATE_P(&ekf->state), 4, P);
+        hfk_covariance(ekf->state.x, upper);
+        unpack_symmetric(upper, 4, P);
+    }
+}
+
+void hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
+{
+    if (ekf != NULL && Sigma != NULL) {
+        unpack_symmetric(STATE_SIGMA(&ekf->state), 3, Sigma);
     }
 }
 
@@ -518,7 +524,7 @@ HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *
             q_out += 4;
         }
         if (P_out != NULL) {
-            memcpy(P_out, STATE_P(&ekf->state), 10 * sizeof(hf_real));
+            hfk_covariance(ekf->state.x, P_out);
             P_out += 10;
         }
         if (status_out != NULL) {

@@ -15,7 +15,7 @@
  *
  *   or a whole buffer of samples at once: hf_run_batch(&ekf, n, gyro, acc, dt, yaw, q_out, NULL, status);
  *
- * Every call returns an HfStatus. Anything but HF_OK leaves q and P bit-identical (a gated update also
+ * Every call returns an HfStatus. Anything but HF_OK leaves q and Sigma (so P) bit-identical (a gated update also
  * records its innovation, flags and counters); an error (HF_ERR_*) leaves the whole struct bit-identical.
  * Build with -DHF_DOUBLE for the double-precision variant (against generated/double).
  */
@@ -43,7 +43,7 @@ typedef enum {
     HF_ERR_DT = 4,              /* dt <= 0 or dt > settings.dt_max */
     HF_ERR_RANGE = 5,           /* |gyro_i| > gyro_max or |acc_i| > accel_max */
     HF_ERR_ZERO_ACCEL = 6,      /* acceleration (0, 0, 0): no direction */
-    HF_ERR_NUMERIC = 7,         /* the step's result is not finite, q not unit or P not positive definite */
+    HF_ERR_NUMERIC = 7,         /* the step's result is not finite, q not unit or Sigma not positive definite */
     HF_SKIPPED_DYNAMIC = 8,     /* |a| too far from g: dynamic acceleration, update skipped */
     HF_REJECTED_GATE = 9        /* innovation failed the chi-square gate, update rejected */
 } HfStatus;
@@ -74,8 +74,11 @@ extern const HfSettings hf_default_settings;
 
 /* The filter. Treat the members as private: use the functions below. Each group is one array because
  * the generated kernels take it as one pointer (fewer arguments, none on an MCU's stack). */
+/* The state: q and Sigma, the covariance of the world-frame attitude error delta (q + E(q) delta, a
+ * rotation by 2 delta, E(q) = [e1 x q, e2 x q, e3 x q]). The paper's 4x4 P is E Sigma E^T + 1e-6 q q^T
+ * (hf_get_covariance): every step of the 4-state filter keeps P of that form, so 6 numbers carry it. */
 typedef struct {
-    hf_real x[14]; /* q (4), then P's upper triangle row by row: P00 P01 P02 P03 P11 P12 P13 P22 P23 P33 */
+    hf_real x[10]; /* q (4), then Sigma's upper triangle row by row: S00 S01 S02 S11 S12 S22 */
 } HfState;
 
 typedef struct { /* the last accelerometer update's innovation y (3), its covariance S (upper, 6), NIS */
@@ -130,7 +133,10 @@ HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *
                       const hf_real *yaw, hf_real *q_out, hf_real *P_out, uint8_t *status_out);
 
 void hf_get_quaternion(const HfEkf *ekf, hf_real q[4]);
-void hf_get_covariance(const HfEkf *ekf, hf_real P[16]); /* full 4x4, row-major */
+void hf_get_covariance(const HfEkf *ekf, hf_real P[16]); /* the paper's 4x4 P, row-major */
+/* Sigma (3x3 row-major): covariance of the world-frame rotation error, in (half-angle) radians^2:
+ * 4 Sigma is the covariance of the rotation vector; its last diagonal entry is about the vertical. */
+void hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9]);
 void hf_get_euler(const HfEkf *ekf, hf_real rpy[3]);     /* roll, pitch, yaw (Z-Y-X) */
 /* Last accel innovation y (3), its covariance S (3x3 row-major) and NIS; any pointer may be NULL. */
 void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis);

@@ -1,6 +1,8 @@
 """The two measurement models (Section 4.2)."""
 import casadi as ca
 
+from .quaternion import rotation_scaled
+
 
 def h_accel_paper(q, g):
     """Eq. 26: gravity [0, 0, g] rotated into the body frame, R(q)ᵀ [0, 0, g] for a unit q."""
@@ -23,27 +25,27 @@ def h_accel(q, g):
     return h_accel_paper(q, g) / ca.sumsqr(q)
 
 
-def jacobian_accel(q, g):
-    """∂h_accel/∂q in closed form: (H_a − 2 h_a qᵀ/‖q‖²)/‖q‖², H_a = Eq. 38 (the Jacobian of Eq. 26).
+def tangent_jacobian_accel(q, g):
+    """∂h_accel/∂δ at δ = 0 for q + E(q) δ (world-frame errors, see quaternion.tangent_basis), 3×3.
 
-    Equal to ca.jacobian(h_accel(q, g), q), but as 2g/‖q‖² times ±q_k plus (−2 h_i/‖q‖²) q_j: one
-    product and one sum per entry, where automatic differentiation scales every partial derivative
-    separately (~30 more operations in the update kernel)."""
-    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
-    inv = 1 / ca.sumsqr(q)
-    c = 2 * g * inv
-    h = h_accel(q, g)
-    # Eq. 38 as (sign, index) per entry: H_a = 2g [[−q2, q3, −q0, q1], [q1, q0, q3, q2], [q0, −q1, −q2, q3]]
-    pattern = (((-1, 2), (1, 3), (-1, 0), (1, 1)), ((1, 1), (1, 0), (1, 3), (1, 2)),
-               ((1, 0), (-1, 1), (-1, 2), (1, 3)))
-    qs = (q0, q1, q2, q3)
-    cq = [c * qk for qk in qs]
-    rows = []
-    for i in range(3):
-        v = -2 * inv * h[i]  # −2 h_i/‖q‖²
-        rows.append(ca.horzcat(*[v * qs[j] + cq[k] if sign > 0 else v * qs[j] - cq[k]
-                                 for j, (sign, k) in enumerate(pattern[i])]))
-    return ca.vertcat(*rows)
+    (1, δ) ⊗ q rotates the world by 2δ, so h = Rᵀ g e_z becomes Rᵀ (g e_z − 2δ × g e_z):
+    2g Rᵀ [e_z]×ᵀ = 2g [R[1, :]ᵀ, −R[0, :]ᵀ, 0]. Equal to jacobian(h_accel) · E(q) for every q (R from
+    q/‖q‖); the third column is zero: gravity cannot see a rotation about the vertical."""
+    R = rotation_scaled(q)
+    c = 2 * g / ca.sumsqr(q)
+    return ca.horzcat(c * R[1, :].T, -c * R[0, :].T, ca.SX.zeros(3, 1))
+
+
+def tangent_jacobian_heading(q, h):
+    """∂h_heading/∂δ for q + E(q) δ, 2×3, either heading model, given its value h at q.
+
+    Both models are ±[cos ψ, sin ψ], so ∂h/∂ψ = [−h1, h0]; and a world rotation 2δ moves
+    ψ = atan2(R10, R00) by 2 [−R20 R00, −R20 R10, R00² + R10²] δ / (R00² + R10²): rank one."""
+    R = rotation_scaled(q)
+    c, s, t = R[0, 0], R[1, 0], R[2, 0]
+    k = 2 / (c * c + s * s)
+    dpsi = ca.horzcat(-k * t * c, -k * t * s, 2)
+    return ca.mtimes(ca.vertcat(-h[1], h[0]), dpsi)
 
 
 def yaw_components(q):

@@ -24,6 +24,22 @@ def xi(q):
     )
 
 
+def rotation_scaled(q):
+    """‖q‖² R(q), R the body-to-world rotation matrix of q/‖q‖: quadratic in q, no division."""
+    q0, q1, q2, q3 = q[0], q[1], q[2], q[3]
+    return ca.vertcat(
+        ca.horzcat(q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)),
+        ca.horzcat(2 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2 * (q2 * q3 - q0 * q1)),
+        ca.horzcat(2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3),
+    )
+
+
+def tangent_basis(q):
+    """E(q) = [e1 ⊗ q, e2 ⊗ q, e3 ⊗ q] (4×3): a world-frame error δ moves q to q + E δ = (1, δ) ⊗ q,
+    a rotation by 2δ about the world axes. Its columns and q are orthogonal, each of norm ‖q‖."""
+    return right_product_matrix(q)[:, 1:4]
+
+
 def from_half_angles(cr, sr, cp, sp, cy, sy):
     """q of R = Rz(yaw) Ry(pitch) Rx(roll) from the cosines and sines of the half angles (no trigonometry)."""
     return ca.vertcat(

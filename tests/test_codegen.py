@@ -16,7 +16,7 @@ from hoverfuse.pyref.cli import main as cli
 DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "exp", "log",
                "pow", "fabs", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh", "hypot"}
 FLOAT_OK = {name + "f" for name in DOUBLE_LIBM} | {"memcpy", "memset", "hfk_init", "hfk_predict",
-                                                   "hfk_update_accel", "hfk_update_heading"}
+                                                   "hfk_update_accel", "hfk_update_heading", "hfk_covariance"}
 # x86-64 SSE instructions that only exist for doubles (conversions and arithmetic).
 DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
                                  r"ucomisd|comisd|maxsd|minsd)\b")

@@ -1,5 +1,6 @@
 """Hostile inputs: 100,000+ calls mixing valid samples with NaN, +-Inf, huge, denormal and zero values and
-dt <= 0, in every argument. After every call the state is finite, |q| = 1, P symmetric positive definite,
+dt <= 0, in every argument. After every call the state is finite, |q| = 1, Σ (and so the paper's
+P = E Σ Eᵀ + NORM_VAR q qᵀ) symmetric positive definite,
 and a refused call left the state bit-identical. Also a sanitizer (ASan + UBSan) run of every entry point.
 
 Hypothesis draws the parameters of each sequence (seed, how often and which values are bad, settings with
@@ -19,9 +20,11 @@ from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS, CEkf
 OK, ERR_ARG, NUMERIC, SKIPPED, REJECTED = 0, 1, 7, 8, 9
 CALLS = 500
 SPECIAL = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e-40, -1e-40, 1e-45, 1e30, -1e30, 3.4e38, -3.4e38])
-WORDS_Q = slice(13, 17)   # HfEkf layout in 32-bit words: 13 settings, q, P
-WORDS_P = slice(17, 27)
-IU = np.triu_indices(4)
+WORDS_Q = slice(13, 17)   # HfEkf layout in 32-bit words: 13 settings, q, Σ, innovations, flags, counters
+WORDS_SIGMA = slice(17, 23)
+BYTES_STATE = slice(4 * 13, 4 * 23)
+N_WORDS = 43
+IU = np.triu_indices(3)
 
 
 def _values(rng, n, scale, p_bad):
@@ -31,11 +34,11 @@ def _values(rng, n, scale, p_bad):
     return v
 
 
-def _unpack(P10):
-    P = np.zeros(P10.shape[:-1] + (4, 4))
-    P[..., IU[0], IU[1]] = P10
-    P[..., IU[1], IU[0]] = P10
-    return P
+def _unpack(S6):
+    S = np.zeros(S6.shape[:-1] + (3, 3))
+    S[..., IU[0], IU[1]] = S6
+    S[..., IU[1], IU[0]] = S6
+    return S
 
 
 def _check_sequence(lib, seed, p_bad, wide, gated, max_rate):
@@ -55,7 +58,7 @@ def _check_sequence(lib, seed, p_bad, wide, gated, max_rate):
     acc[rng.random(CALLS) < 0.05] *= 50.0   # near accel_max (160) and beyond
     dt = np.where(rng.random(CALLS) < p_bad, rng.choice(SPECIAL, CALLS), rng.uniform(-0.01, 0.12, CALLS))
     yaw = _values(rng, CALLS, 20.0, p_bad)
-    states = np.empty((CALLS, 47), dtype=np.uint32)
+    states = np.empty((CALLS, N_WORDS), dtype=np.uint32)
     status = np.empty(CALLS, dtype=int)
     before = ekf.state_bytes()
     for k in range(CALLS):
@@ -75,16 +78,16 @@ def _check_sequence(lib, seed, p_bad, wide, gated, max_rate):
         if ERR_ARG <= s <= NUMERIC:
             assert after == before, f"call {k} (op {op}) returned {s} but changed the state"
         elif s in (SKIPPED, REJECTED):
-            assert after[52:108] == before[52:108], f"call {k}: a gated update changed q or P"
+            assert after[BYTES_STATE] == before[BYTES_STATE], f"call {k}: a gated update changed q or Σ"
         status[k] = s
         states[k] = np.frombuffer(after, dtype=np.uint32)
         before = after
     q = states[:, WORDS_Q].view(np.float32).astype(np.float64)
-    P10 = states[:, WORDS_P].view(np.float32).astype(np.float64)
-    assert np.all(np.isfinite(q)) and np.all(np.isfinite(P10))
+    S6 = states[:, WORDS_SIGMA].view(np.float32).astype(np.float64)
+    assert np.all(np.isfinite(q)) and np.all(np.isfinite(S6))
     assert np.abs(np.linalg.norm(q, axis=1) - 1.0).max() <= 1e-6
-    # P is stored as its upper triangle, so symmetric by construction; positive definite:
-    np.linalg.cholesky(_unpack(P10))
+    # Σ is stored as its upper triangle, so symmetric by construction; positive definite:
+    np.linalg.cholesky(_unpack(S6))
     return status
 
 
@@ -121,6 +124,7 @@ def test_double_build_survives_the_same(clib_double):
             ekf.update_accel(a)
             ekf.update_heading(float(_values(rng, 1, 10.0, 0.2)[0]))
         assert np.all(np.isfinite(ekf.q)) and abs(np.linalg.norm(ekf.q) - 1) < 1e-12
+        np.linalg.cholesky(ekf.Sigma)
         np.linalg.cholesky(ekf.P)
 
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.model import measurement, process
-from hoverfuse.model.ekf import FilterOptions, attitude_kernels, symmetric_from_upper, upper
+from hoverfuse.model.ekf import NORM_VAR, FilterOptions, attitude_kernels, symmetric_from_upper, upper
 from hoverfuse.model.quaternion import omega, xi
 
 rng = np.random.default_rng(7)
@@ -36,6 +36,7 @@ def rotation(q):
 
 
 def quat_exp(v):
+    v = np.asarray(v, dtype=float)
     a = np.linalg.norm(v)
     return np.concatenate([[np.cos(a)], np.sin(a) * v / a]) if a > 0 else np.array([1.0, 0, 0, 0])
 
@@ -160,32 +161,115 @@ def test_packed_covariance_round_trip():
     np.testing.assert_array_equal(np.array(f(values)).ravel(), values)
 
 
-def test_update_kernel_equals_the_textbook_equations_34_36():
-    """The whole-step kernel (sequential, packed P, carried covariance) against Eq. 34–36 with numpy."""
-    _, _, update_accel, _ = attitude_kernels(FilterOptions())
-    f_h = numeric(measurement.h_accel(Q_SYM, 9.81), Q_SYM)
-    f_H = numeric(ca.jacobian(measurement.h_accel(Q_SYM, 9.81), Q_SYM), Q_SYM)
-    q = random_quaternions(1)[0]
-    A = rng.normal(size=(4, 4)) * 0.01
-    P = A @ A.T + 1e-4 * np.eye(4)
-    z = np.array([0.3, -0.1, 9.7])
-    R = 0.25 * np.eye(3)
-    H = np.array(f_H(q))
-    y = z - np.array(f_h(q)).ravel()
-    S = H @ P @ H.T + R
-    K = P @ H.T @ np.linalg.inv(S)
-    x = q + K @ y
-    x = x / np.linalg.norm(x)
-    # P is carried to the new state: T (I − K H) P Tᵀ, T = right multiplication by q* ⊗ x
-    d = hamilton(q * [1, -1, -1, -1], x)
-    T = np.array([[d[0], -d[1], -d[2], -d[3]], [d[1], d[0], d[3], -d[2]],
-                  [d[2], -d[3], d[0], d[1]], [d[3], d[2], -d[1], d[0]]])
-    np.testing.assert_allclose(T @ np.array([1.0, 2, 3, 4]), hamilton([1.0, 2, 3, 4], d), atol=1e-14)
-    P_new = T @ (np.eye(4) - K @ H) @ P @ T.T
-    iu = np.triu_indices(4)
-    q_out, P_out, y_out, S_out, nis = update_accel(q, P[iu], z, 0.25, 9.81)
-    np.testing.assert_allclose(np.array(q_out).ravel(), x, atol=1e-14)
-    np.testing.assert_allclose(np.array(P_out).ravel(), P_new[iu], atol=1e-15)
-    np.testing.assert_allclose(np.array(y_out).ravel(), y, atol=1e-14)
-    np.testing.assert_allclose(np.array(S_out).ravel(), S[np.triu_indices(3)], atol=1e-14)
-    assert float(nis) == pytest.approx(y @ np.linalg.solve(S, y), rel=1e-12)
+def tangent(q):
+    """E(q) = [e_i ⊗ q] (4×3), written out here."""
+    return np.stack([hamilton(np.eye(4)[i], q) for i in (1, 2, 3)], axis=1)
+
+
+def right_product(d):
+    """The matrix of v ↦ v ⊗ d."""
+    return np.stack([hamilton(e, d) for e in np.eye(4)], axis=1)
+
+
+@pytest.mark.parametrize("model", ["accel", "full", "paper"])
+def test_tangent_jacobians_are_H_times_E_for_any_norm(model):
+    h = measurement.h_accel(Q_SYM, 9.81) if model == "accel" else measurement.HEADINGS[model](Q_SYM)
+    Ht = (measurement.tangent_jacobian_accel(Q_SYM, 9.81) if model == "accel"
+          else measurement.tangent_jacobian_heading(Q_SYM, h))
+    f_H, f_Ht = numeric(ca.jacobian(h, Q_SYM), Q_SYM), numeric(Ht, Q_SYM)
+    for q in random_quaternions(10) * rng.uniform(0.5, 2.0, (10, 1)):
+        np.testing.assert_allclose(np.array(f_Ht(q)), np.array(f_H(q)) @ tangent(q), atol=1e-12)
+    if model == "accel":  # gravity is blind to rotations about the vertical
+        np.testing.assert_array_equal(np.array(f_Ht(random_quaternions(1)[0]))[:, 2], 0.0)
+
+
+@pytest.mark.parametrize("transition", ["linear", "exact"])
+def test_tangent_process_noise_is_Q_in_error_coordinates(transition):
+    var = ca.SX.sym("var")
+    q_out = ca.SX.sym("q_out", 4)
+    f_Q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, var, transition), Q_SYM, W_SYM, DT_SYM, var)
+    f_T = numeric(process.tangent_process_noise(Q_SYM, q_out, W_SYM, DT_SYM, var, transition),
+                  Q_SYM, q_out, W_SYM, DT_SYM, var)
+    for q in random_quaternions(5):
+        w, dt, v = rng.normal(size=3) * 3, 0.01, 3e-4
+        qo = hamilton(q, quat_exp(0.5 * w * dt))  # any unit q_out
+        E = tangent(qo)
+        np.testing.assert_allclose(np.array(f_T(q, qo, w, dt, v)), E.T @ np.array(f_Q(q, w, dt, v)) @ E,
+                                   atol=1e-18)
+
+
+def four_state_covariance(q, Sigma):
+    return tangent(q) @ Sigma @ tangent(q).T + NORM_VAR * np.outer(q, q)
+
+
+def random_sigma():
+    A = rng.normal(size=(3, 3)) * 0.05
+    return A @ A.T + 1e-4 * np.eye(3)
+
+
+@pytest.mark.parametrize("transition", ["linear", "exact"])
+def test_predict_kernel_is_the_4_state_prediction_eq32_33(transition):
+    """q⁻ = Fq/‖Fq‖, P⁻ = J (F P Fᵀ + Q) Jᵀ + NORM_VAR q̂q̂ᵀ (J = (I − q̂q̂ᵀ)/‖Fq‖), with numpy here."""
+    kernels = attitude_kernels(FilterOptions(transition=transition))
+    predict, covariance = kernels[1], kernels[4]
+    f_Q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, 3e-4, transition), Q_SYM, W_SYM, DT_SYM)
+    iu3 = np.triu_indices(3)
+    for q in random_quaternions(5):
+        Sigma, w, dt = random_sigma(), rng.normal(size=3) * 3, 0.01
+        P = four_state_covariance(q, Sigma)
+        F = np.eye(4) + 0.5 * dt * np.array(numeric(omega(W_SYM), W_SYM)(w)) if transition == "linear" else \
+            right_product(quat_exp(0.5 * w * dt))
+        qp = F @ q
+        qh = qp / np.linalg.norm(qp)
+        J = (np.eye(4) - np.outer(qh, qh)) / np.linalg.norm(qp)
+        P_expected = J @ (F @ P @ F.T + np.array(f_Q(q, w, dt))) @ J.T + NORM_VAR * np.outer(qh, qh)
+        q_out, s_out = predict(q, Sigma[iu3], w, dt, 3e-4)
+        np.testing.assert_allclose(np.array(q_out).ravel(), qh, atol=1e-15)
+        P_out = np.array(covariance(q_out, s_out)).ravel()
+        np.testing.assert_allclose(P_out, P_expected[np.triu_indices(4)], atol=1e-16)
+
+
+@pytest.mark.parametrize("which", ["accel", "full", "paper"])
+def test_update_kernels_are_the_4_state_update_eq34_36(which):
+    """The kernel (sequential, on Σ) against Eq. 34–36 on the 4×4 P with numpy, then P carried to q⁺."""
+    kernels = attitude_kernels(FilterOptions(heading="paper" if which == "paper" else "full"))
+    update, covariance = (kernels[2] if which == "accel" else kernels[3]), kernels[4]
+    h = measurement.h_accel(Q_SYM, 9.81) if which == "accel" else measurement.HEADINGS[which](Q_SYM)
+    f_h, f_H = numeric(h, Q_SYM), numeric(ca.jacobian(h, Q_SYM), Q_SYM)
+    for q in random_quaternions(5):
+        Sigma = random_sigma()
+        P = four_state_covariance(q, Sigma)
+        if which == "accel":
+            z, r = np.array([0.3, -0.1, 9.7]), 0.25
+        else:
+            z, r = np.array([np.cos(0.4), np.sin(0.4)]), 0.01
+        H = np.array(f_H(q))
+        y = z - np.array(f_h(q)).ravel()
+        S = H @ P @ H.T + r * np.eye(len(z))
+        K = P @ H.T @ np.linalg.inv(S)
+        x = q + K @ y
+        x = x / np.linalg.norm(x)
+        T = right_product(hamilton(q * [1, -1, -1, -1], x))  # v ↦ v ⊗ q* ⊗ x: the carry to x
+        P_new = T @ (np.eye(4) - K @ H) @ P @ T.T
+        args = (z, r, 9.81) if which == "accel" else (z, r)
+        q_out, s_out, y_out, S_out, nis = update(q, Sigma[np.triu_indices(3)], *args)
+        np.testing.assert_allclose(np.array(q_out).ravel(), x, atol=1e-14)
+        np.testing.assert_allclose(np.array(covariance(q_out, s_out)).ravel(), P_new[np.triu_indices(4)],
+                                   atol=1e-15)
+        np.testing.assert_allclose(np.array(y_out).ravel(), y, atol=1e-14)
+        np.testing.assert_allclose(np.array(S_out).ravel(), S[np.triu_indices(len(z))], atol=1e-14)
+        assert float(nis) == pytest.approx(y @ np.linalg.solve(S, y), rel=1e-11)
+
+
+def test_init_kernel_is_quarter_xi_sigma_xi_t():
+    init, covariance = attitude_kernels()[0], attitude_kernels()[4]
+    roll, pitch, yaw, t2, y2 = 0.2, -0.4, 2.5, 0.05 ** 2, 0.3 ** 2
+    half = [np.cos(roll / 2), np.sin(roll / 2), np.cos(pitch / 2), np.sin(pitch / 2), np.cos(yaw / 2),
+            np.sin(yaw / 2)]
+    q, s = init(half, t2, y2)
+    q = np.array(q).ravel()
+    expected_q = hamilton(hamilton(quat_exp([0, 0, yaw / 2]), quat_exp([0, pitch / 2, 0])), quat_exp([roll / 2, 0, 0]))
+    np.testing.assert_allclose(q, expected_q, atol=1e-15)
+    X = np.array(numeric(xi(Q_SYM), Q_SYM)(q))
+    P0 = 0.25 * X @ np.diag([t2, t2, y2]) @ X.T + NORM_VAR * np.outer(q, q)
+    np.testing.assert_allclose(np.array(covariance(q, s)).ravel(), P0[np.triu_indices(4)], atol=1e-17)
