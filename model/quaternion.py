@@ -54,10 +54,6 @@ def normalize(q):
     return q / ca.norm_2(q)
 
 
-def conjugate(q):
-    return ca.vertcat(q[0], -q[1], -q[2], -q[3])
-
-
 def right_product_matrix(d):
     """The 4×4 matrix of v ↦ v ⊗ d (Ω(ω) is this matrix for d = [0, ω])."""
     d0, d1, d2, d3 = d[0], d[1], d[2], d[3]
@@ -66,17 +62,6 @@ def right_product_matrix(d):
         ca.horzcat(d1, d0, d3, -d2),
         ca.horzcat(d2, -d3, d0, d1),
         ca.horzcat(d3, d2, -d1, d0),
-    )
-
-
-def left_product_matrix(p):
-    """The 4×4 matrix of v ↦ p ⊗ v."""
-    p0, p1, p2, p3 = p[0], p[1], p[2], p[3]
-    return ca.vertcat(
-        ca.horzcat(p0, -p1, -p2, -p3),
-        ca.horzcat(p1, p0, -p3, p2),
-        ca.horzcat(p2, p3, p0, -p1),
-        ca.horzcat(p3, -p2, p1, p0),
     )
 
 

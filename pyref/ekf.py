@@ -8,8 +8,9 @@ central finite differences).  It follows README "The filter" exactly:
   ``P⁻ = FPFᵀ + σω² G Gᵀ`` with ``G = ∂(F(ω)q)/∂ω`` at the prior q;
 - update (Eq. 34–36): ``y = z − h(q)``, ``S = HPHᵀ + R``, ``K = PHᵀS⁻¹``, ``q⁺ = q + Ky``,
   ``P⁺ = (I − KH)P``, then ``q⁺/‖q⁺‖``; ``nis = yᵀS⁻¹y``;
-- every returned P is rebuilt from its upper triangle (the C stores only P00 P01 P02 P03 P11 P12 P13
-  P22 P23 P33), and so is every P passed in.
+- every returned P is rebuilt from its upper triangle, and so is every P passed in. (The C stores only
+  q and the 3×3 error covariance Σ = E(q)ᵀ P E(q), see ``error_covariance``; every step here keeps
+  P = E Σ Eᵀ + NORM_VAR q qᵀ, so the two are the same filter, which tests/test_cross_check.py shows.)
 
 Exact transition (Eq. 20).  With θ = |ω|Δt/2 and s(θ) = sin θ/θ, ``F = cos θ I + (Δt/2) s(θ) Ω(ω)``,
 and since Ω(ω)q = Ξ(q)ω,  ``F(ω)q = cos θ q + (Δt/2) s(θ) Ξ(q) ω``.  Using ∂θ/∂ω = (Δt/2) ωᵀ/|ω|,
@@ -57,7 +58,7 @@ __all__ = [
     "Status", "EkfSettings", "Ekf", "pack_upper", "unpack_upper", "symmetrize_upper",
     "transition_matrix", "noise_jacobian", "predict", "h_accel", "H_accel", "h_heading", "H_heading",
     "update", "update_accel", "update_heading", "init_state", "h_accel_paper", "H_accel_paper",
-    "carry_covariance", "right_product_matrix",
+    "carry_covariance", "right_product_matrix", "error_covariance", "healthy",
     "paper_H_accel_printed", "paper_H_heading_printed",
 ]
 
@@ -414,21 +415,30 @@ class EkfSettings:
 
 
 NORM_TOL = 1e-12   # |q·q − 1| accepted after a step (the C double build's threshold)
-PIVOT_MIN = 1e-10  # smallest LDLᵀ pivot of P relative to its diagonal entry
+PIVOT_MIN = 1e-10  # smallest LDLᵀ pivot of Σ relative to its diagonal entry
+
+
+def error_covariance(q, P) -> np.ndarray:
+    """Σ = E(q)ᵀ P E(q), E(q) = [e1 ⊗ q, e2 ⊗ q, e3 ⊗ q]: the covariance of world-frame attitude errors δ
+    (q + E δ), the part of P that the C runtime stores (P = E Σ Eᵀ + NORM_VAR q qᵀ for a unit q)."""
+    E = np.stack([quat.multiply(e, q) for e in np.eye(4)[1:]], axis=1)
+    return E.T @ P @ E
 
 
 def healthy(q, P) -> bool:
-    """The C runtime's acceptance test of a step's result: q unit and P safely positive definite.
-
-    P00 > 0 and every further LDLᵀ pivot d_i (the variance of component i not explained by the
-    components before it) at least PIVOT_MIN·P_ii.
+    """The C runtime's acceptance test of a step's result: q unit and Σ (error_covariance) safely
+    positive definite: Σ00 > 0 and every further LDLᵀ pivot d_i (the variance of error i not explained
+    by the errors before it) at least PIVOT_MIN·Σ_ii.
     """
-    if not abs(float(q @ q) - 1.0) <= NORM_TOL or not P[0, 0] > 0:
+    if not abs(float(q @ q) - 1.0) <= NORM_TOL:
         return False
-    A = np.array(P, dtype=float)
-    for i in range(4):
+    S = error_covariance(q, P)
+    A = S.copy()
+    if not A[0, 0] > 0:
+        return False
+    for i in range(3):
         d = A[i, i]
-        if i > 0 and not d > PIVOT_MIN * P[i, i]:
+        if i > 0 and not d > PIVOT_MIN * S[i, i]:
             return False
         A[i + 1:, i + 1:] -= np.outer(A[i + 1:, i], A[i, i + 1:]) / d
     return True

@@ -167,15 +167,16 @@ def test_heading_with_its_own_sigma(lib):
 
 @pytest.mark.parametrize("roll", [0.0, 0.5, 0.8, 1.2])
 def test_imu_only_hour_with_a_growing_yaw_variance_never_locks_up(clib_float, roll):
-    """Without heading the yaw variance grows without bound; the float P must stay acceptable to the
-    health test (no ERR_NUMERIC) at any attitude, here up to a yaw sigma of ~0.85 rad."""
+    """Without heading the yaw variance grows without bound; the float Σ must stay acceptable to the
+    health test (no ERR_NUMERIC) at any attitude, here up to a yaw sigma of ~8.5 rad (a 4-state float P
+    with the variance along q in it used to lock up near 0.3 rad)."""
     n = 720_000
     acc = np.array([0.0, 9.81 * math.sin(roll), 9.81 * math.cos(roll)])
-    ekf = CEkf(library=clib_float, gyro_sigma=0.2, accel_sigma=0.1)
+    ekf = CEkf(library=clib_float, gyro_sigma=2.0, accel_sigma=0.1)
     assert ekf.init(acc, 0.3) == OK
     q, status = ekf.run_batch(np.zeros((n, 3)), np.tile(acc, (n, 1)), np.full(n, 0.005))[:2]
     assert np.count_nonzero(status) == 0
     P = ekf.P
-    assert np.sqrt(4 * np.linalg.eigvalsh(P).max()) > 0.8  # the yaw sigma really grew
-    assert np.linalg.eigvalsh(P).min() > 0
+    assert np.sqrt(4 * ekf.Sigma[2, 2]) > 8.0  # the yaw sigma really grew
+    assert np.linalg.eigvalsh(ekf.Sigma).min() > 0 and np.linalg.eigvalsh(P).min() > 0
     np.testing.assert_allclose(ekf.euler[:2], [roll, 0.0], atol=1e-4)

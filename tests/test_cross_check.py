@@ -9,7 +9,8 @@ import pytest
 from hoverfuse.codegen.generate import generate
 from hoverfuse.firmware_c.binding import CEkf, CLibrary, build
 from hoverfuse.model.ekf import FilterOptions
-from hoverfuse.pyref.ekf import Ekf, EkfSettings
+from hoverfuse.pyref.ekf import NORM_VAR, Ekf, EkfSettings, error_covariance
+from hoverfuse.pyref.quaternion import multiply
 from hoverfuse.pyref.simulator import imu_timestamps, synthesize_imu
 from hoverfuse.pyref.trajectory import make_trajectory
 
@@ -105,3 +106,15 @@ def test_kernel_options_match_reference(tmp_path, transition, heading):
         [Ekf(settings), CEkf(settings, library=lib)], t_ns, gyro, accel, heading_meas)
     assert set(statuses) == {0}
     assert np.abs(q_c - q_ref).max() <= DOUBLE_TOL and np.abs(P_c - P_ref).max() <= DOUBLE_TOL
+
+
+def test_state_is_the_references_error_covariance(clib_double):
+    """The C keeps q and Σ only; Σ is E(q)ᵀ P E(q) of the 4-state reference, P = E Σ Eᵀ + NORM_VAR q qᵀ."""
+    ref, c = Ekf(SETTINGS), CEkf(SETTINGS, library=clib_double)
+    t_ns, gyro, accel, heading = hover(400, seed=11)
+    run_side_by_side([ref, c], t_ns, gyro, accel, heading)
+    Sigma = error_covariance(ref.q, ref.P)
+    np.testing.assert_allclose(c.Sigma, Sigma, rtol=0, atol=1e-12 * np.abs(Sigma).max())
+    E = np.stack([multiply(e, ref.q) for e in np.eye(4)[1:]], axis=1)
+    np.testing.assert_allclose(ref.P, E @ Sigma @ E.T + NORM_VAR * np.outer(ref.q, ref.q), atol=1e-17)
+    assert Sigma[2, 2] > 2 * max(Sigma[0, 0], Sigma[1, 1])  # the yaw, least observed, has the largest variance

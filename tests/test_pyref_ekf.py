@@ -602,8 +602,13 @@ def test_an_indefinite_result_is_refused_like_the_c_runtime():
     q = np.array([1.0, 0.0, 0.0, 0.0])
     assert not ekf.healthy(q * 1.001, 1e-4 * np.eye(4))  # not unit
     bad = 1e-4 * np.eye(4)
-    bad[0, 1] = bad[1, 0] = 1e-4  # singular: component 1 fully explained by 0
+    bad[1, 2] = bad[2, 1] = 1e-4  # singular: the y error fully explained by the x error
     assert not ekf.healthy(q, bad)
+    bad[1, 2] = bad[2, 1] = 0.999e-4  # nearly so: the pivot is 2e-3 of its diagonal entry, above 1e-10
+    assert ekf.healthy(q, bad)
+    assert not ekf.healthy(q, -bad)
+    # Σ is what the C checks: E(q) = [e_i ⊗ q] is the identity's last three columns at q = 1
+    np.testing.assert_array_equal(ekf.error_covariance(q, bad), bad[1:, 1:])
     f = Ekf(EkfSettings())
     assert f.init([0.0, 0.0, 9.81]) == Status.OK
     state = f.get_state()

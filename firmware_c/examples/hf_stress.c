@@ -44,11 +44,12 @@ static hf_real value(double scale)
 
 static int healthy(const HfEkf *ekf)
 {
-    hf_real q[4], P[16];
+    hf_real q[4], P[16], S[9];
     double n = 0.0;
     int i;
     hf_get_quaternion(ekf, q);
     hf_get_covariance(ekf, P);
+    hf_get_error_covariance(ekf, S);
     for (i = 0; i < 4; ++i) {
         n += (double)q[i] * (double)q[i];
     }
@@ -57,7 +58,13 @@ static int healthy(const HfEkf *ekf)
             return 0;
         }
     }
-    return fabs(sqrt(n) - 1.0) <= TOL && P[0] > 0 && P[5] > 0 && P[10] > 0 && P[15] > 0;
+    for (i = 0; i < 9; ++i) {
+        if (!isfinite(S[i]) || S[i] != S[(i % 3) * 3 + i / 3]) {
+            return 0;
+        }
+    }
+    return fabs(sqrt(n) - 1.0) <= TOL && P[0] > 0 && P[5] > 0 && P[10] > 0 && P[15] > 0 && S[0] > 0 &&
+           S[4] > 0 && S[8] > 0;
 }
 
 int main(void)
@@ -89,6 +96,8 @@ int main(void)
     hf_get_quaternion(&ekf, NULL);
     hf_get_covariance(NULL, out);
     hf_get_covariance(&ekf, NULL);
+    hf_get_error_covariance(NULL, out);
+    hf_get_error_covariance(&ekf, NULL);
     hf_get_euler(NULL, out);
     hf_get_euler(&ekf, NULL);
     hf_get_accel_innovation(NULL, out, out, &nis);
