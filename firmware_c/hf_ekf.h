@@ -15,8 +15,9 @@
  *
  *   or a whole buffer of samples at once: hf_run_batch(&ekf, n, gyro, acc, dt, yaw, q_out, NULL, status);
  *
- * Every call returns an HfStatus. Anything but HF_OK leaves q and Sigma (so P) bit-identical (a gated update also
- * records its innovation, flags and counters); an error (HF_ERR_*) leaves the whole struct bit-identical.
+ * Every call returns an HfStatus. Anything but HF_OK leaves the state (q and Sigma, so P) bit-identical (a
+ * gated update also records its innovation, flags and counters); an error (HF_ERR_*) leaves the whole
+ * struct bit-identical.
  * Build with -DHF_DOUBLE for the double-precision variant (against generated/double).
  */
 #ifndef HF_EKF_H
