@@ -29,7 +29,7 @@ def tangent_jacobian_accel(q, g):
     """∂h_accel/∂δ at δ = 0 for q + E(q) δ (world-frame errors, see quaternion.tangent_basis), 3×3.
 
     (1, δ) ⊗ q rotates the world by 2δ, so h = Rᵀ g e_z becomes Rᵀ (g e_z − 2δ × g e_z):
-    2g Rᵀ [e_z]×ᵀ = 2g [R[1, :]ᵀ, −R[0, :]ᵀ, 0]. Equal to jacobian(h_accel) · E(q) for every q (R from
+    2g Rᵀ [e_z]× = 2g [R[1, :]ᵀ, −R[0, :]ᵀ, 0]. Equal to jacobian(h_accel) · E(q) for every q (R from
     q/‖q‖); the third column is zero: gravity cannot see a rotation about the vertical."""
     R = rotation_scaled(q)
     c = 2 * g / ca.sumsqr(q)

@@ -24,7 +24,8 @@ pytestmark = pytest.mark.skipif(bool(missing), reason=f"missing {', '.join(missi
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
-ALLOWED = {"memcpy", "memset", "sqrtf", "hfk_init", "hfk_predict", "hfk_update_accel", "hfk_update_heading", "hfk_covariance"}
+ALLOWED = {"memcpy", "memset", "sqrtf", "hfk_init", "hfk_predict", "hfk_update_accel", "hfk_update_heading",
+           "hfk_covariance"}
 N_STEPS = 2000
 
 

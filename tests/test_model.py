@@ -209,7 +209,7 @@ def random_sigma():
 
 @pytest.mark.parametrize("transition", ["linear", "exact"])
 def test_predict_kernel_is_the_4_state_prediction_eq32_33(transition):
-    """q⁻ = Fq/‖Fq‖, P⁻ = J (F P Fᵀ + Q) Jᵀ + NORM_VAR q̂q̂ᵀ (J = (I − q̂q̂ᵀ)/‖Fq‖), with numpy here."""
+    """q⁻ = Fq/‖Fq‖, P⁻ = J (F P Fᵀ + Q) Jᵀ + NORM_VAR q̂q̂ᵀ, J = (I − q̂q̂ᵀ)/‖Fq‖, with numpy here."""
     kernels = attitude_kernels(FilterOptions(transition=transition))
     predict, covariance = kernels[1], kernels[4]
     f_Q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, 3e-4, transition), Q_SYM, W_SYM, DT_SYM)
