@@ -31,13 +31,18 @@ def predict_state(q, w, dt, transition="linear"):
     return multiply(q, TRANSITIONS[transition](w, dt))
 
 
+def noise_jacobian(q, w, dt, transition="linear"):
+    """G = ∂(F(ω) q)/∂ω (4×3): how a rate error moves the predicted q."""
+    return ca.jacobian(predict_state(q, w, dt, transition), w)
+
+
 def process_noise(q, w, dt, gyro_var, transition="linear"):
     """Q = G Σω Gᵀ with G = ∂(F(ω) q)/∂ω and Σω = σω² I₃ (4×4).
 
     The paper only names Q_k; this is the gyro's white noise pushed through the kinematics. σω² is the
     per-sample variance of the rate; for a noise density n (rad/s/√Hz, EuRoC convention) it is n²/Δt.
     """
-    G = ca.jacobian(predict_state(q, w, dt, transition), w)
+    G = noise_jacobian(q, w, dt, transition)
     return gyro_var * ca.mtimes(G, G.T)
 
 
@@ -53,5 +58,5 @@ def tangent_process_noise(q, q_out, w, dt, gyro_var, transition="linear"):
         u = ca.mtimes(E.T, q)
         h = 0.5 * dt
         return (gyro_var * h * h) * (ca.sumsqr(q) * ca.SX.eye(3) - ca.mtimes(u, u.T))
-    B = ca.mtimes(E.T, ca.jacobian(predict_state(q, w, dt, transition), w))
+    B = ca.mtimes(E.T, noise_jacobian(q, w, dt, transition))
     return gyro_var * ca.mtimes(B, B.T)

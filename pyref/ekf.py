@@ -58,7 +58,7 @@ __all__ = [
     "Status", "EkfSettings", "Ekf", "pack_upper", "unpack_upper", "symmetrize_upper",
     "transition_matrix", "noise_jacobian", "predict", "h_accel", "H_accel", "h_heading", "H_heading",
     "update", "update_accel", "update_heading", "init_state", "h_accel_paper", "H_accel_paper",
-    "carry_covariance", "right_product_matrix", "error_covariance", "healthy",
+    "carry_covariance", "right_product_matrix", "tangent_basis", "error_covariance", "healthy",
     "paper_H_accel_printed", "paper_H_heading_printed",
 ]
 
@@ -418,10 +418,15 @@ NORM_TOL = 1e-12   # |q·q − 1| accepted after a step (the C double build's th
 PIVOT_MIN = 1e-10  # smallest LDLᵀ pivot of Σ relative to its diagonal entry
 
 
+def tangent_basis(q) -> np.ndarray:
+    """E(q) = [e1 ⊗ q, e2 ⊗ q, e3 ⊗ q] (4×3): q + E δ is q turned by the world-frame rotation 2δ."""
+    return np.stack([quat.multiply(e, q) for e in np.eye(4)[1:]], axis=1)
+
+
 def error_covariance(q, P) -> np.ndarray:
-    """Σ = E(q)ᵀ P E(q), E(q) = [e1 ⊗ q, e2 ⊗ q, e3 ⊗ q]: the covariance of world-frame attitude errors δ
-    (q + E δ), the part of P that the C runtime stores (P = E Σ Eᵀ + NORM_VAR q qᵀ for a unit q)."""
-    E = np.stack([quat.multiply(e, q) for e in np.eye(4)[1:]], axis=1)
+    """Σ = E(q)ᵀ P E(q): the covariance of world-frame attitude errors δ (see tangent_basis), the part
+    of P that the C runtime stores (P = E Σ Eᵀ + NORM_VAR q qᵀ for a unit q)."""
+    E = tangent_basis(q)
     return E.T @ P @ E
 
 

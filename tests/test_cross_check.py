@@ -9,8 +9,7 @@ import pytest
 from hoverfuse.codegen.generate import generate
 from hoverfuse.firmware_c.binding import CEkf, CLibrary, build
 from hoverfuse.model.ekf import FilterOptions
-from hoverfuse.pyref.ekf import NORM_VAR, Ekf, EkfSettings, error_covariance
-from hoverfuse.pyref.quaternion import multiply
+from hoverfuse.pyref.ekf import NORM_VAR, Ekf, EkfSettings, error_covariance, tangent_basis
 from hoverfuse.pyref.simulator import imu_timestamps, synthesize_imu
 from hoverfuse.pyref.trajectory import make_trajectory
 
@@ -115,6 +114,6 @@ def test_state_is_the_references_error_covariance(clib_double):
     run_side_by_side([ref, c], t_ns, gyro, accel, heading)
     Sigma = error_covariance(ref.q, ref.P)
     np.testing.assert_allclose(c.Sigma, Sigma, rtol=0, atol=1e-12 * np.abs(Sigma).max())
-    E = np.stack([multiply(e, ref.q) for e in np.eye(4)[1:]], axis=1)
+    E = tangent_basis(ref.q)
     np.testing.assert_allclose(ref.P, E @ Sigma @ E.T + NORM_VAR * np.outer(ref.q, ref.q), atol=1e-17)
     assert Sigma[2, 2] > 2 * max(Sigma[0, 0], Sigma[1, 1])  # the yaw, least observed, has the largest variance

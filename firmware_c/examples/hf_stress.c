@@ -42,6 +42,18 @@ static hf_real value(double scale)
     return (hf_real)(scale * (2.0 * uniform() - 1.0));
 }
 
+/* Every entry of the n x n row-major M finite, and M symmetric bit for bit. */
+static int finite_and_symmetric(const hf_real *M, int n)
+{
+    int i;
+    for (i = 0; i < n * n; ++i) {
+        if (!isfinite(M[i]) || M[i] != M[(i % n) * n + i / n]) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 static int healthy(const HfEkf *ekf)
 {
     hf_real q[4], P[16], S[9];
@@ -53,18 +65,8 @@ static int healthy(const HfEkf *ekf)
     for (i = 0; i < 4; ++i) {
         n += (double)q[i] * (double)q[i];
     }
-    for (i = 0; i < 16; ++i) {
-        if (!isfinite(P[i]) || P[i] != P[(i % 4) * 4 + i / 4]) {
-            return 0;
-        }
-    }
-    for (i = 0; i < 9; ++i) {
-        if (!isfinite(S[i]) || S[i] != S[(i % 3) * 3 + i / 3]) {
-            return 0;
-        }
-    }
-    return fabs(sqrt(n) - 1.0) <= TOL && P[0] > 0 && P[5] > 0 && P[10] > 0 && P[15] > 0 && S[0] > 0 &&
-           S[4] > 0 && S[8] > 0;
+    return finite_and_symmetric(P, 4) && finite_and_symmetric(S, 3) && fabs(sqrt(n) - 1.0) <= TOL &&
+           P[0] > 0 && P[5] > 0 && P[10] > 0 && P[15] > 0 && S[0] > 0 && S[4] > 0 && S[8] > 0;
 }
 
 int main(void)
