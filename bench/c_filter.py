@@ -105,8 +105,8 @@ def arm_size_and_stack(build: Path):
 # ----------------------------------------------------------------------------------- throughput
 
 def hover(n=21388, seed=3):
-    from hoverfuse.pyref.simulator import imu_timestamps, synthesize_imu
-    from hoverfuse.pyref.trajectory import make_trajectory
+    from hoverfuse.pyref.sim.simulator import imu_timestamps, synthesize_imu
+    from hoverfuse.pyref.sim.trajectory import make_trajectory
     rng = np.random.default_rng(seed)
     t_ns = imu_timestamps(n / 200.0, 200.0)
     sim = synthesize_imu(make_trajectory("hover", n / 200.0, rng), t_ns, rng)

@@ -21,10 +21,10 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
 from hoverfuse.pyref import asl  # noqa: E402
-from hoverfuse.pyref.evaluate import evaluate_run  # noqa: E402
-from hoverfuse.pyref.metrics import interpolate_groundtruth  # noqa: E402
-from hoverfuse.pyref.pipeline import VISUAL_MODES, RunConfig, make_visual, run  # noqa: E402
-from hoverfuse.pyref.simulator import simulate  # noqa: E402
+from hoverfuse.pyref.evaluation.evaluate import evaluate_run  # noqa: E402
+from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth  # noqa: E402
+from hoverfuse.pyref.app.pipeline import VISUAL_MODES, RunConfig, make_visual, run  # noqa: E402
+from hoverfuse.pyref.sim.simulator import simulate  # noqa: E402
 
 cv2.setNumThreads(1)
 

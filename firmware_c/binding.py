@@ -129,7 +129,7 @@ class CLibrary:
 
 
 class CEkf:
-    """The C filter with the same calls and properties as ``hoverfuse.pyref.ekf.Ekf``."""
+    """The C filter with the same calls and properties as ``hoverfuse.pyref.reference.ekf.Ekf``."""
 
     def __init__(self, settings=None, precision: str = "float", library: CLibrary | None = None, **overrides):
         self.c = library or CLibrary(precision)

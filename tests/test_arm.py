@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, SETTINGS_FIELDS, CEkf
-from hoverfuse.pyref.ekf import EkfSettings
+from hoverfuse.pyref.reference.ekf import EkfSettings
 from test_gating_cross_check import GATED, gated_sequence
 
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm", "make")

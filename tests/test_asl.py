@@ -8,8 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import asl
-from hoverfuse.pyref.camera import CameraModel
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.vision.camera import CameraModel
 
 T0 = 1_403_636_579_758_555_392  # a real EuRoC timestamp (beyond float64's exact integers)
 

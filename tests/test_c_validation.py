@@ -141,7 +141,7 @@ def test_innovation_gate_rejects_an_outlier_but_records_it(lib):
 
 
 def test_heading_with_its_own_sigma(lib):
-    from hoverfuse.pyref.ekf import Ekf
+    from hoverfuse.pyref.reference.ekf import Ekf
 
     ekf = started(lib)
     before = ekf.state_bytes()

@@ -10,7 +10,7 @@ from hoverfuse.codegen import refresh
 from hoverfuse.codegen.generate import model_hash, render
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS
 from hoverfuse.model.ekf import FilterOptions
-from hoverfuse.pyref.cli import main as cli
+from hoverfuse.pyref.app.cli import main as cli
 
 # Double-precision libm entry points; their float variants end in 'f'.
 DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "exp", "log",

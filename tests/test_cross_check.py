@@ -9,9 +9,9 @@ import pytest
 from hoverfuse.codegen.generate import generate
 from hoverfuse.firmware_c.binding import CEkf, CLibrary, build
 from hoverfuse.model.ekf import FilterOptions
-from hoverfuse.pyref.ekf import NORM_VAR, Ekf, EkfSettings, error_covariance, tangent_basis
-from hoverfuse.pyref.simulator import imu_timestamps, synthesize_imu
-from hoverfuse.pyref.trajectory import make_trajectory
+from hoverfuse.pyref.reference.ekf import NORM_VAR, Ekf, EkfSettings, error_covariance, tangent_basis
+from hoverfuse.pyref.sim.simulator import imu_timestamps, synthesize_imu
+from hoverfuse.pyref.sim.trajectory import make_trajectory
 
 N_PAPER = 21388
 # Tolerances (issue #2). Double: both sides round the same exact algebra in double, and the filter is

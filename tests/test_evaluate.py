@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 from numpy.lib.stride_tricks import sliding_window_view
 
-from hoverfuse.pyref import cli, evaluate
-from hoverfuse.pyref import metrics as m
+from hoverfuse.pyref.app import cli
+from hoverfuse.pyref.evaluation import evaluate
+from hoverfuse.pyref.evaluation import metrics as m
 
 T0 = 1_403_636_579_000_000_000  # EuRoC-sized ns timestamps: float64 seconds would lose precision
 DT = 5_000_000  # 200 Hz

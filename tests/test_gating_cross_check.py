@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.binding import CEkf
-from hoverfuse.pyref.ekf import Ekf, EkfSettings
+from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
 from test_cross_check import hover
 
 OK, SKIPPED, REJECTED = 0, 8, 9

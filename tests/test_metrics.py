@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import metrics as m
+from hoverfuse.pyref.evaluation import metrics as m
 
 
 def q_axis_angle(axis, angle):

@@ -3,10 +3,10 @@ import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.phase_correlation import (correlation_surface, hann_window, peak_ratio,
+from hoverfuse.pyref.vision.phase_correlation import (correlation_surface, hann_window, peak_ratio,
                                                phase_correlate, phase_correlate_many, rfft2, spectrum,
                                                whiten)
-from hoverfuse.pyref.render import load_texture
+from hoverfuse.pyref.sim.render import load_texture
 
 N = 64
 

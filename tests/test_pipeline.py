@@ -6,11 +6,12 @@ import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import asl, tum
-from hoverfuse.pyref.cli import main as cli
-from hoverfuse.pyref.evaluate import evaluate_run
-from hoverfuse.pyref.pipeline import RunConfig, run
-from hoverfuse.pyref.simulator import simulate
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.datasets import tum
+from hoverfuse.pyref.app.cli import main as cli
+from hoverfuse.pyref.evaluation.evaluate import evaluate_run
+from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.sim.simulator import simulate
 
 
 @pytest.fixture(scope="module")

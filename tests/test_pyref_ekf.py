@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import ekf
-from hoverfuse.pyref import quaternion as Q
-from hoverfuse.pyref.ekf import Ekf, EkfSettings, Status
+from hoverfuse.pyref.reference import ekf
+from hoverfuse.pyref.reference import quaternion as Q
+from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
 
 RNG = np.random.default_rng(31)
 G0 = 9.81

@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import quaternion as Q
+from hoverfuse.pyref.reference import quaternion as Q
 from rotations import rx as Rx, ry as Ry, rz as Rz
 
 RNG = np.random.default_rng(20140101)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.binding import CEkf
-from hoverfuse.pyref.ekf import Ekf, EkfSettings
+from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
 
 DATA = Path(__file__).resolve().parent / "data" / "broad" / "07_undisturbed_fast_rotation_B_excerpt.npz"
 # BROAD's IMU has an uncompensated gyro bias that this bias-free filter can only absorb as rate noise.

@@ -5,8 +5,8 @@ import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.camera import CameraModel
-from hoverfuse.pyref.render import (floor_to_image_homography, load_texture, render_floor,
+from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.sim.render import (floor_to_image_homography, load_texture, render_floor,
                                     tiles_texture)
 
 R_DOWN = np.diag([1.0, -1.0, -1.0])  # camera x = body x, y = -body y, optical axis = -body z (down)

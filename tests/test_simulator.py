@@ -7,8 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import asl, cli, simulator, trajectory
-from hoverfuse.pyref.simulator import ImuNoise
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.app import cli
+
+from hoverfuse.pyref.sim import simulator
+from hoverfuse.pyref.sim import trajectory
+from hoverfuse.pyref.sim.simulator import ImuNoise
 
 G = 9.81
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import tum
+from hoverfuse.pyref.datasets import tum
 
 
 def _data(n=25, seed=0):

@@ -8,14 +8,14 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.pyref import asl
-from hoverfuse.pyref import metrics as mt
-from hoverfuse.pyref.camera import CameraModel
-from hoverfuse.pyref.levelling import fit_similarity, level, robust_fit, tilt_from_up, tilt_matrix
-from hoverfuse.pyref.pipeline import RunConfig, run
-from hoverfuse.pyref.render import load_texture, render_floor
-from hoverfuse.pyref.simulator import simulate
-from hoverfuse.pyref.visual_yaw import VisualYaw, VisualYawSettings
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.evaluation import metrics as mt
+from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.vision.levelling import fit_similarity, level, robust_fit, tilt_from_up, tilt_matrix
+from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.sim.render import load_texture, render_floor
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 from rotations import rx, ry, rz
 
 MPT = 0.002

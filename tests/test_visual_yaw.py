@@ -9,9 +9,9 @@ import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.camera import CameraModel
-from hoverfuse.pyref.render import load_texture, render_floor
-from hoverfuse.pyref.visual_yaw import (REASONS, VisualYaw, VisualYawSettings, YawMeasurement,
+from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.sim.render import load_texture, render_floor
+from hoverfuse.pyref.vision.visual_yaw import (REASONS, VisualYaw, VisualYawSettings, YawMeasurement,
                                         benchmark_throughput)
 from rotations import rx, ry, rz
 
@@ -292,5 +292,5 @@ def test_camera_checks():
 
 
 def test_benchmark_runs():
-    # throughput is reported by `python -m hoverfuse.pyref.visual_yaw`; here only that it runs
+    # throughput is reported by `python -m hoverfuse.pyref.vision.visual_yaw`; here only that it runs
     assert benchmark_throughput(n_frames=5, repeats=1) > 0

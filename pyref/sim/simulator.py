@@ -28,10 +28,10 @@ import cv2
 import numpy as np
 import yaml
 
-from . import asl
-from . import quaternion as quat
-from .camera import CameraModel
-from .trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.reference import quaternion as quat
+from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.sim.trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
 
 T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
 
@@ -198,7 +198,7 @@ class FrameRenderer:
 
 
 def _load_render():
-    from . import render  # a separate module: rendering needs only OpenCV
+    from hoverfuse.pyref.sim import render  # a separate module: rendering needs only OpenCV
     return render
 
 

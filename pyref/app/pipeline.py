@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import asl, tum
-from .ekf import Ekf, EkfSettings, Status
-from .visual_yaw import VisualYaw, VisualYawSettings
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.datasets import tum
+from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
+from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 
 NOT_ATTEMPTED = -1
 VISUAL_MODES = ("paper", "improved")

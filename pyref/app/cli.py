@@ -12,10 +12,10 @@ import sys
 # subcommand -> module that provides register(subparsers) and sets args.func
 SUBCOMMANDS = {
     "generate": "hoverfuse.codegen.cli",
-    "simulate": "hoverfuse.pyref.simulator",
-    "run": "hoverfuse.pyref.pipeline",
-    "evaluate": "hoverfuse.pyref.evaluate",
-    "demo": "hoverfuse.pyref.demo",
+    "simulate": "hoverfuse.pyref.sim.simulator",
+    "run": "hoverfuse.pyref.app.pipeline",
+    "evaluate": "hoverfuse.pyref.evaluation.evaluate",
+    "demo": "hoverfuse.pyref.app.demo",
 }
 
 

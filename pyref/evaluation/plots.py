@@ -1,4 +1,4 @@
-"""PNG equivalents of the paper's Figs. 4–9 from the series :mod:`hoverfuse.pyref.evaluate` computes.
+"""PNG equivalents of the paper's Figs. 4–9 from the series :mod:`hoverfuse.pyref.evaluation.evaluate` computes.
 
 matplotlib is imported here only, inside :func:`write_figures`, so the rest of the evaluation runs without
 it (an ImportError from here means "skip the plots").

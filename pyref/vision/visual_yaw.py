@@ -51,11 +51,11 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from hoverfuse.pyref import quaternion as quat
-from hoverfuse.pyref.camera import CameraModel
-from hoverfuse.pyref.keyframe import KeyframeSettings, KeyframeTracker
-from hoverfuse.pyref.levelling import tilt_from_up, tilt_matrix
-from hoverfuse.pyref.phase_correlation import (DEFAULT_LOWPASS, DEFAULT_METHOD, SUBPIXEL_METHODS, hann_window,
+from hoverfuse.pyref.reference import quaternion as quat
+from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.vision.keyframe import KeyframeSettings, KeyframeTracker
+from hoverfuse.pyref.vision.levelling import tilt_from_up, tilt_matrix
+from hoverfuse.pyref.vision.phase_correlation import (DEFAULT_LOWPASS, DEFAULT_METHOD, SUBPIXEL_METHODS, hann_window,
                                                is_power_of_two, phase_correlate_many, rfft2, whiten)
 
 REASONS = ("ok", "first_frame", "no_image", "dark", "saturated", "textureless",
@@ -442,7 +442,7 @@ def benchmark_throughput(n_frames: int = 200, texture: str = "brick",
     ``repeats``; rendering and decoding not timed). CPU time, so other load on the machine counts less."""
     import time
 
-    from hoverfuse.pyref.render import load_texture, render_floor
+    from hoverfuse.pyref.sim.render import load_texture, render_floor
 
     T = np.eye(4)
     T[:3, :3] = np.diag([1.0, -1.0, -1.0])

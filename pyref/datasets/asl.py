@@ -23,8 +23,8 @@ import cv2
 import numpy as np
 import yaml
 
-from . import quaternion as quat
-from .camera import CameraModel
+from hoverfuse.pyref.reference import quaternion as quat
+from hoverfuse.pyref.vision.camera import CameraModel
 
 __all__ = [
     "SequenceError", "FrameError", "ImuSensor", "ImuData", "CameraData", "GroundTruth", "Sequence",

@@ -52,7 +52,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import quaternion as quat
+from hoverfuse.pyref.reference import quaternion as quat
 
 __all__ = [
     "Status", "EkfSettings", "Ekf", "pack_upper", "unpack_upper", "symmetrize_upper",

@@ -38,8 +38,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from hoverfuse.pyref.levelling import Similarity, level, robust_fit, unlevel
-from hoverfuse.pyref.phase_correlation import hann_window, phase_correlate_many, rfft2, whiten
+from hoverfuse.pyref.vision.levelling import Similarity, level, robust_fit, unlevel
+from hoverfuse.pyref.vision.phase_correlation import hann_window, phase_correlate_many, rfft2, whiten
 
 
 @dataclass

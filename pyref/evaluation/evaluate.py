@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from hoverfuse.pyref import metrics as m
+from hoverfuse.pyref.evaluation import metrics as m
 
 EPS_FRAMES = (10, 100)  # ε_N on the camera frame timeline (Fig. 5: 0.5 s and 5 s at 20 fps)
 EPS_SAMPLES = 100  # ε_N on the IMU timeline, N = 100 samples as in Fig. 8b
@@ -272,7 +272,7 @@ def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True) -> dict:
         report["plots_skipped"] = "disabled (--no-plots)"
     else:
         try:
-            from hoverfuse.pyref import plots as plotting
+            from hoverfuse.pyref.evaluation import plots as plotting
             report["plots"] = plotting.write_figures(series, out_dir)
         except ImportError as exc:  # matplotlib is optional: the numbers do not need it
             report["plots_skipped"] = f"matplotlib not available ({exc})"

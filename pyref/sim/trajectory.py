@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import quaternion as quat
+from hoverfuse.pyref.reference import quaternion as quat
 
 __all__ = ["Sinusoids", "YawSegment", "Trajectory", "make_trajectory", "quat_exp", "quat_log", "body_rates",
            "specific_force", "NOMINAL_DURATION", "G"]

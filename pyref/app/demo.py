@@ -26,7 +26,7 @@ def register(subparsers) -> None:
 
 def example_input(seq_dir: Path, run_dir: Path, path: Path) -> None:
     """The host example's CSV: IMU samples, with the visual yaw on the samples that had a valid frame."""
-    from . import asl
+    from hoverfuse.pyref.datasets import asl
 
     imu = asl.read_imu(Path(seq_dir) / "mav0" / "imu0")
     t_vis = np.loadtxt(run_dir / "visual_yaw.csv", delimiter=",", skiprows=1, usecols=0, dtype=np.int64, ndmin=1)
@@ -60,9 +60,9 @@ def build_example(work: Path) -> Path:
 
 
 def _main(args) -> int:
-    from .evaluate import evaluate_run
-    from .pipeline import RunConfig, run
-    from .simulator import simulate
+    from hoverfuse.pyref.evaluation.evaluate import evaluate_run
+    from hoverfuse.pyref.app.pipeline import RunConfig, run
+    from hoverfuse.pyref.sim.simulator import simulate
 
     out = Path(args.out)
     print(f"[1/3] simulating a {args.duration:g} s hover -> {out / 'sequence'}")

@@ -17,7 +17,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from hoverfuse.pyref.camera import CameraModel
+from hoverfuse.pyref.vision.camera import CameraModel
 
 TEXTURE_DIR = Path(__file__).parent / "textures"
 NAMED_TEXTURES = ("brick", "grass", "gravel", "tiles")

@@ -1,0 +1,1 @@
+"""The hover simulator: trajectories, the rendered downward camera, IMU noise, ASL sequences out."""
