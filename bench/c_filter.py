@@ -42,6 +42,9 @@ K = 1000  # calls per phase (BENCH_K in bench_main.c)
 TARGETS = {"full_step_m4": 900, "text": 6 * 1024, "stack": 256, "speedup_vs_vqf": 2.0}
 
 
+ARM_UNITS = ("hf_ekf", "hf_trig", "hf_kernels")  # the library's objects in build/arm
+
+
 def run(cmd, **kw):
     return subprocess.run(cmd, capture_output=True, text=True, check=True, **kw)
 
@@ -52,7 +55,7 @@ def callgrind_counts(work: Path) -> dict[str, float]:
     gen = FIRMWARE / "generated" / "float"
     exe = work / "bench_host"
     run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-g", f"-I{FIRMWARE}", f"-I{gen}",
-         str(FIRMWARE / "arm" / "bench_main.c"), str(FIRMWARE / "hf_ekf.c"), str(gen / "hf_kernels.c"), "-lm",
+         str(FIRMWARE / "arm" / "bench_main.c"), str(FIRMWARE / "hf_ekf.c"), str(FIRMWARE / "hf_trig.c"), str(gen / "hf_kernels.c"), "-lm",
          "-o", str(exe)])
     out = work / "callgrind.out"
     run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(exe)])
@@ -79,10 +82,10 @@ def qemu_counts(build: Path, work: Path) -> dict[str, float]:
 
 
 def arm_size_and_stack(build: Path):
-    out = run(["arm-none-eabi-size", str(build / "hf_ekf.o"), str(build / "hf_kernels.o")]).stdout
+    out = run(["arm-none-eabi-size", *(str(build / f"{u}.o") for u in ARM_UNITS)]).stdout
     text = sum(int(line.split()[0]) for line in out.splitlines()[1:])
     frames, edges = {}, {}
-    for ci in (build / "hf_ekf.ci", build / "hf_kernels.ci"):
+    for ci in (build / f"{u}.ci" for u in ARM_UNITS):
         for m in re.finditer(r'node: \{ title: "([^"]+)" label: "([^\\"]+)(?:\\n[^\\"]*)*?\\n(\d+) bytes', ci.read_text()):
             frames[m.group(1)] = int(m.group(3))
         for m in re.finditer(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', ci.read_text()):

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-RUNTIME_SOURCES = ("hf_ekf.c",)
+RUNTIME_SOURCES = ("hf_ekf.c", "hf_trig.c")
 # -ffp-contract=off: no fused multiply-adds, so every build rounds the same way (host, MCU, tests).
 BASE_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
 STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")

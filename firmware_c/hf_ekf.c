@@ -5,6 +5,7 @@
 #include <string.h>
 
 #include "hf_kernels.h"
+#include "hf_trig.h"
 
 /* q and Sigma inside an HfState; y, S and the NIS inside an innovation (see hf_ekf.h). */
 #define STATE_Q(s) ((s)->x)
@@ -28,74 +29,6 @@
 #define HF_NORM_TOL 1e-6f /* float renormalization leaves ~2e-7 */
 #define HF_PIVOT_MIN 1e-6f /* ~4x above the rounding error of a float pivot (~4 eps P_ii) */
 #define HF_MAX 3.40282347e38f
-#endif
-
-#ifdef HF_DOUBLE
-/* Double: libm, the same functions the Python reference calls. */
-static void sincos_r(hf_real x, hf_real *s, hf_real *c)
-{
-    *s = sin(x);
-    *c = cos(x);
-}
-static hf_real atan2_r(hf_real y, hf_real x) { return atan2(y, x); }
-static hf_real asin_r(hf_real x) { return asin(x); }
-#else
-/*
- * Float: own sin/cos/atan2, because newlib's and glibc's sinf/cosf/atan2f differ in the last bit
- * (measured: 9 % of sinf, 12 % of cosf and 0.1 % of atan2f results on |x| < 4), and the float filter
- * must give the same bits on the MCU and on a PC. Only +, -, *, / and sqrt, which IEEE 754 rounds
- * correctly everywhere. Accuracy (bench/trig_accuracy.c, against double libm): sin and cos within
- * 1.6 ulp where |value| > 0.1 and 1e-7 absolute everywhere for |x| <= 6434 rad, where the Cody-Waite
- * reduction is exact; beyond, the reduction error grows like ulp(x), the input's own resolution.
- * atan2 within 2.8 ulp.
- */
-static void sincos_r(float x, float *s, float *c)
-{
-    /* x = k pi/2 + r, |r| <= pi/4; pi/2 in three parts, the first two with 12 bits, so k*part is exact
-     * for |k| < 2^12. Adding and subtracting 1.5*2^23 rounds v to an integer (|v| < 2^22). */
-    const float v = x * 0.636619772f;
-    const float k = fabsf(v) < 4194304.0f ? (v + 12582912.0f) - 12582912.0f : v;
-    const float r = ((x - k * 0x1.92p+0f) - k * 0x1.fb4p-12f) - k * 0x1.4442d2p-24f;
-    const float r2 = r * r;
-    /* Taylor to r^9 and r^10: the next terms are below 2e-9 on |r| <= pi/4. */
-    const float sr = r + r * r2 * (-1.66666667e-1f + r2 * (8.33333333e-3f + r2 * (-1.98412698e-4f +
-                                                                              r2 * 2.75573192e-6f)));
-    const float cr = 1.0f - 0.5f * r2 + r2 * r2 * (4.16666667e-2f + r2 * (-1.38888889e-3f + r2 * (
-                                                       2.48015873e-5f + r2 * -2.75573192e-7f)));
-    /* k beyond 2^30 is a multiple of 4 (floats that large are multiples of 128). */
-    const unsigned quadrant = fabsf(k) < 1073741824.0f ? (unsigned)(int)k & 3u : 0u;
-    switch (quadrant) {
-    case 0u: *s = sr; *c = cr; break;
-    case 1u: *s = cr; *c = -sr; break;
-    case 2u: *s = -sr; *c = -cr; break;
-    default: *s = -cr; *c = sr; break;
-    }
-}
-
-/* atan(t) for |t| <= tan(pi/8): t (1 + u p(u)), u = t^2, a Chebyshev fit (relative error 4e-9). */
-static float atan_small(float t)
-{
-    const float u = t * t;
-    return t + t * u * (-0.333332986f + u * (0.19998014f + u * (-0.142381147f + u * (0.105664872f +
-                                                                                    u * -0.0602951013f))));
-}
-
-static float atan2_r(float y, float x)
-{
-    const float ax = fabsf(x), ay = fabsf(y);
-    const float hi = ax > ay ? ax : ay, lo = ax > ay ? ay : ax;
-    float t, a;
-    if (!(hi > 0.0f)) {
-        return 0.0f; /* atan2(0, 0): libm returns +-0 or +-pi by the zeros' signs; no direction here */
-    }
-    t = lo / hi;
-    a = t > 0.414213562f ? 0.785398163f + atan_small((t - 1.0f) / (t + 1.0f)) : atan_small(t);
-    a = ay > ax ? 1.57079633f - a : a;
-    a = x < 0.0f ? 3.14159265f - a : a;
-    return y < 0.0f ? -a : a;
-}
-
-static float asin_r(float x) { return atan2_r(x, sqrtf((1.0f - x) * (1.0f + x))); }
 #endif
 
 const HfSettings hf_default_settings = {
@@ -247,9 +180,9 @@ HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
         return status;
     }
     /* [cos, sin] of half the roll, pitch and yaw; |acc_i| <= accel_max, so the squares cannot overflow. */
-    sincos_r(HF_R(0.5) * atan2_r(acc[1], acc[2]), &half[1], &half[0]);
-    sincos_r(HF_R(0.5) * atan2_r(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
-    sincos_r(HF_R(0.5) * yaw, &half[5], &half[4]);
+    hf_sincos(HF_R(0.5) * hf_atan2(acc[1], acc[2]), &half[1], &half[0]);
+    hf_sincos(HF_R(0.5) * hf_atan2(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
+    hf_sincos(HF_R(0.5) * yaw, &half[5], &half[4]);
     tilt_var = ekf->settings.initial_tilt_sigma * ekf->settings.initial_tilt_sigma;
     yaw_var = ekf->settings.initial_yaw_sigma * ekf->settings.initial_yaw_sigma;
     hfk_init(half, tilt_var, yaw_var, x.x);
@@ -360,7 +293,7 @@ static HfStatus update_heading(HfEkf *ekf, hf_real yaw, hf_real sigma)
     }
     s = &ekf->settings;
     /* The yaw enters as a point on the unit circle, so its +-pi wrap never shows in the innovation. */
-    sincos_r(yaw, &z[1], &z[0]);
+    hf_sincos(yaw, &z[1], &z[0]);
     heading_var = sigma * sigma;
     hfk_update_heading(ekf->state.x, z, heading_var, x.x, d.v);
     if (!healthy(&x) || !heading_innovation_finite(&d)) {
@@ -437,13 +370,13 @@ void hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
         return;
     }
     q = STATE_Q(&ekf->state);
-    rpy[0] = atan2_r(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
+    rpy[0] = hf_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
                      q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
     sin_pitch = HF_R(2.0) * (q[0] * q[2] - q[1] * q[3]);
     /* Rounding can push |sin| a hair past 1 at +-90 deg pitch; asin would return NaN there. */
     sin_pitch = sin_pitch > HF_R(1.0) ? HF_R(1.0) : (sin_pitch < HF_R(-1.0) ? HF_R(-1.0) : sin_pitch);
-    rpy[1] = asin_r(sin_pitch);
-    rpy[2] = atan2_r(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
+    rpy[1] = hf_asin(sin_pitch);
+    rpy[2] = hf_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
                      q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
 }
 

@@ -26,14 +26,10 @@
 #include <stddef.h>
 #include <stdint.h>
 
+#include "hf_real.h"
+
 #ifdef __cplusplus
 extern "C" {
-#endif
-
-#ifdef HF_DOUBLE
-typedef double hf_real;
-#else
-typedef float hf_real;
 #endif
 
 typedef enum {

@@ -25,7 +25,7 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
 ALLOWED = {"memcpy", "memset", "sqrtf", "hfk_init", "hfk_predict", "hfk_update_accel", "hfk_update_heading",
-           "hfk_covariance"}
+           "hfk_covariance", "hf_sincos", "hf_atan2", "hf_asin"}
 N_STEPS = 2000
 
 
@@ -61,7 +61,7 @@ def _undefined(obj):
 
 def test_no_heap_and_no_double_precision_code(arm_build):
     _, build, _ = arm_build
-    for obj in ("hf_ekf.o", "hf_kernels.o"):
+    for obj in ("hf_ekf.o", "hf_trig.o", "hf_kernels.o"):
         undefined = _undefined(build / obj)
         assert not undefined & HEAP, undefined
         assert not [s for s in undefined if s.startswith(("__aeabi_d", "__aeabi_f2d", "__aeabi_l2d"))], undefined
@@ -70,7 +70,7 @@ def test_no_heap_and_no_double_precision_code(arm_build):
                              check=True).stdout
         assert ".f64" not in asm
     # no mutable globals: nothing in .data or .bss
-    out = subprocess.run(["arm-none-eabi-size", str(build / "hf_ekf.o"), str(build / "hf_kernels.o")],
+    out = subprocess.run(["arm-none-eabi-size", *(str(build / f"{u}.o") for u in ("hf_ekf", "hf_trig", "hf_kernels"))],
                          capture_output=True, text=True, check=True).stdout
     for line in out.splitlines()[1:]:
         _, data, bss = (int(x) for x in line.split()[:3])

@@ -16,7 +16,8 @@ from hoverfuse.pyref.app.cli import main as cli
 DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "exp", "log",
                "pow", "fabs", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh", "hypot"}
 FLOAT_OK = {name + "f" for name in DOUBLE_LIBM} | {"memcpy", "memset", "hfk_init", "hfk_predict",
-                                                   "hfk_update_accel", "hfk_update_heading", "hfk_covariance"}
+                                                   "hfk_update_accel", "hfk_update_heading", "hfk_covariance",
+                                                   "hf_sincos", "hf_atan2", "hf_asin"}
 # x86-64 SSE instructions that only exist for doubles (conversions and arithmetic).
 DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
                                  r"ucomisd|comisd|maxsd|minsd)\b")
@@ -74,7 +75,7 @@ def test_float_build_is_warning_free_and_uses_no_double_math(tmp_path, opt):
     """-Werror with -Wconversion -Wdouble-promotion, then the objects themselves: no double libm symbol
     and no double-precision instruction anywhere in the code."""
     gen = FIRMWARE / "generated" / "float"
-    for src in (FIRMWARE / "hf_ekf.c", gen / "hf_kernels.c"):
+    for src in (FIRMWARE / "hf_ekf.c", FIRMWARE / "hf_trig.c", gen / "hf_kernels.c"):
         obj = tmp_path / (src.stem + ".o")
         result = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, opt, f"-I{FIRMWARE}", f"-I{gen}",
                                  "-c", str(src), "-o", str(obj)], capture_output=True, text=True)

@@ -137,7 +137,7 @@ def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
     cmd = ["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", "-O1", "-g", "-fno-omit-frame-pointer",
            "-fsanitize=address,undefined", "-fno-sanitize-recover=all", f"-I{FIRMWARE}", f"-I{gen}",
            *(["-DHF_DOUBLE"] if precision == "double" else []),
-           str(FIRMWARE / "hf_ekf.c"), str(gen / "hf_kernels.c"), str(FIRMWARE / "examples" / "hf_stress.c"),
+           str(FIRMWARE / "hf_ekf.c"), str(FIRMWARE / "hf_trig.c"), str(gen / "hf_kernels.c"), str(FIRMWARE / "examples" / "hf_stress.c"),
            "-lm", "-o", str(exe)]
     build = subprocess.run(cmd, capture_output=True, text=True)
     if build.returncode != 0 and "asan" in build.stderr.lower():

@@ -1,0 +1,11 @@
+/* hoverfuse's precision switch: float by default, double with -DHF_DOUBLE. */
+#ifndef HF_REAL_H
+#define HF_REAL_H
+
+#ifdef HF_DOUBLE
+typedef double hf_real;
+#else
+typedef float hf_real;
+#endif
+
+#endif

@@ -1,0 +1,15 @@
+/*
+ * hoverfuse runtime trigonometry (internal to the library). Double builds call libm; float builds use
+ * the library's own functions, so the float filter gives the same bits on every target
+ * (tests/test_trig.py asserts their accuracy against double libm).
+ */
+#ifndef HF_TRIG_H
+#define HF_TRIG_H
+
+#include "hf_real.h"
+
+void hf_sincos(hf_real x, hf_real *s, hf_real *c);
+hf_real hf_atan2(hf_real y, hf_real x);
+hf_real hf_asin(hf_real x);
+
+#endif
