@@ -98,14 +98,14 @@ class CLibrary:
             "hf_update_accel": (ctypes.c_int, [ekf, vec]),
             "hf_update_heading": (ctypes.c_int, [ekf, self.real]),
             "hf_update_heading_sigma": (ctypes.c_int, [ekf, self.real, self.real]),
-            "hf_get_quaternion": (None, [ekf, vec]),
-            "hf_get_covariance": (None, [ekf, vec]),
-            "hf_get_error_covariance": (None, [ekf, vec]),
-            "hf_get_euler": (None, [ekf, vec]),
-            "hf_get_accel_innovation": (None, [ekf, vec, vec, vec]),
-            "hf_get_heading_innovation": (None, [ekf, vec, vec, vec]),
+            "hf_get_quaternion": (ctypes.c_int, [ekf, vec]),
+            "hf_get_covariance": (ctypes.c_int, [ekf, vec]),
+            "hf_get_error_covariance": (ctypes.c_int, [ekf, vec]),
+            "hf_get_euler": (ctypes.c_int, [ekf, vec]),
+            "hf_get_accel_innovation": (ctypes.c_int, [ekf, vec, vec, vec]),
+            "hf_get_heading_innovation": (ctypes.c_int, [ekf, vec, vec, vec]),
             "hf_get_flags": (ctypes.c_uint32, [ekf]),
-            "hf_get_counters": (None, [ekf, u32, u32, u32]),
+            "hf_get_counters": (ctypes.c_int, [ekf, u32, u32, u32]),
             "hf_run_batch": (ctypes.c_int, [ekf, ctypes.c_size_t, vec, vec, vec, vec, vec, vec,
                                             ctypes.POINTER(ctypes.c_uint8)]),
         }
@@ -148,6 +148,17 @@ class CEkf:
     def _out(self, n):
         a = np.empty(n, dtype=self.c.dtype)
         return a, a.ctypes.data_as(ctypes.POINTER(self.c.real))
+
+    def _call_getter(self, getter, *outputs) -> None:
+        """An hf_get_* call on this filter; its status is 0 unless the binding itself is broken."""
+        status = getter(self._ptr, *outputs)
+        if status != 0:
+            raise RuntimeError(f"{getter.__name__} returned status {status}")
+
+    def _get(self, getter, n):
+        a, p = self._out(n)
+        self._call_getter(getter, p)
+        return a.astype(np.float64)
 
     def init(self, acc, yaw=0.0) -> int:
         _, p = self._vec(acc, 3)
@@ -194,34 +205,26 @@ class CEkf:
 
     @property
     def q(self) -> np.ndarray:
-        a, p = self._out(4)
-        self.c.lib.hf_get_quaternion(self._ptr, p)
-        return a.astype(np.float64)
+        return self._get(self.c.lib.hf_get_quaternion, 4)
 
     @property
     def P(self) -> np.ndarray:
-        a, p = self._out(16)
-        self.c.lib.hf_get_covariance(self._ptr, p)
-        return a.reshape(4, 4).astype(np.float64)
+        return self._get(self.c.lib.hf_get_covariance, 16).reshape(4, 4)
 
     @property
     def Sigma(self) -> np.ndarray:
         """The state's 3×3 world-frame error covariance (P = E Σ Eᵀ + NORM_VAR q qᵀ)."""
-        a, p = self._out(9)
-        self.c.lib.hf_get_error_covariance(self._ptr, p)
-        return a.reshape(3, 3).astype(np.float64)
+        return self._get(self.c.lib.hf_get_error_covariance, 9).reshape(3, 3)
 
     @property
     def euler(self) -> np.ndarray:
-        a, p = self._out(3)
-        self.c.lib.hf_get_euler(self._ptr, p)
-        return a.astype(np.float64)
+        return self._get(self.c.lib.hf_get_euler, 3)
 
     def _innovation(self, getter, n):
         y, py = self._out(n)
         S, pS = self._out(n * n)
         nis, pn = self._out(1)
-        getter(self._ptr, py, pS, pn)
+        self._call_getter(getter, py, pS, pn)
         return y.astype(np.float64), S.reshape(n, n).astype(np.float64), float(nis[0])
 
     @property
@@ -245,7 +248,7 @@ class CEkf:
     def counters(self) -> tuple[int, int, int]:
         """(accel skipped as dynamic, accel rejected by the gate, heading rejected by the gate)."""
         a, b, c = ctypes.c_uint32(), ctypes.c_uint32(), ctypes.c_uint32()
-        self.c.lib.hf_get_counters(self._ptr, ctypes.byref(a), ctypes.byref(b), ctypes.byref(c))
+        self._call_getter(self.c.lib.hf_get_counters, ctypes.byref(a), ctypes.byref(b), ctypes.byref(c))
         return a.value, b.value, c.value
 
     def state_bytes(self) -> bytes:

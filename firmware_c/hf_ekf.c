@@ -58,23 +58,40 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-/* The settings are 13 hf_real in a row (hf_ekf.h): entries 2..9 (the sigmas, gravity, dt_max, gyro_max,
- * accel_max) must be > 0, the rest (noise densities, gates) >= 0. A loop instead of 13 tests: less code. */
-#define N_SETTINGS 13
-typedef char settings_are_an_array[sizeof(HfSettings) == N_SETTINGS * sizeof(hf_real) ? 1 : -1];
+/* firmware_c/binding.py mirrors HfSettings as SETTINGS_FIELDS, in this order; a reordered or inserted
+ * field must fail the build here rather than shift every value the binding writes. */
+#define HF_STATIC_ASSERT(name, condition) typedef char hf_static_assert_##name[(condition) ? 1 : -1]
+#define HF_SETTINGS_FIELD_AT(field, index) \
+    HF_STATIC_ASSERT(field, offsetof(HfSettings, field) == (index) * sizeof(hf_real))
+HF_SETTINGS_FIELD_AT(gyro_noise_density, 0);
+HF_SETTINGS_FIELD_AT(gyro_sigma, 1);
+HF_SETTINGS_FIELD_AT(accel_sigma, 2);
+HF_SETTINGS_FIELD_AT(heading_sigma, 3);
+HF_SETTINGS_FIELD_AT(gravity, 4);
+HF_SETTINGS_FIELD_AT(initial_tilt_sigma, 5);
+HF_SETTINGS_FIELD_AT(initial_yaw_sigma, 6);
+HF_SETTINGS_FIELD_AT(dt_max, 7);
+HF_SETTINGS_FIELD_AT(gyro_max, 8);
+HF_SETTINGS_FIELD_AT(accel_max, 9);
+HF_SETTINGS_FIELD_AT(accel_norm_gate, 10);
+HF_SETTINGS_FIELD_AT(accel_innovation_gate, 11);
+HF_SETTINGS_FIELD_AT(heading_innovation_gate, 12);
+HF_STATIC_ASSERT(settings_size, sizeof(HfSettings) == 13 * sizeof(hf_real));
+
+static int positive(hf_real v) { return isfinite(v) && v > HF_R(0.0); }
+static int non_negative(hf_real v) { return isfinite(v) && v >= HF_R(0.0); }
 
 HfStatus hf_settings_check(const HfSettings *s)
 {
-    int i;
     if (s == NULL) {
         return HF_ERR_ARG;
     }
-    for (i = 0; i < N_SETTINGS; ++i) {
-        hf_real v;
-        memcpy(&v, (const char *)s + (size_t)i * sizeof(hf_real), sizeof(v));
-        if (!isfinite(v) || !(i >= 2 && i <= 9 ? v > HF_R(0.0) : v >= HF_R(0.0))) {
-            return HF_ERR_ARG;
-        }
+    if (!non_negative(s->gyro_noise_density) || !non_negative(s->gyro_sigma) || !positive(s->accel_sigma) ||
+        !positive(s->heading_sigma) || !positive(s->gravity) || !positive(s->initial_tilt_sigma) ||
+        !positive(s->initial_yaw_sigma) || !positive(s->dt_max) || !positive(s->gyro_max) ||
+        !positive(s->accel_max) || !non_negative(s->accel_norm_gate) ||
+        !non_negative(s->accel_innovation_gate) || !non_negative(s->heading_innovation_gate)) {
+        return HF_ERR_ARG;
     }
     if (s->gyro_sigma <= HF_R(0.0) && s->gyro_noise_density <= HF_R(0.0)) {
         return HF_ERR_ARG; /* no process noise: P would collapse and the filter stop listening */
@@ -339,35 +356,41 @@ static void unpack_symmetric(const hf_real *upper, int n, hf_real *full)
     }
 }
 
-void hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
+HfStatus hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
 {
-    if (ekf != NULL && q != NULL) {
-        memcpy(q, STATE_Q(&ekf->state), 4 * sizeof(hf_real));
+    if (ekf == NULL || q == NULL) {
+        return HF_ERR_ARG;
     }
+    memcpy(q, STATE_Q(&ekf->state), 4 * sizeof(hf_real));
+    return HF_OK;
 }
 
-void hf_get_covariance(const HfEkf *ekf, hf_real P[16])
+HfStatus hf_get_covariance(const HfEkf *ekf, hf_real P[16])
 {
     hf_real upper[10];
-    if (ekf != NULL && P != NULL) {
-        hfk_covariance(ekf->state.x, upper);
-        unpack_symmetric(upper, 4, P);
+    if (ekf == NULL || P == NULL) {
+        return HF_ERR_ARG;
     }
+    hfk_covariance(ekf->state.x, upper);
+    unpack_symmetric(upper, 4, P);
+    return HF_OK;
 }
 
-void hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
+HfStatus hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
 {
-    if (ekf != NULL && Sigma != NULL) {
-        unpack_symmetric(STATE_SIGMA(&ekf->state), 3, Sigma);
+    if (ekf == NULL || Sigma == NULL) {
+        return HF_ERR_ARG;
     }
+    unpack_symmetric(STATE_SIGMA(&ekf->state), 3, Sigma);
+    return HF_OK;
 }
 
-void hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
+HfStatus hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
 {
     const hf_real *q;
     hf_real sin_pitch;
     if (ekf == NULL || rpy == NULL) {
-        return;
+        return HF_ERR_ARG;
     }
     q = STATE_Q(&ekf->state);
     rpy[0] = hf_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
@@ -378,6 +401,7 @@ void hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
     rpy[1] = hf_asin(sin_pitch);
     rpy[2] = hf_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
                      q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
+    return HF_OK;
 }
 
 /* y (m), S (m x m, from its upper triangle) and the NIS of an innovation array laid out as in hf_ekf.h. */
@@ -394,27 +418,31 @@ static void get_innovation(const hf_real *v, int m, hf_real *y, hf_real *S, hf_r
     }
 }
 
-void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
+HfStatus hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
 {
-    if (ekf != NULL) {
-        get_innovation(ekf->accel.v, 3, y, S, nis);
+    if (ekf == NULL) {
+        return HF_ERR_ARG;
     }
+    get_innovation(ekf->accel.v, 3, y, S, nis);
+    return HF_OK;
 }
 
-void hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis)
+HfStatus hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis)
 {
-    if (ekf != NULL) {
-        get_innovation(ekf->heading.v, 2, y, S, nis);
+    if (ekf == NULL) {
+        return HF_ERR_ARG;
     }
+    get_innovation(ekf->heading.v, 2, y, S, nis);
+    return HF_OK;
 }
 
 uint32_t hf_get_flags(const HfEkf *ekf) { return ekf != NULL ? ekf->flags : 0u; }
 
-void hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
-                     uint32_t *heading_rejected)
+HfStatus hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
+                         uint32_t *heading_rejected)
 {
     if (ekf == NULL) {
-        return;
+        return HF_ERR_ARG;
     }
     if (accel_skipped != NULL) {
         *accel_skipped = ekf->n_accel_skipped;
@@ -425,6 +453,7 @@ void hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_
     if (heading_rejected != NULL) {
         *heading_rejected = ekf->n_heading_rejected;
     }
+    return HF_OK;
 }
 
 HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,

@@ -15,9 +15,9 @@
  *
  *   or a whole buffer of samples at once: hf_run_batch(&ekf, n, gyro, acc, dt, yaw, q_out, NULL, status);
  *
- * Every call returns an HfStatus. Anything but HF_OK leaves the state (q and Sigma, so P) bit-identical (a
- * gated update also records its innovation, flags and counters); an error (HF_ERR_*) leaves the whole
- * struct bit-identical.
+ * Every call but hf_get_flags returns an HfStatus. Anything but HF_OK leaves the state (q and Sigma, so
+ * P) bit-identical (a gated update also records its innovation, flags and counters); an error (HF_ERR_*)
+ * leaves the whole struct bit-identical.
  * Build with -DHF_DOUBLE for the double-precision variant (against generated/double).
  */
 #ifndef HF_EKF_H
@@ -129,19 +129,21 @@ HfStatus hf_update_heading_sigma(HfEkf *ekf, hf_real yaw, hf_real sigma);
 HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                       const hf_real *yaw, hf_real *q_out, hf_real *P_out, uint8_t *status_out);
 
-void hf_get_quaternion(const HfEkf *ekf, hf_real q[4]);
-void hf_get_covariance(const HfEkf *ekf, hf_real P[16]); /* the paper's 4x4 P, row-major */
+/* The getters return HF_ERR_ARG for a NULL filter or a NULL required output, else HF_OK. */
+HfStatus hf_get_quaternion(const HfEkf *ekf, hf_real q[4]);
+HfStatus hf_get_covariance(const HfEkf *ekf, hf_real P[16]); /* the paper's 4x4 P, row-major */
 /* Sigma (3x3 row-major): covariance of the world-frame rotation error, in (half-angle) radians^2:
  * 4 Sigma is the covariance of the rotation vector; its last diagonal entry is about the vertical. */
-void hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9]);
-void hf_get_euler(const HfEkf *ekf, hf_real rpy[3]);     /* roll, pitch, yaw (Z-Y-X) */
-/* Last accel innovation y (3), its covariance S (3x3 row-major) and NIS; any pointer may be NULL. */
-void hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis);
-void hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis);
+HfStatus hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9]);
+HfStatus hf_get_euler(const HfEkf *ekf, hf_real rpy[3]); /* roll, pitch, yaw (Z-Y-X) */
+/* Last accel innovation y (3), its covariance S (3x3 row-major) and NIS; the outputs are optional (NULL). */
+HfStatus hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis);
+HfStatus hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis);
+/* The HF_FLAG_* bits; 0 (not initialized) for a NULL filter, so a flag test needs no status. */
 uint32_t hf_get_flags(const HfEkf *ekf);
-/* Updates skipped (dynamic acceleration) or rejected by the gates since hf_setup; NULLs allowed. */
-void hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
-                     uint32_t *heading_rejected);
+/* Updates skipped (dynamic acceleration) or rejected by the gates since hf_setup; outputs optional. */
+HfStatus hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
+                         uint32_t *heading_rejected);
 
 #ifdef __cplusplus
 }

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.firmware_c.binding import CEkf
+from hoverfuse.firmware_c.binding import SETTINGS_FIELDS, CEkf
 
 OK, ERR_ARG, NOT_INIT, NONFINITE, ERR_DT, ERR_RANGE, ZERO_ACCEL, NUMERIC, SKIPPED, REJECTED = range(10)
 LEVEL = [0.0, 0.0, 9.81]
@@ -22,6 +22,21 @@ def started(lib, **settings):
     assert ekf.predict([0.01, 0.02, 0.03], 0.005) == OK
     assert ekf.update_accel([0.3, -0.2, 9.7]) == OK
     return ekf
+
+
+# Each field's rule as hf_ekf.h documents it: sigmas, gravity and the limits > 0, densities and gates >= 0.
+MUST_BE_POSITIVE = {"accel_sigma", "heading_sigma", "gravity", "initial_tilt_sigma", "initial_yaw_sigma",
+                    "dt_max", "gyro_max", "accel_max"}
+
+
+@pytest.mark.parametrize("field", SETTINGS_FIELDS)
+def test_each_setting_is_checked_by_its_own_rule(lib, field):
+    def accepted(value):
+        s = lib.settings(**{"gyro_sigma": 0.01, field: value})  # process noise even with no density
+        return lib.lib.hf_settings_check(ctypes.byref(s)) == OK
+    assert accepted(1.0)
+    assert accepted(0.0) == (field not in MUST_BE_POSITIVE)
+    assert not accepted(-1e-3) and not accepted(math.nan) and not accepted(math.inf)
 
 
 def test_settings_are_checked(lib):
@@ -105,6 +120,24 @@ def test_null_pointers_are_refused(lib):
     assert lib.lib.hf_update_accel(ptr, None) == ERR_ARG
     assert lib.lib.hf_update_heading(None, 0.0) == ERR_ARG
     assert ekf.state_bytes() == before
+
+
+def test_getters_refuse_null_and_fill_their_outputs(lib):
+    ekf = started(lib)
+    ptr = ctypes.byref(ekf._ekf)
+    out = (lib.real * 16)()
+    for name in ("hf_get_quaternion", "hf_get_covariance", "hf_get_error_covariance", "hf_get_euler"):
+        getter = getattr(lib.lib, name)
+        assert getter(None, out) == ERR_ARG and getter(ptr, None) == ERR_ARG, name
+        assert getter(ptr, out) == OK, name
+    for name in ("hf_get_accel_innovation", "hf_get_heading_innovation"):
+        assert getattr(lib.lib, name)(None, out, out, out) == ERR_ARG
+        assert getattr(lib.lib, name)(ptr, None, None, None) == OK  # every output is optional
+    assert lib.lib.hf_get_counters(None, None, None, None) == ERR_ARG
+    assert lib.lib.hf_get_counters(ptr, None, None, None) == OK
+    assert lib.lib.hf_get_flags(None) == 0
+    # The quaternion getter copies the stored q.
+    np.testing.assert_array_equal(ekf.q, np.asarray(ekf._ekf.x[:4], dtype=np.float64))
 
 
 def test_overflowing_step_is_refused_and_state_stays_finite(lib):

@@ -59,9 +59,10 @@ static int healthy(const HfEkf *ekf)
     hf_real q[4], P[16], S[9];
     double n = 0.0;
     int i;
-    hf_get_quaternion(ekf, q);
-    hf_get_covariance(ekf, P);
-    hf_get_error_covariance(ekf, S);
+    if (hf_get_quaternion(ekf, q) != HF_OK || hf_get_covariance(ekf, P) != HF_OK ||
+        hf_get_error_covariance(ekf, S) != HF_OK) {
+        return 0;
+    }
     for (i = 0; i < 4; ++i) {
         n += (double)q[i] * (double)q[i];
     }
@@ -94,21 +95,21 @@ int main(void)
         hf_run_batch(&ekf, 0, NULL, NULL, NULL, NULL, NULL, NULL, NULL) != HF_OK) {
         failures++;
     }
-    hf_get_quaternion(NULL, out);
-    hf_get_quaternion(&ekf, NULL);
-    hf_get_covariance(NULL, out);
-    hf_get_covariance(&ekf, NULL);
-    hf_get_error_covariance(NULL, out);
-    hf_get_error_covariance(&ekf, NULL);
-    hf_get_euler(NULL, out);
-    hf_get_euler(&ekf, NULL);
-    hf_get_accel_innovation(NULL, out, out, &nis);
-    hf_get_accel_innovation(&ekf, NULL, NULL, NULL);
-    hf_get_heading_innovation(NULL, out, out, &nis);
-    hf_get_heading_innovation(&ekf, NULL, NULL, NULL);
-    hf_get_counters(NULL, &a, &b, &c);
-    hf_get_counters(&ekf, NULL, NULL, NULL);
-    (void)hf_get_flags(NULL);
+    /* The getters refuse a NULL filter or a NULL required output, and accept NULL optional outputs. */
+    if (hf_get_quaternion(NULL, out) != HF_ERR_ARG || hf_get_quaternion(&ekf, NULL) != HF_ERR_ARG ||
+        hf_get_covariance(NULL, out) != HF_ERR_ARG || hf_get_covariance(&ekf, NULL) != HF_ERR_ARG ||
+        hf_get_error_covariance(NULL, out) != HF_ERR_ARG || hf_get_error_covariance(&ekf, NULL) != HF_ERR_ARG ||
+        hf_get_euler(NULL, out) != HF_ERR_ARG || hf_get_euler(&ekf, NULL) != HF_ERR_ARG ||
+        hf_get_accel_innovation(NULL, out, out, &nis) != HF_ERR_ARG ||
+        hf_get_accel_innovation(&ekf, NULL, NULL, NULL) != HF_OK ||
+        hf_get_heading_innovation(NULL, out, out, &nis) != HF_ERR_ARG ||
+        hf_get_heading_innovation(&ekf, NULL, NULL, NULL) != HF_OK ||
+        hf_get_counters(NULL, &a, &b, &c) != HF_ERR_ARG || hf_get_counters(&ekf, NULL, NULL, NULL) != HF_OK ||
+        hf_get_flags(NULL) != 0u || hf_get_quaternion(&ekf, out) != HF_OK ||
+        hf_get_covariance(&ekf, out) != HF_OK || hf_get_error_covariance(&ekf, out) != HF_OK ||
+        hf_get_euler(&ekf, out) != HF_OK) {
+        failures++;
+    }
 
     wide.gyro_max = (hf_real)3e38;
     wide.accel_max = (hf_real)3e38;
@@ -148,9 +149,10 @@ int main(void)
                 status = hf_run_batch(&ekf, 2, gyro, acc, dt, yaw, qo, uniform() < 0.5 ? Po : NULL, st);
                 status = HF_OK; /* a batch may commit one sample and reject the other */
             }
-            hf_get_euler(&ekf, out);
-            hf_get_accel_innovation(&ekf, out, out + 3, &nis);
-            hf_get_heading_innovation(&ekf, out, out + 2, &nis);
+            if (hf_get_euler(&ekf, out) != HF_OK || hf_get_accel_innovation(&ekf, out, out + 3, &nis) != HF_OK ||
+                hf_get_heading_innovation(&ekf, out, out + 2, &nis) != HF_OK) {
+                failures++;
+            }
             if ((hf_get_flags(&ekf) & HF_FLAG_INITIALIZED) && !healthy(&ekf)) {
                 failures++;
             }
@@ -163,7 +165,9 @@ int main(void)
             }
         }
     }
-    hf_get_counters(&ekf, &a, &b, &c);
+    if (hf_get_counters(&ekf, &a, &b, &c) != HF_OK) {
+        failures++;
+    }
     printf("hf_stress: %ld failures; counters %u %u %u\n", failures, (unsigned)a, (unsigned)b, (unsigned)c);
     return failures != 0;
 }
