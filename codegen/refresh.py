@@ -15,8 +15,9 @@ GENERATED = Path(__file__).resolve().parent.parent / "firmware_c" / "generated"
 PRECISIONS = ("float", "double")
 
 
-def differences(root: Path = GENERATED) -> list[str]:
-    """Unified diffs between fresh output and the copies under root (empty when identical)."""
+def differences(root: Path | None = None) -> list[str]:
+    """Unified diffs from the copies under root (default GENERATED) to fresh output; empty when identical."""
+    root = GENERATED if root is None else Path(root)
     diffs = []
     for precision in PRECISIONS:
         for name, text in render(precision).items():
@@ -24,7 +25,8 @@ def differences(root: Path = GENERATED) -> list[str]:
             old = path.read_text() if path.exists() else ""
             if old != text:
                 diffs.append("".join(difflib.unified_diff(
-                    old.splitlines(True), text.splitlines(True), str(path), "regenerated", n=1)))
+                    old.splitlines(True), text.splitlines(True), f"{path} (checked in)",
+                    f"{path} (regenerated)")))
     return diffs
 
 
@@ -33,7 +35,7 @@ def main(argv=None) -> int:
     parser.add_argument("--check", action="store_true", help="only compare; exit 1 on a difference")
     args = parser.parse_args(argv)
     if args.check:
-        diffs = differences()
+        diffs = differences(GENERATED)
         sys.stdout.write("".join(diffs) or "firmware_c/generated is up to date\n")
         return 1 if diffs else 0
     for precision in PRECISIONS:

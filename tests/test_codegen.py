@@ -7,7 +7,7 @@ import casadi
 import pytest
 
 from hoverfuse.codegen import refresh
-from hoverfuse.codegen.generate import model_hash, render
+from hoverfuse.codegen.generate import render, source_hash as model_hash
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS
 from hoverfuse.model.ekf import FilterOptions
 from hoverfuse.pyref.app.cli import main as cli
