@@ -1,5 +1,7 @@
 # hoverfuse C filter as a CMake library: add_subdirectory(firmware_c) then link the target `hoverfuse`.
-#   HOVERFUSE_DOUBLE=ON   the double-precision variant (generated/double)
+#   HOVERFUSE_DOUBLE=ON     the double-precision variant (generated/double)
+#   HOVERFUSE_EXAMPLES=ON   also the host examples hf_example and hf_simple (default: only when this is
+#                           the top-level project, so a firmware build that adds it gets the library alone)
 # Cross-compiling for a Cortex-M4F: use your toolchain file, e.g. with
 #   -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard (the float variant is float-pure).
 cmake_minimum_required(VERSION 3.13)
@@ -25,4 +27,19 @@ target_compile_options(hoverfuse PRIVATE -Wall -Wextra -Wpedantic -Wconversion -
 find_library(HF_LIBM m)
 if(HF_LIBM)
   target_link_libraries(hoverfuse PUBLIC ${HF_LIBM})
+endif()
+
+if(CMAKE_SOURCE_DIR STREQUAL CMAKE_CURRENT_SOURCE_DIR)
+  set(HF_TOP_LEVEL ON)
+else()
+  set(HF_TOP_LEVEL OFF)
+endif()
+option(HOVERFUSE_EXAMPLES "build the host examples" ${HF_TOP_LEVEL})
+if(HOVERFUSE_EXAMPLES)
+  foreach(example hf_example hf_simple)
+    add_executable(${example} examples/${example}.c)
+    target_link_libraries(${example} PRIVATE hoverfuse)
+    set_target_properties(${example} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
+    target_compile_options(${example} PRIVATE -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Werror)
+  endforeach()
 endif()

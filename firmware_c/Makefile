@@ -1,5 +1,5 @@
-# hoverfuse C filter: a static library and a host example program.
-#   make                     float build in build/float/
+# hoverfuse C filter: a static library and two host example programs.
+#   make                     float build in build/float/ (libhoverfuse.a, hf_example, hf_simple)
 #   make PRECISION=double    double build in build/double/
 #   make example-run         run the example on examples/hover.csv
 #   make arm                 Cortex-M4F library in build/arm/ (arm-none-eabi-gcc), with sizes and stack use
@@ -16,7 +16,7 @@ CPPFLAGS := -I. -I$(GEN) $(DEFS)
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o
 
 .PHONY: all clean example-run arm arm-check arm-bench
-all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example
+all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example $(BUILD)/hf_simple
 
 $(BUILD):
 	mkdir -p $@
@@ -34,6 +34,9 @@ $(BUILD)/libhoverfuse.a: $(OBJS)
 	$(AR) rcs $@ $^
 
 $(BUILD)/hf_example: examples/hf_example.c $(BUILD)/libhoverfuse.a
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) $< $(BUILD)/libhoverfuse.a -lm -o $@
+
+$(BUILD)/hf_simple: examples/hf_simple.c $(BUILD)/libhoverfuse.a
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) $< $(BUILD)/libhoverfuse.a -lm -o $@
 
 example-run: $(BUILD)/hf_example
