@@ -1,17 +1,8 @@
-"""ASL/EuRoC sequence folders: read and write IMU, camera index and ground truth.
+"""ASL/EuRoC sequence folders (``ROOT/mav0/``): read and write the IMU, the camera index and the ground truth.
 
-Layout (``ROOT/mav0/...``)::
-
-    imu0/data.csv, imu0/sensor.yaml
-    cam0/data.csv, cam0/sensor.yaml, cam0/data/<t_ns>.png
-    state_groundtruth_estimate0/data.csv   (or vicon0/data.csv)
-
-Every reader raises ``SequenceError`` naming the file, line and column of the first problem.
-Timestamps are integer nanoseconds and must increase strictly. NaN in gyro/accel cells is not a read
-error (the filter rejects such samples at run time); their count is ``ImuData.n_nan``.
-
-Frames: each ``sensor.yaml`` ``T_BS`` places its sensor in the body frame B of the dataset.
-``read_sequence`` re-expresses everything relative to the IMU (the estimator's body frame), see there.
+Every reader raises ``SequenceError`` naming the file, line and column of the first problem, so a bad
+dataset stops a run with a message a user can act on. ``read_sequence`` puts every sensor in the IMU
+frame, the estimator's body frame.
 """
 from __future__ import annotations
 
@@ -47,7 +38,12 @@ GT_HEADER_EXTRA = (", v_RS_R_x [m s^-1], v_RS_R_y [m s^-1], v_RS_R_z [m s^-1], b
 
 
 class SequenceError(ValueError):
-    """A sequence folder is missing something or holds malformed data."""
+    """A sequence folder is missing something or holds malformed data.
+
+    The layout read: imu0/{data.csv, sensor.yaml}, cam0/{data.csv, sensor.yaml, data/<t_ns>.png}, and
+    state_groundtruth_estimate0/data.csv or vicon0/data.csv. Timestamps are integer nanoseconds and must
+    increase strictly. A NaN gyro/accel cell is not an error: the filter rejects such samples at run time.
+    """
 
 
 class FrameError(SequenceError):
@@ -56,6 +52,7 @@ class FrameError(SequenceError):
 
 @dataclass(frozen=True)
 class ImuSensor:
+    """imu0/sensor.yaml; T_BS places the IMU in the dataset's body frame B."""
     rate_hz: float
     gyroscope_noise_density: float      # rad/s/√Hz
     gyroscope_random_walk: float        # rad/s²/√Hz

@@ -1,47 +1,8 @@
 """Independent numpy reference of the paper's quaternion EKF (Araguás et al. 2014, Sec. 4.2).
 
-This is the cross-check of the CasADi-generated C filter, so it deliberately imports nothing from
-``hoverfuse.model``/``codegen`` and has every Jacobian derived by hand (each one is tested against
-central finite differences).  It follows README "The filter" exactly:
-
-- predict: ``F = I + ½Ω(ω)Δt`` (Eq. 21/24) or the exact Eq. 20; ``q⁻ = Fq/‖Fq‖``;
-  ``P⁻ = FPFᵀ + σω² G Gᵀ`` with ``G = ∂(F(ω)q)/∂ω`` at the prior q;
-- update (Eq. 34–36): ``y = z − h(q)``, ``S = HPHᵀ + R``, ``K = PHᵀS⁻¹``, ``q⁺ = q + Ky``,
-  ``P⁺ = (I − KH)P``, then ``q⁺/‖q⁺‖``; ``nis = yᵀS⁻¹y``;
-- every returned P is rebuilt from its upper triangle, and so is every P passed in. (The C stores only
-  q and the 3×3 error covariance Σ = E(q)ᵀ P E(q), see ``error_covariance``; every step here keeps
-  P = E Σ Eᵀ + NORM_VAR q qᵀ, so the two are the same filter, which tests/test_cross_check.py shows.)
-
-Exact transition (Eq. 20).  With θ = |ω|Δt/2 and s(θ) = sin θ/θ, ``F = cos θ I + (Δt/2) s(θ) Ω(ω)``,
-and since Ω(ω)q = Ξ(q)ω,  ``F(ω)q = cos θ q + (Δt/2) s(θ) Ξ(q) ω``.  Using ∂θ/∂ω = (Δt/2) ωᵀ/|ω|,
-∂cos θ/∂ω = −(Δt/2)² s(θ) ωᵀ and ∂s/∂ω = (Δt/2)² u(θ) ωᵀ with u(θ) = s'(θ)/θ = (θcos θ − sin θ)/θ³:
-
-    G = (Δt/2) [ s Ξ(q) + (Δt/2)² u (Ξ(q)ω) ωᵀ − (Δt/2) s q ωᵀ ]
-
-s and u are even power series in θ, so both are smooth through ω = 0 (where G = ½Δt Ξ(q), the linear
-one); below a threshold they are evaluated by their Taylor series (u's closed form cancels badly).
-
-Heading models.  ``c = q0² + q1² − q2² − q3²``, ``s = 2(q0q3 + q1q2)``, ``n = ‖(c, s)‖``.
-"full": ``h = [c, s]/n``, ``H = (I₂ − hhᵀ) J / n`` with J = ∂(c, s)/∂q.  "paper" (Eq. 31):
-``[1, γ]/√(1 + γ²) = sign(c)·[c, s]/n``, so ``H = sign(c)·H_full``; it only covers |ψ| < π/2 (beyond,
-it predicts the antipode of the true heading) and is undefined at c = 0, where NaN is returned.
-
-Appendix A, checked by numbers (see ``paper_H_accel_printed``, ``paper_H_heading_printed`` and the
-tests).  With N = q0q3 + q1q2, D = c, W = 1 + 4N²/D² (= 1 + γ²):
-
-- Eq. 38 (H_a) is the correct derivative of Eq. 26 *divided by g*: Eq. 26 carries the factor g and
-  the printed Jacobian drops it, so it must be multiplied by g (what ``H_accel`` does).
-- Eqs. 40–43 (h11…h14), 45 (h21) and 47 (h23) are right as printed (agree with the derivative of
-  Eq. 31 to rounding, reading the leading "−" of h11…h14 as applying to the whole numerator, the
-  only reading that typesets as printed), as are d1 = D√W, d2 = D²√W, d3 = D W^{3/2} (Eqs. 49–51).
-- Eq. 46 (h22) is wrong: its second term is printed "4q1(q1q2)/d2"; the correct term is
-  "4q1(q0q3 + q1q2)/d2" (the q0q3 is dropped).  The extracted text of Eq. 46 also ends in a
-  dangling "−" with no operand (most likely a line-break artifact), which is ignored.
-- Eq. 48 (h24) is wrong: its inner term is printed "8q0(q0q3+)/D²"; the correct term is
-  "8q0(q0q3 + q1q2)/D²" (the q1q2 is dropped; read literally it is 8q0·q0q3).
-So printed − correct is 4q0q1q3/d2 for h22 and 8q0q1q2N/(D² d3) for h24: zero at a level attitude
-(q1 = q2 = 0, which may be why the misprints went unnoticed), typically 0.01–1 at a generic tilted one.
-The filter uses the hand-derived ``H_heading`` (checked by finite differences), not the printed entries.
+The generated C is cross-checked against it, so it imports nothing from ``hoverfuse.model`` or ``codegen``
+and derives every Jacobian by hand. It computes README "The filter" step by step on the 4×4 P; the
+derivations and the paper's Appendix A errata are in docs/filter.md.
 """
 from __future__ import annotations
 
@@ -105,7 +66,9 @@ def unpack_upper(p10) -> np.ndarray:
 
 
 def symmetrize_upper(P) -> np.ndarray:
-    """triu(P) + triu(P, 1)ᵀ: only the upper triangle counts, as in the C (bit-exactly symmetric)."""
+    """triu(P) + triu(P, 1)ᵀ: only the upper triangle counts, as in the C (bit-exactly symmetric).
+
+    Every P a step takes or returns goes through this, so the reference and the C read the same numbers."""
     P = _arr(P, (4, 4), "P")
     return np.triu(P) + np.triu(P, 1).T
 
@@ -150,7 +113,7 @@ def transition_matrix(w, dt, exact: bool = False) -> np.ndarray:
 
 
 def noise_jacobian(q, w, dt, exact: bool = False) -> np.ndarray:
-    """G = ∂(F(ω)q)/∂ω (4×3) at q: ½Δt Ξ(q), or the exact-transition G of the module docstring."""
+    """G = ∂(F(ω)q)/∂ω (4×3) at q: ½Δt Ξ(q), or the exact transition's (docs/filter.md)."""
     q = _arr(q, (4,), "q")
     w = _arr(w, (3,), "w")
     dt = float(dt)
@@ -247,7 +210,7 @@ def h_heading(q, model: str = "full") -> np.ndarray:
 
 
 def H_heading(q, model: str = "full") -> np.ndarray:
-    """∂h_h/∂q (2×4): (I − hhᵀ) J / n for "full"; sign(c) times that for "paper"."""
+    """∂h_h/∂q (2×4): (I − hhᵀ) J / n for "full"; sign(c) times that for "paper" (docs/filter.md)."""
     _check_model(model)
     c, s, J = _heading_parts(q)
     n = math.hypot(c, s)
@@ -345,8 +308,9 @@ def paper_H_accel_printed(q) -> np.ndarray:
 
 
 def paper_H_heading_printed(q, corrected: bool = False) -> np.ndarray:
-    """Eqs. 39–51 transcribed literally (2×4).  corrected=True repairs the two misprints:
-    Eq. 46's "4q1(q1q2)" -> 4q1(q0q3 + q1q2) and Eq. 48's "8q0(q0q3+)" -> 8q0(q0q3 + q1q2)."""
+    """Eqs. 39–51 transcribed literally (2×4).  corrected=True repairs the two misprints
+    (docs/filter.md, "Appendix A errata"): Eq. 46's "4q1(q1q2)" -> 4q1(q0q3 + q1q2) and Eq. 48's
+    "8q0(q0q3+)" -> 8q0(q0q3 + q1q2)."""
     q0, q1, q2, q3 = _arr(q, (4,), "q")
     N = q0 * q3 + q1 * q2                       # (q0q3 + q1q2)
     D = -q3 ** 2 - q2 ** 2 + q1 ** 2 + q0 ** 2  # (−q3² − q2² + q1² + q0²)

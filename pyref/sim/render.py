@@ -1,13 +1,7 @@
-"""Render a textured, infinite, flat floor (plane z = 0) as a pinhole camera sees it.
+"""Render a textured, infinite, flat floor (plane z = 0) as a pinhole camera sees it (no lens distortion).
 
-Texture convention: texel (column c, row r) is centred on the world floor point
-``(X, Y) = origin + metres_per_texel * (c, r)``. The texture is mirror-repeated in both directions,
-which tiles any image without seams (period = twice its size).
-
-Rendering is a single inverse warp (pixel -> floor -> texel, one composed 3x3 homography) with
-``cv2.warpPerspective``, at ``supersample`` x the resolution, then area-downsampled (anti-aliasing).
-When one supersampled pixel would cover several texels, a pre-shrunk copy of the texture is used
-(a power-of-two mip level), so strong minification does not alias either. No lens distortion.
+One inverse warp per image (pixel -> floor -> texel, a single 3x3 homography) with ``cv2.warpPerspective``
+at ``supersample`` x the resolution, then area-downsampled, with mip levels against minification aliasing.
 """
 from __future__ import annotations
 
@@ -97,6 +91,8 @@ def _fingerprint(texture: np.ndarray) -> tuple:
 
 
 def _entry(texture: np.ndarray) -> dict:
+    """The texture's cache entry. Its period is the texture mirrored in both directions, which tiles any
+    image without seams (period: twice the texture's size)."""
     key = _fingerprint(texture)
     with _LOCK:
         if key not in _CACHE:
@@ -109,7 +105,10 @@ def _entry(texture: np.ndarray) -> dict:
 
 
 def _period(entry: dict, level: int) -> np.ndarray:
-    """One period of mip ``level`` (each level halves the previous one with an area filter)."""
+    """One period of mip ``level`` (each level halves the previous one with an area filter).
+
+    When one supersampled pixel would cover several texels, render_floor samples a coarser level, so
+    strong minification does not alias."""
     periods = entry["period"]
     if len(periods) <= level:
         with _LOCK:
@@ -149,7 +148,8 @@ def render_floor(texture: np.ndarray, camera: CameraModel, R_WC: np.ndarray, p_W
                  origin: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
     """The floor seen by ``camera`` at pose (R_WC, p_WC); float32 image (height x width), 0..255.
 
-    Pixels whose ray does not reach the floor (above the horizon) are 0.
+    Texel (column c, row r) is centred on the floor point (X, Y) = origin + metres_per_texel * (c, r),
+    the texture mirror-repeated (_entry) and mip-mapped (_period). Pixels above the horizon are 0.
     """
     texture = np.asarray(texture)
     if texture.ndim != 2 or min(texture.shape) < 2:

@@ -1,13 +1,8 @@
-"""Smooth analytic hovering flights (position, roll, pitch, yaw as functions of time) and the exact
-body rates / specific force an ideal IMU would measure along them.
+"""Smooth analytic hovering flights (position, roll, pitch, yaw as functions of time), and the exact body
+rates and specific force an ideal IMU measures along them.
 
-Position, roll and pitch are sums of sinusoids (analytic derivatives). Yaw adds to a sinusoidal
-wander a sum of constant-rate segments with smooth corners: a segment (t_a, t_b, r, τ) has rate
-r·[S((t−t_a)/τ) − S((t−t_b)/τ)] with S the quintic smoothstep, so it turns by exactly r·(t_b − t_a).
-
-Scenario schedules are written for the paper's 106 s hoveringDown flight. For a shorter flight the
-event start times shrink in proportion but their durations and rates do not, so a 5 s run still
-contains (the beginning of) every maneuver at its real speed.
+Position, roll and pitch are sums of sinusoids; yaw adds constant-rate turns with smooth corners
+(``YawSegment``). Everything has analytic derivatives, so the simulated IMU carries no integration error.
 """
 from __future__ import annotations
 
@@ -95,7 +90,11 @@ def _smoothstep_integral(u):
 
 @dataclass(frozen=True)
 class YawSegment:
-    """Turn at ``rate`` rad/s from t_start to t_end, with smooth corners of length ``corner`` s."""
+    """Turn at ``rate`` rad/s from t_start to t_end, with smooth corners of length ``corner`` s.
+
+    The rate is r·[S((t − t_start)/τ) − S((t − t_end)/τ)] with S the quintic smoothstep and τ the corner,
+    so the segment turns by exactly r·(t_end − t_start).
+    """
     t_start: float
     t_end: float
     rate: float
@@ -146,7 +145,11 @@ def _sines(rng, amplitude, freq_hz, offset=0.0) -> Sinusoids:
 
 
 def _segments(duration: float, schedule, corner: float) -> tuple[YawSegment, ...]:
-    """(nominal start s, length s, rate rad/s) events; start times shrink for a flight < 106 s."""
+    """(nominal start s, length s, rate rad/s) events, written for the paper's 106 s flight.
+
+    For a shorter flight the start times shrink in proportion but the lengths and rates do not, so a
+    5 s run still contains (the beginning of) every maneuver at its real speed.
+    """
     k = min(1.0, duration / NOMINAL_DURATION)
     return tuple(YawSegment(t0 * k, t0 * k + length, rate, min(corner, length / 2)) for t0, length, rate in schedule)
 
