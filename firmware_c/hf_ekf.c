@@ -78,19 +78,31 @@ HF_SETTINGS_FIELD_AT(accel_innovation_gate, 11);
 HF_SETTINGS_FIELD_AT(heading_innovation_gate, 12);
 HF_STATIC_ASSERT(settings_size, sizeof(HfSettings) == 13 * sizeof(hf_real));
 
-static int positive(hf_real v) { return isfinite(v) && v > HF_R(0.0); }
-static int non_negative(hf_real v) { return isfinite(v) && v >= HF_R(0.0); }
+/* All n values finite and >= 0, or > 0 when strict. */
+static int all_non_negative(const hf_real *v, int n, int strict)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i]) || v[i] < HF_R(0.0) || (strict && v[i] == HF_R(0.0))) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* The rules of hf_ekf.h, field by field: the sigmas, gravity and the limits > 0, densities and gates >= 0. */
+static int settings_in_range(const HfSettings *s)
+{
+    const hf_real positive[8] = {s->accel_sigma, s->heading_sigma, s->gravity, s->initial_tilt_sigma,
+                                 s->initial_yaw_sigma, s->dt_max, s->gyro_max, s->accel_max};
+    const hf_real non_negative[5] = {s->gyro_noise_density, s->gyro_sigma, s->accel_norm_gate,
+                                     s->accel_innovation_gate, s->heading_innovation_gate};
+    return all_non_negative(positive, 8, 1) && all_non_negative(non_negative, 5, 0);
+}
 
 HfStatus hf_settings_check(const HfSettings *s)
 {
-    if (s == NULL) {
-        return HF_ERR_ARG;
-    }
-    if (!non_negative(s->gyro_noise_density) || !non_negative(s->gyro_sigma) || !positive(s->accel_sigma) ||
-        !positive(s->heading_sigma) || !positive(s->gravity) || !positive(s->initial_tilt_sigma) ||
-        !positive(s->initial_yaw_sigma) || !positive(s->dt_max) || !positive(s->gyro_max) ||
-        !positive(s->accel_max) || !non_negative(s->accel_norm_gate) ||
-        !non_negative(s->accel_innovation_gate) || !non_negative(s->heading_innovation_gate)) {
+    if (s == NULL || !settings_in_range(s)) {
         return HF_ERR_ARG;
     }
     if (s->gyro_sigma <= HF_R(0.0) && s->gyro_noise_density <= HF_R(0.0)) {
