@@ -15,12 +15,12 @@ import pytest
 
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, SETTINGS_FIELDS, CEkf
 from hoverfuse.pyref.reference.ekf import EkfSettings
+from conftest import require_tools
 from test_gating_cross_check import GATED, gated_sequence
 
-TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "qemu-system-arm", "make")
-missing = [t for t in TOOLS if shutil.which(t) is None]
-pytestmark = pytest.mark.skipif(bool(missing), reason=f"missing {', '.join(missing)} (apt: gcc-arm-none-eabi "
-                                                      "libnewlib-arm-none-eabi qemu-system-arm)")
+# Every program these tests run; .ci/run installs each (tests/test_ci.py checks that it knows them all).
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "arm-none-eabi-objdump",
+         "arm-none-eabi-ar", "qemu-system-arm", "make", "gcc")
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
@@ -29,8 +29,14 @@ ALLOWED = {"memcpy", "memset", "sqrtf", "hfk_init", "hfk_predict", "hfk_update_a
 N_STEPS = 2000
 
 
+@pytest.fixture(scope="module", autouse=True)
+def arm_tools():
+    """Before any build (autouse, module scope: first); in CI a missing tool is an error, not a skip."""
+    require_tools(*TOOLS, hint="apt: gcc-arm-none-eabi libnewlib-arm-none-eabi qemu-system-arm")
+
+
 @pytest.fixture(scope="module")
-def arm_build(tmp_path_factory):
+def arm_build(arm_tools, tmp_path_factory):
     """A copy of firmware_c built with `make arm`; returns (firmware dir, build dir, make output)."""
     work = tmp_path_factory.mktemp("arm") / "firmware_c"
     shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))

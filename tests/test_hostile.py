@@ -5,19 +5,22 @@ and a refused call left the state bit-identical. Also a sanitizer (ASan + UBSan)
 
 Hypothesis draws the parameters of each sequence (seed, how often and which values are bad, settings with
 the range checks on or opened wide, gates on or off); numpy expands them into 500 calls, run through ctypes,
-so 200 examples give 100,000 calls in seconds.
+so 200 examples give up to 100,000 calls in seconds. Which statuses a draw reaches depends on the hypothesis
+version, so each status (0-9) is also produced by a constructed call, in float and double.
 """
 import ctypes
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from conftest import require_tools, skip_or_fail
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS, CEkf
 
-OK, ERR_ARG, NUMERIC, SKIPPED, REJECTED = 0, 1, 7, 8, 9
+OK, ERR_ARG, ERR_NOT_INITIALIZED, ERR_NONFINITE, ERR_DT, ERR_RANGE, ERR_ZERO_ACCEL, ERR_NUMERIC = range(8)
+SKIPPED, REJECTED = 8, 9
+NUMERIC = ERR_NUMERIC
 CALLS = 500
 SPECIAL = np.array([np.nan, np.inf, -np.inf, 0.0, -0.0, 1e-40, -1e-40, 1e-45, 1e30, -1e30, 3.4e38, -3.4e38])
 WORDS_Q = slice(13, 17)   # HfEkf layout in 32-bit words: 13 settings, q, Σ, innovations, flags, counters
@@ -91,25 +94,83 @@ def _check_sequence(lib, seed, p_bad, wide, gated, max_rate):
     return status
 
 
-@pytest.fixture(scope="module")
-def seen():
-    return {"calls": 0, "statuses": set()}
-
-
 @settings(max_examples=200, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(seed=st.integers(0, 2 ** 32 - 1), p_bad=st.sampled_from([0.0, 0.01, 0.05, 0.2, 0.5]),
        wide=st.booleans(), gated=st.booleans(), max_rate=st.sampled_from([0.5, 5.0, 40.0]))
-def test_hostile_sequences_keep_the_filter_healthy(clib_float, seen, seed, p_bad, wide, gated, max_rate):
-    status = _check_sequence(clib_float, seed, p_bad, wide, gated, max_rate)
-    seen["calls"] += len(status)
-    seen["statuses"] |= set(status.tolist())
+def test_hostile_sequences_keep_the_filter_healthy(clib_float, seed, p_bad, wide, gated, max_rate):
+    """The property on top of the constructed cases below: whatever the draw, the state stays healthy.
+    Which statuses a draw hits depends on the hypothesis version, so no test counts them."""
+    _check_sequence(clib_float, seed, p_bad, wide, gated, max_rate)
 
 
-def test_hostile_run_was_big_and_varied(seen):
-    """Runs after the property test (file order): >= 100,000 calls hitting every kind of outcome."""
-    assert seen["calls"] >= 100_000
-    assert {OK, 3, 4, 5, 6, NUMERIC} <= seen["statuses"], seen["statuses"]
+# Every status, each from a call built to produce it: (name, settings overrides, call, expected status).
+# A call is f(ekf, big), with big a value whose square overflows the build's precision; "big" in the
+# settings stands for it too, and {"init": False} leaves the filter uninitialized.
+HUGE = dict(gyro_max=1e30, accel_max=1e30, dt_max=1e30)
+GATES = dict(accel_norm_gate=0.2, accel_innovation_gate=16.27, heading_innovation_gate=13.82)
+CASES = [
+    ("ok: predict", {}, lambda e, big: e.predict([0.1, -0.2, 0.3], 0.005), OK),
+    ("ok: accel update", {}, lambda e, big: e.update_accel([0.2, -0.1, 9.7]), OK),
+    ("ok: heading update", {}, lambda e, big: e.update_heading(0.35), OK),
+    ("arg: NULL gyro", {}, lambda e, big: e.c.lib.hf_predict(e._ptr, None, 0.005), ERR_ARG),
+    ("arg: NULL filter", {}, lambda e, big: e.c.lib.hf_update_heading(None, 0.1), ERR_ARG),
+    ("not initialized", {"init": False}, lambda e, big: e.predict([0.0, 0.0, 0.0], 0.005), ERR_NOT_INITIALIZED),
+    ("nonfinite: NaN gyro", {}, lambda e, big: e.predict([np.nan, 0.0, 0.0], 0.005), ERR_NONFINITE),
+    ("nonfinite: Inf dt", {}, lambda e, big: e.predict([0.0, 0.0, 0.0], np.inf), ERR_NONFINITE),
+    ("nonfinite: -Inf accel", {}, lambda e, big: e.update_accel([0.0, -np.inf, 9.8]), ERR_NONFINITE),
+    ("nonfinite: NaN yaw", {}, lambda e, big: e.update_heading(np.nan), ERR_NONFINITE),
+    ("nonfinite: NaN init", {}, lambda e, big: e.init([0.0, np.nan, 9.8], 0.0), ERR_NONFINITE),
+    ("dt: zero", {}, lambda e, big: e.predict([0.0, 0.0, 0.0], 0.0), ERR_DT),
+    ("dt: negative", {}, lambda e, big: e.predict([0.0, 0.0, 0.0], -0.005), ERR_DT),
+    ("dt: above dt_max", {}, lambda e, big: e.predict([0.0, 0.0, 0.0], 0.2), ERR_DT),
+    ("range: gyro", {}, lambda e, big: e.predict([0.0, 36.0, 0.0], 0.005), ERR_RANGE),
+    ("range: accel", {}, lambda e, big: e.update_accel([0.0, 0.0, 170.0]), ERR_RANGE),
+    ("range: heading sigma", {}, lambda e, big: e.update_heading(0.1, sigma=0.0), ERR_RANGE),
+    ("zero accel: update", {}, lambda e, big: e.update_accel([0.0, 0.0, 0.0]), ERR_ZERO_ACCEL),
+    ("zero accel: signed zeros", {}, lambda e, big: e.update_accel([-0.0, 0.0, -0.0]), ERR_ZERO_ACCEL),
+    ("zero accel: init", {}, lambda e, big: e.init([0.0, 0.0, 0.0], 0.0), ERR_ZERO_ACCEL),
+    # the process noise sigma^2 dt^2 overflows: Σ would be infinite
+    ("numeric: predict overflows", dict(HUGE, gyro_sigma="big"), lambda e, big: e.predict([0.0, 0.0, 0.0], 1.0),
+     ERR_NUMERIC),
+    # sigma^2 overflows: the innovation covariance S is infinite (Σ itself would survive)
+    ("numeric: heading S overflows", {}, lambda e, big: e.update_heading(0.1, sigma=big), ERR_NUMERIC),
+    ("skipped: |a| = 1.5 g", GATES, lambda e, big: e.update_accel([0.0, 0.0, 14.7]), SKIPPED),
+    ("rejected: accel gate", GATES, lambda e, big: e.update_accel([5.0, 0.0, 8.4]), REJECTED),
+    ("rejected: heading gate", GATES, lambda e, big: e.update_heading(2.0), REJECTED),
+]
+BIG = {"float": 1e20, "double": 1e200}  # finite, but the square is not
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+@pytest.mark.parametrize("name, overrides, call, expected", CASES, ids=[c[0] for c in CASES])
+def test_every_status_from_a_constructed_call(clib_float, clib_double, precision, name, overrides, call,
+                                              expected):
+    """Each status is produced on purpose, and the state is left as hf_ekf.h promises: bit-identical
+    after an error, q and Σ unchanged after a gated update, changed after an OK step."""
+    lib = clib_double if precision == "double" else clib_float
+    big = BIG[precision]
+    settings = {k: big if v == "big" else v for k, v in overrides.items() if k != "init"}
+    ekf = CEkf(library=lib, **settings)
+    if overrides.get("init", True):
+        assert ekf.init([0.1, -0.2, 9.8], 0.3) == OK
+    before = ekf.state_bytes()
+    status = call(ekf, big)
+    after = ekf.state_bytes()
+    assert status == expected, f"{name}: status {status}, expected {expected}"
+    state = _state_bytes(precision)
+    if ERR_ARG <= status <= ERR_NUMERIC:
+        assert after == before
+    elif status in (SKIPPED, REJECTED):
+        assert after[state] == before[state] and after != before  # flags and counters did change
+    else:
+        assert after[state] != before[state]
+
+
+def _state_bytes(precision):
+    """Bytes of q and Σ inside HfEkf: 13 settings, then q (4) and Σ (6), in the build's real."""
+    size = 4 if precision == "float" else 8
+    return slice(size * 13, size * 23)
 
 
 def test_double_build_survives_the_same(clib_double):
@@ -128,10 +189,10 @@ def test_double_build_survives_the_same(clib_double):
         np.linalg.cholesky(ekf.P)
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="missing gcc")
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
     """firmware_c/examples/hf_stress.c: NULLs, calls before init, getters, batch, 200,000 hostile calls."""
+    require_tools("gcc")
     gen = FIRMWARE / "generated" / precision
     exe = tmp_path / "hf_stress"
     cmd = ["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", "-O1", "-g", "-fno-omit-frame-pointer",
@@ -141,7 +202,7 @@ def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
            "-lm", "-o", str(exe)]
     build = subprocess.run(cmd, capture_output=True, text=True)
     if build.returncode != 0 and "asan" in build.stderr.lower():
-        pytest.skip("this gcc has no AddressSanitizer runtime")
+        skip_or_fail("this gcc has no AddressSanitizer runtime (Debian: libasan, libubsan)")
     assert build.returncode == 0, build.stderr
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120,
                          env={"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"})
