@@ -7,13 +7,12 @@ from hoverfuse.model import measurement, process
 from hoverfuse.model.ekf import NORM_VAR, FilterOptions, attitude_kernels, symmetric_from_upper, upper
 from hoverfuse.model.quaternion import omega, xi
 
-rng = np.random.default_rng(7)
 Q_SYM = ca.SX.sym("q", 4)
 W_SYM = ca.SX.sym("w", 3)
 DT_SYM = ca.SX.sym("dt")
 
 
-def random_quaternions(n=20):
+def random_quaternions(rng, n=20):
     q = rng.normal(size=(n, 4))
     return q / np.linalg.norm(q, axis=1, keepdims=True)
 
@@ -42,9 +41,10 @@ def quat_exp(v):
 
 
 def test_omega_is_the_hamilton_product_eq16_17():
+    rng = np.random.default_rng(7)
     f_omega = numeric(omega(W_SYM), W_SYM)
     f_xi = numeric(xi(Q_SYM), Q_SYM)
-    for q in random_quaternions():
+    for q in random_quaternions(rng):
         w = rng.normal(size=3)
         expected = hamilton(q, np.concatenate([[0.0], w]))
         np.testing.assert_allclose(np.array(f_omega(w)) @ q, expected, atol=1e-14)
@@ -53,8 +53,9 @@ def test_omega_is_the_hamilton_product_eq16_17():
 
 @pytest.mark.parametrize("transition", ["linear", "exact"])
 def test_transitions_eq20_eq21(transition):
+    rng = np.random.default_rng(8)
     f = numeric(process.predict_state(Q_SYM, W_SYM, DT_SYM, transition), Q_SYM, W_SYM, DT_SYM)
-    for q in random_quaternions(10):
+    for q in random_quaternions(rng, 10):
         w, dt = rng.normal(size=3), 0.005
         exact = hamilton(q, quat_exp(0.5 * w * dt))  # q ⊗ exp(½ω Δt): the solution of Eq. 16
         got = np.array(f(q, w, dt)).ravel()
@@ -73,10 +74,11 @@ def test_transitions_eq20_eq21(transition):
 
 @pytest.mark.parametrize("transition", ["linear", "exact"])
 def test_process_noise_is_G_sigma_Gt(transition):
+    rng = np.random.default_rng(9)
     var = ca.SX.sym("var")
     f_q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, var, transition), Q_SYM, W_SYM, DT_SYM, var)
     f_x = numeric(process.predict_state(Q_SYM, W_SYM, DT_SYM, transition), Q_SYM, W_SYM, DT_SYM)
-    for q in random_quaternions(5):
+    for q in random_quaternions(rng, 5):
         w, dt, v = rng.normal(size=3), 0.005, 3e-4
         G = np.empty((4, 3))
         for j in range(3):
@@ -90,18 +92,20 @@ def test_process_noise_is_G_sigma_Gt(transition):
 
 
 def test_h_accel_is_gravity_in_the_body_frame_eq25_26():
+    rng = np.random.default_rng(10)
     g = ca.SX.sym("g")
     f = numeric(measurement.h_accel(Q_SYM, g), Q_SYM, g)
-    for q in random_quaternions():
+    for q in random_quaternions(rng):
         np.testing.assert_allclose(np.array(f(q, 9.81)).ravel(), rotation(q).T @ [0, 0, 9.81], atol=1e-13)
 
 
 def test_filter_accel_model_is_eq26_on_unit_q_and_norm_blind():
+    rng = np.random.default_rng(11)
     g = ca.SX.sym("g")
     f = numeric(measurement.h_accel(Q_SYM, g), Q_SYM, g)
     f_paper = numeric(measurement.h_accel_paper(Q_SYM, g), Q_SYM, g)
     f_H = numeric(ca.jacobian(measurement.h_accel(Q_SYM, 9.81), Q_SYM), Q_SYM)
-    for q in random_quaternions(5):
+    for q in random_quaternions(rng, 5):
         np.testing.assert_allclose(np.array(f(q, 9.81)), np.array(f_paper(q, 9.81)), atol=1e-14)
         np.testing.assert_allclose(np.array(f(2.5 * q, 9.81)), np.array(f(q, 9.81)), atol=1e-13)
         np.testing.assert_allclose(np.array(f_H(q)) @ q, 0.0, atol=1e-13)
@@ -147,10 +151,11 @@ def finite_difference_jacobian(f, x, eps=1e-6):
 
 @pytest.mark.parametrize("model", ["accel", "full", "paper"])
 def test_casadi_jacobians_match_finite_differences(model):
+    rng = np.random.default_rng(12)
     h = measurement.h_accel(Q_SYM, 9.81) if model == "accel" else measurement.HEADINGS[model](Q_SYM)
     f_h = numeric(h, Q_SYM)
     f_H = numeric(ca.jacobian(h, Q_SYM), Q_SYM)
-    for q in random_quaternions(10):
+    for q in random_quaternions(rng, 10):
         np.testing.assert_allclose(np.array(f_H(q)), finite_difference_jacobian(f_h, q), atol=1e-7)
 
 
@@ -173,24 +178,26 @@ def right_product(d):
 
 @pytest.mark.parametrize("model", ["accel", "full", "paper"])
 def test_tangent_jacobians_are_H_times_E_for_any_norm(model):
+    rng = np.random.default_rng(13)
     h = measurement.h_accel(Q_SYM, 9.81) if model == "accel" else measurement.HEADINGS[model](Q_SYM)
     Ht = (measurement.tangent_jacobian_accel(Q_SYM, 9.81) if model == "accel"
           else measurement.tangent_jacobian_heading(Q_SYM, h))
     f_H, f_Ht = numeric(ca.jacobian(h, Q_SYM), Q_SYM), numeric(Ht, Q_SYM)
-    for q in random_quaternions(10) * rng.uniform(0.5, 2.0, (10, 1)):
+    for q in random_quaternions(rng, 10) * rng.uniform(0.5, 2.0, (10, 1)):
         np.testing.assert_allclose(np.array(f_Ht(q)), np.array(f_H(q)) @ tangent(q), atol=1e-12)
     if model == "accel":  # gravity is blind to rotations about the vertical
-        np.testing.assert_array_equal(np.array(f_Ht(random_quaternions(1)[0]))[:, 2], 0.0)
+        np.testing.assert_array_equal(np.array(f_Ht(random_quaternions(rng, 1)[0]))[:, 2], 0.0)
 
 
 @pytest.mark.parametrize("transition", ["linear", "exact"])
 def test_tangent_process_noise_is_Q_in_error_coordinates(transition):
+    rng = np.random.default_rng(14)
     var = ca.SX.sym("var")
     q_out = ca.SX.sym("q_out", 4)
     f_Q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, var, transition), Q_SYM, W_SYM, DT_SYM, var)
     f_T = numeric(process.tangent_process_noise(Q_SYM, q_out, W_SYM, DT_SYM, var, transition),
                   Q_SYM, q_out, W_SYM, DT_SYM, var)
-    for q in random_quaternions(5):
+    for q in random_quaternions(rng, 5):
         w, dt, v = rng.normal(size=3) * 3, 0.01, 3e-4
         qo = hamilton(q, quat_exp(0.5 * w * dt))  # any unit q_out
         E = tangent(qo)
@@ -202,7 +209,7 @@ def four_state_covariance(q, Sigma):
     return tangent(q) @ Sigma @ tangent(q).T + NORM_VAR * np.outer(q, q)
 
 
-def random_sigma():
+def random_sigma(rng):
     A = rng.normal(size=(3, 3)) * 0.05
     return A @ A.T + 1e-4 * np.eye(3)
 
@@ -210,12 +217,13 @@ def random_sigma():
 @pytest.mark.parametrize("transition", ["linear", "exact"])
 def test_predict_kernel_is_the_4_state_prediction_eq32_33(transition):
     """q⁻ = Fq/‖Fq‖, P⁻ = J (F P Fᵀ + Q) Jᵀ + NORM_VAR q̂q̂ᵀ, J = (I − q̂q̂ᵀ)/‖Fq‖, with numpy here."""
+    rng = np.random.default_rng(15)
     kernels = attitude_kernels(FilterOptions(transition=transition))
     predict, covariance = kernels[1], kernels[4]
     f_Q = numeric(process.process_noise(Q_SYM, W_SYM, DT_SYM, 3e-4, transition), Q_SYM, W_SYM, DT_SYM)
     iu3 = np.triu_indices(3)
-    for q in random_quaternions(5):
-        Sigma, w, dt = random_sigma(), rng.normal(size=3) * 3, 0.01
+    for q in random_quaternions(rng, 5):
+        Sigma, w, dt = random_sigma(rng), rng.normal(size=3) * 3, 0.01
         P = four_state_covariance(q, Sigma)
         F = np.eye(4) + 0.5 * dt * np.array(numeric(omega(W_SYM), W_SYM)(w)) if transition == "linear" else \
             right_product(quat_exp(0.5 * w * dt))
@@ -232,12 +240,13 @@ def test_predict_kernel_is_the_4_state_prediction_eq32_33(transition):
 @pytest.mark.parametrize("which", ["accel", "full", "paper"])
 def test_update_kernels_are_the_4_state_update_eq34_36(which):
     """The kernel (sequential, on Σ) against Eq. 34–36 on the 4×4 P with numpy, then P carried to q⁺."""
+    rng = np.random.default_rng(16)
     kernels = attitude_kernels(FilterOptions(heading="paper" if which == "paper" else "full"))
     update, covariance = (kernels[2] if which == "accel" else kernels[3]), kernels[4]
     h = measurement.h_accel(Q_SYM, 9.81) if which == "accel" else measurement.HEADINGS[which](Q_SYM)
     f_h, f_H = numeric(h, Q_SYM), numeric(ca.jacobian(h, Q_SYM), Q_SYM)
-    for q in random_quaternions(5):
-        Sigma = random_sigma()
+    for q in random_quaternions(rng, 5):
+        Sigma = random_sigma(rng)
         P = four_state_covariance(q, Sigma)
         if which == "accel":
             z, r = np.array([0.3, -0.1, 9.7]), 0.25

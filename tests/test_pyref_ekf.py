@@ -9,15 +9,14 @@ from hoverfuse.pyref.reference import ekf
 from hoverfuse.pyref.reference import quaternion as Q
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
 
-RNG = np.random.default_rng(31)
 G0 = 9.81
 
 
-def rand_q(rng=RNG):
+def rand_q(rng):
     return Q.normalize(rng.normal(size=4))
 
 
-def rand_spd(rng=RNG, scale=1e-2):
+def rand_spd(rng, scale=1e-2):
     A = rng.normal(size=(4, 4))
     return scale * (A @ A.T + 0.1 * np.eye(4))
 
@@ -29,7 +28,7 @@ def fd_jacobian(f, x, eps):
     return np.stack(cols, axis=-1)
 
 
-def quats_with_c_away_from_zero(n, rng=RNG, margin=0.2):
+def quats_with_c_away_from_zero(n, rng, margin=0.2):
     out = []
     while len(out) < n:
         q = rand_q(rng)
@@ -41,18 +40,20 @@ def quats_with_c_away_from_zero(n, rng=RNG, margin=0.2):
 # ------------------------------------------------------------------------------ P storage helpers
 
 def test_pack_unpack_upper_order_and_symmetrize():
+    rng = np.random.default_rng(31)
     P = np.arange(16.0).reshape(4, 4)
     np.testing.assert_array_equal(ekf.pack_upper(P), [0, 1, 2, 3, 5, 6, 7, 10, 11, 15])
     U = ekf.unpack_upper(ekf.pack_upper(P))
     np.testing.assert_array_equal(U, U.T)
     np.testing.assert_array_equal(np.triu(U), np.triu(P))
     np.testing.assert_array_equal(ekf.symmetrize_upper(P), U)  # lower triangle is ignored
-    S = rand_spd()
+    S = rand_spd(rng)
     np.testing.assert_array_equal(ekf.unpack_upper(ekf.pack_upper(S)), ekf.symmetrize_upper(S))
 
 
 def test_functions_use_only_the_upper_triangle_of_P():
-    q, w, P = rand_q(), RNG.normal(size=3), rand_spd()
+    rng = np.random.default_rng(32)
+    q, w, P = rand_q(rng), rng.normal(size=3), rand_spd(rng)
     junk = P.copy()
     junk[np.tril_indices(4, -1)] = 123.0
     for exact in (False, True):
@@ -69,17 +70,19 @@ def test_functions_use_only_the_upper_triangle_of_P():
 # ---------------------------------------------------------------------------- measurement models
 
 def test_h_accel_is_gravity_in_body_frame():
+    rng = np.random.default_rng(33)
     for _ in range(20):
-        q = rand_q()
+        q = rand_q(rng)
         np.testing.assert_allclose(ekf.h_accel(q, G0), Q.to_rotation_matrix(q).T @ [0, 0, G0], atol=1e-13)
     np.testing.assert_allclose(ekf.h_accel([1, 0, 0, 0], G0), [0, 0, G0])  # +g on body z when level
 
 
 @pytest.mark.parametrize("psi0", [0.0, math.pi / 2, -math.pi / 2, math.pi, -math.pi])
 def test_h_heading_full_and_paper_around_quadrant_boundaries(psi0):
+    rng = np.random.default_rng(34)
     for d in (-1e-3, -1e-7, 1e-7, 1e-3, 0.3, -0.3):
         psi = psi0 + d
-        roll, pitch = RNG.uniform(-0.5, 0.5, size=2)
+        roll, pitch = rng.uniform(-0.5, 0.5, size=2)
         q = Q.from_euler(roll, pitch, psi)
         truth = np.array([math.cos(psi), math.sin(psi)])
         np.testing.assert_allclose(ekf.h_heading(q, "full"), truth, atol=1e-12)
@@ -94,6 +97,7 @@ def test_h_heading_full_and_paper_around_quadrant_boundaries(psi0):
 
 
 def test_h_heading_full_all_yaws_and_singularities():
+    rng = np.random.default_rng(35)
     for psi in np.linspace(-math.pi, math.pi, 73):
         q = Q.from_euler(0.2, -0.3, psi)
         np.testing.assert_allclose(ekf.h_heading(q), [math.cos(psi), math.sin(psi)], atol=1e-12)
@@ -104,29 +108,32 @@ def test_h_heading_full_all_yaws_and_singularities():
     np.testing.assert_allclose(ekf.h_heading([s, 0, 0, s]), [0, 1], atol=1e-15)
     assert np.all(np.isnan(ekf.h_heading([s, 0, s, 0])))             # pitch 90°: no heading
     with pytest.raises(ValueError):
-        ekf.h_heading(rand_q(), "atan")
+        ekf.h_heading(rand_q(rng), "atan")
 
 
 # ------------------------------------------------------------------------------------- Jacobians
 
 def test_H_accel_vs_finite_differences():
+    rng = np.random.default_rng(36)
     for _ in range(20):
-        q = RNG.normal(size=4)  # the polynomial model is defined off the unit sphere too
+        q = rng.normal(size=4)  # the polynomial model is defined off the unit sphere too
         num = fd_jacobian(lambda x: ekf.h_accel(x, G0), q, 1e-5)
         np.testing.assert_allclose(ekf.H_accel(q, G0), num, atol=1e-8)
 
 
 @pytest.mark.parametrize("model", ["full", "paper"])
 def test_H_heading_vs_finite_differences(model):
-    for q in quats_with_c_away_from_zero(20):
-        q = q * RNG.uniform(0.8, 1.2)
+    rng = np.random.default_rng(37)
+    for q in quats_with_c_away_from_zero(20, rng):
+        q = q * rng.uniform(0.8, 1.2)
         num = fd_jacobian(lambda x: ekf.h_heading(x, model), q, 1e-6)
         np.testing.assert_allclose(ekf.H_heading(q, model), num, atol=1e-8)
 
 
 def test_linear_transition_and_noise_jacobian_vs_quaternion_kinematics():
+    rng = np.random.default_rng(38)
     for _ in range(10):
-        q, w, dt = rand_q(), RNG.normal(size=3), RNG.uniform(1e-3, 0.1)
+        q, w, dt = rand_q(rng), rng.normal(size=3), rng.uniform(1e-3, 0.1)
         step = lambda x, w_=w: x + 0.5 * dt * Q.multiply(x, np.r_[0.0, w_])  # Eq. 16, one Euler step
         np.testing.assert_allclose(ekf.transition_matrix(w, dt) @ q, step(q), atol=1e-15)
         np.testing.assert_allclose(ekf.transition_matrix(w, dt), fd_jacobian(step, q, 1e-3), atol=1e-12)
@@ -137,8 +144,9 @@ def test_linear_transition_and_noise_jacobian_vs_quaternion_kinematics():
 
 @pytest.mark.parametrize("theta", [0.0, 1e-12, 1e-8, 5e-5, 9.99e-5, 1.001e-4, 1e-3, 0.0999, 0.1001, 0.5, 1.2, 1.7])
 def test_exact_transition_and_noise_jacobian(theta):
-    q, dt = rand_q(), 0.05
-    n = Q.normalize(np.r_[0.0, RNG.normal(size=3)])[1:]
+    rng = np.random.default_rng(39)
+    q, dt = rand_q(rng), 0.05
+    n = Q.normalize(np.r_[0.0, rng.normal(size=3)])[1:]
     w = n * (2 * theta / dt)
     F = ekf.transition_matrix(w, dt, exact=True)
     # Eq. 20 is right-multiplication by the rotation of angle |ω|Δt about ω
@@ -149,7 +157,8 @@ def test_exact_transition_and_noise_jacobian(theta):
     num = fd_jacobian(lambda v: ekf.transition_matrix(v, dt, exact=True) @ q, w, eps)
     np.testing.assert_allclose(G, num, atol=1e-9 * dt)
     if theta < 1e-6:
-        np.testing.assert_allclose(G, 0.5 * dt * Q.xi(q), atol=1e-14 * dt)
+        # G = ½Δt [s(θ) Ξ(q) − sin θ q nᵀ + O(θ²)]: ½Δt Ξ(q) up to ½Δt θ |q nᵀ| <= Δt θ, for any draw
+        np.testing.assert_allclose(G, 0.5 * dt * Q.xi(q), rtol=0, atol=(1e-14 + theta) * dt)
 
 
 def test_series_branches_join_the_closed_forms():
@@ -163,7 +172,8 @@ def test_series_branches_join_the_closed_forms():
 
 
 def test_linear_and_exact_transition_differ_at_second_order():
-    q, w, dt = rand_q(), RNG.normal(size=3), 1e-3
+    rng = np.random.default_rng(40)
+    q, w, dt = rand_q(rng), rng.normal(size=3), 1e-3
     lin = Q.normalize(ekf.transition_matrix(w, dt) @ q)
     ex = ekf.transition_matrix(w, dt, exact=True) @ q
     err = np.linalg.norm(lin - ex)
@@ -173,7 +183,8 @@ def test_linear_and_exact_transition_differ_at_second_order():
 # ------------------------------------------------------------------------------------ Appendix A
 
 def test_accel_model_is_eq26_on_the_unit_sphere_and_blind_to_the_norm():
-    for q in [rand_q() for _ in range(10)]:
+    rng = np.random.default_rng(41)
+    for q in [rand_q(rng) for _ in range(10)]:
         np.testing.assert_allclose(ekf.h_accel(q, G0), ekf.h_accel_paper(q, G0), atol=1e-13)
         np.testing.assert_allclose(ekf.h_accel(3.0 * q, G0), ekf.h_accel(q, G0), atol=1e-13)
         np.testing.assert_allclose(ekf.H_accel(q, G0) @ q, 0.0, atol=1e-12)
@@ -181,8 +192,9 @@ def test_accel_model_is_eq26_on_the_unit_sphere_and_blind_to_the_norm():
 
 
 def test_appendix_a_eq38_is_H_accel_without_g():
+    rng = np.random.default_rng(42)
     for _ in range(10):
-        q = rand_q()
+        q = rand_q(rng)
         np.testing.assert_allclose(G0 * ekf.paper_H_accel_printed(q), ekf.H_accel_paper(q, G0), atol=1e-13)
         num = fd_jacobian(lambda x: ekf.h_accel_paper(x, G0), q, 1e-5)
         np.testing.assert_allclose(ekf.H_accel_paper(q, G0), num, atol=1e-8)
@@ -190,7 +202,8 @@ def test_appendix_a_eq38_is_H_accel_without_g():
 
 
 def test_appendix_a_heading_jacobian_printed_vs_derivative_of_eq31():
-    for q in quats_with_c_away_from_zero(30):
+    rng = np.random.default_rng(43)
+    for q in quats_with_c_away_from_zero(30, rng):
         ref = ekf.H_heading(q, "paper")  # validated against finite differences above
         np.testing.assert_allclose(ref, fd_jacobian(lambda x: ekf.h_heading(x, "paper"), q, 1e-6), atol=1e-8)
         printed = ekf.paper_H_heading_printed(q)
@@ -217,8 +230,9 @@ def test_appendix_a_heading_jacobian_printed_vs_derivative_of_eq31():
 # ---------------------------------------------------------------------------------- predict/update
 
 def test_predict_matches_independent_assembly():
+    rng = np.random.default_rng(44)
     for exact in (False, True):
-        q, P, w, dt, var = rand_q(), rand_spd(), RNG.normal(size=3), 0.02, 3e-5
+        q, P, w, dt, var = rand_q(rng), rand_spd(rng), rng.normal(size=3), 0.02, 3e-5
         qn, Pn = ekf.predict(q, P, w, dt, var, exact)
         F = fd_jacobian(lambda x: ekf.transition_matrix(w, dt, exact) @ x, q, 1e-3)  # F q is linear in q
         G = fd_jacobian(lambda v: ekf.transition_matrix(v, dt, exact) @ q, w, 1e-4)
@@ -234,11 +248,12 @@ def test_predict_matches_independent_assembly():
 def test_update_identities():
     """(I−KH)P with the optimal K equals the Joseph form and the information form, and K = P⁺HᵀR⁻¹;
     the returned P is that matrix carried to the new state, T P⁺ Tᵀ with T = (v ↦ v ⊗ q*⊗q⁺)."""
+    rng = np.random.default_rng(45)
     for kind in ("accel", "full", "paper"):
-        q = quats_with_c_away_from_zero(1)[0]
-        P = rand_spd(scale=1e-3)
+        q = quats_with_c_away_from_zero(1, rng)[0]
+        P = rand_spd(rng, scale=1e-3)
         if kind == "accel":
-            z, R = ekf.h_accel(q, G0) + RNG.normal(size=3) * 0.3, 0.25 * np.eye(3)
+            z, R = ekf.h_accel(q, G0) + rng.normal(size=3) * 0.3, 0.25 * np.eye(3)
             h, H = ekf.h_accel(q, G0), ekf.H_accel(q, G0)
             out = ekf.update_accel(q, P, z, 0.25, G0)
         else:
@@ -268,8 +283,9 @@ def test_update_identities():
 
 
 def test_init_state():
+    rng = np.random.default_rng(46)
     for _ in range(10):
-        roll, pitch, yaw0 = RNG.uniform(-1, 1, size=3)
+        roll, pitch, yaw0 = rng.uniform(-1, 1, size=3)
         acc = Q.to_rotation_matrix(Q.from_euler(roll, pitch, 0.0)).T @ [0, 0, 3.7]  # any magnitude
         q, P = ekf.init_state(acc, yaw0, 0.05, 0.2)
         np.testing.assert_allclose(Q.to_euler(q), [roll, pitch, yaw0], atol=1e-12)
