@@ -6,6 +6,7 @@ random walk and noise; prediction and accelerometer update every sample, a headi
 import numpy as np
 import pytest
 
+from compare import assert_relative
 from hoverfuse.codegen.generate import generate
 from hoverfuse.firmware_c.binding import CEkf, CLibrary, build
 from hoverfuse.model.ekf import FilterOptions
@@ -22,6 +23,12 @@ N_PAPER = 21388
 # 20x less process noise and 2x more heading noise, τ ≈ 5000 and it reaches ~1e-5.
 DOUBLE_TOL = 1e-12
 FLOAT_TOL = 1e-5
+# Covariances (P and Σ), relative to each step's max|P_ref| (tests/compare.py). Double: measured 4e-14 here
+# (1e-10 is the issue's bound, a 1000x margin that still sees any change of formula). Float: Σ carries the
+# same random walk of ~6e-8 relative rounding per step as q, and P = E(q) Σ E(q)ᵀ adds 2|Δq|; measured
+# 8e-6 on this run, 2.5e-5 on the gated one: 1e-4 bounds both, 10x below the issue's 1e-3.
+DOUBLE_COV_TOL = 1e-10
+FLOAT_COV_TOL = 1e-4
 SETTINGS = EkfSettings(gyro_sigma=0.02, accel_sigma=0.1, heading_sigma=0.01)  # hoverfuse run's defaults
 
 
@@ -36,11 +43,17 @@ def hover(n, seed=3):
     return t_ns, sim.gyro, sim.accel, heading
 
 
+def sigma_of(f):
+    """Σ of a filter: the C stores it, the 4-state reference gives it as E(q)ᵀ P E(q)."""
+    return f.Sigma if hasattr(f, "Sigma") else error_covariance(f.q, f.P)
+
+
 def run_side_by_side(filters, t_ns, gyro, accel, heading, every=10):
-    """Step all filters identically; return per-step (q, P) arrays of each, and all statuses."""
+    """Step all filters identically; return per-step (q, P, Σ) arrays of each, and all statuses."""
     n = len(t_ns)
     qs = [np.empty((n, 4)) for _ in filters]
     Ps = [np.empty((n, 4, 4)) for _ in filters]
+    Ss = [np.empty((n, 3, 3)) for _ in filters]
     statuses = []
     for f in filters:
         statuses.append(int(f.init(accel[0], float(heading[0]))))
@@ -54,7 +67,8 @@ def run_side_by_side(filters, t_ns, gyro, accel, heading, every=10):
                     statuses.append(int(f.update_heading(float(heading[k]))))
             qs[i][k] = f.q
             Ps[i][k] = f.P
-    return qs, Ps, statuses
+            Ss[i][k] = sigma_of(f)
+    return qs, Ps, Ss, statuses
 
 
 @pytest.fixture(scope="module")
@@ -64,28 +78,33 @@ def paper_length_run(clib_float, clib_double):
 
 
 def test_double_build_matches_reference_at_every_step(paper_length_run):
-    (q_ref, q_dbl, _), (P_ref, P_dbl, _), statuses = paper_length_run
+    (q_ref, q_dbl, _), (P_ref, P_dbl, _), (S_ref, S_dbl, _), statuses = paper_length_run
     assert set(statuses) == {0}
     dq = np.abs(q_dbl - q_ref).max()
-    dP = np.abs(P_dbl - P_ref).max()
-    print(f"\ndouble build vs pyref over {N_PAPER} steps: max|Δq| = {dq:.2e}, max|ΔP| = {dP:.2e}")
-    assert dq <= DOUBLE_TOL and dP <= DOUBLE_TOL
+    gP = assert_relative(P_dbl, P_ref, DOUBLE_COV_TOL, "double P")
+    gS = assert_relative(S_dbl, S_ref, DOUBLE_COV_TOL, "double Σ")
+    print(f"\ndouble build vs pyref over {N_PAPER} steps: max|Δq| = {dq:.2e}, relative ΔP {gP.max():.2e}, "
+          f"ΔΣ {gS.max():.2e}")
+    assert dq <= DOUBLE_TOL
 
 
 def test_float_build_matches_reference_over_the_whole_run(paper_length_run):
-    (q_ref, _, q_flt), (P_ref, _, P_flt), _ = paper_length_run
+    (q_ref, _, q_flt), (P_ref, _, P_flt), (S_ref, _, S_flt), _ = paper_length_run
     dq = np.abs(q_flt - q_ref).max(axis=1)
+    gP = assert_relative(P_flt, P_ref, FLOAT_COV_TOL, "float P")
+    gS = assert_relative(S_flt, S_ref, FLOAT_COV_TOL, "float Σ")
     print(f"\nfloat build vs pyref: max|Δq| = {dq.max():.2e} (median {np.median(dq):.2e}), "
-          f"max|ΔP|/max|P| = {np.abs(P_flt - P_ref).max() / np.abs(P_ref).max():.2e}")
+          f"relative ΔP {gP.max():.2e}, ΔΣ {gS.max():.2e}")
     assert dq.max() <= FLOAT_TOL
     # no drift: the error over the last tenth is no worse than a few times the first tenth's
     tenth = len(dq) // 10
     assert dq[-tenth:].max() <= 5 * max(dq[:tenth].max(), 1e-7)
+    assert gS[-tenth:].max() <= 5 * max(gS[:tenth].max(), 1e-6)
 
 
 def test_the_run_is_a_real_filter(paper_length_run):
     """The compared trajectories are a working estimate, not trivially equal constants."""
-    (q_ref, _, _), (P_ref, _, _), _ = paper_length_run
+    (q_ref, _, _), (P_ref, _, _), _, _ = paper_length_run
     yaw = np.unwrap(np.arctan2(2 * (q_ref[:, 0] * q_ref[:, 3] + q_ref[:, 1] * q_ref[:, 2]),
                                1 - 2 * (q_ref[:, 2] ** 2 + q_ref[:, 3] ** 2)))
     assert np.ptp(yaw) > 0.5  # the hover turns (net change ~1.4 rad, range smaller)
@@ -101,10 +120,12 @@ def test_kernel_options_match_reference(tmp_path, transition, heading):
     t_ns, gyro, accel, heading_meas = hover(2000, seed=5)
     if heading == "paper":
         heading_meas = heading_meas - heading_meas[0] + 0.2  # keep |ψ| < π/2, where Eq. 31 is valid
-    (q_ref, q_c), (P_ref, P_c), statuses = run_side_by_side(
+    (q_ref, q_c), (P_ref, P_c), (S_ref, S_c), statuses = run_side_by_side(
         [Ekf(settings), CEkf(settings, library=lib)], t_ns, gyro, accel, heading_meas)
     assert set(statuses) == {0}
-    assert np.abs(q_c - q_ref).max() <= DOUBLE_TOL and np.abs(P_c - P_ref).max() <= DOUBLE_TOL
+    assert np.abs(q_c - q_ref).max() <= DOUBLE_TOL
+    assert_relative(P_c, P_ref, DOUBLE_COV_TOL, "double P")
+    assert_relative(S_c, S_ref, DOUBLE_COV_TOL, "double Σ")
 
 
 def test_state_is_the_references_error_covariance(clib_double):

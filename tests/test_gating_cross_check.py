@@ -5,7 +5,9 @@ import pytest
 
 from hoverfuse.firmware_c.binding import CEkf
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
-from test_cross_check import hover
+from compare import assert_relative
+from test_cross_check import (DOUBLE_COV_TOL, DOUBLE_TOL, FLOAT_COV_TOL, FLOAT_TOL, hover,
+                              sigma_of)
 
 OK, SKIPPED, REJECTED = 0, 8, 9
 GATED = dict(heading_sigma=0.02, accel_norm_gate=0.15, accel_innovation_gate=16.27,  # chi2(3) 99.9 %
@@ -33,16 +35,16 @@ def gated_sequence(n=3000, seed=11):
 
 
 def run_calls(f, gyro, acc, dt, yaw, acc0, yaw0):
-    """Every call's status, and q and P after every sample."""
+    """Every call's status, and q, P and Σ after every sample."""
     statuses = [int(f.init(acc0, yaw0))]
-    q, P = np.empty((len(dt), 4)), np.empty((len(dt), 4, 4))
+    q, P, S = np.empty((len(dt), 4)), np.empty((len(dt), 4, 4)), np.empty((len(dt), 3, 3))
     for k in range(len(dt)):
         statuses.append(int(f.predict(gyro[k], float(dt[k]))))
         statuses.append(int(f.update_accel(acc[k])))
         if not np.isnan(yaw[k]):
             statuses.append(int(f.update_heading(float(yaw[k]))))
-        q[k], P[k] = f.q, f.P
-    return np.array(statuses), q, P
+        q[k], P[k], S[k] = f.q, f.P, sigma_of(f)
+    return np.array(statuses), q, P, S
 
 
 @pytest.fixture(scope="module")
@@ -56,19 +58,22 @@ def runs(clib_float, clib_double):
 
 
 def test_the_sequence_exercises_every_gate(runs):
-    _, (st, _, _), _, _ = runs
+    _, (st, _, _, _), _, _ = runs
     counts = {s: int(np.sum(st == s)) for s in (OK, SKIPPED, REJECTED)}
     assert counts[SKIPPED] >= 100 and counts[REJECTED] >= 20, counts
     assert set(st) == {OK, SKIPPED, REJECTED}
 
 
-@pytest.mark.parametrize("which, tol", [("double", 1e-12), ("float", 1e-5)])
-def test_c_and_pyref_agree_on_every_status_and_state(runs, which, tol):
-    _, (st_ref, q_ref, P_ref), dbl, flt = runs
-    st, q, P = dbl if which == "double" else flt
+@pytest.mark.parametrize("which, tol, cov_tol", [("double", DOUBLE_TOL, DOUBLE_COV_TOL),
+                                                 ("float", FLOAT_TOL, FLOAT_COV_TOL)])
+def test_c_and_pyref_agree_on_every_status_and_state(runs, which, tol, cov_tol):
+    """q absolutely; P and Σ relative to each step's size (tests/compare.py; tolerances: test_cross_check)."""
+    _, (st_ref, q_ref, P_ref, S_ref), dbl, flt = runs
+    st, q, P, S = dbl if which == "double" else flt
     np.testing.assert_array_equal(st, st_ref)
     assert np.abs(q - q_ref).max() <= tol
-    assert np.abs(P - P_ref).max() <= tol
+    assert_relative(P, P_ref, cov_tol, f"{which} P")
+    assert_relative(S, S_ref, cov_tol, f"{which} Σ")
 
 
 def test_counters_match_pyref(clib_double):

@@ -5,6 +5,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from compare import assert_relative
 from hoverfuse.firmware_c.binding import CEkf
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
 
@@ -43,16 +44,24 @@ def reference_run(broad):
     return q, P
 
 
-@pytest.mark.parametrize("precision, tol", [("double", 1e-12), ("float", 2e-5)])
-def test_c_matches_pyref_on_real_data(broad, reference_run, clib_float, clib_double, precision, tol):
+# P relative to each step's max|P_ref| (tests/compare.py). Double: measured 7e-14. Float: measured 8e-5,
+# 10x the simulated hover's (8e-6): fast real rotations and accel_sigma = 1 give the float rounding a longer
+# memory to random-walk in (see test_cross_check); 1e-3, the float bound, leaves 12x.
+@pytest.mark.parametrize("precision, tol, cov_tol", [("double", 1e-12, 1e-10), ("float", 2e-5, 1e-3)])
+def test_c_matches_pyref_on_real_data(broad, reference_run, clib_float, clib_double, precision, tol, cov_tol):
     gyr, acc, _, _, rate = broad
     c = CEkf(TUNED, library=clib_double if precision == "double" else clib_float)
     assert c.init(acc[0], 0.0) == 0
-    q, status, P = c.run_batch(gyr, acc, np.full(len(gyr), 1.0 / rate), with_P=True)
+    q, status, P_upper = c.run_batch(gyr, acc, np.full(len(gyr), 1.0 / rate), with_P=True)
     assert set(status) == {0}
-    q_ref, _ = reference_run
+    q_ref, P_ref = reference_run
     dq = np.abs(q.astype(np.float64) - q_ref).max()
-    print(f"\n{precision} C vs pyref on BROAD (fast rotation): max|dq| = {dq:.1e}")
+    iu = np.triu_indices(4)
+    P = np.empty((len(gyr), 4, 4))
+    P[:, iu[0], iu[1]] = P_upper
+    P[:, iu[1], iu[0]] = P_upper
+    gaps = assert_relative(P, P_ref, cov_tol, f"{precision} P")
+    print(f"\n{precision} C vs pyref on BROAD (fast rotation): max|dq| = {dq:.1e}, relative dP {gaps.max():.1e}")
     assert dq <= tol
 
 
