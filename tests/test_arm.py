@@ -16,6 +16,7 @@ import pytest
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, SETTINGS_FIELDS, CEkf
 from hoverfuse.pyref.reference.ekf import EkfSettings
 from conftest import require_tools
+from purity import assert_float_object
 from test_gating_cross_check import GATED, gated_sequence
 
 # Every program these tests run; .ci/run installs each (tests/test_ci.py checks that it knows them all).
@@ -70,11 +71,8 @@ def test_no_heap_and_no_double_precision_code(arm_build):
     for obj in ("hf_ekf.o", "hf_trig.o", "hf_kernels.o"):
         undefined = _undefined(build / obj)
         assert not undefined & HEAP, undefined
-        assert not [s for s in undefined if s.startswith(("__aeabi_d", "__aeabi_f2d", "__aeabi_l2d"))], undefined
-        assert undefined <= ALLOWED, undefined - ALLOWED  # in particular no double libm (sin, sqrt, ...)
-        asm = subprocess.run(["arm-none-eabi-objdump", "-d", str(build / obj)], capture_output=True, text=True,
-                             check=True).stdout
-        assert ".f64" not in asm
+        # tests/purity.py: no __aeabi_d* soft double, no double libm, no .f64 instruction, calls only ALLOWED
+        assert_float_object(build / obj, allowed=ALLOWED)
     # no mutable globals: nothing in .data or .bss
     out = subprocess.run(["arm-none-eabi-size", *(str(build / f"{u}.o") for u in ("hf_ekf", "hf_trig", "hf_kernels"))],
                          capture_output=True, text=True, check=True).stdout

@@ -11,16 +11,12 @@ from hoverfuse.codegen.generate import model_hash, render
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS
 from hoverfuse.model.ekf import FilterOptions
 from hoverfuse.pyref.app.cli import main as cli
+from purity import DOUBLE_LIBM, assert_float_object
 
-# Double-precision libm entry points; their float variants end in 'f'.
-DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "exp", "log",
-               "pow", "fabs", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh", "hypot"}
+# What the float units may call: float libm, memcpy/memset, and each other.
 FLOAT_OK = {name + "f" for name in DOUBLE_LIBM} | {"memcpy", "memset", "hfk_init", "hfk_predict",
                                                    "hfk_update_accel", "hfk_update_heading", "hfk_covariance",
                                                    "hf_sincos", "hf_atan2", "hf_asin"}
-# x86-64 SSE instructions that only exist for doubles (conversions and arithmetic).
-DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
-                                 r"ucomisd|comisd|maxsd|minsd)\b")
 
 
 def test_checked_in_kernels_equal_a_fresh_generation():
@@ -80,11 +76,7 @@ def test_float_build_is_warning_free_and_uses_no_double_math(tmp_path, opt):
         result = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, opt, f"-I{FIRMWARE}", f"-I{gen}",
                                  "-c", str(src), "-o", str(obj)], capture_output=True, text=True)
         assert result.returncode == 0 and result.stderr == "", result.stderr
-        undefined = {s.split("@")[0] for s in _symbols(obj)}
-        assert not undefined & DOUBLE_LIBM, undefined
-        assert undefined <= FLOAT_OK, undefined - FLOAT_OK
-        asm = subprocess.run(["objdump", "-d", str(obj)], capture_output=True, text=True, check=True).stdout
-        assert DOUBLE_INSTRUCTIONS.findall(asm) == []
+        assert_float_object(obj, allowed=FLOAT_OK)  # tests/purity.py: symbols and instructions, any arch
 
 
 def test_makefile_builds_library_and_example_warning_free(tmp_path):
