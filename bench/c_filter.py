@@ -4,10 +4,11 @@
 
 1. Instructions per call on x86-64 (valgrind --tool=callgrind, inclusive counts of the phase_* functions
    of firmware_c/arm/bench_main.c) and on the emulated Cortex-M4F (QEMU mps2-an386 with the plugin
-   bench/qemu_insn_count.c, which counts every executed guest instruction; Debian's QEMU supports
-   plugins but ships none). Counts are per call, loop and call overhead of the benchmark included;
+   firmware_c/arm/qemu_insn_count.c, which counts every executed guest instruction; Debian's QEMU supports
+   plugins but ships none). The M4F measurements come from hoverfuse.firmware_c.measure, which
+   tests/test_arm.py also uses to assert the budgets. Counts are per call, loop and call overhead of the benchmark included;
    both are deterministic.
-2. Cortex-M4F text size of the filter (hf_ekf.o + hf_kernels.o, -Os) and its worst stack (the deepest
+2. Cortex-M4F text size of the filter (hf_ekf.o + hf_trig.o + hf_kernels.o, -Os) and its worst stack (the deepest
    call chain from the .ci call graphs of -fcallgraph-info=su, frames from -fstack-usage).
 3. Host throughput, microseconds per sample, on a 21,388-sample simulated hover (106.94 s at 200 Hz):
    our batch entry point (float and double, IMU-only and with a heading every 10th sample) next to
@@ -30,15 +31,17 @@ from pathlib import Path
 
 import numpy as np
 
+from hoverfuse.firmware_c import measure
+
 REPO = Path(__file__).resolve().parent.parent
 FIRMWARE = REPO / "firmware_c"
-PHASES = ("loop", "predict", "accel", "heading", "full", "batch", "batch_gated")
+PHASES = measure.BENCH_PHASES
 PHASE_TEXT = {
     "loop": "loop overhead (no filter call)", "predict": "hf_predict", "accel": "hf_update_accel",
     "heading": "hf_update_heading", "full": "full 200 Hz step (predict + accel, heading 1/10)",
     "batch": "full step via hf_run_batch", "batch_gated": "full step via hf_run_batch, all gates on",
 }
-K = 1000  # calls per phase (BENCH_K in bench_main.c)
+K = measure.BENCH_K  # calls per phase (BENCH_K in bench_main.c)
 TARGETS = {"full_step_m4": 900, "text": 6 * 1024, "stack": 256, "speedup_vs_vqf": 2.0}
 
 
@@ -68,41 +71,13 @@ def callgrind_counts(work: Path) -> dict[str, float]:
     return counts
 
 
-def qemu_counts(build: Path, work: Path) -> dict[str, float]:
-    plugin = work / "libinsncount.so"
-    run(["gcc", "-shared", "-fPIC", "-O2", str(REPO / "bench" / "qemu_insn_count.c"), "-o", str(plugin)])
-    elf = build / "hf_bench.elf"
-    mark = next(line.split()[0] for line in run(["arm-none-eabi-nm", str(elf)]).stdout.splitlines()
-                if line.endswith(" hf_bench_mark"))
-    res = subprocess.run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config",
-                          "enable=on,target=native", "-kernel", str(elf), "-plugin", f"{plugin},mark=0x{mark}",
-                          "-d", "plugin"], capture_output=True, text=True, timeout=300)
-    marks = [int(line.split()[1]) for line in (res.stdout + res.stderr).splitlines() if line.startswith("mark ")]
-    return {p: (marks[2 * i + 1] - marks[2 * i]) / K for i, p in enumerate(PHASES)}
+def qemu_counts(build: Path) -> dict[str, float]:
+    return measure.per_call(measure.qemu_marks(build / "hf_bench.elf"))
 
 
 def arm_size_and_stack(build: Path):
-    out = run(["arm-none-eabi-size", *(str(build / f"{u}.o") for u in ARM_UNITS)]).stdout
-    text = sum(int(line.split()[0]) for line in out.splitlines()[1:])
-    frames, edges = {}, {}
-    for ci in (build / f"{u}.ci" for u in ARM_UNITS):
-        for m in re.finditer(r'node: \{ title: "([^"]+)" label: "([^\\"]+)(?:\\n[^\\"]*)*?\\n(\d+) bytes', ci.read_text()):
-            frames[m.group(1)] = int(m.group(3))
-        for m in re.finditer(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', ci.read_text()):
-            edges.setdefault(m.group(1), set()).add(m.group(2))
-
-    def depth(fn, seen=()):
-        if fn in seen:
-            return 0, [fn + " (recursion!)"]
-        best = (0, [])
-        for callee in edges.get(fn, ()):
-            d, path = depth(callee, seen + (fn,))
-            best = max(best, (d, path))
-        return frames.get(fn, 0) + best[0], [fn] + best[1]
-
-    entries = [f for f in frames if ":" not in f]  # exported entry points (statics are file:name)
-    worst = {e: depth(e) for e in entries}
-    return text, worst
+    text = measure.arm_text_bytes([build / f"{u}.o" for u in ARM_UNITS])
+    return text, measure.stack_chains([build / f"{u}.ci" for u in ARM_UNITS])
 
 
 # ----------------------------------------------------------------------------------- throughput
@@ -228,7 +203,7 @@ def main(argv=None) -> int:
         if not args.skip_arm and shutil.which("arm-none-eabi-gcc") and shutil.which("qemu-system-arm"):
             build = work / "arm"
             run(["make", "-C", str(FIRMWARE), f"ARM_BUILD={build}", "arm", "arm-bench"])
-            m4 = qemu_counts(build, work)
+            m4 = qemu_counts(build)
             text, worst = arm_size_and_stack(build)
 
     print("\n## Instructions per call (deterministic counts, benchmark loop included)\n")
@@ -237,7 +212,7 @@ def main(argv=None) -> int:
     for p in PHASES:
         print(f"| {PHASE_TEXT[p]:50} | {x86.get(p, float('nan')):18.1f} | {m4.get(p, float('nan')):17.1f} |")
     if text is not None:
-        print("\n## Cortex-M4F footprint (-Os, hf_ekf.o + hf_kernels.o)\n")
+        print("\n## Cortex-M4F footprint (-Os, hf_ekf.o + hf_trig.o + hf_kernels.o)\n")
         print(f"text: {text} B (target <= {TARGETS['text']} B)")
         order = sorted(worst.items(), key=lambda kv: -kv[1][0])
         for fn, (depth, path) in order[:6]:

@@ -13,6 +13,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from hoverfuse.firmware_c import measure
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, SETTINGS_FIELDS, CEkf
 from hoverfuse.pyref.reference.ekf import EkfSettings
 from conftest import require_tools
@@ -133,3 +134,40 @@ def test_qemu_cortex_m4f_run_equals_host_float_build_bit_for_bit(arm_build, tmp_
     for k, (a, h) in enumerate(zip(arm_lines, host_lines)):
         assert a == h, f"line {k}: Cortex-M4F and host differ\narm:  {a}\nhost: {h}"
     assert set(st) >= {0, 3, 4, 5, 6, 8, 9}  # the run covered OK, rejections and gates
+
+
+# Budgets from deterministic measurements (hoverfuse.firmware_c.measure; no timing). The instruction budgets
+# are the figures measured when they were set (python bench/c_filter.py --skip-host: 616 per full step,
+# 626 through hf_run_batch, 643 with every gate on) plus 5 %; text and stack are issue 5's targets.
+BUDGET_INSTRUCTIONS = {"full": 646, "batch": 657, "batch_gated": 675}
+BUDGET_TEXT = 6144
+BUDGET_STACK = 256
+
+
+@pytest.fixture(scope="module")
+def m4_counts(arm_build):
+    work, build, _ = arm_build
+    result = subprocess.run(["make", "-C", str(work), "arm-bench"], capture_output=True, text=True)
+    assert result.returncode == 0, result.stdout + result.stderr
+    return measure.per_call(measure.qemu_marks(build / "hf_bench.elf", timeout=300))
+
+
+@pytest.mark.parametrize("phase", sorted(BUDGET_INSTRUCTIONS))
+def test_m4f_instructions_per_200hz_step_within_budget(m4_counts, phase):
+    """Predict + accel update every step, heading every 10th: direct calls (no gates), hf_run_batch without
+    and with all gates. Each step really ran the filter: far more than the loop's own overhead."""
+    assert m4_counts["loop"] < 30 and m4_counts[phase] > 400, m4_counts
+    assert m4_counts[phase] <= BUDGET_INSTRUCTIONS[phase], m4_counts
+
+
+def test_m4f_text_within_budget(arm_build):
+    _, build, _ = arm_build
+    text = measure.arm_text_bytes([build / f"{u}.o" for u in ("hf_ekf", "hf_trig", "hf_kernels")])
+    assert 1000 < text <= BUDGET_TEXT, text
+
+
+def test_m4f_worst_stack_within_budget(arm_build):
+    _, build, _ = arm_build
+    depth, chain = measure.worst_stack([build / f"{u}.ci" for u in ("hf_ekf", "hf_trig", "hf_kernels")])
+    assert not any("recursion" in f for f in chain), chain
+    assert chain[0].startswith("hf_") and 64 < depth <= BUDGET_STACK, (depth, chain)

@@ -87,3 +87,12 @@ def test_a_skip_is_an_error_only_under_ci(tmp_path, ci, outcome):
     assert outcome in run.stdout, run.stdout
     assert "no-such-tool-hoverfuse" in run.stdout  # the reason is printed either way
     assert (run.returncode != 0) == (ci == "true")
+
+
+def test_the_package_ships_the_qemu_plugin_source():
+    """hoverfuse.firmware_c.measure builds firmware_c/arm/qemu_insn_count.c: an installed package needs it."""
+    import fnmatch
+
+    data = _generator().tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
+    assert (REPO / "firmware_c" / "arm" / "qemu_insn_count.c").exists()
+    assert any(fnmatch.fnmatch("arm/qemu_insn_count.c", pattern) for pattern in data["hoverfuse.firmware_c"])

@@ -3,7 +3,7 @@
  * the guest executes the instruction at address mark=0x... (a marker function), plus the total at exit.
  * Debian's qemu-system-arm is built with plugin support but ships no plugins or plugin header, so the
  * few declarations of the stable plugin API (QEMU 7.x, version 1) are written out here.
- * Build: gcc -shared -fPIC -O2 qemu_insn_count.c -o libinsncount.so
+ * Build: gcc -shared -fPIC -O2 qemu_insn_count.c -o libinsncount.so (hoverfuse.firmware_c.measure does it)
  * Run:   qemu-system-arm ... -plugin ./libinsncount.so,mark=0x1234 -d plugin
  */
 #include <inttypes.h>

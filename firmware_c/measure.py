@@ -1,0 +1,116 @@
+"""Deterministic measurements of Cortex-M4F builds, for the budget tests and for bench/c_filter.py.
+
+    from hoverfuse.firmware_c.measure import qemu_marks, arm_text_bytes, worst_stack
+
+- qemu_marks(elf): run a program on qemu-system-arm -M mps2-an386 with the instruction-count plugin
+  (arm/qemu_insn_count.c, built once into a cache folder) and return the executed-instruction count at each
+  call of the program's `hf_bench_mark` function. Differences of marks are exact instruction counts.
+- arm_text_bytes(objects): the summed .text of objects (arm-none-eabi-size).
+- worst_stack(ci_files): the deepest call chain of -fcallgraph-info=su .ci files, frames from -fstack-usage.
+
+Needs arm-none-eabi-gcc/binutils, qemu-system-arm and a host gcc; a missing one raises RuntimeError.
+"""
+from __future__ import annotations
+
+import hashlib
+import re
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+from hoverfuse.firmware_c.binding import compiler, compiler_identity
+
+HERE = Path(__file__).resolve().parent
+PLUGIN_SOURCE = HERE / "arm" / "qemu_insn_count.c"
+MARK_SYMBOL = "hf_bench_mark"
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
+# arm/bench_main.c: each phase is framed by two marks and makes BENCH_K calls, in this order.
+BENCH_PHASES = ("loop", "predict", "accel", "heading", "full", "batch", "batch_gated")
+BENCH_K = 1000
+
+
+def _run(cmd, **kw) -> str:
+    if shutil.which(cmd[0]) is None:
+        raise RuntimeError(f"missing {cmd[0]}")
+    result = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if result.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))} failed ({result.returncode}):\n{result.stderr[-3000:]}")
+    return result.stdout + result.stderr
+
+
+def plugin_path() -> Path:
+    """The QEMU plugin, built on first use into a folder keyed by its source and the host compiler."""
+    cc = compiler()
+    key = hashlib.sha256(PLUGIN_SOURCE.read_bytes() + compiler_identity(cc).encode()).hexdigest()[:16]
+    lib = Path(tempfile.gettempdir()) / f"hoverfuse-qemu-plugin-{key}" / "libinsncount.so"
+    if not lib.exists():
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        tmp = lib.with_suffix(f".{id(lib)}.tmp")
+        _run([*cc, "-shared", "-fPIC", "-O2", str(PLUGIN_SOURCE), "-o", str(tmp)])
+        tmp.replace(lib)  # atomic: a parallel run never loads a half-written plugin
+    return lib
+
+
+def symbol_address(elf: Path, name: str) -> int:
+    for line in _run(["arm-none-eabi-nm", str(elf)]).splitlines():
+        parts = line.split()
+        if len(parts) == 3 and parts[2] == name:
+            return int(parts[0], 16)
+    raise RuntimeError(f"{elf} has no symbol {name}")
+
+
+def qemu_marks(elf: Path, timeout: float = 300) -> list[int]:
+    """Instruction counts at each execution of `hf_bench_mark` in a run of `elf` on the emulated M4F."""
+    mark = symbol_address(elf, MARK_SYMBOL)
+    out = _run([*QEMU, "-kernel", str(elf), "-plugin", f"{plugin_path()},mark=0x{mark:x}", "-d", "plugin"],
+               timeout=timeout)
+    marks = [int(line.split()[1]) for line in out.splitlines() if line.startswith("mark ")]
+    if not marks:
+        raise RuntimeError(f"{elf} ran without calling {MARK_SYMBOL}:\n{out[-2000:]}")
+    return marks
+
+
+def per_call(marks: list[int], phases=BENCH_PHASES, calls: int = BENCH_K) -> dict[str, float]:
+    """Instructions per call of each phase, from marks taken at the start and end of every phase."""
+    if len(marks) < 2 * len(phases):
+        raise ValueError(f"{len(marks)} marks for {len(phases)} phases")
+    return {p: (marks[2 * i + 1] - marks[2 * i]) / calls for i, p in enumerate(phases)}
+
+
+def arm_text_bytes(objects: list[Path]) -> int:
+    """Summed .text of the objects, from arm-none-eabi-size's Berkeley table."""
+    out = _run(["arm-none-eabi-size", *map(str, objects)])
+    return sum(int(line.split()[0]) for line in out.splitlines()[1:] if line.strip())
+
+
+NODE = re.compile(r'node: \{ title: "([^"]+)" label: "([^\\"]+)(?:\\n[^\\"]*)*?\\n(\d+) bytes')
+EDGE = re.compile(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"')
+
+
+def stack_chains(ci_files: list[Path]) -> dict[str, tuple[int, list[str]]]:
+    """For every exported function of the .ci call graphs: (bytes of its deepest chain, the chain).
+    Static functions are titled file:name; a callee without a node (memcpy, sqrtf) counts 0 bytes."""
+    frames, edges = {}, {}
+    for ci in ci_files:
+        text = Path(ci).read_text()
+        frames.update({m.group(1): int(m.group(3)) for m in NODE.finditer(text)})
+        for m in EDGE.finditer(text):
+            edges.setdefault(m.group(1), set()).add(m.group(2))
+
+    def depth(fn, seen=()):
+        if fn in seen:
+            return 0, [fn + " (recursion!)"]
+        best = max((depth(callee, seen + (fn,)) for callee in sorted(edges.get(fn, ()))), default=(0, []))
+        return frames.get(fn, 0) + best[0], [fn] + best[1]
+
+    return {f: depth(f) for f in frames if ":" not in f}
+
+
+def worst_stack(ci_files: list[Path]) -> tuple[int, list[str]]:
+    """Bytes and function names (without file prefixes) of the deepest call chain."""
+    chains = stack_chains(ci_files)
+    if not chains:
+        raise ValueError("no function in the .ci files (built without -fcallgraph-info=su?)")
+    depth, path = max(chains.values())
+    return depth, [p.split(":")[-1] for p in path]
