@@ -70,3 +70,19 @@ def test_inclination_error_is_sane(broad, reference_run):
     rmse = inclination_rmse(reference_run[0], opt, movement)
     print(f"\ninclination RMSE on the excerpt: {rmse:.2f} deg")
     assert rmse < 3.0
+
+
+@pytest.mark.parametrize("settings", [TUNED, EkfSettings()], ids=["tuned", "defaults"])
+def test_float_build_gives_the_double_builds_inclination_error(broad, clib_float, clib_double, settings):
+    """README: the float build gives the double build's BROAD figures to 0.01° (here on the excerpt; the
+    four whole trials are bench/c_filter.py's). Measured: 5e-8° tuned, 5e-6° with the defaults."""
+    gyr, acc, opt, movement, rate = broad
+    rmse = {}
+    for lib in (clib_float, clib_double):
+        c = CEkf(settings, library=lib)
+        assert c.init(acc[0], 0.0) == 0
+        q, status = c.run_batch(gyr, acc, np.full(len(gyr), 1.0 / rate))
+        assert set(status) == {0}
+        rmse[lib.precision] = inclination_rmse(q.astype(np.float64), opt, movement)
+    assert 0.5 < rmse["double"] < 5.0  # a real estimate, not a constant
+    assert abs(rmse["float"] - rmse["double"]) <= 0.01, rmse
