@@ -11,8 +11,7 @@ import pytest
 
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.sim.render import load_texture, render_floor
-from hoverfuse.pyref.vision.visual_yaw import (REASONS, VisualYaw, VisualYawSettings, YawMeasurement,
-                                        benchmark_throughput)
+from hoverfuse.pyref.vision.visual_yaw import REASONS, VisualYaw, VisualYawSettings, YawMeasurement
 from rotations import rx, ry, rz
 
 MPT = 0.002                          # metres per texel
@@ -289,8 +288,3 @@ def test_camera_checks():
     with pytest.raises(ValueError, match="do not fit"):
         VisualYaw(make_camera(DOWN), VisualYawSettings(patch_size=512))
     assert VisualYawSettings().validate().patch_size == 64
-
-
-def test_benchmark_runs():
-    # throughput is reported by `python -m hoverfuse.pyref.vision.visual_yaw`; here only that it runs
-    assert benchmark_throughput(n_frames=5, repeats=1) > 0

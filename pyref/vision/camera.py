@@ -5,9 +5,12 @@ The camera frame is the usual one: x right, y down, z along the optical axis.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
+UNDISTORT_ITERATIONS = 20  # fixed-point (radial-tangential) or Newton (equidistant) steps, as in the C
 
 
 @dataclass(frozen=True)
@@ -35,6 +38,26 @@ class CameraModel:
     @property
     def has_distortion(self) -> bool:
         return any(abs(c) > 0.0 for c in self.distortion)
+
+    def normalized(self, pts) -> np.ndarray:
+        """Undistorted normalized coordinates [k, 2] of pixel points [k, 2] (OpenCV's models and iterations,
+        with a fixed count so the C (firmware_c/hf_camera.c) repeats them)."""
+        p = np.asarray(pts, dtype=float).reshape(-1, 2)
+        xd, yd = (p[:, 0] - self.cu) / self.fu, (p[:, 1] - self.cv) / self.fv
+        if not self.has_distortion:
+            return np.stack([xd, yd], axis=1)
+        k = tuple(self.distortion) + (0.0,) * 4
+        if self.distortion_model == "equidistant":
+            return np.array([_undistort_equidistant(a, b, k[:4]) for a, b in zip(xd, yd)]).reshape(-1, 2)
+        k1, k2, p1, p2, k3 = k[:5]
+        x, y = xd.copy(), yd.copy()
+        for _ in range(UNDISTORT_ITERATIONS):
+            r2 = x * x + y * y
+            radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+            dx = 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+            dy = p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+            x, y = (xd - dx) / radial, (yd - dy) / radial
+        return np.stack([x, y], axis=1)
 
     @classmethod
     def from_sensor_yaml(cls, data: dict) -> "CameraModel":
@@ -76,3 +99,18 @@ class CameraModel:
             "distortion_model": self.distortion_model,
             "distortion_coefficients": [float(c) for c in self.distortion],
         }
+
+
+def _undistort_equidistant(xd: float, yd: float, k) -> tuple[float, float]:
+    """Kannala-Brandt: r_d = theta (1 + k1 theta^2 + ... + k4 theta^8); Newton for theta, then tan(theta)."""
+    rd = min(math.hypot(xd, yd), math.pi / 2)
+    if rd < 1e-8:
+        return xd, yd
+    th = rd
+    for _ in range(UNDISTORT_ITERATIONS):
+        t2 = th * th
+        f = th * (1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))) - rd
+        df = 1.0 + t2 * (3.0 * k[0] + t2 * (5.0 * k[1] + t2 * (7.0 * k[2] + t2 * 9.0 * k[3])))
+        th -= f / df
+    s = math.tan(th) / rd
+    return xd * s, yd * s

@@ -1,47 +1,9 @@
-"""Visual yaw from a downward camera: spectral features + homography (paper Section 3.3, Algorithm 1).
+"""Visual yaw from a downward camera: spectral features + homography (paper Section 3.3, Algorithm 1),
+plus the refinements, gates and modes measured beyond it (mode "improved": keyframe.py, levelling.py).
 
-A fixed grid of 2^n x 2^n patches is phase-correlated against the same patches of the reference
-(last good) frame, whose whitened FFTs are cached ("Previous patch FFT can be saved").
-Correspondences m_prev = patch centre, m_cur = centre + d (Eq. 14) give a RANSAC homography H
-(prev pixels -> cur pixels), whose rotation about the optical axis is converted to a body yaw change
-through the camera mounting, and accumulated.
-
-Sign convention (proven with rendered views in tests/test_visual_yaw.py):
-    M = K^-1 H K,   alpha = atan2(M10 - M01, M00 + M11)
-alpha is the rotation of the image *content* from prev to cur in pixel axes (x right, y down).
-The camera turning by +delta about its own +z (optical) axis makes the content turn by -delta, so
-delta = -alpha. A body rotation dpsi about body z is, in the camera frame, a rotation about R_SB e_z,
-whose optical-axis component is dpsi * w with w = (R_BS e_z) . e_z. Hence
-
-    dpsi = -alpha / w        (downward camera, w = -1:  dpsi = +alpha)
-
-i.e. a downward camera turns by -dpsi about its optical axis when the body yaws by +dpsi (as the
-README says), and the floor in its image turns by +dpsi in (x right, y down) pixel axes, which is
-clockwise on screen. Dividing by w (not only taking its sign) also corrects a mounting tilted a few
-degrees off the body z axis.
-
-Beyond Algorithm 1 (each measured on rendered floors; tests/test_visual_yaw.py):
-- refinement (``refine``, default on; off = the paper's single pass): a similarity fitted to the first
-  pass predicts every patch's shift, and each pair is correlated again with its windows moved by that
-  integer shift, so both hold the same content. A single pass shrank rotations by ~0.7 % (fixed-window
-  bias) and at 0.05 rad per frame its corner patches (20+ px shifts) often locked onto wrong peaks;
-- patch gates before RANSAC: peak height ``min_peak`` and uniqueness ``min_peak_ratio`` (primary over
-  secondary peak). Unrelated 64 x 64 patches peak at ~0.12 (p99 0.17) with the default spectral weight,
-  so the 0.05 first proposed for min_peak gates nothing; it is 0.1, and the ratio (noise and
-  aperture-limited patches ~1, textured ones > 3) does most of the work;
-- registration gates: the homography must be near a rotation about the optical axis (scale, shear,
-  perspective) and its inliers near a similarity (Eq. 8). Without these a noise or low-texture pair
-  (four points plus a chance fifth) gave a small but wrong yaw in ~1 of 5 pairs;
-- mode "plane": the rotation from M applied to two vectors in the floor plane (known from the
-  mounting and, optionally, the filter's tilt) instead of Eq. 8's 2x2 reading, which translation
-  leaks into whenever the floor normal is off the optical axis (rms 0.08 vs 0.34 mrad per frame
-  pair on rendered floors with 2 deg tilts and 2 cm drift). "paper" stays the default;
-- mode "improved" (pyref/keyframe.py, pyref/levelling.py): correspondences levelled with the filter's
-  roll/pitch (``attitude``) and fitted by a 2-D similarity, so the camera measures body yaw; registered
-  against a keyframe with the frame re-sampled by the predicted motion (no accumulated drift, no
-  shrinkage bias); texture-scored windows, stricter peak gates; a rejected frame keeps the key and
-  gives no yaw. Each valid measurement carries ``sigma`` (rad) for the heading update. On the
-  simulator's 106 s scenarios its visual yaw errs by <= 0.005 rad (paper: 0.008-0.27).
+Sign convention, derivations and the measurements behind each setting: docs/visual_yaw.md. In short,
+with M = K^-1 H K (prev -> cur) and w = (R_BS e_z).e_z, the body yaw change is
+dpsi = -atan2(M10 - M01, M00 + M11) / w (a downward camera, w = -1: dpsi = +alpha).
 """
 from __future__ import annotations
 
@@ -52,6 +14,7 @@ import cv2
 import numpy as np
 
 from hoverfuse.pyref.reference import quaternion as quat
+from hoverfuse.pyref.vision import robust_fit
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.vision.keyframe import KeyframeSettings, KeyframeTracker
 from hoverfuse.pyref.vision.levelling import tilt_from_up, tilt_matrix
@@ -170,7 +133,6 @@ class VisualYaw:
         self._buf = np.empty((len(self._origins), P, P), np.float32)
         self._K = camera.K
         self._K_inv = np.linalg.inv(self._K)
-        self._dist = np.asarray(camera.distortion, dtype=float)
         self.yaw = float(initial_yaw)
         self._ref = None       # whitened patch spectra of the reference (last good) frame
         self._ref_img = None   # and the frame itself (refinement near the border re-cuts its patches)
@@ -202,16 +164,6 @@ class VisualYaw:
             img = img.astype(np.float32) * np.float32(255.0 / 65535.0)
         return img
 
-    def _undistort(self, pts: np.ndarray) -> np.ndarray:
-        if not self.camera.has_distortion:
-            return pts
-        p = pts.reshape(-1, 1, 2).astype(np.float64)
-        if self.camera.distortion_model == "equidistant":
-            out = cv2.fisheye.undistortPoints(p, self._K, self._dist, P=self._K)
-        else:  # radial-tangential (k1, k2, p1, p2[, k3])
-            out = cv2.undistortPoints(p, self._K, self._dist, P=self._K)
-        return out.reshape(-1, 2)
-
     def _result(self, reason: str, peaks=None, ratios=None, n_used: int = 0, n_inl: int = 0,
                 delta: float = math.nan) -> YawMeasurement:
         self.counts[reason] += 1
@@ -234,7 +186,7 @@ class VisualYaw:
         return self._result(reason, **kw)
 
     def _guide(self, d: np.ndarray, peaks: np.ndarray) -> np.ndarray | None:
-        """Displacements predicted by a similarity fitted (RANSAC, 3 px) to the first pass, or None.
+        """Displacements predicted by a similarity fitted (every pair, 3 px) to the first pass, or None.
 
         Patches far from the rotation centre move most and share least content with their first-pass
         window, so their first estimate may be a wrong (e.g. periodic) peak; the inner patches' motion
@@ -243,10 +195,8 @@ class VisualYaw:
         ok = peaks >= self.settings.min_peak
         if ok.sum() < 3:
             return None
-        src = self.centres[ok].astype(np.float32)
-        A, inl = cv2.estimateAffinePartial2D(src, src + d[ok].astype(np.float32), method=cv2.RANSAC,
-                                             ransacReprojThreshold=3.0)
-        if A is None or inl is None or int(inl.sum()) < 3:
+        A, inl = robust_fit.similarity(self.centres[ok], self.centres[ok] + d[ok], 3.0)
+        if A is None or int(inl.sum()) < 3:
             return None
         return self.centres @ A[:, :2].T + A[:, 2] - self.centres
 
@@ -254,21 +204,22 @@ class VisualYaw:
         """Second pass with the windows moved by the integer predicted shift n; returns
         (reference points, d, peaks, ratios).
 
-        n comes from the first-pass similarity (``_guide``), else from each patch's own first estimate.
-        The current window moves to o + n; where that would leave the image it stays inside and the
-        reference window moves the other way instead (re-cut from the kept reference frame). A pair
-        keeps its first-pass estimate if the second pass finds no peak within 3 px of n (or, unguided,
-        a lower one).
+        n comes from the first-pass similarity (``_guide``), else from each patch's own first estimate;
+        a window moves only if 0 < max |n| <= P/2. The current window moves to o + n; where that would
+        leave the image it stays inside and the reference window moves the other way instead (re-cut
+        from the kept reference frame). A pair keeps its first-pass estimate if the second pass finds
+        no peak within 3 px of n (or, unguided, a lower one).
         """
         s = self.settings
         pred = self._guide(d, peaks)
         n = np.round(d if pred is None else pred).astype(int)
         # only windows that move get a second pass: for the others it would repeat the first exactly
-        again = np.any(n != 0, axis=1)
+        reach = np.abs(n).max(axis=1)
+        again = (reach > 0) & (reach <= s.patch_size // 2)
         if not again.any():
             return self.centres, d, peaks, ratios
         cur_o = np.clip(self._origins + n, 0, self._max_origin)
-        prev_o = cur_o - n
+        prev_o = np.where(again[:, None], cur_o - n, self._origins)
         S_prev = self._ref[again]
         moved = np.any(prev_o[again] != self._origins[again], axis=1)
         if np.any(moved):
@@ -277,8 +228,8 @@ class VisualYaw:
         d_res[again], peaks_res[again], ratios_res[again] = phase_correlate_many(
             S_prev, self._features(img, cur_o[again]), s.subpixel, s.subpixel_method, whitened=True,
             with_ratio=True)
-        # (a window with n = 0 keeps d_res = its first-pass d, exactly what its second pass would give)
-        use = np.abs(d_res).max(axis=1) <= 3.0
+        # (a window that does not move keeps d_res = its first-pass d, exactly what its second pass would give)
+        use = again & (np.abs(d_res).max(axis=1) <= 3.0)
         if pred is None:
             use &= peaks_res >= peaks
         prev_pts = np.where(use[:, None], prev_o + (s.patch_size - 1) / 2.0, self.centres)
@@ -349,63 +300,75 @@ class VisualYaw:
         ``attitude``: the filter's body-to-world quaternion (scalar first); mode "improved" levels with
         its roll and pitch (instead of ``up_body``) and predicts the rotation from its yaw change.
         """
-        s = self.settings
         if image is None:
             return self._result("no_image")
         img = self._as_grey(image)
-
-        # frame gates on a sparse sample: a bad frame gives no measurement and keeps the reference
-        mean, std = (float(v[0, 0]) for v in cv2.meanStdDev(np.ascontiguousarray(img[::4, ::4])))
-        if mean < s.dark_mean:
-            return self._result("dark")
-        if mean > s.saturated_mean:
-            return self._result("saturated")
-        if std < s.min_std:
-            return self._result("textureless")
-
+        reason = self._frame_gate(img)
+        if reason is not None:  # a bad frame gives no measurement and keeps the reference
+            return self._result(reason)
         if self._tracker is not None:
             return self._improved(img, fallback_yaw, up_body, attitude)
         S_cur = self._features(img, self._origins)
         if self._ref is None:
             self._set_reference(img, S_cur)
             return self._result("first_frame")
+        prev, cur, kw = self._correspondences(img, S_cur)
+        if prev is None:
+            return self._break_chain(img, S_cur, fallback_yaw, "weak_peaks", **kw)
+        reason, M, kw["n_inl"] = self._register(prev, cur)
+        if reason is None:
+            delta = self._body_yaw_change(M, up_body)
+            reason = "ok" if math.isfinite(delta) else "homography_failed"
+        if reason != "ok":
+            return self._break_chain(img, S_cur, fallback_yaw, reason, **kw)
+        self.yaw += delta
+        self._set_reference(img, S_cur)
+        return self._result("ok", delta=delta, **kw)
 
+    def _frame_gate(self, img: np.ndarray) -> str | None:
+        """"dark", "saturated" or "textureless" from the mean and std of every 4th pixel, else None."""
+        s = self.settings
+        mean, std = (float(v[0, 0]) for v in cv2.meanStdDev(np.ascontiguousarray(img[::4, ::4])))
+        if mean < s.dark_mean:
+            return "dark"
+        if mean > s.saturated_mean:
+            return "saturated"
+        return "textureless" if std < s.min_std else None
+
+    def _correspondences(self, img: np.ndarray, S_cur: np.ndarray):
+        """(prev, cur, result fields): the strong patches' undistorted normalized points, prev and cur
+        [k, 2], or prev None when fewer than max(4, min_inliers) patches pass the peak gates."""
+        s = self.settings
         d, peaks, ratios = phase_correlate_many(self._ref, S_cur, s.subpixel, s.subpixel_method,
                                                 whitened=True, with_ratio=True)
         prev_pts = self.centres
         if s.refine:
             prev_pts, d, peaks, ratios = self._refine(img, d, peaks, ratios)
-
         strong = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio)
-        n_used = int(strong.sum())
-        if n_used < max(4, s.min_inliers):
-            return self._break_chain(img, S_cur, fallback_yaw, "weak_peaks", peaks=peaks, ratios=ratios,
-                                     n_used=n_used)
+        kw = dict(peaks=peaks, ratios=ratios, n_used=int(strong.sum()))
+        if kw["n_used"] < max(4, s.min_inliers):
+            return None, None, kw
+        return self.camera.normalized(prev_pts[strong]), self.camera.normalized(prev_pts[strong] + d[strong]), kw
 
-        prev = self._undistort(prev_pts[strong])
-        cur = self._undistort(prev_pts[strong] + d[strong])
+    def _register(self, prev: np.ndarray, cur: np.ndarray):
+        """(reason or None, M = K^-1 H K with M22 = 1, inlier count) of normalized points prev -> cur."""
+        s, K = self.settings, self._K
+        scale = np.array([K[0, 0], K[1, 1]])
         if s.mode == "similarity":
-            A, mask = cv2.estimateAffinePartial2D(prev, cur, method=cv2.RANSAC,
-                                                  ransacReprojThreshold=s.ransac_threshold_px)
-            Hm = None if A is None else np.vstack([A, [0.0, 0.0, 1.0]])
+            A, mask = robust_fit.similarity(prev * scale, cur * scale, s.ransac_threshold_px)
+            M = None if A is None else self._K_inv @ np.vstack([A, [0.0, 0.0, 1.0]]) @ K
         else:
-            Hm, mask = cv2.findHomography(prev, cur, cv2.RANSAC, s.ransac_threshold_px)
-        kw = dict(peaks=peaks, ratios=ratios, n_used=n_used)
-        if Hm is None or mask is None or not np.all(np.isfinite(Hm)):
-            return self._break_chain(img, S_cur, fallback_yaw, "homography_failed", **kw)
-        kw["n_inl"] = int(mask.sum())
-        if kw["n_inl"] < s.min_inliers:
-            return self._break_chain(img, S_cur, fallback_yaw, "too_few_inliers", **kw)
-
-        M = self._K_inv @ Hm @ self._K
-        if not self._hovering(M, prev[mask.ravel() > 0], cur[mask.ravel() > 0]):
-            return self._break_chain(img, S_cur, fallback_yaw, "homography_failed", **kw)
-        delta = self._body_yaw_change(M / M[2, 2], up_body)
-        if not math.isfinite(delta):
-            return self._break_chain(img, S_cur, fallback_yaw, "homography_failed", **kw)
-        self.yaw += delta
-        self._set_reference(img, S_cur)
-        return self._result("ok", delta=delta, **kw)
+            M, mask = robust_fit.homography(prev, cur, scale, s.ransac_threshold_px,
+                                            (s.patch_size / 2.0) ** 2)
+        if M is None or not np.all(np.isfinite(M)):
+            return "homography_failed", None, 0
+        n_inl = int(mask.sum())
+        if n_inl < s.min_inliers:
+            return "too_few_inliers", None, n_inl
+        px = lambda x: x * scale + K[:2, 2]  # noqa: E731 (undistorted pixels)
+        if not self._hovering(M, px(prev[mask]), px(cur[mask])):
+            return "homography_failed", None, n_inl
+        return None, M / M[2, 2], n_inl
 
     def _improved(self, img, fallback_yaw, up_body, attitude) -> YawMeasurement:
         filter_yaw = None
@@ -434,35 +397,3 @@ class VisualYaw:
         if self._tracker is not None:
             self._tracker.key = None
             self._tracker.yaw = self.yaw
-
-
-def benchmark_throughput(n_frames: int = 200, texture: str = "brick",
-                         settings: VisualYawSettings | None = None, repeats: int = 3) -> float:
-    """Frames per CPU-second of ``VisualYaw.process`` on rendered 752x480 uint8 frames (best of
-    ``repeats``; rendering and decoding not timed). CPU time, so other load on the machine counts less."""
-    import time
-
-    from hoverfuse.pyref.sim.render import load_texture, render_floor
-
-    T = np.eye(4)
-    T[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    cam = CameraModel(752, 480, 458.0, 458.0, 367.0, 248.0, T_BS=T)
-    tex = load_texture(texture)
-    frames = []
-    for k in range(8):  # a back-and-forth turn, 0.01 rad per frame
-        a = 0.01 * (k if k < 5 else 8 - k)
-        R_WB = np.array([[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]])
-        frames.append(render_floor(tex, cam, R_WB @ cam.R_BS, [0.0, 0.0, 1.0], 0.002).astype(np.uint8))
-    vy = VisualYaw(cam, settings)
-    vy.process(frames[0])
-    best = math.inf
-    for _ in range(repeats):
-        t0 = time.process_time()
-        for i in range(n_frames):
-            vy.process(frames[(i + 1) % len(frames)])
-        best = min(best, time.process_time() - t0)
-    return n_frames / best
-
-
-if __name__ == "__main__":
-    print(f"visual yaw: {benchmark_throughput():.0f} frames/s (CPU time, one thread)")
