@@ -1,0 +1,43 @@
+/*
+ * hoverfuse visual module: a small real 2-D FFT for 2^n x 2^n patches, n = HF_FFT_MIN_LOG2..HF_FFT_MAX_LOG2,
+ * float, row-column, radix-4 with a radix-2 stage when n is odd. Tables are built once by hf_fft_setup
+ * (with the runtime's own sin/cos, no libm); no heap, no globals.
+ *
+ * Layout (numpy.fft.rfft2): the half spectrum of an n x n real array is n rows of n/2 + 1 bins,
+ * row-major, X[ky][kx], kx = 0..n/2; the other half is its Hermitian mirror.
+ */
+#ifndef HF_FFT_H
+#define HF_FFT_H
+
+#include <stdint.h>
+
+#define HF_FFT_MIN_LOG2 5
+#define HF_FFT_MAX_LOG2 7
+#define HF_FFT_MAX_N (1 << HF_FFT_MAX_LOG2)
+
+typedef struct {
+    float re, im;
+} HfComplex;
+
+typedef struct {
+    int log2n;
+    int n;
+    HfComplex tw[3 * HF_FFT_MAX_N / 4]; /* e^{-2 pi i k / n}, k < 3n/4 */
+    uint8_t rev[HF_FFT_MAX_N];        /* bit reversal of log2n bits */
+    HfComplex line[HF_FFT_MAX_N];     /* scratch: one row or column (so hf_rfft2 needs no work buffer) */
+} HfFft;
+
+/* Bins of an n x n half spectrum. */
+#define HF_FFT_HALF_BINS(n) ((n) * ((n) / 2 + 1))
+
+/* sizeof(HfFft), for bindings. */
+unsigned hf_fft_sizeof(void);
+/* 0 on success, -1 if f is NULL or log2n is outside [HF_FFT_MIN_LOG2, HF_FFT_MAX_LOG2]. */
+int hf_fft_setup(HfFft *f, int log2n);
+/* Forward: in (n*n reals, row-major) -> out (HF_FFT_HALF_BINS(n) bins), as numpy.fft.rfft2. */
+void hf_rfft2(HfFft *f, const float *in, HfComplex *out);
+/* Inverse: spec (destroyed) -> out (n*n reals), as numpy.fft.irfft2(spec, s=(n, n)) (1/n^2 included;
+ * the imaginary parts of each row's kx = 0 and n/2 bins are ignored, as numpy does). */
+void hf_irfft2(HfFft *f, HfComplex *spec, float *out);
+
+#endif
