@@ -13,7 +13,11 @@ BUILD := build/$(PRECISION)
 STRICT := -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Werror -ffp-contract=off
 DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
 CPPFLAGS := -I. -I$(GEN) $(DEFS)
-OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o
+# The visual yaw (float only): hf_visual.h and its units.
+VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft
+VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
+OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o \
+	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
 
 .PHONY: all clean example-run arm arm-check arm-bench
 all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example
@@ -28,6 +32,9 @@ $(BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/hf_kernels.o: $(GEN)/hf_kernels.c $(GEN)/hf_kernels.h | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+
+$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))): $(BUILD)/%.o: %.c $(VIS_HEADERS) | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/libhoverfuse.a: $(OBJS)
@@ -54,6 +61,7 @@ ARM_CPU := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdata-sections -fstack-usage \
 	-fcallgraph-info=su
 ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o
+ARM_VIS_OBJS := $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(VIS_UNITS)))
 
 $(ARM_BUILD):
 	mkdir -p $@
@@ -67,7 +75,10 @@ $(ARM_BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(ARM_BUILD)
 $(ARM_BUILD)/hf_kernels.o: generated/float/hf_kernels.c generated/float/hf_kernels.h | $(ARM_BUILD)
 	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
 
-$(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS)
+$(ARM_VIS_OBJS): $(ARM_BUILD)/%.o: %.c $(VIS_HEADERS) | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -c $< -o $@
+
+$(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS) $(ARM_VIS_OBJS)
 	$(ARM_AR) rcs $@ $^
 
 arm: $(ARM_BUILD)/libhoverfuse.a

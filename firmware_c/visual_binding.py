@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ctypes
 import hashlib
+import math
 import os
 import subprocess
 import tempfile
@@ -15,8 +16,31 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-VISUAL_SOURCES = ("hf_fft.c", "hf_trig.c")
-VISUAL_HEADERS = ("hf_fft.h", "hf_trig.h", "hf_real.h")
+VISUAL_SOURCES = ("hf_visual.c", "hf_phasecorr.c", "hf_robust.c", "hf_camera.c", "hf_vmath.c", "hf_fft.c",
+                  "hf_trig.c")
+VISUAL_HEADERS = ("hf_visual.h", "hf_phasecorr.h", "hf_robust.h", "hf_camera.h", "hf_vmath.h", "hf_fft.h",
+                  "hf_trig.h", "hf_real.h")
+# HfVisualStatus -> pyref's reason names (pyref's "no_image" is the binding's: a missing frame never reaches C)
+REASONS = ("ok", "first_frame", "dark", "saturated", "textureless", "weak_peaks", "too_few_inliers",
+           "homography_failed", "error")
+SETTINGS_FIELDS = (
+    ("log2_patch", ctypes.c_int), ("grid_cols", ctypes.c_int), ("grid_rows", ctypes.c_int),
+    ("margin_px", ctypes.c_int), ("subpixel", ctypes.c_int), ("refine", ctypes.c_int),
+    ("lowpass", ctypes.c_float), ("ransac_threshold_px", ctypes.c_float), ("min_inliers", ctypes.c_int),
+    ("min_peak", ctypes.c_float), ("min_peak_ratio", ctypes.c_float), ("dark_mean", ctypes.c_float),
+    ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float), ("max_scale_change", ctypes.c_float),
+    ("max_perspective", ctypes.c_float), ("hover_check_px", ctypes.c_float),
+)
+
+
+class Settings(ctypes.Structure):
+    _fields_ = list(SETTINGS_FIELDS)
+
+
+class Camera(ctypes.Structure):
+    _fields_ = [("width", ctypes.c_int), ("height", ctypes.c_int), ("fu", ctypes.c_float), ("fv", ctypes.c_float),
+                ("cu", ctypes.c_float), ("cv", ctypes.c_float), ("model", ctypes.c_int),
+                ("dist", ctypes.c_float * 5), ("R_BS", ctypes.c_float * 9)]
 BASE_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
 STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")
 
@@ -67,3 +91,134 @@ class CFft:
         out = np.empty((self.n, self.n), np.float32)
         self.lib.hf_irfft2(self._f, s.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p))
         return out
+
+
+def c_settings(settings) -> Settings:
+    """HfVisualSettings of a pyref VisualYawSettings (paper mode, "gaussian" sub-pixel fit only)."""
+    if settings.mode != "paper":
+        raise ValueError(f"the C visual yaw has mode 'paper' only, not '{settings.mode}'")
+    if settings.subpixel and settings.subpixel_method != "gaussian":
+        raise ValueError("the C visual yaw's sub-pixel fit is 'gaussian' only")
+    log2 = int(settings.patch_size).bit_length() - 1
+    return Settings(log2, int(settings.grid[0]), int(settings.grid[1]), int(settings.margin_px),
+                    int(bool(settings.subpixel)), int(bool(settings.refine)),
+                    0.0 if settings.lowpass is None else float(settings.lowpass), float(settings.ransac_threshold_px),
+                    int(settings.min_inliers), float(settings.min_peak), float(settings.min_peak_ratio),
+                    float(settings.dark_mean), float(settings.saturated_mean), float(settings.min_std),
+                    float(settings.max_scale_change), float(settings.max_perspective), float(settings.hover_check_px))
+
+
+def c_camera(camera) -> Camera:
+    """HfCamera of a pyref CameraModel."""
+    c = Camera()
+    c.width, c.height = int(camera.width), int(camera.height)
+    c.fu, c.fv, c.cu, c.cv = (float(x) for x in (camera.fu, camera.fv, camera.cu, camera.cv))
+    c.model = 1 if camera.distortion_model == "equidistant" else 0
+    d = list(camera.distortion)[:5] + [0.0] * (5 - min(len(camera.distortion), 5))
+    c.dist[:] = [float(x) for x in d]
+    c.R_BS[:] = [float(x) for x in np.asarray(camera.R_BS, dtype=float).ravel()]
+    return c
+
+
+class VisualLibrary:
+    """A loaded build of the C visual yaw with its ctypes signatures."""
+
+    def __init__(self, path: Path | None = None):
+        self.path = Path(path) if path else build()
+        self.lib = ctypes.CDLL(str(self.path))
+        p = ctypes.c_void_p
+        sig = {
+            "hf_visual_sizeof": (ctypes.c_size_t, []),
+            "hf_visual_settings_check": (ctypes.c_int, [ctypes.POINTER(Settings)]),
+            "hf_visual_buffer_bytes": (ctypes.c_size_t, [ctypes.POINTER(Settings), ctypes.POINTER(Camera)]),
+            "hf_visual_setup": (ctypes.c_int, [p, ctypes.POINTER(Settings), ctypes.POINTER(Camera), p,
+                                               ctypes.c_size_t, ctypes.c_float]),
+            "hf_visual_process": (ctypes.c_int, [p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_float]),
+            "hf_visual_reset": (None, [p, ctypes.c_float]),
+            "hf_visual_yaw": (ctypes.c_float, [p]),
+            "hf_visual_delta": (ctypes.c_float, [p]),
+            "hf_visual_sigma": (ctypes.c_float, [p]),
+            "hf_visual_status": (ctypes.c_int, [p]),
+            "hf_visual_counts": (None, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p]),
+            "hf_visual_status_count": (ctypes.c_uint32, [p, ctypes.c_int]),
+        }
+        for name, (restype, argtypes) in sig.items():
+            fn = getattr(self.lib, name)
+            fn.restype, fn.argtypes = restype, argtypes
+
+    def default_settings(self) -> Settings:
+        out = Settings()
+        ctypes.pointer(out)[0] = Settings.in_dll(self.lib, "hf_visual_default_settings")
+        return out
+
+
+_LIBRARY: VisualLibrary | None = None
+
+
+def library() -> VisualLibrary:
+    global _LIBRARY
+    if _LIBRARY is None:
+        _LIBRARY = VisualLibrary()
+    return _LIBRARY
+
+
+class CVisualYaw:
+    """The C visual yaw with pyref VisualYaw's calls: ``process(image, fallback_yaw=None, ...)`` returns a
+    ``YawMeasurement`` (``up_body`` and ``attitude`` are accepted and unused: paper mode)."""
+
+    def __init__(self, camera, settings=None, initial_yaw: float = 0.0, lib: VisualLibrary | None = None):
+        from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings  # the shared settings type
+
+        self.c = lib or library()
+        self.camera = camera
+        self.settings = (settings or VisualYawSettings()).validate()
+        self._s, self._cam = c_settings(self.settings), c_camera(camera)
+        self.buffer_bytes = int(self.c.lib.hf_visual_buffer_bytes(ctypes.byref(self._s), ctypes.byref(self._cam)))
+        if self.buffer_bytes == 0:
+            raise ValueError("the C visual yaw rejected the settings or the camera")
+        self._state = ctypes.create_string_buffer(int(self.c.lib.hf_visual_sizeof()))
+        self._buffer = ctypes.create_string_buffer(self.buffer_bytes)
+        st = self.c.lib.hf_visual_setup(self._state, ctypes.byref(self._s), ctypes.byref(self._cam), self._buffer,
+                                        self.buffer_bytes, float(initial_yaw))
+        if st != 0:
+            raise ValueError(f"hf_visual_setup failed (status {st})")
+        self.n_patches = int(self.settings.grid[0]) * int(self.settings.grid[1])
+        self.counts = {r: 0 for r in ("ok", "first_frame", "no_image", "dark", "saturated", "textureless",
+                                      "weak_peaks", "too_few_inliers", "homography_failed", "out_of_view")}
+
+    @property
+    def yaw(self) -> float:
+        return float(self.c.lib.hf_visual_yaw(self._state))
+
+    def process_raw(self, frame: np.ndarray, fallback_yaw: float | None = None) -> int:
+        """hf_visual_process on a 2-D uint8 array (any row stride); the status."""
+        a = np.asarray(frame)
+        if a.dtype != np.uint8 or a.ndim != 2 or a.strides[1] != 1:
+            raise ValueError("the C visual yaw takes 2-D uint8 grey frames with contiguous rows")
+        fb = math.nan if fallback_yaw is None else float(fallback_yaw)
+        return int(self.c.lib.hf_visual_process(self._state, a.ctypes.data, a.shape[1], a.shape[0], a.strides[0], fb))
+
+    def process(self, image, fallback_yaw: float | None = None, up_body=None, attitude=None):
+        from hoverfuse.pyref.vision.visual_yaw import YawMeasurement
+
+        if image is None:
+            self.counts["no_image"] += 1
+            return YawMeasurement(valid=False, yaw=math.nan, delta=math.nan, reason="no_image")
+        st = self.process_raw(np.ascontiguousarray(image), fallback_yaw)
+        if st >= 8:
+            raise ValueError(f"hf_visual_process rejected the frame (status {st})")
+        reason = REASONS[st]
+        self.counts[reason] += 1
+        n_used, n_inl = ctypes.c_int(), ctypes.c_int()
+        peaks, ratios = np.zeros(self.n_patches, np.float32), np.zeros(self.n_patches, np.float32)
+        self.c.lib.hf_visual_counts(self._state, ctypes.byref(n_used), ctypes.byref(n_inl),
+                                    peaks.ctypes.data, ratios.ctypes.data)
+        ok = st == 0
+        return YawMeasurement(valid=ok, yaw=self.yaw if ok else math.nan,
+                              delta=float(self.c.lib.hf_visual_delta(self._state)) if ok else math.nan,
+                              reason=reason, n_patches_used=n_used.value, n_inliers=n_inl.value,
+                              peaks=peaks.astype(float) if st > 1 else np.zeros(0),
+                              peak_ratios=ratios.astype(float) if st > 1 else np.zeros(0))
+
+    def reset(self, yaw: float | None = None) -> None:
+        self.c.lib.hf_visual_reset(self._state, math.nan if yaw is None else float(yaw))

@@ -1,0 +1,137 @@
+/* Spectral features and phase correlation (see hf_phasecorr.h). */
+#include "hf_phasecorr.h"
+
+#include <math.h>
+#include <stddef.h>
+
+#include "hf_trig.h"
+#include "hf_vmath.h"
+
+void hf_pc_hann(int n, float *h)
+{
+    int k;
+    for (k = 0; k < n; ++k) {
+        float s, c;
+        hf_sincos(6.28318531f * (float)k / (float)(n - 1), &s, &c);
+        h[k] = 0.5f - 0.5f * c;
+    }
+}
+
+static float signed_freq(int k, int n) { return (float)(k < n / 2 ? k : k - n) / (float)n; }
+
+void hf_pc_weight(int n, float sigma, float *g)
+{
+    float mean = 0.0f, scale;
+    int k;
+    if (!(sigma > 0.0f)) {
+        for (k = 0; k < n; ++k) {
+            g[k] = 1.0f;
+        }
+        return;
+    }
+    for (k = 0; k < n; ++k) {
+        const float fk = signed_freq(k, n);
+        g[k] = hf_expf(-fk * fk / (4.0f * sigma * sigma));  /* the square root of the 1-D weight */
+        mean += g[k] * g[k];
+    }
+    /* w = w1(fy) w1(fx) / mean(w1)^2, so sqrt(w) = g(fy) g(fx) / mean(w1) */
+    scale = 1.0f / sqrtf(mean / (float)n);
+    for (k = 0; k < n; ++k) {
+        g[k] *= scale;
+    }
+}
+
+void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
+                    HfComplex *out)
+{
+    const int n = f->n, h = n / 2 + 1, bins = n * h;
+    uint32_t sum = 0;
+    float mean, msum = 0.0f, add;
+    int x, y, k;
+    for (y = 0; y < n; ++y) {
+        for (x = 0; x < n; ++x) {
+            sum += img[(long)y * stride + x];
+        }
+    }
+    mean = (float)sum / (float)(n * n);  /* exact: sum < 2^24, n * n a power of two */
+    for (y = 0; y < n; ++y) {
+        for (x = 0; x < n; ++x) {
+            work[y * n + x] = ((float)img[(long)y * stride + x] - mean) * (hann[y] * hann[x]);
+        }
+    }
+    hf_rfft2(f, work, out);
+    for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins... for n >= 4) */
+        work[k] = sqrtf(out[k].re * out[k].re + out[k].im * out[k].im);
+        msum += work[k];
+    }
+    add = 1e-6f * (msum / (float)bins) + 1e-30f;
+    for (y = 0; y < n; ++y) {
+        for (x = 0; x < h; ++x) {
+            const float s = (1.0f / (work[y * h + x] + add)) * (g[y] * g[x]);
+            out[y * h + x].re *= s;
+            out[y * h + x].im *= s;
+        }
+    }
+}
+
+/* "gaussian": the parabola through the logarithms of the peak and its two neighbours, clipped to +-1. */
+static float log_parabola(float m, float c, float p)
+{
+    const float lc = hf_logf(c > 1e-12f ? c : 1e-12f);
+    const float lm = hf_logf(m > 1e-12f ? m : 1e-12f), lp = hf_logf(p > 1e-12f ? p : 1e-12f);
+    const float den = lm - 2.0f * lc + lp;
+    float o;
+    if (!(den < 0.0f)) {
+        return 0.0f;
+    }
+    o = 0.5f * (lm - lp) / den;
+    return o > 1.0f ? 1.0f : (o < -1.0f ? -1.0f : o);
+}
+
+static float second_peak(const float *r, int n, int iy, int ix)
+{
+    float best = -INFINITY;
+    int y, x;
+    for (y = 0; y < n; ++y) {
+        const int dy = (y - iy + n) % n;
+        const int near_y = dy <= 2 || dy >= n - 2;
+        for (x = 0; x < n; ++x) {
+            const int dx = (x - ix + n) % n;
+            if (near_y && (dx <= 2 || dx >= n - 2)) {
+                continue;
+            }
+            best = r[y * n + x] > best ? r[y * n + x] : best;
+        }
+    }
+    return best;
+}
+
+void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+{
+    const int n = f->n, bins = n * (n / 2 + 1);
+    float c, second;
+    int k, best = 0, iy, ix;
+    for (k = 0; k < bins; ++k) {  /* cur * conj(ref) */
+        const HfComplex a = cur[k], b = ref[k];
+        ref[k].re = a.re * b.re + a.im * b.im;
+        ref[k].im = a.im * b.re - a.re * b.im;
+    }
+    hf_irfft2(f, ref, surface);
+    for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
+        if (surface[k] > surface[best]) {
+            best = k;
+        }
+    }
+    iy = best / n;
+    ix = best % n;
+    c = surface[best];
+    out->peak = c;
+    out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
+    out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
+    if (subpixel) {
+        out->d[0] += log_parabola(surface[iy * n + (ix + n - 1) % n], c, surface[iy * n + (ix + 1) % n]);
+        out->d[1] += log_parabola(surface[((iy + n - 1) % n) * n + ix], c, surface[((iy + 1) % n) * n + ix]);
+    }
+    second = second_peak(surface, n, iy, ix);
+    out->ratio = second > 0.0f ? c / second : INFINITY;
+}

@@ -1,0 +1,439 @@
+/* hoverfuse visual yaw, paper mode (see hf_visual.h; the steps are pyref's VisualYaw, docs/visual_yaw.md). */
+#include "hf_visual.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "hf_robust.h"
+#include "hf_trig.h"
+#include "hf_vmath.h"
+
+const HfVisualSettings hf_visual_default_settings = {
+    6, 3, 3, 0, 1, 1, 1.0f / 6.0f, 1.0f, 5, 0.1f, 1.3f, 8.0f, 247.0f, 2.0f, 0.2f, 0.1f, 3.0f,
+};
+
+int hf_visual_settings_check(const HfVisualSettings *s)
+{
+    const int n = s == NULL ? 0 : s->grid_cols * s->grid_rows;
+    if (s == NULL || s->log2_patch < HF_FFT_MIN_LOG2 || s->log2_patch > HF_FFT_MAX_LOG2 || s->grid_cols < 1 ||
+        s->grid_rows < 1 || n < 4 || n > HF_VIS_MAX_PATCHES || s->margin_px < 0 || s->min_inliers < 4 ||
+        s->min_inliers > n || !(s->ransac_threshold_px > 0.0f) || !(s->min_peak >= 0.0f && s->min_peak < 1.0f) ||
+        !(s->min_peak_ratio >= 1.0f) || !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean &&
+                                          s->saturated_mean <= 255.0f) ||
+        !(s->min_std >= 0.0f) || !(s->max_scale_change > 0.0f && s->max_scale_change < 1.0f) ||
+        !(s->max_perspective > 0.0f) || !(s->hover_check_px > 0.0f) || s->lowpass != s->lowpass) {
+        return -1;
+    }
+    return 0;
+}
+
+/* numpy.linspace(lo, lo + span, count).round() (ties to even), exactly, in integers. */
+static int grid_origin(int lo, int span, int i, int count)
+{
+    int q, r, den;
+    if (count == 1) {
+        return lo + span / 2;
+    }
+    den = count - 1;
+    q = (i * span) / den;
+    r = (i * span) % den;
+    if (2 * r > den || (2 * r == den && (q & 1))) {
+        ++q;
+    }
+    return lo + q;
+}
+
+/* The part [lo, lo + len) of one axis of the reference frame a patch at o may need (refinement reach P/2). */
+static void window_axis(int o, int length, int P, int *lo, int *len)
+{
+    const int max_o = length - P, R = P / 2;
+    const int a = max_o - R > 0 ? max_o - R : 0, b = R < max_o ? R : max_o;
+    *lo = o < a ? o : a;
+    *len = (o > b ? o : b) + P - *lo;
+}
+
+/* Grid, windows and the buffer's layout; returns the bytes needed (0: does not fit). */
+static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam)
+{
+    const int P = 1 << s->log2_patch, W = cam->width, H = cam->height;
+    const size_t bins = (size_t)HF_FFT_HALF_BINS(P);
+    size_t bytes = 0;
+    int i;
+    if (P + 2 * s->margin_px > (W < H ? W : H)) {
+        return 0;
+    }
+    v->patch = P;
+    v->n_patches = s->grid_cols * s->grid_rows;
+    bytes = ((size_t)v->n_patches + 2u) * bins * sizeof(HfComplex) + (size_t)P * (size_t)P * sizeof(float);
+    for (i = 0; i < v->n_patches; ++i) {
+        const int c = i % s->grid_cols, r = i / s->grid_cols;
+        v->origin[i][0] = grid_origin(s->margin_px, W - 2 * s->margin_px - P, c, s->grid_cols);
+        v->origin[i][1] = grid_origin(s->margin_px, H - 2 * s->margin_px - P, r, s->grid_rows);
+        window_axis(v->origin[i][0], W, P, &v->win[i][0], &v->win[i][2]);
+        window_axis(v->origin[i][1], H, P, &v->win[i][1], &v->win[i][3]);
+        v->win_offset[i] = bytes;
+        bytes += (size_t)v->win[i][2] * (size_t)v->win[i][3];
+    }
+    return bytes + 8u;  /* + alignment slack */
+}
+
+size_t hf_visual_buffer_bytes(const HfVisualSettings *s, const HfCamera *cam)
+{
+    HfVisual tmp;
+    if (hf_visual_settings_check(s) != 0 || hf_camera_check(cam) != 0) {
+        return 0;
+    }
+    return layout(&tmp, s, cam);
+}
+
+HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam, void *buffer,
+                               size_t bytes, float initial_yaw)
+{
+    HfVisual t;
+    size_t need, bins;
+    uint8_t *base;
+    int i;
+    if (s == NULL) {
+        s = &hf_visual_default_settings;
+    }
+    if (v == NULL || buffer == NULL || hf_visual_settings_check(s) != 0 || hf_camera_check(cam) != 0 ||
+        initial_yaw - initial_yaw != 0.0f) {
+        return HF_VIS_ERR_ARG;
+    }
+    memset(&t, 0, sizeof t);
+    need = layout(&t, s, cam);
+    if (need == 0 || bytes < need || hf_fft_setup(&t.fft, s->log2_patch) != 0) {
+        return HF_VIS_ERR_ARG;
+    }
+    t.s = *s;
+    t.cam = *cam;
+    hf_pc_hann(t.patch, t.hann);
+    hf_pc_weight(t.patch, s->lowpass, t.weight);
+    t.axis_z = cam->R_BS[8];
+    t.yaw = initial_yaw;
+    t.delta = NAN;
+    t.status = -1;
+    base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
+    bins = (size_t)HF_FFT_HALF_BINS(t.patch);
+    t.spectra = (HfComplex *)(void *)base;
+    t.work_a = t.spectra + (size_t)t.n_patches * bins;
+    t.work_b = t.work_a + bins;
+    t.work_real = (float *)(void *)(t.work_b + bins);
+    t.ref_pixels = base;  /* win_offset[] count from the start of the buffer */
+    for (i = 0; i < HF_VIS_MAX_PATCHES; ++i) {
+        t.peaks[i].d[0] = t.peaks[i].d[1] = t.peaks[i].peak = t.peaks[i].ratio = 0.0f;
+    }
+    *v = t;
+    return HF_VIS_OK;
+}
+
+void hf_visual_reset(HfVisual *v, float yaw)
+{
+    if (v != NULL) {
+        v->have_ref = 0;
+        if (yaw - yaw == 0.0f) {
+            v->yaw = yaw;
+            v->yaw_lo = 0.0f;
+        }
+    }
+}
+
+/* Frame gates on every 4th pixel of every 4th row: exact integer sums, then the mean and std. */
+static int frame_gate(const HfVisualSettings *s, const uint8_t *img, int W, int H, int stride)
+{
+    uint64_t sum = 0, sq = 0, cnt = 0;
+    float mean, var;
+    int x, y;
+    for (y = 0; y < H; y += 4) {
+        const uint8_t *row = img + (size_t)y * (size_t)stride;
+        for (x = 0; x < W; x += 4) {
+            sum += row[x];
+            sq += (uint64_t)row[x] * row[x];
+            ++cnt;
+        }
+    }
+    mean = (float)sum / (float)cnt;
+    var = (float)(sq * cnt - sum * sum) / ((float)cnt * (float)cnt);
+    if (mean < s->dark_mean) {
+        return HF_VIS_DARK;
+    }
+    if (mean > s->saturated_mean) {
+        return HF_VIS_SATURATED;
+    }
+    return sqrtf(var) < s->min_std ? HF_VIS_TEXTURELESS : HF_VIS_OK;
+}
+
+static HfVisualStatus record(HfVisual *v, int status, float delta)
+{
+    v->status = status;
+    v->delta = status == HF_VIS_OK ? delta : NAN;
+    v->counts[status] += 1u;
+    return (HfVisualStatus)status;
+}
+
+static const uint8_t *ref_at(const HfVisual *v, int i, int x, int y)
+{
+    return v->ref_pixels + v->win_offset[i] + (size_t)(y - v->win[i][1]) * (size_t)v->win[i][2] +
+           (size_t)(x - v->win[i][0]);
+}
+
+/* First pass: the current frame's spectra at the grid, correlated against the cached reference spectra
+ * (each consumed by its correlation), which they then replace. */
+static void first_pass(HfVisual *v, const uint8_t *img, int stride)
+{
+    int i;
+    const size_t bins = (size_t)HF_FFT_HALF_BINS(v->patch);
+    for (i = 0; i < v->n_patches; ++i) {
+        HfComplex *ref = v->spectra + (size_t)i * bins;
+        hf_pc_features(&v->fft, img + (size_t)v->origin[i][1] * (size_t)stride + (size_t)v->origin[i][0], stride,
+                       v->hann, v->weight, v->work_real, v->work_b);
+        if (v->have_ref) {
+            hf_pc_correlate(&v->fft, ref, v->work_b, v->work_real, v->s.subpixel, &v->peaks[i]);
+        }
+        memcpy(ref, v->work_b, bins * sizeof(HfComplex));
+    }
+}
+
+static float centre(const HfVisual *v, int i, int axis) { return (float)v->origin[i][axis] + 0.5f * (float)(v->patch - 1); }
+
+/* The refinement's guide: per-patch shifts predicted by a similarity (every pair, 3 px) of the first-pass
+ * points with peak >= min_peak; 0 if fewer than 3 such points or inliers. */
+static int guide(const HfVisual *v, float pred[][2])
+{
+    float src[2 * HF_VIS_MAX_PATCHES], dst[2 * HF_VIS_MAX_PATCHES], A[6];
+    uint8_t inl[HF_VIS_MAX_PATCHES];
+    int i, k = 0;
+    for (i = 0; i < v->n_patches; ++i) {
+        if (v->peaks[i].peak >= v->s.min_peak) {
+            src[2 * k] = centre(v, i, 0);
+            src[2 * k + 1] = centre(v, i, 1);
+            dst[2 * k] = src[2 * k] + v->peaks[i].d[0];
+            dst[2 * k + 1] = src[2 * k + 1] + v->peaks[i].d[1];
+            ++k;
+        }
+    }
+    if (k < 3 || hf_similarity(src, dst, k, 3.0f, A, inl) < 3) {
+        return 0;
+    }
+    for (i = 0; i < v->n_patches; ++i) {
+        const float x = centre(v, i, 0), y = centre(v, i, 1);
+        pred[i][0] = A[0] * x + A[1] * y + A[2] - x;
+        pred[i][1] = A[3] * x + A[4] * y + A[5] - y;
+    }
+    return 1;
+}
+
+static int clampi(int x, int lo, int hi) { return x < lo ? lo : (x > hi ? hi : x); }
+
+/* Second pass of patch i with the windows moved by the integer shift n (pyref's _refine); 1 if it is used. */
+static int second_pass(HfVisual *v, const uint8_t *img, int stride, int i, const int n[2], int guided,
+                       float prev_pt[2], float d[2])
+{
+    const int P = v->patch, R = P / 2;
+    const int reach = abs(n[0]) > abs(n[1]) ? abs(n[0]) : abs(n[1]);
+    int cur_o[2], prev_o[2], a;
+    HfPeak pk;
+    if (reach == 0 || reach > R) {
+        return 0;
+    }
+    for (a = 0; a < 2; ++a) {
+        cur_o[a] = clampi(v->origin[i][a] + n[a], 0, (a ? v->cam.height : v->cam.width) - P);
+        prev_o[a] = cur_o[a] - n[a];
+        if (prev_o[a] < v->win[i][a] || prev_o[a] + P > v->win[i][a] + v->win[i][a + 2]) {
+            return 0;  /* outside the kept window (cannot happen with the layout's reach) */
+        }
+    }
+    hf_pc_features(&v->fft, ref_at(v, i, prev_o[0], prev_o[1]), v->win[i][2], v->hann, v->weight, v->work_real,
+                   v->work_a);
+    hf_pc_features(&v->fft, img + (size_t)cur_o[1] * (size_t)stride + (size_t)cur_o[0], stride, v->hann,
+                   v->weight, v->work_real, v->work_b);
+    hf_pc_correlate(&v->fft, v->work_a, v->work_b, v->work_real, v->s.subpixel, &pk);
+    if (!(fabsf(pk.d[0]) <= 3.0f && fabsf(pk.d[1]) <= 3.0f) || (!guided && !(pk.peak >= v->peaks[i].peak))) {
+        return 0;
+    }
+    for (a = 0; a < 2; ++a) {
+        prev_pt[a] = (float)prev_o[a] + 0.5f * (float)(P - 1);
+        d[a] = (float)n[a] + pk.d[a];
+    }
+    v->peaks[i] = pk;
+    return 1;
+}
+
+/* Reference points and displacements of every patch, after the refinement if it is on. */
+static void correspondences(HfVisual *v, const uint8_t *img, int stride, float prev_pt[][2], float d[][2])
+{
+    float pred[HF_VIS_MAX_PATCHES][2];
+    const int guided = v->s.refine ? guide(v, pred) : 0;
+    int i, a;
+    for (i = 0; i < v->n_patches; ++i) {
+        int n[2];
+        for (a = 0; a < 2; ++a) {
+            prev_pt[i][a] = centre(v, i, a);
+            d[i][a] = v->peaks[i].d[a];
+            float p = guided ? pred[i][a] : d[i][a];
+            p = fabsf(p) <= (float)(2 * v->patch) ? p : (float)(2 * v->patch);  /* beyond reach, also NaN */
+            n[a] = (int)hf_rintf(p);
+        }
+        if (v->s.refine) {
+            (void)second_pass(v, img, stride, i, n, guided, prev_pt[i], d[i]);
+        }
+    }
+}
+
+/* Is M (normalized coordinates, M22 = 1) near a rotation about the optical axis, and do the inlier pairs
+ * (undistorted pixels) fit a similarity within hover_check_px (pyref's _hovering)? */
+static int hovering(const HfVisualSettings *s, const float M[9], const float *prev, const float *cur, int k)
+{
+    /* singular values of the 2x2 block in closed form */
+    const float e = 0.5f * (M[0] + M[4]), f = 0.5f * (M[0] - M[4]);
+    const float g = 0.5f * (M[3] + M[1]), h = 0.5f * (M[3] - M[1]);
+    const float q = sqrtf(e * e + h * h), r = sqrtf(f * f + g * g);
+    const float s1 = q + r, s2 = fabsf(q - r);
+    float a[2], t[2];
+    int i;
+    if (!(fabsf(s1 * s2 - 1.0f) <= s->max_scale_change && s1 / s2 - 1.0f <= s->max_scale_change &&
+          sqrtf(M[6] * M[6] + M[7] * M[7]) <= s->max_perspective)) {
+        return 0;
+    }
+    hf_fit_similarity(prev, cur, k, NULL, a, t);
+    for (i = 0; i < k; ++i) {
+        const float x = prev[2 * i], y = prev[2 * i + 1];
+        const float ex = a[0] * x - a[1] * y + t[0] - cur[2 * i];
+        const float ey = a[1] * x + a[0] * y + t[1] - cur[2 * i + 1];
+        if (!(sqrtf(ex * ex + ey * ey) <= s->hover_check_px)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* Peak gates, undistortion, homography and the hovering gates; the body yaw change in *delta when HF_VIS_OK. */
+static int register_frame(HfVisual *v, float prev_pt[][2], float d[][2], float *delta)
+{
+    const HfVisualSettings *s = &v->s;
+    const float scale[2] = {v->cam.fu, v->cam.fv};
+    float x[2 * HF_VIS_MAX_PATCHES], u[2 * HF_VIS_MAX_PATCHES], M[9];
+    float px[2 * HF_VIS_MAX_PATCHES], pu[2 * HF_VIS_MAX_PATCHES];
+    uint8_t inl[HF_VIS_MAX_PATCHES];
+    int i, k = 0, m = 0;
+    for (i = 0; i < v->n_patches; ++i) {
+        if (v->peaks[i].peak >= s->min_peak && v->peaks[i].ratio >= s->min_peak_ratio) {
+            hf_camera_normalize(&v->cam, prev_pt[i][0], prev_pt[i][1], &x[2 * k], &x[2 * k + 1]);
+            hf_camera_normalize(&v->cam, prev_pt[i][0] + d[i][0], prev_pt[i][1] + d[i][1], &u[2 * k], &u[2 * k + 1]);
+            ++k;
+        }
+    }
+    v->n_used = k;
+    v->n_inliers = 0;
+    if (k < 4 || k < s->min_inliers) {
+        return HF_VIS_WEAK_PEAKS;
+    }
+    v->n_inliers = hf_homography(x, u, k, scale, s->ransac_threshold_px, 0.25f * (float)(v->patch * v->patch), M, inl);
+    if (v->n_inliers < 0) {
+        v->n_inliers = 0;
+        return HF_VIS_NOT_ROTATION;
+    }
+    for (i = 0; i < 9; ++i) {
+        if (M[i] - M[i] != 0.0f) {
+            v->n_inliers = 0;
+            return HF_VIS_NOT_ROTATION;
+        }
+    }
+    if (v->n_inliers < s->min_inliers) {
+        return HF_VIS_TOO_FEW_INLIERS;
+    }
+    for (i = 0; i < k; ++i) {
+        if (inl[i]) {
+            px[2 * m] = x[2 * i] * scale[0] + v->cam.cu;
+            px[2 * m + 1] = x[2 * i + 1] * scale[1] + v->cam.cv;
+            pu[2 * m] = u[2 * i] * scale[0] + v->cam.cu;
+            pu[2 * m + 1] = u[2 * i + 1] * scale[1] + v->cam.cv;
+            ++m;
+        }
+    }
+    if (!hovering(s, M, px, pu, m)) {
+        return HF_VIS_NOT_ROTATION;
+    }
+    /* Eq. 8 / 15: the content's rotation alpha, then through the mounting: dpsi = -alpha / w */
+    *delta = -hf_atan2(M[3] - M[1], M[0] + M[4]) / v->axis_z;
+    return *delta - *delta == 0.0f ? HF_VIS_OK : HF_VIS_NOT_ROTATION;
+}
+
+static void save_windows(HfVisual *v, const uint8_t *img, int stride)
+{
+    int i, y;
+    for (i = 0; i < v->n_patches; ++i) {
+        for (y = 0; y < v->win[i][3]; ++y) {
+            memcpy(v->ref_pixels + v->win_offset[i] + (size_t)y * (size_t)v->win[i][2],
+                   img + (size_t)(v->win[i][1] + y) * (size_t)stride + (size_t)v->win[i][0], (size_t)v->win[i][2]);
+        }
+    }
+}
+
+HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, int height, int stride,
+                                 float fallback_yaw)
+{
+    float prev_pt[HF_VIS_MAX_PATCHES][2], d[HF_VIS_MAX_PATCHES][2], delta = 0.0f;
+    int st, i;
+    if (v == NULL || frame == NULL || v->patch == 0 || width != v->cam.width || height != v->cam.height ||
+        stride < width) {
+        return HF_VIS_ERR_ARG;
+    }
+    v->n_used = v->n_inliers = 0;
+    st = frame_gate(&v->s, frame, width, height, stride);
+    if (st != HF_VIS_OK) {  /* a bad frame gives no measurement and keeps the reference */
+        return record(v, st, delta);
+    }
+    first_pass(v, frame, stride);
+    if (!v->have_ref) {
+        save_windows(v, frame, stride);
+        v->have_ref = 1;
+        for (i = 0; i < v->n_patches; ++i) {
+            v->peaks[i].d[0] = v->peaks[i].d[1] = v->peaks[i].peak = v->peaks[i].ratio = 0.0f;
+        }
+        return record(v, HF_VIS_FIRST_FRAME, delta);
+    }
+    correspondences(v, frame, stride, prev_pt, d);
+    st = register_frame(v, prev_pt, d, &delta);
+    save_windows(v, frame, stride);  /* this frame is the next reference, whatever the outcome */
+    if (st == HF_VIS_OK) {
+        const float y = delta - v->yaw_lo, t = v->yaw + y;  /* compensated sum */
+        v->yaw_lo = (t - v->yaw) - y;
+        v->yaw = t;
+    } else if (fallback_yaw - fallback_yaw == 0.0f) {  /* chain broken: re-anchor */
+        v->yaw = fallback_yaw;
+        v->yaw_lo = 0.0f;
+    }
+    return record(v, st, delta);
+}
+
+float hf_visual_yaw(const HfVisual *v) { return v->yaw - v->yaw_lo; }
+float hf_visual_delta(const HfVisual *v) { return v->delta; }
+float hf_visual_sigma(const HfVisual *v) { (void)v; return NAN; }
+int hf_visual_status(const HfVisual *v) { return v->status; }
+size_t hf_visual_sizeof(void) { return sizeof(HfVisual); }
+
+void hf_visual_counts(const HfVisual *v, int *n_used, int *n_inliers, float *peaks, float *ratios)
+{
+    int i;
+    if (n_used != NULL) {
+        *n_used = v->n_used;
+    }
+    if (n_inliers != NULL) {
+        *n_inliers = v->n_inliers;
+    }
+    for (i = 0; i < v->n_patches; ++i) {
+        if (peaks != NULL) {
+            peaks[i] = v->peaks[i].peak;
+        }
+        if (ratios != NULL) {
+            ratios[i] = v->peaks[i].ratio;
+        }
+    }
+}
+
+uint32_t hf_visual_status_count(const HfVisual *v, int status)
+{
+    return status >= 0 && status < HF_VIS_N_STATUS ? v->counts[status] : 0u;
+}

@@ -1,0 +1,126 @@
+/*
+ * hoverfuse visual yaw (paper mode, Algorithm 1 with pyref's refinements): the body yaw of a downward
+ * camera from 8-bit grey frames, in float C99, no heap, no globals; step for step pyref's
+ * VisualYaw(mode="paper") with its default settings (docs/visual_yaw.md).
+ *
+ *   HfVisualSettings s = hf_visual_default_settings;
+ *   size_t bytes = hf_visual_buffer_bytes(&s, &cam);     // the caller's buffer (static, any alignment)
+ *   HfVisual v;  hf_visual_setup(&v, &s, &cam, buffer, bytes, initial_yaw);
+ *   every frame: st = hf_visual_process(&v, pixels, width, height, stride, fallback_yaw);
+ *                if (st == HF_VIS_OK) hf_update_heading(&ekf, hf_visual_yaw(&v));
+ *
+ * Memory (bytes), P = patch side, N = patches, bins = P (P/2 + 1):
+ *   buffer = N * 8 bins (cached whitened half spectra of the reference frame)
+ *          + the reference frame's patch windows, each patch grown by P/2 towards the image interior
+ *            where it lies within P/2 of a border (the refinement's reach): at most N (2P)^2 bytes
+ *          + 16 bins + 4 P^2 (work: two half spectra and one real patch)
+ *   plus sizeof(HfVisual) (about 3 KB: FFT tables, grid, results).
+ *   752x480, 9 x 64^2: 152,064 + 82,944 + 50,176 = 285,184 bytes (+ HfVisual); 9 x 32^2: 71,552 bytes.
+ * hf_visual_buffer_bytes gives the exact figure for any configuration.
+ *
+ * Every call returns an HfVisualStatus; a status >= HF_VIS_ERR_ARG leaves the whole state untouched.
+ * Frames that pass the frame gates always become the reference (as pyref's).
+ */
+#ifndef HF_VISUAL_H
+#define HF_VISUAL_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "hf_camera.h"
+#include "hf_fft.h"
+#include "hf_phasecorr.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define HF_VIS_MAX_PATCHES 16
+
+typedef enum {
+    HF_VIS_OK = 0,              /* valid: yaw, delta updated */
+    HF_VIS_FIRST_FRAME = 1,     /* no reference yet (this frame became it) */
+    HF_VIS_DARK = 2,            /* frame gates: mean below dark_mean */
+    HF_VIS_SATURATED = 3,       /* mean above saturated_mean */
+    HF_VIS_TEXTURELESS = 4,     /* std below min_std */
+    HF_VIS_WEAK_PEAKS = 5,      /* fewer than max(4, min_inliers) patches passed the peak gates */
+    HF_VIS_TOO_FEW_INLIERS = 6, /* the homography has fewer than min_inliers inliers */
+    HF_VIS_NOT_ROTATION = 7,    /* no homography, or not near a rotation about the optical axis */
+    HF_VIS_ERR_ARG = 8          /* NULL, wrong size or stride, invalid settings/camera/buffer: state untouched */
+} HfVisualStatus;
+
+#define HF_VIS_N_STATUS 9
+
+typedef struct {
+    int log2_patch;          /* patch side 2^log2_patch, HF_FFT_MIN_LOG2..HF_FFT_MAX_LOG2 (6: 64 px) */
+    int grid_cols, grid_rows; /* patches, cols * rows in 4..HF_VIS_MAX_PATCHES */
+    int margin_px;           /* 0: the grid spans the whole image minus half a patch */
+    int subpixel;            /* 1: log-parabola ("gaussian") sub-pixel peaks; 0: integer peaks */
+    int refine;              /* 1: second pass with windows moved by the predicted integer shift */
+    float lowpass;           /* Gaussian spectral weight sigma, cycles/px; <= 0: none (Eq. 11 as printed) */
+    float ransac_threshold_px;
+    int min_inliers;         /* 4..patches */
+    float min_peak;          /* peak gates before the fit */
+    float min_peak_ratio;
+    float dark_mean, saturated_mean, min_std; /* frame gates, grey levels, on every 4th pixel */
+    float max_scale_change;  /* hovering gates on M = K^-1 H K */
+    float max_perspective;
+    float hover_check_px;    /* inliers must fit a similarity this well */
+} HfVisualSettings;
+
+extern const HfVisualSettings hf_visual_default_settings;
+
+typedef struct {
+    HfVisualSettings s;
+    HfCamera cam;
+    HfFft fft;
+    float hann[HF_FFT_MAX_N], weight[HF_FFT_MAX_N];
+    int n_patches, patch;
+    int origin[HF_VIS_MAX_PATCHES][2];   /* top-left (x, y) */
+    int win[HF_VIS_MAX_PATCHES][4];      /* reference window: x0, y0, width, height */
+    size_t win_offset[HF_VIS_MAX_PATCHES];
+    float axis_z;                        /* w = (R_BS e_z).e_z */
+    float yaw, yaw_lo;                   /* accumulated body yaw, compensated sum */
+    int have_ref;
+    /* last frame's results */
+    float delta;
+    int status, n_used, n_inliers;
+    HfPeak peaks[HF_VIS_MAX_PATCHES];
+    uint32_t counts[HF_VIS_N_STATUS];
+    /* the caller's buffer */
+    HfComplex *spectra, *work_a, *work_b;
+    float *work_real;
+    uint8_t *ref_pixels;
+} HfVisual;
+
+/* 0 if the settings are valid. */
+int hf_visual_settings_check(const HfVisualSettings *s);
+/* Bytes of buffer hf_visual_setup needs for these settings and camera; 0 if either is invalid or the
+ * patches do not fit the image. */
+size_t hf_visual_buffer_bytes(const HfVisualSettings *s, const HfCamera *cam);
+/* Set up v over the caller's buffer (NULL settings: the defaults). HF_VIS_ERR_ARG if anything is invalid
+ * or the buffer is too small. */
+HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam, void *buffer,
+                               size_t bytes, float initial_yaw);
+/* One frame (8-bit grey, row stride in bytes >= width); fallback_yaw (NaN: none) re-anchors the yaw when
+ * the chain breaks (weak peaks, too few inliers, not a rotation). */
+HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, int height, int stride,
+                                 float fallback_yaw);
+/* Forget the reference (the next frame is a first frame) and set the yaw. */
+void hf_visual_reset(HfVisual *v, float yaw);
+
+float hf_visual_yaw(const HfVisual *v);      /* accumulated body yaw, rad (unwrapped) */
+float hf_visual_delta(const HfVisual *v);    /* last valid frame-to-frame change, rad; NaN otherwise */
+float hf_visual_sigma(const HfVisual *v);    /* rad; NaN in paper mode (use the filter's heading sigma) */
+int hf_visual_status(const HfVisual *v);     /* last frame's status */
+/* Patches that passed the peak gates and inliers of the last frame; per-patch peaks and ratios (may be
+ * NULL, n_patches entries each). */
+void hf_visual_counts(const HfVisual *v, int *n_used, int *n_inliers, float *peaks, float *ratios);
+uint32_t hf_visual_status_count(const HfVisual *v, int status);
+size_t hf_visual_sizeof(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
