@@ -24,7 +24,7 @@ import numpy as np
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets import tum
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
-from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
+from hoverfuse.pyref.app import visual_backend
 
 NOT_ATTEMPTED = -1
 VISUAL_MODES = ("paper", "improved")
@@ -35,6 +35,7 @@ class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
     precision: str = "float"        # C build
     visual_mode: str = "paper"
+    visual_backend: str = "c"       # "c": firmware_c/hf_visual.c through ctypes (paper mode); "python": pyref
     initial_yaw: float = 0.0
     # The paper's filter has no gyro-bias state, so its process noise must also cover the bias drift
     # between camera frames: per-sample gyro variance = density²·rate + bias_sigma².
@@ -51,6 +52,7 @@ class RunConfig:
             raise ValueError("precision must be 'float' or 'double'")
         if self.visual_mode not in VISUAL_MODES:
             raise ValueError(f"visual mode must be one of {VISUAL_MODES}")
+        visual_backend.backend_used(self.visual_backend, self.visual_mode)  # raises if unknown
         if not math.isfinite(self.initial_yaw):
             raise ValueError("initial yaw must be finite")
         return self
@@ -74,10 +76,10 @@ def make_filter(settings: EkfSettings, config: RunConfig):
     return CEkf(settings, precision=config.precision)
 
 
-def make_visual(camera, mode: str, initial_yaw: float = 0.0) -> VisualYaw:
+def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = "python"):
     """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
-    levelled keyframe registration with a per-frame sigma, pyref/keyframe.py)."""
-    return VisualYaw(camera, VisualYawSettings(mode=mode), initial_yaw=initial_yaw)
+    levelled keyframe registration with a per-frame sigma, pyref/keyframe.py) on a --visual-backend."""
+    return visual_backend.make_visual(camera, mode, initial_yaw, backend)
 
 
 def _innovation(f, kind: str):
@@ -180,7 +182,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         t1 = time.perf_counter()
         current_yaw = float(fused.f.euler[2]) if fused.f.initialized else config.initial_yaw
         if visual is None:  # the world's yaw reference is the filter's: start the chain there
-            visual = make_visual(seq.cam.camera, config.visual_mode, current_yaw)
+            visual = make_visual(seq.cam.camera, config.visual_mode, current_yaw, config.visual_backend)
         # improved mode levels with the filter's roll/pitch and predicts with its yaw change
         attitude = fused.f.q if config.visual_mode == "improved" and fused.f.initialized else None
         m = visual.process(image, fallback_yaw=current_yaw, attitude=attitude)
@@ -265,6 +267,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         "sequence": str(seq.root),
         "config": asdict(config),
         "filter_settings": asdict(settings),
+        "visual_backend": visual_backend.backend_used(config.visual_backend, config.visual_mode),
         "imu_samples": n,
         "frames": {"total": n_frames, "valid_visual_yaw": int(visual_valid.sum()),
                    "skipped": {r: c for r, c in sorted(frame_reasons.items()) if r != "ok"}},
@@ -309,6 +312,9 @@ def register(subparsers) -> None:
                    help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
                         "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
                         "by the predicted motion, texture-aware windows, per-frame sigma for the heading update")
+    p.add_argument("--visual-backend", choices=visual_backend.VISUAL_BACKENDS, default="c",
+                   help="c: the C visual yaw via ctypes (default; paper mode, improved falls back to python); "
+                        "python: pyref")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
     p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad")
     p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma, help="m/s^2")
@@ -320,6 +326,7 @@ def register(subparsers) -> None:
 
 def _main(args) -> int:
     config = RunConfig(backend=args.backend, precision=args.precision, visual_mode=args.visual_mode,
+                       visual_backend=args.visual_backend,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
                        progress=not args.no_progress)
