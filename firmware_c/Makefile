@@ -4,6 +4,7 @@
 #   make example-run         run the example on examples/hover.csv
 #   make arm                 Cortex-M4F library in build/arm/ (arm-none-eabi-gcc), with sizes and stack use
 #   make arm-check ARM_INPUTS=dir   bit-exactness program build/arm/hf_check.elf for QEMU mps2-an386
+#   make arm-visual ARM_INPUTS=dir  the visual yaw over linked-in frames, build/arm/hf_visual_check.elf
 PRECISION ?= float
 CC ?= gcc
 OPT ?= -O2
@@ -19,7 +20,7 @@ VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o \
 	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
 
-.PHONY: all clean example-run arm arm-check arm-bench
+.PHONY: all clean example-run arm arm-check arm-bench arm-visual
 all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example
 
 $(BUILD):
@@ -102,3 +103,15 @@ $(ARM_BUILD)/hf_bench.elf: arm/bench_main.c arm/startup.c arm/semihost.h $(ARM_B
 		$(ARM_LDFLAGS) -lm -o $@
 
 arm-bench: $(ARM_BUILD)/hf_bench.elf
+
+# The visual yaw on QEMU: ARM_INPUTS holds hf_visual_inputs.h and hf_visual_frames.raw (see arm/visual_main.c).
+$(ARM_BUILD)/hf_visual_frames.o: $(ARM_INPUTS)/hf_visual_frames.raw | $(ARM_BUILD)
+	cd $(ARM_INPUTS) && arm-none-eabi-objcopy -I binary -O elf32-littlearm -B arm \
+		--rename-section .data=.rodata,alloc,load,readonly,data,contents hf_visual_frames.raw $(abspath $@)
+
+$(ARM_BUILD)/hf_visual_check.elf: arm/visual_main.c arm/startup.c arm/semihost.h $(ARM_INPUTS)/hf_visual_inputs.h \
+		$(ARM_BUILD)/hf_visual_frames.o $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/visual_main.c arm/startup.c $(ARM_BUILD)/hf_visual_frames.o \
+		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
+
+arm-visual: $(ARM_BUILD)/hf_visual_check.elf
