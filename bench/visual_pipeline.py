@@ -20,7 +20,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as on a companion com
 import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 
-from hoverfuse.pyref import asl  # noqa: E402
+from hoverfuse.pyref.datasets import asl  # noqa: E402
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run  # noqa: E402
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth  # noqa: E402
 from hoverfuse.pyref.app.pipeline import VISUAL_MODES, RunConfig, make_visual, run  # noqa: E402
@@ -85,19 +85,22 @@ def main(argv=None) -> int:
     p.add_argument("--duration", type=float, default=106.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--work", default="/tmp/hoverfuse-bench")
+    p.add_argument("--visual-backend", choices=("c", "python"), default="c",
+                   help="the visual yaw's backend (c: paper mode in C, improved falls back to python)")
     args = p.parse_args(argv)
     work = Path(args.work)
     rows = []
     for scenario in args.scenarios:
         seq = sequence(work, scenario, args.duration, args.seed)
         for mode in args.modes:
-            out = work / "runs" / f"{seq.name}-{mode}"
-            summary = run(seq, out, RunConfig(visual_mode=mode, progress=False))
+            out = work / "runs" / f"{seq.name}-{mode}-{args.visual_backend}"
+            summary = run(seq, out, RunConfig(visual_mode=mode, visual_backend=args.visual_backend, progress=False))
             report = evaluate_run(out, seq, out / "eval", plots=False)
             rows.append(row(scenario, mode, report, summary))
     cols = ["vis_max", "vis_rmse", "vis_eps10_mean", "vis_eps100_max", "fused_max", "imu_max", "roll_rmse",
             "pitch_rmse"]
-    print(f"\n{args.duration:g} s simulated flights, seed {args.seed} (errors in rad)")
+    print(f"\n{args.duration:g} s simulated flights, seed {args.seed}, visual backend {args.visual_backend} "
+          "(errors in rad)")
     print(f"{'scenario':12s} {'mode':9s} " + " ".join(f"{c:>14s}" for c in cols) + "   frames valid  run[s]  skipped")
     for r in rows:
         print(f"{r['scenario']:12s} {r['mode']:9s} " + " ".join(f"{r[c]:14.4f}" for c in cols)

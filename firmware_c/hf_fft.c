@@ -31,64 +31,52 @@ int hf_fft_setup(HfFft *f, int log2n)
     return 0;
 }
 
-/* x *= w, or x *= conj(w) when inverse. */
-static HfComplex cmul(HfComplex x, HfComplex w, int inverse)
+/* In-place unnormalized forward complex FFT of length m = n >> shift (m >= 16) on input already in
+ * bit-reversed order (the callers gather it so: no permutation pass). Decimation in time: one radix-2
+ * stage first when log2 m is odd, then radix-4 stages; W_{4 len}^k = tw[k n / (4 len)]. In a radix-4
+ * group p[0], p[len], p[2 len], p[3 len] hold the sub-transforms of the residues 0, 2, 1, 3 (bit-reversed
+ * order). The inverse transform is this one on swapped re/im (swap(FFT(swap(x))) = m IFFT(x)), so there
+ * is one code path. */
+static void cfft(const HfFft *f, HfComplex *x, int shift)
 {
-    HfComplex y;
-    const float wi = inverse ? -w.im : w.im;
-    y.re = x.re * w.re - x.im * wi;
-    y.im = x.re * wi + x.im * w.re;
-    return y;
-}
-
-/* One radix-4 butterfly on p[0], p[q], p[2q], p[3q] (q = len) after the twiddles t1..t3 are applied;
- * p[q] holds the sub-transform of residue 2 and p[2q] that of residue 1 (bit-reversed order). */
-static void butterfly4(HfComplex *p, int q, HfComplex t1, HfComplex t2, HfComplex t3, int inverse)
-{
-    const HfComplex t0 = p[0];
-    const float ar = t0.re + t1.re, ai = t0.im + t1.im, br = t0.re - t1.re, bi = t0.im - t1.im;
-    const float cr = t2.re + t3.re, ci = t2.im + t3.im;
-    /* d = -i (t2 - t3) forward, +i (t2 - t3) inverse */
-    const float dr = inverse ? -(t2.im - t3.im) : t2.im - t3.im;
-    const float di = inverse ? t2.re - t3.re : -(t2.re - t3.re);
-    p[0].re = ar + cr; p[0].im = ai + ci;
-    p[q].re = br + dr; p[q].im = bi + di;
-    p[2 * q].re = ar - cr; p[2 * q].im = ai - ci;
-    p[3 * q].re = br - dr; p[3 * q].im = bi - di;
-}
-
-/* In-place unnormalized complex FFT of length m = n >> shift (m >= 16), sign -1 forward, +1 inverse.
- * Decimation in time on bit-reversed input: one radix-2 stage first when log2 m is odd, then radix-4
- * stages. W_{4 len}^k = tw[k n / (4 len)]. */
-static void cfft(const HfFft *f, HfComplex *x, int shift, int inverse)
-{
-    const int m = f->n >> shift, bits = f->log2n - shift;
-    int i, j, len = 1;
-    for (i = 0; i < m; ++i) {
-        j = f->rev[i] >> shift;
-        if (j > i) {
-            const HfComplex t = x[i];
-            x[i] = x[j];
-            x[j] = t;
-        }
-    }
-    if (bits & 1) {
+    const int m = f->n >> shift;
+    int i, j, len;
+    if ((f->log2n - shift) & 1) {  /* radix 2, unit twiddles */
         for (i = 0; i < m; i += 2) {
-            const HfComplex a = x[i], b = x[i + 1];
-            x[i].re = a.re + b.re; x[i].im = a.im + b.im;
-            x[i + 1].re = a.re - b.re; x[i + 1].im = a.im - b.im;
+            const float ar = x[i].re, ai = x[i].im, br = x[i + 1].re, bi = x[i + 1].im;
+            x[i].re = ar + br; x[i].im = ai + bi;
+            x[i + 1].re = ar - br; x[i + 1].im = ai - bi;
         }
         len = 2;
+    } else {  /* radix 4 of single points, unit twiddles */
+        for (i = 0; i < m; i += 4) {
+            HfComplex *p = x + i;
+            const float ar = p[0].re + p[1].re, ai = p[0].im + p[1].im, br = p[0].re - p[1].re, bi = p[0].im - p[1].im;
+            const float cr = p[2].re + p[3].re, ci = p[2].im + p[3].im, dr = p[2].im - p[3].im, di = p[3].re - p[2].re;
+            p[0].re = ar + cr; p[0].im = ai + ci;
+            p[1].re = br + dr; p[1].im = bi + di;
+            p[2].re = ar - cr; p[2].im = ai - ci;
+            p[3].re = br - dr; p[3].im = bi - di;
+        }
+        len = 4;
     }
     for (; len < m; len *= 4) {
         const int step = f->n / (4 * len);
-        for (i = 0; i < m; i += 4 * len) {
-            HfComplex *p = x + i;
-            butterfly4(p, len, p[len], p[2 * len], p[3 * len], inverse); /* j = 0: unit twiddles */
-            for (j = 1; j < len; ++j) {
-                butterfly4(p + j, len, cmul(p[j + len], f->tw[2 * j * step], inverse),
-                           cmul(p[j + 2 * len], f->tw[j * step], inverse),
-                           cmul(p[j + 3 * len], f->tw[3 * j * step], inverse), inverse);
+        for (j = 0; j < len; ++j) {
+            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
+            for (i = j; i < m; i += 4 * len) {
+                HfComplex *p = x + i;
+                const float t1r = p[len].re * w1.re - p[len].im * w1.im, t1i = p[len].re * w1.im + p[len].im * w1.re;
+                const float t2r = p[2 * len].re * w2.re - p[2 * len].im * w2.im;
+                const float t2i = p[2 * len].re * w2.im + p[2 * len].im * w2.re;
+                const float t3r = p[3 * len].re * w3.re - p[3 * len].im * w3.im;
+                const float t3i = p[3 * len].re * w3.im + p[3 * len].im * w3.re;
+                const float ar = p[0].re + t1r, ai = p[0].im + t1i, br = p[0].re - t1r, bi = p[0].im - t1i;
+                const float cr = t2r + t3r, ci = t2i + t3i, dr = t2i - t3i, di = t3r - t2r; /* d = -i (t2 - t3) */
+                p[0].re = ar + cr; p[0].im = ai + ci;
+                p[len].re = br + dr; p[len].im = bi + di;
+                p[2 * len].re = ar - cr; p[2 * len].im = ai - ci;
+                p[3 * len].re = br - dr; p[3 * len].im = bi - di;
             }
         }
     }
@@ -102,10 +90,10 @@ static void real_row(HfFft *f, const float *x, HfComplex *out)
     HfComplex *z = f->line;
     int k;
     for (k = 0; k < m; ++k) {
-        z[k].re = x[2 * k];
-        z[k].im = x[2 * k + 1];
+        z[f->rev[k] >> 1].re = x[2 * k];
+        z[f->rev[k] >> 1].im = x[2 * k + 1];
     }
-    cfft(f, z, 1, 0);
+    cfft(f, z, 1);
     out[0].re = z[0].re + z[0].im;
     out[0].im = 0.0f;
     out[m].re = z[0].re - z[0].im;
@@ -135,13 +123,13 @@ static void real_row_inverse(HfFft *f, HfComplex *X, float *x)
         const float dr = a.re - b.re, di = a.im + b.im;
         const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
         const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
-        z[k].re = er - oi;
-        z[k].im = ei + orr;
+        z[f->rev[k] >> 1].im = er - oi;  /* stored swapped: the inverse as a forward transform */
+        z[f->rev[k] >> 1].re = ei + orr;
     }
-    cfft(f, z, 1, 1);
+    cfft(f, z, 1);
     for (k = 0; k < m; ++k) {
-        x[2 * k] = z[k].re;
-        x[2 * k + 1] = z[k].im;
+        x[2 * k] = z[k].im;
+        x[2 * k + 1] = z[k].re;
     }
 }
 
@@ -154,34 +142,41 @@ void hf_rfft2(HfFft *f, const float *in, HfComplex *out)
     }
     for (k = 0; k < h; ++k) {  /* columns: gather, transform, scatter */
         for (r = 0; r < n; ++r) {
-            f->line[r] = out[r * h + k];
+            f->line[f->rev[r]] = out[r * h + k];
         }
-        cfft(f, f->line, 0, 0);
+        cfft(f, f->line, 0);
         for (r = 0; r < n; ++r) {
             out[r * h + k] = f->line[r];
         }
     }
 }
 
-void hf_irfft2(HfFft *f, HfComplex *spec, float *out)
+void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
 {
     const int n = f->n, h = n / 2 + 1;
-    const float scale = 1.0f / (float)(n * n);
     int r, k;
     for (k = 0; k < h; ++k) {
-        for (r = 0; r < n; ++r) {
-            f->line[r] = spec[r * h + k];
+        for (r = 0; r < n; ++r) {  /* swapped re/im: the inverse as a forward transform */
+            f->line[f->rev[r]].re = spec[r * h + k].im;
+            f->line[f->rev[r]].im = spec[r * h + k].re;
         }
-        cfft(f, f->line, 0, 1);
+        cfft(f, f->line, 0);
         for (r = 0; r < n; ++r) {
-            spec[r * h + k] = f->line[r];
+            spec[r * h + k].re = f->line[r].im;
+            spec[r * h + k].im = f->line[r].re;
         }
     }
     for (r = 0; r < n; ++r) {
-        float *row = out + r * n;
-        real_row_inverse(f, spec + r * h, row);
-        for (k = 0; k < n; ++k) {
-            row[k] *= scale;
-        }
+        real_row_inverse(f, spec + r * h, out + r * n);
+    }
+}
+
+void hf_irfft2(HfFft *f, HfComplex *spec, float *out)
+{
+    const float scale = 1.0f / (float)(f->n * f->n);  /* a power of two: exact */
+    int k;
+    hf_irfft2_unscaled(f, spec, out);
+    for (k = 0; k < f->n * f->n; ++k) {
+        out[k] *= scale;
     }
 }

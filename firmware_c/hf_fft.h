@@ -39,5 +39,7 @@ void hf_rfft2(HfFft *f, const float *in, HfComplex *out);
 /* Inverse: spec (destroyed) -> out (n*n reals), as numpy.fft.irfft2(spec, s=(n, n)) (1/n^2 included;
  * the imaginary parts of each row's kx = 0 and n/2 bins are ignored, as numpy does). */
 void hf_irfft2(HfFft *f, HfComplex *spec, float *out);
+/* The same times n^2 (no normalization; the phase correlation folds 1/n^2 into its spectra). */
+void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out);
 
 #endif

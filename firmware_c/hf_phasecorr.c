@@ -66,8 +66,10 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
     }
     add = 1e-6f * (msum / (float)bins) + 1e-30f;
     for (y = 0; y < n; ++y) {
+        /* 1/n on each spectrum (exact: a power of two) is the 1/n^2 of the correlation's inverse FFT */
+        const float gy = g[y] * (1.0f / (float)n);
         for (x = 0; x < h; ++x) {
-            const float s = (1.0f / (work[y * h + x] + add)) * (g[y] * g[x]);
+            const float s = (1.0f / (work[y * h + x] + add)) * (gy * g[x]);
             out[y * h + x].re *= s;
             out[y * h + x].im *= s;
         }
@@ -88,19 +90,30 @@ static float log_parabola(float m, float c, float p)
     return o > 1.0f ? 1.0f : (o < -1.0f ? -1.0f : o);
 }
 
+static float row_max(const float *r, int from, int to, float best)
+{
+    int x;
+    for (x = from; x < to; ++x) {
+        best = r[x] > best ? r[x] : best;
+    }
+    return best;
+}
+
+/* The highest value outside the 5 x 5 block (wrapped) around (iy, ix). */
 static float second_peak(const float *r, int n, int iy, int ix)
 {
     float best = -INFINITY;
-    int y, x;
+    int y;
     for (y = 0; y < n; ++y) {
-        const int dy = (y - iy + n) % n;
-        const int near_y = dy <= 2 || dy >= n - 2;
-        for (x = 0; x < n; ++x) {
-            const int dx = (x - ix + n) % n;
-            if (near_y && (dx <= 2 || dx >= n - 2)) {
-                continue;
-            }
-            best = r[y * n + x] > best ? r[y * n + x] : best;
+        const int dy = y - iy < 0 ? y - iy + n : y - iy;
+        const float *row = r + y * n;
+        if (dy > 2 && dy < n - 2) {
+            best = row_max(row, 0, n, best);
+        } else if (ix >= 2 && ix + 2 < n) {  /* the excluded columns do not wrap */
+            best = row_max(row + ix + 3, 0, n - ix - 3, row_max(row, 0, ix - 2, best));
+        } else {  /* they wrap: the kept columns are one run */
+            const int lo = (ix + 3) % n;
+            best = row_max(row, lo, lo + n - 5, best);
         }
     }
     return best;
@@ -116,7 +129,7 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
         ref[k].re = a.re * b.re + a.im * b.im;
         ref[k].im = a.im * b.re - a.re * b.im;
     }
-    hf_irfft2(f, ref, surface);
+    hf_irfft2_unscaled(f, ref, surface);
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
             best = k;

@@ -22,7 +22,8 @@ void hf_pc_hann(int n, float *h);
  * sigma <= 0: no weight (g = 1). */
 void hf_pc_weight(int n, float sigma, float *g);
 /* Whitened half spectrum of the n x n patch at img (row stride in bytes): mean removed, Hann-windowed,
- * rfft2, then F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w). work: n * n floats. */
+ * rfft2, then F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / n (pyref's whiten, over n: hf_pc_correlate's
+ * inverse FFT then needs no 1/n^2). work: n * n floats. */
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
                     HfComplex *out);
 /* Peak of IFFT(cur conj(ref)) (whitened spectra): ref is overwritten by the cross-power spectrum,

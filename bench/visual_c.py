@@ -1,0 +1,123 @@
+"""Figures of the C visual yaw (issue 12): Cortex-M4F instructions per frame (QEMU mps2-an386 with
+bench/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s.
+
+    python bench/visual_c.py [--frames 12] [--work /tmp/hoverfuse-bench]
+
+Frames: --frames from 10 s into the simulator's hover and fast-yaw scenarios (752x480, seed 0; cached in
+--work as bench/visual_pipeline.py does), the first of each a first frame (not counted). Figures, not pass/fail.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, CVisualYaw, write_arm_inputs  # noqa: E402
+from hoverfuse.pyref.datasets import asl  # noqa: E402
+from hoverfuse.pyref.sim.simulator import simulate  # noqa: E402
+from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings  # noqa: E402
+
+REPO = FIRMWARE.parent
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
+        "-kernel"]
+
+
+def run(cmd, **kw):
+    r = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if r.returncode != 0:
+        raise RuntimeError(f"{' '.join(map(str, cmd))} failed:\n{r.stdout[-2000:]}\n{r.stderr[-3000:]}")
+    return r
+
+
+def qemu_marks(elf: Path, work: Path) -> list[int]:
+    """Instruction counts at each call of hf_bench_mark (local stand-in for firmware_c/measure.py, issue 9)."""
+    plugin = work / "libinsncount.so"
+    if not plugin.exists():
+        run(["gcc", "-shared", "-fPIC", "-O2", str(REPO / "bench" / "qemu_insn_count.c"), "-o", str(plugin)])
+    mark = next(line.split()[0] for line in run(["arm-none-eabi-nm", str(elf)]).stdout.splitlines()
+                if line.endswith(" hf_bench_mark"))
+    res = subprocess.run(QEMU + [str(elf), "-plugin", f"{plugin},mark=0x{mark}", "-d", "plugin"],
+                         capture_output=True, text=True, timeout=1200)
+    return [int(line.split()[1]) for line in (res.stdout + res.stderr).splitlines() if line.startswith("mark ")]
+
+
+def frames_of(work: Path, scenario: str, n: int, start_s: float = 10.0, duration: float = 106.0):
+    """n frames from start_s into a simulated scenario (the scenarios differ only once moving)."""
+    path = work / f"{scenario}-{duration:g}s-seed0"  # bench/visual_pipeline.py's cache name
+    if not (path / "mav0" / "imu0" / "data.csv").exists():
+        simulate(path, duration=duration, seed=0, scenario=scenario, overwrite=True)
+    cam = asl.read_camera(path / "mav0" / "cam0")
+    first = int(start_s * 20)
+    return cam.camera, [asl.load_frame(cam, i) for i in range(first, first + n)]
+
+
+def m4f(camera, settings, frames, work: Path) -> dict:
+    """Per-frame instruction counts (frames after the first), RAM and text of the M4F program."""
+    fw = work / "firmware_c"
+    if fw.exists():
+        shutil.rmtree(fw)
+    shutil.copytree(FIRMWARE, fw, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    need = write_arm_inputs(work / "inputs", camera, settings, frames, math.nan)
+    run(["make", "-C", str(fw), "arm-visual", f"ARM_INPUTS={work / 'inputs'}"])
+    elf = fw / "build" / "arm" / "hf_visual_check.elf"
+    marks = qemu_marks(elf, work)
+    per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
+    sizes = {line.split()[-1]: int(line.split()[1], 16) for line in run(["arm-none-eabi-nm", "-S", str(elf)])
+             .stdout.splitlines() if len(line.split()) == 4}
+    text = sum(int(run(["arm-none-eabi-size", str(fw / "build" / "arm" / f"{u}.o")]).stdout.splitlines()[1].split()[0])
+               for u in ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft", "hf_trig"))
+    return {"per_frame": per[1:], "buffer": need, "state": sizes.get("v", 0), "text": text}
+
+
+def host_rate(camera, settings, frames, n=2000) -> float:
+    vy = CVisualYaw(camera, settings)
+    vy.process_raw(frames[0])
+    t0 = time.process_time()
+    for i in range(n):
+        vy.process_raw(frames[1 + i % (len(frames) - 1)])
+    return n / (time.process_time() - t0)
+
+
+def pyref_rate(camera, settings, frames, n=300) -> float:
+    vy = VisualYaw(camera, settings)
+    vy.process(frames[0])
+    t0 = time.process_time()
+    for i in range(n):
+        vy.process(frames[1 + i % (len(frames) - 1)])
+    return n / (time.process_time() - t0)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=12)
+    ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
+    ap.add_argument("--duration", type=float, default=106.0, help="of the simulated sequences (frames from 10 s)")
+    args = ap.parse_args(argv)
+    args.work.mkdir(parents=True, exist_ok=True)
+    configs = {"9 x 64^2": VisualYawSettings(), "9 x 32^2": VisualYawSettings(patch_size=32)}
+    print("| scenario | patches | M4F instructions/frame mean | max | module RAM (buffer + state) | "
+          "host frames/s (C, one core) | pyref frames/s |")
+    print("|---|---|---:|---:|---:|---:|---:|")
+    for scenario in ("hover", "fast-yaw"):
+        camera, frames = frames_of(args.work, scenario, args.frames, duration=args.duration)
+        for name, s in configs.items():
+            r = m4f(camera, s, frames, args.work)
+            ram = r["buffer"] + r["state"]
+            print(f"| {scenario} | {name} | {np.mean(r['per_frame']):,.0f} | {max(r['per_frame']):,} | "
+                  f"{ram:,} B ({r['buffer']:,} + {r['state']:,}) | {host_rate(camera, s, frames):,.0f} | "
+                  f"{pyref_rate(camera, s, frames):,.0f} |")
+    print(f"\nM4F text of the visual units (-Os, with hf_trig): {r['text']:,} B")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
