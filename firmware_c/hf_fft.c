@@ -108,19 +108,20 @@ static void real_row(HfFft *f, const float *x, HfComplex *out)
     }
 }
 
-/* n/2 + 1 bins -> row of n reals times n/2 (unnormalized): Z[k] = E[k] + i O[k] with
- * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]); z = IFFT_{n/2}(Z); x = (Re z, Im z). */
-static void real_row_inverse(HfFft *f, HfComplex *X, float *x)
+/* n/2 + 1 bins, stored with re and im swapped, -> row of n reals times n/2 (unnormalized):
+ * Z[k] = E[k] + i O[k] with E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]); z = IFFT_{n/2}(Z);
+ * x = (Re z, Im z). The imaginary parts of X[0] and X[m] are ignored (as numpy does). */
+static void real_row_inverse(HfFft *f, HfComplex *S, float *x)
 {
     const int m = f->n / 2;
     HfComplex *z = f->line;
     int k;
-    X[0].im = 0.0f;
-    X[m].im = 0.0f;
+    S[0].re = 0.0f;
+    S[m].re = 0.0f;
     for (k = 0; k < m; ++k) {
-        const HfComplex a = X[k], b = X[m - k];
-        const float er = a.re + b.re, ei = a.im - b.im;
-        const float dr = a.re - b.re, di = a.im + b.im;
+        const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
+        const float er = ar + br, ei = ai - bi;
+        const float dr = ar - br, di = ai + bi;
         const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
         const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
         z[f->rev[k] >> 1].im = er - oi;  /* stored swapped: the inverse as a forward transform */
@@ -133,21 +134,72 @@ static void real_row_inverse(HfFft *f, HfComplex *X, float *x)
     }
 }
 
+/* One radix-4 butterfly across four rows of h bins (twiddles w1 on p1, w2 on p2, w3 on p3; see cfft). */
+static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int h, HfComplex w1, HfComplex w2,
+                  HfComplex w3)
+{
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
+        const float t2r = p2[k].re * w2.re - p2[k].im * w2.im, t2i = p2[k].re * w2.im + p2[k].im * w2.re;
+        const float t3r = p3[k].re * w3.re - p3[k].im * w3.im, t3i = p3[k].re * w3.im + p3[k].im * w3.re;
+        const float ar = p0[k].re + t1r, ai = p0[k].im + t1i, br = p0[k].re - t1r, bi = p0[k].im - t1i;
+        const float cr = t2r + t3r, ci = t2i + t3i, dr = t2i - t3i, di = t3r - t2r;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = br + dr; p1[k].im = bi + di;
+        p2[k].re = ar - cr; p2[k].im = ai - ci;
+        p3[k].re = br - dr; p3[k].im = bi - di;
+    }
+}
+
+/* The column transforms of n rows of h bins, rows in bit-reversed order, in place: cfft's stages with each
+ * element a whole row, so the inner loop runs along contiguous bins with the twiddles in registers. */
+static void columns(const HfFft *f, HfComplex *x, int h)
+{
+    static const HfComplex one = {1.0f, 0.0f};
+    const int n = f->n;
+    int i, j, k, len = 1;
+    if (f->log2n & 1) {
+        for (i = 0; i < n; i += 2) {
+            HfComplex *a = x + (size_t)i * (size_t)h, *b = a + h;
+            for (k = 0; k < h; ++k) {
+                const float ar = a[k].re, ai = a[k].im;
+                a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
+                b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
+            }
+        }
+        len = 2;
+    }
+    for (; len < n; len *= 4) {
+        const int step = n / (4 * len);
+        for (j = 0; j < len; ++j) {
+            const HfComplex w1 = j ? f->tw[2 * j * step] : one, w2 = j ? f->tw[j * step] : one;
+            const HfComplex w3 = j ? f->tw[3 * j * step] : one;
+            for (i = j; i < n; i += 4 * len) {
+                HfComplex *p = x + (size_t)i * (size_t)h;
+                rows4(p, p + len * h, p + 2 * len * h, p + 3 * len * h, h, w1, w2, w3);
+            }
+        }
+    }
+}
+
 void hf_rfft2(HfFft *f, const float *in, HfComplex *out)
 {
     const int n = f->n, h = n / 2 + 1;
-    int r, k;
-    for (r = 0; r < n; ++r) {
-        real_row(f, in + r * n, out + r * h);
+    int r;
+    for (r = 0; r < n; ++r) {  /* each row's spectrum lands in its bit-reversed row, ready for the columns */
+        real_row(f, in + r * n, out + f->rev[r] * h);
     }
-    for (k = 0; k < h; ++k) {  /* columns: gather, transform, scatter */
-        for (r = 0; r < n; ++r) {
-            f->line[f->rev[r]] = out[r * h + k];
-        }
-        cfft(f, f->line, 0);
-        for (r = 0; r < n; ++r) {
-            out[r * h + k] = f->line[r];
-        }
+    columns(f, out, h);
+}
+
+void hf_irfft2_prepared(HfFft *f, HfComplex *prepared, float *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    int r;
+    columns(f, prepared, h);
+    for (r = 0; r < n; ++r) {
+        real_row_inverse(f, prepared + r * h, out + r * n);
     }
 }
 
@@ -155,20 +207,19 @@ void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
 {
     const int n = f->n, h = n / 2 + 1;
     int r, k;
-    for (k = 0; k < h; ++k) {
-        for (r = 0; r < n; ++r) {  /* swapped re/im: the inverse as a forward transform */
-            f->line[f->rev[r]].re = spec[r * h + k].im;
-            f->line[f->rev[r]].im = spec[r * h + k].re;
+    for (r = 0; r < n; ++r) {  /* prepare: rows to their bit-reversed places, re and im swapped */
+        const int s = f->rev[r];
+        HfComplex *a = spec + r * h, *b = spec + s * h;
+        if (s < r) {
+            continue;
         }
-        cfft(f, f->line, 0);
-        for (r = 0; r < n; ++r) {
-            spec[r * h + k].re = f->line[r].im;
-            spec[r * h + k].im = f->line[r].re;
+        for (k = 0; k < h; ++k) {
+            const HfComplex ta = a[k], tb = b[k];
+            b[k].re = ta.im; b[k].im = ta.re;
+            a[k].re = tb.im; a[k].im = tb.re;
         }
     }
-    for (r = 0; r < n; ++r) {
-        real_row_inverse(f, spec + r * h, out + r * n);
-    }
+    hf_irfft2_prepared(f, spec, out);
 }
 
 void hf_irfft2(HfFft *f, HfComplex *spec, float *out)

@@ -41,5 +41,8 @@ void hf_rfft2(HfFft *f, const float *in, HfComplex *out);
 void hf_irfft2(HfFft *f, HfComplex *spec, float *out);
 /* The same times n^2 (no normalization; the phase correlation folds 1/n^2 into its spectra). */
 void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out);
+/* hf_irfft2_unscaled on a spectrum already prepared: row r stored at row rev(r) (log2 n-bit reversal,
+ * f->rev) with re and im swapped, which a caller building the spectrum can do for free. */
+void hf_irfft2_prepared(HfFft *f, HfComplex *prepared, float *out);
 
 #endif

@@ -119,17 +119,31 @@ static float second_peak(const float *r, int n, int iy, int ix)
     return best;
 }
 
+/* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows with re and im swapped:
+ * hf_irfft2_prepared's layout, built in place over ref. */
+static void cross_pair(HfComplex *ra, HfComplex *rb, const HfComplex *ca, const HfComplex *cb, int h)
+{
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float xr = ca[k].re * ra[k].re + ca[k].im * ra[k].im, xi = ca[k].im * ra[k].re - ca[k].re * ra[k].im;
+        const float yr = cb[k].re * rb[k].re + cb[k].im * rb[k].im, yi = cb[k].im * rb[k].re - cb[k].re * rb[k].im;
+        rb[k].re = xi; rb[k].im = xr;
+        ra[k].re = yi; ra[k].im = yr;
+    }
+}
+
 void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
 {
-    const int n = f->n, bins = n * (n / 2 + 1);
+    const int n = f->n, h = n / 2 + 1;
     float c, second;
-    int k, best = 0, iy, ix;
-    for (k = 0; k < bins; ++k) {  /* cur * conj(ref) */
-        const HfComplex a = cur[k], b = ref[k];
-        ref[k].re = a.re * b.re + a.im * b.im;
-        ref[k].im = a.im * b.re - a.re * b.im;
+    int k, r, best = 0, iy, ix;
+    for (r = 0; r < n; ++r) {
+        const int s = f->rev[r];
+        if (s >= r) {
+            cross_pair(ref + r * h, ref + s * h, cur + r * h, cur + s * h, h);
+        }
     }
-    hf_irfft2_unscaled(f, ref, surface);
+    hf_irfft2_prepared(f, ref, surface);
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
             best = k;
