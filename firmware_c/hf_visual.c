@@ -10,7 +10,7 @@
 #include "hf_vmath.h"
 
 const HfVisualSettings hf_visual_default_settings = {
-    6, 3, 3, 0, 1, 1, 1.0f / 6.0f, 1.0f, 5, 0.1f, 1.3f, 8.0f, 247.0f, 2.0f, 0.2f, 0.1f, 3.0f,
+    6, 3, 3, 0, 1, 1, 1.0f / 6.0f, 1.0f, 5, 0.1f, 1.3f, 8.0f, 247.0f, 2.0f, 0.2f, 0.1f, 3.0f, 1,
 };
 
 int hf_visual_settings_check(const HfVisualSettings *s)
@@ -22,7 +22,8 @@ int hf_visual_settings_check(const HfVisualSettings *s)
         !(s->min_peak_ratio >= 1.0f) || !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean &&
                                           s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !(s->max_scale_change > 0.0f && s->max_scale_change < 1.0f) ||
-        !(s->max_perspective > 0.0f) || !(s->hover_check_px > 0.0f) || s->lowpass != s->lowpass) {
+        !(s->max_perspective > 0.0f) || !(s->hover_check_px > 0.0f) || s->lowpass != s->lowpass ||
+        (s->cache_spectra != 0 && s->cache_spectra != 1)) {
         return -1;
     }
     return 0;
@@ -65,7 +66,8 @@ static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam
     }
     v->patch = P;
     v->n_patches = s->grid_cols * s->grid_rows;
-    bytes = ((size_t)v->n_patches + 2u) * bins * sizeof(HfComplex) + (size_t)P * (size_t)P * sizeof(float);
+    bytes = ((size_t)(s->cache_spectra ? v->n_patches : 0) + 2u) * bins * sizeof(HfComplex) +
+            (size_t)P * (size_t)P * sizeof(float);
     for (i = 0; i < v->n_patches; ++i) {
         const int c = i % s->grid_cols, r = i / s->grid_cols;
         v->origin[i][0] = grid_origin(s->margin_px, W - 2 * s->margin_px - P, c, s->grid_cols);
@@ -116,8 +118,8 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
     t.status = -1;
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
-    t.spectra = (HfComplex *)(void *)base;
-    t.work_a = t.spectra + (size_t)t.n_patches * bins;
+    t.spectra = (HfComplex *)(void *)base;  /* n_patches of them with cache_spectra, else none */
+    t.work_a = t.spectra + (size_t)(s->cache_spectra ? t.n_patches : 0) * bins;
     t.work_b = t.work_a + bins;
     t.work_real = (float *)(void *)(t.work_b + bins);
     t.ref_pixels = base;  /* win_offset[] count from the start of the buffer */
@@ -178,20 +180,29 @@ static const uint8_t *ref_at(const HfVisual *v, int i, int x, int y)
            (size_t)(x - v->win[i][0]);
 }
 
-/* First pass: the current frame's spectra at the grid, correlated against the cached reference spectra
- * (each consumed by its correlation), which they then replace. */
+/* First pass: the current frame's spectra at the grid against the reference's: the cached ones (each
+ * consumed by its correlation, then replaced by the current one), or recomputed from its windows. */
 static void first_pass(HfVisual *v, const uint8_t *img, int stride)
 {
     int i;
     const size_t bins = (size_t)HF_FFT_HALF_BINS(v->patch);
     for (i = 0; i < v->n_patches; ++i) {
-        HfComplex *ref = v->spectra + (size_t)i * bins;
+        HfComplex *ref = v->s.cache_spectra ? v->spectra + (size_t)i * bins : v->work_a;
+        if (!v->s.cache_spectra && !v->have_ref) {
+            continue;  /* the first frame: only its windows are kept */
+        }
+        if (!v->s.cache_spectra) {
+            hf_pc_features(&v->fft, ref_at(v, i, v->origin[i][0], v->origin[i][1]), v->win[i][2], v->hann,
+                           v->weight, v->work_real, ref);
+        }
         hf_pc_features(&v->fft, img + (size_t)v->origin[i][1] * (size_t)stride + (size_t)v->origin[i][0], stride,
                        v->hann, v->weight, v->work_real, v->work_b);
         if (v->have_ref) {
             hf_pc_correlate(&v->fft, ref, v->work_b, v->work_real, v->s.subpixel, &v->peaks[i]);
         }
-        memcpy(ref, v->work_b, bins * sizeof(HfComplex));
+        if (v->s.cache_spectra) {
+            memcpy(ref, v->work_b, bins * sizeof(HfComplex));
+        }
     }
 }
 

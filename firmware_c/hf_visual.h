@@ -10,12 +10,13 @@
  *                if (st == HF_VIS_OK) hf_update_heading(&ekf, hf_visual_yaw(&v));
  *
  * Memory (bytes), P = patch side, N = patches, bins = P (P/2 + 1):
- *   buffer = N * 8 bins (cached whitened half spectra of the reference frame)
- *          + the reference frame's patch windows, each patch grown by P/2 towards the image interior
- *            where it lies within P/2 of a border (the refinement's reach): at most N (2P)^2 bytes
+ *   buffer = the reference frame's patch windows, each patch grown by P/2 towards the image interior
+ *            where it lies within P/2 of a border (the refinement's reach): at most N (3P/2)^2 bytes
  *          + 16 bins + 4 P^2 (work: two half spectra and one real patch)
- *   plus sizeof(HfVisual) (about 3 KB: FFT tables, grid, results).
- *   752x480, 9 x 64^2: 152,064 + 82,944 + 50,176 = 285,184 bytes (+ HfVisual); 9 x 32^2: 71,552 bytes.
+ *          + N * 8 bins with cache_spectra (the reference's whitened half spectra)
+ *   plus sizeof(HfVisual) (3,904 bytes on the M4F: FFT tables, grid, results).
+ *   752x480, 9 x 64^2: 65,536 + 50,176 (+ 152,064 cached) = 115,720 (267,784) bytes + 8 alignment;
+ *   9 x 32^2: 16,384 + 12,672 (+ 39,296) = 29,064 (68,360) bytes + 8.
  * hf_visual_buffer_bytes gives the exact figure for any configuration.
  *
  * Every call returns an HfVisualStatus; a status >= HF_VIS_ERR_ARG leaves the whole state untouched.
@@ -66,6 +67,8 @@ typedef struct {
     float max_scale_change;  /* hovering gates on M = K^-1 H K */
     float max_perspective;
     float hover_check_px;    /* inliers must fit a similarity this well */
+    int cache_spectra;       /* 1: keep the reference's whitened spectra (fewer FFTs, more RAM); 0: keep only
+                              * its pixel windows and recompute them (same results, bit for bit) */
 } HfVisualSettings;
 
 extern const HfVisualSettings hf_visual_default_settings;

@@ -29,7 +29,7 @@ SETTINGS_FIELDS = (
     ("lowpass", ctypes.c_float), ("ransac_threshold_px", ctypes.c_float), ("min_inliers", ctypes.c_int),
     ("min_peak", ctypes.c_float), ("min_peak_ratio", ctypes.c_float), ("dark_mean", ctypes.c_float),
     ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float), ("max_scale_change", ctypes.c_float),
-    ("max_perspective", ctypes.c_float), ("hover_check_px", ctypes.c_float),
+    ("max_perspective", ctypes.c_float), ("hover_check_px", ctypes.c_float), ("cache_spectra", ctypes.c_int),
 )
 
 
@@ -93,7 +93,7 @@ class CFft:
         return out
 
 
-def c_settings(settings) -> Settings:
+def c_settings(settings, cache_spectra: bool = True) -> Settings:
     """HfVisualSettings of a pyref VisualYawSettings (paper mode, "gaussian" sub-pixel fit only)."""
     if settings.mode != "paper":
         raise ValueError(f"the C visual yaw has mode 'paper' only, not '{settings.mode}'")
@@ -105,7 +105,8 @@ def c_settings(settings) -> Settings:
                     0.0 if settings.lowpass is None else float(settings.lowpass), float(settings.ransac_threshold_px),
                     int(settings.min_inliers), float(settings.min_peak), float(settings.min_peak_ratio),
                     float(settings.dark_mean), float(settings.saturated_mean), float(settings.min_std),
-                    float(settings.max_scale_change), float(settings.max_perspective), float(settings.hover_check_px))
+                    float(settings.max_scale_change), float(settings.max_perspective), float(settings.hover_check_px),
+                    int(bool(cache_spectra)))
 
 
 def c_camera(camera) -> Camera:
@@ -166,13 +167,14 @@ class CVisualYaw:
     """The C visual yaw with pyref VisualYaw's calls: ``process(image, fallback_yaw=None, ...)`` returns a
     ``YawMeasurement`` (``up_body`` and ``attitude`` are accepted and unused: paper mode)."""
 
-    def __init__(self, camera, settings=None, initial_yaw: float = 0.0, lib: VisualLibrary | None = None):
+    def __init__(self, camera, settings=None, initial_yaw: float = 0.0, lib: VisualLibrary | None = None,
+                 cache_spectra: bool = True):
         from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings  # the shared settings type
 
         self.c = lib or library()
         self.camera = camera
         self.settings = (settings or VisualYawSettings()).validate()
-        self._s, self._cam = c_settings(self.settings), c_camera(camera)
+        self._s, self._cam = c_settings(self.settings, cache_spectra), c_camera(camera)
         self.buffer_bytes = int(self.c.lib.hf_visual_buffer_bytes(ctypes.byref(self._s), ctypes.byref(self._cam)))
         if self.buffer_bytes == 0:
             raise ValueError("the C visual yaw rejected the settings or the camera")
@@ -224,12 +226,13 @@ class CVisualYaw:
         self.c.lib.hf_visual_reset(self._state, math.nan if yaw is None else float(yaw))
 
 
-def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float = math.nan) -> int:
+def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float = math.nan,
+                     cache_spectra: bool = True) -> int:
     """hf_visual_inputs.h and hf_visual_frames.raw for arm/visual_main.c (``make arm-visual ARM_INPUTS=folder``);
     returns the buffer bytes the program reserves."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    s, cam = c_settings(settings), c_camera(camera)
+    s, cam = c_settings(settings, cache_spectra), c_camera(camera)
     need = int(library().lib.hf_visual_buffer_bytes(ctypes.byref(s), ctypes.byref(cam)))
     if need == 0:
         raise ValueError("the C visual yaw rejected the settings or the camera")
@@ -250,9 +253,9 @@ def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float
     return need
 
 
-def host_lines(camera, settings, frames, fallback_yaw: float = math.nan) -> list[str]:
+def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_spectra: bool = True) -> list[str]:
     """What arm/visual_main.c prints, computed by the host float build (for the bit-exactness check)."""
-    vy = CVisualYaw(camera, settings)
+    vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra)
     hexf = lambda x: f"{int(np.float32(x).view(np.uint32)):08x}"  # noqa: E731
     out = []
     for f in frames:

@@ -19,7 +19,8 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 
 
-def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path):
+@pytest.mark.parametrize("cache_spectra", [True, False])
+def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path, cache_spectra):
     seq = simulate(tmp_path / "spin", duration=0.3, seed=6, scenario="spin")
     cam = asl.read_camera(seq / "mav0" / "cam0")
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
@@ -28,7 +29,7 @@ def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path
     settings = VisualYawSettings()
     work = tmp_path / "firmware_c"
     shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan)
+    write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan, cache_spectra)
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
@@ -36,7 +37,7 @@ def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path
                          text=True, timeout=600)
     assert run.returncode == 0, run.stderr[-2000:]
     arm = run.stderr.splitlines()
-    host = host_lines(cam.camera, settings, frames, math.nan)
+    host = host_lines(cam.camera, settings, frames, math.nan, cache_spectra)
     assert len(arm) == len(host) == len(frames)
     for k, (a, h) in enumerate(zip(arm, host)):
         assert a == h, f"frame {k}: Cortex-M4F and host differ\narm:  {a}\nhost: {h}"

@@ -95,3 +95,17 @@ def test_settings_are_honoured():
     with pytest.raises(ValueError):
         CVisualYaw(cam, VisualYawSettings(mode="improved"))
     assert math.isnan(CVisualYaw(cam).process(None).yaw)
+
+
+def test_uncached_spectra_give_the_same_bits_in_less_memory():
+    tex = load_texture("brick")
+    cam = make_camera(MOUNTS["down_tilted"])
+    frames = [view(tex, cam, 0.2 + 0.03 * i, p=(0.3 + 0.006 * i, -0.2, 1.0)) for i in range(6)]
+    frames.insert(3, np.zeros_like(frames[0]))
+    cached, lean = CVisualYaw(cam), CVisualYaw(cam, cache_spectra=False)
+    assert lean.buffer_bytes == 115_720 and cached.buffer_bytes == 267_784
+    for f in frames:
+        a, b = cached.process(f), lean.process(f)
+        assert a.reason == b.reason and np.array_equal(a.peaks, b.peaks)
+        assert (a.yaw == b.yaw and a.delta == b.delta) if a.valid else not b.valid
+    assert cached.counts["ok"] == 5
