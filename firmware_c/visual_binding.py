@@ -41,7 +41,8 @@ class Camera(ctypes.Structure):
     _fields_ = [("width", ctypes.c_int), ("height", ctypes.c_int), ("fu", ctypes.c_float), ("fv", ctypes.c_float),
                 ("cu", ctypes.c_float), ("cv", ctypes.c_float), ("model", ctypes.c_int),
                 ("dist", ctypes.c_float * 5), ("R_BS", ctypes.c_float * 9)]
-BASE_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
+# -O3: vectorized element-wise loops, the same IEEE results (no reassociation, no fused multiply-adds)
+BASE_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off")
 STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")
 
 

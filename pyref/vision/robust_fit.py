@@ -33,21 +33,34 @@ def _as_matrix(h: np.ndarray) -> np.ndarray:
 
 
 def _map_errors(H: np.ndarray, x: np.ndarray, u: np.ndarray, scale: np.ndarray) -> np.ndarray:
-    """Squared distance (pixels, ``scale`` = (fu, fv)) between H x and u, both normalized coordinates."""
-    w = x @ H[2, :2] + H[2, 2]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        p = (x @ H[:2, :2].T + H[:2, 2]) / w[:, None]
-    e = ((p - u) * scale) ** 2
-    e = e.sum(axis=1)
+    """Squared distances (pixels, ``scale`` = (fu, fv)) between H x and u for homographies H [..., 3, 3]."""
+    w = x @ np.swapaxes(H[..., 2:3, :2], -1, -2) + H[..., 2:3, 2:3]          # [..., k, 1]
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        p = (x @ np.swapaxes(H[..., :2, :2], -1, -2) + H[..., None, :2, 2]) / w
+        e = (((p - u) * scale) ** 2).sum(axis=-1)
     return np.where(np.isfinite(e), e, np.inf)
 
 
-def _degenerate(px: np.ndarray, min_cross: float) -> bool:
-    for i, j, k in ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3)):
-        a, b = px[j] - px[i], px[k] - px[i]
-        if abs(a[0] * b[1] - a[1] * b[0]) < min_cross:
-            return True
-    return False
+_SUBSETS: dict = {}
+_TRIANGLES = ((0, 1, 2), (0, 1, 3), (0, 2, 3), (1, 2, 3))
+
+
+def _subsets(k: int) -> np.ndarray:
+    """Every 4-subset of range(k), lexicographic (as nested loops i < j < l < m)."""
+    if k not in _SUBSETS:
+        _SUBSETS[k] = np.array(list(combinations(range(k), 4)), dtype=int).reshape(-1, 4)
+    return _SUBSETS[k]
+
+
+def _dlt_rows_batch(x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """_dlt_rows for a batch of 4-point sets x, u [s, 4, 2]: A [s, 8, 8], b [s, 8]."""
+    s = len(x)
+    A = np.zeros((s, 8, 8))
+    A[:, 0::2, 0:2], A[:, 0::2, 2] = x, 1.0
+    A[:, 1::2, 3:5], A[:, 1::2, 5] = x, 1.0
+    A[:, 0::2, 6:8] = -x * u[..., 0:1]
+    A[:, 1::2, 6:8] = -x * u[..., 1:2]
+    return A, u.reshape(s, 8)
 
 
 def homography(x: np.ndarray, u: np.ndarray, scale, threshold_px: float, min_cross_px2: float):
@@ -55,28 +68,35 @@ def homography(x: np.ndarray, u: np.ndarray, scale, threshold_px: float, min_cro
     when no 4-subset is usable or the final least squares is singular.
 
     ``scale`` = (fu, fv) turns normalized distances into pixels (threshold, collinearity test).
+    All subsets are solved at once (a batch of 8 x 8 systems), in the same order as the C's loops.
     """
     x, u, scale = np.asarray(x, float), np.asarray(u, float), np.asarray(scale, float)
-    best, best_n = None, 0
-    for idx in combinations(range(len(x)), 4):
-        idx = list(idx)
-        if _degenerate(x[idx] * scale, min_cross_px2):
-            continue
-        A, b = _dlt_rows(x[idx], u[idx])
-        try:
-            H = _as_matrix(np.linalg.solve(A, b))
-        except np.linalg.LinAlgError:
-            continue
-        inl = _map_errors(H, x, u, scale) <= threshold_px ** 2
-        if inl.sum() > best_n:
-            best, best_n = inl, int(inl.sum())
-    if best is None:
+    idx = _subsets(len(x))
+    if len(idx) == 0:
         return None, None
-    A, b = _dlt_rows(x[best], u[best])
+    px = x[idx] * scale                                                     # [s, 4, 2]
+    ok = np.ones(len(idx), bool)
+    for i, j, k in _TRIANGLES:  # twice each triangle's area
+        a, b = px[:, j] - px[:, i], px[:, k] - px[:, i]
+        ok &= np.abs(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]) >= min_cross_px2
+    idx = idx[ok]
+    if len(idx) == 0:
+        return None, None
+    A, b = _dlt_rows_batch(x[idx], u[idx])
+    good = np.abs(np.linalg.det(A)) > 0.0  # where np.linalg.solve would not raise
+    if not good.any():
+        return None, None
+    A, b = A[good], b[good]
+    h = np.linalg.solve(A, b[..., None])[..., 0]
+    H = np.concatenate([h, np.ones((len(h), 1))], axis=1).reshape(-1, 3, 3)
+    counts = (_map_errors(H, x, u, scale) <= threshold_px ** 2).sum(axis=1)
+    best = int(np.argmax(counts))                                           # the first with the most
+    inl = _map_errors(H[best], x, u, scale) <= threshold_px ** 2
+    A, b = _dlt_rows(x[inl], u[inl])
     h, _, rank, _ = np.linalg.lstsq(A, b, rcond=None)
     if rank < 8 or not np.all(np.isfinite(h)):
         return None, None
-    return _as_matrix(h), best
+    return _as_matrix(h), inl
 
 
 def fit_similarity(src: np.ndarray, dst: np.ndarray) -> tuple[complex, complex]:
@@ -92,16 +112,16 @@ def similarity(src: np.ndarray, dst: np.ndarray, threshold_px: float):
     """(A [2, 3], inlier mask) of dst ~ s R src + t, by every pair of points; (None, None) without a pair."""
     src, dst = np.asarray(src, float), np.asarray(dst, float)
     z, w = src[:, 0] + 1j * src[:, 1], dst[:, 0] + 1j * dst[:, 1]
-    best, best_n = None, 0
-    for i, j in combinations(range(len(z)), 2):
-        if z[j] == z[i]:
-            continue
-        a = (w[j] - w[i]) / (z[j] - z[i])
-        err = np.abs(a * (z - z[i]) + w[i] - w) ** 2
-        inl = err <= threshold_px ** 2
-        if inl.sum() > best_n:
-            best, best_n = inl, int(inl.sum())
-    if best is None:
+    pairs = np.array(list(combinations(range(len(z)), 2)), dtype=int).reshape(-1, 2)
+    pairs = pairs[z[pairs[:, 1]] != z[pairs[:, 0]]]
+    if len(pairs) == 0:
+        return None, None
+    i, j = pairs[:, 0], pairs[:, 1]
+    a = (w[j] - w[i]) / (z[j] - z[i])                                       # exact through points i and j
+    err = np.abs(a[:, None] * (z[None, :] - z[i, None]) + w[i, None] - w[None, :]) ** 2
+    inl = err <= threshold_px ** 2
+    best = inl[int(np.argmax(inl.sum(axis=1)))]                             # the first with the most
+    if not best.any():
         return None, None
     a, t = fit_similarity(src[best], dst[best])
     return np.array([[a.real, -a.imag, t.real], [a.imag, a.real, t.imag]]), best
