@@ -1,10 +1,11 @@
 """Figures of the C visual yaw (issue 12): Cortex-M4F instructions per frame (QEMU mps2-an386 with
 bench/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s.
 
-    python bench/visual_c.py [--frames 12] [--work /tmp/hoverfuse-bench]
+    python bench/visual_c.py [--frames 10] [--work /tmp/hoverfuse-bench]
 
-Frames: --frames from 10 s into the simulator's hover and fast-yaw scenarios (752x480, seed 0; cached in
---work as bench/visual_pipeline.py does), the first of each a first frame (not counted). Figures, not pass/fail.
+Frames: --frames from 10 s into the hover, 35 s into fast-yaw (0.5 rad/s) and 20 s into spin (0.6 rad/s)
+(752x480, seed 0; cached in --work as bench/visual_pipeline.py does), the first of each a first frame (not
+counted). Figures, not pass/fail.
 """
 from __future__ import annotations
 
@@ -60,13 +61,13 @@ def frames_of(work: Path, scenario: str, n: int, start_s: float = 10.0, duration
     return cam.camera, [asl.load_frame(cam, i) for i in range(first, first + n)]
 
 
-def m4f(camera, settings, frames, work: Path) -> dict:
+def m4f(camera, settings, frames, work: Path, cache: bool = True) -> dict:
     """Per-frame instruction counts (frames after the first), RAM and text of the M4F program."""
     fw = work / "firmware_c"
     if fw.exists():
         shutil.rmtree(fw)
     shutil.copytree(FIRMWARE, fw, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    need = write_arm_inputs(work / "inputs", camera, settings, frames, math.nan)
+    need = write_arm_inputs(work / "inputs", camera, settings, frames, math.nan, cache)
     run(["make", "-C", str(fw), "arm-visual", f"ARM_INPUTS={work / 'inputs'}"])
     elf = fw / "build" / "arm" / "hf_visual_check.elf"
     marks = qemu_marks(elf, work)
@@ -78,8 +79,8 @@ def m4f(camera, settings, frames, work: Path) -> dict:
     return {"per_frame": per[1:], "buffer": need, "state": sizes.get("v", 0), "text": text}
 
 
-def host_rate(camera, settings, frames, n=2000) -> float:
-    vy = CVisualYaw(camera, settings)
+def host_rate(camera, settings, frames, cache: bool = True, n=2000) -> float:
+    vy = CVisualYaw(camera, settings, cache_spectra=cache)
     vy.process_raw(frames[0])
     t0 = time.process_time()
     for i in range(n):
@@ -98,19 +99,20 @@ def pyref_rate(camera, settings, frames, n=300) -> float:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=12)
+    ap.add_argument("--frames", type=int, default=10, help="at most 11: they are linked into 4 MB of code memory")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
     ap.add_argument("--duration", type=float, default=106.0, help="of the simulated sequences (frames from 10 s)")
     args = ap.parse_args(argv)
     args.work.mkdir(parents=True, exist_ok=True)
-    configs = {"9 x 64^2": VisualYawSettings(), "9 x 32^2": VisualYawSettings(patch_size=32)}
+    configs = {"9 x 64^2": (VisualYawSettings(), True), "9 x 64^2, no spectra cache": (VisualYawSettings(), False),
+               "9 x 32^2": (VisualYawSettings(patch_size=32), True)}
     print("| scenario | patches | M4F instructions/frame mean | max | module RAM (buffer + state) | "
           "host frames/s (C, one core) | pyref frames/s |")
     print("|---|---|---:|---:|---:|---:|---:|")
-    for scenario in ("hover", "fast-yaw"):
-        camera, frames = frames_of(args.work, scenario, args.frames, duration=args.duration)
-        for name, s in configs.items():
-            r = m4f(camera, s, frames, args.work)
+    for scenario, start in (("hover", 10.0), ("fast-yaw", 35.0), ("spin", 20.0)):  # fast-yaw: 0.5 rad/s
+        camera, frames = frames_of(args.work, scenario, args.frames, start, args.duration)
+        for name, (s, cache) in configs.items():
+            r = m4f(camera, s, frames, args.work, cache)
             ram = r["buffer"] + r["state"]
             print(f"| {scenario} | {name} | {np.mean(r['per_frame']):,.0f} | {max(r['per_frame']):,} | "
                   f"{ram:,} B ({r['buffer']:,} + {r['state']:,}) | {host_rate(camera, s, frames):,.0f} | "
