@@ -28,10 +28,8 @@
 #endif
 
 #ifdef HF_DOUBLE
-#define HAS_CAMERA 0
 #define parse_real strtod
 #else
-#define HAS_CAMERA with_camera
 #define parse_real strtof
 #endif
 
@@ -171,110 +169,138 @@ static int camera_until(Camera *c, long long t, HfEkf *ekf, hf_real *yaw)
 }
 #endif
 
-int main(int argc, char **argv)
+/* Options into settings, the input file and (float build) the camera; 0, or the exit code. */
+static int parse_args(int argc, char **argv, HfSettings *settings, FILE **in, int *with_camera, void *camera)
 {
-    char line[512];
-    FILE *in = stdin;
-    HfEkf ekf;
-    HfSettings settings = hf_default_settings;
-    long long t_prev = 0;
-    unsigned long line_no = 0;
-    int started = 0, arg;
-#ifndef HF_DOUBLE
-    static Camera camera;
-    int with_camera = 0;
-#endif
+    int arg;
+    *with_camera = 0;
     for (arg = 1; arg < argc; ++arg) {
         hf_real *target = NULL;
 #ifndef HF_DOUBLE
         if (strcmp(argv[arg], "-c") == 0 && arg + 1 < argc) {
-            if (read_camera(&camera, argv[++arg]) != 0) {
+            if (read_camera((Camera *)camera, argv[++arg]) != 0) {
                 fprintf(stderr, "hf_example: cannot read the camera folder %s\n", argv[arg]);
                 return 1;
             }
-            with_camera = 1;
+            *with_camera = 1;
             continue;
         }
+#else
+        (void)camera;
 #endif
         if (strcmp(argv[arg], "-g") == 0) {
-            target = &settings.gyro_sigma;
+            target = &settings->gyro_sigma;
         } else if (strcmp(argv[arg], "-a") == 0) {
-            target = &settings.accel_sigma;
+            target = &settings->accel_sigma;
         } else if (strcmp(argv[arg], "-h") == 0) {
-            target = &settings.heading_sigma;
-        } else if (in == stdin) {
-            in = fopen(argv[arg], "r");
-            if (in == NULL) {
+            target = &settings->heading_sigma;
+        } else if (*in == stdin) {
+            *in = fopen(argv[arg], "r");
+            if (*in == NULL) {
                 fprintf(stderr, "hf_example: cannot open %s\n", argv[arg]);
                 return 1;
             }
             continue;
         }
         if (target == NULL || ++arg >= argc) {
-            fprintf(stderr, "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [FILE]\n");
+            fprintf(stderr, "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] "
+                            "[-c CAMERA_DIR] [FILE]\n");
             return 2;
         }
         *target = parse_real(argv[arg], NULL);
+    }
+    return 0;
+}
+
+/* One input line: -1 (reported) if malformed, else whether it has a yaw. */
+static int parse_sample(char *line, unsigned long line_no, long long *t, hf_real gyro[3], hf_real acc[3],
+                        hf_real *yaw)
+{
+    char *cursor = line, *end;
+    int i;
+    *t = strtoll(cursor, &end, 10);
+    if (end == cursor || *end != ',') {
+        fprintf(stderr, "hf_example: line %lu: bad timestamp\n", line_no);
+        return -1;
+    }
+    cursor = end + 1;
+    for (i = 0; i < 6; ++i) {
+        if (!next_field(&cursor, i < 3 ? &gyro[i] : &acc[i - 3])) {
+            fprintf(stderr, "hf_example: line %lu: bad %s value\n", line_no, i < 3 ? "gyro" : "accelerometer");
+            return -1;
+        }
+    }
+    return next_field(&cursor, yaw) && *yaw == *yaw; /* yaw == yaw is false for NaN */
+}
+
+/* The filter's calls for one sample; the first non-OK status. */
+static int filter_step(HfEkf *ekf, int *started, const hf_real gyro[3], const hf_real acc[3], hf_real dt,
+                       int has_yaw, hf_real yaw)
+{
+    int status, s;
+    if (!*started) {
+        status = hf_init(ekf, acc, has_yaw ? yaw : (hf_real)0);
+        *started = status == HF_OK;
+        return status;
+    }
+    status = hf_predict(ekf, gyro, dt);
+    s = hf_update_accel(ekf, acc);
+    status = status != HF_OK ? status : s;
+    if (has_yaw) {
+        s = hf_update_heading(ekf, yaw);
+        status = status != HF_OK ? status : s;
+    }
+    return status;
+}
+
+int main(int argc, char **argv)
+{
+    char line[512];
+    FILE *in = stdin;
+    HfEkf ekf;
+    HfSettings settings = hf_default_settings;
+    long long t, t_prev = 0;
+    unsigned long line_no = 0;
+    int started = 0, with_camera, code;
+#ifndef HF_DOUBLE
+    static Camera camera;
+    code = parse_args(argc, argv, &settings, &in, &with_camera, &camera);
+#else
+    code = parse_args(argc, argv, &settings, &in, &with_camera, NULL);
+#endif
+    if (code != 0) {
+        return code;
     }
     if (hf_setup(&ekf, &settings) != HF_OK) {
         fprintf(stderr, "hf_example: invalid settings\n");
         return 2;
     }
     printf("#timestamp [ns],q0,q1,q2,q3,roll [rad],pitch [rad],yaw [rad],status%s\n",
-           HAS_CAMERA ? ",visual_status" : "");
+           with_camera ? ",visual_status" : "");
     while (fgets(line, sizeof line, in) != NULL) {
-        char *cursor = line;
-        char *end;
         hf_real gyro[3], acc[3], yaw, q[4], rpy[3];
-        long long t;
-        int i, status = HF_OK, s, has_yaw, visual = -1;
+        int status, has_yaw, visual = -1;
         ++line_no;
         if (line[0] == '#' || line[0] == '\n') {
             continue;
         }
-        t = strtoll(cursor, &end, 10);
-        if (end == cursor || *end != ',') {
-            fprintf(stderr, "hf_example: line %lu: bad timestamp\n", line_no);
+        has_yaw = parse_sample(line, line_no, &t, gyro, acc, &yaw);
+        if (has_yaw < 0) {
             return 1;
         }
-        cursor = end + 1;
-        for (i = 0; i < 3; ++i) {
-            if (!next_field(&cursor, &gyro[i])) {
-                fprintf(stderr, "hf_example: line %lu: bad gyro value\n", line_no);
-                return 1;
-            }
-        }
-        for (i = 0; i < 3; ++i) {
-            if (!next_field(&cursor, &acc[i])) {
-                fprintf(stderr, "hf_example: line %lu: bad accelerometer value\n", line_no);
-                return 1;
-            }
-        }
-        has_yaw = next_field(&cursor, &yaw) && yaw == yaw; /* yaw == yaw is false for NaN */
 #ifndef HF_DOUBLE
         if (with_camera) {
             visual = started ? camera_until(&camera, t, &ekf, &yaw) : -1;
             has_yaw = visual == HF_VIS_OK;
         }
 #endif
-        if (!started) {
-            status = hf_init(&ekf, acc, has_yaw ? yaw : (hf_real)0);
-            started = status == HF_OK;
-        } else {
-            status = hf_predict(&ekf, gyro, (hf_real)((double)(t - t_prev) * 1e-9));
-            s = hf_update_accel(&ekf, acc);
-            status = status != HF_OK ? status : s;
-            if (has_yaw) {
-                s = hf_update_heading(&ekf, yaw);
-                status = status != HF_OK ? status : s;
-            }
-        }
+        status = filter_step(&ekf, &started, gyro, acc, (hf_real)((double)(t - t_prev) * 1e-9), has_yaw, yaw);
         t_prev = t;
         hf_get_quaternion(&ekf, q);
         hf_get_euler(&ekf, rpy);
         printf("%lld,%.9f,%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%d", t, (double)q[0], (double)q[1], (double)q[2],
                (double)q[3], (double)rpy[0], (double)rpy[1], (double)rpy[2], status);
-        if (HAS_CAMERA) {
+        if (with_camera) {
             printf(",%d", visual);
         }
         printf("\n");
