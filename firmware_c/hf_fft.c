@@ -2,6 +2,7 @@
 #include "hf_fft.h"
 
 #include <stddef.h>
+#include <string.h>
 
 #include "hf_trig.h"
 
@@ -31,120 +32,18 @@ int hf_fft_setup(HfFft *f, int log2n)
     return 0;
 }
 
-/* In-place unnormalized forward complex FFT of length m = n >> shift (m >= 16) on input already in
- * bit-reversed order (the callers gather it so: no permutation pass). Decimation in time: one radix-2
- * stage first when log2 m is odd, then radix-4 stages; W_{4 len}^k = tw[k n / (4 len)]. In a radix-4
- * group p[0], p[len], p[2 len], p[3 len] hold the sub-transforms of the residues 0, 2, 1, 3 (bit-reversed
- * order). The inverse transform is this one on swapped re/im (swap(FFT(swap(x))) = m IFFT(x)), so there
- * is one code path. */
-static void cfft(const HfFft *f, HfComplex *x, int shift)
-{
-    const int m = f->n >> shift;
-    int i, j, len;
-    if ((f->log2n - shift) & 1) {  /* radix 2, unit twiddles */
-        for (i = 0; i < m; i += 2) {
-            const float ar = x[i].re, ai = x[i].im, br = x[i + 1].re, bi = x[i + 1].im;
-            x[i].re = ar + br; x[i].im = ai + bi;
-            x[i + 1].re = ar - br; x[i + 1].im = ai - bi;
-        }
-        len = 2;
-    } else {  /* radix 4 of single points, unit twiddles */
-        for (i = 0; i < m; i += 4) {
-            HfComplex *p = x + i;
-            const float ar = p[0].re + p[1].re, ai = p[0].im + p[1].im, br = p[0].re - p[1].re, bi = p[0].im - p[1].im;
-            const float cr = p[2].re + p[3].re, ci = p[2].im + p[3].im, dr = p[2].im - p[3].im, di = p[3].re - p[2].re;
-            p[0].re = ar + cr; p[0].im = ai + ci;
-            p[1].re = br + dr; p[1].im = bi + di;
-            p[2].re = ar - cr; p[2].im = ai - ci;
-            p[3].re = br - dr; p[3].im = bi - di;
-        }
-        len = 4;
-    }
-    for (; len < m; len *= 4) {
-        const int step = f->n / (4 * len);
-        for (j = 0; j < len; ++j) {
-            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
-            for (i = j; i < m; i += 4 * len) {
-                HfComplex *p = x + i;
-                const float t1r = p[len].re * w1.re - p[len].im * w1.im, t1i = p[len].re * w1.im + p[len].im * w1.re;
-                const float t2r = p[2 * len].re * w2.re - p[2 * len].im * w2.im;
-                const float t2i = p[2 * len].re * w2.im + p[2 * len].im * w2.re;
-                const float t3r = p[3 * len].re * w3.re - p[3 * len].im * w3.im;
-                const float t3i = p[3 * len].re * w3.im + p[3 * len].im * w3.re;
-                const float ar = p[0].re + t1r, ai = p[0].im + t1i, br = p[0].re - t1r, bi = p[0].im - t1i;
-                const float cr = t2r + t3r, ci = t2i + t3i, dr = t2i - t3i, di = t3r - t2r; /* d = -i (t2 - t3) */
-                p[0].re = ar + cr; p[0].im = ai + ci;
-                p[len].re = br + dr; p[len].im = bi + di;
-                p[2 * len].re = ar - cr; p[2 * len].im = ai - ci;
-                p[3 * len].re = br - dr; p[3 * len].im = bi - di;
-            }
-        }
-    }
-}
-
-/* Row of n reals -> n/2 + 1 bins: z = x[even] + i x[odd], Z = FFT_{n/2}(z), then
- * X[k] = (Z[k] + conj Z[m-k]) / 2 - i/2 W_n^k (Z[k] - conj Z[m-k]). */
-static void real_row(HfFft *f, const float *x, HfComplex *out)
-{
-    const int m = f->n / 2;
-    HfComplex *z = f->line;
-    int k;
-    for (k = 0; k < m; ++k) {
-        z[f->rev[k] >> 1].re = x[2 * k];
-        z[f->rev[k] >> 1].im = x[2 * k + 1];
-    }
-    cfft(f, z, 1);
-    out[0].re = z[0].re + z[0].im;
-    out[0].im = 0.0f;
-    out[m].re = z[0].re - z[0].im;
-    out[m].im = 0.0f;
-    for (k = 1; k < m; ++k) {
-        const HfComplex a = z[k], b = z[m - k];
-        const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);  /* (Z[k] + conj Z[m-k]) / 2 */
-        const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
-        const HfComplex w = f->tw[k];
-        out[k].re = er + (orr * w.re - oi * w.im);
-        out[k].im = ei + (orr * w.im + oi * w.re);
-    }
-}
-
-/* n/2 + 1 bins, stored with re and im swapped, -> row of n reals times n/2 (unnormalized):
- * Z[k] = E[k] + i O[k] with E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]); z = IFFT_{n/2}(Z);
- * x = (Re z, Im z). The imaginary parts of X[0] and X[m] are ignored (as numpy does). */
-static void real_row_inverse(HfFft *f, HfComplex *S, float *x)
-{
-    const int m = f->n / 2;
-    HfComplex *z = f->line;
-    int k;
-    S[0].re = 0.0f;
-    S[m].re = 0.0f;
-    for (k = 0; k < m; ++k) {
-        const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
-        const float er = ar + br, ei = ai - bi;
-        const float dr = ar - br, di = ai + bi;
-        const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
-        const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
-        z[f->rev[k] >> 1].im = er - oi;  /* stored swapped: the inverse as a forward transform */
-        z[f->rev[k] >> 1].re = ei + orr;
-    }
-    cfft(f, z, 1);
-    for (k = 0; k < m; ++k) {
-        x[2 * k] = z[k].im;
-        x[2 * k + 1] = z[k].re;
-    }
-}
-
-/* One radix-4 butterfly across four rows of h bins (twiddles w1 on p1, w2 on p2, w3 on p3; see cfft). */
-static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int h, HfComplex w1, HfComplex w2,
+/* One radix-4 butterfly across four rows of w elements (twiddles w1 on p1, w2 on p2, w3 on p3). With
+ * bit-reversed input, p0, p1, p2, p3 hold the sub-transforms of the residues 0, 2, 1, 3. */
+static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
                   HfComplex w3)
 {
     int k;
-    for (k = 0; k < h; ++k) {
+    for (k = 0; k < w; ++k) {
         const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
         const float t2r = p2[k].re * w2.re - p2[k].im * w2.im, t2i = p2[k].re * w2.im + p2[k].im * w2.re;
         const float t3r = p3[k].re * w3.re - p3[k].im * w3.im, t3i = p3[k].re * w3.im + p3[k].im * w3.re;
         const float ar = p0[k].re + t1r, ai = p0[k].im + t1i, br = p0[k].re - t1r, bi = p0[k].im - t1i;
-        const float cr = t2r + t3r, ci = t2i + t3i, dr = t2i - t3i, di = t3r - t2r;
+        const float cr = t2r + t3r, ci = t2i + t3i, dr = t2i - t3i, di = t3r - t2r;  /* d = -i (t2 - t3) */
         p0[k].re = ar + cr; p0[k].im = ai + ci;
         p1[k].re = br + dr; p1[k].im = bi + di;
         p2[k].re = ar - cr; p2[k].im = ai - ci;
@@ -152,17 +51,20 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
     }
 }
 
-/* The column transforms of n rows of h bins, rows in bit-reversed order, in place: cfft's stages with each
- * element a whole row, so the inner loop runs along contiguous bins with the twiddles in registers. */
-static void columns(const HfFft *f, HfComplex *x, int h)
+/* w forward complex FFTs of length L = n >> shift at once, in place: x holds L rows of w elements, the
+ * rows in bit-reversed order (the callers write them so: no permutation pass), and each transform runs
+ * down a column. Decimation in time: a radix-2 stage first when log2 L is odd, then radix-4 stages;
+ * W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a contiguous row with the twiddles in
+ * registers. The inverse is this on swapped re/im (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
+static void vfft(const HfFft *f, HfComplex *x, int shift, int w)
 {
     static const HfComplex one = {1.0f, 0.0f};
-    const int n = f->n;
+    const int L = f->n >> shift;
     int i, j, k, len = 1;
-    if (f->log2n & 1) {
-        for (i = 0; i < n; i += 2) {
-            HfComplex *a = x + (size_t)i * (size_t)h, *b = a + h;
-            for (k = 0; k < h; ++k) {
+    if ((f->log2n - shift) & 1) {
+        for (i = 0; i < L; i += 2) {
+            HfComplex *a = x + (size_t)i * (size_t)w, *b = a + w;
+            for (k = 0; k < w; ++k) {
                 const float ar = a[k].re, ai = a[k].im;
                 a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
                 b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
@@ -170,37 +72,104 @@ static void columns(const HfFft *f, HfComplex *x, int h)
         }
         len = 2;
     }
-    for (; len < n; len *= 4) {
-        const int step = n / (4 * len);
+    for (; len < L; len *= 4) {
+        const int step = f->n / (4 * len);
         for (j = 0; j < len; ++j) {
             const HfComplex w1 = j ? f->tw[2 * j * step] : one, w2 = j ? f->tw[j * step] : one;
             const HfComplex w3 = j ? f->tw[3 * j * step] : one;
-            for (i = j; i < n; i += 4 * len) {
-                HfComplex *p = x + (size_t)i * (size_t)h;
-                rows4(p, p + len * h, p + 2 * len * h, p + 3 * len * h, h, w1, w2, w3);
+            for (i = j; i < L; i += 4 * len) {
+                HfComplex *p = x + (size_t)i * (size_t)w;
+                rows4(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
             }
         }
     }
 }
 
-void hf_rfft2(HfFft *f, const float *in, HfComplex *out)
+void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
 {
-    const int n = f->n, h = n / 2 + 1;
-    int r;
-    for (r = 0; r < n; ++r) {  /* each row's spectrum lands in its bit-reversed row, ready for the columns */
-        real_row(f, in + r * n, out + f->rev[r] * h);
+    const int n = f->n, m = n / 2;
+    int r, k;
+    for (r = 0; r < n; ++r) {
+        for (k = 0; k < m; ++k) {
+            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
+            z->re = in[r * n + 2 * k];
+            z->im = in[r * n + 2 * k + 1];
+        }
     }
-    columns(f, out, h);
 }
 
-void hf_irfft2_prepared(HfFft *f, HfComplex *prepared, float *out)
+/* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
+ * - i/2 W_n^k (Z[k] - conj Z[m-k]), each row's spectrum into its bit-reversed row for the columns. */
+void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out)
 {
-    const int n = f->n, h = n / 2 + 1;
-    int r;
-    columns(f, prepared, h);
+    const int n = f->n, m = n / 2, h = m + 1;
+    int r, k;
+    vfft(f, packed, 1, n);
     for (r = 0; r < n; ++r) {
-        real_row_inverse(f, prepared + r * h, out + r * n);
+        const HfComplex z = packed[r];
+        HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
+        o[0].re = z.re + z.im; o[0].im = 0.0f;
+        o[m].re = z.re - z.im; o[m].im = 0.0f;
     }
+    for (k = 1; k < m; ++k) {
+        const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
+        const HfComplex w = f->tw[k];
+        for (r = 0; r < n; ++r) {
+            const HfComplex a = za[r], b = zb[r];
+            const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
+            const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
+            HfComplex *o = out + (size_t)f->rev[r] * (size_t)h + (size_t)k;
+            o->re = er + (orr * w.re - oi * w.im);
+            o->im = ei + (orr * w.im + oi * w.re);
+        }
+    }
+    vfft(f, out, 0, h);  /* the columns */
+}
+
+void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
+{
+    hf_rfft2_pack(f, in, scratch);
+    hf_rfft2_packed(f, scratch, out);
+}
+
+/* Each row's n/2 + 1 bins S (re and im swapped, as the columns leave them) -> Z[k] = E[k] + i O[k],
+ * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), stored swapped and bit-reversed in packed;
+ * the imaginary parts of X[0] and X[m] are ignored (as numpy does). */
+static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
+{
+    const int n = f->n, m = n / 2, h = m + 1;
+    int r, k;
+    for (r = 0; r < n; ++r) {
+        HfComplex *S = spec + (size_t)r * (size_t)h;
+        S[0].re = 0.0f;
+        S[m].re = 0.0f;
+        for (k = 0; k < m; ++k) {
+            const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
+            const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
+            const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
+            const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
+            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
+            z->im = er - oi;
+            z->re = ei + orr;
+        }
+    }
+}
+
+float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+{
+    const int n = f->n, m = n / 2;
+    float *x = (float *)(void *)prepared;
+    int r, k;
+    vfft(f, prepared, 0, m + 1);      /* the columns */
+    inverse_rows(f, prepared, scratch);
+    vfft(f, scratch, 1, n);           /* every row's z, swapped */
+    for (r = 0; r < n; ++r) {         /* x = (Re z, Im z), row-major over the spent spectrum */
+        for (k = 0; k < m; ++k) {
+            x[r * n + 2 * k] = scratch[(size_t)k * (size_t)n + (size_t)r].im;
+            x[r * n + 2 * k + 1] = scratch[(size_t)k * (size_t)n + (size_t)r].re;
+        }
+    }
+    return x;
 }
 
 void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
@@ -219,7 +188,7 @@ void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
             a[k].re = tb.im; a[k].im = tb.re;
         }
     }
-    hf_irfft2_prepared(f, spec, out);
+    memcpy(out, hf_irfft2_prepared(f, spec, (HfComplex *)(void *)out), (size_t)(n * n) * sizeof(float));
 }
 
 void hf_irfft2(HfFft *f, HfComplex *spec, float *out)

@@ -1,6 +1,7 @@
 /*
  * hoverfuse visual module: a small real 2-D FFT for 2^n x 2^n patches, n = HF_FFT_MIN_LOG2..HF_FFT_MAX_LOG2,
- * float, row-column, radix-4 with a radix-2 stage when n is odd. Tables are built once by hf_fft_setup
+ * float, row-column, radix-4 with a radix-2 stage when n is odd; the row and the column transforms each
+ * run as one vector transform over whole rows. Tables are built once by hf_fft_setup
  * (with the runtime's own sin/cos, no libm); no heap, no globals.
  *
  * Layout (numpy.fft.rfft2): the half spectrum of an n x n real array is n rows of n/2 + 1 bins,
@@ -24,7 +25,6 @@ typedef struct {
     int n;
     HfComplex tw[3 * HF_FFT_MAX_N / 4]; /* e^{-2 pi i k / n}, k < 3n/4 */
     uint8_t rev[HF_FFT_MAX_N];        /* bit reversal of log2n bits */
-    HfComplex line[HF_FFT_MAX_N];     /* scratch: one row or column (so hf_rfft2 needs no work buffer) */
 } HfFft;
 
 /* Bins of an n x n half spectrum. */
@@ -34,15 +34,22 @@ typedef struct {
 unsigned hf_fft_sizeof(void);
 /* 0 on success, -1 if f is NULL or log2n is outside [HF_FFT_MIN_LOG2, HF_FFT_MAX_LOG2]. */
 int hf_fft_setup(HfFft *f, int log2n);
-/* Forward: in (n*n reals, row-major) -> out (HF_FFT_HALF_BINS(n) bins), as numpy.fft.rfft2. */
-void hf_rfft2(HfFft *f, const float *in, HfComplex *out);
+/* Forward: in (n*n reals, row-major) -> out (HF_FFT_HALF_BINS(n) bins), as numpy.fft.rfft2; scratch: n*n/2
+ * bins. */
+void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch);
+/* The same in two steps, for a caller that writes its input packed: packed[rev(k)/2 * n + r] =
+ * in[r][2k] + i in[r][2k+1] (n/2 rows of n bins, rev = f->rev), which hf_rfft2_pack does; packed is
+ * destroyed. */
+void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed);
+void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out);
 /* Inverse: spec (destroyed) -> out (n*n reals), as numpy.fft.irfft2(spec, s=(n, n)) (1/n^2 included;
  * the imaginary parts of each row's kx = 0 and n/2 bins are ignored, as numpy does). */
 void hf_irfft2(HfFft *f, HfComplex *spec, float *out);
 /* The same times n^2 (no normalization; the phase correlation folds 1/n^2 into its spectra). */
 void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out);
-/* hf_irfft2_unscaled on a spectrum already prepared: row r stored at row rev(r) (log2 n-bit reversal,
- * f->rev) with re and im swapped, which a caller building the spectrum can do for free. */
-void hf_irfft2_prepared(HfFft *f, HfComplex *prepared, float *out);
+/* hf_irfft2_unscaled on a spectrum already prepared: row r stored at row rev(r) with re and im swapped,
+ * which a caller building the spectrum can do for free. The result (n*n reals, row-major) is written over
+ * the prepared spectrum, and returned; scratch: n*n/2 bins. */
+float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch);
 
 #endif

@@ -45,6 +45,7 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
                     HfComplex *out)
 {
     const int n = f->n, h = n / 2 + 1, bins = n * h;
+    HfComplex *packed = (HfComplex *)(void *)work;
     uint32_t sum = 0;
     float mean, msum = 0.0f, add;
     int x, y, k;
@@ -54,12 +55,14 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
         }
     }
     mean = (float)sum / (float)(n * n);  /* exact: sum < 2^24, n * n a power of two */
-    for (y = 0; y < n; ++y) {
-        for (x = 0; x < n; ++x) {
-            work[y * n + x] = ((float)img[(long)y * stride + x] - mean) * (hann[y] * hann[x]);
+    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_rfft2_packed's layout */
+        for (x = 0; x < n; x += 2) {
+            HfComplex *z = packed + (size_t)(f->rev[x / 2] >> 1) * (size_t)n + (size_t)y;
+            z->re = ((float)img[(long)y * stride + x] - mean) * (hann[y] * hann[x]);
+            z->im = ((float)img[(long)y * stride + x + 1] - mean) * (hann[y] * hann[x + 1]);
         }
     }
-    hf_rfft2(f, work, out);
+    hf_rfft2_packed(f, packed, out);
     for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins... for n >= 4) */
         work[k] = sqrtf(out[k].re * out[k].re + out[k].im * out[k].im);
         msum += work[k];
@@ -143,7 +146,7 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
             cross_pair(ref + r * h, ref + s * h, cur + r * h, cur + s * h, h);
         }
     }
-    hf_irfft2_prepared(f, ref, surface);
+    surface = hf_irfft2_prepared(f, ref, (HfComplex *)(void *)surface);  /* the result lies over ref */
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
             best = k;

@@ -26,8 +26,8 @@ void hf_pc_weight(int n, float sigma, float *g);
  * inverse FFT then needs no 1/n^2). work: n * n floats. */
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
                     HfComplex *out);
-/* Peak of IFFT(cur conj(ref)) (whitened spectra): ref is overwritten by the cross-power spectrum,
- * surface (n * n floats) by the correlation. subpixel 0: the integer peak. */
+/* Peak of IFFT(cur conj(ref)) (whitened spectra): ref is overwritten (by the correlation surface),
+ * surface (n * n floats) is scratch. subpixel 0: the integer peak. */
 void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out);
 
 #endif

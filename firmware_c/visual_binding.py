@@ -82,7 +82,9 @@ class CFft:
         if x.shape != (self.n, self.n):
             raise ValueError(f"expected {self.n}x{self.n}, got {x.shape}")
         out = np.empty((self.n, self.n // 2 + 1), np.complex64)
-        self.lib.hf_rfft2(self._f, x.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p))
+        scratch = np.empty(self.n * self.n // 2, np.complex64)
+        self.lib.hf_rfft2(self._f, x.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p),
+                          scratch.ctypes.data_as(ctypes.c_void_p))
         return out
 
     def irfft2(self, spec) -> np.ndarray:
