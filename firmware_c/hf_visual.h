@@ -14,7 +14,7 @@
  *            where it lies within P/2 of a border (the refinement's reach): at most N (3P/2)^2 bytes
  *          + 16 bins + 4 P^2 (work: two half spectra and one real patch)
  *          + N * 8 bins with cache_spectra (the reference's whitened half spectra)
- *   plus sizeof(HfVisual) (3,904 bytes on the M4F: FFT tables, grid, results).
+ *   plus sizeof(HfVisual) (2,884 bytes on the M4F: FFT tables, grid, results).
  *   752x480, 9 x 64^2: 65,536 + 50,176 (+ 152,064 cached) = 115,720 (267,784) bytes + 8 alignment;
  *   9 x 32^2: 16,384 + 12,672 (+ 39,296) = 29,064 (68,360) bytes + 8.
  * hf_visual_buffer_bytes gives the exact figure for any configuration.
