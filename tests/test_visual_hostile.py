@@ -31,7 +31,8 @@ def lines(tmp_path_factory):
 def test_bad_setup_is_rejected(lines):
     got = {name: int(st) for name, st, *_ in lines if name.startswith("setup_")}
     assert got == {k: ERR_ARG for k in ("setup_zero_focal", "setup_negative_focal", "setup_nan_focal",
-                                         "setup_image_smaller_than_patch", "setup_small_buffer", "setup_null")}
+                                         "setup_image_smaller_than_patch", "setup_small_buffer", "setup_null",
+                                         "setup_bad_cache_flag")}
 
 
 def test_argument_errors_leave_the_state_bit_identical(lines):
@@ -53,5 +54,7 @@ def test_bad_frames_get_their_status_and_the_yaw_stays_finite(lines):
     assert got["all_black"] == [2] and got["all_white"] == [3]
     assert got["pure_noise"][0] in (4, 5, 6, 7)
     assert all(st in (5, 6, 7) for st in got["random_bytes"]), got["random_bytes"]  # never a yaw from noise
+    assert got["lean_first_frame"] == [1] and got["lean_textured_moved"] == [0]
+    assert got["lean_random_bytes"][0] in (5, 6, 7)
     counts = next(line for line in lines if line[0] == "counts")
     assert counts[1] == "1" and counts[3] == "0"

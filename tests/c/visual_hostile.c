@@ -92,5 +92,20 @@ int main(void)
     }
     printf("counts %u %u %u\n", (unsigned)hf_visual_status_count(&v, HF_VIS_OK),
            (unsigned)hf_visual_status_count(&v, HF_VIS_WEAK_PEAKS), (unsigned)hf_visual_status_count(&v, 99));
+    /* the lean configuration (no spectra cache) in a buffer of exactly its size */
+    s.cache_spectra = 0;
+    need = hf_visual_buffer_bytes(&s, &cam);
+    if (hf_visual_setup(&v, &s, &cam, buffer + sizeof buffer - need, need, 0.0f) != HF_VIS_OK) {
+        return 1;
+    }
+    texture(0, 0);
+    report("lean_first_frame", hf_visual_process(&v, &frame[0][0], W, H, W + 16, NAN), 0);
+    texture(-2, 1);
+    report("lean_textured_moved", hf_visual_process(&v, &frame[0][0], W, H, W + 16, NAN), 0);
+    for (y = 0; y < H; ++y)
+        for (x = 0; x < W; ++x) frame[y][x] = (uint8_t)next();
+    report("lean_random_bytes", hf_visual_process(&v, &frame[0][0], W, H, W + 16, NAN), 0);
+    s.cache_spectra = 2;
+    printf("setup_bad_cache_flag %d 1 1\n", hf_visual_setup(&v, &s, &cam, buffer, sizeof buffer, 0.0f));
     return 0;
 }
