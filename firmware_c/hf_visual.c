@@ -206,7 +206,11 @@ static void first_pass(HfVisual *v, const uint8_t *img, int stride)
     }
 }
 
-static float centre(const HfVisual *v, int i, int axis) { return (float)v->origin[i][axis] + 0.5f * (float)(v->patch - 1); }
+/* A patch's centre (the Hann window's peak), as pyref's: origin + (P - 1) / 2. */
+static float centre(const HfVisual *v, int i, int axis)
+{
+    return (float)v->origin[i][axis] + 0.5f * (float)(v->patch - 1);
+}
 
 /* The refinement's guide: per-patch shifts predicted by a similarity (every pair, 3 px) of the first-pass
  * points with peak >= min_peak; 0 if fewer than 3 such points or inliers. */

@@ -16,10 +16,12 @@ DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "a
                "pow", "fabs", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh", "hypot", "rint", "round"}
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
 ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi_ul2f", "__floatundisf"} | {
-    f"hf_{n}" for n in ("fft_setup", "rfft2", "rfft2_pack", "rfft2_packed", "irfft2", "irfft2_unscaled", "irfft2_prepared", "expf", "logf", "rintf", "camera_check", "camera_normalize",
+    f"hf_{n}" for n in ("fft_setup", "rfft2", "rfft2_pack", "rfft2_packed", "irfft2", "irfft2_unscaled",
+                        "irfft2_prepared", "expf", "logf", "rintf", "camera_check", "camera_normalize",
                         "homography", "similarity", "fit_similarity", "pc_hann", "pc_weight", "pc_features",
                         "pc_correlate")}
-X86_DOUBLE = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|ucomisd|comisd|maxsd|minsd)\b")
+X86_DOUBLE = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|ucomisd|comisd|maxsd|"
+                        r"minsd)\b")
 
 
 def _undefined(obj, nm="nm"):
