@@ -4,6 +4,7 @@
 #   make example-run         run the example on examples/hover.csv
 #   make arm                 Cortex-M4F library in build/arm/ (arm-none-eabi-gcc), with sizes and stack use
 #   make arm-check ARM_INPUTS=dir   bit-exactness program build/arm/hf_check.elf for QEMU mps2-an386
+#   make arm-visual ARM_INPUTS=dir  the visual yaw over linked-in frames, build/arm/hf_visual_check.elf
 PRECISION ?= float
 CC ?= gcc
 OPT ?= -O2
@@ -13,9 +14,13 @@ BUILD := build/$(PRECISION)
 STRICT := -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Werror -ffp-contract=off
 DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
 CPPFLAGS := -I. -I$(GEN) $(DEFS)
-OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o
+# The visual yaw (float only): hf_visual.h and its units.
+VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft
+VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
+OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o \
+	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
 
-.PHONY: all clean example-run arm arm-check arm-bench
+.PHONY: all clean example-run arm arm-check arm-bench arm-visual
 all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example $(BUILD)/hf_simple
 
 $(BUILD):
@@ -28,6 +33,9 @@ $(BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/hf_kernels.o: $(GEN)/hf_kernels.c $(GEN)/hf_kernels.h | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+
+$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))): $(BUILD)/%.o: %.c $(VIS_HEADERS) | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/libhoverfuse.a: $(OBJS)
@@ -57,6 +65,7 @@ ARM_CPU := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdata-sections -fstack-usage \
 	-fcallgraph-info=su
 ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o
+ARM_VIS_OBJS := $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(VIS_UNITS)))
 
 $(ARM_BUILD):
 	mkdir -p $@
@@ -70,7 +79,10 @@ $(ARM_BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(ARM_BUILD)
 $(ARM_BUILD)/hf_kernels.o: generated/float/hf_kernels.c generated/float/hf_kernels.h | $(ARM_BUILD)
 	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
 
-$(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS)
+$(ARM_VIS_OBJS): $(ARM_BUILD)/%.o: %.c $(VIS_HEADERS) | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -c $< -o $@
+
+$(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS) $(ARM_VIS_OBJS)
 	$(ARM_AR) rcs $@ $^
 
 arm: $(ARM_BUILD)/libhoverfuse.a
@@ -94,3 +106,15 @@ $(ARM_BUILD)/hf_bench.elf: arm/bench_main.c arm/startup.c arm/semihost.h $(ARM_B
 		$(ARM_LDFLAGS) -lm -o $@
 
 arm-bench: $(ARM_BUILD)/hf_bench.elf
+
+# The visual yaw on QEMU: ARM_INPUTS holds hf_visual_inputs.h and hf_visual_frames.raw (see arm/visual_main.c).
+$(ARM_BUILD)/hf_visual_frames.o: $(ARM_INPUTS)/hf_visual_frames.raw | $(ARM_BUILD)
+	cd $(ARM_INPUTS) && arm-none-eabi-objcopy -I binary -O elf32-littlearm -B arm \
+		--rename-section .data=.rodata,alloc,load,readonly,data,contents hf_visual_frames.raw $(abspath $@)
+
+$(ARM_BUILD)/hf_visual_check.elf: arm/visual_main.c arm/startup.c arm/semihost.h $(ARM_INPUTS)/hf_visual_inputs.h \
+		$(ARM_BUILD)/hf_visual_frames.o $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/visual_main.c arm/startup.c $(ARM_BUILD)/hf_visual_frames.o \
+		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
+
+arm-visual: $(ARM_BUILD)/hf_visual_check.elf

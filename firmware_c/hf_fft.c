@@ -1,0 +1,202 @@
+/* Real 2-D FFT (see hf_fft.h). Derivation of the real-row packing: docs/visual_yaw.md, "The FFT". */
+#include "hf_fft.h"
+
+#include <stddef.h>
+#include <string.h>
+
+#include "hf_trig.h"
+
+unsigned hf_fft_sizeof(void) { return (unsigned)sizeof(HfFft); }
+
+int hf_fft_setup(HfFft *f, int log2n)
+{
+    int k, b;
+    if (f == NULL || log2n < HF_FFT_MIN_LOG2 || log2n > HF_FFT_MAX_LOG2) {
+        return -1;
+    }
+    f->log2n = log2n;
+    f->n = 1 << log2n;
+    for (k = 0; k < 3 * f->n / 4; ++k) {
+        float s, c;
+        hf_sincos(-6.28318531f * (float)k / (float)f->n, &s, &c);
+        f->tw[k].re = c;
+        f->tw[k].im = s;
+    }
+    for (k = 0; k < f->n; ++k) {
+        int r = 0;
+        for (b = 0; b < log2n; ++b) {
+            r |= ((k >> b) & 1) << (log2n - 1 - b);
+        }
+        f->rev[k] = (uint8_t)r;
+    }
+    return 0;
+}
+
+/* One radix-4 butterfly across four rows of w elements (twiddles w1 on p1, w2 on p2, w3 on p3). With
+ * bit-reversed input, p0, p1, p2, p3 hold the sub-transforms of the residues 0, 2, 1, 3. */
+static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
+                  HfComplex w3)
+{
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
+        const float t2r = p2[k].re * w2.re - p2[k].im * w2.im, t2i = p2[k].re * w2.im + p2[k].im * w2.re;
+        const float t3r = p3[k].re * w3.re - p3[k].im * w3.im, t3i = p3[k].re * w3.im + p3[k].im * w3.re;
+        const float ar = p0[k].re + t1r, ai = p0[k].im + t1i, br = p0[k].re - t1r, bi = p0[k].im - t1i;
+        const float cr = t2r + t3r, ci = t2i + t3i, dr = t2i - t3i, di = t3r - t2r;  /* d = -i (t2 - t3) */
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = br + dr; p1[k].im = bi + di;
+        p2[k].re = ar - cr; p2[k].im = ai - ci;
+        p3[k].re = br - dr; p3[k].im = bi - di;
+    }
+}
+
+/* w forward complex FFTs of length L = n >> shift at once, in place: x holds L rows of w elements, the
+ * rows in bit-reversed order (the callers write them so: no permutation pass), and each transform runs
+ * down a column. Decimation in time: a radix-2 stage first when log2 L is odd, then radix-4 stages;
+ * W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a contiguous row with the twiddles in
+ * registers. The inverse is this on swapped re/im (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
+static void vfft(const HfFft *f, HfComplex *x, int shift, int w)
+{
+    static const HfComplex one = {1.0f, 0.0f};
+    const int L = f->n >> shift;
+    int i, j, k, len = 1;
+    if ((f->log2n - shift) & 1) {
+        for (i = 0; i < L; i += 2) {
+            HfComplex *a = x + (size_t)i * (size_t)w, *b = a + w;
+            for (k = 0; k < w; ++k) {
+                const float ar = a[k].re, ai = a[k].im;
+                a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
+                b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
+            }
+        }
+        len = 2;
+    }
+    for (; len < L; len *= 4) {
+        const int step = f->n / (4 * len);
+        for (j = 0; j < len; ++j) {
+            const HfComplex w1 = j ? f->tw[2 * j * step] : one, w2 = j ? f->tw[j * step] : one;
+            const HfComplex w3 = j ? f->tw[3 * j * step] : one;
+            for (i = j; i < L; i += 4 * len) {
+                HfComplex *p = x + (size_t)i * (size_t)w;
+                rows4(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
+            }
+        }
+    }
+}
+
+void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
+{
+    const int n = f->n, m = n / 2;
+    int r, k;
+    for (r = 0; r < n; ++r) {
+        for (k = 0; k < m; ++k) {
+            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
+            z->re = in[r * n + 2 * k];
+            z->im = in[r * n + 2 * k + 1];
+        }
+    }
+}
+
+/* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
+ * - i/2 W_n^k (Z[k] - conj Z[m-k]), each row's spectrum into its bit-reversed row for the columns. */
+void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out)
+{
+    const int n = f->n, m = n / 2, h = m + 1;
+    int r, k;
+    vfft(f, packed, 1, n);
+    for (r = 0; r < n; ++r) {
+        const HfComplex z = packed[r];
+        HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
+        o[0].re = z.re + z.im; o[0].im = 0.0f;
+        o[m].re = z.re - z.im; o[m].im = 0.0f;
+    }
+    for (k = 1; k < m; ++k) {
+        const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
+        const HfComplex w = f->tw[k];
+        for (r = 0; r < n; ++r) {
+            const HfComplex a = za[r], b = zb[r];
+            const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
+            const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
+            HfComplex *o = out + (size_t)f->rev[r] * (size_t)h + (size_t)k;
+            o->re = er + (orr * w.re - oi * w.im);
+            o->im = ei + (orr * w.im + oi * w.re);
+        }
+    }
+    vfft(f, out, 0, h);  /* the columns */
+}
+
+void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
+{
+    hf_rfft2_pack(f, in, scratch);
+    hf_rfft2_packed(f, scratch, out);
+}
+
+/* Each row's n/2 + 1 bins S (re and im swapped, as the columns leave them) -> Z[k] = E[k] + i O[k],
+ * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), stored swapped and bit-reversed in packed;
+ * the imaginary parts of X[0] and X[m] are ignored (as numpy does). */
+static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
+{
+    const int n = f->n, m = n / 2, h = m + 1;
+    int r, k;
+    for (r = 0; r < n; ++r) {
+        HfComplex *S = spec + (size_t)r * (size_t)h;
+        S[0].re = 0.0f;
+        S[m].re = 0.0f;
+        for (k = 0; k < m; ++k) {
+            const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
+            const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
+            const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
+            const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
+            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
+            z->im = er - oi;
+            z->re = ei + orr;
+        }
+    }
+}
+
+float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+{
+    const int n = f->n, m = n / 2;
+    float *x = (float *)(void *)prepared;
+    int r, k;
+    vfft(f, prepared, 0, m + 1);      /* the columns */
+    inverse_rows(f, prepared, scratch);
+    vfft(f, scratch, 1, n);           /* every row's z, swapped */
+    for (r = 0; r < n; ++r) {         /* x = (Re z, Im z), row-major over the spent spectrum */
+        for (k = 0; k < m; ++k) {
+            x[r * n + 2 * k] = scratch[(size_t)k * (size_t)n + (size_t)r].im;
+            x[r * n + 2 * k + 1] = scratch[(size_t)k * (size_t)n + (size_t)r].re;
+        }
+    }
+    return x;
+}
+
+void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    int r, k;
+    for (r = 0; r < n; ++r) {  /* prepare: rows to their bit-reversed places, re and im swapped */
+        const int s = f->rev[r];
+        HfComplex *a = spec + r * h, *b = spec + s * h;
+        if (s < r) {
+            continue;
+        }
+        for (k = 0; k < h; ++k) {
+            const HfComplex ta = a[k], tb = b[k];
+            b[k].re = ta.im; b[k].im = ta.re;
+            a[k].re = tb.im; a[k].im = tb.re;
+        }
+    }
+    memcpy(out, hf_irfft2_prepared(f, spec, (HfComplex *)(void *)out), (size_t)(n * n) * sizeof(float));
+}
+
+void hf_irfft2(HfFft *f, HfComplex *spec, float *out)
+{
+    const float scale = 1.0f / (float)(f->n * f->n);  /* a power of two: exact */
+    int k;
+    hf_irfft2_unscaled(f, spec, out);
+    for (k = 0; k < f->n * f->n; ++k) {
+        out[k] *= scale;
+    }
+}
