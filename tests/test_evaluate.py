@@ -157,7 +157,7 @@ def test_end_to_end_cli(dataset, tmp_path):
     assert "IMU/camera EKF" in md and "| yaw max abs error" in md and "0.1000" in md
 
     pngs = ["fig4_visual_yaw.png", "fig5_visual_eps.png", "fig6_quaternion.png", "fig7_euler.png",
-            "fig8_yaw_errors.png", "fig9_quaternion_errors.png"]
+            "fig8_yaw_errors.png", "fig9_quaternion_errors.png", "errors_rpy.png"]
     assert sorted(r["plots"]) == sorted(pngs) and r["plots_skipped"] is None
     import matplotlib.image as mpimg
     for name in pngs:

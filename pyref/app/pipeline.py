@@ -21,12 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
+from tqdm import tqdm
+
+from hoverfuse.pyref.app import outputs
+from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
-from hoverfuse.pyref.datasets import tum
+from hoverfuse.pyref.datasets.frames import FramePrefetcher
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 
-NOT_ATTEMPTED = -1
 VISUAL_MODES = ("paper", "improved")
 
 
@@ -41,7 +44,8 @@ class RunConfig:
     gyro_bias_sigma: float = 0.02   # rad/s
     accel_sigma: float = 0.1        # m/s²: sensor noise plus hover manoeuvres (tuned on the simulator)
     heading_sigma: float = 0.01     # rad
-    progress: bool = True
+    progress: bool = True           # a progress bar, on a terminal only
+    decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
     filter_overrides: dict = field(default_factory=dict)
 
     def validate(self) -> "RunConfig":
@@ -53,6 +57,8 @@ class RunConfig:
             raise ValueError(f"visual mode must be one of {VISUAL_MODES}")
         if not math.isfinite(self.initial_yaw):
             raise ValueError("initial yaw must be finite")
+        if self.decode_threads < 1:
+            raise ValueError("decode threads must be at least 1")
         return self
 
 
@@ -80,71 +86,104 @@ def make_visual(camera, mode: str, initial_yaw: float = 0.0) -> VisualYaw:
     return VisualYaw(camera, VisualYawSettings(mode=mode), initial_yaw=initial_yaw)
 
 
-def _innovation(f, kind: str):
-    """(y, nis) of the filter's last update of that kind, for either backend."""
-    if isinstance(f, Ekf):
-        y = getattr(f, f"last_{kind}_innovation")
-        return (None, math.nan) if y is None else (y, getattr(f, f"last_{kind}_nis"))
-    y, _, nis = getattr(f, f"{kind}_innovation")
-    return y, nis
+@dataclass
+class FrameLog:
+    """What became of each frame: its visual yaw, why it had none, what the filter made of it."""
+    t_ns: np.ndarray
+    yaw: np.ndarray = None
+    valid: np.ndarray = None
+    reasons: dict = field(default_factory=dict)
+    headings: dict = field(default_factory=lambda: {"used": 0, "rejected_by_filter": 0, "before_filter_init": 0})
+
+    def __post_init__(self):
+        self.yaw = np.full(len(self.t_ns), np.nan)
+        self.valid = np.zeros(len(self.t_ns), dtype=bool)
 
 
-class _Track:
-    """One filter and the per-sample record of what happened to it."""
+class Fusion:
+    """Algorithm 2 over one sequence: the IMU+camera track, the IMU-only track and the visual yaw."""
 
-    def __init__(self, f, n: int, dt_max: float):
-        self.f = f
-        self.dt_max = dt_max
-        self.t_state = None
-        self.q = np.full((n, 4), np.nan)
-        self.euler = np.full((n, 3), np.nan)
-        self.P_diag = np.full((n, 4), np.nan)
-        self.innov_a = np.full((n, 4), np.nan)  # y (3), nis
-        self.innov_h = np.full((n, 3), np.nan)  # y (2), nis
-        self.status = np.full((n, 3), NOT_ATTEMPTED, dtype=np.int64)  # predict, accel, heading
-        self.rejections = {"predict": {}, "accel": {}, "heading": {}}
+    def __init__(self, seq: asl.Sequence, config: RunConfig, settings: EkfSettings, frames):
+        imu = seq.imu
+        self.seq, self.config, self.frames = seq, config, frames
+        self.fused = Track(make_filter(settings, config), imu.gyro, imu.accel, settings.dt_max)
+        self.imu_only = Track(make_filter(settings, config), imu.gyro, imu.accel, settings.dt_max)
+        self.tracks = (self.fused, self.imu_only)
+        self.log = FrameLog(seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64))
+        self.visual = None  # made at the first frame, from the filter's yaw then
+        self.visual_s = 0.0
 
-    def count(self, kind, status):
-        if status != Status.OK:
-            name = Status(status).name
-            self.rejections[kind][name] = self.rejections[kind].get(name, 0) + 1
+    def run(self, progress: bool) -> None:
+        """Every IMU sample in order, each frame at its own time, then the frames after the last sample."""
+        t_ns, frames_t = self.seq.imu.t_ns, self.log.t_ns
+        j = 0  # next frame
+        with tqdm(total=len(t_ns), unit="sample", disable=not progress, mininterval=0.5, leave=False) as bar:
+            for k, t_k in enumerate(t_ns.tolist()):
+                for track in self.tracks:
+                    if not track.initialized:
+                        track.try_init(k, t_k, self.config.initial_yaw)
+                while j < len(frames_t) and frames_t[j] < t_k:  # inside (t_{k-1}, t_k): split the prediction
+                    self.fuse_frame(j, k)
+                    j += 1
+                for track in self.tracks:
+                    if track.initialized and t_k > track.t_state:
+                        track.imu_step(k, t_k)
+                while j < len(frames_t) and frames_t[j] == t_k:  # with this sample: after its accel update
+                    self.fuse_frame(j, k)
+                    j += 1
+                for track in self.tracks:
+                    if track.initialized:
+                        track.steps.record(k)
+                if k % 2000 == 1999:
+                    bar.update(2000)
+            bar.update(len(t_ns) % 2000)
+        for i in range(j, len(frames_t)):  # frames after the last IMU sample: measured, not fused
+            self.frame_yaw(i)
 
-    def predict_to(self, gyro, t_ns: int) -> int:
-        """Propagate to t_ns; returns the (last) predict status."""
-        dt = (t_ns - self.t_state) * 1e-9
-        if dt <= 0:
-            return Status.OK
-        status = Status.OK
-        if dt > self.dt_max:  # a gap in the IMU stream: bridge it with the new rate held constant
-            steps = math.ceil(dt / self.dt_max)
-            for _ in range(steps):
-                status = self.f.predict(gyro, dt / steps)
-                if status != Status.OK:
-                    break
-        else:
-            status = self.f.predict(gyro, dt)
-        if status == Status.OK:
-            self.t_state = t_ns
-        return int(status)
+    def frame_yaw(self, i: int) -> tuple[float, float | None]:
+        """(visual yaw, its sigma or None for the filter's own) of frame i; yaw NaN when not valid."""
+        image, _ = self.frames.get(i)
+        t0 = time.perf_counter()
+        steps = self.fused.steps
+        current_yaw = steps.yaw() if self.fused.initialized else self.config.initial_yaw
+        if self.visual is None:  # the world's yaw reference is the filter's: start the chain there
+            self.visual = make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw)
+        # improved mode levels with the filter's roll/pitch and predicts with its yaw change
+        attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None
+        m = self.visual.process(image, fallback_yaw=current_yaw, attitude=attitude)
+        self.visual_s += time.perf_counter() - t0
+        log = self.log
+        log.reasons[m.reason] = log.reasons.get(m.reason, 0) + 1
+        log.valid[i] = m.valid
+        log.yaw[i] = m.yaw if m.valid else np.nan
+        if not m.valid:
+            return math.nan, None
+        return m.yaw, (m.sigma if math.isfinite(m.sigma) else None)
 
-    def record(self, k: int) -> None:
-        self.q[k] = self.f.q
-        self.euler[k] = self.f.euler
-        self.P_diag[k] = np.diag(self.f.P)
+    def fuse_frame(self, i: int, k: int) -> None:
+        """Visual yaw of frame i, and its heading update at the frame's own time (IMU sample k's interval)."""
+        t_f = int(self.log.t_ns[i])
+        yaw, sigma = self.frame_yaw(i)
+        headings = self.log.headings
+        if not self.fused.initialized or t_f < self.fused.t_state:
+            headings["before_filter_init"] += int(not math.isnan(yaw))
+            return
+        for track in self.tracks:
+            track.first_failure(k, 0, track.predict_to(k, t_f))
+        if not math.isnan(yaw):
+            status = self.fused.heading(k, yaw, sigma)
+            headings["used" if status == Status.OK else "rejected_by_filter"] += 1
 
 
-def _first_failure(status: np.ndarray, k: int, col: int, value: int) -> None:
-    """Record a call's status, keeping an earlier failure of the same sample if there was one."""
-    if status[k, col] in (NOT_ATTEMPTED, Status.OK):
-        status[k, col] = value
+class _NoFrames:
+    """The frame source of a sequence without a camera."""
+    decode_s = wait_s = 0.0
 
+    def __enter__(self):
+        return self
 
-def _progress(done: int, total: int, t0: float) -> None:
-    pct = 100.0 * done / max(total, 1)
-    sys.stderr.write(f"\r  {pct:5.1f}%  {done}/{total} IMU samples  {time.perf_counter() - t0:6.1f} s")
-    if done == total:
-        sys.stderr.write("\n")
-    sys.stderr.flush()
+    def __exit__(self, *exc):
+        return None
 
 
 def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
@@ -152,150 +191,52 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     config = (config or RunConfig()).validate()
     t_start = time.perf_counter()
     seq = asl.read_sequence(seq_path)
-    imu = seq.imu
-    n = len(imu.t_ns)
-    if n < 2:
+    if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
-    settings = filter_settings(imu, config)
-    fused = _Track(make_filter(settings, config), n, settings.dt_max)
-    imu_only = _Track(make_filter(settings, config), n, settings.dt_max)
-
-    frames_t = seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64)
-    n_frames = len(frames_t)
-    visual = None
-    visual_yaw = np.full(n_frames, np.nan)
-    visual_valid = np.zeros(n_frames, dtype=bool)
-    frame_reasons: dict[str, int] = {}
-    heading_counts = {"used": 0, "rejected_by_filter": 0, "before_filter_init": 0}
-    timing = {"png_decode_s": 0.0, "visual_yaw_s": 0.0, "filter_s": 0.0}
-
-    def process_frame(i: int) -> tuple[float, float | None]:
-        """(visual yaw, its sigma or None for the filter's own) of frame i; yaw NaN when not valid."""
-        nonlocal visual
-        t0 = time.perf_counter()
-        try:
-            image = asl.load_frame(seq.cam, i)
-        except asl.FrameError:
-            image = None
-        t1 = time.perf_counter()
-        current_yaw = float(fused.f.euler[2]) if fused.f.initialized else config.initial_yaw
-        if visual is None:  # the world's yaw reference is the filter's: start the chain there
-            visual = make_visual(seq.cam.camera, config.visual_mode, current_yaw)
-        # improved mode levels with the filter's roll/pitch and predicts with its yaw change
-        attitude = fused.f.q if config.visual_mode == "improved" and fused.f.initialized else None
-        m = visual.process(image, fallback_yaw=current_yaw, attitude=attitude)
-        timing["png_decode_s"] += t1 - t0
-        timing["visual_yaw_s"] += time.perf_counter() - t1
-        frame_reasons[m.reason] = frame_reasons.get(m.reason, 0) + 1
-        visual_valid[i] = m.valid
-        visual_yaw[i] = m.yaw if m.valid else np.nan
-        if not m.valid:
-            return math.nan, None
-        return m.yaw, (m.sigma if math.isfinite(m.sigma) else None)
-
-    def fuse_frame(i: int, k: int, gyro) -> None:
-        """Visual yaw of frame i, and its heading update at the frame's own time (IMU sample k's interval)."""
-        t_f = int(frames_t[i])
-        yaw, sigma = process_frame(i)
-        if fused.t_state is None or t_f < fused.t_state:
-            heading_counts["before_filter_init"] += int(not math.isnan(yaw))
-            return
-        for track in (fused, imu_only):
-            _first_failure(track.status, k, 0, track.predict_to(gyro, t_f))
-        if not math.isnan(yaw):
-            status = int(fused.f.update_heading(yaw, sigma))
-            fused.status[k, 2] = status
-            fused.count("heading", status)
-            heading_counts["used" if status == Status.OK else "rejected_by_filter"] += 1
-            y, nis = _innovation(fused.f, "heading")
-            if y is not None and status in (Status.OK, Status.REJECTED_GATE):
-                fused.innov_h[k] = [*y, nis]
-
-    j = 0  # next frame
-    progress = config.progress and sys.stderr.isatty()
-    t_loop = time.perf_counter()
-    for k in range(n):
-        t_k = int(imu.t_ns[k])
-        gyro, acc = imu.gyro[k], imu.accel[k]
-        for track in (fused, imu_only):
-            if not track.f.initialized:
-                status = int(track.f.init(acc, config.initial_yaw))
-                track.status[k, 1] = status
-                if status == Status.OK:
-                    track.t_state = t_k
-        # frames inside (t_{k-1}, t_k): split the prediction there (Algorithm 2 order otherwise)
-        while j < n_frames and frames_t[j] < t_k:
-            fuse_frame(j, k, gyro)
-            j += 1
-        for track in (fused, imu_only):
-            if track.t_state is not None and t_k > track.t_state:
-                status = track.predict_to(gyro, t_k)
-                _first_failure(track.status, k, 0, status)
-                track.count("predict", status)
-                status = int(track.f.update_accel(acc))
-                track.status[k, 1] = status
-                track.count("accel", status)
-                y, nis = _innovation(track.f, "accel")
-                if y is not None and status in (Status.OK, Status.REJECTED_GATE):
-                    track.innov_a[k] = [*y, nis]
-        # a frame taken with this IMU sample: after its prediction and accelerometer update
-        while j < n_frames and frames_t[j] == t_k:
-            fuse_frame(j, k, gyro)
-            j += 1
-        for track in (fused, imu_only):
-            if track.f.initialized:
-                track.record(k)
-        if progress and (k % 2000 == 0 or k == n - 1):
-            _progress(k + 1, n, t_loop)
-    while j < n_frames:  # frames after the last IMU sample: measured, not fused
-        process_frame(j)
-        j += 1
-    timing["filter_s"] = time.perf_counter() - t_loop - timing["png_decode_s"] - timing["visual_yaw_s"]
-
+    settings = filter_settings(seq.imu, config)
+    frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
+    with frames:
+        fusion = Fusion(seq, config, settings, frames)
+        t_loop = time.perf_counter()
+        fusion.run(progress=config.progress and sys.stderr.isatty())
+        loop_s = time.perf_counter() - t_loop
+    timing = {"png_decode_s": frames.decode_s, "frame_wait_s": frames.wait_s, "visual_yaw_s": fusion.visual_s,
+              "filter_s": loop_s - frames.wait_s - fusion.visual_s}
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    for name, track in (("fused", fused), ("imu_only", imu_only)):
-        ok = ~np.isnan(track.q[:, 0])
-        tum.write_tum(out / f"{name}.tum", imu.t_ns[ok], track.q[ok])
-    _write_estimates(out / "estimates.csv", imu.t_ns, fused)
-    _write_estimates(out / "estimates_imu_only.csv", imu.t_ns, imu_only)
-    _write_visual(out / "visual_yaw.csv", frames_t, visual_yaw, visual_valid)
+    write_outputs(out, seq, fusion)
     timing["total_s"] = time.perf_counter() - t_start
-    summary = {
-        "sequence": str(seq.root),
-        "config": asdict(config),
-        "filter_settings": asdict(settings),
-        "imu_samples": n,
-        "frames": {"total": n_frames, "valid_visual_yaw": int(visual_valid.sum()),
-                   "skipped": {r: c for r, c in sorted(frame_reasons.items()) if r != "ok"}},
-        "heading_updates": heading_counts,
-        "rejected_calls": {"fused": fused.rejections, "imu_only": imu_only.rejections},
-        "imu_gaps_bridged": int(np.count_nonzero(np.diff(imu.t_ns) > settings.dt_max * 1e9)),
-        "timing": {**{k: round(v, 4) for k, v in timing.items()},
-                   "visual_yaw_ms_per_frame": round(1e3 * timing["visual_yaw_s"] / max(n_frames, 1), 4),
-                   "png_decode_ms_per_frame": round(1e3 * timing["png_decode_s"] / max(n_frames, 1), 4)},
-    }
+    summary = run_summary(seq, config, settings, fusion, timing)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 
-ESTIMATE_HEADER = ("#timestamp [ns],q0,q1,q2,q3,roll,pitch,yaw,P00,P11,P22,P33,innov_ax,innov_ay,innov_az,nis_a,"
-                   "innov_hc,innov_hs,nis_h,status_predict,status_accel,status_heading")
+def write_outputs(out: Path, seq: asl.Sequence, fusion: Fusion) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    t_ns = seq.imu.t_ns
+    for name, track in (("fused", fusion.fused), ("imu_only", fusion.imu_only)):
+        record = track.steps.columns()
+        outputs.write_trajectory(out / f"{name}.tum", t_ns, record["q"])
+        suffix = "" if name == "fused" else "_imu_only"
+        outputs.write_estimates(out / f"estimates{suffix}.csv", t_ns, record, track.status)
+    outputs.write_visual(out / "visual_yaw.csv", fusion.log.t_ns, fusion.log.yaw, fusion.log.valid)
 
 
-def _write_estimates(path: Path, t_ns, track: _Track) -> None:
-    floats = np.hstack([track.q, track.euler, track.P_diag, track.innov_a, track.innov_h])
-    with open(path, "w") as fh:
-        fh.write(ESTIMATE_HEADER + "\n")
-        for t, row, st in zip(t_ns, floats, track.status):
-            fh.write(f"{int(t)}," + ",".join(f"{v:.10g}" for v in row) + "," + ",".join(str(int(s)) for s in st) + "\n")
-
-
-def _write_visual(path: Path, t_ns, yaw, valid) -> None:
-    with open(path, "w") as fh:
-        fh.write("#timestamp [ns],yaw [rad],valid\n")
-        for t, y, v in zip(t_ns, yaw, valid):
-            fh.write(f"{int(t)},{y:.12g},{int(v)}\n")
+def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fusion: Fusion, timing: dict) -> dict:
+    log, n_frames = fusion.log, len(fusion.log.t_ns)
+    return {
+        "sequence": str(seq.root),
+        "config": asdict(config),
+        "filter_settings": asdict(settings),
+        "imu_samples": len(seq.imu.t_ns),
+        "frames": {"total": n_frames, "valid_visual_yaw": int(log.valid.sum()),
+                   "skipped": {r: c for r, c in sorted(log.reasons.items()) if r != "ok"}},
+        "heading_updates": log.headings,
+        "rejected_calls": {"fused": fusion.fused.rejections, "imu_only": fusion.imu_only.rejections},
+        "imu_gaps_bridged": int(np.count_nonzero(np.diff(seq.imu.t_ns) > settings.dt_max * 1e9)),
+        "timing": {**{k: round(v, 4) for k, v in timing.items()},
+                   "visual_yaw_ms_per_frame": round(1e3 * timing["visual_yaw_s"] / max(n_frames, 1), 4),
+                   "png_decode_ms_per_frame": round(1e3 * timing["png_decode_s"] / max(n_frames, 1), 4)},
+    }
 
 
 def register(subparsers) -> None:

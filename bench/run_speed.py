@@ -1,0 +1,64 @@
+"""The whole `hoverfuse run` of a sequence against decoding its PNGs one after another with cv2.imread.
+
+    python bench/run_speed.py [SEQ] [--repeat 3] [--duration 106]
+
+Without SEQ it simulates the demo's 106 s hover (seed 0) into a temporary folder. Each repeat times,
+back to back, (a) cv2.imread of every frame in one thread and (b) the `hoverfuse run` command in a fresh
+process (imports included), and prints both and their ratio; issue 13's target is a ratio ≤ 0.75. On a
+shared machine the figures move with the load, so compare the two of the same repeat.
+"""
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import cv2
+
+from hoverfuse.pyref.datasets import asl
+
+
+def time_imread(files) -> float:
+    t0 = time.perf_counter()
+    for f in files:
+        if cv2.imread(str(f), cv2.IMREAD_UNCHANGED) is None:
+            raise RuntimeError(f"{f}: unreadable")
+    return time.perf_counter() - t0
+
+
+def time_run(seq: Path, out: Path, extra: list[str]) -> float:
+    cmd = [sys.executable, "-m", "hoverfuse.pyref.app.cli", "run", str(seq), "--out", str(out), "--no-progress", *extra]
+    t0 = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    return time.perf_counter() - t0
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("sequence", nargs="?", help="ASL folder (default: simulate the 106 s hover)")
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--duration", type=float, default=106.0)
+    p.add_argument("run_args", nargs="*", help="extra `hoverfuse run` arguments (after --)")
+    args = p.parse_args()
+    with tempfile.TemporaryDirectory(prefix="hoverfuse-bench-") as tmp:
+        seq = Path(args.sequence) if args.sequence else None
+        if seq is None:
+            from hoverfuse.pyref.sim.simulator import simulate
+
+            seq = simulate(Path(tmp) / "hover", duration=args.duration, seed=0)
+        files = asl.read_camera(Path(seq) / "mav0" / "cam0").files
+        time_run(seq, Path(tmp) / "warm", args.run_args)  # builds the C library once, warms the page cache
+        print(f"{len(files)} frames of {seq}")
+        print(f"{'repeat':>6s} {'cv2.imread serial [s]':>22s} {'hoverfuse run [s]':>18s} {'ratio':>6s}")
+        for r in range(args.repeat):
+            t_decode = time_imread(files)
+            t_run = time_run(seq, Path(tmp) / f"run{r}", args.run_args)
+            print(f"{r + 1:6d} {t_decode:22.2f} {t_run:18.2f} {t_run / t_decode:6.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,50 @@
+"""The fast paths of `hoverfuse run` change nothing: the C stepper against the filter's own method calls
+(the per-call loop the pipeline used before), threaded decoding against one thread."""
+import filecmp
+
+import pytest
+
+from hoverfuse.pyref.app import track
+from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.sim.simulator import simulate
+from test_pipeline import corrupt
+
+OUTPUTS = ("fused.tum", "imu_only.tum", "estimates.csv", "estimates_imu_only.csv", "visual_yaw.csv")
+# gates that fire on this flight, so skipped and gated updates are compared too
+GATES = dict(accel_norm_gate=0.007, accel_innovation_gate=0.8, heading_innovation_gate=0.2)
+
+
+@pytest.fixture(scope="module")
+def bad_seq(tmp_path_factory):
+    """A short hover with a missing and a black frame, NaN IMU rows and a 0.3 s IMU gap."""
+    root = tmp_path_factory.mktemp("speed")
+    seq = simulate(root / "hover", duration=6.0, seed=21)
+    corrupt(seq, root / "bad")
+    return root / "bad"
+
+
+def same_outputs(a, b):
+    return [name for name in OUTPUTS if not filecmp.cmp(a / name, b / name, shallow=False)]
+
+
+@pytest.mark.parametrize("precision,mode,gates", [("float", "paper", True), ("double", "improved", False)])
+def test_c_stepper_is_identical_to_the_per_call_loop(bad_seq, tmp_path, monkeypatch, precision, mode, gates):
+    config = RunConfig(precision=precision, visual_mode=mode, progress=False,
+                       filter_overrides=GATES if gates else {})
+    fast = run(bad_seq, tmp_path / "fast", config)
+    monkeypatch.setattr(track, "make_stepper", track.CallStepper)  # every call by the filter's methods
+    slow = run(bad_seq, tmp_path / "calls", config)
+    assert same_outputs(tmp_path / "fast", tmp_path / "calls") == []
+    assert fast["rejected_calls"] == slow["rejected_calls"]
+    assert fast["heading_updates"] == slow["heading_updates"]
+    if gates:  # the comparison covered gated and skipped updates, not only clean ones
+        assert fast["rejected_calls"]["fused"]["accel"].keys() >= {"SKIPPED_DYNAMIC", "REJECTED_GATE"}
+        assert "REJECTED_GATE" in fast["rejected_calls"]["fused"]["heading"]
+    assert fast["rejected_calls"]["fused"]["predict"] == {"ERR_NONFINITE": 3}
+
+
+def test_threaded_decoding_changes_nothing(bad_seq, tmp_path):
+    one = run(bad_seq, tmp_path / "one", RunConfig(decode_threads=1, progress=False))
+    four = run(bad_seq, tmp_path / "four", RunConfig(decode_threads=4, progress=False))
+    assert same_outputs(tmp_path / "one", tmp_path / "four") == []
+    assert one["frames"] == four["frames"]
