@@ -108,6 +108,8 @@ def test_demo_end_to_end(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "[3/3]" in out and "vs the pipeline" in out
     assert (tmp_path / "run" / "eval" / "report.json").exists()
+    figures = sorted(p.name for p in (tmp_path / "run" / "eval").glob("*.png"))  # by default (issue 13)
+    assert "fig8_yaw_errors.png" in figures and "errors_rpy.png" in figures
     last = np.loadtxt(tmp_path / "c" / "output.csv", delimiter=",", skiprows=1)[-1]
     q_pipeline = np.loadtxt(tmp_path / "run" / "estimates.csv", delimiter=",", skiprows=1)[-1, 1:5]
     assert np.abs(last[1:5] - q_pipeline).max() < 1e-5

@@ -78,7 +78,9 @@ def _main(args) -> int:
         e = report.get(name, {}).get("errors", {})
         cells = [e.get(k, {}).get(m) for k, m in (("yaw", "max_abs"), ("yaw", "rmse"), ("roll", "rmse"), ("pitch", "rmse"))]
         print(f"      {name:10s} " + " ".join(f"{c:9.4f}" if c is not None else f"{'—':>9s}" for c in cells))
-    print(f"      report: {out / 'run' / 'eval' / 'report.md'}")
+    figures = report.get("plots") or []
+    print(f"      report: {out / 'run' / 'eval' / 'report.md'} "
+          + (f"({len(figures)} figures inline)" if figures else f"(plots skipped: {report.get('plots_skipped')})"))
 
     print("[3/3] generating the C kernels, building the host example, running it on the same samples")
     exe = build_example(out / "c")

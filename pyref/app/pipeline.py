@@ -255,7 +255,9 @@ def register(subparsers) -> None:
     p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma, help="m/s^2")
     p.add_argument("--gyro-bias-sigma", type=float, default=RunConfig.gyro_bias_sigma,
                    help="rad/s of unmodelled gyro bias added to the process noise")
-    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
+                   help="threads decoding frames ahead of the visual yaw (default %(default)s)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
     p.set_defaults(func=_main)
 
 
@@ -263,7 +265,7 @@ def _main(args) -> int:
     config = RunConfig(backend=args.backend, precision=args.precision, visual_mode=args.visual_mode,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
-                       progress=not args.no_progress)
+                       decode_threads=args.decode_threads, progress=not args.no_progress)
     summary = run(args.sequence, args.out, config)
     f = summary["frames"]
     print(f"{summary['imu_samples']} IMU samples, {f['total']} frames ({f['valid_visual_yaw']} with a visual yaw, "

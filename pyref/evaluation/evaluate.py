@@ -10,13 +10,16 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import yaml
 
+from hoverfuse.pyref.datasets import tum
 from hoverfuse.pyref.evaluation import metrics as m
+from hoverfuse.pyref.evaluation import peers
 
 EPS_FRAMES = (10, 100)  # ε_N on the camera frame timeline (Fig. 5: 0.5 s and 5 s at 20 fps)
 EPS_SAMPLES = 100  # ε_N on the IMU timeline, N = 100 samples as in Fig. 8b
@@ -24,6 +27,9 @@ FILTERS = {  # report key -> (estimates file, TUM fallback, label)
     "imu_only": ("estimates_imu_only.csv", "imu_only.tum", "IMU-only EKF"),
     "fused": ("estimates.csv", "fused.tum", "IMU/camera EKF"),
 }
+
+VISUAL_FILE = "visual_yaw.csv"
+GROUNDTRUTH_TUM = "groundtruth.tum"
 
 # --------------------------------------------------------------------------- input files
 
@@ -221,65 +227,115 @@ def _evaluate_visual(source: str, t_ns, yaw, valid, t_gt, q_gt, t_ref: int):
     return sec, series
 
 
-def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True) -> dict:
-    """Evaluate ``run_dir`` against the ground truth of ``seq_dir``; write the report into ``out_dir``.
-
-    ``out_dir`` defaults to ``run_dir/eval``. Returns the report dict (also written as report.json).
-    """
-    run_dir = Path(run_dir)
+def _load_run(run_dir: Path):
+    """The run's estimates by filter key, and its visual yaw (t_ns, yaw, valid) or None."""
     if not run_dir.is_dir():
         raise FileNotFoundError(f"run folder not found: {run_dir}")
-    out_dir = Path(out_dir) if out_dir is not None else run_dir / "eval"
-    t_gt, q_gt, gt_path = _load_groundtruth(Path(seq_dir))
-
     estimates = {}
     for key, (csv_name, tum_name, _) in FILTERS.items():
         if (run_dir / csv_name).is_file():
             estimates[key] = load_estimates(run_dir / csv_name)
         elif (run_dir / tum_name).is_file():
             estimates[key] = load_tum(run_dir / tum_name)
-    vis_path = run_dir / "visual_yaw.csv"
+    vis_path = run_dir / VISUAL_FILE
     visual = load_visual_yaw(vis_path) if vis_path.is_file() else None
     if not estimates and visual is None:
         raise ValueError(f"{run_dir}: no estimates*.csv, *.tum or visual_yaw.csv to evaluate")
+    return estimates, visual
 
+
+def _peer_estimates(names: list[str], seq_dir: Path, report: dict) -> dict:
+    """Each installed peer run on the sequence's IMU samples; a missing one is named in the report."""
+    if not names:
+        return {}
+    from hoverfuse.pyref.datasets import asl
+
+    imu = asl.read_imu(_imu_dir(seq_dir))
+    out, report["peers_missing"] = {}, {}
+    for name in names:
+        install = peers.missing(name)
+        if install is not None:
+            report["peers_missing"][name] = install
+            print(f"hoverfuse evaluate: peer {name} is not installed: {install}", file=sys.stderr)
+            continue
+        out[name] = Estimates(f"peer {name}", imu.t_ns, peers.run_peer(name, imu.t_ns, imu.gyro, imu.accel))
+    return out
+
+
+def _imu_dir(seq_dir: Path) -> Path:
+    seq_dir = Path(seq_dir)
+    for cand in (seq_dir / "mav0" / "imu0", seq_dir / "imu0"):
+        if (cand / "data.csv").is_file():
+            return cand
+    raise FileNotFoundError(f"--peers needs the sequence's IMU: no imu0/data.csv under {seq_dir}")
+
+
+def _report_head(run_dir: Path, gt_path, t_gt, estimates: dict, visual) -> dict:
     starts = [e.t_ns[0] for e in estimates.values()] + ([visual[0][0]] if visual else [])
     ends = [e.t_ns[-1] for e in estimates.values()] + ([visual[0][-1]] if visual else [])
     t_ref = int(min(starts))  # report times are seconds since the first run timestamp
-    report = {
+    return {
         "run_dir": str(run_dir), "groundtruth": str(gt_path), "t_ref_ns": t_ref,
         "time_span": {"run": [0.0, float(_secs(max(ends), t_ref))],
                       "groundtruth": [float(_secs(t_gt[0], t_ref)), float(_secs(t_gt[-1], t_ref))]},
         "alignment": "initial yaw offset only (q_aligned = q_z(dpsi) * q_est); no best-fit alignment",
     }
+
+
+def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True, peer_names=None) -> dict:
+    """Evaluate ``run_dir`` against the ground truth of ``seq_dir``; write the report into ``out_dir``.
+
+    ``out_dir`` defaults to ``run_dir/eval``. ``peer_names``: other 6D filters (:mod:`peers`) to run on
+    the sequence's IMU samples and score alongside. Returns the report dict (also written as report.json).
+    """
+    run_dir = Path(run_dir)
+    names = peers.parse(peer_names)
+    estimates, visual = _load_run(run_dir)
+    out_dir = Path(out_dir) if out_dir is not None else run_dir / "eval"
+    t_gt, q_gt, gt_path = _load_groundtruth(Path(seq_dir))
+    report = _report_head(run_dir, gt_path, t_gt, estimates, visual)
+    t_ref = report["t_ref_ns"]
     series = {}
     if visual is not None:
-        report["visual"], vis_series = _evaluate_visual(vis_path.name, *visual, t_gt, q_gt, t_ref)
+        report["visual"], vis_series = _evaluate_visual(VISUAL_FILE, *visual, t_gt, q_gt, t_ref)
         if vis_series is not None:
             series["visual"] = vis_series
+    frame_t = visual[0] if visual else None
     for key, est in estimates.items():
-        report[key], series[key] = _evaluate_filter(est, t_gt, q_gt, t_ref, visual[0] if visual else None)
-    summary = run_dir / "summary.json"
+        report[key], series[key] = _evaluate_filter(est, t_gt, q_gt, t_ref, frame_t)
+    peer_est = _peer_estimates(names, Path(seq_dir), report)
+    if peer_est:
+        report["peers"] = {}
+        for name, est in peer_est.items():
+            report["peers"][name], series[name] = _evaluate_filter(est, t_gt, q_gt, t_ref, frame_t)
+    _attach_summary(report, run_dir / "summary.json")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    tum.write_tum(out_dir / GROUNDTRUTH_TUM, t_gt, q_gt)  # for evo (README); attitude only, as fused.tum
+    _write_figures(report, series, out_dir, plots, list(peer_est))
+    report = _json_clean(report)
+    (out_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
+    (out_dir / "report.md").write_text(render_markdown(report))
+    return report
+
+
+def _attach_summary(report: dict, summary: Path) -> None:
     if summary.is_file():
         try:
             report["run_summary"] = json.loads(summary.read_text())
         except json.JSONDecodeError as exc:
             raise ValueError(f"{summary}: malformed JSON: {exc}") from None
 
-    out_dir.mkdir(parents=True, exist_ok=True)
+
+def _write_figures(report: dict, series: dict, out_dir: Path, plots: bool, peer_keys: list[str]) -> None:
     report["plots"], report["plots_skipped"] = [], None
     if not plots:
         report["plots_skipped"] = "disabled (--no-plots)"
-    else:
-        try:
-            from hoverfuse.pyref.evaluation import plots as plotting
-            report["plots"] = plotting.write_figures(series, out_dir)
-        except ImportError as exc:  # matplotlib is optional: the numbers do not need it
-            report["plots_skipped"] = f"matplotlib not available ({exc})"
-    report = _json_clean(report)
-    (out_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
-    (out_dir / "report.md").write_text(render_markdown(report))
-    return report
+        return
+    try:
+        from hoverfuse.pyref.evaluation import plots as plotting
+        report["plots"] = plotting.write_figures(series, out_dir, peer_keys)
+    except ImportError as exc:  # an install without matplotlib still gets the numbers
+        report["plots_skipped"] = f"matplotlib not available ({exc}): pip install matplotlib"
 
 
 def _json_clean(x):
@@ -310,13 +366,15 @@ def _get(d, *keys):
     return d
 
 
-def render_markdown(r: dict) -> str:
-    cols = [("visual", "visual yaw")] + [(k, lab) for k, (_, _, lab) in FILTERS.items()]
-    cols = [(k, lab) for k, lab in cols if k in r]
+def _columns(r: dict) -> list[tuple[str, dict]]:
+    """(label, section) of the report's table: the paper's comparison first, then the peers."""
+    cols = [("visual yaw", r.get("visual"))] + [(lab, r.get(k)) for k, (_, _, lab) in FILTERS.items()]
+    cols += [(f"{name} (peer)", sec) for name, sec in (r.get("peers") or {}).items()]
+    return [(lab, sec) for lab, sec in cols if sec is not None]
 
-    def row(label, fn):
-        return f"| {label} | " + " | ".join(fn(r[k]) for k, _ in cols) + " |"
 
+def _cells() -> list[tuple[str, object]]:
+    """(row label, section -> cell text) of the metrics table."""
     def pair(*path, a="mean", b="max"):
         return lambda s: ("—" if _get(s, *path) is None else
                           f"{_f(_get(s, *path, a))} / {_f(_get(s, *path, b))}")
@@ -336,6 +394,23 @@ def render_markdown(r: dict) -> str:
         n = s.get("samples") or s.get("frames")
         return f"{n['evaluated']} / {n['outside_groundtruth']}"
 
+    return [("yaw max abs error (Fig. 4b / 8a)", one("errors", "yaw", "max_abs")),
+            ("yaw RMSE", one("errors", "yaw", "rmse")),
+            ("ε10, 10 frames: mean / max (Eq. 37, Fig. 5)", pair("eps10")),
+            ("ε100, 100 frames: mean / max (Fig. 5)", pair("eps100")),
+            (f"ε, N = {EPS_SAMPLES} IMU samples: mean / max (Fig. 8b)", pair(f"eps{EPS_SAMPLES}_samples")),
+            ("α roll (Fig. 7)", one("alpha", "roll", nd=5)),
+            ("α pitch (Fig. 7)", one("alpha", "pitch", nd=5)),
+            ("α yaw (Fig. 4a / 7)", one("alpha", "yaw", nd=5)),
+            ("roll RMSE / max abs", pair("errors", "roll", a="rmse", b="max_abs")),
+            ("pitch RMSE / max abs", pair("errors", "pitch", a="rmse", b="max_abs")),
+            ("inside ±3σ, q0 q1 q2 q3 (Fig. 9)", frac),
+            ("initial yaw offset removed", one("yaw_offset")),
+            ("heading updates accepted / attempted", heading),
+            ("samples evaluated / outside GT span", count)]
+
+
+def _md_head(r: dict) -> list[str]:
     lines = ["# hoverfuse evaluation", "",
              f"- run: `{r['run_dir']}`", f"- ground truth: `{r['groundtruth']}`",
              f"- time span [s, since the first run timestamp]: run {_f(r['time_span']['run'][1], 3)} s; "
@@ -344,34 +419,41 @@ def render_markdown(r: dict) -> str:
     if "visual" in r:
         fr = r["visual"]["frames"]
         lines.append(f"- visual frames: {fr['total']} total, {fr['valid']} valid, {fr['invalid']} invalid")
-    lines += ["", "| metric (rad unless noted) | " + " | ".join(lab for _, lab in cols) + " |",
-              "|---" * (len(cols) + 1) + "|",
-              row("yaw max abs error (Fig. 4b / 8a)", one("errors", "yaw", "max_abs")),
-              row("yaw RMSE", one("errors", "yaw", "rmse")),
-              row("ε10, 10 frames: mean / max (Eq. 37, Fig. 5)", pair("eps10")),
-              row("ε100, 100 frames: mean / max (Fig. 5)", pair("eps100")),
-              row(f"ε, N = {EPS_SAMPLES} IMU samples: mean / max (Fig. 8b)", pair(f"eps{EPS_SAMPLES}_samples")),
-              row("α roll (Fig. 7)", one("alpha", "roll", nd=5)),
-              row("α pitch (Fig. 7)", one("alpha", "pitch", nd=5)),
-              row("α yaw (Fig. 4a / 7)", one("alpha", "yaw", nd=5)),
-              row("roll RMSE / max abs", pair("errors", "roll", a="rmse", b="max_abs")),
-              row("pitch RMSE / max abs", pair("errors", "pitch", a="rmse", b="max_abs")),
-              row("inside ±3σ, q0 q1 q2 q3 (Fig. 9)", frac),
-              row("initial yaw offset removed", one("yaw_offset")),
-              row("heading updates accepted / attempted", heading),
-              row("samples evaluated / outside GT span", count), ""]
-    lines.append("α ignores scale and rewards a constant offset; ε_N shows local drift that a later "
-                 "opposite rotation would hide from the absolute error. For reference the paper "
-                 "(hoveringDown) reports visual α = 0.99558, max abs error ≈ 0.12 rad, ε10 peak ≈ 0.025 rad, "
-                 "ε100 max ≈ 0.05 rad, and a fused ε (N = 100 samples) mostly below 0.004 rad.")
-    lines.append("")
-    if r.get("plots"):
-        lines += ["## Figures", ""] + [f"![{p}]({p})" for p in r["plots"]]
-    else:
-        lines.append(f"Plots skipped: {r.get('plots_skipped')}.")
+    for name, install in (r.get("peers_missing") or {}).items():
+        lines.append(f"- peer {name} not installed: `{install}`")
+    return lines
+
+
+def _md_table(r: dict) -> list[str]:
+    cols = _columns(r)
+    lines = ["", "| metric (rad unless noted) | " + " | ".join(lab for lab, _ in cols) + " |",
+             "|---" * (len(cols) + 1) + "|"]
+    lines += [f"| {label} | " + " | ".join(fn(sec) for _, sec in cols) + " |" for label, fn in _cells()]
+    lines += ["", "α ignores scale and rewards a constant offset; ε_N shows local drift that a later "
+              "opposite rotation would hide from the absolute error. For reference the paper "
+              "(hoveringDown) reports visual α = 0.99558, max abs error ≈ 0.12 rad, ε10 peak ≈ 0.025 rad, "
+              "ε100 max ≈ 0.05 rad, and a fused ε (N = 100 samples) mostly below 0.004 rad."]
+    if r.get("peers"):
+        lines.append("Peers (6D, same IMU samples, their default settings) are aligned by their initial yaw "
+                     "offset as well; they see no camera, so their yaw is to be compared with the IMU-only EKF's.")
+    return lines
+
+
+def _md_figures(r: dict) -> list[str]:
+    if not r.get("plots"):
+        return ["", f"Plots skipped: {r.get('plots_skipped')}."]
+    from hoverfuse.pyref.evaluation.plots import CAPTIONS
+
+    lines = ["", "## Figures"]
+    for name in r["plots"]:
+        lines += ["", f"**{CAPTIONS.get(name, name)}**", "", f"![{name}]({name})"]
+    return lines
+
+
+def render_markdown(r: dict) -> str:
+    lines = _md_head(r) + _md_table(r) + _md_figures(r)
     if "run_summary" in r:
-        lines += ["", "## Run summary (summary.json)", "", "```json",
-                  json.dumps(r["run_summary"], indent=2), "```"]
+        lines += ["", "## Run summary (summary.json)", "", "```json", json.dumps(r["run_summary"], indent=2), "```"]
     return "\n".join(lines) + "\n"
 
 
@@ -386,15 +468,19 @@ def register(subparsers) -> None:
                    help="ASL sequence folder (containing mav0/, or mav0/ itself) or a ground-truth data.csv")
     p.add_argument("--out", default=None, metavar="OUTDIR", help="report folder (default RUN_DIR/eval)")
     p.add_argument("--no-plots", action="store_true", help="write report.json/report.md only")
+    p.add_argument("--peers", default="", metavar="NAMES",
+                   help=f"comma-separated 6D filters run on the sequence's IMU samples and scored alongside: "
+                        f"{', '.join(peers.PEERS)} (pip install 'hoverfuse[bench]')")
     p.set_defaults(func=_cmd_evaluate)
 
 
 def _cmd_evaluate(args) -> int:
     out = Path(args.out) if args.out else Path(args.run_dir) / "eval"
-    r = evaluate_run(args.run_dir, args.groundtruth, out, plots=not args.no_plots)
-    for key in ("visual", *FILTERS):
-        if key in r and "errors" in r[key]:
-            y = r[key]["errors"]["yaw"]
+    r = evaluate_run(args.run_dir, args.groundtruth, out, plots=not args.no_plots, peer_names=args.peers)
+    sections = [(key, r.get(key)) for key in ("visual", *FILTERS)] + list((r.get("peers") or {}).items())
+    for key, sec in sections:
+        if sec is not None and "errors" in sec:
+            y = sec["errors"]["yaw"]
             print(f"{key:9s} yaw max abs {_f(y['max_abs'])} rad, RMSE {_f(y['rmse'])} rad")
     print(f"report: {out / 'report.md'}" + (f" (plots skipped: {r['plots_skipped']})" if r["plots_skipped"] else ""))
     return 0
