@@ -15,6 +15,7 @@ SUBCOMMANDS = {
     "simulate": "hoverfuse.pyref.sim.simulator",
     "run": "hoverfuse.pyref.app.pipeline",
     "evaluate": "hoverfuse.pyref.evaluation.evaluate",
+    "convert": "hoverfuse.pyref.datasets.rosbag",
     "demo": "hoverfuse.pyref.app.demo",
 }
 

@@ -240,9 +240,13 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
 
 
 def register(subparsers) -> None:
-    p = subparsers.add_parser("run", help="run the IMU+camera EKF and the IMU-only EKF over an ASL sequence")
-    p.add_argument("sequence", help="ASL/EuRoC folder (containing mav0/)")
+    from hoverfuse.pyref.datasets import rosbag
+
+    p = subparsers.add_parser("run", help="run the IMU+camera EKF and the IMU-only EKF over a sequence or a ROS bag")
+    p.add_argument("sequence", nargs="+", help="ASL/EuRoC folder (containing mav0/), ROS1 .bag or ROS2 bag folder; "
+                                               "several run into OUT/<name> each")
     p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--jobs", type=int, default=1, help="sequences run in parallel processes (default 1)")
     p.add_argument("--backend", choices=("c", "python"), default="c",
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
@@ -258,15 +262,24 @@ def register(subparsers) -> None:
     p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
                    help="threads decoding frames ahead of the visual yaw (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
+    rosbag.add_bag_arguments(p.add_argument_group("ROS bags"))
     p.set_defaults(func=_main)
 
 
 def _main(args) -> int:
+    from hoverfuse.pyref.app import many
+    from hoverfuse.pyref.datasets import rosbag
+
     config = RunConfig(backend=args.backend, precision=args.precision, visual_mode=args.visual_mode,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
-                       decode_threads=args.decode_threads, progress=not args.no_progress)
-    summary = run(args.sequence, args.out, config)
+                       decode_threads=args.decode_threads, progress=not args.no_progress).validate()
+    bag = rosbag.bag_options(args)
+    if len(args.sequence) > 1:
+        rows = many.run_many(args.sequence, args.out, config, args.jobs, bag)
+        print(many.render_table(rows), end="")
+        return 1 if any("error" in r for r in rows) else 0
+    summary = many.run_source(args.sequence[0], args.out, config, bag)
     f = summary["frames"]
     print(f"{summary['imu_samples']} IMU samples, {f['total']} frames ({f['valid_visual_yaw']} with a visual yaw, "
           f"skipped: {f['skipped'] or 'none'}), {summary['heading_updates']['used']} heading updates; "
