@@ -80,6 +80,7 @@ def render_table(rows: list[dict]) -> str:
         if "error" in r:
             lines.append(f"| {r['sequence']} | {r['out']} | error: {r['error']} | | | | | {r['seconds']:.1f} |")
         else:
-            lines.append(f"| {r['sequence']} | {r['out']} | {r['imu_samples']} | {r['frames']} | {r['valid_visual_yaw']} "
-                         f"| {r['heading_updates']} | {r['rejected_calls']} | {r['seconds']:.1f} |")
+            lines.append(f"| {r['sequence']} | {r['out']} | {r['imu_samples']} | {r['frames']} "
+                         f"| {r['valid_visual_yaw']} | {r['heading_updates']} | {r['rejected_calls']} "
+                         f"| {r['seconds']:.1f} |")
     return "\n".join(lines) + "\n"

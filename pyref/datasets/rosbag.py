@@ -56,7 +56,8 @@ class Topics:
 def _pick(by_topic: dict, types: tuple, given: str | None, what: str, flag: str, required: bool) -> str | None:
     if given is not None:
         if given not in by_topic:
-            raise BagError(f"{flag} {given}: no such topic in the bag (topics: {', '.join(sorted(by_topic)) or 'none'})")
+            known = ", ".join(sorted(by_topic)) or "none"
+            raise BagError(f"{flag} {given}: no such topic in the bag (topics: {known})")
         if by_topic[given] not in types:
             raise BagError(f"{flag} {given} carries {by_topic[given]}, expected one of {', '.join(types)}")
         return given
@@ -94,7 +95,9 @@ def decode_image(msg, msgtype: str) -> np.ndarray | None:
         img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
         if img is None or img.dtype != np.uint8:
             return None
-        return img if img.ndim == 2 else cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+        if img.ndim == 2:
+            return img
+        return cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
     channels = {"mono8": 1, "8UC1": 1, "bgr8": 3, "rgb8": 3}.get(msg.encoding)
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
     if channels is None or h == 0 or step < w * channels or data.size != h * step:
@@ -268,7 +271,8 @@ def _write_sequence(bag: Path, out: Path, conv: _Converter, calibration, imu_cal
     if len(t_imu) < 2:
         raise BagError(f"{bag}: {conv.topics.imu} has {len(t_imu)} message(s); at least 2 are needed")
     v = np.array(rows, dtype=np.float64)
-    imu = asl.ImuData(t_ns=t_imu, gyro=v[:, :3], accel=v[:, 3:], sensor=imu_sensor(imu_calibration, _rate(t_imu, 200.0)))
+    sensor = imu_sensor(imu_calibration, _rate(t_imu, 200.0))
+    imu = asl.ImuData(t_ns=t_imu, gyro=v[:, :3], accel=v[:, 3:], sensor=sensor)
     asl.write_imu(out, imu)
     report = {"bag": str(bag), "topics": vars(conv.topics), "imu": {"samples": len(t_imu), **conv.imu.counts()}}
     if conv.topics.image is not None:
@@ -309,7 +313,8 @@ def add_bag_arguments(p) -> None:
     """The bag options `hoverfuse run` and `hoverfuse convert` share."""
     p.add_argument("--imu-topic", help="sensor_msgs/Imu topic (default: the only one)")
     p.add_argument("--image-topic", help="Image or CompressedImage topic (default: the only one)")
-    p.add_argument("--groundtruth-topic", help="PoseStamped, TransformStamped or Odometry topic (default: the only one)")
+    p.add_argument("--groundtruth-topic",
+                   help="PoseStamped, TransformStamped or Odometry topic (default: the only one)")
     p.add_argument("--calibration", type=Path, help="cam0 sensor.yaml (intrinsics, distortion, T_BS); "
                                                      "default: the bag's CameraInfo, mounted downward")
     p.add_argument("--imu-calibration", type=Path, help="imu0 sensor.yaml (noise densities); default EuRoC's")
