@@ -11,7 +11,6 @@ hold the table of all of them.
 from __future__ import annotations
 
 import json
-import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -26,7 +25,7 @@ def run_source(source, out_dir, config: RunConfig, bag_options: dict | None = No
     if not rosbag.is_bag(source):
         return run(source, out, config)
     converted = rosbag.convert(source, out / "sequence", overwrite=True,
-                               progress=config.progress and sys.stderr.isatty(), **(bag_options or {}))
+                               progress=config.progress, **(bag_options or {}))
     summary = run(out / "sequence", out, config)
     summary["bag"] = converted
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")

@@ -14,15 +14,13 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from tqdm import tqdm
-
+from hoverfuse.pyref import progress
 from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
@@ -113,11 +111,11 @@ class Fusion:
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
 
-    def run(self, progress: bool) -> None:
+    def run(self, show_progress: bool) -> None:
         """Every IMU sample in order, each frame at its own time, then the frames after the last sample."""
         t_ns, frames_t = self.seq.imu.t_ns, self.log.t_ns
         j = 0  # next frame
-        with tqdm(total=len(t_ns), unit="sample", disable=not progress, mininterval=0.5, leave=False) as bar:
+        with progress.bar(len(t_ns), "sample", show_progress) as bar:
             for k, t_k in enumerate(t_ns.tolist()):
                 for track in self.tracks:
                     if not track.initialized:
@@ -198,7 +196,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     with frames:
         fusion = Fusion(seq, config, settings, frames)
         t_loop = time.perf_counter()
-        fusion.run(progress=config.progress and sys.stderr.isatty())
+        fusion.run(show_progress=config.progress)
         loop_s = time.perf_counter() - t_loop
     timing = {"png_decode_s": frames.decode_s, "frame_wait_s": frames.wait_s, "visual_yaw_s": fusion.visual_s,
               "filter_s": loop_s - frames.wait_s - fusion.visual_s}

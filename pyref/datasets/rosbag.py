@@ -230,12 +230,12 @@ def _open_reader(bag: Path):
 
 
 def _stream_messages(reader, topics: Topics, conv: _Converter, progress: bool) -> None:
-    from tqdm import tqdm
+    from hoverfuse.pyref import progress as progress_bars
 
     wanted = {t for t in (topics.imu, topics.image, topics.groundtruth, topics.camera_info) if t}
     conns = [c for c in reader.connections if c.topic in wanted]
     total = sum(c.msgcount for c in conns)
-    with tqdm(total=total, unit="msg", disable=not progress, mininterval=0.5, leave=False) as bar:
+    with progress_bars.bar(total, "msg", progress) as bar:
         for conn, _, raw in reader.messages(connections=conns):
             try:
                 msg = reader.deserialize(raw, conn.msgtype)
@@ -335,9 +335,7 @@ def register(subparsers) -> None:
 
 
 def _main(args) -> int:
-    import sys
-
-    report = convert(args.bag, args.out, progress=sys.stderr.isatty(), overwrite=args.overwrite, **bag_options(args))
+    report = convert(args.bag, args.out, progress=True, overwrite=args.overwrite, **bag_options(args))
     frames = report.get("frames", {})
     print(f"{report['imu']['samples']} IMU samples, {frames.get('frames', 0)} frames "
           f"({frames.get('corrupt_image', 0)} corrupt), ground truth: "
