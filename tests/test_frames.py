@@ -114,3 +114,12 @@ def test_prefetcher_hands_out_every_frame_in_order_with_reasons(tmp_path):
                 np.testing.assert_array_equal(image, imgs[i])
         assert pre.get(3)[0] is not None  # asked again: decoded again
     assert pre.decode_s > 0
+
+
+def test_without_deflate_every_frame_goes_through_cv2(tmp_path, monkeypatch):
+    rng = np.random.default_rng(8)
+    img = noisy_floor(rng)
+    cam = camera_with(tmp_path, [img])
+    monkeypatch.setattr(png, "_deflate", None)
+    assert png.decode_grey8(cam.files[0].read_bytes()) is None
+    np.testing.assert_array_equal(frames.read_frame(cam, 0), img)

@@ -167,10 +167,11 @@ class CStepper(CallStepper):
 
 
 def make_stepper(f, gyro: np.ndarray, acc: np.ndarray) -> CallStepper:
-    """The fast stepper for the C filter, the method calls for any other."""
-    if isinstance(f, Ekf) or not hasattr(f, "c"):
-        return CallStepper(f, gyro, acc)
-    return CStepper(f, gyro, acc)
+    """The fast stepper for exactly the C binding's CEkf (whose struct and calls it knows), the method
+    calls for any other filter (pyref's Ekf, or a future C filter with its own binding)."""
+    from hoverfuse.firmware_c.binding import CEkf
+
+    return CStepper(f, gyro, acc) if type(f) is CEkf else CallStepper(f, gyro, acc)
 
 
 class Track:
