@@ -68,6 +68,14 @@ def test_declines_what_it_does_not_handle():
     broken[len(data) // 2] ^= 0xFF                                                   # a flipped byte
     assert png.decode_grey8(bytes(broken)) is None
     assert png.decode_grey8(b"not a png") is None
+    # a chunk that could change what cv2 returns (here tRNS: grey made transparent) goes to cv2
+    import struct
+    import zlib
+    trns = b"tRNS" + struct.pack(">H", 7)
+    end = data.index(b"IDAT") - 4
+    with_trns = data[:end] + struct.pack(">I", 2) + trns + struct.pack(">I", zlib.crc32(trns)) + data[end:]
+    assert cv2.imdecode(np.frombuffer(with_trns, np.uint8), cv2.IMREAD_UNCHANGED) is not None
+    assert png.decode_grey8(with_trns) is None
 
 
 def camera_with(tmp_path, images, names=None):

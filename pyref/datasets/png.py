@@ -23,6 +23,8 @@ except ImportError:  # optional: without it every frame goes through cv2
 
 SIGNATURE = b"\x89PNG\r\n\x1a\n"
 FILTER_NONE, FILTER_SUB, FILTER_UP = 0, 1, 2
+# chunks that cannot change the pixels cv2 returns; any other (tRNS, gAMA, sBIT, PLTE, …) goes to cv2
+HARMLESS_CHUNKS = {b"IHDR", b"IDAT", b"IEND", b"tEXt", b"zTXt", b"iTXt", b"tIME", b"pHYs"}
 
 
 def _chunks(data: bytes):
@@ -85,7 +87,7 @@ def decode_grey8(data: bytes) -> np.ndarray | None:
     if not chunks or chunks[0][0] != b"IHDR":
         return None
     size = _grey8_size(chunks[0][1])
-    if size is None:
+    if size is None or any(kind not in HARMLESS_CHUNKS for kind, _ in chunks):
         return None
     width, height = size
     stream = b"".join(payload for kind, payload in chunks if kind == b"IDAT")
