@@ -1,6 +1,6 @@
 """The whole `hoverfuse run` of a sequence against decoding its PNGs one after another with cv2.imread.
 
-    python bench/run_speed.py [SEQ] [--repeat 3] [--duration 106] [--baseline-path DIR]
+    python bench/run_speed.py [SEQ] [--repeat 3] [--duration 106] [--baseline-path DIR] [-- RUN ARGS...]
 
 Without SEQ it simulates the demo's 106 s hover (seed 0) into a temporary folder. Each repeat times,
 back to back, (a) cv2.imread of every frame in one thread and (b) the `hoverfuse run` command in a fresh
@@ -46,8 +46,10 @@ def main() -> int:
     p.add_argument("--repeat", type=int, default=3)
     p.add_argument("--duration", type=float, default=106.0)
     p.add_argument("--baseline-path", help="PYTHONPATH of another hoverfuse to time alongside")
-    p.add_argument("run_args", nargs="*", help="extra `hoverfuse run` arguments (after --)")
-    args = p.parse_args()
+    argv = sys.argv[1:]
+    cut = argv.index("--") if "--" in argv else len(argv)  # after "--": `hoverfuse run` arguments
+    args = p.parse_args(argv[:cut])
+    args.run_args = argv[cut + 1:]
     with tempfile.TemporaryDirectory(prefix="hoverfuse-bench-") as tmp:
         seq = Path(args.sequence) if args.sequence else None
         if seq is None:
