@@ -39,18 +39,6 @@ def run(cmd, **kw):
     return r
 
 
-def qemu_marks(elf: Path, work: Path) -> list[int]:
-    """Instruction counts at each call of hf_bench_mark (local stand-in for firmware_c/measure.py, issue 9)."""
-    plugin = work / "libinsncount.so"
-    if not plugin.exists():
-        run(["gcc", "-shared", "-fPIC", "-O2", str(REPO / "bench" / "qemu_insn_count.c"), "-o", str(plugin)])
-    mark = next(line.split()[0] for line in run(["arm-none-eabi-nm", str(elf)]).stdout.splitlines()
-                if line.endswith(" hf_bench_mark"))
-    res = subprocess.run(QEMU + [str(elf), "-plugin", f"{plugin},mark=0x{mark}", "-d", "plugin"],
-                         capture_output=True, text=True, timeout=1200)
-    return [int(line.split()[1]) for line in (res.stdout + res.stderr).splitlines() if line.startswith("mark ")]
-
-
 def frames_of(work: Path, scenario: str, n: int, start_s: float = 10.0, duration: float = 106.0):
     """n frames from start_s into a simulated scenario (the scenarios differ only once moving)."""
     path = work / f"{scenario}-{duration:g}s-seed0"  # bench/visual_pipeline.py's cache name
@@ -70,7 +58,7 @@ def m4f(camera, settings, frames, work: Path, cache: bool = True) -> dict:
     need = write_arm_inputs(work / "inputs", camera, settings, frames, math.nan, cache)
     run(["make", "-C", str(fw), "arm-visual", f"ARM_INPUTS={work / 'inputs'}"])
     elf = fw / "build" / "arm" / "hf_visual_check.elf"
-    marks = qemu_marks(elf, work)
+    marks = qemu_marks(elf, timeout=1200)
     per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
     sizes = {line.split()[-1]: int(line.split()[1], 16) for line in run(["arm-none-eabi-nm", "-S", str(elf)])
              .stdout.splitlines() if len(line.split()) == 4}

@@ -25,7 +25,8 @@ import pytest
 # Double-precision libm entry points; their float variants end in 'f'.
 DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "exp", "log", "log10",
                "log2", "pow", "fabs", "floor", "ceil", "round", "trunc", "fmod", "fmin", "fmax", "tanh", "sinh",
-               "cosh", "hypot", "cbrt", "expm1", "log1p", "lround", "ldexp", "frexp", "modf", "copysign"}
+               "cosh", "hypot", "rint", "nearbyint", "cbrt", "expm1", "log1p", "lround", "ldexp", "frexp", "modf",
+               "copysign"}
 EM_ARM, EM_X86_64, EM_AARCH64 = 40, 62, 183
 ARCH = {EM_X86_64: "x86-64", EM_AARCH64: "aarch64", EM_ARM: "arm"}
 HOST = {"x86_64": "x86-64", "amd64": "x86-64", "aarch64": "aarch64", "arm64": "aarch64"}

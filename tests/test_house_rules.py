@@ -13,11 +13,7 @@ MAX_FUNCTION_LINES = 60
 # Long functions that other branches of issue 10 are splitting right now. The lead empties this list as
 # those branches merge; the test below fails for an entry that is no longer long, so the list cannot rot.
 KNOWN_LONG = {
-    ("pyref/app/pipeline.py", "run"),
     ("pyref/sim/simulator.py", "simulate"),
-    ("pyref/evaluation/plots.py", "write_figures"),
-    ("pyref/evaluation/evaluate.py", "render_markdown"),
-    ("pyref/vision/visual_yaw.py", "VisualYaw.process"),
 }
 # The repository folders that install as hoverfuse.<name> (pyproject.toml's package-dir).
 TOP_LEVEL = {"model", "codegen", "firmware_c", "pyref"}

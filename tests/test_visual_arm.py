@@ -7,6 +7,7 @@ import subprocess
 import numpy as np
 import pytest
 
+from hoverfuse.firmware_c.measure import qemu_marks
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, host_lines, write_arm_inputs
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
@@ -45,21 +46,6 @@ def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path
     assert statuses[0] == 1 and statuses.count(0) >= len(frames) - 4 and 2 in statuses
 
 
-def _qemu_marks(elf, tmp_path):
-    """Instruction counts at each hf_bench_mark (bench/qemu_insn_count.c; local stand-in for issue 9's
-    firmware_c/measure.py qemu_marks)."""
-    plugin = tmp_path / "libinsncount.so"
-    r = subprocess.run(["gcc", "-shared", "-fPIC", "-O2", str(FIRMWARE.parent / "bench" / "qemu_insn_count.c"),
-                        "-o", str(plugin)], capture_output=True, text=True)
-    if r.returncode != 0:
-        pytest.skip(f"cannot build the QEMU plugin: {r.stderr[-300:]}")
-    nm = subprocess.run(["arm-none-eabi-nm", str(elf)], capture_output=True, text=True, check=True).stdout
-    mark = next(line.split()[0] for line in nm.splitlines() if line.endswith(" hf_bench_mark"))
-    run = subprocess.run(QEMU + [str(elf), "-plugin", f"{plugin},mark=0x{mark}", "-d", "plugin"],
-                         capture_output=True, text=True, timeout=600)
-    return [int(line.split()[1]) for line in (run.stdout + run.stderr).splitlines() if line.startswith("mark ")]
-
-
 def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
     """Deterministic QEMU counts: 9 patches of 32^2 at 752x480 stay within issue 12's 8 M instructions per
     frame on a spinning sequence (every patch moves, so every frame runs the second pass)."""
@@ -72,7 +58,7 @@ def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
-    marks = _qemu_marks(work / "build" / "arm" / "hf_visual_check.elf", tmp_path)
+    marks = qemu_marks(work / "build" / "arm" / "hf_visual_check.elf", timeout=600)
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     assert len(per_frame) == len(frames)
     assert max(per_frame[1:]) <= 8_000_000, per_frame

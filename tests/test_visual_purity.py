@@ -1,7 +1,5 @@
 """The C visual yaw is float-pure and heap-free: no double literal in its sources; on the objects (host at
 -O0/-O2/-Os, and the Cortex-M4F build) no double libm symbol, no double instruction, no heap, no globals.
-
-``assert_float_object`` is the local stand-in for tests/purity.py's (issue 9); switch to it after the merge.
 """
 import re
 import shutil
@@ -10,36 +8,20 @@ import subprocess
 import pytest
 
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, STRICT_CFLAGS
+from purity import assert_float_object
 
 UNITS = ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft")
-DOUBLE_LIBM = {"sqrt", "sin", "cos", "sincos", "tan", "asin", "acos", "atan", "atan2", "exp", "log",
-               "pow", "fabs", "floor", "ceil", "fmin", "fmax", "tanh", "sinh", "cosh", "hypot", "rint", "round"}
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
 ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi_ul2f", "__floatundisf"} | {
     f"hf_{n}" for n in ("fft_setup", "rfft2", "rfft2_pack", "rfft2_packed", "irfft2", "irfft2_unscaled",
                         "irfft2_prepared", "expf", "logf", "rintf", "camera_check", "camera_normalize",
                         "homography", "similarity", "fit_similarity", "pc_hann", "pc_weight", "pc_features",
                         "pc_correlate")}
-X86_DOUBLE = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|ucomisd|comisd|maxsd|"
-                        r"minsd)\b")
 
 
-def _undefined(obj, nm="nm"):
-    out = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True, check=True).stdout
-    return {line.split()[-1].split("@")[0] for line in out.splitlines() if line.strip()}
-
-
-def assert_float_object(obj, arm=False):
-    undefined = _undefined(obj, "arm-none-eabi-nm" if arm else "nm")
-    assert not undefined & (DOUBLE_LIBM | HEAP), undefined
-    assert undefined <= ALLOWED, undefined - ALLOWED
-    assert not [s for s in undefined if s.startswith(("__aeabi_d", "__aeabi_f2d", "__aeabi_l2d"))]
-    asm = subprocess.run(["arm-none-eabi-objdump" if arm else "objdump", "-d", str(obj)], capture_output=True,
-                         text=True, check=True).stdout
-    if arm:
-        assert ".f64" not in asm
-    else:
-        assert X86_DOUBLE.findall(asm) == []
+def assert_pure_and_heap_free(obj):
+    """tests/purity.py's float check (any host architecture, and the M4F), with calls limited to ALLOWED."""
+    assert_float_object(obj, allowed=ALLOWED - HEAP)
 
 
 def test_sources_have_no_double_literal():
@@ -58,7 +40,7 @@ def test_host_objects_are_float_pure(tmp_path, opt):
         r = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", opt, f"-I{FIRMWARE}", "-c",
                             str(FIRMWARE / f"{unit}.c"), "-o", str(obj)], capture_output=True, text=True)
         assert r.returncode == 0 and r.stderr == "", r.stderr
-        assert_float_object(obj)
+        assert_pure_and_heap_free(obj)
 
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="no arm-none-eabi-gcc")
@@ -69,7 +51,7 @@ def test_cortex_m4f_objects_are_float_pure_without_globals(tmp_path):
     assert r.returncode == 0 and "warning" not in r.stderr.lower(), r.stderr
     objs = [work / "build" / "arm" / f"{u}.o" for u in UNITS]
     for obj in objs:
-        assert_float_object(obj, arm=True)
+        assert_pure_and_heap_free(obj)
     out = subprocess.run(["arm-none-eabi-size", *map(str, objs)], capture_output=True, text=True, check=True).stdout
     for line in out.splitlines()[1:]:
         _, data, bss = (int(x) for x in line.split()[:3])
