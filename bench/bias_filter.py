@@ -1,0 +1,151 @@
+"""Accuracy of the bias-aware filter (issue 11), printed as tables (no pass/fail).
+
+    python bench/bias_filter.py [--broad /work/shared/data/broad/hdf5] [--skip-broad] [--skip-hover]
+                                [--backend python|c]
+
+1. BROAD (real IMU, optical ground truth), IMU only, default settings: inclination RMSE in degrees over
+   the movement samples (BROAD's metric, as bench/c_filter.py), for the bias model (gyro bias, and gyro +
+   accel bias), the paper's 4-state filter (C, defaults and the tuned noise of bench/c_filter.py), vqf 6D
+   and imufusion, all in this run on the same samples.
+2. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
+   plus 1 mrad white noise at 20 Hz, standing in for the improved visual yaw): roll/pitch RMSE, yaw max
+   error, z gyro bias error after 30 s, and the fraction of samples with |δ_i| ≤ 3σ_i after 10 s.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from c_filter import inclination_rmse  # noqa: E402
+
+from hoverfuse.pyref.reference import quaternion as quat  # noqa: E402
+from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings  # noqa: E402
+
+
+def run_bias(gyr, acc, dt, settings, heading=None, heading_sigma=0.002):
+    """The pyref bias filter over a sequence; heading: yaw per sample or NaN. Returns q, b_g, σ (N×3 each)."""
+    f = BiasEkf(settings)
+    f.init(acc[0], 0.0 if heading is None else float(heading[0]))
+    n = len(gyr)
+    q, bg, sig = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+    for k in range(n):
+        f.predict(gyr[k], dt)
+        f.update_accel(acc[k])
+        if heading is not None and np.isfinite(heading[k]):
+            f.update_heading(float(heading[k]), heading_sigma)
+        q[k], bg[k], sig[k] = f.q, f.bg, f.sigma()
+    return q, bg, sig
+
+
+def broad(folder: Path):
+    import h5py
+    import imufusion
+    import vqf
+    from hoverfuse.firmware_c.binding import CEkf, CLibrary
+    lib = CLibrary("float")
+    rows = []
+    for path in sorted(folder.glob("*.hdf5")):
+        with h5py.File(path) as f:
+            gyr, acc = np.array(f["imu_gyr"], dtype=np.float64), np.array(f["imu_acc"], dtype=np.float64)
+            ref, mask = np.array(f["opt_quat"]), np.array(f["movement"], dtype=bool)
+            dt = 1.0 / float(f.attrs["sampling_rate"])
+        n, res = len(gyr), {}
+        for name, s in (("bias model (b_g)", BiasEkfSettings()),
+                        ("bias model (b_g, b_a)", BiasEkfSettings(accel_bias=True))):
+            t0 = time.perf_counter()
+            res[name] = inclination_rmse(run_bias(gyr, acc, dt, s)[0], ref, mask)
+            print(f"  {path.stem}: {name} {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+        for name, extra in (("paper defaults", {}),
+                            ("paper tuned", {"gyro_noise_density": 3e-3, "accel_sigma": 1.0})):
+            ekf = CEkf(library=lib, **extra)
+            ekf.init(acc[0], 0.0)
+            q, _ = ekf.run_batch(gyr, acc, np.full(n, dt))
+            res[name] = inclination_rmse(q.astype(np.float64), ref, mask)
+        res["vqf 6D"] = inclination_rmse(vqf.VQF(dt).updateBatch(gyr, acc)["quat6D"], ref, mask)
+        ahrs = imufusion.Ahrs()
+        ahrs.set_sample_period(dt)
+        qf = np.empty((n, 4))
+        for k in range(n):
+            ahrs.update_no_magnetometer(np.degrees(gyr[k]), acc[k] / 9.81)
+            qf[k] = ahrs.get_quaternion()
+        res["imufusion"] = inclination_rmse(qf, ref, mask)
+        rows.append((path.stem, n, res))
+    return rows
+
+
+def world_error(q_true, q_est):
+    """δ with q_true = exp(δ) ⊗ q_est, to first order 2·vec(q_true ⊗ q_est*) (sign fixed by the scalar)."""
+    d = quat.multiply(q_true, quat.conjugate(q_est))
+    return 2.0 * d[:, 1:] * np.sign(d[:, :1])
+
+
+def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, duration: float = 106.0):
+    from hoverfuse.pyref.sim.simulator import ImuNoise, imu_timestamps, synthesize_imu
+    from hoverfuse.pyref.sim.trajectory import make_trajectory
+    rng = np.random.default_rng(seed)
+    t_ns = imu_timestamps(duration, 200.0)
+    noise = ImuNoise()
+    sim = synthesize_imu(make_trajectory(scenario, duration, rng), t_ns, rng, noise)
+    yaw_true = np.unwrap(quat.to_euler(sim.q)[2])
+    heading = None
+    if with_heading:
+        heading = np.full(len(t_ns), np.nan)
+        heading[::10] = quat.wrap_angle(yaw_true[::10] + rng.normal(0, 1e-3, len(heading[::10])))
+    s = BiasEkfSettings(accel_bias=accel_bias, gyro_noise_density=noise.gyroscope_noise_density,
+                        gyro_random_walk=noise.gyroscope_random_walk,
+                        accel_random_walk=noise.accelerometer_random_walk)
+    q, bg, sig = run_bias(sim.gyro, sim.accel, 0.005, s, heading)
+    if heading is None:  # IMU only: align the yaw offset as evaluate does (none, the init used yaw 0)
+        q = quat.multiply(quat.from_euler(0.0, 0.0, yaw_true[0]), q)
+    e = np.array(quat.to_euler(q)) - np.array(quat.to_euler(sim.q))
+    e = quat.wrap_angle(e)
+    after10, after30 = slice(2000, None), slice(6000, None)
+    inside = (np.abs(world_error(sim.q, q)[after10]) <= 3 * sig[after10]).mean(axis=0)
+    return {"roll RMSE": float(np.sqrt(np.mean(e[0] ** 2))), "pitch RMSE": float(np.sqrt(np.mean(e[1] ** 2))),
+            "yaw max": float(np.abs(e[2]).max()),
+            "bz err after 30 s (max)": float(np.abs(bg[after30, 2] - sim.gyro_bias[after30, 2]).max()),
+            "3σ x": inside[0], "3σ y": inside[1], "3σ z": inside[2]}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--broad", type=Path, default=Path("/work/shared/data/broad/hdf5"))
+    ap.add_argument("--skip-broad", action="store_true")
+    ap.add_argument("--skip-hover", action="store_true")
+    args = ap.parse_args(argv)
+    if not args.skip_broad and args.broad.is_dir():
+        rows = broad(args.broad)
+        names = list(rows[0][2])
+        print("\n## BROAD, IMU only, default settings: inclination RMSE [deg] over the movement samples\n")
+        print("| trial | samples | " + " | ".join(names) + " |")
+        print("|---|---:|" + "---:|" * len(names))
+        for trial, n, res in rows:
+            print(f"| {trial} | {n} | " + " | ".join(f"{res[k]:.3f}" for k in names) + " |")
+        print("| mean | | " + " | ".join(f"{np.mean([r[2][k] for r in rows]):.3f}" for k in names) + " |")
+        worst = max(r[2]["bias model (b_g)"] / r[2]["vqf 6D"] for r in rows)
+        print(f"\nworst trial, bias model (b_g) / vqf 6D: {worst:.2f} (target <= 1.2)")
+    if not args.skip_hover:
+        print("\n## Simulated 106 s scenarios (seed 0), heading = true yaw + 1 mrad at 20 Hz; angles in rad\n")
+        header = None
+        for scenario in ("hover", "fast-yaw", "spin"):
+            for accel_bias in (False, True):
+                for with_heading in (True, False):
+                    r = hover(scenario, accel_bias, with_heading)
+                    if header is None:
+                        header = list(r)
+                        print("| scenario | model | heading | " + " | ".join(header) + " |")
+                        print("|---|---|---|" + "---:|" * len(header))
+                    model = "b_g, b_a" if accel_bias else "b_g"
+                    print(f"| {scenario} | {model} | {'yes' if with_heading else 'no'} | "
+                          + " | ".join(f"{r[k]:.4f}" if 'σ' not in k else f"{r[k]:.3f}" for k in header) + " |",
+                          flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

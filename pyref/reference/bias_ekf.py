@@ -1,0 +1,469 @@
+"""Independent numpy reference of the bias-aware filter (issue 11): q, gyro bias b_g, optional accel bias b_a.
+
+Like ``ekf.py`` this imports nothing from ``hoverfuse.model``/``codegen``/``firmware_c``; every Jacobian is
+derived by hand here (docs/bias_filter.md has the derivations) and checked against finite differences
+in tests/test_bias_reference.py.
+
+State and error state:
+- stored: the unit quaternion q (body to world), b_g (rad/s, body), b_a (m/s², body, when enabled),
+  the gravity pre-filter v (m/s², body) and the rest detector's low-passes;
+- error state x̃ = [δθ, δb_g(, δb_a)] (n = 6 or 9) with q_true = exp(δθ) ⊗ q (δθ a world-frame rotation
+  vector), b_true = b + δb; P is its n×n covariance, stored as its upper triangle.
+
+Steps (README "The bias-aware filter"):
+- predict(ω_m, Δt): ω = ω_m − b_g; q⁻ = normalize(q ⊗ [cos(|ω|Δt/2), sin(|ω|Δt/2) ω/|ω|]);
+  F = [[I, −R(q)Δt, 0], [0, a I, 0], [0, 0, a_a I]], Q = diag(σω² Δt² I, σ_bg,rw² Δt I, σ_ba,rw² Δt I),
+  the biases first-order Gauss–Markov processes: a = 1 − Δt/T with T = 2 σ_b0²/σ_rw², so a bias is the
+  sensor's random walk up to a ceiling σ_b0 (its prior), never beyond: an unobservable component (the
+  vertical gyro bias without heading) stays bounded and its estimate does not move.
+  The pre-filter is carried along by the same increment: v ← R(δq)ᵀ v (gravity is constant in the world).
+- update_accel(a): the pre-filter v ← v + Δt/(τ + Δt) (a − b_a − v): a first-order low-pass of the
+  specific force in an almost-inertial frame (the gyro-propagated body frame), as VQF does, so linear
+  accelerations average out and gravity does not lag. Then the gravity update z = v (+ b_a),
+  h = R(q)ᵀ g e_z (+ b_a), H = [g R(q)ᵀ [e_z]×, 0(, I)], R = σa² (1 + (d/σ_dyn)²) I with
+  d = ‖a − b_a − v‖ the instantaneous dynamic acceleration (flag and counter above dynamic_threshold).
+- update_heading(ψ): z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = H_h(q) · ½ E(q) (δθ only).
+- rest detection: the gyro and the bias-corrected accelerometer low-passed (τ_rest) with their squared
+  deviations below thresholds for rest_time seconds; while at rest each predict first makes the
+  zero-rate update z = ω_m, h = b_g, H = [0, I(, 0)], R = σ_zr² I.
+- every update: δx = K y, K = P Hᵀ S⁻¹, P⁺ = (I − KH) P; q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hoverfuse.pyref.reference.ekf import H_heading, Status, h_heading
+
+__all__ = [
+    "BiasEkfSettings", "BiasEkf", "rotation", "increment", "quat_mul", "transition", "process_noise",
+    "predict", "h_gravity", "H_gravity", "H_heading_error", "H_zero_rate", "update", "inject",
+    "prefilter_rotate", "prefilter_blend", "init_state", "healthy", "pack_upper", "unpack_upper",
+]
+
+
+# ----------------------------------------------------------------------------------- small algebra
+
+def quat_mul(p, q) -> np.ndarray:
+    p0, p1, p2, p3 = p
+    q0, q1, q2, q3 = q
+    return np.array([p0 * q0 - p1 * q1 - p2 * q2 - p3 * q3,
+                     p0 * q1 + p1 * q0 + p2 * q3 - p3 * q2,
+                     p0 * q2 - p1 * q3 + p2 * q0 + p3 * q1,
+                     p0 * q3 + p1 * q2 - p2 * q1 + p3 * q0])
+
+
+def rotation(q) -> np.ndarray:
+    """R(q) of a unit q (v_world = R v_body)."""
+    q0, q1, q2, q3 = q
+    return np.array([
+        [q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2 * (q1 * q2 - q0 * q3), 2 * (q1 * q3 + q0 * q2)],
+        [2 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2 * (q2 * q3 - q0 * q1)],
+        [2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3]])
+
+
+def skew(v) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def increment(w, dt) -> np.ndarray:
+    """The exact body-frame increment [cos(|ω|Δt/2), sin(|ω|Δt/2) ω/|ω|] (series below |ω|Δt/2 = 1e-4)."""
+    h = 0.5 * math.sqrt(float(w @ w)) * dt
+    s = 0.5 * dt * ((1.0 - h * h / 6.0) if h < 1e-4 else math.sin(h) / h)
+    return np.array([math.cos(h), s * w[0], s * w[1], s * w[2]])
+
+
+def pack_upper(P) -> np.ndarray:
+    return P[np.triu_indices(P.shape[0])].copy()
+
+
+def unpack_upper(p) -> np.ndarray:
+    n = int(round((math.sqrt(8 * len(p) + 1) - 1) / 2))
+    P = np.zeros((n, n))
+    P[np.triu_indices(n)] = p
+    return np.triu(P) + np.triu(P, 1).T
+
+
+def _sym(P) -> np.ndarray:
+    return np.triu(P) + np.triu(P, 1).T
+
+
+# ---------------------------------------------------------------------------------------- settings
+
+@dataclass
+class BiasEkfSettings:
+    """Noise model, detectors and limits of the bias-aware filter (the C runtime's settings, same names)."""
+    accel_bias: bool = False             # estimate b_a too (9-dim error state)
+    gyro_noise_density: float = 1.7e-4   # rad/s/√Hz (σω² = n²/Δt)
+    gyro_random_walk: float = 1e-4       # rad/s²/√Hz (sensor.yaml gyroscope_random_walk)
+    gyro_bias_sigma: float = 0.02        # rad/s: prior σ of b_g and the ceiling of its random walk
+    accel_random_walk: float = 1e-3      # m/s³/√Hz (sensor.yaml accelerometer_random_walk)
+    accel_bias_sigma: float = 0.05       # m/s²: prior σ of b_a and its ceiling
+    accel_sigma: float = 0.5             # m/s²: σ of the pre-filtered gravity measurement
+    accel_tau: float = 3.0               # s: the gravity pre-filter's time constant
+    dynamic_sigma: float = 1.0           # m/s²: R grows by (d/dynamic_sigma)², d = ‖a − b_a − v‖
+    dynamic_threshold: float = 2.0       # m/s²: d above this raises the dynamic flag and counter
+    heading_sigma: float = 0.05          # rad
+    rest_tau: float = 0.5                # s: low-pass of the rest detector
+    rest_gyro_threshold: float = 0.035   # rad/s: ‖ω − lp(ω)‖ below this (and ‖lp(ω)‖ below it too)
+    rest_accel_threshold: float = 0.5    # m/s²: ‖a − lp(a)‖ below this
+    rest_time: float = 1.5               # s: both below their thresholds this long means rest
+    rest_sigma: float = 0.01             # rad/s: σ of the zero-rate measurement, per sample
+    gravity: float = 9.81
+    initial_tilt_sigma: float = 0.05
+    initial_yaw_sigma: float = 0.05
+    dt_max: float = 0.1
+    gyro_max: float = 35.0
+    accel_max: float = 160.0
+    accel_innovation_gate: float = 0.0
+    heading_innovation_gate: float = 0.0
+
+    @property
+    def n(self) -> int:
+        return 9 if self.accel_bias else 6
+
+    def validate(self) -> "BiasEkfSettings":
+        for f in dataclasses.fields(self):
+            v = getattr(self, f.name)
+            if f.name == "accel_bias":
+                if not isinstance(v, bool):
+                    raise ValueError("accel_bias must be a bool")
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"{f.name} must be a finite number, got {v!r}")
+            if f.name.endswith("_gate") and v < 0 or not f.name.endswith("_gate") and v <= 0:
+                raise ValueError(f"{f.name} must be {'>= 0' if f.name.endswith('_gate') else '> 0'}, got {v!r}")
+        return self
+
+
+# ----------------------------------------------------------------------------------------- predict
+
+def transition(q, dt, n, a_g, a_a) -> np.ndarray:
+    """F of the error state: δθ⁺ = δθ − R(q) δb_g Δt, δb⁺ = a δb."""
+    F = np.eye(n)
+    F[0:3, 3:6] = -rotation(q) * dt
+    F[3:6, 3:6] *= a_g
+    if n == 9:
+        F[6:9, 6:9] *= a_a
+    return F
+
+
+def process_noise(dt, n, gyro_var, bg_rw2, ba_rw2) -> np.ndarray:
+    """Q: gyro white noise through δθ (σω² Δt² I, isotropic since R Rᵀ = I) and the bias walks."""
+    d = [gyro_var * dt * dt] * 3 + [bg_rw2 * dt] * 3 + ([ba_rw2 * dt] * 3 if n == 9 else [])
+    return np.diag(d)
+
+
+def markov_factor(dt, sigma0, rw) -> float:
+    """a = 1 − Δt/T, T = 2σ0²/σ_rw²: the stationary variance of the walk is σ0² (to O(Δt/T))."""
+    return 1.0 - dt * rw * rw / (2.0 * sigma0 * sigma0)
+
+
+def predict(q, bg, P, w_m, dt, s: BiasEkfSettings):
+    """One time update; returns (q⁻, P⁻, δq) (δq also carries the gravity pre-filter)."""
+    n = P.shape[0]
+    dq = increment(np.asarray(w_m, float) - bg, dt)
+    qn = quat_mul(q, dq)
+    qn = qn / math.sqrt(float(qn @ qn))
+    gyro_var = s.gyro_noise_density ** 2 / dt
+    a_g = markov_factor(dt, s.gyro_bias_sigma, s.gyro_random_walk)
+    a_a = markov_factor(dt, s.accel_bias_sigma, s.accel_random_walk)
+    F = transition(q, dt, n, a_g, a_a)
+    Pn = F @ _sym(P) @ F.T + process_noise(dt, n, gyro_var, s.gyro_random_walk ** 2, s.accel_random_walk ** 2)
+    return qn, _sym(Pn), dq
+
+
+def prefilter_rotate(v, dq) -> np.ndarray:
+    """v expressed in the new body frame: R(δq)ᵀ v."""
+    return rotation(dq).T @ v
+
+
+def prefilter_blend(v, a, dt, tau) -> np.ndarray:
+    """First-order low-pass step v + Δt/(τ + Δt) (a − v) (the backward-Euler gain: no exp in the C)."""
+    return v + (dt / (tau + dt)) * (a - v)
+
+
+# ------------------------------------------------------------------------------------ measurements
+
+def h_gravity(q, ba, g) -> np.ndarray:
+    """Specific force at rest: R(q)ᵀ [0, 0, g] (+ b_a)."""
+    q0, q1, q2, q3 = q
+    h = g * np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
+    return h if ba is None else h + ba
+
+
+def H_gravity(q, g, n) -> np.ndarray:
+    """∂h/∂x̃: g R(q)ᵀ [e_z]× on δθ (R_true = exp(δθ) R gives h + Rᵀ [g e_z]× δθ), I on δb_a."""
+    H = np.zeros((3, n))
+    H[:, 0:3] = g * rotation(q).T @ skew([0.0, 0.0, 1.0])
+    if n == 9:
+        H[:, 6:9] = np.eye(3)
+    return H
+
+
+def tangent_half(q) -> np.ndarray:
+    """∂q/∂δθ of exp(δθ) ⊗ q at δθ = 0: ½ [e1 ⊗ q, e2 ⊗ q, e3 ⊗ q] (4×3)."""
+    return 0.5 * np.stack([quat_mul(e, q) for e in np.eye(4)[1:]], axis=1)
+
+
+def H_heading_error(q, n) -> np.ndarray:
+    """Heading Jacobian on the error state: the 4-state ∂h_h/∂q (ekf.H_heading) times ∂q/∂δθ."""
+    H = np.zeros((2, n))
+    H[:, 0:3] = H_heading(q, "full") @ tangent_half(q)
+    return H
+
+
+def H_zero_rate(n) -> np.ndarray:
+    """At rest ω = 0, so the gyro reads its bias: h = b_g, ∂h/∂x̃ = [0, I, 0]."""
+    H = np.zeros((3, n))
+    H[:, 3:6] = np.eye(3)
+    return H
+
+
+# ------------------------------------------------------------------------------------------ update
+
+def update(P, y, H, r):
+    """EKF update in error coordinates with R = r I: returns (δx, P⁺, S, nis)."""
+    P = _sym(P)
+    PHt = P @ H.T
+    S = H @ PHt + r * np.eye(len(y))
+    K = np.linalg.solve(S, PHt.T).T
+    nis = float(y @ np.linalg.solve(S, y))
+    return K @ y, _sym(P - K @ PHt.T), S, nis
+
+
+def inject(q, bg, ba, dx):
+    """q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb."""
+    qn = q + 0.5 * quat_mul(np.array([0.0, dx[0], dx[1], dx[2]]), q)
+    qn = qn / math.sqrt(float(qn @ qn))
+    return qn, bg + dx[3:6], (None if ba is None else ba + dx[6:9])
+
+
+# -------------------------------------------------------------------------------------------- init
+
+def init_state(acc, yaw, s: BiasEkfSettings):
+    """q from the accelerometer's roll/pitch and a yaw; P0 = diag(σt², σt², σψ², σbg² I, (σba² I))."""
+    ax, ay, az = acc
+    roll, pitch = math.atan2(ay, az), math.atan2(-ax, math.hypot(ay, az))
+    cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
+    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
+    q = np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                  cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    d = [s.initial_tilt_sigma ** 2] * 2 + [s.initial_yaw_sigma ** 2] + [s.gyro_bias_sigma ** 2] * 3
+    if s.accel_bias:
+        d += [s.accel_bias_sigma ** 2] * 3
+    return q, np.diag(d)
+
+
+NORM_TOL = 1e-12
+PIVOT_MIN = 1e-10
+
+
+def healthy(q, P, norm_tol=NORM_TOL, pivot_min=PIVOT_MIN) -> bool:
+    """The C runtime's acceptance test: q unit, P's LDLᵀ pivots d_i ≥ pivot_min · P_ii (P00 > 0)."""
+    if not abs(float(q @ q) - 1.0) <= norm_tol:
+        return False
+    A = _sym(P).copy()
+    if not A[0, 0] > 0:
+        return False
+    for i in range(A.shape[0]):
+        d = A[i, i]
+        if i > 0 and not d > pivot_min * P[i, i]:
+            return False
+        A[i + 1:, i + 1:] -= np.outer(A[i + 1:, i], A[i, i + 1:]) / d
+    return True
+
+
+def _finite(*xs) -> bool:
+    return all(bool(np.all(np.isfinite(x))) for x in xs)
+
+
+def _vec3(x, name) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (3,):
+        raise ValueError(f"{name} must have shape (3,), got {a.shape}")
+    return a
+
+
+@dataclass
+class RestDetector:
+    """Low-passed gyro and accelerometer (τ_rest) and how long both deviations stayed below threshold."""
+    gyro_lp: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    accel_lp: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(3))
+    time: float = 0.0
+    rest: bool = False
+
+    def gyro(self, w, dt, s: BiasEkfSettings) -> None:
+        self.gyro_lp = prefilter_blend(self.gyro_lp, w, dt, s.rest_tau)
+        dev = w - self.gyro_lp
+        th2 = s.rest_gyro_threshold ** 2
+        if float(dev @ dev) >= th2 or float(self.gyro_lp @ self.gyro_lp) >= th2:
+            self.time, self.rest = 0.0, False
+
+    def accel(self, a, dt, s: BiasEkfSettings) -> None:
+        self.accel_lp = prefilter_blend(self.accel_lp, a, dt, s.rest_tau)
+        dev = a - self.accel_lp
+        if float(dev @ dev) >= s.rest_accel_threshold ** 2:
+            self.time, self.rest = 0.0, False
+        else:
+            self.time += dt
+            self.rest = self.rest or self.time >= s.rest_time
+
+
+class BiasEkf:
+    """Stateful bias-aware filter with the C runtime's validation semantics (as ``ekf.Ekf``).
+
+    Any non-OK status leaves the state unchanged. Counters: n_dynamic (accel updates with the dynamic
+    flag), n_rest_updates (zero-rate updates), n_accel_rejected_gate, n_heading_rejected_gate.
+    """
+
+    def __init__(self, settings: BiasEkfSettings | None = None):
+        self._s = dataclasses.replace(settings or BiasEkfSettings()).validate()
+        self.initialized = False
+        self.q = np.array([1.0, 0.0, 0.0, 0.0])
+        self.bg = np.zeros(3)
+        self.ba = np.zeros(3) if self._s.accel_bias else None
+        self.P = np.zeros((self._s.n, self._s.n))
+        self._reset_aux(np.zeros(3))
+
+    def _reset_aux(self, acc) -> None:
+        self.v = np.array(acc, dtype=float)
+        self.rest_detector = RestDetector(accel_lp=np.array(acc, dtype=float))
+        self.last_dt = 0.0
+        self.dynamic = False
+        self.n_dynamic = self.n_rest_updates = self.n_accel_rejected_gate = self.n_heading_rejected_gate = 0
+        self.last_accel_nis = self.last_heading_nis = None
+
+    @property
+    def settings(self) -> BiasEkfSettings:
+        return dataclasses.replace(self._s)
+
+    @property
+    def rest(self) -> bool:
+        return self.rest_detector.rest
+
+    def sigma(self) -> np.ndarray:
+        """Standard deviations of the world-frame rotation-vector error δθ."""
+        return np.sqrt(np.diag(self.P)[0:3])
+
+    def _check_accel(self, a) -> Status:
+        if np.any(np.abs(a) > self._s.accel_max):
+            return Status.ERR_RANGE
+        return Status.ERR_ZERO_ACCEL if np.all(a == 0) else Status.OK
+
+    def init(self, acc, yaw: float = 0.0, keep_biases: bool = False) -> Status:
+        """(Re)start from an accelerometer sample and a yaw; keep_biases restarts with the learned biases
+        (and their variances, their correlations with the attitude dropped)."""
+        a = _vec3(acc, "acc")
+        if not _finite(a, yaw):
+            return Status.ERR_NONFINITE
+        st = self._check_accel(a)
+        if st != Status.OK:
+            return st
+        q, P = init_state(a, float(yaw), self._s)
+        if keep_biases and self.initialized:
+            P[3:, 3:] = self.P[3:, 3:]
+        else:
+            self.bg = np.zeros(3)
+            self.ba = np.zeros(3) if self._s.accel_bias else None
+        self.q, self.P, self.initialized = q, P, True
+        self._reset_aux(a - (0 if self.ba is None else self.ba))
+        return Status.OK
+
+    def predict(self, gyro, dt) -> Status:
+        w = _vec3(gyro, "gyro")
+        dt = float(dt)
+        if not self.initialized:
+            return Status.ERR_NOT_INITIALIZED
+        if not _finite(w, dt):
+            return Status.ERR_NONFINITE
+        s = self._s
+        if dt <= 0 or dt > s.dt_max:
+            return Status.ERR_DT
+        if np.any(np.abs(w) > s.gyro_max):
+            return Status.ERR_RANGE
+        saved = self._save()
+        self.rest_detector.gyro(w - self.bg, dt, s)
+        if self.rest_detector.rest:
+            H = H_zero_rate(s.n)
+            dx, P, _, _ = update(self.P, w - self.bg, H, s.rest_sigma ** 2)
+            q, bg, ba = inject(self.q, self.bg, self.ba, dx)
+            if not (_finite(q, P) and healthy(q, P)):
+                return self._restore(saved, Status.ERR_NUMERIC)
+            self.q, self.bg, self.ba, self.P = q, bg, ba, P
+            self.n_rest_updates += 1
+        q, P, dq = predict(self.q, self.bg, self.P, w, dt, s)
+        if not (_finite(q, P) and healthy(q, P)):
+            return self._restore(saved, Status.ERR_NUMERIC)
+        self.q, self.P, self.v, self.last_dt = q, P, prefilter_rotate(self.v, dq), dt
+        return Status.OK
+
+    def update_accel(self, acc) -> Status:
+        a = _vec3(acc, "acc")
+        if not self.initialized:
+            return Status.ERR_NOT_INITIALIZED
+        if not _finite(a):
+            return Status.ERR_NONFINITE
+        st = self._check_accel(a)
+        if st != Status.OK:
+            return st
+        s = self._s
+        saved = self._save()
+        dt = self.last_dt if self.last_dt > 0 else 1e-3
+        a_c = a if self.ba is None else a - self.ba
+        self.rest_detector.accel(a_c, dt, s)
+        self.v = prefilter_blend(self.v, a_c, dt, s.accel_tau)
+        d2 = float((a_c - self.v) @ (a_c - self.v))
+        self.dynamic = d2 > s.dynamic_threshold ** 2
+        self.n_dynamic += int(self.dynamic)
+        r = s.accel_sigma ** 2 * (1.0 + d2 / s.dynamic_sigma ** 2)
+        z = self.v if self.ba is None else self.v + self.ba
+        y = z - h_gravity(self.q, self.ba, s.gravity)
+        return self._apply(saved, "accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate)
+
+    def update_heading(self, yaw, sigma=None) -> Status:
+        sigma = self._s.heading_sigma if sigma is None else float(sigma)
+        if not self.initialized:
+            return Status.ERR_NOT_INITIALIZED
+        if not (math.isfinite(yaw) and math.isfinite(sigma)):
+            return Status.ERR_NONFINITE
+        if sigma <= 0:
+            return Status.ERR_RANGE
+        y = np.array([math.cos(yaw), math.sin(yaw)]) - h_heading(self.q, "full")
+        return self._apply(self._save(), "heading", y, H_heading_error(self.q, self._s.n), sigma ** 2,
+                           self._s.heading_innovation_gate)
+
+    def _apply(self, saved, kind, y, H, r, gate) -> Status:
+        dx, P, S, nis = update(self.P, y, H, r)
+        if not _finite(dx, P, nis):
+            return self._restore(saved, Status.ERR_NUMERIC)
+        setattr(self, f"last_{kind}_nis", nis)
+        if gate > 0 and nis > gate:
+            setattr(self, f"n_{kind}_rejected_gate", getattr(self, f"n_{kind}_rejected_gate") + 1)
+            return Status.REJECTED_GATE
+        q, bg, ba = inject(self.q, self.bg, self.ba, dx)
+        if not (_finite(q, bg, P) and healthy(q, P)):
+            return self._restore(saved, Status.ERR_NUMERIC)
+        self.q, self.bg, self.ba, self.P = q, bg, ba, P
+        return Status.OK
+
+    def _save(self):
+        return self.get_state()
+
+    def _restore(self, saved, status) -> Status:
+        self.set_state(saved)
+        return status
+
+    def get_state(self) -> dict:
+        return {"q": self.q.copy(), "bg": self.bg.copy(), "ba": None if self.ba is None else self.ba.copy(),
+                "P": self.P.copy(), "v": self.v.copy(), "rest": dataclasses.replace(self.rest_detector),
+                "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized}
+
+    def set_state(self, st: dict) -> None:
+        self.q, self.bg, self.P, self.v = st["q"].copy(), st["bg"].copy(), st["P"].copy(), st["v"].copy()
+        self.ba = None if st["ba"] is None else st["ba"].copy()
+        self.rest_detector = dataclasses.replace(st["rest"])
+        self.last_dt, self.dynamic, self.initialized = st["last_dt"], st["dynamic"], st["initialized"]
