@@ -9,7 +9,11 @@ import difflib
 import sys
 from pathlib import Path
 
+from . import generate_bias
 from .generate import render
+
+# every generator: the paper's 4-state kernels, and the bias-aware filter's (issue 11)
+RENDERERS = (render, generate_bias.render)
 
 GENERATED = Path(__file__).resolve().parent.parent / "firmware_c" / "generated"
 PRECISIONS = ("float", "double")
@@ -19,7 +23,7 @@ def differences(root: Path = GENERATED) -> list[str]:
     """Unified diffs between fresh output and the copies under root (empty when identical)."""
     diffs = []
     for precision in PRECISIONS:
-        for name, text in render(precision).items():
+        for name, text in (kv for r in RENDERERS for kv in r(precision).items()):
             path = root / precision / name
             old = path.read_text() if path.exists() else ""
             if old != text:
@@ -39,7 +43,7 @@ def main(argv=None) -> int:
     for precision in PRECISIONS:
         out = GENERATED / precision
         out.mkdir(parents=True, exist_ok=True)
-        for name, text in render(precision).items():
+        for name, text in (kv for r in RENDERERS for kv in r(precision).items()):
             (out / name).write_bytes(text.encode())
         print(f"wrote {out}")
     return 0

@@ -66,13 +66,14 @@ def test_transition_matches_finite_differences():
     assert np.allclose(F[0:3, 0:3], J[0:3, 0:3], atol=1e-8)
 
 
-def test_increment_is_the_exact_rotation():
-    w, dt = np.array([0.3, -2.0, 5.0]), 0.01
-    a = np.linalg.norm(w) * dt
-    assert np.allclose(be.increment(w, dt), np.r_[math.cos(a / 2), math.sin(a / 2) * w / np.linalg.norm(w)],
-                       atol=1e-16)
-    small = be.increment(np.array([1e-7, 0, 0]), 0.01)
-    assert small[1] == pytest.approx(0.5e-9, rel=1e-12)
+def test_increment_angle_is_exact_to_fifth_order():
+    for rate in (0.5, 5.0, 35.0):
+        w, dt = rate * np.array([0.6, -0.8, 0.0]), 0.005
+        d = be.increment(w, dt)
+        angle = 2 * math.atan2(np.linalg.norm(d[1:]), d[0])
+        phi = rate * dt / 2
+        assert np.allclose(d[1:] / np.linalg.norm(d[1:]), w / rate, atol=1e-15)
+        assert abs(angle - rate * dt) <= 2 / 45 * phi ** 5 * 1.01 + 1e-16, (rate, angle - rate * dt)
 
 
 def simulate(f, seconds, dt, rng, rate_z=0.0, roll=0.0, bg=(0, 0, 0), ba=(0, 0, 0), heading_every=0,

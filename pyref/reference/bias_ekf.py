@@ -11,7 +11,8 @@ State and error state:
   vector), b_true = b + δb; P is its n×n covariance, stored as its upper triangle.
 
 Steps (README "The bias-aware filter"):
-- predict(ω_m, Δt): ω = ω_m − b_g; q⁻ = normalize(q ⊗ [cos(|ω|Δt/2), sin(|ω|Δt/2) ω/|ω|]);
+- predict(ω_m, Δt): ω = ω_m − b_g; q⁻ = normalize(q ⊗ δq), δq = normalize([1 − |ω|²Δt²/12, ωΔt/2])
+  (``increment``);
   F = [[I, −R(q)Δt, 0], [0, a I, 0], [0, 0, a_a I]], Q = diag(σω² Δt² I, σ_bg,rw² Δt I, σ_ba,rw² Δt I),
   the biases first-order Gauss–Markov processes: a = 1 − Δt/T with T = 2 σ_b0²/σ_rw², so a bias is the
   sensor's random walk up to a ceiling σ_b0 (its prior), never beyond: an unobservable component (the
@@ -70,10 +71,12 @@ def skew(v) -> np.ndarray:
 
 
 def increment(w, dt) -> np.ndarray:
-    """The exact body-frame increment [cos(|ω|Δt/2), sin(|ω|Δt/2) ω/|ω|] (series below |ω|Δt/2 = 1e-4)."""
-    h = 0.5 * math.sqrt(float(w @ w)) * dt
-    s = 0.5 * dt * ((1.0 - h * h / 6.0) if h < 1e-4 else math.sin(h) / h)
-    return np.array([math.cos(h), s * w[0], s * w[1], s * w[2]])
+    """The body-frame increment normalize([1 − φ²/3, φ u]), φ u = ω Δt/2: trigonometry-free, and its angle
+    2 atan(φ/(1 − φ²/3)) = 2φ − (2/45) φ⁵ + … is the exact |ω|Δt to fifth order (2e-7 rad per step at
+    35 rad/s and 200 Hz), where normalize([1, φ u]) would be off by (2/3) φ³."""
+    h = 0.5 * dt * np.asarray(w, float)
+    d = np.array([1.0 - float(h @ h) / 3.0, h[0], h[1], h[2]])
+    return d / math.sqrt(float(d @ d))
 
 
 def pack_upper(P) -> np.ndarray:
@@ -309,7 +312,8 @@ class RestDetector:
         if float(dev @ dev) >= s.rest_accel_threshold ** 2:
             self.time, self.rest = 0.0, False
         else:
-            self.time += dt
+            if self.time < s.rest_time:  # saturates: a float sum of dt would stall after hours
+                self.time += dt
             self.rest = self.rest or self.time >= s.rest_time
 
 
@@ -385,20 +389,20 @@ class BiasEkf:
             return Status.ERR_DT
         if np.any(np.abs(w) > s.gyro_max):
             return Status.ERR_RANGE
-        saved = self._save()
-        self.rest_detector.gyro(w - self.bg, dt, s)
-        if self.rest_detector.rest:
-            H = H_zero_rate(s.n)
-            dx, P, _, _ = update(self.P, w - self.bg, H, s.rest_sigma ** 2)
-            q, bg, ba = inject(self.q, self.bg, self.ba, dx)
-            if not (_finite(q, P) and healthy(q, P)):
-                return self._restore(saved, Status.ERR_NUMERIC)
-            self.q, self.bg, self.ba, self.P = q, bg, ba, P
-            self.n_rest_updates += 1
-        q, P, dq = predict(self.q, self.bg, self.P, w, dt, s)
+        rest = dataclasses.replace(self.rest_detector)
+        rest.gyro(w - self.bg, dt, s)
+        q, bg, ba, P = self.q, self.bg, self.ba, self.P
+        if rest.rest:  # still: the gyro reads its bias (the zero-rate update)
+            dx, P, _, _ = update(P, w - bg, H_zero_rate(s.n), s.rest_sigma ** 2)
+            q, bg, ba = inject(q, bg, ba, dx)
+            if not (_finite(q, bg, P) and healthy(q, P)):
+                return Status.ERR_NUMERIC
+        q, P, dq = predict(q, bg, P, w, dt, s)
         if not (_finite(q, P) and healthy(q, P)):
-            return self._restore(saved, Status.ERR_NUMERIC)
-        self.q, self.P, self.v, self.last_dt = q, P, prefilter_rotate(self.v, dq), dt
+            return Status.ERR_NUMERIC
+        self.q, self.bg, self.ba, self.P = q, bg, ba, P
+        self.v, self.last_dt, self.rest_detector = prefilter_rotate(self.v, dq), dt, rest
+        self.n_rest_updates += int(rest.rest)
         return Status.OK
 
     def update_accel(self, acc) -> Status:
@@ -411,18 +415,19 @@ class BiasEkf:
         if st != Status.OK:
             return st
         s = self._s
-        saved = self._save()
         dt = self.last_dt if self.last_dt > 0 else 1e-3
         a_c = a if self.ba is None else a - self.ba
-        self.rest_detector.accel(a_c, dt, s)
-        self.v = prefilter_blend(self.v, a_c, dt, s.accel_tau)
-        d2 = float((a_c - self.v) @ (a_c - self.v))
-        self.dynamic = d2 > s.dynamic_threshold ** 2
-        self.n_dynamic += int(self.dynamic)
+        rest = dataclasses.replace(self.rest_detector)
+        rest.accel(a_c, dt, s)
+        v = prefilter_blend(self.v, a_c, dt, s.accel_tau)
+        d2 = float((a_c - v) @ (a_c - v))
         r = s.accel_sigma ** 2 * (1.0 + d2 / s.dynamic_sigma ** 2)
-        z = self.v if self.ba is None else self.v + self.ba
-        y = z - h_gravity(self.q, self.ba, s.gravity)
-        return self._apply(saved, "accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate)
+        y = v - h_gravity(self.q, None, s.gravity)  # z − h: the b_a in z = v + b_a and in h cancel
+        st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate)
+        if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
+            self.v, self.rest_detector, self.dynamic = v, rest, d2 > s.dynamic_threshold ** 2
+            self.n_dynamic += int(self.dynamic)
+        return st
 
     def update_heading(self, yaw, sigma=None) -> Status:
         sigma = self._s.heading_sigma if sigma is None else float(sigma)
@@ -433,29 +438,26 @@ class BiasEkf:
         if sigma <= 0:
             return Status.ERR_RANGE
         y = np.array([math.cos(yaw), math.sin(yaw)]) - h_heading(self.q, "full")
-        return self._apply(self._save(), "heading", y, H_heading_error(self.q, self._s.n), sigma ** 2,
+        return self._apply("heading", y, H_heading_error(self.q, self._s.n), sigma ** 2,
                            self._s.heading_innovation_gate)
 
-    def _apply(self, saved, kind, y, H, r, gate) -> Status:
+    def _apply(self, kind, y, H, r, gate) -> Status:
+        """An update: record its NIS, apply the χ² gate, commit if the result is healthy (as the C)."""
         dx, P, S, nis = update(self.P, y, H, r)
-        if not _finite(dx, P, nis):
-            return self._restore(saved, Status.ERR_NUMERIC)
-        setattr(self, f"last_{kind}_nis", nis)
+        if not _finite(dx, P, S, nis):
+            return Status.ERR_NUMERIC
+        q, bg, ba = inject(self.q, self.bg, self.ba, dx)
+        if not _finite(q, bg, P):
+            return Status.ERR_NUMERIC
         if gate > 0 and nis > gate:
+            setattr(self, f"last_{kind}_nis", nis)
             setattr(self, f"n_{kind}_rejected_gate", getattr(self, f"n_{kind}_rejected_gate") + 1)
             return Status.REJECTED_GATE
-        q, bg, ba = inject(self.q, self.bg, self.ba, dx)
-        if not (_finite(q, bg, P) and healthy(q, P)):
-            return self._restore(saved, Status.ERR_NUMERIC)
+        if not healthy(q, P):
+            return Status.ERR_NUMERIC
+        setattr(self, f"last_{kind}_nis", nis)
         self.q, self.bg, self.ba, self.P = q, bg, ba, P
         return Status.OK
-
-    def _save(self):
-        return self.get_state()
-
-    def _restore(self, saved, status) -> Status:
-        self.set_state(saved)
-        return status
 
     def get_state(self) -> dict:
         return {"q": self.q.copy(), "bg": self.bg.copy(), "ba": None if self.ba is None else self.ba.copy(),

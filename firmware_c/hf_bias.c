@@ -1,0 +1,610 @@
+/* hoverfuse bias-aware runtime: validation, rest detection and state handling around the generated
+ * kernels of hf_bias_kernels.c (model/bias_ekf.py; docs/bias_filter.md). */
+#include "hf_bias.h"
+
+#include <math.h>
+#include <stddef.h>
+#include <string.h>
+
+#include "hf_bias_kernels.h"
+#include "hf_trig.h"
+
+/* Compile out the gyro+accel-bias model (-DHF_BIAS_WITH_ACCEL_BIAS=0) when a build needs only one. */
+#ifndef HF_BIAS_WITH_ACCEL_BIAS
+#define HF_BIAS_WITH_ACCEL_BIAS 1
+#endif
+
+#ifdef HF_DOUBLE
+#define HF_R(x) (x)
+#define hf_sqrt sqrt
+#define hf_fabs fabs
+#define HF_NORM_TOL 1e-12
+#define HF_PIVOT_MIN 1e-10
+#define HF_MAX 1.7976931348623157e308
+#else
+#define HF_R(x) (x##f)
+#define hf_sqrt sqrtf
+#define hf_fabs fabsf
+#define HF_NORM_TOL 1e-6f
+#define HF_PIVOT_MIN 1e-6f
+#define HF_MAX 3.40282347e38f
+#endif
+
+/* The kernels take the state as one array: the named fields must sit where model/bias_ekf.py puts them. */
+#define STATIC_ASSERT(name, cond) typedef char name[(cond) ? 1 : -1]
+STATIC_ASSERT(q_at_0, offsetof(HfBiasState, q) == 0);
+STATIC_ASSERT(gyro_bias_at_4, offsetof(HfBiasState, gyro_bias) == 4 * sizeof(hf_real));
+STATIC_ASSERT(gravity_lp_at_7, offsetof(HfBiasState, gravity_lp) == 7 * sizeof(hf_real));
+STATIC_ASSERT(accel_bias_at_10, offsetof(HfBiasState, accel_bias) == 10 * sizeof(hf_real));
+STATIC_ASSERT(P_at_13, offsetof(HfBiasState, P) == 13 * sizeof(hf_real));
+STATIC_ASSERT(state_size, sizeof(HfBiasState) == (13 + HF_BIAS_P_MAX) * sizeof(hf_real));
+STATIC_ASSERT(accel_d, sizeof(HfBiasAccelInnovation) == 10 * sizeof(hf_real));
+STATIC_ASSERT(heading_d, sizeof(HfBiasHeadingInnovation) == 6 * sizeof(hf_real));
+
+const HfBiasSettings hf_bias_default_settings = {
+    HF_MODEL_GYRO_BIAS,
+    HF_R(1.7e-4),  /* gyro_noise_density: ADIS16448-class */
+    HF_R(1e-4),    /* gyro_random_walk */
+    HF_R(0.02),    /* gyro_bias_sigma */
+    HF_R(1e-3),    /* accel_random_walk */
+    HF_R(0.05),    /* accel_bias_sigma */
+    HF_R(0.5),     /* accel_sigma */
+    HF_R(3.0),     /* accel_tau: VQF's tau_acc */
+    HF_R(1.0),     /* dynamic_sigma */
+    HF_R(2.0),     /* dynamic_threshold */
+    HF_R(0.05),    /* heading_sigma */
+    HF_R(0.5),     /* rest_tau */
+    HF_R(0.035),   /* rest_gyro_threshold: 2 deg/s, as VQF */
+    HF_R(0.5),     /* rest_accel_threshold: as VQF */
+    HF_R(1.5),     /* rest_time: as VQF */
+    HF_R(0.01),    /* rest_sigma */
+    HF_R(9.81),    /* gravity */
+    HF_R(0.05),    /* initial_tilt_sigma */
+    HF_R(0.05),    /* initial_yaw_sigma */
+    HF_R(0.1),     /* dt_max */
+    HF_R(35.0),    /* gyro_max */
+    HF_R(160.0),   /* accel_max */
+    HF_R(0.0),     /* accel_innovation_gate: off */
+    HF_R(0.0),     /* heading_innovation_gate: off */
+};
+
+static int all_finite(const hf_real *v, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (!isfinite(v[i])) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+static int positive(hf_real v) { return isfinite(v) && v > HF_R(0.0); }
+static int non_negative(hf_real v) { return isfinite(v) && v >= HF_R(0.0); }
+
+HfStatus hf_bias_settings_check(const HfBiasSettings *s)
+{
+    if (s == NULL || (s->model != HF_MODEL_GYRO_BIAS && s->model != HF_MODEL_GYRO_ACCEL_BIAS) ||
+        (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS)) {
+        return HF_ERR_ARG;
+    }
+    if (!(positive(s->gyro_noise_density) && positive(s->gyro_random_walk) && positive(s->gyro_bias_sigma) &&
+          positive(s->accel_random_walk) && positive(s->accel_bias_sigma) && positive(s->accel_sigma) &&
+          positive(s->accel_tau) && positive(s->dynamic_sigma) && positive(s->dynamic_threshold) &&
+          positive(s->heading_sigma) && positive(s->rest_tau) && positive(s->rest_gyro_threshold) &&
+          positive(s->rest_accel_threshold) && positive(s->rest_time) && positive(s->rest_sigma) &&
+          positive(s->gravity) && positive(s->initial_tilt_sigma) && positive(s->initial_yaw_sigma) &&
+          positive(s->dt_max) && positive(s->gyro_max) && positive(s->accel_max) &&
+          non_negative(s->accel_innovation_gate) && non_negative(s->heading_innovation_gate))) {
+        return HF_ERR_ARG;
+    }
+    return HF_OK;
+}
+
+HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
+{
+    const HfBiasSettings *s = settings != NULL ? settings : &hf_bias_default_settings;
+    if (f == NULL || hf_bias_settings_check(s) != HF_OK) {
+        return HF_ERR_ARG;
+    }
+    memset(f, 0, sizeof(*f));
+    f->settings = *s;
+    return HF_OK;
+}
+
+static int n_error(const HfBias *f) { return f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6; }
+static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
+
+/*
+ * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit and the n x n P safely
+ * positive definite, each LDL^T pivot at least HF_PIVOT_MIN of its diagonal entry (NaN fails every
+ * comparison). The factorization runs on a copy of the upper triangle, column by column.
+ */
+static int healthy(const HfBiasState *x, int n)
+{
+    hf_real A[HF_BIAS_P_MAX];
+    int i, j, k, ii, row[HF_BIAS_N_MAX];
+    const hf_real *q = x->q;
+    const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL)) {
+        return 0;
+    }
+    for (i = 0, ii = 0; i < n; ii += n - i, ++i) {
+        row[i] = ii - i; /* A[row[i] + j] is entry (i, j), j >= i */
+    }
+    memcpy(A, x->P, (size_t)(n * (n + 1) / 2) * sizeof(hf_real));
+    if (!(A[0] > HF_R(0.0) && A[0] <= HF_MAX)) {
+        return 0;
+    }
+    for (k = 0; k < n; ++k) {
+        const hf_real d = A[row[k] + k];
+        if (k > 0 && !(d > HF_PIVOT_MIN * x->P[row[k] + k])) {
+            return 0;
+        }
+        for (i = k + 1; i < n; ++i) {
+            const hf_real l = A[row[k] + i] / d;
+            for (j = i; j < n; ++j) {
+                A[row[i] + j] -= l * A[row[k] + j];
+            }
+        }
+    }
+    return 1;
+}
+
+static int state_finite(const HfBiasState *x, int n) { return all_finite(x->q, 13 + n * (n + 1) / 2); }
+
+static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
+{
+    int i;
+    if (!all_finite(acc, 3)) {
+        return HF_ERR_NONFINITE;
+    }
+    for (i = 0; i < 3; ++i) {
+        if (hf_fabs(acc[i]) > f->settings.accel_max) {
+            return HF_ERR_RANGE;
+        }
+    }
+    return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
+}
+
+/* First-order low-pass step with the backward-Euler gain dt/(tau + dt) (no exp): lp += g (x - lp). */
+static void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
+{
+    int i;
+    for (i = 0; i < 3; ++i) {
+        lp[i] += gain * (x[i] - lp[i]);
+    }
+}
+
+static hf_real dist2(const hf_real a[3], const hf_real b[3])
+{
+    const hf_real d0 = a[0] - b[0], d1 = a[1] - b[1], d2 = a[2] - b[2];
+    return d0 * d0 + d1 * d1 + d2 * d2;
+}
+
+static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
+{
+    const HfBiasSettings *s = &f->settings;
+    const int n = n_error(f);
+    hf_real half[6], var[4], a_c[3];
+    HfBiasState x;
+    int i, j, r_old = 0;
+    HfStatus status;
+    if (!all_finite(acc, 3) || !isfinite(yaw)) {
+        return HF_ERR_NONFINITE;
+    }
+    status = check_accel(f, acc);
+    if (status != HF_OK) {
+        return status;
+    }
+    for (i = 0; i < 3; ++i) {
+        a_c[i] = keep ? acc[i] - f->state.accel_bias[i] : acc[i];
+    }
+    hf_sincos(HF_R(0.5) * hf_atan2(acc[1], acc[2]), &half[1], &half[0]);
+    hf_sincos(HF_R(0.5) * hf_atan2(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
+    hf_sincos(HF_R(0.5) * yaw, &half[5], &half[4]);
+    var[0] = s->initial_tilt_sigma * s->initial_tilt_sigma;
+    var[1] = s->initial_yaw_sigma * s->initial_yaw_sigma;
+    var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
+    var[3] = s->accel_bias_sigma * s->accel_bias_sigma;
+    memset(&x, 0, sizeof(x));
+    if (n == 9) {
+        hfk_bias_init_ga(half, a_c, var, x.q);
+    } else {
+        hfk_bias_init_g(half, a_c, var, x.q);
+    }
+    if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
+        memcpy(x.gyro_bias, f->state.gyro_bias, sizeof(x.gyro_bias));
+        memcpy(x.accel_bias, f->state.accel_bias, sizeof(x.accel_bias));
+        for (i = 0; i < n; r_old += n - i, ++i) {
+            for (j = i; j < n; ++j) {
+                if (i >= 3) {
+                    x.P[r_old + j - i] = f->state.P[r_old + j - i];
+                }
+            }
+        }
+    }
+    if (!healthy(&x, n)) {
+        return HF_ERR_NUMERIC;
+    }
+    f->state = x;
+    memset(&f->rest, 0, sizeof(f->rest));
+    memcpy(f->rest.accel_lp, a_c, sizeof(a_c));
+    f->last_dt = HF_R(0.0);
+    f->dynamic2 = HF_R(0.0);
+    memset(&f->counters, 0, sizeof(f->counters));
+    f->flags = HF_BIAS_FLAG_INITIALIZED;
+    return HF_OK;
+}
+
+HfStatus hf_bias_init(HfBias *f, const hf_real acc[3], hf_real yaw)
+{
+    return f == NULL || acc == NULL ? HF_ERR_ARG : start(f, acc, yaw, 0);
+}
+
+HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
+{
+    if (f == NULL || acc == NULL) {
+        return HF_ERR_ARG;
+    }
+    return start(f, acc, yaw, initialized(f));
+}
+
+/* Kernel dispatch on the model (both kernels of a pair have the same signature). */
+#if HF_BIAS_WITH_ACCEL_BIAS
+#define KERNEL(f, name) ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? hfk_bias_##name##_ga : hfk_bias_##name##_g)
+#else
+#define KERNEL(f, name) hfk_bias_##name##_g
+#endif
+
+static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
+{
+    int i;
+    if (!all_finite(gyro, 3) || !isfinite(dt)) {
+        return HF_ERR_NONFINITE;
+    }
+    if (dt <= HF_R(0.0) || dt > f->settings.dt_max) {
+        return HF_ERR_DT;
+    }
+    for (i = 0; i < 3; ++i) {
+        if (hf_fabs(gyro[i]) > f->settings.gyro_max) {
+            return HF_ERR_RANGE;
+        }
+    }
+    return HF_OK;
+}
+
+/* The gyro half of the rest detector on the bias-corrected rate w: still only while w stays near its
+ * low-pass and the low-pass near zero. */
+static void rest_gyro(HfBiasRest *r, const HfBiasSettings *s, const hf_real w[3], hf_real dt)
+{
+    const hf_real th2 = s->rest_gyro_threshold * s->rest_gyro_threshold;
+    low_pass(r->gyro_lp, w, dt / (s->rest_tau + dt));
+    if (dist2(w, r->gyro_lp) >= th2 ||
+        r->gyro_lp[0] * r->gyro_lp[0] + r->gyro_lp[1] * r->gyro_lp[1] + r->gyro_lp[2] * r->gyro_lp[2] >= th2) {
+        r->still_time = HF_R(0.0);
+        r->at_rest = 0u;
+    }
+}
+
+/* The accelerometer half: a (bias-corrected) near its low-pass for rest_time seconds means rest. */
+static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3], hf_real dt)
+{
+    low_pass(r->accel_lp, a, dt / (s->rest_tau + dt));
+    if (dist2(a, r->accel_lp) >= s->rest_accel_threshold * s->rest_accel_threshold) {
+        r->still_time = HF_R(0.0);
+        r->at_rest = 0u;
+        return;
+    }
+    if (r->still_time < s->rest_time) {
+        r->still_time += dt;
+    }
+    if (r->still_time >= s->rest_time) {
+        r->at_rest = 1u;
+    }
+}
+
+static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
+{
+    const HfBiasSettings *s = &f->settings;
+    const int n = n_error(f);
+    hf_real w[3], noise[4], d[10];
+    HfBiasState x0, x1;
+    HfBiasRest rest = f->rest;
+    HfStatus status = check_gyro(f, gyro, dt);
+    if (status != HF_OK) {
+        return status;
+    }
+    w[0] = gyro[0] - f->state.gyro_bias[0];
+    w[1] = gyro[1] - f->state.gyro_bias[1];
+    w[2] = gyro[2] - f->state.gyro_bias[2];
+    rest_gyro(&rest, s, w, dt);
+    x0 = f->state;
+    if (rest.at_rest) { /* still: the gyro reads its bias (the zero-rate update) */
+        KERNEL(f, zero_rate)(f->state.q, gyro, s->rest_sigma * s->rest_sigma, x0.q, d);
+        if (!state_finite(&x0, n) || !healthy(&x0, n)) {
+            return HF_ERR_NUMERIC;
+        }
+    }
+    noise[0] = s->gyro_random_walk * s->gyro_random_walk;
+    noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
+    noise[2] = s->accel_random_walk * s->accel_random_walk;
+    noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
+    KERNEL(f, predict)(x0.q, gyro, dt, s->gyro_noise_density * s->gyro_noise_density / dt, noise, x1.q);
+    memcpy(x1.accel_bias, x0.accel_bias, sizeof(x1.accel_bias)); /* the g model carries them through */
+    memset(x1.P + n * (n + 1) / 2, 0, sizeof(x1.P) - (size_t)(n * (n + 1) / 2) * sizeof(hf_real));
+    if (!state_finite(&x1, n) || !healthy(&x1, n)) {
+        return HF_ERR_NUMERIC;
+    }
+    f->state = x1;
+    f->rest = rest;
+    f->last_dt = dt;
+    f->counters.rest_updates += rest.at_rest;
+    f->flags = rest.at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+    return HF_OK;
+}
+
+HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
+{
+    if (f == NULL || gyro == NULL) {
+        return HF_ERR_ARG;
+    }
+    return initialized(f) ? predict(f, gyro, dt) : HF_ERR_NOT_INITIALIZED;
+}
+
+static HfStatus update_accel(HfBias *f, const hf_real acc[3])
+{
+    const HfBiasSettings *s = &f->settings;
+    const int n = n_error(f);
+    const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
+    hf_real a_c[3], par[4], dyn2;
+    HfBiasState x = f->state;
+    HfBiasRest rest = f->rest;
+    HfBiasAccelInnovation d;
+    HfStatus status = check_accel(f, acc);
+    if (status != HF_OK) {
+        return status;
+    }
+    a_c[0] = acc[0] - f->state.accel_bias[0];
+    a_c[1] = acc[1] - f->state.accel_bias[1];
+    a_c[2] = acc[2] - f->state.accel_bias[2];
+    rest_accel(&rest, s, a_c, dt);
+    par[0] = s->accel_sigma * s->accel_sigma;
+    par[1] = dt / (s->accel_tau + dt);
+    par[2] = s->gravity;
+    par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
+    KERNEL(f, accel)(f->state.q, acc, par, x.q, d.y, &dyn2);
+    if (!all_finite(d.y, 10) || !state_finite(&x, n)) {
+        return HF_ERR_NUMERIC;
+    }
+    if (s->accel_innovation_gate > HF_R(0.0) && d.nis > s->accel_innovation_gate) {
+        memcpy(f->state.gravity_lp, x.gravity_lp, sizeof(x.gravity_lp)); /* the pre-filter moves on */
+        status = HF_REJECTED_GATE;
+    } else {
+        if (!healthy(&x, n)) {
+            return HF_ERR_NUMERIC;
+        }
+        f->state = x;
+    }
+    f->rest = rest;
+    f->accel = d;
+    f->dynamic2 = dyn2;
+    f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
+    if (dyn2 > s->dynamic_threshold * s->dynamic_threshold) {
+        f->flags |= HF_BIAS_FLAG_DYNAMIC;
+        f->counters.dynamic++;
+    }
+    if (status == HF_REJECTED_GATE) {
+        f->flags |= HF_BIAS_FLAG_ACCEL_REJECTED;
+        f->counters.accel_rejected++;
+    }
+    return status;
+}
+
+HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
+{
+    if (f == NULL || acc == NULL) {
+        return HF_ERR_ARG;
+    }
+    return initialized(f) ? update_accel(f, acc) : HF_ERR_NOT_INITIALIZED;
+}
+
+static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
+{
+    const int n = n_error(f);
+    hf_real z[2];
+    HfBiasState x = f->state;
+    HfBiasHeadingInnovation d;
+    if (!isfinite(yaw) || !isfinite(sigma)) {
+        return HF_ERR_NONFINITE;
+    }
+    if (sigma <= HF_R(0.0)) {
+        return HF_ERR_RANGE;
+    }
+    hf_sincos(yaw, &z[1], &z[0]);
+    KERNEL(f, heading)(f->state.q, z, sigma * sigma, x.q, d.y);
+    if (!all_finite(d.y, 6) || !state_finite(&x, n)) {
+        return HF_ERR_NUMERIC;
+    }
+    if (f->settings.heading_innovation_gate > HF_R(0.0) && d.nis > f->settings.heading_innovation_gate) {
+        f->heading = d;
+        f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
+        f->counters.heading_rejected++;
+        return HF_REJECTED_GATE;
+    }
+    if (!healthy(&x, n)) {
+        return HF_ERR_NUMERIC;
+    }
+    f->state = x;
+    f->heading = d;
+    f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
+    return HF_OK;
+}
+
+HfStatus hf_bias_update_heading_sigma(HfBias *f, hf_real yaw, hf_real sigma)
+{
+    if (f == NULL) {
+        return HF_ERR_ARG;
+    }
+    return initialized(f) ? update_heading(f, yaw, sigma) : HF_ERR_NOT_INITIALIZED;
+}
+
+HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
+{
+    return f == NULL ? HF_ERR_ARG : hf_bias_update_heading_sigma(f, yaw, f->settings.heading_sigma);
+}
+
+static void keep_first(uint8_t *status, HfStatus s)
+{
+    if (*status == (uint8_t)HF_OK) {
+        *status = (uint8_t)s;
+    }
+}
+
+HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
+                           const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out)
+{
+    const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
+    HfStatus first = HF_OK;
+    size_t k;
+    if (f == NULL || (n > 0 && (gyro == NULL || acc == NULL || dt == NULL))) {
+        return HF_ERR_ARG;
+    }
+    for (k = 0; k < n; ++k) {
+        uint8_t st = (uint8_t)HF_OK;
+        keep_first(&st, hf_bias_predict(f, gyro + 3 * k, dt[k]));
+        keep_first(&st, hf_bias_update_accel(f, acc + 3 * k));
+        if (yaw != NULL && !isnan(yaw[k])) {
+            keep_first(&st, hf_bias_update_heading(f, yaw[k]));
+        }
+        if (q_out != NULL) {
+            memcpy(q_out + 4 * k, f->state.q, sizeof(f->state.q));
+        }
+        if (state_out != NULL) {
+            memcpy(state_out + stride * k, &f->state, sizeof(f->state));
+        }
+        if (status_out != NULL) {
+            status_out[k] = st;
+        }
+        if (first == HF_OK && st != (uint8_t)HF_OK) {
+            first = (HfStatus)st;
+        }
+    }
+    return first;
+}
+
+HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4])
+{
+    if (f == NULL || q == NULL) {
+        return HF_ERR_ARG;
+    }
+    memcpy(q, f->state.q, sizeof(f->state.q));
+    return HF_OK;
+}
+
+HfStatus hf_get_gyro_bias(const HfBias *f, hf_real b[3])
+{
+    if (f == NULL || b == NULL) {
+        return HF_ERR_ARG;
+    }
+    memcpy(b, f->state.gyro_bias, sizeof(f->state.gyro_bias));
+    return HF_OK;
+}
+
+HfStatus hf_get_accel_bias(const HfBias *f, hf_real b[3])
+{
+    if (f == NULL || b == NULL) {
+        return HF_ERR_ARG;
+    }
+    memcpy(b, f->state.accel_bias, sizeof(f->state.accel_bias));
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3])
+{
+    int n;
+    if (f == NULL || sigma == NULL) {
+        return HF_ERR_ARG;
+    }
+    n = n_error(f);
+    sigma[0] = hf_sqrt(f->state.P[0]);
+    sigma[1] = hf_sqrt(f->state.P[n]);
+    sigma[2] = hf_sqrt(f->state.P[2 * n - 1]);
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state)
+{
+    if (f == NULL || state == NULL) {
+        return HF_ERR_ARG;
+    }
+    *state = f->state;
+    return HF_OK;
+}
+
+static int within(const hf_real *v, hf_real max)
+{
+    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
+}
+
+HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
+{
+    int n, i;
+    if (f == NULL || state == NULL) {
+        return HF_ERR_ARG;
+    }
+    n = n_error(f);
+    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !healthy(state, n) ||
+        !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
+        !within(state->gravity_lp, f->settings.accel_max)) {
+        return HF_ERR_NUMERIC;
+    }
+    for (i = n * (n + 1) / 2; i < HF_BIAS_P_MAX; ++i) {
+        if (state->P[i] != HF_R(0.0)) {
+            return HF_ERR_NUMERIC;
+        }
+    }
+    if (n == 6 && !(state->accel_bias[0] == HF_R(0.0) && state->accel_bias[1] == HF_R(0.0) &&
+                    state->accel_bias[2] == HF_R(0.0))) {
+        return HF_ERR_NUMERIC;
+    }
+    f->state = *state;
+    f->flags |= HF_BIAS_FLAG_INITIALIZED;
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest)
+{
+    if (f == NULL || at_rest == NULL) {
+        return HF_ERR_ARG;
+    }
+    *at_rest = f->rest.at_rest;
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_counters(const HfBias *f, HfBiasCounters *counters)
+{
+    if (f == NULL || counters == NULL) {
+        return HF_ERR_ARG;
+    }
+    *counters = f->counters;
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_flags(const HfBias *f, uint32_t *flags)
+{
+    if (f == NULL || flags == NULL) {
+        return HF_ERR_ARG;
+    }
+    *flags = f->flags;
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_accel_innovation(const HfBias *f, HfBiasAccelInnovation *d)
+{
+    if (f == NULL || d == NULL) {
+        return HF_ERR_ARG;
+    }
+    *d = f->accel;
+    return HF_OK;
+}

@@ -1,0 +1,159 @@
+/*
+ * hoverfuse bias-aware filter (issue 11): q, gyro bias and optionally accelerometer bias, with rest
+ * detection, a zero-rate update and a pre-filtered gravity measurement. C99, no heap, no mutable globals.
+ * Conventions as hf_ekf.h; the paper's 4-state filter (hf_ekf.h) is unchanged and stays available.
+ *
+ * Usage:
+ *   HfBias f;
+ *   HfBiasSettings s = hf_bias_default_settings;  s.model = HF_MODEL_GYRO_ACCEL_BIAS;  // optional
+ *   hf_bias_setup(&f, &s);
+ *   hf_bias_init(&f, acc, 0.0f);
+ *   every IMU sample:   hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
+ *   every camera frame: hf_bias_update_heading(&f, yaw);
+ *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_at_rest(&f); ...
+ *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
+ *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
+ *
+ * Every call returns an HfStatus (hf_ekf.h). An error (HF_ERR_*) leaves the whole struct bit-identical;
+ * HF_REJECTED_GATE keeps q, the biases and P, and records the innovation, the pre-filter, the rest
+ * detector and the counters.
+ */
+#ifndef HF_BIAS_H
+#define HF_BIAS_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "hf_ekf.h"
+#include "hf_real.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+typedef enum {
+    HF_MODEL_GYRO_BIAS = 0,      /* error state [dtheta, db_g]: n = 6 */
+    HF_MODEL_GYRO_ACCEL_BIAS = 1 /* error state [dtheta, db_g, db_a]: n = 9 */
+} HfBiasModel;
+
+typedef struct {
+    HfBiasModel model;
+    hf_real gyro_noise_density;   /* rad/s/sqrt(Hz): per-sample rate variance density^2/dt */
+    hf_real gyro_random_walk;     /* rad/s^2/sqrt(Hz) (sensor.yaml gyroscope_random_walk) */
+    hf_real gyro_bias_sigma;      /* rad/s: prior sigma of b_g and the ceiling of its walk */
+    hf_real accel_random_walk;    /* m/s^3/sqrt(Hz) (sensor.yaml accelerometer_random_walk) */
+    hf_real accel_bias_sigma;     /* m/s^2: prior sigma of b_a and its ceiling */
+    hf_real accel_sigma;          /* m/s^2: sigma of the pre-filtered gravity measurement */
+    hf_real accel_tau;            /* s: time constant of the gravity pre-filter */
+    hf_real dynamic_sigma;        /* m/s^2: R_a grows by (d / dynamic_sigma)^2, d = |a - b_a - v| */
+    hf_real dynamic_threshold;    /* m/s^2: d above it sets HF_BIAS_FLAG_DYNAMIC and counts */
+    hf_real heading_sigma;        /* rad */
+    hf_real rest_tau;             /* s: low-pass of the rest detector */
+    hf_real rest_gyro_threshold;  /* rad/s: |w - lp(w)| and |lp(w)| below it (w bias-corrected) */
+    hf_real rest_accel_threshold; /* m/s^2: |a - lp(a)| below it */
+    hf_real rest_time;            /* s: both below threshold this long means rest */
+    hf_real rest_sigma;           /* rad/s: sigma of the zero-rate measurement per sample */
+    hf_real gravity;              /* m/s^2 */
+    hf_real initial_tilt_sigma;   /* rad */
+    hf_real initial_yaw_sigma;    /* rad */
+    hf_real dt_max;               /* s */
+    hf_real gyro_max;             /* rad/s per axis */
+    hf_real accel_max;            /* m/s^2 per axis */
+    hf_real accel_innovation_gate;   /* chi-square (3 dof) on the accel NIS; 0 = off */
+    hf_real heading_innovation_gate; /* chi-square (2 dof) on the heading NIS; 0 = off */
+} HfBiasSettings;
+
+extern const HfBiasSettings hf_bias_default_settings;
+
+#define HF_BIAS_N_MAX 9
+#define HF_BIAS_P_MAX 45 /* upper triangle of the 9x9 error covariance */
+
+/* The state, laid out as the generated kernels' x vector (hf_bias.c asserts the offsets). P is the
+ * covariance of the error [dtheta (world-frame rotation vector, q_true = exp(dtheta) x q), db_g, db_a],
+ * upper triangle row by row: 21 entries for HF_MODEL_GYRO_BIAS (the rest 0), 45 with the accel bias. */
+typedef struct {
+    hf_real q[4];          /* body to world, scalar first */
+    hf_real gyro_bias[3];  /* rad/s, body frame */
+    hf_real gravity_lp[3]; /* m/s^2, body frame: the pre-filtered specific force */
+    hf_real accel_bias[3]; /* m/s^2, body frame; 0 for HF_MODEL_GYRO_BIAS */
+    hf_real P[HF_BIAS_P_MAX];
+} HfBiasState;
+
+typedef struct {             /* laid out as the kernels' d output */
+    hf_real y[3];
+    hf_real S[6];            /* upper triangle */
+    hf_real nis;
+} HfBiasAccelInnovation;
+
+typedef struct {
+    hf_real y[2];
+    hf_real S[3];
+    hf_real nis;
+} HfBiasHeadingInnovation;
+
+typedef struct {
+    hf_real gyro_lp[3];  /* rad/s */
+    hf_real accel_lp[3]; /* m/s^2 */
+    hf_real still_time;  /* s, saturates at rest_time */
+    uint32_t at_rest;    /* 0 or 1 */
+} HfBiasRest;
+
+typedef struct {
+    uint32_t dynamic;          /* accel updates with dynamic acceleration detected */
+    uint32_t rest_updates;     /* zero-rate updates */
+    uint32_t accel_rejected;   /* accel updates refused by the gate */
+    uint32_t heading_rejected; /* heading updates refused by the gate */
+} HfBiasCounters;
+
+#define HF_BIAS_FLAG_INITIALIZED      0x01u
+#define HF_BIAS_FLAG_DYNAMIC          0x02u /* last accel update saw dynamic acceleration (R_a inflated) */
+#define HF_BIAS_FLAG_ACCEL_REJECTED   0x04u
+#define HF_BIAS_FLAG_HEADING_REJECTED 0x08u
+#define HF_BIAS_FLAG_REST             0x10u /* the rest detector says still */
+
+typedef struct {
+    HfBiasSettings settings;
+    HfBiasState state;
+    HfBiasRest rest;
+    HfBiasAccelInnovation accel;
+    HfBiasHeadingInnovation heading;
+    hf_real last_dt;   /* s, of the last prediction: the accel update's filter step */
+    hf_real dynamic2;  /* d^2 of the last accel update, (m/s^2)^2 */
+    uint32_t flags;
+    HfBiasCounters counters;
+} HfBias;
+
+HfStatus hf_bias_settings_check(const HfBiasSettings *settings);
+HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings); /* NULL: defaults */
+HfStatus hf_bias_init(HfBias *f, const hf_real acc[3], hf_real yaw);
+/* Re-level from acc and yaw like hf_bias_init, keeping the learnt biases and their covariance. */
+HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw);
+HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt);
+HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3]);
+HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw);
+HfStatus hf_bias_update_heading_sigma(HfBias *f, hf_real yaw, hf_real sigma);
+/* n samples: predict, accel, and a heading when yaw != NULL and yaw[k] is not NaN. Outputs optional:
+ * q (n x 4), the state after each sample (n x sizeof(HfBiasState)/sizeof(hf_real)), first non-OK status. */
+HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
+                           const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out);
+
+HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4]);
+HfStatus hf_get_gyro_bias(const HfBias *f, hf_real b[3]);
+HfStatus hf_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_MODEL_GYRO_BIAS */
+/* sigma of the world-frame rotation-vector error, per axis (rad) */
+HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3]);
+HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
+/* Adopt a saved state only if it passes the step health check (finite, q unit, P positive definite),
+ * its biases and pre-filter are within the sensor ranges and, for HF_MODEL_GYRO_BIAS, b_a and the
+ * unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and nothing changes. */
+HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
+HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);
+HfStatus hf_bias_get_counters(const HfBias *f, HfBiasCounters *counters);
+HfStatus hf_bias_get_flags(const HfBias *f, uint32_t *flags);
+HfStatus hf_bias_get_accel_innovation(const HfBias *f, HfBiasAccelInnovation *d);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif /* HF_BIAS_H */

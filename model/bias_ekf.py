@@ -1,0 +1,140 @@
+"""The bias-aware filter (issue 11) as whole-step symbolic kernels; docs/bias_filter.md derives them.
+
+State vector x (the runtime's HfBiasState, one array so a kernel takes it as one pointer):
+    q (4) | b_g (3, rad/s) | v (3, m/s², the gravity pre-filter, body frame) | b_a (3, m/s²) | P (upper)
+P is the covariance of the error state x̃ = [δθ, δb_g(, δb_a)], q_true = exp(δθ) ⊗ q with δθ a world-frame
+rotation vector, stored as its upper triangle row by row: n = 6 (model "g": b_a stays 0 and is carried
+through) or n = 9 (model "ga").
+
+- predict: ω = ω_m − b_g; δq = normalize([1 − |ω|²Δt²/12, ωΔt/2]) (angle exact to O(|ω|Δt)⁵, no
+  trigonometry); q⁻ = normalize(q ⊗ δq); v⁻ = R(δq)ᵀ v; P⁻ = F P Fᵀ + Q with
+  F = [[I, −R(q)Δt, 0], [0, a_g I, 0], [0, 0, a_a I]], a = 1 − Δt c, c = σ_rw²/(2σ_b0²) (Gauss–Markov
+  biases whose stationary σ is the prior σ_b0), Q = diag(σω² Δt² I, σ_rw,g² Δt I, σ_rw,a² Δt I).
+- accel: v⁺ = v + α (a − b_a − v), α = Δt/(τ + Δt); z = v⁺ + b_a, h = R(q)ᵀ g e_z + b_a,
+  H = [g R(q)ᵀ [e_z]×, 0, I]; R = σa² (1 + d²/σ_dyn²) I, d² = ‖a − b_a − v⁺‖² (also an output: the runtime's
+  dynamic flag).
+- heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ.
+- zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0].
+Every update is the sequential Eq. 34–36 of ``ekf.ekf_update_sequential`` in the error coordinates, then
+q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
+"""
+import casadi as ca
+
+from .ekf import _function, ekf_update_sequential, n_upper, symmetric_from_upper, upper
+from .measurement import h_heading_full
+from .quaternion import from_half_angles, multiply, normalize, rotation_scaled
+
+MODELS = {"g": 6, "ga": 9}
+STATE = 13  # q, b_g, v, b_a ahead of P in x
+
+
+def _parts(x, n):
+    return x[0:4], x[4:7], x[7:10], x[10:13], symmetric_from_upper(x[STATE:STATE + n_upper(n)], n)
+
+
+def _pack(q, bg, v, ba, P):
+    return ca.vertcat(q, bg, v, ba, upper(P))
+
+
+def _skew(v):
+    return ca.vertcat(ca.horzcat(0, -v[2], v[1]), ca.horzcat(v[2], 0, -v[0]), ca.horzcat(-v[1], v[0], 0))
+
+
+def increment(w, dt):
+    h = 0.5 * dt * w
+    return normalize(ca.vertcat(1 - ca.sumsqr(h) / 3, h))
+
+
+def _inject(x, n, delta, P_new):
+    q, bg, v, ba, _ = _parts(x, n)
+    dq = multiply(ca.vertcat(0, 0.5 * delta[0:3]), q)
+    ba_new = ba + delta[6:9] if n == 9 else ba
+    return _pack(normalize(q + dq), bg + delta[3:6], v, ba_new, P_new)
+
+
+def _update(name, x, n, y, H, r, inputs, extra=(), v_new=None):
+    P = _parts(x, n)[4]
+    delta, P_new, S, nis = ekf_update_sequential(P, y, H, r)
+    x_new = _inject(x, n, delta, P_new)
+    if v_new is not None:
+        x_new = ca.vertcat(x_new[0:7], v_new, x_new[10:])
+    return _function(name, [("x", x)] + inputs,
+                     [("x_out", x_new), ("innovation", y), ("S", upper(S)), ("nis", nis)] + list(extra))
+
+
+def init_kernel(model):
+    n = MODELS[model]
+    half, acc, var = ca.SX.sym("half_cs", 6), ca.SX.sym("acc", 3), ca.SX.sym("var", 4)
+    q = from_half_angles(*[half[i] for i in range(6)])
+    diag = [var[0], var[0], var[1]] + [var[2]] * 3 + ([var[3]] * 3 if n == 9 else [])
+    x = _pack(q, ca.SX.zeros(3), acc, ca.SX.zeros(3), ca.diag(ca.vertcat(*diag)))
+    return _function(f"bias_init_{model}", [("half_cs", half), ("acc", acc), ("var", var)], [("x_out", x)])
+
+
+def predict_kernel(model):
+    n = MODELS[model]
+    x, w_m, dt = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("dt")
+    gyro_var, noise = ca.SX.sym("gyro_var"), ca.SX.sym("noise", 4)  # σ_rw,g², c_g, σ_rw,a², c_a
+    q, bg, v, ba, P = _parts(x, n)
+    dq = increment(w_m - bg, dt)
+    q_out = normalize(multiply(q, dq))
+    v_out = ca.mtimes(rotation_scaled(dq).T, v)
+    F = ca.SX.eye(n)
+    F[0:3, 3:6] = -rotation_scaled(q) * dt
+    F[3:6, 3:6] = (1 - dt * noise[1]) * ca.SX.eye(3)
+    qd = [gyro_var * dt * dt] * 3 + [noise[0] * dt] * 3
+    if n == 9:
+        F[6:9, 6:9] = (1 - dt * noise[3]) * ca.SX.eye(3)
+        qd += [noise[2] * dt] * 3
+    P_out = ca.mtimes([F, P, F.T]) + ca.diag(ca.vertcat(*qd))
+    return _function(f"bias_predict_{model}", [("x", x), ("gyro", w_m), ("dt", dt), ("gyro_var", gyro_var),
+                                               ("noise", noise)],
+                     [("x_out", _pack(q_out, bg, v_out, ba, P_out))])
+
+
+def accel_kernel(model):
+    n = MODELS[model]
+    x, acc, par = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("acc", 3), ca.SX.sym("par", 4)
+    accel_var, alpha, g, inv_dyn_var = par[0], par[1], par[2], par[3]  # σa², Δt/(τ+Δt), g, 1/σ_dyn²
+    q, _, v, ba, _ = _parts(x, n)
+    a_c = acc - ba
+    v_new = v + alpha * (a_c - v)
+    dyn2 = ca.sumsqr(a_c - v_new)
+    R = rotation_scaled(q)  # q is unit
+    h = g * R[2, :].T
+    H = ca.SX.zeros(3, n)
+    H[:, 0:3] = g * ca.mtimes(R.T, _skew(ca.vertcat(0, 0, 1)))
+    if n == 9:
+        H[:, 6:9] = ca.SX.eye(3)
+    y = v_new - h  # z − h: the b_a in z = v + b_a and in h = Rᵀ g e_z + b_a cancel
+    return _update(f"bias_accel_{model}", x, n, y, H, accel_var * (1 + dyn2 * inv_dyn_var),
+                   [("acc", acc), ("par", par)], extra=[("dyn2", dyn2)], v_new=v_new)
+
+
+def heading_kernel(model):
+    n = MODELS[model]
+    x, z, heading_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("z", 2), ca.SX.sym("heading_var")
+    q = x[0:4]
+    d = ca.SX.sym("d", 3)
+    h_d = h_heading_full(q + 0.5 * multiply(ca.vertcat(0, d), q))
+    H3 = ca.substitute(ca.jacobian(h_d, d), d, ca.SX.zeros(3))
+    H = ca.horzcat(H3, ca.SX.zeros(2, n - 3))
+    return _update(f"bias_heading_{model}", x, n, z - h_heading_full(q), H, heading_var,
+                   [("z", z), ("heading_var", heading_var)])
+
+
+def zero_rate_kernel(model):
+    n = MODELS[model]
+    x, w_m, rest_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("rest_var")
+    H = ca.SX.zeros(3, n)
+    H[:, 3:6] = ca.SX.eye(3)
+    return _update(f"bias_zero_rate_{model}", x, n, w_m - x[4:7], H, rest_var,
+                   [("gyro", w_m), ("rest_var", rest_var)])
+
+
+def bias_kernels(model="g"):
+    """The kernels of one model: init, predict, accel, heading, zero_rate."""
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {sorted(MODELS)}")
+    return [init_kernel(model), predict_kernel(model), accel_kernel(model), heading_kernel(model),
+            zero_rate_kernel(model)]

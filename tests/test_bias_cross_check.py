@@ -1,0 +1,91 @@
+"""The generated bias-aware C filter against the independent numpy reference, step by step: 21,388 steps
+of a simulated hover (gyro and accel biases with their walks, noise) with two still phases (rest
+detection and zero-rate updates) and a heading every 10th sample, on every state: q, b_g, b_a, the
+gravity pre-filter v and the covariance P.
+
+Bounds (docs/bias_filter.md, "Float against double"):
+- double: 1e-12 on q and the biases, 1e-10 on P relative to √(P_ii P_jj);
+- float (about 3x the measured 3.6e-6, 1.7e-6, 1.0e-4, 3.7e-4, 6.8e-4): q 1e-5, b_g 5e-6 rad/s,
+  b_a 3e-4 m/s², v 1e-3 m/s², P 2e-3 relative. Float keeps q, b and v to
+  ~6e-8 relative per step; the accelerometer pulls the tilt back every sample, but the yaw and the vertical
+  bias only return through the heading updates and b_a only as the yaw turns, so their rounding
+  random-walks over those time constants (hundreds to thousands of steps: ~6e-8·√2000 ≈ 3e-6 rad); P's
+  entries are differences of nearly equal products, a few hundred float roundings after an update.
+"""
+import math
+
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary, state_vector
+from hoverfuse.pyref.reference import quaternion as quat
+from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+from hoverfuse.pyref.sim.simulator import ImuNoise, imu_timestamps, synthesize_imu
+from hoverfuse.pyref.sim.trajectory import make_trajectory
+
+N = 21388
+DT = 0.005
+STILL = ((0, 800), (12000, 13000))  # samples: 4 s at the start, 5 s in the middle
+BOUNDS = {"double": dict(q=1e-12, bg=1e-12, ba=1e-12, v=1e-12 * 10, P=1e-10),
+          "float": dict(q=1e-5, bg=5e-6, ba=3e-4, v=1e-3, P=2e-3)}
+
+
+@pytest.fixture(scope="module")
+def inputs():
+    rng = np.random.default_rng(11)
+    t_ns = imu_timestamps(N * DT, 1 / DT)
+    noise = ImuNoise(gyro_bias_sigma=0.01, gyro_bias_z=(0.01, 0.015))
+    sim = synthesize_imu(make_trajectory("hover", N * DT, rng), t_ns, rng, noise)
+    gyro, acc = sim.gyro.copy(), sim.accel.copy()
+    for a, b in STILL:  # the body stops at the attitude it had at a
+        g_body = quat.to_rotation_matrix(sim.q[a]).T @ np.array([0, 0, 9.81])
+        gyro[a:b] = sim.gyro_bias[a:b] + rng.normal(0, 2.4e-3, (b - a, 3))
+        acc[a:b] = g_body + sim.accel_bias[a:b] + rng.normal(0, 0.03, (b - a, 3))
+    yaw = np.full(N, np.nan)
+    yaw[::10] = quat.wrap_angle(quat.to_euler(sim.q[::10])[2] + rng.normal(0, 0.01, len(yaw[::10])))
+    return gyro, acc, yaw
+
+
+def settings(accel_bias):
+    return BiasEkfSettings(accel_bias=accel_bias, gyro_noise_density=1.7e-4, heading_sigma=0.01)
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["gyro-bias", "gyro-accel-bias"])
+def reference(request, inputs):
+    gyro, acc, yaw = inputs
+    r = BiasEkf(settings(request.param))
+    assert r.init(acc[0], 0.0) == 0
+    n = r.settings.n
+    out = {"q": np.empty((N, 4)), "bg": np.empty((N, 3)), "ba": np.zeros((N, 3)), "v": np.empty((N, 3)),
+           "P": np.empty((N, n, n)), "status": np.zeros(N, dtype=int), "rest": np.zeros(N, dtype=bool)}
+    for k in range(N):
+        st = [r.predict(gyro[k], DT), r.update_accel(acc[k])]
+        if not math.isnan(yaw[k]):
+            st.append(r.update_heading(yaw[k]))
+        out["status"][k] = next((s for s in st if s != 0), 0)
+        out["q"][k], out["bg"][k], out["v"][k], out["P"][k], out["rest"][k] = r.q, r.bg, r.v, r.P, r.rest
+        if r.ba is not None:
+            out["ba"][k] = r.ba
+    out["counters"] = (r.n_rest_updates, r.n_dynamic)
+    return request.param, out
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_c_matches_pyref_step_by_step(inputs, reference, precision, capsys):
+    accel_bias, ref = reference
+    gyro, acc, yaw = inputs
+    c = CBias(settings(accel_bias), library=CBiasLibrary(precision))
+    assert c.init(acc[0], 0.0) == 0
+    _, status, states = c.run_batch(gyro, acc, np.full(N, DT), yaw, with_state=True)
+    assert np.array_equal(status, ref["status"]) and set(status) == {0}
+    assert ref["rest"][400:800].all() and ref["rest"][12500:13000].all() and not ref["rest"][2000:11000].any()
+    assert (c.counters["rest_updates"], c.counters["dynamic"]) == ref["counters"]
+    q, bg, v, ba, P = state_vector(states, c.n)
+    scale = np.sqrt(np.einsum("kii,kjj->kij", ref["P"], ref["P"]))
+    err = {"q": np.abs(q - ref["q"]).max(), "bg": np.abs(bg - ref["bg"]).max(), "ba": np.abs(ba - ref["ba"]).max(),
+           "v": np.abs(v - ref["v"]).max(), "P": (np.abs(P - ref["P"]) / scale).max()}
+    with capsys.disabled():
+        print(f"\n{'b_g+b_a' if accel_bias else 'b_g'} {precision} C vs pyref, {N} steps: "
+              + ", ".join(f"max|d{k}| {e:.1e}" for k, e in err.items()))
+    for k, e in err.items():
+        assert e <= BOUNDS[precision][k], (k, e)
