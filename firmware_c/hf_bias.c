@@ -115,43 +115,63 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 static int n_error(const HfBias *f) { return f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6; }
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
-/*
- * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit and the n x n P safely
- * positive definite, each LDL^T pivot at least HF_PIVOT_MIN of its diagonal entry (NaN fails every
- * comparison). The factorization runs on a copy of the upper triangle, column by column.
- */
-static int healthy(const HfBiasState *x, int n)
+/* Kernel dispatch on the model (both kernels of a pair have the same signature). */
+#if HF_BIAS_WITH_ACCEL_BIAS
+#define KERNEL(f, name) ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? hfk_bias_##name##_ga : hfk_bias_##name##_g)
+#else
+#define KERNEL(f, name) hfk_bias_##name##_g
+#endif
+
+static int n_upper(int n) { return n * (n + 1) / 2; }
+
+/* x * 0 is 0 for finite x and NaN for NaN and +-Inf: a branch-free finiteness test. */
+static int finite_n(const hf_real *v, int n)
 {
-    hf_real A[HF_BIAS_P_MAX];
-    int i, j, k, ii, row[HF_BIAS_N_MAX];
+    hf_real z = HF_R(0.0);
+    int i;
+    for (i = 0; i < n; ++i) {
+        z += v[i] * HF_R(0.0);
+    }
+    return z == HF_R(0.0);
+}
+
+/*
+ * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit, b_g, v and b_a finite,
+ * and the n x n P safely positive definite: P00 positive and finite, each further LDL^T pivot (generated,
+ * straight-line) at least HF_PIVOT_MIN of its diagonal entry. Every entry of P enters the last pivot, so
+ * a NaN or Inf anywhere in P fails too (comparisons with NaN are false).
+ */
+static int healthy(const HfBias *f, const HfBiasState *x)
+{
+    const int n = n_error(f);
     const hf_real *q = x->q;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
-    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL)) {
+    hf_real d[HF_BIAS_N_MAX];
+    int i, diag;
+    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) || !finite_n(x->gyro_bias, 9)) {
         return 0;
     }
-    for (i = 0, ii = 0; i < n; ii += n - i, ++i) {
-        row[i] = ii - i; /* A[row[i] + j] is entry (i, j), j >= i */
-    }
-    memcpy(A, x->P, (size_t)(n * (n + 1) / 2) * sizeof(hf_real));
-    if (!(A[0] > HF_R(0.0) && A[0] <= HF_MAX)) {
+    KERNEL(f, pivots)(x->q, d);
+    if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
         return 0;
     }
-    for (k = 0; k < n; ++k) {
-        const hf_real d = A[row[k] + k];
-        if (k > 0 && !(d > HF_PIVOT_MIN * x->P[row[k] + k])) {
+    for (i = 1, diag = n; i < n; diag += n - i, ++i) { /* diag: index of P_ii in the upper triangle */
+        if (!(d[i] > HF_PIVOT_MIN * x->P[diag])) {
             return 0;
-        }
-        for (i = k + 1; i < n; ++i) {
-            const hf_real l = A[row[k] + i] / d;
-            for (j = i; j < n; ++j) {
-                A[row[i] + j] -= l * A[row[k] + j];
-            }
         }
     }
     return 1;
 }
 
-static int state_finite(const HfBiasState *x, int n) { return all_finite(x->q, 13 + n * (n + 1) / 2); }
+/* Adopt a healthy result: only the words the model uses (q, b_g, v, b_a and its part of P). */
+static HfStatus commit(HfBias *f, const HfBiasState *x)
+{
+    if (!healthy(f, x)) {
+        return HF_ERR_NUMERIC;
+    }
+    memcpy(&f->state, x, (size_t)(13 + n_upper(n_error(f))) * sizeof(hf_real));
+    return HF_OK;
+}
 
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 {
@@ -224,7 +244,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
             }
         }
     }
-    if (!healthy(&x, n)) {
+    if (!healthy(f, &x)) {
         return HF_ERR_NUMERIC;
     }
     f->state = x;
@@ -249,13 +269,6 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
     }
     return start(f, acc, yaw, initialized(f));
 }
-
-/* Kernel dispatch on the model (both kernels of a pair have the same signature). */
-#if HF_BIAS_WITH_ACCEL_BIAS
-#define KERNEL(f, name) ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? hfk_bias_##name##_ga : hfk_bias_##name##_g)
-#else
-#define KERNEL(f, name) hfk_bias_##name##_g
-#endif
 
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
@@ -307,9 +320,9 @@ static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3
 static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfBiasSettings *s = &f->settings;
-    const int n = n_error(f);
     hf_real w[3], noise[4], d[10];
     HfBiasState x0, x1;
+    const HfBiasState *from = &f->state;
     HfBiasRest rest = f->rest;
     HfStatus status = check_gyro(f, gyro, dt);
     if (status != HF_OK) {
@@ -319,24 +332,22 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
     rest_gyro(&rest, s, w, dt);
-    x0 = f->state;
     if (rest.at_rest) { /* still: the gyro reads its bias (the zero-rate update) */
         KERNEL(f, zero_rate)(f->state.q, gyro, s->rest_sigma * s->rest_sigma, x0.q, d);
-        if (!state_finite(&x0, n) || !healthy(&x0, n)) {
+        if (!healthy(f, &x0)) {
             return HF_ERR_NUMERIC;
         }
+        from = &x0;
     }
     noise[0] = s->gyro_random_walk * s->gyro_random_walk;
     noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
     noise[2] = s->accel_random_walk * s->accel_random_walk;
     noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
-    KERNEL(f, predict)(x0.q, gyro, dt, s->gyro_noise_density * s->gyro_noise_density / dt, noise, x1.q);
-    memcpy(x1.accel_bias, x0.accel_bias, sizeof(x1.accel_bias)); /* the g model carries them through */
-    memset(x1.P + n * (n + 1) / 2, 0, sizeof(x1.P) - (size_t)(n * (n + 1) / 2) * sizeof(hf_real));
-    if (!state_finite(&x1, n) || !healthy(&x1, n)) {
-        return HF_ERR_NUMERIC;
+    KERNEL(f, predict)(from->q, gyro, dt, s->gyro_noise_density * s->gyro_noise_density / dt, noise, x1.q);
+    status = commit(f, &x1);
+    if (status != HF_OK) {
+        return status;
     }
-    f->state = x1;
     f->rest = rest;
     f->last_dt = dt;
     f->counters.rest_updates += rest.at_rest;
@@ -355,10 +366,9 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 static HfStatus update_accel(HfBias *f, const hf_real acc[3])
 {
     const HfBiasSettings *s = &f->settings;
-    const int n = n_error(f);
     const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
     hf_real a_c[3], par[4], dyn2;
-    HfBiasState x = f->state;
+    HfBiasState x;
     HfBiasRest rest = f->rest;
     HfBiasAccelInnovation d;
     HfStatus status = check_accel(f, acc);
@@ -374,17 +384,17 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     par[2] = s->gravity;
     par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
     KERNEL(f, accel)(f->state.q, acc, par, x.q, d.y, &dyn2);
-    if (!all_finite(d.y, 10) || !state_finite(&x, n)) {
+    if (!finite_n(d.y, 10) || !finite_n(x.gravity_lp, 3)) {
         return HF_ERR_NUMERIC;
     }
     if (s->accel_innovation_gate > HF_R(0.0) && d.nis > s->accel_innovation_gate) {
         memcpy(f->state.gravity_lp, x.gravity_lp, sizeof(x.gravity_lp)); /* the pre-filter moves on */
         status = HF_REJECTED_GATE;
     } else {
-        if (!healthy(&x, n)) {
-            return HF_ERR_NUMERIC;
+        status = commit(f, &x);
+        if (status != HF_OK) {
+            return status;
         }
-        f->state = x;
     }
     f->rest = rest;
     f->accel = d;
@@ -411,10 +421,10 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
 
 static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
 {
-    const int n = n_error(f);
     hf_real z[2];
-    HfBiasState x = f->state;
+    HfBiasState x;
     HfBiasHeadingInnovation d;
+    HfStatus status;
     if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
     }
@@ -423,7 +433,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
     }
     hf_sincos(yaw, &z[1], &z[0]);
     KERNEL(f, heading)(f->state.q, z, sigma * sigma, x.q, d.y);
-    if (!all_finite(d.y, 6) || !state_finite(&x, n)) {
+    if (!finite_n(d.y, 6)) {
         return HF_ERR_NUMERIC;
     }
     if (f->settings.heading_innovation_gate > HF_R(0.0) && d.nis > f->settings.heading_innovation_gate) {
@@ -432,10 +442,10 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    if (!healthy(&x, n)) {
-        return HF_ERR_NUMERIC;
+    status = commit(f, &x);
+    if (status != HF_OK) {
+        return status;
     }
-    f->state = x;
     f->heading = d;
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
@@ -554,7 +564,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !healthy(state, n) ||
+    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !healthy(f, state) ||
         !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
         !within(state->gravity_lp, f->settings.accel_max)) {
         return HF_ERR_NUMERIC;

@@ -132,9 +132,29 @@ def zero_rate_kernel(model):
                    [("gyro", w_m), ("rest_var", rest_var)])
 
 
+def pivots_kernel(model):
+    """The LDLᵀ pivots of P, straight-line, for the runtime's health test of every step's result (the
+    variance of error i not explained by errors 0..i−1; all positive iff P is positive definite)."""
+    n = MODELS[model]
+    x = ca.SX.sym("x", STATE + n_upper(n))
+    A = [[None] * n for _ in range(n)]
+    P = _parts(x, n)[4]
+    for i in range(n):
+        for j in range(i, n):
+            A[i][j] = P[i, j]
+    d = []
+    for k in range(n):
+        d.append(A[k][k])
+        for i in range(k + 1, n):
+            l_ki = A[k][i] / A[k][k]
+            for j in range(i, n):
+                A[i][j] = A[i][j] - l_ki * A[k][j]
+    return _function(f"bias_pivots_{model}", [("x", x)], [("pivots", ca.vertcat(*d))])
+
+
 def bias_kernels(model="g"):
-    """The kernels of one model: init, predict, accel, heading, zero_rate."""
+    """The kernels of one model: init, predict, accel, heading, zero_rate, pivots."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}")
     return [init_kernel(model), predict_kernel(model), accel_kernel(model), heading_kernel(model),
-            zero_rate_kernel(model)]
+            zero_rate_kernel(model), pivots_kernel(model)]
