@@ -12,8 +12,9 @@ through) or n = 9 (model "ga").
   biases whose stationary σ is the prior σ_b0), Q = diag(σω² Δt² I, σ_rw,g² Δt I, σ_rw,a² Δt I).
 - accel: v⁺ = v + α (a − b_a − v), α = Δt/(τ + Δt); z = v⁺ + b_a, h = R(q)ᵀ g e_z + b_a,
   H = [g R(q)ᵀ [e_z]×, 0, I]; R = σa² (1 + d²/σ_dyn²) I, d² = ‖a − b_a − v⁺‖² (also an output: the runtime's
-  dynamic flag).
-- heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ.
+  dynamic flag). Computed in world axes (accel_kernel).
+- heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ. Computed along and
+  across h (heading_kernel).
 - zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0].
 Every update is the sequential Eq. 34–36 of ``ekf.ekf_update_sequential`` in the error coordinates, then
 q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
@@ -79,20 +80,34 @@ def predict_kernel(model):
     dq = increment(w_m - bg, dt)
     q_out = normalize(multiply(q, dq))
     v_out = ca.mtimes(rotation_scaled(dq).T, v)
-    F = ca.SX.eye(n)
-    F[0:3, 3:6] = -rotation_scaled(q) * dt
-    F[3:6, 3:6] = (1 - dt * noise[1]) * ca.SX.eye(3)
-    qd = [gyro_var * dt * dt] * 3 + [noise[0] * dt] * 3
+    R = rotation_scaled(q)  # q is unit
+    a_g, a_a = 1 - dt * noise[1], 1 - dt * noise[3]
+    # F P Fᵀ by blocks, F = [[I, −RΔt, 0], [0, a_g I, 0], [0, 0, a_a I]]: with N = P_θb − Δt R P_bb,
+    # P_θθ⁺ = P_θθ − Δt (R P_θbᵀ + N Rᵀ), P_θb⁺ = a_g N, P_bb⁺ = a_g² P_bb (+ the b_a blocks alike)
+    A, B, C = P[0:3, 0:3], P[0:3, 3:6], P[3:6, 3:6]
+    N = B - dt * ca.mtimes(R, C)
+    A_out = A - dt * (ca.mtimes(R, B.T) + ca.mtimes(N, R.T)) + gyro_var * dt * dt * ca.SX.eye(3)
+    blocks = [[A_out, a_g * N], [None, a_g * a_g * C + noise[0] * dt * ca.SX.eye(3)]]
     if n == 9:
-        F[6:9, 6:9] = (1 - dt * noise[3]) * ca.SX.eye(3)
-        qd += [noise[2] * dt] * 3
-    P_out = ca.mtimes([F, P, F.T]) + ca.diag(ca.vertcat(*qd))
+        D, E, G = P[0:3, 6:9], P[3:6, 6:9], P[6:9, 6:9]
+        blocks[0].append(a_a * (D - dt * ca.mtimes(R, E)))
+        blocks[1].append(a_g * a_a * E)
+        blocks.append([None, None, a_a * a_a * G + noise[2] * dt * ca.SX.eye(3)])
+    P_out = ca.SX.zeros(n, n)
+    for i, row in enumerate(blocks):
+        for j, blk in enumerate(row):
+            if blk is not None:
+                P_out[3 * i:3 * i + 3, 3 * j:3 * j + 3] = blk
+    P_out = P_out + ca.triu(P_out, False).T  # only the upper triangle is stored
     return _function(f"bias_predict_{model}", [("x", x), ("gyro", w_m), ("dt", dt), ("gyro_var", gyro_var),
                                                ("noise", noise)],
                      [("x_out", _pack(q_out, bg, v_out, ba, P_out))])
 
 
 def accel_kernel(model):
+    """The gravity update in world axes: with R = σ² I isotropic, rotating y and H by R(q) changes neither
+    K y nor P⁺ nor the NIS, and there H_θ = g [e_z]× has one entry per row (the vertical row none), so the
+    sequential update costs a fraction of the body-frame one. The innovation and S are world-frame."""
     n = MODELS[model]
     x, acc, par = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("acc", 3), ca.SX.sym("par", 4)
     accel_var, alpha, g, inv_dyn_var = par[0], par[1], par[2], par[3]  # σa², Δt/(τ+Δt), g, 1/σ_dyn²
@@ -101,26 +116,30 @@ def accel_kernel(model):
     v_new = v + alpha * (a_c - v)
     dyn2 = ca.sumsqr(a_c - v_new)
     R = rotation_scaled(q)  # q is unit
-    h = g * R[2, :].T
+    y = ca.mtimes(R, v_new) - ca.vertcat(0, 0, g)  # R (z − h): the b_a in z = v + b_a and h cancel
     H = ca.SX.zeros(3, n)
-    H[:, 0:3] = g * ca.mtimes(R.T, _skew(ca.vertcat(0, 0, 1)))
+    H[0, 1], H[1, 0] = -g, g  # R · g Rᵀ [e_z]× = g [e_z]×
     if n == 9:
-        H[:, 6:9] = ca.SX.eye(3)
-    y = v_new - h  # z − h: the b_a in z = v + b_a and in h = Rᵀ g e_z + b_a cancel
+        H[:, 6:9] = R
     return _update(f"bias_accel_{model}", x, n, y, H, accel_var * (1 + dyn2 * inv_dyn_var),
                    [("acc", acc), ("par", par)], extra=[("dyn2", dyn2)], v_new=v_new)
 
 
 def heading_kernel(model):
+    """The heading update along and across the predicted [cos ψ, sin ψ] = h: R = σ² I is isotropic, so this
+    rotation of y and H changes neither the update nor the NIS; the radial row of H is 0 (h·(I − hhᵀ) = 0),
+    leaving one informative component. The innovation and S are in these (tangent, radial) axes."""
     n = MODELS[model]
     x, z, heading_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("z", 2), ca.SX.sym("heading_var")
     q = x[0:4]
     d = ca.SX.sym("d", 3)
-    h_d = h_heading_full(q + 0.5 * multiply(ca.vertcat(0, d), q))
-    H3 = ca.substitute(ca.jacobian(h_d, d), d, ca.SX.zeros(3))
-    H = ca.horzcat(H3, ca.SX.zeros(2, n - 3))
-    return _update(f"bias_heading_{model}", x, n, z - h_heading_full(q), H, heading_var,
-                   [("z", z), ("heading_var", heading_var)])
+    h = h_heading_full(q)
+    t = ca.vertcat(-h[1], h[0])
+    tangent = ca.substitute(ca.jacobian(ca.mtimes(t.T, h_heading_full(q + 0.5 * multiply(ca.vertcat(0, d), q))), d),
+                            d, ca.SX.zeros(3))
+    H = ca.vertcat(ca.horzcat(tangent, ca.SX.zeros(1, n - 3)), ca.SX.zeros(1, n))
+    y = ca.vertcat(ca.mtimes(t.T, z - h), ca.mtimes(h.T, z - h))
+    return _update(f"bias_heading_{model}", x, n, y, H, heading_var, [("z", z), ("heading_var", heading_var)])
 
 
 def zero_rate_kernel(model):
