@@ -54,7 +54,7 @@ def build(precision: str = "float", extra_cflags=(), out_dir: Path | None = None
 
 def _structs(real):
     class Settings(ctypes.Structure):
-        _fields_ = [("model", ctypes.c_int)] + [(n, real) for n in SETTINGS_FIELDS]
+        _fields_ = [("model", ctypes.c_int32)] + [(n, real) for n in SETTINGS_FIELDS]
 
     class State(ctypes.Structure):
         _fields_ = [("q", real * 4), ("gyro_bias", real * 3), ("gravity_lp", real * 3),

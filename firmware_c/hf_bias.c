@@ -115,11 +115,18 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 static int n_error(const HfBias *f) { return f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6; }
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
-/* Kernel dispatch on the model (both kernels of a pair have the same signature). */
+/* Kernel dispatch on the model (direct calls, so the stack analysis sees every callee). */
 #if HF_BIAS_WITH_ACCEL_BIAS
-#define KERNEL(f, name) ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? hfk_bias_##name##_ga : hfk_bias_##name##_g)
+#define KERNEL(f, name, ...)                                                                                  \
+    do {                                                                                                      \
+        if ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS) {                                                \
+            hfk_bias_##name##_ga(__VA_ARGS__);                                                                \
+        } else {                                                                                              \
+            hfk_bias_##name##_g(__VA_ARGS__);                                                                 \
+        }                                                                                                     \
+    } while (0)
 #else
-#define KERNEL(f, name) hfk_bias_##name##_g
+#define KERNEL(f, name, ...) hfk_bias_##name##_g(__VA_ARGS__)
 #endif
 
 static int n_upper(int n) { return n * (n + 1) / 2; }
@@ -151,7 +158,7 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) || !finite_n(x->gyro_bias, 9)) {
         return 0;
     }
-    KERNEL(f, pivots)(x->q, d);
+    KERNEL(f, pivots, x->q, d);
     if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
         return 0;
     }
@@ -228,11 +235,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
     var[3] = s->accel_bias_sigma * s->accel_bias_sigma;
     memset(&x, 0, sizeof(x));
-    if (n == 9) {
-        hfk_bias_init_ga(half, a_c, var, x.q);
-    } else {
-        hfk_bias_init_g(half, a_c, var, x.q);
-    }
+    KERNEL(f, init, half, a_c, var, x.q);
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
         memcpy(x.gyro_bias, f->state.gyro_bias, sizeof(x.gyro_bias));
         memcpy(x.accel_bias, f->state.accel_bias, sizeof(x.accel_bias));
@@ -320,9 +323,9 @@ static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3
 static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfBiasSettings *s = &f->settings;
-    hf_real w[3], noise[4], d[10];
-    HfBiasState x0, x1;
-    const HfBiasState *from = &f->state;
+    const hf_real gyro_var = s->gyro_noise_density * s->gyro_noise_density / dt;
+    hf_real w[3], noise[4];
+    HfBiasState x;
     HfBiasRest rest = f->rest;
     HfStatus status = check_gyro(f, gyro, dt);
     if (status != HF_OK) {
@@ -332,19 +335,16 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
     rest_gyro(&rest, s, w, dt);
-    if (rest.at_rest) { /* still: the gyro reads its bias (the zero-rate update) */
-        KERNEL(f, zero_rate)(f->state.q, gyro, s->rest_sigma * s->rest_sigma, x0.q, d);
-        if (!healthy(f, &x0)) {
-            return HF_ERR_NUMERIC;
-        }
-        from = &x0;
-    }
     noise[0] = s->gyro_random_walk * s->gyro_random_walk;
     noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
     noise[2] = s->accel_random_walk * s->accel_random_walk;
     noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
-    KERNEL(f, predict)(from->q, gyro, dt, s->gyro_noise_density * s->gyro_noise_density / dt, noise, x1.q);
-    status = commit(f, &x1);
+    if (rest.at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
+        KERNEL(f, rest_predict, f->state.q, gyro, dt, gyro_var, noise, s->rest_sigma * s->rest_sigma, x.q);
+    } else {
+        KERNEL(f, predict, f->state.q, gyro, dt, gyro_var, noise, x.q);
+    }
+    status = commit(f, &x);
     if (status != HF_OK) {
         return status;
     }
@@ -383,7 +383,7 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     par[1] = dt / (s->accel_tau + dt);
     par[2] = s->gravity;
     par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
-    KERNEL(f, accel)(f->state.q, acc, par, x.q, d.y, &dyn2);
+    KERNEL(f, accel, f->state.q, acc, par, x.q, d.y, &dyn2);
     if (!finite_n(d.y, 10) || !finite_n(x.gravity_lp, 3)) {
         return HF_ERR_NUMERIC;
     }
@@ -432,7 +432,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_RANGE;
     }
     hf_sincos(yaw, &z[1], &z[0]);
-    KERNEL(f, heading)(f->state.q, z, sigma * sigma, x.q, d.y);
+    KERNEL(f, heading, f->state.q, z, sigma * sigma, x.q, d.y);
     if (!finite_n(d.y, 6)) {
         return HF_ERR_NUMERIC;
     }

@@ -37,7 +37,7 @@ typedef enum {
 } HfBiasModel;
 
 typedef struct {
-    HfBiasModel model;
+    int32_t model; /* an HfBiasModel (fixed width: the struct has the same layout on every ABI) */
     hf_real gyro_noise_density;   /* rad/s/sqrt(Hz): per-sample rate variance density^2/dt */
     hf_real gyro_random_walk;     /* rad/s^2/sqrt(Hz) (sensor.yaml gyroscope_random_walk) */
     hf_real gyro_bias_sigma;      /* rad/s: prior sigma of b_g and the ceiling of its walk */

@@ -151,6 +151,18 @@ def zero_rate_kernel(model):
                    [("gyro", w_m), ("rest_var", rest_var)])
 
 
+def rest_predict_kernel(model):
+    """At rest: the zero-rate update, then the prediction, in one kernel (one state buffer in the
+    runtime, whose stack budget two would exceed)."""
+    n = MODELS[model]
+    x, w_m, dt = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("dt")
+    gyro_var, noise, rest_var = ca.SX.sym("gyro_var"), ca.SX.sym("noise", 4), ca.SX.sym("rest_var")
+    x_mid = zero_rate_kernel(model)(x=x, gyro=w_m, rest_var=rest_var)["x_out"]
+    x_out = predict_kernel(model)(x=x_mid, gyro=w_m, dt=dt, gyro_var=gyro_var, noise=noise)["x_out"]
+    return _function(f"bias_rest_predict_{model}", [("x", x), ("gyro", w_m), ("dt", dt), ("gyro_var", gyro_var),
+                                                    ("noise", noise), ("rest_var", rest_var)], [("x_out", x_out)])
+
+
 def pivots_kernel(model):
     """The LDLᵀ pivots of P, straight-line, for the runtime's health test of every step's result (the
     variance of error i not explained by errors 0..i−1; all positive iff P is positive definite)."""
@@ -172,8 +184,9 @@ def pivots_kernel(model):
 
 
 def bias_kernels(model="g"):
-    """The kernels of one model: init, predict, accel, heading, zero_rate, pivots."""
+    """The kernels of one model: init, predict, rest_predict (zero-rate update + predict), accel, heading,
+    pivots."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}")
-    return [init_kernel(model), predict_kernel(model), accel_kernel(model), heading_kernel(model),
-            zero_rate_kernel(model), pivots_kernel(model)]
+    return [init_kernel(model), predict_kernel(model), rest_predict_kernel(model), accel_kernel(model),
+            heading_kernel(model), pivots_kernel(model)]

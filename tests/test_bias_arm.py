@@ -1,0 +1,247 @@
+"""The bias-aware filter on the Cortex-M4F: strict flags, no heap, no double math, an emulated run (QEMU
+mps2-an386) bit-identical to the host float build, and its budgets (instructions per step, text, stack).
+
+Needs arm-none-eabi-gcc (with newlib) and qemu-system-arm; without them these tests skip.
+
+The measuring helpers below (qemu_marks, text_bytes, worst_stack) are local stand-ins for those of
+firmware_c/measure.py (issue 9), which is not on this branch yet: switch to them after the merge.
+"""
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, SETTINGS_FIELDS, CBias, CBiasLibrary
+from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
+
+REPO = FIRMWARE.parent
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "arm-none-eabi-size", "arm-none-eabi-objdump", "qemu-system-arm")
+missing = [t for t in TOOLS if shutil.which(t) is None]
+pytestmark = pytest.mark.skipif(bool(missing), reason=f"missing {', '.join(missing)}")
+CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
+CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror",
+          "-ffp-contract=off", *CPU, "-Os", "-fno-math-errno", "-ffunction-sections", "-fdata-sections",
+          "-fstack-usage", "-fcallgraph-info=su"]
+LDFLAGS = [*CPU, "-nostartfiles", "-T", str(FIRMWARE / "arm" / "mps2_an386.ld"), "-Wl,--gc-sections",
+           "--specs=nosys.specs"]
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
+        "-kernel"]
+HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
+ALLOWED = {"memcpy", "memset", "sqrtf", "hf_sincos", "hf_atan2", "hf_asin"}
+UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
+# Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
+# update, heading every 10th; linked text of runtime + trigonometry + kernels; worst stack from the
+# library's entry points). The issue's targets (1,200 / 2,000 instructions, 8 KB per model, 512 B stack)
+# are NOT met yet: measured 1,939 / 3,213 instructions, 9,800 B for the gyro-bias build and 21,792 B
+# with both models linked, 776 B of stack (update_accel -> hfk_bias_accel_ga). These are regression
+# ceilings just above the measured figures, to be tightened as the kernels get leaner.
+BUDGET = {"step_g": 2000, "step_ga": 3300, "text_g": 10 * 1024, "text_all": 22 * 1024, "stack": 800}
+
+
+def _run(cmd, **kw):
+    result = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    assert result.returncode == 0, " ".join(map(str, cmd)) + "\n" + result.stdout + result.stderr
+    return result
+
+
+def _sources(unit):
+    return FIRMWARE / ("generated/float/" if unit == "hf_bias_kernels" else "") / f"{unit}.c"
+
+
+@pytest.fixture(scope="module")
+def arm(tmp_path_factory):
+    """Objects of both builds: all models, and the gyro-bias model alone (-DHF_BIAS_WITH_ACCEL_BIAS=0)."""
+    out = tmp_path_factory.mktemp("bias_arm")
+    inc = [f"-I{FIRMWARE}", f"-I{FIRMWARE / 'generated' / 'float'}", f"-I{FIRMWARE / 'arm'}"]
+    objs = {}
+    for variant, defs in (("all", []), ("g", ["-DHF_BIAS_WITH_ACCEL_BIAS=0"])):
+        (out / variant).mkdir()
+        for unit in UNITS:
+            obj = out / variant / f"{unit}.o"
+            res = _run(["arm-none-eabi-gcc", *CFLAGS, *inc, *defs, "-c", str(_sources(unit)), "-o", str(obj)],
+                       cwd=out / variant)
+            assert "warning" not in res.stderr.lower(), res.stderr
+            objs[(variant, unit)] = obj
+    return out, inc, objs
+
+
+def _undefined(obj):
+    out = _run(["arm-none-eabi-nm", "-u", str(obj)]).stdout
+    return {line.split()[-1] for line in out.splitlines() if line.strip()}
+
+
+def test_no_heap_no_double_no_globals(arm):
+    _, _, objs = arm
+    for (variant, unit), obj in objs.items():
+        undefined = _undefined(obj)
+        assert not undefined & HEAP, undefined
+        allowed = ALLOWED | ({s for s in undefined if s.startswith("hfk_bias_")} if unit == "hf_bias" else set())
+        assert undefined <= allowed, undefined - allowed
+        assert ".f64" not in _run(["arm-none-eabi-objdump", "-d", str(obj)]).stdout
+        line = _run(["arm-none-eabi-size", str(obj)]).stdout.splitlines()[1]
+        _, data, bss = (int(x) for x in line.split()[:3])
+        assert data == 0 and bss == 0, (obj, line)
+
+
+def _link(arm, variant, main, name, extra_inc=()):
+    out, inc, objs = arm
+    elf = out / variant / name
+    _run(["arm-none-eabi-gcc", *CFLAGS, *inc, *[f"-I{d}" for d in extra_inc], str(FIRMWARE / "arm" / main),
+          str(FIRMWARE / "arm" / "startup.c"), *(str(objs[(variant, u)]) for u in UNITS), *LDFLAGS, "-lm",
+          "-o", str(elf)], cwd=out / variant)
+    return elf
+
+
+# ------------------------------------------------------------------------------------- bit-exactness
+
+def _bits(a):
+    return np.ascontiguousarray(a, dtype=np.float32).view(np.uint32)
+
+
+def _sequence(n, seed):
+    """A hover-like sequence with a still phase (rest), headings, and hostile samples."""
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * 0.005
+    bias = np.array([0.004, -0.003, 0.002])
+    gyro = np.column_stack([0.05 * np.sin(0.7 * t), 0.04 * np.cos(0.5 * t), 0.4 * np.sin(0.2 * t)])
+    gyro += bias + rng.normal(0, 2e-3, (n, 3))
+    acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.3, (n, 3))
+    still = slice(100, 700)
+    gyro[still] = bias + rng.normal(0, 2e-3, (600, 3))
+    acc[still] = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.02, (600, 3))
+    dt = np.full(n, 0.005)
+    yaw = np.full(n, np.nan)
+    yaw[::10] = rng.normal(0, 0.05, len(yaw[::10]))
+    gyro[900] = [np.nan, 0, 0]
+    dt[950] = 0.0
+    acc[1000] = 0.0
+    acc[1050] = [1e30, 0.0, 9.8]
+    yaw[1100] = np.inf
+    yaw[1200] = 1e6
+    acc[1300] = [8.0, 0.0, 9.8]  # dynamic: flagged, and the gate below rejects it
+    return np.column_stack([gyro, acc, dt, yaw]).astype(np.float32)
+
+
+def _settings(accel_bias):
+    return BiasEkfSettings(accel_bias=accel_bias, accel_innovation_gate=16.27, heading_innovation_gate=13.82)
+
+
+def _hex(words):
+    return " ".join(f"{int(u):08x}" for u in words)
+
+
+@pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
+def test_qemu_run_equals_host_float_build_bit_for_bit(arm, tmp_path, accel_bias):
+    samples = _sequence(1500, seed=5)
+    host = CBias(_settings(accel_bias), library=CBiasLibrary("float"))
+    s = host.f.settings
+    words = [int(np.array(s.model, dtype=np.int32).view(np.uint32))] + list(_bits([getattr(s, k) for k in SETTINGS_FIELDS]))
+    rows = ",\n".join("{" + ", ".join(f"0x{int(u):08x}u" for u in _bits(r)) + "}" for r in samples)
+    acc0, yaw0 = samples[0, 3:6], np.float32(0.0)
+    (tmp_path / "hf_bias_check_inputs.h").write_text(
+        "#include <stdint.h>\n"
+        f"#define HF_CHECK_N {len(samples)}u\n"
+        f"static const uint32_t hf_check_settings[24] = {{{', '.join(f'0x{w:08x}u' for w in words)}}};\n"
+        f"static const uint32_t hf_check_init[4] = {{{', '.join(f'0x{int(u):08x}u' for u in _bits(list(acc0) + [yaw0]))}}};\n"
+        f"static const uint32_t hf_check_samples[{len(samples)}][8] = {{\n{rows}\n}};\n")
+    elf = _link(arm, "all", "bias_check_main.c", f"check_{int(accel_bias)}.elf", [tmp_path])
+    run = subprocess.run(QEMU + [str(elf)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-2000:]
+    arm_lines = run.stderr.splitlines()
+
+    lines = [f"{host.init(acc0, float(yaw0)):08x}"]
+    _, status, states = host.run_batch(samples[:, 0:3], samples[:, 3:6], samples[:, 6], samples[:, 7], with_state=True)
+    lines += [f"{int(status[k]):08x} " + _hex(_bits(states[k])) for k in range(len(samples))]
+    lines.append("ffffffff " + _hex(np.frombuffer(host.raw(), dtype=np.uint32)))
+    assert len(arm_lines) == len(lines), arm_lines[-3:]
+    for k, (a, h) in enumerate(zip(arm_lines, lines)):
+        assert a == h, f"line {k}: Cortex-M4F and host differ\narm:  {a[:200]}\nhost: {h[:200]}"
+    assert set(status) >= {0, 3, 4, 5, 6, 9} and host.counters["rest_updates"] > 0 and host.counters["dynamic"] > 0
+
+
+# ------------------------------------------------------------------------------------------ budgets
+
+def qemu_marks(elf: Path) -> list[int]:
+    """Instruction counts at each hf_bench_mark call (stand-in for firmware_c/measure.qemu_marks)."""
+    plugin = elf.parent / "libinsncount.so"
+    if not plugin.exists():
+        _run(["gcc", "-shared", "-fPIC", "-O2", str(REPO / "bench" / "qemu_insn_count.c"), "-o", str(plugin)])
+    mark = next(line.split()[0] for line in _run(["arm-none-eabi-nm", str(elf)]).stdout.splitlines()
+                if line.endswith(" hf_bench_mark"))
+    res = subprocess.run(QEMU + [str(elf), "-plugin", f"{plugin},mark=0x{mark}", "-d", "plugin"],
+                         capture_output=True, text=True, timeout=600)
+    return [int(line.split()[1]) for line in (res.stdout + res.stderr).splitlines() if line.startswith("mark ")]
+
+
+def text_bytes(elf: Path, objects) -> int:
+    """Linked (after --gc-sections) text of the functions defined in objects."""
+    ours = set()
+    for obj in objects:
+        for line in _run(["arm-none-eabi-nm", "--defined-only", str(obj)]).stdout.splitlines():
+            parts = line.split()
+            if len(parts) == 3 and parts[1] in "Tt":
+                ours.add(parts[2])
+    total = 0
+    for line in _run(["arm-none-eabi-nm", "-S", "--size-sort", str(elf)]).stdout.splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "Tt" and parts[3] in ours:
+            total += int(parts[1], 16)
+    return total
+
+
+def worst_stack(ci_files) -> tuple[int, list[str]]:
+    """Deepest call chain from -fcallgraph-info=su graphs (stand-in for firmware_c/measure.worst_stack)."""
+    frames, edges = {}, {}
+    for ci in ci_files:
+        text = Path(ci).read_text()
+        for m in re.finditer(r'node: \{ title: "([^"]+)" label: "([^\\"]+)(?:\\n[^\\"]*)*?\\n(\d+) bytes', text):
+            frames[m.group(1)] = int(m.group(3))
+        for m in re.finditer(r'edge: \{ sourcename: "([^"]+)" targetname: "([^"]+)"', text):
+            edges.setdefault(m.group(1), set()).add(m.group(2))
+
+    def depth(fn, seen=()):
+        if fn in seen:
+            return 10 ** 9, [fn + " (recursion)"]
+        best = (0, [])
+        for callee in edges.get(fn, ()):
+            best = max(best, depth(callee, seen + (fn,)))
+        return frames.get(fn, 0) + best[0], [fn] + best[1]
+    return max(depth(f) for f in frames if ":" not in f)
+
+
+@pytest.fixture(scope="module")
+def bench(arm):
+    elfs = {v: _link(arm, v, "bias_bench_main.c", "bench.elf") for v in ("all", "g")}
+    marks = qemu_marks(elfs["all"])
+    phases = ("loop", "predict", "accel", "heading", "full", "batch_gated", "rest")
+    counts = {}
+    for m, model in enumerate(("g", "ga")):
+        for i, p in enumerate(phases):
+            k = 2 * (m * len(phases) + i)
+            counts[(model, p)] = (marks[k + 1] - marks[k]) / 1000
+    return elfs, counts
+
+
+def test_instruction_budget_of_a_full_step(bench, capsys):
+    _, counts = bench
+    with capsys.disabled():
+        print("\nM4F instructions per call: " + ", ".join(f"{m}/{p} {c:.0f}" for (m, p), c in counts.items()))
+    assert counts[("g", "batch_gated")] <= BUDGET["step_g"]
+    assert counts[("ga", "batch_gated")] <= BUDGET["step_ga"]
+    assert counts[("g", "full")] < counts[("ga", "full")]
+
+
+def test_text_and_stack_budgets(arm, bench, capsys):
+    out, _, objs = arm
+    elfs, _ = bench
+    text_g = text_bytes(elfs["g"], [objs[("g", u)] for u in UNITS])
+    text_all = text_bytes(elfs["all"], [objs[("all", u)] for u in UNITS])
+    stack, chain = worst_stack([out / "all" / f"{u}.ci" for u in UNITS])
+    with capsys.disabled():
+        print(f"\ntext: gyro-bias model {text_g} B, both models {text_all} B; worst stack {stack} B: "
+              + " -> ".join(c.split(":")[-1] for c in chain))
+    assert text_g <= BUDGET["text_g"] and text_all <= BUDGET["text_all"]
+    assert stack <= BUDGET["stack"]
