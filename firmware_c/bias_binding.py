@@ -213,7 +213,9 @@ class CBias:
         return st
 
     def set_state(self, st) -> int:
-        return self.L.lib.hf_bias_set_state(ctypes.byref(self.f), ctypes.byref(st))
+        """hf_bias_set_state with a saved state (any library's State, or its bytes)."""
+        own = self.L.State.from_buffer_copy(bytes(st))
+        return self.L.lib.hf_bias_set_state(ctypes.byref(self.f), ctypes.byref(own))
 
     def raw(self) -> bytes:
         return ctypes.string_at(ctypes.addressof(self.f), ctypes.sizeof(self.f))

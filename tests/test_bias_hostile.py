@@ -1,0 +1,128 @@
+"""The bias-aware C filter under hostile use: a sanitizer (ASan + UBSan) run of every entry point with
+200,000 hostile calls and 4,000 corrupted saved states (firmware_c/examples/hf_bias_stress.c), restored
+states that must be refused, the save/restore and restart round trips, and float purity of its objects."""
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.binding import STRICT_CFLAGS
+from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, CBias, CBiasLibrary
+from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+
+NUMERIC = 7
+DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
+                                 r"ucomisd|comisd|maxsd|minsd)\b")
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="missing gcc")
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
+    gen = FIRMWARE / "generated" / precision
+    exe = tmp_path / "hf_bias_stress"
+    cmd = ["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", "-O1", "-g", "-fno-omit-frame-pointer",
+           "-fsanitize=address,undefined", "-fno-sanitize-recover=all", f"-I{FIRMWARE}", f"-I{gen}",
+           *(["-DHF_DOUBLE"] if precision == "double" else []),
+           str(FIRMWARE / "hf_bias.c"), str(FIRMWARE / "hf_trig.c"), str(gen / "hf_bias_kernels.c"),
+           str(FIRMWARE / "examples" / "hf_bias_stress.c"), "-lm", "-o", str(exe)]
+    build = subprocess.run(cmd, capture_output=True, text=True)
+    if build.returncode != 0 and "asan" in build.stderr.lower():
+        pytest.skip("this gcc has no AddressSanitizer runtime")
+    assert build.returncode == 0, build.stderr
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300,
+                         env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"})
+    assert run.returncode == 0, run.stdout + run.stderr
+    assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
+    seen = [int(v) for v in re.search(r"statuses:((?: \d+){10})", run.stdout).group(1).split()]
+    assert all(seen[s] > 0 for s in (0, 3, 4, 5, 7, 9)), seen  # OK, the errors, and the gate
+    assert "0 failures" in run.stdout
+
+
+def _warm(accel_bias=False, precision="float"):
+    f = CBias(BiasEkfSettings(accel_bias=accel_bias), library=CBiasLibrary(precision))
+    assert f.init([0.1, -0.2, 9.8], 0.3) == 0
+    rng = np.random.default_rng(1)
+    for _ in range(300):
+        assert f.predict(np.array([0.01, -0.02, 0.1]) + rng.normal(0, 1e-3, 3), 0.005) == 0
+        assert f.update_accel(np.array([0.1, -0.2, 9.8]) + rng.normal(0, 0.05, 3)) == 0
+    return f
+
+
+@pytest.mark.parametrize("accel_bias", [False, True])
+def test_a_restored_hostile_state_is_refused(accel_bias):
+    f = _warm(accel_bias)
+    good = f.get_state()
+    n = f.n
+    iu = np.triu_indices(n)
+    k_diag = {i: int(np.flatnonzero((iu[0] == i) & (iu[1] == i))[0]) for i in range(n)}
+    k_01 = int(np.flatnonzero((iu[0] == 0) & (iu[1] == 1))[0])
+    corruptions = {
+        "NaN in q": lambda s: s.q.__setitem__(0, float("nan")),
+        "q not unit": lambda s: s.q.__setitem__(0, s.q[0] * 1.01),
+        "Inf bias": lambda s: s.gyro_bias.__setitem__(2, float("inf")),
+        "bias beyond gyro_max": lambda s: s.gyro_bias.__setitem__(0, 1e6),
+        "pre-filter beyond accel_max": lambda s: s.gravity_lp.__setitem__(2, 1e9),
+        "negative variance": lambda s: s.P.__setitem__(k_diag[4], -1e-6),
+        "indefinite P": lambda s: s.P.__setitem__(k_01, 2.0 * np.sqrt(s.P[k_diag[0]] * s.P[k_diag[1]])),
+        "NaN covariance": lambda s: s.P.__setitem__(k_diag[n - 1], float("nan")),
+    }
+    if not accel_bias:
+        corruptions["accel bias in the gyro-bias model"] = lambda s: s.accel_bias.__setitem__(0, 0.1)
+        corruptions["P beyond the model's 21 entries"] = lambda s: s.P.__setitem__(30, 1e-3)
+    for name, corrupt in corruptions.items():
+        bad = f.get_state()
+        corrupt(bad)
+        before = f.raw()
+        assert f.set_state(bad) == NUMERIC, name
+        assert f.raw() == before, name
+    assert f.set_state(good) == 0
+
+
+def test_save_restore_round_trip_continues_identically():
+    a = _warm()
+    saved = a.get_state()
+    b = CBias(BiasEkfSettings(), library=CBiasLibrary("float"))
+    assert b.set_state(saved) == 0  # at the next boot: no init needed
+    for f in (a, b):
+        f.predict([0.02, 0.0, -0.05], 0.005)
+        f.update_accel([0.0, 0.1, 9.81])
+        f.update_heading(0.2)
+    assert np.array_equal(a.q, b.q) and np.array_equal(a.bg, b.bg) and np.array_equal(a.P, b.P)
+
+
+@pytest.mark.parametrize("accel_bias", [False, True])
+def test_restart_keeps_the_biases_as_the_reference_does(accel_bias):
+    s = BiasEkfSettings(accel_bias=accel_bias)
+    c = CBias(s, library=CBiasLibrary("double"))
+    r = BiasEkf(s)
+    rng = np.random.default_rng(2)
+    for f in (c, r):
+        assert f.init([0.1, -0.2, 9.8], 0.3) == 0
+    for _ in range(400):
+        w, a = np.array([0.01, -0.02, 0.1]) + rng.normal(0, 1e-3, 3), np.array([0.1, -0.2, 9.8]) + rng.normal(0, 0.05, 3)
+        for f in (c, r):
+            f.predict(w, 0.005)
+            f.update_accel(a)
+    bg = c.bg.copy()
+    assert np.abs(bg).max() > 1e-4  # something was learnt
+    assert c.restart([0.0, 0.0, 9.81], 1.0) == 0 and r.init([0.0, 0.0, 9.81], 1.0, keep_biases=True) == 0
+    assert np.array_equal(c.bg, bg)
+    assert np.allclose(c.q, r.q, atol=1e-15) and np.allclose(c.P, r.P, atol=1e-18)
+    assert np.allclose(c.v, r.v, atol=1e-13) and c.counters["rest_updates"] == 0
+    assert np.all(c.P[0:3, 3:] == 0)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("objdump") is None, reason="missing binutils")
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])
+def test_float_objects_have_no_double_math(tmp_path, opt):
+    gen = FIRMWARE / "generated" / "float"
+    for src in (FIRMWARE / "hf_bias.c", gen / "hf_bias_kernels.c"):
+        obj = tmp_path / (src.stem + ".o")
+        subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", opt, f"-I{FIRMWARE}", f"-I{gen}",
+                        "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True)
+        undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split()
+        assert not {"sqrt", "sin", "cos", "atan2", "fabs"} & set(undefined), undefined
+        asm = subprocess.run(["objdump", "-d", str(obj)], capture_output=True, text=True, check=True).stdout
+        assert not DOUBLE_INSTRUCTIONS.search(asm), DOUBLE_INSTRUCTIONS.search(asm).group(0)
