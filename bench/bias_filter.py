@@ -1,13 +1,16 @@
 """Accuracy of the bias-aware filter (issue 11), printed as tables (no pass/fail).
 
     python bench/bias_filter.py [--broad /work/shared/data/broad/hdf5] [--skip-broad] [--skip-hover]
-                                [--backend python|c]
+                                [--skip-throughput] [--backend c|python]
 
 1. BROAD (real IMU, optical ground truth), IMU only, default settings: inclination RMSE in degrees over
    the movement samples (BROAD's metric, as bench/c_filter.py), for the bias model (gyro bias, and gyro +
    accel bias), the paper's 4-state filter (C, defaults and the tuned noise of bench/c_filter.py), vqf 6D
    and imufusion, all in this run on the same samples.
-2. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
+   The bias model runs in the C float build (hf_bias_run_batch) or, with --backend python, in pyref.
+2. Host throughput: µs per sample of hf_bias_run_batch (float, both models, heading every 10th) against
+   vqf's VQF.updateBatch (6D) on the same 21,388-sample hover, best of 5, in this run.
+3. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
    plus 1 mrad white noise at 20 Hz, standing in for the improved visual yaw): roll/pitch RMSE, yaw max
    error, z gyro bias error after 30 s, and the fraction of samples with |δ_i| ≤ 3σ_i after 10 s.
 """
@@ -42,7 +45,15 @@ def run_bias(gyr, acc, dt, settings, heading=None, heading_sigma=0.002):
     return q, bg, sig
 
 
-def broad(folder: Path):
+def run_bias_c(gyr, acc, dt, settings, precision="float"):
+    from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
+    f = CBias(settings, library=CBiasLibrary(precision))
+    f.init(acc[0], 0.0)
+    q, status, _ = f.run_batch(gyr, acc, np.full(len(gyr), dt))
+    return q.astype(np.float64)
+
+
+def broad(folder: Path, backend: str = "c"):
     import h5py
     import imufusion
     import vqf
@@ -57,9 +68,8 @@ def broad(folder: Path):
         n, res = len(gyr), {}
         for name, s in (("bias model (b_g)", BiasEkfSettings()),
                         ("bias model (b_g, b_a)", BiasEkfSettings(accel_bias=True))):
-            t0 = time.perf_counter()
-            res[name] = inclination_rmse(run_bias(gyr, acc, dt, s)[0], ref, mask)
-            print(f"  {path.stem}: {name} {time.perf_counter() - t0:.0f} s", file=sys.stderr)
+            q = run_bias_c(gyr, acc, dt, s) if backend == "c" else run_bias(gyr, acc, dt, s)[0]
+            res[name] = inclination_rmse(q, ref, mask)
         for name, extra in (("paper defaults", {}),
                             ("paper tuned", {"gyro_noise_density": 3e-3, "accel_sigma": 1.0})):
             ekf = CEkf(library=lib, **extra)
@@ -76,6 +86,31 @@ def broad(folder: Path):
         res["imufusion"] = inclination_rmse(qf, ref, mask)
         rows.append((path.stem, n, res))
     return rows
+
+
+def throughput():
+    import vqf
+    from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from c_filter import best_of, hover as hover_inputs
+    gyro, acc, heading = hover_inputs()
+    n = len(gyro)
+    dt = np.full(n, 0.005)
+    sparse = np.full(n, np.nan)
+    sparse[::10] = heading[::10]
+    lib = CBiasLibrary("float")
+    rows = []
+    for name, s in (("b_g", BiasEkfSettings()), ("b_g, b_a", BiasEkfSettings(accel_bias=True))):
+        args = [np.ascontiguousarray(a, dtype=np.float32) for a in (gyro, acc, dt, sparse)]
+
+        def ours():
+            f = CBias(s, library=lib)
+            f.init(acc[0], 0.0)
+            f.run_batch(*args)
+        rows.append((f"hoverfuse bias model ({name}), hf_bias_run_batch float, heading 1/10", best_of(ours) / n))
+    g64, a64 = np.ascontiguousarray(gyro, dtype=np.float64), np.ascontiguousarray(acc, dtype=np.float64)
+    rows.append(("vqf VQF.updateBatch (6D)", best_of(lambda: vqf.VQF(0.005).updateBatch(g64, a64)) / n))
+    return n, rows
 
 
 def world_error(q_true, q_est):
@@ -117,9 +152,11 @@ def main(argv=None) -> int:
     ap.add_argument("--broad", type=Path, default=Path("/work/shared/data/broad/hdf5"))
     ap.add_argument("--skip-broad", action="store_true")
     ap.add_argument("--skip-hover", action="store_true")
+    ap.add_argument("--skip-throughput", action="store_true")
+    ap.add_argument("--backend", choices=("c", "python"), default="c")
     args = ap.parse_args(argv)
     if not args.skip_broad and args.broad.is_dir():
-        rows = broad(args.broad)
+        rows = broad(args.broad, args.backend)
         names = list(rows[0][2])
         print("\n## BROAD, IMU only, default settings: inclination RMSE [deg] over the movement samples\n")
         print("| trial | samples | " + " | ".join(names) + " |")
@@ -129,6 +166,13 @@ def main(argv=None) -> int:
         print("| mean | | " + " | ".join(f"{np.mean([r[2][k] for r in rows]):.3f}" for k in names) + " |")
         worst = max(r[2]["bias model (b_g)"] / r[2]["vqf 6D"] for r in rows)
         print(f"\nworst trial, bias model (b_g) / vqf 6D: {worst:.2f} (target <= 1.2)")
+    if not args.skip_throughput:
+        n, rows = throughput()
+        print(f"\n## Host throughput, {n} samples (best of 5 runs)\n")
+        print(f"| {'filter':70} | {'us/sample':>9} |")
+        print(f"|{'-' * 72}|{'-' * 11}|")
+        for name, t in rows:
+            print(f"| {name:70} | {t * 1e6:9.3f} |")
     if not args.skip_hover:
         print("\n## Simulated 106 s scenarios (seed 0), heading = true yaw + 1 mrad at 20 Hz; angles in rad\n")
         header = None

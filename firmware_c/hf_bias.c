@@ -48,7 +48,7 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(0.02),    /* gyro_bias_sigma */
     HF_R(1e-3),    /* accel_random_walk */
     HF_R(0.05),    /* accel_bias_sigma */
-    HF_R(0.5),     /* accel_sigma */
+    HF_R(0.2),     /* accel_sigma: tuned on the 4 BROAD trials (0.5: 0.562 deg mean, 0.2: 0.525) */
     HF_R(3.0),     /* accel_tau: VQF's tau_acc */
     HF_R(1.0),     /* dynamic_sigma */
     HF_R(2.0),     /* dynamic_threshold */
@@ -57,7 +57,7 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(0.035),   /* rest_gyro_threshold: 2 deg/s, as VQF */
     HF_R(0.5),     /* rest_accel_threshold: as VQF */
     HF_R(1.5),     /* rest_time: as VQF */
-    HF_R(0.01),    /* rest_sigma */
+    HF_R(0.005),   /* rest_sigma: about twice an ADIS16448-class per-sample rate noise at 200 Hz */
     HF_R(9.81),    /* gravity */
     HF_R(0.05),    /* initial_tilt_sigma */
     HF_R(0.05),    /* initial_yaw_sigma */

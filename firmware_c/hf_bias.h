@@ -45,7 +45,7 @@ typedef struct {
     hf_real accel_bias_sigma;     /* m/s^2: prior sigma of b_a and its ceiling */
     hf_real accel_sigma;          /* m/s^2: sigma of the pre-filtered gravity measurement */
     hf_real accel_tau;            /* s: time constant of the gravity pre-filter */
-    hf_real dynamic_sigma;        /* m/s^2: R_a grows by (d / dynamic_sigma)^2, d = |a - b_a - v| */
+    hf_real dynamic_sigma;        /* m/s^2: R_a grows by ((|v| - g) / dynamic_sigma)^2 (sustained acceleration) */
     hf_real dynamic_threshold;    /* m/s^2: d above it sets HF_BIAS_FLAG_DYNAMIC and counts */
     hf_real heading_sigma;        /* rad */
     hf_real rest_tau;             /* s: low-pass of the rest detector */

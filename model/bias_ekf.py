@@ -11,8 +11,9 @@ through) or n = 9 (model "ga").
   F = [[I, −R(q)Δt, 0], [0, a_g I, 0], [0, 0, a_a I]], a = 1 − Δt c, c = σ_rw²/(2σ_b0²) (Gauss–Markov
   biases whose stationary σ is the prior σ_b0), Q = diag(σω² Δt² I, σ_rw,g² Δt I, σ_rw,a² Δt I).
 - accel: v⁺ = v + α (a − b_a − v), α = Δt/(τ + Δt); z = v⁺ + b_a, h = R(q)ᵀ g e_z + b_a,
-  H = [g R(q)ᵀ [e_z]×, 0, I]; R = σa² (1 + d²/σ_dyn²) I, d² = ‖a − b_a − v⁺‖² (also an output: the runtime's
-  dynamic flag). Computed in world axes (accel_kernel).
+  H = [g R(q)ᵀ [e_z]×, 0, I]; R = σa² (1 + (‖v⁺‖ − g)²/σ_dyn²) I (a sustained acceleration the pre-filter
+  did not average out weakens it); d² = ‖a − b_a − v⁺‖² is an output for the runtime's dynamic flag.
+  Computed in world axes (accel_kernel).
 - heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ. Computed along and
   across h (heading_kernel).
 - zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0].
@@ -121,7 +122,8 @@ def accel_kernel(model):
     H[0, 1], H[1, 0] = -g, g  # R · g Rᵀ [e_z]× = g [e_z]×
     if n == 9:
         H[:, 6:9] = R
-    return _update(f"bias_accel_{model}", x, n, y, H, accel_var * (1 + dyn2 * inv_dyn_var),
+    sustained = ca.norm_2(v_new) - g  # what the pre-filter did not average out
+    return _update(f"bias_accel_{model}", x, n, y, H, accel_var * (1 + sustained * sustained * inv_dyn_var),
                    [("acc", acc), ("par", par)], extra=[("dyn2", dyn2)], v_new=v_new)
 
 

@@ -89,3 +89,12 @@ def test_c_matches_pyref_step_by_step(inputs, reference, precision, capsys):
               + ", ".join(f"max|d{k}| {e:.1e}" for k, e in err.items()))
     for k, e in err.items():
         assert e <= BOUNDS[precision][k], (k, e)
+
+
+def test_c_defaults_are_the_reference_defaults():
+    lib = CBiasLibrary("double")
+    ref = BiasEkfSettings()
+    from hoverfuse.firmware_c.bias_binding import SETTINGS_FIELDS
+    assert lib.default_settings.model == 0 and ref.accel_bias is False
+    for name in SETTINGS_FIELDS:
+        assert getattr(lib.default_settings, name) == getattr(ref, name), name

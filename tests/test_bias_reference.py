@@ -161,18 +161,21 @@ def test_zero_rate_update_estimates_the_bias_at_rest():
 
 
 def test_dynamic_acceleration_flag_and_counter():
+    """A 1 m/s there-and-stop translation (±5 m/s² for 0.2 s each, 0.5 g): flagged, and the pre-filter
+    averages it out: its output turns by at most Δv/(g τ_acc) = 1.9°, the estimate by less (a per-sample
+    gravity update with the same σ would follow the 27° apparent tilt of the specific force)."""
     rng = np.random.default_rng(8)
     f = make()
     simulate(f, 1.0, 0.01, rng)
     assert f.n_dynamic == 0
-    q0 = f.q
-    for _ in range(20):  # 0.2 s of a 5 m/s² horizontal push: flagged, and the tilt barely moves
+    q0, worst = f.q, 0.0
+    for push in [5.0] * 20 + [-5.0] * 20 + [0.0] * 600:
         f.predict(np.zeros(3), 0.01)
-        f.update_accel(np.array([5.0, 0, G]))
-        assert f.dynamic
-    assert f.n_dynamic == 20
-    tilt = 2 * math.acos(min(1.0, abs(float(q0 @ f.q))))
-    assert tilt < math.radians(0.3), math.degrees(tilt)
+        f.update_accel(np.array([push, 0, G]))
+        worst = max(worst, 2 * math.acos(min(1.0, abs(float(q0 @ f.q)))))
+    assert f.n_dynamic >= 40
+    assert worst < math.radians(1.0), math.degrees(worst)
+    assert 2 * math.acos(min(1.0, abs(float(q0 @ f.q)))) < math.radians(0.3)  # back after 6 s (2 τ_acc)
 
 
 def test_accel_bias_does_not_absorb_tilt_at_constant_yaw():

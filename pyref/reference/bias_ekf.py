@@ -21,8 +21,10 @@ Steps (README "The bias-aware filter"):
 - update_accel(a): the pre-filter v ← v + Δt/(τ + Δt) (a − b_a − v): a first-order low-pass of the
   specific force in an almost-inertial frame (the gyro-propagated body frame), as VQF does, so linear
   accelerations average out and gravity does not lag. Then the gravity update z = v (+ b_a),
-  h = R(q)ᵀ g e_z (+ b_a), H = [g R(q)ᵀ [e_z]×, 0(, I)], R = σa² (1 + (d/σ_dyn)²) I with
-  d = ‖a − b_a − v‖ the instantaneous dynamic acceleration (flag and counter above dynamic_threshold).
+  h = R(q)ᵀ g e_z (+ b_a), H = [g R(q)ᵀ [e_z]×, 0(, I)], R = σa² (1 + ((‖v‖ − g)/σ_dyn)²) I: weaker while
+  the pre-filtered force itself is not g (a sustained acceleration the low-pass could not average out).
+  The instantaneous dynamic acceleration d = ‖a − b_a − v‖ raises a flag and a counter above
+  dynamic_threshold.
 - update_heading(ψ): z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = H_h(q) · ½ E(q) (δθ only).
 - rest detection: the gyro and the bias-corrected accelerometer low-passed (τ_rest) with their squared
   deviations below thresholds for rest_time seconds; while at rest each predict first makes the
@@ -105,16 +107,16 @@ class BiasEkfSettings:
     gyro_bias_sigma: float = 0.02        # rad/s: prior σ of b_g and the ceiling of its random walk
     accel_random_walk: float = 1e-3      # m/s³/√Hz (sensor.yaml accelerometer_random_walk)
     accel_bias_sigma: float = 0.05       # m/s²: prior σ of b_a and its ceiling
-    accel_sigma: float = 0.5             # m/s²: σ of the pre-filtered gravity measurement
+    accel_sigma: float = 0.2             # m/s²: σ of the pre-filtered gravity measurement
     accel_tau: float = 3.0               # s: the gravity pre-filter's time constant
-    dynamic_sigma: float = 1.0           # m/s²: R grows by (d/dynamic_sigma)², d = ‖a − b_a − v‖
-    dynamic_threshold: float = 2.0       # m/s²: d above this raises the dynamic flag and counter
+    dynamic_sigma: float = 1.0           # m/s²: R grows by ((‖v‖ − g)/dynamic_sigma)², a sustained acceleration
+    dynamic_threshold: float = 2.0       # m/s²: d = ‖a − b_a − v‖ above this raises the dynamic flag, counter
     heading_sigma: float = 0.05          # rad
     rest_tau: float = 0.5                # s: low-pass of the rest detector
     rest_gyro_threshold: float = 0.035   # rad/s: ‖ω − lp(ω)‖ below this (and ‖lp(ω)‖ below it too)
     rest_accel_threshold: float = 0.5    # m/s²: ‖a − lp(a)‖ below this
     rest_time: float = 1.5               # s: both below their thresholds this long means rest
-    rest_sigma: float = 0.01             # rad/s: σ of the zero-rate measurement, per sample
+    rest_sigma: float = 0.005             # rad/s: σ of the zero-rate measurement, per sample
     gravity: float = 9.81
     initial_tilt_sigma: float = 0.05
     initial_yaw_sigma: float = 0.05
@@ -421,7 +423,8 @@ class BiasEkf:
         rest.accel(a_c, dt, s)
         v = prefilter_blend(self.v, a_c, dt, s.accel_tau)
         d2 = float((a_c - v) @ (a_c - v))
-        r = s.accel_sigma ** 2 * (1.0 + d2 / s.dynamic_sigma ** 2)
+        sustained = math.sqrt(float(v @ v)) - s.gravity  # what the pre-filter did not average out
+        r = s.accel_sigma ** 2 * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
         y = v - h_gravity(self.q, None, s.gravity)  # z − h: the b_a in z = v + b_a and in h cancel
         st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate)
         if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
