@@ -119,7 +119,18 @@ def world_error(q_true, q_est):
     return 2.0 * d[:, 1:] * np.sign(d[:, :1])
 
 
-def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, duration: float = 106.0):
+def run_bias_c_full(gyr, acc, dt, settings, heading=None, heading_sigma=0.002):
+    """The C float filter over a sequence; returns q, b_g and σ of δθ (N×3 each)."""
+    from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary, state_vector
+    f = CBias(settings, library=CBiasLibrary("float"), heading_sigma=heading_sigma)
+    f.init(acc[0], 0.0 if heading is None else float(heading[0]))
+    _, _, states = f.run_batch(gyr, acc, np.full(len(gyr), dt), heading, with_state=True)
+    q, bg, _, _, P = state_vector(states, f.n)
+    return q, bg, np.sqrt(np.einsum("kii->ki", P[:, 0:3, 0:3]))
+
+
+def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, duration: float = 106.0,
+          backend: str = "c"):
     from hoverfuse.pyref.sim.simulator import ImuNoise, imu_timestamps, synthesize_imu
     from hoverfuse.pyref.sim.trajectory import make_trajectory
     rng = np.random.default_rng(seed)
@@ -134,7 +145,7 @@ def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, du
     s = BiasEkfSettings(accel_bias=accel_bias, gyro_noise_density=noise.gyroscope_noise_density,
                         gyro_random_walk=noise.gyroscope_random_walk,
                         accel_random_walk=noise.accelerometer_random_walk)
-    q, bg, sig = run_bias(sim.gyro, sim.accel, 0.005, s, heading)
+    q, bg, sig = (run_bias_c_full if backend == "c" else run_bias)(sim.gyro, sim.accel, 0.005, s, heading)
     if heading is None:  # IMU only: align the yaw offset as evaluate does (none, the init used yaw 0)
         q = quat.multiply(quat.from_euler(0.0, 0.0, yaw_true[0]), q)
     e = np.array(quat.to_euler(q)) - np.array(quat.to_euler(sim.q))
@@ -179,7 +190,7 @@ def main(argv=None) -> int:
         for scenario in ("hover", "fast-yaw", "spin"):
             for accel_bias in (False, True):
                 for with_heading in (True, False):
-                    r = hover(scenario, accel_bias, with_heading)
+                    r = hover(scenario, accel_bias, with_heading, backend=args.backend)
                     if header is None:
                         header = list(r)
                         print("| scenario | model | heading | " + " | ".join(header) + " |")

@@ -184,7 +184,7 @@ def test_determinism_and_rendered_frames(tmp_path):
     b = simulator.simulate(tmp_path / "b", duration=1.0, seed=5, scenario="fast-yaw", workers=1)  # threads don't matter
     c = simulator.simulate(tmp_path / "c", duration=1.0, seed=6, scenario="fast-yaw")
     files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
-    assert len(files) == 20 + 7  # frames + 3 csv + 3 sensor.yaml + simulation.yaml
+    assert len(files) == 20 + 8  # frames + 3 csv + 3 sensor.yaml + simulation.yaml + truth/imu_biases.csv
     assert sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file()) == files
     for f in files:
         assert (a / f).read_bytes() == (b / f).read_bytes(), f

@@ -1,13 +1,15 @@
 """``hoverfuse simulate``: a synthetic hoveringDown-like flight written as an ASL/EuRoC folder.
 
-OUT/mav0/{imu0, cam0, state_groundtruth_estimate0} plus OUT/simulation.yaml (what was simulated).
+OUT/mav0/{imu0, cam0, state_groundtruth_estimate0}, OUT/truth/imu_biases.csv (the true sensor biases per
+IMU sample) and OUT/simulation.yaml (what was simulated).
 
 - Motion: ``trajectory.make_trajectory`` (smooth analytic profiles, see there for the scenarios).
 - IMU (200 Hz): the gyro sample stamped t_k is the constant body rate over the interval that ENDS
   at t_k (as a real IMU averages over its last period, and as ``pipeline`` integrates: predict from
   t_{k−1} to t_k with sample k): ω_k = Log(q_{k−1}⁻¹ ⊗ q_k)/Δt, so q_k = q_{k−1} ⊗ Exp(ω_k Δt) exactly;
   plus bias (initial value + random walk) and white noise. Accel = R_WBᵀ(a_W + g e_z) at t_k + bias + noise.
-  The true biases are written to the ground truth's b_w / b_a columns.
+  The true biases are written to the ground truth's b_w / b_a columns, and per IMU sample to
+  OUT/truth/imu_biases.csv (``truth.py``), beside mav0/, for scoring bias estimates.
 - Camera (20 Hz, every 10th IMU timestamp, stamped at mid-exposure): downward-looking, rendered with
   ``render.render_floor``; then blur σ 0.5 px, slow gain drift (±5 %), noise σ 2 grey levels, uint8 PNG.
   The fast-yaw scenario averages sub-frame renders over a 5 ms exposure (motion blur; up to 5, as
@@ -31,6 +33,7 @@ import yaml
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.sim import truth
 from hoverfuse.pyref.sim.trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
 
 T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
@@ -211,25 +214,11 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
     ``texture`` and ``exposure_ms`` default to the scenario's (SCENARIO_DEFAULTS). An existing
     ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
     """
-    if scenario not in SCENARIOS:
-        raise ValueError(f"unknown scenario '{scenario}' (one of: {', '.join(SCENARIOS)})")
-    if not duration > 0 or not imu_rate > 0 or not cam_rate > 0:
-        raise ValueError("duration, imu_rate and cam_rate must be > 0")
-    every = imu_rate / cam_rate
-    if abs(every - round(every)) > 1e-9 or round(every) < 1:
-        raise ValueError(f"imu_rate / cam_rate must be a whole number (got {every:g}): frames sit on the IMU grid")
-    every = int(round(every))
+    every = _check_arguments(scenario, duration, imu_rate, cam_rate)
     defaults = SCENARIO_DEFAULTS[scenario]
     texture = defaults["texture"] if texture is None else texture
     exposure_ms = defaults["exposure_ms"] if exposure_ms is None else float(exposure_ms)
-
-    out = Path(out_dir)
-    mav0 = out / "mav0"
-    if mav0.exists():
-        if not overwrite:
-            raise ValueError(f"{mav0} already exists (use --overwrite to replace it)")
-        shutil.rmtree(mav0)
-    out.mkdir(parents=True, exist_ok=True)
+    out = _prepare_output(Path(out_dir), overwrite)
 
     motion_rng, imu_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
     traj = make_trajectory(scenario, duration, motion_rng)
@@ -237,37 +226,9 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
     if len(t_ns) < 2:
         raise ValueError("duration too short for two IMU samples")
     sim = synthesize_imu(traj, t_ns, imu_rng, noise)
-
-    sensor = asl.ImuSensor(rate_hz=float(imu_rate), gyroscope_noise_density=noise.gyroscope_noise_density,
-                           gyroscope_random_walk=noise.gyroscope_random_walk,
-                           accelerometer_noise_density=noise.accelerometer_noise_density,
-                           accelerometer_random_walk=noise.accelerometer_random_walk)
-    asl.write_imu(out, asl.ImuData(t_ns=t_ns, gyro=sim.gyro, accel=sim.accel, sensor=sensor))
-    asl.write_groundtruth(out, asl.GroundTruth(t_ns=t_ns, position=sim.position, q=sim.q, velocity=sim.velocity,
-                                               gyro_bias=sim.gyro_bias, accel_bias=sim.accel_bias))
-
-    render = _load_render()
-    camera = camera_model(width, height, camera_roll_deg, cam_rate)
-    mpt = TEXTURE_SIZE_M / 512.0
-    tex = render.load_texture(texture, mpt)  # (only the procedural "tiles" uses mpt)
-    if str(texture) not in render.NAMED_TEXTURES:
-        mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
-    cam_t = t_ns[::every]
-    names = [f"{int(t)}.png" for t in cam_t]
-    cam_dir = asl.write_camera_index(out, cam_t, names, camera)
-    effects = ImageEffects(exposure_s=exposure_ms * 1e-3)
-    renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
-
-    def one(i: int) -> None:
-        img = renderer(i, float(cam_t[i] - T0_NS) * 1e-9)
-        if not cv2.imwrite(str(cam_dir / "data" / names[i]), img, PNG_FLAGS):
-            raise OSError(f"cannot write {cam_dir / 'data' / names[i]}")
-
-    one(0)  # first frame alone: fills the renderer's texture caches before threads share them
-    n_workers = workers or min(4, os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=n_workers) as pool:
-        list(pool.map(one, range(1, len(cam_t))))
-
+    _write_imu_and_truth(out, sim, imu_rate, noise)
+    mpt, effects = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
+                                  exposure_ms, seed, workers)
     meta = {
         "generator": "hoverfuse simulate", "scenario": scenario, "seed": int(seed), "duration_s": float(duration),
         "imu_rate_hz": float(imu_rate), "cam_rate_hz": float(cam_rate), "t0_ns": T0_NS,
@@ -283,6 +244,66 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
     }
     (out / "simulation.yaml").write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return out
+
+
+def _check_arguments(scenario: str, duration: float, imu_rate: float, cam_rate: float) -> int:
+    """Validate the run's shape; returns the number of IMU samples per frame."""
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario '{scenario}' (one of: {', '.join(SCENARIOS)})")
+    if not duration > 0 or not imu_rate > 0 or not cam_rate > 0:
+        raise ValueError("duration, imu_rate and cam_rate must be > 0")
+    every = imu_rate / cam_rate
+    if abs(every - round(every)) > 1e-9 or round(every) < 1:
+        raise ValueError(f"imu_rate / cam_rate must be a whole number (got {every:g}): frames sit on the IMU grid")
+    return int(round(every))
+
+
+def _prepare_output(out: Path, overwrite: bool) -> Path:
+    for sub in ("mav0", truth.FOLDER):
+        if (out / sub).exists():
+            if not overwrite:
+                raise ValueError(f"{out / sub} already exists (use --overwrite to replace it)")
+            shutil.rmtree(out / sub)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _write_imu_and_truth(out: Path, sim: ImuSimulation, imu_rate: float, noise: ImuNoise) -> None:
+    """mav0/imu0 (with its sensor.yaml), the ground truth, and truth/ (the true biases per IMU sample)."""
+    sensor = asl.ImuSensor(rate_hz=float(imu_rate), gyroscope_noise_density=noise.gyroscope_noise_density,
+                           gyroscope_random_walk=noise.gyroscope_random_walk,
+                           accelerometer_noise_density=noise.accelerometer_noise_density,
+                           accelerometer_random_walk=noise.accelerometer_random_walk)
+    asl.write_imu(out, asl.ImuData(t_ns=sim.t_ns, gyro=sim.gyro, accel=sim.accel, sensor=sensor))
+    asl.write_groundtruth(out, asl.GroundTruth(t_ns=sim.t_ns, position=sim.position, q=sim.q, velocity=sim.velocity,
+                                               gyro_bias=sim.gyro_bias, accel_bias=sim.accel_bias))
+    truth.write_biases(out, sim.t_ns, sim.gyro_bias, sim.accel_bias)
+
+
+def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, width: int, height: int,
+                   camera_roll_deg: float, cam_rate: float, exposure_ms: float, seed: int, workers: int | None):
+    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns (metres per texel, effects)."""
+    render = _load_render()
+    camera = camera_model(width, height, camera_roll_deg, cam_rate)
+    mpt = TEXTURE_SIZE_M / 512.0
+    tex = render.load_texture(texture, mpt)  # (only the procedural "tiles" uses mpt)
+    if str(texture) not in render.NAMED_TEXTURES:
+        mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
+    names = [f"{int(t)}.png" for t in cam_t]
+    cam_dir = asl.write_camera_index(out, cam_t, names, camera)
+    effects = ImageEffects(exposure_s=exposure_ms * 1e-3)
+    renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
+
+    def one(i: int) -> None:
+        img = renderer(i, float(cam_t[i] - T0_NS) * 1e-9)
+        if not cv2.imwrite(str(cam_dir / "data" / names[i]), img, PNG_FLAGS):
+            raise OSError(f"cannot write {cam_dir / 'data' / names[i]}")
+
+    one(0)  # first frame alone: fills the renderer's texture caches before threads share them
+    n_workers = workers or min(4, os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=n_workers) as pool:
+        list(pool.map(one, range(1, len(cam_t))))
+    return mpt, effects
 
 
 # ------------------------------------------------------------------------------------------- CLI

@@ -1,0 +1,53 @@
+"""The simulator's truth beside the ASL folder: OUT/truth/imu_biases.csv, the true sensor biases at every
+IMU sample, so tests and ``hoverfuse evaluate`` can score a filter's bias estimates.
+
+Format (CSV, one header line, one row per IMU timestamp of mav0/imu0/data.csv):
+    #timestamp [ns],bg_x [rad s^-1],bg_y [rad s^-1],bg_z [rad s^-1],ba_x [m s^-2],ba_y [m s^-2],ba_z [m s^-2]
+The biases are body-frame (IMU-frame) additive offsets: gyro = ω + b_g + noise, accel = f + b_a + noise.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+FOLDER = "truth"
+BIASES = "imu_biases.csv"
+HEADER = ("#timestamp [ns],bg_x [rad s^-1],bg_y [rad s^-1],bg_z [rad s^-1],"
+          "ba_x [m s^-2],ba_y [m s^-2],ba_z [m s^-2]")
+
+
+@dataclass(frozen=True)
+class Biases:
+    t_ns: np.ndarray   # (N,) int64
+    gyro: np.ndarray   # (N, 3) rad/s
+    accel: np.ndarray  # (N, 3) m/s²
+
+
+def write_biases(seq_dir, t_ns, gyro_bias, accel_bias) -> Path:
+    folder = Path(seq_dir) / FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / BIASES
+    with path.open("w", encoding="utf-8") as f:
+        f.write(HEADER + "\n")
+        for t, bg, ba in zip(np.asarray(t_ns, dtype=np.int64), gyro_bias, accel_bias):
+            f.write(f"{int(t)}," + ",".join(repr(float(v)) for v in (*bg, *ba)) + "\n")
+    return path
+
+
+def read_biases(seq_dir) -> Biases | None:
+    """The sequence's true biases, or None when it has no truth/ (real data)."""
+    path = Path(seq_dir) / FOLDER / BIASES
+    if not path.exists():
+        return None
+    lines = path.read_text(encoding="utf-8").splitlines()
+    if not lines or lines[0] != HEADER:
+        raise ValueError(f"{path}: line 1: expected the header {HEADER!r}")
+    rows = [line.split(",") for line in lines[1:] if line.strip()]
+    for n, r in enumerate(rows, start=2):
+        if len(r) != 7:
+            raise ValueError(f"{path}: line {n}: expected 7 columns, got {len(r)}")
+    t = np.array([int(r[0]) for r in rows], dtype=np.int64)
+    v = np.array([[float(x) for x in r[1:]] for r in rows], dtype=float).reshape(-1, 6)
+    return Biases(t_ns=t, gyro=v[:, 0:3], accel=v[:, 3:6])
