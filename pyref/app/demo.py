@@ -69,7 +69,8 @@ def _main(args) -> int:
     seq = simulate(out / "sequence", duration=args.duration, seed=args.seed, overwrite=True)  # the demo owns it
     print(f"[2/3] running the IMU+camera ({args.visual_mode} visual yaw) and IMU-only filters "
           "(generated C, float) and evaluating")
-    summary = run(seq, out / "run", RunConfig(visual_mode=args.visual_mode))
+    # the paper model: step 3 re-runs the samples through hf_example, the 4-state filter's host program
+    summary = run(seq, out / "run", RunConfig(visual_mode=args.visual_mode, model="paper"))
     report = evaluate_run(out / "run", seq, out / "run" / "eval")
     print(f"      {summary['imu_samples']} IMU samples, {summary['frames']['total']} frames, "
           f"{summary['heading_updates']['used']} heading updates, {summary['timing']['total_s']:.1f} s")

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hoverfuse.pyref.app import bias_model
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets import tum
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
@@ -33,6 +34,7 @@ VISUAL_MODES = ("paper", "improved")
 @dataclass
 class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
+    model: str = "bias"             # "bias", "bias-accel" (bias_model.py) or "paper" (the 4-state filter)
     precision: str = "float"        # C build
     visual_mode: str = "paper"
     initial_yaw: float = 0.0
@@ -47,6 +49,8 @@ class RunConfig:
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
             raise ValueError("backend must be 'c' or 'python'")
+        if self.model not in bias_model.MODELS:
+            raise ValueError(f"model must be one of {bias_model.MODELS}")
         if self.precision not in ("float", "double"):
             raise ValueError("precision must be 'float' or 'double'")
         if self.visual_mode not in VISUAL_MODES:
@@ -67,6 +71,8 @@ def filter_settings(imu: asl.ImuData, config: RunConfig) -> EkfSettings:
 
 
 def make_filter(settings: EkfSettings, config: RunConfig):
+    if config.model != "paper":
+        return bias_model.BiasFilter(settings, config.backend, config.precision)
     if config.backend == "python":
         return Ekf(settings)
     from hoverfuse.firmware_c.binding import CEkf  # built with gcc on first use
@@ -102,6 +108,7 @@ class _Track:
         self.innov_a = np.full((n, 4), np.nan)  # y (3), nis
         self.innov_h = np.full((n, 3), np.nan)  # y (2), nis
         self.status = np.full((n, 3), NOT_ATTEMPTED, dtype=np.int64)  # predict, accel, heading
+        self.extra = np.full((n, len(bias_model.EXTRA_COLUMNS)), np.nan)
         self.rejections = {"predict": {}, "accel": {}, "heading": {}}
 
     def count(self, kind, status):
@@ -131,6 +138,7 @@ class _Track:
         self.q[k] = self.f.q
         self.euler[k] = self.f.euler
         self.P_diag[k] = np.diag(self.f.P)
+        self.extra[k] = bias_model.extra_columns(self.f)
 
 
 def _first_failure(status: np.ndarray, k: int, col: int, value: int) -> None:
@@ -156,7 +164,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     n = len(imu.t_ns)
     if n < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
-    settings = filter_settings(imu, config)
+    settings = filter_settings(imu, config) if config.model == "paper" else bias_model.settings_for(imu, config)
     fused = _Track(make_filter(settings, config), n, settings.dt_max)
     imu_only = _Track(make_filter(settings, config), n, settings.dt_max)
 
@@ -280,15 +288,17 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
 
 
 ESTIMATE_HEADER = ("#timestamp [ns],q0,q1,q2,q3,roll,pitch,yaw,P00,P11,P22,P33,innov_ax,innov_ay,innov_az,nis_a,"
-                   "innov_hc,innov_hs,nis_h,status_predict,status_accel,status_heading")
+                   "innov_hc,innov_hs,nis_h,status_predict,status_accel,status_heading,"
+                   + ",".join(bias_model.EXTRA_COLUMNS))
 
 
 def _write_estimates(path: Path, t_ns, track: _Track) -> None:
     floats = np.hstack([track.q, track.euler, track.P_diag, track.innov_a, track.innov_h])
     with open(path, "w") as fh:
         fh.write(ESTIMATE_HEADER + "\n")
-        for t, row, st in zip(t_ns, floats, track.status):
-            fh.write(f"{int(t)}," + ",".join(f"{v:.10g}" for v in row) + "," + ",".join(str(int(s)) for s in st) + "\n")
+        for t, row, st, extra in zip(t_ns, floats, track.status, track.extra):
+            fh.write(f"{int(t)}," + ",".join(f"{v:.10g}" for v in row) + "," + ",".join(str(int(s)) for s in st)
+                     + "," + ",".join(f"{v:.10g}" for v in extra) + "\n")
 
 
 def _write_visual(path: Path, t_ns, yaw, valid) -> None:
@@ -305,6 +315,8 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("c", "python"), default="c",
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
+    p.add_argument("--model", choices=bias_model.MODELS, default="bias",
+                   help="bias: q and gyro bias (default); bias-accel: and accelerometer bias; paper: the 4-state filter")
     p.add_argument("--visual-mode", choices=VISUAL_MODES, default="paper",
                    help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
                         "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
@@ -319,7 +331,7 @@ def register(subparsers) -> None:
 
 
 def _main(args) -> int:
-    config = RunConfig(backend=args.backend, precision=args.precision, visual_mode=args.visual_mode,
+    config = RunConfig(backend=args.backend, precision=args.precision, model=args.model, visual_mode=args.visual_mode,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
                        progress=not args.no_progress)

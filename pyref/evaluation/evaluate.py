@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from hoverfuse.pyref.evaluation import consistency
 from hoverfuse.pyref.evaluation import metrics as m
 
 EPS_FRAMES = (10, 100)  # ε_N on the camera frame timeline (Fig. 5: 0.5 s and 5 s at 20 fps)
@@ -259,6 +260,7 @@ def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True) -> dict:
             series["visual"] = vis_series
     for key, est in estimates.items():
         report[key], series[key] = _evaluate_filter(est, t_gt, q_gt, t_ref, visual[0] if visual else None)
+    report["consistency"] = consistency.evaluate(run_dir, seq_dir, t_gt, q_gt)  # σ columns and truth/ (issue 11)
     summary = run_dir / "summary.json"
     if summary.is_file():
         try:
@@ -274,6 +276,7 @@ def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True) -> dict:
         try:
             from hoverfuse.pyref.evaluation import plots as plotting
             report["plots"] = plotting.write_figures(series, out_dir)
+            report["plots"] += consistency.write_figures(run_dir, seq_dir, out_dir)
         except ImportError as exc:  # matplotlib is optional: the numbers do not need it
             report["plots_skipped"] = f"matplotlib not available ({exc})"
     report = _json_clean(report)
@@ -365,6 +368,7 @@ def render_markdown(r: dict) -> str:
                  "(hoveringDown) reports visual α = 0.99558, max abs error ≈ 0.12 rad, ε10 peak ≈ 0.025 rad, "
                  "ε100 max ≈ 0.05 rad, and a fused ε (N = 100 samples) mostly below 0.004 rad.")
     lines.append("")
+    lines += consistency.markdown(r.get("consistency") or {})
     if r.get("plots"):
         lines += ["## Figures", ""] + [f"![{p}]({p})" for p in r["plots"]]
     else:

@@ -342,6 +342,7 @@ class BiasEkf:
         self.dynamic = False
         self.n_dynamic = self.n_rest_updates = self.n_accel_rejected_gate = self.n_heading_rejected_gate = 0
         self.last_accel_nis = self.last_heading_nis = None
+        self.last_accel_innovation = self.last_heading_innovation = None  # (y, S, nis)
 
     @property
     def settings(self) -> BiasEkfSettings:
@@ -453,14 +454,25 @@ class BiasEkf:
         if not _finite(q, bg, P):
             return Status.ERR_NUMERIC
         if gate > 0 and nis > gate:
-            setattr(self, f"last_{kind}_nis", nis)
+            self._record(kind, y, S, nis)
             setattr(self, f"n_{kind}_rejected_gate", getattr(self, f"n_{kind}_rejected_gate") + 1)
             return Status.REJECTED_GATE
         if not healthy(q, P):
             return Status.ERR_NUMERIC
-        setattr(self, f"last_{kind}_nis", nis)
+        self._record(kind, y, S, nis)
         self.q, self.bg, self.ba, self.P = q, bg, ba, P
         return Status.OK
+
+    def _record(self, kind, y, S, nis) -> None:
+        """The innovation in the axes the C kernels report it in: world axes for the accelerometer,
+        (tangent, radial) to the predicted heading for the heading (equal NIS; see model/bias_ekf.py)."""
+        if kind == "accel":
+            T = rotation(self.q)
+        else:
+            h = h_heading(self.q, "full")
+            T = np.array([[-h[1], h[0]], [h[0], h[1]]])
+        setattr(self, f"last_{kind}_innovation", (T @ y, T @ S @ T.T, nis))
+        setattr(self, f"last_{kind}_nis", nis)
 
     def get_state(self) -> dict:
         return {"q": self.q.copy(), "bg": self.bg.copy(), "ba": None if self.ba is None else self.ba.copy(),

@@ -1,0 +1,102 @@
+"""`hoverfuse run --model bias|bias-accel` (the default: bias): the bias-aware filter in the pipeline.
+
+The pipeline calls a filter through init / predict / update_accel / update_heading and reads q, euler, P
+(the 4×4 covariance of q, for the P00…P33 columns) and the last innovations; ``BiasFilter`` gives the
+bias-aware filter (C through ctypes, or pyref) that interface. ``extra_columns`` adds, for every model,
+the estimates.csv columns of issue 11 after the existing ones.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hoverfuse.pyref.reference import quaternion as quat
+from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings, tangent_half
+from hoverfuse.pyref.reference.ekf import Ekf, error_covariance
+
+MODELS = ("bias", "bias-accel", "paper")
+EXTRA_COLUMNS = ("bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "ba_z", "sigma_x", "sigma_y", "sigma_z", "rest")
+
+
+def settings_for(imu, config) -> BiasEkfSettings:
+    """Noise from sensor.yaml where it states it (> 0), else the documented defaults of BiasEkfSettings."""
+    s, d = imu.sensor, BiasEkfSettings()
+    values = dict(accel_bias=config.model == "bias-accel", heading_sigma=config.heading_sigma,
+                  gyro_noise_density=s.gyroscope_noise_density if s.gyroscope_noise_density > 0 else d.gyro_noise_density,
+                  gyro_random_walk=s.gyroscope_random_walk if s.gyroscope_random_walk > 0 else d.gyro_random_walk,
+                  accel_random_walk=(s.accelerometer_random_walk if s.accelerometer_random_walk > 0
+                                     else d.accel_random_walk))
+    values.update(config.filter_overrides)
+    return BiasEkfSettings(**values).validate()
+
+
+class BiasFilter:
+    """The bias-aware filter with the pipeline's filter interface."""
+
+    def __init__(self, settings: BiasEkfSettings, backend: str = "c", precision: str = "float"):
+        if backend == "python":
+            self.impl = BiasEkf(settings)
+        else:
+            from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary  # built with gcc on first use
+            self.impl = CBias(settings, library=CBiasLibrary(precision))
+        self.c = backend != "python"
+
+    def init(self, acc, yaw):
+        return self.impl.init(acc, yaw)
+
+    def predict(self, gyro, dt):
+        return self.impl.predict(gyro, dt)
+
+    def update_accel(self, acc):
+        return self.impl.update_accel(acc)
+
+    def update_heading(self, yaw, sigma=None):
+        return self.impl.update_heading(yaw, sigma)
+
+    @property
+    def initialized(self) -> bool:
+        return bool(self.impl.flags & 1) if self.c else self.impl.initialized
+
+    @property
+    def q(self):
+        return np.asarray(self.impl.q, dtype=float)
+
+    @property
+    def euler(self):
+        return np.array(quat.to_euler(self.q))
+
+    @property
+    def P(self):
+        """The 4×4 covariance of q: δq = ½ [0, δθ] ⊗ q, so P_q = T Σ_θθ Tᵀ with T = ∂q/∂δθ."""
+        T = tangent_half(self.q)
+        return T @ self.impl.P[0:3, 0:3] @ T.T
+
+    def _innovation(self, kind):
+        if self.c:
+            d = self.impl.f.accel if kind == "accel" else self.impl.f.heading
+            m = 3 if kind == "accel" else 2
+            return np.array(d[0:m], dtype=float), None, float(d[len(d) - 1])
+        last = getattr(self.impl, f"last_{kind}_innovation")
+        return (None, None, math.nan) if last is None else last
+
+    @property
+    def accel_innovation(self):
+        return self._innovation("accel")
+
+    @property
+    def heading_innovation(self):
+        return self._innovation("heading")
+
+
+def extra_columns(f) -> list[float]:
+    """bg (3), ba (3, NaN when not estimated), σ of the world-frame rotation-vector error (3), rest (0/1)."""
+    nan3 = [math.nan] * 3
+    if isinstance(f, BiasFilter):
+        impl = f.impl
+        ba = impl.ba
+        sigma = np.sqrt(np.diag(impl.P)[0:3])
+        return [*impl.bg, *(nan3 if ba is None else ba), *sigma, float(bool(impl.rest))]
+    # the paper's filter: δ is half the rotation vector (q + E δ turns q by 2δ), so σ = 2 √Σ_ii
+    Sigma = error_covariance(f.q, f.P) if isinstance(f, Ekf) else f.Sigma
+    return [*nan3, *nan3, *(2.0 * np.sqrt(np.diag(Sigma))), 0.0]
