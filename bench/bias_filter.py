@@ -1,7 +1,7 @@
 """Accuracy of the bias-aware filter (issue 11), printed as tables (no pass/fail).
 
     python bench/bias_filter.py [--broad /work/shared/data/broad/hdf5] [--skip-broad] [--skip-hover]
-                                [--skip-throughput] [--backend c|python]
+                                [--skip-throughput] [--backend c|python] [--pipeline [SCENARIO ...]]
 
 1. BROAD (real IMU, optical ground truth), IMU only, default settings: inclination RMSE in degrees over
    the movement samples (BROAD's metric, as bench/c_filter.py), for the bias model (gyro bias, and gyro +
@@ -10,6 +10,8 @@
    The bias model runs in the C float build (hf_bias_run_batch) or, with --backend python, in pyref.
 2. Host throughput: µs per sample of hf_bias_run_batch (float, both models, heading every 10th) against
    vqf's VQF.updateBatch (6D) on the same 21,388-sample hover, best of 5, in this run.
+4. With --pipeline: `hoverfuse run` of rendered 106 s scenarios (improved visual mode) with each model,
+   evaluated: visual / fused / IMU-only yaw max error, fused roll/pitch RMSE, z gyro bias error, 3σ coverage.
 3. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
    plus 1 mrad white noise at 20 Hz, standing in for the improved visual yaw): roll/pitch RMSE, yaw max
    error, z gyro bias error after 30 s, and the fraction of samples with |δ_i| ≤ 3σ_i after 10 s.
@@ -158,6 +160,32 @@ def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, du
             "3σ x": inside[0], "3σ y": inside[1], "3σ z": inside[2]}
 
 
+def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0):
+    """`hoverfuse run` (improved visual mode, C float) of each model on rendered scenarios, evaluated."""
+    from hoverfuse.pyref.app.pipeline import RunConfig, run
+    from hoverfuse.pyref.evaluation.evaluate import evaluate_run
+    from hoverfuse.pyref.sim.simulator import simulate
+    rows = []
+    for scenario in scenarios:
+        seq = work / f"{scenario}-{duration:g}s-seed{seed}"
+        if not (seq / "truth" / "imu_biases.csv").exists():
+            simulate(seq, duration=duration, seed=seed, scenario=scenario, overwrite=True)
+        for model in ("bias", "bias-accel", "paper"):
+            out = work / f"run-{scenario}-{model}"
+            run(seq, out, RunConfig(model=model, visual_mode="improved", progress=False))
+            r = evaluate_run(out, seq, out / "eval", plots=False)
+            c = r["consistency"]
+            bz = (c["fused"].get("bias") or {}).get("gyro_bias")
+            rows.append((scenario, model, {
+                "visual yaw max": r["visual"]["errors"]["yaw"]["max_abs"], "fused yaw max": r["fused"]["errors"]["yaw"]["max_abs"],
+                "IMU-only yaw max": r["imu_only"]["errors"]["yaw"]["max_abs"], "fused roll RMSE": r["fused"]["errors"]["roll"]["rmse"],
+                "fused pitch RMSE": r["fused"]["errors"]["pitch"]["rmse"],
+                "fused bz max err (>10 s)": float("nan") if bz is None else bz["max_abs"][2],
+                "fused 3σ x/y/z": c["fused"]["attitude"]["inside_3sigma"],
+                "IMU-only 3σ x/y": c["imu_only"]["attitude"]["inside_3sigma"][0:2]}))
+    return rows
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--broad", type=Path, default=Path("/work/shared/data/broad/hdf5"))
@@ -165,6 +193,9 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-hover", action="store_true")
     ap.add_argument("--skip-throughput", action="store_true")
     ap.add_argument("--backend", choices=("c", "python"), default="c")
+    ap.add_argument("--pipeline", nargs="*", metavar="SCENARIO", default=None,
+                    help="also `hoverfuse run` rendered scenarios (default hover) with each model")
+    ap.add_argument("--work", type=Path, default=Path("/tmp/hoverfuse-bias-bench"))
     args = ap.parse_args(argv)
     if not args.skip_broad and args.broad.is_dir():
         rows = broad(args.broad, args.backend)
@@ -199,6 +230,15 @@ def main(argv=None) -> int:
                     print(f"| {scenario} | {model} | {'yes' if with_heading else 'no'} | "
                           + " | ".join(f"{r[k]:.4f}" if 'σ' not in k else f"{r[k]:.3f}" for k in header) + " |",
                           flush=True)
+    if args.pipeline is not None:
+        rows = pipeline_table(args.work, args.pipeline or ["hover"])
+        print("\n## hoverfuse run, improved visual mode, 106 s, seed 0 (C float); angles in rad\n")
+        names = list(rows[0][2])
+        print("| scenario | model | " + " | ".join(names) + " |")
+        print("|---|---|" + "---:|" * len(names))
+        for scenario, model, r in rows:
+            cells = [("/".join(f"{v:.3f}" for v in r[k]) if isinstance(r[k], list) else f"{r[k]:.4f}") for k in names]
+            print(f"| {scenario} | {model} | " + " | ".join(cells) + " |", flush=True)
     return 0
 
 
