@@ -68,3 +68,13 @@ def render(precision: str = "float", prefix: str = "hfk_") -> dict[str, str]:
     header = f"#ifndef {guard}\n#define {guard}\n{header}#endif /* {guard} */\n"
     top = banner(precision, prefix)
     return {f"{BASENAME}.c": top + code, f"{BASENAME}.h": top + header}
+
+
+def generate(out_dir, precision: str = "float", prefix: str = "hfk_") -> list[Path]:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, text in render(precision, prefix).items():
+        (out / name).write_text(text)
+        paths.append(out / name)
+    return paths

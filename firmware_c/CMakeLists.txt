@@ -12,7 +12,8 @@ else()
   set(HF_GEN ${CMAKE_CURRENT_SOURCE_DIR}/generated/float)
 endif()
 
-add_library(hoverfuse STATIC hf_ekf.c hf_trig.c ${HF_GEN}/hf_kernels.c)
+add_library(hoverfuse STATIC hf_ekf.c hf_trig.c ${HF_GEN}/hf_kernels.c
+            hf_bias.c ${HF_GEN}/hf_bias_kernels.c)  # the bias-aware filter (hf_bias.h)
 target_include_directories(hoverfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${HF_GEN})
 set_target_properties(hoverfuse PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 if(HOVERFUSE_DOUBLE)

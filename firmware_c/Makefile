@@ -13,7 +13,7 @@ BUILD := build/$(PRECISION)
 STRICT := -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Werror -ffp-contract=off
 DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
 CPPFLAGS := -I. -I$(GEN) $(DEFS)
-OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o
+OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o
 
 .PHONY: all clean example-run arm arm-check arm-bench
 all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example
@@ -28,6 +28,12 @@ $(BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/hf_kernels.o: $(GEN)/hf_kernels.c $(GEN)/hf_kernels.h | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+
+$(BUILD)/hf_bias.o: hf_bias.c hf_bias.h hf_ekf.h hf_real.h hf_trig.h $(GEN)/hf_bias_kernels.h | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+
+$(BUILD)/hf_bias_kernels.o: $(GEN)/hf_bias_kernels.c $(GEN)/hf_bias_kernels.h | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/libhoverfuse.a: $(OBJS)
@@ -53,7 +59,8 @@ ARM_BUILD ?= build/arm
 ARM_CPU := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdata-sections -fstack-usage \
 	-fcallgraph-info=su
-ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o
+ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o $(ARM_BUILD)/hf_bias.o \
+	$(ARM_BUILD)/hf_bias_kernels.o
 
 $(ARM_BUILD):
 	mkdir -p $@
@@ -67,13 +74,20 @@ $(ARM_BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(ARM_BUILD)
 $(ARM_BUILD)/hf_kernels.o: generated/float/hf_kernels.c generated/float/hf_kernels.h | $(ARM_BUILD)
 	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
 
+$(ARM_BUILD)/hf_bias.o: hf_bias.c hf_bias.h hf_ekf.h hf_real.h hf_trig.h generated/float/hf_bias_kernels.h | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+
+$(ARM_BUILD)/hf_bias_kernels.o: generated/float/hf_bias_kernels.c generated/float/hf_bias_kernels.h | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+
 $(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS)
 	$(ARM_AR) rcs $@ $^
 
 arm: $(ARM_BUILD)/libhoverfuse.a
 	$(ARM_SIZE) $(ARM_OBJS)
 	@echo "stack (bytes) per function:"
-	@cat $(ARM_BUILD)/hf_ekf.su $(ARM_BUILD)/hf_trig.su $(ARM_BUILD)/hf_kernels.su
+	@cat $(ARM_BUILD)/hf_ekf.su $(ARM_BUILD)/hf_trig.su $(ARM_BUILD)/hf_kernels.su $(ARM_BUILD)/hf_bias.su \
+		$(ARM_BUILD)/hf_bias_kernels.su
 
 # The QEMU test programs: start-up, semihosting and a linker script for mps2-an386 (arm/).
 ARM_INPUTS ?= $(ARM_BUILD)

@@ -33,8 +33,8 @@ def _columns(path):
     return header, {name: data[:, i] for i, name in enumerate(header.lstrip("#").split(","))}
 
 
-def test_default_model_is_the_bias_filter():
-    assert RunConfig().model == "bias"
+def test_default_model_is_a_bias_filter():
+    assert RunConfig().model == "bias-accel"
 
 
 @pytest.mark.parametrize("model", bias_model.MODELS)

@@ -1,4 +1,4 @@
-"""`hoverfuse run --model bias|bias-accel` (the default: bias): the bias-aware filter in the pipeline.
+"""`hoverfuse run --model bias-accel|bias` (the default: bias-accel): the bias-aware filter in the pipeline.
 
 The pipeline calls a filter through init / predict / update_accel / update_heading and reads q, euler, P
 (the 4×4 covariance of q, for the P00…P33 columns) and the last innovations; ``BiasFilter`` gives the

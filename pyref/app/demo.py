@@ -47,6 +47,7 @@ def example_settings(summary: dict) -> list[str]:
 
 def build_example(work: Path) -> Path:
     """Copy the C runtime, regenerate its float kernels from the model, make the host example."""
+    from hoverfuse.codegen import generate_bias
     from hoverfuse.codegen.generate import generate
     import hoverfuse.firmware_c as firmware
 
@@ -55,6 +56,7 @@ def build_example(work: Path) -> Path:
         shutil.rmtree(work)
     shutil.copytree(src, work, ignore=shutil.ignore_patterns("build", "__pycache__", "*.py", "generated"))
     generate(work / "generated" / "float", "float")
+    generate_bias.generate(work / "generated" / "float", "float")  # the library also builds hf_bias.c
     subprocess.run(["make", "-s", "-C", str(work), "PRECISION=float"], check=True)
     return work / "build" / "float" / "hf_example"
 

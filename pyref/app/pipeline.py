@@ -34,7 +34,10 @@ VISUAL_MODES = ("paper", "improved")
 @dataclass
 class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
-    model: str = "bias"             # "bias", "bias-accel" (bias_model.py) or "paper" (the 4-state filter)
+    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; bias_model.py) or "paper" (the 4-state
+    # filter). bias-accel: on the simulated hover it is consistent and better in tilt and IMU-only yaw than
+    # bias, whose tilt absorbs the accelerometer bias (bench/bias_filter.py --pipeline)
+    model: str = "bias-accel"
     precision: str = "float"        # C build
     visual_mode: str = "paper"
     initial_yaw: float = 0.0
@@ -315,8 +318,10 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("c", "python"), default="c",
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
-    p.add_argument("--model", choices=bias_model.MODELS, default="bias",
-                   help="bias: q and gyro bias (default); bias-accel: and accelerometer bias; paper: the 4-state filter")
+    p.add_argument("--model", choices=bias_model.MODELS, default=RunConfig.model,
+                   help="bias-accel: q, gyro and accelerometer bias (default); bias: q and gyro bias "
+                        "(the C library's default, best on real IMU data with sustained accelerations); "
+                        "paper: the 4-state filter")
     p.add_argument("--visual-mode", choices=VISUAL_MODES, default="paper",
                    help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
                         "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
