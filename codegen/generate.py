@@ -229,27 +229,33 @@ def render(precision: str = "float", prefix: str = "hfk_",
         out = k.call(k.sx_in())  # a list even for one output
         kernels.append(ca.Function(prefix + k.name(), k.sx_in(), [out[i] for i in order], k.name_in(),
                                    [k.name_out()[i] for i in order]))
+    return emit(kernels, api_outs, precision, prefix, BASENAME, banner(precision, prefix, options),
+                f"{prefix.upper()}KERNELS_{precision.upper()}_H")
+
+
+def emit(kernels: list[ca.Function], api_outs: list[list[str]], precision: str, prefix: str, basename: str,
+         top: str, guard: str) -> dict[str, str]:
+    """CasADi's C for the kernels, made ours: metadata dropped, direct arguments, float purity, comments."""
     dropped = {f"{k.name()}_{m}" for k in kernels for m in _METADATA}
     dropped |= {f"{prefix}_casadi_{m}" for m in ("version", "int_size", "real_size")}
     with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{BASENAME}.c", {
+        cg = ca.CodeGenerator(f"{basename}.c", {
             "casadi_real": precision, "casadi_int": "int", "with_header": True, "prefix": prefix})
         for k in kernels:
             cg.add(k)
         cg.generate(tmp + "/")
-        code = (Path(tmp) / f"{BASENAME}.c").read_text()
-        header = (Path(tmp) / f"{BASENAME}.h").read_text()
+        code = (Path(tmp) / f"{basename}.c").read_text()
+        header = (Path(tmp) / f"{basename}.h").read_text()
     code = _silence_unused(_drop_sparsity(_drop_functions(_strip_casadi_comment(code), dropped)))
+    code = re.sub(r"static const casadi_int casadi_s\d+\[\d+\] = \s*\{[^}]*\};\n", "", code)
     code = drop_null_checks(code)
     header = _drop_declarations(_strip_casadi_comment(header), dropped)
     code, header = _direct_arguments(code, header, kernels, api_outs)
     if precision == "float":
         code = to_float(code)
     code, header = annotate(code, header, _kernel_parameters(kernels, api_outs))
-    guard = f"{prefix.upper()}KERNELS_{precision.upper()}_H"
     header = f"#ifndef {guard}\n#define {guard}\n{header}#endif /* {guard} */\n"
-    top = banner(precision, prefix, options)
-    return {f"{BASENAME}.c": top + code, f"{BASENAME}.h": top + header}
+    return {f"{basename}.c": top + code, f"{basename}.h": top + header}
 
 
 def generate(out_dir, precision: str = "float", prefix: str = "hfk_",

@@ -14,7 +14,8 @@ else()
   set(HF_GEN ${CMAKE_CURRENT_SOURCE_DIR}/generated/float)
 endif()
 
-add_library(hoverfuse STATIC hf_ekf.c hf_trig.c ${HF_GEN}/hf_kernels.c)
+add_library(hoverfuse STATIC hf_ekf.c hf_trig.c ${HF_GEN}/hf_kernels.c
+            hf_bias.c ${HF_GEN}/hf_bias_kernels.c)  # the bias-aware filter (hf_bias.h)
 if(NOT HOVERFUSE_DOUBLE)  # the visual yaw (hf_visual.h) is float only
   target_sources(hoverfuse PRIVATE hf_visual.c hf_phasecorr.c hf_robust.c hf_camera.c hf_vmath.c hf_fft.c)
 endif()

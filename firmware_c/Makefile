@@ -17,7 +17,7 @@ CPPFLAGS := -I. -I$(GEN) $(DEFS)
 # The visual yaw (float only): hf_visual.h and its units.
 VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft
 VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
-OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o \
+OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o \
 	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
 
 .PHONY: all clean example-run arm arm-check arm-bench arm-visual
@@ -33,6 +33,12 @@ $(BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(BUILD)/hf_kernels.o: $(GEN)/hf_kernels.c $(GEN)/hf_kernels.h | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+
+$(BUILD)/hf_bias.o: hf_bias.c hf_bias.h hf_ekf.h hf_real.h hf_trig.h $(GEN)/hf_bias_kernels.h | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+
+$(BUILD)/hf_bias_kernels.o: $(GEN)/hf_bias_kernels.c $(GEN)/hf_bias_kernels.h | $(BUILD)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
 
 $(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))): $(BUILD)/%.o: %.c $(VIS_HEADERS) | $(BUILD)
@@ -64,7 +70,8 @@ ARM_BUILD ?= build/arm
 ARM_CPU := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdata-sections -fstack-usage \
 	-fcallgraph-info=su
-ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o
+ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o $(ARM_BUILD)/hf_bias.o \
+	$(ARM_BUILD)/hf_bias_kernels.o
 ARM_VIS_OBJS := $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(VIS_UNITS)))
 
 $(ARM_BUILD):
@@ -79,6 +86,12 @@ $(ARM_BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(ARM_BUILD)
 $(ARM_BUILD)/hf_kernels.o: generated/float/hf_kernels.c generated/float/hf_kernels.h | $(ARM_BUILD)
 	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
 
+$(ARM_BUILD)/hf_bias.o: hf_bias.c hf_bias.h hf_ekf.h hf_real.h hf_trig.h generated/float/hf_bias_kernels.h | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+
+$(ARM_BUILD)/hf_bias_kernels.o: generated/float/hf_bias_kernels.c generated/float/hf_bias_kernels.h | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+
 $(ARM_VIS_OBJS): $(ARM_BUILD)/%.o: %.c $(VIS_HEADERS) | $(ARM_BUILD)
 	$(ARM_CC) $(ARM_CFLAGS) -I. -c $< -o $@
 
@@ -88,7 +101,8 @@ $(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS) $(ARM_VIS_OBJS)
 arm: $(ARM_BUILD)/libhoverfuse.a
 	$(ARM_SIZE) $(ARM_OBJS)
 	@echo "stack (bytes) per function:"
-	@cat $(ARM_BUILD)/hf_ekf.su $(ARM_BUILD)/hf_trig.su $(ARM_BUILD)/hf_kernels.su
+	@cat $(ARM_BUILD)/hf_ekf.su $(ARM_BUILD)/hf_trig.su $(ARM_BUILD)/hf_kernels.su $(ARM_BUILD)/hf_bias.su \
+		$(ARM_BUILD)/hf_bias_kernels.su
 
 # The QEMU test programs: start-up, semihosting and a linker script for mps2-an386 (arm/).
 ARM_INPUTS ?= $(ARM_BUILD)

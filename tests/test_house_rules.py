@@ -5,16 +5,10 @@ Parsed with ast, never imported, so a rule holds for every file whether or not a
 import ast
 from pathlib import Path
 
-import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 PACKAGES = ("model", "codegen", "pyref")
 MAX_FUNCTION_LINES = 60
-# Long functions that other branches of issue 10 are splitting right now. The lead empties this list as
-# those branches merge; the test below fails for an entry that is no longer long, so the list cannot rot.
-KNOWN_LONG = {
-    ("pyref/sim/simulator.py", "simulate"),
-}
 # The repository folders that install as hoverfuse.<name> (pyproject.toml's package-dir).
 TOP_LEVEL = {"model", "codegen", "firmware_c", "pyref"}
 
@@ -46,12 +40,7 @@ def function_lengths():
 
 def test_no_function_is_over_60_lines():
     long = {key: n for key, n in function_lengths().items() if n > MAX_FUNCTION_LINES}
-    assert set(long) - KNOWN_LONG == set(), long
-
-
-@pytest.mark.parametrize("entry", sorted(KNOWN_LONG), ids=lambda e: f"{e[0]}:{e[1]}")
-def test_every_allowlisted_function_is_still_long(entry):
-    assert function_lengths().get(entry, 0) > MAX_FUNCTION_LINES, f"{entry} is short now: drop it from KNOWN_LONG"
+    assert long == {}
 
 
 def test_the_length_count_spans_the_whole_def():

@@ -29,7 +29,8 @@ def same_outputs(a, b):
 
 @pytest.mark.parametrize("precision,mode,gates", [("float", "paper", True), ("double", "improved", False)])
 def test_c_stepper_is_identical_to_the_per_call_loop(bad_seq, tmp_path, monkeypatch, precision, mode, gates):
-    config = RunConfig(precision=precision, visual_mode=mode, progress=False,
+    # the paper model: CStepper is the fast path of its C binding (CEkf); other filters use the method calls
+    config = RunConfig(model="paper", precision=precision, visual_mode=mode, progress=False,
                        filter_overrides=GATES if gates else {})
     fast = run(bad_seq, tmp_path / "fast", config)
     monkeypatch.setattr(track, "make_stepper", track.CallStepper)  # every call by the filter's methods

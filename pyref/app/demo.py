@@ -47,6 +47,7 @@ def example_settings(summary: dict) -> list[str]:
 
 def build_example(work: Path) -> Path:
     """Copy the C runtime, regenerate its float kernels from the model, make the host example."""
+    from hoverfuse.codegen import generate_bias
     from hoverfuse.codegen.generate import generate
     import hoverfuse.firmware_c as firmware
 
@@ -55,6 +56,7 @@ def build_example(work: Path) -> Path:
         shutil.rmtree(work)
     shutil.copytree(src, work, ignore=shutil.ignore_patterns("build", "__pycache__", "*.py", "generated"))
     generate(work / "generated" / "float", "float")
+    generate_bias.generate(work / "generated" / "float", "float")  # the library also builds hf_bias.c
     subprocess.run(["make", "-s", "-C", str(work), "PRECISION=float"], check=True)
     return work / "build" / "float" / "hf_example"
 
@@ -69,7 +71,8 @@ def _main(args) -> int:
     seq = simulate(out / "sequence", duration=args.duration, seed=args.seed, overwrite=True)  # the demo owns it
     print(f"[2/3] running the IMU+camera ({args.visual_mode} visual yaw) and IMU-only filters "
           "(generated C, float) and evaluating")
-    summary = run(seq, out / "run", RunConfig(visual_mode=args.visual_mode))
+    # the paper model: step 3 re-runs the samples through hf_example, the 4-state filter's host program
+    summary = run(seq, out / "run", RunConfig(visual_mode=args.visual_mode, model="paper"))
     report = evaluate_run(out / "run", seq, out / "run" / "eval")
     print(f"      {summary['imu_samples']} IMU samples, {summary['frames']['total']} frames, "
           f"{summary['heading_updates']['used']} heading updates, {summary['timing']['total_s']:.1f} s")

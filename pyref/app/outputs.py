@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hoverfuse.pyref.app import bias_model
 from hoverfuse.pyref.datasets import tum
 
 # (column names, key of the track's record), in file order; statuses come last
@@ -20,17 +21,23 @@ ESTIMATE_COLUMNS = (
     (("innov_hc", "innov_hs", "nis_h"), "innov_h"),
 )
 STATUS_COLUMNS = ("status_predict", "status_accel", "status_heading")
-ESTIMATE_HEADER = ",".join(["#timestamp [ns]", *(c for names, _ in ESTIMATE_COLUMNS for c in names), *STATUS_COLUMNS])
+# issue 11's columns, after the statuses: biases, σ of the rotation-vector error, rest flag
+TRAILING_COLUMNS = (bias_model.EXTRA_COLUMNS, "extra")
+ESTIMATE_HEADER = ",".join(["#timestamp [ns]", *(c for names, _ in ESTIMATE_COLUMNS for c in names), *STATUS_COLUMNS,
+                            *TRAILING_COLUMNS[0]])
 
 
 def write_estimates(path: Path, t_ns: np.ndarray, record: dict[str, np.ndarray], status: np.ndarray) -> None:
     """One row per IMU sample: the time, the record's floats (%.10g) and the call statuses."""
     floats = np.hstack([record[key] for _, key in ESTIMATE_COLUMNS])
-    row = ",".join(["%d"] + ["%.10g"] * floats.shape[1] + ["%d"] * status.shape[1]) + "\n"
+    trailing = record[TRAILING_COLUMNS[1]]
+    row = ",".join(["%d"] + ["%.10g"] * floats.shape[1] + ["%d"] * status.shape[1]
+                   + ["%.10g"] * trailing.shape[1]) + "\n"
     with open(path, "w") as fh:
         fh.write(ESTIMATE_HEADER + "\n")
         # one %-format per row ('%.10g' writes exactly what format(v, '.10g') does, nan included)
-        fh.writelines(row % (t, *v, *s) for t, v, s in zip(t_ns.tolist(), floats.tolist(), status.tolist()))
+        fh.writelines(row % (t, *v, *s, *e) for t, v, s, e in zip(t_ns.tolist(), floats.tolist(), status.tolist(),
+                                                                   trailing.tolist()))
 
 
 def write_visual(path: Path, t_ns: np.ndarray, yaw: np.ndarray, valid: np.ndarray) -> None:

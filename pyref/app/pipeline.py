@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from hoverfuse.pyref import progress
+from hoverfuse.pyref.app import bias_model
 from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
@@ -34,6 +35,10 @@ VISUAL_MODES = ("paper", "improved")
 @dataclass
 class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
+    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; bias_model.py) or "paper" (the 4-state
+    # filter). bias-accel: on the simulated hover it is consistent and better in tilt and IMU-only yaw than
+    # bias, whose tilt absorbs the accelerometer bias (bench/bias_filter.py --pipeline)
+    model: str = "bias-accel"
     precision: str = "float"        # C build
     visual_mode: str = "paper"
     visual_backend: str = "c"       # "c": firmware_c/hf_visual.c through ctypes (paper mode); "python": pyref
@@ -50,6 +55,8 @@ class RunConfig:
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
             raise ValueError("backend must be 'c' or 'python'")
+        if self.model not in bias_model.MODELS:
+            raise ValueError(f"model must be one of {bias_model.MODELS}")
         if self.precision not in ("float", "double"):
             raise ValueError("precision must be 'float' or 'double'")
         if self.visual_mode not in VISUAL_MODES:
@@ -73,6 +80,8 @@ def filter_settings(imu: asl.ImuData, config: RunConfig) -> EkfSettings:
 
 
 def make_filter(settings: EkfSettings, config: RunConfig):
+    if config.model != "paper":
+        return bias_model.BiasFilter(settings, config.backend, config.precision)
     if config.backend == "python":
         return Ekf(settings)
     from hoverfuse.firmware_c.binding import CEkf  # built with gcc on first use
@@ -194,7 +203,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     seq = asl.read_sequence(seq_path)
     if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
-    settings = filter_settings(seq.imu, config)
+    settings = filter_settings(seq.imu, config) if config.model == "paper" else bias_model.settings_for(seq.imu, config)
     frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
     with frames:
         fusion = Fusion(seq, config, settings, frames)
@@ -252,6 +261,10 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("c", "python"), default="c",
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
+    p.add_argument("--model", choices=bias_model.MODELS, default=RunConfig.model,
+                   help="bias-accel: q, gyro and accelerometer bias (default); bias: q and gyro bias "
+                        "(the C library's default, best on real IMU data with sustained accelerations); "
+                        "paper: the 4-state filter")
     p.add_argument("--visual-mode", choices=VISUAL_MODES, default="paper",
                    help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
                         "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
@@ -275,7 +288,8 @@ def _main(args) -> int:
     from hoverfuse.pyref.app import many
     from hoverfuse.pyref.datasets import rosbag
 
-    config = RunConfig(backend=args.backend, precision=args.precision, visual_mode=args.visual_mode,
+    config = RunConfig(backend=args.backend, precision=args.precision, model=args.model,
+                       visual_mode=args.visual_mode,
                        visual_backend=args.visual_backend,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,

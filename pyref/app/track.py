@@ -24,6 +24,7 @@ import math
 
 import numpy as np
 
+from hoverfuse.pyref.app import bias_model
 from hoverfuse.pyref.reference.ekf import Ekf, Status
 
 NOT_ATTEMPTED = -1
@@ -50,6 +51,7 @@ class CallStepper:
         self.P_diag = np.full((n, 4), np.nan)
         self.innov_a = np.full((n, 4), np.nan)  # y (3), nis
         self.innov_h = np.full((n, 3), np.nan)  # y (2), nis
+        self.extra = np.full((n, len(bias_model.EXTRA_COLUMNS)), np.nan)  # biases, σ, rest (issue 11)
 
     def init(self, k: int, yaw: float) -> int:
         return int(self.f.init(self.acc[k], yaw))
@@ -77,6 +79,7 @@ class CallStepper:
         self.q[k] = self.f.q
         self.euler[k] = self.f.euler
         self.P_diag[k] = np.diag(self.f.P)
+        self.extra[k] = bias_model.extra_columns(self.f)
 
     def yaw(self) -> float:
         return float(self.f.euler[2])
@@ -85,7 +88,8 @@ class CallStepper:
         return self.f.q
 
     def columns(self) -> dict[str, np.ndarray]:
-        return dict(q=self.q, euler=self.euler, P_diag=self.P_diag, innov_a=self.innov_a, innov_h=self.innov_h)
+        return dict(q=self.q, euler=self.euler, P_diag=self.P_diag, innov_a=self.innov_a, innov_h=self.innov_h,
+                    extra=self.extra)
 
 
 class CStepper(CallStepper):
@@ -101,6 +105,7 @@ class CStepper(CallStepper):
         self._q = np.full((n, 4), np.nan, dtype)
         self._euler = np.full((n, 3), np.nan, dtype)
         self._P = np.full((n, 16), np.nan, dtype)
+        self._Sigma = np.full((n, 9), np.nan, dtype)
         self._innov = np.full((n, 4), np.nan, dtype)
         self._size = np.dtype(dtype).itemsize
         self._scratch = np.zeros(8, dtype)  # q or Euler angles, heading innovation (y, nis)
@@ -112,7 +117,8 @@ class CStepper(CallStepper):
                                     ("hf_update_heading", ctypes.c_int, (vp, real)),
                                     ("hf_update_heading_sigma", ctypes.c_int, (vp, real, real)),
                                     ("hf_get_quaternion", None, (vp, vp)), ("hf_get_euler", None, (vp, vp)),
-                                    ("hf_get_covariance", None, (vp, vp)),
+                                    ("hf_get_covariance", ctypes.c_int, (vp, vp)),
+                                    ("hf_get_error_covariance", ctypes.c_int, (vp, vp)),
                                     ("hf_get_accel_innovation", None, (vp, vp, vp, vp)),
                                     ("hf_get_heading_innovation", None, (vp, vp, vp, vp))):
             fn = getattr(lib, name)
@@ -120,7 +126,8 @@ class CStepper(CallStepper):
             self._calls[name] = fn
         self._ekf = ctypes.addressof(f._ekf)
         # array addresses once: numpy's .ctypes attribute costs a microsecond per use
-        self._base = {id(a): a.ctypes.data for a in (self._gyro, self._acc, self._q, self._euler, self._P, self._innov)}
+        self._base = {id(a): a.ctypes.data for a in (self._gyro, self._acc, self._q, self._euler, self._P,
+                                                     self._Sigma, self._innov)}
 
     def _row(self, a: np.ndarray, k: int) -> int:
         return self._base[id(a)] + k * a.strides[0]
@@ -158,12 +165,20 @@ class CStepper(CallStepper):
         self._calls["hf_get_quaternion"](self._ekf, self._row(self._q, k))
         self._calls["hf_get_euler"](self._ekf, self._row(self._euler, k))
         self._calls["hf_get_covariance"](self._ekf, self._row(self._P, k))
+        self._calls["hf_get_error_covariance"](self._ekf, self._row(self._Sigma, k))
 
     def columns(self) -> dict[str, np.ndarray]:
         P = self._P.astype(np.float64).reshape(-1, 4, 4)
         return dict(q=self._q.astype(np.float64), euler=self._euler.astype(np.float64),
                     P_diag=np.diagonal(P, axis1=1, axis2=2).copy(), innov_a=self._innov.astype(np.float64),
-                    innov_h=self.innov_h)
+                    innov_h=self.innov_h, extra=self._paper_extra())
+
+    def _paper_extra(self) -> np.ndarray:
+        """bias_model.extra_columns of the 4-state filter for every sample: no biases, σ = 2 √Σ_ii, no rest."""
+        extra = np.full((len(self._Sigma), len(bias_model.EXTRA_COLUMNS)), np.nan)
+        extra[:, 6:9] = 2.0 * np.sqrt(self._Sigma.astype(np.float64)[:, [0, 4, 8]])
+        extra[:, 9] = np.where(np.isnan(self._Sigma[:, 0]), np.nan, 0.0)
+        return extra
 
 
 def make_stepper(f, gyro: np.ndarray, acc: np.ndarray) -> CallStepper:

@@ -18,6 +18,7 @@ import numpy as np
 import yaml
 
 from hoverfuse.pyref.datasets import tum
+from hoverfuse.pyref.evaluation import consistency
 from hoverfuse.pyref.evaluation import metrics as m
 from hoverfuse.pyref.evaluation import peers
 
@@ -308,10 +309,13 @@ def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True, peer_names=
         report["peers"] = {}
         for name, est in peer_est.items():
             report["peers"][name], series[name] = _evaluate_filter(est, t_gt, q_gt, t_ref, frame_t)
+    report["consistency"] = consistency.evaluate(run_dir, seq_dir, t_gt, q_gt)  # σ columns and truth/ (issue 11)
     _attach_summary(report, run_dir / "summary.json")
     out_dir.mkdir(parents=True, exist_ok=True)
     tum.write_tum(out_dir / GROUNDTRUTH_TUM, t_gt, q_gt)  # for evo (README); attitude only, as fused.tum
     _write_figures(report, series, out_dir, plots, list(peer_est))
+    if report["plots"]:
+        report["plots"] += consistency.write_figures(run_dir, seq_dir, out_dir)
     report = _json_clean(report)
     (out_dir / "report.json").write_text(json.dumps(report, indent=2) + "\n")
     (out_dir / "report.md").write_text(render_markdown(report))
@@ -451,7 +455,7 @@ def _md_figures(r: dict) -> list[str]:
 
 
 def render_markdown(r: dict) -> str:
-    lines = _md_head(r) + _md_table(r) + _md_figures(r)
+    lines = _md_head(r) + _md_table(r) + [""] + consistency.markdown(r.get("consistency") or {}) + _md_figures(r)
     if "run_summary" in r:
         lines += ["", "## Run summary (summary.json)", "", "```json", json.dumps(r["run_summary"], indent=2), "```"]
     return "\n".join(lines) + "\n"

@@ -24,6 +24,7 @@ CAPTIONS = {
     "fig8_yaw_errors.png": "Fig. 8 — yaw absolute error and mean accumulated error of both filters.",
     "fig9_quaternion_errors.png": "Fig. 9 — quaternion errors against ±3σ of the filter's P.",
     "errors_rpy.png": "Roll, pitch and yaw error over time of every estimator, peers included.",
+    "bias.png": "Estimated gyro and accelerometer biases against the simulator's truth (issue 11).",
 }
 
 
