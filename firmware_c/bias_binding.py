@@ -1,18 +1,15 @@
-"""The bias-aware C filter (hf_bias.c) from Python through ctypes, built like binding.build: compiled on
-first use into a folder keyed by a hash of the sources and flags."""
+"""The bias-aware C filter (hf_bias.c) from Python through ctypes, built on first use like binding.build
+(shared_library.py's content-keyed cache)."""
 from __future__ import annotations
 
 import ctypes
 import dataclasses
-import hashlib
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from .binding import BASE_CFLAGS, STRICT_CFLAGS
+from hoverfuse.firmware_c.binding import BASE_CFLAGS, STRICT_CFLAGS
+from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
 SOURCES = ("hf_bias.c", "hf_trig.c")
@@ -36,20 +33,8 @@ def build(precision: str = "float", extra_cflags=(), out_dir: Path | None = None
     flags = [*BASE_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", f"-I{gen}", *extra_cflags]
     if precision == "double":
         flags.append("-DHF_DOUBLE")
-    h = hashlib.sha256(" ".join(flags).encode())
-    for src in sources + [HERE / s for s in HEADERS] + [gen / "hf_bias_kernels.h"]:
-        h.update(src.read_bytes())
-    out = Path(out_dir) if out_dir else Path(tempfile.gettempdir()) / f"hoverfuse-bias-{h.hexdigest()[:16]}"
-    lib = out / f"libhoverfuse_bias_{precision}.so"
-    if not lib.exists():
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        cmd = [os.environ.get("CC", "gcc"), *flags, "-shared", "-o", str(tmp), *map(str, sources), "-lm"]
-        result = subprocess.run(cmd, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise RuntimeError(f"building the bias filter failed:\n{' '.join(cmd)}\n{result.stderr}")
-        tmp.replace(lib)
-    return lib
+    headers = [HERE / s for s in HEADERS] + [gen / "hf_bias_kernels.h"]
+    return build_shared_library(f"hoverfuse_bias_{precision}", sources, headers, flags, out_dir)
 
 
 def _structs(real):

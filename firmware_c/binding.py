@@ -1,21 +1,16 @@
 """Build the C filter with gcc and drive it from Python through ctypes.
 
-The library is compiled on first use into a cache folder keyed by a hash of the compiler (its path and
---version), the flags, the sources and the headers, so an edited source, a regenerated kernel or another
-compiler is always rebuilt.
+The library is compiled on first use into a cache folder keyed by the compiler, flags, sources and headers
+(shared_library.py).
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
-import os
-import shlex
-import shutil
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
 RUNTIME_SOURCES = ("hf_ekf.c", "hf_trig.c")
@@ -43,47 +38,15 @@ def compile_flags(precision: str, generated_dir: Path | None = None) -> list[str
     return flags
 
 
-def compiler() -> list[str]:
-    """The C compiler command: $CC (which may carry arguments, e.g. "ccache gcc") or gcc."""
-    return shlex.split(os.environ.get("CC") or "gcc")
-
-
-def compiler_identity(cc: list[str]) -> str:
-    """What tells two compilers apart for the cache: the command, its resolved path and its --version
-    (asked every time, a few ms: an in-place upgrade keeps the path)."""
-    path = shutil.which(cc[0])
-    if path is None:
-        raise RuntimeError(f"no C compiler {cc[0]!r} (set CC or install gcc)")
-    version = subprocess.run([*cc, "--version"], capture_output=True, text=True).stdout
-    return f"{' '.join(cc)}\n{os.path.realpath(path)}\n{version}"
-
-
 def build(precision: str = "float", generated_dir: Path | None = None, extra_cflags=(),
           out_dir: Path | None = None) -> Path:
-    """Compile runtime + kernels into a shared library; return its path, cached under a hash of the
-    compiler (path and --version: a library built by another CC is never reused), flags, sources and
-    headers."""
+    """Compile runtime + kernels into a shared library (shared_library.py's content-keyed cache)."""
     if precision not in ("float", "double"):
         raise ValueError("precision must be 'float' or 'double'")
     sources = c_sources(precision, generated_dir)
-    flags = compile_flags(precision, generated_dir) + list(extra_cflags)
-    cc = compiler()
-    h = hashlib.sha256(compiler_identity(cc).encode())
-    h.update(" ".join(flags).encode())
     headers = [HERE / "hf_ekf.h", HERE / "hf_real.h", HERE / "hf_trig.h", sources[-1].with_suffix(".h")]
-    for src in sources + headers:
-        h.update(src.read_bytes())
-    out = Path(out_dir) if out_dir else Path(tempfile.gettempdir()) / f"hoverfuse-{h.hexdigest()[:16]}"
-    lib = out / f"libhoverfuse_{precision}.so"
-    if not lib.exists():
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        cmd = [*cc, *flags, "-shared", "-o", str(tmp), *map(str, sources), "-lm"]
-        result = subprocess.run(cmd, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise RuntimeError(f"building the C filter failed:\n{' '.join(cmd)}\n{result.stderr}")
-        tmp.replace(lib)  # atomic, so parallel test workers never load a half-written library
-    return lib
+    flags = compile_flags(precision, generated_dir) + list(extra_cflags)
+    return build_shared_library(f"hoverfuse_{precision}", sources, headers, flags, out_dir)
 
 
 def _structs(real):

@@ -19,7 +19,7 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from hoverfuse.firmware_c.binding import compiler, compiler_identity
+from hoverfuse.firmware_c.shared_library import compiler, compiler_identity
 
 HERE = Path(__file__).resolve().parent
 PLUGIN_SOURCE = HERE / "arm" / "qemu_insn_count.c"

@@ -1,19 +1,16 @@
 """Build the C visual yaw (float) with gcc and drive it from Python through ctypes.
 
-Built like binding.py's filter library: compiled on first use into a cache folder keyed by a hash of
-the sources and flags, so an edited source is always rebuilt.
+Built like binding.py's filter library: compiled on first use into shared_library.py's content-keyed cache.
 """
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import math
-import os
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
+
+from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
 VISUAL_SOURCES = ("hf_visual.c", "hf_phasecorr.c", "hf_robust.c", "hf_camera.c", "hf_vmath.c", "hf_fft.c",
@@ -50,20 +47,7 @@ def build(extra_cflags=(), out_dir: Path | None = None) -> Path:
     """Compile the visual module into a shared library; return its path (cached by content hash)."""
     sources = [HERE / s for s in VISUAL_SOURCES]
     flags = [*BASE_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", *extra_cflags]
-    h = hashlib.sha256(" ".join(flags).encode())
-    for src in sources + [HERE / s for s in VISUAL_HEADERS]:
-        h.update(src.read_bytes())
-    out = Path(out_dir) if out_dir else Path(tempfile.gettempdir()) / f"hoverfuse-visual-{h.hexdigest()[:16]}"
-    lib = out / "libhfvisual.so"
-    if not lib.exists():
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        cmd = [os.environ.get("CC", "gcc"), *flags, "-shared", "-o", str(tmp), *map(str, sources), "-lm"]
-        result = subprocess.run(cmd, capture_output=True, text=True)
-        if result.returncode != 0:
-            raise RuntimeError(f"building the C visual yaw failed:\n{' '.join(cmd)}\n{result.stderr}")
-        tmp.replace(lib)
-    return lib
+    return build_shared_library("hfvisual", sources, [HERE / s for s in VISUAL_HEADERS], flags, out_dir)
 
 
 class CFft:
