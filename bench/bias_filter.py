@@ -14,7 +14,8 @@
    evaluated: visual / fused / IMU-only yaw max error, fused roll/pitch RMSE, z gyro bias error, 3σ coverage.
 3. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
    plus 1 mrad white noise at 20 Hz, standing in for the improved visual yaw): roll/pitch RMSE, yaw max
-   error, z gyro bias error after 30 s, and the fraction of samples with |δ_i| ≤ 3σ_i after 10 s.
+   error, z gyro bias error after 30 s, the largest |z gyro bias estimate| (without heading: how far the
+   unobservable vertical bias wanders from its prior mean 0), and the fraction of samples with |δ_i| ≤ 3σ_i after 10 s.
 """
 from __future__ import annotations
 
@@ -157,6 +158,7 @@ def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, du
     return {"roll RMSE": float(np.sqrt(np.mean(e[0] ** 2))), "pitch RMSE": float(np.sqrt(np.mean(e[1] ** 2))),
             "yaw max": float(np.abs(e[2]).max()),
             "bz err after 30 s (max)": float(np.abs(bg[after30, 2] - sim.gyro_bias[after30, 2]).max()),
+            "bz estimate (max abs)": float(np.abs(bg[:, 2]).max()),  # IMU only: its wander from the prior 0
             "3σ x": inside[0], "3σ y": inside[1], "3σ z": inside[2]}
 
 

@@ -13,7 +13,8 @@ through) or n = 9 (model "ga").
 - accel: v⁺ = v + α (a − b_a − v), α = Δt/(τ + Δt); z = v⁺ + b_a, h = R(q)ᵀ g e_z + b_a,
   H = [g R(q)ᵀ [e_z]×, 0, I]; R = σa² (1 + (‖v⁺‖ − g)²/σ_dyn²) I (a sustained acceleration the pre-filter
   did not average out weakens it); d² = ‖a − b_a − v⁺‖² is an output for the runtime's dynamic flag.
-  Computed in world axes (accel_kernel).
+  Computed in world axes (accel_kernel). A Schmidt consider update of the gyro bias about the world vertical
+  (w = [0, R(q)ᵀ e_z, 0]): no correction along w, P⁺ the Joseph form of that gain (one rank-one term).
 - heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ. Computed along and
   across h (heading_kernel).
 - zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0].
@@ -54,9 +55,17 @@ def _inject(x, n, delta, P_new):
     return _pack(normalize(q + dq), bg + delta[3:6], v, ba_new, P_new)
 
 
-def _update(name, x, n, y, H, r, inputs, extra=(), v_new=None):
+def vertical_gyro_bias(q, n):
+    """The error-state direction [0, R(q)ᵀ e_z, 0] (unit for a unit q): the gyro bias about the world
+    vertical, which gravity cannot see, so the gravity update considers it instead of estimating it."""
+    w = ca.SX.zeros(n, 1)
+    w[3:6] = rotation_scaled(q)[2, :].T
+    return w
+
+
+def _update(name, x, n, y, H, r, inputs, extra=(), v_new=None, consider=None):
     P = _parts(x, n)[4]
-    delta, P_new, S, nis = ekf_update_sequential(P, y, H, r)
+    delta, P_new, S, nis = ekf_update_sequential(P, y, H, r, consider)
     x_new = _inject(x, n, delta, P_new)
     if v_new is not None:
         x_new = ca.vertcat(x_new[0:7], v_new, x_new[10:])
@@ -124,7 +133,8 @@ def accel_kernel(model):
         H[:, 6:9] = R
     sustained = ca.norm_2(v_new) - g  # what the pre-filter did not average out
     return _update(f"bias_accel_{model}", x, n, y, H, accel_var * (1 + sustained * sustained * inv_dyn_var),
-                   [("acc", acc), ("par", par)], extra=[("dyn2", dyn2)], v_new=v_new)
+                   [("acc", acc), ("par", par)], extra=[("dyn2", dyn2)], v_new=v_new,
+                   consider=vertical_gyro_bias(q, n))
 
 
 def heading_kernel(model):

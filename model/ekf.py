@@ -44,7 +44,7 @@ def n_upper(n):
     return n * (n + 1) // 2
 
 
-def ekf_update_sequential(P, y, H, r):
+def ekf_update_sequential(P, y, H, r, consider=None):
     """Eq. 34–36 for R = r I in the error coordinates (state error 0 before the update), one measurement
     component at a time: the same correction, P⁺, S and NIS in exact arithmetic as the batch form
     K = P Hᵀ S⁻¹ (it is the LDLᵀ factorization of S applied in place), with fewer operations and fewer
@@ -55,21 +55,31 @@ def ekf_update_sequential(P, y, H, r):
       δ += c_i ν_i / s_i,  P_{i+1} = P_i − c_i c_iᵀ / s_i,  NIS = Σ ν_i² / s_i,
     and S itself from the same dot products: S_ij = H_j c_i + Σ_{l<i} (H_i c_l)(H_j c_l) / s_l (i ≤ j).
     Returns the correction δ, P⁺, S and the NIS.
+
+    consider: a unit direction w the update must not estimate (Schmidt's consider update, K' = (I − wwᵀ) K).
+    The Joseph form of that gain reduces to the optimal P⁺ plus one rank-one term: with C = K S Kᵀ =
+    Σ c_i c_iᵀ / s_i the optimal update's reduction, (I − K'H) P (I − K'H)ᵀ + K' R K'ᵀ = P − C + (wᵀCw) wwᵀ
+    (docs/bias_filter.md), and wᵀCw = Σ (w·c_i)² / s_i is summed here, non-negative by construction.
     """
     m, n = H.shape
     delta, Pi = ca.SX.zeros(n, 1), P
     inv_s, nu, cross = [], [], {}  # cross[(j, i)] = H_j c_i
-    nis = 0
+    nis = kept = 0
     for i in range(m):
         c = ca.mtimes(Pi, H[i, :].T)
         for j in range(i, m):
             cross[(j, i)] = ca.mtimes(H[j, :], c)
         inv_s.append(1 / (cross[(i, i)] + r))
+        if consider is not None:
+            kept = kept + ca.mtimes(consider.T, c) ** 2 * inv_s[i]
         nu.append(y[i] - sum(cross[(i, j)] * inv_s[j] * nu[j] for j in range(i)))
         k = c * inv_s[i]
         delta = delta + k * nu[i]
         nis = nis + nu[i] * nu[i] * inv_s[i]
         Pi = symmetric_from_upper(upper(Pi - ca.mtimes(k, c.T)), n)  # only the upper triangle is computed
+    if consider is not None:
+        delta = delta - consider * ca.mtimes(consider.T, delta)
+        Pi = symmetric_from_upper(upper(Pi + ca.mtimes(kept * consider, consider.T)), n)
     S = [[None] * m for _ in range(m)]
     for i in range(m):
         for j in range(i, m):

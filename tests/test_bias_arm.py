@@ -36,8 +36,9 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th; linked text of runtime + trigonometry + kernels; worst stack from the
 # library's entry points). The targets (1,200 / 2,000 instructions, 8 KB per model, 512 B stack)
-# are NOT met yet: measured 1,939 / 3,213 instructions, 9,800 B for the gyro-bias build and 21,792 B
-# with both models linked, 776 B of stack (update_accel -> hfk_bias_accel_ga). These are regression
+# are NOT met yet: measured 1,994 / 3,284 instructions, 10,020 B for the gyro-bias build and 22,296 B
+# with both models linked, 792 B of stack (update_accel -> hfk_bias_accel_ga; the gravity update's
+# consider term, docs/bias_filter.md, added 49 / 43 instructions, 196 B and 24 B). These are regression
 # ceilings just above the measured figures, to be tightened as the kernels get leaner.
 BUDGET = {"step_g": 2000, "step_ga": 3300, "text_g": 10 * 1024, "text_all": 22 * 1024, "stack": 800}
 

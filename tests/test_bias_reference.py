@@ -128,6 +128,53 @@ def test_vertical_gyro_bias_bounded_without_heading():
     assert sigma_z.max() <= f.settings.gyro_bias_sigma * (1 + 1e-9)
 
 
+@pytest.mark.parametrize("accel_bias", [False, True])
+@pytest.mark.parametrize("cause", ["accelerometer bias", "initial tilt"])
+def test_vertical_gyro_bias_does_not_wander_in_a_spin_without_heading(accel_bias, cause):
+    """Issue 11: without heading the vertical gyro bias's estimate must not wander. A level body spinning
+    at 1 rad/s with a tilt error in the estimate: a 0.13 m/s² accelerometer bias (unmodelled in "g",
+    ambiguous with tilt at first in "ga") or a 0.05 rad initial roll error. Through the δθ–δb_g
+    cross-covariance the gravity update used to feed it: 0.006 rad/s after 10 s from the accelerometer
+    bias, 0.1 rad/s (5× its prior σ) from the initial tilt. What the consider update leaves is second order:
+    corrections orthogonal to the *estimated* vertical have a component tilt error × |Δb_g| along the true
+    one (0.0014 rad/s here from the initial tilt, so the bound is 3e-3 there)."""
+    rng = np.random.default_rng(13)
+    f = make(accel_bias=accel_bias, **NO_REST)
+    ba, bound = (0.1, -0.08, 0.0), 1e-3
+    if cause == "initial tilt":  # the truth stays level; the filter starts rolled by 0.05 rad
+        ba, bound = (0.0, 0.0, 0.0), 3e-3
+        assert f.init(be.rotation(np.array([math.cos(0.025), math.sin(0.025), 0, 0])).T @ [0, 0, G]) == 0
+    rec = simulate(f, 10.0, 0.01, rng, rate_z=1.0, ba=ba, record=("bg",))
+    assert np.abs(rec["bg"][:, 2]).max() < bound, rec["bg"][-1]
+
+
+def test_accel_update_is_a_schmidt_consider_update_of_the_vertical_gyro_bias():
+    """pyref's Joseph form with the projected gain against the textbook partitioned Schmidt–Kalman update,
+    in orthonormal coordinates whose last axis is w: K_e = (P_ee H_eᵀ + P_ec H_cᵀ) S⁻¹, K_c = 0,
+    P_ee⁺ = P_ee − K_e S K_eᵀ, P_ec⁺ = P_ec − K_e (H_e P_ec + H_c P_cc), P_cc⁺ = P_cc."""
+    rng = np.random.default_rng(14)
+    for n in (6, 9):
+        q, r = random_q(rng), 0.04
+        A = rng.normal(size=(n, n))
+        P = 1e-3 * A @ A.T + 1e-4 * np.eye(n)
+        H, y, w = be.H_gravity(q, G, n), rng.normal(0, 0.3, 3), be.vertical_gyro_bias(q, n)
+        assert np.allclose(w[3:6], be.rotation(q).T @ [0, 0, 1], atol=1e-15) and not w[0:3].any()
+        basis, _ = np.linalg.qr(np.column_stack([w, rng.normal(size=(n, n - 1))]))
+        T = np.roll(basis, -1, axis=1)  # columns: n − 1 estimated axes, then ±w
+        Pz, Hz, e = T.T @ P @ T, H @ T, n - 1
+        S = Hz @ Pz @ Hz.T + r * np.eye(3)
+        Ke = (Pz[:e, :e] @ Hz[:, :e].T + Pz[:e, e:] @ Hz[:, e:].T) @ np.linalg.inv(S)
+        Pz_new = Pz.copy()
+        Pz_new[:e, :e] = Pz[:e, :e] - Ke @ S @ Ke.T
+        Pz_new[:e, e:] = Pz[:e, e:] - Ke @ (Hz[:, :e] @ Pz[:e, e:] + Hz[:, e:] @ Pz[e:, e:])
+        Pz_new[e:, :e] = Pz_new[:e, e:].T
+        dx, P_new, S_got, nis = be.update(P, y, H, r, consider=w)
+        assert np.allclose(dx, T @ np.r_[Ke @ y, 0.0], rtol=0, atol=1e-13)
+        assert np.allclose(P_new, T @ Pz_new @ T.T, rtol=0, atol=1e-15)
+        assert np.allclose(S_got, S, rtol=1e-13) and nis == pytest.approx(float(y @ np.linalg.solve(S, y)))
+        assert w @ P_new @ w == pytest.approx(w @ P @ w, rel=1e-12)  # the unseen variance is kept
+
+
 def test_bias_variance_ceiling_on_a_long_run():
     s = be.BiasEkfSettings(gyro_random_walk=1e-2, gyro_bias_sigma=0.02)
     P = np.diag([1e-4] * 3 + [1e-8] * 3)

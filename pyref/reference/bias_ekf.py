@@ -16,7 +16,7 @@ Steps (README "The bias-aware filter"):
   F = [[I, −R(q)Δt, 0], [0, a I, 0], [0, 0, a_a I]], Q = diag(σω² Δt² I, σ_bg,rw² Δt I, σ_ba,rw² Δt I),
   the biases first-order Gauss–Markov processes: a = 1 − Δt/T with T = 2 σ_b0²/σ_rw², so a bias is the
   sensor's random walk up to a ceiling σ_b0 (its prior), never beyond: an unobservable component (the
-  vertical gyro bias without heading) stays bounded and its estimate does not move.
+  vertical gyro bias without heading) stays bounded (and the accelerometer update does not move it).
   The pre-filter is carried along by the same increment: v ← R(δq)ᵀ v (gravity is constant in the world).
 - update_accel(a): the pre-filter v ← v + Δt/(τ + Δt) (a − b_a − v): a first-order low-pass of the
   specific force in an almost-inertial frame (the gyro-propagated body frame), as VQF does, so linear
@@ -24,7 +24,9 @@ Steps (README "The bias-aware filter"):
   h = R(q)ᵀ g e_z (+ b_a), H = [g R(q)ᵀ [e_z]×, 0(, I)], R = σa² (1 + ((‖v‖ − g)/σ_dyn)²) I: weaker while
   the pre-filtered force itself is not g (a sustained acceleration the low-pass could not average out).
   The instantaneous dynamic acceleration d = ‖a − b_a − v‖ raises a flag and a counter above
-  dynamic_threshold.
+  dynamic_threshold. The update is a Schmidt "consider" update for the gyro bias about the world vertical
+  (w = [0, R(q)ᵀ e_z, 0], ``vertical_gyro_bias``), which gravity cannot see: no gain along w and the
+  Joseph-form P⁺ of that gain, so a tilt error cannot make that bias wander without heading.
 - update_heading(ψ): z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = H_h(q) · ½ E(q) (δθ only).
 - rest detection: the gyro and the bias-corrected accelerometer low-passed (τ_rest) with their squared
   deviations below thresholds for rest_time seconds; while at rest each predict first makes the
@@ -43,7 +45,7 @@ from hoverfuse.pyref.reference.ekf import H_heading, Status, h_heading
 
 __all__ = [
     "BiasEkfSettings", "BiasEkf", "rotation", "increment", "quat_mul", "transition", "process_noise",
-    "predict", "h_gravity", "H_gravity", "H_heading_error", "H_zero_rate", "update", "inject",
+    "predict", "h_gravity", "H_gravity", "H_heading_error", "H_zero_rate", "update", "vertical_gyro_bias", "inject",
     "prefilter_rotate", "prefilter_blend", "init_state", "healthy", "pack_upper", "unpack_upper",
 ]
 
@@ -230,14 +232,32 @@ def H_zero_rate(n) -> np.ndarray:
 
 # ------------------------------------------------------------------------------------------ update
 
-def update(P, y, H, r):
-    """EKF update in error coordinates with R = r I: returns (δx, P⁺, S, nis)."""
+def update(P, y, H, r, consider=None):
+    """EKF update in error coordinates with R = r I: returns (δx, P⁺, S, nis).
+
+    consider: a unit direction w of the error state the update must not estimate (a Schmidt "consider"
+    update): the gain loses its component along w, K' = (I − w wᵀ) K, and P⁺ is the Joseph form of that
+    gain, (I − K'H) P (I − K'H)ᵀ + r K'K'ᵀ, valid for any gain, so P⁺ stays the covariance of the error.
+    """
     P = _sym(P)
     PHt = P @ H.T
     S = H @ PHt + r * np.eye(len(y))
     K = np.linalg.solve(S, PHt.T).T
     nis = float(y @ np.linalg.solve(S, y))
-    return K @ y, _sym(P - K @ PHt.T), S, nis
+    if consider is None:
+        return K @ y, _sym(P - K @ PHt.T), S, nis
+    w = np.asarray(consider, float)
+    K = K - np.outer(w, w @ K)
+    A = np.eye(P.shape[0]) - K @ H
+    return K @ y, _sym(A @ P @ A.T + r * K @ K.T), S, nis
+
+
+def vertical_gyro_bias(q, n) -> np.ndarray:
+    """The error-state direction [0, R(q)ᵀ e_z, 0]: the gyro bias about the world vertical, which gravity
+    cannot see (docs/bias_filter.md "Observability choices")."""
+    w = np.zeros(n)
+    w[3:6] = rotation(q)[2]
+    return w
 
 
 def inject(q, bg, ba, dx):
@@ -427,7 +447,8 @@ class BiasEkf:
         sustained = math.sqrt(float(v @ v)) - s.gravity  # what the pre-filter did not average out
         r = s.accel_sigma ** 2 * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
         y = v - h_gravity(self.q, None, s.gravity)  # z − h: the b_a in z = v + b_a and in h cancel
-        st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate)
+        st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate,
+                         consider=vertical_gyro_bias(self.q, s.n))
         if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
             self.v, self.rest_detector, self.dynamic = v, rest, d2 > s.dynamic_threshold ** 2
             self.n_dynamic += int(self.dynamic)
@@ -445,9 +466,9 @@ class BiasEkf:
         return self._apply("heading", y, H_heading_error(self.q, self._s.n), sigma ** 2,
                            self._s.heading_innovation_gate)
 
-    def _apply(self, kind, y, H, r, gate) -> Status:
+    def _apply(self, kind, y, H, r, gate, consider=None) -> Status:
         """An update: record its NIS, apply the χ² gate, commit if the result is healthy (as the C)."""
-        dx, P, S, nis = update(self.P, y, H, r)
+        dx, P, S, nis = update(self.P, y, H, r, consider)
         if not _finite(dx, P, S, nis):
             return Status.ERR_NUMERIC
         q, bg, ba = inject(self.q, self.bg, self.ba, dx)
