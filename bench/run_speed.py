@@ -12,6 +12,7 @@ shared machine the figures move with the load, so compare the two of the same re
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -40,6 +41,13 @@ def time_run(seq: Path, out: Path, extra: list[str], pythonpath: str | None = No
     return time.perf_counter() - t0
 
 
+def split(out: Path) -> str:
+    """The in-process split of the run from its summary.json: decoding (in the threads), frame waits,
+    visual yaw, filter (the loop's remainder), whole run."""
+    t = json.loads((out / "summary.json").read_text())["timing"]
+    return " ".join(f"{t[k]:6.2f}" for k in ("png_decode_s", "frame_wait_s", "visual_yaw_s", "filter_s", "total_s"))
+
+
 def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("sequence", nargs="?", help="ASL folder (default: simulate the 106 s hover)")
@@ -63,7 +71,8 @@ def main() -> int:
             time_run(seq, Path(tmp) / "warm_base", args.run_args, base)
         print(f"{len(files)} frames of {seq}")
         print(f"{'repeat':>6s} {'cv2.imread serial [s]':>22s} {'hoverfuse run [s]':>18s} {'ratio':>6s}"
-              + (f" {'baseline run [s]':>17s} {'ratio':>6s}" if base else ""))
+              + (f" {'baseline run [s]':>17s} {'ratio':>6s}" if base else "")
+              + "   summary.json: decode wait visual filter total [s]")
         for r in range(args.repeat):
             t_decode = time_imread(files)
             t_run = time_run(seq, Path(tmp) / f"run{r}", args.run_args)
@@ -71,6 +80,7 @@ def main() -> int:
             if base:
                 t_base = time_run(seq, Path(tmp) / f"base{r}", args.run_args, base)
                 line += f" {t_base:17.2f} {t_base / t_decode:6.2f}"
+            line += "   " + split(Path(tmp) / f"run{r}")
             print(line, flush=True)
     return 0
 

@@ -80,7 +80,8 @@ class CBiasLibrary:
         self.precision = precision
         self.real = ctypes.c_float if precision == "float" else ctypes.c_double
         self.dtype = np.float32 if precision == "float" else np.float64
-        self.lib = ctypes.CDLL(str(build(precision, **build_kw)))
+        self.path = build(precision, **build_kw)
+        self.lib = ctypes.CDLL(str(self.path))
         self.Settings, self.State, self.Bias = _structs(self.real)
         r = self.real
         P = ctypes.POINTER
