@@ -200,7 +200,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     """Run both filters over the sequence, write the outputs into out_dir, return the summary."""
     config = (config or RunConfig()).validate()
     t_start = time.perf_counter()
-    seq = asl.read_sequence(seq_path)
+    seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
     if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
     settings = filter_settings(seq.imu, config) if config.model == "paper" else bias_model.settings_for(seq.imu, config)

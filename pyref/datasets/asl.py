@@ -357,8 +357,10 @@ def _reexpress_gt(gt: GroundTruth, T_SX: np.ndarray) -> GroundTruth:
     return GroundTruth(t_ns=gt.t_ns, position=gt.position + R_WS @ T_SX[:3, 3], q=quat.multiply(gt.q, q_SX))
 
 
-def read_sequence(path) -> Sequence:
+def read_sequence(path, groundtruth: bool = True) -> Sequence:
     """The whole sequence at ``path`` (the folder that contains mav0/, or mav0/ itself).
+
+    ``groundtruth=False`` leaves the ground truth unread (None), for a caller that uses none.
 
     The estimator's body frame is the IMU frame. When ``imu0/sensor.yaml`` has a non-identity ``T_BS``,
     the camera's ``T_BS`` is re-expressed relative to the IMU (T_imu⁻¹ · T_cam) and the ground-truth
@@ -369,7 +371,7 @@ def read_sequence(path) -> Sequence:
     imu = read_imu(m / "imu0")
     cam = read_camera(m / "cam0") if (m / "cam0").exists() else None
     has_gt = (m / "state_groundtruth_estimate0" / "data.csv").exists() or (m / "vicon0" / "data.csv").exists()
-    gt = read_groundtruth(m) if has_gt else None
+    gt = read_groundtruth(m) if has_gt and groundtruth else None
     T_imu = imu.sensor.T_BS
     if not np.allclose(T_imu, np.eye(4), atol=0.0):
         T_inv = np.linalg.inv(T_imu)

@@ -34,9 +34,9 @@ def write_tum(path, t_ns, q_wxyz, position=None) -> Path:
     if not (len(t) == len(q) == len(p)):
         raise ValueError(f"write_tum: {len(t)} timestamps, {len(q)} quaternions, {len(p)} positions")
     xyzw = q[:, [1, 2, 3, 0]]
-    lines = [HEADER]
-    for ti, pi, qi in zip(t.tolist(), p.tolist(), xyzw.tolist()):
-        lines.append(" ".join([format_ns(ti)] + [repr(float(v)) for v in pi + qi]))
+    # one %-format per row: '%r' of a float is its repr, the shortest string that reads back exactly
+    row = "%s" + " %r" * 7
+    lines = [HEADER, *(row % (format_ns(ti), *pi, *qi) for ti, pi, qi in zip(t.tolist(), p.tolist(), xyzw.tolist()))]
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     return path
