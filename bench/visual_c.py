@@ -22,6 +22,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from hoverfuse.firmware_c.measure import qemu_marks  # noqa: E402
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, CVisualYaw, write_arm_inputs  # noqa: E402
 from hoverfuse.pyref.datasets import asl  # noqa: E402
 from hoverfuse.pyref.sim.simulator import simulate  # noqa: E402

@@ -13,7 +13,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import numpy as np
 
 from hoverfuse.firmware_c.visual_binding import CVisualYaw
 from hoverfuse.pyref.datasets import asl

@@ -18,7 +18,6 @@ from pathlib import Path
 os.environ.setdefault("OMP_NUM_THREADS", "1")  # one core, as on a companion computer
 
 import cv2  # noqa: E402
-import numpy as np  # noqa: E402
 
 from hoverfuse.pyref.datasets import asl  # noqa: E402
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run  # noqa: E402

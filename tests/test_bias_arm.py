@@ -6,7 +6,6 @@ Needs arm-none-eabi-gcc (with newlib) and qemu-system-arm; without them these te
 Instructions and stack come from firmware_c/measure.py; the text is the linked (--gc-sections) size of the
 functions the filter's objects define, since one object holds both models.
 """
-import re
 import shutil
 import subprocess
 from pathlib import Path
