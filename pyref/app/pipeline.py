@@ -23,11 +23,11 @@ import numpy as np
 from hoverfuse.pyref import progress
 from hoverfuse.pyref.app import bias_model
 from hoverfuse.pyref.app import outputs
+from hoverfuse.pyref.app import visual_backend
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
-from hoverfuse.pyref.app import visual_backend
 
 VISUAL_MODES = ("paper", "improved")
 
@@ -43,8 +43,8 @@ class RunConfig:
     visual_mode: str = "paper"
     visual_backend: str = "c"       # "c": firmware_c/hf_visual.c through ctypes (paper mode); "python": pyref
     initial_yaw: float = 0.0
-    # The paper's filter has no gyro-bias state, so its process noise must also cover the bias drift
-    # between camera frames: per-sample gyro variance = density²·rate + bias_sigma².
+    # --model paper only. Its filter has no gyro-bias state, so its process noise must also cover the bias
+    # drift between camera frames: per-sample gyro variance = density²·rate + bias_sigma².
     gyro_bias_sigma: float = 0.02   # rad/s
     accel_sigma: float = 0.1        # m/s²: sensor noise plus hover manoeuvres (tuned on the simulator)
     heading_sigma: float = 0.01     # rad
@@ -79,7 +79,12 @@ def filter_settings(imu: asl.ImuData, config: RunConfig) -> EkfSettings:
     return EkfSettings(**values).validate()
 
 
-def make_filter(settings: EkfSettings, config: RunConfig):
+def model_settings(imu: asl.ImuData, config: RunConfig):
+    """The settings of the --model's filter: the paper filter's EkfSettings, or the bias filter's."""
+    return filter_settings(imu, config) if config.model == "paper" else bias_model.settings_for(imu, config)
+
+
+def make_filter(settings, config: RunConfig):
     if config.model != "paper":
         return bias_model.BiasFilter(settings, config.backend, config.precision)
     if config.backend == "python":
@@ -203,7 +208,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
     if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
-    settings = filter_settings(seq.imu, config) if config.model == "paper" else bias_model.settings_for(seq.imu, config)
+    settings = model_settings(seq.imu, config)
     frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
     with frames:
         fusion = Fusion(seq, config, settings, frames)
@@ -273,10 +278,12 @@ def register(subparsers) -> None:
                    help="c: the C visual yaw via ctypes (default; paper mode, improved falls back to python); "
                         "python: pyref")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
-    p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad")
-    p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma, help="m/s^2")
+    p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad (every model)")
+    p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma,
+                   help="m/s^2, --model paper only (the bias models use their own tuned default, 0.2)")
     p.add_argument("--gyro-bias-sigma", type=float, default=RunConfig.gyro_bias_sigma,
-                   help="rad/s of unmodelled gyro bias added to the process noise")
+                   help="rad/s of unmodelled gyro bias added to the process noise, --model paper only "
+                        "(the bias models estimate it)")
     p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
                    help="threads decoding frames ahead of the visual yaw (default %(default)s)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
