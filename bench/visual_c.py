@@ -1,5 +1,5 @@
 """Figures of the C visual yaw (issue 12): Cortex-M4F instructions per frame (QEMU mps2-an386 with
-bench/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s.
+firmware_c/arm/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s.
 
     python bench/visual_c.py [--frames 10] [--work /tmp/hoverfuse-bench]
 
@@ -28,9 +28,6 @@ from hoverfuse.pyref.datasets import asl  # noqa: E402
 from hoverfuse.pyref.sim.simulator import simulate  # noqa: E402
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings  # noqa: E402
 
-REPO = FIRMWARE.parent
-QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
-        "-kernel"]
 
 
 def run(cmd, **kw):
@@ -104,7 +101,7 @@ def main(argv=None) -> int:
             r = m4f(camera, s, frames, args.work, cache)
             ram = r["buffer"] + r["state"]
             print(f"| {scenario} | {name} | {np.mean(r['per_frame']):,.0f} | {max(r['per_frame']):,} | "
-                  f"{ram:,} B ({r['buffer']:,} + {r['state']:,}) | {host_rate(camera, s, frames):,.0f} | "
+                  f"{ram:,} B ({r['buffer']:,} + {r['state']:,}) | {host_rate(camera, s, frames, cache):,.0f} | "
                   f"{pyref_rate(camera, s, frames):,.0f} |")
     print(f"\nM4F text of the visual units (-Os, with hf_trig): {r['text']:,} B")
     return 0

@@ -35,7 +35,7 @@ def sequence(work: Path, scenario: str, duration: float, seed: int) -> Path:
     return path
 
 
-def throughput(seq: Path, mode: str, n: int = 300) -> tuple[float, float]:
+def throughput(seq: Path, mode: str, backend: str, n: int = 300) -> tuple[float, float]:
     """(visual-yaw frames/s, PNG decodes/s) on the sequence's first n frames, one thread.
 
     Mode "improved" gets the ground-truth attitude, as the pipeline gives it the filter's."""
@@ -45,7 +45,7 @@ def throughput(seq: Path, mode: str, n: int = 300) -> tuple[float, float]:
     t0 = time.perf_counter()
     frames = [asl.load_frame(cam, i) for i in range(min(n, len(cam.files)))]
     decode = len(frames) / (time.perf_counter() - t0)
-    vy = make_visual(cam.camera, mode)
+    vy = make_visual(cam.camera, mode, backend=backend)
     att = (lambda i: q[i]) if mode == "improved" else (lambda i: None)
     vy.process(frames[0], attitude=att(0))
     t0 = time.perf_counter()
@@ -86,14 +86,17 @@ def main(argv=None) -> int:
     p.add_argument("--work", default="/tmp/hoverfuse-bench")
     p.add_argument("--visual-backend", choices=("c", "python"), default="c",
                    help="the visual yaw's backend (c: paper mode in C, improved falls back to python)")
+    p.add_argument("--model", default="paper", choices=("paper", "bias", "bias-accel"),
+                   help="the filter (default paper: the README's table is the paper filter's)")
     args = p.parse_args(argv)
     work = Path(args.work)
     rows = []
     for scenario in args.scenarios:
         seq = sequence(work, scenario, args.duration, args.seed)
         for mode in args.modes:
-            out = work / "runs" / f"{seq.name}-{mode}-{args.visual_backend}"
-            summary = run(seq, out, RunConfig(visual_mode=mode, visual_backend=args.visual_backend, progress=False))
+            out = work / "runs" / f"{seq.name}-{mode}-{args.visual_backend}-{args.model}"
+            summary = run(seq, out, RunConfig(model=args.model, visual_mode=mode, visual_backend=args.visual_backend,
+                                              progress=False))
             report = evaluate_run(out, seq, out / "eval", plots=False)
             rows.append(row(scenario, mode, report, summary))
     cols = ["vis_max", "vis_rmse", "vis_eps10_mean", "vis_eps100_max", "fused_max", "imu_max", "roll_rmse",
@@ -106,7 +109,7 @@ def main(argv=None) -> int:
               + f"   {r['frames']:6d} {r['valid']:5d} {r['run_s']:7.1f}  {r['skipped']}")
     seq = sequence(work, args.scenarios[0], args.duration, args.seed)
     for mode in args.modes:
-        fps, decode = throughput(seq, mode)
+        fps, decode = throughput(seq, mode, args.visual_backend)
         print(f"visual yaw throughput ({mode}, 752x480, one thread): {fps:.0f} frames/s; PNG decoding {decode:.0f} frames/s")
     (work / "results.json").write_text(json.dumps(rows, indent=2, default=str))
     return 0

@@ -13,6 +13,7 @@ Needs arm-none-eabi-gcc/binutils, qemu-system-arm and a host gcc; a missing one 
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import subprocess
@@ -46,7 +47,7 @@ def plugin_path() -> Path:
     lib = Path(tempfile.gettempdir()) / f"hoverfuse-qemu-plugin-{key}" / "libinsncount.so"
     if not lib.exists():
         lib.parent.mkdir(parents=True, exist_ok=True)
-        tmp = lib.with_suffix(f".{id(lib)}.tmp")
+        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
         _run([*cc, "-shared", "-fPIC", "-O2", str(PLUGIN_SOURCE), "-o", str(tmp)])
         tmp.replace(lib)  # atomic: a parallel run never loads a half-written plugin
     return lib

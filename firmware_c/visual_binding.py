@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hoverfuse.firmware_c.binding import STRICT_CFLAGS
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
@@ -39,14 +40,13 @@ class Camera(ctypes.Structure):
                 ("cu", ctypes.c_float), ("cv", ctypes.c_float), ("model", ctypes.c_int),
                 ("dist", ctypes.c_float * 5), ("R_BS", ctypes.c_float * 9)]
 # -O3: vectorized element-wise loops, the same IEEE results (no reassociation, no fused multiply-adds)
-BASE_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off")
-STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")
+VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off")
 
 
 def build(extra_cflags=(), out_dir: Path | None = None) -> Path:
     """Compile the visual module into a shared library; return its path (cached by content hash)."""
     sources = [HERE / s for s in VISUAL_SOURCES]
-    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", *extra_cflags]
+    flags = [*VISUAL_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", *extra_cflags]
     return build_shared_library("hfvisual", sources, [HERE / s for s in VISUAL_HEADERS], flags, out_dir)
 
 

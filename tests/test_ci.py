@@ -64,7 +64,7 @@ def test_ci_run_installs_and_checks_every_arm_tool():
     text = CI_RUN.read_text()
     known = set(re.findall(r"\[([\w.-]+)\]=", text))
     assert set(ARM_TOOLS) <= known, set(ARM_TOOLS) - known
-    assert "libnewlib-arm-none-eabi" in text and "-rs" in text and "CI" in (REPO / "tests" / "conftest.py").read_text()
+    assert "libnewlib-arm-none-eabi" in text and "-rs" in text
 
 
 @pytest.mark.parametrize("ci, outcome", [("true", "2 failed, 1 passed"), ("", "1 passed, 2 skipped")])

@@ -66,6 +66,30 @@ def test_peer_errors_are_the_peers_own(short_run, tmp_path):
     assert r["peers"]["vqf"]["errors"]["roll"]["rmse"] == pytest.approx(expected, rel=0.05)
 
 
+def test_peers_find_the_imu_from_a_groundtruth_csv(short_run, tmp_path):
+    """--groundtruth may name the ground truth's data.csv; the peers still find the sequence's IMU."""
+    seq, run = short_run
+    gt_csv = seq / "mav0" / "state_groundtruth_estimate0" / "data.csv"
+    by_csv = evaluate.evaluate_run(run, gt_csv, tmp_path / "csv", plots=False, peer_names="vqf")
+    by_seq = evaluate.evaluate_run(run, seq, tmp_path / "seq", plots=False, peer_names="vqf")
+    assert by_csv["peers"]["vqf"]["errors"] == by_seq["peers"]["vqf"]["errors"]
+
+
+def test_a_run_without_a_camera_evaluates(short_run, tmp_path):
+    """An IMU-only sequence (no cam0, e.g. a bag without images): no visual_yaw.csv, and evaluate works."""
+    import shutil
+
+    seq, _ = short_run
+    imu_only = tmp_path / "imu_only"
+    shutil.copytree(seq, imu_only)
+    shutil.rmtree(imu_only / "mav0" / "cam0")
+    assert cli(["run", str(imu_only), "--out", str(tmp_path / "run"), "--no-progress"]) == 0
+    assert not (tmp_path / "run" / "visual_yaw.csv").exists()
+    r = evaluate.evaluate_run(tmp_path / "run", imu_only, tmp_path / "eval", plots=False)
+    assert "visual" not in r and r["fused"]["samples"]["evaluated"] == 1000
+    assert r["fused"]["errors"]["roll"]["rmse"] < 0.03
+
+
 def test_a_missing_peer_is_named_with_its_pip_command(short_run, tmp_path, monkeypatch, capsys):
     seq, run = short_run
     monkeypatch.setitem(peers.PEERS, "vqf", ("hoverfuse_no_such_module", "vqf", None))

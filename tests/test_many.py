@@ -26,3 +26,5 @@ def test_parallel_runs_equal_single_runs_and_are_tabled(tmp_path, capsys):
 
 def test_output_names_are_unique():
     assert output_names(["x/seq", "y/seq", "z/run.bag", "seq"]) == ["seq", "seq_2", "run", "seq_3"]
+    # a source already named like a suffixed one must not share its folder
+    assert output_names(["x/a", "y/a", "z/a_2"]) == ["a", "a_2", "a_2_2"]

@@ -1,5 +1,4 @@
 """The numpy reference EKF: models, hand-derived Jacobians, Appendix A, filter behaviour, validation."""
-import dataclasses
 import math
 
 import numpy as np

@@ -34,11 +34,14 @@ def run_source(source, out_dir, config: RunConfig, bag_options: dict | None = No
 
 def output_names(sources) -> list[str]:
     """One folder name per source: its own name, made unique with a numeric suffix."""
-    names, seen = [], {}
+    names = []
     for s in sources:
         base = Path(s).resolve().name.removesuffix(".bag") or "sequence"
-        seen[base] = seen.get(base, 0) + 1
-        names.append(base if seen[base] == 1 else f"{base}_{seen[base]}")
+        name, k = base, 1
+        while name in names:  # also past a source whose own name looks like a suffixed one (a, a_2, ...)
+            k += 1
+            name = f"{base}_{k}"
+        names.append(name)
     return names
 
 

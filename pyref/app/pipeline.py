@@ -94,9 +94,9 @@ def make_filter(settings, config: RunConfig):
     return CEkf(settings, precision=config.precision)
 
 
-def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = "python"):
+def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = RunConfig.visual_backend):
     """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
-    levelled keyframe registration with a per-frame sigma, pyref/keyframe.py) on a --visual-backend."""
+    levelled keyframe registration with a per-frame sigma, pyref/vision/keyframe.py) on a --visual-backend."""
     return visual_backend.make_visual(camera, mode, initial_yaw, backend)
 
 
@@ -233,7 +233,8 @@ def write_outputs(out: Path, seq: asl.Sequence, fusion: Fusion) -> None:
         outputs.write_trajectory(out / f"{name}.tum", t_ns, record["q"])
         suffix = "" if name == "fused" else "_imu_only"
         outputs.write_estimates(out / f"estimates{suffix}.csv", t_ns, record, track.status)
-    outputs.write_visual(out / "visual_yaw.csv", fusion.log.t_ns, fusion.log.yaw, fusion.log.valid)
+    if seq.cam is not None:  # a sequence without a camera has no visual yaw (evaluate drops that section)
+        outputs.write_visual(out / "visual_yaw.csv", fusion.log.t_ns, fusion.log.yaw, fusion.log.valid)
 
 
 def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fusion: Fusion, timing: dict) -> dict:

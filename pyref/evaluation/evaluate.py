@@ -265,9 +265,10 @@ def _peer_estimates(names: list[str], seq_dir: Path, report: dict) -> dict:
 
 def _imu_dir(seq_dir: Path) -> Path:
     seq_dir = Path(seq_dir)
-    for cand in (seq_dir / "mav0" / "imu0", seq_dir / "imu0"):
-        if (cand / "data.csv").is_file():
-            return cand
+    for root in (seq_dir, *seq_dir.parents[:3]):  # --groundtruth may name the ground truth's data.csv
+        for cand in (root / "mav0" / "imu0", root / "imu0"):
+            if (cand / "data.csv").is_file():
+                return cand
     raise FileNotFoundError(f"--peers needs the sequence's IMU: no imu0/data.csv under {seq_dir}")
 
 

@@ -1,8 +1,8 @@
 """PNG equivalents of the paper's Figs. 4–9 from the series :mod:`hoverfuse.pyref.evaluation.evaluate` computes,
 plus the roll, pitch and yaw errors over time of every estimator (ours and the peers).
 
-matplotlib is a regular dependency; it is imported here only, inside :func:`write_figures`, so an install
-without it still evaluates (an ImportError from here means "skip the plots", and the report says so).
+matplotlib is a regular dependency; it is imported inside the figure writers only (here and in
+consistency.py), so an install without it still evaluates (an ImportError from here means "skip the plots", and the report says so).
 """
 from __future__ import annotations
 
