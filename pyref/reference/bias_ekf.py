@@ -41,7 +41,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hoverfuse.pyref.reference.ekf import H_heading, Status, h_heading
+from hoverfuse.pyref.reference.ekf import H_heading, Status, finite, h_heading, predict_check
 
 __all__ = [
     "BiasEkfSettings", "BiasEkf", "rotation", "increment", "quat_mul", "transition", "process_noise",
@@ -302,10 +302,6 @@ def healthy(q, P, norm_tol=NORM_TOL, pivot_min=PIVOT_MIN) -> bool:
     return True
 
 
-def _finite(*xs) -> bool:
-    return all(bool(np.all(np.isfinite(x))) for x in xs)
-
-
 def _vec3(x, name) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (3,):
@@ -385,7 +381,7 @@ class BiasEkf:
         """(Re)start from an accelerometer sample and a yaw; keep_biases restarts with the learned biases
         (and their variances, their correlations with the attitude dropped)."""
         a = _vec3(acc, "acc")
-        if not _finite(a, yaw):
+        if not finite(a, yaw):
             return Status.ERR_NONFINITE
         st = self._check_accel(a)
         if st != Status.OK:
@@ -403,25 +399,20 @@ class BiasEkf:
     def predict(self, gyro, dt) -> Status:
         w = _vec3(gyro, "gyro")
         dt = float(dt)
-        if not self.initialized:
-            return Status.ERR_NOT_INITIALIZED
-        if not _finite(w, dt):
-            return Status.ERR_NONFINITE
+        status = predict_check(w, dt, self._s, self.initialized)
+        if status != Status.OK:
+            return status
         s = self._s
-        if dt <= 0 or dt > s.dt_max:
-            return Status.ERR_DT
-        if np.any(np.abs(w) > s.gyro_max):
-            return Status.ERR_RANGE
         rest = dataclasses.replace(self.rest_detector)
         rest.gyro(w - self.bg, dt, s)
         q, bg, ba, P = self.q, self.bg, self.ba, self.P
         if rest.rest:  # still: the gyro reads its bias (the zero-rate update)
             dx, P, _, _ = update(P, w - bg, H_zero_rate(s.n), s.rest_sigma ** 2)
             q, bg, ba = inject(q, bg, ba, dx)
-            if not (_finite(q, bg, P) and healthy(q, P)):
+            if not (finite(q, bg, P) and healthy(q, P)):
                 return Status.ERR_NUMERIC
         q, P, dq = predict(q, bg, P, w, dt, s)
-        if not (_finite(q, P) and healthy(q, P)):
+        if not (finite(q, P) and healthy(q, P)):
             return Status.ERR_NUMERIC
         self.q, self.bg, self.ba, self.P = q, bg, ba, P
         self.v, self.last_dt, self.rest_detector = prefilter_rotate(self.v, dq), dt, rest
@@ -432,7 +423,7 @@ class BiasEkf:
         a = _vec3(acc, "acc")
         if not self.initialized:
             return Status.ERR_NOT_INITIALIZED
-        if not _finite(a):
+        if not finite(a):
             return Status.ERR_NONFINITE
         st = self._check_accel(a)
         if st != Status.OK:
@@ -469,10 +460,10 @@ class BiasEkf:
     def _apply(self, kind, y, H, r, gate, consider=None) -> Status:
         """An update: record its NIS, apply the χ² gate, commit if the result is healthy (as the C)."""
         dx, P, S, nis = update(self.P, y, H, r, consider)
-        if not _finite(dx, P, S, nis):
+        if not finite(dx, P, S, nis):
             return Status.ERR_NUMERIC
         q, bg, ba = inject(self.q, self.bg, self.ba, dx)
-        if not _finite(q, bg, P):
+        if not finite(q, bg, P):
             return Status.ERR_NUMERIC
         if gate > 0 and nis > gate:
             self._record(kind, y, S, nis)

@@ -413,8 +413,21 @@ def healthy(q, P) -> bool:
     return True
 
 
-def _finite(*xs) -> bool:
+def finite(*xs) -> bool:
     return all(bool(np.all(np.isfinite(x))) for x in xs)
+
+
+def predict_check(w: np.ndarray, dt: float, settings, initialized: bool) -> Status:
+    """A prediction's arguments, checked in the C runtimes' order; OK when they are valid."""
+    if not initialized:
+        return Status.ERR_NOT_INITIALIZED
+    if not finite(w, dt):
+        return Status.ERR_NONFINITE
+    if dt <= 0 or dt > settings.dt_max:
+        return Status.ERR_DT
+    if np.any(np.abs(w) > settings.gyro_max):
+        return Status.ERR_RANGE
+    return Status.OK
 
 
 class Ekf:
@@ -474,7 +487,7 @@ class Ekf:
         return Status.OK
 
     def _commit(self, q, P) -> Status:
-        if not _finite(q, P) or not healthy(q, P):
+        if not finite(q, P) or not healthy(q, P):
             return Status.ERR_NUMERIC
         self._q, self._P = q, P
         return Status.OK
@@ -484,7 +497,7 @@ class Ekf:
         """(Re)start from an accelerometer sample and a yaw; resets counters and diagnostics on OK."""
         a = _arr(acc, (3,), "acc")
         yaw = float(yaw)
-        if not _finite(a, yaw):
+        if not finite(a, yaw):
             return Status.ERR_NONFINITE
         st = self._check_accel(a)
         if st != Status.OK:
@@ -492,7 +505,7 @@ class Ekf:
         s = self._settings
         with np.errstate(all="ignore"):
             q, P = init_state(a, yaw, s.initial_tilt_sigma, s.initial_yaw_sigma)
-        if not _finite(q, P):
+        if not finite(q, P):
             return Status.ERR_NUMERIC
         self._q, self._P, self._initialized = q, P, True
         self._reset_diagnostics()
@@ -501,15 +514,10 @@ class Ekf:
     def predict(self, gyro, dt) -> Status:
         w = _arr(gyro, (3,), "gyro")
         dt = float(dt)
-        if not self._initialized:
-            return Status.ERR_NOT_INITIALIZED
-        if not _finite(w, dt):
-            return Status.ERR_NONFINITE
+        status = predict_check(w, dt, self._settings, self._initialized)
+        if status != Status.OK:
+            return status
         s = self._settings
-        if dt <= 0 or dt > s.dt_max:
-            return Status.ERR_DT
-        if np.any(np.abs(w) > s.gyro_max):
-            return Status.ERR_RANGE
         gyro_var = s.gyro_sigma ** 2 if s.gyro_sigma is not None else s.gyro_noise_density ** 2 / dt
         with np.errstate(all="ignore"):
             q, P = predict(self._q, self._P, w, dt, gyro_var, exact=(s.transition == "exact"))
@@ -519,7 +527,7 @@ class Ekf:
         a = _arr(acc, (3,), "acc")
         if not self._initialized:
             return Status.ERR_NOT_INITIALIZED
-        if not _finite(a):
+        if not finite(a):
             return Status.ERR_NONFINITE
         st = self._check_accel(a)
         if st != Status.OK:
@@ -552,7 +560,7 @@ class Ekf:
                 q, P, y, S, nis = step()
         except np.linalg.LinAlgError:
             return Status.ERR_NUMERIC
-        if not _finite(q, P, S, nis):
+        if not finite(q, P, S, nis):
             return Status.ERR_NUMERIC
         setattr(self, f"last_{kind}_innovation", y)
         setattr(self, f"last_{kind}_innovation_cov", S)
@@ -579,7 +587,7 @@ class Ekf:
         """Restore a get_state() dict (P is rebuilt from its upper triangle, as everywhere)."""
         q = _arr(state["q"], (4,), "q").copy()
         P = symmetrize_upper(state["P"])
-        if not _finite(q, P):
+        if not finite(q, P):
             raise ValueError("state q and P must be finite")
         self._q, self._P = q, P
         self._initialized = bool(state.get("initialized", True))
