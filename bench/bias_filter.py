@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from c_filter import inclination_rmse  # noqa: E402
+from c_filter import broad_trials, inclination_rmse, paper_filter_rmse, peer_rmse  # noqa: E402
 
 from hoverfuse.pyref.reference import quaternion as quat  # noqa: E402
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings  # noqa: E402
@@ -56,37 +56,20 @@ def run_bias_c(gyr, acc, dt, settings, precision="float"):
 
 
 def broad(folder: Path, backend: str = "c"):
-    import h5py
-    import imufusion
-    import vqf
-    from hoverfuse.firmware_c.binding import CEkf, CLibrary
-    lib = CLibrary("float")
-    rows = []
-    for path in sorted(folder.glob("*.hdf5")):
-        with h5py.File(path) as f:
-            gyr, acc = np.array(f["imu_gyr"], dtype=np.float64), np.array(f["imu_acc"], dtype=np.float64)
-            ref, mask = np.array(f["opt_quat"]), np.array(f["movement"], dtype=bool)
-            dt = 1.0 / float(f.attrs["sampling_rate"])
-        n, res = len(gyr), {}
-        for name, s in (("bias model (b_g)", BiasEkfSettings()),
-                        ("bias model (b_g, b_a)", BiasEkfSettings(accel_bias=True))):
+    from hoverfuse.firmware_c.binding import CLibrary
+
+    lib, rows = CLibrary("float"), []
+    paper = (("paper defaults", {}), ("paper tuned", {"gyro_noise_density": 3e-3, "accel_sigma": 1.0}))
+    for name, gyr, acc, dt, ref, mask in broad_trials(folder):
+        res = {}
+        for label, s in (("bias model (b_g)", BiasEkfSettings()),
+                         ("bias model (b_g, b_a)", BiasEkfSettings(accel_bias=True))):
             q = run_bias_c(gyr, acc, dt, s) if backend == "c" else run_bias(gyr, acc, dt, s)[0]
-            res[name] = inclination_rmse(q, ref, mask)
-        for name, extra in (("paper defaults", {}),
-                            ("paper tuned", {"gyro_noise_density": 3e-3, "accel_sigma": 1.0})):
-            ekf = CEkf(library=lib, **extra)
-            ekf.init(acc[0], 0.0)
-            q, _ = ekf.run_batch(gyr, acc, np.full(n, dt))
-            res[name] = inclination_rmse(q.astype(np.float64), ref, mask)
-        res["vqf 6D"] = inclination_rmse(vqf.VQF(dt).updateBatch(gyr, acc)["quat6D"], ref, mask)
-        ahrs = imufusion.Ahrs()
-        ahrs.set_sample_period(dt)
-        qf = np.empty((n, 4))
-        for k in range(n):
-            ahrs.update_no_magnetometer(np.degrees(gyr[k]), acc[k] / 9.81)
-            qf[k] = ahrs.get_quaternion()
-        res["imufusion"] = inclination_rmse(qf, ref, mask)
-        rows.append((path.stem, n, res))
+            res[label] = inclination_rmse(q, ref, mask)
+        res.update(paper_filter_rmse(lib, paper, gyr, acc, dt, ref, mask))
+        peers = peer_rmse(gyr, acc, dt, ref, mask)
+        res["vqf 6D"], res["imufusion"] = peers["vqf 6D"], peers["imufusion 6D"]
+        rows.append((name, len(gyr), res))
     return rows
 
 

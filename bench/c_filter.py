@@ -151,41 +151,63 @@ def inclination_rmse(q_est, q_ref, mask):
     return float(np.sqrt(np.mean(err[ok] ** 2)))
 
 
-def broad(folder: Path):
+PAPER_SETTINGS = (("hoverfuse defaults", {}),
+                  ("hoverfuse tuned", {"gyro_noise_density": 3e-3, "accel_sigma": 1.0}),
+                  ("hoverfuse tuned + norm gate 0.1",
+                   {"gyro_noise_density": 3e-3, "accel_sigma": 1.0, "accel_norm_gate": 0.1}))
+
+
+def broad_trials(folder: Path):
+    """(name, gyro, accel, dt, reference quaternion, movement mask) of each BROAD trial in the folder."""
     import h5py
-    import imufusion
-    import vqf
-    from hoverfuse.firmware_c.binding import CEkf, CLibrary
-    lib = CLibrary("float")
-    rows = []
+
     for path in sorted(folder.glob("*.hdf5")):
         with h5py.File(path) as f:
             gyr, acc = np.array(f["imu_gyr"], dtype=np.float64), np.array(f["imu_acc"], dtype=np.float64)
             ref, mask = np.array(f["opt_quat"]), np.array(f["movement"], dtype=bool)
-            rate = float(f.attrs["sampling_rate"])
-        n, dt = len(gyr), 1.0 / rate
-        res = {}
-        # defaults (tuned for an ADIS16448-class gyro), and noise settings chosen on these four trials
-        # (BROAD's gyro bias is uncompensated; this filter has no bias state and absorbs it as rate noise)
-        for name, extra in (("hoverfuse defaults", {}),
-                            ("hoverfuse tuned", {"gyro_noise_density": 3e-3, "accel_sigma": 1.0}),
-                            ("hoverfuse tuned + norm gate 0.1",
-                             {"gyro_noise_density": 3e-3, "accel_sigma": 1.0, "accel_norm_gate": 0.1})):
-            ekf = CEkf(library=lib, **extra)
-            ekf.init(acc[0], 0.0)
-            q, _ = ekf.run_batch(gyr, acc, np.full(n, dt))
-            res[name] = inclination_rmse(q.astype(np.float64), ref, mask)
-        res["vqf 6D"] = inclination_rmse(vqf.VQF(dt).updateBatch(gyr, acc)["quat6D"], ref, mask)
-        ahrs = imufusion.Ahrs()  # default settings (gain 0.5, NWU: z up), as its examples use
-        ahrs.set_sample_period(dt)
-        qf = np.empty((n, 4))
-        g_deg, a_g = np.degrees(gyr), acc / 9.81
-        for k in range(n):
-            ahrs.update_no_magnetometer(g_deg[k], a_g[k])
-            qf[k] = ahrs.get_quaternion()
-        res["imufusion 6D"] = inclination_rmse(qf, ref, mask)
-        rows.append((path.stem, n, res))
-    return rows
+            dt = 1.0 / float(f.attrs["sampling_rate"])
+        yield path.stem, gyr, acc, dt, ref, mask
+
+
+def paper_filter_rmse(lib, settings, gyr, acc, dt, ref, mask) -> dict[str, float]:
+    """Inclination RMSE of the 4-state C filter (float) with each (label, settings overrides)."""
+    from hoverfuse.firmware_c.binding import CEkf
+
+    res = {}
+    for name, extra in settings:
+        ekf = CEkf(library=lib, **extra)
+        ekf.init(acc[0], 0.0)
+        q, _ = ekf.run_batch(gyr, acc, np.full(len(gyr), dt))
+        res[name] = inclination_rmse(q.astype(np.float64), ref, mask)
+    return res
+
+
+def peer_rmse(gyr, acc, dt, ref, mask) -> dict[str, float]:
+    """Inclination RMSE of vqf 6D and imufusion (default settings, gain 0.5, NWU: z up, as its examples)."""
+    import imufusion
+    import vqf
+
+    res = {"vqf 6D": inclination_rmse(vqf.VQF(dt).updateBatch(gyr, acc)["quat6D"], ref, mask)}
+    ahrs = imufusion.Ahrs()
+    ahrs.set_sample_period(dt)
+    qf = np.empty((len(gyr), 4))
+    g_deg, a_g = np.degrees(gyr), acc / 9.81
+    for k in range(len(gyr)):
+        ahrs.update_no_magnetometer(g_deg[k], a_g[k])
+        qf[k] = ahrs.get_quaternion()
+    res["imufusion 6D"] = inclination_rmse(qf, ref, mask)
+    return res
+
+
+def broad(folder: Path):
+    # defaults (tuned for an ADIS16448-class gyro), and noise settings chosen on these four trials
+    # (BROAD's gyro bias is uncompensated; this filter has no bias state and absorbs it as rate noise)
+    from hoverfuse.firmware_c.binding import CLibrary
+
+    lib = CLibrary("float")
+    return [(name, len(gyr), {**paper_filter_rmse(lib, PAPER_SETTINGS, gyr, acc, dt, ref, mask),
+                              **peer_rmse(gyr, acc, dt, ref, mask)})
+            for name, gyr, acc, dt, ref, mask in broad_trials(folder)]
 
 
 # ------------------------------------------------------------------------------------------ main
