@@ -1,0 +1,19 @@
+/* hoverfuse visual module: bicubic re-sampling of an 8-bit image under an affine map (the improved mode's
+ * key-window warp), at exact coordinates, as pyref/vision/resample.py's warp_cubic. */
+#ifndef HF_WARP_H
+#define HF_WARP_H
+
+#include <stdint.h>
+
+/* out[r * P + c] = bicubic (Keys a = -0.75, OpenCV's INTER_CUBIC kernel and weight formulas) of img at
+ *   x = A[0] c + A[1] r + A[2],  y = A[3] c + A[4] r + A[5]   (A row-major 2x3, OpenCV's inverse map).
+ * Unlike OpenCV, the coordinates are not rounded to 1/32 px and no weight table is used, so the C and
+ * numpy agree to float precision. Taps outside the image read the nearest edge pixel (replicate);
+ * coordinates are first clamped to [-2, size + 1] (no finite result changes) and a NaN one counts as -2,
+ * so every input is defined. Returns 0, or -1 (out untouched) for NULL pointers, width/height/P <= 0
+ * or stride < width.
+ * Cost per output pixel: 2 coordinate evaluations, 2 x 4 weights (~24 flops), 16 byte loads and
+ * 20 multiply-adds; about 60 float operations, i.e. ~250,000 for one 64 x 64 window. No scratch memory. */
+int hf_warp_cubic(const uint8_t *img, int width, int height, int stride, const float A[6], int P, float *out);
+
+#endif

@@ -1,0 +1,48 @@
+"""ctypes access to the improved mode's reproducible primitives, for the tests: hf_warp (bicubic affine
+re-sampling), hf_texture (key-window selection) and hf_camera (distortion both ways).
+
+Built like visual_binding.py: compiled on first use into shared_library.py's content-keyed cache.
+"""
+from __future__ import annotations
+
+import ctypes
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from hoverfuse.firmware_c.binding import STRICT_CFLAGS
+from hoverfuse.firmware_c.shared_library import build_shared_library
+from hoverfuse.firmware_c.visual_binding import VISUAL_CFLAGS
+
+HERE = Path(__file__).resolve().parent
+SOURCES = ("hf_warp.c", "hf_camera.c", "hf_trig.c")
+HEADERS = ("hf_warp.h", "hf_camera.h", "hf_trig.h", "hf_real.h")
+
+
+@lru_cache(maxsize=None)
+def library(extra_cflags: tuple[str, ...] = ()) -> ctypes.CDLL:
+    flags = [*VISUAL_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", *extra_cflags]
+    path = build_shared_library("hfprims", [HERE / s for s in SOURCES], [HERE / h for h in HEADERS], flags)
+    return ctypes.CDLL(str(path))
+
+
+def _image(img) -> np.ndarray:
+    a = np.asarray(img)
+    if a.dtype != np.uint8 or a.ndim != 2:
+        raise ValueError("expected a 2-D uint8 image")
+    return a
+
+
+def warp_cubic(img, A, P: int) -> np.ndarray:
+    """hf_warp_cubic on a (possibly strided) uint8 image; (P, P) float32."""
+    a = _image(img)
+    if a.strides[1] != 1:
+        a = np.ascontiguousarray(a)
+    M = np.ascontiguousarray(np.asarray(A, dtype=np.float32).reshape(6))
+    out = np.empty((P, P), np.float32)
+    rc = library().hf_warp_cubic(a.ctypes.data_as(ctypes.c_void_p), a.shape[1], a.shape[0], a.strides[0],
+                                 M.ctypes.data_as(ctypes.c_void_p), int(P), out.ctypes.data_as(ctypes.c_void_p))
+    if rc != 0:
+        raise ValueError(f"hf_warp_cubic returned {rc}")
+    return out

@@ -1,0 +1,109 @@
+"""Bicubic affine re-sampling: pyref/vision/resample.py's warp_cubic (numpy, exact coordinates) against the C
+(firmware_c/hf_warp.c) to float precision, against cv2.warpAffine INTER_CUBIC within OpenCV's 1/32 px coordinate
+quantization, and exactly the shifted pixels on integer translations.
+"""
+import cv2
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.prims_binding import library, warp_cubic as c_warp
+from hoverfuse.pyref.vision.resample import cubic_weights, warp_cubic
+
+P = 32
+
+
+def random_affine(rng, shape, P):
+    """A rotation/scale/shear about a point well inside the image, so the 4x4 footprint stays inside."""
+    h, w = shape
+    ang, s = rng.uniform(-np.pi, np.pi), rng.uniform(0.8, 1.25)
+    J = s * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]]) + rng.normal(0, 0.05, (2, 2))
+    centre = rng.uniform([P + 4, P + 4], [w - P - 4, h - P - 4])
+    o = -np.array([(P - 1) / 2.0, (P - 1) / 2.0])
+    return np.column_stack([J, J @ o + centre])
+
+
+def test_weights_are_opencvs_kernel_and_sum_to_one():
+    f = np.linspace(0.0, 0.999, 50)
+    w = cubic_weights(f)
+    a = -0.75
+    def keys(t):
+        t = np.abs(t)
+        return np.where(t < 1, (a + 2) * t ** 3 - (a + 3) * t ** 2 + 1,
+                        np.where(t < 2, a * t ** 3 - 5 * a * t ** 2 + 8 * a * t - 4 * a, 0.0))
+    expected = np.stack([keys(f + 1), keys(f), keys(1 - f), keys(2 - f)], axis=1)
+    assert np.abs(w - expected).max() < 1e-12
+    assert np.abs(w.sum(axis=1) - 1).max() < 1e-15
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_c_equals_pyref_on_random_images_and_maps(seed):
+    rng = np.random.default_rng(seed)
+    img = rng.integers(0, 256, (120, 160), dtype=np.uint8)
+    for _ in range(5):
+        A = random_affine(rng, img.shape, P)
+        ref = warp_cubic(img.astype(np.float32), A, P)
+        out = c_warp(img, A.astype(np.float32), P)
+        # float coordinates (|x| < 160, eps 1.5e-5 px) times the noise image's gradients (<= ~400 grey/px)
+        # plus the float sums: a few 1e-3 grey at most
+        assert np.abs(out - ref).max() < 5e-3, np.abs(out - ref).max()
+
+
+def test_c_reads_a_strided_view_and_replicates_out_of_range_taps():
+    rng = np.random.default_rng(7)
+    big = rng.integers(0, 256, (60, 90), dtype=np.uint8)
+    view = big[5:45, 7:67]  # stride 90, width 60
+    A = np.array([[1.3, 0.2, -20.0], [-0.1, 0.9, -15.0]])  # partly far outside the image
+    ref = warp_cubic(view, A, P)
+    out = c_warp(view, A, P)
+    assert np.abs(out - ref).max() < 5e-3
+    # far outside every tap is the corner pixel: the value is that pixel
+    far = warp_cubic(view, [[0.0, 0.0, -50.0], [0.0, 0.0, -50.0]], 4)
+    assert np.all(far == view[0, 0])
+    nan = c_warp(view, [[np.nan, 0.0, 0.0], [0.0, np.nan, 0.0]], 4)
+    assert np.allclose(nan, view[0, 0], atol=1e-4)
+    assert np.allclose(warp_cubic(view, [[np.nan, 0, 0], [0, np.nan, 0]], 4), view[0, 0])
+
+
+def test_integer_translations_are_exactly_the_shifted_pixels():
+    rng = np.random.default_rng(11)
+    img = rng.integers(0, 256, (80, 100), dtype=np.uint8)
+    for tx, ty in [(0, 0), (3, 7), (40, 30), (66, 46)]:
+        A = np.array([[1.0, 0.0, tx], [0.0, 1.0, ty]])
+        expected = img[ty:ty + P, tx:tx + P].astype(np.float64)
+        assert np.array_equal(warp_cubic(img, A, P), expected)
+        assert np.array_equal(c_warp(img, A, P), expected.astype(np.float32))
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_pyref_equals_opencv_within_its_coordinate_quantization(seed):
+    """OpenCV 4 rounds each coordinate to 1/32 px: at most 1/64 px in x and in y. The error is then bounded by
+    the interpolant's slope times that offset; a smoothed image keeps the slope moderate, and the bound is
+    checked per pixel (with the slope from central differences of the exact interpolant). OpenCV 5's float
+    path (5.1 here) evaluates exact float coordinates and lands within ~1e-4 grey; the bound holds for both."""
+    rng = np.random.default_rng(100 + seed)
+    img = cv2.GaussianBlur(rng.uniform(0, 255, (120, 160)).astype(np.float32), (0, 0), 2.0)
+    for _ in range(4):
+        A = random_affine(rng, img.shape, P)
+        ref = warp_cubic(img, A, P)
+        cv = cv2.warpAffine(img, A, (P, P), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)
+        h = 1.0 / 64
+        dx = (warp_cubic(img, A + [[0, 0, h], [0, 0, 0]], P) - warp_cubic(img, A - [[0, 0, h], [0, 0, 0]], P)) / 2
+        dy = (warp_cubic(img, A + [[0, 0, 0], [0, 0, h]], P) - warp_cubic(img, A - [[0, 0, 0], [0, 0, h]], P)) / 2
+        bound = 1.2 * (np.abs(dx) + np.abs(dy)) + 1e-3
+        err = np.abs(cv - ref)
+        assert np.all(err <= bound), (err - bound).max()
+
+
+def test_hostile_arguments_return_an_error_and_leave_out_untouched():
+    import ctypes
+    lib = library()
+    img = np.zeros((10, 10), np.uint8)
+    A = np.array([1, 0, 0, 0, 1, 0], np.float32)
+    out = np.full(16, 7.0, np.float32)
+    vp = lambda a: a.ctypes.data_as(ctypes.c_void_p)  # noqa: E731
+    for args in [(None, 10, 10, 10, vp(A), 4, vp(out)), (vp(img), 0, 10, 10, vp(A), 4, vp(out)),
+                 (vp(img), 10, -1, 10, vp(A), 4, vp(out)), (vp(img), 10, 10, 9, vp(A), 4, vp(out)),
+                 (vp(img), 10, 10, 10, None, 4, vp(out)), (vp(img), 10, 10, 10, vp(A), 0, vp(out)),
+                 (vp(img), 10, 10, 10, vp(A), 4, None)]:
+        assert lib.hf_warp_cubic(*args) == -1
+    assert np.all(out == 7.0)
