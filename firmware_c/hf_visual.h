@@ -19,7 +19,7 @@
  *   9 x 32^2: 16,384 + 12,672 (+ 39,296) = 29,064 (68,360) bytes + 8.
  * hf_visual_buffer_bytes gives the exact figure for any configuration.
  *
- * Every call returns an HfVisualStatus; a status >= HF_VIS_ERR_ARG leaves the whole state untouched.
+ * Every call returns an HfVisualStatus; HF_VIS_ERR_ARG leaves the whole state untouched.
  * Frames that pass the frame gates always become the reference (as pyref's).
  */
 #ifndef HF_VISUAL_H
@@ -47,7 +47,8 @@ typedef enum {
     HF_VIS_WEAK_PEAKS = 5,      /* fewer than max(4, min_inliers) patches passed the peak gates */
     HF_VIS_TOO_FEW_INLIERS = 6, /* the homography has fewer than min_inliers inliers */
     HF_VIS_NOT_ROTATION = 7,    /* no homography, or not near a rotation about the optical axis */
-    HF_VIS_ERR_ARG = 8          /* NULL, wrong size or stride, invalid settings/camera/buffer: state untouched */
+    HF_VIS_ERR_ARG = 8,         /* NULL, wrong size or stride, invalid settings/camera/buffer: state untouched */
+    HF_VIS_OUT_OF_VIEW = 9      /* improved mode (hf_keyframe.h) only: too few key windows in view */
 } HfVisualStatus;
 
 #define HF_VIS_N_STATUS 9

@@ -1,4 +1,5 @@
-"""Build the C visual yaw (float) with gcc and drive it from Python through ctypes.
+"""Build the C visual yaw (float) with gcc and drive it from Python through ctypes: mode "paper" (hf_visual.h)
+and mode "improved" (hf_keyframe.h, the levelled keyframe tracker).
 
 Built like binding.py's filter library: compiled on first use into shared_library.py's content-keyed cache.
 """
@@ -18,9 +19,15 @@ VISUAL_SOURCES = ("hf_visual.c", "hf_phasecorr.c", "hf_robust.c", "hf_camera.c",
                   "hf_trig.c")
 VISUAL_HEADERS = ("hf_visual.h", "hf_phasecorr.h", "hf_robust.h", "hf_camera.h", "hf_vmath.h", "hf_fft.h",
                   "hf_trig.h", "hf_real.h")
+# the improved mode's units: the tracker, levelling, and the reproducible primitives it re-samples and keys with
+VISUAL_SOURCES += ("hf_keyframe.c", "hf_level.c", "hf_warp.c", "hf_prims_stub.c")
+VISUAL_HEADERS += ("hf_keyframe.h", "hf_level.h", "hf_warp.h", "hf_texture.h", "hf_prims_stub.h")
 # HfVisualStatus -> pyref's reason names (pyref's "no_image" is the binding's: a missing frame never reaches C)
 REASONS = ("ok", "first_frame", "dark", "saturated", "textureless", "weak_peaks", "too_few_inliers",
-           "homography_failed", "error")
+           "homography_failed", "error", "out_of_view")
+ERR_ARG = 8
+PYREF_REASONS = ("ok", "first_frame", "no_image", "dark", "saturated", "textureless", "weak_peaks",
+                 "too_few_inliers", "homography_failed", "out_of_view")
 SETTINGS_FIELDS = (
     ("log2_patch", ctypes.c_int), ("grid_cols", ctypes.c_int), ("grid_rows", ctypes.c_int),
     ("margin_px", ctypes.c_int), ("subpixel", ctypes.c_int), ("refine", ctypes.c_int),
@@ -108,6 +115,45 @@ def c_camera(camera) -> Camera:
     return c
 
 
+KEYFRAME_FIELDS = (
+    ("log2_patch", ctypes.c_int), ("n_windows", ctypes.c_int), ("min_in_view", ctypes.c_int),
+    ("min_inliers", ctypes.c_int), ("threshold_px", ctypes.c_float), ("min_peak", ctypes.c_float),
+    ("min_peak_ratio", ctypes.c_float), ("max_scale_change", ctypes.c_float), ("max_innovation", ctypes.c_float),
+    ("max_failures", ctypes.c_int), ("second_pass_px", ctypes.c_float), ("sigma_floor_px", ctypes.c_float),
+    ("sigma_model", ctypes.c_float), ("sigma_rekey", ctypes.c_float), ("min_score", ctypes.c_float),
+    ("rel_score", ctypes.c_float), ("lowpass", ctypes.c_float), ("dark_mean", ctypes.c_float),
+    ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float),
+)
+
+
+class KeyframeSettings(ctypes.Structure):
+    _fields_ = list(KEYFRAME_FIELDS)
+
+
+def c_keyframe_settings(settings) -> KeyframeSettings:
+    """HfKeyframeSettings of a pyref VisualYawSettings in mode "improved": its KeyframeSettings with the patch
+    size, window count, lowpass and sub-pixel method VisualYaw passes on, and its frame gates."""
+    if settings.mode != "improved":
+        raise ValueError(f"the C keyframe tracker is mode 'improved', not '{settings.mode}'")
+    if settings.subpixel_method != "gaussian":
+        raise ValueError("the C visual yaw's sub-pixel fit is 'gaussian' only")
+    k = settings.keyframe
+    out = KeyframeSettings()
+    for name, typ in KEYFRAME_FIELDS:
+        if name == "log2_patch":
+            val = int(settings.patch_size).bit_length() - 1
+        elif name == "n_windows":
+            val = int(settings.grid[0]) * int(settings.grid[1])
+        elif name == "lowpass":
+            val = 0.0 if settings.lowpass is None else settings.lowpass
+        elif name in ("dark_mean", "saturated_mean", "min_std"):
+            val = getattr(settings, name)
+        else:
+            val = getattr(k, name)
+        setattr(out, name, int(val) if typ is ctypes.c_int else float(val))
+    return out
+
+
 class VisualLibrary:
     """A loaded build of the C visual yaw with its ctypes signatures."""
 
@@ -130,6 +176,24 @@ class VisualLibrary:
             "hf_visual_counts": (None, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p]),
             "hf_visual_status_count": (ctypes.c_uint32, [p, ctypes.c_int]),
         }
+        sig.update({
+            "hf_keyframe_sizeof": (ctypes.c_size_t, []),
+            "hf_keyframe_settings_check": (ctypes.c_int, [ctypes.POINTER(KeyframeSettings)]),
+            "hf_keyframe_buffer_bytes": (ctypes.c_size_t, [ctypes.POINTER(KeyframeSettings), ctypes.POINTER(Camera)]),
+            "hf_keyframe_setup": (ctypes.c_int, [p, ctypes.POINTER(KeyframeSettings), ctypes.POINTER(Camera), p,
+                                                 ctypes.c_size_t, ctypes.c_float]),
+            "hf_keyframe_process": (ctypes.c_int, [p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, p, p,
+                                                   ctypes.c_float]),
+            "hf_keyframe_reset": (None, [p, ctypes.c_float]),
+            "hf_keyframe_yaw": (ctypes.c_float, [p]),
+            "hf_keyframe_delta": (ctypes.c_float, [p]),
+            "hf_keyframe_sigma": (ctypes.c_float, [p]),
+            "hf_keyframe_status": (ctypes.c_int, [p]),
+            "hf_keyframe_switched": (ctypes.c_int, [p]),
+            "hf_keyframe_counts": (ctypes.c_int, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p]),
+            "hf_keyframe_status_count": (ctypes.c_uint32, [p, ctypes.c_int]),
+            "hf_keyframe_n_keys": (ctypes.c_uint32, [p]),
+        })
         for name, (restype, argtypes) in sig.items():
             fn = getattr(self.lib, name)
             fn.restype, fn.argtypes = restype, argtypes
@@ -152,7 +216,13 @@ def library() -> VisualLibrary:
 
 class CVisualYaw:
     """The C visual yaw with pyref VisualYaw's calls: ``process(image, fallback_yaw=None, ...)`` returns a
-    ``YawMeasurement`` (``up_body`` and ``attitude`` are accepted and unused: paper mode)."""
+    ``YawMeasurement`` (``up_body`` and ``attitude`` are accepted and unused in paper mode). Settings in mode
+    "improved" give a CKeyframeYaw (the C keyframe tracker, a subclass)."""
+
+    def __new__(cls, camera=None, settings=None, *args, **kwargs):
+        if cls is CVisualYaw and settings is not None and settings.mode == "improved":
+            return super().__new__(CKeyframeYaw)
+        return super().__new__(cls)
 
     def __init__(self, camera, settings=None, initial_yaw: float = 0.0, lib: VisualLibrary | None = None,
                  cache_spectra: bool = True):
@@ -172,8 +242,7 @@ class CVisualYaw:
         if st != 0:
             raise ValueError(f"hf_visual_setup failed (status {st})")
         self.n_patches = int(self.settings.grid[0]) * int(self.settings.grid[1])
-        self.counts = {r: 0 for r in ("ok", "first_frame", "no_image", "dark", "saturated", "textureless",
-                                      "weak_peaks", "too_few_inliers", "homography_failed", "out_of_view")}
+        self.counts = {r: 0 for r in PYREF_REASONS}
 
     @property
     def yaw(self) -> float:
@@ -194,7 +263,7 @@ class CVisualYaw:
             self.counts["no_image"] += 1
             return YawMeasurement(valid=False, yaw=math.nan, delta=math.nan, reason="no_image")
         st = self.process_raw(np.ascontiguousarray(image), fallback_yaw)
-        if st >= 8:
+        if st == ERR_ARG:
             raise ValueError(f"hf_visual_process rejected the frame (status {st})")
         reason = REASONS[st]
         self.counts[reason] += 1
@@ -211,6 +280,80 @@ class CVisualYaw:
 
     def reset(self, yaw: float | None = None) -> None:
         self.c.lib.hf_visual_reset(self._state, math.nan if yaw is None else float(yaw))
+
+
+class CKeyframeYaw(CVisualYaw):
+    """The C keyframe tracker (mode "improved") with pyref VisualYaw's calls; ``attitude`` (the filter's
+    body-to-world quaternion, scalar first) levels and predicts, else ``up_body``, else level."""
+
+    def __init__(self, camera, settings=None, initial_yaw: float = 0.0, lib: VisualLibrary | None = None,
+                 cache_spectra: bool = True):
+        from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+
+        del cache_spectra  # the key spectra are always kept (paper mode's option)
+        self.c = lib or library()
+        self.camera = camera
+        self.settings = (settings or VisualYawSettings(mode="improved")).validate()
+        self._s, self._cam = c_keyframe_settings(self.settings), c_camera(camera)
+        self.buffer_bytes = int(self.c.lib.hf_keyframe_buffer_bytes(ctypes.byref(self._s), ctypes.byref(self._cam)))
+        if self.buffer_bytes == 0:
+            raise ValueError("the C keyframe tracker rejected the settings or the camera")
+        self._state = ctypes.create_string_buffer(int(self.c.lib.hf_keyframe_sizeof()))
+        self._buffer = ctypes.create_string_buffer(self.buffer_bytes)
+        st = self.c.lib.hf_keyframe_setup(self._state, ctypes.byref(self._s), ctypes.byref(self._cam), self._buffer,
+                                          self.buffer_bytes, float(initial_yaw))
+        if st != 0:
+            raise ValueError(f"hf_keyframe_setup failed (status {st})")
+        self.n_patches = int(self.settings.grid[0]) * int(self.settings.grid[1])
+        self.counts = {r: 0 for r in PYREF_REASONS}
+
+    @property
+    def yaw(self) -> float:
+        return float(self.c.lib.hf_keyframe_yaw(self._state))
+
+    def process_raw(self, frame: np.ndarray, fallback_yaw: float | None = None, up_body=None, attitude=None) -> int:
+        """hf_keyframe_process on a 2-D uint8 array (any row stride); the status."""
+        a = np.asarray(frame)
+        if a.dtype != np.uint8 or a.ndim != 2 or a.strides[1] != 1:
+            raise ValueError("the C visual yaw takes 2-D uint8 grey frames with contiguous rows")
+        q = None if attitude is None else np.ascontiguousarray(attitude, dtype=np.float32).reshape(4)
+        up = None if up_body is None or q is not None else np.ascontiguousarray(up_body, dtype=np.float32).reshape(3)
+        fb = math.nan if fallback_yaw is None else float(fallback_yaw)
+        return int(self.c.lib.hf_keyframe_process(self._state, a.ctypes.data, a.shape[1], a.shape[0], a.strides[0],
+                                                  None if q is None else q.ctypes.data,
+                                                  None if up is None else up.ctypes.data, fb))
+
+    def process(self, image, fallback_yaw: float | None = None, up_body=None, attitude=None):
+        from hoverfuse.pyref.vision.visual_yaw import YawMeasurement
+
+        if image is None:
+            self.counts["no_image"] += 1
+            return YawMeasurement(valid=False, yaw=math.nan, delta=math.nan, reason="no_image")
+        st = self.process_raw(np.ascontiguousarray(image), fallback_yaw, up_body, attitude)
+        if st == ERR_ARG:
+            raise ValueError(f"hf_keyframe_process rejected the frame or the attitude (status {st})")
+        reason = REASONS[st]
+        self.counts[reason] += 1
+        n_used, n_inl = ctypes.c_int(), ctypes.c_int()
+        peaks = np.zeros(HF_KF_MAX_WINDOWS, np.float32)
+        ratios = np.zeros(HF_KF_MAX_WINDOWS, np.float32)
+        n = self.c.lib.hf_keyframe_counts(self._state, ctypes.byref(n_used), ctypes.byref(n_inl), peaks.ctypes.data,
+                                          ratios.ctypes.data)
+        ok = st == 0
+        m = YawMeasurement(valid=ok, yaw=self.yaw if ok else math.nan,
+                           delta=float(self.c.lib.hf_keyframe_delta(self._state)) if ok else math.nan,
+                           reason=reason, n_patches_used=n_used.value, n_inliers=n_inl.value,
+                           peaks=peaks[:n].astype(float), peak_ratios=ratios[:n].astype(float))
+        if ok:
+            m.sigma = float(self.c.lib.hf_keyframe_sigma(self._state))
+            m.keyframe_switched = bool(self.c.lib.hf_keyframe_switched(self._state))
+        return m
+
+    def reset(self, yaw: float | None = None) -> None:
+        self.c.lib.hf_keyframe_reset(self._state, math.nan if yaw is None else float(yaw))
+
+
+HF_KF_MAX_WINDOWS = 16
 
 
 def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float = math.nan,

@@ -1,0 +1,559 @@
+/* hoverfuse visual yaw, improved mode (see hf_keyframe.h; the steps are pyref/vision/keyframe.py's). */
+#include "hf_keyframe.h"
+
+#include <math.h>
+#include <string.h>
+
+#include "hf_texture.h"
+#include "hf_trig.h"
+#include "hf_warp.h"
+#include "hf_prims_stub.h"
+
+#define JACOBIAN_STEP 8.0f  /* px: the finite difference of the local affine map (pyref's h) */
+#define PI_F 3.14159265f
+
+const HfKeyframeSettings hf_keyframe_default_settings = {
+    6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
+    8.0f, 247.0f, 2.0f,
+};
+
+static int finite(float x) { return x - x == 0.0f; }
+
+int hf_keyframe_settings_check(const HfKeyframeSettings *s)
+{
+    if (s == NULL || s->log2_patch < HF_FFT_MIN_LOG2 || s->log2_patch > HF_FFT_MAX_LOG2 || s->n_windows < 2 ||
+        s->n_windows > HF_KF_MAX_WINDOWS || s->min_inliers < 2 || s->min_inliers > s->n_windows ||
+        s->min_in_view < 1 || s->max_failures < 1 || !(s->threshold_px > 0.0f) ||
+        !(s->min_peak >= 0.0f && s->min_peak < 1.0f) || !(s->min_peak_ratio >= 1.0f) ||
+        !(s->max_scale_change > 0.0f && s->max_scale_change < 0.5f) || !(s->max_innovation > 0.0f) ||
+        !(s->second_pass_px >= 0.0f) || !(s->sigma_floor_px >= 0.0f) || !(s->sigma_model >= 0.0f) ||
+        !(s->sigma_rekey >= 0.0f) || !(s->min_score >= 0.0f) || !(s->rel_score >= 0.0f) || !finite(s->lowpass) ||
+        !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
+        !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
+        !finite(s->rel_score)) {
+        return -1;
+    }
+    return 0;
+}
+
+size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam)
+{
+    size_t P, bins;
+    if (hf_keyframe_settings_check(s) != 0 || hf_camera_check(cam) != 0) {
+        return 0;
+    }
+    P = (size_t)1 << s->log2_patch;
+    if (P + P / 2 > (size_t)(cam->width < cam->height ? cam->width : cam->height)) {
+        return 0;  /* no window with its P/4 margins fits */
+    }
+    bins = (size_t)HF_FFT_HALF_BINS(P);
+    return ((size_t)s->n_windows + 2u) * bins * sizeof(HfComplex) + 2u * P * P * sizeof(float) + 8u;
+}
+
+HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
+                                 size_t bytes, float initial_yaw)
+{
+    HfKeyframe t;
+    size_t need, bins;
+    uint8_t *base;
+    if (s == NULL) {
+        s = &hf_keyframe_default_settings;
+    }
+    need = hf_keyframe_buffer_bytes(s, cam);
+    if (k == NULL || buffer == NULL || need == 0 || bytes < need || !finite(initial_yaw)) {
+        return HF_VIS_ERR_ARG;
+    }
+    memset(&t, 0, sizeof t);
+    if (hf_fft_setup(&t.fft, s->log2_patch) != 0) {
+        return HF_VIS_ERR_ARG;
+    }
+    t.s = *s;
+    t.cam = *cam;
+    t.patch = 1 << s->log2_patch;
+    t.f = 0.5f * (cam->fu + cam->fv);
+    hf_pc_hann(t.patch, t.hann);
+    hf_pc_weight(t.patch, s->lowpass, t.weight);
+    t.yaw = t.last_yaw = initial_yaw;
+    t.delta = t.sigma = NAN;
+    t.status = -1;
+    base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
+    bins = (size_t)HF_FFT_HALF_BINS(t.patch);
+    t.spectra = (HfComplex *)(void *)base;
+    t.work_cur = t.spectra + (size_t)s->n_windows * bins;
+    t.work_ref = t.work_cur + bins;
+    t.work_patch = (float *)(void *)(t.work_ref + bins);
+    t.work_scratch = t.work_patch + (size_t)t.patch * (size_t)t.patch;
+    *k = t;
+    return HF_VIS_OK;
+}
+
+void hf_keyframe_reset(HfKeyframe *k, float yaw)
+{
+    if (k != NULL) {
+        k->have_key = 0;
+        if (finite(yaw)) {
+            k->yaw = yaw;
+        }
+    }
+}
+
+/* (a + pi) mod 2 pi - pi, Python's modulo (result in [-pi, pi)), without libm. */
+static float wrap(float a)
+{
+    const float two_pi = 2.0f * PI_F;
+    float r;
+    if (!finite(a)) {
+        return a;
+    }
+    r = a + PI_F;
+    r -= two_pi * (float)(long)(r / two_pi);
+    if (r < 0.0f) {
+        r += two_pi;
+    }
+    return r - PI_F;
+}
+
+/* VisualYaw's frame gates on every 4th pixel of every 4th row (hf_visual.c's, repeated: its internals are
+ * not part of its API). */
+static int frame_gate(const HfKeyframeSettings *s, const uint8_t *img, int W, int H, int stride)
+{
+    uint64_t sum = 0, sq = 0, cnt = 0;
+    float mean, var;
+    int x, y;
+    for (y = 0; y < H; y += 4) {
+        const uint8_t *row = img + (size_t)y * (size_t)stride;
+        for (x = 0; x < W; x += 4) {
+            sum += row[x];
+            sq += (uint64_t)row[x] * row[x];
+            ++cnt;
+        }
+    }
+    mean = (float)sum / (float)cnt;
+    var = (float)(sq * cnt - sum * sum) / ((float)cnt * (float)cnt);
+    if (mean < s->dark_mean) {
+        return HF_VIS_DARK;
+    }
+    if (mean > s->saturated_mean) {
+        return HF_VIS_SATURATED;
+    }
+    return sqrtf(var) < s->min_std ? HF_VIS_TEXTURELESS : HF_VIS_OK;
+}
+
+/* Pixel -> levelled floor point through the camera's undistortion and M = T R_BS. */
+static void level_pixel(const HfKeyframe *k, const float M[9], float u, float v, float p[2])
+{
+    float x, y;
+    hf_camera_normalize(&k->cam, u, v, &x, &y);
+    (void)hf_level_point(M, x, y, p);
+}
+
+/* Levelled floor point -> pixel in the view with M (NaN behind the camera or above its horizon). */
+static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], float px[2])
+{
+    float xn[2];
+    if (!hf_unlevel_point(M, p, xn) || !finite(xn[0]) || !finite(xn[1])) {
+        px[0] = px[1] = NAN;
+        return;
+    }
+    (void)hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
+}
+
+/* Whitened half spectrum of a float P x P patch (destroyed), as hf_pc_features does for 8-bit patches:
+ * mean removed, Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). */
+static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
+{
+    const int n = k->patch, h = n / 2 + 1, bins = n * h;
+    float total = 0.0f, mean, msum = 0.0f, add;
+    int x, y;
+    for (y = 0; y < n; ++y) {  /* row sums first: a pairwise-like order keeps the mean close to numpy's */
+        float row = 0.0f;
+        for (x = 0; x < n; ++x) {
+            row += patch[y * n + x];
+        }
+        total += row;
+    }
+    mean = total / (float)(n * n);
+    for (y = 0; y < n; ++y) {
+        for (x = 0; x < n; ++x) {
+            patch[y * n + x] = (patch[y * n + x] - mean) * (k->hann[y] * k->hann[x]);
+        }
+    }
+    hf_rfft2(&k->fft, patch, out, (HfComplex *)(void *)k->work_scratch);
+    for (x = 0; x < bins; ++x) {  /* |F| kept in the patch (bins <= n * n) */
+        patch[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
+        msum += patch[x];
+    }
+    add = 1e-6f * (msum / (float)bins) + 1e-30f;
+    for (y = 0; y < n; ++y) {
+        const float gy = k->weight[y] * (1.0f / (float)n);
+        for (x = 0; x < h; ++x) {
+            const float sc = (1.0f / (patch[y * h + x] + add)) * (gy * k->weight[x]);
+            out[y * h + x].re *= sc;
+            out[y * h + x].im *= sc;
+        }
+    }
+}
+
+/* A new key on this frame (pyref's _make_key); 0 (nothing changed) if fewer than min_inliers windows have
+ * texture. */
+static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float yaw, float filter_yaw,
+                    float var)
+{
+    const int P = k->patch;
+    const float half = 0.5f * (float)(P - 1);
+    const size_t bins = (size_t)HF_FFT_HALF_BINS(P);
+    int origins[HF_KF_MAX_WINDOWS][2], n, i;
+    n = hf_texture_select(img, k->cam.width, k->cam.height, stride, P, k->s.n_windows, k->s.min_score,
+                          k->s.rel_score, origins);
+    if (n < k->s.min_inliers || n > k->s.n_windows) {
+        return 0;
+    }
+    for (i = 0; i < n; ++i) {
+        const float cx = (float)origins[i][0] + half, cy = (float)origins[i][1] + half;
+        k->origin[i][0] = origins[i][0];
+        k->origin[i][1] = origins[i][1];
+        hf_pc_features(&k->fft, img + (size_t)origins[i][1] * (size_t)stride + (size_t)origins[i][0], stride,
+                       k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
+        level_pixel(k, M, cx, cy, k->p[i][0]);
+        level_pixel(k, M, cx + JACOBIAN_STEP, cy, k->p[i][1]);
+        level_pixel(k, M, cx, cy + JACOBIAN_STEP, k->p[i][2]);
+    }
+    k->have_key = 1;
+    k->n_key = n;
+    k->key_yaw = yaw;
+    k->key_filter_yaw = filter_yaw;
+    k->key_var = var;
+    k->have_last = 0;
+    k->vel_beta = k->vel_t[0] = k->vel_t[1] = 0.0f;
+    k->gap = k->failures = 0;
+    k->n_keys += 1u;
+    return 1;
+}
+
+/* The predicted key -> frame similarity (pyref's _predict). */
+static HfSimilarity predict(const HfKeyframe *k, float filter_yaw)
+{
+    const float g = (float)(k->gap + 1);
+    HfSimilarity sim = {1.0f, 0.0f, {0.0f, 0.0f}};
+    if (k->have_last) {
+        sim.s = k->last.s;
+        sim.beta = k->last.beta + k->vel_beta * g;
+        sim.t[0] = k->last.t[0] + k->vel_t[0] * g;
+        sim.t[1] = k->last.t[1] + k->vel_t[1] * g;
+    }
+    if (finite(filter_yaw) && finite(k->key_filter_yaw)) {
+        sim.beta = -wrap(filter_yaw - k->key_filter_yaw);
+    }
+    return sim;
+}
+
+/* A key window's predicted frame centre m and local Jacobian J (J[r][c] = d pixel_r / d key_c). */
+typedef struct {
+    float m[2], J[2][2];
+} WindowMap;
+
+static void maps(const HfKeyframe *k, const HfSimilarity *sim, const float M[9], WindowMap *w)
+{
+    int i, a;
+    for (i = 0; i < k->n_key; ++i) {
+        float q[3][2], px[3][2];
+        for (a = 0; a < 3; ++a) {
+            hf_similarity_apply(sim, k->p[i][a], q[a]);
+            pixel_of(k, M, q[a], px[a]);
+        }
+        for (a = 0; a < 2; ++a) {
+            w[i].m[a] = px[0][a];
+            w[i].J[a][0] = (px[1][a] - px[0][a]) / JACOBIAN_STEP;
+            w[i].J[a][1] = (px[2][a] - px[0][a]) / JACOBIAN_STEP;
+        }
+    }
+}
+
+/* Does window i's re-sampled footprint (plus the cubic kernel) lie inside the frame? */
+static int in_view(const HfKeyframe *k, const WindowMap *w)
+{
+    const float half = 0.5f * (float)k->patch, W = (float)k->cam.width, H = (float)k->cam.height;
+    int c;
+    for (c = 0; c < 4; ++c) {
+        const float ox = (c & 1) ? half : -half, oy = (c & 2) ? half : -half;
+        const float x = w->m[0] + (w->J[0][0] * ox + w->J[0][1] * oy);
+        const float y = w->m[1] + (w->J[1][0] * ox + w->J[1][1] * oy);
+        if (!(x >= 2.0f && x <= W - 3.0f && y >= 2.0f && y <= H - 3.0f)) {
+            return 0;  /* also NaN */
+        }
+    }
+    return 1;
+}
+
+static int count_in_view(const HfKeyframe *k, const HfSimilarity *sim, const float M[9])
+{
+    WindowMap w[HF_KF_MAX_WINDOWS];
+    int i, n = 0;
+    maps(k, sim, M, w);
+    for (i = 0; i < k->n_key; ++i) {
+        n += in_view(k, &w[i]);
+    }
+    return n;
+}
+
+typedef struct {
+    int status, n_used, have_fit, correlated;
+    HfRigidFit fit;
+    float moved;
+    HfPeak peaks[HF_KF_MAX_WINDOWS];
+} Pass;
+
+/* Re-sample window i from the frame under its local map and phase-correlate it against the key. */
+static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int i, const WindowMap *w,
+                             HfPeak *out)
+{
+    const float o = -0.5f * (float)(k->patch - 1);  /* window pixel (0, 0) relative to its centre */
+    const size_t bins = (size_t)HF_FFT_HALF_BINS(k->patch);
+    float A[6];
+    A[0] = w->J[0][0]; A[1] = w->J[0][1]; A[2] = (w->J[0][0] * o + w->J[0][1] * o) + w->m[0];
+    A[3] = w->J[1][0]; A[4] = w->J[1][1]; A[5] = (w->J[1][0] * o + w->J[1][1] * o) + w->m[1];
+    (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, k->work_patch);
+    float_features(k, k->work_patch, k->work_cur);
+    memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfComplex));
+    hf_pc_correlate(&k->fft, k->work_ref, k->work_cur, k->work_patch, 1, out);
+}
+
+/* The levelled fit of the strong windows' corrected correspondences; the pass's status. */
+static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *ps)
+{
+    float a[2 * HF_KF_MAX_WINDOWS], b[2 * HF_KF_MAX_WINDOWS], dmax[HF_KF_MAX_WINDOWS];
+    int i, n = 0;
+    for (i = 0; i < k->n_key; ++i) {
+        const HfPeak *pk = &ps->peaks[i];
+        float px, py, p[2];
+        if (!(pk->peak >= k->s.min_peak && pk->ratio >= k->s.min_peak_ratio)) {
+            continue;
+        }
+        px = w[i].m[0] + (w[i].J[0][0] * pk->d[0] + w[i].J[0][1] * pk->d[1]);  /* key(x) = frame(A(x + d)) */
+        py = w[i].m[1] + (w[i].J[1][0] * pk->d[0] + w[i].J[1][1] * pk->d[1]);
+        level_pixel(k, M, px, py, p);
+        if (!finite(p[0]) || !finite(p[1]) || !finite(k->p[i][0][0]) || !finite(k->p[i][0][1])) {
+            continue;
+        }
+        a[2 * n] = k->p[i][0][0];
+        a[2 * n + 1] = k->p[i][0][1];
+        b[2 * n] = p[0];
+        b[2 * n + 1] = p[1];
+        dmax[n] = fabsf(pk->d[0]) > fabsf(pk->d[1]) ? fabsf(pk->d[0]) : fabsf(pk->d[1]);
+        ++n;
+    }
+    if (hf_level_robust_fit(a, b, n, k->s.threshold_px / k->f, k->s.min_inliers, k->s.sigma_floor_px / k->f,
+                            &ps->fit) == 0) {
+        return HF_VIS_TOO_FEW_INLIERS;
+    }
+    ps->have_fit = 1;
+    ps->moved = 0.0f;
+    for (i = 0; i < n; ++i) {
+        if (ps->fit.inliers[i] && dmax[i] > ps->moved) {
+            ps->moved = dmax[i];
+        }
+    }
+    return HF_VIS_OK;
+}
+
+/* One pass (pyref's _measure) with the key -> frame similarity sim. */
+static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfSimilarity *sim, const float M[9],
+                    Pass *ps)
+{
+    WindowMap w[HF_KF_MAX_WINDOWS];
+    uint8_t view[HF_KF_MAX_WINDOWS];
+    int i, n_view = 0;
+    memset(ps, 0, sizeof *ps);
+    maps(k, sim, M, w);
+    for (i = 0; i < k->n_key; ++i) {
+        view[i] = (uint8_t)in_view(k, &w[i]);
+        n_view += view[i];
+    }
+    if (n_view < k->s.min_inliers) {
+        ps->status = HF_VIS_OUT_OF_VIEW;
+        return;
+    }
+    ps->correlated = 1;
+    for (i = 0; i < k->n_key; ++i) {
+        if (view[i]) {
+            correlate_window(k, img, stride, i, &w[i], &ps->peaks[i]);
+            ps->n_used += ps->peaks[i].peak >= k->s.min_peak && ps->peaks[i].ratio >= k->s.min_peak_ratio;
+        }
+    }
+    ps->status = ps->n_used < k->s.min_inliers ? HF_VIS_WEAK_PEAKS : fit_pass(k, M, w, ps);
+}
+
+static HfVisualStatus record(HfKeyframe *k, int status, const Pass *ps)
+{
+    int i;
+    k->status = status;
+    k->n_used = ps != NULL ? ps->n_used : 0;
+    k->n_peaks = ps != NULL && ps->correlated ? k->n_key : 0;
+    for (i = 0; i < k->n_peaks; ++i) {
+        k->peaks[i] = ps->peaks[i];
+    }
+    if (status != HF_VIS_OK) {
+        k->n_inliers = k->switched = 0;
+        k->delta = k->sigma = NAN;
+    }
+    k->counts[status] += 1u;
+    return (HfVisualStatus)status;
+}
+
+/* A rejected frame (pyref's _failed): keep the key, or re-key after max_failures or out of view. */
+static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
+                             float fallback_yaw, const Pass *ps)
+{
+    k->failures += 1;
+    k->gap += 1;
+    if (ps->status == HF_VIS_OUT_OF_VIEW || k->failures >= k->s.max_failures) {
+        if (finite(filter_yaw) && finite(k->key_filter_yaw)) {
+            k->yaw = k->key_yaw + wrap(filter_yaw - k->key_filter_yaw);  /* bridged by the gyro */
+        } else if (finite(fallback_yaw)) {
+            k->yaw = fallback_yaw;
+        }
+    }
+    record(k, ps->status, ps);  /* the peaks of the old key's windows, before a new key replaces them */
+    if (ps->status == HF_VIS_OUT_OF_VIEW || k->failures >= k->s.max_failures) {
+        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, k->key_var + k->s.sigma_rekey * k->s.sigma_rekey);
+    }
+    return (HfVisualStatus)ps->status;
+}
+
+/* An accepted frame: the yaw, its sigma, the velocity, and a key switch if the key is about to leave. */
+static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
+                               const Pass *ps)
+{
+    const HfSimilarity *sim = &ps->fit.sim;
+    const float var_fit = ps->fit.sigma_beta * ps->fit.sigma_beta;
+    const int by_share = (k->s.min_in_view * k->n_key + 8) / 9;  /* ceil(min_in_view / 9 * n) */
+    const int need0 = k->s.min_inliers > by_share ? k->s.min_inliers : by_share;
+    const int need = k->s.min_in_view < need0 ? k->s.min_in_view : need0;
+    const float key_var = k->key_var;
+    HfSimilarity nxt;
+    k->yaw = k->key_yaw - sim->beta;
+    k->sigma = sqrtf(key_var + var_fit + k->s.sigma_model * k->s.sigma_model);
+    k->delta = k->yaw - k->last_yaw;
+    k->last_yaw = k->yaw;
+    k->n_inliers = ps->fit.n_inliers;
+    if (k->have_last) {
+        const float g = (float)(k->gap + 1);
+        k->vel_beta = (sim->beta - k->last.beta) / g;
+        k->vel_t[0] = (sim->t[0] - k->last.t[0]) / g;
+        k->vel_t[1] = (sim->t[1] - k->last.t[1]) / g;
+    }
+    k->last = *sim;
+    k->have_last = 1;
+    k->gap = k->failures = 0;
+    nxt = *sim;
+    nxt.beta += k->vel_beta;
+    nxt.t[0] += k->vel_t[0];
+    nxt.t[1] += k->vel_t[1];
+    record(k, HF_VIS_OK, ps);  /* the peaks of this frame's windows, before a new key replaces them */
+    k->switched = 0;
+    if (count_in_view(k, &nxt, M) < need || fabsf(sim->s - 1.0f) > k->s.max_scale_change) {
+        /* switch now, while this frame still registers well; no texture here: keep the old key */
+        k->switched = make_key(k, img, stride, M, k->yaw, filter_yaw, key_var + var_fit);
+    }
+    return HF_VIS_OK;
+}
+
+/* M = T R_BS and the filter's heading (NaN without an attitude); -1 for a bad attitude or up vector. */
+static int levelling(const HfKeyframe *k, const float *q, const float *up, float M[9], float *filter_yaw)
+{
+    float R[9], T[9];
+    int i;
+    *filter_yaw = NAN;
+    if (q != NULL) {
+        if (hf_level_rotation(q, R) != 0) {
+            return -1;
+        }
+        hf_level_tilt_matrix(R, T, filter_yaw);
+    } else if (up != NULL) {
+        if (hf_level_tilt_from_up(up, T) != 0) {
+            return -1;
+        }
+    } else {
+        for (i = 0; i < 9; ++i) {
+            T[i] = (i % 4 == 0) ? 1.0f : 0.0f;
+        }
+    }
+    hf_level_mul(T, k->cam.R_BS, M);
+    return 0;
+}
+
+HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int width, int height, int stride,
+                                   const float *q, const float *up, float fallback_yaw)
+{
+    float M[9], filter_yaw;
+    HfSimilarity pred;
+    Pass ps, again;
+    int st;
+    if (k == NULL || frame == NULL || k->patch == 0 || width != k->cam.width || height != k->cam.height ||
+        stride < width || levelling(k, q, up, M, &filter_yaw) != 0) {
+        return HF_VIS_ERR_ARG;
+    }
+    st = frame_gate(&k->s, frame, width, height, stride);
+    if (st != HF_VIS_OK) {  /* a bad frame gives no measurement and keeps the key */
+        return record(k, st, NULL);
+    }
+    if (!k->have_key) {
+        const float var = k->n_keys == 0u ? 0.0f : k->s.sigma_rekey * k->s.sigma_rekey;
+        if (!make_key(k, frame, stride, M, k->yaw, filter_yaw, var)) {
+            return record(k, HF_VIS_WEAK_PEAKS, NULL);
+        }
+        k->last_yaw = k->yaw;
+        return record(k, HF_VIS_FIRST_FRAME, NULL);
+    }
+    pred = predict(k, filter_yaw);
+    measure(k, frame, stride, &pred, M, &ps);
+    if (ps.have_fit && ps.moved > k->s.second_pass_px) {  /* poor prediction: measure again */
+        measure(k, frame, stride, &ps.fit.sim, M, &again);
+        if (again.have_fit) {
+            ps = again;
+        }
+    }
+    if (ps.have_fit && (fabsf(ps.fit.sim.s - 1.0f) > 2.0f * k->s.max_scale_change ||
+                        (finite(filter_yaw) && finite(k->key_filter_yaw) &&
+                         fabsf(wrap(ps.fit.sim.beta - pred.beta)) > k->s.max_innovation))) {
+        ps.have_fit = 0;
+        ps.status = HF_VIS_NOT_ROTATION;
+    }
+    if (!ps.have_fit) {
+        return failed(k, frame, stride, M, filter_yaw, fallback_yaw, &ps);
+    }
+    return accepted(k, frame, stride, M, filter_yaw, &ps);
+}
+
+float hf_keyframe_yaw(const HfKeyframe *k) { return k->yaw; }
+float hf_keyframe_delta(const HfKeyframe *k) { return k->delta; }
+float hf_keyframe_sigma(const HfKeyframe *k) { return k->sigma; }
+int hf_keyframe_status(const HfKeyframe *k) { return k->status; }
+int hf_keyframe_switched(const HfKeyframe *k) { return k->switched; }
+uint32_t hf_keyframe_n_keys(const HfKeyframe *k) { return k->n_keys; }
+size_t hf_keyframe_sizeof(void) { return sizeof(HfKeyframe); }
+
+int hf_keyframe_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *peaks, float *ratios)
+{
+    int i;
+    if (n_used != NULL) {
+        *n_used = k->n_used;
+    }
+    if (n_inliers != NULL) {
+        *n_inliers = k->n_inliers;
+    }
+    for (i = 0; i < k->n_peaks; ++i) {
+        if (peaks != NULL) {
+            peaks[i] = k->peaks[i].peak;
+        }
+        if (ratios != NULL) {
+            ratios[i] = k->peaks[i].ratio;
+        }
+    }
+    return k->n_peaks;
+}
+
+uint32_t hf_keyframe_status_count(const HfKeyframe *k, int status)
+{
+    return status >= 0 && status < HF_KF_N_STATUS ? k->counts[status] : 0u;
+}

@@ -1,0 +1,136 @@
+/*
+ * hoverfuse visual yaw, "improved" mode: levelled keyframe registration in float C99, no heap, no globals;
+ * step for step pyref's VisualYaw(mode="improved") = pyref/vision/keyframe.py KeyframeTracker with
+ * KeyframeSettings' defaults, after VisualYaw's frame gates (docs/visual_yaw.md).
+ *
+ *   HfKeyframeSettings s = hf_keyframe_default_settings;
+ *   size_t bytes = hf_keyframe_buffer_bytes(&s, &cam);    // the caller's buffer (static, any alignment)
+ *   HfKeyframe k;  hf_keyframe_setup(&k, &s, &cam, buffer, bytes, initial_yaw);
+ *   every frame: st = hf_keyframe_process(&k, pixels, width, height, stride, q, NULL, fallback_yaw);
+ *                if (st == HF_VIS_OK) fuse hf_keyframe_yaw(&k) with sigma hf_keyframe_sigma(&k);
+ *   q: the filter's attitude (w, x, y, z), body to world: it levels the rays and predicts the rotation;
+ *   or q NULL and up (world up in the body frame) or NULL (level).
+ *
+ * Per frame: predict the key -> frame similarity of the levelled floor points (the filter's yaw change since
+ * the key, else constant velocity), re-sample each key window from the frame under the predicted local affine
+ * map (hf_warp_cubic), phase-correlate it against the key's whitened spectrum, gate the peaks, fit a
+ * similarity to the levelled correspondences (hf_level_robust_fit), measure again with the fit if an inlier
+ * moved more than second_pass_px, gate scale and innovation; yaw = key yaw - beta. Keys are chosen by texture
+ * (hf_texture_select), switched before they leave the view, and re-made after max_failures failures.
+ *
+ * Memory (bytes), P = patch side, N = n_windows, bins = P (P/2 + 1):
+ *   buffer = N * 8 bins (the key windows' whitened half spectra)
+ *          + 2 * 8 bins + 2 * 4 P^2 (work: the frame window's and a key copy's spectra, a patch, scratch)
+ *          + 8 alignment;
+ *   plus sizeof(HfKeyframe) (about 3.4 KB: FFT tables, window, key geometry, results).
+ *   752x480, 9 x 64^2: 152,064 + 33,792 + 32,768 + 8 = 218,632 bytes (+ the state: ~222 KB in all);
+ *   9 x 32^2: 39,296 + 8,704 + 8,192 + 8 = 56,200 bytes.
+ *   A 192 KB part runs the default with 7 windows of 64^2 (185,176 + state) or 9 of 32^2.
+ * hf_keyframe_buffer_bytes gives the exact figure for any configuration. The frame itself is the caller's.
+ *
+ * Statuses are hf_visual.h's HfVisualStatus, plus HF_VIS_OUT_OF_VIEW (too few key windows in view: the
+ * tracker re-keys on this frame). A status of HF_VIS_ERR_ARG leaves the whole state untouched.
+ */
+#ifndef HF_KEYFRAME_H
+#define HF_KEYFRAME_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#include "hf_camera.h"
+#include "hf_fft.h"
+#include "hf_level.h"
+#include "hf_phasecorr.h"
+#include "hf_visual.h"
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define HF_KF_MAX_WINDOWS HF_LEVEL_MAX_POINTS
+#define HF_KF_N_STATUS (HF_VIS_OUT_OF_VIEW + 1)
+
+typedef struct {
+    int log2_patch;          /* window side 2^log2_patch, HF_FFT_MIN_LOG2..HF_FFT_MAX_LOG2 (6: 64 px) */
+    int n_windows;           /* key windows, 2..HF_KF_MAX_WINDOWS (9) */
+    int min_in_view;         /* switch the key when fewer of its windows (scaled to n / 9) stay in view (7) */
+    int min_inliers;         /* 2..n_windows (3) */
+    float threshold_px;      /* consensus threshold, pixels at the image centre (1) */
+    float min_peak;          /* peak gates of the re-sampled windows (0.25, 2) */
+    float min_peak_ratio;
+    float max_scale_change;  /* switch the key beyond this; reject a frame beyond twice this (0.1) */
+    float max_innovation;    /* rad, |fitted - predicted rotation|, with a filter attitude only (0.1) */
+    int max_failures;        /* consecutive rejected frames before re-keying (10) */
+    float second_pass_px;    /* measure again if an inlier moved more than this (0.3) */
+    float sigma_floor_px;    /* floor of the per-point noise in the fit (0.03) */
+    float sigma_model;       /* rad, added to every sigma (2e-4) */
+    float sigma_rekey;       /* rad, added to the chain variance at a re-key (0.003) */
+    float min_score;         /* key-window texture: structure-tensor score at least this (4) */
+    float rel_score;         /* and this times the best (0.1) */
+    float lowpass;           /* Gaussian spectral weight sigma, cycles/px; <= 0: none (1/6) */
+    float dark_mean, saturated_mean, min_std;  /* VisualYaw's frame gates (8, 247, 2) */
+} HfKeyframeSettings;
+
+extern const HfKeyframeSettings hf_keyframe_default_settings;
+
+typedef struct {
+    HfKeyframeSettings s;
+    HfCamera cam;
+    HfFft fft;
+    float hann[HF_FFT_MAX_N], weight[HF_FFT_MAX_N];
+    int patch;
+    float f;                                    /* 0.5 (fu + fv): the threshold's pixels */
+    /* the key */
+    int have_key, n_key;
+    int origin[HF_KF_MAX_WINDOWS][2];           /* window top-left (x, y) */
+    float p[HF_KF_MAX_WINDOWS][3][2];           /* levelled points of the centre, centre + (8, 0), + (0, 8) */
+    float key_yaw, key_filter_yaw, key_var;     /* key_filter_yaw NaN: keyed without an attitude */
+    /* motion since the key */
+    int have_last, gap, failures;
+    HfSimilarity last;                          /* key -> last accepted frame */
+    float vel_beta, vel_t[2];                   /* per-frame velocity */
+    uint32_t n_keys;
+    float yaw, last_yaw;                        /* the tracker's yaw; the last measurement's (for delta) */
+    /* last frame's results */
+    int status, n_used, n_inliers, switched, n_peaks;
+    float delta, sigma;
+    HfPeak peaks[HF_KF_MAX_WINDOWS];            /* per key window (0 where not in view) */
+    uint32_t counts[HF_KF_N_STATUS];
+    /* the caller's buffer */
+    HfComplex *spectra, *work_cur, *work_ref;
+    float *work_patch, *work_scratch;
+} HfKeyframe;
+
+/* 0 if the settings are valid. */
+int hf_keyframe_settings_check(const HfKeyframeSettings *s);
+/* Bytes of buffer hf_keyframe_setup needs; 0 if the settings or the camera are invalid or a window does not
+ * fit the image. */
+size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam);
+/* Set up k over the caller's buffer (NULL settings: the defaults); HF_VIS_ERR_ARG if anything is invalid. */
+HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
+                                 size_t bytes, float initial_yaw);
+/* One frame (8-bit grey, row stride in bytes >= width). q: attitude (w, x, y, z) or NULL; up: world up in
+ * the body frame, used when q is NULL (NULL: level); fallback_yaw (NaN: none) bridges the yaw at a re-key
+ * without an attitude. HF_VIS_ERR_ARG (state untouched) also for a zero or non-finite q or up. */
+HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int width, int height, int stride,
+                                   const float *q, const float *up, float fallback_yaw);
+/* Forget the key (the next frame is a first frame); set the yaw if finite. */
+void hf_keyframe_reset(HfKeyframe *k, float yaw);
+
+float hf_keyframe_yaw(const HfKeyframe *k);     /* body yaw, rad (unwrapped) */
+float hf_keyframe_delta(const HfKeyframe *k);   /* change since the last valid measurement; NaN if not valid */
+float hf_keyframe_sigma(const HfKeyframe *k);   /* rad, of this frame's yaw; NaN if not valid */
+int hf_keyframe_status(const HfKeyframe *k);
+int hf_keyframe_switched(const HfKeyframe *k);  /* 1: this valid frame became the new key */
+/* Windows that passed the peak gates and the fit's inliers; per key window peaks and ratios (may be NULL,
+ * HF_KF_MAX_WINDOWS entries). Returns the number of per-window entries written (0: no correlation ran). */
+int hf_keyframe_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *peaks, float *ratios);
+uint32_t hf_keyframe_status_count(const HfKeyframe *k, int status);
+uint32_t hf_keyframe_n_keys(const HfKeyframe *k);
+size_t hf_keyframe_sizeof(void);
+
+#ifdef __cplusplus
+}
+#endif
+
+#endif
