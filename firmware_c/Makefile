@@ -16,6 +16,8 @@ DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
 CPPFLAGS := -I. -I$(GEN) $(DEFS)
 # The visual yaw (float only): hf_visual.h and its units.
 VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp
+# the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
+VIS_UNITS += hf_keyframe hf_level hf_prims_stub
 VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o \
 	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))

@@ -18,6 +18,12 @@ ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi
                         "homography", "similarity", "fit_similarity", "pc_hann", "pc_weight", "pc_features",
                         "pc_correlate")}
 
+# the improved mode (hf_keyframe.h): the tracker and its levelling
+UNITS += ("hf_keyframe", "hf_level")
+ALLOWED |= {"hf_warp_cubic", "hf_texture_select", "hf_camera_distort", "hf_level_rotation", "hf_level_tilt_matrix",
+            "hf_level_tilt_from_up", "hf_level_mul", "hf_level_point", "hf_unlevel_point", "hf_similarity_apply",
+            "hf_level_fit_similarity", "hf_level_robust_fit"}
+
 
 def assert_pure_and_heap_free(obj):
     """tests/purity.py's float check (any host architecture, and the M4F), with calls limited to ALLOWED."""
