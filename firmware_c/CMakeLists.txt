@@ -18,7 +18,7 @@ add_library(hoverfuse STATIC hf_ekf.c hf_trig.c ${HF_GEN}/hf_kernels.c
             hf_bias.c ${HF_GEN}/hf_bias_kernels.c)  # the bias-aware filter (hf_bias.h)
 if(NOT HOVERFUSE_DOUBLE)  # the visual yaw (hf_visual.h) is float only
   target_sources(hoverfuse PRIVATE hf_visual.c hf_phasecorr.c hf_robust.c hf_camera.c hf_vmath.c hf_fft.c
-                 hf_warp.c)  # the improved mode's primitives
+                 hf_warp.c hf_texture.c)  # the improved mode's primitives
 endif()
 target_include_directories(hoverfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${HF_GEN})
 set_target_properties(hoverfuse PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

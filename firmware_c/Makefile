@@ -15,7 +15,7 @@ STRICT := -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Wer
 DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
 CPPFLAGS := -I. -I$(GEN) $(DEFS)
 # The visual yaw (float only): hf_visual.h and its units.
-VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp
+VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp hf_texture
 VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o \
 	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))

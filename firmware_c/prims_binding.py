@@ -16,8 +16,9 @@ from hoverfuse.firmware_c.shared_library import build_shared_library
 from hoverfuse.firmware_c.visual_binding import VISUAL_CFLAGS
 
 HERE = Path(__file__).resolve().parent
-SOURCES = ("hf_warp.c", "hf_camera.c", "hf_trig.c")
-HEADERS = ("hf_warp.h", "hf_camera.h", "hf_trig.h", "hf_real.h")
+SOURCES = ("hf_warp.c", "hf_texture.c", "hf_camera.c", "hf_trig.c")
+HEADERS = ("hf_warp.h", "hf_texture.h", "hf_camera.h", "hf_trig.h", "hf_real.h")
+MAX_WINDOWS = 16
 
 
 @lru_cache(maxsize=None)
@@ -46,3 +47,17 @@ def warp_cubic(img, A, P: int) -> np.ndarray:
     if rc != 0:
         raise ValueError(f"hf_warp_cubic returned {rc}")
     return out
+
+
+def texture_select(img, P: int, n_windows: int, min_score: float, rel_score: float) -> np.ndarray:
+    """hf_texture_select: (k, 2) int window corners (x, y); raises ValueError on the C's -1."""
+    a = _image(img)
+    if a.strides[1] != 1:
+        a = np.ascontiguousarray(a)
+    out = np.zeros((MAX_WINDOWS, 2), np.intc)
+    n = library().hf_texture_select(a.ctypes.data_as(ctypes.c_void_p), a.shape[1], a.shape[0], a.strides[0],
+                                    int(P), int(n_windows), ctypes.c_float(min_score), ctypes.c_float(rel_score),
+                                    out.ctypes.data_as(ctypes.c_void_p))
+    if n < 0:
+        raise ValueError(f"hf_texture_select returned {n}")
+    return out[:n].astype(np.int64)

@@ -10,7 +10,8 @@ import pytest
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, STRICT_CFLAGS
 from purity import assert_float_object
 
-UNITS = ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft", "hf_warp")
+UNITS = ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft",
+         "hf_warp", "hf_texture")  # the improved mode's primitives
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
 ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi_ul2f", "__floatundisf"} | {
     f"hf_{n}" for n in ("fft_setup", "rfft2", "rfft2_pack", "rfft2_packed", "irfft2", "irfft2_unscaled",

@@ -1,0 +1,281 @@
+/* Texture-chosen key windows (see hf_texture.h). */
+#include "hf_texture.h"
+
+#include <math.h>
+#include <stddef.h>
+
+typedef struct {
+    const uint8_t *img;
+    int stride, w2, h2;  /* half-resolution size */
+} Half;
+
+/* Column indices of one box row, relative to the cached q columns [lo, hi]. */
+typedef struct {
+    int lo, hi;
+    int16_t left[HF_TEXTURE_MAX_P / 2], mid[HF_TEXTURE_MAX_P / 2], right[HF_TEXTURE_MAX_P / 2];
+} Columns;
+
+/* Three cached q rows, tagged with their half-resolution row index. */
+typedef struct {
+    int tag[3];
+    int32_t q[3][HF_TEXTURE_MAX_P / 2 + 2];
+} RowCache;
+
+static int finite(float x) { return x - x == 0.0f; }
+
+/* OpenCV's BORDER_REFLECT_101 (numpy's "reflect"): ... 2 1 | 0 1 2 ... n-1 | n-2 ... */
+static int reflect101(int i, int n)
+{
+    const int period = 2 * n - 2;
+    if (n == 1) {
+        return 0;
+    }
+    i %= period;
+    if (i < 0) {
+        i += period;
+    }
+    return i >= n ? period - i : i;
+}
+
+/* 2x2 block sum of half-resolution pixel (r, c): 4 times INTER_AREA's mean. */
+static int32_t qsum(const Half *h, int r, int c)
+{
+    const uint8_t *p = h->img + (ptrdiff_t)(2 * r) * h->stride + 2 * c;
+    return (int32_t)p[0] + (int32_t)p[1] + (int32_t)p[h->stride] + (int32_t)p[h->stride + 1];
+}
+
+static void box_columns(const Half *h, int c0, int k, Columns *cols)
+{
+    int j, lo = h->w2, hi = -1;
+    for (j = 0; j < k; ++j) {
+        const int g = reflect101(c0 + j, h->w2);
+        lo = g < lo ? g : lo;
+        hi = g > hi ? g : hi;
+    }
+    lo = lo > 0 ? lo - 1 : 0;
+    hi = hi < h->w2 - 1 ? hi + 1 : h->w2 - 1;
+    cols->lo = lo;
+    cols->hi = hi;
+    for (j = 0; j < k; ++j) {
+        const int g = reflect101(c0 + j, h->w2);
+        cols->left[j] = (int16_t)(reflect101(g - 1, h->w2) - lo);
+        cols->mid[j] = (int16_t)(g - lo);
+        cols->right[j] = (int16_t)(reflect101(g + 1, h->w2) - lo);
+    }
+}
+
+/* The cached q row of half-res row t, filling a slot not needed now (tags need[3]) if it is missing. */
+static const int32_t *cached_row(const Half *h, const Columns *cols, RowCache *rc, int t, const int need[3])
+{
+    int s, c;
+    for (s = 0; s < 3; ++s) {
+        if (rc->tag[s] == t) {
+            return rc->q[s];
+        }
+    }
+    for (s = 0; s < 2; ++s) {  /* at most 3 distinct rows are needed, so slot 2 is free if 0 and 1 are not */
+        if (rc->tag[s] != need[0] && rc->tag[s] != need[1] && rc->tag[s] != need[2]) {
+            break;
+        }
+    }
+    rc->tag[s] = t;
+    for (c = cols->lo; c <= cols->hi; ++c) {
+        rc->q[s][c - cols->lo] = qsum(h, t, c);
+    }
+    return rc->q[s];
+}
+
+/* Integer box sums (gx^2, |gx gy|, gy^2) of the unscaled Sobel of q over the k x k box at (cy, cx). */
+static void box_tensor(const Half *h, int cy, int cx, int k, uint64_t out[3])
+{
+    Columns cols;
+    RowCache rc;
+    int64_t sxx = 0, sxy = 0, syy = 0;
+    int i, j;
+    rc.tag[0] = rc.tag[1] = rc.tag[2] = -1;
+    box_columns(h, cx - k / 2, k, &cols);
+    for (i = 0; i < k; ++i) {
+        const int g = reflect101(cy - k / 2 + i, h->h2);
+        const int need[3] = {reflect101(g - 1, h->h2), g, reflect101(g + 1, h->h2)};
+        const int32_t *up = cached_row(h, &cols, &rc, need[0], need);
+        const int32_t *row = cached_row(h, &cols, &rc, need[1], need);
+        const int32_t *down = cached_row(h, &cols, &rc, need[2], need);
+        for (j = 0; j < k; ++j) {
+            const int l = cols.left[j], m = cols.mid[j], r = cols.right[j];
+            const int32_t gx = (up[r] - up[l]) + 2 * (row[r] - row[l]) + (down[r] - down[l]);
+            const int32_t gy = (down[l] + 2 * down[m] + down[r]) - (up[l] + 2 * up[m] + up[r]);
+            sxx += (int64_t)(gx * gx);
+            sxy += (int64_t)(gx * gy);
+            syy += (int64_t)(gy * gy);
+        }
+    }
+    out[0] = (uint64_t)sxx;
+    out[1] = (uint64_t)(sxy < 0 ? -sxy : sxy);  /* only b^2 is used, and rounding is symmetric */
+    out[2] = (uint64_t)syy;
+}
+
+/* pyref texture.min_eigenvalue of the mean tensor, operation by operation. */
+static float min_eigenvalue(const uint64_t s[3], float scale)
+{
+    const float a = (float)s[0] * scale, b = (float)s[1] * scale, c = (float)s[2] * scale;
+    const float d = a - c;
+    return 0.5f * (a + c) - sqrtf(0.25f * (d * d) + b * b);
+}
+
+typedef struct {
+    int nx, n, margin, step;
+} Grid;
+
+static Grid grid(int width, int height, int P)
+{
+    Grid g;
+    const int ny = height - P - 2 * (P / 4) >= 0 ? (height - P - 2 * (P / 4)) / (P / 2) + 1 : 0;
+    g.margin = P / 4;
+    g.step = P / 2;
+    g.nx = width - P - 2 * g.margin >= 0 ? (width - P - 2 * g.margin) / g.step + 1 : 0;
+    g.n = g.nx * ny;
+    return g;
+}
+
+static void corner(const Grid *g, int i, int xy[2])
+{
+    xy[0] = g->margin + (i % g->nx) * g->step;
+    xy[1] = g->margin + (i / g->nx) * g->step;
+}
+
+static void score_all(const Half *h, const Grid *g, int P, float *score)
+{
+    const int k = P / 2;
+    const float scale = 1.0f / (float)(1024 * k * k);  /* (32 gradient)^2 over k^2 pixels -> mean */
+    int i, xy[2];
+    uint64_t s[3];
+    for (i = 0; i < g->n; ++i) {
+        int cx, cy;
+        corner(g, i, xy);
+        cx = (xy[0] + P / 2) / 2;
+        cy = (xy[1] + P / 2) / 2;
+        box_tensor(h, cy < h->h2 ? cy : h->h2 - 1, cx < h->w2 ? cx : h->w2 - 1, k, s);
+        score[i] = min_eigenvalue(s, scale);
+    }
+}
+
+/* Candidate a before b: higher score, then lower index (a total order: the stable descending sort). */
+static int before(const float *score, int a, int b)
+{
+    return score[a] > score[b] || (score[a] == score[b] && a < b);
+}
+
+static void sift_down(const float *score, uint16_t *order, int root, int n)
+{
+    for (;;) {
+        int child = 2 * root + 1;
+        uint16_t t;
+        if (child >= n) {
+            return;
+        }
+        if (child + 1 < n && before(score, order[child], order[child + 1])) {
+            ++child;  /* the later one in the final order: a max-heap of "later" */
+        }
+        if (!before(score, order[root], order[child])) {
+            return;
+        }
+        t = order[root];
+        order[root] = order[child];
+        order[child] = t;
+        root = child;
+    }
+}
+
+/* order[0..n) = candidates best first (heapsort: in place, O(n log n)). */
+static void sort_order(const float *score, uint16_t *order, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i) {
+        order[i] = (uint16_t)i;
+    }
+    for (i = n / 2 - 1; i >= 0; --i) {
+        sift_down(score, order, i, n);
+    }
+    for (i = n - 1; i > 0; --i) {
+        const uint16_t t = order[0];
+        order[0] = order[i];
+        order[i] = t;
+        sift_down(score, order, 0, i);
+    }
+}
+
+static int far_from_chosen(const Grid *g, int i, const int *chosen, int n_chosen, float spacing)
+{
+    int j, a[2], b[2];
+    corner(g, i, a);
+    for (j = 0; j < n_chosen; ++j) {
+        int dx, dy;
+        if (chosen[j] == i) {
+            return 0;
+        }
+        corner(g, chosen[j], b);
+        dx = a[0] - b[0];
+        dy = a[1] - b[1];
+        if (!(sqrtf((float)(dx * dx + dy * dy)) >= spacing)) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* The greedy spaced choice along order[0..m); returns the count, chosen[] the candidate indices. */
+static int spaced(const Grid *g, const uint16_t *order, int m, int width, int height, int P, int n_windows,
+                  int *chosen)
+{
+    int n_chosen = 0, o;
+    float spacing = 0.4f * sqrtf((float)(width * width + height * height)) / sqrtf((float)n_windows);
+    while (n_chosen < n_windows && spacing >= (float)P * 0.5f) {
+        for (o = 0; o < m && n_chosen < n_windows; ++o) {
+            if (far_from_chosen(g, order[o], chosen, n_chosen, spacing)) {
+                chosen[n_chosen++] = order[o];
+            }
+        }
+        spacing = spacing * 0.7f;
+    }
+    return n_chosen;
+}
+
+static int bad_arguments(const uint8_t *img, int width, int height, int stride, int P, int n_windows,
+                         float min_score, float rel_score, int origins[][2])
+{
+    return img == NULL || origins == NULL || width <= 0 || height <= 0 || width > 32767 || height > 32767 ||
+           stride < width || P < 4 || P > HF_TEXTURE_MAX_P || n_windows < 0 ||
+           n_windows > HF_TEXTURE_MAX_WINDOWS || !finite(min_score) || !finite(rel_score);
+}
+
+int hf_texture_select(const uint8_t *img, int width, int height, int stride, int P, int n_windows,
+                      float min_score, float rel_score, int origins[][2])
+{
+    float score[HF_TEXTURE_MAX_CANDIDATES], thr;
+    uint16_t order[HF_TEXTURE_MAX_CANDIDATES];
+    int chosen[HF_TEXTURE_MAX_WINDOWS], m, n_chosen, i;
+    Half h;
+    const Grid g = grid(width, height, P);
+    if (bad_arguments(img, width, height, stride, P, n_windows, min_score, rel_score, origins) ||
+        g.n > HF_TEXTURE_MAX_CANDIDATES) {
+        return -1;
+    }
+    if (g.n == 0 || n_windows == 0) {
+        return 0;
+    }
+    h.img = img;
+    h.stride = stride;
+    h.w2 = width / 2;
+    h.h2 = height / 2;
+    score_all(&h, &g, P, score);
+    sort_order(score, order, g.n);
+    thr = rel_score * score[order[0]];
+    thr = thr < min_score ? min_score : thr;
+    for (m = 0; m < g.n && score[order[m]] >= thr; ++m) {
+    }
+    n_chosen = spaced(&g, order, m, width, height, P, n_windows, chosen);
+    for (i = 0; i < n_chosen; ++i) {
+        corner(&g, chosen[i], origins[i]);
+    }
+    return n_chosen;
+}
