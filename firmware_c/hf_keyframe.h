@@ -24,8 +24,8 @@
  *          + 8 alignment;
  *   plus sizeof(HfKeyframe) (about 3.4 KB: FFT tables, window, key geometry, results).
  *   752x480, 9 x 64^2: 152,064 + 33,792 + 32,768 + 8 = 218,632 bytes (+ the state: ~222 KB in all);
- *   9 x 32^2: 39,296 + 8,704 + 8,192 + 8 = 56,200 bytes.
- *   A 192 KB part runs the default with 7 windows of 64^2 (185,176 + state) or 9 of 32^2.
+ *   9 x 32^2: 39,168 + 8,704 + 8,192 + 8 = 56,072 bytes.
+ *   A 192 KB part (STM32F4) holds 9 windows of 32^2, or 6 of 64^2 (168,968 bytes: 101,376 of key spectra).
  * hf_keyframe_buffer_bytes gives the exact figure for any configuration. The frame itself is the caller's.
  *
  * Statuses are hf_visual.h's HfVisualStatus, plus HF_VIS_OUT_OF_VIEW (too few key windows in view: the

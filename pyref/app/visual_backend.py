@@ -1,7 +1,8 @@
-"""The visual-yaw estimator of a run: pyref's VisualYaw or the C module (firmware_c/hf_visual.c), both with
-``process(image, fallback_yaw=..., attitude=...) -> YawMeasurement``.
+"""The visual-yaw estimator of a run: pyref's VisualYaw or the C module (firmware_c/hf_visual.c, mode "paper";
+firmware_c/hf_keyframe.c, mode "improved"), both with ``process(image, fallback_yaw=..., attitude=...) ->
+YawMeasurement``.
 
-The C has the paper mode only; for mode "improved" the C backend falls back to pyref, and
+The C has modes "paper" and "improved"; for any other mode the C backend falls back to pyref, and
 ``backend_used`` says so (the pipeline writes it into summary.json).
 """
 from __future__ import annotations
@@ -9,7 +10,7 @@ from __future__ import annotations
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 
 VISUAL_BACKENDS = ("c", "python")
-C_MODES = ("paper",)
+C_MODES = ("paper", "improved")
 
 
 def backend_used(backend: str, mode: str) -> str:

@@ -120,9 +120,9 @@ int main(void)
     }
     texture(0, 0);
     hf_keyframe_reset(&k, 1.0f);
-    report("after_reset", hf_keyframe_process(&k, &frame[0][0], W, H, W, NULL, NULL, NAN), 0);
+    report("after_reset", hf_keyframe_process(&k, &frame[0][0], W, H, W + 16, NULL, NULL, NAN), 0);
     texture(-3, 2);
-    report("after_reset_moved", hf_keyframe_process(&k, &frame[0][0], W, H, W, NULL, NULL, NAN), 0);
+    report("after_reset_moved", hf_keyframe_process(&k, &frame[0][0], W, H, W + 16, NULL, NULL, NAN), 0);
     printf("counts %u %u %u\n", (unsigned)hf_keyframe_status_count(&k, HF_VIS_OK),
            (unsigned)hf_keyframe_status_count(&k, HF_VIS_DARK), (unsigned)hf_keyframe_status_count(&k, 99));
     return 0;

@@ -1,0 +1,196 @@
+"""The C keyframe tracker (firmware_c/hf_keyframe.c, mode "improved") against pyref's VisualYaw(mode="improved")
+frame by frame, on short simulated scenarios (full length: bench/visual_cross_check.py --mode improved), on
+rendered views with bad frames, settings and attitudes, through the pipeline, and on hostile inputs under
+ASan/UBSan.
+
+Bounds (issue 12): the same valid/invalid decision on >= 99.5 % of frames (here: every frame), |delta yaw change|
+<= 1e-4 rad per frame, |delta accumulated yaw| <= 1e-3 rad, |delta sigma| <= 5 % relative; the same window
+counts, inliers and key switches. The C computes in float, pyref in float32 spectra and double geometry; both
+select the same windows (hf_texture / pyref texture.py) and re-sample with the same cubic (hf_warp / resample.py),
+so the remaining differences are float rounding: ~3e-7 rad per frame on these sequences.
+"""
+import json
+import math
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.visual_binding import HERE, STRICT_CFLAGS, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw
+from hoverfuse.pyref.app.cli import main as cli
+from hoverfuse.pyref.app.visual_backend import backend_used, make_visual
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.evaluation import metrics as mt
+from hoverfuse.pyref.sim.render import load_texture
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
+from test_visual_improved import body_R, make_camera, quat_of, view
+
+IMPROVED = VisualYawSettings(mode="improved")
+DRIVER = Path(__file__).parent / "c" / "keyframe_hostile.c"
+ERR_ARG, OUT_OF_VIEW = 8, 9
+
+
+def compare(camera, frames, settings=IMPROVED, attitude=None, up=None, fallback=None):
+    """Per-frame (pyref, C) measurements of the same frames and inputs."""
+    py, c = VisualYaw(camera, settings), CVisualYaw(camera, settings)
+    assert isinstance(c, CKeyframeYaw)
+    out = []
+    for i, f in enumerate(frames):
+        kw = dict(fallback_yaw=None if fallback is None else fallback(i),
+                  attitude=None if attitude is None else attitude(i), up_body=None if up is None else up(i))
+        out.append((py.process(f, **kw), c.process(f, **kw)))
+    return out
+
+
+def assert_agree(pairs, min_valid):
+    assert [a.reason for a, _ in pairs] == [b.reason for _, b in pairs]
+    both = [(a, b) for a, b in pairs if a.valid]
+    assert len(both) >= min_valid
+    for a, b in both:
+        assert abs(a.delta - b.delta) <= 1e-4
+        assert abs(a.yaw - b.yaw) <= 1e-3
+        assert abs(a.sigma - b.sigma) <= 0.05 * a.sigma
+        assert (a.n_inliers, a.n_patches_used, a.keyframe_switched) == (b.n_inliers, b.n_patches_used,
+                                                                        b.keyframe_switched)
+    for a, b in pairs:  # the per-window peaks, where a correlation ran
+        assert len(a.peaks) == len(b.peaks) and np.allclose(a.peaks, b.peaks, atol=1e-3)
+
+
+def truth_attitude(seq):
+    s = asl.read_sequence(seq)
+    q, _ = mt.interpolate_groundtruth(s.groundtruth.t_ns, s.groundtruth.q, s.cam.t_ns)
+    return s, q
+
+
+@pytest.mark.parametrize("scenario, with_attitude", [("hover", True), ("fast-yaw", True), ("low-texture", True),
+                                                     ("spin", True), ("spin", False), ("fast-yaw", False)])
+def test_c_equals_pyref_on_simulated_scenarios(tmp_path, scenario, with_attitude):
+    seq = simulate(tmp_path / scenario, duration=3.0, seed=3, scenario=scenario)
+    s, q = truth_attitude(seq)
+    frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
+    pairs = compare(s.cam.camera, frames, attitude=(lambda i: q[i]) if with_attitude else None)
+    assert_agree(pairs, 40)
+    if scenario == "spin":  # it does turn, switching keys on the way (with the attitude's prediction; without, it
+        # loses the key at the start of the spin and re-keys after max_failures)
+        assert abs(pairs[-1][0].yaw) > 0.5 and any(b.keyframe_switched for _, b in pairs) == with_attitude
+        py_yaw = [a.yaw for a, _ in pairs if a.valid]
+        c_yaw = [b.yaw for _, b in pairs if b.valid]
+        assert abs(py_yaw[-1] - c_yaw[-1]) <= 1e-4
+
+
+def test_bad_frames_failures_rekeys_and_reset_match():
+    tex = load_texture("gravel")
+    cam = make_camera()
+    rng = np.random.default_rng(7)
+    good = [view(tex, cam, 0.03 * i, p=(0.3 + 0.004 * i, -0.2, 1.0)) for i in range(8)]
+    noise = np.clip(128 + rng.normal(0, 40, (480, 752)), 0, 255).astype(np.uint8)
+    far = [view(tex, cam, 0.2 + 0.02 * i, p=(3.0 + 0.004 * i, 2.0, 1.0)) for i in range(4)]  # another floor
+    frames = [good[0], good[1], np.zeros((480, 752), np.uint8), np.full((480, 752), 255, np.uint8),
+              np.full((480, 752), 128, np.uint8), good[2], noise, good[3], far[0], good[4]] + [far[0]] * 10 + far[1:]
+    pairs = compare(cam, frames, fallback=lambda i: 5.0)
+    reasons = {a.reason for a, _ in pairs}
+    assert reasons >= {"first_frame", "ok", "dark", "saturated", "textureless", "weak_peaks"}, reasons
+    assert_agree(pairs, 7)
+    # max_failures weak frames re-key on the far floor with the fallback yaw, then measure from there
+    assert pairs[-1][1].valid and pairs[-1][1].yaw == pytest.approx(5.0 + 0.06, abs=2e-3)
+    assert abs(pairs[-1][0].yaw - pairs[-1][1].yaw) <= 1e-4
+    py, c = VisualYaw(cam, IMPROVED), CVisualYaw(cam, IMPROVED)
+    for vy in (py, c):
+        vy.process(good[0])
+        vy.reset(2.0)
+    for f in good[1:4]:
+        a, b = py.process(f), c.process(f)
+        assert a.reason == b.reason and (not a.valid or abs(a.yaw - b.yaw) < 1e-5)
+    assert b.valid and b.yaw == pytest.approx(2.0 + 0.03 * 2, abs=0.01)
+    assert math.isnan(c.process(None).yaw) and c.counts["no_image"] == 1
+
+
+def test_tilted_views_with_attitude_up_vector_and_none_match():
+    tex = load_texture("brick")
+    cam = make_camera()
+    poses = [(0.1 + 0.02 * i, 0.05 * math.sin(0.7 * i), -0.04 * math.cos(0.5 * i)) for i in range(8)]
+    frames = [view(tex, cam, y, r, p, p=(0.3 + 0.005 * i, -0.2, 1.0)) for i, (y, r, p) in enumerate(poses)]
+    R = [body_R(*pose) for pose in poses]
+    for kw in (dict(attitude=lambda i: quat_of(R[i])), dict(up=lambda i: R[i].T @ [0.0, 0.0, 1.0]), {}):
+        assert_agree(compare(cam, frames, **kw), 6)
+
+
+def test_settings_are_honoured():
+    tex = load_texture("grass")
+    cam = make_camera()
+    frames = [view(tex, cam, 0.02 * i, p=(0.3, -0.2 + 0.004 * i, 1.0)) for i in range(5)]
+    for s in (VisualYawSettings(mode="improved", patch_size=32, grid=(4, 3)),
+              VisualYawSettings(mode="improved", grid=(2, 3), lowpass=None),
+              VisualYawSettings(mode="improved", patch_size=128, grid=(3, 2))):
+        assert_agree(compare(cam, frames, s), 4)
+    assert CVisualYaw(cam, IMPROVED).buffer_bytes == 218_632
+    assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 56_072
+
+
+def test_the_pipeline_runs_the_improved_mode_in_c(tmp_path):
+    assert backend_used("c", "improved") == "c"
+    assert isinstance(make_visual(make_camera(), "improved", backend="c"), CKeyframeYaw)
+    seq = simulate(tmp_path / "hover", duration=3.0, seed=12)
+    runs = {}
+    for backend in ("c", "python"):
+        out = tmp_path / backend
+        assert cli(["run", str(seq), "--out", str(out), "--no-progress", "--visual-mode", "improved",
+                    "--visual-backend", backend]) == 0
+        runs[backend] = (json.loads((out / "summary.json").read_text()),
+                         np.loadtxt(out / "visual_yaw.csv", delimiter=",", skiprows=1))
+    assert runs["c"][0]["visual_backend"] == "c" and runs["python"][0]["visual_backend"] == "python"
+    c, py = runs["c"][1], runs["python"][1]
+    assert np.array_equal(c[:, 2], py[:, 2]) and c[:, 2].sum() >= len(c) - 2
+    ok = c[:, 2] == 1
+    assert np.abs(c[ok, 1] - py[ok, 1]).max() < 1e-3
+
+
+@pytest.fixture(scope="module")
+def hostile_lines(tmp_path_factory):
+    if shutil.which("gcc") is None:
+        pytest.skip("no gcc")
+    exe = tmp_path_factory.mktemp("kf_hostile") / "keyframe_hostile"
+    cmd = ["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fsanitize=address,undefined",
+           "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", *STRICT_CFLAGS, f"-I{HERE}", str(DRIVER),
+           *(str(HERE / s) for s in VISUAL_SOURCES), "-lm", "-o", str(exe)]
+    cmd.remove("-Wconversion")  # the driver's texture generator converts freely; the library is built strict
+    subprocess.run(cmd, check=True, capture_output=True, text=True)
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
+    assert "runtime error" not in run.stderr and "Sanitizer" not in run.stderr, run.stderr[-4000:]
+    return [line.split() for line in run.stdout.splitlines()]
+
+
+def test_hostile_setup_is_rejected(hostile_lines):
+    got = {name: int(st) for name, st, *_ in hostile_lines if name.startswith("setup_")}
+    assert got == {k: ERR_ARG for k in ("setup_zero_focal", "setup_negative_focal", "setup_nan_focal",
+                                         "setup_image_smaller_than_window", "setup_small_buffer", "setup_null",
+                                         "setup_null_buffer", "setup_nan_yaw", "setup_bad_settings")}
+
+
+def test_hostile_arguments_leave_the_state_bit_identical(hostile_lines):
+    cases = {"null_frame", "null_state", "zero_size", "stride_below_width", "frame_smaller_than_windows",
+             "negative_size", "nan_attitude", "zero_attitude", "inf_up", "zero_up"}
+    seen = [(name, int(st), int(same)) for name, st, same, _ in hostile_lines if name in cases]
+    assert {n for n, _, _ in seen} == cases and len(seen) == 2 * len(cases)  # before and after the first key
+    assert all(st == ERR_ARG and same == 1 for _, st, same in seen), seen
+    assert not any(line[0] == "STATE" for line in hostile_lines)
+
+
+def test_hostile_frames_get_a_status_and_the_yaw_stays_finite(hostile_lines):
+    got = {}
+    for name, st, _, finite in hostile_lines:
+        if name in ("counts", "buffer_bytes"):
+            continue
+        got.setdefault(name, []).append(int(st))
+        assert finite == "1", name
+    assert got["first_frame"] == [1] and got["textured_moved"] == [0]
+    assert got["all_black"] == [2] and got["all_white"] == [3] and got["pure_noise"] == [4]
+    assert all(st in (1, 5, 6, 7, OUT_OF_VIEW) for st in got["random_bytes"]), got["random_bytes"]  # no yaw
+    assert got["after_reset"] == [1] and got["after_reset_moved"] == [0]
+    counts = next(line for line in hostile_lines if line[0] == "counts")
+    assert counts[1:] == ["2", "1", "0"]
