@@ -1,4 +1,4 @@
-/* Camera checks and undistortion (see hf_camera.h). */
+/* Camera checks, undistortion and distortion (see hf_camera.h). */
 #include "hf_camera.h"
 
 #include <math.h>
@@ -7,6 +7,12 @@
 #include "hf_trig.h"
 
 static int finite(float x) { return x - x == 0.0f; }
+
+/* All-zero coefficients: the plain pinhole, in both directions. */
+static int pinhole(const float *k)
+{
+    return k[0] == 0.0f && k[1] == 0.0f && k[2] == 0.0f && k[3] == 0.0f && k[4] == 0.0f;
+}
 
 int hf_camera_check(const HfCamera *cam)
 {
@@ -71,7 +77,7 @@ void hf_camera_normalize(const HfCamera *cam, float u, float v, float *x, float 
 {
     const float xd = (u - cam->cu) / cam->fu, yd = (v - cam->cv) / cam->fv;
     const float *k = cam->dist;
-    if (k[0] == 0.0f && k[1] == 0.0f && k[2] == 0.0f && k[3] == 0.0f && k[4] == 0.0f) {
+    if (pinhole(k)) {
         *x = xd;
         *y = yd;
     } else if (cam->model == HF_CAM_EQUIDISTANT) {
@@ -79,4 +85,28 @@ void hf_camera_normalize(const HfCamera *cam, float u, float v, float *x, float 
     } else {
         radtan(k, xd, yd, x, y);
     }
+}
+
+void hf_camera_distort(const HfCamera *cam, float x, float y, float *u, float *v)
+{
+    const float *k = cam->dist;
+    float xd = x, yd = y;
+    if (pinhole(k)) {
+        /* xd, yd = x, y */
+    } else if (cam->model == HF_CAM_EQUIDISTANT) {
+        const float r = sqrtf(x * x + y * y);
+        if (!(r <= 1e-8f)) {  /* NaN takes this branch: NaN in both coordinates, as in pyref */
+            const float th = hf_atan2(r, 1.0f), t2 = th * th;
+            const float s = th * (1.0f + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))) / r;
+            xd = x * s;
+            yd = y * s;
+        }
+    } else {
+        const float r2 = x * x + y * y;
+        const float radial = 1.0f + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
+        xd = x * radial + 2.0f * k[2] * x * y + k[3] * (r2 + 2.0f * x * x);
+        yd = y * radial + k[2] * (r2 + 2.0f * y * y) + 2.0f * k[3] * x * y;
+    }
+    *u = cam->fu * xd + cam->cu;
+    *v = cam->fv * yd + cam->cv;
 }

@@ -21,5 +21,11 @@ int hf_camera_check(const HfCamera *cam);
  * HF_UNDISTORT_ITERATIONS fixed-point (radtan) or Newton (equidistant) steps, as pyref's
  * CameraModel.normalized. */
 void hf_camera_normalize(const HfCamera *cam, float u, float v, float *x, float *y);
+/* Pixel (u, v) of undistorted normalized coordinates (x, y): the forward map, as cv2.projectPoints
+ * (radtan: k1 k2 p1 p2 k3) and cv2.fisheye.distortPoints (equidistant: theta = atan r,
+ * theta_d = theta (1 + k1 theta^2 + .. + k4 theta^8), scaled by theta_d / r for r > 1e-8), and pyref's
+ * CameraModel.pixels. All-zero coefficients are the plain pinhole. About 20 (radtan) or 40 (equidistant,
+ * with hf_atan2) float operations. */
+void hf_camera_distort(const HfCamera *cam, float x, float y, float *u, float *v);
 
 #endif

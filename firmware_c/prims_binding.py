@@ -13,7 +13,7 @@ import numpy as np
 
 from hoverfuse.firmware_c.binding import STRICT_CFLAGS
 from hoverfuse.firmware_c.shared_library import build_shared_library
-from hoverfuse.firmware_c.visual_binding import VISUAL_CFLAGS
+from hoverfuse.firmware_c.visual_binding import VISUAL_CFLAGS, c_camera
 
 HERE = Path(__file__).resolve().parent
 SOURCES = ("hf_warp.c", "hf_texture.c", "hf_camera.c", "hf_trig.c")
@@ -61,3 +61,25 @@ def texture_select(img, P: int, n_windows: int, min_score: float, rel_score: flo
     if n < 0:
         raise ValueError(f"hf_texture_select returned {n}")
     return out[:n].astype(np.int64)
+
+
+def camera_distort(camera, xn) -> np.ndarray:
+    """hf_camera_distort of each row of xn [k, 2] (normalized) -> pixels [k, 2] float32."""
+    lib, cam = library(), c_camera(camera)
+    u, v = ctypes.c_float(), ctypes.c_float()
+    out = []
+    for x, y in np.asarray(xn, dtype=np.float32).reshape(-1, 2):
+        lib.hf_camera_distort(ctypes.byref(cam), ctypes.c_float(x), ctypes.c_float(y), ctypes.byref(u), ctypes.byref(v))
+        out.append((u.value, v.value))
+    return np.array(out, dtype=np.float32).reshape(-1, 2)
+
+
+def camera_normalize(camera, px) -> np.ndarray:
+    """hf_camera_normalize of each row of px [k, 2] -> normalized [k, 2] float32."""
+    lib, cam = library(), c_camera(camera)
+    x, y = ctypes.c_float(), ctypes.c_float()
+    out = []
+    for u, v in np.asarray(px, dtype=np.float32).reshape(-1, 2):
+        lib.hf_camera_normalize(ctypes.byref(cam), ctypes.c_float(u), ctypes.c_float(v), ctypes.byref(x), ctypes.byref(y))
+        out.append((x.value, y.value))
+    return np.array(out, dtype=np.float32).reshape(-1, 2)

@@ -16,6 +16,7 @@ HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "
 ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi_ul2f", "__floatundisf"} | {
     f"hf_{n}" for n in ("fft_setup", "rfft2", "rfft2_pack", "rfft2_packed", "irfft2", "irfft2_unscaled",
                         "irfft2_prepared", "expf", "logf", "rintf", "camera_check", "camera_normalize",
+                        "camera_distort", "warp_cubic", "texture_select",
                         "homography", "similarity", "fit_similarity", "pc_hann", "pc_weight", "pc_features",
                         "pc_correlate")}
 

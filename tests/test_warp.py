@@ -2,11 +2,14 @@
 (firmware_c/hf_warp.c) to float precision, against cv2.warpAffine INTER_CUBIC within OpenCV's 1/32 px coordinate
 quantization, and exactly the shifted pixels on integer translations.
 """
+import ctypes
+import subprocess
+
 import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.firmware_c.prims_binding import library, warp_cubic as c_warp
+from hoverfuse.firmware_c.prims_binding import HERE, library, warp_cubic as c_warp
 from hoverfuse.pyref.vision.resample import cubic_weights, warp_cubic
 
 P = 32
@@ -95,7 +98,6 @@ def test_pyref_equals_opencv_within_its_coordinate_quantization(seed):
 
 
 def test_hostile_arguments_return_an_error_and_leave_out_untouched():
-    import ctypes
     lib = library()
     img = np.zeros((10, 10), np.uint8)
     A = np.array([1, 0, 0, 0, 1, 0], np.float32)
@@ -107,3 +109,43 @@ def test_hostile_arguments_return_an_error_and_leave_out_untouched():
                  (vp(img), 10, 10, 10, vp(A), 4, None)]:
         assert lib.hf_warp_cubic(*args) == -1
     assert np.all(out == 7.0)
+
+
+SANITIZER_DRIVER = r"""
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include "hf_warp.h"
+int main(void) {
+    static const int sizes[][2] = {{752, 480}, {7, 5}, {1, 1}, {2, 40}};
+    const float inf = 1.0f / 0.0f, nan = inf - inf;
+    const float maps[][6] = {{1, 0, 0, 0, 1, 0}, {1.3f, 0.2f, -20, -0.1f, 0.9f, -15}, {0, 0, 1e30f, 0, 0, -1e30f},
+                             {nan, 0, 0, 0, nan, 0}, {inf, 1, 0, -inf, 1, 0}, {0.5f, 0.5f, 3.7f, -0.5f, 0.5f, 2.2f},
+                             {-3, 0, 2e9f, 0, -3, -2e9f}};
+    float out[64 * 64], sum = 0;
+    int s, m, k;
+    for (s = 0; s < 4; ++s) {
+        const int w = sizes[s][0], h = sizes[s][1];
+        unsigned char *img = malloc((size_t)(w * h));  /* exact size: ASan sees any overread */
+        for (k = 0; k < w * h; ++k) img[k] = (unsigned char)(k * 37);
+        for (m = 0; m < 7; ++m) {
+            if (hf_warp_cubic(img, w, h, w, maps[m], 64, out) != 0) return 2;
+            for (k = 0; k < 64 * 64; ++k) sum += out[k] == out[k] ? out[k] : 0.0f;
+        }
+        free(img);
+    }
+    printf("%g\n", (double)sum);
+    return 0;
+}
+"""
+
+
+def test_sanitizers_clean_on_hostile_maps_and_tiny_images(tmp_path):
+    (tmp_path / "drv.c").write_text(SANITIZER_DRIVER)
+    exe = tmp_path / "drv"
+    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fsanitize=address,undefined",
+                    "-fno-sanitize-recover=all", f"-I{HERE}", str(tmp_path / "drv.c"), str(HERE / "hf_warp.c"),
+                    "-o", str(exe)], check=True, capture_output=True, text=True)
+    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0 and "runtime error" not in run.stderr, run.stdout + run.stderr[-3000:]
+    assert float(run.stdout) > 0

@@ -59,6 +59,16 @@ class CameraModel:
             x, y = (xd - dx) / radial, (yd - dy) / radial
         return np.stack([x, y], axis=1)
 
+    def pixels(self, xn) -> np.ndarray:
+        """Pixel points [k, 2] of undistorted normalized coordinates [k, 2]: the forward map of normalized
+        (cv2.projectPoints' radial-tangential, cv2.fisheye.distortPoints' equidistant), in numpy so the C
+        (hf_camera_distort) repeats it term by term; non-finite input gives NaN, not an error."""
+        p = np.asarray(xn, dtype=float).reshape(-1, 2)
+        x, y = p[:, 0], p[:, 1]
+        if self.has_distortion:
+            x, y = _distort(x, y, self.distortion_model, tuple(self.distortion) + (0.0,) * 4)
+        return np.stack([self.fu * x + self.cu, self.fv * y + self.cv], axis=1)
+
     @classmethod
     def from_sensor_yaml(cls, data: dict) -> "CameraModel":
         """Build from a parsed cam0/sensor.yaml; raises ValueError naming the bad field."""
@@ -99,6 +109,23 @@ class CameraModel:
             "distortion_model": self.distortion_model,
             "distortion_coefficients": [float(c) for c in self.distortion],
         }
+
+
+def _distort(x: np.ndarray, y: np.ndarray, model: str, k) -> tuple[np.ndarray, np.ndarray]:
+    """Distorted normalized coordinates: OpenCV's radial-tangential or Kannala-Brandt forward model."""
+    if model == "equidistant":
+        r = np.hypot(x, y)
+        th = np.arctan(r)
+        t2 = th * th
+        thd = th * (1.0 + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3]))))
+        near = r <= 1e-8  # NaN is not near: it stays NaN in both coordinates, as in the C
+        s = np.where(near, 1.0, thd / np.where(near, 1.0, r))
+        return x * s, y * s
+    k1, k2, p1, p2, k3 = k[:5]
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
+    return (x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x),
+            y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y)
 
 
 def _undistort_equidistant(xd: float, yd: float, k) -> tuple[float, float]:
