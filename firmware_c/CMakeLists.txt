@@ -21,7 +21,7 @@ if(NOT HOVERFUSE_DOUBLE)  # the visual yaw (hf_visual.h) is float only
                  hf_warp.c hf_texture.c)  # the improved mode's primitives
 endif()
 if(NOT HOVERFUSE_DOUBLE)  # the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
-  target_sources(hoverfuse PRIVATE hf_keyframe.c hf_level.c hf_prims_stub.c)
+  target_sources(hoverfuse PRIVATE hf_keyframe.c hf_level.c)
 endif()
 target_include_directories(hoverfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${HF_GEN})
 set_target_properties(hoverfuse PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -18,8 +18,8 @@ CPPFLAGS := -I. -I$(GEN) $(DEFS)
 VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp hf_texture
 VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
 # the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
-VIS_UNITS += hf_keyframe hf_level hf_prims_stub
-VIS_HEADERS += hf_keyframe.h hf_level.h hf_prims_stub.h
+VIS_UNITS += hf_keyframe hf_level
+VIS_HEADERS += hf_keyframe.h hf_level.h
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o \
 	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
 

@@ -7,7 +7,6 @@
 #include "hf_texture.h"
 #include "hf_trig.h"
 #include "hf_warp.h"
-#include "hf_prims_stub.h"
 
 #define JACOBIAN_STEP 8.0f  /* px: the finite difference of the local affine map (pyref's h) */
 #define PI_F 3.14159265f
@@ -155,7 +154,7 @@ static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], fl
         px[0] = px[1] = NAN;
         return;
     }
-    (void)hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
+    hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
 }
 
 /* Whitened half spectrum of a float P x P patch (destroyed), as hf_pc_features does for 8-bit patches:

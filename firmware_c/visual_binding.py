@@ -20,8 +20,8 @@ VISUAL_SOURCES = ("hf_visual.c", "hf_phasecorr.c", "hf_robust.c", "hf_camera.c",
 VISUAL_HEADERS = ("hf_visual.h", "hf_phasecorr.h", "hf_robust.h", "hf_camera.h", "hf_vmath.h", "hf_fft.h",
                   "hf_trig.h", "hf_real.h")
 # the improved mode's units: the tracker, levelling, and the reproducible primitives it re-samples and keys with
-VISUAL_SOURCES += ("hf_keyframe.c", "hf_level.c", "hf_warp.c", "hf_texture.c", "hf_prims_stub.c")
-VISUAL_HEADERS += ("hf_keyframe.h", "hf_level.h", "hf_warp.h", "hf_texture.h", "hf_prims_stub.h")
+VISUAL_SOURCES += ("hf_keyframe.c", "hf_level.c", "hf_warp.c", "hf_texture.c")
+VISUAL_HEADERS += ("hf_keyframe.h", "hf_level.h", "hf_warp.h", "hf_texture.h")
 # HfVisualStatus -> pyref's reason names (pyref's "no_image" is the binding's: a missing frame never reaches C)
 REASONS = ("ok", "first_frame", "dark", "saturated", "textureless", "weak_peaks", "too_few_inliers",
            "homography_failed", "error", "out_of_view")

@@ -38,7 +38,7 @@ def test_factory():
     cam = camera_model()
     assert isinstance(make_visual(cam, "paper", backend="c"), CVisualYaw)
     assert isinstance(make_visual(cam, "paper", backend="python"), VisualYaw)
-    assert isinstance(make_visual(cam, "improved", backend="c"), VisualYaw)  # not in C yet
-    assert backend_used("c", "improved") == "python"
+    assert isinstance(make_visual(cam, "improved", backend="c"), CVisualYaw)  # hf_keyframe.c
+    assert backend_used("c", "improved") == "c" and backend_used("c", "plane") == "python"
     with pytest.raises(ValueError):
         RunConfig(visual_backend="rust").validate()

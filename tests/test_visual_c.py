@@ -93,7 +93,7 @@ def test_settings_are_honoured():
               VisualYawSettings(patch_size=32, grid=(4, 3)), VisualYawSettings(margin_px=40, min_inliers=6)):
         assert_agree(compare(cam, frames, s), 3)
     with pytest.raises(ValueError):
-        CVisualYaw(cam, VisualYawSettings(mode="improved"))
+        CVisualYaw(cam, VisualYawSettings(mode="plane"))  # C modes: paper, improved (test_visual_improved_c.py)
     assert math.isnan(CVisualYaw(cam).process(None).yaw)
 
 

@@ -41,7 +41,7 @@ class RunConfig:
     model: str = "bias-accel"
     precision: str = "float"        # C build
     visual_mode: str = "paper"
-    visual_backend: str = "c"       # "c": firmware_c/hf_visual.c through ctypes (paper mode); "python": pyref
+    visual_backend: str = "c"       # "c": firmware_c/hf_visual.c / hf_keyframe.c through ctypes; "python": pyref
     initial_yaw: float = 0.0
     # --model paper only. Its filter has no gyro-bias state, so its process noise must also cover the bias
     # drift between camera frames: per-sample gyro variance = density²·rate + bias_sigma².
@@ -276,7 +276,7 @@ def register(subparsers) -> None:
                         "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
                         "by the predicted motion, texture-aware windows, per-frame sigma for the heading update")
     p.add_argument("--visual-backend", choices=visual_backend.VISUAL_BACKENDS, default="c",
-                   help="c: the C visual yaw via ctypes (default; paper mode, improved falls back to python); "
+                   help="c: the C visual yaw via ctypes (default; modes paper and improved); "
                         "python: pyref")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
     p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad (every model)")
