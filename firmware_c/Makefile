@@ -135,3 +135,17 @@ $(ARM_BUILD)/hf_visual_check.elf: arm/visual_main.c arm/startup.c arm/semihost.h
 		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
 
 arm-visual: $(ARM_BUILD)/hf_visual_check.elf
+
+# The keyframe tracker (improved mode) on QEMU: ARM_INPUTS holds hf_keyframe_inputs.h and hf_keyframe_frames.raw
+# (see arm/keyframe_main.c; written by visual_binding.write_keyframe_arm_inputs).
+$(ARM_BUILD)/hf_keyframe_frames.o: $(ARM_INPUTS)/hf_keyframe_frames.raw | $(ARM_BUILD)
+	cd $(ARM_INPUTS) && arm-none-eabi-objcopy -I binary -O elf32-littlearm -B arm \
+		--rename-section .data=.rodata,alloc,load,readonly,data,contents hf_keyframe_frames.raw $(abspath $@)
+
+$(ARM_BUILD)/hf_keyframe_check.elf: arm/keyframe_main.c arm/startup.c arm/semihost.h \
+		$(ARM_INPUTS)/hf_keyframe_inputs.h $(ARM_BUILD)/hf_keyframe_frames.o $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/keyframe_main.c arm/startup.c \
+		$(ARM_BUILD)/hf_keyframe_frames.o $(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
+
+.PHONY: arm-keyframe
+arm-keyframe: $(ARM_BUILD)/hf_keyframe_check.elf

@@ -1,0 +1,84 @@
+"""Cortex-M4F cost of the C keyframe tracker (mode "improved"), counted under QEMU as bench/visual_c.py counts the
+paper mode, and its bit-exactness against the host float build.
+
+    python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin] [--work /tmp/hoverfuse-bench]
+
+Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s) of bench/visual_pipeline.py's cached 106 s sequence,
+with the ground-truth attitude; instructions per frame after the first (the key) and of the first, the module's
+RAM (buffer + state), and whether QEMU printed the host's bits. Figures, not pass/fail.
+"""
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from hoverfuse.firmware_c.measure import qemu_marks
+from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, keyframe_host_lines, write_keyframe_arm_inputs
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
+
+
+def frames_of(work: Path, scenario: str, n: int, start_s: float, duration: float = 106.0):
+    path = work / f"{scenario}-{duration:g}s-seed0"  # bench/visual_pipeline.py's cache name
+    if not (path / "mav0" / "imu0" / "data.csv").exists():
+        simulate(path, duration=duration, seed=0, scenario=scenario, overwrite=True)
+    s = asl.read_sequence(path)
+    first = int(start_s * 20)
+    q, _ = interpolate_groundtruth(s.groundtruth.t_ns, s.groundtruth.q, s.cam.t_ns[first:first + n])
+    return s.cam.camera, [asl.load_frame(s.cam, i) for i in range(first, first + n)], list(q)
+
+
+def build(work: Path, camera, settings, frames, attitudes) -> tuple[Path, int, int]:
+    """The ELF, the buffer bytes and sizeof(HfKeyframe) on the M4F."""
+    fw = work / "firmware_c_kf"
+    if fw.exists():
+        shutil.rmtree(fw)
+    shutil.copytree(FIRMWARE, fw, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    need = write_keyframe_arm_inputs(work / "kf_inputs", camera, settings, frames, attitudes)
+    subprocess.run(["make", "-C", str(fw), "arm-keyframe", f"ARM_INPUTS={work / 'kf_inputs'}"], check=True,
+                   capture_output=True, text=True)
+    elf = fw / "build" / "arm" / "hf_keyframe_check.elf"
+    nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
+    state = next(int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1] == "k")
+    return elf, need, state
+
+
+def qemu_lines(elf: Path) -> list[str]:
+    run = subprocess.run([*QEMU, "-kernel", str(elf)], capture_output=True, text=True, timeout=1200)
+    return [line for line in (run.stdout + run.stderr).splitlines() if line.strip()]  # semihosting: stderr
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=8, help="at most ~11: they are linked into 4 MB of code memory")
+    ap.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "spin"])
+    ap.add_argument("--patch", type=int, default=64)
+    ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
+    args = ap.parse_args(argv)
+    settings = VisualYawSettings(mode="improved", patch_size=args.patch)
+    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | module RAM | bit-exact |")
+    print("|---|---|---:|---:|---:|---|")
+    for scenario, start in (("hover", 10.0), ("fast-yaw", 35.0), ("spin", 20.0)):
+        if scenario not in args.scenarios:
+            continue
+        camera, frames, q = frames_of(args.work, scenario, args.frames, start)
+        elf, need, state = build(args.work, camera, settings, frames, q)
+        marks = qemu_marks(elf, timeout=1200)
+        per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
+        same = qemu_lines(elf) == keyframe_host_lines(camera, settings, frames, q)
+        print(f"| {scenario} | 9 x {args.patch}^2 | {np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
+              f"{need + state:,} B ({need:,} + {state:,}) | {'yes' if same else 'NO'} |", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
