@@ -18,7 +18,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hoverfuse.firmware_c.visual_binding import HERE, STRICT_CFLAGS, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw
+from hoverfuse.firmware_c.measure import qemu_marks
+from hoverfuse.firmware_c.visual_binding import (HERE, STRICT_CFLAGS, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw,
+                                                 keyframe_host_lines, write_keyframe_arm_inputs)
 from hoverfuse.pyref.app.cli import main as cli
 from hoverfuse.pyref.app.visual_backend import backend_used, make_visual
 from hoverfuse.pyref.datasets import asl
@@ -194,3 +196,37 @@ def test_hostile_frames_get_a_status_and_the_yaw_stays_finite(hostile_lines):
     assert got["after_reset"] == [1] and got["after_reset_moved"] == [0]
     counts = next(line for line in hostile_lines if line[0] == "counts")
     assert counts[1:] == ["2", "1", "0"]
+
+
+ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "make")
+
+
+@pytest.mark.skipif(any(shutil.which(t) is None for t in ARM_TOOLS), reason="no ARM toolchain or QEMU")
+def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_budget(tmp_path):
+    """arm/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
+    frames, a dark one); the deterministic instruction counts are held to a budget (bench/keyframe_m4f.py
+    reports them: ~26 M per frame at 9 x 64^2, of which the cubic re-sampling is over half)."""
+    seq = simulate(tmp_path / "spin", duration=0.2, seed=6, scenario="spin")
+    s, q = truth_attitude(seq)
+    frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
+    frames.insert(2, np.zeros_like(frames[0]))
+    q = [q[0], q[1], q[1], *q[2:]]
+    work = tmp_path / "firmware_c"
+    shutil.copytree(HERE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    write_keyframe_arm_inputs(tmp_path / "inputs", s.cam.camera, IMPROVED, frames, q)
+    r = subprocess.run(["make", "-C", str(work), "arm-keyframe", f"ARM_INPUTS={tmp_path / 'inputs'}"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    elf = work / "build" / "arm" / "hf_keyframe_check.elf"
+    run = subprocess.run(["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config",
+                          "enable=on,target=native", "-kernel", str(elf)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    arm, host = run.stderr.splitlines(), keyframe_host_lines(s.cam.camera, IMPROVED, frames, q)
+    assert len(arm) == len(host) == len(frames)
+    for k, (a, h) in enumerate(zip(arm, host)):
+        assert a == h, f"frame {k}: Cortex-M4F and host differ\narm:  {a}\nhost: {h}"
+    assert [int(line.split()[0], 16) for line in host] == [1, 0, 2] + [0] * (len(frames) - 3)
+    marks = qemu_marks(elf, timeout=600)
+    per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
+    valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
+    assert max(valid) <= 45_000_000 and min(valid) > 15_000_000, per_frame
