@@ -40,6 +40,8 @@ import numpy as np
 
 from hoverfuse.pyref.vision.levelling import Similarity, level, robust_fit, unlevel
 from hoverfuse.pyref.vision.phase_correlation import hann_window, phase_correlate_many, rfft2, whiten
+from hoverfuse.pyref.vision.resample import warp_cubic
+from hoverfuse.pyref.vision.texture import select_windows
 
 
 @dataclass
@@ -117,49 +119,12 @@ class KeyframeTracker:
         return cv2.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
 
     def _pixels(self, xn: np.ndarray) -> np.ndarray:
-        if not self.cam.has_distortion:
-            return xn * [self.K[0, 0], self.K[1, 1]] + self.K[:2, 2]
-        ok = np.all(np.isfinite(xn), axis=1)
-        out = np.full_like(xn, np.nan)
-        if ok.any():
-            obj = np.column_stack([xn[ok], np.ones(ok.sum())]).reshape(-1, 1, 3)
-            if self.cam.distortion_model == "equidistant":
-                out[ok] = cv2.fisheye.distortPoints(xn[ok].reshape(-1, 1, 2), self.K, self.dist).reshape(-1, 2)
-            else:
-                out[ok] = cv2.projectPoints(obj, np.zeros(3), np.zeros(3), self.K, self.dist)[0].reshape(-1, 2)
-        return out
+        return self.cam.pixels(xn)  # numpy, as hf_camera_distort; a non-finite point gives NaN
 
     # ------------------------------------------------------------------ key windows
     def _select(self, img: np.ndarray) -> np.ndarray:
-        """Window origins (k, 2), best-textured first, spread by a minimum spacing."""
-        P = self.s.patch_size
-        small = cv2.resize(img, (self.W // 2, self.H // 2), interpolation=cv2.INTER_AREA)
-        gx = cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3, scale=0.125)
-        gy = cv2.Sobel(small, cv2.CV_32F, 0, 1, ksize=3, scale=0.125)
-        k = (P // 2, P // 2)
-        a, b, c = (cv2.boxFilter(m, -1, k) for m in (gx * gx, gx * gy, gy * gy))
-        score = 0.5 * (a + c) - np.sqrt(0.25 * (a - c) ** 2 + b * b)  # smaller eigenvalue
-        margin = P // 4  # keep clear of the border: the windows must survive some motion
-        xs = np.arange(margin, self.W - P - margin + 1, P // 2)
-        ys = np.arange(margin, self.H - P - margin + 1, P // 2)
-        cand = np.array([(x, y) for y in ys for x in xs])
-        cx = np.clip((cand[:, 0] + P // 2) // 2, 0, small.shape[1] - 1)
-        cy = np.clip((cand[:, 1] + P // 2) // 2, 0, small.shape[0] - 1)
-        sc = score[cy, cx]
-        order = np.argsort(-sc)
-        order = order[sc[order] >= max(self.s.min_score, self.s.rel_score * sc.max())]
-        chosen: list[int] = []
-        spacing = 0.4 * math.hypot(self.W, self.H) / math.sqrt(self.s.n_windows)
-        while len(chosen) < self.s.n_windows and spacing >= P / 2:
-            for i in order:
-                if len(chosen) >= self.s.n_windows:
-                    break
-                if i in chosen:
-                    continue
-                if all(np.hypot(*(cand[i] - cand[j])) >= spacing for j in chosen):
-                    chosen.append(int(i))
-            spacing *= 0.7
-        return cand[chosen] if chosen else np.zeros((0, 2), int)
+        """Window origins (k, 2), best-textured first, spread by a minimum spacing (texture.py, as the C)."""
+        return select_windows(img, self.s.patch_size, self.s.n_windows, self.s.min_score, self.s.rel_score)
 
     def _spectra(self, patches: np.ndarray) -> np.ndarray:
         patches = patches - patches.mean(axis=(1, 2), keepdims=True)
@@ -221,7 +186,7 @@ class KeyframeTracker:
         for k, i in enumerate(idx):
             o = key.origins[i] - key.centres[i]  # window pixel (0, 0) relative to its centre
             A = np.column_stack([J[i], J[i] @ o + m[i]])
-            patches[k] = cv2.warpAffine(img, A, (P, P), flags=cv2.INTER_CUBIC | cv2.WARP_INVERSE_MAP)
+            patches[k] = warp_cubic(img, A, P)  # exact coordinates, as hf_warp_cubic
         d, peaks, ratios = phase_correlate_many(key.spectra[idx], self._spectra(patches), True,
                                                 s.subpixel_method, whitened=True, with_ratio=True)
         strong = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio)

@@ -15,6 +15,8 @@ that every tap is already the edge pixel), and a NaN coordinate counts as -2, as
 """
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 
 CUBIC_A = -0.75  # OpenCV's INTER_CUBIC kernel
@@ -34,21 +36,39 @@ def cubic_weights(f: np.ndarray) -> np.ndarray:
 
 def warp_cubic(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
     """(P, P) float64: img re-sampled bicubically at A [col, row, 1] for every output pixel (see above)."""
+    return warp_cubic_many(img, np.asarray(A, dtype=np.float64).reshape(1, 2, 3), P)[0]
+
+
+def warp_cubic_many(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
+    """(n, P, P) float64: warp_cubic for each of the n maps A (n, 2, 3), in one vectorized pass."""
     img = np.asarray(img)
-    A = np.asarray(A, dtype=np.float64).reshape(2, 3)
+    A = np.asarray(A, dtype=np.float64).reshape(-1, 2, 3)
     h, w = img.shape
-    r, c = np.mgrid[0:P, 0:P].astype(np.float64)
-    x = A[0, 0] * c + A[0, 1] * r + A[0, 2]
-    y = A[1, 0] * c + A[1, 1] * r + A[1, 2]
-    x, y = _clamp(x, w), _clamp(y, h)
+    c, r = _grid(int(P))
+    x = _clamp(A[:, 0, 0:1] * c + A[:, 0, 1:2] * r + A[:, 0, 2:3], w).ravel()
+    y = _clamp(A[:, 1, 0:1] * c + A[:, 1, 1:2] * r + A[:, 1, 2:3], h).ravel()
     x0, y0 = np.floor(x), np.floor(y)
-    wx, wy = cubic_weights(x - x0), cubic_weights(y - y0)
-    taps = np.arange(-1, 3)
-    xi = np.clip(x0.astype(np.int64)[..., None] + taps, 0, w - 1)  # (P, P, 4) columns
-    yi = np.clip(y0.astype(np.int64)[..., None] + taps, 0, h - 1)  # (P, P, 4) rows
-    block = img[yi[..., :, None], xi[..., None, :]].astype(np.float64)  # (P, P, 4 rows, 4 cols)
-    rows = np.einsum("pqij,pqj->pqi", block, wx)  # each tap row interpolated along x
-    return np.einsum("pqi,pqi->pq", rows, wy)
+    wx, wy = cubic_weights(x - x0).T, cubic_weights(y - y0).T  # (4, N): tap j's weight of every pixel
+    cols = np.clip(x0.astype(np.intp) + _TAPS[:, None], 0, w - 1)      # (4, N) tap columns
+    rows = np.clip(y0.astype(np.intp) + _TAPS[:, None], 0, h - 1) * w  # (4, N) tap row offsets
+    flat = img.ravel()
+    out = np.zeros(x.shape)
+    for i in range(4):
+        along = flat[rows[i] + cols[0]] * wx[0]  # tap row i interpolated along x
+        for j in range(1, 4):
+            along += flat[rows[i] + cols[j]] * wx[j]
+        out += along * wy[i]
+    return out.reshape(-1, P, P)
+
+
+_TAPS = np.arange(-1, 3)
+
+
+@lru_cache(maxsize=8)
+def _grid(P: int) -> tuple[np.ndarray, np.ndarray]:
+    """Output columns and rows, flattened row-major (float64)."""
+    r, c = np.mgrid[0:P, 0:P].astype(np.float64)
+    return c.ravel(), r.ravel()
 
 
 def _clamp(x: np.ndarray, size: int) -> np.ndarray:
