@@ -30,6 +30,7 @@ from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 from test_visual_improved import body_R, make_camera, quat_of, view
+from test_visual_yaw import EUROC_DISTORTION
 
 IMPROVED = VisualYawSettings(mode="improved")
 DRIVER = Path(__file__).parent / "c" / "keyframe_hostile.c"
@@ -119,6 +120,17 @@ def test_tilted_views_with_attitude_up_vector_and_none_match():
     R = [body_R(*pose) for pose in poses]
     for kw in (dict(attitude=lambda i: quat_of(R[i])), dict(up=lambda i: R[i].T @ [0.0, 0.0, 1.0]), {}):
         assert_agree(compare(cam, frames, **kw), 6)
+
+
+@pytest.mark.parametrize("model, coeffs", [("radial-tangential", EUROC_DISTORTION),
+                                           ("equidistant", (0.02, -0.01, 0.005, -0.001))])
+def test_c_undistorts_and_distorts_like_pyref(model, coeffs):
+    tex = load_texture("brick")
+    base = make_camera()
+    cam = CameraModel(752, 480, 458.0, 458.0, 367.0, 248.0, T_BS=base.T_BS, distortion_model=model,
+                      distortion=coeffs)
+    frames = [view(tex, base, 0.1 + 0.03 * i, p=(0.2, 0.1 + 0.004 * i, 1.0)) for i in range(6)]
+    assert_agree(compare(cam, frames, attitude=lambda i: quat_of(body_R(0.1 + 0.03 * i))), 5)
 
 
 def test_settings_are_honoured():

@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from hoverfuse.pyref.vision.levelling import Similarity, level, robust_fit, unlevel
@@ -111,12 +110,8 @@ class KeyframeTracker:
 
     # ------------------------------------------------------------------ camera
     def _normalized(self, px: np.ndarray) -> np.ndarray:
-        p = np.asarray(px, dtype=np.float64).reshape(-1, 1, 2)
-        if not self.cam.has_distortion:
-            return ((p.reshape(-1, 2) - self.K[:2, 2]) / [self.K[0, 0], self.K[1, 1]])
-        if self.cam.distortion_model == "equidistant":
-            return cv2.fisheye.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
-        return cv2.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
+        # CameraModel's fixed 20 iterations, as hf_camera_normalize (not OpenCV's own stopping criteria)
+        return self.cam.normalized(px)
 
     def _pixels(self, xn: np.ndarray) -> np.ndarray:
         return self.cam.pixels(xn)  # numpy, as hf_camera_distort; a non-finite point gives NaN
