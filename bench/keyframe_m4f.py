@@ -5,7 +5,8 @@ paper mode, and its bit-exactness against the host float build.
 
 Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s) of bench/visual_pipeline.py's cached 106 s sequence,
 with the ground-truth attitude; instructions per frame after the first (the key) and of the first, the module's
-RAM (buffer + state), and whether QEMU printed the host's bits. Figures, not pass/fail.
+RAM (buffer + state), whether QEMU printed the host's bits, and the host rates (C and pyref, one core, CPU time,
+cycling through the frames with their attitudes). Figures, not pass/fail.
 """
 from __future__ import annotations
 
@@ -13,16 +14,18 @@ import argparse
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
 from hoverfuse.firmware_c.measure import qemu_marks
-from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, keyframe_host_lines, write_keyframe_arm_inputs
+from hoverfuse.firmware_c.visual_binding import (HERE as FIRMWARE, CVisualYaw, keyframe_host_lines,
+                                                 write_keyframe_arm_inputs)
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
 from hoverfuse.pyref.sim.simulator import simulate
-from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
 
@@ -57,6 +60,17 @@ def qemu_lines(elf: Path) -> list[str]:
     return [line for line in (run.stdout + run.stderr).splitlines() if line.strip()]  # semihosting: stderr
 
 
+def rate(make, camera, settings, frames, q, n: int) -> float:
+    """Frames/s of process() after the first frame, CPU time of this process."""
+    vy = make(camera, settings)
+    vy.process(frames[0], attitude=q[0])
+    t0 = time.process_time()
+    for i in range(n):
+        k = 1 + i % (len(frames) - 1)
+        vy.process(frames[k], attitude=q[k])
+    return n / (time.process_time() - t0)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=8, help="at most ~11: they are linked into 4 MB of code memory")
@@ -65,8 +79,9 @@ def main(argv=None) -> int:
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
     args = ap.parse_args(argv)
     settings = VisualYawSettings(mode="improved", patch_size=args.patch)
-    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | module RAM | bit-exact |")
-    print("|---|---|---:|---:|---:|---|")
+    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | module RAM | bit-exact |"
+          " host frames/s (C / pyref) |")
+    print("|---|---|---:|---:|---:|---|---:|")
     for scenario, start in (("hover", 10.0), ("fast-yaw", 35.0), ("spin", 20.0)):
         if scenario not in args.scenarios:
             continue
@@ -76,7 +91,9 @@ def main(argv=None) -> int:
         per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
         same = qemu_lines(elf) == keyframe_host_lines(camera, settings, frames, q)
         print(f"| {scenario} | 9 x {args.patch}^2 | {np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
-              f"{need + state:,} B ({need:,} + {state:,}) | {'yes' if same else 'NO'} |", flush=True)
+              f"{need + state:,} B ({need:,} + {state:,}) | {'yes' if same else 'NO'} | "
+              f"{rate(CVisualYaw, camera, settings, frames, q, 500):,.0f} / "
+              f"{rate(VisualYaw, camera, settings, frames, q, 60):,.0f} |", flush=True)
     return 0
 
 

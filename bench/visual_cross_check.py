@@ -72,8 +72,8 @@ def main(argv=None) -> int:
     for scenario in args.scenarios:
         for mode in args.modes:
             r = compare(sequence(args.work, scenario, args.duration), mode)
-            print(f"| {scenario} | {mode} | {r['frames']} | {100.0 * r['same'] / r['frames']:.2f} % | {r['valid_py']} / "
-                  f"{r['valid_c']} | {r['max_d_delta']:.2e} | {r['max_d_yaw']:.2e} | {r['final_d_yaw']:.2e} | "
+            print(f"| {scenario} | {mode} | {r['frames']} | {100.0 * r['same'] / r['frames']:.2f} % | "
+                  f"{r['valid_py']} / {r['valid_c']} | {r['max_d_delta']:.2e} | {r['max_d_yaw']:.2e} | {r['final_d_yaw']:.2e} | "
                   f"{r['max_d_sigma']:.2e} |", flush=True)
             notes += [f"{scenario} ({mode}) frame {i}: pyref {a} ({ia} inliers), C {b} ({ib} inliers)"
                       for i, a, b, ia, ib in r["differ"]]
