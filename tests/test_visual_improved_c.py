@@ -94,6 +94,11 @@ def test_bad_frames_failures_rekeys_and_reset_match():
     far = [view(tex, cam, 0.2 + 0.02 * i, p=(3.0 + 0.004 * i, 2.0, 1.0)) for i in range(4)]  # another floor
     frames = [good[0], good[1], np.zeros((480, 752), np.uint8), np.full((480, 752), 255, np.uint8),
               np.full((480, 752), 128, np.uint8), good[2], noise, good[3], far[0], good[4]] + [far[0]] * 10 + far[1:]
+    yaws = [0.0, 0.03, 0.03, 0.03, 0.03, 0.06, 0.06, 0.09, 0.2, 0.12] + [0.2] * 10 + [0.22, 0.24, 0.26]
+    # with the attitude, the re-key bridges the yaw by the filter's heading change instead
+    with_q = compare(cam, frames, attitude=lambda i: quat_of(body_R(yaws[i])), fallback=lambda i: 5.0)
+    assert_agree(with_q, 7)
+    assert with_q[-1][1].yaw == pytest.approx(0.26, abs=2e-3) and abs(with_q[-1][0].yaw - with_q[-1][1].yaw) < 1e-4
     pairs = compare(cam, frames, fallback=lambda i: 5.0)
     reasons = {a.reason for a, _ in pairs}
     assert reasons >= {"first_frame", "ok", "dark", "saturated", "textureless", "weak_peaks"}, reasons
