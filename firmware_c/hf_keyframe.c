@@ -45,6 +45,11 @@ size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam
     if (P + P / 2 > (size_t)(cam->width < cam->height ? cam->width : cam->height)) {
         return 0;  /* no window with its P/4 margins fits */
     }
+    /* hf_texture_select's candidates (corners P/4 + i P/2 <= size - 5P/4) must fit its fixed table */
+    if ((((size_t)cam->width - 3u * P / 2u) / (P / 2u) + 1u) * (((size_t)cam->height - 3u * P / 2u) / (P / 2u) + 1u) >
+        (size_t)HF_TEXTURE_MAX_CANDIDATES) {
+        return 0;
+    }
     bins = (size_t)HF_FFT_HALF_BINS(P);
     return ((size_t)s->n_windows + 2u) * bins * sizeof(HfComplex) + 2u * P * P * sizeof(float) + 8u;
 }

@@ -103,8 +103,8 @@ typedef struct {
 
 /* 0 if the settings are valid. */
 int hf_keyframe_settings_check(const HfKeyframeSettings *s);
-/* Bytes of buffer hf_keyframe_setup needs; 0 if the settings or the camera are invalid or a window does not
- * fit the image. */
+/* Bytes of buffer hf_keyframe_setup needs; 0 if the settings or the camera are invalid, a window does not
+ * fit the image, or the image has more window candidates than hf_texture.h's HF_TEXTURE_MAX_CANDIDATES. */
 size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam);
 /* Set up k over the caller's buffer (NULL settings: the defaults); HF_VIS_ERR_ARG if anything is invalid. */
 HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,

@@ -187,8 +187,9 @@ def hostile_lines(tmp_path_factory):
 def test_hostile_setup_is_rejected(hostile_lines):
     got = {name: int(st) for name, st, *_ in hostile_lines if name.startswith("setup_")}
     assert got == {k: ERR_ARG for k in ("setup_zero_focal", "setup_negative_focal", "setup_nan_focal",
-                                         "setup_image_smaller_than_window", "setup_small_buffer", "setup_null",
-                                         "setup_null_buffer", "setup_nan_yaw", "setup_bad_settings")}
+                                         "setup_image_smaller_than_window", "setup_too_many_candidates",
+                                         "setup_small_buffer", "setup_null", "setup_null_buffer", "setup_nan_yaw",
+                                         "setup_bad_settings")}
 
 
 def test_hostile_arguments_leave_the_state_bit_identical(hostile_lines):

@@ -54,6 +54,8 @@ static void setup_cases(const HfCamera *cam, uint8_t *buffer, size_t size)
     printf("setup_nan_focal %d 1 1\n", hf_keyframe_setup(&k, &s, &bad, buffer, size, 0.0f));
     bad = *cam; bad.width = 60; bad.height = 40;
     printf("setup_image_smaller_than_window %d 1 1\n", hf_keyframe_setup(&k, &s, &bad, buffer, size, 0.0f));
+    bad = *cam; bad.width = 3000; bad.height = 2000;  /* more window candidates than hf_texture's table */
+    printf("setup_too_many_candidates %d 1 1\n", hf_keyframe_setup(&k, &s, &bad, buffer, size, 0.0f));
     printf("setup_small_buffer %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, need - 9, 0.0f));
     printf("setup_null %d 1 1\n", hf_keyframe_setup(NULL, &s, cam, buffer, size, 0.0f));
     printf("setup_null_buffer %d 1 1\n", hf_keyframe_setup(&k, &s, cam, NULL, size, 0.0f));
