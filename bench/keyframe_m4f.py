@@ -1,7 +1,8 @@
 """Cortex-M4F cost of the C keyframe tracker (mode "improved"), counted under QEMU as bench/visual_c.py counts the
 paper mode, and its bit-exactness against the host float build.
 
-    python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin] [--work /tmp/hoverfuse-bench]
+    python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin] [--patch 64] [--no-cache]
+                                 [--work /tmp/hoverfuse-bench]
 
 Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s) of bench/visual_pipeline.py's cached 106 s sequence,
 with the ground-truth attitude; instructions per frame after the first (the key) and of the first, the module's
@@ -40,13 +41,13 @@ def frames_of(work: Path, scenario: str, n: int, start_s: float, duration: float
     return s.cam.camera, [asl.load_frame(s.cam, i) for i in range(first, first + n)], list(q)
 
 
-def build(work: Path, camera, settings, frames, attitudes) -> tuple[Path, int, int]:
+def build(work: Path, camera, settings, frames, attitudes, cache: bool) -> tuple[Path, int, int]:
     """The ELF, the buffer bytes and sizeof(HfKeyframe) on the M4F."""
     fw = work / "firmware_c_kf"
     if fw.exists():
         shutil.rmtree(fw)
     shutil.copytree(FIRMWARE, fw, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    need = write_keyframe_arm_inputs(work / "kf_inputs", camera, settings, frames, attitudes)
+    need = write_keyframe_arm_inputs(work / "kf_inputs", camera, settings, frames, attitudes, cache)
     subprocess.run(["make", "-C", str(fw), "arm-keyframe", f"ARM_INPUTS={work / 'kf_inputs'}"], check=True,
                    capture_output=True, text=True)
     elf = fw / "build" / "arm" / "hf_keyframe_check.elf"
@@ -60,9 +61,9 @@ def qemu_lines(elf: Path) -> list[str]:
     return [line for line in (run.stdout + run.stderr).splitlines() if line.strip()]  # semihosting: stderr
 
 
-def rate(make, camera, settings, frames, q, n: int) -> float:
+def rate(make, camera, settings, frames, q, n: int, **kw) -> float:
     """Frames/s of process() after the first frame, CPU time of this process."""
-    vy = make(camera, settings)
+    vy = make(camera, settings, **kw)
     vy.process(frames[0], attitude=q[0])
     t0 = time.process_time()
     for i in range(n):
@@ -76,6 +77,7 @@ def main(argv=None) -> int:
     ap.add_argument("--frames", type=int, default=8, help="at most ~11: they are linked into 4 MB of code memory")
     ap.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "spin"])
     ap.add_argument("--patch", type=int, default=64)
+    ap.add_argument("--no-cache", action="store_true", help="keep the key windows' pixels, not their spectra")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
     args = ap.parse_args(argv)
     settings = VisualYawSettings(mode="improved", patch_size=args.patch)
@@ -86,13 +88,14 @@ def main(argv=None) -> int:
         if scenario not in args.scenarios:
             continue
         camera, frames, q = frames_of(args.work, scenario, args.frames, start)
-        elf, need, state = build(args.work, camera, settings, frames, q)
+        cache = not args.no_cache
+        elf, need, state = build(args.work, camera, settings, frames, q, cache)
         marks = qemu_marks(elf, timeout=1200)
         per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
-        same = qemu_lines(elf) == keyframe_host_lines(camera, settings, frames, q)
-        print(f"| {scenario} | 9 x {args.patch}^2 | {np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
+        same = qemu_lines(elf) == keyframe_host_lines(camera, settings, frames, q, cache)
+        print(f"| {scenario} | 9 x {args.patch}^2{'' if cache else ', no spectra cache'} | {np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
               f"{need + state:,} B ({need:,} + {state:,}) | {'yes' if same else 'NO'} | "
-              f"{rate(CVisualYaw, camera, settings, frames, q, 500):,.0f} / "
+              f"{rate(CVisualYaw, camera, settings, frames, q, 500, cache_spectra=cache):,.0f} / "
               f"{rate(VisualYaw, camera, settings, frames, q, 60):,.0f} |", flush=True)
     return 0
 

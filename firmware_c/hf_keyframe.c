@@ -13,7 +13,7 @@
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
-    8.0f, 247.0f, 2.0f,
+    8.0f, 247.0f, 2.0f, 1,
 };
 
 static int finite(float x) { return x - x == 0.0f; }
@@ -29,7 +29,7 @@ int hf_keyframe_settings_check(const HfKeyframeSettings *s)
         !(s->sigma_rekey >= 0.0f) || !(s->min_score >= 0.0f) || !(s->rel_score >= 0.0f) || !finite(s->lowpass) ||
         !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
-        !finite(s->rel_score)) {
+        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1)) {
         return -1;
     }
     return 0;
@@ -37,7 +37,7 @@ int hf_keyframe_settings_check(const HfKeyframeSettings *s)
 
 size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam)
 {
-    size_t P, bins;
+    size_t P, bins, key;
     if (hf_keyframe_settings_check(s) != 0 || hf_camera_check(cam) != 0) {
         return 0;
     }
@@ -51,7 +51,9 @@ size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam
         return 0;
     }
     bins = (size_t)HF_FFT_HALF_BINS(P);
-    return ((size_t)s->n_windows + 2u) * bins * sizeof(HfComplex) + 2u * P * P * sizeof(float) + 8u;
+    /* the key windows as whitened spectra, or as pixels (then their spectra are recomputed every pass) */
+    key = s->cache_spectra ? bins * sizeof(HfComplex) : P * P;
+    return (size_t)s->n_windows * key + 2u * bins * sizeof(HfComplex) + 2u * P * P * sizeof(float) + 8u;
 }
 
 HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
@@ -82,11 +84,12 @@ HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, con
     t.status = -1;
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
-    t.spectra = (HfComplex *)(void *)base;
-    t.work_cur = t.spectra + (size_t)s->n_windows * bins;
+    t.work_cur = (HfComplex *)(void *)base;
     t.work_ref = t.work_cur + bins;
     t.work_patch = (float *)(void *)(t.work_ref + bins);
     t.work_scratch = t.work_patch + (size_t)t.patch * (size_t)t.patch;
+    t.spectra = (HfComplex *)(void *)(t.work_scratch + (size_t)t.patch * (size_t)t.patch);  /* cache_spectra */
+    t.key_pixels = (uint8_t *)(void *)t.spectra;                                         /* or not */
     *k = t;
     return HF_VIS_OK;
 }
@@ -198,6 +201,14 @@ static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
     }
 }
 
+static void copy_window(uint8_t *dst, const uint8_t *img, int stride, int P)
+{
+    int y;
+    for (y = 0; y < P; ++y) {
+        memcpy(dst + (size_t)y * (size_t)P, img + (size_t)y * (size_t)stride, (size_t)P);
+    }
+}
+
 /* A new key on this frame (pyref's _make_key); 0 (nothing changed) if fewer than min_inliers windows have
  * texture. */
 static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float yaw, float filter_yaw,
@@ -216,8 +227,12 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
         const float cx = (float)origins[i][0] + half, cy = (float)origins[i][1] + half;
         k->origin[i][0] = origins[i][0];
         k->origin[i][1] = origins[i][1];
-        hf_pc_features(&k->fft, img + (size_t)origins[i][1] * (size_t)stride + (size_t)origins[i][0], stride,
-                       k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
+        const uint8_t *win = img + (size_t)origins[i][1] * (size_t)stride + (size_t)origins[i][0];
+        if (k->s.cache_spectra) {
+            hf_pc_features(&k->fft, win, stride, k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
+        } else {
+            copy_window(k->key_pixels + (size_t)i * (size_t)P * (size_t)P, win, stride, P);
+        }
         level_pixel(k, M, cx, cy, k->p[i][0]);
         level_pixel(k, M, cx + JACOBIAN_STEP, cy, k->p[i][1]);
         level_pixel(k, M, cx, cy + JACOBIAN_STEP, k->p[i][2]);
@@ -318,7 +333,12 @@ static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int 
     A[3] = w->J[1][0]; A[4] = w->J[1][1]; A[5] = (w->J[1][0] * o + w->J[1][1] * o) + w->m[1];
     (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, k->work_patch);
     float_features(k, k->work_patch, k->work_cur);
-    memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfComplex));
+    if (k->s.cache_spectra) {
+        memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfComplex));
+    } else {  /* the same function on the same pixels: the same bits as the cached spectrum */
+        hf_pc_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch, k->hann,
+                       k->weight, k->work_patch, k->work_ref);
+    }
     hf_pc_correlate(&k->fft, k->work_ref, k->work_cur, k->work_patch, 1, out);
 }
 

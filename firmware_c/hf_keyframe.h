@@ -19,13 +19,13 @@
  * (hf_texture_select), switched before they leave the view, and re-made after max_failures failures.
  *
  * Memory (bytes), P = patch side, N = n_windows, bins = P (P/2 + 1):
- *   buffer = N * 8 bins (the key windows' whitened half spectra)
+ *   buffer = N * 8 bins (the key windows' whitened half spectra; without cache_spectra N P^2, their pixels)
  *          + 2 * 8 bins + 2 * 4 P^2 (work: the frame window's and a key copy's spectra, a patch, scratch)
  *          + 8 alignment;
- *   plus sizeof(HfKeyframe) (about 3.4 KB: FFT tables, window, key geometry, results).
- *   752x480, 9 x 64^2: 152,064 + 33,792 + 32,768 + 8 = 218,632 bytes (+ the state: ~222 KB in all);
- *   9 x 32^2: 39,168 + 8,704 + 8,192 + 8 = 56,072 bytes.
- *   A 192 KB part (STM32F4) holds 9 windows of 32^2, or 6 of 64^2 (168,968 bytes: 101,376 of key spectra).
+ *   plus sizeof(HfKeyframe) (3,036 bytes on the M4F: FFT tables, window, key geometry, results).
+ *   752x480, 9 x 64^2: 152,064 + 33,792 + 32,768 + 8 = 218,632 bytes (+ the state: 221,668 in all);
+ *   without cache_spectra: 36,864 + 33,792 + 32,768 + 8 = 103,432 bytes, which an STM32F4's 192 KB holds;
+ *   9 x 32^2: 39,168 + 8,704 + 8,192 + 8 = 56,072 bytes (26,120 without cache_spectra).
  * hf_keyframe_buffer_bytes gives the exact figure for any configuration. The frame itself is the caller's.
  *
  * Statuses are hf_visual.h's HfVisualStatus, plus HF_VIS_OUT_OF_VIEW (too few key windows in view: the
@@ -69,6 +69,8 @@ typedef struct {
     float rel_score;         /* and this times the best (0.1) */
     float lowpass;           /* Gaussian spectral weight sigma, cycles/px; <= 0: none (1/6) */
     float dark_mean, saturated_mean, min_std;  /* VisualYaw's frame gates (8, 247, 2) */
+    int cache_spectra;       /* 1: keep the key windows' whitened spectra; 0: keep their pixels and recompute
+                              * the spectra every pass (the same bits, less RAM, ~9 more FFTs a pass) (1) */
 } HfKeyframeSettings;
 
 extern const HfKeyframeSettings hf_keyframe_default_settings;
@@ -97,8 +99,9 @@ typedef struct {
     HfPeak peaks[HF_KF_MAX_WINDOWS];            /* per key window (0 where not in view) */
     uint32_t counts[HF_KF_N_STATUS];
     /* the caller's buffer */
-    HfComplex *spectra, *work_cur, *work_ref;
+    HfComplex *spectra, *work_cur, *work_ref;   /* spectra: cache_spectra only */
     float *work_patch, *work_scratch;
+    uint8_t *key_pixels;                        /* without cache_spectra: the key windows, P x P each */
 } HfKeyframe;
 
 /* 0 if the settings are valid. */

@@ -122,7 +122,7 @@ KEYFRAME_FIELDS = (
     ("max_failures", ctypes.c_int), ("second_pass_px", ctypes.c_float), ("sigma_floor_px", ctypes.c_float),
     ("sigma_model", ctypes.c_float), ("sigma_rekey", ctypes.c_float), ("min_score", ctypes.c_float),
     ("rel_score", ctypes.c_float), ("lowpass", ctypes.c_float), ("dark_mean", ctypes.c_float),
-    ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float),
+    ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float), ("cache_spectra", ctypes.c_int),
 )
 
 
@@ -130,7 +130,7 @@ class KeyframeSettings(ctypes.Structure):
     _fields_ = list(KEYFRAME_FIELDS)
 
 
-def c_keyframe_settings(settings) -> KeyframeSettings:
+def c_keyframe_settings(settings, cache_spectra: bool = True) -> KeyframeSettings:
     """HfKeyframeSettings of a pyref VisualYawSettings in mode "improved": its KeyframeSettings with the patch
     size, window count, lowpass and sub-pixel method VisualYaw passes on, and its frame gates."""
     if settings.mode != "improved":
@@ -148,6 +148,8 @@ def c_keyframe_settings(settings) -> KeyframeSettings:
             val = 0.0 if settings.lowpass is None else settings.lowpass
         elif name in ("dark_mean", "saturated_mean", "min_std"):
             val = getattr(settings, name)
+        elif name == "cache_spectra":
+            val = bool(cache_spectra)
         else:
             val = getattr(k, name)
         setattr(out, name, int(val) if typ is ctypes.c_int else float(val))
@@ -284,17 +286,17 @@ class CVisualYaw:
 
 class CKeyframeYaw(CVisualYaw):
     """The C keyframe tracker (mode "improved") with pyref VisualYaw's calls; ``attitude`` (the filter's
-    body-to-world quaternion, scalar first) levels and predicts, else ``up_body``, else level."""
+    body-to-world quaternion, scalar first) levels and predicts, else ``up_body``, else level.
+    ``cache_spectra=False`` keeps the key windows' pixels instead of their spectra (same bits, less RAM)."""
 
     def __init__(self, camera, settings=None, initial_yaw: float = 0.0, lib: VisualLibrary | None = None,
                  cache_spectra: bool = True):
         from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
 
-        del cache_spectra  # the key spectra are always kept (paper mode's option)
         self.c = lib or library()
         self.camera = camera
         self.settings = (settings or VisualYawSettings(mode="improved")).validate()
-        self._s, self._cam = c_keyframe_settings(self.settings), c_camera(camera)
+        self._s, self._cam = c_keyframe_settings(self.settings, cache_spectra), c_camera(camera)
         self.buffer_bytes = int(self.c.lib.hf_keyframe_buffer_bytes(ctypes.byref(self._s), ctypes.byref(self._cam)))
         if self.buffer_bytes == 0:
             raise ValueError("the C keyframe tracker rejected the settings or the camera")
@@ -402,13 +404,13 @@ def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_s
     return out
 
 
-def write_keyframe_arm_inputs(folder: Path, camera, settings, frames, attitudes) -> int:
+def write_keyframe_arm_inputs(folder: Path, camera, settings, frames, attitudes, cache_spectra: bool = True) -> int:
     """hf_keyframe_inputs.h and hf_keyframe_frames.raw for arm/keyframe_main.c (``make arm-keyframe
     ARM_INPUTS=folder``): mode "improved" settings, one attitude (w, x, y, z) per frame; returns the buffer
     bytes the program reserves."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    s, cam = c_keyframe_settings(settings), c_camera(camera)
+    s, cam = c_keyframe_settings(settings, cache_spectra), c_camera(camera)
     need = int(library().lib.hf_keyframe_buffer_bytes(ctypes.byref(s), ctypes.byref(cam)))
     if need == 0:
         raise ValueError("the C keyframe tracker rejected the settings or the camera")
@@ -427,9 +429,9 @@ def write_keyframe_arm_inputs(folder: Path, camera, settings, frames, attitudes)
     return need
 
 
-def keyframe_host_lines(camera, settings, frames, attitudes) -> list[str]:
+def keyframe_host_lines(camera, settings, frames, attitudes, cache_spectra: bool = True) -> list[str]:
     """What arm/keyframe_main.c prints, computed by the host float build (for the bit-exactness check)."""
-    vy = CVisualYaw(camera, settings)
+    vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra)
     hexf = lambda x: f"{int(np.float32(x).view(np.uint32)):08x}"  # noqa: E731
     lib, out = vy.c.lib, []
     for f, q in zip(frames, attitudes):

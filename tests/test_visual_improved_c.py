@@ -150,6 +150,21 @@ def test_settings_are_honoured():
     assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 56_072
 
 
+def test_uncached_key_spectra_give_the_same_bits_in_less_memory():
+    tex = load_texture("brick")
+    cam = make_camera()
+    frames = [view(tex, cam, 0.2 + 0.03 * i, p=(0.3 + 0.006 * i, -0.2, 1.0)) for i in range(6)]
+    frames.insert(3, np.zeros_like(frames[0]))
+    cached, lean = CVisualYaw(cam, IMPROVED), CVisualYaw(cam, IMPROVED, cache_spectra=False)
+    assert lean.buffer_bytes == 103_432 and cached.buffer_bytes == 218_632
+    for i, f in enumerate(frames):
+        q = quat_of(body_R(0.2 + 0.03 * i))
+        a, b = cached.process(f, attitude=q), lean.process(f, attitude=q)
+        assert a.reason == b.reason and np.array_equal(a.peaks, b.peaks)
+        assert (a.yaw, a.delta, a.sigma) == (b.yaw, b.delta, b.sigma) if a.valid else not b.valid
+    assert cached.counts["ok"] == 5
+
+
 def test_the_pipeline_runs_the_improved_mode_in_c(tmp_path):
     assert backend_used("c", "improved") == "c"
     assert isinstance(make_visual(make_camera(), "improved", backend="c"), CKeyframeYaw)
