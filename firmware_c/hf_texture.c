@@ -27,6 +27,9 @@ static int finite(float x) { return x - x == 0.0f; }
 static int reflect101(int i, int n)
 {
     const int period = 2 * n - 2;
+    if (i >= 0 && i < n) {  /* the common case, without the division */
+        return i;
+    }
     if (n == 1) {
         return 0;
     }
@@ -85,8 +88,13 @@ static const int32_t *cached_row(const Half *h, const Columns *cols, RowCache *r
     return rc->q[s];
 }
 
-/* Integer box sums (gx^2, |gx gy|, gy^2) of the unscaled Sobel of q over the k x k box at (cy, cx). */
-static void box_tensor(const Half *h, int cy, int cx, int k, uint64_t out[3])
+/* Integer sums of the unscaled Sobel products of q: gx^2, gx gy, gy^2. */
+typedef struct {
+    int64_t xx, xy, yy;
+} Tensor;
+
+/* The sums over the k x k box rows cy - k/2 .. cy - k/2 + k - 1 (columns alike), reflect-101. */
+static void box_tensor(const Half *h, int cy, int cx, int k, Tensor *out)
 {
     Columns cols;
     RowCache rc;
@@ -100,24 +108,30 @@ static void box_tensor(const Half *h, int cy, int cx, int k, uint64_t out[3])
         const int32_t *up = cached_row(h, &cols, &rc, need[0], need);
         const int32_t *row = cached_row(h, &cols, &rc, need[1], need);
         const int32_t *down = cached_row(h, &cols, &rc, need[2], need);
+        int32_t rxx = 0, rxy = 0, ryy = 0;  /* |g| <= 4 * 1020: a row of <= 64 products fits in int32 */
         for (j = 0; j < k; ++j) {
             const int l = cols.left[j], m = cols.mid[j], r = cols.right[j];
             const int32_t gx = (up[r] - up[l]) + 2 * (row[r] - row[l]) + (down[r] - down[l]);
             const int32_t gy = (down[l] + 2 * down[m] + down[r]) - (up[l] + 2 * up[m] + up[r]);
-            sxx += (int64_t)(gx * gx);
-            sxy += (int64_t)(gx * gy);
-            syy += (int64_t)(gy * gy);
+            rxx += gx * gx;
+            rxy += gx * gy;
+            ryy += gy * gy;
         }
+        sxx += rxx;
+        sxy += rxy;
+        syy += ryy;
     }
-    out[0] = (uint64_t)sxx;
-    out[1] = (uint64_t)(sxy < 0 ? -sxy : sxy);  /* only b^2 is used, and rounding is symmetric */
-    out[2] = (uint64_t)syy;
+    out->xx = sxx;
+    out->xy = sxy;
+    out->yy = syy;
 }
 
-/* pyref texture.min_eigenvalue of the mean tensor, operation by operation. */
-static float min_eigenvalue(const uint64_t s[3], float scale)
+/* pyref texture.min_eigenvalue of the mean tensor, operation by operation (|xy|: only b^2 is used, and
+ * the conversion rounds symmetrically; unsigned, so no signed 64-bit conversion routine is needed). */
+static float min_eigenvalue(const Tensor *s, float scale)
 {
-    const float a = (float)s[0] * scale, b = (float)s[1] * scale, c = (float)s[2] * scale;
+    const float a = (float)(uint64_t)s->xx * scale, c = (float)(uint64_t)s->yy * scale;
+    const float b = (float)(uint64_t)(s->xy < 0 ? -s->xy : s->xy) * scale;
     const float d = a - c;
     return 0.5f * (a + c) - sqrtf(0.25f * (d * d) + b * b);
 }
@@ -143,20 +157,59 @@ static void corner(const Grid *g, int i, int xy[2])
     xy[1] = g->margin + (i / g->nx) * g->step;
 }
 
-static void score_all(const Half *h, const Grid *g, int P, float *score)
+static float mean_scale(int P)
 {
     const int k = P / 2;
-    const float scale = 1.0f / (float)(1024 * k * k);  /* (32 gradient)^2 over k^2 pixels -> mean */
+    return 1.0f / (float)(1024 * k * k);  /* (32 gradient)^2 over k^2 pixels -> mean */
+}
+
+/* Every candidate's box on its own (any P). */
+static void score_direct(const Half *h, const Grid *g, int P, float *score)
+{
+    const float scale = mean_scale(P);
     int i, xy[2];
-    uint64_t s[3];
+    Tensor s;
     for (i = 0; i < g->n; ++i) {
         int cx, cy;
         corner(g, i, xy);
         cx = (xy[0] + P / 2) / 2;
         cy = (xy[1] + P / 2) / 2;
-        box_tensor(h, cy < h->h2 ? cy : h->h2 - 1, cx < h->w2 ? cx : h->w2 - 1, k, s);
-        score[i] = min_eigenvalue(s, scale);
+        box_tensor(h, cy < h->h2 ? cy : h->h2 - 1, cx < h->w2 ? cx : h->w2 - 1, P / 2, &s);
+        score[i] = min_eigenvalue(&s, scale);
     }
+}
+
+/* P % 8 == 0: candidate (i, j)'s box (start P/8 + i P/4, size P/2) is exactly tiles i, i+1 of size P/4
+ * starting at P/8 in each direction, all inside the image (no reflection), so each tile is summed once
+ * (not four times) and a candidate adds its 4 tiles: the same integers, so the same scores. Tile rows
+ * stream: only the previous and the current row of tiles are kept. */
+static void score_tiled(const Half *h, const Grid *g, int P, float *score)
+{
+    const float scale = mean_scale(P);
+    const int t = P / 4, off = P / 8, ny = g->n / g->nx;
+    Tensor rows[2][HF_TEXTURE_MAX_TILE_COLS];
+    int tr, tc, j;
+    for (tr = 0; tr <= ny; ++tr) {
+        Tensor *cur = rows[tr & 1];
+        const Tensor *prev = rows[(tr + 1) & 1];
+        for (tc = 0; tc <= g->nx; ++tc) {
+            box_tensor(h, off + tr * t + t / 2, off + tc * t + t / 2, t, &cur[tc]);
+        }
+        for (j = 0; tr > 0 && j < g->nx; ++j) {
+            Tensor s;
+            s.xx = prev[j].xx + prev[j + 1].xx + cur[j].xx + cur[j + 1].xx;
+            s.xy = prev[j].xy + prev[j + 1].xy + cur[j].xy + cur[j + 1].xy;
+            s.yy = prev[j].yy + prev[j + 1].yy + cur[j].yy + cur[j + 1].yy;
+            score[(tr - 1) * g->nx + j] = min_eigenvalue(&s, scale);
+        }
+    }
+}
+
+static int tiles_fit(const Half *h, const Grid *g, int P)
+{
+    const int t = P / 4, off = P / 8, ny = g->n / g->nx;
+    return P % 8 == 0 && g->nx + 1 <= HF_TEXTURE_MAX_TILE_COLS && off + (g->nx + 1) * t + 1 <= h->w2 &&
+           off + (ny + 1) * t + 1 <= h->h2;
 }
 
 /* Candidate a before b: higher score, then lower index (a total order: the stable descending sort). */
@@ -267,7 +320,11 @@ int hf_texture_select(const uint8_t *img, int width, int height, int stride, int
     h.stride = stride;
     h.w2 = width / 2;
     h.h2 = height / 2;
-    score_all(&h, &g, P, score);
+    if (tiles_fit(&h, &g, P)) {
+        score_tiled(&h, &g, P, score);
+    } else {
+        score_direct(&h, &g, P, score);
+    }
     sort_order(score, order, g.n);
     thr = rel_score * score[order[0]];
     thr = thr < min_score ? min_score : thr;

@@ -4,12 +4,14 @@ on simulated frames, random images, exact ties and near-ties, and small images w
 """
 import ctypes
 import math
+import shutil
 import subprocess
 
 import cv2
 import numpy as np
 import pytest
 
+from hoverfuse.firmware_c.measure import qemu_marks
 from hoverfuse.firmware_c.prims_binding import HERE, library, texture_select
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
@@ -85,11 +87,14 @@ def test_c_equals_pyref_on_simulated_frames(frames, scenario):
         assert np.array_equal(texture_select(f, **SETTINGS), ref)
 
 
-@pytest.mark.parametrize("P", [32, 64, 128])
-def test_c_equals_pyref_on_random_images(P):
+@pytest.mark.parametrize("P,shape", [(32, (480, 752)), (64, (480, 752)), (128, (480, 752)), (36, (480, 752)),
+                                     (32, (200, 1400))])
+def test_c_equals_pyref_on_random_images(P, shape):
+    """P % 8 == 0 takes the C's shared-tile path; P = 36 and a row of 85 candidates (more tiles than
+    HF_TEXTURE_MAX_TILE_COLS) take the direct one: both are pyref's integers, so pyref's choice."""
     rng = np.random.default_rng(P)
-    img = cv2.GaussianBlur(rng.integers(0, 256, (480, 752)).astype(np.float32), (0, 0), 1.5)
-    img = np.clip(np.round(img * rng.uniform(0.2, 3.0, (480, 1))), 0, 255).astype(np.uint8)
+    img = cv2.GaussianBlur(rng.integers(0, 256, shape).astype(np.float32), (0, 0), 1.5)
+    img = np.clip(np.round(img * rng.uniform(0.2, 3.0, (shape[0], 1))), 0, 255).astype(np.uint8)
     for n_windows in (1, 9, 16):
         ref = select_windows(img, P, n_windows, 1.0, 0.05)
         assert len(ref) == n_windows
@@ -198,3 +203,98 @@ def test_sanitizers_clean_over_sizes_patches_and_counts(tmp_path):
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0 and "runtime error" not in run.stderr, run.stdout + run.stderr[-3000:]
     assert int(run.stdout) > 0
+
+
+M4F_DRIVER = r"""
+/* hf_texture_select and hf_warp_cubic on one 752 x 480 frame (xorshift noise, 3x3 box blurred) at P = 64
+ * and 32: prints the windows and a hash of the bits of each window warped under a 0.1 rad rotation;
+ * hf_bench_mark() frames every call. The same text on the host and on the M4F. */
+#include <stdint.h>
+#include <string.h>
+#include "hf_texture.h"
+#include "hf_warp.h"
+#ifdef __arm__
+#include "semihost.h"
+#define SAY(text) sh_write0(text)
+#else
+#include <stdio.h>
+#define SAY(text) fputs(text, stdout)
+static void sh_hex32(char **c, uint32_t v) { int i; for (i = 7; i >= 0; --i) *(*c)++ = "0123456789abcdef"[(v >> (4 * i)) & 0xFu]; }
+#endif
+#define W 752
+#define H 480
+__attribute__((noinline)) void hf_bench_mark(void) { __asm__ volatile("" ::: "memory"); }
+static uint8_t noise[H][W], img[H][W];
+static float out[64 * 64];
+static void make_frame(void) {
+    uint32_t s = 2463534242u;
+    int x, y, i, j;
+    for (y = 0; y < H; ++y) for (x = 0; x < W; ++x) { s ^= s << 13; s ^= s >> 17; s ^= s << 5; noise[y][x] = (uint8_t)(s >> 24); }
+    for (y = 0; y < H; ++y) for (x = 0; x < W; ++x) {
+        int sum = 0;
+        for (i = -1; i <= 1; ++i) for (j = -1; j <= 1; ++j) {
+            const int yy = y + i < 0 ? 0 : (y + i >= H ? H - 1 : y + i), xx = x + j < 0 ? 0 : (x + j >= W ? W - 1 : x + j);
+            sum += noise[yy][xx];
+        }
+        img[y][x] = (uint8_t)(sum / 9);
+    }
+}
+static void run(int P) {
+    int origins[16][2], n, k, i;
+    char line[256], *c = line;
+    hf_bench_mark();
+    n = hf_texture_select(&img[0][0], W, H, W, P, 9, 4.0f, 0.1f, origins);
+    hf_bench_mark();
+    sh_hex32(&c, (uint32_t)n);
+    for (k = 0; k < n; ++k) { *c++ = ' '; sh_hex32(&c, (uint32_t)(origins[k][0] * 65536 + origins[k][1])); }
+    *c++ = '\n'; *c = 0;
+    SAY(line);
+    for (k = 0; k < n; ++k) {
+        const float cs = 0.995004165f, sn = 0.0998334166f, h = 0.5f * (float)(P - 1);
+        const float cx = (float)origins[k][0] + h + 0.3f, cy = (float)origins[k][1] + h - 0.7f;
+        const float A[6] = {cs, -sn, cx - cs * h + sn * h, sn, cs, cy - sn * h - cs * h};
+        uint32_t hash = 2166136261u, u;
+        hf_bench_mark();
+        (void)hf_warp_cubic(&img[0][0], W, H, W, A, P, out);
+        hf_bench_mark();
+        for (i = 0; i < P * P; ++i) { memcpy(&u, &out[i], sizeof u); hash = (hash ^ u) * 16777619u; }
+        c = line; sh_hex32(&c, hash); *c++ = '\n'; *c = 0;
+        SAY(line);
+    }
+}
+int main(void) { make_frame(); run(64); run(32); return 0; }
+"""
+ARM_TOOLS = ("arm-none-eabi-gcc", "qemu-system-arm", "make")
+
+
+@pytest.mark.skipif(any(shutil.which(t) is None for t in ARM_TOOLS), reason="no ARM toolchain or QEMU")
+def test_m4f_equals_host_bit_for_bit_within_instruction_budgets(tmp_path):
+    """The Makefile's Cortex-M4F library (-Os) under QEMU mps2-an386 prints the host float build's windows
+    and warped bits; deterministic instruction counts (measured: select 5.84 M at P = 64, 8.43 M at
+    P = 32; warp 571 k per 64^2 window, 143 k per 32^2) stay within budgets ~10 % above."""
+    work = tmp_path / "firmware_c"
+    shutil.copytree(HERE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    r = subprocess.run(["make", "-C", str(work), "build/arm/libhoverfuse.a"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr[-3000:]
+    (tmp_path / "drv.c").write_text(M4F_DRIVER)
+    elf, host = tmp_path / "drv.elf", tmp_path / "drv"
+    cpu = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
+    subprocess.run(["arm-none-eabi-gcc", "-std=c99", "-Os", "-ffp-contract=off", *cpu, f"-I{work}", f"-I{work / 'arm'}",
+                    str(tmp_path / "drv.c"), str(work / "arm" / "startup.c"), str(work / "build" / "arm" / "libhoverfuse.a"),
+                    "-nostartfiles", "-T", str(work / "arm" / "mps2_an386.ld"), "-Wl,--gc-sections",
+                    "--specs=nosys.specs", "-lm", "-o", str(elf)], check=True, capture_output=True, text=True)
+    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{HERE}", str(tmp_path / "drv.c"),
+                    str(HERE / "hf_texture.c"), str(HERE / "hf_warp.c"), "-lm", "-o", str(host)],
+                   check=True, capture_output=True, text=True)
+    qemu = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
+    arm = subprocess.run([*qemu, "-kernel", str(elf)], capture_output=True, text=True, timeout=300)
+    expected = subprocess.run([str(host)], capture_output=True, text=True, check=True).stdout
+    assert arm.returncode == 0 and (arm.stdout + arm.stderr) == expected, (arm.stdout + arm.stderr, expected)
+    lines = expected.splitlines()
+    assert int(lines[0].split()[0], 16) == 9 and int(lines[10].split()[0], 16) == 9
+    marks = qemu_marks(elf)
+    d = [b - a for a, b in zip(marks[0::2], marks[1::2])]
+    assert len(d) == 20
+    select64, warp64, select32, warp32 = d[0], d[1:10], d[10], d[11:20]
+    assert select64 <= 6_400_000 and select32 <= 9_300_000, (select64, select32)
+    assert max(warp64) <= 630_000 and max(warp32) <= 160_000, (warp64, warp32)

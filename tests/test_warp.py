@@ -38,27 +38,34 @@ def test_weights_are_opencvs_kernel_and_sum_to_one():
     assert np.abs(w.sum(axis=1) - 1).max() < 1e-15
 
 
+def slope(img, A, h=1e-3):
+    """|d out / dx| + |d out / dy| per output pixel (central differences of the exact interpolant)."""
+    def shifted(dx, dy):
+        return warp_cubic(img, A + [[0, 0, dx], [0, 0, dy]], P)
+    return (np.abs(shifted(h, 0) - shifted(-h, 0)) + np.abs(shifted(0, h) - shifted(0, -h))) / (2 * h)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_c_equals_pyref_on_random_images_and_maps(seed):
     rng = np.random.default_rng(seed)
     img = rng.integers(0, 256, (120, 160), dtype=np.uint8)
     for _ in range(5):
-        A = random_affine(rng, img.shape, P)
-        ref = warp_cubic(img.astype(np.float32), A, P)
-        out = c_warp(img, A.astype(np.float32), P)
-        # float coordinates (|x| < 160, eps 1.5e-5 px) times the noise image's gradients (<= ~400 grey/px)
-        # plus the float sums: a few 1e-3 grey at most
-        assert np.abs(out - ref).max() < 5e-3, np.abs(out - ref).max()
+        A = random_affine(rng, img.shape, P).astype(np.float32)  # the map both see
+        ref = warp_cubic(img.astype(np.float32), A.astype(np.float64), P)
+        out = c_warp(img, A, P)
+        # float coordinates (|x| < 160: ulp 1.5e-5 px; measured <= 3e-5 px) times the interpolant's slope
+        # (up to ~500 grey/px on noise), plus the float sums (values < 300: ulp 3e-5 grey)
+        assert np.all(np.abs(out - ref) <= 6e-5 * slope(img, A.astype(np.float64)) + 2e-4)
 
 
 def test_c_reads_a_strided_view_and_replicates_out_of_range_taps():
     rng = np.random.default_rng(7)
     big = rng.integers(0, 256, (60, 90), dtype=np.uint8)
     view = big[5:45, 7:67]  # stride 90, width 60
-    A = np.array([[1.3, 0.2, -20.0], [-0.1, 0.9, -15.0]])  # partly far outside the image
-    ref = warp_cubic(view, A, P)
+    A = np.array([[1.3, 0.2, -20.0], [-0.1, 0.9, -15.0]], np.float32)  # partly far outside the image
+    ref = warp_cubic(view, A.astype(np.float64), P)
     out = c_warp(view, A, P)
-    assert np.abs(out - ref).max() < 5e-3
+    assert np.all(np.abs(out - ref) <= 6e-5 * slope(view, A.astype(np.float64)) + 2e-4)
     # far outside every tap is the corner pixel: the value is that pixel
     far = warp_cubic(view, [[0.0, 0.0, -50.0], [0.0, 0.0, -50.0]], 4)
     assert np.all(far == view[0, 0])
@@ -149,3 +156,15 @@ def test_sanitizers_clean_on_hostile_maps_and_tiny_images(tmp_path):
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
     assert run.returncode == 0 and "runtime error" not in run.stderr, run.stdout + run.stderr[-3000:]
     assert float(run.stdout) > 0
+
+
+def test_c_inside_and_clamped_paths_give_the_same_bits():
+    """The C skips the clamps when the map's corners keep every tap inside; a larger window over the same
+    map (whose far corner leaves the image, so it takes the clamped path) starts with the same pixels."""
+    rng = np.random.default_rng(21)
+    img = rng.integers(0, 256, (100, 120), dtype=np.uint8)
+    A = np.array([[0.98, -0.2, 30.4], [0.2, 0.98, 12.6]], np.float32)
+    inside = c_warp(img, A, 40)             # corners within [2, size - 4]
+    clamped = c_warp(img, A, 90)            # its far corner leaves the image
+    assert np.array_equal(clamped[:40, :40], inside)
+    assert np.abs(inside - warp_cubic(img, A.astype(np.float64), 40)).max() < 0.05

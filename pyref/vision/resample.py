@@ -45,8 +45,8 @@ def warp_cubic_many(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
     A = np.asarray(A, dtype=np.float64).reshape(-1, 2, 3)
     h, w = img.shape
     c, r = _grid(int(P))
-    x = _clamp(A[:, 0, 0:1] * c + A[:, 0, 1:2] * r + A[:, 0, 2:3], w).ravel()
-    y = _clamp(A[:, 1, 0:1] * c + A[:, 1, 1:2] * r + A[:, 1, 2:3], h).ravel()
+    x = _clamp(A[:, 0, 0:1] * c + (A[:, 0, 1:2] * r + A[:, 0, 2:3]), w).ravel()  # the C's order
+    y = _clamp(A[:, 1, 0:1] * c + (A[:, 1, 1:2] * r + A[:, 1, 2:3]), h).ravel()
     x0, y0 = np.floor(x), np.floor(y)
     wx, wy = cubic_weights(x - x0).T, cubic_weights(y - y0).T  # (4, N): tap j's weight of every pixel
     cols = np.clip(x0.astype(np.intp) + _TAPS[:, None], 0, w - 1)      # (4, N) tap columns
