@@ -81,3 +81,13 @@ def test_pinhole_and_the_centre_and_non_finite_points():
         assert np.allclose(camera_distort(cam, [[0.0, 0.0]]), [[cam.cu, cam.cv]], atol=1e-4)
         out = cam.pixels([[np.nan, 0.1], [0.1, 0.2]])
         assert np.all(np.isnan(out[0])) and np.all(np.isfinite(out[1]))
+
+
+def test_normalized_inverts_pixels_where_opencv_stops_early():
+    """Why the keyframe tracker undistorts with CameraModel.normalized (the C's 20 fixed iterations): at
+    EuRoC's corners cv2.undistortPoints' 5 iterations are tenths of a pixel off."""
+    px = np.array([[x, y] for x in np.linspace(0, 751, 12) for y in np.linspace(0, 479, 8)])
+    ours = EUROC.normalized(px)
+    opencv = cv2.undistortPoints(px.reshape(-1, 1, 2), EUROC.K, np.asarray(EUROC.distortion)).reshape(-1, 2)
+    assert np.abs(EUROC.pixels(ours) - px).max() < 1e-6
+    assert np.abs(EUROC.pixels(opencv) - px).max() > 0.1

@@ -35,7 +35,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import cv2
 import numpy as np
 
 from hoverfuse.pyref.vision.levelling import Similarity, level, robust_fit, unlevel
@@ -98,7 +97,6 @@ class KeyframeTracker:
         self.R_BS = camera.R_BS
         self.K = camera.K
         self.f = 0.5 * (camera.fu + camera.fv)
-        self.dist = np.asarray(camera.distortion, dtype=float)
         self.W, self.H = camera.width, camera.height
         self.window = hann_window(settings.patch_size)
         self.yaw = float(yaw)
@@ -111,12 +109,9 @@ class KeyframeTracker:
 
     # ------------------------------------------------------------------ camera
     def _normalized(self, px: np.ndarray) -> np.ndarray:
-        p = np.asarray(px, dtype=np.float64).reshape(-1, 1, 2)
-        if not self.cam.has_distortion:
-            return ((p.reshape(-1, 2) - self.K[:2, 2]) / [self.K[0, 0], self.K[1, 1]])
-        if self.cam.distortion_model == "equidistant":
-            return cv2.fisheye.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
-        return cv2.undistortPoints(p, self.K, self.dist).reshape(-1, 2)
+        # numpy with the C's fixed 20 iterations (hf_camera_normalize): cv2.undistortPoints stops after 5,
+        # up to 0.56 px off at EuRoC's corners, which the C would not repeat
+        return self.cam.normalized(px)
 
     def _pixels(self, xn: np.ndarray) -> np.ndarray:
         return self.cam.pixels(xn)  # numpy, as hf_camera_distort; a non-finite point gives NaN
