@@ -97,7 +97,6 @@ class KeyframeTracker:
         self.R_BS = camera.R_BS
         self.K = camera.K
         self.f = 0.5 * (camera.fu + camera.fv)
-        self.dist = np.asarray(camera.distortion, dtype=float)
         self.W, self.H = camera.width, camera.height
         self.window = hann_window(settings.patch_size)
         self.yaw = float(yaw)
@@ -110,7 +109,8 @@ class KeyframeTracker:
 
     # ------------------------------------------------------------------ camera
     def _normalized(self, px: np.ndarray) -> np.ndarray:
-        # CameraModel's fixed 20 iterations, as hf_camera_normalize (not OpenCV's own stopping criteria)
+        # numpy with the C's fixed 20 iterations (hf_camera_normalize): cv2.undistortPoints stops after 5,
+        # up to 0.56 px off at EuRoC's corners, which the C would not repeat
         return self.cam.normalized(px)
 
     def _pixels(self, xn: np.ndarray) -> np.ndarray:
