@@ -238,7 +238,7 @@ ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "m
 def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_budget(tmp_path):
     """arm/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
     frames, a dark one); the deterministic instruction counts are held to a budget (bench/keyframe_m4f.py
-    reports them: ~26 M per frame at 9 x 64^2, of which the cubic re-sampling is over half)."""
+    reports them: 12 M per frame at 9 x 64^2 with one pass, 24 M with the second)."""
     seq = simulate(tmp_path / "spin", duration=0.2, seed=6, scenario="spin")
     s, q = truth_attitude(seq)
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
@@ -262,4 +262,4 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     marks = qemu_marks(elf, timeout=600)
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
-    assert max(valid) <= 45_000_000 and min(valid) > 15_000_000, per_frame
+    assert max(valid) <= 30_000_000 and min(valid) > 8_000_000, per_frame
