@@ -85,7 +85,7 @@ def main(argv=None) -> int:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--work", default="/tmp/hoverfuse-bench")
     p.add_argument("--visual-backend", choices=("c", "python"), default="c",
-                   help="the visual yaw's backend (c: paper mode in C, improved falls back to python)")
+                   help="the visual yaw's backend (c: both modes in C; python: pyref)")
     p.add_argument("--model", default="paper", choices=("paper", "bias", "bias-accel"),
                    help="the filter (default paper: the README's table is the paper filter's)")
     args = p.parse_args(argv)
