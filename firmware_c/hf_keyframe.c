@@ -170,6 +170,7 @@ static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], fl
 static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
 {
     const int n = k->patch, h = n / 2 + 1, bins = n * h;
+    HfComplex *packed = (HfComplex *)(void *)k->work_scratch;
     float total = 0.0f, mean, msum = 0.0f, add;
     int x, y;
     for (y = 0; y < n; ++y) {  /* row sums first: a pairwise-like order keeps the mean close to numpy's */
@@ -180,12 +181,15 @@ static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
         total += row;
     }
     mean = total / (float)(n * n);
-    for (y = 0; y < n; ++y) {
-        for (x = 0; x < n; ++x) {
-            patch[y * n + x] = (patch[y * n + x] - mean) * (k->hann[y] * k->hann[x]);
+    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_rfft2_packed's layout (hf_rfft2_pack's, fused) */
+        const float *row = patch + y * n;
+        for (x = 0; x < n; x += 2) {
+            HfComplex *z = packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n + (size_t)y;
+            z->re = (row[x] - mean) * (k->hann[y] * k->hann[x]);
+            z->im = (row[x + 1] - mean) * (k->hann[y] * k->hann[x + 1]);
         }
     }
-    hf_rfft2(&k->fft, patch, out, (HfComplex *)(void *)k->work_scratch);
+    hf_rfft2_packed(&k->fft, packed, out);
     for (x = 0; x < bins; ++x) {  /* |F| kept in the patch (bins <= n * n) */
         patch[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
         msum += patch[x];
