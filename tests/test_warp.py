@@ -10,6 +10,11 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.prims_binding import HERE, library, warp_cubic as c_warp
+from hoverfuse.pyref.app.pipeline import make_visual
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision import keyframe
 from hoverfuse.pyref.vision.resample import cubic_weights, warp_cubic
 
 P = 32
@@ -38,10 +43,17 @@ def test_weights_are_opencvs_kernel_and_sum_to_one():
     assert np.abs(w.sum(axis=1) - 1).max() < 1e-15
 
 
-def slope(img, A, h=1e-3):
+def float_bound(img, A, size=P):
+    """What float coordinates allow: 3 ulps of the image's largest dimension (a coordinate takes 3 roundings)
+    times the interpolant's slope, plus the float sums (values < 300: ulp 3e-5 grey)."""
+    ulp = float(np.spacing(np.float32(max(np.asarray(img).shape))))
+    return 3 * ulp * slope(img, np.asarray(A, dtype=np.float64), size) + 2e-4
+
+
+def slope(img, A, size=P, h=1e-3):
     """|d out / dx| + |d out / dy| per output pixel (central differences of the exact interpolant)."""
     def shifted(dx, dy):
-        return warp_cubic(img, A + [[0, 0, dx], [0, 0, dy]], P)
+        return warp_cubic(img, A + [[0, 0, dx], [0, 0, dy]], size)
     return (np.abs(shifted(h, 0) - shifted(-h, 0)) + np.abs(shifted(0, h) - shifted(0, -h))) / (2 * h)
 
 
@@ -53,9 +65,7 @@ def test_c_equals_pyref_on_random_images_and_maps(seed):
         A = random_affine(rng, img.shape, P).astype(np.float32)  # the map both see
         ref = warp_cubic(img.astype(np.float32), A.astype(np.float64), P)
         out = c_warp(img, A, P)
-        # float coordinates (|x| < 160: ulp 1.5e-5 px; measured <= 3e-5 px) times the interpolant's slope
-        # (up to ~500 grey/px on noise), plus the float sums (values < 300: ulp 3e-5 grey)
-        assert np.all(np.abs(out - ref) <= 6e-5 * slope(img, A.astype(np.float64)) + 2e-4)
+        assert np.all(np.abs(out - ref) <= float_bound(img, A))  # slopes up to ~500 grey/px on noise
 
 
 def test_c_reads_a_strided_view_and_replicates_out_of_range_taps():
@@ -65,7 +75,7 @@ def test_c_reads_a_strided_view_and_replicates_out_of_range_taps():
     A = np.array([[1.3, 0.2, -20.0], [-0.1, 0.9, -15.0]], np.float32)  # partly far outside the image
     ref = warp_cubic(view, A.astype(np.float64), P)
     out = c_warp(view, A, P)
-    assert np.all(np.abs(out - ref) <= 6e-5 * slope(view, A.astype(np.float64)) + 2e-4)
+    assert np.all(np.abs(out - ref) <= float_bound(view, A))
     # far outside every tap is the corner pixel: the value is that pixel
     far = warp_cubic(view, [[0.0, 0.0, -50.0], [0.0, 0.0, -50.0]], 4)
     assert np.all(far == view[0, 0])
@@ -168,3 +178,28 @@ def test_c_inside_and_clamped_paths_give_the_same_bits():
     clamped = c_warp(img, A, 90)            # its far corner leaves the image
     assert np.array_equal(clamped[:40, :40], inside)
     assert np.abs(inside - warp_cubic(img, A.astype(np.float64), 40)).max() < 0.05
+
+
+def test_c_equals_pyref_on_the_trackers_own_maps(tmp_path, monkeypatch):
+    """The maps the improved mode builds on a simulated spin (rotation, scale, sub-pixel shifts), recorded
+    from keyframe.py's calls, re-sampled by the C: pyref's windows to float precision."""
+    seq = simulate(tmp_path / "spin", duration=0.3, seed=4, scenario="spin")
+    cam = asl.read_camera(seq / "mav0" / "cam0")
+    gt = asl.read_sequence(seq).groundtruth
+    q, _ = interpolate_groundtruth(gt.t_ns, gt.q, cam.t_ns)
+    calls = []
+    def recording(img, A, P):
+        calls.append((np.asarray(img).copy(), np.asarray(A, np.float32), P))
+        return warp_cubic(img, A, P)
+    monkeypatch.setattr(keyframe, "warp_cubic", recording)
+    vy = make_visual(cam.camera, "improved", backend="python")
+    frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
+    for i, f in enumerate(frames):
+        vy.process(f, attitude=q[i])
+    assert len(calls) >= 9 * (len(frames) - 1)
+    for img, A, P in calls[::3]:
+        u8 = img.astype(np.uint8)
+        assert np.array_equal(u8, img)  # 8-bit frames: the C sees the same pixels
+        ref = warp_cubic(img, A.astype(np.float64), P)
+        err = np.abs(c_warp(u8, A, P) - ref)
+        assert np.all(err <= float_bound(img, A, P)), err.max()
