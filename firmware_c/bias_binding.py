@@ -53,10 +53,13 @@ def _structs(real):
         _fields_ = [("dynamic", ctypes.c_uint32), ("rest_updates", ctypes.c_uint32),
                     ("accel_rejected", ctypes.c_uint32), ("heading_rejected", ctypes.c_uint32)]
 
+    class Scratch(ctypes.Structure):
+        _fields_ = [("x", State), ("rest", State), ("d", real * 10), ("dynamic2", real), ("detector", Rest)]
+
     class Bias(ctypes.Structure):
         _fields_ = [("settings", Settings), ("state", State), ("rest", Rest), ("accel", real * 10),
                     ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("flags", ctypes.c_uint32),
-                    ("counters", Counters)]
+                    ("counters", Counters), ("scratch", Scratch)]
     return Settings, State, Bias
 
 

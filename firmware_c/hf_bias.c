@@ -131,15 +131,30 @@ static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIA
 
 static int n_upper(int n) { return n * (n + 1) / 2; }
 
-/* x * 0 is 0 for finite x and NaN for NaN and +-Inf: a branch-free finiteness test. */
-static int finite_n(const hf_real *v, int n)
+/* Finiteness of many values with one branch: a sum is NaN or +-Inf when a term is, and z - z is 0 only for
+ * a finite z. (A sum of finite values overflows only beyond 1e38 / n, which no healthy state or innovation
+ * reaches; such a value is refused.) Sums of three, written out: a loop costs 5 instructions a value. */
+static inline hf_real sum3(const hf_real *v) { return v[0] + v[1] + v[2]; }
+static inline int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
+
+/* Copy n words as blocks of eight (ldm/stm on the M4F: a third of memcpy's instructions for a state), then
+ * n % 8 words. C99 6.5p7 allows the access of hf_real objects through a struct of hf_real. */
+typedef struct {
+    hf_real w[8];
+} Block;
+
+static void copy_words(hf_real *dst, const hf_real *src, int n)
 {
-    hf_real z = HF_R(0.0);
-    int i;
-    for (i = 0; i < n; ++i) {
-        z += v[i] * HF_R(0.0);
+    Block *d = (Block *)(void *)dst;
+    const Block *s = (const Block *)(const void *)src, *end = s + n / 8;
+    while (s != end) {
+        *d++ = *s++;
     }
-    return z == HF_R(0.0);
+    dst += n & ~7;
+    src += n & ~7;
+    for (n &= 7; n > 0; --n) {
+        *dst++ = *src++;
+    }
 }
 
 /*
@@ -154,29 +169,32 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     const hf_real *q = x->q;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     hf_real d[HF_BIAS_N_MAX];
-    int i, diag;
-    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) || !finite_n(x->gyro_bias, 9)) {
+    const hf_real *p_ii = x->P;
+    int i;
+    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
+        !finite_sum(sum3(x->gyro_bias) + sum3(x->gravity_lp) + sum3(x->accel_bias))) {
         return 0;
     }
     KERNEL(f, pivots, x->q, d);
     if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
         return 0;
     }
-    for (i = 1, diag = n; i < n; diag += n - i, ++i) { /* diag: index of P_ii in the upper triangle */
-        if (!(d[i] > HF_PIVOT_MIN * x->P[diag])) {
+    for (i = 1; i < n; ++i) {
+        p_ii += n + 1 - i; /* P_ii in the upper triangle, row by row */
+        if (!(d[i] > HF_PIVOT_MIN * *p_ii)) {
             return 0;
         }
     }
     return 1;
 }
 
-/* Adopt a healthy result: only the words the model uses (q, b_g, v, b_a and its part of P). */
-static HfStatus commit(HfBias *f, const HfBiasState *x)
+/* Adopt the healthy result in the scratch: only the words the model uses (q, b_g, v, b_a, its part of P). */
+static HfStatus commit(HfBias *f)
 {
-    if (!healthy(f, x)) {
+    if (!healthy(f, &f->scratch.x)) {
         return HF_ERR_NUMERIC;
     }
-    memcpy(&f->state, x, (size_t)(13 + n_upper(n_error(f))) * sizeof(hf_real));
+    copy_words(f->state.q, f->scratch.x.q, 13 + n_upper(n_error(f)));
     return HF_OK;
 }
 
@@ -214,7 +232,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     const HfBiasSettings *s = &f->settings;
     const int n = n_error(f);
     hf_real half[6], var[4], a_c[3];
-    HfBiasState x;
+    HfBiasState *x = &f->scratch.x;
     int i, j, r_old = 0;
     HfStatus status;
     if (!all_finite(acc, 3) || !isfinite(yaw)) {
@@ -234,23 +252,23 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     var[1] = s->initial_yaw_sigma * s->initial_yaw_sigma;
     var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
     var[3] = s->accel_bias_sigma * s->accel_bias_sigma;
-    memset(&x, 0, sizeof(x));
-    KERNEL(f, init, half, a_c, var, x.q);
+    memset(x, 0, sizeof(*x));
+    KERNEL(f, init, half, a_c, var, x->q);
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
-        memcpy(x.gyro_bias, f->state.gyro_bias, sizeof(x.gyro_bias));
-        memcpy(x.accel_bias, f->state.accel_bias, sizeof(x.accel_bias));
+        memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
+        memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
         for (i = 0; i < n; r_old += n - i, ++i) {
             for (j = i; j < n; ++j) {
                 if (i >= 3) {
-                    x.P[r_old + j - i] = f->state.P[r_old + j - i];
+                    x->P[r_old + j - i] = f->state.P[r_old + j - i];
                 }
             }
         }
     }
-    if (!healthy(f, &x)) {
+    if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
     }
-    f->state = x;
+    f->state = *x;
     memset(&f->rest, 0, sizeof(f->rest));
     memcpy(f->rest.accel_lp, a_c, sizeof(a_c));
     f->last_dt = HF_R(0.0);
@@ -324,9 +342,9 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfBiasSettings *s = &f->settings;
     const hf_real gyro_var = s->gyro_noise_density * s->gyro_noise_density / dt;
+    const hf_real *from = f->state.q;
     hf_real w[3], noise[4];
-    HfBiasState x;
-    HfBiasRest rest = f->rest;
+    HfBiasRest *rest = &f->scratch.detector;
     HfStatus status = check_gyro(f, gyro, dt);
     if (status != HF_OK) {
         return status;
@@ -334,24 +352,25 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     w[0] = gyro[0] - f->state.gyro_bias[0];
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
-    rest_gyro(&rest, s, w, dt);
+    *rest = f->rest;
+    rest_gyro(rest, s, w, dt);
     noise[0] = s->gyro_random_walk * s->gyro_random_walk;
     noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
     noise[2] = s->accel_random_walk * s->accel_random_walk;
     noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
-    if (rest.at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, rest_predict, f->state.q, gyro, dt, gyro_var, noise, s->rest_sigma * s->rest_sigma, x.q);
-    } else {
-        KERNEL(f, predict, f->state.q, gyro, dt, gyro_var, noise, x.q);
+    if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
+        KERNEL(f, zero_rate, from, gyro, s->rest_sigma * s->rest_sigma, f->scratch.rest.q);
+        from = f->scratch.rest.q;
     }
-    status = commit(f, &x);
+    KERNEL(f, predict, from, gyro, dt, gyro_var, noise, f->scratch.x.q);
+    status = commit(f);
     if (status != HF_OK) {
         return status;
     }
-    f->rest = rest;
+    f->rest = *rest;
     f->last_dt = dt;
-    f->counters.rest_updates += rest.at_rest;
-    f->flags = rest.at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+    f->counters.rest_updates += rest->at_rest;
+    f->flags = rest->at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
     return HF_OK;
 }
 
@@ -367,10 +386,9 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
 {
     const HfBiasSettings *s = &f->settings;
     const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
-    hf_real a_c[3], par[4], dyn2;
-    HfBiasState x;
-    HfBiasRest rest = f->rest;
-    HfBiasAccelInnovation d;
+    HfBiasScratch *w = &f->scratch;
+    hf_real a_c[3], par[4];
+    HfBiasRest *rest = &f->scratch.detector;
     HfStatus status = check_accel(f, acc);
     if (status != HF_OK) {
         return status;
@@ -378,29 +396,30 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     a_c[0] = acc[0] - f->state.accel_bias[0];
     a_c[1] = acc[1] - f->state.accel_bias[1];
     a_c[2] = acc[2] - f->state.accel_bias[2];
-    rest_accel(&rest, s, a_c, dt);
+    *rest = f->rest;
+    rest_accel(rest, s, a_c, dt);
     par[0] = s->accel_sigma * s->accel_sigma;
     par[1] = dt / (s->accel_tau + dt);
     par[2] = s->gravity;
     par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
-    KERNEL(f, accel, f->state.q, acc, par, x.q, d.y, &dyn2);
-    if (!finite_n(d.y, 10) || !finite_n(x.gravity_lp, 3)) {
+    KERNEL(f, accel, f->state.q, acc, par, w->x.q, w->d, &w->dynamic2);
+    if (!finite_sum(sum3(w->d) + sum3(w->d + 3) + sum3(w->d + 6) + w->d[9] + sum3(w->x.gravity_lp))) {
         return HF_ERR_NUMERIC;
     }
-    if (s->accel_innovation_gate > HF_R(0.0) && d.nis > s->accel_innovation_gate) {
-        memcpy(f->state.gravity_lp, x.gravity_lp, sizeof(x.gravity_lp)); /* the pre-filter moves on */
+    if (s->accel_innovation_gate > HF_R(0.0) && w->d[9] > s->accel_innovation_gate) {
+        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp)); /* the pre-filter moves on */
         status = HF_REJECTED_GATE;
     } else {
-        status = commit(f, &x);
+        status = commit(f);
         if (status != HF_OK) {
             return status;
         }
     }
-    f->rest = rest;
-    f->accel = d;
-    f->dynamic2 = dyn2;
+    f->rest = *rest;
+    copy_words(f->accel.y, w->d, 10);
+    f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
-    if (dyn2 > s->dynamic_threshold * s->dynamic_threshold) {
+    if (w->dynamic2 > s->dynamic_threshold * s->dynamic_threshold) {
         f->flags |= HF_BIAS_FLAG_DYNAMIC;
         f->counters.dynamic++;
     }
@@ -422,8 +441,7 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
 static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
 {
     hf_real z[2];
-    HfBiasState x;
-    HfBiasHeadingInnovation d;
+    HfBiasScratch *w = &f->scratch;
     HfStatus status;
     if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
@@ -432,21 +450,21 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_RANGE;
     }
     hf_sincos(yaw, &z[1], &z[0]);
-    KERNEL(f, heading, f->state.q, z, sigma * sigma, x.q, d.y);
-    if (!finite_n(d.y, 6)) {
+    KERNEL(f, heading, f->state.q, z, sigma * sigma, w->x.q, w->d);
+    if (!finite_sum(sum3(w->d) + sum3(w->d + 3))) {
         return HF_ERR_NUMERIC;
     }
-    if (f->settings.heading_innovation_gate > HF_R(0.0) && d.nis > f->settings.heading_innovation_gate) {
-        f->heading = d;
+    if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
+        copy_words(f->heading.y, w->d, 6);
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f, &x);
+    status = commit(f);
     if (status != HF_OK) {
         return status;
     }
-    f->heading = d;
+    copy_words(f->heading.y, w->d, 6);
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }

@@ -14,9 +14,9 @@
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
  *
- * Every call returns an HfStatus (hf_ekf.h). An error (HF_ERR_*) leaves the whole struct bit-identical;
- * HF_REJECTED_GATE keeps q, the biases and P, and records the innovation, the pre-filter, the rest
- * detector and the counters.
+ * Every call returns an HfStatus (hf_ekf.h). An error (HF_ERR_*) leaves the struct bit-identical but for
+ * its scratch (the kernels' results before the health test); HF_REJECTED_GATE keeps q, the biases and P,
+ * and records the innovation, the pre-filter, the rest detector and the counters.
  */
 #ifndef HF_BIAS_H
 #define HF_BIAS_H
@@ -111,6 +111,16 @@ typedef struct {
 #define HF_BIAS_FLAG_HEADING_REJECTED 0x08u
 #define HF_BIAS_FLAG_REST             0x10u /* the rest detector says still */
 
+/* Where the kernels write a step's result before the health test decides whether it is adopted: in the
+ * struct rather than on the stack (an MCU's stack budget). Meaningless between calls. */
+typedef struct {
+    HfBiasState x;     /* the result */
+    HfBiasState rest;  /* at rest: the zero-rate update's result, the prediction's input */
+    hf_real d[10];     /* an update's innovation (y, S upper, nis) */
+    hf_real dynamic2;  /* the accel update's d^2 */
+    HfBiasRest detector; /* the rest detector after this sample */
+} HfBiasScratch;
+
 typedef struct {
     HfBiasSettings settings;
     HfBiasState state;
@@ -121,6 +131,7 @@ typedef struct {
     hf_real dynamic2;  /* d^2 of the last accel update, (m/s^2)^2 */
     uint32_t flags;
     HfBiasCounters counters;
+    HfBiasScratch scratch; /* last: an error may change it, and only it */
 } HfBias;
 
 HfStatus hf_bias_settings_check(const HfBiasSettings *settings);

@@ -155,24 +155,15 @@ def heading_kernel(model):
 
 
 def zero_rate_kernel(model):
+    """The zero-rate update alone (x_out only: the runtime records no innovation for it, so CasADi
+    computes no S nor NIS)."""
     n = MODELS[model]
     x, w_m, rest_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("rest_var")
     H = ca.SX.zeros(3, n)
     H[:, 3:6] = ca.SX.eye(3)
-    return _update(f"bias_zero_rate_{model}", x, n, w_m - x[4:7], H, rest_var,
-                   [("gyro", w_m), ("rest_var", rest_var)])
-
-
-def rest_predict_kernel(model):
-    """At rest: the zero-rate update, then the prediction, in one kernel (one state buffer in the
-    runtime, whose stack budget two would exceed)."""
-    n = MODELS[model]
-    x, w_m, dt = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("dt")
-    gyro_var, noise, rest_var = ca.SX.sym("gyro_var"), ca.SX.sym("noise", 4), ca.SX.sym("rest_var")
-    x_mid = zero_rate_kernel(model)(x=x, gyro=w_m, rest_var=rest_var)["x_out"]
-    x_out = predict_kernel(model)(x=x_mid, gyro=w_m, dt=dt, gyro_var=gyro_var, noise=noise)["x_out"]
-    return _function(f"bias_rest_predict_{model}", [("x", x), ("gyro", w_m), ("dt", dt), ("gyro_var", gyro_var),
-                                                    ("noise", noise), ("rest_var", rest_var)], [("x_out", x_out)])
+    delta, P_new, _, _ = ekf_update_sequential(_parts(x, n)[4], w_m - x[4:7], H, rest_var)
+    return _function(f"bias_zero_rate_{model}", [("x", x), ("gyro", w_m), ("rest_var", rest_var)],
+                     [("x_out", _inject(x, n, delta, P_new))])
 
 
 def pivots_kernel(model):
@@ -196,9 +187,10 @@ def pivots_kernel(model):
 
 
 def bias_kernels(model="g"):
-    """The kernels of one model: init, predict, rest_predict (zero-rate update + predict), accel, heading,
-    pivots."""
+    """The kernels of one model: init, predict, zero_rate, accel, heading, pivots. At rest the runtime runs
+    zero_rate then predict (two calls into scratch buffers of its struct: one fused kernel was 2.4 KB of
+    text for the gyro-bias model, the two calls cost ~15 instructions more)."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}")
-    return [init_kernel(model), predict_kernel(model), rest_predict_kernel(model), accel_kernel(model),
+    return [init_kernel(model), predict_kernel(model), zero_rate_kernel(model), accel_kernel(model),
             heading_kernel(model), pivots_kernel(model)]

@@ -2,9 +2,10 @@
  * The bias-aware filter's entry points with NULL pointers, calls before init, hostile saved states and
  * a long pseudo-random run mixing valid samples with NaN, Inf, huge, denormal and zero values, for both
  * models. Built by tests/test_bias_hostile.py with -fsanitize=address,undefined; prints the number of
- * broken invariants (state not finite, |q| != 1, an error that changed the struct).
+ * broken invariants (state not finite, |q| != 1, an error that changed the struct but for its scratch).
  */
 #include <math.h>
+#include <stddef.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -98,7 +99,7 @@ static void hostile_states(HfBias *f)
         ((hf_real *)&bad)[i] = value(1e3);
         before = *f;
         if (hf_bias_set_state(f, &bad) != HF_OK) {
-            expect(memcmp(&before, f, sizeof(*f)) == 0, "refused state changed the filter");
+            expect(memcmp(&before, f, sizeof(*f)) == 0, "refused state changed the filter"); /* even the scratch */
         }
         check_state(f);
     }
@@ -140,7 +141,8 @@ static void run(int model)
         }
         seen[r]++;
         if (r >= HF_ERR_ARG && r <= HF_ERR_NUMERIC) {
-            expect(memcmp(&before, &f, sizeof(f)) == 0, "an error changed the filter");
+            /* all but the scratch, where the kernels write a result the health test may refuse */
+            expect(memcmp(&before, &f, offsetof(HfBias, scratch)) == 0, "an error changed the filter");
         }
         check_state(&f);
     }
