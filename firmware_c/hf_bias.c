@@ -79,23 +79,46 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-static int positive(hf_real v) { return isfinite(v) && v > HF_R(0.0); }
-static int non_negative(hf_real v) { return isfinite(v) && v >= HF_R(0.0); }
+/* |v_i| <= max is false for a NaN too: in range means finite. */
+static int within(const hf_real *v, hf_real max)
+{
+    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
+}
+
+/* The settings that must be positive, by offset (a table and a loop: a third of the text of 21 tests);
+ * the two gates after them may be 0 (off). */
+#define SETTING(name) (unsigned char)offsetof(HfBiasSettings, name)
+static const unsigned char positive_settings[] = {
+    SETTING(gyro_noise_density), SETTING(gyro_random_walk), SETTING(gyro_bias_sigma),
+    SETTING(accel_random_walk), SETTING(accel_bias_sigma), SETTING(accel_sigma), SETTING(accel_tau),
+    SETTING(dynamic_sigma), SETTING(dynamic_threshold), SETTING(heading_sigma), SETTING(rest_tau),
+    SETTING(rest_gyro_threshold), SETTING(rest_accel_threshold), SETTING(rest_time), SETTING(rest_sigma),
+    SETTING(gravity), SETTING(initial_tilt_sigma), SETTING(initial_yaw_sigma), SETTING(dt_max),
+    SETTING(gyro_max), SETTING(accel_max)};
+STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
+
+static hf_real setting(const HfBiasSettings *s, unsigned char offset)
+{
+    hf_real v;
+    memcpy(&v, (const unsigned char *)s + offset, sizeof(v));
+    return v;
+}
 
 HfStatus hf_bias_settings_check(const HfBiasSettings *s)
 {
+    size_t i;
     if (s == NULL || (s->model != HF_MODEL_GYRO_BIAS && s->model != HF_MODEL_GYRO_ACCEL_BIAS) ||
         (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS)) {
         return HF_ERR_ARG;
     }
-    if (!(positive(s->gyro_noise_density) && positive(s->gyro_random_walk) && positive(s->gyro_bias_sigma) &&
-          positive(s->accel_random_walk) && positive(s->accel_bias_sigma) && positive(s->accel_sigma) &&
-          positive(s->accel_tau) && positive(s->dynamic_sigma) && positive(s->dynamic_threshold) &&
-          positive(s->heading_sigma) && positive(s->rest_tau) && positive(s->rest_gyro_threshold) &&
-          positive(s->rest_accel_threshold) && positive(s->rest_time) && positive(s->rest_sigma) &&
-          positive(s->gravity) && positive(s->initial_tilt_sigma) && positive(s->initial_yaw_sigma) &&
-          positive(s->dt_max) && positive(s->gyro_max) && positive(s->accel_max) &&
-          non_negative(s->accel_innovation_gate) && non_negative(s->heading_innovation_gate))) {
+    for (i = 0; i < sizeof(positive_settings); ++i) {
+        const hf_real v = setting(s, positive_settings[i]);
+        if (!(v > HF_R(0.0) && v <= HF_MAX)) {
+            return HF_ERR_ARG;
+        }
+    }
+    if (!(s->accel_innovation_gate >= HF_R(0.0) && s->accel_innovation_gate <= HF_MAX &&
+          s->heading_innovation_gate >= HF_R(0.0) && s->heading_innovation_gate <= HF_MAX)) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -134,8 +157,8 @@ static int n_upper(int n) { return n * (n + 1) / 2; }
 /* Finiteness of many values with one branch: a sum is NaN or +-Inf when a term is, and z - z is 0 only for
  * a finite z. (A sum of finite values overflows only beyond 1e38 / n, which no healthy state or innovation
  * reaches; such a value is refused.) Sums of three, written out: a loop costs 5 instructions a value. */
-static inline hf_real sum3(const hf_real *v) { return v[0] + v[1] + v[2]; }
-static inline int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
+#define SUM3(v) ((v)[0] + (v)[1] + (v)[2])
+static int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
 
 /* Copy n words as blocks of eight (ldm/stm on the M4F: a third of memcpy's instructions for a state), then
  * n % 8 words. C99 6.5p7 allows the access of hf_real objects through a struct of hf_real. */
@@ -172,7 +195,7 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     const hf_real *p_ii = x->P;
     int i;
     if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
-        !finite_sum(sum3(x->gyro_bias) + sum3(x->gravity_lp) + sum3(x->accel_bias))) {
+        !finite_sum(SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
         return 0;
     }
     KERNEL(f, pivots, x->q, d);
@@ -201,6 +224,9 @@ static HfStatus commit(HfBias *f)
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 {
     int i;
+    if (within(acc, f->settings.accel_max)) { /* the common case: one test a value */
+        return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
+    }
     if (!all_finite(acc, 3)) {
         return HF_ERR_NONFINITE;
     }
@@ -294,6 +320,9 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     int i;
+    if (within(gyro, f->settings.gyro_max) && dt > HF_R(0.0) && dt <= f->settings.dt_max) {
+        return HF_OK; /* the common case: one test a value; else the statuses in their order */
+    }
     if (!all_finite(gyro, 3) || !isfinite(dt)) {
         return HF_ERR_NONFINITE;
     }
@@ -403,7 +432,7 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     par[2] = s->gravity;
     par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
     KERNEL(f, accel, f->state.q, acc, par, w->x.q, w->d, &w->dynamic2);
-    if (!finite_sum(sum3(w->d) + sum3(w->d + 3) + sum3(w->d + 6) + w->d[9] + sum3(w->x.gravity_lp))) {
+    if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(w->x.gravity_lp))) {
         return HF_ERR_NUMERIC;
     }
     if (s->accel_innovation_gate > HF_R(0.0) && w->d[9] > s->accel_innovation_gate) {
@@ -451,7 +480,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
     }
     hf_sincos(yaw, &z[1], &z[0]);
     KERNEL(f, heading, f->state.q, z, sigma * sigma, w->x.q, w->d);
-    if (!finite_sum(sum3(w->d) + sum3(w->d + 3))) {
+    if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3))) {
         return HF_ERR_NUMERIC;
     }
     if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
@@ -568,11 +597,6 @@ HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state)
     }
     *state = f->state;
     return HF_OK;
-}
-
-static int within(const hf_real *v, hf_real max)
-{
-    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
 }
 
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)

@@ -24,7 +24,7 @@ q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
 import casadi as ca
 
 from .ekf import _function, ekf_update_sequential, n_upper, symmetric_from_upper, upper
-from .measurement import h_heading_full
+from .measurement import yaw_components
 from .quaternion import from_half_angles, multiply, normalize, rotation_scaled
 
 MODELS = {"g": 6, "ga": 9}
@@ -140,16 +140,22 @@ def accel_kernel(model):
 def heading_kernel(model):
     """The heading update along and across the predicted [cos ψ, sin ψ] = h: R = σ² I is isotropic, so this
     rotation of y and H changes neither the update nor the NIS; the radial row of H is 0 (h·(I − hhᵀ) = 0),
-    leaving one informative component. The innovation and S are in these (tangent, radial) axes."""
+    leaving one informative component. The innovation and S are in these (tangent, radial) axes.
+
+    The tangent row is ∂ψ/∂δθ, written out: with x = R(q) e_x (c = x₀, s = x₁, ψ = atan2(s, c)) and
+    δx = δθ × x, δψ = (c δs − s δc)/ρ² = δθ_z − (x₂/ρ²)(c δθ_x + s δθ_y), ρ² = c² + s² (CasADi's Jacobian
+    of the normalized h is the same row in 1.5× the operations)."""
     n = MODELS[model]
     x, z, heading_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("z", 2), ca.SX.sym("heading_var")
     q = x[0:4]
-    d = ca.SX.sym("d", 3)
-    h = h_heading_full(q)
+    c, s = yaw_components(q)
+    x2 = rotation_scaled(q)[2, 0]
+    rho2 = c * c + s * s
+    h = ca.vertcat(c, s) / ca.sqrt(rho2)
     t = ca.vertcat(-h[1], h[0])
-    tangent = ca.substitute(ca.jacobian(ca.mtimes(t.T, h_heading_full(q + 0.5 * multiply(ca.vertcat(0, d), q))), d),
-                            d, ca.SX.zeros(3))
-    H = ca.vertcat(ca.horzcat(tangent, ca.SX.zeros(1, n - 3)), ca.SX.zeros(1, n))
+    tilt = x2 / rho2
+    H = ca.SX.zeros(2, n)
+    H[0, 0], H[0, 1], H[0, 2] = -tilt * c, -tilt * s, 1
     y = ca.vertcat(ca.mtimes(t.T, z - h), ca.mtimes(h.T, z - h))
     return _update(f"bias_heading_{model}", x, n, y, H, heading_var, [("z", z), ("heading_var", heading_var)])
 
