@@ -166,16 +166,16 @@ typedef struct {
     hf_real w[8];
 } Block;
 
-static void copy_words(hf_real *dst, const hf_real *src, int n)
+static void copy_words(hf_real *dst, const hf_real *src, size_t n)
 {
     Block *d = (Block *)(void *)dst;
-    const Block *s = (const Block *)(const void *)src, *end = s + n / 8;
+    const Block *s = (const Block *)(const void *)src, *end = s + n / 8u;
     while (s != end) {
         *d++ = *s++;
     }
-    dst += n & ~7;
-    src += n & ~7;
-    for (n &= 7; n > 0; --n) {
+    dst += n & ~(size_t)7;
+    src += n & ~(size_t)7;
+    for (n &= 7u; n > 0u; --n) {
         *dst++ = *src++;
     }
 }
@@ -217,7 +217,7 @@ static HfStatus commit(HfBias *f)
     if (!healthy(f, &f->scratch.x)) {
         return HF_ERR_NUMERIC;
     }
-    copy_words(f->state.q, f->scratch.x.q, 13 + n_upper(n_error(f)));
+    copy_words(f->state.q, f->scratch.x.q, (size_t)(13 + n_upper(n_error(f))));
     return HF_OK;
 }
 
@@ -258,8 +258,9 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     const HfBiasSettings *s = &f->settings;
     const int n = n_error(f);
     hf_real half[6], var[4], a_c[3];
+    const int bias_rows = 3 * n - 3; /* where row 3 (the first bias row) of P's upper triangle starts */
     HfBiasState *x = &f->scratch.x;
-    int i, j, r_old = 0;
+    int i;
     HfStatus status;
     if (!all_finite(acc, 3) || !isfinite(yaw)) {
         return HF_ERR_NONFINITE;
@@ -283,13 +284,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
         memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
-        for (i = 0; i < n; r_old += n - i, ++i) {
-            for (j = i; j < n; ++j) {
-                if (i >= 3) {
-                    x->P[r_old + j - i] = f->state.P[r_old + j - i];
-                }
-            }
-        }
+        copy_words(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows)); /* rows 3.. are last */
     }
     if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
@@ -445,7 +440,7 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         }
     }
     f->rest = *rest;
-    copy_words(f->accel.y, w->d, 10);
+    copy_words(f->accel.y, w->d, 10u);
     f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
     if (w->dynamic2 > s->dynamic_threshold * s->dynamic_threshold) {
@@ -484,7 +479,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_NUMERIC;
     }
     if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
-        copy_words(f->heading.y, w->d, 6);
+        copy_words(f->heading.y, w->d, 6u);
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
@@ -493,7 +488,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
     if (status != HF_OK) {
         return status;
     }
-    copy_words(f->heading.y, w->d, 6);
+    copy_words(f->heading.y, w->d, 6u);
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }
