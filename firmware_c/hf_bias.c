@@ -30,6 +30,14 @@
 #define HF_MAX 3.40282347e38f
 #endif
 
+/* Small helpers on the per-sample path: -Os would call them (a call and its register saves cost more than
+ * their bodies). */
+#if defined(__GNUC__)
+#define HF_INLINE inline __attribute__((always_inline))
+#else
+#define HF_INLINE inline
+#endif
+
 /* The kernels take the state as one array: the named fields must sit where model/bias_ekf.py puts them. */
 #define STATIC_ASSERT(name, cond) typedef char name[(cond) ? 1 : -1]
 STATIC_ASSERT(q_at_0, offsetof(HfBiasState, q) == 0);
@@ -80,7 +88,7 @@ static int all_finite(const hf_real *v, int n)
 }
 
 /* |v_i| <= max is false for a NaN too: in range means finite. */
-static int within(const hf_real *v, hf_real max)
+static HF_INLINE int within(const hf_real *v, hf_real max)
 {
     return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
 }
@@ -239,7 +247,7 @@ static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 }
 
 /* First-order low-pass step with the backward-Euler gain dt/(tau + dt) (no exp): lp += g (x - lp). */
-static void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
+static HF_INLINE void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
 {
     int i;
     for (i = 0; i < 3; ++i) {

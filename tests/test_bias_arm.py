@@ -33,13 +33,14 @@ HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "
 ALLOWED = {"memcpy", "memset", "sqrtf", "hf_sincos", "hf_atan2", "hf_asin"}
 UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
-# update, heading every 10th; linked text of runtime + trigonometry + kernels; worst stack from the
-# library's entry points). The issue's targets (1,200 / 2,000 instructions, 8 KB per model, 512 B stack)
-# are NOT met yet: measured 1,994 / 3,284 instructions, 10,020 B for the gyro-bias build and 22,296 B
-# with both models linked, 792 B of stack (update_accel -> hfk_bias_accel_ga; the gravity update's
-# consider term, docs/bias_filter.md, added 49 / 43 instructions, 196 B and 24 B). These are regression
-# ceilings just above the measured figures, to be tightened as the kernels get leaner.
-BUDGET = {"step_g": 2000, "step_ga": 3300, "text_g": 10 * 1024, "text_all": 22 * 1024, "stack": 800}
+# update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
+# from the library's entry points). Of the issue's targets (1,200 / 2,000 instructions, 8 KB per model,
+# 512 B stack) the stack is met and asserted as the budget. The others are NOT met: measured 1,780 / 3,026
+# instructions, 8,680 B for the gyro-bias build (18,860 B with both models linked); asserted as ceilings
+# just above the measured figures. Where the rest goes (docs/bias_filter.md "Cost on the M4F"): the
+# kernels are at their operation counts (predict 307, accel 360 instructions for the gyro-bias model),
+# the health test of every step's result (LDL^T pivots) about 200 a call, its state copies about 60.
+BUDGET = {"step_g": 1800, "step_ga": 3050, "text_g": 8704, "text_all": 18944, "stack": 512}
 
 
 def _run(cmd, **kw):
