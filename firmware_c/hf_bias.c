@@ -30,6 +30,14 @@
 #define HF_MAX 3.40282347e38f
 #endif
 
+/* Small helpers on the per-sample path: -Os would call them (a call and its register saves cost more than
+ * their bodies). */
+#if defined(__GNUC__)
+#define HF_INLINE inline __attribute__((always_inline))
+#else
+#define HF_INLINE inline
+#endif
+
 /* The kernels take the state as one array: the named fields must sit where model/bias_ekf.py puts them. */
 #define STATIC_ASSERT(name, cond) typedef char name[(cond) ? 1 : -1]
 STATIC_ASSERT(q_at_0, offsetof(HfBiasState, q) == 0);
@@ -79,23 +87,46 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-static int positive(hf_real v) { return isfinite(v) && v > HF_R(0.0); }
-static int non_negative(hf_real v) { return isfinite(v) && v >= HF_R(0.0); }
+/* |v_i| <= max is false for a NaN too: in range means finite. */
+static HF_INLINE int within(const hf_real *v, hf_real max)
+{
+    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
+}
+
+/* The settings that must be positive, by offset (a table and a loop: a third of the text of 21 tests);
+ * the two gates after them may be 0 (off). */
+#define SETTING(name) (unsigned char)offsetof(HfBiasSettings, name)
+static const unsigned char positive_settings[] = {
+    SETTING(gyro_noise_density), SETTING(gyro_random_walk), SETTING(gyro_bias_sigma),
+    SETTING(accel_random_walk), SETTING(accel_bias_sigma), SETTING(accel_sigma), SETTING(accel_tau),
+    SETTING(dynamic_sigma), SETTING(dynamic_threshold), SETTING(heading_sigma), SETTING(rest_tau),
+    SETTING(rest_gyro_threshold), SETTING(rest_accel_threshold), SETTING(rest_time), SETTING(rest_sigma),
+    SETTING(gravity), SETTING(initial_tilt_sigma), SETTING(initial_yaw_sigma), SETTING(dt_max),
+    SETTING(gyro_max), SETTING(accel_max)};
+STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
+
+static hf_real setting(const HfBiasSettings *s, unsigned char offset)
+{
+    hf_real v;
+    memcpy(&v, (const unsigned char *)s + offset, sizeof(v));
+    return v;
+}
 
 HfStatus hf_bias_settings_check(const HfBiasSettings *s)
 {
+    size_t i;
     if (s == NULL || (s->model != HF_MODEL_GYRO_BIAS && s->model != HF_MODEL_GYRO_ACCEL_BIAS) ||
         (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS)) {
         return HF_ERR_ARG;
     }
-    if (!(positive(s->gyro_noise_density) && positive(s->gyro_random_walk) && positive(s->gyro_bias_sigma) &&
-          positive(s->accel_random_walk) && positive(s->accel_bias_sigma) && positive(s->accel_sigma) &&
-          positive(s->accel_tau) && positive(s->dynamic_sigma) && positive(s->dynamic_threshold) &&
-          positive(s->heading_sigma) && positive(s->rest_tau) && positive(s->rest_gyro_threshold) &&
-          positive(s->rest_accel_threshold) && positive(s->rest_time) && positive(s->rest_sigma) &&
-          positive(s->gravity) && positive(s->initial_tilt_sigma) && positive(s->initial_yaw_sigma) &&
-          positive(s->dt_max) && positive(s->gyro_max) && positive(s->accel_max) &&
-          non_negative(s->accel_innovation_gate) && non_negative(s->heading_innovation_gate))) {
+    for (i = 0; i < sizeof(positive_settings); ++i) {
+        const hf_real v = setting(s, positive_settings[i]);
+        if (!(v > HF_R(0.0) && v <= HF_MAX)) {
+            return HF_ERR_ARG;
+        }
+    }
+    if (!(s->accel_innovation_gate >= HF_R(0.0) && s->accel_innovation_gate <= HF_MAX &&
+          s->heading_innovation_gate >= HF_R(0.0) && s->heading_innovation_gate <= HF_MAX)) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -131,15 +162,30 @@ static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIA
 
 static int n_upper(int n) { return n * (n + 1) / 2; }
 
-/* x * 0 is 0 for finite x and NaN for NaN and +-Inf: a branch-free finiteness test. */
-static int finite_n(const hf_real *v, int n)
+/* Finiteness of many values with one branch: a sum is NaN or +-Inf when a term is, and z - z is 0 only for
+ * a finite z. (A sum of finite values overflows only beyond 1e38 / n, which no healthy state or innovation
+ * reaches; such a value is refused.) Sums of three, written out: a loop costs 5 instructions a value. */
+#define SUM3(v) ((v)[0] + (v)[1] + (v)[2])
+static int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
+
+/* Copy n words as blocks of eight (ldm/stm on the M4F: a third of memcpy's instructions for a state), then
+ * n % 8 words. C99 6.5p7 allows the access of hf_real objects through a struct of hf_real. */
+typedef struct {
+    hf_real w[8];
+} Block;
+
+static void copy_words(hf_real *dst, const hf_real *src, size_t n)
 {
-    hf_real z = HF_R(0.0);
-    int i;
-    for (i = 0; i < n; ++i) {
-        z += v[i] * HF_R(0.0);
+    Block *d = (Block *)(void *)dst;
+    const Block *s = (const Block *)(const void *)src, *end = s + n / 8u;
+    while (s != end) {
+        *d++ = *s++;
     }
-    return z == HF_R(0.0);
+    dst += n & ~(size_t)7;
+    src += n & ~(size_t)7;
+    for (n &= 7u; n > 0u; --n) {
+        *dst++ = *src++;
+    }
 }
 
 /*
@@ -154,35 +200,41 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     const hf_real *q = x->q;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     hf_real d[HF_BIAS_N_MAX];
-    int i, diag;
-    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) || !finite_n(x->gyro_bias, 9)) {
+    const hf_real *p_ii = x->P;
+    int i;
+    if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
+        !finite_sum(SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
         return 0;
     }
     KERNEL(f, pivots, x->q, d);
     if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
         return 0;
     }
-    for (i = 1, diag = n; i < n; diag += n - i, ++i) { /* diag: index of P_ii in the upper triangle */
-        if (!(d[i] > HF_PIVOT_MIN * x->P[diag])) {
+    for (i = 1; i < n; ++i) {
+        p_ii += n + 1 - i; /* P_ii in the upper triangle, row by row */
+        if (!(d[i] > HF_PIVOT_MIN * *p_ii)) {
             return 0;
         }
     }
     return 1;
 }
 
-/* Adopt a healthy result: only the words the model uses (q, b_g, v, b_a and its part of P). */
-static HfStatus commit(HfBias *f, const HfBiasState *x)
+/* Adopt the healthy result in the scratch: only the words the model uses (q, b_g, v, b_a, its part of P). */
+static HfStatus commit(HfBias *f)
 {
-    if (!healthy(f, x)) {
+    if (!healthy(f, &f->scratch.x)) {
         return HF_ERR_NUMERIC;
     }
-    memcpy(&f->state, x, (size_t)(13 + n_upper(n_error(f))) * sizeof(hf_real));
+    copy_words(f->state.q, f->scratch.x.q, (size_t)(13 + n_upper(n_error(f))));
     return HF_OK;
 }
 
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 {
     int i;
+    if (within(acc, f->settings.accel_max)) { /* the common case: one test a value */
+        return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
+    }
     if (!all_finite(acc, 3)) {
         return HF_ERR_NONFINITE;
     }
@@ -195,7 +247,7 @@ static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 }
 
 /* First-order low-pass step with the backward-Euler gain dt/(tau + dt) (no exp): lp += g (x - lp). */
-static void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
+static HF_INLINE void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
 {
     int i;
     for (i = 0; i < 3; ++i) {
@@ -214,8 +266,9 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     const HfBiasSettings *s = &f->settings;
     const int n = n_error(f);
     hf_real half[6], var[4], a_c[3];
-    HfBiasState x;
-    int i, j, r_old = 0;
+    const int bias_rows = 3 * n - 3; /* where row 3 (the first bias row) of P's upper triangle starts */
+    HfBiasState *x = &f->scratch.x;
+    int i;
     HfStatus status;
     if (!all_finite(acc, 3) || !isfinite(yaw)) {
         return HF_ERR_NONFINITE;
@@ -234,23 +287,17 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     var[1] = s->initial_yaw_sigma * s->initial_yaw_sigma;
     var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
     var[3] = s->accel_bias_sigma * s->accel_bias_sigma;
-    memset(&x, 0, sizeof(x));
-    KERNEL(f, init, half, a_c, var, x.q);
+    memset(x, 0, sizeof(*x));
+    KERNEL(f, init, half, a_c, var, x->q);
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
-        memcpy(x.gyro_bias, f->state.gyro_bias, sizeof(x.gyro_bias));
-        memcpy(x.accel_bias, f->state.accel_bias, sizeof(x.accel_bias));
-        for (i = 0; i < n; r_old += n - i, ++i) {
-            for (j = i; j < n; ++j) {
-                if (i >= 3) {
-                    x.P[r_old + j - i] = f->state.P[r_old + j - i];
-                }
-            }
-        }
+        memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
+        memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
+        copy_words(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows)); /* rows 3.. are last */
     }
-    if (!healthy(f, &x)) {
+    if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
     }
-    f->state = x;
+    f->state = *x;
     memset(&f->rest, 0, sizeof(f->rest));
     memcpy(f->rest.accel_lp, a_c, sizeof(a_c));
     f->last_dt = HF_R(0.0);
@@ -276,6 +323,9 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     int i;
+    if (within(gyro, f->settings.gyro_max) && dt > HF_R(0.0) && dt <= f->settings.dt_max) {
+        return HF_OK; /* the common case: one test a value; else the statuses in their order */
+    }
     if (!all_finite(gyro, 3) || !isfinite(dt)) {
         return HF_ERR_NONFINITE;
     }
@@ -324,9 +374,9 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfBiasSettings *s = &f->settings;
     const hf_real gyro_var = s->gyro_noise_density * s->gyro_noise_density / dt;
+    const hf_real *from = f->state.q;
     hf_real w[3], noise[4];
-    HfBiasState x;
-    HfBiasRest rest = f->rest;
+    HfBiasRest *rest = &f->scratch.detector;
     HfStatus status = check_gyro(f, gyro, dt);
     if (status != HF_OK) {
         return status;
@@ -334,24 +384,25 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     w[0] = gyro[0] - f->state.gyro_bias[0];
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
-    rest_gyro(&rest, s, w, dt);
+    *rest = f->rest;
+    rest_gyro(rest, s, w, dt);
     noise[0] = s->gyro_random_walk * s->gyro_random_walk;
     noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
     noise[2] = s->accel_random_walk * s->accel_random_walk;
     noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
-    if (rest.at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, rest_predict, f->state.q, gyro, dt, gyro_var, noise, s->rest_sigma * s->rest_sigma, x.q);
-    } else {
-        KERNEL(f, predict, f->state.q, gyro, dt, gyro_var, noise, x.q);
+    if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
+        KERNEL(f, zero_rate, from, gyro, s->rest_sigma * s->rest_sigma, f->scratch.rest.q);
+        from = f->scratch.rest.q;
     }
-    status = commit(f, &x);
+    KERNEL(f, predict, from, gyro, dt, gyro_var, noise, f->scratch.x.q);
+    status = commit(f);
     if (status != HF_OK) {
         return status;
     }
-    f->rest = rest;
+    f->rest = *rest;
     f->last_dt = dt;
-    f->counters.rest_updates += rest.at_rest;
-    f->flags = rest.at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+    f->counters.rest_updates += rest->at_rest;
+    f->flags = rest->at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
     return HF_OK;
 }
 
@@ -367,10 +418,9 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
 {
     const HfBiasSettings *s = &f->settings;
     const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
-    hf_real a_c[3], par[4], dyn2;
-    HfBiasState x;
-    HfBiasRest rest = f->rest;
-    HfBiasAccelInnovation d;
+    HfBiasScratch *w = &f->scratch;
+    hf_real a_c[3], par[4];
+    HfBiasRest *rest = &f->scratch.detector;
     HfStatus status = check_accel(f, acc);
     if (status != HF_OK) {
         return status;
@@ -378,29 +428,30 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     a_c[0] = acc[0] - f->state.accel_bias[0];
     a_c[1] = acc[1] - f->state.accel_bias[1];
     a_c[2] = acc[2] - f->state.accel_bias[2];
-    rest_accel(&rest, s, a_c, dt);
+    *rest = f->rest;
+    rest_accel(rest, s, a_c, dt);
     par[0] = s->accel_sigma * s->accel_sigma;
     par[1] = dt / (s->accel_tau + dt);
     par[2] = s->gravity;
     par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
-    KERNEL(f, accel, f->state.q, acc, par, x.q, d.y, &dyn2);
-    if (!finite_n(d.y, 10) || !finite_n(x.gravity_lp, 3)) {
+    KERNEL(f, accel, f->state.q, acc, par, w->x.q, w->d, &w->dynamic2);
+    if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(w->x.gravity_lp))) {
         return HF_ERR_NUMERIC;
     }
-    if (s->accel_innovation_gate > HF_R(0.0) && d.nis > s->accel_innovation_gate) {
-        memcpy(f->state.gravity_lp, x.gravity_lp, sizeof(x.gravity_lp)); /* the pre-filter moves on */
+    if (s->accel_innovation_gate > HF_R(0.0) && w->d[9] > s->accel_innovation_gate) {
+        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp)); /* the pre-filter moves on */
         status = HF_REJECTED_GATE;
     } else {
-        status = commit(f, &x);
+        status = commit(f);
         if (status != HF_OK) {
             return status;
         }
     }
-    f->rest = rest;
-    f->accel = d;
-    f->dynamic2 = dyn2;
+    f->rest = *rest;
+    copy_words(f->accel.y, w->d, 10u);
+    f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
-    if (dyn2 > s->dynamic_threshold * s->dynamic_threshold) {
+    if (w->dynamic2 > s->dynamic_threshold * s->dynamic_threshold) {
         f->flags |= HF_BIAS_FLAG_DYNAMIC;
         f->counters.dynamic++;
     }
@@ -422,8 +473,7 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
 static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
 {
     hf_real z[2];
-    HfBiasState x;
-    HfBiasHeadingInnovation d;
+    HfBiasScratch *w = &f->scratch;
     HfStatus status;
     if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
@@ -432,21 +482,21 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_RANGE;
     }
     hf_sincos(yaw, &z[1], &z[0]);
-    KERNEL(f, heading, f->state.q, z, sigma * sigma, x.q, d.y);
-    if (!finite_n(d.y, 6)) {
+    KERNEL(f, heading, f->state.q, z, sigma * sigma, w->x.q, w->d);
+    if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3))) {
         return HF_ERR_NUMERIC;
     }
-    if (f->settings.heading_innovation_gate > HF_R(0.0) && d.nis > f->settings.heading_innovation_gate) {
-        f->heading = d;
+    if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
+        copy_words(f->heading.y, w->d, 6u);
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f, &x);
+    status = commit(f);
     if (status != HF_OK) {
         return status;
     }
-    f->heading = d;
+    copy_words(f->heading.y, w->d, 6u);
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }
@@ -550,11 +600,6 @@ HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state)
     }
     *state = f->state;
     return HF_OK;
-}
-
-static int within(const hf_real *v, hf_real max)
-{
-    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
 }
 
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)

@@ -24,7 +24,7 @@ q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
 import casadi as ca
 
 from .ekf import _function, ekf_update_sequential, n_upper, symmetric_from_upper, upper
-from .measurement import h_heading_full
+from .measurement import yaw_components
 from .quaternion import from_half_angles, multiply, normalize, rotation_scaled
 
 MODELS = {"g": 6, "ga": 9}
@@ -140,39 +140,36 @@ def accel_kernel(model):
 def heading_kernel(model):
     """The heading update along and across the predicted [cos ψ, sin ψ] = h: R = σ² I is isotropic, so this
     rotation of y and H changes neither the update nor the NIS; the radial row of H is 0 (h·(I − hhᵀ) = 0),
-    leaving one informative component. The innovation and S are in these (tangent, radial) axes."""
+    leaving one informative component. The innovation and S are in these (tangent, radial) axes.
+
+    The tangent row is ∂ψ/∂δθ, written out: with x = R(q) e_x (c = x₀, s = x₁, ψ = atan2(s, c)) and
+    δx = δθ × x, δψ = (c δs − s δc)/ρ² = δθ_z − (x₂/ρ²)(c δθ_x + s δθ_y), ρ² = c² + s² (CasADi's Jacobian
+    of the normalized h is the same row in 1.5× the operations)."""
     n = MODELS[model]
     x, z, heading_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("z", 2), ca.SX.sym("heading_var")
     q = x[0:4]
-    d = ca.SX.sym("d", 3)
-    h = h_heading_full(q)
+    c, s = yaw_components(q)
+    x2 = rotation_scaled(q)[2, 0]
+    rho2 = c * c + s * s
+    h = ca.vertcat(c, s) / ca.sqrt(rho2)
     t = ca.vertcat(-h[1], h[0])
-    tangent = ca.substitute(ca.jacobian(ca.mtimes(t.T, h_heading_full(q + 0.5 * multiply(ca.vertcat(0, d), q))), d),
-                            d, ca.SX.zeros(3))
-    H = ca.vertcat(ca.horzcat(tangent, ca.SX.zeros(1, n - 3)), ca.SX.zeros(1, n))
+    tilt = x2 / rho2
+    H = ca.SX.zeros(2, n)
+    H[0, 0], H[0, 1], H[0, 2] = -tilt * c, -tilt * s, 1
     y = ca.vertcat(ca.mtimes(t.T, z - h), ca.mtimes(h.T, z - h))
     return _update(f"bias_heading_{model}", x, n, y, H, heading_var, [("z", z), ("heading_var", heading_var)])
 
 
 def zero_rate_kernel(model):
+    """The zero-rate update alone (x_out only: the runtime records no innovation for it, so CasADi
+    computes no S nor NIS)."""
     n = MODELS[model]
     x, w_m, rest_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("rest_var")
     H = ca.SX.zeros(3, n)
     H[:, 3:6] = ca.SX.eye(3)
-    return _update(f"bias_zero_rate_{model}", x, n, w_m - x[4:7], H, rest_var,
-                   [("gyro", w_m), ("rest_var", rest_var)])
-
-
-def rest_predict_kernel(model):
-    """At rest: the zero-rate update, then the prediction, in one kernel (one state buffer in the
-    runtime, whose stack budget two would exceed)."""
-    n = MODELS[model]
-    x, w_m, dt = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("dt")
-    gyro_var, noise, rest_var = ca.SX.sym("gyro_var"), ca.SX.sym("noise", 4), ca.SX.sym("rest_var")
-    x_mid = zero_rate_kernel(model)(x=x, gyro=w_m, rest_var=rest_var)["x_out"]
-    x_out = predict_kernel(model)(x=x_mid, gyro=w_m, dt=dt, gyro_var=gyro_var, noise=noise)["x_out"]
-    return _function(f"bias_rest_predict_{model}", [("x", x), ("gyro", w_m), ("dt", dt), ("gyro_var", gyro_var),
-                                                    ("noise", noise), ("rest_var", rest_var)], [("x_out", x_out)])
+    delta, P_new, _, _ = ekf_update_sequential(_parts(x, n)[4], w_m - x[4:7], H, rest_var)
+    return _function(f"bias_zero_rate_{model}", [("x", x), ("gyro", w_m), ("rest_var", rest_var)],
+                     [("x_out", _inject(x, n, delta, P_new))])
 
 
 def pivots_kernel(model):
@@ -196,9 +193,10 @@ def pivots_kernel(model):
 
 
 def bias_kernels(model="g"):
-    """The kernels of one model: init, predict, rest_predict (zero-rate update + predict), accel, heading,
-    pivots."""
+    """The kernels of one model: init, predict, zero_rate, accel, heading, pivots. At rest the runtime runs
+    zero_rate then predict (two calls into scratch buffers of its struct: one fused kernel was 2.4 KB of
+    text for the gyro-bias model, the two calls cost ~15 instructions more)."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}")
-    return [init_kernel(model), predict_kernel(model), rest_predict_kernel(model), accel_kernel(model),
+    return [init_kernel(model), predict_kernel(model), zero_rate_kernel(model), accel_kernel(model),
             heading_kernel(model), pivots_kernel(model)]
