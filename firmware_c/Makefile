@@ -17,6 +17,9 @@ CPPFLAGS := -I. -I$(GEN) $(DEFS)
 # The visual yaw (float only): hf_visual.h and its units.
 VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp hf_texture
 VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
+# the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
+VIS_UNITS += hf_keyframe hf_level
+VIS_HEADERS += hf_keyframe.h hf_level.h
 OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o \
 	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
 
@@ -132,3 +135,17 @@ $(ARM_BUILD)/hf_visual_check.elf: arm/visual_main.c arm/startup.c arm/semihost.h
 		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
 
 arm-visual: $(ARM_BUILD)/hf_visual_check.elf
+
+# The keyframe tracker (improved mode) on QEMU: ARM_INPUTS holds hf_keyframe_inputs.h and hf_keyframe_frames.raw
+# (see arm/keyframe_main.c; written by visual_binding.write_keyframe_arm_inputs).
+$(ARM_BUILD)/hf_keyframe_frames.o: $(ARM_INPUTS)/hf_keyframe_frames.raw | $(ARM_BUILD)
+	cd $(ARM_INPUTS) && arm-none-eabi-objcopy -I binary -O elf32-littlearm -B arm \
+		--rename-section .data=.rodata,alloc,load,readonly,data,contents hf_keyframe_frames.raw $(abspath $@)
+
+$(ARM_BUILD)/hf_keyframe_check.elf: arm/keyframe_main.c arm/startup.c arm/semihost.h \
+		$(ARM_INPUTS)/hf_keyframe_inputs.h $(ARM_BUILD)/hf_keyframe_frames.o $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/keyframe_main.c arm/startup.c \
+		$(ARM_BUILD)/hf_keyframe_frames.o $(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
+
+.PHONY: arm-keyframe
+arm-keyframe: $(ARM_BUILD)/hf_keyframe_check.elf
