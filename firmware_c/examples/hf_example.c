@@ -7,16 +7,23 @@
  * Output, one line per sample: timestamp_ns,q0,q1,q2,q3,roll,pitch,yaw,status
  * (status: the first non-OK status of that sample's calls, 0 when all succeeded).
  *
- * Usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [-c CAMERA_DIR] [FILE]   (default:
- * stdin and the library's default settings; sigmas as in HfSettings).
+ * Usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [-c CAMERA_DIR [-v paper|improved]]
+ * [FILE]   (default: stdin and the library's default settings; sigmas as in HfSettings).
  *
  * -c CAMERA_DIR (float build): the visual yaw in C too, so the whole pipeline runs without Python. The
  * folder holds camera.txt (one line: width height fu fv cu cv model k1 k2 p1 p2 k3 and R_BS's 9 entries
  * row-major; model 0 radial-tangential, 1 equidistant) and data.csv (lines timestamp_ns[,file]: an 8-bit
  * binary PGM per frame, e.g. PNGs converted by the Python side, or no file: the frames follow each other in
- * frames.raw, width * height bytes each). Each frame is processed before the first IMU sample at or after
- * its time, and a valid visual yaw is that sample's heading (its yaw column is then ignored). The output
- * gains a column: the visual status of the frame applied at that sample (-1: none).
+ * frames.raw, width * height bytes each). A valid visual yaw is a heading update (the yaw column is then
+ * ignored). The output gains a column: the visual status of the last frame at that sample (-1: none).
+ * -v: the visual mode, "paper" (hf_visual.h, Algorithm 1; the default) or "improved" (hf_keyframe.h: levelled
+ * keyframes, fused with their own sigma).
+ *
+ * The frames are interleaved as `hoverfuse run` interleaves them (pyref/app/pipeline.py), so both give the
+ * same estimates: a frame inside (t_prev, t) is measured, then the prediction is split at its time and its
+ * yaw fused there; a frame at t is measured after the sample's accelerometer update. The visual chain starts
+ * at the filter's yaw, that yaw is the fallback when the chain breaks, and the improved mode is levelled and
+ * predicted with the filter's attitude once the filter is initialized.
  */
 #include <stdio.h>
 #include <stdlib.h>
@@ -24,6 +31,7 @@
 
 #include "hf_ekf.h"
 #ifndef HF_DOUBLE
+#include "hf_keyframe.h"
 #include "hf_visual.h"
 #endif
 
@@ -32,6 +40,23 @@
 #else
 #define parse_real strtof
 #endif
+
+/* The filter and its time: the state is at t_state (ns) once started. */
+typedef struct {
+    HfEkf ekf;
+    int started;
+    long long t_state;
+    int status;  /* the first non-OK status of the current sample's calls */
+} Filter;
+
+static void keep_status(Filter *f, int status)
+{
+    if (f->status == HF_OK) {
+        f->status = status;
+    }
+}
+
+static hf_real seconds(long long ns) { return (hf_real)((double)ns * 1e-9); }
 
 /* Parse one comma-separated field; returns 0 when the field is empty or not a number. */
 static int next_field(char **cursor, hf_real *value)
@@ -53,50 +78,52 @@ static int next_field(char **cursor, hf_real *value)
 typedef struct {
     char dir[400];
     FILE *list, *raw;
+    int improved;     /* -v improved: the keyframe tracker k, else the paper mode v */
+    HfCamera cam;
     HfVisual v;
+    HfKeyframe k;
     uint8_t *frame, *buffer;
-    long long t_next;  /* next frame's time; -1 after the last */
+    long long t_next; /* next frame's time; -1 after the last */
     char file[256];
-    int started;
+    unsigned long seen;
 } Camera;
 
-static int read_camera(Camera *c, const char *dir)
+/* camera.txt: 0 on success. */
+static int read_intrinsics(const char *dir, HfCamera *cam)
 {
     char path[512];
-    HfCamera cam;
     FILE *f;
-    size_t bytes;
     int i, ok;
-    memset(c, 0, sizeof *c);
-    snprintf(c->dir, sizeof c->dir, "%s", dir);
     snprintf(path, sizeof path, "%s/camera.txt", dir);
     f = fopen(path, "r");
     if (f == NULL) {
         return -1;
     }
-    ok = fscanf(f, "%d %d %f %f %f %f %d", &cam.width, &cam.height, &cam.fu, &cam.fv, &cam.cu, &cam.cv,
-                &cam.model) == 7;
+    ok = fscanf(f, "%d %d %f %f %f %f %d", &cam->width, &cam->height, &cam->fu, &cam->fv, &cam->cu, &cam->cv,
+                &cam->model) == 7;
     for (i = 0; i < 5 && ok; ++i) {
-        ok = fscanf(f, "%f", &cam.dist[i]) == 1;
+        ok = fscanf(f, "%f", &cam->dist[i]) == 1;
     }
     for (i = 0; i < 9 && ok; ++i) {
-        ok = fscanf(f, "%f", &cam.R_BS[i]) == 1;
+        ok = fscanf(f, "%f", &cam->R_BS[i]) == 1;
     }
     fclose(f);
-    bytes = ok ? hf_visual_buffer_bytes(&hf_visual_default_settings, &cam) : 0u;
-    if (bytes == 0u) {
+    return ok ? 0 : -1;
+}
+
+/* The mode's buffer and setup with its default settings: 0 on success. */
+static int setup_visual(Camera *c)
+{
+    const size_t bytes = c->improved ? hf_keyframe_buffer_bytes(&hf_keyframe_default_settings, &c->cam)
+                                     : hf_visual_buffer_bytes(&hf_visual_default_settings, &c->cam);
+    c->buffer = bytes > 0u ? malloc(bytes) : NULL;  /* the example's choice: the library never allocates */
+    if (c->buffer == NULL) {
         return -1;
     }
-    c->buffer = malloc(bytes);  /* the example's choice: the library itself never allocates */
-    c->frame = malloc((size_t)cam.width * (size_t)cam.height);
-    snprintf(path, sizeof path, "%s/data.csv", dir);
-    c->list = fopen(path, "r");
-    if (c->buffer == NULL || c->frame == NULL || c->list == NULL ||
-        hf_visual_setup(&c->v, NULL, &cam, c->buffer, bytes, 0.0f) != HF_VIS_OK) {
-        return -1;
+    if (c->improved) {
+        return hf_keyframe_setup(&c->k, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VIS_OK ? 0 : -1;
     }
-    c->t_next = -1;
-    return 0;
+    return hf_visual_setup(&c->v, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VIS_OK ? 0 : -1;
 }
 
 /* The next data.csv line's time and file name; t_next -1 at the end. */
@@ -119,10 +146,29 @@ static void next_frame_entry(Camera *c)
     }
 }
 
+static int read_camera(Camera *c, const char *dir, int improved)
+{
+    char path[512];
+    memset(c, 0, sizeof *c);
+    snprintf(c->dir, sizeof c->dir, "%s", dir);
+    c->improved = improved;
+    if (read_intrinsics(dir, &c->cam) != 0 || setup_visual(c) != 0) {
+        return -1;
+    }
+    c->frame = malloc((size_t)c->cam.width * (size_t)c->cam.height);
+    snprintf(path, sizeof path, "%s/data.csv", dir);
+    c->list = fopen(path, "r");
+    if (c->frame == NULL || c->list == NULL) {
+        return -1;
+    }
+    next_frame_entry(c);
+    return 0;
+}
+
 /* The frame of the current entry into c->frame; 0 on success. */
 static int load_frame(Camera *c)
 {
-    const size_t n = (size_t)c->v.cam.width * (size_t)c->v.cam.height;
+    const size_t n = (size_t)c->cam.width * (size_t)c->cam.height;
     char path[700];
     FILE *f;
     int w, h, maxval, ok;
@@ -138,55 +184,99 @@ static int load_frame(Camera *c)
     if (f == NULL) {
         return -1;
     }
-    ok = fscanf(f, "P5 %d %d %d", &w, &h, &maxval) == 3 && w == c->v.cam.width && h == c->v.cam.height &&
+    ok = fscanf(f, "P5 %d %d %d", &w, &h, &maxval) == 3 && w == c->cam.width && h == c->cam.height &&
          maxval == 255 && fgetc(f) != EOF && fread(c->frame, 1, n, f) == n;
     fclose(f);
     return ok ? 0 : -1;
 }
 
-/* Process every frame up to time t; the last one's status (-1: none) and, when valid, its yaw. */
-static int camera_until(Camera *c, long long t, HfEkf *ekf, hf_real *yaw)
+/* The loaded frame's visual status; yaw and sigma (NaN: use the filter's heading sigma) when valid. */
+static int measure(Camera *c, const Filter *f, float *yaw, float *sigma)
+{
+    float q[4], rpy[3] = {0.0f, 0.0f, 0.0f};  /* before the filter starts: level, yaw 0 */
+    const int w = c->cam.width, h = c->cam.height;
+    int st;
+    if (f->started) {
+        hf_get_quaternion(&f->ekf, q);
+        hf_get_euler(&f->ekf, rpy);
+    }
+    if (c->seen++ == 0u) {  /* the chain starts at the filter's yaw */
+        hf_keyframe_reset(&c->k, rpy[2]);
+        hf_visual_reset(&c->v, rpy[2]);
+    }
+    if (c->improved) {
+        st = (int)hf_keyframe_process(&c->k, c->frame, w, h, w, f->started ? q : NULL, NULL, rpy[2]);
+        *yaw = hf_keyframe_yaw(&c->k);
+        *sigma = hf_keyframe_sigma(&c->k);
+    } else {
+        st = (int)hf_visual_process(&c->v, c->frame, w, h, w, rpy[2]);
+        *yaw = hf_visual_yaw(&c->v);
+        *sigma = hf_visual_sigma(&c->v);
+    }
+    return st;
+}
+
+/* The current entry's frame, inside the sample of rate gyro: measured, then fused at its own time. */
+static int camera_frame(Camera *c, Filter *f, const float gyro[3])
+{
+    const long long t_f = c->t_next;
+    float yaw = 0.0f, sigma = 0.0f;
+    const int st = load_frame(c) == 0 ? measure(c, f, &yaw, &sigma) : HF_VIS_ERR_ARG;
+    if (!f->started || t_f < f->t_state) {  /* before the filter's time: measured, not fused */
+        return st;
+    }
+    if (t_f > f->t_state) {  /* split the sample's prediction at the frame */
+        keep_status(f, hf_predict(&f->ekf, gyro, seconds(t_f - f->t_state)));
+        f->t_state = t_f;
+    }
+    if (st == HF_VIS_OK) {
+        keep_status(f, sigma == sigma ? (int)hf_update_heading_sigma(&f->ekf, yaw, sigma)  /* NaN != NaN */
+                                      : (int)hf_update_heading(&f->ekf, yaw));
+    }
+    return st;
+}
+
+/* Every frame before t (at_t: and at t); the last one's status, -1 if none. */
+static int camera_until(Camera *c, Filter *f, long long t, int at_t, const float gyro[3])
 {
     int status = -1;
-    if (!c->started) {
-        next_frame_entry(c);
-        c->started = 1;
-    }
-    while (c->t_next >= 0 && c->t_next <= t) {
-        float rpy[3];
-        hf_get_euler(ekf, rpy);
-        if (hf_visual_status_count(&c->v, HF_VIS_FIRST_FRAME) == 0u) {
-            hf_visual_reset(&c->v, rpy[2]);  /* the chain starts at the filter's yaw */
-        }
-        status = load_frame(c) == 0 ? (int)hf_visual_process(&c->v, c->frame, c->v.cam.width, c->v.cam.height,
-                                                             c->v.cam.width, rpy[2]) : HF_VIS_ERR_ARG;
-        if (status == HF_VIS_OK) {
-            *yaw = hf_visual_yaw(&c->v);
-        }
+    while (c->t_next >= 0 && (c->t_next < t || (at_t && c->t_next == t))) {
+        status = camera_frame(c, f, gyro);
         next_frame_entry(c);
     }
     return status;
 }
 #endif
 
-/* Options into settings, the input file and (float build) the camera; 0, or the exit code. */
-static int parse_args(int argc, char **argv, HfSettings *settings, FILE **in, int *with_camera, void *camera)
+static int usage(void)
+{
+    fprintf(stderr, "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] "
+                    "[-c CAMERA_DIR [-v paper|improved]] [FILE]\n");
+    return 2;
+}
+
+/* Options into settings, the input file, the camera folder (NULL: none) and the visual mode; 0, or the exit
+ * code. */
+static int parse_args(int argc, char **argv, HfSettings *settings, FILE **in, const char **camera_dir,
+                      int *improved)
 {
     int arg;
-    *with_camera = 0;
     for (arg = 1; arg < argc; ++arg) {
         hf_real *target = NULL;
 #ifndef HF_DOUBLE
-        if (strcmp(argv[arg], "-c") == 0 && arg + 1 < argc) {
-            if (read_camera((Camera *)camera, argv[++arg]) != 0) {
-                fprintf(stderr, "hf_example: cannot read the camera folder %s\n", argv[arg]);
-                return 1;
+        if ((strcmp(argv[arg], "-c") == 0 || strcmp(argv[arg], "-v") == 0) && arg + 1 < argc) {
+            if (argv[arg][1] == 'c') {
+                *camera_dir = argv[++arg];
+            } else if (strcmp(argv[++arg], "paper") == 0 || strcmp(argv[arg], "improved") == 0) {
+                *improved = argv[arg][0] == 'i';
+            } else {
+                return usage();
             }
-            *with_camera = 1;
             continue;
         }
 #else
-        (void)camera;
+        (void)camera_dir;
+        (void)improved;
 #endif
         if (strcmp(argv[arg], "-g") == 0) {
             target = &settings->gyro_sigma;
@@ -203,9 +293,7 @@ static int parse_args(int argc, char **argv, HfSettings *settings, FILE **in, in
             continue;
         }
         if (target == NULL || ++arg >= argc) {
-            fprintf(stderr, "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] "
-                            "[-c CAMERA_DIR] [FILE]\n");
-            return 2;
+            return usage();
         }
         *target = parse_real(argv[arg], NULL);
     }
@@ -233,53 +321,73 @@ static int parse_sample(char *line, unsigned long line_no, long long *t, hf_real
     return next_field(&cursor, yaw) && *yaw == *yaw; /* yaw == yaw is false for NaN */
 }
 
-/* The filter's calls for one sample; the first non-OK status. */
-static int filter_step(HfEkf *ekf, int *started, const hf_real gyro[3], const hf_real acc[3], hf_real dt,
-                       int has_yaw, hf_real yaw)
+/* The first sample's hf_init (the yaw column, if any, as the initial yaw); retried until it succeeds. */
+static void filter_init(Filter *f, const hf_real acc[3], long long t, int has_yaw, hf_real yaw)
 {
-    int status, s;
-    if (!*started) {
-        status = hf_init(ekf, acc, has_yaw ? yaw : (hf_real)0);
-        *started = status == HF_OK;
-        return status;
-    }
-    status = hf_predict(ekf, gyro, dt);
-    s = hf_update_accel(ekf, acc);
-    status = status != HF_OK ? status : s;
+    const int status = hf_init(&f->ekf, acc, has_yaw ? yaw : (hf_real)0);
+    keep_status(f, status);
+    f->started = status == HF_OK;
+    f->t_state = t;
+}
+
+/* A later sample: the prediction from the filter's time (a frame may have split it), the accelerometer
+ * update, and the yaw column's heading update if any. */
+static void filter_step(Filter *f, const hf_real gyro[3], const hf_real acc[3], long long t, int has_yaw,
+                        hf_real yaw)
+{
+    keep_status(f, hf_predict(&f->ekf, gyro, seconds(t - f->t_state)));
+    f->t_state = t;
+    keep_status(f, hf_update_accel(&f->ekf, acc));
     if (has_yaw) {
-        s = hf_update_heading(ekf, yaw);
-        status = status != HF_OK ? status : s;
+        keep_status(f, hf_update_heading(&f->ekf, yaw));
     }
-    return status;
+}
+
+static void print_estimate(const Filter *f, long long t, int with_camera, int visual)
+{
+    hf_real q[4], rpy[3];
+    hf_get_quaternion(&f->ekf, q);
+    hf_get_euler(&f->ekf, rpy);
+    printf("%lld,%.9f,%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%d", t, (double)q[0], (double)q[1], (double)q[2],
+           (double)q[3], (double)rpy[0], (double)rpy[1], (double)rpy[2], f->status);
+    if (with_camera) {
+        printf(",%d", visual);
+    }
+    printf("\n");
 }
 
 int main(int argc, char **argv)
 {
     char line[512];
     FILE *in = stdin;
-    HfEkf ekf;
+    static Filter f;
     HfSettings settings = hf_default_settings;
-    long long t, t_prev = 0;
+    const char *camera_dir = NULL;
     unsigned long line_no = 0;
-    int started = 0, with_camera, code;
+    int improved = 0, code;
 #ifndef HF_DOUBLE
     static Camera camera;
-    code = parse_args(argc, argv, &settings, &in, &with_camera, &camera);
-#else
-    code = parse_args(argc, argv, &settings, &in, &with_camera, NULL);
 #endif
+    code = parse_args(argc, argv, &settings, &in, &camera_dir, &improved);
     if (code != 0) {
         return code;
     }
-    if (hf_setup(&ekf, &settings) != HF_OK) {
+#ifndef HF_DOUBLE
+    if (camera_dir != NULL && read_camera(&camera, camera_dir, improved) != 0) {
+        fprintf(stderr, "hf_example: cannot read the camera folder %s\n", camera_dir);
+        return 1;
+    }
+#endif
+    if (hf_setup(&f.ekf, &settings) != HF_OK) {
         fprintf(stderr, "hf_example: invalid settings\n");
         return 2;
     }
     printf("#timestamp [ns],q0,q1,q2,q3,roll [rad],pitch [rad],yaw [rad],status%s\n",
-           with_camera ? ",visual_status" : "");
+           camera_dir != NULL ? ",visual_status" : "");
     while (fgets(line, sizeof line, in) != NULL) {
-        hf_real gyro[3], acc[3], yaw, q[4], rpy[3];
-        int status, has_yaw, visual = -1;
+        hf_real gyro[3], acc[3], yaw;
+        long long t;
+        int has_yaw, visual = -1;
         ++line_no;
         if (line[0] == '#' || line[0] == '\n') {
             continue;
@@ -288,22 +396,26 @@ int main(int argc, char **argv)
         if (has_yaw < 0) {
             return 1;
         }
+        has_yaw = has_yaw && camera_dir == NULL;  /* with a camera, its visual yaw is the heading */
+        f.status = HF_OK;
+        if (!f.started) {
+            filter_init(&f, acc, t, has_yaw, yaw);
+        }
 #ifndef HF_DOUBLE
-        if (with_camera) {
-            visual = started ? camera_until(&camera, t, &ekf, &yaw) : -1;
-            has_yaw = visual == HF_VIS_OK;
+        if (camera_dir != NULL) {
+            visual = camera_until(&camera, &f, t, 0, gyro);
         }
 #endif
-        status = filter_step(&ekf, &started, gyro, acc, (hf_real)((double)(t - t_prev) * 1e-9), has_yaw, yaw);
-        t_prev = t;
-        hf_get_quaternion(&ekf, q);
-        hf_get_euler(&ekf, rpy);
-        printf("%lld,%.9f,%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%d", t, (double)q[0], (double)q[1], (double)q[2],
-               (double)q[3], (double)rpy[0], (double)rpy[1], (double)rpy[2], status);
-        if (with_camera) {
-            printf(",%d", visual);
+        if (f.started && t > f.t_state) {
+            filter_step(&f, gyro, acc, t, has_yaw, yaw);
         }
-        printf("\n");
+#ifndef HF_DOUBLE
+        if (camera_dir != NULL) {
+            const int at_t = camera_until(&camera, &f, t, 1, gyro);
+            visual = at_t >= 0 ? at_t : visual;
+        }
+#endif
+        print_estimate(&f, t, camera_dir != NULL, visual);
     }
     if (in != stdin) {
         fclose(in);
