@@ -1,6 +1,6 @@
 """The C keyframe tracker (firmware_c/hf_keyframe.c, mode "improved") against pyref's VisualYaw(mode="improved")
 frame by frame, on short simulated scenarios (full length: bench/visual_cross_check.py --mode improved), on
-rendered views with bad frames, settings and attitudes, through the pipeline, and on hostile inputs under
+rendered views with bad frames, settings, attitudes and an abrupt bank out of the key's view, through the pipeline, and on hostile inputs under
 ASan/UBSan.
 
 Bounds (issue 12): the same valid/invalid decision on >= 99.5 % of frames (here: every frame), |delta yaw change|
@@ -263,3 +263,27 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
     assert max(valid) <= 30_000_000 and min(valid) > 8_000_000, per_frame
+
+
+def test_out_of_view_rekeys_match():
+    """A key leaves the view only when the prediction jumps: a steady motion is tracked and the key switched
+    while it still registers, and a jump of the image itself fails the correlation first (weak peaks). So: an
+    abrupt bank of 0.8 rad (frames 4 and 8, from and back to level; f tan 0.8 = 471 px, beyond the half width)
+    that the attitude (or the up vector) reports. Both trackers find fewer than min_inliers key windows in
+    the predicted view, re-key on that frame (yaw bridged by the filter's heading change; with the up vector
+    only, the fallback), and measure from the new key; the same statuses and yaws frame by frame."""
+    tex, cam = load_texture("gravel"), make_camera()
+    rolls = [0.0] * 4 + [0.8] * 4 + [0.0] * 4
+    yaws = [0.02 * i for i in range(len(rolls))]
+    frames = [view(tex, cam, y, roll=r, p=(0.3 + 0.003 * i, -0.2, 1.0)) for i, (y, r) in enumerate(zip(yaws, rolls))]
+    R = [body_R(y, r) for y, r in zip(yaws, rolls)]
+    expected = ["first_frame", "ok", "ok", "ok", "out_of_view", "ok", "ok", "ok", "out_of_view", "ok", "ok", "ok"]
+    with_q = compare(cam, frames, attitude=lambda i: quat_of(R[i]), fallback=lambda i: 5.0)
+    assert [b.reason for _, b in with_q] == expected
+    assert_agree(with_q, 9)
+    assert with_q[-1][1].yaw == pytest.approx(yaws[-1], abs=1e-3)  # the re-keys lost nothing
+    with_up = compare(cam, frames, up=lambda i: R[i].T @ [0.0, 0.0, 1.0], fallback=lambda i: 5.0 + 0.1 * i)
+    assert [b.reason for _, b in with_up] == expected
+    assert_agree(with_up, 9)
+    # re-keyed at frame 8 on the fallback 5.8, then three frames of 0.02 rad
+    assert with_up[-1][1].yaw == pytest.approx(5.8 + 0.06, abs=1e-3)
