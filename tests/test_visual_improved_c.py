@@ -1,7 +1,7 @@
 """The C keyframe tracker (firmware_c/hf_keyframe.c, mode "improved") against pyref's VisualYaw(mode="improved")
 frame by frame, on short simulated scenarios (full length: bench/visual_cross_check.py --mode improved), on
-rendered views with bad frames, settings, attitudes and an abrupt bank out of the key's view, through the pipeline, and on hostile inputs under
-ASan/UBSan.
+rendered views with bad frames, settings, attitudes and an abrupt bank out of the key's view, through the
+pipeline, and on hostile inputs under ASan/UBSan.
 
 Bounds (issue 12): the same valid/invalid decision on >= 99.5 % of frames (here: every frame), |delta yaw change|
 <= 1e-4 rad per frame, |delta accumulated yaw| <= 1e-3 rad, |delta sigma| <= 5 % relative; the same window
