@@ -25,13 +25,33 @@ CUBIC_A = -0.75  # OpenCV's INTER_CUBIC kernel
 def cubic_weights(f: np.ndarray) -> np.ndarray:
     """The 4 tap weights (..., 4) for fractional offsets f in [0, 1), OpenCV's interpolateCubic formulas
     (the last weight is 1 minus the others, so the weights sum to 1 and a constant stays constant)."""
-    a = CUBIC_A
     f = np.asarray(f, dtype=np.float64)
-    g = 1.0 - f
-    w0 = ((a * (f + 1.0) - 5.0 * a) * (f + 1.0) + 8.0 * a) * (f + 1.0) - 4.0 * a
-    w1 = ((a + 2.0) * f - (a + 3.0)) * f * f + 1.0
-    w2 = ((a + 2.0) * g - (a + 3.0)) * g * g + 1.0
-    return np.stack([w0, w1, w2, 1.0 - w0 - w1 - w2], axis=-1)
+    return np.moveaxis(_weights(f.ravel()).reshape((4,) + f.shape), 0, -1)
+
+
+def _weights(f: np.ndarray) -> np.ndarray:
+    """cubic_weights of a flat f as (4, n), tap-major (each tap's weights contiguous, as the sums read them);
+    computed in place, each formula's operations in its written order (the comments), so the bits are those
+    of the plain expressions."""
+    a = CUBIC_A
+    w = np.empty((4, len(f)))
+    _horner(f + 1.0, (a, -5.0 * a, 8.0 * a, -4.0 * a), w[0])   # ((a x - 5a) x + 8a) x - 4a, x = f + 1
+    _horner(f, (a + 2.0, -(a + 3.0), 0.0, 1.0), w[1])          # ((a + 2) x - (a + 3)) x x + 1, x = f
+    _horner(1.0 - f, (a + 2.0, -(a + 3.0), 0.0, 1.0), w[2])    # the same, x = 1 - f
+    np.subtract(1.0, w[0], out=w[3])
+    w[3] -= w[1]
+    w[3] -= w[2]
+    return w
+
+
+def _horner(x: np.ndarray, c: tuple, out: np.ndarray) -> None:
+    """out = ((c0 x + c1) x + c2) x + c3 in place (an exact + 0 where c2 is 0: the final + 1 absorbs its sign)."""
+    np.multiply(x, c[0], out=out)
+    out += c[1]
+    out *= x
+    out += c[2]
+    out *= x
+    out += c[3]
 
 
 def warp_cubic(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
@@ -40,25 +60,47 @@ def warp_cubic(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
 
 
 def warp_cubic_many(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
-    """(n, P, P) float64: warp_cubic for each of the n maps A (n, 2, 3), in one vectorized pass."""
+    """(n, P, P) float64: warp_cubic for each of the n maps A (n, 2, 3), in one vectorized pass.
+
+    Why it is shaped so: a 64^2 window is only 4,096 pixels, so numpy's per-call overhead dominates; the x and
+    y weights are computed in one pass, and the 16 taps of every pixel are read with one gather (a 4 x 4 table
+    of flat offsets added to each pixel's top-left tap) instead of 16, converted to double once. The sums run
+    in a fixed order: along x tap by tap, then the rows weighted in turn."""
     img = np.asarray(img)
     A = np.asarray(A, dtype=np.float64).reshape(-1, 2, 3)
     h, w = img.shape
     c, r = _grid(int(P))
     x = _clamp(A[:, 0, 0:1] * c + (A[:, 0, 1:2] * r + A[:, 0, 2:3]), w).ravel()  # the C's order
     y = _clamp(A[:, 1, 0:1] * c + (A[:, 1, 1:2] * r + A[:, 1, 2:3]), h).ravel()
-    x0, y0 = np.floor(x), np.floor(y)
-    wx, wy = cubic_weights(x - x0).T, cubic_weights(y - y0).T  # (4, N): tap j's weight of every pixel
-    cols = np.clip(x0.astype(np.intp) + _TAPS[:, None], 0, w - 1)      # (4, N) tap columns
-    rows = np.clip(y0.astype(np.intp) + _TAPS[:, None], 0, h - 1) * w  # (4, N) tap row offsets
-    flat = img.ravel()
-    out = np.zeros(x.shape)
-    for i in range(4):
-        along = flat[rows[i] + cols[0]] * wx[0]  # tap row i interpolated along x
-        for j in range(1, 4):
-            along += flat[rows[i] + cols[j]] * wx[j]
-        out += along * wy[i]
+    n = len(x)
+    xy = np.concatenate([x, y])
+    xy0 = np.floor(xy)
+    wxy = _weights(xy - xy0)
+    wx, wy = wxy[:, :n], wxy[:, n:]  # (4, N): tap j's weight of every pixel
+    taps = _gather(img.ravel(), xy0[:n].astype(np.intp), xy0[n:].astype(np.intp), h, w)  # (4, 4, N): row, col
+    taps = taps.astype(np.float64)  # converted once: the products below then run on contiguous doubles
+    along = taps[:, 0] * wx[0]  # each tap row interpolated along x
+    for j in range(1, 4):
+        along += taps[:, j] * wx[j]
+    out = along[0] * wy[0]
+    for i in range(1, 4):
+        out += along[i] * wy[i]
     return out.reshape(-1, P, P)
+
+
+def _gather(flat: np.ndarray, x0: np.ndarray, y0: np.ndarray, h: int, w: int) -> np.ndarray:
+    """The 4 x 4 taps around every (x0, y0), (4, 4, N), replicating the edge pixels outside the image."""
+    if x0.min() >= 1 and x0.max() <= w - 3 and y0.min() >= 1 and y0.max() <= h - 3:  # all inside: no clip
+        return flat[((y0 - 1) * w + (x0 - 1)) + _offsets(w)]
+    cols = np.clip(x0 + _TAPS[:, None], 0, w - 1)      # (4, N) tap columns
+    rows = np.clip(y0 + _TAPS[:, None], 0, h - 1) * w  # (4, N) tap row offsets
+    return flat[rows[:, None, :] + cols[None, :, :]]
+
+
+@lru_cache(maxsize=8)
+def _offsets(w: int) -> np.ndarray:
+    """(4, 4, 1) flat offsets of the taps from the top-left one, in an image of width w."""
+    return (np.arange(4)[:, None] * w + np.arange(4)[None, :])[:, :, None].astype(np.intp)
 
 
 _TAPS = np.arange(-1, 3)
