@@ -51,18 +51,33 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
     }
 }
 
+/* rows4 with unit twiddles (the first butterfly of every stage): no multiplications, same sums. */
+static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float ar = p0[k].re + p1[k].re, ai = p0[k].im + p1[k].im, br = p0[k].re - p1[k].re;
+        const float bi = p0[k].im - p1[k].im, cr = p2[k].re + p3[k].re, ci = p2[k].im + p3[k].im;
+        const float dr = p2[k].im - p3[k].im, di = p3[k].re - p2[k].re;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = br + dr; p1[k].im = bi + di;
+        p2[k].re = ar - cr; p2[k].im = ai - ci;
+        p3[k].re = br - dr; p3[k].im = bi - di;
+    }
+}
+
 /* w forward complex FFTs of length L = n >> shift at once, in place: x holds L rows of w elements, the
  * rows in bit-reversed order (the callers write them so: no permutation pass), and each transform runs
- * down a column. Decimation in time: a radix-2 stage first when log2 L is odd, then radix-4 stages;
- * W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a contiguous row with the twiddles in
- * registers. The inverse is this on swapped re/im (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
-static void vfft(const HfFft *f, HfComplex *x, int shift, int w)
+ * down a column. Decimation in time: a radix-2 stage first when log2 L is odd (skipped when the caller
+ * already did it: done2), then radix-4 stages; W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a
+ * contiguous row with the twiddles in registers. The inverse is this on swapped re/im
+ * (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
+static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
 {
-    static const HfComplex one = {1.0f, 0.0f};
     const int L = f->n >> shift;
     int i, j, k, len = 1;
     if ((f->log2n - shift) & 1) {
-        for (i = 0; i < L; i += 2) {
+        for (i = 0; i < L && !done2; i += 2) {
             HfComplex *a = x + (size_t)i * (size_t)w, *b = a + w;
             for (k = 0; k < w; ++k) {
                 const float ar = a[k].re, ai = a[k].im;
@@ -74,9 +89,12 @@ static void vfft(const HfFft *f, HfComplex *x, int shift, int w)
     }
     for (; len < L; len *= 4) {
         const int step = f->n / (4 * len);
-        for (j = 0; j < len; ++j) {
-            const HfComplex w1 = j ? f->tw[2 * j * step] : one, w2 = j ? f->tw[j * step] : one;
-            const HfComplex w3 = j ? f->tw[3 * j * step] : one;
+        for (i = 0; i < L; i += 4 * len) {
+            HfComplex *p = x + (size_t)i * (size_t)w;
+            rows4_unit(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w);
+        }
+        for (j = 1; j < len; ++j) {
+            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
             for (i = j; i < L; i += 4 * len) {
                 HfComplex *p = x + (size_t)i * (size_t)w;
                 rows4(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
@@ -99,32 +117,44 @@ void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
 }
 
 /* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
- * - i/2 W_n^k (Z[k] - conj Z[m-k]), each row's spectrum into its bit-reversed row for the columns. */
-void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out)
+ * - i/2 W_n^k (Z[k] - conj Z[m-k]) = E + W^k O, and X[m-k] = conj(E - W^k O) from the same E and O; each
+ * row's spectrum into its bit-reversed row for the columns. */
+static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
 {
     const int n = f->n, m = n / 2, h = m + 1;
     int r, k;
-    vfft(f, packed, 1, n);
+    vfft(f, packed, 1, n, done2);
     for (r = 0; r < n; ++r) {
         const HfComplex z = packed[r];
         HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
         o[0].re = z.re + z.im; o[0].im = 0.0f;
         o[m].re = z.re - z.im; o[m].im = 0.0f;
     }
-    for (k = 1; k < m; ++k) {
+    for (k = 1; 2 * k <= m; ++k) {
         const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
         const HfComplex w = f->tw[k];
         for (r = 0; r < n; ++r) {
             const HfComplex a = za[r], b = zb[r];
             const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
             const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
-            HfComplex *o = out + (size_t)f->rev[r] * (size_t)h + (size_t)k;
-            o->re = er + (orr * w.re - oi * w.im);
-            o->im = ei + (orr * w.im + oi * w.re);
+            const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
+            HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
+            o[k].re = er + tr;
+            o[k].im = ei + ti;
+            if (2 * k < m) {
+                o[m - k].re = er - tr;
+                o[m - k].im = ti - ei;
+            }
         }
     }
-    vfft(f, out, 0, h);  /* the columns */
+    vfft(f, out, 0, h, 0);  /* the columns */
 }
+
+void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0); }
+
+void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1); }
+
+int hf_fft_rows_r2(const HfFft *f) { return (f->log2n - 1) & 1; }
 
 void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
 {
@@ -133,8 +163,9 @@ void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
 }
 
 /* Each row's n/2 + 1 bins S (re and im swapped, as the columns leave them) -> Z[k] = E[k] + i O[k],
- * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), stored swapped and bit-reversed in packed;
- * the imaginary parts of X[0] and X[m] are ignored (as numpy does). */
+ * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), and Z[m-k] = conj E + i conj O from the same E
+ * and O; stored swapped and bit-reversed in packed. The imaginary parts of X[0] and X[m] are ignored (as numpy
+ * does). */
 static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
 {
     const int n = f->n, m = n / 2, h = m + 1;
@@ -143,14 +174,22 @@ static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
         HfComplex *S = spec + (size_t)r * (size_t)h;
         S[0].re = 0.0f;
         S[m].re = 0.0f;
-        for (k = 0; k < m; ++k) {
+    }
+    for (k = 0; 2 * k <= m; ++k) {
+        const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
+        HfComplex *za = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
+        HfComplex *zb = packed + (size_t)(f->rev[m - k] >> 1) * (size_t)n;
+        for (r = 0; r < n; ++r) {
+            const HfComplex *S = spec + (size_t)r * (size_t)h;
             const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
             const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
-            const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
             const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
-            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
-            z->im = er - oi;
-            z->re = ei + orr;
+            za[r].im = er - oi;
+            za[r].re = ei + orr;
+            if (k > 0 && 2 * k < m) {
+                zb[r].im = er + oi;
+                zb[r].re = orr - ei;
+            }
         }
     }
 }
@@ -160,9 +199,9 @@ float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
     const int n = f->n, m = n / 2;
     float *x = (float *)(void *)prepared;
     int r, k;
-    vfft(f, prepared, 0, m + 1);      /* the columns */
+    vfft(f, prepared, 0, m + 1, 0);      /* the columns */
     inverse_rows(f, prepared, scratch);
-    vfft(f, scratch, 1, n);           /* every row's z, swapped */
+    vfft(f, scratch, 1, n, 0);           /* every row's z, swapped */
     for (r = 0; r < n; ++r) {         /* x = (Re z, Im z), row-major over the spent spectrum */
         for (k = 0; k < m; ++k) {
             x[r * n + 2 * k] = scratch[(size_t)k * (size_t)n + (size_t)r].im;

@@ -42,6 +42,11 @@ void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch);
  * destroyed. */
 void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed);
 void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out);
+/* hf_rfft2_packed on packed rows that already went through the rows' first radix-2 stage when
+ * hf_fft_rows_r2(f) (log2(n/2) odd): for k < n/4 and p = rev(k)/2, row p = z_k + z_{k+n/4} and row p + 1 =
+ * z_k - z_{k+n/4}, z_k the row-major pairs above; otherwise the same layout as hf_rfft2_packed's. */
+void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out);
+int hf_fft_rows_r2(const HfFft *f);
 /* Inverse: spec (destroyed) -> out (n*n reals), as numpy.fft.irfft2(spec, s=(n, n)) (1/n^2 included;
  * the imaginary parts of each row's kx = 0 and n/2 bins are ignored, as numpy does). */
 void hf_irfft2(HfFft *f, HfComplex *spec, float *out);

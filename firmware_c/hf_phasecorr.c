@@ -3,6 +3,7 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "hf_trig.h"
 #include "hf_vmath.h"
@@ -41,33 +42,92 @@ void hf_pc_weight(int n, float sigma, float *g)
     }
 }
 
-void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
-                    HfComplex *out)
+/* The sum of the n x n bytes at img, four at a time in the two 16-bit lanes of a word (a row of n <= 128
+ * bytes adds at most 2 * 32 * 255 < 2^16 to a lane). */
+static uint32_t patch_sum(const uint8_t *img, int stride, int n)
 {
-    const int n = f->n, h = n / 2 + 1, bins = n * h;
-    HfComplex *packed = (HfComplex *)(void *)work;
     uint32_t sum = 0;
-    float mean, msum = 0.0f, add;
-    int x, y, k;
+    int x, y;
     for (y = 0; y < n; ++y) {
-        for (x = 0; x < n; ++x) {
-            sum += img[(long)y * stride + x];
+        const uint8_t *row = img + (size_t)y * (size_t)stride;
+        uint32_t acc = 0;
+        for (x = 0; x < n; x += 4) {
+            uint32_t w;
+            memcpy(&w, row + x, sizeof w);
+            acc += (w & 0x00ff00ffu) + ((w >> 8) & 0x00ff00ffu);
+        }
+        sum += (acc & 0xffffu) + (acc >> 16);
+    }
+    return sum;
+}
+
+/* The mean-removed, Hann-windowed patch in hf_rfft2_packed's layout, column pair k outer so that each packed
+ * row is written in order. */
+static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                       HfComplex *packed)
+{
+    const int n = f->n;
+    int k, y;
+    for (k = 0; k < n / 2; ++k) {
+        HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
+        const uint8_t *p = img + 2 * k;
+        const float h0 = hann[2 * k], h1 = hann[2 * k + 1];
+        for (y = 0; y < n; ++y, p += stride) {
+            a[y].re = ((float)p[0] - mean) * (hann[y] * h0);
+            a[y].im = ((float)p[1] - mean) * (hann[y] * h1);
         }
     }
-    mean = (float)sum / (float)(n * n);  /* exact: sum < 2^24, n * n a power of two */
-    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_rfft2_packed's layout */
-        for (x = 0; x < n; x += 2) {
-            HfComplex *z = packed + (size_t)(f->rev[x / 2] >> 1) * (size_t)n + (size_t)y;
-            z->re = ((float)img[(long)y * stride + x] - mean) * (hann[y] * hann[x]);
-            z->im = ((float)img[(long)y * stride + x + 1] - mean) * (hann[y] * hann[x + 1]);
+}
+
+/* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
+ * stage done on the way. */
+static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                    HfComplex *packed)
+{
+    const int n = f->n, m = n / 2;
+    int k, y;
+    for (k = 0; k < m / 2; ++k) {
+        HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n, *b = a + n;
+        const uint8_t *p = img + 2 * k;
+        const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
+        for (y = 0; y < n; ++y, p += stride) {
+            const float hy = hann[y];
+            const float zr = ((float)p[0] - mean) * (hy * h0), zi = ((float)p[1] - mean) * (hy * h1);
+            const float wr = ((float)p[m] - mean) * (hy * h2), wi = ((float)p[m + 1] - mean) * (hy * h3);
+            a[y].re = zr + wr; a[y].im = zi + wi;
+            b[y].re = zr - wr; b[y].im = zi - wi;
         }
     }
-    hf_rfft2_packed(f, packed, out);
-    for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins... for n >= 4) */
+}
+
+/* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
+ * pyref's whitening epsilon 1e-6 mean|F| + 1e-30. */
+static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out)
+{
+    const int n = f->n, bins = HF_FFT_HALF_BINS(n);
+    const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
+    float msum = 0.0f;
+    int k;
+    if (hf_fft_rows_r2(f)) {
+        pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+        hf_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
+    } else {
+        pack_plain(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+        hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
+    }
+    for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins for n >= 4) */
         work[k] = sqrtf(out[k].re * out[k].re + out[k].im * out[k].im);
         msum += work[k];
     }
-    add = 1e-6f * (msum / (float)bins) + 1e-30f;
+    return 1e-6f * (msum / (float)bins) + 1e-30f;
+}
+
+void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
+                    HfComplex *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    const float add = spectrum(f, img, stride, hann, work, out);
+    int x, y;
     for (y = 0; y < n; ++y) {
         /* 1/n on each spectrum (exact: a power of two) is the 1/n^2 of the correlation's inverse FFT */
         const float gy = g[y] * (1.0f / (float)n);
@@ -76,6 +136,23 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
             out[y * h + x].re *= s;
             out[y * h + x].im *= s;
         }
+    }
+}
+
+void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+                   uint8_t *q)
+{
+    const int bins = HF_FFT_HALF_BINS(f->n);
+    const float add = spectrum(f, img, stride, hann, work, out);
+    int k;
+    for (k = 0; k < bins; ++k) {
+        const float s = 1.0f / (work[k] + add);
+        out[k].re *= s;
+        out[k].im *= s;
+    }
+    for (k = 0; q != NULL && k < bins; ++k) {  /* round half up; |u| <= 1 gives 1..255 */
+        q[2 * k] = (uint8_t)(int)(out[k].re * 127.0f + 128.5f);
+        q[2 * k + 1] = (uint8_t)(int)(out[k].im * 127.0f + 128.5f);
     }
 }
 
@@ -122,31 +199,27 @@ static float second_peak(const float *r, int n, int iy, int ix)
     return best;
 }
 
-/* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows with re and im swapped:
- * hf_irfft2_prepared's layout, built in place over ref. */
-static void cross_pair(HfComplex *ra, HfComplex *rb, const HfComplex *ca, const HfComplex *cb, int h)
+/* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows of prod with re and im
+ * swapped: hf_irfft2_prepared's layout. prod may be ref or cur: each bin pair is read before it is written. */
+static void cross_pair(HfComplex *pa, HfComplex *pb, const HfComplex *ra, const HfComplex *rb, const HfComplex *ca,
+                       const HfComplex *cb, int h)
 {
     int k;
     for (k = 0; k < h; ++k) {
         const float xr = ca[k].re * ra[k].re + ca[k].im * ra[k].im, xi = ca[k].im * ra[k].re - ca[k].re * ra[k].im;
         const float yr = cb[k].re * rb[k].re + cb[k].im * rb[k].im, yi = cb[k].im * rb[k].re - cb[k].re * rb[k].im;
-        rb[k].re = xi; rb[k].im = xr;
-        ra[k].re = yi; ra[k].im = yr;
+        pb[k].re = xi; pb[k].im = xr;
+        pa[k].re = yi; pa[k].im = yr;
     }
 }
 
-void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+/* The peak of the correlation surface of the prepared product prod (hf_irfft2_prepared's layout). */
+static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfPeak *out)
 {
-    const int n = f->n, h = n / 2 + 1;
+    const int n = f->n;
     float c, second;
-    int k, r, best = 0, iy, ix;
-    for (r = 0; r < n; ++r) {
-        const int s = f->rev[r];
-        if (s >= r) {
-            cross_pair(ref + r * h, ref + s * h, cur + r * h, cur + s * h, h);
-        }
-    }
-    surface = hf_irfft2_prepared(f, ref, (HfComplex *)(void *)surface);  /* the result lies over ref */
+    float *surface = hf_irfft2_prepared(f, prod, (HfComplex *)(void *)scratch);  /* the result lies over prod */
+    int k, best = 0, iy, ix;
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
             best = k;
@@ -164,4 +237,56 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     }
     second = second_peak(surface, n, iy, ix);
     out->ratio = second > 0.0f ? c / second : INFINITY;
+}
+
+void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
+                          int subpixel, HfPeak *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    int r;
+    for (r = 0; r < n; ++r) {
+        const int s = f->rev[r];
+        if (s >= r) {
+            cross_pair(prod + r * h, prod + s * h, ref + r * h, ref + s * h, cur + r * h, cur + s * h, h);
+        }
+    }
+    peak_of(f, prod, scratch, subpixel, out);
+}
+
+/* cur * conj(ref) * w of rows a and b as cross_pair, ref as hf_pc_phasors' bytes (u = (q - 128) / 127) and the
+ * weight w = wa g2[k] (row a), wb g2[k] (row b). */
+static void cross_pair_q(HfComplex *pa, HfComplex *pb, const uint8_t *ra, const uint8_t *rb, const HfComplex *ca,
+                         const HfComplex *cb, int h, const float *g2, float wa, float wb)
+{
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float ar = (float)((int)ra[2 * k] - 128), ai = (float)((int)ra[2 * k + 1] - 128);
+        const float br = (float)((int)rb[2 * k] - 128), bi = (float)((int)rb[2 * k + 1] - 128);
+        const float sa = wa * g2[k], sb = wb * g2[k];
+        const float xr = (ca[k].re * ar + ca[k].im * ai) * sa, xi = (ca[k].im * ar - ca[k].re * ai) * sa;
+        const float yr = (cb[k].re * br + cb[k].im * bi) * sb, yi = (cb[k].im * br - cb[k].re * bi) * sb;
+        pb[k].re = xi; pb[k].im = xr;
+        pa[k].re = yi; pa[k].im = yr;
+    }
+}
+
+void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfComplex *cur, HfComplex *prod,
+                       float *scratch, int subpixel, HfPeak *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    const float scale = 1.0f / (127.0f * (float)(n * n));
+    int r;
+    for (r = 0; r < n; ++r) {
+        const int s = f->rev[r];
+        if (s >= r) {
+            cross_pair_q(prod + r * h, prod + s * h, ref + 2 * r * h, ref + 2 * s * h, cur + r * h, cur + s * h, h,
+                         g2, g2[r] * scale, g2[s] * scale);
+        }
+    }
+    peak_of(f, prod, scratch, subpixel, out);
+}
+
+void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+{
+    hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }

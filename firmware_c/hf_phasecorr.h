@@ -26,8 +26,22 @@ void hf_pc_weight(int n, float sigma, float *g);
  * inverse FFT then needs no 1/n^2). work: n * n floats. */
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
                     HfComplex *out);
-/* Peak of IFFT(cur conj(ref)) (whitened spectra): ref is overwritten (by the correlation surface),
- * surface (n * n floats) is scratch. subpixel 0: the integer peak. */
+/* The compact form the visual yaw caches: the unit phasors u = F / (|F| + 1e-6 mean|F| + 1e-30) of the
+ * mean-removed, Hann-windowed patch (hf_pc_features without the weight and the 1/n) into out, and, if q is not
+ * NULL, rounded to bytes q[2k] = 128 + 127 re u, q[2k + 1] = 128 + 127 im u (2 bytes a bin, 1/4 of out;
+ * rounding moves the correlation surface by ~1e-4 of its peak). work: n * n floats. */
+void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+                   uint8_t *q);
+/* hf_pc_correlate_into with the reference as hf_pc_phasors' bytes and cur as its phasors: the weight
+ * w = g2[ky] g2[kx] (g2 = g^2, hf_pc_weight's g squared) and 1/n^2 are applied to the product. */
+void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfComplex *cur, HfComplex *prod,
+                       float *scratch, int subpixel, HfPeak *out);
+/* Peak of IFFT(cur conj(ref)) (whitened spectra). prod (half-spectrum bins; may be ref or cur, which is
+ * then overwritten) receives the product and then the correlation surface; scratch: n * n floats.
+ * subpixel 0: the integer peak. */
+void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
+                          int subpixel, HfPeak *out);
+/* The same with prod = ref (overwritten) and scratch = surface (n * n floats). */
 void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out);
 
 #endif

@@ -66,8 +66,10 @@ static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam
     }
     v->patch = P;
     v->n_patches = s->grid_cols * s->grid_rows;
-    bytes = ((size_t)(s->cache_spectra ? v->n_patches : 0) + 2u) * bins * sizeof(HfComplex) +
-            (size_t)P * (size_t)P * sizeof(float);
+    /* work: one half spectrum and one real patch; then the phasor bytes (2 a bin) of the reference's and the
+     * current frame's patches with the cache, else one re-cut reference's; then the windows */
+    bytes = bins * sizeof(HfComplex) + (size_t)P * (size_t)P * sizeof(float) +
+            (s->cache_spectra ? 2u * (size_t)v->n_patches : 1u) * 2u * bins;
     for (i = 0; i < v->n_patches; ++i) {
         const int c = i % s->grid_cols, r = i / s->grid_cols;
         v->origin[i][0] = grid_origin(s->margin_px, W - 2 * s->margin_px - P, c, s->grid_cols);
@@ -112,16 +114,19 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
     t.cam = *cam;
     hf_pc_hann(t.patch, t.hann);
     hf_pc_weight(t.patch, s->lowpass, t.weight);
+    for (i = 0; i < t.patch; ++i) {
+        t.weight[i] *= t.weight[i];  /* the product's weight: g^2 */
+    }
     t.axis_z = cam->R_BS[8];
     t.yaw = initial_yaw;
     t.delta = NAN;
     t.status = -1;
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
-    t.spectra = (HfComplex *)(void *)base;  /* n_patches of them with cache_spectra, else none */
-    t.work_a = t.spectra + (size_t)(s->cache_spectra ? t.n_patches : 0) * bins;
-    t.work_b = t.work_a + bins;
-    t.work_real = (float *)(void *)(t.work_b + bins);
+    t.work = (HfComplex *)(void *)base;
+    t.work_real = (float *)(void *)(t.work + bins);
+    t.ref_q = (uint8_t *)(void *)(t.work_real + (size_t)t.patch * (size_t)t.patch);
+    t.cur_q = t.ref_q + (s->cache_spectra ? 2u * (size_t)t.n_patches * bins : 0u);  /* unused without the cache */
     t.ref_pixels = base;  /* win_offset[] count from the start of the buffer */
     for (i = 0; i < HF_VIS_MAX_PATCHES; ++i) {
         t.peaks[i].d[0] = t.peaks[i].d[1] = t.peaks[i].peak = t.peaks[i].ratio = 0.0f;
@@ -180,30 +185,50 @@ static const uint8_t *ref_at(const HfVisual *v, int i, int x, int y)
            (size_t)(x - v->win[i][0]);
 }
 
-/* First pass: the current frame's spectra at the grid against the reference's: the cached ones (each
- * consumed by its correlation, then replaced by the current one), or recomputed from its windows. */
+static const uint8_t *cur_at(const uint8_t *img, int stride, int x, int y)
+{
+    return img + (size_t)y * (size_t)stride + (size_t)x;
+}
+
+static uint8_t *ref_q(const HfVisual *v, int i)
+{
+    return v->ref_q + (v->s.cache_spectra ? (size_t)i * 2u * (size_t)HF_FFT_HALF_BINS(v->patch) : 0u);
+}
+
+/* The phasors of the n x n patch at (x, y) of the reference's window i into work and q. */
+static void ref_phasors(HfVisual *v, int i, int x, int y, uint8_t *q)
+{
+    hf_pc_phasors(&v->fft, ref_at(v, i, x, y), v->win[i][2], v->hann, v->work_real, v->work, q);
+}
+
+/* First pass: the current frame's phasors at the grid against the reference's: the cached ones (kept for the
+ * second pass; the current ones go to cur_q, the next reference), or recomputed from its windows. */
 static void first_pass(HfVisual *v, const uint8_t *img, int stride)
 {
     int i;
-    const size_t bins = (size_t)HF_FFT_HALF_BINS(v->patch);
     for (i = 0; i < v->n_patches; ++i) {
-        HfComplex *ref = v->s.cache_spectra ? v->spectra + (size_t)i * bins : v->work_a;
+        const uint8_t *at = cur_at(img, stride, v->origin[i][0], v->origin[i][1]);
         if (!v->s.cache_spectra && !v->have_ref) {
             continue;  /* the first frame: only its windows are kept */
         }
         if (!v->s.cache_spectra) {
-            hf_pc_features(&v->fft, ref_at(v, i, v->origin[i][0], v->origin[i][1]), v->win[i][2], v->hann,
-                           v->weight, v->work_real, ref);
+            ref_phasors(v, i, v->origin[i][0], v->origin[i][1], ref_q(v, i));
         }
-        hf_pc_features(&v->fft, img + (size_t)v->origin[i][1] * (size_t)stride + (size_t)v->origin[i][0], stride,
-                       v->hann, v->weight, v->work_real, v->work_b);
+        hf_pc_phasors(&v->fft, at, stride, v->hann, v->work_real, v->work,
+                      v->s.cache_spectra ? v->cur_q + (size_t)i * 2u * (size_t)HF_FFT_HALF_BINS(v->patch) : NULL);
         if (v->have_ref) {
-            hf_pc_correlate(&v->fft, ref, v->work_b, v->work_real, v->s.subpixel, &v->peaks[i]);
-        }
-        if (v->s.cache_spectra) {
-            memcpy(ref, v->work_b, bins * sizeof(HfComplex));
+            hf_pc_correlate_q(&v->fft, v->weight, ref_q(v, i), v->work, v->work, v->work_real, v->s.subpixel,
+                              &v->peaks[i]);
         }
     }
+}
+
+/* The current phasors become the reference's (cache_spectra). */
+static void keep_current_spectra(HfVisual *v)
+{
+    uint8_t *t = v->ref_q;
+    v->ref_q = v->cur_q;
+    v->cur_q = t;
 }
 
 /* A patch's centre (the Hann window's peak), as pyref's: origin + (P - 1) / 2. */
@@ -259,11 +284,11 @@ static int second_pass(HfVisual *v, const uint8_t *img, int stride, int i, const
             return 0;  /* outside the kept window (cannot happen with the layout's reach) */
         }
     }
-    hf_pc_features(&v->fft, ref_at(v, i, prev_o[0], prev_o[1]), v->win[i][2], v->hann, v->weight, v->work_real,
-                   v->work_a);
-    hf_pc_features(&v->fft, img + (size_t)cur_o[1] * (size_t)stride + (size_t)cur_o[0], stride, v->hann,
-                   v->weight, v->work_real, v->work_b);
-    hf_pc_correlate(&v->fft, v->work_a, v->work_b, v->work_real, v->s.subpixel, &pk);
+    if (!v->s.cache_spectra || prev_o[0] != v->origin[i][0] || prev_o[1] != v->origin[i][1]) {
+        ref_phasors(v, i, prev_o[0], prev_o[1], ref_q(v, i));  /* re-cut (the cached one is not needed after) */
+    }
+    hf_pc_phasors(&v->fft, cur_at(img, stride, cur_o[0], cur_o[1]), stride, v->hann, v->work_real, v->work, NULL);
+    hf_pc_correlate_q(&v->fft, v->weight, ref_q(v, i), v->work, v->work, v->work_real, v->s.subpixel, &pk);
     if (!(fabsf(pk.d[0]) <= 3.0f && fabsf(pk.d[1]) <= 3.0f) || (!guided && !(pk.peak >= v->peaks[i].peak))) {
         return 0;
     }
@@ -403,6 +428,9 @@ HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, i
     first_pass(v, frame, stride);
     if (!v->have_ref) {
         save_windows(v, frame, stride);
+        if (v->s.cache_spectra) {
+            keep_current_spectra(v);
+        }
         v->have_ref = 1;
         for (i = 0; i < v->n_patches; ++i) {
             v->peaks[i].d[0] = v->peaks[i].d[1] = v->peaks[i].peak = v->peaks[i].ratio = 0.0f;
@@ -412,6 +440,9 @@ HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, i
     correspondences(v, frame, stride, prev_pt, d);
     st = register_frame(v, prev_pt, d, &delta);
     save_windows(v, frame, stride);  /* this frame is the next reference, whatever the outcome */
+    if (v->s.cache_spectra) {
+        keep_current_spectra(v);
+    }
     if (st == HF_VIS_OK) {
         const float y = delta - v->yaw_lo, t = v->yaw + y;  /* compensated sum */
         v->yaw_lo = (t - v->yaw) - y;

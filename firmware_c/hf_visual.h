@@ -77,7 +77,7 @@ typedef struct {
     HfVisualSettings s;
     HfCamera cam;
     HfFft fft;
-    float hann[HF_FFT_MAX_N], weight[HF_FFT_MAX_N];
+    float hann[HF_FFT_MAX_N], weight[HF_FFT_MAX_N];  /* weight: g^2 of hf_pc_weight's g */
     int n_patches, patch;
     int origin[HF_VIS_MAX_PATCHES][2];   /* top-left (x, y) */
     int win[HF_VIS_MAX_PATCHES][4];      /* reference window: x0, y0, width, height */
@@ -91,8 +91,9 @@ typedef struct {
     HfPeak peaks[HF_VIS_MAX_PATCHES];
     uint32_t counts[HF_VIS_N_STATUS];
     /* the caller's buffer */
-    HfComplex *spectra, *work_a, *work_b;
-    float *work_real;
+    HfComplex *work;                     /* one half spectrum */
+    float *work_real;                    /* one real patch */
+    uint8_t *ref_q, *cur_q;              /* phasor bytes of the reference's and the current frame's patches */
     uint8_t *ref_pixels;
 } HfVisual;
 
