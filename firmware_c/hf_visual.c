@@ -125,8 +125,7 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
     t.work = (HfComplex *)(void *)base;
     t.work_real = (float *)(void *)(t.work + bins);
-    t.ref_q = (uint8_t *)(void *)(t.work_real + (size_t)t.patch * (size_t)t.patch);
-    t.cur_q = t.ref_q + (s->cache_spectra ? 2u * (size_t)t.n_patches * bins : 0u);  /* unused without the cache */
+    t.q = (uint8_t *)(void *)(t.work_real + (size_t)t.patch * (size_t)t.patch);
     t.ref_pixels = base;  /* win_offset[] count from the start of the buffer */
     for (i = 0; i < HF_VIS_MAX_PATCHES; ++i) {
         t.peaks[i].d[0] = t.peaks[i].d[1] = t.peaks[i].peak = t.peaks[i].ratio = 0.0f;
@@ -190,10 +189,14 @@ static const uint8_t *cur_at(const uint8_t *img, int stride, int x, int y)
     return img + (size_t)y * (size_t)stride + (size_t)x;
 }
 
-static uint8_t *ref_q(const HfVisual *v, int i)
+/* Patch i's phasor bytes in set 0 or 1 (the reference's is set ref_set; without the cache, one slot). */
+static uint8_t *q_of(const HfVisual *v, int set, int i)
 {
-    return v->ref_q + (v->s.cache_spectra ? (size_t)i * 2u * (size_t)HF_FFT_HALF_BINS(v->patch) : 0u);
+    const size_t slot = 2u * (size_t)HF_FFT_HALF_BINS(v->patch);
+    return v->s.cache_spectra ? v->q + ((size_t)set * (size_t)v->n_patches + (size_t)i) * slot : v->q;
 }
+
+static uint8_t *ref_q(const HfVisual *v, int i) { return q_of(v, v->ref_set, i); }
 
 /* The phasors of the n x n patch at (x, y) of the reference's window i into work and q. */
 static void ref_phasors(HfVisual *v, int i, int x, int y, uint8_t *q)
@@ -215,7 +218,7 @@ static void first_pass(HfVisual *v, const uint8_t *img, int stride)
             ref_phasors(v, i, v->origin[i][0], v->origin[i][1], ref_q(v, i));
         }
         hf_pc_phasors(&v->fft, at, stride, v->hann, v->work_real, v->work,
-                      v->s.cache_spectra ? v->cur_q + (size_t)i * 2u * (size_t)HF_FFT_HALF_BINS(v->patch) : NULL);
+                      v->s.cache_spectra ? q_of(v, 1 - v->ref_set, i) : NULL);
         if (v->have_ref) {
             hf_pc_correlate_q(&v->fft, v->weight, ref_q(v, i), v->work, v->work, v->work_real, v->s.subpixel,
                               &v->peaks[i]);
@@ -226,9 +229,7 @@ static void first_pass(HfVisual *v, const uint8_t *img, int stride)
 /* The current phasors become the reference's (cache_spectra). */
 static void keep_current_spectra(HfVisual *v)
 {
-    uint8_t *t = v->ref_q;
-    v->ref_q = v->cur_q;
-    v->cur_q = t;
+    v->ref_set = 1 - v->ref_set;
 }
 
 /* A patch's centre (the Hann window's peak), as pyref's: origin + (P - 1) / 2. */

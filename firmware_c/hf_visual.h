@@ -93,7 +93,8 @@ typedef struct {
     /* the caller's buffer */
     HfComplex *work;                     /* one half spectrum */
     float *work_real;                    /* one real patch */
-    uint8_t *ref_q, *cur_q;              /* phasor bytes of the reference's and the current frame's patches */
+    uint8_t *q;                          /* phasor bytes: two sets of patches (the reference's is ref_set) */
+    int ref_set;
     uint8_t *ref_pixels;
 } HfVisual;
 
