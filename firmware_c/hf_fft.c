@@ -6,6 +6,202 @@
 
 #include "hf_trig.h"
 
+/* On a Cortex-M4F the butterflies' inner loops are written out in assembly: one VLDM/VSTM (with write-back)
+ * moves a complex value, so a butterfly is 38 instructions instead of the compiler's 52 (issue 12's budget).
+ * They do the C loops' float operations in the same order (VMLA/VMLS round the product, then the sum, as the
+ * C does without contraction), so both give the same bits; tests/test_visual_arm.py checks it. */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && (__ARM_FP & 4) && defined(__thumb2__) && \
+    !defined(HF_FFT_PORTABLE)
+#define HF_FFT_ASM 1
+#define HF_CLOBBERS "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "s12", "s13", \
+    "s14", "s15", "memory", "cc"
+
+static void rows4_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
+                      HfComplex w2, HfComplex w3)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vmul.f32 s8, s2, %[ar]\n\t"
+        "vmls.f32 s8, s3, %[ai]\n\t"
+        "vmul.f32 s9, s2, %[ai]\n\t"
+        "vmla.f32 s9, s3, %[ar]\n\t"
+        "vmul.f32 s10, s4, %[br]\n\t"
+        "vmls.f32 s10, s5, %[bi]\n\t"
+        "vmul.f32 s11, s4, %[bi]\n\t"
+        "vmla.f32 s11, s5, %[br]\n\t"
+        "vmul.f32 s12, s6, %[cr]\n\t"
+        "vmls.f32 s12, s7, %[ci]\n\t"
+        "vmul.f32 s13, s6, %[ci]\n\t"
+        "vmla.f32 s13, s7, %[cr]\n\t"
+        "vadd.f32 s2, s0, s8\n\t"
+        "vadd.f32 s3, s1, s9\n\t"
+        "vsub.f32 s4, s0, s8\n\t"
+        "vsub.f32 s5, s1, s9\n\t"
+        "vadd.f32 s6, s10, s12\n\t"
+        "vadd.f32 s7, s11, s13\n\t"
+        "vsub.f32 s8, s11, s13\n\t"
+        "vsub.f32 s9, s12, s10\n\t"
+        "vadd.f32 s0, s2, s6\n\t"
+        "vadd.f32 s1, s3, s7\n\t"
+        "vsub.f32 s10, s2, s6\n\t"
+        "vsub.f32 s11, s3, s7\n\t"
+        "vadd.f32 s12, s4, s8\n\t"
+        "vadd.f32 s13, s5, s9\n\t"
+        "vsub.f32 s14, s4, s8\n\t"
+        "vsub.f32 s15, s5, s9\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s12-s13}\n\t"
+        "vstmia %[p2]!, {s10-s11}\n\t"
+        "vstmia %[p3]!, {s14-s15}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        : [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), [ci] "t"(w3.im)
+        : HF_CLOBBERS);
+}
+
+static void rows4_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vadd.f32 s8, s0, s2\n\t"
+        "vadd.f32 s9, s1, s3\n\t"
+        "vsub.f32 s10, s0, s2\n\t"
+        "vsub.f32 s11, s1, s3\n\t"
+        "vadd.f32 s12, s4, s6\n\t"
+        "vadd.f32 s13, s5, s7\n\t"
+        "vsub.f32 s14, s5, s7\n\t"
+        "vsub.f32 s15, s6, s4\n\t"
+        "vadd.f32 s0, s8, s12\n\t"
+        "vadd.f32 s1, s9, s13\n\t"
+        "vadd.f32 s2, s10, s14\n\t"
+        "vadd.f32 s3, s11, s15\n\t"
+        "vsub.f32 s4, s8, s12\n\t"
+        "vsub.f32 s5, s9, s13\n\t"
+        "vsub.f32 s6, s10, s14\n\t"
+        "vsub.f32 s7, s11, s15\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s2-s3}\n\t"
+        "vstmia %[p2]!, {s4-s5}\n\t"
+        "vstmia %[p3]!, {s6-s7}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        :
+        : HF_CLOBBERS);
+}
+
+static void rows4_dif_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
+                          HfComplex w2, HfComplex w3)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vadd.f32 s8, s0, s4\n\t"
+        "vadd.f32 s9, s1, s5\n\t"
+        "vsub.f32 s10, s0, s4\n\t"
+        "vsub.f32 s11, s1, s5\n\t"
+        "vadd.f32 s12, s2, s6\n\t"
+        "vadd.f32 s13, s3, s7\n\t"
+        "vsub.f32 s14, s3, s7\n\t"
+        "vsub.f32 s15, s6, s2\n\t"
+        "vsub.f32 s2, s8, s12\n\t"
+        "vsub.f32 s3, s9, s13\n\t"
+        "vadd.f32 s4, s10, s14\n\t"
+        "vadd.f32 s5, s11, s15\n\t"
+        "vsub.f32 s6, s10, s14\n\t"
+        "vsub.f32 s7, s11, s15\n\t"
+        "vadd.f32 s0, s8, s12\n\t"
+        "vadd.f32 s1, s9, s13\n\t"
+        "vmul.f32 s8, s2, %[ar]\n\t"
+        "vmls.f32 s8, s3, %[ai]\n\t"
+        "vmul.f32 s9, s2, %[ai]\n\t"
+        "vmla.f32 s9, s3, %[ar]\n\t"
+        "vmul.f32 s10, s4, %[br]\n\t"
+        "vmls.f32 s10, s5, %[bi]\n\t"
+        "vmul.f32 s11, s4, %[bi]\n\t"
+        "vmla.f32 s11, s5, %[br]\n\t"
+        "vmul.f32 s12, s6, %[cr]\n\t"
+        "vmls.f32 s12, s7, %[ci]\n\t"
+        "vmul.f32 s13, s6, %[ci]\n\t"
+        "vmla.f32 s13, s7, %[cr]\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s8-s9}\n\t"
+        "vstmia %[p2]!, {s10-s11}\n\t"
+        "vstmia %[p3]!, {s12-s13}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        : [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), [ci] "t"(w3.im)
+        : HF_CLOBBERS);
+}
+
+static void rows4_dif_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vadd.f32 s8, s0, s4\n\t"
+        "vadd.f32 s9, s1, s5\n\t"
+        "vsub.f32 s10, s0, s4\n\t"
+        "vsub.f32 s11, s1, s5\n\t"
+        "vadd.f32 s12, s2, s6\n\t"
+        "vadd.f32 s13, s3, s7\n\t"
+        "vsub.f32 s14, s3, s7\n\t"
+        "vsub.f32 s15, s6, s2\n\t"
+        "vadd.f32 s0, s8, s12\n\t"
+        "vadd.f32 s1, s9, s13\n\t"
+        "vsub.f32 s2, s8, s12\n\t"
+        "vsub.f32 s3, s9, s13\n\t"
+        "vadd.f32 s4, s10, s14\n\t"
+        "vadd.f32 s5, s11, s15\n\t"
+        "vsub.f32 s6, s10, s14\n\t"
+        "vsub.f32 s7, s11, s15\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s2-s3}\n\t"
+        "vstmia %[p2]!, {s4-s5}\n\t"
+        "vstmia %[p3]!, {s6-s7}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        :
+        : HF_CLOBBERS);
+}
+
+static void rows2_asm(HfComplex *a, HfComplex *b, int w)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[a], {s0-s1}\n\t"
+        "vldmia %[b], {s2-s3}\n\t"
+        "vadd.f32 s4, s0, s2\n\t"
+        "vadd.f32 s5, s1, s3\n\t"
+        "vsub.f32 s6, s0, s2\n\t"
+        "vsub.f32 s7, s1, s3\n\t"
+        "vstmia %[a]!, {s4-s5}\n\t"
+        "vstmia %[b]!, {s6-s7}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [a] "+r"(a), [b] "+r"(b), [w] "+r"(w)
+        :
+        : HF_CLOBBERS);
+}
+#endif
+
 unsigned hf_fft_sizeof(void) { return (unsigned)sizeof(HfFft); }
 
 int hf_fft_setup(HfFft *f, int log2n)
@@ -32,11 +228,34 @@ int hf_fft_setup(HfFft *f, int log2n)
     return 0;
 }
 
+/* One radix-2 butterfly (unit twiddle) across two rows of w elements. */
+static void rows2(HfComplex *a, HfComplex *b, int w)
+{
+    int k;
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows2_asm(a, b, w);
+        return;
+    }
+#endif
+    for (k = 0; k < w; ++k) {
+        const float ar = a[k].re, ai = a[k].im;
+        a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
+        b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
+    }
+}
+
 /* One radix-4 butterfly across four rows of w elements (twiddles w1 on p1, w2 on p2, w3 on p3). With
  * bit-reversed input, p0, p1, p2, p3 hold the sub-transforms of the residues 0, 2, 1, 3. */
 static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
                   HfComplex w3)
 {
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_asm(p0, p1, p2, p3, w, w1, w2, w3);
+        return;
+    }
+#endif
     int k;
     for (k = 0; k < w; ++k) {
         const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
@@ -54,6 +273,12 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
 /* rows4 with unit twiddles (the first butterfly of every stage): no multiplications, same sums. */
 static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
 {
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_unit_asm(p0, p1, p2, p3, w);
+        return;
+    }
+#endif
     int k;
     for (k = 0; k < w; ++k) {
         const float ar = p0[k].re + p1[k].re, ai = p0[k].im + p1[k].im, br = p0[k].re - p1[k].re;
@@ -75,15 +300,10 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
 static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
 {
     const int L = f->n >> shift;
-    int i, j, k, len = 1;
+    int i, j, len = 1;
     if ((f->log2n - shift) & 1) {
         for (i = 0; i < L && !done2; i += 2) {
-            HfComplex *a = x + (size_t)i * (size_t)w, *b = a + w;
-            for (k = 0; k < w; ++k) {
-                const float ar = a[k].re, ai = a[k].im;
-                a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
-                b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
-            }
+            rows2(x + (size_t)i * (size_t)w, x + (size_t)(i + 1) * (size_t)w, w);
         }
         len = 2;
     }
@@ -99,6 +319,78 @@ static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
                 HfComplex *p = x + (size_t)i * (size_t)w;
                 rows4(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
             }
+        }
+    }
+}
+
+/* The radix-4 decimation-in-frequency butterfly, the transpose of rows4: sums first, then the twiddles on the
+ * outputs; residues 0, 2, 1, 3 of the output go to p0, p1, p2, p3 (so the output comes out bit-reversed). */
+static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
+                      HfComplex w3)
+{
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_dif_asm(p0, p1, p2, p3, w, w1, w2, w3);
+        return;
+    }
+#endif
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
+        const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
+        const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;  /* d = -i (p1 - p3) */
+        const float er = ar - cr, ei = ai - ci, fr = br + dr, fi = bi + di, gr = br - dr, gi = bi - di;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = er * w1.re - ei * w1.im; p1[k].im = er * w1.im + ei * w1.re;
+        p2[k].re = fr * w2.re - fi * w2.im; p2[k].im = fr * w2.im + fi * w2.re;
+        p3[k].re = gr * w3.re - gi * w3.im; p3[k].im = gr * w3.im + gi * w3.re;
+    }
+}
+
+/* rows4_dif with unit twiddles. */
+static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_dif_unit_asm(p0, p1, p2, p3, w);
+        return;
+    }
+#endif
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
+        const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
+        const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = ar - cr; p1[k].im = ai - ci;
+        p2[k].re = br + dr; p2[k].im = bi + di;
+        p3[k].re = br - dr; p3[k].im = bi - di;
+    }
+}
+
+/* vfft's transpose: the rows of x in natural order in, the transforms' bins in bit-reversed row order out
+ * (radix-4 stages of quarter span len = L/4, L/16, ..., then a radix-2 stage when log2 L is odd). */
+static void vfft_dif(const HfFft *f, HfComplex *x, int shift, int w)
+{
+    const int L = f->n >> shift;
+    int i, j, len;
+    for (len = L / 4; len >= 1; len /= 4) {
+        const int step = f->n / (4 * len);
+        for (i = 0; i < L; i += 4 * len) {
+            HfComplex *p = x + (size_t)i * (size_t)w;
+            rows4_dif_unit(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w);
+        }
+        for (j = 1; j < len; ++j) {
+            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
+            for (i = 0; i < L; i += 4 * len) {
+                HfComplex *p = x + (size_t)(i + j) * (size_t)w;
+                rows4_dif(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
+            }
+        }
+    }
+    if ((f->log2n - shift) & 1) {  /* the last stage is radix 2 */
+        for (i = 0; i < L; i += 2) {
+            rows2(x + (size_t)i * (size_t)w, x + (size_t)(i + 1) * (size_t)w, w);
         }
     }
 }
@@ -119,14 +411,14 @@ void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
 /* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
  * - i/2 W_n^k (Z[k] - conj Z[m-k]) = E + W^k O, and X[m-k] = conj(E - W^k O) from the same E and O; each
  * row's spectrum into its bit-reversed row for the columns. */
-static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
+static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, int brev)
 {
     const int n = f->n, m = n / 2, h = m + 1;
     int r, k;
     vfft(f, packed, 1, n, done2);
     for (r = 0; r < n; ++r) {
         const HfComplex z = packed[r];
-        HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
+        HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
         o[0].re = z.re + z.im; o[0].im = 0.0f;
         o[m].re = z.re - z.im; o[m].im = 0.0f;
     }
@@ -138,7 +430,7 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
             const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
             const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
             const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
-            HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
+            HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
             o[k].re = er + tr;
             o[k].im = ei + ti;
             if (2 * k < m) {
@@ -147,12 +439,21 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
             }
         }
     }
-    vfft(f, out, 0, h, 0);  /* the columns */
+    if (brev) {
+        vfft_dif(f, out, 0, h);  /* the columns, out in bit-reversed row order */
+    } else {
+        vfft(f, out, 0, h, 0);   /* the columns */
+    }
 }
 
-void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0); }
+void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0, 0); }
 
-void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1); }
+void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1, 0); }
+
+void hf_rfft2_packed_brev(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
+{
+    rfft2_rows(f, packed, out, done2, 1);
+}
 
 int hf_fft_rows_r2(const HfFft *f) { return (f->log2n - 1) & 1; }
 

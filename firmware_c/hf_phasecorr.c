@@ -102,7 +102,8 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
 
 /* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
  * pyref's whitening epsilon 1e-6 mean|F| + 1e-30. */
-static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out)
+static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+                      int brev)
 {
     const int n = f->n, bins = HF_FFT_HALF_BINS(n);
     const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
@@ -110,9 +111,14 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     int k;
     if (hf_fft_rows_r2(f)) {
         pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
-        hf_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
     } else {
         pack_plain(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+    }
+    if (brev) {
+        hf_rfft2_packed_brev(f, (HfComplex *)(void *)work, out, hf_fft_rows_r2(f));
+    } else if (hf_fft_rows_r2(f)) {
+        hf_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
+    } else {
         hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
     }
     for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins for n >= 4) */
@@ -126,7 +132,7 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
                     HfComplex *out)
 {
     const int n = f->n, h = n / 2 + 1;
-    const float add = spectrum(f, img, stride, hann, work, out);
+    const float add = spectrum(f, img, stride, hann, work, out, 0);
     int x, y;
     for (y = 0; y < n; ++y) {
         /* 1/n on each spectrum (exact: a power of two) is the 1/n^2 of the correlation's inverse FFT */
@@ -143,7 +149,7 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
                    uint8_t *q)
 {
     const int bins = HF_FFT_HALF_BINS(f->n);
-    const float add = spectrum(f, img, stride, hann, work, out);
+    const float add = spectrum(f, img, stride, hann, work, out, 1);
     int k;
     for (k = 0; k < bins; ++k) {
         const float s = 1.0f / (work[k] + add);
@@ -253,34 +259,23 @@ void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, 
     peak_of(f, prod, scratch, subpixel, out);
 }
 
-/* cur * conj(ref) * w of rows a and b as cross_pair, ref as hf_pc_phasors' bytes (u = (q - 128) / 127) and the
- * weight w = wa g2[k] (row a), wb g2[k] (row b). */
-static void cross_pair_q(HfComplex *pa, HfComplex *pb, const uint8_t *ra, const uint8_t *rb, const HfComplex *ca,
-                         const HfComplex *cb, int h, const float *g2, float wa, float wb)
-{
-    int k;
-    for (k = 0; k < h; ++k) {
-        const float ar = (float)((int)ra[2 * k] - 128), ai = (float)((int)ra[2 * k + 1] - 128);
-        const float br = (float)((int)rb[2 * k] - 128), bi = (float)((int)rb[2 * k + 1] - 128);
-        const float sa = wa * g2[k], sb = wb * g2[k];
-        const float xr = (ca[k].re * ar + ca[k].im * ai) * sa, xi = (ca[k].im * ar - ca[k].re * ai) * sa;
-        const float yr = (cb[k].re * br + cb[k].im * bi) * sb, yi = (cb[k].im * br - cb[k].re * bi) * sb;
-        pb[k].re = xi; pb[k].im = xr;
-        pa[k].re = yi; pa[k].im = yr;
-    }
-}
-
 void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfComplex *cur, HfComplex *prod,
                        float *scratch, int subpixel, HfPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
     const float scale = 1.0f / (127.0f * (float)(n * n));
-    int r;
-    for (r = 0; r < n; ++r) {
-        const int s = f->rev[r];
-        if (s >= r) {
-            cross_pair_q(prod + r * h, prod + s * h, ref + 2 * r * h, ref + 2 * s * h, cur + r * h, cur + s * h, h,
-                         g2, g2[r] * scale, g2[s] * scale);
+    int r, k;
+    for (r = 0; r < n; ++r) {  /* row r holds ky = rev(r): already where hf_irfft2_prepared wants it */
+        const float wr = g2[f->rev[r]] * scale;
+        const uint8_t *q = ref + 2 * r * h;
+        const HfComplex *c = cur + r * h;
+        HfComplex *p = prod + r * h;
+        for (k = 0; k < h; ++k) {
+            const float qr = (float)((int)q[2 * k] - 128), qi = (float)((int)q[2 * k + 1] - 128);
+            const float s = wr * g2[k];
+            const float xr = (c[k].re * qr + c[k].im * qi) * s, xi = (c[k].im * qr - c[k].re * qi) * s;
+            p[k].re = xi;  /* re and im swapped */
+            p[k].im = xr;
         }
     }
     peak_of(f, prod, scratch, subpixel, out);

@@ -27,7 +27,8 @@ void hf_pc_weight(int n, float sigma, float *g);
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
                     HfComplex *out);
 /* The compact form the visual yaw caches: the unit phasors u = F / (|F| + 1e-6 mean|F| + 1e-30) of the
- * mean-removed, Hann-windowed patch (hf_pc_features without the weight and the 1/n) into out, and, if q is not
+ * mean-removed, Hann-windowed patch (hf_pc_features without the weight and the 1/n) into out, its rows in
+ * bit-reversed order (row r holds ky = rev(r), hf_rfft2_packed_brev), and, if q is not
  * NULL, rounded to bytes q[2k] = 128 + 127 re u, q[2k + 1] = 128 + 127 im u (2 bytes a bin, 1/4 of out;
  * rounding moves the correlation surface by ~1e-4 of its peak). work: n * n floats. */
 void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
