@@ -495,6 +495,14 @@ static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
     }
 }
 
+float *hf_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+{
+    vfft(f, prepared, 0, f->n / 2 + 1, 0);  /* the columns */
+    inverse_rows(f, prepared, scratch);
+    vfft(f, scratch, 1, f->n, 0);           /* every row's z, swapped */
+    return (float *)(void *)scratch;
+}
+
 float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
 {
     const int n = f->n, m = n / 2;

@@ -60,5 +60,9 @@ void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out);
  * which a caller building the spectrum can do for free. The result (n*n reals, row-major) is written over
  * the prepared spectrum, and returned; scratch: n*n/2 bins. */
 float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch);
+/* hf_irfft2_prepared without its last pass: the result is left in scratch, spread: x[y][x] at
+ * HF_FFT_SPREAD(n, y, x) of the returned floats (column pairs outer, rows inner); prepared is spent. */
+float *hf_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch);
+#define HF_FFT_SPREAD(n, y, x) (2 * (((x) >> 1) * (n) + (y)) + 1 - ((x) & 1))
 
 #endif

@@ -245,6 +245,71 @@ static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfP
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
+/* The highest value of column x of a spread surface, outside the rows iy - 2 .. iy + 2 (wrapped) if block. */
+static float column_max(const float *sp, int n, int x, int iy, int block, float best)
+{
+    int y;
+    for (y = 0; y < n; ++y) {
+        const int dy = y - iy < 0 ? y - iy + n : y - iy;
+        const float v = sp[HF_FFT_SPREAD(n, y, x)];
+        if ((!block || (dy > 2 && dy < n - 2)) && v > best) {
+            best = v;
+        }
+    }
+    return best;
+}
+
+/* The highest value outside the 5 x 5 block (wrapped) around (iy, ix) of a spread surface: whole column pairs
+ * at once, column by column where the block's columns fall. */
+static float second_peak_spread(const float *sp, int n, int iy, int ix)
+{
+    float best = -INFINITY;
+    int k, x;
+    for (k = 0; k < n / 2; ++k) {
+        const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
+        if ((d0 > 2 && d0 < n - 2) && (d1 > 2 && d1 < n - 2)) {
+            best = row_max(sp + 2 * k * n, 0, 2 * n, best);
+            continue;
+        }
+        for (x = 2 * k; x < 2 * k + 2; ++x) {
+            const int d = (x - ix + n) % n;
+            best = column_max(sp, n, x, iy, !(d > 2 && d < n - 2), best);
+        }
+    }
+    return best;
+}
+
+/* The peak of a spread surface (hf_irfft2_spread): the first maximum in row-major order, as numpy's argmax. */
+static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
+{
+    float c = sp[HF_FFT_SPREAD(n, 0, 0)], second;
+    int best = 0, k, y, iy, ix;
+    for (k = 0; k < n / 2; ++k) {  /* storage order: column pairs outer; ties go to the lower row-major index */
+        const float *col = sp + 2 * k * n;
+        for (y = 0; y < n; ++y) {
+            if (col[2 * y + 1] >= c && (col[2 * y + 1] > c || y * n + 2 * k < best)) {
+                c = col[2 * y + 1];
+                best = y * n + 2 * k;
+            }
+            if (col[2 * y] >= c && (col[2 * y] > c || y * n + 2 * k + 1 < best)) {
+                c = col[2 * y];
+                best = y * n + 2 * k + 1;
+            }
+        }
+    }
+    iy = best / n;
+    ix = best % n;
+    out->peak = c;
+    out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
+    out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
+    if (subpixel) {
+        out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix + n - 1) % n)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) % n)]);
+        out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy + n - 1) % n, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) % n, ix)]);
+    }
+    second = second_peak_spread(sp, n, iy, ix);
+    out->ratio = second > 0.0f ? c / second : INFINITY;
+}
+
 void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
                           int subpixel, HfPeak *out)
 {
@@ -278,10 +343,37 @@ void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfCo
             p[k].im = xr;
         }
     }
-    peak_of(f, prod, scratch, subpixel, out);
+    peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)scratch), n, subpixel, out);
 }
 
 void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
 {
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
+}
+
+void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
+                             const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    const float add = spectrum(f, img, stride, hann, work, prod, 1), scale = 1.0f / (127.0f * (float)(n * n));
+    int r, k;
+    for (r = 0; r < n; ++r) {  /* hf_pc_phasors' u, its bytes, then hf_pc_correlate_q's product, bin by bin */
+        const float wr = g2[f->rev[r]] * scale;
+        const uint8_t *rq = ref + 2 * r * h;
+        const float *mag = work + r * h;
+        HfComplex *p = prod + r * h;
+        uint8_t *cq = q == NULL ? NULL : q + 2 * r * h;
+        for (k = 0; k < h; ++k) {
+            const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+            const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
+            const float s = wr * g2[k];
+            if (cq != NULL) {
+                cq[2 * k] = (uint8_t)(int)(ur * 127.0f + 128.5f);
+                cq[2 * k + 1] = (uint8_t)(int)(ui * 127.0f + 128.5f);
+            }
+            p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+            p[k].im = (ur * qr + ui * qi) * s;
+        }
+    }
+    peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);
 }

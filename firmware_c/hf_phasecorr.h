@@ -37,6 +37,10 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
  * w = g2[ky] g2[kx] (g2 = g^2, hf_pc_weight's g squared) and 1/n^2 are applied to the product. */
 void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfComplex *cur, HfComplex *prod,
                        float *scratch, int subpixel, HfPeak *out);
+/* hf_pc_phasors of the current patch at img (bytes into q if not NULL) and hf_pc_correlate_q against ref in
+ * one pass over the bins; prod (half-spectrum bins) is spent, work: n * n floats. */
+void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
+                             const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out);
 /* Peak of IFFT(cur conj(ref)) (whitened spectra). prod (half-spectrum bins; may be ref or cur, which is
  * then overwritten) receives the product and then the correlation surface; scratch: n * n floats.
  * subpixel 0: the integer peak. */

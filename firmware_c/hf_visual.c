@@ -217,11 +217,12 @@ static void first_pass(HfVisual *v, const uint8_t *img, int stride)
         if (!v->s.cache_spectra) {
             ref_phasors(v, i, v->origin[i][0], v->origin[i][1], ref_q(v, i));
         }
-        hf_pc_phasors(&v->fft, at, stride, v->hann, v->work_real, v->work,
-                      v->s.cache_spectra ? q_of(v, 1 - v->ref_set, i) : NULL);
         if (v->have_ref) {
-            hf_pc_correlate_q(&v->fft, v->weight, ref_q(v, i), v->work, v->work, v->work_real, v->s.subpixel,
-                              &v->peaks[i]);
+            hf_pc_phasors_correlate(&v->fft, at, stride, v->hann, v->weight, ref_q(v, i), v->work_real, v->work,
+                                    v->s.cache_spectra ? q_of(v, 1 - v->ref_set, i) : NULL, v->s.subpixel,
+                                    &v->peaks[i]);
+        } else {  /* the first frame (with the cache): only its bytes */
+            hf_pc_phasors(&v->fft, at, stride, v->hann, v->work_real, v->work, q_of(v, 1 - v->ref_set, i));
         }
     }
 }
@@ -288,8 +289,8 @@ static int second_pass(HfVisual *v, const uint8_t *img, int stride, int i, const
     if (!v->s.cache_spectra || prev_o[0] != v->origin[i][0] || prev_o[1] != v->origin[i][1]) {
         ref_phasors(v, i, prev_o[0], prev_o[1], ref_q(v, i));  /* re-cut (the cached one is not needed after) */
     }
-    hf_pc_phasors(&v->fft, cur_at(img, stride, cur_o[0], cur_o[1]), stride, v->hann, v->work_real, v->work, NULL);
-    hf_pc_correlate_q(&v->fft, v->weight, ref_q(v, i), v->work, v->work, v->work_real, v->s.subpixel, &pk);
+    hf_pc_phasors_correlate(&v->fft, cur_at(img, stride, cur_o[0], cur_o[1]), stride, v->hann, v->weight,
+                            ref_q(v, i), v->work_real, v->work, NULL, v->s.subpixel, &pk);
     if (!(fabsf(pk.d[0]) <= 3.0f && fabsf(pk.d[1]) <= 3.0f) || (!guided && !(pk.peak >= v->peaks[i].peak))) {
         return 0;
     }
