@@ -408,6 +408,100 @@ void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
     }
 }
 
+/* rfft2_rows' split of the pair (k, m - k) for n rows: Z[k], Z[m - k] from za, zb (contiguous), X[k] to ok
+ * and X[m - k] to om (strided by h bins). */
+static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, HfComplex *om, int n, int h,
+                       HfComplex w)
+{
+#ifdef HF_FFT_ASM
+    const float half = 0.5f, mhalf = -0.5f;
+    const int step = h * (int)sizeof(HfComplex);
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[za]!, {s0-s1}\n\t"
+        "vldmia %[zb]!, {s2-s3}\n\t"
+        "vadd.f32 s4, s0, s2\n\t"
+        "vmul.f32 s4, s4, %[half]\n\t"
+        "vsub.f32 s5, s1, s3\n\t"
+        "vmul.f32 s5, s5, %[half]\n\t"
+        "vadd.f32 s6, s1, s3\n\t"
+        "vmul.f32 s6, s6, %[half]\n\t"
+        "vsub.f32 s7, s0, s2\n\t"
+        "vmul.f32 s7, s7, %[mhalf]\n\t"
+        "vmul.f32 s0, s6, %[wr]\n\t"
+        "vmls.f32 s0, s7, %[wi]\n\t"
+        "vmul.f32 s1, s6, %[wi]\n\t"
+        "vmla.f32 s1, s7, %[wr]\n\t"
+        "vadd.f32 s8, s4, s0\n\t"
+        "vadd.f32 s9, s5, s1\n\t"
+        "vsub.f32 s10, s4, s0\n\t"
+        "vsub.f32 s11, s1, s5\n\t"
+        "vstmia %[ok], {s8-s9}\n\t"
+        "vstmia %[om], {s10-s11}\n\t"
+        "add %[ok], %[ok], %[step]\n\t"
+        "add %[om], %[om], %[step]\n\t"
+        "subs %[n], %[n], #1\n\t"
+        "bne 1b\n\t"
+        : [za] "+r"(za), [zb] "+r"(zb), [ok] "+r"(ok), [om] "+r"(om), [n] "+r"(n)
+        : [half] "t"(half), [mhalf] "t"(mhalf), [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
+        : HF_CLOBBERS);
+#else
+    int r;
+    for (r = 0; r < n; ++r, ok += h, om += h) {
+        const HfComplex a = za[r], b = zb[r];
+        const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);
+        const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re);
+        const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
+        ok->re = er + tr; ok->im = ei + ti;
+        om->re = er - tr; om->im = ti - ei;
+    }
+#endif
+}
+
+/* inverse_rows' pair (k, m - k) for n rows: X[k], X[m - k] from sa, sb (strided by h bins, re and im swapped),
+ * Z[k] to za and Z[m - k] to zb (contiguous, swapped). */
+static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, HfComplex *zb, int n, int h,
+                       HfComplex w)
+{
+#ifdef HF_FFT_ASM
+    const int step = h * (int)sizeof(HfComplex);
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[sa], {s0-s1}\n\t"
+        "vldmia %[sb], {s2-s3}\n\t"
+        "vadd.f32 s4, s1, s3\n\t"
+        "vsub.f32 s5, s0, s2\n\t"
+        "vsub.f32 s6, s1, s3\n\t"
+        "vadd.f32 s7, s0, s2\n\t"
+        "vmul.f32 s8, s6, %[wr]\n\t"
+        "vmla.f32 s8, s7, %[wi]\n\t"
+        "vmul.f32 s9, s7, %[wr]\n\t"
+        "vmls.f32 s9, s6, %[wi]\n\t"
+        "vadd.f32 s10, s5, s8\n\t"
+        "vsub.f32 s11, s4, s9\n\t"
+        "vsub.f32 s12, s8, s5\n\t"
+        "vadd.f32 s13, s4, s9\n\t"
+        "vstmia %[za]!, {s10-s11}\n\t"
+        "vstmia %[zb]!, {s12-s13}\n\t"
+        "add %[sa], %[sa], %[step]\n\t"
+        "add %[sb], %[sb], %[step]\n\t"
+        "subs %[n], %[n], #1\n\t"
+        "bne 1b\n\t"
+        : [sa] "+r"(sa), [sb] "+r"(sb), [za] "+r"(za), [zb] "+r"(zb), [n] "+r"(n)
+        : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
+        : HF_CLOBBERS);
+#else
+    int r;
+    for (r = 0; r < n; ++r, sa += h, sb += h) {
+        const float ar = sa->im, ai = sa->re, br = sb->im, bi = sb->re;
+        const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
+        const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
+        za[r].re = ei + orr; za[r].im = er - oi;
+        zb[r].re = orr - ei; zb[r].im = er + oi;
+    }
+#endif
+}
+
 /* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
  * - i/2 W_n^k (Z[k] - conj Z[m-k]) = E + W^k O, and X[m-k] = conj(E - W^k O) from the same E and O; each
  * row's spectrum into its bit-reversed row for the columns. */
@@ -425,6 +519,10 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, i
     for (k = 1; 2 * k <= m; ++k) {
         const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
         const HfComplex w = f->tw[k];
+        if (brev && 2 * k < m) {  /* rows in order: the pair's kernel */
+            split_pair(za, zb, out + k, out + (m - k), n, h, w);
+            continue;
+        }
         for (r = 0; r < n; ++r) {
             const HfComplex a = za[r], b = zb[r];
             const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
@@ -480,6 +578,10 @@ static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
         const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
         HfComplex *za = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
         HfComplex *zb = packed + (size_t)(f->rev[m - k] >> 1) * (size_t)n;
+        if (k > 0 && 2 * k < m) {
+            merge_pair(spec + k, spec + (m - k), za, zb, n, h, w);
+            continue;
+        }
         for (r = 0; r < n; ++r) {
             const HfComplex *S = spec + (size_t)r * (size_t)h;
             const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;

@@ -259,46 +259,69 @@ static float column_max(const float *sp, int n, int x, int iy, int block, float 
     return best;
 }
 
-/* The highest value outside the 5 x 5 block (wrapped) around (iy, ix) of a spread surface: whole column pairs
- * at once, column by column where the block's columns fall. */
-static float second_peak_spread(const float *sp, int n, int iy, int ix)
+/* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
+ * is written out (6 instructions a value instead of the compiler's 11; the same comparisons, so the same
+ * result). */
+static float run_max(const float *p, int count, int *at)
 {
-    float best = -INFINITY;
-    int k, x;
-    for (k = 0; k < n / 2; ++k) {
-        const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
-        if ((d0 > 2 && d0 < n - 2) && (d1 > 2 && d1 < n - 2)) {
-            best = row_max(sp + 2 * k * n, 0, 2 * n, best);
-            continue;
-        }
-        for (x = 2 * k; x < 2 * k + 2; ++x) {
-            const int d = (x - ix + n) % n;
-            best = column_max(sp, n, x, iy, !(d > 2 && d < n - 2), best);
+    float m = p[0];
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
+    const float *q = p + 1;
+    int left = count - 1, where = count;
+    if (left > 0) {
+        __asm__ volatile(
+            "1:\n\t"
+            "vldmia %[q]!, {s0}\n\t"
+            "vcmpe.f32 s0, %[m]\n\t"
+            "vmrs APSR_nzcv, fpscr\n\t"
+            "bgt 3f\n"
+            "2:\n\t"
+            "subs %[left], %[left], #1\n\t"
+            "bne 1b\n\t"
+            "b 4f\n"
+            "3:\n\t"
+            "vmov.f32 %[m], s0\n\t"
+            "mov %[where], %[left]\n\t"
+            "b 2b\n"
+            "4:\n\t"
+            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where)
+            :
+            : "s0", "cc", "memory");
+    }
+    *at = count - where;
+#else
+    int j;
+    *at = 0;
+    for (j = 1; j < count; ++j) {
+        if (p[j] > m) {
+            m = p[j];
+            *at = j;
         }
     }
-    return best;
+#endif
+    return m;
 }
 
-/* The peak of a spread surface (hf_irfft2_spread): the first maximum in row-major order, as numpy's argmax. */
+/* The peak of a spread surface (hf_irfft2_spread): the first maximum in storage order (column pairs, then rows;
+ * an exact tie, as on an all-zero surface of a flat patch, is the only case where this differs from numpy's
+ * row-major argmax, and such a peak fails the gates either way). The maximum of each column pair is kept, so
+ * the secondary peak outside the 5 x 5 block scans only the pairs the block's columns fall in. */
 static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
 {
-    float c = sp[HF_FFT_SPREAD(n, 0, 0)], second;
-    int best = 0, k, y, iy, ix;
-    for (k = 0; k < n / 2; ++k) {  /* storage order: column pairs outer; ties go to the lower row-major index */
-        const float *col = sp + 2 * k * n;
-        for (y = 0; y < n; ++y) {
-            if (col[2 * y + 1] >= c && (col[2 * y + 1] > c || y * n + 2 * k < best)) {
-                c = col[2 * y + 1];
-                best = y * n + 2 * k;
-            }
-            if (col[2 * y] >= c && (col[2 * y] > c || y * n + 2 * k + 1 < best)) {
-                c = col[2 * y];
-                best = y * n + 2 * k + 1;
-            }
+    float pmax[HF_FFT_MAX_N / 2], c = sp[0], second = -INFINITY;
+    int at[HF_FFT_MAX_N / 2] = {0}, k, best = 0, iy, ix;
+    for (k = 0; k < n / 2; ++k) {
+        int jm;
+        const float m = run_max(sp + 2 * k * n, 2 * n, &jm);
+        pmax[k] = m;
+        at[k] = jm;
+        if (m > c) {
+            c = m;
+            best = k;
         }
     }
-    iy = best / n;
-    ix = best % n;
+    iy = at[best] >> 1;
+    ix = 2 * best + 1 - (at[best] & 1);
     out->peak = c;
     out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
     out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
@@ -306,7 +329,15 @@ static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
         out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix + n - 1) % n)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) % n)]);
         out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy + n - 1) % n, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) % n, ix)]);
     }
-    second = second_peak_spread(sp, n, iy, ix);
+    for (k = 0; k < n / 2; ++k) {
+        const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
+        const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
+        if (free0 && free1) {
+            second = pmax[k] > second ? pmax[k] : second;
+        } else {
+            second = column_max(sp, n, 2 * k, iy, !free0, column_max(sp, n, 2 * k + 1, iy, !free1, second));
+        }
+    }
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
