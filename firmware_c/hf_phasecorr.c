@@ -8,6 +8,12 @@
 #include "hf_trig.h"
 #include "hf_vmath.h"
 
+/* On a Cortex-M4F the innermost loops are written out in assembly (issue 12's instruction budget), with the
+ * C's float operations in the C's order, so both builds give the same bits (tests/test_visual_arm.py). */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
+#define HF_PC_ASM 1
+#endif
+
 void hf_pc_hann(int n, float *h)
 {
     int k;
@@ -90,6 +96,52 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n, *b = a + n;
         const uint8_t *p = img + 2 * k;
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
+#ifdef HF_PC_ASM
+        const float *hy = hann;
+        y = n;
+        __asm__ volatile(
+            "1:\n\t"
+            "ldrb r0, [%[p]]\n\t"
+            "ldrb r1, [%[p], #1]\n\t"
+            "vmov s0, r0\n\t"
+            "vmov s1, r1\n\t"
+            "add r0, %[p], %[m]\n\t"
+            "ldrb r1, [r0]\n\t"
+            "ldrb r0, [r0, #1]\n\t"
+            "vmov s2, r1\n\t"
+            "vmov s3, r0\n\t"
+            "vcvt.f32.u32 s0, s0\n\t"
+            "vcvt.f32.u32 s1, s1\n\t"
+            "vcvt.f32.u32 s2, s2\n\t"
+            "vcvt.f32.u32 s3, s3\n\t"
+            "vldmia %[hy]!, {s4}\n\t"
+            "vsub.f32 s0, s0, %[mean]\n\t"
+            "vsub.f32 s1, s1, %[mean]\n\t"
+            "vsub.f32 s2, s2, %[mean]\n\t"
+            "vsub.f32 s3, s3, %[mean]\n\t"
+            "vmul.f32 s5, s4, %[h0]\n\t"
+            "vmul.f32 s6, s4, %[h1]\n\t"
+            "vmul.f32 s7, s4, %[h2]\n\t"
+            "vmul.f32 s8, s4, %[h3]\n\t"
+            "vmul.f32 s0, s0, s5\n\t"
+            "vmul.f32 s1, s1, s6\n\t"
+            "vmul.f32 s2, s2, s7\n\t"
+            "vmul.f32 s3, s3, s8\n\t"
+            "vadd.f32 s10, s0, s2\n\t"
+            "vadd.f32 s11, s1, s3\n\t"
+            "vsub.f32 s12, s0, s2\n\t"
+            "vsub.f32 s13, s1, s3\n\t"
+            "vstmia %[a]!, {s10-s11}\n\t"
+            "vstmia %[b]!, {s12-s13}\n\t"
+            "add %[p], %[p], %[stride]\n\t"
+            "subs %[y], %[y], #1\n\t"
+            "bne 1b\n\t"
+            : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+r"(y)
+            : [m] "r"(m), [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1), [h2] "t"(h2),
+              [h3] "t"(h3)
+            : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
+              "s13", "memory", "cc");
+#else
         for (y = 0; y < n; ++y, p += stride) {
             const float hy = hann[y];
             const float zr = ((float)p[0] - mean) * (hy * h0), zi = ((float)p[1] - mean) * (hy * h1);
@@ -97,6 +149,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
             a[y].re = zr + wr; a[y].im = zi + wi;
             b[y].re = zr - wr; b[y].im = zi - wi;
         }
+#endif
     }
 }
 
@@ -121,10 +174,31 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     } else {
         hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
     }
+#ifdef HF_PC_ASM
+    {  /* |F| kept in work (n * n >= bins for n >= 4) */
+        const HfComplex *o = out;
+        float *w = work;
+        k = bins;
+        __asm__ volatile(
+            "1:\n\t"
+            "vldmia %[o]!, {s0-s1}\n\t"
+            "vmul.f32 s2, s0, s0\n\t"
+            "vmla.f32 s2, s1, s1\n\t"
+            "vsqrt.f32 s2, s2\n\t"
+            "vadd.f32 %[msum], %[msum], s2\n\t"
+            "vstmia %[w]!, {s2}\n\t"
+            "subs %[k], %[k], #1\n\t"
+            "bne 1b\n\t"
+            : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum] "+t"(msum)
+            :
+            : "s0", "s1", "s2", "memory", "cc");
+    }
+#else
     for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins for n >= 4) */
         work[k] = sqrtf(out[k].re * out[k].re + out[k].im * out[k].im);
         msum += work[k];
     }
+#endif
     return 1e-6f * (msum / (float)bins) + 1e-30f;
 }
 
@@ -265,7 +339,7 @@ static float column_max(const float *sp, int n, int x, int iy, int block, float 
 static float run_max(const float *p, int count, int *at)
 {
     float m = p[0];
-#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
+#ifdef HF_PC_ASM
     const float *q = p + 1;
     int left = count - 1, where = count;
     if (left > 0) {
@@ -382,6 +456,54 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
+/* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
+static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
+                        float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "ldrb r0, [%[rq]], #1\n\t"
+        "ldrb r1, [%[rq]], #1\n\t"
+        "sub r0, r0, #128\n\t"
+        "sub r1, r1, #128\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
+        const float s = wr * g2[k];
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
 void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
                              const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
 {
@@ -394,6 +516,10 @@ void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const flo
         const float *mag = work + r * h;
         HfComplex *p = prod + r * h;
         uint8_t *cq = q == NULL ? NULL : q + 2 * r * h;
+        if (cq == NULL) {
+            product_row(mag, p, rq, g2, h, wr, add);
+            continue;
+        }
         for (k = 0; k < h; ++k) {
             const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
             const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
