@@ -229,10 +229,10 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
         const float s = 1.0f / (work[k] + add);
         out[k].re *= s;
         out[k].im *= s;
-    }
-    for (k = 0; q != NULL && k < bins; ++k) {  /* round half up; |u| <= 1 gives 1..255 */
-        q[2 * k] = (uint8_t)(int)(out[k].re * 127.0f + 128.5f);
-        q[2 * k + 1] = (uint8_t)(int)(out[k].im * 127.0f + 128.5f);
+        if (q != NULL) {  /* round half up; |u| <= 1 gives 1..255 */
+            q[2 * k] = (uint8_t)(int)(out[k].re * 127.0f + 128.5f);
+            q[2 * k + 1] = (uint8_t)(int)(out[k].im * 127.0f + 128.5f);
+        }
     }
 }
 
@@ -504,32 +504,81 @@ static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const
 #endif
 }
 
+/* One row of hf_pc_phasors_correlate with the bytes: the product, and u's bytes into cq. */
+static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
+                          float wr, float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f, c127 = 127.0f, c1285 = 128.5f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "vmul.f32 s9, s2, %[c127]\n\t"
+        "vmul.f32 s10, s3, %[c127]\n\t"
+        "vadd.f32 s9, s9, %[c1285]\n\t"
+        "vadd.f32 s10, s10, %[c1285]\n\t"
+        "vcvt.s32.f32 s9, s9\n\t"
+        "vcvt.s32.f32 s10, s10\n\t"
+        "vmov r0, s9\n\t"
+        "vmov r1, s10\n\t"
+        "strb r0, [%[cq]], #1\n\t"
+        "strb r1, [%[cq]], #1\n\t"
+        "ldrb r0, [%[rq]], #1\n\t"
+        "ldrb r1, [%[rq]], #1\n\t"
+        "sub r0, r0, #128\n\t"
+        "sub r1, r1, #128\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [c127] "t"(c127), [c1285] "t"(c1285)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
+        const float s = wr * g2[k];
+        cq[2 * k] = (uint8_t)(int)(ur * 127.0f + 128.5f);
+        cq[2 * k + 1] = (uint8_t)(int)(ui * 127.0f + 128.5f);
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
 void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
                              const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, prod, 1), scale = 1.0f / (127.0f * (float)(n * n));
-    int r, k;
+    int r;
     for (r = 0; r < n; ++r) {  /* hf_pc_phasors' u, its bytes, then hf_pc_correlate_q's product, bin by bin */
         const float wr = g2[f->rev[r]] * scale;
         const uint8_t *rq = ref + 2 * r * h;
         const float *mag = work + r * h;
         HfComplex *p = prod + r * h;
-        uint8_t *cq = q == NULL ? NULL : q + 2 * r * h;
-        if (cq == NULL) {
+        if (q == NULL) {
             product_row(mag, p, rq, g2, h, wr, add);
-            continue;
-        }
-        for (k = 0; k < h; ++k) {
-            const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
-            const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
-            const float s = wr * g2[k];
-            if (cq != NULL) {
-                cq[2 * k] = (uint8_t)(int)(ur * 127.0f + 128.5f);
-                cq[2 * k + 1] = (uint8_t)(int)(ui * 127.0f + 128.5f);
-            }
-            p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
-            p[k].im = (ur * qr + ui * qi) * s;
+        } else {
+            product_row_q(mag, p, rq, q + 2 * r * h, g2, h, wr, add);
         }
     }
     peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);

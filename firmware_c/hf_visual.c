@@ -153,10 +153,22 @@ static int frame_gate(const HfVisualSettings *s, const uint8_t *img, int W, int 
     int x, y;
     for (y = 0; y < H; y += 4) {
         const uint8_t *row = img + (size_t)y * (size_t)stride;
-        for (x = 0; x < W; x += 4) {
-            sum += row[x];
-            sq += (uint64_t)row[x] * row[x];
-            ++cnt;
+        for (x = 0; x < W;) {  /* 32-bit partial sums (4,096 squares < 2^32), four samples a step */
+            const int end = W - x > 4 * 4096 ? x + 4 * 4096 : W;
+            uint32_t s1 = 0, s2 = 0;
+            for (; x + 12 < end; x += 16) {
+                const uint32_t a = row[x], b = row[x + 4], c = row[x + 8], d = row[x + 12];
+                s1 += a + b + c + d;
+                s2 += a * a + b * b + c * c + d * d;
+                cnt += 4;
+            }
+            for (; x < end; x += 4) {
+                s1 += row[x];
+                s2 += (uint32_t)row[x] * row[x];
+                ++cnt;
+            }
+            sum += s1;
+            sq += s2;
         }
     }
     mean = (float)sum / (float)cnt;
