@@ -334,45 +334,57 @@ static float column_max(const float *sp, int n, int x, int iy, int block, float 
 }
 
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
- * is written out (6 instructions a value instead of the compiler's 11; the same comparisons, so the same
+ * is written out (4.5 instructions a value instead of the compiler's 11; the same comparisons, so the same
  * result). */
 static float run_max(const float *p, int count, int *at)
 {
     float m = p[0];
 #ifdef HF_PC_ASM
-    const float *q = p + 1;
-    int left = count - 1, where = count;
-    if (left > 0) {
+    if ((count & 1) == 0) {  /* two values a step (p[0] is compared with itself: not greater) */
+        const float *q = p;
+        int left = count / 2, where = count / 2, odd = 0;
         __asm__ volatile(
             "1:\n\t"
-            "vldmia %[q]!, {s0}\n\t"
+            "vldmia %[q]!, {s0-s1}\n\t"
             "vcmpe.f32 s0, %[m]\n\t"
             "vmrs APSR_nzcv, fpscr\n\t"
             "bgt 3f\n"
             "2:\n\t"
+            "vcmpe.f32 s1, %[m]\n\t"
+            "vmrs APSR_nzcv, fpscr\n\t"
+            "bgt 5f\n"
+            "4:\n\t"
             "subs %[left], %[left], #1\n\t"
             "bne 1b\n\t"
-            "b 4f\n"
+            "b 6f\n"
             "3:\n\t"
             "vmov.f32 %[m], s0\n\t"
             "mov %[where], %[left]\n\t"
+            "movs %[odd], #0\n\t"
             "b 2b\n"
-            "4:\n\t"
-            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where)
+            "5:\n\t"
+            "vmov.f32 %[m], s1\n\t"
+            "mov %[where], %[left]\n\t"
+            "movs %[odd], #1\n\t"
+            "b 4b\n"
+            "6:\n\t"
+            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where), [odd] "+r"(odd)
             :
-            : "s0", "cc", "memory");
-    }
-    *at = count - where;
-#else
-    int j;
-    *at = 0;
-    for (j = 1; j < count; ++j) {
-        if (p[j] > m) {
-            m = p[j];
-            *at = j;
-        }
+            : "s0", "s1", "cc", "memory");
+        *at = 2 * (count / 2 - where) + odd;
+        return m;
     }
 #endif
+    {
+        int j;
+        *at = 0;
+        for (j = 1; j < count; ++j) {
+            if (p[j] > m) {
+                m = p[j];
+                *at = j;
+            }
+        }
+    }
     return m;
 }
 
