@@ -153,6 +153,21 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
     }
 }
 
+#ifndef HF_PC_ASM
+/* |F| of every bin, in a loop of its own so that a host compiler can vectorize the square roots (errno is
+ * never set: the arguments are sums of squares). */
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((optimize("no-math-errno")))
+#endif
+static void magnitudes(const HfComplex *F, int bins, float *mag)
+{
+    int k;
+    for (k = 0; k < bins; ++k) {
+        mag[k] = sqrtf(F[k].re * F[k].re + F[k].im * F[k].im);
+    }
+}
+#endif
+
 /* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
  * pyref's whitening epsilon 1e-6 mean|F| + 1e-30. */
 static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
@@ -194,8 +209,8 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
             : "s0", "s1", "s2", "memory", "cc");
     }
 #else
-    for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins for n >= 4) */
-        work[k] = sqrtf(out[k].re * out[k].re + out[k].im * out[k].im);
+    magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
+    for (k = 0; k < bins; ++k) {  /* summed in order, as the M4F does */
         msum += work[k];
     }
 #endif
