@@ -53,3 +53,39 @@ def test_inverse_matches_numpy(ffts, log2n):
 def test_unsupported_sizes_are_rejected(log2n):
     with pytest.raises(ValueError):
         CFft(log2n)
+
+
+def bit_reversal(n):
+    bits = n.bit_length() - 1
+    return np.array([int(format(k, f"0{bits}b")[::-1], 2) for k in range(n)])
+
+
+def call(f, name, *arrays, extra=()):
+    import ctypes
+    getattr(f.lib, name)(f._f, *(a.ctypes.data_as(ctypes.c_void_p) for a in arrays), *extra)
+
+
+@pytest.mark.parametrize("log2n", SIZES)
+def test_phasor_path_transforms_match_numpy(ffts, log2n):
+    """The visual yaw's own entries: hf_rfft2_packed_brev (decimation-in-frequency columns) gives numpy's
+    spectrum with its rows in bit-reversed order, and hf_irfft2_spread takes such a spectrum (re and im
+    swapped) to n^2 irfft2 in its spread layout."""
+    f, rng = ffts[log2n], np.random.default_rng(20 + log2n)
+    n, rev = f.n, bit_reversal(f.n)
+    for name, x in inputs(n, rng).items():
+        x32 = x.astype(np.float32)
+        packed = np.empty(n * n // 2, np.complex64)
+        out = np.empty((n, n // 2 + 1), np.complex64)
+        call(f, "hf_rfft2_pack", x32, packed)
+        call(f, "hf_rfft2_packed_brev", packed, out, extra=(0,))
+        ref = np.fft.rfft2(x32.astype(np.float64))
+        assert np.abs(out - ref[rev]).max() / np.abs(ref).max() < TOL, name
+        prepared = np.ascontiguousarray(ref[rev].astype(np.complex64))
+        prepared = (prepared.imag + 1j * prepared.real).astype(np.complex64)  # re and im swapped
+        scratch = np.empty(n * n // 2, np.complex64)
+        call(f, "hf_irfft2_spread", prepared, scratch)
+        spread = scratch.view(np.float32)
+        want = np.fft.irfft2(ref, s=(n, n)) * n * n
+        y, xx = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+        got = spread[2 * ((xx >> 1) * n + y) + 1 - (xx & 1)]  # HF_FFT_SPREAD(n, y, x)
+        assert np.abs(got - want).max() / np.abs(want).max() < TOL, name

@@ -46,20 +46,43 @@ def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path
     assert statuses[0] == 1 and statuses.count(0) >= len(frames) - 4 and 2 in statuses
 
 
-def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
-    """Deterministic QEMU counts: 9 patches of 32^2 at 752x480 stay within issue 12's 8 M instructions per
-    frame on a spinning sequence (every patch moves, so every frame runs the second pass)."""
+def m4f_counts(tmp_path, settings):
+    """(per-frame instruction counts, module RAM = hf_visual_buffer_bytes + sizeof(HfVisual) on the M4F) of
+    arm/visual_main.c over the spinning sequence of test_qemu_... (every patch moves: every frame runs the
+    second pass)."""
     seq = simulate(tmp_path / "spin", duration=0.3, seed=6, scenario="spin")
     cam = asl.read_camera(seq / "mav0" / "cam0")
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
     work = tmp_path / "firmware_c"
     shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    write_arm_inputs(tmp_path / "inputs", cam.camera, VisualYawSettings(patch_size=32), frames, math.nan)
+    buffer = write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan)
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
-    marks = qemu_marks(work / "build" / "arm" / "hf_visual_check.elf", timeout=600)
+    elf = work / "build" / "arm" / "hf_visual_check.elf"
+    marks = qemu_marks(elf, timeout=600)
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     assert len(per_frame) == len(frames)
-    assert max(per_frame[1:]) <= 8_000_000, per_frame
-    assert min(per_frame[1:]) > 2_000_000  # the frames were processed, not rejected early
+    nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
+    state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["v"]]
+    assert len(state) == 1
+    return per_frame, buffer + state[0]
+
+
+def test_m4f_instruction_and_ram_budget_of_64_px_patches(tmp_path):
+    """Deterministic QEMU counts of the default paper configuration (9 patches of 64^2 at 752x480, cached
+    phasors): the module's RAM within issue 12's 192 KB (an STM32F4's), and a per-frame ceiling that guards
+    the measured cost (9.0-9.2 M on this sequence; issue 12's target is 8 M: not met yet)."""
+    per_frame, ram = m4f_counts(tmp_path, VisualYawSettings())
+    assert ram <= 192 * 1024, ram
+    assert max(per_frame[1:]) <= 9_400_000, per_frame
+    assert min(per_frame[1:]) > 6_000_000  # the frames were processed, second pass included
+
+
+def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
+    """9 patches of 32^2 at 752x480 stay well within issue 12's 8 M instructions per frame (2.0-2.8 M here),
+    in 47 KB."""
+    per_frame, ram = m4f_counts(tmp_path, VisualYawSettings(patch_size=32))
+    assert max(per_frame[1:]) <= 3_200_000, per_frame
+    assert min(per_frame[1:]) > 1_500_000  # the frames were processed, not rejected early
+    assert ram <= 48 * 1024, ram
