@@ -204,6 +204,17 @@ static void rows2_asm(HfComplex *a, HfComplex *b, int w)
 
 unsigned hf_fft_sizeof(void) { return (unsigned)sizeof(HfFft); }
 
+/* The leading bins of half-spectrum row ky kept at 16 bits: kx^2 + ky^2 <= (0.29 n)^2, ky signed. */
+static int fine_bins(int n, int ky)
+{
+    const int ks = ky < n / 2 ? ky : ky - n, h = n / 2 + 1, r2 = (841 * n * n) / 10000 - ks * ks;
+    int kx = 0;
+    while (kx < h && kx * kx <= r2) {
+        ++kx;
+    }
+    return kx;
+}
+
 int hf_fft_setup(HfFft *f, int log2n)
 {
     int k, b;
@@ -225,7 +236,21 @@ int hf_fft_setup(HfFft *f, int log2n)
         }
         f->rev[k] = (uint8_t)r;
     }
+    for (k = 0; k < f->n; ++k) {
+        f->fine[k] = (uint8_t)fine_bins(f->n, f->rev[k]);
+    }
+    f->phasor_bytes = hf_fft_phasor_bytes(log2n);
     return 0;
+}
+
+int hf_fft_phasor_bytes(int log2n)
+{
+    const int n = 1 << log2n, h = n / 2 + 1;
+    int ky, bytes = 0;
+    for (ky = 0; ky < n; ++ky) {
+        bytes += 2 * fine_bins(n, ky) + 2 * h;
+    }
+    return bytes;
 }
 
 /* One radix-2 butterfly (unit twiddle) across two rows of w elements. */

@@ -25,6 +25,11 @@ typedef struct {
     int n;
     HfComplex tw[3 * HF_FFT_MAX_N / 4]; /* e^{-2 pi i k / n}, k < 3n/4 */
     uint8_t rev[HF_FFT_MAX_N];        /* bit reversal of log2n bits */
+    /* hf_phasecorr's compact phasors: per row of a bit-reversed half spectrum (row r holds ky = rev(r)), the
+     * leading bins kx < fine[r] (those with kx^2 + ky^2 <= (0.29 n)^2, 27 % of the bins, which carry 95 % of
+     * the default Gaussian weight's square) are kept at 16 bits a component, the others at 8 */
+    uint8_t fine[HF_FFT_MAX_N];
+    int phasor_bytes;                 /* bytes of one patch's compact phasors */
 } HfFft;
 
 /* Bins of an n x n half spectrum. */
@@ -32,6 +37,8 @@ typedef struct {
 
 /* sizeof(HfFft), for bindings. */
 unsigned hf_fft_sizeof(void);
+/* f->phasor_bytes for that size (log2n in range). */
+int hf_fft_phasor_bytes(int log2n);
 /* 0 on success, -1 if f is NULL or log2n is outside [HF_FFT_MIN_LOG2, HF_FFT_MAX_LOG2]. */
 int hf_fft_setup(HfFft *f, int log2n);
 /* Forward: in (n*n reals, row-major) -> out (HF_FFT_HALF_BINS(n) bins), as numpy.fft.rfft2; scratch: n*n/2

@@ -237,16 +237,25 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
 void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
                    uint8_t *q)
 {
-    const int bins = HF_FFT_HALF_BINS(f->n);
+    const int bins = HF_FFT_HALF_BINS(f->n), h = f->n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, out, 1);
-    int k;
+    int k, r;
     for (k = 0; k < bins; ++k) {
         const float s = 1.0f / (work[k] + add);
         out[k].re *= s;
         out[k].im *= s;
-        if (q != NULL) {  /* round half up; |u| <= 1 gives 1..255 */
-            q[2 * k] = (uint8_t)(int)(out[k].re * 127.0f + 128.5f);
-            q[2 * k + 1] = (uint8_t)(int)(out[k].im * 127.0f + 128.5f);
+    }
+    for (r = 0; q != NULL && r < f->n; ++r) {  /* round half up: 16-bit 1..65535, 8-bit 1..255 (|u| <= 1) */
+        const HfComplex *u = out + r * h;
+        uint16_t *q16 = (uint16_t *)(void *)q;
+        for (k = 0; k < f->fine[r]; ++k) {
+            q16[2 * k] = (uint16_t)(int)(u[k].re * 32767.0f + 32768.5f);
+            q16[2 * k + 1] = (uint16_t)(int)(u[k].im * 32767.0f + 32768.5f);
+        }
+        q += 4 * f->fine[r];
+        for (k = f->fine[r]; k < h; ++k) {
+            *q++ = (uint8_t)(int)(u[k].re * 127.0f + 128.5f);
+            *q++ = (uint8_t)(int)(u[k].im * 127.0f + 128.5f);
         }
     }
 }
@@ -456,28 +465,6 @@ void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, 
     peak_of(f, prod, scratch, subpixel, out);
 }
 
-void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfComplex *cur, HfComplex *prod,
-                       float *scratch, int subpixel, HfPeak *out)
-{
-    const int n = f->n, h = n / 2 + 1;
-    const float scale = 1.0f / (127.0f * (float)(n * n));
-    int r, k;
-    for (r = 0; r < n; ++r) {  /* row r holds ky = rev(r): already where hf_irfft2_prepared wants it */
-        const float wr = g2[f->rev[r]] * scale;
-        const uint8_t *q = ref + 2 * r * h;
-        const HfComplex *c = cur + r * h;
-        HfComplex *p = prod + r * h;
-        for (k = 0; k < h; ++k) {
-            const float qr = (float)((int)q[2 * k] - 128), qi = (float)((int)q[2 * k + 1] - 128);
-            const float s = wr * g2[k];
-            const float xr = (c[k].re * qr + c[k].im * qi) * s, xi = (c[k].im * qr - c[k].re * qi) * s;
-            p[k].re = xi;  /* re and im swapped */
-            p[k].im = xr;
-        }
-    }
-    peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)scratch), n, subpixel, out);
-}
-
 void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
 {
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
@@ -591,22 +578,145 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
 #endif
 }
 
+/* The 16-bit part of a row (hf_fft.h's fine bins): product_row on 16-bit phasors. */
+static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, const float *g2, int h, float wr,
+                        float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "ldrh r0, [%[rq]], #2\n\t"
+        "ldrh r1, [%[rq]], #2\n\t"
+        "sub r0, r0, #32768\n\t"
+        "sub r1, r1, #32768\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
+        const float s = wr * g2[k];
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
+/* The 16-bit part of a row: product_row_q with 16-bit phasors. */
+static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, uint16_t *cq, const float *g2,
+                            int h,
+                          float wr, float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f, c127 = 32767.0f, c1285 = 32768.5f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "vmul.f32 s9, s2, %[c127]\n\t"
+        "vmul.f32 s10, s3, %[c127]\n\t"
+        "vadd.f32 s9, s9, %[c1285]\n\t"
+        "vadd.f32 s10, s10, %[c1285]\n\t"
+        "vcvt.s32.f32 s9, s9\n\t"
+        "vcvt.s32.f32 s10, s10\n\t"
+        "vmov r0, s9\n\t"
+        "vmov r1, s10\n\t"
+        "strh r0, [%[cq]], #2\n\t"
+        "strh r1, [%[cq]], #2\n\t"
+        "ldrh r0, [%[rq]], #2\n\t"
+        "ldrh r1, [%[rq]], #2\n\t"
+        "sub r0, r0, #32768\n\t"
+        "sub r1, r1, #32768\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [c127] "t"(c127), [c1285] "t"(c1285)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
+        const float s = wr * g2[k];
+        cq[2 * k] = (uint16_t)(int)(ur * 32767.0f + 32768.5f);
+        cq[2 * k + 1] = (uint16_t)(int)(ui * 32767.0f + 32768.5f);
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
+/* One row of hf_pc_phasors_correlate: the 16-bit part, then the 8-bit part (either may be empty); the bytes
+ * of u into cq if it is not NULL. wr: the row's weight over 127 (the 8-bit scale); the 16-bit part's is
+ * wr 127 / 32767. */
+static void phasor_row(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
+                       int fine, float wr, float add)
+{
+    const float w16 = wr * (127.0f / 32767.0f);
+    if (fine > 0 && cq == NULL) {
+        product_seg16(mag, p, (const uint16_t *)(const void *)rq, g2, fine, w16, add);
+    } else if (fine > 0) {
+        product_seg16_q(mag, p, (const uint16_t *)(const void *)rq, (uint16_t *)(void *)cq, g2, fine, w16, add);
+    }
+    if (fine < h && cq == NULL) {
+        product_row(mag + fine, p + fine, rq + 4 * fine, g2 + fine, h - fine, wr, add);
+    } else if (fine < h) {
+        product_row_q(mag + fine, p + fine, rq + 4 * fine, cq + 4 * fine, g2 + fine, h - fine, wr, add);
+    }
+}
+
 void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
                              const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, prod, 1), scale = 1.0f / (127.0f * (float)(n * n));
     int r;
-    for (r = 0; r < n; ++r) {  /* hf_pc_phasors' u, its bytes, then hf_pc_correlate_q's product, bin by bin */
-        const float wr = g2[f->rev[r]] * scale;
-        const uint8_t *rq = ref + 2 * r * h;
-        const float *mag = work + r * h;
-        HfComplex *p = prod + r * h;
-        if (q == NULL) {
-            product_row(mag, p, rq, g2, h, wr, add);
-        } else {
-            product_row_q(mag, p, rq, q + 2 * r * h, g2, h, wr, add);
-        }
+    for (r = 0; r < n; ++r) {  /* hf_pc_phasors' u, its bytes, then the product, bin by bin */
+        const int bytes = 4 * f->fine[r] + 2 * (h - f->fine[r]);
+        phasor_row(work + r * h, prod + r * h, ref, q, g2, h, f->fine[r], g2[f->rev[r]] * scale, add);
+        ref += bytes;
+        q = q == NULL ? NULL : q + bytes;
     }
     peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);
 }

@@ -29,16 +29,14 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
 /* The compact form the visual yaw caches: the unit phasors u = F / (|F| + 1e-6 mean|F| + 1e-30) of the
  * mean-removed, Hann-windowed patch (hf_pc_features without the weight and the 1/n) into out, its rows in
  * bit-reversed order (row r holds ky = rev(r), hf_rfft2_packed_brev), and, if q is not
- * NULL, rounded to bytes q[2k] = 128 + 127 re u, q[2k + 1] = 128 + 127 im u (2 bytes a bin, 1/4 of out;
- * rounding moves the correlation surface by ~1e-4 of its peak). work: n * n floats. */
+ * NULL, rounded into q (f->phasor_bytes): row by row, its f->fine[r] leading bins as 16-bit pairs
+ * 32768 + 32767 u, the others as byte pairs 128 + 127 u (f->fine: hf_fft.h). work: n * n floats. */
 void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
                    uint8_t *q);
-/* hf_pc_correlate_into with the reference as hf_pc_phasors' bytes and cur as its phasors: the weight
- * w = g2[ky] g2[kx] (g2 = g^2, hf_pc_weight's g squared) and 1/n^2 are applied to the product. */
-void hf_pc_correlate_q(HfFft *f, const float *g2, const uint8_t *ref, const HfComplex *cur, HfComplex *prod,
-                       float *scratch, int subpixel, HfPeak *out);
-/* hf_pc_phasors of the current patch at img (bytes into q if not NULL) and hf_pc_correlate_q against ref in
- * one pass over the bins; prod (half-spectrum bins) is spent, work: n * n floats. */
+/* hf_pc_phasors of the current patch at img (its compact form into q if not NULL), then the peak of the
+ * correlation against ref (compact, as hf_pc_phasors writes it): the product u conj(R) w / n^2, weight
+ * w = g2[ky] g2[kx] (g2 = hf_pc_weight's g squared), in one pass over the bins; prod (half-spectrum bins) is
+ * spent, work: n * n floats. */
 void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
                              const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out);
 /* Peak of IFFT(cur conj(ref)) (whitened spectra). prod (half-spectrum bins; may be ref or cur, which is

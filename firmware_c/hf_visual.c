@@ -69,7 +69,7 @@ static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam
     /* work: one half spectrum and one real patch; then the phasor bytes (2 a bin) of the reference's and the
      * current frame's patches with the cache, else one re-cut reference's; then the windows */
     bytes = bins * sizeof(HfComplex) + (size_t)P * (size_t)P * sizeof(float) +
-            (s->cache_spectra ? 2u * (size_t)v->n_patches : 1u) * 2u * bins;
+            (s->cache_spectra ? 2u * (size_t)v->n_patches : 1u) * (size_t)hf_fft_phasor_bytes(s->log2_patch);
     for (i = 0; i < v->n_patches; ++i) {
         const int c = i % s->grid_cols, r = i / s->grid_cols;
         v->origin[i][0] = grid_origin(s->margin_px, W - 2 * s->margin_px - P, c, s->grid_cols);
@@ -77,7 +77,9 @@ static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam
         window_axis(v->origin[i][0], W, P, &v->win[i][0], &v->win[i][2]);
         window_axis(v->origin[i][1], H, P, &v->win[i][1], &v->win[i][3]);
         v->win_offset[i] = bytes;
-        bytes += (size_t)v->win[i][2] * (size_t)v->win[i][3];
+        /* with the cache, a window no larger than its patch (one the refinement never re-cuts) is not kept */
+        v->kept[i] = !s->cache_spectra || v->win[i][2] > P || v->win[i][3] > P;
+        bytes += v->kept[i] ? (size_t)v->win[i][2] * (size_t)v->win[i][3] : 0u;
     }
     return bytes + 8u;  /* + alignment slack */
 }
@@ -204,7 +206,7 @@ static const uint8_t *cur_at(const uint8_t *img, int stride, int x, int y)
 /* Patch i's phasor bytes in set 0 or 1 (the reference's is set ref_set; without the cache, one slot). */
 static uint8_t *q_of(const HfVisual *v, int set, int i)
 {
-    const size_t slot = 2u * (size_t)HF_FFT_HALF_BINS(v->patch);
+    const size_t slot = (size_t)v->fft.phasor_bytes;
     return v->s.cache_spectra ? v->q + ((size_t)set * (size_t)v->n_patches + (size_t)i) * slot : v->q;
 }
 
@@ -418,7 +420,7 @@ static void save_windows(HfVisual *v, const uint8_t *img, int stride)
 {
     int i, y;
     for (i = 0; i < v->n_patches; ++i) {
-        for (y = 0; y < v->win[i][3]; ++y) {
+        for (y = 0; v->kept[i] && y < v->win[i][3]; ++y) {
             memcpy(v->ref_pixels + v->win_offset[i] + (size_t)y * (size_t)v->win[i][2],
                    img + (size_t)(v->win[i][1] + y) * (size_t)stride + (size_t)v->win[i][0], (size_t)v->win[i][2]);
         }

@@ -82,6 +82,7 @@ typedef struct {
     int origin[HF_VIS_MAX_PATCHES][2];   /* top-left (x, y) */
     int win[HF_VIS_MAX_PATCHES][4];      /* reference window: x0, y0, width, height */
     size_t win_offset[HF_VIS_MAX_PATCHES];
+    uint8_t kept[HF_VIS_MAX_PATCHES];    /* the window is kept (else the refinement never needs it) */
     float axis_z;                        /* w = (R_BS e_z).e_z */
     float yaw, yaw_lo;                   /* accumulated body yaw, compensated sum */
     int have_ref;

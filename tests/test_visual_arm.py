@@ -81,8 +81,8 @@ def test_m4f_instruction_and_ram_budget_of_64_px_patches(tmp_path):
 
 def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
     """9 patches of 32^2 at 752x480 stay well within issue 12's 8 M instructions per frame (2.0-2.8 M here),
-    in 47 KB."""
+    in 51 KB."""
     per_frame, ram = m4f_counts(tmp_path, VisualYawSettings(patch_size=32))
     assert max(per_frame[1:]) <= 3_200_000, per_frame
     assert min(per_frame[1:]) > 1_500_000  # the frames were processed, not rejected early
-    assert ram <= 48 * 1024, ram
+    assert ram <= 52 * 1024, ram

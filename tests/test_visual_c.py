@@ -103,7 +103,7 @@ def test_uncached_spectra_give_the_same_bits_in_less_memory():
     frames = [view(tex, cam, 0.2 + 0.03 * i, p=(0.3 + 0.006 * i, -0.2, 1.0)) for i in range(6)]
     frames.insert(3, np.zeros_like(frames[0]))
     cached, lean = CVisualYaw(cam), CVisualYaw(cam, cache_spectra=False)
-    assert lean.buffer_bytes == 103_048 and cached.buffer_bytes == 174_856
+    assert lean.buffer_bytes == 104_170 and cached.buffer_bytes == 190_956
     for f in frames:
         a, b = cached.process(f), lean.process(f)
         assert a.reason == b.reason and np.array_equal(a.peaks, b.peaks)

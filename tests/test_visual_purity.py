@@ -57,5 +57,5 @@ def test_cortex_m4f_objects_are_float_pure_without_globals(tmp_path):
         _, data, bss = (int(x) for x in line.split()[:3])
         assert data == 0 and bss == 0, line
 # the compact-phasor path of the visual yaw and the FFT's staged entry (issue 12's M4F budget)
-ALLOWED |= {f"hf_{n}" for n in ("pc_phasors", "pc_correlate_q", "rfft2_packed_r2", "fft_rows_r2", "rfft2_packed_brev",
-                                 "irfft2_spread", "pc_phasors_correlate")}
+ALLOWED |= {f"hf_{n}" for n in ("pc_phasors", "rfft2_packed_r2", "fft_rows_r2", "rfft2_packed_brev",
+                                 "irfft2_spread", "pc_phasors_correlate", "fft_phasor_bytes")}
