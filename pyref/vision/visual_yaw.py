@@ -19,7 +19,8 @@ from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.vision.keyframe import KeyframeSettings, KeyframeTracker
 from hoverfuse.pyref.vision.levelling import tilt_from_up, tilt_matrix
 from hoverfuse.pyref.vision.phase_correlation import (DEFAULT_LOWPASS, DEFAULT_METHOD, SUBPIXEL_METHODS, hann_window,
-                                               is_power_of_two, phase_correlate_many, rfft2, whiten)
+                                               is_power_of_two, phase_correlate_many, rfft2, spectral_weight,
+                                               whiten)
 
 REASONS = ("ok", "first_frame", "no_image", "dark", "saturated", "textureless",
            "weak_peaks", "too_few_inliers", "homography_failed", "out_of_view")
@@ -90,6 +91,23 @@ class VisualYawSettings:
         return self
 
 
+def compact_phasors(u: np.ndarray) -> np.ndarray:
+    """The reference's unit phasors [k, n, n/2 + 1] as the C caches them (hf_pc_phasors): each component rounded
+    half up to 16 bits (32767 u) over the disc kx^2 + ky^2 <= (0.29 n)^2, which carries 95 % of the default
+    weight's square, and to 8 bits (127 u) elsewhere; in float32 as the C rounds."""
+    n = u.shape[-2]
+    ky = np.rint(np.fft.fftfreq(n) * n).astype(int)[:, None]
+    fine = np.arange(n // 2 + 1)[None, :] ** 2 <= (841 * n * n) // 10000 - ky ** 2
+
+    def level(x, scale):
+        q = np.floor(x * np.float32(scale) + np.float32(scale + 1.5)) - np.float32(scale + 1)
+        return q / np.float32(scale)
+
+    re, im = (np.where(fine, level(c, 32767), level(c, 127)) for c in (u.real.astype(np.float32),
+                                                                        u.imag.astype(np.float32)))
+    return (re + 1j * im).astype(np.complex64)
+
+
 @dataclass
 class YawMeasurement:
     valid: bool
@@ -130,6 +148,7 @@ class VisualYaw:
         self.centres = self._origins + (P - 1) / 2.0                                   # = Hann peak
         self._max_origin = np.array([W - P, H - P])
         self._window = hann_window(P)
+        self._weight = spectral_weight(P, s.lowpass)  # applied to the product (None: Eq. 11 as printed)
         self._buf = np.empty((len(self._origins), P, P), np.float32)
         self._K = camera.K
         self._K_inv = np.linalg.inv(self._K)
@@ -145,13 +164,24 @@ class VisualYaw:
 
     # ------------------------------------------------------------------------------ helpers
     def _features(self, img: np.ndarray, origins: np.ndarray) -> np.ndarray:
-        """Whitened spectra of the patches with top-left corners ``origins``."""
+        """Whitened spectra (unit phasors, the spectral weight not yet applied) of the patches with top-left
+        corners ``origins``."""
         P, buf = self.settings.patch_size, self._buf[:len(origins)]
         for i, (x, y) in enumerate(origins):
             buf[i] = img[y:y + P, x:x + P]
         buf -= buf.mean(axis=(1, 2), keepdims=True)
         buf *= self._window
-        return whiten(rfft2(buf), self.settings.lowpass)
+        return whiten(rfft2(buf))
+
+    def _weighted(self, S: np.ndarray) -> np.ndarray:
+        """Current spectra times the spectral weight: their product with a reference's is Eq. 11's weighted
+        cross-power spectrum."""
+        return S if self._weight is None else S * self._weight
+
+    def _reference(self, S: np.ndarray) -> np.ndarray:
+        """Spectra kept as a reference: in paper mode in the C's compact form (compact_phasors), so that the C
+        and pyref correlate the same reference."""
+        return compact_phasors(S) if self.settings.mode == "paper" else S
 
     def _as_grey(self, image: np.ndarray) -> np.ndarray:
         img = np.asarray(image)
@@ -174,7 +204,7 @@ class VisualYaw:
                               peak_ratios=np.zeros(0) if ratios is None else ratios)
 
     def _set_reference(self, img: np.ndarray, S: np.ndarray) -> None:
-        self._ref = S
+        self._ref = self._reference(S)
         # copied: the caller may reuse its frame buffer
         self._ref_img = np.array(img, copy=True) if self.settings.refine else None
 
@@ -223,10 +253,10 @@ class VisualYaw:
         S_prev = self._ref[again]
         moved = np.any(prev_o[again] != self._origins[again], axis=1)
         if np.any(moved):
-            S_prev[moved] = self._features(self._ref_img, prev_o[again][moved])
+            S_prev[moved] = self._reference(self._features(self._ref_img, prev_o[again][moved]))
         d_res, peaks_res, ratios_res = d.copy(), peaks.copy(), ratios.copy()
         d_res[again], peaks_res[again], ratios_res[again] = phase_correlate_many(
-            S_prev, self._features(img, cur_o[again]), s.subpixel, s.subpixel_method, whitened=True,
+            S_prev, self._weighted(self._features(img, cur_o[again])), s.subpixel, s.subpixel_method, whitened=True,
             with_ratio=True)
         # (a window that does not move keeps d_res = its first-pass d, exactly what its second pass would give)
         use = again & (np.abs(d_res).max(axis=1) <= 3.0)
@@ -339,7 +369,7 @@ class VisualYaw:
         """(prev, cur, result fields): the strong patches' undistorted normalized points, prev and cur
         [k, 2], or prev None when fewer than max(4, min_inliers) patches pass the peak gates."""
         s = self.settings
-        d, peaks, ratios = phase_correlate_many(self._ref, S_cur, s.subpixel, s.subpixel_method,
+        d, peaks, ratios = phase_correlate_many(self._ref, self._weighted(S_cur), s.subpixel, s.subpixel_method,
                                                 whitened=True, with_ratio=True)
         prev_pts = self.centres
         if s.refine:
