@@ -153,7 +153,7 @@ class VisualYaw:
         self._K = camera.K
         self._K_inv = np.linalg.inv(self._K)
         self.yaw = float(initial_yaw)
-        self._ref = None       # whitened patch spectra of the reference (last good) frame
+        self._ref = None       # whitened patch spectra of the reference (last good) frame (paper: compact)
         self._ref_img = None   # and the frame itself (refinement near the border re-cuts its patches)
         self._last_yaw = self.yaw  # mode "improved": yaw of the last measurement (for delta)
         self.counts = {r: 0 for r in REASONS}
