@@ -6,7 +6,214 @@
 
 #include "hf_trig.h"
 
+/* On a Cortex-M4F the butterflies' inner loops are written out in assembly: one VLDM/VSTM (with write-back)
+ * moves a complex value, so a butterfly is 38 instructions instead of the compiler's 52 (issue 12's budget).
+ * They do the C loops' float operations in the same order (VMLA/VMLS round the product, then the sum, as the
+ * C does without contraction), so both give the same bits; tests/test_visual_arm.py checks it. */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && (__ARM_FP & 4) && defined(__thumb2__) && \
+    !defined(HF_FFT_PORTABLE)
+#define HF_FFT_ASM 1
+#define HF_CLOBBERS "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "s12", "s13", \
+    "s14", "s15", "memory", "cc"
+
+static void rows4_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
+                      HfComplex w2, HfComplex w3)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vmul.f32 s8, s2, %[ar]\n\t"
+        "vmls.f32 s8, s3, %[ai]\n\t"
+        "vmul.f32 s9, s2, %[ai]\n\t"
+        "vmla.f32 s9, s3, %[ar]\n\t"
+        "vmul.f32 s10, s4, %[br]\n\t"
+        "vmls.f32 s10, s5, %[bi]\n\t"
+        "vmul.f32 s11, s4, %[bi]\n\t"
+        "vmla.f32 s11, s5, %[br]\n\t"
+        "vmul.f32 s12, s6, %[cr]\n\t"
+        "vmls.f32 s12, s7, %[ci]\n\t"
+        "vmul.f32 s13, s6, %[ci]\n\t"
+        "vmla.f32 s13, s7, %[cr]\n\t"
+        "vadd.f32 s2, s0, s8\n\t"
+        "vadd.f32 s3, s1, s9\n\t"
+        "vsub.f32 s4, s0, s8\n\t"
+        "vsub.f32 s5, s1, s9\n\t"
+        "vadd.f32 s6, s10, s12\n\t"
+        "vadd.f32 s7, s11, s13\n\t"
+        "vsub.f32 s8, s11, s13\n\t"
+        "vsub.f32 s9, s12, s10\n\t"
+        "vadd.f32 s0, s2, s6\n\t"
+        "vadd.f32 s1, s3, s7\n\t"
+        "vsub.f32 s10, s2, s6\n\t"
+        "vsub.f32 s11, s3, s7\n\t"
+        "vadd.f32 s12, s4, s8\n\t"
+        "vadd.f32 s13, s5, s9\n\t"
+        "vsub.f32 s14, s4, s8\n\t"
+        "vsub.f32 s15, s5, s9\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s12-s13}\n\t"
+        "vstmia %[p2]!, {s10-s11}\n\t"
+        "vstmia %[p3]!, {s14-s15}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        : [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), [ci] "t"(w3.im)
+        : HF_CLOBBERS);
+}
+
+static void rows4_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vadd.f32 s8, s0, s2\n\t"
+        "vadd.f32 s9, s1, s3\n\t"
+        "vsub.f32 s10, s0, s2\n\t"
+        "vsub.f32 s11, s1, s3\n\t"
+        "vadd.f32 s12, s4, s6\n\t"
+        "vadd.f32 s13, s5, s7\n\t"
+        "vsub.f32 s14, s5, s7\n\t"
+        "vsub.f32 s15, s6, s4\n\t"
+        "vadd.f32 s0, s8, s12\n\t"
+        "vadd.f32 s1, s9, s13\n\t"
+        "vadd.f32 s2, s10, s14\n\t"
+        "vadd.f32 s3, s11, s15\n\t"
+        "vsub.f32 s4, s8, s12\n\t"
+        "vsub.f32 s5, s9, s13\n\t"
+        "vsub.f32 s6, s10, s14\n\t"
+        "vsub.f32 s7, s11, s15\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s2-s3}\n\t"
+        "vstmia %[p2]!, {s4-s5}\n\t"
+        "vstmia %[p3]!, {s6-s7}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        :
+        : HF_CLOBBERS);
+}
+
+static void rows4_dif_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
+                          HfComplex w2, HfComplex w3)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vadd.f32 s8, s0, s4\n\t"
+        "vadd.f32 s9, s1, s5\n\t"
+        "vsub.f32 s10, s0, s4\n\t"
+        "vsub.f32 s11, s1, s5\n\t"
+        "vadd.f32 s12, s2, s6\n\t"
+        "vadd.f32 s13, s3, s7\n\t"
+        "vsub.f32 s14, s3, s7\n\t"
+        "vsub.f32 s15, s6, s2\n\t"
+        "vsub.f32 s2, s8, s12\n\t"
+        "vsub.f32 s3, s9, s13\n\t"
+        "vadd.f32 s4, s10, s14\n\t"
+        "vadd.f32 s5, s11, s15\n\t"
+        "vsub.f32 s6, s10, s14\n\t"
+        "vsub.f32 s7, s11, s15\n\t"
+        "vadd.f32 s0, s8, s12\n\t"
+        "vadd.f32 s1, s9, s13\n\t"
+        "vmul.f32 s8, s2, %[ar]\n\t"
+        "vmls.f32 s8, s3, %[ai]\n\t"
+        "vmul.f32 s9, s2, %[ai]\n\t"
+        "vmla.f32 s9, s3, %[ar]\n\t"
+        "vmul.f32 s10, s4, %[br]\n\t"
+        "vmls.f32 s10, s5, %[bi]\n\t"
+        "vmul.f32 s11, s4, %[bi]\n\t"
+        "vmla.f32 s11, s5, %[br]\n\t"
+        "vmul.f32 s12, s6, %[cr]\n\t"
+        "vmls.f32 s12, s7, %[ci]\n\t"
+        "vmul.f32 s13, s6, %[ci]\n\t"
+        "vmla.f32 s13, s7, %[cr]\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s8-s9}\n\t"
+        "vstmia %[p2]!, {s10-s11}\n\t"
+        "vstmia %[p3]!, {s12-s13}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        : [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), [ci] "t"(w3.im)
+        : HF_CLOBBERS);
+}
+
+static void rows4_dif_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[p0], {s0-s1}\n\t"
+        "vldmia %[p1], {s2-s3}\n\t"
+        "vldmia %[p2], {s4-s5}\n\t"
+        "vldmia %[p3], {s6-s7}\n\t"
+        "vadd.f32 s8, s0, s4\n\t"
+        "vadd.f32 s9, s1, s5\n\t"
+        "vsub.f32 s10, s0, s4\n\t"
+        "vsub.f32 s11, s1, s5\n\t"
+        "vadd.f32 s12, s2, s6\n\t"
+        "vadd.f32 s13, s3, s7\n\t"
+        "vsub.f32 s14, s3, s7\n\t"
+        "vsub.f32 s15, s6, s2\n\t"
+        "vadd.f32 s0, s8, s12\n\t"
+        "vadd.f32 s1, s9, s13\n\t"
+        "vsub.f32 s2, s8, s12\n\t"
+        "vsub.f32 s3, s9, s13\n\t"
+        "vadd.f32 s4, s10, s14\n\t"
+        "vadd.f32 s5, s11, s15\n\t"
+        "vsub.f32 s6, s10, s14\n\t"
+        "vsub.f32 s7, s11, s15\n\t"
+        "vstmia %[p0]!, {s0-s1}\n\t"
+        "vstmia %[p1]!, {s2-s3}\n\t"
+        "vstmia %[p2]!, {s4-s5}\n\t"
+        "vstmia %[p3]!, {s6-s7}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+        :
+        : HF_CLOBBERS);
+}
+
+static void rows2_asm(HfComplex *a, HfComplex *b, int w)
+{
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[a], {s0-s1}\n\t"
+        "vldmia %[b], {s2-s3}\n\t"
+        "vadd.f32 s4, s0, s2\n\t"
+        "vadd.f32 s5, s1, s3\n\t"
+        "vsub.f32 s6, s0, s2\n\t"
+        "vsub.f32 s7, s1, s3\n\t"
+        "vstmia %[a]!, {s4-s5}\n\t"
+        "vstmia %[b]!, {s6-s7}\n\t"
+        "subs %[w], %[w], #1\n\t"
+        "bne 1b\n\t"
+        : [a] "+r"(a), [b] "+r"(b), [w] "+r"(w)
+        :
+        : HF_CLOBBERS);
+}
+#endif
+
 unsigned hf_fft_sizeof(void) { return (unsigned)sizeof(HfFft); }
+
+/* The leading bins of half-spectrum row ky kept at 16 bits: kx^2 + ky^2 <= (0.29 n)^2, ky signed. */
+static int fine_bins(int n, int ky)
+{
+    const int ks = ky < n / 2 ? ky : ky - n, h = n / 2 + 1, r2 = (841 * n * n) / 10000 - ks * ks;
+    int kx = 0;
+    while (kx < h && kx * kx <= r2) {
+        ++kx;
+    }
+    return kx;
+}
 
 int hf_fft_setup(HfFft *f, int log2n)
 {
@@ -29,7 +236,38 @@ int hf_fft_setup(HfFft *f, int log2n)
         }
         f->rev[k] = (uint8_t)r;
     }
+    for (k = 0; k < f->n; ++k) {
+        f->fine[k] = (uint8_t)fine_bins(f->n, f->rev[k]);
+    }
+    f->phasor_bytes = hf_fft_phasor_bytes(log2n);
     return 0;
+}
+
+int hf_fft_phasor_bytes(int log2n)
+{
+    const int n = 1 << log2n, h = n / 2 + 1;
+    int ky, bytes = 0;
+    for (ky = 0; ky < n; ++ky) {
+        bytes += 2 * fine_bins(n, ky) + 2 * h;
+    }
+    return bytes;
+}
+
+/* One radix-2 butterfly (unit twiddle) across two rows of w elements. */
+static void rows2(HfComplex *a, HfComplex *b, int w)
+{
+    int k;
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows2_asm(a, b, w);
+        return;
+    }
+#endif
+    for (k = 0; k < w; ++k) {
+        const float ar = a[k].re, ai = a[k].im;
+        a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
+        b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
+    }
 }
 
 /* One radix-4 butterfly across four rows of w elements (twiddles w1 on p1, w2 on p2, w3 on p3). With
@@ -37,6 +275,12 @@ int hf_fft_setup(HfFft *f, int log2n)
 static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
                   HfComplex w3)
 {
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_asm(p0, p1, p2, p3, w, w1, w2, w3);
+        return;
+    }
+#endif
     int k;
     for (k = 0; k < w; ++k) {
         const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
@@ -51,36 +295,127 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
     }
 }
 
+/* rows4 with unit twiddles (the first butterfly of every stage): no multiplications, same sums. */
+static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_unit_asm(p0, p1, p2, p3, w);
+        return;
+    }
+#endif
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float ar = p0[k].re + p1[k].re, ai = p0[k].im + p1[k].im, br = p0[k].re - p1[k].re;
+        const float bi = p0[k].im - p1[k].im, cr = p2[k].re + p3[k].re, ci = p2[k].im + p3[k].im;
+        const float dr = p2[k].im - p3[k].im, di = p3[k].re - p2[k].re;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = br + dr; p1[k].im = bi + di;
+        p2[k].re = ar - cr; p2[k].im = ai - ci;
+        p3[k].re = br - dr; p3[k].im = bi - di;
+    }
+}
+
 /* w forward complex FFTs of length L = n >> shift at once, in place: x holds L rows of w elements, the
  * rows in bit-reversed order (the callers write them so: no permutation pass), and each transform runs
- * down a column. Decimation in time: a radix-2 stage first when log2 L is odd, then radix-4 stages;
- * W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a contiguous row with the twiddles in
- * registers. The inverse is this on swapped re/im (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
-static void vfft(const HfFft *f, HfComplex *x, int shift, int w)
+ * down a column. Decimation in time: a radix-2 stage first when log2 L is odd (skipped when the caller
+ * already did it: done2), then radix-4 stages; W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a
+ * contiguous row with the twiddles in registers. The inverse is this on swapped re/im
+ * (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
+static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
 {
-    static const HfComplex one = {1.0f, 0.0f};
     const int L = f->n >> shift;
-    int i, j, k, len = 1;
+    int i, j, len = 1;
     if ((f->log2n - shift) & 1) {
-        for (i = 0; i < L; i += 2) {
-            HfComplex *a = x + (size_t)i * (size_t)w, *b = a + w;
-            for (k = 0; k < w; ++k) {
-                const float ar = a[k].re, ai = a[k].im;
-                a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
-                b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
-            }
+        for (i = 0; i < L && !done2; i += 2) {
+            rows2(x + (size_t)i * (size_t)w, x + (size_t)(i + 1) * (size_t)w, w);
         }
         len = 2;
     }
     for (; len < L; len *= 4) {
         const int step = f->n / (4 * len);
-        for (j = 0; j < len; ++j) {
-            const HfComplex w1 = j ? f->tw[2 * j * step] : one, w2 = j ? f->tw[j * step] : one;
-            const HfComplex w3 = j ? f->tw[3 * j * step] : one;
+        for (i = 0; i < L; i += 4 * len) {
+            HfComplex *p = x + (size_t)i * (size_t)w;
+            rows4_unit(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w);
+        }
+        for (j = 1; j < len; ++j) {
+            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
             for (i = j; i < L; i += 4 * len) {
                 HfComplex *p = x + (size_t)i * (size_t)w;
                 rows4(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
             }
+        }
+    }
+}
+
+/* The radix-4 decimation-in-frequency butterfly, the transpose of rows4: sums first, then the twiddles on the
+ * outputs; residues 0, 2, 1, 3 of the output go to p0, p1, p2, p3 (so the output comes out bit-reversed). */
+static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
+                      HfComplex w3)
+{
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_dif_asm(p0, p1, p2, p3, w, w1, w2, w3);
+        return;
+    }
+#endif
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
+        const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
+        const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;  /* d = -i (p1 - p3) */
+        const float er = ar - cr, ei = ai - ci, fr = br + dr, fi = bi + di, gr = br - dr, gi = bi - di;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = er * w1.re - ei * w1.im; p1[k].im = er * w1.im + ei * w1.re;
+        p2[k].re = fr * w2.re - fi * w2.im; p2[k].im = fr * w2.im + fi * w2.re;
+        p3[k].re = gr * w3.re - gi * w3.im; p3[k].im = gr * w3.im + gi * w3.re;
+    }
+}
+
+/* rows4_dif with unit twiddles. */
+static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+{
+#ifdef HF_FFT_ASM
+    if (w > 0) {
+        rows4_dif_unit_asm(p0, p1, p2, p3, w);
+        return;
+    }
+#endif
+    int k;
+    for (k = 0; k < w; ++k) {
+        const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
+        const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
+        const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;
+        p0[k].re = ar + cr; p0[k].im = ai + ci;
+        p1[k].re = ar - cr; p1[k].im = ai - ci;
+        p2[k].re = br + dr; p2[k].im = bi + di;
+        p3[k].re = br - dr; p3[k].im = bi - di;
+    }
+}
+
+/* vfft's transpose: the rows of x in natural order in, the transforms' bins in bit-reversed row order out
+ * (radix-4 stages of quarter span len = L/4, L/16, ..., then a radix-2 stage when log2 L is odd). */
+static void vfft_dif(const HfFft *f, HfComplex *x, int shift, int w)
+{
+    const int L = f->n >> shift;
+    int i, j, len;
+    for (len = L / 4; len >= 1; len /= 4) {
+        const int step = f->n / (4 * len);
+        for (i = 0; i < L; i += 4 * len) {
+            HfComplex *p = x + (size_t)i * (size_t)w;
+            rows4_dif_unit(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w);
+        }
+        for (j = 1; j < len; ++j) {
+            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
+            for (i = 0; i < L; i += 4 * len) {
+                HfComplex *p = x + (size_t)(i + j) * (size_t)w;
+                rows4_dif(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
+            }
+        }
+    }
+    if ((f->log2n - shift) & 1) {  /* the last stage is radix 2 */
+        for (i = 0; i < L; i += 2) {
+            rows2(x + (size_t)i * (size_t)w, x + (size_t)(i + 1) * (size_t)w, w);
         }
     }
 }
@@ -98,33 +433,152 @@ void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
     }
 }
 
+/* rfft2_rows' split of the pair (k, m - k) for n rows: Z[k], Z[m - k] from za, zb (contiguous), X[k] to ok
+ * and X[m - k] to om (strided by h bins). */
+static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, HfComplex *om, int n, int h,
+                       HfComplex w)
+{
+#ifdef HF_FFT_ASM
+    const float half = 0.5f, mhalf = -0.5f;
+    const int step = h * (int)sizeof(HfComplex);
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[za]!, {s0-s1}\n\t"
+        "vldmia %[zb]!, {s2-s3}\n\t"
+        "vadd.f32 s4, s0, s2\n\t"
+        "vmul.f32 s4, s4, %[half]\n\t"
+        "vsub.f32 s5, s1, s3\n\t"
+        "vmul.f32 s5, s5, %[half]\n\t"
+        "vadd.f32 s6, s1, s3\n\t"
+        "vmul.f32 s6, s6, %[half]\n\t"
+        "vsub.f32 s7, s0, s2\n\t"
+        "vmul.f32 s7, s7, %[mhalf]\n\t"
+        "vmul.f32 s0, s6, %[wr]\n\t"
+        "vmls.f32 s0, s7, %[wi]\n\t"
+        "vmul.f32 s1, s6, %[wi]\n\t"
+        "vmla.f32 s1, s7, %[wr]\n\t"
+        "vadd.f32 s8, s4, s0\n\t"
+        "vadd.f32 s9, s5, s1\n\t"
+        "vsub.f32 s10, s4, s0\n\t"
+        "vsub.f32 s11, s1, s5\n\t"
+        "vstmia %[ok], {s8-s9}\n\t"
+        "vstmia %[om], {s10-s11}\n\t"
+        "add %[ok], %[ok], %[step]\n\t"
+        "add %[om], %[om], %[step]\n\t"
+        "subs %[n], %[n], #1\n\t"
+        "bne 1b\n\t"
+        : [za] "+r"(za), [zb] "+r"(zb), [ok] "+r"(ok), [om] "+r"(om), [n] "+r"(n)
+        : [half] "t"(half), [mhalf] "t"(mhalf), [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
+        : HF_CLOBBERS);
+#else
+    int r;
+    for (r = 0; r < n; ++r, ok += h, om += h) {
+        const HfComplex a = za[r], b = zb[r];
+        const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);
+        const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re);
+        const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
+        ok->re = er + tr; ok->im = ei + ti;
+        om->re = er - tr; om->im = ti - ei;
+    }
+#endif
+}
+
+/* inverse_rows' pair (k, m - k) for n rows: X[k], X[m - k] from sa, sb (strided by h bins, re and im swapped),
+ * Z[k] to za and Z[m - k] to zb (contiguous, swapped). */
+static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, HfComplex *zb, int n, int h,
+                       HfComplex w)
+{
+#ifdef HF_FFT_ASM
+    const int step = h * (int)sizeof(HfComplex);
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[sa], {s0-s1}\n\t"
+        "vldmia %[sb], {s2-s3}\n\t"
+        "vadd.f32 s4, s1, s3\n\t"
+        "vsub.f32 s5, s0, s2\n\t"
+        "vsub.f32 s6, s1, s3\n\t"
+        "vadd.f32 s7, s0, s2\n\t"
+        "vmul.f32 s8, s6, %[wr]\n\t"
+        "vmla.f32 s8, s7, %[wi]\n\t"
+        "vmul.f32 s9, s7, %[wr]\n\t"
+        "vmls.f32 s9, s6, %[wi]\n\t"
+        "vadd.f32 s10, s5, s8\n\t"
+        "vsub.f32 s11, s4, s9\n\t"
+        "vsub.f32 s12, s8, s5\n\t"
+        "vadd.f32 s13, s4, s9\n\t"
+        "vstmia %[za]!, {s10-s11}\n\t"
+        "vstmia %[zb]!, {s12-s13}\n\t"
+        "add %[sa], %[sa], %[step]\n\t"
+        "add %[sb], %[sb], %[step]\n\t"
+        "subs %[n], %[n], #1\n\t"
+        "bne 1b\n\t"
+        : [sa] "+r"(sa), [sb] "+r"(sb), [za] "+r"(za), [zb] "+r"(zb), [n] "+r"(n)
+        : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
+        : HF_CLOBBERS);
+#else
+    int r;
+    for (r = 0; r < n; ++r, sa += h, sb += h) {
+        const float ar = sa->im, ai = sa->re, br = sb->im, bi = sb->re;
+        const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
+        const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
+        za[r].re = ei + orr; za[r].im = er - oi;
+        zb[r].re = orr - ei; zb[r].im = er + oi;
+    }
+#endif
+}
+
 /* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
- * - i/2 W_n^k (Z[k] - conj Z[m-k]), each row's spectrum into its bit-reversed row for the columns. */
-void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out)
+ * - i/2 W_n^k (Z[k] - conj Z[m-k]) = E + W^k O, and X[m-k] = conj(E - W^k O) from the same E and O; each
+ * row's spectrum into its bit-reversed row for the columns. */
+static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, int brev)
 {
     const int n = f->n, m = n / 2, h = m + 1;
     int r, k;
-    vfft(f, packed, 1, n);
+    vfft(f, packed, 1, n, done2);
     for (r = 0; r < n; ++r) {
         const HfComplex z = packed[r];
-        HfComplex *o = out + (size_t)f->rev[r] * (size_t)h;
+        HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
         o[0].re = z.re + z.im; o[0].im = 0.0f;
         o[m].re = z.re - z.im; o[m].im = 0.0f;
     }
-    for (k = 1; k < m; ++k) {
+    for (k = 1; 2 * k <= m; ++k) {
         const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
         const HfComplex w = f->tw[k];
+        if (brev && 2 * k < m) {  /* rows in order: the pair's kernel */
+            split_pair(za, zb, out + k, out + (m - k), n, h, w);
+            continue;
+        }
         for (r = 0; r < n; ++r) {
             const HfComplex a = za[r], b = zb[r];
             const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
             const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
-            HfComplex *o = out + (size_t)f->rev[r] * (size_t)h + (size_t)k;
-            o->re = er + (orr * w.re - oi * w.im);
-            o->im = ei + (orr * w.im + oi * w.re);
+            const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
+            HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
+            o[k].re = er + tr;
+            o[k].im = ei + ti;
+            if (2 * k < m) {
+                o[m - k].re = er - tr;
+                o[m - k].im = ti - ei;
+            }
         }
     }
-    vfft(f, out, 0, h);  /* the columns */
+    if (brev) {
+        vfft_dif(f, out, 0, h);  /* the columns, out in bit-reversed row order */
+    } else {
+        vfft(f, out, 0, h, 0);   /* the columns */
+    }
 }
+
+void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0, 0); }
+
+void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1, 0); }
+
+void hf_rfft2_packed_brev(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
+{
+    rfft2_rows(f, packed, out, done2, 1);
+}
+
+int hf_fft_rows_r2(const HfFft *f) { return (f->log2n - 1) & 1; }
 
 void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
 {
@@ -133,8 +587,9 @@ void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
 }
 
 /* Each row's n/2 + 1 bins S (re and im swapped, as the columns leave them) -> Z[k] = E[k] + i O[k],
- * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), stored swapped and bit-reversed in packed;
- * the imaginary parts of X[0] and X[m] are ignored (as numpy does). */
+ * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), and Z[m-k] = conj E + i conj O from the same E
+ * and O; stored swapped and bit-reversed in packed. The imaginary parts of X[0] and X[m] are ignored (as numpy
+ * does). */
 static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
 {
     const int n = f->n, m = n / 2, h = m + 1;
@@ -143,16 +598,36 @@ static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
         HfComplex *S = spec + (size_t)r * (size_t)h;
         S[0].re = 0.0f;
         S[m].re = 0.0f;
-        for (k = 0; k < m; ++k) {
+    }
+    for (k = 0; 2 * k <= m; ++k) {
+        const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
+        HfComplex *za = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
+        HfComplex *zb = packed + (size_t)(f->rev[m - k] >> 1) * (size_t)n;
+        if (k > 0 && 2 * k < m) {
+            merge_pair(spec + k, spec + (m - k), za, zb, n, h, w);
+            continue;
+        }
+        for (r = 0; r < n; ++r) {
+            const HfComplex *S = spec + (size_t)r * (size_t)h;
             const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
             const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
-            const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
             const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
-            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
-            z->im = er - oi;
-            z->re = ei + orr;
+            za[r].im = er - oi;
+            za[r].re = ei + orr;
+            if (k > 0 && 2 * k < m) {
+                zb[r].im = er + oi;
+                zb[r].re = orr - ei;
+            }
         }
     }
+}
+
+float *hf_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+{
+    vfft(f, prepared, 0, f->n / 2 + 1, 0);  /* the columns */
+    inverse_rows(f, prepared, scratch);
+    vfft(f, scratch, 1, f->n, 0);           /* every row's z, swapped */
+    return (float *)(void *)scratch;
 }
 
 float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
@@ -160,9 +635,9 @@ float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
     const int n = f->n, m = n / 2;
     float *x = (float *)(void *)prepared;
     int r, k;
-    vfft(f, prepared, 0, m + 1);      /* the columns */
+    vfft(f, prepared, 0, m + 1, 0);      /* the columns */
     inverse_rows(f, prepared, scratch);
-    vfft(f, scratch, 1, n);           /* every row's z, swapped */
+    vfft(f, scratch, 1, n, 0);           /* every row's z, swapped */
     for (r = 0; r < n; ++r) {         /* x = (Re z, Im z), row-major over the spent spectrum */
         for (k = 0; k < m; ++k) {
             x[r * n + 2 * k] = scratch[(size_t)k * (size_t)n + (size_t)r].im;

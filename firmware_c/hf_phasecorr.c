@@ -3,9 +3,16 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
 
 #include "hf_trig.h"
 #include "hf_vmath.h"
+
+/* On a Cortex-M4F the innermost loops are written out in assembly (issue 12's instruction budget), with the
+ * C's float operations in the C's order, so both builds give the same bits (tests/test_visual_arm.py). */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
+#define HF_PC_ASM 1
+#endif
 
 void hf_pc_hann(int n, float *h)
 {
@@ -41,33 +48,181 @@ void hf_pc_weight(int n, float sigma, float *g)
     }
 }
 
+/* The sum of the n x n bytes at img, four at a time in the two 16-bit lanes of a word (a row of n <= 128
+ * bytes adds at most 2 * 32 * 255 < 2^16 to a lane). */
+static uint32_t patch_sum(const uint8_t *img, int stride, int n)
+{
+    uint32_t sum = 0;
+    int x, y;
+    for (y = 0; y < n; ++y) {
+        const uint8_t *row = img + (size_t)y * (size_t)stride;
+        uint32_t acc = 0;
+        for (x = 0; x < n; x += 4) {
+            uint32_t w;
+            memcpy(&w, row + x, sizeof w);
+            acc += (w & 0x00ff00ffu) + ((w >> 8) & 0x00ff00ffu);
+        }
+        sum += (acc & 0xffffu) + (acc >> 16);
+    }
+    return sum;
+}
+
+/* The mean-removed, Hann-windowed patch in hf_rfft2_packed's layout, column pair k outer so that each packed
+ * row is written in order. */
+static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                       HfComplex *packed)
+{
+    const int n = f->n;
+    int k, y;
+    for (k = 0; k < n / 2; ++k) {
+        HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
+        const uint8_t *p = img + 2 * k;
+        const float h0 = hann[2 * k], h1 = hann[2 * k + 1];
+        for (y = 0; y < n; ++y, p += stride) {
+            a[y].re = ((float)p[0] - mean) * (hann[y] * h0);
+            a[y].im = ((float)p[1] - mean) * (hann[y] * h1);
+        }
+    }
+}
+
+/* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
+ * stage done on the way. */
+static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                    HfComplex *packed)
+{
+    const int n = f->n, m = n / 2;
+    int k, y;
+    for (k = 0; k < m / 2; ++k) {
+        HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n, *b = a + n;
+        const uint8_t *p = img + 2 * k;
+        const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
+#ifdef HF_PC_ASM
+        const float *hy = hann;
+        y = n;
+        __asm__ volatile(
+            "1:\n\t"
+            "ldrb r0, [%[p]]\n\t"
+            "ldrb r1, [%[p], #1]\n\t"
+            "vmov s0, r0\n\t"
+            "vmov s1, r1\n\t"
+            "add r0, %[p], %[m]\n\t"
+            "ldrb r1, [r0]\n\t"
+            "ldrb r0, [r0, #1]\n\t"
+            "vmov s2, r1\n\t"
+            "vmov s3, r0\n\t"
+            "vcvt.f32.u32 s0, s0\n\t"
+            "vcvt.f32.u32 s1, s1\n\t"
+            "vcvt.f32.u32 s2, s2\n\t"
+            "vcvt.f32.u32 s3, s3\n\t"
+            "vldmia %[hy]!, {s4}\n\t"
+            "vsub.f32 s0, s0, %[mean]\n\t"
+            "vsub.f32 s1, s1, %[mean]\n\t"
+            "vsub.f32 s2, s2, %[mean]\n\t"
+            "vsub.f32 s3, s3, %[mean]\n\t"
+            "vmul.f32 s5, s4, %[h0]\n\t"
+            "vmul.f32 s6, s4, %[h1]\n\t"
+            "vmul.f32 s7, s4, %[h2]\n\t"
+            "vmul.f32 s8, s4, %[h3]\n\t"
+            "vmul.f32 s0, s0, s5\n\t"
+            "vmul.f32 s1, s1, s6\n\t"
+            "vmul.f32 s2, s2, s7\n\t"
+            "vmul.f32 s3, s3, s8\n\t"
+            "vadd.f32 s10, s0, s2\n\t"
+            "vadd.f32 s11, s1, s3\n\t"
+            "vsub.f32 s12, s0, s2\n\t"
+            "vsub.f32 s13, s1, s3\n\t"
+            "vstmia %[a]!, {s10-s11}\n\t"
+            "vstmia %[b]!, {s12-s13}\n\t"
+            "add %[p], %[p], %[stride]\n\t"
+            "subs %[y], %[y], #1\n\t"
+            "bne 1b\n\t"
+            : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+r"(y)
+            : [m] "r"(m), [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1), [h2] "t"(h2),
+              [h3] "t"(h3)
+            : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
+              "s13", "memory", "cc");
+#else
+        for (y = 0; y < n; ++y, p += stride) {
+            const float hy = hann[y];
+            const float zr = ((float)p[0] - mean) * (hy * h0), zi = ((float)p[1] - mean) * (hy * h1);
+            const float wr = ((float)p[m] - mean) * (hy * h2), wi = ((float)p[m + 1] - mean) * (hy * h3);
+            a[y].re = zr + wr; a[y].im = zi + wi;
+            b[y].re = zr - wr; b[y].im = zi - wi;
+        }
+#endif
+    }
+}
+
+#ifndef HF_PC_ASM
+/* |F| of every bin, in a loop of its own so that a host compiler can vectorize the square roots (errno is
+ * never set: the arguments are sums of squares). */
+#if defined(__GNUC__) && !defined(__clang__)
+__attribute__((optimize("no-math-errno")))
+#endif
+static void magnitudes(const HfComplex *F, int bins, float *mag)
+{
+    int k;
+    for (k = 0; k < bins; ++k) {
+        mag[k] = sqrtf(F[k].re * F[k].re + F[k].im * F[k].im);
+    }
+}
+#endif
+
+/* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
+ * pyref's whitening epsilon 1e-6 mean|F| + 1e-30. */
+static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+                      int brev)
+{
+    const int n = f->n, bins = HF_FFT_HALF_BINS(n);
+    const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
+    float msum = 0.0f;
+    int k;
+    if (hf_fft_rows_r2(f)) {
+        pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+    } else {
+        pack_plain(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+    }
+    if (brev) {
+        hf_rfft2_packed_brev(f, (HfComplex *)(void *)work, out, hf_fft_rows_r2(f));
+    } else if (hf_fft_rows_r2(f)) {
+        hf_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
+    } else {
+        hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
+    }
+#ifdef HF_PC_ASM
+    {  /* |F| kept in work (n * n >= bins for n >= 4) */
+        const HfComplex *o = out;
+        float *w = work;
+        k = bins;
+        __asm__ volatile(
+            "1:\n\t"
+            "vldmia %[o]!, {s0-s1}\n\t"
+            "vmul.f32 s2, s0, s0\n\t"
+            "vmla.f32 s2, s1, s1\n\t"
+            "vsqrt.f32 s2, s2\n\t"
+            "vadd.f32 %[msum], %[msum], s2\n\t"
+            "vstmia %[w]!, {s2}\n\t"
+            "subs %[k], %[k], #1\n\t"
+            "bne 1b\n\t"
+            : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum] "+t"(msum)
+            :
+            : "s0", "s1", "s2", "memory", "cc");
+    }
+#else
+    magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
+    for (k = 0; k < bins; ++k) {  /* summed in order, as the M4F does */
+        msum += work[k];
+    }
+#endif
+    return 1e-6f * (msum / (float)bins) + 1e-30f;
+}
+
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
                     HfComplex *out)
 {
-    const int n = f->n, h = n / 2 + 1, bins = n * h;
-    HfComplex *packed = (HfComplex *)(void *)work;
-    uint32_t sum = 0;
-    float mean, msum = 0.0f, add;
-    int x, y, k;
-    for (y = 0; y < n; ++y) {
-        for (x = 0; x < n; ++x) {
-            sum += img[(long)y * stride + x];
-        }
-    }
-    mean = (float)sum / (float)(n * n);  /* exact: sum < 2^24, n * n a power of two */
-    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_rfft2_packed's layout */
-        for (x = 0; x < n; x += 2) {
-            HfComplex *z = packed + (size_t)(f->rev[x / 2] >> 1) * (size_t)n + (size_t)y;
-            z->re = ((float)img[(long)y * stride + x] - mean) * (hann[y] * hann[x]);
-            z->im = ((float)img[(long)y * stride + x + 1] - mean) * (hann[y] * hann[x + 1]);
-        }
-    }
-    hf_rfft2_packed(f, packed, out);
-    for (k = 0; k < bins; ++k) {  /* |F| kept in work (n * n >= bins... for n >= 4) */
-        work[k] = sqrtf(out[k].re * out[k].re + out[k].im * out[k].im);
-        msum += work[k];
-    }
-    add = 1e-6f * (msum / (float)bins) + 1e-30f;
+    const int n = f->n, h = n / 2 + 1;
+    const float add = spectrum(f, img, stride, hann, work, out, 0);
+    int x, y;
     for (y = 0; y < n; ++y) {
         /* 1/n on each spectrum (exact: a power of two) is the 1/n^2 of the correlation's inverse FFT */
         const float gy = g[y] * (1.0f / (float)n);
@@ -75,6 +230,32 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
             const float s = (1.0f / (work[y * h + x] + add)) * (gy * g[x]);
             out[y * h + x].re *= s;
             out[y * h + x].im *= s;
+        }
+    }
+}
+
+void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+                   uint8_t *q)
+{
+    const int bins = HF_FFT_HALF_BINS(f->n), h = f->n / 2 + 1;
+    const float add = spectrum(f, img, stride, hann, work, out, 1);
+    int k, r;
+    for (k = 0; k < bins; ++k) {
+        const float s = 1.0f / (work[k] + add);
+        out[k].re *= s;
+        out[k].im *= s;
+    }
+    for (r = 0; q != NULL && r < f->n; ++r) {  /* round half up: 16-bit 1..65535, 8-bit 1..255 (|u| <= 1) */
+        const HfComplex *u = out + r * h;
+        uint16_t *q16 = (uint16_t *)(void *)q;
+        for (k = 0; k < f->fine[r]; ++k) {
+            q16[2 * k] = (uint16_t)(int)(u[k].re * 32767.0f + 32768.5f);
+            q16[2 * k + 1] = (uint16_t)(int)(u[k].im * 32767.0f + 32768.5f);
+        }
+        q += 4 * f->fine[r];
+        for (k = f->fine[r]; k < h; ++k) {
+            *q++ = (uint8_t)(int)(u[k].re * 127.0f + 128.5f);
+            *q++ = (uint8_t)(int)(u[k].im * 127.0f + 128.5f);
         }
     }
 }
@@ -122,31 +303,27 @@ static float second_peak(const float *r, int n, int iy, int ix)
     return best;
 }
 
-/* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows with re and im swapped:
- * hf_irfft2_prepared's layout, built in place over ref. */
-static void cross_pair(HfComplex *ra, HfComplex *rb, const HfComplex *ca, const HfComplex *cb, int h)
+/* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows of prod with re and im
+ * swapped: hf_irfft2_prepared's layout. prod may be ref or cur: each bin pair is read before it is written. */
+static void cross_pair(HfComplex *pa, HfComplex *pb, const HfComplex *ra, const HfComplex *rb, const HfComplex *ca,
+                       const HfComplex *cb, int h)
 {
     int k;
     for (k = 0; k < h; ++k) {
         const float xr = ca[k].re * ra[k].re + ca[k].im * ra[k].im, xi = ca[k].im * ra[k].re - ca[k].re * ra[k].im;
         const float yr = cb[k].re * rb[k].re + cb[k].im * rb[k].im, yi = cb[k].im * rb[k].re - cb[k].re * rb[k].im;
-        rb[k].re = xi; rb[k].im = xr;
-        ra[k].re = yi; ra[k].im = yr;
+        pb[k].re = xi; pb[k].im = xr;
+        pa[k].re = yi; pa[k].im = yr;
     }
 }
 
-void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+/* The peak of the correlation surface of the prepared product prod (hf_irfft2_prepared's layout). */
+static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfPeak *out)
 {
-    const int n = f->n, h = n / 2 + 1;
+    const int n = f->n;
     float c, second;
-    int k, r, best = 0, iy, ix;
-    for (r = 0; r < n; ++r) {
-        const int s = f->rev[r];
-        if (s >= r) {
-            cross_pair(ref + r * h, ref + s * h, cur + r * h, cur + s * h, h);
-        }
-    }
-    surface = hf_irfft2_prepared(f, ref, (HfComplex *)(void *)surface);  /* the result lies over ref */
+    float *surface = hf_irfft2_prepared(f, prod, (HfComplex *)(void *)scratch);  /* the result lies over prod */
+    int k, best = 0, iy, ix;
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
             best = k;
@@ -164,4 +341,382 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     }
     second = second_peak(surface, n, iy, ix);
     out->ratio = second > 0.0f ? c / second : INFINITY;
+}
+
+/* The highest value of column x of a spread surface, outside the rows iy - 2 .. iy + 2 (wrapped) if block. */
+static float column_max(const float *sp, int n, int x, int iy, int block, float best)
+{
+    int y;
+    for (y = 0; y < n; ++y) {
+        const int dy = y - iy < 0 ? y - iy + n : y - iy;
+        const float v = sp[HF_FFT_SPREAD(n, y, x)];
+        if ((!block || (dy > 2 && dy < n - 2)) && v > best) {
+            best = v;
+        }
+    }
+    return best;
+}
+
+/* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
+ * is written out (4.5 instructions a value instead of the compiler's 11; the same comparisons, so the same
+ * result). */
+static float run_max(const float *p, int count, int *at)
+{
+    float m = p[0];
+#ifdef HF_PC_ASM
+    if ((count & 1) == 0) {  /* two values a step (p[0] is compared with itself: not greater) */
+        const float *q = p;
+        int left = count / 2, where = count / 2, odd = 0;
+        __asm__ volatile(
+            "1:\n\t"
+            "vldmia %[q]!, {s0-s1}\n\t"
+            "vcmpe.f32 s0, %[m]\n\t"
+            "vmrs APSR_nzcv, fpscr\n\t"
+            "bgt 3f\n"
+            "2:\n\t"
+            "vcmpe.f32 s1, %[m]\n\t"
+            "vmrs APSR_nzcv, fpscr\n\t"
+            "bgt 5f\n"
+            "4:\n\t"
+            "subs %[left], %[left], #1\n\t"
+            "bne 1b\n\t"
+            "b 6f\n"
+            "3:\n\t"
+            "vmov.f32 %[m], s0\n\t"
+            "mov %[where], %[left]\n\t"
+            "movs %[odd], #0\n\t"
+            "b 2b\n"
+            "5:\n\t"
+            "vmov.f32 %[m], s1\n\t"
+            "mov %[where], %[left]\n\t"
+            "movs %[odd], #1\n\t"
+            "b 4b\n"
+            "6:\n\t"
+            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where), [odd] "+r"(odd)
+            :
+            : "s0", "s1", "cc", "memory");
+        *at = 2 * (count / 2 - where) + odd;
+        return m;
+    }
+#endif
+    {
+        int j;
+        *at = 0;
+        for (j = 1; j < count; ++j) {
+            if (p[j] > m) {
+                m = p[j];
+                *at = j;
+            }
+        }
+    }
+    return m;
+}
+
+/* The peak of a spread surface (hf_irfft2_spread): the first maximum in storage order (column pairs, then rows;
+ * an exact tie, as on an all-zero surface of a flat patch, is the only case where this differs from numpy's
+ * row-major argmax, and such a peak fails the gates either way). The maximum of each column pair is kept, so
+ * the secondary peak outside the 5 x 5 block scans only the pairs the block's columns fall in. */
+static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
+{
+    float pmax[HF_FFT_MAX_N / 2], c = sp[0], second = -INFINITY;
+    int at[HF_FFT_MAX_N / 2] = {0}, k, best = 0, iy, ix;
+    for (k = 0; k < n / 2; ++k) {
+        int jm;
+        const float m = run_max(sp + 2 * k * n, 2 * n, &jm);
+        pmax[k] = m;
+        at[k] = jm;
+        if (m > c) {
+            c = m;
+            best = k;
+        }
+    }
+    iy = at[best] >> 1;
+    ix = 2 * best + 1 - (at[best] & 1);
+    out->peak = c;
+    out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
+    out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
+    if (subpixel) {
+        out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix + n - 1) % n)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) % n)]);
+        out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy + n - 1) % n, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) % n, ix)]);
+    }
+    for (k = 0; k < n / 2; ++k) {
+        const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
+        const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
+        if (free0 && free1) {
+            second = pmax[k] > second ? pmax[k] : second;
+        } else {
+            second = column_max(sp, n, 2 * k, iy, !free0, column_max(sp, n, 2 * k + 1, iy, !free1, second));
+        }
+    }
+    out->ratio = second > 0.0f ? c / second : INFINITY;
+}
+
+void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
+                          int subpixel, HfPeak *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    int r;
+    for (r = 0; r < n; ++r) {
+        const int s = f->rev[r];
+        if (s >= r) {
+            cross_pair(prod + r * h, prod + s * h, ref + r * h, ref + s * h, cur + r * h, cur + s * h, h);
+        }
+    }
+    peak_of(f, prod, scratch, subpixel, out);
+}
+
+void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+{
+    hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
+}
+
+/* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
+static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
+                        float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "ldrb r0, [%[rq]], #1\n\t"
+        "ldrb r1, [%[rq]], #1\n\t"
+        "sub r0, r0, #128\n\t"
+        "sub r1, r1, #128\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
+        const float s = wr * g2[k];
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
+/* One row of hf_pc_phasors_correlate with the bytes: the product, and u's bytes into cq. */
+static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
+                          float wr, float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f, c127 = 127.0f, c1285 = 128.5f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "vmul.f32 s9, s2, %[c127]\n\t"
+        "vmul.f32 s10, s3, %[c127]\n\t"
+        "vadd.f32 s9, s9, %[c1285]\n\t"
+        "vadd.f32 s10, s10, %[c1285]\n\t"
+        "vcvt.s32.f32 s9, s9\n\t"
+        "vcvt.s32.f32 s10, s10\n\t"
+        "vmov r0, s9\n\t"
+        "vmov r1, s10\n\t"
+        "strb r0, [%[cq]], #1\n\t"
+        "strb r1, [%[cq]], #1\n\t"
+        "ldrb r0, [%[rq]], #1\n\t"
+        "ldrb r1, [%[rq]], #1\n\t"
+        "sub r0, r0, #128\n\t"
+        "sub r1, r1, #128\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [c127] "t"(c127), [c1285] "t"(c1285)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
+        const float s = wr * g2[k];
+        cq[2 * k] = (uint8_t)(int)(ur * 127.0f + 128.5f);
+        cq[2 * k + 1] = (uint8_t)(int)(ui * 127.0f + 128.5f);
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
+/* The 16-bit part of a row (hf_fft.h's fine bins): product_row on 16-bit phasors. */
+static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, const float *g2, int h, float wr,
+                        float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "ldrh r0, [%[rq]], #2\n\t"
+        "ldrh r1, [%[rq]], #2\n\t"
+        "sub r0, r0, #32768\n\t"
+        "sub r1, r1, #32768\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
+        const float s = wr * g2[k];
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
+/* The 16-bit part of a row: product_row_q with 16-bit phasors. */
+static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, uint16_t *cq, const float *g2,
+                            int h,
+                          float wr, float add)
+{
+#ifdef HF_PC_ASM
+    const float one = 1.0f, c127 = 32767.0f, c1285 = 32768.5f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vldmia %[p], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "vmul.f32 s9, s2, %[c127]\n\t"
+        "vmul.f32 s10, s3, %[c127]\n\t"
+        "vadd.f32 s9, s9, %[c1285]\n\t"
+        "vadd.f32 s10, s10, %[c1285]\n\t"
+        "vcvt.s32.f32 s9, s9\n\t"
+        "vcvt.s32.f32 s10, s10\n\t"
+        "vmov r0, s9\n\t"
+        "vmov r1, s10\n\t"
+        "strh r0, [%[cq]], #2\n\t"
+        "strh r1, [%[cq]], #2\n\t"
+        "ldrh r0, [%[rq]], #2\n\t"
+        "ldrh r1, [%[rq]], #2\n\t"
+        "sub r0, r0, #32768\n\t"
+        "sub r1, r1, #32768\n\t"
+        "vmov s4, r0\n\t"
+        "vmov s5, r1\n\t"
+        "vcvt.f32.s32 s4, s4\n\t"
+        "vcvt.f32.s32 s5, s5\n\t"
+        "vldmia %[g2]!, {s6}\n\t"
+        "vmul.f32 s6, %[wr], s6\n\t"
+        "vmul.f32 s7, s3, s4\n\t"
+        "vmls.f32 s7, s2, s5\n\t"
+        "vmul.f32 s7, s7, s6\n\t"
+        "vmul.f32 s8, s2, s4\n\t"
+        "vmla.f32 s8, s3, s5\n\t"
+        "vmul.f32 s8, s8, s6\n\t"
+        "vstmia %[p]!, {s7-s8}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [c127] "t"(c127), [c1285] "t"(c1285)
+        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "memory", "cc");
+#else
+    int k;
+    for (k = 0; k < h; ++k) {
+        const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
+        const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
+        const float s = wr * g2[k];
+        cq[2 * k] = (uint16_t)(int)(ur * 32767.0f + 32768.5f);
+        cq[2 * k + 1] = (uint16_t)(int)(ui * 32767.0f + 32768.5f);
+        p[k].re = (ui * qr - ur * qi) * s;  /* re and im swapped */
+        p[k].im = (ur * qr + ui * qi) * s;
+    }
+#endif
+}
+
+/* One row of hf_pc_phasors_correlate: the 16-bit part, then the 8-bit part (either may be empty); the bytes
+ * of u into cq if it is not NULL. wr: the row's weight over 127 (the 8-bit scale); the 16-bit part's is
+ * wr 127 / 32767. */
+static void phasor_row(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
+                       int fine, float wr, float add)
+{
+    const float w16 = wr * (127.0f / 32767.0f);
+    if (fine > 0 && cq == NULL) {
+        product_seg16(mag, p, (const uint16_t *)(const void *)rq, g2, fine, w16, add);
+    } else if (fine > 0) {
+        product_seg16_q(mag, p, (const uint16_t *)(const void *)rq, (uint16_t *)(void *)cq, g2, fine, w16, add);
+    }
+    if (fine < h && cq == NULL) {
+        product_row(mag + fine, p + fine, rq + 4 * fine, g2 + fine, h - fine, wr, add);
+    } else if (fine < h) {
+        product_row_q(mag + fine, p + fine, rq + 4 * fine, cq + 4 * fine, g2 + fine, h - fine, wr, add);
+    }
+}
+
+void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
+                             const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
+{
+    const int n = f->n, h = n / 2 + 1;
+    const float add = spectrum(f, img, stride, hann, work, prod, 1), scale = 1.0f / (127.0f * (float)(n * n));
+    int r;
+    for (r = 0; r < n; ++r) {  /* hf_pc_phasors' u, its bytes, then the product, bin by bin */
+        const int bytes = 4 * f->fine[r] + 2 * (h - f->fine[r]);
+        phasor_row(work + r * h, prod + r * h, ref, q, g2, h, f->fine[r], g2[f->rev[r]] * scale, add);
+        ref += bytes;
+        q = q == NULL ? NULL : q + bytes;
+    }
+    peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);
 }
