@@ -10,8 +10,16 @@
    The bias model runs in the C float build (hf_bias_run_batch) or, with --backend python, in pyref.
 2. Host throughput: µs per sample of hf_bias_run_batch (float, both models, heading every 10th) against
    vqf's VQF.updateBatch (6D) on the same 21,388-sample hover, best of 5, in this run.
-4. With --pipeline: `hoverfuse run` of rendered 106 s scenarios (improved visual mode) with each model,
-   evaluated: visual / fused / IMU-only yaw max error, fused roll/pitch RMSE, z gyro bias error, 3σ coverage.
+4. With --pipeline: `hoverfuse run` of rendered 106 s scenarios (--visual-mode, default improved) with each
+   model, evaluated: visual / fused / IMU-only yaw max error, fused roll/pitch RMSE, z gyro bias error, 3σ
+   coverage.
+5. With --diagnose (after --pipeline, on the same --work): what limits the hover targets. (a) The tilt the
+   simulator's accelerometer bias leaves: RMS of b_a,x/g and b_a,y/g (≈ the pitch and roll error of a
+   filter that never learns b_a), and a lower bound for any filter with the prior mean b_a = 0: one that
+   learns b_a exactly and at once during every yaw manoeuvre of simulation.yaml but, at constant yaw,
+   cannot tell b_a's random walk from a tilt. (b) Whether the visual yaw's error is smoothable: its
+   autocorrelation at 1 frame and 1 s, its white part (frame-to-frame differences / √2), and the max of
+   its centred 1 s and 5 s moving averages against its max (what even a non-causal smoother would leave).
 3. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
    plus 1 mrad white noise at 20 Hz, standing in for the improved visual yaw): roll/pitch RMSE, yaw max
    error, z gyro bias error after 30 s, the largest |z gyro bias estimate| (without heading: how far the
@@ -144,8 +152,8 @@ def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, du
             "3σ x": inside[0], "3σ y": inside[1], "3σ z": inside[2]}
 
 
-def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0):
-    """`hoverfuse run` (improved visual mode, C float) of each model on rendered scenarios, evaluated."""
+def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0, visual_mode: str = "improved"):
+    """`hoverfuse run` (C float) of each model on rendered scenarios, evaluated."""
     from hoverfuse.pyref.app.pipeline import RunConfig, run
     from hoverfuse.pyref.evaluation.evaluate import evaluate_run
     from hoverfuse.pyref.sim.simulator import simulate
@@ -155,8 +163,8 @@ def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0
         if not (seq / "truth" / "imu_biases.csv").exists():
             simulate(seq, duration=duration, seed=seed, scenario=scenario, overwrite=True)
         for model in ("bias", "bias-accel", "paper"):
-            out = work / f"run-{scenario}-{model}"
-            run(seq, out, RunConfig(model=model, visual_mode="improved", progress=False))
+            out = work / f"run-{scenario}-{model}" if visual_mode == "improved" else work / f"run-{scenario}-{model}-{visual_mode}"
+            run(seq, out, RunConfig(model=model, visual_mode=visual_mode, progress=False))
             r = evaluate_run(out, seq, out / "eval", plots=False)
             c = r["consistency"]
             bz = (c["fused"].get("bias") or {}).get("gyro_bias")
@@ -170,6 +178,68 @@ def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0
     return rows
 
 
+def _rms(v) -> float:
+    return float(np.sqrt(np.mean(np.square(v))))
+
+
+def tilt_bound(seq: Path, g: float = 9.81) -> dict:
+    """(a) of --diagnose: the tilt left by the true accelerometer bias, never learnt and at best."""
+    import yaml
+    from hoverfuse.pyref.sim import truth
+    b = truth.read_biases(seq)
+    t = (b.t_ns - b.t_ns[0]) * 1e-9
+    segments = [(d["t_start"], d["t_end"]) for d in yaml.safe_load((seq / "simulation.yaml").read_text())["yaw_segments"]]
+    turning = np.zeros(len(t), dtype=bool)
+    for t0, t1 in segments:
+        turning |= (t >= t0) & (t <= t1)
+    learnt = np.maximum.accumulate(np.where(turning, np.arange(len(t)), -1))  # last turning sample, −1 before
+    ref = np.where(learnt[:, None] >= 0, b.accel[np.maximum(learnt, 0)], 0.0)  # what an oracle knows of b_a
+    left = (b.accel - ref) / g
+    return {"b_a x range": (float(b.accel[:, 0].min()), float(b.accel[:, 0].max())),
+            "never learnt pitch/roll": (_rms(b.accel[:, 0] / g), _rms(b.accel[:, 1] / g)),
+            "oracle bound pitch/roll": (_rms(left[:, 0]), _rms(left[:, 1])), "first turn s": segments[0][0]}
+
+
+def visual_structure(run_dir: Path, seq: Path) -> dict:
+    """(b) of --diagnose: the visual yaw's error (visual_yaw.csv against the ground truth, aligned at its
+    first frame as evaluate does) — white and smoothable, or correlated over the keyframes?"""
+    from hoverfuse.pyref.evaluation import metrics as m
+    from hoverfuse.pyref.evaluation.evaluate import _load_groundtruth
+    v = np.loadtxt(run_dir / "visual_yaw.csv", delimiter=",", skiprows=1, ndmin=2)
+    t_ns = np.loadtxt(run_dir / "visual_yaw.csv", delimiter=",", skiprows=1, usecols=0, dtype=np.int64, ndmin=1)
+    ok = v[:, 2] > 0
+    t_gt, q_gt, _ = _load_groundtruth(seq)
+    q_ref, inside = m.interpolate_groundtruth(t_gt, q_gt, t_ns[ok])
+    e = np.angle(np.exp(1j * (v[ok, 1][inside] - np.unwrap(m.euler_from_quat(q_ref)[:, 2]))))
+    e = e - e[0]
+    c = e - e.mean()
+    out = {"max": float(np.abs(e).max()), "autocorr 1 frame": float(np.corrcoef(c[:-1], c[1:])[0, 1]),
+           "autocorr 1 s": float(np.corrcoef(c[:-20], c[20:])[0, 1]), "white part": float(np.diff(e).std() / np.sqrt(2))}
+    for w, name in ((20, "MA 1 s max / max"), (100, "MA 5 s max / max")):
+        ma = np.convolve(e, np.ones(w) / w, mode="same")[w:-w]
+        out[name] = float(np.abs(ma).max() / out["max"])
+    return out
+
+
+def diagnose(work: Path, scenarios, duration: float = 106.0, seed: int = 0) -> None:
+    print("\n## What limits the hover targets (--diagnose; rad)\n")
+    print("| scenario | true b_a,x range [m/s²] | b_a never learnt: pitch / roll RMSE | oracle bound: pitch / roll RMSE |")
+    print("|---|---|---:|---:|")
+    for scenario in scenarios:
+        r = tilt_bound(work / f"{scenario}-{duration:g}s-seed{seed}")
+        print(f"| {scenario} | {r['b_a x range'][0]:.3f} .. {r['b_a x range'][1]:.3f} | "
+              f"{r['never learnt pitch/roll'][0]:.4f} / {r['never learnt pitch/roll'][1]:.4f} | "
+              f"{r['oracle bound pitch/roll'][0]:.4f} / {r['oracle bound pitch/roll'][1]:.4f} |")
+    print("\n| scenario | visual yaw max | autocorr 1 frame | autocorr 1 s | white part | MA 1 s max / max | MA 5 s max / max |")
+    print("|---|---:|---:|---:|---:|---:|---:|")
+    for scenario in scenarios:
+        run_dir = work / f"run-{scenario}-bias-accel"
+        if (run_dir / "visual_yaw.csv").exists():
+            r = visual_structure(run_dir, work / f"{scenario}-{duration:g}s-seed{seed}")
+            print(f"| {scenario} | " + " | ".join(f"{r[k]:.5f}" if k in ("max", "white part") else f"{r[k]:.2f}"
+                                              for k in r) + " |")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--broad", type=Path, default=Path("/work/shared/data/broad/hdf5"))
@@ -179,6 +249,10 @@ def main(argv=None) -> int:
     ap.add_argument("--backend", choices=("c", "python"), default="c")
     ap.add_argument("--pipeline", nargs="*", metavar="SCENARIO", default=None,
                     help="also `hoverfuse run` rendered scenarios (default hover) with each model")
+    ap.add_argument("--visual-mode", choices=("improved", "paper"), default="improved",
+                    help="--pipeline's visual mode")
+    ap.add_argument("--diagnose", action="store_true",
+                    help="after --pipeline (or on its --work from an earlier run): what limits the hover targets")
     ap.add_argument("--work", type=Path, default=Path("/tmp/hoverfuse-bias-bench"))
     args = ap.parse_args(argv)
     if not args.skip_broad and args.broad.is_dir():
@@ -215,14 +289,16 @@ def main(argv=None) -> int:
                           + " | ".join(f"{r[k]:.4f}" if 'σ' not in k else f"{r[k]:.3f}" for k in header) + " |",
                           flush=True)
     if args.pipeline is not None:
-        rows = pipeline_table(args.work, args.pipeline or ["hover"])
-        print("\n## hoverfuse run, improved visual mode, 106 s, seed 0 (C float); angles in rad\n")
+        rows = pipeline_table(args.work, args.pipeline or ["hover"], visual_mode=args.visual_mode)
+        print(f"\n## hoverfuse run, {args.visual_mode} visual mode, 106 s, seed 0 (C float); angles in rad\n")
         names = list(rows[0][2])
         print("| scenario | model | " + " | ".join(names) + " |")
         print("|---|---|" + "---:|" * len(names))
         for scenario, model, r in rows:
             cells = [("/".join(f"{v:.3f}" for v in r[k]) if isinstance(r[k], list) else f"{r[k]:.4f}") for k in names]
             print(f"| {scenario} | {model} | " + " | ".join(cells) + " |", flush=True)
+    if args.diagnose:
+        diagnose(args.work, args.pipeline or ["hover"])
     return 0
 
 

@@ -20,9 +20,11 @@ EXTRA_COLUMNS = ("bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "ba_z", "sigma_x", "sig
 
 
 def settings_for(imu, config) -> BiasEkfSettings:
-    """Noise from sensor.yaml where it states it (> 0), else the documented defaults of BiasEkfSettings."""
+    """Noise from sensor.yaml where it states it (> 0), else the documented defaults of BiasEkfSettings;
+    the pre-filter's τ from the run's config (the hover's, shorter than the library's)."""
     s, d = imu.sensor, BiasEkfSettings()
     values = dict(accel_bias=config.model == "bias-accel", heading_sigma=config.heading_sigma,
+                  accel_tau=config.bias_accel_tau,
                   gyro_noise_density=s.gyroscope_noise_density if s.gyroscope_noise_density > 0 else d.gyro_noise_density,
                   gyro_random_walk=s.gyroscope_random_walk if s.gyroscope_random_walk > 0 else d.gyro_random_walk,
                   accel_random_walk=(s.accelerometer_random_walk if s.accelerometer_random_walk > 0

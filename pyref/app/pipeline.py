@@ -22,6 +22,7 @@ import numpy as np
 
 from hoverfuse.pyref import progress
 from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import heading_weight
 from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app import visual_backend
 from hoverfuse.pyref.app.track import Track
@@ -48,6 +49,13 @@ class RunConfig:
     gyro_bias_sigma: float = 0.02   # rad/s
     accel_sigma: float = 0.1        # m/s²: sensor noise plus hover manoeuvres (tuned on the simulator)
     heading_sigma: float = 0.01     # rad
+    # improved mode: the heading update's σ is the visual's own times √(this / frame interval), one
+    # independent measurement per correlation time of the visual error (heading_weight.py)
+    visual_correlation_s: float = 1.0
+    # the bias models' gravity pre-filter time constant (the C library's default is 3 s, for hand-held
+    # motion): its lag, τ·g·|δb_g|, is the hover's largest tilt error while the gyro bias is being learnt
+    # (docs/bias_filter.md, "Hover")
+    bias_accel_tau: float = 1.0     # s
     progress: bool = True           # a progress bar, on a terminal only
     decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
     filter_overrides: dict = field(default_factory=dict)
@@ -64,6 +72,8 @@ class RunConfig:
         visual_backend.backend_used(self.visual_backend, self.visual_mode)  # raises if unknown
         if not math.isfinite(self.initial_yaw):
             raise ValueError("initial yaw must be finite")
+        if not (math.isfinite(self.visual_correlation_s) and self.visual_correlation_s >= 0):
+            raise ValueError("visual correlation time must be finite and >= 0")
         if self.decode_threads < 1:
             raise ValueError("decode threads must be at least 1")
         return self
@@ -126,6 +136,7 @@ class Fusion:
         self.log = FrameLog(seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
+        self.sigma_scale = heading_weight.visual_sigma_scale(self.log.t_ns, config.visual_correlation_s)
 
     def run(self, show_progress: bool) -> None:
         """Every IMU sample in order, each frame at its own time, then the frames after the last sample."""
@@ -173,7 +184,7 @@ class Fusion:
         log.yaw[i] = m.yaw if m.valid else np.nan
         if not m.valid:
             return math.nan, None
-        return m.yaw, (m.sigma if math.isfinite(m.sigma) else None)
+        return m.yaw, (m.sigma * self.sigma_scale if math.isfinite(m.sigma) else None)
 
     def fuse_frame(self, i: int, k: int) -> None:
         """Visual yaw of frame i, and its heading update at the frame's own time (IMU sample k's interval)."""
@@ -280,6 +291,11 @@ def register(subparsers) -> None:
                         "python: pyref")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
     p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad (every model)")
+    p.add_argument("--visual-correlation", type=float, default=RunConfig.visual_correlation_s,
+                   help="s, improved mode: the visual sigma is inflated to one independent heading per this "
+                        "time (frames of one keyframe share its error; default %(default)s, 0: none)")
+    p.add_argument("--accel-tau", type=float, default=RunConfig.bias_accel_tau,
+                   help="s, the bias models' gravity pre-filter time constant (default %(default)s)")
     p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma,
                    help="m/s^2, --model paper only (the bias models use their own tuned default, 0.2)")
     p.add_argument("--gyro-bias-sigma", type=float, default=RunConfig.gyro_bias_sigma,
@@ -300,6 +316,7 @@ def _main(args) -> int:
                        visual_mode=args.visual_mode,
                        visual_backend=args.visual_backend,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
+                       visual_correlation_s=args.visual_correlation, bias_accel_tau=args.accel_tau,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
                        decode_threads=args.decode_threads, progress=not args.no_progress).validate()
     bag = rosbag.bag_options(args)

@@ -1,0 +1,107 @@
+"""The hover defaults of `hoverfuse run` (issue 11's hover targets): the improved visual yaw's σ inflated to
+one independent heading per correlation time (pyref/app/heading_weight.py), and the bias models' shorter
+gravity pre-filter (RunConfig.bias_accel_tau)."""
+import math
+
+import numpy as np
+import pytest
+
+from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app.heading_weight import visual_sigma_scale
+from hoverfuse.pyref.app.pipeline import RunConfig
+from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+
+G = 9.81
+DT = 0.005
+
+
+def test_scale_is_the_square_root_of_the_frames_per_correlation_time():
+    t20 = 1_600_000_000_000_000_000 + np.arange(100, dtype=np.int64) * 50_000_000  # 20 Hz
+    assert visual_sigma_scale(t20, 1.0) == pytest.approx(math.sqrt(20.0), rel=1e-12)
+    assert visual_sigma_scale(t20, 0.25) == pytest.approx(math.sqrt(5.0), rel=1e-12)
+    assert visual_sigma_scale(t20, 0.01) == 1.0   # shorter than a frame interval: frames are independent
+    assert visual_sigma_scale(t20, 0.0) == 1.0    # 0 turns it off
+    assert visual_sigma_scale(t20[:1], 1.0) == 1.0  # no rate to measure
+    t_gap = np.concatenate([t20, t20[-1] + 10_000_000_000 + t20[:50] - t20[0]])  # a 10 s gap: the median rate
+    assert visual_sigma_scale(t_gap, 1.0) == pytest.approx(math.sqrt(20.0), rel=1e-12)
+
+
+def test_run_config_defaults_and_validation():
+    c = RunConfig()
+    assert c.visual_correlation_s == 1.0 and c.bias_accel_tau == 1.0
+    with pytest.raises(ValueError):
+        RunConfig(visual_correlation_s=math.nan).validate()
+    with pytest.raises(ValueError):
+        RunConfig(visual_correlation_s=-1.0).validate()
+
+
+def test_pipeline_settings_take_the_hover_pre_filter_tau():
+    class Sensor:
+        gyroscope_noise_density = gyroscope_random_walk = accelerometer_random_walk = 0.0
+
+    class Imu:
+        sensor = Sensor()
+
+    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 1.0
+    assert bias_model.settings_for(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
+    assert BiasEkfSettings().accel_tau == 3.0  # the library's default (BROAD) is unchanged
+
+
+def _keyframe_heading(rng, n_frames, per_key=20, key_sigma=6e-4, white=1e-4):
+    """A visual yaw error like the improved mode's: each key (per_key frames) has an offset shared by all its
+    frames, plus white noise per frame; the reported σ is honest per frame, sqrt(key_sigma² + white²)."""
+    keys = np.arange(n_frames) // per_key
+    err = rng.normal(0.0, key_sigma, keys[-1] + 1)[keys] + rng.normal(0.0, white, n_frames)
+    return err, np.full(n_frames, math.hypot(key_sigma, white))
+
+
+def _yaw_coverage(scale, seconds=10.0, seed=3):
+    """Fraction of samples after 4 s with |yaw error| ≤ 3σ_z, the filter at rest-free hover (level, still
+    body, noisy IMU) fed the keyframe-correlated heading at 20 Hz with σ times ``scale``."""
+    rng = np.random.default_rng(seed)
+    n = int(seconds / DT)
+    frames = np.arange(0, n, 10)
+    err, sigma = _keyframe_heading(rng, len(frames))
+    s = BiasEkfSettings(rest_gyro_threshold=1e-9)  # no zero-rate updates: the heading alone holds the yaw
+    f = BiasEkf(s)
+    f.init(np.array([0.0, 0.0, G]), 0.0)
+    inside, j = [], 0
+    for k in range(n):
+        f.predict(rng.normal(0.0, s.gyro_noise_density / math.sqrt(DT), 3), DT)
+        f.update_accel(np.array([0.0, 0.0, G]) + rng.normal(0.0, 0.02, 3))
+        if j < len(frames) and frames[j] == k:
+            f.update_heading(float(err[j]), float(sigma[j] * scale))
+            j += 1
+        if k * DT >= 4.0:
+            q = f.q
+            yaw = math.atan2(2 * (q[0] * q[3] + q[1] * q[2]), 1 - 2 * (q[2] ** 2 + q[3] ** 2))
+            inside.append(abs(yaw) <= 3.0 * f.sigma()[2])
+    return float(np.mean(inside))
+
+
+def test_inflated_visual_sigma_covers_a_keyframe_correlated_heading_error():
+    raw = _yaw_coverage(1.0)
+    weighted = _yaw_coverage(math.sqrt(20.0))  # 20 Hz, 1 s: the pipeline's default
+    assert raw < 0.8        # each frame taken as independent: the filter's yaw σ falls below its error
+    assert weighted >= 0.95
+
+
+def _peak_tilt_error(tau, bias=4e-3, seconds=6.0):
+    """Level, still body; the gyro reads a constant x bias the filter starts without (rest off): the
+    pre-filtered gravity lags the gyro-propagated frame by about τ·g·bias until b_g is learnt."""
+    s = BiasEkfSettings(accel_tau=tau, rest_gyro_threshold=1e-9)
+    f = BiasEkf(s)
+    f.init(np.array([0.0, 0.0, G]), 0.0)
+    worst = 0.0
+    for _ in range(int(seconds / DT)):
+        f.predict(np.array([bias, 0.0, 0.0]), DT)
+        f.update_accel(np.array([0.0, 0.0, G]))
+        q = f.q
+        worst = max(worst, abs(math.atan2(2 * (q[0] * q[1] + q[2] * q[3]), 1 - 2 * (q[1] ** 2 + q[2] ** 2))))
+    return worst
+
+
+def test_shorter_pre_filter_lags_less_while_the_gyro_bias_is_learnt():
+    long, short = _peak_tilt_error(3.0), _peak_tilt_error(1.0)
+    assert long > 2.0 * short
+    assert short < 1.0 * 4e-3  # below the steady lag τ·bias (rad) of τ = 1 s: b_g is being learnt
