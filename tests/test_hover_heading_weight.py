@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.pyref.app import bias_model
-from hoverfuse.pyref.app.heading_weight import visual_sigma_scale
+from hoverfuse.pyref.app.heading_weight import sigma_scale_for, visual_sigma_scale
 from hoverfuse.pyref.app.pipeline import RunConfig
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 
@@ -24,6 +24,8 @@ def test_scale_is_the_square_root_of_the_frames_per_correlation_time():
     assert visual_sigma_scale(t20[:1], 1.0) == 1.0  # no rate to measure
     t_gap = np.concatenate([t20, t20[-1] + 10_000_000_000 + t20[:50] - t20[0]])  # a 10 s gap: the median rate
     assert visual_sigma_scale(t_gap, 1.0) == pytest.approx(math.sqrt(20.0), rel=1e-12)
+    assert sigma_scale_for("bias-accel", t20, 1.0) == sigma_scale_for("bias", t20, 1.0) == visual_sigma_scale(t20, 1.0)
+    assert sigma_scale_for("paper", t20, 1.0) == 1.0  # the 4-state filter forgets a heading within frames
 
 
 def test_run_config_defaults_and_validation():

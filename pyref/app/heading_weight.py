@@ -11,6 +11,11 @@ update as independent, so n frames would count that variance n times: its yaw σ
 The standard remedy for a measurement with correlated noise: count one independent measurement per
 correlation time T_c, i.e. inflate σ by √(T_c · frame rate) (R by the number of frames in T_c). T_c = 1 s
 is the short end of what the error's autocorrelation shows, so it errs on the side of trusting the camera.
+
+Only the bias models: the paper's 4-state filter has no gyro-bias state, so its process noise carries the
+bias drift (0.02 rad/s: ~1 mrad of yaw per 50 ms frame interval, above the visual σ) and it forgets each
+heading within a frame or two; it never averages a key's frames, and inflating its σ only makes its yaw
+follow the gyro's bias (measured: the low-texture fused yaw max 0.0045 -> 0.0124 rad).
 """
 from __future__ import annotations
 
@@ -28,3 +33,8 @@ def visual_sigma_scale(frame_t_ns, correlation_s: float) -> float:
     if not interval_s > 0:
         return 1.0
     return math.sqrt(max(1.0, correlation_s / interval_s))
+
+
+def sigma_scale_for(model: str, frame_t_ns, correlation_s: float) -> float:
+    """The pipeline's scale of a --model: visual_sigma_scale for the bias models, 1 for the paper filter."""
+    return 1.0 if model == "paper" else visual_sigma_scale(frame_t_ns, correlation_s)

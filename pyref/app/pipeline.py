@@ -49,8 +49,8 @@ class RunConfig:
     gyro_bias_sigma: float = 0.02   # rad/s
     accel_sigma: float = 0.1        # m/s²: sensor noise plus hover manoeuvres (tuned on the simulator)
     heading_sigma: float = 0.01     # rad
-    # improved mode: the heading update's σ is the visual's own times √(this / frame interval), one
-    # independent measurement per correlation time of the visual error (heading_weight.py)
+    # improved mode, bias models: the heading update's σ is the visual's own times √(this / frame interval),
+    # one independent measurement per correlation time of the visual error (heading_weight.py)
     visual_correlation_s: float = 1.0
     # the bias models' gravity pre-filter time constant (the C library's default is 3 s, for hand-held
     # motion): its lag, τ·g·|δb_g|, is the hover's largest tilt error while the gyro bias is being learnt
@@ -136,7 +136,7 @@ class Fusion:
         self.log = FrameLog(seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
-        self.sigma_scale = heading_weight.visual_sigma_scale(self.log.t_ns, config.visual_correlation_s)
+        self.sigma_scale = heading_weight.sigma_scale_for(config.model, self.log.t_ns, config.visual_correlation_s)
 
     def run(self, show_progress: bool) -> None:
         """Every IMU sample in order, each frame at its own time, then the frames after the last sample."""
@@ -292,7 +292,7 @@ def register(subparsers) -> None:
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
     p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad (every model)")
     p.add_argument("--visual-correlation", type=float, default=RunConfig.visual_correlation_s,
-                   help="s, improved mode: the visual sigma is inflated to one independent heading per this "
+                   help="s, improved mode, bias models: the visual sigma is inflated to one independent heading per this "
                         "time (frames of one keyframe share its error; default %(default)s, 0: none)")
     p.add_argument("--accel-tau", type=float, default=RunConfig.bias_accel_tau,
                    help="s, the bias models' gravity pre-filter time constant (default %(default)s)")
