@@ -107,3 +107,25 @@ def test_shorter_pre_filter_lags_less_while_the_gyro_bias_is_learnt():
     long, short = _peak_tilt_error(3.0), _peak_tilt_error(1.0)
     assert long > 2.0 * short
     assert short < 1.0 * 4e-3  # below the steady lag τ·bias (rad) of τ = 1 s: b_g is being learnt
+
+
+def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch):
+    from hoverfuse.pyref.app import pipeline, track
+    from hoverfuse.pyref.sim.simulator import simulate
+    seq = simulate(tmp_path / "hover", duration=1.0, seed=5, width=376, height=240)
+    sigmas = {}
+
+    def record(self, k, yaw, sigma, _orig=track.Track.heading):
+        sigmas.setdefault(key, []).append(sigma)
+        return _orig(self, k, yaw, sigma)
+
+    monkeypatch.setattr(track.Track, "heading", record)
+    for key, config in (("raw", RunConfig(visual_mode="improved", visual_correlation_s=0.0, progress=False)),
+                        ("default", RunConfig(visual_mode="improved", progress=False)),
+                        ("paper", RunConfig(model="paper", visual_mode="improved", progress=False))):
+        pipeline.run(seq, tmp_path / key, config)
+    # the first heading: same frame, same filter state before it, so the visual's σ is the same
+    assert sigmas["raw"][0] > 0
+    assert sigmas["default"][0] == pytest.approx(sigmas["raw"][0] * math.sqrt(20.0), rel=1e-9)
+    # the 4-state filter: not inflated (its own attitude levels the frame, hence not bit-identical)
+    assert sigmas["paper"][0] == pytest.approx(sigmas["raw"][0], rel=1e-3)

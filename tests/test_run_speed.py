@@ -15,7 +15,7 @@ OUTPUTS = ("fused.tum", "imu_only.tum", "estimates.csv", "estimates_imu_only.csv
 # accelerometer-norm gate, and their pre-filtered accelerometer needs tighter χ² gates to be refused)
 GATES = {"paper": dict(accel_norm_gate=0.007, accel_innovation_gate=0.8, heading_innovation_gate=0.2),
          "bias": dict(accel_innovation_gate=0.05, heading_innovation_gate=0.05),
-         "bias-accel": dict(accel_innovation_gate=0.005, heading_innovation_gate=0.05)}
+         "bias-accel": dict(accel_innovation_gate=0.005, heading_innovation_gate=0.02)}
 # each model in both builds; paper visual mode: heading updates with the settings' σ, improved: with
 # each frame's own σ (update_heading_sigma) and the attitude read back for levelling
 CASES = [(model, precision, mode, gates) for model in ("paper", "bias", "bias-accel")
