@@ -54,7 +54,8 @@ def _structs(real):
                     ("accel_rejected", ctypes.c_uint32), ("heading_rejected", ctypes.c_uint32)]
 
     class Scratch(ctypes.Structure):
-        _fields_ = [("x", State), ("rest", State), ("d", real * 10), ("dynamic2", real), ("detector", Rest)]
+        _fields_ = [("x", State), ("spare", State), ("d", real * 10), ("dynamic2", real), ("detector", Rest),
+                    ("par", real * 4)]
 
     class Bias(ctypes.Structure):
         _fields_ = [("settings", Settings), ("state", State), ("rest", Rest), ("accel", real * 10),

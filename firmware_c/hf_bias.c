@@ -34,8 +34,10 @@
  * their bodies). */
 #if defined(__GNUC__)
 #define HF_INLINE inline __attribute__((always_inline))
+#define HF_NOINLINE __attribute__((noinline))
 #else
 #define HF_INLINE inline
+#define HF_NOINLINE
 #endif
 
 /* The kernels take the state as one array: the named fields must sit where model/bias_ekf.py puts them. */
@@ -219,13 +221,13 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     return 1;
 }
 
-/* Adopt the healthy result in the scratch: only the words the model uses (q, b_g, v, b_a, its part of P). */
-static HfStatus commit(HfBias *f)
+/* Adopt a healthy result (in the scratch): only the words the model uses (q, b_g, v, b_a, its part of P). */
+static HfStatus commit(HfBias *f, const HfBiasState *x)
 {
-    if (!healthy(f, &f->scratch.x)) {
+    if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
     }
-    copy_words(f->state.q, f->scratch.x.q, (size_t)(13 + n_upper(n_error(f))));
+    copy_words(f->state.q, x->q, (size_t)(13 + n_upper(n_error(f))));
     return HF_OK;
 }
 
@@ -370,17 +372,15 @@ static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3
     }
 }
 
-static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
+/* The prediction of a checked sample into the scratch: the rest detector's gyro half in scratch.detector,
+ * at rest the zero-rate update (into scratch.spare), the prediction into scratch.x. */
+static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfBiasSettings *s = &f->settings;
     const hf_real gyro_var = s->gyro_noise_density * s->gyro_noise_density / dt;
     const hf_real *from = f->state.q;
     hf_real w[3], noise[4];
     HfBiasRest *rest = &f->scratch.detector;
-    HfStatus status = check_gyro(f, gyro, dt);
-    if (status != HF_OK) {
-        return status;
-    }
     w[0] = gyro[0] - f->state.gyro_bias[0];
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
@@ -391,18 +391,34 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     noise[2] = s->accel_random_walk * s->accel_random_walk;
     noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
     if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, zero_rate, from, gyro, s->rest_sigma * s->rest_sigma, f->scratch.rest.q);
-        from = f->scratch.rest.q;
+        KERNEL(f, zero_rate, from, gyro, s->rest_sigma * s->rest_sigma, f->scratch.spare.q);
+        from = f->scratch.spare.q;
     }
     KERNEL(f, predict, from, gyro, dt, gyro_var, noise, f->scratch.x.q);
-    status = commit(f);
+}
+
+/* What an adopted prediction records besides the state and the rest detector: at_rest is the detector's
+ * after the sample's gyro half (the one the prediction used). */
+static void predicted(HfBias *f, hf_real dt, uint32_t at_rest)
+{
+    f->last_dt = dt;
+    f->counters.rest_updates += at_rest;
+    f->flags = at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+}
+
+static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
+{
+    HfStatus status = check_gyro(f, gyro, dt);
     if (status != HF_OK) {
         return status;
     }
-    f->rest = *rest;
-    f->last_dt = dt;
-    f->counters.rest_updates += rest->at_rest;
-    f->flags = rest->at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+    propagate(f, gyro, dt);
+    status = commit(f, &f->scratch.x);
+    if (status != HF_OK) {
+        return status;
+    }
+    f->rest = f->scratch.detector;
+    predicted(f, dt, f->rest.at_rest);
     return HF_OK;
 }
 
@@ -414,44 +430,42 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     return initialized(f) ? predict(f, gyro, dt) : HF_ERR_NOT_INITIALIZED;
 }
 
-static HfStatus update_accel(HfBias *f, const hf_real acc[3])
+/* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
+ * into the scratch, the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
+ * or the pre-filter is not finite. */
+static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc[3], hf_real dt, HfBiasState *out)
 {
     const HfBiasSettings *s = &f->settings;
-    const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
     HfBiasScratch *w = &f->scratch;
-    hf_real a_c[3], par[4];
-    HfBiasRest *rest = &f->scratch.detector;
-    HfStatus status = check_accel(f, acc);
-    if (status != HF_OK) {
-        return status;
-    }
-    a_c[0] = acc[0] - f->state.accel_bias[0];
-    a_c[1] = acc[1] - f->state.accel_bias[1];
-    a_c[2] = acc[2] - f->state.accel_bias[2];
-    *rest = f->rest;
-    rest_accel(rest, s, a_c, dt);
-    par[0] = s->accel_sigma * s->accel_sigma;
-    par[1] = dt / (s->accel_tau + dt);
-    par[2] = s->gravity;
-    par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
-    KERNEL(f, accel, f->state.q, acc, par, w->x.q, w->d, &w->dynamic2);
-    if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(w->x.gravity_lp))) {
-        return HF_ERR_NUMERIC;
-    }
-    if (s->accel_innovation_gate > HF_R(0.0) && w->d[9] > s->accel_innovation_gate) {
-        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp)); /* the pre-filter moves on */
-        status = HF_REJECTED_GATE;
-    } else {
-        status = commit(f);
-        if (status != HF_OK) {
-            return status;
-        }
-    }
-    f->rest = *rest;
+    hf_real *a_c = w->par; /* the bias-corrected acc, for the rest detector, before the parameters */
+    a_c[0] = acc[0] - x->accel_bias[0];
+    a_c[1] = acc[1] - x->accel_bias[1];
+    a_c[2] = acc[2] - x->accel_bias[2];
+    rest_accel(&w->detector, s, a_c, dt);
+    w->par[0] = s->accel_sigma * s->accel_sigma;
+    w->par[1] = dt / (s->accel_tau + dt);
+    w->par[2] = s->gravity;
+    w->par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
+    KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
+    return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(out->gravity_lp))
+               ? HF_OK
+               : HF_ERR_NUMERIC;
+}
+
+static int accel_gated(const HfBias *f)
+{
+    return f->settings.accel_innovation_gate > HF_R(0.0) && f->scratch.d[9] > f->settings.accel_innovation_gate;
+}
+
+/* What an accel update records besides the state, adopted (HF_OK) or refused by the gate. */
+static HfStatus accel_recorded(HfBias *f, HfStatus status)
+{
+    const HfBiasScratch *w = &f->scratch;
+    f->rest = w->detector;
     copy_words(f->accel.y, w->d, 10u);
     f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
-    if (w->dynamic2 > s->dynamic_threshold * s->dynamic_threshold) {
+    if (w->dynamic2 > f->settings.dynamic_threshold * f->settings.dynamic_threshold) {
         f->flags |= HF_BIAS_FLAG_DYNAMIC;
         f->counters.dynamic++;
     }
@@ -460,6 +474,27 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         f->counters.accel_rejected++;
     }
     return status;
+}
+
+static HfStatus update_accel(HfBias *f, const hf_real acc[3])
+{
+    const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
+    HfBiasScratch *w = &f->scratch;
+    HfStatus status = check_accel(f, acc);
+    if (status != HF_OK) {
+        return status;
+    }
+    w->detector = f->rest;
+    status = correct_accel(f, &f->state, acc, dt, &w->x);
+    if (status != HF_OK) {
+        return status;
+    }
+    if (accel_gated(f)) {
+        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp)); /* the pre-filter moves on */
+        return accel_recorded(f, HF_REJECTED_GATE);
+    }
+    status = commit(f, &w->x);
+    return status != HF_OK ? status : accel_recorded(f, HF_OK);
 }
 
 HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
@@ -492,7 +527,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f);
+    status = commit(f, &w->x);
     if (status != HF_OK) {
         return status;
     }
@@ -514,6 +549,33 @@ HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
     return f == NULL ? HF_ERR_ARG : hf_bias_update_heading_sigma(f, yaw, f->settings.heading_sigma);
 }
 
+/*
+ * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
+ * adopted, the accel update of the prediction (the prediction itself gets only plausible()). Returns 0,
+ * having changed nothing but the scratch, when that is not possible (an input or the filter refused, an
+ * implausible prediction, an update refused by its finiteness test or its gate, a result refused by the
+ * health test): the sample then runs as hf_bias_predict and hf_bias_update_accel, each with its test. So
+ * no state is adopted without the full health test, and the results are those of the two calls, but for a
+ * prediction that the health test would refuse whose update it accepts: the two calls would adopt the
+ * update of the previous state, the fused step adopts the update of the prediction (both healthy).
+ */
+static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_real acc[3])
+{
+    HfBiasScratch *w = &f->scratch;
+    uint32_t at_rest;
+    if (!initialized(f) || check_gyro(f, gyro, dt) != HF_OK || check_accel(f, acc) != HF_OK) {
+        return 0;
+    }
+    propagate(f, gyro, dt);
+    at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
+    if (correct_accel(f, &w->x, acc, dt, &w->spare) != HF_OK || accel_gated(f) || commit(f, &w->spare) != HF_OK) {
+        return 0;
+    }
+    predicted(f, dt, at_rest);
+    (void)accel_recorded(f, HF_OK);
+    return 1;
+}
+
 static void keep_first(uint8_t *status, HfStatus s)
 {
     if (*status == (uint8_t)HF_OK) {
@@ -532,8 +594,10 @@ HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_re
     }
     for (k = 0; k < n; ++k) {
         uint8_t st = (uint8_t)HF_OK;
-        keep_first(&st, hf_bias_predict(f, gyro + 3 * k, dt[k]));
-        keep_first(&st, hf_bias_update_accel(f, acc + 3 * k));
+        if (!fused_step(f, gyro + 3 * k, dt[k], acc + 3 * k)) {
+            keep_first(&st, hf_bias_predict(f, gyro + 3 * k, dt[k]));
+            keep_first(&st, hf_bias_update_accel(f, acc + 3 * k));
+        }
         if (yaw != NULL && !isnan(yaw[k])) {
             keep_first(&st, hf_bias_update_heading(f, yaw[k]));
         }

@@ -114,11 +114,13 @@ typedef struct {
 /* Where the kernels write a step's result before the health test decides whether it is adopted: in the
  * struct rather than on the stack (an MCU's stack budget). Meaningless between calls. */
 typedef struct {
-    HfBiasState x;     /* the result */
-    HfBiasState rest;  /* at rest: the zero-rate update's result, the prediction's input */
+    HfBiasState x;     /* the result (in hf_bias_run_batch: the prediction) */
+    HfBiasState spare; /* at rest the zero-rate update's result (the prediction's input); in hf_bias_run_batch
+                          then the accel update of x */
     hf_real d[10];     /* an update's innovation (y, S upper, nis) */
     hf_real dynamic2;  /* the accel update's d^2 */
     HfBiasRest detector; /* the rest detector after this sample */
+    hf_real par[4];    /* the accel kernel's parameters (here, not on the stack: the deepest call chain) */
 } HfBiasScratch;
 
 typedef struct {
