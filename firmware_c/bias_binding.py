@@ -41,6 +41,11 @@ def _structs(real):
     class Settings(ctypes.Structure):
         _fields_ = [("model", ctypes.c_int32)] + [(n, real) for n in SETTINGS_FIELDS]
 
+    class Constants(ctypes.Structure):
+        _fields_ = [("noise", real * 4)] + [(n, real) for n in ("gyro_density2", "rest_var", "rest_gyro2",
+                                                                 "rest_accel2", "accel_var", "dynamic_weight",
+                                                                 "dynamic2_threshold")]
+
     class State(ctypes.Structure):
         _fields_ = [("q", real * 4), ("gyro_bias", real * 3), ("gravity_lp", real * 3),
                     ("accel_bias", real * 3), ("P", real * 45)]
@@ -58,7 +63,8 @@ def _structs(real):
                     ("par", real * 4)]
 
     class Bias(ctypes.Structure):
-        _fields_ = [("settings", Settings), ("state", State), ("rest", Rest), ("accel", real * 10),
+        _fields_ = [("settings", Settings), ("constants", Constants), ("state", State), ("rest", Rest),
+                    ("accel", real * 10),
                     ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("flags", ctypes.c_uint32),
                     ("counters", Counters), ("scratch", Scratch)]
     return Settings, State, Bias

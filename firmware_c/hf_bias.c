@@ -134,6 +134,21 @@ HfStatus hf_bias_settings_check(const HfBiasSettings *s)
     return HF_OK;
 }
 
+static void derive_constants(HfBiasConstants *c, const HfBiasSettings *s)
+{
+    c->noise[0] = s->gyro_random_walk * s->gyro_random_walk;
+    c->noise[1] = c->noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
+    c->noise[2] = s->accel_random_walk * s->accel_random_walk;
+    c->noise[3] = c->noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
+    c->gyro_density2 = s->gyro_noise_density * s->gyro_noise_density;
+    c->rest_var = s->rest_sigma * s->rest_sigma;
+    c->rest_gyro2 = s->rest_gyro_threshold * s->rest_gyro_threshold;
+    c->rest_accel2 = s->rest_accel_threshold * s->rest_accel_threshold;
+    c->accel_var = s->accel_sigma * s->accel_sigma;
+    c->dynamic_weight = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
+    c->dynamic2_threshold = s->dynamic_threshold * s->dynamic_threshold;
+}
+
 HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 {
     const HfBiasSettings *s = settings != NULL ? settings : &hf_bias_default_settings;
@@ -142,6 +157,7 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
     }
     memset(f, 0, sizeof(*f));
     f->settings = *s;
+    derive_constants(&f->constants, s);
     return HF_OK;
 }
 
@@ -231,19 +247,21 @@ static HfStatus commit(HfBias *f, const HfBiasState *x)
     return HF_OK;
 }
 
+/* A measurement's three values: HF_OK when each |v_i| <= max, else HF_ERR_NONFINITE before HF_ERR_RANGE
+ * (hf_ekf.h's order). */
+static HF_INLINE HfStatus check3(const hf_real v[3], hf_real max)
+{
+    if (within(v, max)) {
+        return HF_OK;
+    }
+    return all_finite(v, 3) ? HF_ERR_RANGE : HF_ERR_NONFINITE;
+}
+
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 {
-    int i;
-    if (within(acc, f->settings.accel_max)) { /* the common case: one test a value */
-        return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
-    }
-    if (!all_finite(acc, 3)) {
-        return HF_ERR_NONFINITE;
-    }
-    for (i = 0; i < 3; ++i) {
-        if (hf_fabs(acc[i]) > f->settings.accel_max) {
-            return HF_ERR_RANGE;
-        }
+    const HfStatus status = check3(acc, f->settings.accel_max);
+    if (status != HF_OK) {
+        return status;
     }
     return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
 }
@@ -324,30 +342,23 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
 
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
-    int i;
-    if (within(gyro, f->settings.gyro_max) && dt > HF_R(0.0) && dt <= f->settings.dt_max) {
-        return HF_OK; /* the common case: one test a value; else the statuses in their order */
+    const HfStatus status = check3(gyro, f->settings.gyro_max);
+    const int dt_ok = dt > HF_R(0.0) && dt <= f->settings.dt_max; /* false for a NaN */
+    if (status == HF_OK && dt_ok) {
+        return HF_OK;
     }
-    if (!all_finite(gyro, 3) || !isfinite(dt)) {
+    if (status == HF_ERR_NONFINITE || !isfinite(dt)) {
         return HF_ERR_NONFINITE;
     }
-    if (dt <= HF_R(0.0) || dt > f->settings.dt_max) {
-        return HF_ERR_DT;
-    }
-    for (i = 0; i < 3; ++i) {
-        if (hf_fabs(gyro[i]) > f->settings.gyro_max) {
-            return HF_ERR_RANGE;
-        }
-    }
-    return HF_OK;
+    return dt_ok ? status : HF_ERR_DT;
 }
 
 /* The gyro half of the rest detector on the bias-corrected rate w: still only while w stays near its
  * low-pass and the low-pass near zero. */
-static void rest_gyro(HfBiasRest *r, const HfBiasSettings *s, const hf_real w[3], hf_real dt)
+static void rest_gyro(HfBiasRest *r, const HfBias *f, const hf_real w[3], hf_real dt)
 {
-    const hf_real th2 = s->rest_gyro_threshold * s->rest_gyro_threshold;
-    low_pass(r->gyro_lp, w, dt / (s->rest_tau + dt));
+    const hf_real th2 = f->constants.rest_gyro2;
+    low_pass(r->gyro_lp, w, dt / (f->settings.rest_tau + dt));
     if (dist2(w, r->gyro_lp) >= th2 ||
         r->gyro_lp[0] * r->gyro_lp[0] + r->gyro_lp[1] * r->gyro_lp[1] + r->gyro_lp[2] * r->gyro_lp[2] >= th2) {
         r->still_time = HF_R(0.0);
@@ -356,10 +367,11 @@ static void rest_gyro(HfBiasRest *r, const HfBiasSettings *s, const hf_real w[3]
 }
 
 /* The accelerometer half: a (bias-corrected) near its low-pass for rest_time seconds means rest. */
-static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3], hf_real dt)
+static void rest_accel(HfBiasRest *r, const HfBias *f, const hf_real a[3], hf_real dt)
 {
+    const HfBiasSettings *s = &f->settings;
     low_pass(r->accel_lp, a, dt / (s->rest_tau + dt));
-    if (dist2(a, r->accel_lp) >= s->rest_accel_threshold * s->rest_accel_threshold) {
+    if (dist2(a, r->accel_lp) >= f->constants.rest_accel2) {
         r->still_time = HF_R(0.0);
         r->at_rest = 0u;
         return;
@@ -376,25 +388,20 @@ static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3
  * at rest the zero-rate update (into scratch.spare), the prediction into scratch.x. */
 static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
-    const HfBiasSettings *s = &f->settings;
-    const hf_real gyro_var = s->gyro_noise_density * s->gyro_noise_density / dt;
+    const HfBiasConstants *c = &f->constants;
     const hf_real *from = f->state.q;
-    hf_real w[3], noise[4];
+    hf_real w[3];
     HfBiasRest *rest = &f->scratch.detector;
     w[0] = gyro[0] - f->state.gyro_bias[0];
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
     *rest = f->rest;
-    rest_gyro(rest, s, w, dt);
-    noise[0] = s->gyro_random_walk * s->gyro_random_walk;
-    noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
-    noise[2] = s->accel_random_walk * s->accel_random_walk;
-    noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
+    rest_gyro(rest, f, w, dt);
     if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, zero_rate, from, gyro, s->rest_sigma * s->rest_sigma, f->scratch.spare.q);
+        KERNEL(f, zero_rate, from, gyro, c->rest_var, f->scratch.spare.q);
         from = f->scratch.spare.q;
     }
-    KERNEL(f, predict, from, gyro, dt, gyro_var, noise, f->scratch.x.q);
+    KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt, c->noise, f->scratch.x.q);
 }
 
 /* What an adopted prediction records besides the state and the rest detector: at_rest is the detector's
@@ -441,11 +448,11 @@ static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc
     a_c[0] = acc[0] - x->accel_bias[0];
     a_c[1] = acc[1] - x->accel_bias[1];
     a_c[2] = acc[2] - x->accel_bias[2];
-    rest_accel(&w->detector, s, a_c, dt);
-    w->par[0] = s->accel_sigma * s->accel_sigma;
+    rest_accel(&w->detector, f, a_c, dt);
+    w->par[0] = f->constants.accel_var;
     w->par[1] = dt / (s->accel_tau + dt);
     w->par[2] = s->gravity;
-    w->par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
+    w->par[3] = f->constants.dynamic_weight;
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
     return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(out->gravity_lp))
                ? HF_OK
@@ -465,7 +472,7 @@ static HfStatus accel_recorded(HfBias *f, HfStatus status)
     copy_words(f->accel.y, w->d, 10u);
     f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
-    if (w->dynamic2 > f->settings.dynamic_threshold * f->settings.dynamic_threshold) {
+    if (w->dynamic2 > f->constants.dynamic2_threshold) {
         f->flags |= HF_BIAS_FLAG_DYNAMIC;
         f->counters.dynamic++;
     }

@@ -123,8 +123,23 @@ typedef struct {
     hf_real par[4];    /* the accel kernel's parameters (here, not on the stack: the deepest call chain) */
 } HfBiasScratch;
 
+/* The per-sample path's constants, derived from the settings by hf_bias_setup (once, by the expressions
+ * they replace: the results are bit-identical). Change the settings through hf_bias_setup only. */
+typedef struct {
+    hf_real noise[4];        /* the prediction's: gyro_random_walk^2, that / (2 gyro_bias_sigma^2) (the walk's
+                                mean reversion), the same two for the accel bias */
+    hf_real gyro_density2;   /* gyro_noise_density^2: the rate variance is this / dt */
+    hf_real rest_var;        /* rest_sigma^2 */
+    hf_real rest_gyro2;      /* rest_gyro_threshold^2 */
+    hf_real rest_accel2;     /* rest_accel_threshold^2 */
+    hf_real accel_var;       /* accel_sigma^2 */
+    hf_real dynamic_weight;  /* 1 / dynamic_sigma^2 */
+    hf_real dynamic2_threshold; /* dynamic_threshold^2 */
+} HfBiasConstants;
+
 typedef struct {
     HfBiasSettings settings;
+    HfBiasConstants constants;
     HfBiasState state;
     HfBiasRest rest;
     HfBiasAccelInnovation accel;
