@@ -161,7 +161,10 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
     return HF_OK;
 }
 
-static int n_error(const HfBias *f) { return f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6; }
+static int n_error(const HfBias *f)
+{
+    return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
+}
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
 /* Kernel dispatch on the model (direct calls, so the stack analysis sees every callee). */
@@ -214,12 +217,9 @@ static void copy_words(hf_real *dst, const hf_real *src, size_t n)
  */
 static int healthy(const HfBias *f, const HfBiasState *x)
 {
-    const int n = n_error(f);
-    const hf_real *q = x->q;
+    const hf_real *q = x->q, *P = x->P;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     hf_real d[HF_BIAS_N_MAX];
-    const hf_real *p_ii = x->P;
-    int i;
     if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
         !finite_sum(SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
         return 0;
@@ -228,13 +228,15 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
         return 0;
     }
-    for (i = 1; i < n; ++i) {
-        p_ii += n + 1 - i; /* P_ii in the upper triangle, row by row */
-        if (!(d[i] > HF_PIVOT_MIN * *p_ii)) {
-            return 0;
-        }
+/* Pivot i against P_ii, at offset k of the upper triangle; written out per model (a loop costs 4 more
+ * instructions a pivot). */
+#define PIVOT_OK(i, k) (d[i] > HF_PIVOT_MIN * P[k])
+    if (n_error(f) == 6) {
+        return PIVOT_OK(1, 6) && PIVOT_OK(2, 11) && PIVOT_OK(3, 15) && PIVOT_OK(4, 18) && PIVOT_OK(5, 20);
     }
-    return 1;
+    return PIVOT_OK(1, 9) && PIVOT_OK(2, 17) && PIVOT_OK(3, 24) && PIVOT_OK(4, 30) && PIVOT_OK(5, 35) &&
+           PIVOT_OK(6, 39) && PIVOT_OK(7, 42) && PIVOT_OK(8, 44);
+#undef PIVOT_OK
 }
 
 /* Adopt a healthy result (in the scratch): only the words the model uses (q, b_g, v, b_a, its part of P). */
