@@ -239,13 +239,35 @@ static int healthy(const HfBias *f, const HfBiasState *x)
 #undef PIVOT_OK
 }
 
+/* The words of a state the model uses (q, b_g, v, b_a, its part of P: 34 or 58) as copies of eight-word
+ * blocks (ldm/stm, no loop: half of copy_words's instructions), then the last two. */
+static void copy_state(HfBiasState *dst, const HfBiasState *src, int n)
+{
+    Block *d = (Block *)(void *)dst;
+    const Block *s = (const Block *)(const void *)src;
+    d[0] = s[0];
+    d[1] = s[1];
+    d[2] = s[2];
+    d[3] = s[3];
+    if (n == 9) { /* 7 blocks and 2 words: 13 + 45 */
+        d[4] = s[4];
+        d[5] = s[5];
+        d[6] = s[6];
+        dst->P[43] = src->P[43];
+        dst->P[44] = src->P[44];
+    } else { /* 4 blocks and 2 words: 13 + 21 */
+        dst->P[19] = src->P[19];
+        dst->P[20] = src->P[20];
+    }
+}
+
 /* Adopt a healthy result (in the scratch): only the words the model uses (q, b_g, v, b_a, its part of P). */
 static HfStatus commit(HfBias *f, const HfBiasState *x)
 {
     if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
     }
-    copy_words(f->state.q, x->q, (size_t)(13 + n_upper(n_error(f))));
+    copy_state(&f->state, x, n_error(f));
     return HF_OK;
 }
 
@@ -471,7 +493,7 @@ static HfStatus accel_recorded(HfBias *f, HfStatus status)
 {
     const HfBiasScratch *w = &f->scratch;
     f->rest = w->detector;
-    copy_words(f->accel.y, w->d, 10u);
+    f->accel = *(const HfBiasAccelInnovation *)(const void *)w->d; /* a struct of the same words: ldm/stm */
     f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
     if (w->dynamic2 > f->constants.dynamic2_threshold) {
@@ -531,7 +553,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_NUMERIC;
     }
     if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
-        copy_words(f->heading.y, w->d, 6u);
+        f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
@@ -540,7 +562,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
     if (status != HF_OK) {
         return status;
     }
-    copy_words(f->heading.y, w->d, 6u);
+    f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }
