@@ -293,10 +293,9 @@ static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 /* First-order low-pass step with the backward-Euler gain dt/(tau + dt) (no exp): lp += g (x - lp). */
 static HF_INLINE void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
 {
-    int i;
-    for (i = 0; i < 3; ++i) {
-        lp[i] += gain * (x[i] - lp[i]);
-    }
+    lp[0] += gain * (x[0] - lp[0]); /* written out: -Os keeps a loop (3 instructions a value more) */
+    lp[1] += gain * (x[1] - lp[1]);
+    lp[2] += gain * (x[2] - lp[2]);
 }
 
 static hf_real dist2(const hf_real a[3], const hf_real b[3])

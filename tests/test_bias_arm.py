@@ -40,7 +40,7 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # ceilings just above the measured figures. Where they go (docs/bias_filter.md "Cost on the M4F"): the
 # kernels are at their operation counts (predict 307, accel 360 instructions for the gyro-bias model), the
 # health test of every step's result (LDL^T pivots and q, finiteness) about 200 a call, its copy about 60.
-BUDGET = {"step_g": 1330, "step_ga": 2320, "text_g": 8984, "text_all": 19560, "stack": 512}
+BUDGET = {"step_g": 1290, "step_ga": 2280, "text_g": 8972, "text_all": 19544, "stack": 512}
 
 
 def _run(cmd, **kw):
