@@ -462,7 +462,8 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 
 /* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
  * into the scratch, the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
- * or the pre-filter is not finite. */
+ * is not finite (the pre-filter in out is tested with the rest of out by the health test, or where a gate
+ * keeps it alone). */
 static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc[3], hf_real dt, HfBiasState *out)
 {
     const HfBiasSettings *s = &f->settings;
@@ -477,7 +478,7 @@ static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc
     w->par[2] = s->gravity;
     w->par[3] = f->constants.dynamic_weight;
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
-    return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(out->gravity_lp))
+    return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9])
                ? HF_OK
                : HF_ERR_NUMERIC;
 }
@@ -519,8 +520,11 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     if (status != HF_OK) {
         return status;
     }
-    if (accel_gated(f)) {
-        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp)); /* the pre-filter moves on */
+    if (accel_gated(f)) { /* the pre-filter moves on */
+        if (!finite_sum(SUM3(w->x.gravity_lp))) {
+            return HF_ERR_NUMERIC;
+        }
+        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp));
         return accel_recorded(f, HF_REJECTED_GATE);
     }
     status = commit(f, &w->x);
