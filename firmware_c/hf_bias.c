@@ -313,10 +313,10 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     HfBiasState *x = &f->scratch.x;
     int i;
     HfStatus status;
-    if (!all_finite(acc, 3) || !isfinite(yaw)) {
+    if (!isfinite(yaw)) {
         return HF_ERR_NONFINITE;
     }
-    status = check_accel(f, acc);
+    status = check_accel(f, acc); /* a non-finite acc: HF_ERR_NONFINITE before its range */
     if (status != HF_OK) {
         return status;
     }
