@@ -585,13 +585,15 @@ HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
 
 /*
  * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
- * adopted, the accel update of the prediction (the prediction itself gets only plausible()). Returns 0,
- * having changed nothing but the scratch, when that is not possible (an input or the filter refused, an
- * implausible prediction, an update refused by its finiteness test or its gate, a result refused by the
- * health test): the sample then runs as hf_bias_predict and hf_bias_update_accel, each with its test. So
- * no state is adopted without the full health test, and the results are those of the two calls, but for a
- * prediction that the health test would refuse whose update it accepts: the two calls would adopt the
- * update of the previous state, the fused step adopts the update of the prediction (both healthy).
+ * adopted, the accel update of the prediction. The prediction needs none of its own: each word of the
+ * state enters its own updated value as a summand (q + ..., b + K y, v + g (a - v), P - K S K^T), so a NaN
+ * or Inf in the prediction stays in the update, which the health test refuses (tests/test_bias_batch.py).
+ * Returns 0, having changed nothing but the scratch, when the sample cannot be adopted so (an input or the
+ * filter refused, an innovation not finite, the gate, a result refused by the health test): it then runs
+ * as hf_bias_predict and hf_bias_update_accel, each with its test. So no state is adopted without the full
+ * health test, and the results are those of the two calls, but for a finite prediction that the health
+ * test would refuse (its pivot margin) whose update it accepts: the two calls would update the previous
+ * state, the fused step adopts the update of the prediction (both healthy).
  */
 static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_real acc[3])
 {
