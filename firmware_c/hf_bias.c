@@ -189,25 +189,11 @@ static int n_upper(int n) { return n * (n + 1) / 2; }
 #define SUM3(v) ((v)[0] + (v)[1] + (v)[2])
 static int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
 
-/* Copy n words as blocks of eight (ldm/stm on the M4F: a third of memcpy's instructions for a state), then
- * n % 8 words. C99 6.5p7 allows the access of hf_real objects through a struct of hf_real. */
+/* Eight words, copied by struct assignment (ldm/stm on the M4F). C99 6.5p7 allows the access of hf_real
+ * objects through a struct of hf_real. */
 typedef struct {
     hf_real w[8];
 } Block;
-
-static void copy_words(hf_real *dst, const hf_real *src, size_t n)
-{
-    Block *d = (Block *)(void *)dst;
-    const Block *s = (const Block *)(const void *)src, *end = s + n / 8u;
-    while (s != end) {
-        *d++ = *s++;
-    }
-    dst += n & ~(size_t)7;
-    src += n & ~(size_t)7;
-    for (n &= 7u; n > 0u; --n) {
-        *dst++ = *src++;
-    }
-}
 
 /*
  * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit, b_g, v and b_a finite,
@@ -240,7 +226,7 @@ static int healthy(const HfBias *f, const HfBiasState *x)
 }
 
 /* The words of a state the model uses (q, b_g, v, b_a, its part of P: 34 or 58) as copies of eight-word
- * blocks (ldm/stm, no loop: half of copy_words's instructions), then the last two. */
+ * blocks (ldm/stm, no loop or call: a third of a word loop's instructions), then the last two. */
 static void copy_state(HfBiasState *dst, const HfBiasState *src, int n)
 {
     Block *d = (Block *)(void *)dst;
@@ -335,7 +321,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
         memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
-        copy_words(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows)); /* rows 3.. are last */
+        memcpy(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows) * sizeof(hf_real));
     }
     if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
