@@ -36,11 +36,11 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
 # from the library's entry points). Of the targets (1,200 / 2,000 instructions, 8 KB per model,
 # 512 B stack) the stack is met (496 B) and asserted as the budget. The others are NOT met: measured 1,281 /
-# 2,269 instructions, 8,966 B for the gyro-bias build (19,538 B with both models linked); asserted as
+# 2,269 instructions, 8,966 B for the gyro-bias build (19,462 B with both models linked); asserted as
 # ceilings just above the measured figures. Where they go (docs/bias_filter.md "Cost on the M4F"): the
 # kernels are at their operation counts (predict 307, accel 360 instructions for the gyro-bias model), one
 # health test a sample (LDL^T pivots and q, finiteness) about 200, its copy about 50, the glue about 400.
-BUDGET = {"step_g": 1285, "step_ga": 2275, "text_g": 8976, "text_all": 19552, "stack": 512}
+BUDGET = {"step_g": 1285, "step_ga": 2275, "text_g": 8976, "text_all": 19472, "stack": 512}
 
 
 def _run(cmd, **kw):
