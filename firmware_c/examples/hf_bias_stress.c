@@ -2,7 +2,8 @@
  * The bias-aware filter's entry points with NULL pointers, calls before init, hostile saved states and
  * a long pseudo-random run mixing valid samples with NaN, Inf, huge, denormal and zero values, for both
  * models. Built by tests/test_bias_hostile.py with -fsanitize=address,undefined; prints the number of
- * broken invariants (state not finite, |q| != 1, an error that changed the struct but for its scratch).
+ * broken invariants (state not finite, |q| != 1, an error that changed the struct but for its scratch, a
+ * one-sample hf_bias_run_batch that differs from the separate calls).
  */
 #include <math.h>
 #include <stddef.h>
@@ -106,6 +107,26 @@ static void hostile_states(HfBias *f)
     expect(hf_bias_set_state(f, &good) == HF_OK, "a good state is adopted");
 }
 
+/* A one-sample hf_bias_run_batch (its fused step: one health test) against the separate calls on a copy:
+ * the same status and the same struct but for the scratch. */
+static HfStatus batch_equals_calls(HfBias *f, const hf_real g[3], const hf_real a[3], hf_real dt, hf_real yaw)
+{
+    HfBias calls = *f;
+    HfStatus c[3], first = HF_OK, r;
+    uint8_t st;
+    int i;
+    r = hf_bias_run_batch(f, 1, g, a, &dt, &yaw, NULL, NULL, &st);
+    c[0] = hf_bias_predict(&calls, g, dt);
+    c[1] = hf_bias_update_accel(&calls, a);
+    c[2] = isnan(yaw) ? HF_OK : hf_bias_update_heading(&calls, yaw);
+    for (i = 2; i >= 0; --i) {
+        first = c[i] != HF_OK ? c[i] : first;
+    }
+    expect(r == first && st == (uint8_t)first, "batch status differs from the separate calls");
+    expect(memcmp(f, &calls, offsetof(HfBias, scratch)) == 0, "batch differs from the separate calls");
+    return r;
+}
+
 static void run(int model)
 {
     HfBias f, before;
@@ -130,12 +151,18 @@ static void run(int model)
             a[i] = value(3.0) + (hf_real)(i == 2 ? 9.81 : 0.0);
         }
         before = f;
-        if (op < 0.45) {
+        if (op < 0.4) {
             r = hf_bias_predict(&f, g, uniform() < 0.05 ? value(1.0) : (hf_real)(0.005 + 0.01 * uniform()));
-        } else if (op < 0.9) {
+        } else if (op < 0.8) {
             r = hf_bias_update_accel(&f, a);
-        } else if (op < 0.98) {
+        } else if (op < 0.88) {
             r = hf_bias_update_heading_sigma(&f, value(10.0), uniform() < 0.1 ? value(1.0) : (hf_real)0.05);
+        } else if (op < 0.98) { /* a whole sample: some of it may be adopted, whatever the status */
+            r = batch_equals_calls(&f, g, a, uniform() < 0.05 ? value(1.0) : (hf_real)(0.005 + 0.01 * uniform()),
+                                   uniform() < 0.5 ? (hf_real)NAN : value(10.0));
+            seen[r]++;
+            check_state(&f);
+            continue;
         } else {
             r = uniform() < 0.5 ? hf_bias_restart(&f, a, value(3.0)) : hf_bias_init(&f, a, value(3.0));
         }
