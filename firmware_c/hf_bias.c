@@ -34,8 +34,10 @@
  * their bodies). */
 #if defined(__GNUC__)
 #define HF_INLINE inline __attribute__((always_inline))
+#define HF_NOINLINE __attribute__((noinline))
 #else
 #define HF_INLINE inline
+#define HF_NOINLINE
 #endif
 
 /* The kernels take the state as one array: the named fields must sit where model/bias_ekf.py puts them. */
@@ -132,6 +134,21 @@ HfStatus hf_bias_settings_check(const HfBiasSettings *s)
     return HF_OK;
 }
 
+static void derive_constants(HfBiasConstants *c, const HfBiasSettings *s)
+{
+    c->noise[0] = s->gyro_random_walk * s->gyro_random_walk;
+    c->noise[1] = c->noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
+    c->noise[2] = s->accel_random_walk * s->accel_random_walk;
+    c->noise[3] = c->noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
+    c->gyro_density2 = s->gyro_noise_density * s->gyro_noise_density;
+    c->rest_var = s->rest_sigma * s->rest_sigma;
+    c->rest_gyro2 = s->rest_gyro_threshold * s->rest_gyro_threshold;
+    c->rest_accel2 = s->rest_accel_threshold * s->rest_accel_threshold;
+    c->accel_var = s->accel_sigma * s->accel_sigma;
+    c->dynamic_weight = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
+    c->dynamic2_threshold = s->dynamic_threshold * s->dynamic_threshold;
+}
+
 HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 {
     const HfBiasSettings *s = settings != NULL ? settings : &hf_bias_default_settings;
@@ -140,10 +157,14 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
     }
     memset(f, 0, sizeof(*f));
     f->settings = *s;
+    derive_constants(&f->constants, s);
     return HF_OK;
 }
 
-static int n_error(const HfBias *f) { return f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6; }
+static int n_error(const HfBias *f)
+{
+    return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
+}
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
 /* Kernel dispatch on the model (direct calls, so the stack analysis sees every callee). */
@@ -168,25 +189,11 @@ static int n_upper(int n) { return n * (n + 1) / 2; }
 #define SUM3(v) ((v)[0] + (v)[1] + (v)[2])
 static int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
 
-/* Copy n words as blocks of eight (ldm/stm on the M4F: a third of memcpy's instructions for a state), then
- * n % 8 words. C99 6.5p7 allows the access of hf_real objects through a struct of hf_real. */
+/* Eight words, copied by struct assignment (ldm/stm on the M4F). C99 6.5p7 allows the access of hf_real
+ * objects through a struct of hf_real. */
 typedef struct {
     hf_real w[8];
 } Block;
-
-static void copy_words(hf_real *dst, const hf_real *src, size_t n)
-{
-    Block *d = (Block *)(void *)dst;
-    const Block *s = (const Block *)(const void *)src, *end = s + n / 8u;
-    while (s != end) {
-        *d++ = *s++;
-    }
-    dst += n & ~(size_t)7;
-    src += n & ~(size_t)7;
-    for (n &= 7u; n > 0u; --n) {
-        *dst++ = *src++;
-    }
-}
 
 /*
  * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit, b_g, v and b_a finite,
@@ -196,12 +203,9 @@ static void copy_words(hf_real *dst, const hf_real *src, size_t n)
  */
 static int healthy(const HfBias *f, const HfBiasState *x)
 {
-    const int n = n_error(f);
-    const hf_real *q = x->q;
+    const hf_real *q = x->q, *P = x->P;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     hf_real d[HF_BIAS_N_MAX];
-    const hf_real *p_ii = x->P;
-    int i;
     if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
         !finite_sum(SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
         return 0;
@@ -210,38 +214,64 @@ static int healthy(const HfBias *f, const HfBiasState *x)
     if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
         return 0;
     }
-    for (i = 1; i < n; ++i) {
-        p_ii += n + 1 - i; /* P_ii in the upper triangle, row by row */
-        if (!(d[i] > HF_PIVOT_MIN * *p_ii)) {
-            return 0;
-        }
+/* Pivot i against P_ii, at offset k of the upper triangle; written out per model (a loop costs 4 more
+ * instructions a pivot). */
+#define PIVOT_OK(i, k) (d[i] > HF_PIVOT_MIN * P[k])
+    if (n_error(f) == 6) {
+        return PIVOT_OK(1, 6) && PIVOT_OK(2, 11) && PIVOT_OK(3, 15) && PIVOT_OK(4, 18) && PIVOT_OK(5, 20);
     }
-    return 1;
+    return PIVOT_OK(1, 9) && PIVOT_OK(2, 17) && PIVOT_OK(3, 24) && PIVOT_OK(4, 30) && PIVOT_OK(5, 35) &&
+           PIVOT_OK(6, 39) && PIVOT_OK(7, 42) && PIVOT_OK(8, 44);
+#undef PIVOT_OK
 }
 
-/* Adopt the healthy result in the scratch: only the words the model uses (q, b_g, v, b_a, its part of P). */
-static HfStatus commit(HfBias *f)
+/* The words of a state the model uses (q, b_g, v, b_a, its part of P: 34 or 58) as copies of eight-word
+ * blocks (ldm/stm, no loop or call: a third of a word loop's instructions), then the last two. */
+static void copy_state(HfBiasState *dst, const HfBiasState *src, int n)
 {
-    if (!healthy(f, &f->scratch.x)) {
+    Block *d = (Block *)(void *)dst;
+    const Block *s = (const Block *)(const void *)src;
+    d[0] = s[0];
+    d[1] = s[1];
+    d[2] = s[2];
+    d[3] = s[3];
+    if (n == 9) { /* 7 blocks and 2 words: 13 + 45 */
+        d[4] = s[4];
+        d[5] = s[5];
+        d[6] = s[6];
+        dst->P[43] = src->P[43];
+        dst->P[44] = src->P[44];
+    } else { /* 4 blocks and 2 words: 13 + 21 */
+        dst->P[19] = src->P[19];
+        dst->P[20] = src->P[20];
+    }
+}
+
+/* Adopt a healthy result (in the scratch): only the words the model uses (q, b_g, v, b_a, its part of P). */
+static HfStatus commit(HfBias *f, const HfBiasState *x)
+{
+    if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
     }
-    copy_words(f->state.q, f->scratch.x.q, (size_t)(13 + n_upper(n_error(f))));
+    copy_state(&f->state, x, n_error(f));
     return HF_OK;
+}
+
+/* A measurement's three values: HF_OK when each |v_i| <= max, else HF_ERR_NONFINITE before HF_ERR_RANGE
+ * (hf_ekf.h's order). */
+static HF_INLINE HfStatus check3(const hf_real v[3], hf_real max)
+{
+    if (within(v, max)) {
+        return HF_OK;
+    }
+    return all_finite(v, 3) ? HF_ERR_RANGE : HF_ERR_NONFINITE;
 }
 
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 {
-    int i;
-    if (within(acc, f->settings.accel_max)) { /* the common case: one test a value */
-        return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
-    }
-    if (!all_finite(acc, 3)) {
-        return HF_ERR_NONFINITE;
-    }
-    for (i = 0; i < 3; ++i) {
-        if (hf_fabs(acc[i]) > f->settings.accel_max) {
-            return HF_ERR_RANGE;
-        }
+    const HfStatus status = check3(acc, f->settings.accel_max);
+    if (status != HF_OK) {
+        return status;
     }
     return acc[0] == HF_R(0.0) && acc[1] == HF_R(0.0) && acc[2] == HF_R(0.0) ? HF_ERR_ZERO_ACCEL : HF_OK;
 }
@@ -249,10 +279,9 @@ static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
 /* First-order low-pass step with the backward-Euler gain dt/(tau + dt) (no exp): lp += g (x - lp). */
 static HF_INLINE void low_pass(hf_real lp[3], const hf_real x[3], hf_real gain)
 {
-    int i;
-    for (i = 0; i < 3; ++i) {
-        lp[i] += gain * (x[i] - lp[i]);
-    }
+    lp[0] += gain * (x[0] - lp[0]); /* written out: -Os keeps a loop (3 instructions a value more) */
+    lp[1] += gain * (x[1] - lp[1]);
+    lp[2] += gain * (x[2] - lp[2]);
 }
 
 static hf_real dist2(const hf_real a[3], const hf_real b[3])
@@ -270,10 +299,10 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     HfBiasState *x = &f->scratch.x;
     int i;
     HfStatus status;
-    if (!all_finite(acc, 3) || !isfinite(yaw)) {
+    if (!isfinite(yaw)) {
         return HF_ERR_NONFINITE;
     }
-    status = check_accel(f, acc);
+    status = check_accel(f, acc); /* a non-finite acc: HF_ERR_NONFINITE before its range */
     if (status != HF_OK) {
         return status;
     }
@@ -292,7 +321,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
         memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
-        copy_words(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows)); /* rows 3.. are last */
+        memcpy(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows) * sizeof(hf_real));
     }
     if (!healthy(f, x)) {
         return HF_ERR_NUMERIC;
@@ -322,30 +351,23 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
 
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
-    int i;
-    if (within(gyro, f->settings.gyro_max) && dt > HF_R(0.0) && dt <= f->settings.dt_max) {
-        return HF_OK; /* the common case: one test a value; else the statuses in their order */
+    const HfStatus status = check3(gyro, f->settings.gyro_max);
+    const int dt_ok = dt > HF_R(0.0) && dt <= f->settings.dt_max; /* false for a NaN */
+    if (status == HF_OK && dt_ok) {
+        return HF_OK;
     }
-    if (!all_finite(gyro, 3) || !isfinite(dt)) {
+    if (status == HF_ERR_NONFINITE || !isfinite(dt)) {
         return HF_ERR_NONFINITE;
     }
-    if (dt <= HF_R(0.0) || dt > f->settings.dt_max) {
-        return HF_ERR_DT;
-    }
-    for (i = 0; i < 3; ++i) {
-        if (hf_fabs(gyro[i]) > f->settings.gyro_max) {
-            return HF_ERR_RANGE;
-        }
-    }
-    return HF_OK;
+    return dt_ok ? status : HF_ERR_DT;
 }
 
 /* The gyro half of the rest detector on the bias-corrected rate w: still only while w stays near its
  * low-pass and the low-pass near zero. */
-static void rest_gyro(HfBiasRest *r, const HfBiasSettings *s, const hf_real w[3], hf_real dt)
+static void rest_gyro(HfBiasRest *r, const HfBias *f, const hf_real w[3], hf_real dt)
 {
-    const hf_real th2 = s->rest_gyro_threshold * s->rest_gyro_threshold;
-    low_pass(r->gyro_lp, w, dt / (s->rest_tau + dt));
+    const hf_real th2 = f->constants.rest_gyro2;
+    low_pass(r->gyro_lp, w, dt / (f->settings.rest_tau + dt));
     if (dist2(w, r->gyro_lp) >= th2 ||
         r->gyro_lp[0] * r->gyro_lp[0] + r->gyro_lp[1] * r->gyro_lp[1] + r->gyro_lp[2] * r->gyro_lp[2] >= th2) {
         r->still_time = HF_R(0.0);
@@ -354,10 +376,11 @@ static void rest_gyro(HfBiasRest *r, const HfBiasSettings *s, const hf_real w[3]
 }
 
 /* The accelerometer half: a (bias-corrected) near its low-pass for rest_time seconds means rest. */
-static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3], hf_real dt)
+static void rest_accel(HfBiasRest *r, const HfBias *f, const hf_real a[3], hf_real dt)
 {
+    const HfBiasSettings *s = &f->settings;
     low_pass(r->accel_lp, a, dt / (s->rest_tau + dt));
-    if (dist2(a, r->accel_lp) >= s->rest_accel_threshold * s->rest_accel_threshold) {
+    if (dist2(a, r->accel_lp) >= f->constants.rest_accel2) {
         r->still_time = HF_R(0.0);
         r->at_rest = 0u;
         return;
@@ -370,39 +393,48 @@ static void rest_accel(HfBiasRest *r, const HfBiasSettings *s, const hf_real a[3
     }
 }
 
-static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
+/* The prediction of a checked sample into the scratch: the rest detector's gyro half in scratch.detector,
+ * at rest the zero-rate update (into scratch.spare), the prediction into scratch.x. */
+static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
 {
-    const HfBiasSettings *s = &f->settings;
-    const hf_real gyro_var = s->gyro_noise_density * s->gyro_noise_density / dt;
+    const HfBiasConstants *c = &f->constants;
     const hf_real *from = f->state.q;
-    hf_real w[3], noise[4];
+    hf_real w[3];
     HfBiasRest *rest = &f->scratch.detector;
-    HfStatus status = check_gyro(f, gyro, dt);
-    if (status != HF_OK) {
-        return status;
-    }
     w[0] = gyro[0] - f->state.gyro_bias[0];
     w[1] = gyro[1] - f->state.gyro_bias[1];
     w[2] = gyro[2] - f->state.gyro_bias[2];
     *rest = f->rest;
-    rest_gyro(rest, s, w, dt);
-    noise[0] = s->gyro_random_walk * s->gyro_random_walk;
-    noise[1] = noise[0] / (HF_R(2.0) * s->gyro_bias_sigma * s->gyro_bias_sigma);
-    noise[2] = s->accel_random_walk * s->accel_random_walk;
-    noise[3] = noise[2] / (HF_R(2.0) * s->accel_bias_sigma * s->accel_bias_sigma);
+    rest_gyro(rest, f, w, dt);
     if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, zero_rate, from, gyro, s->rest_sigma * s->rest_sigma, f->scratch.rest.q);
-        from = f->scratch.rest.q;
+        KERNEL(f, zero_rate, from, gyro, c->rest_var, f->scratch.spare.q);
+        from = f->scratch.spare.q;
     }
-    KERNEL(f, predict, from, gyro, dt, gyro_var, noise, f->scratch.x.q);
-    status = commit(f);
+    KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt, c->noise, f->scratch.x.q);
+}
+
+/* What an adopted prediction records besides the state and the rest detector: at_rest is the detector's
+ * after the sample's gyro half (the one the prediction used). */
+static void predicted(HfBias *f, hf_real dt, uint32_t at_rest)
+{
+    f->last_dt = dt;
+    f->counters.rest_updates += at_rest;
+    f->flags = at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+}
+
+static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
+{
+    HfStatus status = check_gyro(f, gyro, dt);
     if (status != HF_OK) {
         return status;
     }
-    f->rest = *rest;
-    f->last_dt = dt;
-    f->counters.rest_updates += rest->at_rest;
-    f->flags = rest->at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
+    propagate(f, gyro, dt);
+    status = commit(f, &f->scratch.x);
+    if (status != HF_OK) {
+        return status;
+    }
+    f->rest = f->scratch.detector;
+    predicted(f, dt, f->rest.at_rest);
     return HF_OK;
 }
 
@@ -414,44 +446,43 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     return initialized(f) ? predict(f, gyro, dt) : HF_ERR_NOT_INITIALIZED;
 }
 
-static HfStatus update_accel(HfBias *f, const hf_real acc[3])
+/* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
+ * into the scratch, the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
+ * is not finite (the pre-filter in out is tested with the rest of out by the health test, or where a gate
+ * keeps it alone). */
+static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc[3], hf_real dt, HfBiasState *out)
 {
     const HfBiasSettings *s = &f->settings;
-    const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
     HfBiasScratch *w = &f->scratch;
-    hf_real a_c[3], par[4];
-    HfBiasRest *rest = &f->scratch.detector;
-    HfStatus status = check_accel(f, acc);
-    if (status != HF_OK) {
-        return status;
-    }
-    a_c[0] = acc[0] - f->state.accel_bias[0];
-    a_c[1] = acc[1] - f->state.accel_bias[1];
-    a_c[2] = acc[2] - f->state.accel_bias[2];
-    *rest = f->rest;
-    rest_accel(rest, s, a_c, dt);
-    par[0] = s->accel_sigma * s->accel_sigma;
-    par[1] = dt / (s->accel_tau + dt);
-    par[2] = s->gravity;
-    par[3] = HF_R(1.0) / (s->dynamic_sigma * s->dynamic_sigma);
-    KERNEL(f, accel, f->state.q, acc, par, w->x.q, w->d, &w->dynamic2);
-    if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9] + SUM3(w->x.gravity_lp))) {
-        return HF_ERR_NUMERIC;
-    }
-    if (s->accel_innovation_gate > HF_R(0.0) && w->d[9] > s->accel_innovation_gate) {
-        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp)); /* the pre-filter moves on */
-        status = HF_REJECTED_GATE;
-    } else {
-        status = commit(f);
-        if (status != HF_OK) {
-            return status;
-        }
-    }
-    f->rest = *rest;
-    copy_words(f->accel.y, w->d, 10u);
+    hf_real *a_c = w->par; /* the bias-corrected acc, for the rest detector, before the parameters */
+    a_c[0] = acc[0] - x->accel_bias[0];
+    a_c[1] = acc[1] - x->accel_bias[1];
+    a_c[2] = acc[2] - x->accel_bias[2];
+    rest_accel(&w->detector, f, a_c, dt);
+    w->par[0] = f->constants.accel_var;
+    w->par[1] = dt / (s->accel_tau + dt);
+    w->par[2] = s->gravity;
+    w->par[3] = f->constants.dynamic_weight;
+    KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
+    return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9])
+               ? HF_OK
+               : HF_ERR_NUMERIC;
+}
+
+static int accel_gated(const HfBias *f)
+{
+    return f->settings.accel_innovation_gate > HF_R(0.0) && f->scratch.d[9] > f->settings.accel_innovation_gate;
+}
+
+/* What an accel update records besides the state, adopted (HF_OK) or refused by the gate. */
+static HfStatus accel_recorded(HfBias *f, HfStatus status)
+{
+    const HfBiasScratch *w = &f->scratch;
+    f->rest = w->detector;
+    f->accel = *(const HfBiasAccelInnovation *)(const void *)w->d; /* a struct of the same words: ldm/stm */
     f->dynamic2 = w->dynamic2;
     f->flags &= ~(HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
-    if (w->dynamic2 > s->dynamic_threshold * s->dynamic_threshold) {
+    if (w->dynamic2 > f->constants.dynamic2_threshold) {
         f->flags |= HF_BIAS_FLAG_DYNAMIC;
         f->counters.dynamic++;
     }
@@ -460,6 +491,30 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         f->counters.accel_rejected++;
     }
     return status;
+}
+
+static HfStatus update_accel(HfBias *f, const hf_real acc[3])
+{
+    const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
+    HfBiasScratch *w = &f->scratch;
+    HfStatus status = check_accel(f, acc);
+    if (status != HF_OK) {
+        return status;
+    }
+    w->detector = f->rest;
+    status = correct_accel(f, &f->state, acc, dt, &w->x);
+    if (status != HF_OK) {
+        return status;
+    }
+    if (accel_gated(f)) { /* the pre-filter moves on */
+        if (!finite_sum(SUM3(w->x.gravity_lp))) {
+            return HF_ERR_NUMERIC;
+        }
+        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp));
+        return accel_recorded(f, HF_REJECTED_GATE);
+    }
+    status = commit(f, &w->x);
+    return status != HF_OK ? status : accel_recorded(f, HF_OK);
 }
 
 HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
@@ -487,16 +542,16 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_NUMERIC;
     }
     if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
-        copy_words(f->heading.y, w->d, 6u);
+        f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f);
+    status = commit(f, &w->x);
     if (status != HF_OK) {
         return status;
     }
-    copy_words(f->heading.y, w->d, 6u);
+    f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }
@@ -512,6 +567,35 @@ HfStatus hf_bias_update_heading_sigma(HfBias *f, hf_real yaw, hf_real sigma)
 HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
 {
     return f == NULL ? HF_ERR_ARG : hf_bias_update_heading_sigma(f, yaw, f->settings.heading_sigma);
+}
+
+/*
+ * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
+ * adopted, the accel update of the prediction. The prediction needs none of its own: each word of the
+ * state enters its own updated value as a summand (q + ..., b + K y, v + g (a - v), P - K S K^T), so a NaN
+ * or Inf in the prediction stays in the update, which the health test refuses (tests/test_bias_batch.py).
+ * Returns 0, having changed nothing but the scratch, when the sample cannot be adopted so (an input or the
+ * filter refused, an innovation not finite, the gate, a result refused by the health test): it then runs
+ * as hf_bias_predict and hf_bias_update_accel, each with its test. So no state is adopted without the full
+ * health test, and the results are those of the two calls, but for a finite prediction that the health
+ * test would refuse (its pivot margin) whose update it accepts: the two calls would update the previous
+ * state, the fused step adopts the update of the prediction (both healthy).
+ */
+static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_real acc[3])
+{
+    HfBiasScratch *w = &f->scratch;
+    uint32_t at_rest;
+    if (!initialized(f) || check_gyro(f, gyro, dt) != HF_OK || check_accel(f, acc) != HF_OK) {
+        return 0;
+    }
+    propagate(f, gyro, dt);
+    at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
+    if (correct_accel(f, &w->x, acc, dt, &w->spare) != HF_OK || accel_gated(f) || commit(f, &w->spare) != HF_OK) {
+        return 0;
+    }
+    predicted(f, dt, at_rest);
+    (void)accel_recorded(f, HF_OK);
+    return 1;
 }
 
 static void keep_first(uint8_t *status, HfStatus s)
@@ -532,8 +616,10 @@ HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_re
     }
     for (k = 0; k < n; ++k) {
         uint8_t st = (uint8_t)HF_OK;
-        keep_first(&st, hf_bias_predict(f, gyro + 3 * k, dt[k]));
-        keep_first(&st, hf_bias_update_accel(f, acc + 3 * k));
+        if (!fused_step(f, gyro + 3 * k, dt[k], acc + 3 * k)) {
+            keep_first(&st, hf_bias_predict(f, gyro + 3 * k, dt[k]));
+            keep_first(&st, hf_bias_update_accel(f, acc + 3 * k));
+        }
         if (yaw != NULL && !isnan(yaw[k])) {
             keep_first(&st, hf_bias_update_heading(f, yaw[k]));
         }

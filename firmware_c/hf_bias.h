@@ -114,15 +114,32 @@ typedef struct {
 /* Where the kernels write a step's result before the health test decides whether it is adopted: in the
  * struct rather than on the stack (an MCU's stack budget). Meaningless between calls. */
 typedef struct {
-    HfBiasState x;     /* the result */
-    HfBiasState rest;  /* at rest: the zero-rate update's result, the prediction's input */
+    HfBiasState x;     /* the result (in hf_bias_run_batch: the prediction) */
+    HfBiasState spare; /* at rest the zero-rate update's result (the prediction's input); in hf_bias_run_batch
+                          then the accel update of x */
     hf_real d[10];     /* an update's innovation (y, S upper, nis) */
     hf_real dynamic2;  /* the accel update's d^2 */
     HfBiasRest detector; /* the rest detector after this sample */
+    hf_real par[4];    /* the accel kernel's parameters (here, not on the stack: the deepest call chain) */
 } HfBiasScratch;
 
+/* The per-sample path's constants, derived from the settings by hf_bias_setup (once, by the expressions
+ * they replace: the results are bit-identical). Change the settings through hf_bias_setup only. */
 typedef struct {
-    HfBiasSettings settings;
+    hf_real noise[4];        /* the prediction's: gyro_random_walk^2, that / (2 gyro_bias_sigma^2) (the walk's
+                                mean reversion), the same two for the accel bias */
+    hf_real gyro_density2;   /* gyro_noise_density^2: the rate variance is this / dt */
+    hf_real rest_var;        /* rest_sigma^2 */
+    hf_real rest_gyro2;      /* rest_gyro_threshold^2 */
+    hf_real rest_accel2;     /* rest_accel_threshold^2 */
+    hf_real accel_var;       /* accel_sigma^2 */
+    hf_real dynamic_weight;  /* 1 / dynamic_sigma^2 */
+    hf_real dynamic2_threshold; /* dynamic_threshold^2 */
+} HfBiasConstants;
+
+typedef struct {
+    HfBiasSettings settings;     /* read-only after hf_bias_setup */
+    HfBiasConstants constants;
     HfBiasState state;
     HfBiasRest rest;
     HfBiasAccelInnovation accel;
@@ -144,7 +161,10 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3]);
 HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw);
 HfStatus hf_bias_update_heading_sigma(HfBias *f, hf_real yaw, hf_real sigma);
 /* n samples: predict, accel, and a heading when yaw != NULL and yaw[k] is not NaN. Outputs optional:
- * q (n x 4), the state after each sample (n x sizeof(HfBiasState)/sizeof(hf_real)), first non-OK status. */
+ * q (n x 4), the state after each sample (n x sizeof(HfBiasState)/sizeof(hf_real)), first non-OK status.
+ * Cheaper than the separate calls: the accel update corrects the prediction before any health test, and
+ * only the state adopted is tested (when that fails, the sample runs as the separate calls; see
+ * docs/bias_filter.md "Cost on the M4F" for the one case where the two can differ). */
 HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out);
 
