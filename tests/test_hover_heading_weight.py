@@ -1,6 +1,6 @@
 """The hover defaults of `hoverfuse run` (issue 11's hover targets): the improved visual yaw's σ inflated to
-one independent heading per correlation time (pyref/app/heading_weight.py), and the gravity pre-filter's τ
-of the run (RunConfig.bias_accel_tau, the library's 3 s unless --accel-tau; 1 s helps the hover's start)."""
+one independent heading per correlation time (pyref/app/heading_weight.py), and the bias models' shorter
+gravity pre-filter (RunConfig.bias_accel_tau)."""
 import math
 
 import numpy as np
@@ -30,22 +30,22 @@ def test_scale_is_the_square_root_of_the_frames_per_correlation_time():
 
 def test_run_config_defaults_and_validation():
     c = RunConfig()
-    assert c.visual_correlation_s == 1.0 and c.bias_accel_tau == BiasEkfSettings().accel_tau == 3.0
+    assert c.visual_correlation_s == 1.0 and c.bias_accel_tau == 1.0
     with pytest.raises(ValueError):
         RunConfig(visual_correlation_s=math.nan).validate()
     with pytest.raises(ValueError):
         RunConfig(visual_correlation_s=-1.0).validate()
 
 
-def test_pipeline_settings_take_the_run_configs_pre_filter_tau():
+def test_pipeline_settings_take_the_hover_pre_filter_tau():
     class Sensor:
         gyroscope_noise_density = gyroscope_random_walk = accelerometer_random_walk = 0.0
 
     class Imu:
         sensor = Sensor()
 
-    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 3.0
-    assert bias_model.settings_for(Imu(), RunConfig(bias_accel_tau=1.0)).accel_tau == 1.0
+    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 1.0
+    assert bias_model.settings_for(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
     assert BiasEkfSettings().accel_tau == 3.0  # the library's default (BROAD) is unchanged
 
 

@@ -52,10 +52,10 @@ class RunConfig:
     # improved mode, bias models: the heading update's σ is the visual's own times √(this / frame interval),
     # one independent measurement per correlation time of the visual error (heading_weight.py)
     visual_correlation_s: float = 1.0
-    # the bias models' gravity pre-filter time constant, the library's default: 1 s lowers the hover's
-    # start-up tilt (its lag τ·g·|δb_g| while the gyro bias is learnt) but costs BROAD 0.52° -> 0.60°
-    # (docs/bias_filter.md, "Hover"), and one default serves both
-    bias_accel_tau: float = 3.0     # s
+    # the bias models' gravity pre-filter time constant (the C library's default is 3 s, for hand-held
+    # motion): its lag, τ·g·|δb_g|, is the hover's largest tilt error while the gyro bias is being learnt
+    # (docs/bias_filter.md, "Hover")
+    bias_accel_tau: float = 1.0     # s
     progress: bool = True           # a progress bar, on a terminal only
     decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
     filter_overrides: dict = field(default_factory=dict)
