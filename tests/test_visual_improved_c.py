@@ -127,6 +127,28 @@ def test_tilted_views_with_attitude_up_vector_and_none_match():
         assert_agree(compare(cam, frames, **kw), 6)
 
 
+@pytest.mark.parametrize("bad", [dict(attitude=[math.nan, 0.0, 0.0, 0.0]), dict(attitude=[0.0] * 4),
+                                 dict(attitude=[1.0, math.inf, 0.0, 0.0]), dict(up_body=[0.0, math.nan, 1.0]),
+                                 dict(up_body=[0.0, 0.0, 0.0])])
+def test_a_bad_attitude_or_up_vector_is_refused_by_both_and_changes_nothing(bad):
+    """Both raise ValueError before touching their state: the next frames give what they give without it."""
+    tex = load_texture("brick")
+    cam = make_camera()
+    frames = [view(tex, cam, 0.1 + 0.02 * i, p=(0.3 + 0.005 * i, -0.2, 1.0)) for i in range(6)]
+    R = [body_R(0.1 + 0.02 * i, 0.0, 0.0) for i in range(6)]
+    good = lambda i: dict(attitude=quat_of(R[i])) if "attitude" in bad else dict(up_body=[0.0, 0.0, 1.0])  # noqa: E731
+    for make in (lambda: VisualYaw(cam, IMPROVED), lambda: CVisualYaw(cam, IMPROVED)):
+        clean, hit = make(), make()
+        for i, f in enumerate(frames):
+            if i in (0, 3):  # before the first key, and once keyed
+                with pytest.raises(ValueError):
+                    hit.process(f, **bad)
+            a, b = clean.process(f, **good(i)), hit.process(f, **good(i))
+            assert (a.reason, a.n_inliers) == (b.reason, b.n_inliers)
+            assert a.yaw == b.yaw or (math.isnan(a.yaw) and math.isnan(b.yaw))
+        assert a.valid
+
+
 @pytest.mark.parametrize("model, coeffs", [("radial-tangential", EUROC_DISTORTION),
                                            ("equidistant", (0.02, -0.01, 0.005, -0.001))])
 def test_c_undistorts_and_distorts_like_pyref(model, coeffs):

@@ -332,6 +332,10 @@ class VisualYaw:
         """
         if image is None:
             return self._result("no_image")
+        if self._tracker is not None and attitude is not None:  # before any state change, as the C's ERR_ARG
+            _check_direction(attitude, "attitude")
+        elif self._tracker is not None:
+            _check_direction(up_body, "up_body")
         img = self._as_grey(image)
         reason = self._frame_gate(img)
         if reason is not None:  # a bad frame gives no measurement and keeps the reference
@@ -427,3 +431,14 @@ class VisualYaw:
         if self._tracker is not None:
             self._tracker.key = None
             self._tracker.yaw = self.yaw
+
+
+def _check_direction(v, name: str) -> None:
+    """A quaternion or an up vector must be finite and non-zero (None: not given)."""
+    if v is None:
+        return
+    a = np.asarray(v, dtype=float).ravel()
+    n2 = float(a @ a) if np.all(np.isfinite(a)) else math.nan
+    if not (math.isfinite(n2) and n2 > 0.0):
+        raise ValueError(f"VisualYaw: {name} must be finite and non-zero, got {a.tolist()}")
+
