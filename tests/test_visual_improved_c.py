@@ -268,7 +268,7 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     q = [q[0], q[1], q[1], *q[2:]]
     work = tmp_path / "firmware_c"
     shutil.copytree(HERE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    write_keyframe_arm_inputs(tmp_path / "inputs", s.cam.camera, IMPROVED, frames, q)
+    buffer = write_keyframe_arm_inputs(tmp_path / "inputs", s.cam.camera, IMPROVED, frames, q)
     r = subprocess.run(["make", "-C", str(work), "arm-keyframe", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
@@ -285,6 +285,9 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
     assert max(valid) <= 30_000_000 and min(valid) > 8_000_000, per_frame
+    nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
+    state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
+    assert state == [3_168] and buffer + state[0] == 221_800  # the RAM hf_keyframe.h and the docs state
 
 
 def test_out_of_view_rekeys_match():
