@@ -37,7 +37,7 @@ int hf_keyframe_settings_check(const HfKeyframeSettings *s)
 
 size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam)
 {
-    size_t P, bins, key;
+    size_t P, bins, key, candidates;
     if (hf_keyframe_settings_check(s) != 0 || hf_camera_check(cam) != 0) {
         return 0;
     }
@@ -45,9 +45,11 @@ size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam
     if (P + P / 2 > (size_t)(cam->width < cam->height ? cam->width : cam->height)) {
         return 0;  /* no window with its P/4 margins fits */
     }
-    /* hf_texture_select's candidates (corners P/4 + i P/2 <= size - 5P/4) must fit its fixed table */
-    if ((((size_t)cam->width - 3u * P / 2u) / (P / 2u) + 1u) * (((size_t)cam->height - 3u * P / 2u) / (P / 2u) + 1u) >
-        (size_t)HF_TEXTURE_MAX_CANDIDATES) {
+    /* hf_texture_select's candidates (corners P/4 + i P/2 <= size - 5P/4) must fit its fixed table, and be
+     * enough to make a key (fewer than min_inliers could never key: every frame would be weak peaks) */
+    candidates = (((size_t)cam->width - 3u * P / 2u) / (P / 2u) + 1u) *
+                 (((size_t)cam->height - 3u * P / 2u) / (P / 2u) + 1u);
+    if (candidates > (size_t)HF_TEXTURE_MAX_CANDIDATES || candidates < (size_t)s->min_inliers) {
         return 0;
     }
     bins = (size_t)HF_FFT_HALF_BINS(P);

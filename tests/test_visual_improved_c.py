@@ -172,6 +172,17 @@ def test_settings_are_honoured():
     assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 56_072
 
 
+def test_a_camera_too_small_to_ever_make_a_key_is_refused_at_setup():
+    """128^2 windows with their P/4 margins fit 192 x 192 px exactly once: one candidate window, fewer than the
+    3 a key needs, so every frame would be weak peaks; 320 x 193 px gives 3 and is accepted."""
+    s = VisualYawSettings(mode="improved", patch_size=128)
+    small = CameraModel(193, 193, 150.0, 150.0, 96.0, 96.0, T_BS=make_camera().T_BS)
+    with pytest.raises(ValueError):
+        CVisualYaw(small, s)
+    wide = CameraModel(320, 193, 150.0, 150.0, 160.0, 96.0, T_BS=make_camera().T_BS)
+    assert CVisualYaw(wide, s).buffer_bytes > 0
+
+
 def test_uncached_key_spectra_give_the_same_bits_in_less_memory():
     tex = load_texture("brick")
     cam = make_camera()
