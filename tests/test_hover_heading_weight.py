@@ -57,13 +57,13 @@ def _keyframe_heading(rng, n_frames, per_key=20, key_sigma=6e-4, white=1e-4):
     return err, np.full(n_frames, math.hypot(key_sigma, white))
 
 
-def _yaw_coverage(scale, seconds=10.0, seed=3):
+def _yaw_coverage(scale, seconds=10.0, seed=3, per_key=20):
     """Fraction of samples after 4 s with |yaw error| ≤ 3σ_z, the filter at rest-free hover (level, still
     body, noisy IMU) fed the keyframe-correlated heading at 20 Hz with σ times ``scale``."""
     rng = np.random.default_rng(seed)
     n = int(seconds / DT)
     frames = np.arange(0, n, 10)
-    err, sigma = _keyframe_heading(rng, len(frames))
+    err, sigma = _keyframe_heading(rng, len(frames), per_key)
     s = BiasEkfSettings(rest_gyro_threshold=1e-9)  # no zero-rate updates: the heading alone holds the yaw
     f = BiasEkf(s)
     f.init(np.array([0.0, 0.0, G]), 0.0)
@@ -81,11 +81,17 @@ def _yaw_coverage(scale, seconds=10.0, seed=3):
     return float(np.mean(inside))
 
 
-def test_inflated_visual_sigma_covers_a_keyframe_correlated_heading_error():
-    raw = _yaw_coverage(1.0)
-    weighted = _yaw_coverage(math.sqrt(20.0))  # 20 Hz, 1 s: the pipeline's default
-    assert raw < 0.8        # each frame taken as independent: the filter's yaw σ falls below its error
-    assert weighted >= 0.95
+@pytest.mark.parametrize("per_key", [5, 20])
+def test_inflated_visual_sigma_covers_a_keyframe_correlated_heading_error(per_key):
+    """Keys of 0.25 s and 1 s (5 and 20 frames at 20 Hz), four seeds each: with σ × √20 (the pipeline's 1 s
+    correlation time) every run keeps ≥ 95 % inside ±3σ; taking each frame as independent, the 1 s keys leave
+    the mean coverage far below (the filter's yaw σ falls below its error). Keys longer than the assumed 1 s
+    are not covered (bench/bias_filter.py --diagnose measures the scenarios' correlation)."""
+    weighted = [_yaw_coverage(math.sqrt(20.0), seed=s, per_key=per_key) for s in range(1, 5)]
+    assert min(weighted) >= 0.95
+    if per_key == 20:
+        raw = [_yaw_coverage(1.0, seed=s, per_key=per_key) for s in range(1, 5)]
+        assert np.mean(raw) < 0.85, raw
 
 
 def _peak_tilt_error(tau, bias=4e-3, seconds=6.0):
