@@ -569,6 +569,35 @@ HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
     return f == NULL ? HF_ERR_ARG : hf_bias_update_heading_sigma(f, yaw, f->settings.heading_sigma);
 }
 
+/* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
+ * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
+#ifdef HF_DOUBLE
+typedef uint64_t hf_bits;
+#else
+typedef uint32_t hf_bits;
+#endif
+STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real));
+static HF_INLINE hf_bits bits2(hf_real x)
+{
+    hf_bits u;
+    memcpy(&u, &x, sizeof(u));
+    return u << 1;
+}
+
+/* check_gyro and check_accel both HF_OK, on the bits (no status to tell: a refused sample runs as the
+ * separate calls, which give it). dt > 0 and dt <= dt_max is 1 <= bits(dt) <= bits(dt_max), a negative
+ * dt's bits having the sign bit set; acc is not zero when one of its bits2 is not. */
+static HF_INLINE int inputs_ok(const HfBias *f, const hf_real gyro[3], hf_real dt, const hf_real acc[3])
+{
+    const hf_bits g_max = bits2(f->settings.gyro_max), a_max = bits2(f->settings.accel_max);
+    const hf_bits a0 = bits2(acc[0]), a1 = bits2(acc[1]), a2 = bits2(acc[2]);
+    hf_bits t, t_max;
+    memcpy(&t, &dt, sizeof(t));
+    memcpy(&t_max, &f->settings.dt_max, sizeof(t_max));
+    return bits2(gyro[0]) <= g_max && bits2(gyro[1]) <= g_max && bits2(gyro[2]) <= g_max && a0 <= a_max &&
+           a1 <= a_max && a2 <= a_max && (a0 | a1 | a2) != 0u && t - 1u < t_max;
+}
+
 /*
  * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
  * adopted, the accel update of the prediction. The prediction needs none of its own: each word of the
@@ -585,7 +614,7 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
 {
     HfBiasScratch *w = &f->scratch;
     uint32_t at_rest;
-    if (!initialized(f) || check_gyro(f, gyro, dt) != HF_OK || check_accel(f, acc) != HF_OK) {
+    if (!initialized(f) || !inputs_ok(f, gyro, dt, acc)) {
         return 0;
     }
     propagate(f, gyro, dt);
