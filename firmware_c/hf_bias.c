@@ -247,7 +247,8 @@ static void copy_state(HfBiasState *dst, const HfBiasState *src, int n)
     }
 }
 
-/* Adopt a healthy result (in the scratch): only the words the model uses (q, b_g, v, b_a, its part of P). */
+/* Adopt a healthy result: only the words the model uses (q, b_g, v, b_a, its part of P; the others stay 0,
+ * which hf_bias_set_state checks of a restored state). The one caller of healthy, so it is inlined. */
 static HfStatus commit(HfBias *f, const HfBiasState *x)
 {
     if (!healthy(f, x)) {
@@ -323,10 +324,9 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
         memcpy(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows) * sizeof(hf_real));
     }
-    if (!healthy(f, x)) {
+    if (commit(f, x) != HF_OK) {
         return HF_ERR_NUMERIC;
     }
-    f->state = *x;
     memset(&f->rest, 0, sizeof(f->rest));
     memcpy(f->rest.accel_lp, a_c, sizeof(a_c));
     f->last_dt = HF_R(0.0);
@@ -724,8 +724,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !healthy(f, state) ||
-        !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
+    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
         !within(state->gravity_lp, f->settings.accel_max)) {
         return HF_ERR_NUMERIC;
     }
@@ -738,7 +737,9 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
                     state->accel_bias[2] == HF_R(0.0))) {
         return HF_ERR_NUMERIC;
     }
-    f->state = *state;
+    if (commit(f, state) != HF_OK) {
+        return HF_ERR_NUMERIC;
+    }
     f->flags |= HF_BIAS_FLAG_INITIALIZED;
     return HF_OK;
 }
