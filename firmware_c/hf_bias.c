@@ -158,6 +158,9 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
     memset(f, 0, sizeof(*f));
     f->settings = *s;
     derive_constants(&f->constants, s);
+    f->scratch.par[0] = f->constants.accel_var; /* the accel kernel's parameters but the filter gain */
+    f->scratch.par[2] = s->gravity;
+    f->scratch.par[3] = f->constants.dynamic_weight;
     return HF_OK;
 }
 
@@ -447,22 +450,20 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 }
 
 /* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
- * into the scratch, the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
+ * into the scratch w (f's: a parameter, so its words are addressed from it, not at offsets from f beyond
+ * vldr's reach), the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
  * is not finite (the pre-filter in out is tested with the rest of out by the health test, or where a gate
  * keeps it alone). */
-static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc[3], hf_real dt, HfBiasState *out)
+static HfStatus correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasState *x, const hf_real acc[3],
+                              hf_real dt, HfBiasState *out)
 {
     const HfBiasSettings *s = &f->settings;
-    HfBiasScratch *w = &f->scratch;
-    hf_real *a_c = w->par; /* the bias-corrected acc, for the rest detector, before the parameters */
+    hf_real a_c[3]; /* the bias-corrected acc, for the rest detector (in registers) */
     a_c[0] = acc[0] - x->accel_bias[0];
     a_c[1] = acc[1] - x->accel_bias[1];
     a_c[2] = acc[2] - x->accel_bias[2];
     rest_accel(&w->detector, f, a_c, dt);
-    w->par[0] = f->constants.accel_var;
-    w->par[1] = dt / (s->accel_tau + dt);
-    w->par[2] = s->gravity;
-    w->par[3] = f->constants.dynamic_weight;
+    w->par[1] = dt / (s->accel_tau + dt); /* the others are hf_bias_setup's */
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
     return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9])
                ? HF_OK
@@ -502,7 +503,7 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         return status;
     }
     w->detector = f->rest;
-    status = correct_accel(f, &f->state, acc, dt, &w->x);
+    status = correct_accel(f, w, &f->state, acc, dt, &w->x);
     if (status != HF_OK) {
         return status;
     }
@@ -598,6 +599,26 @@ static HF_INLINE int inputs_ok(const HfBias *f, const hf_real gyro[3], hf_real d
            a1 <= a_max && a2 <= a_max && (a0 | a1 | a2) != 0u && t - 1u < t_max;
 }
 
+/* predicted then accel_recorded(HF_OK), with one write of the flags. */
+static HF_INLINE void fused_recorded(HfBias *f, hf_real dt, uint32_t at_rest)
+{
+    const HfBiasScratch *w = &f->scratch;
+    uint32_t flags = f->flags & ~(HF_BIAS_FLAG_REST | HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
+    f->last_dt = dt;
+    f->counters.rest_updates += at_rest;
+    f->rest = w->detector;
+    f->accel = *(const HfBiasAccelInnovation *)(const void *)w->d;
+    f->dynamic2 = w->dynamic2;
+    if (at_rest) {
+        flags |= HF_BIAS_FLAG_REST;
+    }
+    if (w->dynamic2 > f->constants.dynamic2_threshold) {
+        flags |= HF_BIAS_FLAG_DYNAMIC;
+        f->counters.dynamic++;
+    }
+    f->flags = flags;
+}
+
 /*
  * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
  * adopted, the accel update of the prediction. The prediction needs none of its own: each word of the
@@ -619,11 +640,10 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
     }
     propagate(f, gyro, dt);
     at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
-    if (correct_accel(f, &w->x, acc, dt, &w->spare) != HF_OK || accel_gated(f) || commit(f, &w->spare) != HF_OK) {
+    if (correct_accel(f, w, &w->x, acc, dt, &w->spare) != HF_OK || accel_gated(f) || commit(f, &w->spare) != HF_OK) {
         return 0;
     }
-    predicted(f, dt, at_rest);
-    (void)accel_recorded(f, HF_OK);
+    fused_recorded(f, dt, at_rest);
     return 1;
 }
 

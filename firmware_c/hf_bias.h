@@ -112,7 +112,7 @@ typedef struct {
 #define HF_BIAS_FLAG_REST             0x10u /* the rest detector says still */
 
 /* Where the kernels write a step's result before the health test decides whether it is adopted: in the
- * struct rather than on the stack (an MCU's stack budget). Meaningless between calls. */
+ * struct rather than on the stack (an MCU's stack budget). Meaningless between calls, but for par (below). */
 typedef struct {
     HfBiasState x;     /* the result (in hf_bias_run_batch: the prediction) */
     HfBiasState spare; /* at rest the zero-rate update's result (the prediction's input); in hf_bias_run_batch
@@ -120,7 +120,8 @@ typedef struct {
     hf_real d[10];     /* an update's innovation (y, S upper, nis) */
     hf_real dynamic2;  /* the accel update's d^2 */
     HfBiasRest detector; /* the rest detector after this sample */
-    hf_real par[4];    /* the accel kernel's parameters (here, not on the stack: the deepest call chain) */
+    hf_real par[4];    /* the accel kernel's parameters (here, not on the stack: the deepest call chain);
+                          all but par[1], the filter gain, set by hf_bias_setup and kept between calls */
 } HfBiasScratch;
 
 /* The per-sample path's constants, derived from the settings by hf_bias_setup (once, by the expressions
