@@ -202,15 +202,16 @@ typedef struct {
  * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit, b_g, v and b_a finite,
  * and the n x n P safely positive definite: P00 positive and finite, each further LDL^T pivot (generated,
  * straight-line) at least HF_PIVOT_MIN of its diagonal entry. Every entry of P enters the last pivot, so
- * a NaN or Inf anywhere in P fails too (comparisons with NaN are false).
+ * a NaN or Inf anywhere in P fails too (comparisons with NaN are false). also_finite must be finite too
+ * (the fused step's innovation sum; 0 elsewhere): a sum is finite only when its terms are.
  */
-static int healthy(const HfBias *f, const HfBiasState *x)
+static int healthy(const HfBias *f, const HfBiasState *x, hf_real also_finite)
 {
     const hf_real *q = x->q, *P = x->P;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     hf_real d[HF_BIAS_N_MAX];
     if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
-        !finite_sum(SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
+        !finite_sum(also_finite + SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
         return 0;
     }
     KERNEL(f, pivots, x->q, d);
@@ -252,9 +253,9 @@ static void copy_state(HfBiasState *dst, const HfBiasState *src, int n)
 
 /* Adopt a healthy result: only the words the model uses (q, b_g, v, b_a, its part of P; the others stay 0,
  * which hf_bias_set_state checks of a restored state). The one caller of healthy, so it is inlined. */
-static HfStatus commit(HfBias *f, const HfBiasState *x)
+static HfStatus commit(HfBias *f, const HfBiasState *x, hf_real also_finite)
 {
-    if (!healthy(f, x)) {
+    if (!healthy(f, x, also_finite)) {
         return HF_ERR_NUMERIC;
     }
     copy_state(&f->state, x, n_error(f));
@@ -327,7 +328,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
         memcpy(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows) * sizeof(hf_real));
     }
-    if (commit(f, x) != HF_OK) {
+    if (commit(f, x, HF_R(0.0)) != HF_OK) {
         return HF_ERR_NUMERIC;
     }
     memset(&f->rest, 0, sizeof(f->rest));
@@ -432,7 +433,7 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
         return status;
     }
     propagate(f, gyro, dt);
-    status = commit(f, &f->scratch.x);
+    status = commit(f, &f->scratch.x, HF_R(0.0));
     if (status != HF_OK) {
         return status;
     }
@@ -451,10 +452,10 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 
 /* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
  * into the scratch w (f's: a parameter, so its words are addressed from it, not at offsets from f beyond
- * vldr's reach), the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
- * is not finite (the pre-filter in out is tested with the rest of out by the health test, or where a gate
- * keeps it alone). */
-static HfStatus correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasState *x, const hf_real acc[3],
+ * vldr's reach), the rest detector's accel half on scratch.detector. Returns the sum of the innovation's
+ * words, finite exactly when they all are (the pre-filter in out is tested with the rest of out by the
+ * health test, or where a gate keeps it alone). */
+static hf_real correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasState *x, const hf_real acc[3],
                               hf_real dt, HfBiasState *out)
 {
     const HfBiasSettings *s = &f->settings;
@@ -465,9 +466,7 @@ static HfStatus correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasSta
     rest_accel(&w->detector, f, a_c, dt);
     w->par[1] = dt / (s->accel_tau + dt); /* the others are hf_bias_setup's */
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
-    return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9])
-               ? HF_OK
-               : HF_ERR_NUMERIC;
+    return SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9];
 }
 
 static int accel_gated(const HfBias *f)
@@ -503,9 +502,8 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         return status;
     }
     w->detector = f->rest;
-    status = correct_accel(f, w, &f->state, acc, dt, &w->x);
-    if (status != HF_OK) {
-        return status;
+    if (!finite_sum(correct_accel(f, w, &f->state, acc, dt, &w->x))) {
+        return HF_ERR_NUMERIC;
     }
     if (accel_gated(f)) { /* the pre-filter moves on */
         if (!finite_sum(SUM3(w->x.gravity_lp))) {
@@ -514,7 +512,7 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp));
         return accel_recorded(f, HF_REJECTED_GATE);
     }
-    status = commit(f, &w->x);
+    status = commit(f, &w->x, HF_R(0.0));
     return status != HF_OK ? status : accel_recorded(f, HF_OK);
 }
 
@@ -548,7 +546,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f, &w->x);
+    status = commit(f, &w->x, HF_R(0.0));
     if (status != HF_OK) {
         return status;
     }
@@ -635,12 +633,14 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
 {
     HfBiasScratch *w = &f->scratch;
     uint32_t at_rest;
+    hf_real innovation;
     if (!initialized(f) || !inputs_ok(f, gyro, dt, acc)) {
         return 0;
     }
     propagate(f, gyro, dt);
     at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
-    if (correct_accel(f, w, &w->x, acc, dt, &w->spare) != HF_OK || accel_gated(f) || commit(f, &w->spare) != HF_OK) {
+    innovation = correct_accel(f, w, &w->x, acc, dt, &w->spare);
+    if (accel_gated(f) || commit(f, &w->spare, innovation) != HF_OK) { /* a NaN nis passes the gate */
         return 0;
     }
     fused_recorded(f, dt, at_rest);
@@ -654,10 +654,26 @@ static void keep_first(uint8_t *status, HfStatus s)
     }
 }
 
+/* hf_bias_run_batch's optional outputs of sample k. */
+static void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q_out, hf_real *state_out,
+                           uint8_t *status_out)
+{
+    const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
+    if (q_out != NULL) {
+        memcpy(q_out + 4 * k, f->state.q, sizeof(f->state.q));
+    }
+    if (state_out != NULL) {
+        memcpy(state_out + stride * k, &f->state, sizeof(f->state));
+    }
+    if (status_out != NULL) {
+        status_out[k] = status;
+    }
+}
+
 HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out)
 {
-    const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
+    const int outputs = q_out != NULL || state_out != NULL || status_out != NULL; /* one test a sample */
     HfStatus first = HF_OK;
     size_t k;
     if (f == NULL || (n > 0 && (gyro == NULL || acc == NULL || dt == NULL))) {
@@ -672,14 +688,8 @@ HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_re
         if (yaw != NULL && !isnan(yaw[k])) {
             keep_first(&st, hf_bias_update_heading(f, yaw[k]));
         }
-        if (q_out != NULL) {
-            memcpy(q_out + 4 * k, f->state.q, sizeof(f->state.q));
-        }
-        if (state_out != NULL) {
-            memcpy(state_out + stride * k, &f->state, sizeof(f->state));
-        }
-        if (status_out != NULL) {
-            status_out[k] = st;
+        if (outputs) {
+            record_outputs(f, k, st, q_out, state_out, status_out);
         }
         if (first == HF_OK && st != (uint8_t)HF_OK) {
             first = (HfStatus)st;
@@ -757,7 +767,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
                     state->accel_bias[2] == HF_R(0.0))) {
         return HF_ERR_NUMERIC;
     }
-    if (commit(f, state) != HF_OK) {
+    if (commit(f, state, HF_R(0.0)) != HF_OK) {
         return HF_ERR_NUMERIC;
     }
     f->flags |= HF_BIAS_FLAG_INITIALIZED;
