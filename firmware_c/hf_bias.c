@@ -192,6 +192,28 @@ static int n_upper(int n) { return n * (n + 1) / 2; }
 #define SUM3(v) ((v)[0] + (v)[1] + (v)[2])
 static int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
 
+/* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
+ * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
+#ifdef HF_DOUBLE
+typedef uint64_t hf_bits;
+typedef int64_t hf_sbits;
+#else
+typedef uint32_t hf_bits;
+typedef int32_t hf_sbits;
+#endif
+STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real) && sizeof(hf_sbits) == sizeof(hf_real));
+static HF_INLINE hf_bits bits(hf_real x)
+{
+    hf_bits u;
+    memcpy(&u, &x, sizeof(u));
+    return u;
+}
+static HF_INLINE hf_bits bits2(hf_real x) { return bits(x) << 1; }
+
+/* 0 < x <= HF_MAX: the bits of a positive finite value are 1 .. bits(HF_MAX), a negative one's have the
+ * sign bit set, a NaN's or +Inf's are above. */
+static HF_INLINE int positive_finite(hf_real x) { return bits(x) - 1u < bits(HF_MAX); }
+
 /* Eight words, copied by struct assignment (ldm/stm on the M4F). C99 6.5p7 allows the access of hf_real
  * objects through a struct of hf_real. */
 typedef struct {
@@ -215,7 +237,7 @@ static int healthy(const HfBias *f, const HfBiasState *x, hf_real also_finite)
         return 0;
     }
     KERNEL(f, pivots, x->q, d);
-    if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
+    if (!positive_finite(d[0])) {
         return 0;
     }
 /* Pivot i against P_ii, at offset k of the upper triangle; written out per model (a loop costs 4 more
@@ -568,21 +590,6 @@ HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
     return f == NULL ? HF_ERR_ARG : hf_bias_update_heading_sigma(f, yaw, f->settings.heading_sigma);
 }
 
-/* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
- * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
-#ifdef HF_DOUBLE
-typedef uint64_t hf_bits;
-#else
-typedef uint32_t hf_bits;
-#endif
-STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real));
-static HF_INLINE hf_bits bits2(hf_real x)
-{
-    hf_bits u;
-    memcpy(&u, &x, sizeof(u));
-    return u << 1;
-}
-
 /* check_gyro and check_accel both HF_OK, on the bits (no status to tell: a refused sample runs as the
  * separate calls, which give it). dt > 0 and dt <= dt_max is 1 <= bits(dt) <= bits(dt_max), a negative
  * dt's bits having the sign bit set; acc is not zero when one of its bits2 is not. */
@@ -590,11 +597,19 @@ static HF_INLINE int inputs_ok(const HfBias *f, const hf_real gyro[3], hf_real d
 {
     const hf_bits g_max = bits2(f->settings.gyro_max), a_max = bits2(f->settings.accel_max);
     const hf_bits a0 = bits2(acc[0]), a1 = bits2(acc[1]), a2 = bits2(acc[2]);
-    hf_bits t, t_max;
-    memcpy(&t, &dt, sizeof(t));
-    memcpy(&t_max, &f->settings.dt_max, sizeof(t_max));
     return bits2(gyro[0]) <= g_max && bits2(gyro[1]) <= g_max && bits2(gyro[2]) <= g_max && a0 <= a_max &&
-           a1 <= a_max && a2 <= a_max && (a0 | a1 | a2) != 0u && t - 1u < t_max;
+           a1 <= a_max && a2 <= a_max && (a0 | a1 | a2) != 0u && bits(dt) - 1u < bits(f->settings.dt_max);
+}
+
+/* accel_gated on the words, as inputs_ok: a gate > 0 has positive signed bits (-0.0's are negative: off,
+ * as in accel_gated), and for a non-NaN nis, nis > gate exactly when its signed bits are greater. A NaN nis
+ * may count as gated here: the sample then runs as the separate calls, which refuse it. */
+static HF_INLINE int fused_gated(const HfBias *f)
+{
+    hf_sbits gate, nis;
+    memcpy(&gate, &f->settings.accel_innovation_gate, sizeof(gate));
+    memcpy(&nis, &f->scratch.d[9], sizeof(nis));
+    return gate > 0 && nis > gate;
 }
 
 /* predicted then accel_recorded(HF_OK), with one write of the flags. */
@@ -640,7 +655,7 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
     propagate(f, gyro, dt);
     at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
     innovation = correct_accel(f, w, &w->x, acc, dt, &w->spare);
-    if (accel_gated(f) || commit(f, &w->spare, innovation) != HF_OK) { /* a NaN nis passes the gate */
+    if (fused_gated(f) || commit(f, &w->spare, innovation) != HF_OK) {
         return 0;
     }
     fused_recorded(f, dt, at_rest);
