@@ -472,14 +472,15 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     return initialized(f) ? predict(f, gyro, dt) : HF_ERR_NOT_INITIALIZED;
 }
 
-/* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
- * into the scratch w (f's: a parameter, so its words are addressed from it, not at offsets from f beyond
- * vldr's reach), the rest detector's accel half on scratch.detector. Returns the sum of the innovation's
+/* The accel update of x (its b_a corrects acc) with the filter step dt into scratch.spare, the innovation
+ * and d^2 into the scratch w (f's: a parameter, so its words are addressed from it, not at offsets from f
+ * beyond vldr's reach), the rest detector's accel half on scratch.detector. Returns the sum of the innovation's
  * words, finite exactly when they all are (the pre-filter in out is tested with the rest of out by the
  * health test, or where a gate keeps it alone). */
 static hf_real correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasState *x, const hf_real acc[3],
-                              hf_real dt, HfBiasState *out)
+                             hf_real dt)
 {
+    HfBiasState *out = &w->spare;
     const HfBiasSettings *s = &f->settings;
     hf_real a_c[3]; /* the bias-corrected acc, for the rest detector (in registers) */
     a_c[0] = acc[0] - x->accel_bias[0];
@@ -524,17 +525,17 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         return status;
     }
     w->detector = f->rest;
-    if (!finite_sum(correct_accel(f, w, &f->state, acc, dt, &w->x))) {
+    if (!finite_sum(correct_accel(f, w, &f->state, acc, dt))) {
         return HF_ERR_NUMERIC;
     }
     if (accel_gated(f)) { /* the pre-filter moves on */
-        if (!finite_sum(SUM3(w->x.gravity_lp))) {
+        if (!finite_sum(SUM3(w->spare.gravity_lp))) {
             return HF_ERR_NUMERIC;
         }
-        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp));
+        memcpy(f->state.gravity_lp, w->spare.gravity_lp, sizeof(w->spare.gravity_lp));
         return accel_recorded(f, HF_REJECTED_GATE);
     }
-    status = commit(f, &w->x, HF_R(0.0));
+    status = commit(f, &w->spare, HF_R(0.0));
     return status != HF_OK ? status : accel_recorded(f, HF_OK);
 }
 
@@ -654,7 +655,7 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
     }
     propagate(f, gyro, dt);
     at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
-    innovation = correct_accel(f, w, &w->x, acc, dt, &w->spare);
+    innovation = correct_accel(f, w, &w->x, acc, dt);
     if (fused_gated(f) || commit(f, &w->spare, innovation) != HF_OK) {
         return 0;
     }
@@ -769,7 +770,8 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
+    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) ||
+        !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
         !within(state->gravity_lp, f->settings.accel_max)) {
         return HF_ERR_NUMERIC;
     }

@@ -114,9 +114,9 @@ typedef struct {
 /* Where the kernels write a step's result before the health test decides whether it is adopted: in the
  * struct rather than on the stack (an MCU's stack budget). Meaningless between calls, but for par (below). */
 typedef struct {
-    HfBiasState x;     /* the result (in hf_bias_run_batch: the prediction) */
-    HfBiasState spare; /* at rest the zero-rate update's result (the prediction's input); in hf_bias_run_batch
-                          then the accel update of x */
+    HfBiasState x;     /* the prediction, or a heading update's or an initial state */
+    HfBiasState spare; /* at rest the zero-rate update's result (the prediction's input); then an accel
+                          update's result */
     hf_real d[10];     /* an update's innovation (y, S upper, nis) */
     hf_real dynamic2;  /* the accel update's d^2 */
     HfBiasRest detector; /* the rest detector after this sample */
