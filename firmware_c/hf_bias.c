@@ -533,10 +533,11 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
             return HF_ERR_NUMERIC;
         }
         memcpy(f->state.gravity_lp, w->spare.gravity_lp, sizeof(w->spare.gravity_lp));
-        return accel_recorded(f, HF_REJECTED_GATE);
+        status = HF_REJECTED_GATE;
+    } else {
+        status = commit(f, &w->spare, HF_R(0.0));
     }
-    status = commit(f, &w->spare, HF_R(0.0));
-    return status != HF_OK ? status : accel_recorded(f, HF_OK);
+    return status == HF_OK || status == HF_REJECTED_GATE ? accel_recorded(f, status) : status;
 }
 
 HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
