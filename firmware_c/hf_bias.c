@@ -89,10 +89,33 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-/* |v_i| <= max is false for a NaN too: in range means finite. */
+/* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
+ * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
+#ifdef HF_DOUBLE
+typedef uint64_t hf_bits;
+typedef int64_t hf_sbits;
+#else
+typedef uint32_t hf_bits;
+typedef int32_t hf_sbits;
+#endif
+STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real) && sizeof(hf_sbits) == sizeof(hf_real));
+static HF_INLINE hf_bits bits(hf_real x)
+{
+    hf_bits u;
+    memcpy(&u, &x, sizeof(u));
+    return u;
+}
+static HF_INLINE hf_bits bits2(hf_real x) { return bits(x) << 1; }
+
+/* 0 < x <= HF_MAX: the bits of a positive finite value are 1 .. bits(HF_MAX), a negative one's have the
+ * sign bit set, a NaN's or +Inf's are above. */
+static HF_INLINE int positive_finite(hf_real x) { return bits(x) - 1u < bits(HF_MAX); }
+
+/* |v_i| <= max (a positive max), on the bits: false for a NaN too, so in range means finite. */
 static HF_INLINE int within(const hf_real *v, hf_real max)
 {
-    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
+    const hf_bits m = bits2(max);
+    return bits2(v[0]) <= m && bits2(v[1]) <= m && bits2(v[2]) <= m;
 }
 
 /* The settings that must be positive, by offset (a table and a loop: a third of the text of 21 tests);
@@ -191,28 +214,6 @@ static int n_upper(int n) { return n * (n + 1) / 2; }
  * reaches; such a value is refused.) Sums of three, written out: a loop costs 5 instructions a value. */
 #define SUM3(v) ((v)[0] + (v)[1] + (v)[2])
 static int finite_sum(hf_real z) { return z - z == HF_R(0.0); }
-
-/* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
- * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
-#ifdef HF_DOUBLE
-typedef uint64_t hf_bits;
-typedef int64_t hf_sbits;
-#else
-typedef uint32_t hf_bits;
-typedef int32_t hf_sbits;
-#endif
-STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real) && sizeof(hf_sbits) == sizeof(hf_real));
-static HF_INLINE hf_bits bits(hf_real x)
-{
-    hf_bits u;
-    memcpy(&u, &x, sizeof(u));
-    return u;
-}
-static HF_INLINE hf_bits bits2(hf_real x) { return bits(x) << 1; }
-
-/* 0 < x <= HF_MAX: the bits of a positive finite value are 1 .. bits(HF_MAX), a negative one's have the
- * sign bit set, a NaN's or +Inf's are above. */
-static HF_INLINE int positive_finite(hf_real x) { return bits(x) - 1u < bits(HF_MAX); }
 
 /* Eight words, copied by struct assignment (ldm/stm on the M4F). C99 6.5p7 allows the access of hf_real
  * objects through a struct of hf_real. */
@@ -378,7 +379,7 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfStatus status = check3(gyro, f->settings.gyro_max);
-    const int dt_ok = dt > HF_R(0.0) && dt <= f->settings.dt_max; /* false for a NaN */
+    const int dt_ok = bits(dt) - 1u < bits(f->settings.dt_max); /* 0 < dt <= dt_max: false for a NaN */
     if (status == HF_OK && dt_ok) {
         return HF_OK;
     }
