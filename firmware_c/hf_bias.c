@@ -50,6 +50,8 @@ STATIC_ASSERT(P_at_13, offsetof(HfBiasState, P) == 13 * sizeof(hf_real));
 STATIC_ASSERT(state_size, sizeof(HfBiasState) == (13 + HF_BIAS_P_MAX) * sizeof(hf_real));
 STATIC_ASSERT(accel_d, sizeof(HfBiasAccelInnovation) == 10 * sizeof(hf_real));
 STATIC_ASSERT(heading_d, sizeof(HfBiasHeadingInnovation) == 6 * sizeof(hf_real));
+STATIC_ASSERT(at_rest_after_still_time,
+              offsetof(HfBiasRest, at_rest) == offsetof(HfBiasRest, still_time) + sizeof(hf_real));
 
 const HfBiasSettings hf_bias_default_settings = {
     HF_MODEL_GYRO_BIAS,
@@ -397,8 +399,8 @@ static void rest_gyro(HfBiasRest *r, const HfBias *f, const hf_real w[3], hf_rea
     low_pass(r->gyro_lp, w, dt / (f->settings.rest_tau + dt));
     if (dist2(w, r->gyro_lp) >= th2 ||
         r->gyro_lp[0] * r->gyro_lp[0] + r->gyro_lp[1] * r->gyro_lp[1] + r->gyro_lp[2] * r->gyro_lp[2] >= th2) {
-        r->still_time = HF_R(0.0);
-        r->at_rest = 0u;
+        /* still_time and at_rest 0 with one store pair (two stores beyond vstr's reach cost 5) */
+        memset((unsigned char *)r + offsetof(HfBiasRest, still_time), 0, sizeof(r->still_time) + sizeof(r->at_rest));
     }
 }
 
