@@ -35,12 +35,14 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
 # from the library's entry points). Of the targets (1,200 / 2,000 instructions, 8 KB per model,
-# 512 B stack) the stack is met (496 B) and asserted as the budget. The others are NOT met: measured 1,281 /
-# 2,269 instructions, 8,966 B for the gyro-bias build (19,462 B with both models linked); asserted as
-# ceilings just above the measured figures. Where they go (docs/bias_filter.md "Cost on the M4F"): the
-# kernels are at their operation counts (predict 307, accel 360 instructions for the gyro-bias model), one
-# health test a sample (LDL^T pivots and q, finiteness) about 200, its copy about 50, the glue about 400.
-BUDGET = {"step_g": 1285, "step_ga": 2275, "text_g": 8976, "text_all": 19472, "stack": 512}
+# 512 B stack) the gyro-bias step (1,199) and the stack (496 B) are met and asserted as the budgets. The
+# others are NOT met: measured 2,184 instructions with the accel bias, 8,998 B of text for the gyro-bias
+# build (19,508 B with both models linked); asserted as ceilings at the measured figures (the counts have a
+# fraction: the batch call's own entry and exit over its 1,000 samples). Where they go
+# (docs/bias_filter.md "Cost on the M4F"): the kernels are at their operation counts (predict 307, accel 360
+# instructions for the gyro-bias model), one health test a sample (LDL^T pivots and q, finiteness) about
+# 190, its copy about 45, the glue about 280.
+BUDGET = {"step_g": 1200, "step_ga": 2185, "text_g": 8998, "text_all": 19508, "stack": 512}
 
 
 def _run(cmd, **kw):
