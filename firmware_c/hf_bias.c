@@ -50,6 +50,8 @@ STATIC_ASSERT(P_at_13, offsetof(HfBiasState, P) == 13 * sizeof(hf_real));
 STATIC_ASSERT(state_size, sizeof(HfBiasState) == (13 + HF_BIAS_P_MAX) * sizeof(hf_real));
 STATIC_ASSERT(accel_d, sizeof(HfBiasAccelInnovation) == 10 * sizeof(hf_real));
 STATIC_ASSERT(heading_d, sizeof(HfBiasHeadingInnovation) == 6 * sizeof(hf_real));
+STATIC_ASSERT(at_rest_after_still_time,
+              offsetof(HfBiasRest, at_rest) == offsetof(HfBiasRest, still_time) + sizeof(hf_real));
 
 const HfBiasSettings hf_bias_default_settings = {
     HF_MODEL_GYRO_BIAS,
@@ -89,10 +91,33 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-/* |v_i| <= max is false for a NaN too: in range means finite. */
+/* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
+ * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
+#ifdef HF_DOUBLE
+typedef uint64_t hf_bits;
+typedef int64_t hf_sbits;
+#else
+typedef uint32_t hf_bits;
+typedef int32_t hf_sbits;
+#endif
+STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real) && sizeof(hf_sbits) == sizeof(hf_real));
+static HF_INLINE hf_bits bits(hf_real x)
+{
+    hf_bits u;
+    memcpy(&u, &x, sizeof(u));
+    return u;
+}
+static HF_INLINE hf_bits bits2(hf_real x) { return bits(x) << 1; }
+
+/* 0 < x <= HF_MAX: the bits of a positive finite value are 1 .. bits(HF_MAX), a negative one's have the
+ * sign bit set, a NaN's or +Inf's are above. */
+static HF_INLINE int positive_finite(hf_real x) { return bits(x) - 1u < bits(HF_MAX); }
+
+/* |v_i| <= max (a positive max), on the bits: false for a NaN too, so in range means finite. */
 static HF_INLINE int within(const hf_real *v, hf_real max)
 {
-    return hf_fabs(v[0]) <= max && hf_fabs(v[1]) <= max && hf_fabs(v[2]) <= max;
+    const hf_bits m = bits2(max);
+    return bits2(v[0]) <= m && bits2(v[1]) <= m && bits2(v[2]) <= m;
 }
 
 /* The settings that must be positive, by offset (a table and a loop: a third of the text of 21 tests);
@@ -158,6 +183,9 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
     memset(f, 0, sizeof(*f));
     f->settings = *s;
     derive_constants(&f->constants, s);
+    f->scratch.par[0] = f->constants.accel_var; /* the accel kernel's parameters but the filter gain */
+    f->scratch.par[2] = s->gravity;
+    f->scratch.par[3] = f->constants.dynamic_weight;
     return HF_OK;
 }
 
@@ -199,19 +227,20 @@ typedef struct {
  * The health test of a step's result, as the 4-state filter's (hf_ekf.c): q unit, b_g, v and b_a finite,
  * and the n x n P safely positive definite: P00 positive and finite, each further LDL^T pivot (generated,
  * straight-line) at least HF_PIVOT_MIN of its diagonal entry. Every entry of P enters the last pivot, so
- * a NaN or Inf anywhere in P fails too (comparisons with NaN are false).
+ * a NaN or Inf anywhere in P fails too (comparisons with NaN are false). also_finite must be finite too
+ * (the fused step's innovation sum; 0 elsewhere): a sum is finite only when its terms are.
  */
-static int healthy(const HfBias *f, const HfBiasState *x)
+static int healthy(const HfBias *f, const HfBiasState *x, hf_real also_finite)
 {
     const hf_real *q = x->q, *P = x->P;
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
     hf_real d[HF_BIAS_N_MAX];
     if (!(hf_fabs(qq - HF_R(1.0)) <= HF_NORM_TOL) ||
-        !finite_sum(SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
+        !finite_sum(also_finite + SUM3(x->gyro_bias) + SUM3(x->gravity_lp) + SUM3(x->accel_bias))) {
         return 0;
     }
     KERNEL(f, pivots, x->q, d);
-    if (!(d[0] > HF_R(0.0) && d[0] <= HF_MAX)) {
+    if (!positive_finite(d[0])) {
         return 0;
     }
 /* Pivot i against P_ii, at offset k of the upper triangle; written out per model (a loop costs 4 more
@@ -247,10 +276,11 @@ static void copy_state(HfBiasState *dst, const HfBiasState *src, int n)
     }
 }
 
-/* Adopt a healthy result (in the scratch): only the words the model uses (q, b_g, v, b_a, its part of P). */
-static HfStatus commit(HfBias *f, const HfBiasState *x)
+/* Adopt a healthy result: only the words the model uses (q, b_g, v, b_a, its part of P; the others stay 0,
+ * which hf_bias_set_state checks of a restored state). The one caller of healthy, so it is inlined. */
+static HfStatus commit(HfBias *f, const HfBiasState *x, hf_real also_finite)
 {
-    if (!healthy(f, x)) {
+    if (!healthy(f, x, also_finite)) {
         return HF_ERR_NUMERIC;
     }
     copy_state(&f->state, x, n_error(f));
@@ -323,10 +353,9 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
         memcpy(x->P + bias_rows, f->state.P + bias_rows, (size_t)(n_upper(n) - bias_rows) * sizeof(hf_real));
     }
-    if (!healthy(f, x)) {
+    if (commit(f, x, HF_R(0.0)) != HF_OK) {
         return HF_ERR_NUMERIC;
     }
-    f->state = *x;
     memset(&f->rest, 0, sizeof(f->rest));
     memcpy(f->rest.accel_lp, a_c, sizeof(a_c));
     f->last_dt = HF_R(0.0);
@@ -352,7 +381,7 @@ HfStatus hf_bias_restart(HfBias *f, const hf_real acc[3], hf_real yaw)
 static HfStatus check_gyro(const HfBias *f, const hf_real gyro[3], hf_real dt)
 {
     const HfStatus status = check3(gyro, f->settings.gyro_max);
-    const int dt_ok = dt > HF_R(0.0) && dt <= f->settings.dt_max; /* false for a NaN */
+    const int dt_ok = bits(dt) - 1u < bits(f->settings.dt_max); /* 0 < dt <= dt_max: false for a NaN */
     if (status == HF_OK && dt_ok) {
         return HF_OK;
     }
@@ -370,8 +399,8 @@ static void rest_gyro(HfBiasRest *r, const HfBias *f, const hf_real w[3], hf_rea
     low_pass(r->gyro_lp, w, dt / (f->settings.rest_tau + dt));
     if (dist2(w, r->gyro_lp) >= th2 ||
         r->gyro_lp[0] * r->gyro_lp[0] + r->gyro_lp[1] * r->gyro_lp[1] + r->gyro_lp[2] * r->gyro_lp[2] >= th2) {
-        r->still_time = HF_R(0.0);
-        r->at_rest = 0u;
+        /* still_time and at_rest 0 with one store pair (two stores beyond vstr's reach cost 5) */
+        memset((unsigned char *)r + offsetof(HfBiasRest, still_time), 0, sizeof(r->still_time) + sizeof(r->at_rest));
     }
 }
 
@@ -429,7 +458,7 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
         return status;
     }
     propagate(f, gyro, dt);
-    status = commit(f, &f->scratch.x);
+    status = commit(f, &f->scratch.x, HF_R(0.0));
     if (status != HF_OK) {
         return status;
     }
@@ -446,27 +475,24 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     return initialized(f) ? predict(f, gyro, dt) : HF_ERR_NOT_INITIALIZED;
 }
 
-/* The accel update of x (its b_a corrects acc) with the filter step dt into out, the innovation and d^2
- * into the scratch, the rest detector's accel half on scratch.detector; HF_ERR_NUMERIC when the innovation
- * is not finite (the pre-filter in out is tested with the rest of out by the health test, or where a gate
- * keeps it alone). */
-static HfStatus correct_accel(HfBias *f, const HfBiasState *x, const hf_real acc[3], hf_real dt, HfBiasState *out)
+/* The accel update of x (its b_a corrects acc) with the filter step dt into scratch.spare, the innovation
+ * and d^2 into the scratch w (f's: a parameter, so its words are addressed from it, not at offsets from f
+ * beyond vldr's reach), the rest detector's accel half on scratch.detector. Returns the sum of the innovation's
+ * words, finite exactly when they all are (the pre-filter in out is tested with the rest of out by the
+ * health test, or where a gate keeps it alone). */
+static hf_real correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasState *x, const hf_real acc[3],
+                             hf_real dt)
 {
+    HfBiasState *out = &w->spare;
     const HfBiasSettings *s = &f->settings;
-    HfBiasScratch *w = &f->scratch;
-    hf_real *a_c = w->par; /* the bias-corrected acc, for the rest detector, before the parameters */
+    hf_real a_c[3]; /* the bias-corrected acc, for the rest detector (in registers) */
     a_c[0] = acc[0] - x->accel_bias[0];
     a_c[1] = acc[1] - x->accel_bias[1];
     a_c[2] = acc[2] - x->accel_bias[2];
     rest_accel(&w->detector, f, a_c, dt);
-    w->par[0] = f->constants.accel_var;
-    w->par[1] = dt / (s->accel_tau + dt);
-    w->par[2] = s->gravity;
-    w->par[3] = f->constants.dynamic_weight;
+    w->par[1] = dt / (s->accel_tau + dt); /* the others are hf_bias_setup's */
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
-    return finite_sum(SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9])
-               ? HF_OK
-               : HF_ERR_NUMERIC;
+    return SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9];
 }
 
 static int accel_gated(const HfBias *f)
@@ -502,19 +528,19 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
         return status;
     }
     w->detector = f->rest;
-    status = correct_accel(f, &f->state, acc, dt, &w->x);
-    if (status != HF_OK) {
-        return status;
+    if (!finite_sum(correct_accel(f, w, &f->state, acc, dt))) {
+        return HF_ERR_NUMERIC;
     }
     if (accel_gated(f)) { /* the pre-filter moves on */
-        if (!finite_sum(SUM3(w->x.gravity_lp))) {
+        if (!finite_sum(SUM3(w->spare.gravity_lp))) {
             return HF_ERR_NUMERIC;
         }
-        memcpy(f->state.gravity_lp, w->x.gravity_lp, sizeof(w->x.gravity_lp));
-        return accel_recorded(f, HF_REJECTED_GATE);
+        memcpy(f->state.gravity_lp, w->spare.gravity_lp, sizeof(w->spare.gravity_lp));
+        status = HF_REJECTED_GATE;
+    } else {
+        status = commit(f, &w->spare, HF_R(0.0));
     }
-    status = commit(f, &w->x);
-    return status != HF_OK ? status : accel_recorded(f, HF_OK);
+    return status == HF_OK || status == HF_REJECTED_GATE ? accel_recorded(f, status) : status;
 }
 
 HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
@@ -547,7 +573,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f, &w->x);
+    status = commit(f, &w->x, HF_R(0.0));
     if (status != HF_OK) {
         return status;
     }
@@ -569,6 +595,48 @@ HfStatus hf_bias_update_heading(HfBias *f, hf_real yaw)
     return f == NULL ? HF_ERR_ARG : hf_bias_update_heading_sigma(f, yaw, f->settings.heading_sigma);
 }
 
+/* check_gyro and check_accel both HF_OK, on the bits (no status to tell: a refused sample runs as the
+ * separate calls, which give it). dt > 0 and dt <= dt_max is 1 <= bits(dt) <= bits(dt_max), a negative
+ * dt's bits having the sign bit set; acc is not zero when one of its bits2 is not. */
+static HF_INLINE int inputs_ok(const HfBias *f, const hf_real gyro[3], hf_real dt, const hf_real acc[3])
+{
+    const hf_bits g_max = bits2(f->settings.gyro_max), a_max = bits2(f->settings.accel_max);
+    const hf_bits a0 = bits2(acc[0]), a1 = bits2(acc[1]), a2 = bits2(acc[2]);
+    return bits2(gyro[0]) <= g_max && bits2(gyro[1]) <= g_max && bits2(gyro[2]) <= g_max && a0 <= a_max &&
+           a1 <= a_max && a2 <= a_max && (a0 | a1 | a2) != 0u && bits(dt) - 1u < bits(f->settings.dt_max);
+}
+
+/* accel_gated on the words, as inputs_ok: a gate > 0 has positive signed bits (-0.0's are negative: off,
+ * as in accel_gated), and for a non-NaN nis, nis > gate exactly when its signed bits are greater. A NaN nis
+ * may count as gated here: the sample then runs as the separate calls, which refuse it. */
+static HF_INLINE int fused_gated(const HfBias *f)
+{
+    hf_sbits gate, nis;
+    memcpy(&gate, &f->settings.accel_innovation_gate, sizeof(gate));
+    memcpy(&nis, &f->scratch.d[9], sizeof(nis));
+    return gate > 0 && nis > gate;
+}
+
+/* predicted then accel_recorded(HF_OK), with one write of the flags. */
+static HF_INLINE void fused_recorded(HfBias *f, hf_real dt, uint32_t at_rest)
+{
+    const HfBiasScratch *w = &f->scratch;
+    uint32_t flags = f->flags & ~(HF_BIAS_FLAG_REST | HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
+    f->last_dt = dt;
+    f->counters.rest_updates += at_rest;
+    f->rest = w->detector;
+    f->accel = *(const HfBiasAccelInnovation *)(const void *)w->d;
+    f->dynamic2 = w->dynamic2;
+    if (at_rest) {
+        flags |= HF_BIAS_FLAG_REST;
+    }
+    if (w->dynamic2 > f->constants.dynamic2_threshold) {
+        flags |= HF_BIAS_FLAG_DYNAMIC;
+        f->counters.dynamic++;
+    }
+    f->flags = flags;
+}
+
 /*
  * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
  * adopted, the accel update of the prediction. The prediction needs none of its own: each word of the
@@ -585,16 +653,17 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
 {
     HfBiasScratch *w = &f->scratch;
     uint32_t at_rest;
-    if (!initialized(f) || check_gyro(f, gyro, dt) != HF_OK || check_accel(f, acc) != HF_OK) {
+    hf_real innovation;
+    if (!initialized(f) || !inputs_ok(f, gyro, dt, acc)) {
         return 0;
     }
     propagate(f, gyro, dt);
     at_rest = w->detector.at_rest; /* before the accel half moves the detector on */
-    if (correct_accel(f, &w->x, acc, dt, &w->spare) != HF_OK || accel_gated(f) || commit(f, &w->spare) != HF_OK) {
+    innovation = correct_accel(f, w, &w->x, acc, dt);
+    if (fused_gated(f) || commit(f, &w->spare, innovation) != HF_OK) {
         return 0;
     }
-    predicted(f, dt, at_rest);
-    (void)accel_recorded(f, HF_OK);
+    fused_recorded(f, dt, at_rest);
     return 1;
 }
 
@@ -605,10 +674,26 @@ static void keep_first(uint8_t *status, HfStatus s)
     }
 }
 
+/* hf_bias_run_batch's optional outputs of sample k. */
+static void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q_out, hf_real *state_out,
+                           uint8_t *status_out)
+{
+    const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
+    if (q_out != NULL) {
+        memcpy(q_out + 4 * k, f->state.q, sizeof(f->state.q));
+    }
+    if (state_out != NULL) {
+        memcpy(state_out + stride * k, &f->state, sizeof(f->state));
+    }
+    if (status_out != NULL) {
+        status_out[k] = status;
+    }
+}
+
 HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out)
 {
-    const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
+    const int outputs = q_out != NULL || state_out != NULL || status_out != NULL; /* one test a sample */
     HfStatus first = HF_OK;
     size_t k;
     if (f == NULL || (n > 0 && (gyro == NULL || acc == NULL || dt == NULL))) {
@@ -623,14 +708,8 @@ HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_re
         if (yaw != NULL && !isnan(yaw[k])) {
             keep_first(&st, hf_bias_update_heading(f, yaw[k]));
         }
-        if (q_out != NULL) {
-            memcpy(q_out + 4 * k, f->state.q, sizeof(f->state.q));
-        }
-        if (state_out != NULL) {
-            memcpy(state_out + stride * k, &f->state, sizeof(f->state));
-        }
-        if (status_out != NULL) {
-            status_out[k] = st;
+        if (outputs) {
+            record_outputs(f, k, st, q_out, state_out, status_out);
         }
         if (first == HF_OK && st != (uint8_t)HF_OK) {
             first = (HfStatus)st;
@@ -695,7 +774,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) || !healthy(f, state) ||
+    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) ||
         !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
         !within(state->gravity_lp, f->settings.accel_max)) {
         return HF_ERR_NUMERIC;
@@ -709,7 +788,9 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
                     state->accel_bias[2] == HF_R(0.0))) {
         return HF_ERR_NUMERIC;
     }
-    f->state = *state;
+    if (commit(f, state, HF_R(0.0)) != HF_OK) {
+        return HF_ERR_NUMERIC;
+    }
     f->flags |= HF_BIAS_FLAG_INITIALIZED;
     return HF_OK;
 }
