@@ -164,8 +164,10 @@ HfStatus hf_bias_update_heading_sigma(HfBias *f, hf_real yaw, hf_real sigma);
 /* n samples: predict, accel, and a heading when yaw != NULL and yaw[k] is not NaN. Outputs optional:
  * q (n x 4), the state after each sample (n x sizeof(HfBiasState)/sizeof(hf_real)), first non-OK status.
  * Cheaper than the separate calls: the accel update corrects the prediction before any health test, and
- * only the state adopted is tested (when that fails, the sample runs as the separate calls; see
- * docs/bias_filter.md "Cost on the M4F" for the one case where the two can differ). */
+ * only the state adopted is tested (when that fails, the sample runs as the separate calls). The one
+ * case where the two differ: a finite prediction the health test would refuse whose accel update passes
+ * it; the batch adopts that update (HF_OK), the separate calls refuse the prediction (HF_ERR_NUMERIC) and
+ * update the previous state (docs/bias_filter.md "Cost on the M4F"). */
 HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out);
 
