@@ -122,32 +122,6 @@ static float wrap(float a)
     return r - PI_F;
 }
 
-/* VisualYaw's frame gates on every 4th pixel of every 4th row (hf_visual.c's, repeated: its internals are
- * not part of its API). */
-static int frame_gate(const HfKeyframeSettings *s, const uint8_t *img, int W, int H, int stride)
-{
-    uint64_t sum = 0, sq = 0, cnt = 0;
-    float mean, var;
-    int x, y;
-    for (y = 0; y < H; y += 4) {
-        const uint8_t *row = img + (size_t)y * (size_t)stride;
-        for (x = 0; x < W; x += 4) {
-            sum += row[x];
-            sq += (uint64_t)row[x] * row[x];
-            ++cnt;
-        }
-    }
-    mean = (float)sum / (float)cnt;
-    var = (float)(sq * cnt - sum * sum) / ((float)cnt * (float)cnt);
-    if (mean < s->dark_mean) {
-        return HF_VIS_DARK;
-    }
-    if (mean > s->saturated_mean) {
-        return HF_VIS_SATURATED;
-    }
-    return sqrtf(var) < s->min_std ? HF_VIS_TEXTURELESS : HF_VIS_OK;
-}
-
 /* Pixel -> levelled floor point through the camera's undistortion and M = T R_BS. */
 static void level_pixel(const HfKeyframe *k, const float M[9], float u, float v, float p[2])
 {
@@ -523,7 +497,7 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
         stride < width || levelling(k, q, up, M, &filter_yaw) != 0) {
         return HF_VIS_ERR_ARG;
     }
-    st = frame_gate(&k->s, frame, width, height, stride);
+    st = hf_visual_frame_gate(frame, width, height, stride, k->s.dark_mean, k->s.saturated_mean, k->s.min_std);
     if (st != HF_VIS_OK) {  /* a bad frame gives no measurement and keeps the key */
         return record(k, st, NULL);
     }

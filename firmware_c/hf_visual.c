@@ -147,8 +147,9 @@ void hf_visual_reset(HfVisual *v, float yaw)
     }
 }
 
-/* Frame gates on every 4th pixel of every 4th row: exact integer sums, then the mean and std. */
-static int frame_gate(const HfVisualSettings *s, const uint8_t *img, int W, int H, int stride)
+/* Exact integer sums on every 4th pixel of every 4th row, then the mean and std (both modes' gates). */
+int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dark_mean, float saturated_mean,
+                         float min_std)
 {
     uint64_t sum = 0, sq = 0, cnt = 0;
     float mean, var;
@@ -175,13 +176,13 @@ static int frame_gate(const HfVisualSettings *s, const uint8_t *img, int W, int 
     }
     mean = (float)sum / (float)cnt;
     var = (float)(sq * cnt - sum * sum) / ((float)cnt * (float)cnt);
-    if (mean < s->dark_mean) {
+    if (mean < dark_mean) {
         return HF_VIS_DARK;
     }
-    if (mean > s->saturated_mean) {
+    if (mean > saturated_mean) {
         return HF_VIS_SATURATED;
     }
-    return sqrtf(var) < s->min_std ? HF_VIS_TEXTURELESS : HF_VIS_OK;
+    return sqrtf(var) < min_std ? HF_VIS_TEXTURELESS : HF_VIS_OK;
 }
 
 static HfVisualStatus record(HfVisual *v, int status, float delta)
@@ -437,7 +438,7 @@ HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, i
         return HF_VIS_ERR_ARG;
     }
     v->n_used = v->n_inliers = 0;
-    st = frame_gate(&v->s, frame, width, height, stride);
+    st = hf_visual_frame_gate(frame, width, height, stride, v->s.dark_mean, v->s.saturated_mean, v->s.min_std);
     if (st != HF_VIS_OK) {  /* a bad frame gives no measurement and keeps the reference */
         return record(v, st, delta);
     }

@@ -126,6 +126,10 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
  * the chain breaks (weak peaks, too few inliers, not a rotation). */
 HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, int height, int stride,
                                  float fallback_yaw);
+/* The frame gates of both modes on every 4th pixel of every 4th row: HF_VIS_DARK (mean below dark_mean),
+ * HF_VIS_SATURATED (above saturated_mean), HF_VIS_TEXTURELESS (std below min_std) or HF_VIS_OK. */
+int hf_visual_frame_gate(const uint8_t *img, int width, int height, int stride, float dark_mean,
+                         float saturated_mean, float min_std);
 /* Forget the reference (the next frame is a first frame) and set the yaw. */
 void hf_visual_reset(HfVisual *v, float yaw);
 

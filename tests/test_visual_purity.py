@@ -24,7 +24,7 @@ ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi
 UNITS += ("hf_keyframe", "hf_level")
 ALLOWED |= {"hf_warp_cubic", "hf_texture_select", "hf_camera_distort", "hf_level_rotation", "hf_level_tilt_matrix",
             "hf_level_tilt_from_up", "hf_level_mul", "hf_level_point", "hf_unlevel_point", "hf_similarity_apply",
-            "hf_level_fit_similarity", "hf_level_robust_fit"}
+            "hf_level_fit_similarity", "hf_level_robust_fit", "hf_visual_frame_gate"}
 
 
 def assert_pure_and_heap_free(obj):
