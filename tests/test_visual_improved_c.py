@@ -271,7 +271,7 @@ ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "m
 def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_budget(tmp_path):
     """arm/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
     frames, a dark one); the deterministic instruction counts are held to a budget (bench/keyframe_m4f.py
-    reports them: 12 M per frame at 9 x 64^2 with one pass, 24 M with the second)."""
+    reports them: 11.7-13.3 M per frame at 9 x 64^2, 20.4 M with the second pass)."""
     seq = simulate(tmp_path / "spin", duration=0.2, seed=6, scenario="spin")
     s, q = truth_attitude(seq)
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
