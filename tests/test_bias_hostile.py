@@ -11,6 +11,7 @@ import pytest
 from hoverfuse.firmware_c.binding import STRICT_CFLAGS
 from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+from sanitized import run_sanitized
 
 NUMERIC = 7
 DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
@@ -21,23 +22,13 @@ DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
     gen = FIRMWARE / "generated" / precision
-    exe = tmp_path / "hf_bias_stress"
-    cmd = ["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", "-O1", "-g", "-fno-omit-frame-pointer",
-           "-fsanitize=address,undefined", "-fno-sanitize-recover=all", f"-I{FIRMWARE}", f"-I{gen}",
-           *(["-DHF_DOUBLE"] if precision == "double" else []),
-           str(FIRMWARE / "hf_bias.c"), str(FIRMWARE / "hf_trig.c"), str(gen / "hf_bias_kernels.c"),
-           str(FIRMWARE / "examples" / "hf_bias_stress.c"), "-lm", "-o", str(exe)]
-    build = subprocess.run(cmd, capture_output=True, text=True)
-    if build.returncode != 0 and "asan" in build.stderr.lower():
-        pytest.skip("this gcc has no AddressSanitizer runtime")
-    assert build.returncode == 0, build.stderr
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300,
-                         env={"ASAN_OPTIONS": "detect_leaks=1", "UBSAN_OPTIONS": "print_stacktrace=1"})
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
-    seen = [int(v) for v in re.search(r"statuses:((?: \d+){10})", run.stdout).group(1).split()]
+    flags = [*STRICT_CFLAGS, f"-I{FIRMWARE}", f"-I{gen}", *(["-DHF_DOUBLE"] if precision == "double" else [])]
+    sources = [FIRMWARE / "hf_bias.c", FIRMWARE / "hf_trig.c", gen / "hf_bias_kernels.c",
+               FIRMWARE / "examples" / "hf_bias_stress.c"]
+    out = run_sanitized(sources, tmp_path / "hf_bias_stress", flags)
+    seen = [int(v) for v in re.search(r"statuses:((?: \d+){10})", out).group(1).split()]
     assert all(seen[s] > 0 for s in (0, 3, 4, 5, 7, 9)), seen  # OK, the errors, and the gate
-    assert "0 failures" in run.stdout
+    assert "0 failures" in out
 
 
 def _warm(accel_bias=False, precision="float"):

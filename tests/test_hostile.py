@@ -9,13 +9,13 @@ so 200 examples give up to 100,000 calls in seconds. Which statuses a draw reach
 version, so each status (0-9) is also produced by a constructed call, in float and double.
 """
 import ctypes
-import subprocess
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
-from conftest import require_tools, skip_or_fail
+from conftest import require_tools
+from sanitized import run_sanitized
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS, CEkf
 
 OK, ERR_ARG, ERR_NOT_INITIALIZED, ERR_NONFINITE, ERR_DT, ERR_RANGE, ERR_ZERO_ACCEL, ERR_NUMERIC = range(8)
@@ -194,18 +194,6 @@ def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
     """firmware_c/examples/hf_stress.c: NULLs, calls before init, getters, batch, 200,000 hostile calls."""
     require_tools("gcc")
     gen = FIRMWARE / "generated" / precision
-    exe = tmp_path / "hf_stress"
-    cmd = ["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", "-O1", "-g", "-fno-omit-frame-pointer",
-           "-fsanitize=address,undefined", "-fno-sanitize-recover=all", f"-I{FIRMWARE}", f"-I{gen}",
-           *(["-DHF_DOUBLE"] if precision == "double" else []),
-           str(FIRMWARE / "hf_ekf.c"), str(FIRMWARE / "hf_trig.c"), str(gen / "hf_kernels.c"), str(FIRMWARE / "examples" / "hf_stress.c"),
-           "-lm", "-o", str(exe)]
-    build = subprocess.run(cmd, capture_output=True, text=True)
-    if build.returncode != 0 and "asan" in build.stderr.lower():
-        skip_or_fail("this gcc has no AddressSanitizer runtime (Debian: libasan, libubsan)")
-    assert build.returncode == 0, build.stderr
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120,
-                         env={"ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "print_stacktrace=1"})
-    assert run.returncode == 0, run.stdout + run.stderr
-    assert "runtime error" not in run.stderr and "AddressSanitizer" not in run.stderr
-    assert "0 failures" in run.stdout
+    flags = [*STRICT_CFLAGS, f"-I{FIRMWARE}", f"-I{gen}", *(["-DHF_DOUBLE"] if precision == "double" else [])]
+    sources = [FIRMWARE / "hf_ekf.c", FIRMWARE / "hf_trig.c", gen / "hf_kernels.c", FIRMWARE / "examples" / "hf_stress.c"]
+    assert "0 failures" in run_sanitized(sources, tmp_path / "hf_stress", flags, timeout=120)

@@ -16,6 +16,7 @@ from hoverfuse.firmware_c.prims_binding import HERE, library, texture_select
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.texture import box_sums_at, candidates, half_sums, scores, select_windows, sobel
+from sanitized import run_sanitized
 
 SETTINGS = dict(P=64, n_windows=9, min_score=4.0, rel_score=0.1)  # KeyframeSettings' defaults
 
@@ -196,13 +197,8 @@ int main(void) {
 
 def test_sanitizers_clean_over_sizes_patches_and_counts(tmp_path):
     (tmp_path / "drv.c").write_text(SANITIZER_DRIVER)
-    exe = tmp_path / "drv"
-    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fsanitize=address,undefined",
-                    "-fno-sanitize-recover=all", f"-I{HERE}", str(tmp_path / "drv.c"), str(HERE / "hf_texture.c"),
-                    "-lm", "-o", str(exe)], check=True, capture_output=True, text=True)
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0 and "runtime error" not in run.stderr, run.stdout + run.stderr[-3000:]
-    assert int(run.stdout) > 0
+    out = run_sanitized([tmp_path / "drv.c", HERE / "hf_texture.c"], tmp_path / "drv", [f"-I{HERE}"], timeout=120)
+    assert int(out) > 0
 
 
 M4F_DRIVER = r"""

@@ -1,12 +1,13 @@
 """Hostile frames and arguments for the C visual yaw under AddressSanitizer and UBSan (tests/c/visual_hostile.c):
 each gets a status, never a crash, and an argument error leaves the whole state bit-identical."""
 import shutil
-import subprocess
 
 import pytest
 
 from hoverfuse.firmware_c.visual_binding import HERE, STRICT_CFLAGS, VISUAL_SOURCES
 from pathlib import Path
+
+from sanitized import run_sanitized
 
 DRIVER = Path(__file__).parent / "c" / "visual_hostile.c"
 ERR_ARG = 8
@@ -17,15 +18,10 @@ def lines(tmp_path_factory):
     if shutil.which("gcc") is None:
         pytest.skip("no gcc")
     exe = tmp_path_factory.mktemp("hostile") / "visual_hostile"
-    cmd = ["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fsanitize=address,undefined",
-           "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", *STRICT_CFLAGS, f"-I{HERE}", str(DRIVER),
-           *(str(HERE / s) for s in VISUAL_SOURCES), "-lm", "-o", str(exe)]
-    cmd.remove("-Wconversion")  # the driver's texture generator converts freely; the library is built strict
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
-    assert "runtime error" not in run.stderr and "Sanitizer" not in run.stderr, run.stderr[-4000:]
-    return [line.split() for line in run.stdout.splitlines()]
+    # the driver's texture generator converts freely (no -Wconversion); the library is built strict
+    flags = [f for f in STRICT_CFLAGS if f != "-Wconversion"] + [f"-I{HERE}"]
+    out = run_sanitized([DRIVER, *(HERE / s for s in VISUAL_SOURCES)], exe, flags)
+    return [line.split() for line in out.splitlines()]
 
 
 def test_bad_setup_is_rejected(lines):

@@ -29,6 +29,7 @@ from hoverfuse.pyref.sim.render import load_texture
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
+from sanitized import run_sanitized
 from test_visual_improved import body_R, make_camera, quat_of, view
 from test_visual_yaw import EUROC_DISTORTION
 
@@ -221,15 +222,10 @@ def hostile_lines(tmp_path_factory):
     if shutil.which("gcc") is None:
         pytest.skip("no gcc")
     exe = tmp_path_factory.mktemp("kf_hostile") / "keyframe_hostile"
-    cmd = ["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fsanitize=address,undefined",
-           "-fno-sanitize-recover=all", "-fno-omit-frame-pointer", *STRICT_CFLAGS, f"-I{HERE}", str(DRIVER),
-           *(str(HERE / s) for s in VISUAL_SOURCES), "-lm", "-o", str(exe)]
-    cmd.remove("-Wconversion")  # the driver's texture generator converts freely; the library is built strict
-    subprocess.run(cmd, check=True, capture_output=True, text=True)
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
-    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-4000:]
-    assert "runtime error" not in run.stderr and "Sanitizer" not in run.stderr, run.stderr[-4000:]
-    return [line.split() for line in run.stdout.splitlines()]
+    # the driver's texture generator converts freely (no -Wconversion); the library is built strict
+    flags = [f for f in STRICT_CFLAGS if f != "-Wconversion"] + [f"-I{HERE}"]
+    out = run_sanitized([DRIVER, *(HERE / s for s in VISUAL_SOURCES)], exe, flags)
+    return [line.split() for line in out.splitlines()]
 
 
 def test_hostile_setup_is_rejected(hostile_lines):

@@ -3,7 +3,6 @@
 quantization, and exactly the shifted pixels on integer translations.
 """
 import ctypes
-import subprocess
 
 import cv2
 import numpy as np
@@ -16,6 +15,7 @@ from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision import keyframe
 from hoverfuse.pyref.vision.resample import cubic_weights, warp_cubic
+from sanitized import run_sanitized
 
 P = 32
 
@@ -159,13 +159,8 @@ int main(void) {
 
 def test_sanitizers_clean_on_hostile_maps_and_tiny_images(tmp_path):
     (tmp_path / "drv.c").write_text(SANITIZER_DRIVER)
-    exe = tmp_path / "drv"
-    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-fsanitize=address,undefined",
-                    "-fno-sanitize-recover=all", f"-I{HERE}", str(tmp_path / "drv.c"), str(HERE / "hf_warp.c"),
-                    "-o", str(exe)], check=True, capture_output=True, text=True)
-    run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=120)
-    assert run.returncode == 0 and "runtime error" not in run.stderr, run.stdout + run.stderr[-3000:]
-    assert float(run.stdout) > 0
+    out = run_sanitized([tmp_path / "drv.c", HERE / "hf_warp.c"], tmp_path / "drv", [f"-I{HERE}"], timeout=120)
+    assert float(out) > 0
 
 
 def test_c_inside_and_clamped_paths_give_the_same_bits():
