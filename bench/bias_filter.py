@@ -18,8 +18,10 @@
    filter that never learns b_a), and a lower bound for any filter with the prior mean b_a = 0: one that
    learns b_a exactly and at once during every yaw manoeuvre of simulation.yaml but, at constant yaw,
    cannot tell b_a's random walk from a tilt. (b) Whether the visual yaw's error is smoothable: its
-   autocorrelation at 1 frame and 1 s, its white part (frame-to-frame differences / √2), and the max of
-   its centred 1 s and 5 s moving averages against its max (what even a non-causal smoother would leave).
+   autocorrelation at 1 frame and 1 s, its white part (frame-to-frame differences / √2), the
+   autocorrelation of those differences at 1 frame (≈ 0: a random walk's white steps, the paper mode's, whose
+   std is the step of --visual-walk), and the max of its centred 1 s and 5 s moving averages against its
+   max (what even a non-causal smoother would leave). Of the --visual-mode's runs.
 3. Simulated 106 s hover scenarios (IMU synthesized by the simulator, seed 0; the heading is the true yaw
    plus 1 mrad white noise at 20 Hz, standing in for the improved visual yaw): roll/pitch RMSE, yaw max
    error, z gyro bias error after 30 s, the largest |z gyro bias estimate| (without heading: how far the
@@ -163,7 +165,7 @@ def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0
         if not (seq / "truth" / "imu_biases.csv").exists():
             simulate(seq, duration=duration, seed=seed, scenario=scenario, overwrite=True)
         for model in ("bias", "bias-accel", "paper"):
-            out = work / f"run-{scenario}-{model}" if visual_mode == "improved" else work / f"run-{scenario}-{model}-{visual_mode}"
+            out = run_dir_of(work, scenario, model, visual_mode)
             run(seq, out, RunConfig(model=model, visual_mode=visual_mode, progress=False))
             r = evaluate_run(out, seq, out / "eval", plots=False)
             c = r["consistency"]
@@ -214,14 +216,19 @@ def visual_structure(run_dir: Path, seq: Path) -> dict:
     e = e - e[0]
     c = e - e.mean()
     out = {"max": float(np.abs(e).max()), "autocorr 1 frame": float(np.corrcoef(c[:-1], c[1:])[0, 1]),
-           "autocorr 1 s": float(np.corrcoef(c[:-20], c[20:])[0, 1]), "white part": float(np.diff(e).std() / np.sqrt(2))}
+           "autocorr 1 s": float(np.corrcoef(c[:-20], c[20:])[0, 1]), "white part": float(np.diff(e).std() / np.sqrt(2)),
+           "steps autocorr 1 frame": float(np.corrcoef(np.diff(e)[:-1], np.diff(e)[1:])[0, 1])}
     for w, name in ((20, "MA 1 s max / max"), (100, "MA 5 s max / max")):
         ma = np.convolve(e, np.ones(w) / w, mode="same")[w:-w]
-        out[name] = float(np.abs(ma).max() / out["max"])
+        out[name] = float(np.abs(ma).max() / out["max"]) if ma.size else float("nan")  # too few valid frames
     return out
 
 
-def diagnose(work: Path, scenarios, duration: float = 106.0, seed: int = 0) -> None:
+def run_dir_of(work: Path, scenario: str, model: str, visual_mode: str) -> Path:
+    return work / (f"run-{scenario}-{model}" if visual_mode == "improved" else f"run-{scenario}-{model}-{visual_mode}")
+
+
+def diagnose(work: Path, scenarios, duration: float = 106.0, seed: int = 0, visual_mode: str = "improved") -> None:
     print("\n## What limits the hover targets (--diagnose; rad)\n")
     print("| scenario | true b_a,x range [m/s²] | b_a never learnt: pitch / roll RMSE | oracle bound: pitch / roll RMSE |")
     print("|---|---|---:|---:|")
@@ -230,10 +237,12 @@ def diagnose(work: Path, scenarios, duration: float = 106.0, seed: int = 0) -> N
         print(f"| {scenario} | {r['b_a x range'][0]:.3f} .. {r['b_a x range'][1]:.3f} | "
               f"{r['never learnt pitch/roll'][0]:.4f} / {r['never learnt pitch/roll'][1]:.4f} | "
               f"{r['oracle bound pitch/roll'][0]:.4f} / {r['oracle bound pitch/roll'][1]:.4f} |")
-    print("\n| scenario | visual yaw max | autocorr 1 frame | autocorr 1 s | white part | MA 1 s max / max | MA 5 s max / max |")
-    print("|---|---:|---:|---:|---:|---:|---:|")
+    print(f"\n{visual_mode} visual mode:\n")
+    print("| scenario | visual yaw max | autocorr 1 frame | autocorr 1 s | white part | steps' autocorr 1 frame "
+          "| MA 1 s max / max | MA 5 s max / max |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for scenario in scenarios:
-        run_dir = work / f"run-{scenario}-bias-accel"
+        run_dir = run_dir_of(work, scenario, "bias-accel", visual_mode)
         if (run_dir / "visual_yaw.csv").exists():
             r = visual_structure(run_dir, work / f"{scenario}-{duration:g}s-seed{seed}")
             print(f"| {scenario} | " + " | ".join(f"{r[k]:.5f}" if k in ("max", "white part") else f"{r[k]:.2f}"
@@ -298,7 +307,7 @@ def main(argv=None) -> int:
             cells = [("/".join(f"{v:.3f}" for v in r[k]) if isinstance(r[k], list) else f"{r[k]:.4f}") for k in names]
             print(f"| {scenario} | {model} | " + " | ".join(cells) + " |", flush=True)
     if args.diagnose:
-        diagnose(args.work, args.pipeline or ["hover"])
+        diagnose(args.work, args.pipeline or ["hover"], visual_mode=args.visual_mode)
     return 0
 
 

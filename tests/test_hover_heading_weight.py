@@ -1,13 +1,13 @@
 """The hover defaults of `hoverfuse run` (issue 11's hover targets): the improved visual yaw's σ inflated to
-one independent heading per correlation time (pyref/app/heading_weight.py), and the bias models' shorter
-gravity pre-filter (RunConfig.bias_accel_tau)."""
+one independent heading per correlation time, the paper visual yaw's σ set by its random walk
+(pyref/app/heading_weight.py), and the bias models' shorter gravity pre-filter (RunConfig.bias_accel_tau)."""
 import math
 
 import numpy as np
 import pytest
 
 from hoverfuse.pyref.app import bias_model
-from hoverfuse.pyref.app.heading_weight import sigma_scale_for, visual_sigma_scale
+from hoverfuse.pyref.app.heading_weight import random_walk_sigma, sigma_scale_for, visual_sigma_scale
 from hoverfuse.pyref.app.pipeline import RunConfig
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 
@@ -30,11 +30,11 @@ def test_scale_is_the_square_root_of_the_frames_per_correlation_time():
 
 def test_run_config_defaults_and_validation():
     c = RunConfig()
-    assert c.visual_correlation_s == 1.0 and c.bias_accel_tau == 1.0
-    with pytest.raises(ValueError):
-        RunConfig(visual_correlation_s=math.nan).validate()
-    with pytest.raises(ValueError):
-        RunConfig(visual_correlation_s=-1.0).validate()
+    assert c.visual_correlation_s == 0.5 and c.bias_accel_tau == 0.5 and c.visual_walk == 1e-4
+    for bad in (dict(visual_correlation_s=math.nan), dict(visual_correlation_s=-1.0),
+                dict(visual_walk=math.inf), dict(visual_walk=-1e-4)):
+        with pytest.raises(ValueError):
+            RunConfig(**bad).validate()
 
 
 def test_pipeline_settings_take_the_hover_pre_filter_tau():
@@ -44,7 +44,7 @@ def test_pipeline_settings_take_the_hover_pre_filter_tau():
     class Imu:
         sensor = Sensor()
 
-    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 1.0
+    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 0.5
     assert bias_model.settings_for(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
     assert BiasEkfSettings().accel_tau == 3.0  # the library's default (BROAD) is unchanged
 
@@ -83,7 +83,7 @@ def _yaw_coverage(scale, seconds=10.0, seed=3, per_key=20):
 
 @pytest.mark.parametrize("per_key", [5, 20])
 def test_inflated_visual_sigma_covers_a_keyframe_correlated_heading_error(per_key):
-    """Keys of 0.25 s and 1 s (5 and 20 frames at 20 Hz), four seeds each: with σ × √20 (the pipeline's 1 s
+    """Keys of 0.25 s and 1 s (5 and 20 frames at 20 Hz), four seeds each: with σ × √20 (a 1 s
     correlation time) every run keeps ≥ 95 % inside ±3σ; taking each frame as independent, the 1 s keys leave
     the mean coverage far below (the filter's yaw σ falls below its error). Keys longer than the assumed 1 s
     are not covered (bench/bias_filter.py --diagnose measures the scenarios' correlation)."""
@@ -128,10 +128,41 @@ def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypat
     monkeypatch.setattr(track.Track, "heading", record)
     for key, config in (("raw", RunConfig(visual_mode="improved", visual_correlation_s=0.0, progress=False)),
                         ("default", RunConfig(visual_mode="improved", progress=False)),
-                        ("paper", RunConfig(model="paper", visual_mode="improved", progress=False))):
+                        ("paper", RunConfig(model="paper", visual_mode="improved", progress=False)),
+                        ("walk", RunConfig(visual_mode="paper", progress=False)),
+                        ("paper walk", RunConfig(model="paper", visual_mode="paper", progress=False))):
         pipeline.run(seq, tmp_path / key, config)
     # the first heading: same frame, same filter state before it, so the visual's σ is the same
     assert sigmas["raw"][0] > 0
-    assert sigmas["default"][0] == pytest.approx(sigmas["raw"][0] * math.sqrt(20.0), rel=1e-9)
+    assert sigmas["default"][0] == pytest.approx(sigmas["raw"][0] * math.sqrt(10.0), rel=1e-9)  # 0.5 s at 20 Hz
+    # paper mode: every heading gets the random walk's σ (the simulator's sensor.yaml noise), the 4-state
+    # filter its own heading_sigma (None)
+    walk = random_walk_sigma(np.arange(20) * 50_000_000, 1e-4, 1.6968e-4, 1.9393e-5)
+    assert len(sigmas["walk"]) > 10 and sigmas["walk"] == pytest.approx([walk] * len(sigmas["walk"]), rel=1e-6)
+    assert set(sigmas["paper walk"]) == {None}
     # the 4-state filter: not inflated (its own attitude levels the frame, hence not bit-identical)
     assert sigmas["paper"][0] == pytest.approx(sigmas["raw"][0], rel=1e-3)
+
+
+def test_random_walk_sigma_puts_the_filters_yaw_loop_at_the_spectral_crossover():
+    """Independent check of σ = (q_v − q_g)/sqrt(q_b Δ): the steady-state Kalman filter of (yaw, bias) with
+    that heading σ at 20 Hz (Riccati iteration) has its closed-loop natural frequency at the crossover
+    ω_c = sqrt(q_b / (q_v − q_g)) of the visual walk's and the gyro's error spectra (the gyro's angle random
+    walk only damps the loop), and 0.04 rad for the simulator's noise and a 1e-4 rad step."""
+    dt, step, density, walk = 0.05, 1e-4, 1.6968e-4, 1.9393e-5
+    t = np.arange(50, dtype=np.int64) * 50_000_000
+    sigma = random_walk_sigma(t, step, density, walk)
+    assert sigma == pytest.approx(0.0395, abs=5e-4)
+    q_v, q_g, q_b = step ** 2 / dt, density ** 2, walk ** 2
+    F, H = np.array([[1.0, -dt], [0.0, 1.0]]), np.array([[1.0, 0.0]])
+    Q = np.diag([q_g * dt, q_b * dt])
+    P = np.eye(2)
+    for _ in range(20000):
+        P = F @ P @ F.T + Q
+        K = P @ H.T / (H @ P @ H.T + sigma ** 2)
+        P = (np.eye(2) - K @ H) @ P
+    poles = np.log(np.linalg.eigvals((np.eye(2) - K @ H) @ F).astype(complex)) / dt
+    omega_n = math.sqrt(abs(poles[0] * poles[1]))
+    assert omega_n == pytest.approx(math.sqrt(q_b / (q_v - q_g)), rel=1e-6)
+    assert math.isnan(random_walk_sigma(t, 1e-5, density, walk))  # a walk below the gyro's: no crossover
+    assert math.isnan(random_walk_sigma(t, 0.0, density, walk)) and math.isnan(random_walk_sigma(t[:1], step, density, walk))

@@ -51,11 +51,14 @@ class RunConfig:
     heading_sigma: float = 0.01     # rad
     # improved mode, bias models: the heading update's σ is the visual's own times √(this / frame interval),
     # one independent measurement per correlation time of the visual error (heading_weight.py)
-    visual_correlation_s: float = 1.0
+    visual_correlation_s: float = 0.5
+    # paper mode, bias models: the frame-to-frame yaw's random-walk step per frame (rad; measured on the
+    # simulated hovers), which sets its heading σ (heading_weight.random_walk_sigma); 0: heading_sigma
+    visual_walk: float = 1e-4
     # the bias models' gravity pre-filter time constant (the C library's default is 3 s, for hand-held
     # motion): its lag, τ·g·|δb_g|, is the hover's largest tilt error while the gyro bias is being learnt
     # (docs/bias_filter.md, "Hover")
-    bias_accel_tau: float = 1.0     # s
+    bias_accel_tau: float = 0.5     # s
     progress: bool = True           # a progress bar, on a terminal only
     decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
     filter_overrides: dict = field(default_factory=dict)
@@ -74,6 +77,8 @@ class RunConfig:
             raise ValueError("initial yaw must be finite")
         if not (math.isfinite(self.visual_correlation_s) and self.visual_correlation_s >= 0):
             raise ValueError("visual correlation time must be finite and >= 0")
+        if not (math.isfinite(self.visual_walk) and self.visual_walk >= 0):
+            raise ValueError("visual walk must be finite and >= 0")
         if self.decode_threads < 1:
             raise ValueError("decode threads must be at least 1")
         return self
@@ -137,6 +142,8 @@ class Fusion:
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
         self.sigma_scale = heading_weight.sigma_scale_for(config.model, self.log.t_ns, config.visual_correlation_s)
+        self.walk_sigma = heading_weight.paper_sigma_for(config.model, config.visual_mode, self.log.t_ns,
+                                                         config.visual_walk, settings)
 
     def run(self, show_progress: bool) -> None:
         """Every IMU sample in order, each frame at its own time, then the frames after the last sample."""
@@ -184,7 +191,7 @@ class Fusion:
         log.yaw[i] = m.yaw if m.valid else np.nan
         if not m.valid:
             return math.nan, None
-        return m.yaw, (m.sigma * self.sigma_scale if math.isfinite(m.sigma) else None)
+        return m.yaw, (m.sigma * self.sigma_scale if math.isfinite(m.sigma) else self.walk_sigma)
 
     def fuse_frame(self, i: int, k: int) -> None:
         """Visual yaw of frame i, and its heading update at the frame's own time (IMU sample k's interval)."""
@@ -294,6 +301,10 @@ def register(subparsers) -> None:
     p.add_argument("--visual-correlation", type=float, default=RunConfig.visual_correlation_s,
                    help="s, improved mode, bias models: the visual sigma is inflated to one independent heading per this "
                         "time (frames of one keyframe share its error; default %(default)s, 0: none)")
+    p.add_argument("--visual-walk", type=float, default=RunConfig.visual_walk,
+                   help="rad per frame, paper mode, bias models: the frame-to-frame yaw's random-walk step, which sets "
+                        "its heading sigma where its error spectrum meets the gyro's (default %(default)s, 0: the "
+                        "heading sigma)")
     p.add_argument("--accel-tau", type=float, default=RunConfig.bias_accel_tau,
                    help="s, the bias models' gravity pre-filter time constant (default %(default)s)")
     p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma,
@@ -316,7 +327,8 @@ def _main(args) -> int:
                        visual_mode=args.visual_mode,
                        visual_backend=args.visual_backend,
                        initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
-                       visual_correlation_s=args.visual_correlation, bias_accel_tau=args.accel_tau,
+                       visual_correlation_s=args.visual_correlation, visual_walk=args.visual_walk,
+                       bias_accel_tau=args.accel_tau,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
                        decode_threads=args.decode_threads, progress=not args.no_progress).validate()
     bag = rosbag.bag_options(args)
