@@ -216,7 +216,8 @@ def visual_structure(run_dir: Path, seq: Path) -> dict:
     e = e - e[0]
     c = e - e.mean()
     out = {"max": float(np.abs(e).max()), "autocorr 1 frame": float(np.corrcoef(c[:-1], c[1:])[0, 1]),
-           "autocorr 1 s": float(np.corrcoef(c[:-20], c[20:])[0, 1]), "white part": float(np.diff(e).std() / np.sqrt(2)),
+           "autocorr 1 s": float(np.corrcoef(c[:-20], c[20:])[0, 1]),
+           "white part": float(np.diff(e).std() / np.sqrt(2)),
            "steps autocorr 1 frame": float(np.corrcoef(np.diff(e)[:-1], np.diff(e)[1:])[0, 1])}
     for w, name in ((20, "MA 1 s max / max"), (100, "MA 5 s max / max")):
         ma = np.convolve(e, np.ones(w) / w, mode="same")[w:-w]

@@ -165,4 +165,5 @@ def test_random_walk_sigma_puts_the_filters_yaw_loop_at_the_spectral_crossover()
     omega_n = math.sqrt(abs(poles[0] * poles[1]))
     assert omega_n == pytest.approx(math.sqrt(q_b / (q_v - q_g)), rel=1e-6)
     assert math.isnan(random_walk_sigma(t, 1e-5, density, walk))  # a walk below the gyro's: no crossover
-    assert math.isnan(random_walk_sigma(t, 0.0, density, walk)) and math.isnan(random_walk_sigma(t[:1], step, density, walk))
+    assert math.isnan(random_walk_sigma(t, 0.0, density, walk))  # no step
+    assert math.isnan(random_walk_sigma(t[:1], step, density, walk))  # no frame rate

@@ -7,7 +7,7 @@ and a registration error that drifts slowly within a key), so the filter, taking
 independent, would count it n times. The standard remedy for a measurement with correlated noise: count
 one independent measurement per correlation time T_c, i.e. inflate σ by √(T_c · frame rate). T_c = 0.5 s
 is measured (`bench/bias_filter.py --pipeline`): the fused yaw max is lowest at ≥ 99 % inside ±3σ; 0.25 s
-leaves the fast-yaw scenario's yaw at 96 %, 1 s raises the max error on three of the four scenarios.
+leaves the fast-yaw scenario's yaw at 96 %, 1 s raises the max error on all four.
 
 Paper mode: the yaw is accumulated frame to frame, so its error is a random walk (white steps of ~1e-4 rad
 a frame on the simulator): no averaging removes it. It is worth more than the gyro only at the frequencies
