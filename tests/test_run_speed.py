@@ -16,7 +16,8 @@ OUTPUTS = ("fused.tum", "imu_only.tum", "estimates.csv", "estimates_imu_only.csv
 GATES = {"paper": dict(accel_norm_gate=0.007, accel_innovation_gate=0.8, heading_innovation_gate=0.2),
          "bias": dict(accel_innovation_gate=0.05, heading_innovation_gate=0.05),
          "bias-accel": dict(accel_innovation_gate=0.005, heading_innovation_gate=0.02)}
-# each model in both builds; paper visual mode: heading updates with the settings' σ, improved: with
+# each model in both builds; paper visual mode: heading updates with the settings' σ (visual_walk 0: not the
+# bias models' random-walk σ, which goes through update_heading_sigma as improved mode does), improved: with
 # each frame's own σ (update_heading_sigma) and the attitude read back for levelling
 CASES = [(model, precision, mode, gates) for model in ("paper", "bias", "bias-accel")
          for precision, mode, gates in (("float", "paper", True), ("double", "improved", False))]
@@ -39,7 +40,7 @@ def same_outputs(a, b):
 def test_c_stepper_is_identical_to_the_per_call_loop(bad_seq, tmp_path, monkeypatch, model, precision, mode, gates):
     # the fast paths of the C bindings (CStepper for CEkf, CBiasStepper for BiasFilter on CBias) against
     # the filter's own method calls, the reference path
-    config = RunConfig(model=model, precision=precision, visual_mode=mode, progress=False,
+    config = RunConfig(model=model, precision=precision, visual_mode=mode, progress=False, visual_walk=0.0,
                        filter_overrides=GATES[model] if gates else {})
     made, make = [], track.make_stepper
     monkeypatch.setattr(track, "make_stepper", lambda *args: made.append(make(*args)) or made[-1])
