@@ -9,9 +9,16 @@
 #include "hf_bias_kernels.h"
 #include "hf_trig.h"
 
-/* Compile out the gyro+accel-bias model (-DHF_BIAS_WITH_ACCEL_BIAS=0) when a build needs only one. */
+/* Compile out the gyro+accel-bias model (-DHF_BIAS_WITH_ACCEL_BIAS=0) or the gyro-bias model
+ * (-DHF_BIAS_WITH_GYRO_BIAS=0) when a build needs only one; hf_bias_setup refuses a model compiled out. */
 #ifndef HF_BIAS_WITH_ACCEL_BIAS
 #define HF_BIAS_WITH_ACCEL_BIAS 1
+#endif
+#ifndef HF_BIAS_WITH_GYRO_BIAS
+#define HF_BIAS_WITH_GYRO_BIAS 1
+#endif
+#if !HF_BIAS_WITH_ACCEL_BIAS && !HF_BIAS_WITH_GYRO_BIAS
+#error "hf_bias.c: at least one model must be compiled in"
 #endif
 
 #ifdef HF_DOUBLE
@@ -143,7 +150,8 @@ HfStatus hf_bias_settings_check(const HfBiasSettings *s)
 {
     size_t i;
     if (s == NULL || (s->model != HF_MODEL_GYRO_BIAS && s->model != HF_MODEL_GYRO_ACCEL_BIAS) ||
-        (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS)) {
+        (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS) ||
+        (s->model == HF_MODEL_GYRO_BIAS && !HF_BIAS_WITH_GYRO_BIAS)) {
         return HF_ERR_ARG;
     }
     for (i = 0; i < sizeof(positive_settings); ++i) {
@@ -191,12 +199,14 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 
 static int n_error(const HfBias *f)
 {
-    return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
+    return !HF_BIAS_WITH_GYRO_BIAS || (HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS) ? 9 : 6;
 }
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
 /* Kernel dispatch on the model (direct calls, so the stack analysis sees every callee). */
-#if HF_BIAS_WITH_ACCEL_BIAS
+#if !HF_BIAS_WITH_GYRO_BIAS
+#define KERNEL(f, name, ...) hfk_bias_##name##_ga(__VA_ARGS__)
+#elif HF_BIAS_WITH_ACCEL_BIAS
 #define KERNEL(f, name, ...)                                                                                  \
     do {                                                                                                      \
         if ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS) {                                                \
@@ -422,6 +432,38 @@ static void rest_accel(HfBiasRest *r, const HfBias *f, const hf_real a[3], hf_re
     }
 }
 
+/* Column k of the n x n symmetric P from its upper triangle (row by row): P[a][k] for a < k, then row k. */
+static void gather_column(const hf_real *P, int n, int k, hf_real *c)
+{
+    int a, i = k;
+    for (a = 0; a < k; ++a) {
+        c[a] = P[i];
+        i += n - a - 1; /* (a, k) to (a + 1, k) */
+    }
+    for (a = k; a < n; ++a) {
+        c[a] = P[i++];
+    }
+}
+
+/* The zero-rate update of the state into out (z = gyro, h = b_g, H = [0, I, 0]): the generated rate_row
+ * kernel once per component on column 3 + i of P (the rows act element-wise, so components 1 and 2 run in
+ * place in out), then the summed correction injected into q and the biases (docs/bias_filter.md). Cold
+ * (rest only): one kernel for the three rows instead of a whole zero-rate kernel's text. */
+static HF_NOINLINE void zero_rate(HfBias *f, const hf_real gyro[3], HfBiasState *out)
+{
+    const int n = n_error(f);
+    hf_real c[HF_BIAS_N_MAX], delta[HF_BIAS_N_MAX] = {HF_R(0.0)};
+    const hf_real *P = f->state.P;
+    int i;
+    for (i = 0; i < 3; ++i) {
+        const hf_real nu = (gyro[i] - f->state.gyro_bias[i]) - delta[3 + i];
+        gather_column(P, n, 3 + i, c);
+        KERNEL(f, rate_row, P, c, c[3 + i], f->constants.rest_var, nu, delta, out->P, delta);
+        P = out->P;
+    }
+    KERNEL(f, inject, f->state.q, delta, out->q);
+}
+
 /* The prediction of a checked sample into the scratch: the rest detector's gyro half in scratch.detector,
  * at rest the zero-rate update (into scratch.spare), the prediction into scratch.x. */
 static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
@@ -436,7 +478,7 @@ static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
     *rest = f->rest;
     rest_gyro(rest, f, w, dt);
     if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, zero_rate, from, gyro, c->rest_var, f->scratch.spare.q);
+        zero_rate(f, gyro, &f->scratch.spare);
         from = f->scratch.spare.q;
     }
     KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt, c->noise, f->scratch.x.q);

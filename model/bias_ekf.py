@@ -17,7 +17,8 @@ through) or n = 9 (model "ga").
   (w = [0, R(q)ᵀ e_z, 0]): no correction along w, P⁺ the Joseph form of that gain (one rank-one term).
 - heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ. Computed along and
   across h (heading_kernel).
-- zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0].
+- zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0], one component at a time (rate_row_kernel on the
+  runtime's gathered column of P, then inject_kernel).
 Every update is the sequential Eq. 34–36 of ``ekf.ekf_update_sequential`` in the error coordinates, then
 q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
 """
@@ -160,16 +161,29 @@ def heading_kernel(model):
     return _update(f"bias_heading_{model}", x, n, y, H, heading_var, [("z", z), ("heading_var", heading_var)])
 
 
-def zero_rate_kernel(model):
-    """The zero-rate update alone (x_out only: the runtime records no innovation for it, so CasADi
-    computes no S nor NIS)."""
+def rate_row_kernel(model):
+    """One component of the zero-rate update (at rest z = ω_m, h = b_g, H = [0, I, 0], R = σ_rest² I), as
+    ``ekf_update_sequential`` does it for the row H_i = e_k, k = 3 + i: c = P e_k is column k of the current P
+    (the runtime gathers it from the upper triangle, so one kernel serves the three rows), s = c_k + r,
+    gain = c/s, P⁺ = P − gain cᵀ, δ⁺ = δ + gain ν with ν = y_i − δ_k (the part of y_i the earlier
+    components explained, Σ_{j<i} (H_i c_j / s_j) ν_j, is δ_k). Element-wise in P and δ: may run in place."""
     n = MODELS[model]
-    x, w_m, rest_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("rest_var")
-    H = ca.SX.zeros(3, n)
-    H[:, 3:6] = ca.SX.eye(3)
-    delta, P_new, _, _ = ekf_update_sequential(_parts(x, n)[4], w_m - x[4:7], H, rest_var)
-    return _function(f"bias_zero_rate_{model}", [("x", x), ("gyro", w_m), ("rest_var", rest_var)],
-                     [("x_out", _inject(x, n, delta, P_new))])
+    P, c, ck = ca.SX.sym("P", n_upper(n)), ca.SX.sym("c", n), ca.SX.sym("ck")
+    rest_var, nu, delta = ca.SX.sym("rest_var"), ca.SX.sym("nu"), ca.SX.sym("delta", n)
+    gain = c * (1 / (ck + rest_var))
+    P_new = upper(symmetric_from_upper(P, n) - ca.mtimes(gain, c.T))
+    return _function(f"bias_rate_row_{model}", [("P", P), ("c", c), ("ck", ck), ("rest_var", rest_var),
+                                                ("nu", nu), ("delta", delta)],
+                     [("P_out", P_new), ("delta_out", delta + gain * nu)])
+
+
+def inject_kernel(model):
+    """The zero-rate update's correction δ applied: q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb (the first
+    STATE words of x; P is the rows' result)."""
+    n = MODELS[model]
+    x, delta = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("delta", n)
+    return _function(f"bias_inject_{model}", [("x", x), ("delta", delta)],
+                     [("x_out", _inject(x, n, delta, _parts(x, n)[4])[0:STATE])])
 
 
 def pivots_kernel(model):
@@ -193,10 +207,10 @@ def pivots_kernel(model):
 
 
 def bias_kernels(model="g"):
-    """The kernels of one model: init, predict, zero_rate, accel, heading, pivots. At rest the runtime runs
-    zero_rate then predict (two calls into scratch buffers of its struct: one fused kernel was 2.4 KB of
-    text for the gyro-bias model, the two calls cost ~15 instructions more)."""
+    """The kernels of one model: init, predict, rate_row, inject, accel, heading, pivots. At rest the runtime
+    runs the zero-rate update (rate_row per component, then inject) before predict, into scratch buffers of
+    its struct (one whole zero-rate kernel was 1,054 B of text for the gyro-bias model, 1,930 B with b_a)."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}")
-    return [init_kernel(model), predict_kernel(model), zero_rate_kernel(model), accel_kernel(model),
-            heading_kernel(model), pivots_kernel(model)]
+    return [init_kernel(model), predict_kernel(model), rate_row_kernel(model), inject_kernel(model),
+            accel_kernel(model), heading_kernel(model), pivots_kernel(model)]

@@ -102,7 +102,9 @@ static void run_model(HfBiasModel model)
     HfBias f;
     HfBiasSettings s = hf_bias_default_settings;
     s.model = model;
-    (void)hf_bias_setup(&f, &s);
+    if (hf_bias_setup(&f, &s) != HF_OK) { /* a model compiled out (-DHF_BIAS_WITH_*_BIAS=0) */
+        return;
+    }
     (void)hf_bias_init(&f, acc[0], yaw[0]);
     phase_loop(&f);
     phase_predict(&f);
