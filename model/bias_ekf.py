@@ -45,8 +45,23 @@ def _skew(v):
 
 
 def increment(w, dt):
+    """The body-frame increment [1 − φ²/3, φu] (φu = ωΔt/2), unnormalized, and its squared norm."""
     h = 0.5 * dt * w
-    return normalize(ca.vertcat(1 - ca.sumsqr(h) / 3, h))
+    hh = ca.sumsqr(h)
+    p0 = 1 - hh / 3
+    return ca.vertcat(p0, h), p0 * p0 + hh
+
+
+def _cross(a, b):
+    return ca.vertcat(a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def rotate_back(p, pp, v):
+    """R(p)ᵀ v for a quaternion p = (w, u) of squared norm pp, without R: v + (2/pp)(u × (u × v) − w u × v)
+    (the rotation by the conjugate; 30 operations instead of R's 31 and the product's 15)."""
+    u = p[1:4]
+    uv = _cross(u, v)
+    return v + (2 / pp) * (_cross(u, uv) - p[0] * uv)
 
 
 def _inject(x, n, delta, P_new):
@@ -88,9 +103,9 @@ def predict_kernel(model):
     x, w_m, dt = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("gyro", 3), ca.SX.sym("dt")
     gyro_var, noise = ca.SX.sym("gyro_var"), ca.SX.sym("noise", 4)  # σ_rw,g², c_g, σ_rw,a², c_a
     q, bg, v, ba, P = _parts(x, n)
-    dq = increment(w_m - bg, dt)
+    dq, dqq = increment(w_m - bg, dt)  # normalized with q⁻: normalize(q ⊗ dq) is the same for any scale of dq
     q_out = normalize(multiply(q, dq))
-    v_out = ca.mtimes(rotation_scaled(dq).T, v)
+    v_out = rotate_back(dq, dqq, v)
     R = rotation_scaled(q)  # q is unit
     a_g, a_a = 1 - dt * noise[1], 1 - dt * noise[3]
     # F P Fᵀ by blocks, F = [[I, −RΔt, 0], [0, a_g I, 0], [0, 0, a_a I]]: with N = P_θb − Δt R P_bb,
