@@ -124,7 +124,8 @@ def _share_reciprocals(body: str) -> str:
 # y, S, nis) travel as one pointer with offsets: a Cortex-M4F passes four pointers in registers, so no
 # kernel takes an argument on the stack, and the caller sets up fewer.
 _PACKED_IN = {("q", "Sigma"): "x"}
-_PACKED_OUT = {("q_out", "Sigma_out"): "x_out", ("q", "Sigma"): "x_out", ("innovation", "S", "nis"): "d"}
+_PACKED_OUT = {("q_out", "Sigma_out"): "x_out", ("q", "Sigma"): "x_out", ("innovation", "S", "nis"): "d",
+               ("c", "ck", "nu"): "row"}
 
 
 def _layout(names: list[str], sizes: list[int], packed: dict) -> tuple[list[str], dict[str, tuple[str, int]]]:

@@ -445,7 +445,7 @@ static void gather_column(const hf_real *P, int n, int k, hf_real *c)
     }
 }
 
-/* The zero-rate update of the state into out (z = gyro, h = b_g, H = [0, I, 0]): the generated rate_row
+/* The zero-rate update of the state into out (z = gyro, h = b_g, H = [0, I, 0]): the generated row
  * kernel once per component on column 3 + i of P (the rows act element-wise, so components 1 and 2 run in
  * place in out), then the summed correction injected into q and the biases (docs/bias_filter.md). Cold
  * (rest only): one kernel for the three rows instead of a whole zero-rate kernel's text. */
@@ -458,7 +458,7 @@ static HF_NOINLINE void zero_rate(HfBias *f, const hf_real gyro[3], HfBiasState 
     for (i = 0; i < 3; ++i) {
         const hf_real nu = (gyro[i] - f->state.gyro_bias[i]) - delta[3 + i];
         gather_column(P, n, 3 + i, c);
-        KERNEL(f, rate_row, P, c, c[3 + i], f->constants.rest_var, nu, delta, out->P, delta);
+        KERNEL(f, row, P, c, c[3 + i], f->constants.rest_var, nu, delta, out->P, delta);
         P = out->P;
     }
     KERNEL(f, inject, f->state.q, delta, out->q);
@@ -593,6 +593,18 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
     return initialized(f) ? update_accel(f, acc) : HF_ERR_NOT_INITIALIZED;
 }
 
+/* The heading update of the state into scratch.x, its innovation into scratch.d: one informative component
+ * (the generated heading_row kernel: c = P H^T, H c, the innovation), as a row update and an injection. */
+static HF_NOINLINE void correct_heading(HfBias *f, const hf_real z[2], hf_real var)
+{
+    const int n = n_error(f);
+    hf_real row[HF_BIAS_N_MAX + 2], delta[HF_BIAS_N_MAX] = {HF_R(0.0)}; /* c, H c, nu */
+    HfBiasScratch *w = &f->scratch;
+    KERNEL(f, heading_row, f->state.q, z, var, row, w->d);
+    KERNEL(f, row, f->state.P, row, row[n], var, row[n + 1], delta, w->x.P, delta);
+    KERNEL(f, inject, f->state.q, delta, w->x.q);
+}
+
 static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
 {
     hf_real z[2];
@@ -605,7 +617,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_RANGE;
     }
     hf_sincos(yaw, &z[1], &z[0]);
-    KERNEL(f, heading, f->state.q, z, sigma * sigma, w->x.q, w->d);
+    correct_heading(f, z, sigma * sigma);
     if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3))) {
         return HF_ERR_NUMERIC;
     }

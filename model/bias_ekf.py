@@ -16,8 +16,9 @@ through) or n = 9 (model "ga").
   Computed in world axes (accel_kernel). A Schmidt consider update of the gyro bias about the world vertical
   (w = [0, R(q)ᵀ e_z, 0]): no correction along w, P⁺ the Joseph form of that gain (one rank-one term).
 - heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ. Computed along and
-  across h (heading_kernel).
-- zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0], one component at a time (rate_row_kernel on the
+  across h (heading_measurement), one informative component (heading_row_kernel, then row_kernel
+  and inject_kernel).
+- zero rate (at rest): z = ω_m, h = b_g, H = [0, I, 0], one component at a time (row_kernel on the
   runtime's gathered column of P, then inject_kernel).
 Every update is the sequential Eq. 34–36 of ``ekf.ekf_update_sequential`` in the error coordinates, then
 q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
@@ -153,8 +154,8 @@ def accel_kernel(model):
                    consider=vertical_gyro_bias(q, n))
 
 
-def heading_kernel(model):
-    """The heading update along and across the predicted [cos ψ, sin ψ] = h: R = σ² I is isotropic, so this
+def heading_measurement(model, x, z):
+    """y and H of the heading update along and across the predicted [cos ψ, sin ψ] = h: R = σ² I is isotropic, so this
     rotation of y and H changes neither the update nor the NIS; the radial row of H is 0 (h·(I − hhᵀ) = 0),
     leaving one informative component. The innovation and S are in these (tangent, radial) axes.
 
@@ -162,7 +163,6 @@ def heading_kernel(model):
     δx = δθ × x, δψ = (c δs − s δc)/ρ² = δθ_z − (x₂/ρ²)(c δθ_x + s δθ_y), ρ² = c² + s² (CasADi's Jacobian
     of the normalized h is the same row in 1.5× the operations)."""
     n = MODELS[model]
-    x, z, heading_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("z", 2), ca.SX.sym("heading_var")
     q = x[0:4]
     c, s = yaw_components(q)
     x2 = rotation_scaled(q)[2, 0]
@@ -173,27 +173,41 @@ def heading_kernel(model):
     H = ca.SX.zeros(2, n)
     H[0, 0], H[0, 1], H[0, 2] = -tilt * c, -tilt * s, 1
     y = ca.vertcat(ca.mtimes(t.T, z - h), ca.mtimes(h.T, z - h))
-    return _update(f"bias_heading_{model}", x, n, y, H, heading_var, [("z", z), ("heading_var", heading_var)])
+    return y, H
 
 
-def rate_row_kernel(model):
-    """One component of the zero-rate update (at rest z = ω_m, h = b_g, H = [0, I, 0], R = σ_rest² I), as
-    ``ekf_update_sequential`` does it for the row H_i = e_k, k = 3 + i: c = P e_k is column k of the current P
-    (the runtime gathers it from the upper triangle, so one kernel serves the three rows), s = c_k + r,
-    gain = c/s, P⁺ = P − gain cᵀ, δ⁺ = δ + gain ν with ν = y_i − δ_k (the part of y_i the earlier
-    components explained, Σ_{j<i} (H_i c_j / s_j) ν_j, is δ_k). Element-wise in P and δ: may run in place."""
+def heading_row_kernel(model):
+    """The heading update's one informative component for row_kernel (then inject_kernel): c = P H₀ᵀ, H₀ c and
+    ν = y₀ of the tangent row, and the update's innovation, S and NIS (ekf_update_sequential's: the radial
+    row of H is 0, so it moves nothing and adds y₁²/r to the NIS)."""
+    n = MODELS[model]
+    x, z, heading_var = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("z", 2), ca.SX.sym("heading_var")
+    y, H = heading_measurement(model, x, z)
+    P = _parts(x, n)[4]
+    c = ca.mtimes(P, H[0, :].T)
+    _, _, S, nis = ekf_update_sequential(P, y, H, heading_var)
+    return _function(f"bias_heading_row_{model}", [("x", x), ("z", z), ("heading_var", heading_var)],
+                     [("c", c), ("ck", ca.mtimes(H[0, :], c)), ("nu", y[0]), ("innovation", y), ("S", upper(S)),
+                      ("nis", nis)])
+
+
+def row_kernel(model):
+    """One scalar component of a sequential update (``ekf_update_sequential``) whose c = P H_iᵀ and H_i c the
+    caller has: s = H_i c + r, gain = c/s, P⁺ = P − gain cᵀ, δ⁺ = δ + gain ν. The zero-rate update runs it per
+    component (H_i = e_k, k = 3 + i: c is column k of the current P, which the runtime gathers from the
+    upper triangle, and ν = y_i − δ_k, the part of y_i the earlier components explained, Σ_{j<i} (H_i c_j / s_j)
+    ν_j, being δ_k), the heading update once (heading_row_kernel). Element-wise in P and δ: may run in place."""
     n = MODELS[model]
     P, c, ck = ca.SX.sym("P", n_upper(n)), ca.SX.sym("c", n), ca.SX.sym("ck")
-    rest_var, nu, delta = ca.SX.sym("rest_var"), ca.SX.sym("nu"), ca.SX.sym("delta", n)
-    gain = c * (1 / (ck + rest_var))
+    r, nu, delta = ca.SX.sym("r"), ca.SX.sym("nu"), ca.SX.sym("delta", n)
+    gain = c * (1 / (ck + r))
     P_new = upper(symmetric_from_upper(P, n) - ca.mtimes(gain, c.T))
-    return _function(f"bias_rate_row_{model}", [("P", P), ("c", c), ("ck", ck), ("rest_var", rest_var),
-                                                ("nu", nu), ("delta", delta)],
+    return _function(f"bias_row_{model}", [("P", P), ("c", c), ("ck", ck), ("r", r), ("nu", nu), ("delta", delta)],
                      [("P_out", P_new), ("delta_out", delta + gain * nu)])
 
 
 def inject_kernel(model):
-    """The zero-rate update's correction δ applied: q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb (the first
+    """A correction δ (row_kernel's sum) applied: q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb (the first
     STATE words of x; P is the rows' result)."""
     n = MODELS[model]
     x, delta = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("delta", n)
@@ -227,5 +241,5 @@ def bias_kernels(model="g"):
     its struct (one whole zero-rate kernel was 1,054 B of text for the gyro-bias model, 1,930 B with b_a)."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {sorted(MODELS)}")
-    return [init_kernel(model), predict_kernel(model), rate_row_kernel(model), inject_kernel(model),
-            accel_kernel(model), heading_kernel(model), pivots_kernel(model)]
+    return [init_kernel(model), predict_kernel(model), row_kernel(model), inject_kernel(model),
+            accel_kernel(model), heading_row_kernel(model), pivots_kernel(model)]

@@ -37,7 +37,7 @@ def test_written_out_heading_row_is_the_derivative_of_the_heading(model):
     derived = ca.Function("row", [q], [ca.substitute(
         ca.jacobian(ca.mtimes(t.T, h_heading_full(q + 0.5 * multiply(ca.vertcat(0, d), q))), d), d, ca.SX.zeros(3))])
     n = bias_ekf.MODELS[model]
-    kernel = bias_ekf.heading_kernel(model)
+    kernel = bias_ekf.heading_row_kernel(model)
     P = np.eye(n)[np.triu_indices(n)]  # P = I: the kernel's S_tt is ‖H‖² + r
     rng = np.random.default_rng(11)
     for _ in range(20):
