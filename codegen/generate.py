@@ -16,6 +16,7 @@ import casadi as ca
 from hoverfuse.model import ekf as model_ekf
 from .float_purity import drop_null_checks, to_float
 from .kernel_comments import Parameter, annotate
+from .schedule import schedule
 
 MODEL_DIR = Path(model_ekf.__file__).resolve().parent
 CODEGEN_DIR = Path(__file__).resolve().parent
@@ -147,7 +148,7 @@ def _layout(names: list[str], sizes: list[int], packed: dict) -> tuple[list[str]
     return params, where
 
 
-def _signature(k: ca.Function, api_out: list[str]) -> str:
+def _signature(k: ca.Function, api_out: list[str], restrict: bool = False) -> str:
     """Direct C parameters: an array per vector input, a value per scalar input, an array per output
     (outputs in the model's order, api_out, whatever order the kernel computes them in); packed groups
     (_PACKED_IN, _PACKED_OUT) as one array."""
@@ -156,14 +157,15 @@ def _signature(k: ca.Function, api_out: list[str]) -> str:
     sizes_in = [k.numel_in(i) for i in range(k.n_in())]
     p_in, w_in = _layout(k.name_in(), sizes_in, _PACKED_IN)
     p_out, _ = _layout(api_out, [k.numel_out(k.name_out().index(n)) for n in api_out], _PACKED_OUT)
+    ptr = "*restrict " if restrict else "*"
     params = [f"casadi_real {n}" if n in w_in and w_in[n][1] < 0 and sizes_in[k.name_in().index(n)] == 1
-              else f"const casadi_real *{n}" for n in p_in]
-    params += [f"casadi_real *{n}" for n in p_out]
+              else f"const casadi_real {ptr}{n}" for n in p_in]
+    params += [f"casadi_real {ptr}{n}" for n in p_out]
     return f"void {k.name()}({', '.join(params)})"
 
 
 def _direct_arguments(code: str, header: str, kernels: list[ca.Function],
-                      api_outs: list[list[str]]) -> tuple[str, str]:
+                      api_outs: list[list[str]], reorder: bool = False) -> tuple[str, str]:
     """Give each kernel plain C parameters instead of CasADi's arg/res pointer tables.
 
     The runtime would otherwise fill the tables (two stores per argument) and each kernel load every
@@ -187,14 +189,16 @@ def _direct_arguments(code: str, header: str, kernels: list[ca.Function],
                       else ref(w_in, names_in[int(m.group(1))], int(m.group(2))), body)
         body = re.sub(r"res\[(\d+)\]\[(\d+)\]",
                       lambda m: ref(w_out, names_out[int(m.group(1))], int(m.group(2))), body)
-        code = code[:start] + f"CASADI_SYMBOL_EXPORT {_signature(k, api_out)} {{\n" + body + "\n}\n" + \
+        if reorder:
+            body = schedule(body)
+        code = code[:start] + f"CASADI_SYMBOL_EXPORT {_signature(k, api_out, reorder)} {{\n" + body + "\n}\n" + \
             code[end + len("\n  return 0;\n}\n"):]
         code = re.sub(rf"CASADI_SYMBOL_EXPORT int {k.name()}\(const casadi_real\*\* arg, casadi_real\*\* res, "
                       rf"casadi_int\* iw, casadi_real\* w, int mem\)\{{\n  return casadi_f{n}\(arg, res, iw, w, mem\);"
                       rf"\n\}}\n\n?", "", code)
         code = code.replace(f"#define casadi_f{n} CASADI_PREFIX(f{n})\n", "")
         header = re.sub(rf"int {k.name()}\(const casadi_real\*\* arg.*?\);\n(#define {k.name()}_SZ_\w+ \d+\n)*",
-                        _signature(k, api_out) + ";\n", header)
+                        _signature(k, api_out, reorder) + ";\n", header)
     # casadi_sq is only called from this file (and inlined): no exported symbol
     code = code.replace("casadi_real casadi_sq(casadi_real x)", "static casadi_real casadi_sq(casadi_real x)")
     return code, header
@@ -235,8 +239,10 @@ def render(precision: str = "float", prefix: str = "hfk_",
 
 
 def emit(kernels: list[ca.Function], api_outs: list[list[str]], precision: str, prefix: str, basename: str,
-         top: str, guard: str) -> dict[str, str]:
-    """CasADi's C for the kernels, made ours: metadata dropped, direct arguments, float purity, comments."""
+         top: str, guard: str, reorder: bool = False) -> dict[str, str]:
+    """CasADi's C for the kernels, made ours: metadata dropped, direct arguments, float purity, comments;
+    reorder: each body scheduled for fewer live values (schedule.py), and its pointers restrict (no argument
+    overlaps another: gcc may then reload an input instead of spilling it)."""
     dropped = {f"{k.name()}_{m}" for k in kernels for m in _METADATA}
     dropped |= {f"{prefix}_casadi_{m}" for m in ("version", "int_size", "real_size")}
     with tempfile.TemporaryDirectory() as tmp:
@@ -251,7 +257,7 @@ def emit(kernels: list[ca.Function], api_outs: list[list[str]], precision: str, 
     code = re.sub(r"static const casadi_int casadi_s\d+\[\d+\] = \s*\{[^}]*\};\n", "", code)
     code = drop_null_checks(code)
     header = _drop_declarations(_strip_casadi_comment(header), dropped)
-    code, header = _direct_arguments(code, header, kernels, api_outs)
+    code, header = _direct_arguments(code, header, kernels, api_outs, reorder)
     if precision == "float":
         code = to_float(code)
     code, header = annotate(code, header, _kernel_parameters(kernels, api_outs))

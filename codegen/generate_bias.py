@@ -46,7 +46,7 @@ def render(precision: str = "float", prefix: str = "hfk_") -> dict[str, str]:
     api_outs = [k.name_out() for k in models]
     kernels = [_ordered(k, prefix) for k in models]
     return g.emit(kernels, api_outs, precision, prefix, BASENAME, banner(precision, prefix),
-                  f"{prefix.upper()}BIAS_KERNELS_{precision.upper()}_H")
+                  f"{prefix.upper()}BIAS_KERNELS_{precision.upper()}_H", reorder=True)
 
 
 def generate(out_dir, precision: str = "float", prefix: str = "hfk_") -> list[Path]:

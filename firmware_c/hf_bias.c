@@ -445,23 +445,26 @@ static void gather_column(const hf_real *P, int n, int k, hf_real *c)
     }
 }
 
-/* The zero-rate update of the state into out (z = gyro, h = b_g, H = [0, I, 0]): the generated row
- * kernel once per component on column 3 + i of P (the rows act element-wise, so components 1 and 2 run in
- * place in out), then the summed correction injected into q and the biases (docs/bias_filter.md). Cold
- * (rest only): one kernel for the three rows instead of a whole zero-rate kernel's text. */
+/* The zero-rate update of the state into out, scratch.spare (z = gyro, h = b_g, H = [0, I, 0]): the generated
+ * row kernel once per component on column 3 + i of P, P and the correction alternating between buffers
+ * (scratch.x is free before the prediction; the kernels' arguments never overlap), then the correction
+ * injected into q and the biases (docs/bias_filter.md). Cold (rest only): one kernel for the three rows
+ * instead of a whole zero-rate kernel's text. */
 static HF_NOINLINE void zero_rate(HfBias *f, const hf_real gyro[3], HfBiasState *out)
 {
     const int n = n_error(f);
-    hf_real c[HF_BIAS_N_MAX], delta[HF_BIAS_N_MAX] = {HF_R(0.0)};
+    hf_real c[HF_BIAS_N_MAX], delta[2][HF_BIAS_N_MAX] = {{HF_R(0.0)}};
+    hf_real *const P_to[3] = {out->P, f->scratch.x.P, out->P}; /* ends in out */
     const hf_real *P = f->state.P;
     int i;
     for (i = 0; i < 3; ++i) {
-        const hf_real nu = (gyro[i] - f->state.gyro_bias[i]) - delta[3 + i];
+        const hf_real *from = delta[i & 1];
+        const hf_real nu = (gyro[i] - f->state.gyro_bias[i]) - from[3 + i];
         gather_column(P, n, 3 + i, c);
-        KERNEL(f, row, P, c, c[3 + i], f->constants.rest_var, nu, delta, out->P, delta);
-        P = out->P;
+        KERNEL(f, row, P, c, c[3 + i], f->constants.rest_var, nu, from, P_to[i], delta[(i + 1) & 1]);
+        P = P_to[i];
     }
-    KERNEL(f, inject, f->state.q, delta, out->q);
+    KERNEL(f, inject, f->state.q, delta[1], out->q);
 }
 
 /* The prediction of a checked sample into the scratch: the rest detector's gyro half in scratch.detector,
@@ -598,11 +601,12 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
 static HF_NOINLINE void correct_heading(HfBias *f, const hf_real z[2], hf_real var)
 {
     const int n = n_error(f);
-    hf_real row[HF_BIAS_N_MAX + 2], delta[HF_BIAS_N_MAX] = {HF_R(0.0)}; /* c, H c, nu */
+    hf_real row[HF_BIAS_N_MAX + 2]; /* c, H c, nu */
+    hf_real delta[2][HF_BIAS_N_MAX] = {{HF_R(0.0)}};
     HfBiasScratch *w = &f->scratch;
     KERNEL(f, heading_row, f->state.q, z, var, row, w->d);
-    KERNEL(f, row, f->state.P, row, row[n], var, row[n + 1], delta, w->x.P, delta);
-    KERNEL(f, inject, f->state.q, delta, w->x.q);
+    KERNEL(f, row, f->state.P, row, row[n], var, row[n + 1], delta[0], w->x.P, delta[1]);
+    KERNEL(f, inject, f->state.q, delta[1], w->x.q);
 }
 
 static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)

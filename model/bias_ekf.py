@@ -196,7 +196,7 @@ def row_kernel(model):
     caller has: s = H_i c + r, gain = c/s, P⁺ = P − gain cᵀ, δ⁺ = δ + gain ν. The zero-rate update runs it per
     component (H_i = e_k, k = 3 + i: c is column k of the current P, which the runtime gathers from the
     upper triangle, and ν = y_i − δ_k, the part of y_i the earlier components explained, Σ_{j<i} (H_i c_j / s_j)
-    ν_j, being δ_k), the heading update once (heading_row_kernel). Element-wise in P and δ: may run in place."""
+    ν_j, being δ_k), the heading update once (heading_row_kernel)."""
     n = MODELS[model]
     P, c, ck = ca.SX.sym("P", n_upper(n)), ca.SX.sym("c", n), ca.SX.sym("ck")
     r, nu, delta = ca.SX.sym("r"), ca.SX.sym("nu"), ca.SX.sym("delta", n)
