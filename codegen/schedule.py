@@ -14,7 +14,7 @@ import heapq
 import re
 
 _VAR = re.compile(r"\b([ar]\d+)\b")
-REGISTERS = 28  # of the M4F's 32 single-precision registers, those free for values (a few hold temporaries)
+REGISTERS = 24  # of the M4F's 32 single-precision registers, those free for values (a few hold temporaries)
 _STATEMENT = re.compile(r"  ([A-Za-z_]\w*(?:\[\d+\])?)=(.*);")
 
 
@@ -57,7 +57,7 @@ def schedule(body: str) -> str:
             starts = sum(1 for o in operands if leaf[o] and not done[o])
             return ends - starts - (1 if defines[k] and users[k] else 0)
         while ready:
-            best = max(ready, key=lambda k: (gain(k), tiebreak(k, stamp, pending)))
+            best = max(ready, key=lambda k: (gain(k), tiebreak(k, stamp, pending, wait)))
             ready.remove(best)
             for o in sorted(set(nodes[best][2])):
                 if leaf[o] and not done[o]:
@@ -87,12 +87,35 @@ def schedule(body: str) -> str:
             total += max(0, live - REGISTERS)
         return total
 
+    def depth_first(stores):  # each store after its not yet emitted operands, depth first
+        done, order = [False] * len(nodes), []
+        for root in stores:
+            stack = [(root, False)]
+            while stack:
+                k, expanded = stack.pop()
+                if done[k]:
+                    continue
+                if expanded:
+                    done[k] = True
+                    order.append(k)
+                    continue
+                stack.append((k, True))
+                stack.extend((o, False) for o in reversed(nodes[k][2]) if not done[o])
+        return order
+
     original = [k for k in range(len(nodes)) if not leaf[k] or users[k]]
+    stores = [k for k in range(len(nodes)) if not defines[k]]
     def nearly_done(k, pending):  # operands this operation brings nearest to their last use
         return sum(1.0 / pending[o] for o in set(nodes[k][2]) if not leaf[o])
-    candidates = [original, greedy(lambda k, stamp, pending: -k), greedy(lambda k, stamp, pending: stamp.get(k, 0)),
-                  greedy(lambda k, stamp, pending: (nearly_done(k, pending), -k)),
-                  greedy(lambda k, stamp, pending: (nearly_done(k, pending), stamp.get(k, 0)))]
+    def closes(k, wait):  # how near this value brings its nearest user to ready (0: the last operand)
+        return -min((wait[u] for u in users[k]), default=0)
+    candidates = [original, greedy(lambda k, stamp, pending, wait: -k),
+                  greedy(lambda k, stamp, pending, wait: stamp.get(k, 0)),
+                  greedy(lambda k, stamp, pending, wait: (nearly_done(k, pending), -k)),
+                  greedy(lambda k, stamp, pending, wait: (nearly_done(k, pending), stamp.get(k, 0))),
+                  greedy(lambda k, stamp, pending, wait: (closes(k, wait), -k)),
+                  greedy(lambda k, stamp, pending, wait: (closes(k, wait), stamp.get(k, 0))),
+                  greedy(lambda k, stamp, pending, wait: (closes(k, wait), nearly_done(k, pending), -k))]
     import os
     if os.environ.get("SCHED_DEBUG"):
         print([spill_pressure(c) for c in candidates])

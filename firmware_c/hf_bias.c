@@ -613,7 +613,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
 {
     hf_real z[2];
     HfBiasScratch *w = &f->scratch;
-    HfStatus status;
+    int gated;
     if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
     }
@@ -625,17 +625,16 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
     if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3))) {
         return HF_ERR_NUMERIC;
     }
-    if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
-        f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
+    gated = f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate;
+    if (!gated && commit(f, &w->x, HF_R(0.0)) != HF_OK) {
+        return HF_ERR_NUMERIC;
+    }
+    f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d; /* recorded, adopted or gated */
+    if (gated) {
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f, &w->x, HF_R(0.0));
-    if (status != HF_OK) {
-        return status;
-    }
-    f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }

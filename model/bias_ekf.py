@@ -80,9 +80,45 @@ def vertical_gyro_bias(q, n):
     return w
 
 
+def update_sequential_factored(P, y, H, r, consider=None):
+    """``ekf.ekf_update_sequential`` with each component's reduction c cᵀ/s written m mᵀ, m = c/√s (and
+    δ = Σ m μ, μ = ν/√s): the same δ, P⁺, S and NIS in exact arithmetic, but P⁺ = P − Σ m_i m_iᵀ needs the
+    m's alone (n values a component) where the gain form needs both c and the gain c/s, so the kernel keeps
+    them in registers (the accel update of the 9-state model: 54 values against 27)."""
+    m_rows, n = H.shape
+    delta, Pi = ca.SX.zeros(n, 1), P
+    inv_s, nu, cross = [], [], {}
+    nis = kept = 0
+    for i in range(m_rows):
+        c = ca.mtimes(Pi, H[i, :].T)
+        for j in range(i, m_rows):
+            cross[(j, i)] = ca.mtimes(H[j, :], c)
+        root = 1 / ca.sqrt(cross[(i, i)] + r)
+        inv_s.append(root * root)
+        m = c * root
+        nu.append(y[i] - sum(cross[(i, j)] * inv_s[j] * nu[j] for j in range(i)))
+        mu = nu[i] * root
+        if consider is not None:
+            kept = kept + ca.mtimes(consider.T, m) ** 2
+        delta = delta + m * mu
+        nis = nis + mu * mu
+        Pi = symmetric_from_upper(upper(Pi - ca.mtimes(m, m.T)), n)
+    if consider is not None:
+        delta = delta - consider * ca.mtimes(consider.T, delta)
+        Pi = symmetric_from_upper(upper(Pi + ca.mtimes(kept * consider, consider.T)), n)
+    S = [[None] * m_rows for _ in range(m_rows)]
+    for i in range(m_rows):
+        for j in range(i, m_rows):
+            S[i][j] = S[j][i] = (cross[(j, i)] + (r if i == j else 0)
+                                 + sum(cross[(i, l)] * cross[(j, l)] * inv_s[l] for l in range(i)))
+    return delta, Pi, ca.vertcat(*[ca.horzcat(*row) for row in S]), nis
+
+
 def _update(name, x, n, y, H, r, inputs, extra=(), v_new=None, consider=None):
     P = _parts(x, n)[4]
-    delta, P_new, S, nis = ekf_update_sequential(P, y, H, r, consider)
+    # the factored form where the gain form's 2n values a component would spill (n = 9; for n = 6 it costs)
+    sequential = update_sequential_factored if n == 9 else ekf_update_sequential
+    delta, P_new, S, nis = sequential(P, y, H, r, consider)
     x_new = _inject(x, n, delta, P_new)
     if v_new is not None:
         x_new = ca.vertcat(x_new[0:7], v_new, x_new[10:])
