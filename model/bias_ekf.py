@@ -13,8 +13,9 @@ through) or n = 9 (model "ga").
 - accel: v⁺ = v + α (a − b_a − v), α = Δt/(τ + Δt); z = v⁺ + b_a, h = R(q)ᵀ g e_z + b_a,
   H = [g R(q)ᵀ [e_z]×, 0, I]; R = σa² (1 + (‖v⁺‖ − g)²/σ_dyn²) I (a sustained acceleration the pre-filter
   did not average out weakens it); d² = ‖a − b_a − v⁺‖² is an output for the runtime's dynamic flag.
-  Computed in world axes (accel_kernel). A Schmidt consider update of the gyro bias about the world vertical
-  (w = [0, R(q)ᵀ e_z, 0]): no correction along w, P⁺ the Joseph form of that gain (one rank-one term).
+  Computed in world axes for model g, in body axes for ga (accel_kernel). A Schmidt consider update of the
+  gyro bias about the world vertical (w = [0, R(q)ᵀ e_z, 0]): no correction along w, P⁺ the Joseph form of
+  that gain (one rank-one term).
 - heading: z = [cos ψ, sin ψ], h = [c, s]/‖(c, s)‖, H = ∂h(q + ½ [0, δθ] ⊗ q)/∂δθ. Computed along and
   across h (heading_measurement), one informative component (heading_row_kernel, then row_kernel
   and inject_kernel).
@@ -168,9 +169,11 @@ def predict_kernel(model):
 
 
 def accel_kernel(model):
-    """The gravity update in world axes: with R = σ² I isotropic, rotating y and H by R(q) changes neither
-    K y nor P⁺ nor the NIS, and there H_θ = g [e_z]× has one entry per row (the vertical row none), so the
-    sequential update costs a fraction of the body-frame one. The innovation and S are world-frame."""
+    """The gravity update, for the gyro-bias model in world axes: with R = σ² I isotropic, rotating y and H by
+    R(q) changes neither K y nor P⁺ nor the NIS, and there H_θ = g [e_z]× has one entry per row (the
+    vertical row none), so the sequential update costs a fraction of the body-frame one. With b_a the
+    world-frame H_ba = R is dense and the body frame is cheaper (H_ba = I). The innovation and S are in the
+    axes of the update: world for model g, body for ga."""
     n = MODELS[model]
     x, acc, par = ca.SX.sym("x", STATE + n_upper(n)), ca.SX.sym("acc", 3), ca.SX.sym("par", 4)
     accel_var, alpha, g, inv_dyn_var = par[0], par[1], par[2], par[3]  # σa², Δt/(τ+Δt), g, 1/σ_dyn²
@@ -179,11 +182,14 @@ def accel_kernel(model):
     v_new = v + alpha * (a_c - v)
     dyn2 = ca.sumsqr(a_c - v_new)
     R = rotation_scaled(q)  # q is unit
-    y = ca.mtimes(R, v_new) - ca.vertcat(0, 0, g)  # R (z − h): the b_a in z = v + b_a and h cancel
     H = ca.SX.zeros(3, n)
-    H[0, 1], H[1, 0] = -g, g  # R · g Rᵀ [e_z]× = g [e_z]×
-    if n == 9:
-        H[:, 6:9] = R
+    if n == 9:  # body axes: H = [g Rᵀ [e_z]×, 0, I] has 3 entries a row, world axes [g [e_z]×, 0, R] 4, 4, 3
+        y = v_new - g * R[2, :].T  # z − h: the b_a in z = v + b_a and h cancel
+        for i in range(3):
+            H[i, 0], H[i, 1], H[i, 6 + i] = g * R[1, i], -g * R[0, i], 1
+    else:  # world axes: H_θ = g [e_z]× has one entry a row (the vertical row none)
+        y = ca.mtimes(R, v_new) - ca.vertcat(0, 0, g)  # R (z − h)
+        H[0, 1], H[1, 0] = -g, g  # R · g Rᵀ [e_z]× = g [e_z]×
     sustained = ca.norm_2(v_new) - g  # what the pre-filter did not average out
     return _update(f"bias_accel_{model}", x, n, y, H, accel_var * (1 + sustained * sustained * inv_dyn_var),
                    [("acc", acc), ("par", par)], extra=[("dyn2", dyn2)], v_new=v_new,
