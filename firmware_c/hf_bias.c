@@ -356,8 +356,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     var[1] = s->initial_yaw_sigma * s->initial_yaw_sigma;
     var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
     var[3] = s->accel_bias_sigma * s->accel_bias_sigma;
-    memset(x, 0, sizeof(*x));
-    KERNEL(f, init, half, a_c, var, x->q);
+    KERNEL(f, init, half, a_c, var, x->q); /* every word of the model's state (structural zeros too) */
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
         memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
