@@ -199,7 +199,10 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 
 static int n_error(const HfBias *f)
 {
-    return !HF_BIAS_WITH_GYRO_BIAS || (HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS) ? 9 : 6;
+    if (!HF_BIAS_WITH_GYRO_BIAS) {
+        return 9;
+    }
+    return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
 }
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
