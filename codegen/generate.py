@@ -198,7 +198,7 @@ def _direct_arguments(code: str, header: str, kernels: list[ca.Function],
                       rf"\n\}}\n\n?", "", code)
         code = code.replace(f"#define casadi_f{n} CASADI_PREFIX(f{n})\n", "")
         header = re.sub(rf"int {k.name()}\(const casadi_real\*\* arg.*?\);\n(#define {k.name()}_SZ_\w+ \d+\n)*",
-                        _signature(k, api_out, reorder) + ";\n", header)
+                        _signature(k, api_out) + ";\n", header)  # restrict in the definition only (C++ has none)
     # casadi_sq is only called from this file (and inlined): no exported symbol
     code = code.replace("casadi_real casadi_sq(casadi_real x)", "static casadi_real casadi_sq(casadi_real x)")
     return code, header
@@ -241,8 +241,8 @@ def render(precision: str = "float", prefix: str = "hfk_",
 def emit(kernels: list[ca.Function], api_outs: list[list[str]], precision: str, prefix: str, basename: str,
          top: str, guard: str, reorder: bool = False) -> dict[str, str]:
     """CasADi's C for the kernels, made ours: metadata dropped, direct arguments, float purity, comments;
-    reorder: each body scheduled for fewer live values (schedule.py), and its pointers restrict (no argument
-    overlaps another: gcc may then reload an input instead of spilling it)."""
+    reorder: each body scheduled for fewer live values (schedule.py), and the definitions' pointers restrict
+    (no argument overlaps another: gcc may then reload an input instead of spilling it)."""
     dropped = {f"{k.name()}_{m}" for k in kernels for m in _METADATA}
     dropped |= {f"{prefix}_casadi_{m}" for m in ("version", "int_size", "real_size")}
     with tempfile.TemporaryDirectory() as tmp:
