@@ -9,9 +9,16 @@
 #include "hf_bias_kernels.h"
 #include "hf_trig.h"
 
-/* Compile out the gyro+accel-bias model (-DHF_BIAS_WITH_ACCEL_BIAS=0) when a build needs only one. */
+/* Compile out the gyro+accel-bias model (-DHF_BIAS_WITH_ACCEL_BIAS=0) or the gyro-bias model
+ * (-DHF_BIAS_WITH_GYRO_BIAS=0) when a build needs only one; hf_bias_setup refuses a model compiled out. */
 #ifndef HF_BIAS_WITH_ACCEL_BIAS
 #define HF_BIAS_WITH_ACCEL_BIAS 1
+#endif
+#ifndef HF_BIAS_WITH_GYRO_BIAS
+#define HF_BIAS_WITH_GYRO_BIAS 1
+#endif
+#if !HF_BIAS_WITH_ACCEL_BIAS && !HF_BIAS_WITH_GYRO_BIAS
+#error "hf_bias.c: at least one model must be compiled in"
 #endif
 
 #ifdef HF_DOUBLE
@@ -143,7 +150,8 @@ HfStatus hf_bias_settings_check(const HfBiasSettings *s)
 {
     size_t i;
     if (s == NULL || (s->model != HF_MODEL_GYRO_BIAS && s->model != HF_MODEL_GYRO_ACCEL_BIAS) ||
-        (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS)) {
+        (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS) ||
+        (s->model == HF_MODEL_GYRO_BIAS && !HF_BIAS_WITH_GYRO_BIAS)) {
         return HF_ERR_ARG;
     }
     for (i = 0; i < sizeof(positive_settings); ++i) {
@@ -191,12 +199,17 @@ HfStatus hf_bias_setup(HfBias *f, const HfBiasSettings *settings)
 
 static int n_error(const HfBias *f)
 {
+    if (!HF_BIAS_WITH_GYRO_BIAS) {
+        return 9;
+    }
     return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
 }
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
 /* Kernel dispatch on the model (direct calls, so the stack analysis sees every callee). */
-#if HF_BIAS_WITH_ACCEL_BIAS
+#if !HF_BIAS_WITH_GYRO_BIAS
+#define KERNEL(f, name, ...) hfk_bias_##name##_ga(__VA_ARGS__)
+#elif HF_BIAS_WITH_ACCEL_BIAS
 #define KERNEL(f, name, ...)                                                                                  \
     do {                                                                                                      \
         if ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS) {                                                \
@@ -346,8 +359,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     var[1] = s->initial_yaw_sigma * s->initial_yaw_sigma;
     var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
     var[3] = s->accel_bias_sigma * s->accel_bias_sigma;
-    memset(x, 0, sizeof(*x));
-    KERNEL(f, init, half, a_c, var, x->q);
+    KERNEL(f, init, half, a_c, var, x->q); /* every word of the model's state (structural zeros too) */
     if (keep) { /* the biases and their block of P; their correlations with the old attitude are dropped */
         memcpy(x->gyro_bias, f->state.gyro_bias, sizeof(x->gyro_bias));
         memcpy(x->accel_bias, f->state.accel_bias, sizeof(x->accel_bias));
@@ -422,6 +434,41 @@ static void rest_accel(HfBiasRest *r, const HfBias *f, const hf_real a[3], hf_re
     }
 }
 
+/* Column k of the n x n symmetric P from its upper triangle (row by row): P[a][k] for a < k, then row k. */
+static void gather_column(const hf_real *P, int n, int k, hf_real *c)
+{
+    int a, i = k;
+    for (a = 0; a < k; ++a) {
+        c[a] = P[i];
+        i += n - a - 1; /* (a, k) to (a + 1, k) */
+    }
+    for (a = k; a < n; ++a) {
+        c[a] = P[i++];
+    }
+}
+
+/* The zero-rate update of the state into out, scratch.spare (z = gyro, h = b_g, H = [0, I, 0]): the generated
+ * row kernel once per component on column 3 + i of P, P and the correction alternating between buffers
+ * (scratch.x is free before the prediction; the kernels' arguments never overlap), then the correction
+ * injected into q and the biases (docs/bias_filter.md). Cold (rest only): one kernel for the three rows
+ * instead of a whole zero-rate kernel's text. */
+static HF_NOINLINE void zero_rate(HfBias *f, const hf_real gyro[3], HfBiasState *out)
+{
+    const int n = n_error(f);
+    hf_real c[HF_BIAS_N_MAX], delta[2][HF_BIAS_N_MAX] = {{HF_R(0.0)}};
+    hf_real *const P_to[3] = {out->P, f->scratch.x.P, out->P}; /* ends in out */
+    const hf_real *P = f->state.P;
+    int i;
+    for (i = 0; i < 3; ++i) {
+        const hf_real *from = delta[i & 1];
+        const hf_real nu = (gyro[i] - f->state.gyro_bias[i]) - from[3 + i];
+        gather_column(P, n, 3 + i, c);
+        KERNEL(f, row, P, c, c[3 + i], f->constants.rest_var, nu, from, P_to[i], delta[(i + 1) & 1]);
+        P = P_to[i];
+    }
+    KERNEL(f, inject, f->state.q, delta[1], out->q);
+}
+
 /* The prediction of a checked sample into the scratch: the rest detector's gyro half in scratch.detector,
  * at rest the zero-rate update (into scratch.spare), the prediction into scratch.x. */
 static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
@@ -436,7 +483,7 @@ static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
     *rest = f->rest;
     rest_gyro(rest, f, w, dt);
     if (rest->at_rest) { /* still: the gyro reads its bias (the zero-rate update), then the prediction */
-        KERNEL(f, zero_rate, from, gyro, c->rest_var, f->scratch.spare.q);
+        zero_rate(f, gyro, &f->scratch.spare);
         from = f->scratch.spare.q;
     }
     KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt, c->noise, f->scratch.x.q);
@@ -551,11 +598,24 @@ HfStatus hf_bias_update_accel(HfBias *f, const hf_real acc[3])
     return initialized(f) ? update_accel(f, acc) : HF_ERR_NOT_INITIALIZED;
 }
 
+/* The heading update of the state into scratch.x, its innovation into scratch.d: one informative component
+ * (the generated heading_row kernel: c = P H^T, H c, the innovation), as a row update and an injection. */
+static HF_NOINLINE void correct_heading(HfBias *f, const hf_real z[2], hf_real var)
+{
+    const int n = n_error(f);
+    hf_real row[HF_BIAS_N_MAX + 2]; /* c, H c, nu */
+    hf_real delta[2][HF_BIAS_N_MAX] = {{HF_R(0.0)}};
+    HfBiasScratch *w = &f->scratch;
+    KERNEL(f, heading_row, f->state.q, z, var, row, w->d);
+    KERNEL(f, row, f->state.P, row, row[n], var, row[n + 1], delta[0], w->x.P, delta[1]);
+    KERNEL(f, inject, f->state.q, delta[1], w->x.q);
+}
+
 static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
 {
     hf_real z[2];
     HfBiasScratch *w = &f->scratch;
-    HfStatus status;
+    int gated;
     if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
     }
@@ -563,21 +623,20 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
         return HF_ERR_RANGE;
     }
     hf_sincos(yaw, &z[1], &z[0]);
-    KERNEL(f, heading, f->state.q, z, sigma * sigma, w->x.q, w->d);
+    correct_heading(f, z, sigma * sigma);
     if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3))) {
         return HF_ERR_NUMERIC;
     }
-    if (f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate) {
-        f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
+    gated = f->settings.heading_innovation_gate > HF_R(0.0) && w->d[5] > f->settings.heading_innovation_gate;
+    if (!gated && commit(f, &w->x, HF_R(0.0)) != HF_OK) {
+        return HF_ERR_NUMERIC;
+    }
+    f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d; /* recorded, adopted or gated */
+    if (gated) {
         f->flags |= HF_BIAS_FLAG_HEADING_REJECTED;
         f->counters.heading_rejected++;
         return HF_REJECTED_GATE;
     }
-    status = commit(f, &w->x, HF_R(0.0));
-    if (status != HF_OK) {
-        return status;
-    }
-    f->heading = *(const HfBiasHeadingInnovation *)(const void *)w->d;
     f->flags &= ~HF_BIAS_FLAG_HEADING_REJECTED;
     return HF_OK;
 }
