@@ -80,7 +80,7 @@ typedef struct {
 } HfBiasState;
 
 typedef struct {             /* laid out as the kernels' d output */
-    hf_real y[3];
+    hf_real y[3];            /* m/s^2: world axes for HF_MODEL_GYRO_BIAS, body axes with the accel bias */
     hf_real S[6];            /* upper triangle */
     hf_real nis;
 } HfBiasAccelInnovation;

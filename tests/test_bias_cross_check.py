@@ -99,3 +99,33 @@ def test_c_defaults_are_the_reference_defaults():
     assert lib.default_settings.model == 0 and ref.accel_bias is False
     for name in SETTINGS_FIELDS:
         assert getattr(lib.default_settings, name) == getattr(ref, name), name
+
+
+def _upper(S):
+    return S[np.triu_indices(len(S))]
+
+
+def _recorded(d):
+    """A recorded innovation (HfBias's accel or heading words: y, S upper, nis) as a list."""
+    return list(d)
+
+
+@pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
+def test_recorded_innovations_match_pyref(inputs, accel_bias):
+    """The innovations, S and NIS the C records (estimates.csv's innov_* columns) are pyref's, in the same
+    axes, per sample over a still phase and headings (double: the same arithmetic up to rounding)."""
+    gyro, acc, yaw = inputs
+    r, c = BiasEkf(settings(accel_bias)), CBias(settings(accel_bias), library=CBiasLibrary("double"))
+    assert r.init(acc[0], 0.0) == 0 and c.init(acc[0], 0.0) == 0
+    worst = 0.0
+    for k in range(1500):  # the first still phase ends at 800
+        assert r.predict(gyro[k], DT) == c.predict(gyro[k], DT) == 0
+        assert r.update_accel(acc[k]) == c.update_accel(acc[k]) == 0
+        records = [(r.last_accel_innovation, _recorded(c.f.accel))]
+        if not math.isnan(yaw[k]):
+            assert r.update_heading(yaw[k]) == c.update_heading(yaw[k]) == 0
+            records.append((r.last_heading_innovation, _recorded(c.f.heading)))
+        for (y, S, nis), d in records:
+            ref = np.concatenate([y, _upper(S), [nis]])
+            worst = max(worst, float(np.abs(np.asarray(d) - ref).max() / (1.0 + np.abs(ref).max())))
+    assert worst <= 1e-9, worst

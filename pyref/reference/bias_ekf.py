@@ -476,10 +476,11 @@ class BiasEkf:
         return Status.OK
 
     def _record(self, kind, y, S, nis) -> None:
-        """The innovation in the axes the C kernels report it in: world axes for the accelerometer,
-        (tangent, radial) to the predicted heading for the heading (equal NIS; see model/bias_ekf.py)."""
+        """The innovation in the axes the C kernels report it in (equal NIS; see model/bias_ekf.py): the
+        accelerometer's in world axes for the gyro-bias model, in body axes (as computed) with b_a; the
+        heading's (tangent, radial) to the predicted heading."""
         if kind == "accel":
-            T = rotation(self.q)
+            T = np.eye(3) if self.ba is not None else rotation(self.q)
         else:
             h = h_heading(self.q, "full")
             T = np.array([[-h[1], h[0]], [h[0], h[1]]])
