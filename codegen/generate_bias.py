@@ -23,6 +23,8 @@ def banner(precision: str, prefix: str) -> str:
         f" * CasADi {ca.__version__}; model/ and codegen/ sha256 {g.source_hash()}\n"
         f" * precision={precision} prefix={prefix} models={','.join(bias_ekf.MODELS)}\n"
         " * Refresh the checked-in copies with: python -m hoverfuse.codegen.refresh\n"
+        " * No argument of a kernel may overlap another: the definitions' pointers are restrict and the\n"
+        " * bodies are reordered (codegen/schedule.py), so an in-place call computes garbage.\n"
         " * CasADi's generated code is not copyrighted; its template code is MIT-0.\n"
         " */\n"
     )

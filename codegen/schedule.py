@@ -145,7 +145,12 @@ def schedule(body: str) -> str:
     statements = [(n, m.group(1), m.group(2)) for n, line in enumerate(lines) if (m := _STATEMENT.fullmatch(line))]
     if not statements:
         return body
+    # Only straight-line assignments can be reordered; anything else would be dropped, so refuse it.
+    if len(statements) != statements[-1][0] - statements[0][0] + 1:
+        raise ValueError("schedule: a line other than an assignment inside the kernel body")
     dag = _dag(statements)
+    if any(dag.leaf[k] and not dag.defines[k] for k in range(len(dag.lhs))):
+        raise ValueError("schedule: an output stored from a constant (its store would have no operand to follow)")
     original = [k for k in range(len(dag.lhs)) if not dag.leaf[k] or dag.users[k]]
     candidates = [original] + [_greedy(dag, t) for t in _TIEBREAKS]
     order = min(candidates, key=lambda c: _spill_pressure(dag, c))  # the first of equals: CasADi's own

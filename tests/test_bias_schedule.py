@@ -69,3 +69,13 @@ def test_factored_sequential_update_equals_the_gain_form(consider):
         outs.append([np.asarray(v).ravel() for v in f(P_num[np.triu_indices(n)], H_num, y_num)])
     for gain_form, factored in zip(*outs):
         assert np.allclose(factored, gain_form, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("body", ["  casadi_real a0;\n  a0=x[0];\n  if (a0) a0=1.;\n  y[0]=a0;",
+                                  "  casadi_real a0;\n  a0=x[0];\n  y[1]=0.;\n  y[0]=a0;"],
+                         ids=["a non-assignment line", "a constant store"])
+def test_schedule_refuses_what_it_would_drop(body):
+    from hoverfuse.codegen.schedule import schedule
+    assert schedule("  casadi_real a0;\n  a0=x[0];\n  y[0]=(a0*a0);") != ""  # a plain body is accepted
+    with pytest.raises(ValueError, match="schedule"):
+        schedule(body)
