@@ -61,7 +61,7 @@ STATIC_ASSERT(at_rest_after_still_time,
               offsetof(HfBiasRest, at_rest) == offsetof(HfBiasRest, still_time) + sizeof(hf_real));
 
 const HfBiasSettings hf_bias_default_settings = {
-    HF_MODEL_GYRO_BIAS,
+    HF_BIAS_WITH_GYRO_BIAS ? HF_MODEL_GYRO_BIAS : HF_MODEL_GYRO_ACCEL_BIAS, /* the model a build has */
     HF_R(1.7e-4),  /* gyro_noise_density: ADIS16448-class */
     HF_R(1e-4),    /* gyro_random_walk */
     HF_R(0.02),    /* gyro_bias_sigma */
