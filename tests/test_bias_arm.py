@@ -40,6 +40,8 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,820 B, its accel kernel alone 3.1 KB; and
 # both models linked, 16,072 B: ceilings at the measured figures. (The counts have a fraction: the batch
 # call's own entry and exit over its 1,000 samples.) Where they go: docs/bias_filter.md "Cost on the M4F".
+# Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
+# figures have 0-14 B of margin, so another compiler version can fail them without a regression.
 BUDGET = {"step_g": 1200, "step_ga": 2000, "text_g": 8192, "text_ga": 11820, "text_all": 16072, "stack": 512}
 
 

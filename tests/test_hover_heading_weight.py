@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.pyref.app import bias_model
-from hoverfuse.pyref.app.heading_weight import random_walk_sigma, sigma_scale_for, visual_sigma_scale
+from hoverfuse.pyref.app.heading_weight import paper_sigma_for, random_walk_sigma, sigma_scale_for, visual_sigma_scale
 from hoverfuse.pyref.app.pipeline import RunConfig
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 
@@ -83,11 +83,14 @@ def _yaw_coverage(scale, seconds=10.0, seed=3, per_key=20):
 
 @pytest.mark.parametrize("per_key", [5, 20])
 def test_inflated_visual_sigma_covers_a_keyframe_correlated_heading_error(per_key):
-    """Keys of 0.25 s and 1 s (5 and 20 frames at 20 Hz), four seeds each: with σ × √20 (a 1 s
-    correlation time) every run keeps ≥ 95 % inside ±3σ; taking each frame as independent, the 1 s keys leave
-    the mean coverage far below (the filter's yaw σ falls below its error). Keys longer than the assumed 1 s
-    are not covered (bench/bias_filter.py --diagnose measures the scenarios' correlation)."""
-    weighted = [_yaw_coverage(math.sqrt(20.0), seed=s, per_key=per_key) for s in range(1, 5)]
+    """Keys of 0.25 s and 1 s (5 and 20 frames at 20 Hz), four seeds each: with σ inflated by the pipeline's
+    default (√10 at 20 Hz: a 0.5 s correlation time) every run keeps ≥ 95 % inside ±3σ; taking each frame as
+    independent, the 1 s keys leave the mean coverage far below (the filter's yaw σ falls below its error).
+    Keys longer than 1 s are not covered (bench/bias_filter.py --diagnose measures the scenarios')."""
+    t20 = np.arange(100, dtype=np.int64) * 50_000_000
+    scale = visual_sigma_scale(t20, RunConfig().visual_correlation_s)
+    assert scale == pytest.approx(math.sqrt(10.0), rel=1e-12)
+    weighted = [_yaw_coverage(scale, seed=s, per_key=per_key) for s in range(1, 5)]
     assert min(weighted) >= 0.95
     if per_key == 20:
         raw = [_yaw_coverage(1.0, seed=s, per_key=per_key) for s in range(1, 5)]
@@ -167,3 +170,15 @@ def test_random_walk_sigma_puts_the_filters_yaw_loop_at_the_spectral_crossover()
     assert math.isnan(random_walk_sigma(t, 1e-5, density, walk))  # a walk below the gyro's: no crossover
     assert math.isnan(random_walk_sigma(t, 0.0, density, walk))  # no step
     assert math.isnan(random_walk_sigma(t[:1], step, density, walk))  # no frame rate
+
+
+def test_paper_sigma_applies_to_the_bias_models_in_paper_mode_only_and_never_below_heading_sigma():
+    t = np.arange(50, dtype=np.int64) * 50_000_000
+    s = BiasEkfSettings(gyro_noise_density=1.6968e-4, gyro_random_walk=1.9393e-5, heading_sigma=0.01)
+    walk = random_walk_sigma(t, 1e-4, s.gyro_noise_density, s.gyro_random_walk)
+    assert paper_sigma_for("bias", "paper", t, 1e-4, s) == paper_sigma_for("bias-accel", "paper", t, 1e-4, s) == walk
+    assert paper_sigma_for("paper", "paper", t, 1e-4, s) is None  # the 4-state filter: its heading_sigma
+    assert paper_sigma_for("bias", "improved", t, 1e-4, s) is None  # improved frames carry their own σ
+    assert paper_sigma_for("bias", "paper", t, 1e-5, s) is None  # no crossover: heading_sigma
+    small = random_walk_sigma(t, 5e-5, s.gyro_noise_density, s.gyro_random_walk)
+    assert 0 < small < s.heading_sigma and paper_sigma_for("bias", "paper", t, 5e-5, s) == s.heading_sigma

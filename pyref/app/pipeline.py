@@ -297,7 +297,9 @@ def register(subparsers) -> None:
                    help="c: the C visual yaw via ctypes (default; modes paper and improved); "
                         "python: pyref")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
-    p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma, help="rad (every model)")
+    p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma,
+                   help="rad: every heading without its own sigma (in paper mode with a bias model, the floor of "
+                        "the --visual-walk sigma)")
     p.add_argument("--visual-correlation", type=float, default=RunConfig.visual_correlation_s,
                    help="s, improved mode, bias models: the visual sigma is inflated to one independent heading per this "
                         "time (frames of one keyframe share its error; default %(default)s, 0: none)")
