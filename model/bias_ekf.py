@@ -26,7 +26,7 @@ q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
 """
 import casadi as ca
 
-from .ekf import _function, ekf_update_sequential, n_upper, symmetric_from_upper, upper
+from .ekf import _function, ekf_update_sequential, innovation_covariance, n_upper, symmetric_from_upper, upper
 from .measurement import yaw_components
 from .quaternion import from_half_angles, multiply, normalize, rotation_scaled
 
@@ -107,12 +107,7 @@ def update_sequential_factored(P, y, H, r, consider=None):
     if consider is not None:
         delta = delta - consider * ca.mtimes(consider.T, delta)
         Pi = symmetric_from_upper(upper(Pi + ca.mtimes(kept * consider, consider.T)), n)
-    S = [[None] * m_rows for _ in range(m_rows)]
-    for i in range(m_rows):
-        for j in range(i, m_rows):
-            S[i][j] = S[j][i] = (cross[(j, i)] + (r if i == j else 0)
-                                 + sum(cross[(i, l)] * cross[(j, l)] * inv_s[l] for l in range(i)))
-    return delta, Pi, ca.vertcat(*[ca.horzcat(*row) for row in S]), nis
+    return delta, Pi, innovation_covariance(cross, inv_s, r, m_rows), nis
 
 
 def _update(name, x, n, y, H, r, inputs, extra=(), v_new=None, consider=None):

@@ -80,12 +80,19 @@ def ekf_update_sequential(P, y, H, r, consider=None):
     if consider is not None:
         delta = delta - consider * ca.mtimes(consider.T, delta)
         Pi = symmetric_from_upper(upper(Pi + ca.mtimes(kept * consider, consider.T)), n)
+    return delta, Pi, innovation_covariance(cross, inv_s, r, m), nis
+
+
+def innovation_covariance(cross, inv_s, r, m):
+    """The joint S = H P Hᵀ + r I of a sequential update (i ≤ j), from its products cross[(j, i)] = H_j c_i
+    (c_i = P_i H_iᵀ, P_i after the i earlier components) and inv_s[l] = 1/s_l:
+    S_ij = H_j c_i + r δ_ij + Σ_{l<i} (H_i c_l)(H_j c_l)/s_l (P_i = P − Σ_{l<i} c_l c_lᵀ/s_l)."""
     S = [[None] * m for _ in range(m)]
     for i in range(m):
         for j in range(i, m):
             S[i][j] = S[j][i] = (cross[(j, i)] + (r if i == j else 0)
                                  + sum(cross[(i, l)] * cross[(j, l)] * inv_s[l] for l in range(i)))
-    return delta, Pi, ca.vertcat(*[ca.horzcat(*row) for row in S]), nis
+    return ca.vertcat(*[ca.horzcat(*row) for row in S])
 
 
 # Variance of P along q. No measurement sees the norm of q (H q = 0 for both models), so it never
