@@ -76,6 +76,11 @@ ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdat
 ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o $(ARM_BUILD)/hf_bias.o \
 	$(ARM_BUILD)/hf_bias_kernels.o
 ARM_VIS_OBJS := $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(VIS_UNITS)))
+# The visual yaw's per-frame loops (issue 12's instruction budget) at -O2 instead of -Os: the same float
+# operations (no fast-math, no contraction), so the same bits; ARM_VIS_OPT=-Os for the smallest text.
+ARM_VIS_HOT := hf_fft hf_phasecorr hf_visual hf_robust
+ARM_VIS_OPT ?= -O2
+$(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(ARM_VIS_HOT))): ARM_UNIT_OPT := $(ARM_VIS_OPT)
 
 $(ARM_BUILD):
 	mkdir -p $@
@@ -96,7 +101,7 @@ $(ARM_BUILD)/hf_bias_kernels.o: generated/float/hf_bias_kernels.c generated/floa
 	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
 
 $(ARM_VIS_OBJS): $(ARM_BUILD)/%.o: %.c $(VIS_HEADERS) | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) -I. -c $< -o $@
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_UNIT_OPT) -I. -c $< -o $@
 
 $(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS) $(ARM_VIS_OBJS)
 	$(ARM_AR) rcs $@ $^

@@ -5,6 +5,8 @@
 - qemu_marks(elf): run a program on qemu-system-arm -M mps2-an386 with the instruction-count plugin
   (arm/qemu_insn_count.c, built once into a cache folder) and return the executed-instruction count at each
   call of the program's `hf_bench_mark` function. Differences of marks are exact instruction counts.
+- qemu_profile(elf): the executed instructions of a whole run per function (arm/qemu_insn_profile.c), for
+  bench/visual_profile.py.
 - arm_text_bytes(objects): the summed .text of objects (arm-none-eabi-size).
 - worst_stack(ci_files): the deepest call chain of -fcallgraph-info=su .ci files, frames from -fstack-usage.
 
@@ -24,6 +26,7 @@ from hoverfuse.firmware_c.shared_library import compiler, compiler_identity
 
 HERE = Path(__file__).resolve().parent
 PLUGIN_SOURCE = HERE / "arm" / "qemu_insn_count.c"
+PROFILE_SOURCE = HERE / "arm" / "qemu_insn_profile.c"
 MARK_SYMBOL = "hf_bench_mark"
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
 # arm/bench_main.c: each phase is framed by two marks and makes BENCH_K calls, in this order.
@@ -40,15 +43,15 @@ def _run(cmd, **kw) -> str:
     return result.stdout + result.stderr
 
 
-def plugin_path() -> Path:
-    """The QEMU plugin, built on first use into a folder keyed by its source and the host compiler."""
+def plugin_path(source: Path = PLUGIN_SOURCE) -> Path:
+    """A QEMU plugin, built on first use into a folder keyed by its source and the host compiler."""
     cc = compiler()
-    key = hashlib.sha256(PLUGIN_SOURCE.read_bytes() + compiler_identity(cc).encode()).hexdigest()[:16]
-    lib = Path(tempfile.gettempdir()) / f"hoverfuse-qemu-plugin-{key}" / "libinsncount.so"
+    key = hashlib.sha256(source.read_bytes() + compiler_identity(cc).encode()).hexdigest()[:16]
+    lib = Path(tempfile.gettempdir()) / f"hoverfuse-qemu-plugin-{key}" / f"lib{source.stem}.so"
     if not lib.exists():
         lib.parent.mkdir(parents=True, exist_ok=True)
         tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        _run([*cc, "-shared", "-fPIC", "-O2", str(PLUGIN_SOURCE), "-o", str(tmp)])
+        _run([*cc, "-shared", "-fPIC", "-O2", str(source), "-o", str(tmp)])
         tmp.replace(lib)  # atomic: a parallel run never loads a half-written plugin
     return lib
 
@@ -70,6 +73,51 @@ def qemu_marks(elf: Path, timeout: float = 300) -> list[int]:
     if not marks:
         raise RuntimeError(f"{elf} ran without calling {MARK_SYMBOL}:\n{out[-2000:]}")
     return marks
+
+
+def function_ranges(elf: Path) -> list[tuple[int, int, str]]:
+    """(start, end, name) of every function symbol of `elf` with a size (arm-none-eabi-nm -S), sorted."""
+    ranges = []
+    for line in _run(["arm-none-eabi-nm", "-S", "--defined-only", str(elf)]).splitlines():
+        parts = line.split()
+        if len(parts) == 4 and parts[2] in "tTwW":
+            start = int(parts[0], 16) & ~1
+            ranges.append((start, start + int(parts[1], 16), parts[3]))
+    return sorted(ranges)
+
+
+def qemu_address_counts(elf: Path, timeout: float = 1200) -> dict[int, int]:
+    """Executed instructions per address over a whole run of `elf` on the emulated M4F."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "profile.txt"
+        _run([*QEMU, "-kernel", str(elf), "-plugin", f"{plugin_path(PROFILE_SOURCE)},out={out}", "-d", "plugin"],
+             timeout=timeout)
+        lines = out.read_text().splitlines()
+    return {int(a, 16): int(c) for a, c in (line.split() for line in lines) if a != "outside"}
+
+
+def qemu_profile(elf: Path, timeout: float = 1200, lines: bool = False) -> dict[str, int]:
+    """Executed instructions per function over a whole run of `elf` on the emulated M4F (addresses outside
+    every sized symbol count as "?"); static functions the compiler inlined count in their caller. lines:
+    per source line instead (file:line from arm-none-eabi-addr2line; needs an ELF built with -g)."""
+    import bisect
+
+    counts = qemu_address_counts(elf, timeout)
+    if lines:
+        addrs = sorted(counts)
+        out = _run(["arm-none-eabi-addr2line", "-e", str(elf), *(f"{a:x}" for a in addrs)]).splitlines()
+        keys = [line.split(" ")[0].rsplit("/", 1)[-1] for line in out]
+    else:
+        ranges = function_ranges(elf)
+        starts = [r[0] for r in ranges]
+        addrs, keys = sorted(counts), []
+        for pc in addrs:
+            i = bisect.bisect_right(starts, pc) - 1
+            keys.append(ranges[i][2] if i >= 0 and pc < ranges[i][1] else "?")
+    totals: dict[str, int] = {}
+    for pc, key in zip(addrs, keys):
+        totals[key] = totals.get(key, 0) + counts[pc]
+    return totals
 
 
 def per_call(marks: list[int], phases=BENCH_PHASES, calls: int = BENCH_K) -> dict[str, float]:
