@@ -13,6 +13,10 @@
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
 #define HF_PC_ASM 1
 #endif
+#if defined(__ARM_FEATURE_SIMD32) && !defined(HF_FFT_PORTABLE)
+#include <arm_acle.h>
+#define HF_PC_SIMD32 1
+#endif
 
 void hf_pc_hann(int n, float *h)
 {
@@ -48,14 +52,25 @@ void hf_pc_weight(int n, float sigma, float *g)
     }
 }
 
-/* The sum of the n x n bytes at img, four at a time in the two 16-bit lanes of a word (a row of n <= 128
- * bytes adds at most 2 * 32 * 255 < 2^16 to a lane). */
+/* The sum of the n x n bytes at img, four at a time: on a Cortex-M4F with USADA8 (the sum of a word's four
+ * bytes' distances to 0, accumulated), elsewhere in the two 16-bit lanes of a word (a row of n <= 128 bytes
+ * adds at most 2 * 32 * 255 < 2^16 to a lane). Exact integers either way. */
 static uint32_t patch_sum(const uint8_t *img, int stride, int n)
 {
     uint32_t sum = 0;
     int x, y;
     for (y = 0; y < n; ++y) {
         const uint8_t *row = img + (size_t)y * (size_t)stride;
+#ifdef HF_PC_SIMD32
+        for (x = 0; x < n; x += 16) {  /* n is a multiple of 32 */
+            uint32_t w[4];
+            memcpy(w, row + x, sizeof w);
+            sum = __usada8(w[0], 0u, sum);
+            sum = __usada8(w[1], 0u, sum);
+            sum = __usada8(w[2], 0u, sum);
+            sum = __usada8(w[3], 0u, sum);
+        }
+#else
         uint32_t acc = 0;
         for (x = 0; x < n; x += 4) {
             uint32_t w;
@@ -63,6 +78,7 @@ static uint32_t patch_sum(const uint8_t *img, int stride, int n)
             acc += (w & 0x00ff00ffu) + ((w >> 8) & 0x00ff00ffu);
         }
         sum += (acc & 0xffffu) + (acc >> 16);
+#endif
     }
     return sum;
 }
@@ -85,6 +101,22 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
     }
 }
 
+#ifdef HF_PC_ASM
+/* One row of pack_r2 (hy: the register with the row's window value): the bytes p[0], p[1], p[m], p[m + 1] to
+ * floats, minus the mean, times hy h0 .. hy h3, then the radix-2 sums into a and b; p to the next row. */
+#define PACK_R2_ROW(hy) \
+    "ldrb r0, [%[p]]\n\t" "ldrb r1, [%[p], #1]\n\t" "add r2, %[p], %[m]\n\t" "ldrb r3, [r2]\n\t" \
+    "ldrb r2, [r2, #1]\n\t" "vmov s0, s1, r0, r1\n\t" "vmov s2, s3, r3, r2\n\t" \
+    "vcvt.f32.u32 s0, s0\n\t" "vcvt.f32.u32 s1, s1\n\t" "vcvt.f32.u32 s2, s2\n\t" "vcvt.f32.u32 s3, s3\n\t" \
+    "vsub.f32 s0, s0, %[mean]\n\t" "vsub.f32 s1, s1, %[mean]\n\t" "vsub.f32 s2, s2, %[mean]\n\t" \
+    "vsub.f32 s3, s3, %[mean]\n\t" \
+    "vmul.f32 s5, " hy ", %[h0]\n\t" "vmul.f32 s6, " hy ", %[h1]\n\t" "vmul.f32 s7, " hy ", %[h2]\n\t" \
+    "vmul.f32 s8, " hy ", %[h3]\n\t" \
+    "vmul.f32 s0, s0, s5\n\t" "vmul.f32 s1, s1, s6\n\t" "vmul.f32 s2, s2, s7\n\t" "vmul.f32 s3, s3, s8\n\t" \
+    "vadd.f32 s10, s0, s2\n\t" "vadd.f32 s11, s1, s3\n\t" "vsub.f32 s12, s0, s2\n\t" "vsub.f32 s13, s1, s3\n\t" \
+    "vstmia %[a]!, {s10-s11}\n\t" "vstmia %[b]!, {s12-s13}\n\t" "add %[p], %[p], %[stride]\n\t"
+#endif
+
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
  * stage done on the way. */
 static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
@@ -98,49 +130,19 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
 #ifdef HF_PC_ASM
         const float *hy = hann;
-        y = n;
+        y = n / 2;  /* two rows a step (y is early-clobbered: it must not share m's register, the same value) */
         __asm__ volatile(
             "1:\n\t"
-            "ldrb r0, [%[p]]\n\t"
-            "ldrb r1, [%[p], #1]\n\t"
-            "vmov s0, r0\n\t"
-            "vmov s1, r1\n\t"
-            "add r0, %[p], %[m]\n\t"
-            "ldrb r1, [r0]\n\t"
-            "ldrb r0, [r0, #1]\n\t"
-            "vmov s2, r1\n\t"
-            "vmov s3, r0\n\t"
-            "vcvt.f32.u32 s0, s0\n\t"
-            "vcvt.f32.u32 s1, s1\n\t"
-            "vcvt.f32.u32 s2, s2\n\t"
-            "vcvt.f32.u32 s3, s3\n\t"
-            "vldmia %[hy]!, {s4}\n\t"
-            "vsub.f32 s0, s0, %[mean]\n\t"
-            "vsub.f32 s1, s1, %[mean]\n\t"
-            "vsub.f32 s2, s2, %[mean]\n\t"
-            "vsub.f32 s3, s3, %[mean]\n\t"
-            "vmul.f32 s5, s4, %[h0]\n\t"
-            "vmul.f32 s6, s4, %[h1]\n\t"
-            "vmul.f32 s7, s4, %[h2]\n\t"
-            "vmul.f32 s8, s4, %[h3]\n\t"
-            "vmul.f32 s0, s0, s5\n\t"
-            "vmul.f32 s1, s1, s6\n\t"
-            "vmul.f32 s2, s2, s7\n\t"
-            "vmul.f32 s3, s3, s8\n\t"
-            "vadd.f32 s10, s0, s2\n\t"
-            "vadd.f32 s11, s1, s3\n\t"
-            "vsub.f32 s12, s0, s2\n\t"
-            "vsub.f32 s13, s1, s3\n\t"
-            "vstmia %[a]!, {s10-s11}\n\t"
-            "vstmia %[b]!, {s12-s13}\n\t"
-            "add %[p], %[p], %[stride]\n\t"
+            "vldmia %[hy]!, {s14-s15}\n\t"
+            PACK_R2_ROW("s14")
+            PACK_R2_ROW("s15")
             "subs %[y], %[y], #1\n\t"
             "bne 1b\n\t"
-            : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+r"(y)
+            : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+&r"(y)
             : [m] "r"(m), [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1), [h2] "t"(h2),
               [h3] "t"(h3)
-            : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
-              "s13", "memory", "cc");
+            : "r0", "r1", "r2", "r3", "s0", "s1", "s2", "s3", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
+              "s13", "s14", "s15", "memory", "cc");
 #else
         for (y = 0; y < n; ++y, p += stride) {
             const float hy = hann[y];
@@ -190,23 +192,35 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
         hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
     }
 #ifdef HF_PC_ASM
-    {  /* |F| kept in work (n * n >= bins for n >= 4) */
+    {  /* |F| kept in work (n * n >= bins for n >= 4), four bins a step (bins = n (n/2 + 1), n >= 32) */
         const HfComplex *o = out;
         float *w = work;
-        k = bins;
+        k = bins / 4;
         __asm__ volatile(
             "1:\n\t"
-            "vldmia %[o]!, {s0-s1}\n\t"
-            "vmul.f32 s2, s0, s0\n\t"
-            "vmla.f32 s2, s1, s1\n\t"
-            "vsqrt.f32 s2, s2\n\t"
-            "vadd.f32 %[msum], %[msum], s2\n\t"
-            "vstmia %[w]!, {s2}\n\t"
+            "vldmia %[o]!, {s0-s7}\n\t"
+            "vmul.f32 s8, s0, s0\n\t"
+            "vmla.f32 s8, s1, s1\n\t"
+            "vsqrt.f32 s8, s8\n\t"
+            "vadd.f32 %[msum], %[msum], s8\n\t"
+            "vmul.f32 s9, s2, s2\n\t"
+            "vmla.f32 s9, s3, s3\n\t"
+            "vsqrt.f32 s9, s9\n\t"
+            "vadd.f32 %[msum], %[msum], s9\n\t"
+            "vmul.f32 s10, s4, s4\n\t"
+            "vmla.f32 s10, s5, s5\n\t"
+            "vsqrt.f32 s10, s10\n\t"
+            "vadd.f32 %[msum], %[msum], s10\n\t"
+            "vmul.f32 s11, s6, s6\n\t"
+            "vmla.f32 s11, s7, s7\n\t"
+            "vsqrt.f32 s11, s11\n\t"
+            "vadd.f32 %[msum], %[msum], s11\n\t"
+            "vstmia %[w]!, {s8-s11}\n\t"
             "subs %[k], %[k], #1\n\t"
             "bne 1b\n\t"
             : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum] "+t"(msum)
             :
-            : "s0", "s1", "s2", "memory", "cc");
+            : "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "memory", "cc");
     }
 #else
     magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
