@@ -372,44 +372,41 @@ static float column_max(const float *sp, int n, int x, int iy, int block, float 
 }
 
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
- * is written out (4.5 instructions a value instead of the compiler's 11; the same comparisons, so the same
- * result). */
+ * is written out, four values a step (3.75 instructions a value instead of the compiler's 11; the same
+ * comparisons, so the same result). */
+#ifdef HF_PC_ASM
+/* compare lane L (register S) with the maximum; a new maximum branches out to label N, back at R */
+#define RUN_MAX_CMP(S, N) "vcmpe.f32 " S ", %[m]\n\t" "vmrs APSR_nzcv, fpscr\n\t" "bgt " N "f\n"
+#define RUN_MAX_NEW(N, S, L, R) \
+    N ":\n\t" "vmov.f32 %[m], " S "\n\t" "mov %[where], %[left]\n\t" "movs %[lane], #" L "\n\t" "b " R "b\n"
+#endif
 static float run_max(const float *p, int count, int *at)
 {
     float m = p[0];
 #ifdef HF_PC_ASM
-    if ((count & 1) == 0) {  /* two values a step (p[0] is compared with itself: not greater) */
+    if ((count & 3) == 0) {  /* four values a step (p[0] is compared with itself: not greater) */
         const float *q = p;
-        int left = count / 2, where = count / 2, odd = 0;
+        int left = count / 4, where = count / 4, lane = 0;
         __asm__ volatile(
             "1:\n\t"
-            "vldmia %[q]!, {s0-s1}\n\t"
-            "vcmpe.f32 s0, %[m]\n\t"
-            "vmrs APSR_nzcv, fpscr\n\t"
-            "bgt 3f\n"
-            "2:\n\t"
-            "vcmpe.f32 s1, %[m]\n\t"
-            "vmrs APSR_nzcv, fpscr\n\t"
-            "bgt 5f\n"
-            "4:\n\t"
+            "vldmia %[q]!, {s0-s3}\n\t"
+            RUN_MAX_CMP("s0", "3")
+            "2:\n\t" RUN_MAX_CMP("s1", "5")
+            "4:\n\t" RUN_MAX_CMP("s2", "7")
+            "6:\n\t" RUN_MAX_CMP("s3", "9")
+            "8:\n\t"
             "subs %[left], %[left], #1\n\t"
             "bne 1b\n\t"
-            "b 6f\n"
-            "3:\n\t"
-            "vmov.f32 %[m], s0\n\t"
-            "mov %[where], %[left]\n\t"
-            "movs %[odd], #0\n\t"
-            "b 2b\n"
-            "5:\n\t"
-            "vmov.f32 %[m], s1\n\t"
-            "mov %[where], %[left]\n\t"
-            "movs %[odd], #1\n\t"
-            "b 4b\n"
-            "6:\n\t"
-            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where), [odd] "+r"(odd)
+            "b 10f\n"
+            RUN_MAX_NEW("3", "s0", "0", "2")
+            RUN_MAX_NEW("5", "s1", "1", "4")
+            RUN_MAX_NEW("7", "s2", "2", "6")
+            RUN_MAX_NEW("9", "s3", "3", "8")
+            "10:\n\t"
+            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where), [lane] "+r"(lane)
             :
-            : "s0", "s1", "cc", "memory");
-        *at = 2 * (count / 2 - where) + odd;
+            : "s0", "s1", "s2", "s3", "cc", "memory");
+        *at = 4 * (count / 4 - where) + lane;
         return m;
     }
 #endif
