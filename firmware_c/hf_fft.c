@@ -349,26 +349,22 @@ void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
     }
 }
 
-/* rfft2_rows' split of the pair (k, m - k) for n rows: Z[k], Z[m - k] from za, zb (contiguous), X[k] to ok
- * and X[m - k] to om (strided by h bins). */
+/* rfft2_rows' split of the pair (k, m - k) for n rows, doubled (the visual yaw's spectra: no halving, which
+ * changes no bit of a value but its exponent): Z[k], Z[m - k] from za, zb (contiguous), 2 X[k] to ok and
+ * 2 X[m - k] to om (strided by h bins). */
 static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, HfComplex *om, int n, int h,
                        HfComplex w)
 {
 #ifdef HF_FFT_ASM
-    const float half = 0.5f, mhalf = -0.5f;
     const int step = h * (int)sizeof(HfComplex);
     __asm__ volatile(
         "1:\n\t"
         "vldmia %[za]!, {s0-s1}\n\t"
         "vldmia %[zb]!, {s2-s3}\n\t"
         "vadd.f32 s4, s0, s2\n\t"
-        "vmul.f32 s4, s4, %[half]\n\t"
         "vsub.f32 s5, s1, s3\n\t"
-        "vmul.f32 s5, s5, %[half]\n\t"
         "vadd.f32 s6, s1, s3\n\t"
-        "vmul.f32 s6, s6, %[half]\n\t"
-        "vsub.f32 s7, s0, s2\n\t"
-        "vmul.f32 s7, s7, %[mhalf]\n\t"
+        "vsub.f32 s7, s2, s0\n\t"
         "vmul.f32 s0, s6, %[wr]\n\t"
         "vmls.f32 s0, s7, %[wi]\n\t"
         "vmul.f32 s1, s6, %[wi]\n\t"
@@ -384,14 +380,13 @@ static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, 
         "subs %[n], %[n], #1\n\t"
         "bne 1b\n\t"
         : [za] "+r"(za), [zb] "+r"(zb), [ok] "+r"(ok), [om] "+r"(om), [n] "+r"(n)
-        : [half] "t"(half), [mhalf] "t"(mhalf), [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
+        : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
         : HF_CLOBBERS);
 #else
     int r;
     for (r = 0; r < n; ++r, ok += h, om += h) {
         const HfComplex a = za[r], b = zb[r];
-        const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);
-        const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re);
+        const float er = a.re + b.re, ei = a.im - b.im, orr = a.im + b.im, oi = b.re - a.re;
         const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
         ok->re = er + tr; ok->im = ei + ti;
         om->re = er - tr; om->im = ti - ei;
@@ -449,13 +444,14 @@ static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, 
 static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, int brev)
 {
     const int n = f->n, m = n / 2, h = m + 1;
+    const float half = brev ? 1.0f : 0.5f, dc = brev ? 2.0f : 1.0f;  /* brev: 2 X (exact scalings) */
     int r, k;
     vfft(f, packed, 1, n, done2);
     for (r = 0; r < n; ++r) {
         const HfComplex z = packed[r];
         HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
-        o[0].re = z.re + z.im; o[0].im = 0.0f;
-        o[m].re = z.re - z.im; o[m].im = 0.0f;
+        o[0].re = dc * (z.re + z.im); o[0].im = 0.0f;
+        o[m].re = dc * (z.re - z.im); o[m].im = 0.0f;
     }
     for (k = 1; 2 * k <= m; ++k) {
         const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
@@ -466,8 +462,8 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, i
         }
         for (r = 0; r < n; ++r) {
             const HfComplex a = za[r], b = zb[r];
-            const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
-            const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
+            const float er = half * (a.re + b.re), ei = half * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
+            const float orr = half * (a.im + b.im), oi = -half * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
             const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
             HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
             o[k].re = er + tr;

@@ -54,9 +54,11 @@ void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out);
  * z_k - z_{k+n/4}, z_k the row-major pairs above; otherwise the same layout as hf_rfft2_packed's. */
 void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out);
 int hf_fft_rows_r2(const HfFft *f);
-/* hf_rfft2_packed (done2 0) or hf_rfft2_packed_r2 (done2 1) with the spectrum's rows in bit-reversed order
- * (row r of out holds ky = rev(r)): the order hf_irfft2_prepared wants, so a product of two such spectra
- * needs no permutation (the columns run decimation in frequency). */
+/* Twice hf_rfft2_packed (done2 0) or hf_rfft2_packed_r2 (done2 1), with the spectrum's rows in bit-reversed
+ * order (row r of out holds ky = rev(r)): the order hf_irfft2_prepared wants, so a product of two such
+ * spectra needs no permutation (the columns run decimation in frequency). The factor 2 (the real split's
+ * halving left out) changes only exponents, so the visual yaw's whitened phasors F / (|F| + eps) keep
+ * their bits. */
 void hf_rfft2_packed_brev(HfFft *f, HfComplex *packed, HfComplex *out, int done2);
 /* Inverse: spec (destroyed) -> out (n*n reals), as numpy.fft.irfft2(spec, s=(n, n)) (1/n^2 included;
  * the imaginary parts of each row's kx = 0 and n/2 bins are ignored, as numpy does). */

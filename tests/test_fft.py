@@ -67,7 +67,7 @@ def call(f, name, *arrays, extra=()):
 
 @pytest.mark.parametrize("log2n", SIZES)
 def test_phasor_path_transforms_match_numpy(ffts, log2n):
-    """The visual yaw's own entries: hf_rfft2_packed_brev (decimation-in-frequency columns) gives numpy's
+    """The visual yaw's own entries: hf_rfft2_packed_brev (decimation-in-frequency columns) gives twice numpy's
     spectrum with its rows in bit-reversed order, and hf_irfft2_spread takes such a spectrum (re and im
     swapped) to n^2 irfft2 in its spread layout."""
     f, rng = ffts[log2n], np.random.default_rng(20 + log2n)
@@ -79,7 +79,7 @@ def test_phasor_path_transforms_match_numpy(ffts, log2n):
         call(f, "hf_rfft2_pack", x32, packed)
         call(f, "hf_rfft2_packed_brev", packed, out, extra=(0,))
         ref = np.fft.rfft2(x32.astype(np.float64))
-        assert np.abs(out - ref[rev]).max() / np.abs(ref).max() < TOL, name
+        assert np.abs(out - 2 * ref[rev]).max() / np.abs(2 * ref).max() < TOL, name
         prepared = np.ascontiguousarray(ref[rev].astype(np.complex64))
         prepared = (prepared.imag + 1j * prepared.real).astype(np.complex64)  # re and im swapped
         scratch = np.empty(n * n // 2, np.complex64)
