@@ -46,8 +46,9 @@ class Camera(ctypes.Structure):
     _fields_ = [("width", ctypes.c_int), ("height", ctypes.c_int), ("fu", ctypes.c_float), ("fv", ctypes.c_float),
                 ("cu", ctypes.c_float), ("cv", ctypes.c_float), ("model", ctypes.c_int),
                 ("dist", ctypes.c_float * 5), ("R_BS", ctypes.c_float * 9)]
-# -O3: vectorized element-wise loops, the same IEEE results (no reassociation, no fused multiply-adds)
-VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off")
+# -O3: vectorized element-wise loops, the same IEEE results (no reassociation, no fused multiply-adds);
+# -fno-math-errno: sqrtf becomes the (vectorizable) square-root instruction, correctly rounded either way
+VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off", "-fno-math-errno")
 
 
 def build(extra_cflags=(), out_dir: Path | None = None) -> Path:
