@@ -118,6 +118,56 @@ static void rows2_asm(HfComplex *a, HfComplex *b, int w)
 }
 #endif
 
+/* Elsewhere, with GCC or clang, the same butterflies two elements a step on vectors of two complex values
+ * (re, im, re, im): a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i x is swap(x) (1, -1), the
+ * C's roundings exactly (x + (-y) is x - y, -(a - b) is b - a, a + b is b + a), so the same bits as the
+ * scalar loops that finish an odd row (tests/test_fft.py, test_visual_arm.py against the M4F). */
+#if !defined(HF_FFT_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
+#define HF_FFT_VEC 1
+typedef float HfV2c __attribute__((vector_size(16)));
+typedef int HfV2ci __attribute__((vector_size(16)));
+
+static HfV2c v_load(const HfComplex *p)
+{
+    HfV2c v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+static void v_store(HfComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
+
+static HfV2c v_swap(HfV2c v)
+{
+#ifdef __clang__
+    return __builtin_shufflevector(v, v, 1, 0, 3, 2);
+#else
+    const HfV2ci order = {1, 0, 3, 2};
+    return __builtin_shuffle(v, order);
+#endif
+}
+
+/* The factors of a product by w: (w.re, w.re, ...) and (-w.im, w.im, ...). */
+typedef struct {
+    HfV2c re, im;
+} HfV2w;
+
+static HfV2w v_twiddle(HfComplex w)
+{
+    HfV2w t;
+    t.re = (HfV2c){w.re, w.re, w.re, w.re};
+    t.im = (HfV2c){-w.im, w.im, -w.im, w.im};
+    return t;
+}
+
+static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
+
+static HfV2c v_minus_i(HfV2c x)
+{
+    const HfV2c pm = {1.0f, -1.0f, 1.0f, -1.0f};
+    return v_swap(x) * pm;
+}
+#endif
+
 unsigned hf_fft_sizeof(void) { return (unsigned)sizeof(HfFft); }
 
 /* The leading bins of half-spectrum row ky kept at 16 bits: kx^2 + ky^2 <= (0.29 n)^2, ky signed. */
@@ -179,7 +229,15 @@ static void rows2(HfComplex *a, HfComplex *b, int w)
         return;
     }
 #endif
-    for (k = 0; k < w; ++k) {
+    k = 0;
+#ifdef HF_FFT_VEC
+    for (; k + 2 <= w; k += 2) {
+        const HfV2c x = v_load(a + k), y = v_load(b + k);
+        v_store(a + k, x + y);
+        v_store(b + k, x - y);
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = a[k].re, ai = a[k].im;
         a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
         b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
@@ -197,8 +255,22 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    {
+        const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
+        for (; k + 2 <= w; k += 2) {
+            const HfV2c a = v_load(p0 + k), t1 = v_mul(v_load(p1 + k), v1);
+            const HfV2c t2 = v_mul(v_load(p2 + k), v2), t3 = v_mul(v_load(p3 + k), v3);
+            const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i(t2 - t3);
+            v_store(p0 + k, A + C);
+            v_store(p1 + k, B + D);
+            v_store(p2 + k, A - C);
+            v_store(p3 + k, B - D);
+        }
+    }
+#endif
+    for (; k < w; ++k) {
         const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
         const float t2r = p2[k].re * w2.re - p2[k].im * w2.im, t2i = p2[k].re * w2.im + p2[k].im * w2.re;
         const float t3r = p3[k].re * w3.re - p3[k].im * w3.im, t3i = p3[k].re * w3.im + p3[k].im * w3.re;
@@ -220,8 +292,18 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    for (; k + 2 <= w; k += 2) {
+        const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
+        const HfV2c A = x0 + x1, B = x0 - x1, C = x2 + x3, D = v_minus_i(x2 - x3);
+        v_store(p0 + k, A + C);
+        v_store(p1 + k, B + D);
+        v_store(p2 + k, A - C);
+        v_store(p3 + k, B - D);
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = p0[k].re + p1[k].re, ai = p0[k].im + p1[k].im, br = p0[k].re - p1[k].re;
         const float bi = p0[k].im - p1[k].im, cr = p2[k].re + p3[k].re, ci = p2[k].im + p3[k].im;
         const float dr = p2[k].im - p3[k].im, di = p3[k].re - p2[k].re;
@@ -275,8 +357,21 @@ static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    {
+        const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
+        for (; k + 2 <= w; k += 2) {
+            const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
+            const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
+            v_store(p0 + k, A + C);
+            v_store(p1 + k, v_mul(A - C, v1));
+            v_store(p2 + k, v_mul(B + D, v2));
+            v_store(p3 + k, v_mul(B - D, v3));
+        }
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
         const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
         const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;  /* d = -i (p1 - p3) */
@@ -297,8 +392,18 @@ static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComple
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    for (; k + 2 <= w; k += 2) {
+        const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
+        const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
+        v_store(p0 + k, A + C);
+        v_store(p1 + k, A - C);
+        v_store(p2 + k, B + D);
+        v_store(p3 + k, B - D);
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
         const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
         const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;
