@@ -409,6 +409,26 @@ static float run_max(const float *p, int count, int *at)
         *at = 4 * (count / 4 - where) + lane;
         return m;
     }
+#else
+    if ((count & 3) == 0) {  /* four running maxima (the maximum is the same in any order: the surface has no
+                              * NaN), then its first occurrence, as == finds it: the same index and value */
+        float m4[4];
+        int j, l;
+        memcpy(m4, p, sizeof m4);
+        for (j = 4; j < count; j += 4) {
+            for (l = 0; l < 4; ++l) {
+                m4[l] = p[j + l] > m4[l] ? p[j + l] : m4[l];
+            }
+        }
+        m = m4[0];
+        for (l = 1; l < 4; ++l) {
+            m = m4[l] > m ? m4[l] : m;
+        }
+        for (j = 0; p[j] != m; ++j) {
+        }
+        *at = j;
+        return p[j];
+    }
 #endif
     {
         int j;
