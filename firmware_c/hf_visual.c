@@ -147,6 +147,13 @@ void hf_visual_reset(HfVisual *v, float yaw)
     }
 }
 
+/* The first byte in memory of a word read with memcpy. */
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_BIG_ENDIAN__
+#define HF_LOW_BYTE(w) ((w) >> 24)
+#else
+#define HF_LOW_BYTE(w) ((w) & 0xffu)
+#endif
+
 /* Exact integer sums on every 4th pixel of every 4th row, then the mean and std (both modes' gates). */
 int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dark_mean, float saturated_mean,
                          float min_std)
@@ -159,6 +166,18 @@ int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dar
         for (x = 0; x < W;) {  /* 32-bit partial sums (4,096 squares < 2^32), four samples a step */
             const int end = W - x > 4 * 4096 ? x + 4 * 4096 : W;
             uint32_t s1 = 0, s2 = 0;
+#if defined(__SSE2__) || defined(__ARM_NEON)
+            for (; x + 16 <= end; x += 16) {  /* with integer vectors: the first bytes of four words */
+                uint32_t w[4], l;
+                memcpy(w, row + x, sizeof w);
+                for (l = 0; l < 4; ++l) {
+                    const uint32_t a = HF_LOW_BYTE(w[l]);
+                    s1 += a;
+                    s2 += a * a;
+                }
+                cnt += 4;
+            }
+#endif
             for (; x + 12 < end; x += 16) {
                 const uint32_t a = row[x], b = row[x + 4], c = row[x + 8], d = row[x + 12];
                 s1 += a + b + c + d;
