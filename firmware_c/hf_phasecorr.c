@@ -171,13 +171,14 @@ static void magnitudes(const HfComplex *F, int bins, float *mag)
 #endif
 
 /* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
- * pyref's whitening epsilon 1e-6 mean|F| + 1e-30. */
+ * pyref's whitening epsilon 1e-6 mean|F| + 1e-30, the mean summed in four interleaved partial sums (the same
+ * order on every target; a sequential sum was a 2,112-add dependency chain on a host). */
 static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
                       int brev)
 {
     const int n = f->n, bins = HF_FFT_HALF_BINS(n);
     const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
-    float msum = 0.0f;
+    float msum[4] = {0.0f, 0.0f, 0.0f, 0.0f};  /* bin k's |F| into msum[k % 4] (a host vectorizes them) */
     int k;
     if (hf_fft_rows_r2(f)) {
         pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
@@ -202,33 +203,37 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
             "vmul.f32 s8, s0, s0\n\t"
             "vmla.f32 s8, s1, s1\n\t"
             "vsqrt.f32 s8, s8\n\t"
-            "vadd.f32 %[msum], %[msum], s8\n\t"
+            "vadd.f32 %[msum0], %[msum0], s8\n\t"
             "vmul.f32 s9, s2, s2\n\t"
             "vmla.f32 s9, s3, s3\n\t"
             "vsqrt.f32 s9, s9\n\t"
-            "vadd.f32 %[msum], %[msum], s9\n\t"
+            "vadd.f32 %[msum1], %[msum1], s9\n\t"
             "vmul.f32 s10, s4, s4\n\t"
             "vmla.f32 s10, s5, s5\n\t"
             "vsqrt.f32 s10, s10\n\t"
-            "vadd.f32 %[msum], %[msum], s10\n\t"
+            "vadd.f32 %[msum2], %[msum2], s10\n\t"
             "vmul.f32 s11, s6, s6\n\t"
             "vmla.f32 s11, s7, s7\n\t"
             "vsqrt.f32 s11, s11\n\t"
-            "vadd.f32 %[msum], %[msum], s11\n\t"
+            "vadd.f32 %[msum3], %[msum3], s11\n\t"
             "vstmia %[w]!, {s8-s11}\n\t"
             "subs %[k], %[k], #1\n\t"
             "bne 1b\n\t"
-            : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum] "+t"(msum)
+            : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum0] "+t"(msum[0]), [msum1] "+t"(msum[1]),
+              [msum2] "+t"(msum[2]), [msum3] "+t"(msum[3])
             :
             : "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "memory", "cc");
     }
 #else
     magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
-    for (k = 0; k < bins; ++k) {  /* summed in order, as the M4F does */
-        msum += work[k];
+    for (k = 0; k < bins; k += 4) {  /* bins = n (n/2 + 1) is a multiple of 4; the M4F's order */
+        int l;
+        for (l = 0; l < 4; ++l) {
+            msum[l] += work[k + l];
+        }
     }
 #endif
-    return 1e-6f * (msum / (float)bins) + 1e-30f;
+    return 1e-6f * (((msum[0] + msum[1]) + (msum[2] + msum[3])) / (float)bins) + 1e-30f;
 }
 
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
