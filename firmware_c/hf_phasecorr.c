@@ -13,6 +13,12 @@
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
 #define HF_PC_ASM 1
 #endif
+#if !defined(HF_PC_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
+/* a host's vectors of four floats (GCC and clang) for the peak's running maxima */
+#define HF_PC_VEC 1
+typedef float HfV4f __attribute__((vector_size(16)));
+typedef int HfV4i __attribute__((vector_size(16)));
+#endif
 #if defined(__ARM_FEATURE_SIMD32) && !defined(HF_FFT_PORTABLE)
 #include <arm_acle.h>
 #define HF_PC_SIMD32 1
@@ -415,25 +421,32 @@ static float run_max(const float *p, int count, int *at)
         return m;
     }
 #else
-    if ((count & 3) == 0) {  /* four running maxima (the maximum is the same in any order: the surface has no
-                              * NaN), then its first occurrence, as == finds it: the same index and value */
-        float m4[4];
-        int j, l;
-        memcpy(m4, p, sizeof m4);
+#ifdef HF_PC_VEC
+    if ((count & 3) == 0) {  /* four running maxima, each with its first index; the first overall is the
+                              * least index among the lanes that hold the maximum: the same index and value */
+        HfV4f m4, x;
+        HfV4i i4 = {0, 1, 2, 3}, cur = {0, 1, 2, 3};
+        const HfV4i four = {4, 4, 4, 4};
+        int j, l, best = 0, mi[4];
+        float mf[4];
+        memcpy(&m4, p, sizeof m4);
         for (j = 4; j < count; j += 4) {
-            for (l = 0; l < 4; ++l) {
-                m4[l] = p[j + l] > m4[l] ? p[j + l] : m4[l];
-            }
+            HfV4i up;
+            memcpy(&x, p + j, sizeof x);
+            cur += four;
+            up = x > m4;
+            i4 = (cur & up) | (i4 & ~up);
+            m4 = (HfV4f)(((HfV4i)x & up) | ((HfV4i)m4 & ~up));
         }
-        m = m4[0];
+        memcpy(mf, &m4, sizeof mf);
+        memcpy(mi, &i4, sizeof mi);
         for (l = 1; l < 4; ++l) {
-            m = m4[l] > m ? m4[l] : m;
+            best = mf[l] > mf[best] || (mf[l] == mf[best] && mi[l] < mi[best]) ? l : best;
         }
-        for (j = 0; p[j] != m; ++j) {
-        }
-        *at = j;
-        return p[j];
+        *at = mi[best];
+        return p[mi[best]];
     }
+#endif
 #endif
     {
         int j;
