@@ -24,6 +24,69 @@ typedef int HfV4i __attribute__((vector_size(16)));
 #define HF_PC_SIMD32 1
 #endif
 
+#ifdef HF_PC_ASM
+/* The product rows on a Cortex-M4F, two bins a step (one VLDM moves two magnitudes, two bins, two weights;
+ * one VSTM two products) after one bin when the count is odd. A bin: M its |F|, (PR, PI) F, G the weight
+ * g2[kx], (QR, QI) the reference's phasor as integers, (OR, OI) the product; the C's operations in its order.
+ * QSTORE rounds u into the current bytes (T0, T1: two consecutive free registers). */
+#define PC_BIN(M, PR, PI, G, QR, QI, OR, OI, QSTORE) \
+    "vadd.f32 " M ", " M ", %[add]\n\t" "vdiv.f32 " M ", %[one], " M "\n\t" \
+    "vmul.f32 " PR ", " PR ", " M "\n\t" "vmul.f32 " PI ", " PI ", " M "\n\t" QSTORE(PR, PI, OR, OI) \
+    "vmul.f32 " G ", %[wr], " G "\n\t" \
+    "vmul.f32 " OR ", " PI ", " QR "\n\t" "vmls.f32 " OR ", " PR ", " QI "\n\t" "vmul.f32 " OR ", " OR ", " G "\n\t" \
+    "vmul.f32 " OI ", " PR ", " QR "\n\t" "vmla.f32 " OI ", " PI ", " QI "\n\t" "vmul.f32 " OI ", " OI ", " G "\n\t"
+#define PC_CVT2(QR, QI) "vcvt.f32.s32 " QR ", " QR "\n\t" "vcvt.f32.s32 " QI ", " QI "\n\t"
+/* one 8-bit phasor (128 + 127 u) into s8, s9 */
+#define PC_Q8_ONE \
+    "ldrb r0, [%[rq]], #1\n\t" "ldrb r1, [%[rq]], #1\n\t" "sub r0, r0, #128\n\t" "sub r1, r1, #128\n\t" \
+    "vmov s8, s9, r0, r1\n\t" PC_CVT2("s8", "s9")
+/* two into s8 .. s11: one word, each byte's top bit flipped (b ^ 128 is b - 128 as a signed byte) */
+#define PC_Q8_TWO \
+    "ldr r0, [%[rq]], #4\n\t" "eor r0, r0, #0x80808080\n\t" "sxtb r1, r0\n\t" "sxtb r2, r0, ror #8\n\t" \
+    "vmov s8, s9, r1, r2\n\t" "sxtb r1, r0, ror #16\n\t" "asr r2, r0, #24\n\t" "vmov s10, s11, r1, r2\n\t" \
+    PC_CVT2("s8", "s9") PC_CVT2("s10", "s11")
+/* 16-bit phasors (32768 + 32767 u) */
+#define PC_Q16_INTO(QR, QI) \
+    "ldrh r0, [%[rq]], #2\n\t" "ldrh r1, [%[rq]], #2\n\t" "sub r0, r0, #32768\n\t" "sub r1, r1, #32768\n\t" \
+    "vmov " QR ", " QI ", r0, r1\n\t" PC_CVT2(QR, QI)
+#define PC_Q16_ONE PC_Q16_INTO("s8", "s9")
+#define PC_Q16_TWO PC_Q16_INTO("s8", "s9") PC_Q16_INTO("s10", "s11")
+#define PC_NO_STORE(PR, PI, T0, T1)
+/* u's rounded integers: (int)(u scale + offset), as the C's conversion (towards zero) */
+#define PC_ROUND(PR, PI, T0, T1) \
+    "vmul.f32 " T0 ", " PR ", %[qs]\n\t" "vmul.f32 " T1 ", " PI ", %[qs]\n\t" "vadd.f32 " T0 ", " T0 ", %[qo]\n\t" \
+    "vadd.f32 " T1 ", " T1 ", %[qo]\n\t" "vcvt.s32.f32 " T0 ", " T0 "\n\t" "vcvt.s32.f32 " T1 ", " T1 "\n\t" \
+    "vmov r0, r1, " T0 ", " T1 "\n\t"
+#define PC_STORE8(PR, PI, T0, T1) PC_ROUND(PR, PI, T0, T1) "strb r0, [%[cq]], #1\n\t" "strb r1, [%[cq]], #1\n\t"
+#define PC_STORE16(PR, PI, T0, T1) PC_ROUND(PR, PI, T0, T1) "strh r0, [%[cq]], #2\n\t" "strh r1, [%[cq]], #2\n\t"
+#define PC_PRODUCT_LOOP(QONE, QTWO, QSTORE) \
+    "tst %[h], #1\n\t" "beq 2f\n\t" \
+    "vldmia %[mag]!, {s0}\n\t" "vldmia %[p], {s2-s3}\n\t" "vldmia %[g2]!, {s6}\n\t" QONE \
+    PC_BIN("s0", "s2", "s3", "s6", "s8", "s9", "s12", "s13", QSTORE) \
+    "vstmia %[p]!, {s12-s13}\n\t" "subs %[h], %[h], #1\n\t" "beq 3f\n" \
+    "2:\n\t" \
+    "vldmia %[mag]!, {s0-s1}\n\t" "vldmia %[p], {s2-s5}\n\t" "vldmia %[g2]!, {s6-s7}\n\t" QTWO \
+    PC_BIN("s0", "s2", "s3", "s6", "s8", "s9", "s12", "s13", QSTORE) \
+    PC_BIN("s1", "s4", "s5", "s7", "s10", "s11", "s14", "s15", QSTORE) \
+    "vstmia %[p]!, {s12-s15}\n\t" "subs %[h], %[h], #2\n\t" "bne 2b\n" \
+    "3:\n\t"
+#define PC_CLOBBERS "r0", "r1", "r2", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", \
+    "s12", "s13", "s14", "s15", "memory", "cc"
+/* hf_pc_phasors' rows: u = F / (|F| + add) in place and rounded into cq (QSTORE), two bins a step */
+#define PC_NORM(M, PR, PI, T0, T1, QSTORE) \
+    "vadd.f32 " M ", " M ", %[add]\n\t" "vdiv.f32 " M ", %[one], " M "\n\t" \
+    "vmul.f32 " PR ", " PR ", " M "\n\t" "vmul.f32 " PI ", " PI ", " M "\n\t" QSTORE(PR, PI, T0, T1)
+#define PC_NORM_LOOP(QSTORE) \
+    "tst %[h], #1\n\t" "beq 2f\n\t" \
+    "vldmia %[mag]!, {s0}\n\t" "vldmia %[p], {s2-s3}\n\t" PC_NORM("s0", "s2", "s3", "s12", "s13", QSTORE) \
+    "vstmia %[p]!, {s2-s3}\n\t" "subs %[h], %[h], #1\n\t" "beq 3f\n" \
+    "2:\n\t" \
+    "vldmia %[mag]!, {s0-s1}\n\t" "vldmia %[p], {s2-s5}\n\t" PC_NORM("s0", "s2", "s3", "s12", "s13", QSTORE) \
+    PC_NORM("s1", "s4", "s5", "s14", "s15", QSTORE) "vstmia %[p]!, {s2-s5}\n\t" "subs %[h], %[h], #2\n\t" \
+    "bne 2b\n" \
+    "3:\n\t"
+#endif
+
 void hf_pc_hann(int n, float *h)
 {
     int k;
@@ -265,6 +328,31 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
     const int bins = HF_FFT_HALF_BINS(f->n), h = f->n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, out, 1);
     int k, r;
+#ifdef HF_PC_ASM
+    if (q != NULL) {  /* each bin normalized and rounded at once (the same values as the two passes below) */
+        const float one = 1.0f, qs16 = 32767.0f, qo16 = 32768.5f, qs8 = 127.0f, qo8 = 128.5f;
+        const float *mag = work;
+        HfComplex *p = out;
+        for (r = 0; r < f->n; ++r) {
+            uint8_t *cq = q;
+            int fine = f->fine[r], coarse = h - fine;
+            if (fine > 0) {
+                __asm__ volatile(PC_NORM_LOOP(PC_STORE16)
+                                 : [mag] "+r"(mag), [p] "+r"(p), [cq] "+r"(cq), [h] "+r"(fine)
+                                 : [add] "t"(add), [one] "t"(one), [qs] "t"(qs16), [qo] "t"(qo16)
+                                 : PC_CLOBBERS);
+            }
+            if (coarse > 0) {
+                __asm__ volatile(PC_NORM_LOOP(PC_STORE8)
+                                 : [mag] "+r"(mag), [p] "+r"(p), [cq] "+r"(cq), [h] "+r"(coarse)
+                                 : [add] "t"(add), [one] "t"(one), [qs] "t"(qs8), [qo] "t"(qo8)
+                                 : PC_CLOBBERS);
+            }
+            q = cq;
+        }
+        return;
+    }
+#endif
     for (k = 0; k < bins; ++k) {
         const float s = 1.0f / (work[k] + add);
         out[k].re *= s;
@@ -519,55 +607,6 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
-#ifdef HF_PC_ASM
-/* The product rows on a Cortex-M4F, two bins a step (one VLDM moves two magnitudes, two bins, two weights;
- * one VSTM two products) after one bin when the count is odd. A bin: M its |F|, (PR, PI) F, G the weight
- * g2[kx], (QR, QI) the reference's phasor as integers, (OR, OI) the product; the C's operations in its order.
- * QSTORE rounds u into the current bytes (T0, T1: two consecutive free registers). */
-#define PC_BIN(M, PR, PI, G, QR, QI, OR, OI, QSTORE) \
-    "vadd.f32 " M ", " M ", %[add]\n\t" "vdiv.f32 " M ", %[one], " M "\n\t" \
-    "vmul.f32 " PR ", " PR ", " M "\n\t" "vmul.f32 " PI ", " PI ", " M "\n\t" QSTORE(PR, PI, OR, OI) \
-    "vmul.f32 " G ", %[wr], " G "\n\t" \
-    "vmul.f32 " OR ", " PI ", " QR "\n\t" "vmls.f32 " OR ", " PR ", " QI "\n\t" "vmul.f32 " OR ", " OR ", " G "\n\t" \
-    "vmul.f32 " OI ", " PR ", " QR "\n\t" "vmla.f32 " OI ", " PI ", " QI "\n\t" "vmul.f32 " OI ", " OI ", " G "\n\t"
-#define PC_CVT2(QR, QI) "vcvt.f32.s32 " QR ", " QR "\n\t" "vcvt.f32.s32 " QI ", " QI "\n\t"
-/* one 8-bit phasor (128 + 127 u) into s8, s9 */
-#define PC_Q8_ONE \
-    "ldrb r0, [%[rq]], #1\n\t" "ldrb r1, [%[rq]], #1\n\t" "sub r0, r0, #128\n\t" "sub r1, r1, #128\n\t" \
-    "vmov s8, s9, r0, r1\n\t" PC_CVT2("s8", "s9")
-/* two into s8 .. s11: one word, each byte's top bit flipped (b ^ 128 is b - 128 as a signed byte) */
-#define PC_Q8_TWO \
-    "ldr r0, [%[rq]], #4\n\t" "eor r0, r0, #0x80808080\n\t" "sxtb r1, r0\n\t" "sxtb r2, r0, ror #8\n\t" \
-    "vmov s8, s9, r1, r2\n\t" "sxtb r1, r0, ror #16\n\t" "asr r2, r0, #24\n\t" "vmov s10, s11, r1, r2\n\t" \
-    PC_CVT2("s8", "s9") PC_CVT2("s10", "s11")
-/* 16-bit phasors (32768 + 32767 u) */
-#define PC_Q16_INTO(QR, QI) \
-    "ldrh r0, [%[rq]], #2\n\t" "ldrh r1, [%[rq]], #2\n\t" "sub r0, r0, #32768\n\t" "sub r1, r1, #32768\n\t" \
-    "vmov " QR ", " QI ", r0, r1\n\t" PC_CVT2(QR, QI)
-#define PC_Q16_ONE PC_Q16_INTO("s8", "s9")
-#define PC_Q16_TWO PC_Q16_INTO("s8", "s9") PC_Q16_INTO("s10", "s11")
-#define PC_NO_STORE(PR, PI, T0, T1)
-/* u's rounded integers: (int)(u scale + offset), as the C's conversion (towards zero) */
-#define PC_ROUND(PR, PI, T0, T1) \
-    "vmul.f32 " T0 ", " PR ", %[qs]\n\t" "vmul.f32 " T1 ", " PI ", %[qs]\n\t" "vadd.f32 " T0 ", " T0 ", %[qo]\n\t" \
-    "vadd.f32 " T1 ", " T1 ", %[qo]\n\t" "vcvt.s32.f32 " T0 ", " T0 "\n\t" "vcvt.s32.f32 " T1 ", " T1 "\n\t" \
-    "vmov r0, r1, " T0 ", " T1 "\n\t"
-#define PC_STORE8(PR, PI, T0, T1) PC_ROUND(PR, PI, T0, T1) "strb r0, [%[cq]], #1\n\t" "strb r1, [%[cq]], #1\n\t"
-#define PC_STORE16(PR, PI, T0, T1) PC_ROUND(PR, PI, T0, T1) "strh r0, [%[cq]], #2\n\t" "strh r1, [%[cq]], #2\n\t"
-#define PC_PRODUCT_LOOP(QONE, QTWO, QSTORE) \
-    "tst %[h], #1\n\t" "beq 2f\n\t" \
-    "vldmia %[mag]!, {s0}\n\t" "vldmia %[p], {s2-s3}\n\t" "vldmia %[g2]!, {s6}\n\t" QONE \
-    PC_BIN("s0", "s2", "s3", "s6", "s8", "s9", "s12", "s13", QSTORE) \
-    "vstmia %[p]!, {s12-s13}\n\t" "subs %[h], %[h], #1\n\t" "beq 3f\n" \
-    "2:\n\t" \
-    "vldmia %[mag]!, {s0-s1}\n\t" "vldmia %[p], {s2-s5}\n\t" "vldmia %[g2]!, {s6-s7}\n\t" QTWO \
-    PC_BIN("s0", "s2", "s3", "s6", "s8", "s9", "s12", "s13", QSTORE) \
-    PC_BIN("s1", "s4", "s5", "s7", "s10", "s11", "s14", "s15", QSTORE) \
-    "vstmia %[p]!, {s12-s15}\n\t" "subs %[h], %[h], #2\n\t" "bne 2b\n" \
-    "3:\n\t"
-#define PC_CLOBBERS "r0", "r1", "r2", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", \
-    "s12", "s13", "s14", "s15", "memory", "cc"
-#endif
 
 /* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
 static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
