@@ -103,7 +103,8 @@ def main(argv=None) -> int:
             print(f"| {scenario} | {name} | {np.mean(r['per_frame']):,.0f} | {max(r['per_frame']):,} | "
                   f"{ram:,} B ({r['buffer']:,} + {r['state']:,}) | {host_rate(camera, s, frames, cache):,.0f} | "
                   f"{pyref_rate(camera, s, frames):,.0f} |")
-    print(f"\nM4F text of the visual units (-Os, with hf_trig): {r['text']:,} B")
+    print(f"\nM4F text of the visual units (hf_fft, hf_phasecorr, hf_visual, hf_robust at -O2, the rest -Os, "
+          f"with hf_trig): {r['text']:,} B")
     return 0
 
 
