@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ctypes
 import math
+import platform
 from pathlib import Path
 
 import numpy as np
@@ -46,9 +47,25 @@ class Camera(ctypes.Structure):
     _fields_ = [("width", ctypes.c_int), ("height", ctypes.c_int), ("fu", ctypes.c_float), ("fv", ctypes.c_float),
                 ("cu", ctypes.c_float), ("cv", ctypes.c_float), ("model", ctypes.c_int),
                 ("dist", ctypes.c_float * 5), ("R_BS", ctypes.c_float * 9)]
+
+
+def _host_vector_flags() -> tuple[str, ...]:
+    """-mavx2 on an x86-64 host that has it (Linux /proc/cpuinfo): the vector loops in 3-operand form, 1.2-1.4x
+    the frames/s here, the same bits. Not -mfma or -march=native: with FMA available GCC 12 fuses its
+    complex-multiply pattern despite -ffp-contract=off (the host lines then differ from the M4F's)."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return ()
+    try:
+        flags = next((line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")),
+                     "")
+    except OSError:
+        return ()
+    return ("-mavx2",) if " avx2" in flags else ()
+
+
 # -O3: vectorized element-wise loops, the same IEEE results (no reassociation, no fused multiply-adds);
 # -fno-math-errno: sqrtf becomes the (vectorizable) square-root instruction, correctly rounded either way
-VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off", "-fno-math-errno")
+VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off", "-fno-math-errno", *_host_vector_flags())
 
 
 def build(extra_cflags=(), out_dir: Path | None = None) -> Path:
