@@ -118,14 +118,23 @@ static void rows2_asm(HfComplex *a, HfComplex *b, int w)
 }
 #endif
 
-/* Elsewhere, with GCC or clang, the same butterflies two elements a step on vectors of two complex values
- * (re, im, re, im): a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i x is swap(x) (1, -1), the
+/* Elsewhere, with GCC or clang, the same butterflies on vectors of complex values (re, im, re, im, ...: two,
+ * four with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i x is swap(x) (1, -1), the
  * C's roundings exactly (x + (-y) is x - y, -(a - b) is b - a, a + b is b + a), so the same bits as the
  * scalar loops that finish an odd row (tests/test_fft.py, test_visual_arm.py against the M4F). */
 #if !defined(HF_FFT_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
 #define HF_FFT_VEC 1
-typedef float HfV2c __attribute__((vector_size(16)));
-typedef int HfV2ci __attribute__((vector_size(16)));
+#ifdef __AVX__
+#define HF_VEC_N 4  /* complex values a vector: four in AVX's 32 bytes */
+#define HF_VEC_LANES(a, b) a, b, a, b, a, b, a, b
+#define HF_VEC_SWAP 1, 0, 3, 2, 5, 4, 7, 6
+#else
+#define HF_VEC_N 2
+#define HF_VEC_LANES(a, b) a, b, a, b
+#define HF_VEC_SWAP 1, 0, 3, 2
+#endif
+typedef float HfV2c __attribute__((vector_size(8 * HF_VEC_N)));
+typedef int HfV2ci __attribute__((vector_size(8 * HF_VEC_N)));
 
 static HfV2c v_load(const HfComplex *p)
 {
@@ -138,10 +147,10 @@ static void v_store(HfComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
 
 static HfV2c v_swap(HfV2c v)
 {
-#ifdef __clang__
-    return __builtin_shufflevector(v, v, 1, 0, 3, 2);
+#if defined(__clang__)
+    return __builtin_shufflevector(v, v, HF_VEC_SWAP);
 #else
-    const HfV2ci order = {1, 0, 3, 2};
+    const HfV2ci order = {HF_VEC_SWAP};
     return __builtin_shuffle(v, order);
 #endif
 }
@@ -154,8 +163,8 @@ typedef struct {
 static HfV2w v_twiddle(HfComplex w)
 {
     HfV2w t;
-    t.re = (HfV2c){w.re, w.re, w.re, w.re};
-    t.im = (HfV2c){-w.im, w.im, -w.im, w.im};
+    t.re = (HfV2c){HF_VEC_LANES(w.re, w.re)};
+    t.im = (HfV2c){HF_VEC_LANES(-w.im, w.im)};
     return t;
 }
 
@@ -163,7 +172,7 @@ static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
 
 static HfV2c v_minus_i(HfV2c x)
 {
-    const HfV2c pm = {1.0f, -1.0f, 1.0f, -1.0f};
+    const HfV2c pm = {HF_VEC_LANES(1.0f, -1.0f)};
     return v_swap(x) * pm;
 }
 #endif
@@ -231,7 +240,7 @@ static void rows2(HfComplex *a, HfComplex *b, int w)
 #endif
     k = 0;
 #ifdef HF_FFT_VEC
-    for (; k + 2 <= w; k += 2) {
+    for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
         const HfV2c x = v_load(a + k), y = v_load(b + k);
         v_store(a + k, x + y);
         v_store(b + k, x - y);
@@ -259,7 +268,7 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
 #ifdef HF_FFT_VEC
     {
         const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
-        for (; k + 2 <= w; k += 2) {
+        for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
             const HfV2c a = v_load(p0 + k), t1 = v_mul(v_load(p1 + k), v1);
             const HfV2c t2 = v_mul(v_load(p2 + k), v2), t3 = v_mul(v_load(p3 + k), v3);
             const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i(t2 - t3);
@@ -294,7 +303,7 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
 #endif
     int k = 0;
 #ifdef HF_FFT_VEC
-    for (; k + 2 <= w; k += 2) {
+    for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
         const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
         const HfV2c A = x0 + x1, B = x0 - x1, C = x2 + x3, D = v_minus_i(x2 - x3);
         v_store(p0 + k, A + C);
@@ -361,7 +370,7 @@ static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3
 #ifdef HF_FFT_VEC
     {
         const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
-        for (; k + 2 <= w; k += 2) {
+        for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
             const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
             const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
             v_store(p0 + k, A + C);
@@ -394,7 +403,7 @@ static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComple
 #endif
     int k = 0;
 #ifdef HF_FFT_VEC
-    for (; k + 2 <= w; k += 2) {
+    for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
         const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
         const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
         v_store(p0 + k, A + C);
