@@ -14,10 +14,17 @@
 #define HF_PC_ASM 1
 #endif
 #if !defined(HF_PC_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
-/* a host's vectors of four floats (GCC and clang) for the peak's running maxima */
+/* a host's vectors (GCC and clang) for the peak's running maxima: eight lanes with AVX, else four */
 #define HF_PC_VEC 1
-typedef float HfV4f __attribute__((vector_size(16)));
-typedef int HfV4i __attribute__((vector_size(16)));
+#ifdef __AVX__
+#define HF_PC_LANES 8
+#define HF_PC_IOTA 0, 1, 2, 3, 4, 5, 6, 7
+#else
+#define HF_PC_LANES 4
+#define HF_PC_IOTA 0, 1, 2, 3
+#endif
+typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
+typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
 #endif
 #if defined(__ARM_FEATURE_SIMD32) && !defined(HF_FFT_PORTABLE)
 #include <arm_acle.h>
@@ -510,25 +517,28 @@ static float run_max(const float *p, int count, int *at)
     }
 #else
 #ifdef HF_PC_VEC
-    if ((count & 3) == 0) {  /* four running maxima, each with its first index; the first overall is the
-                              * least index among the lanes that hold the maximum: the same index and value */
-        HfV4f m4, x;
-        HfV4i i4 = {0, 1, 2, 3}, cur = {0, 1, 2, 3};
-        const HfV4i four = {4, 4, 4, 4};
-        int j, l, best = 0, mi[4];
-        float mf[4];
-        memcpy(&m4, p, sizeof m4);
-        for (j = 4; j < count; j += 4) {
-            HfV4i up;
-            memcpy(&x, p + j, sizeof x);
-            cur += four;
-            up = x > m4;
-            i4 = (cur & up) | (i4 & ~up);
-            m4 = (HfV4f)(((HfV4i)x & up) | ((HfV4i)m4 & ~up));
+    if (count % HF_PC_LANES == 0) {  /* running maxima in lanes, each with its first index; the first overall
+                                      * is the least index among the lanes that hold the maximum: the same
+                                      * index and value */
+        HfVf mv, x;
+        HfVi iv = {HF_PC_IOTA}, cur = {HF_PC_IOTA}, step;
+        int j, l, best = 0, mi[HF_PC_LANES];
+        float mf[HF_PC_LANES];
+        for (l = 0; l < HF_PC_LANES; ++l) {
+            step[l] = HF_PC_LANES;
         }
-        memcpy(mf, &m4, sizeof mf);
-        memcpy(mi, &i4, sizeof mi);
-        for (l = 1; l < 4; ++l) {
+        memcpy(&mv, p, sizeof mv);
+        for (j = HF_PC_LANES; j < count; j += HF_PC_LANES) {
+            HfVi up;
+            memcpy(&x, p + j, sizeof x);
+            cur += step;
+            up = x > mv;
+            iv = (cur & up) | (iv & ~up);
+            mv = (HfVf)(((HfVi)x & up) | ((HfVi)mv & ~up));
+        }
+        memcpy(mf, &mv, sizeof mf);
+        memcpy(mi, &iv, sizeof mi);
+        for (l = 1; l < HF_PC_LANES; ++l) {
             best = mf[l] > mf[best] || (mf[l] == mf[best] && mi[l] < mi[best]) ? l : best;
         }
         *at = mi[best];
