@@ -193,11 +193,53 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
     "vstmia %[a]!, {s10-s11}\n\t" "vstmia %[b]!, {s12-s13}\n\t" "add %[p], %[p], %[stride]\n\t"
 #endif
 
+#ifdef HF_PC_VEC
+/* pack_r2 on a host, row by row: two column pairs a step on four-float vectors (pack_r2's C operations per
+ * value), each result pair stored into its packed row. */
+typedef float HfV4f __attribute__((vector_size(16)));
+
+static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                         HfComplex *packed)
+{
+    const int n = f->n, m = n / 2;
+    const HfV4f mv = {mean, mean, mean, mean};
+    int k, y;
+    for (y = 0; y < n; ++y) {
+        const uint8_t *p = img + (size_t)y * (size_t)stride;
+        const HfV4f hy = {hann[y], hann[y], hann[y], hann[y]};
+        for (k = 0; k < m / 2; k += 2) {
+            HfV4f hz, hw, z, w, A, B;
+            HfComplex t[4];
+            HfComplex *a0 = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)y;
+            HfComplex *a1 = packed + (size_t)(f->rev[k + 1] >> 1) * (size_t)n + (size_t)y;
+            const uint8_t *q = p + 2 * k;
+            memcpy(&hz, hann + 2 * k, sizeof hz);
+            memcpy(&hw, hann + 2 * k + m, sizeof hw);
+            z = (HfV4f){(float)q[0], (float)q[1], (float)q[2], (float)q[3]};
+            w = (HfV4f){(float)q[m], (float)q[m + 1], (float)q[m + 2], (float)q[m + 3]};
+            z = (z - mv) * (hy * hz);
+            w = (w - mv) * (hy * hw);
+            A = z + w;
+            B = z - w;
+            memcpy(t, &A, sizeof A);
+            memcpy(t + 2, &B, sizeof B);
+            a0[0] = t[0];
+            a1[0] = t[1];
+            a0[n] = t[2];
+            a1[n] = t[3];
+        }
+    }
+}
+#endif
+
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
  * stage done on the way. */
 static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
                     HfComplex *packed)
 {
+#ifdef HF_PC_VEC
+    pack_r2_rows(f, img, stride, hann, mean, packed);
+#else
     const int n = f->n, m = n / 2;
     int k, y;
     for (k = 0; k < m / 2; ++k) {
@@ -229,6 +271,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         }
 #endif
     }
+#endif
 }
 
 #ifndef HF_PC_ASM
