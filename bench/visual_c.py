@@ -1,5 +1,6 @@
 """Figures of the C visual yaw (issue 12): Cortex-M4F instructions per frame (QEMU mps2-an386 with
-firmware_c/arm/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s.
+firmware_c/arm/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s
+(the C's: the best of three runs of 2,000 frames).
 
     python bench/visual_c.py [--frames 10] [--work /tmp/hoverfuse-bench]
 
@@ -65,13 +66,18 @@ def m4f(camera, settings, frames, work: Path, cache: bool = True) -> dict:
     return {"per_frame": per[1:], "buffer": need, "state": sizes.get("v", 0), "text": text}
 
 
-def host_rate(camera, settings, frames, cache: bool = True, n=2000) -> float:
-    vy = CVisualYaw(camera, settings, cache_spectra=cache)
-    vy.process_raw(frames[0])
-    t0 = time.process_time()
-    for i in range(n):
-        vy.process_raw(frames[1 + i % (len(frames) - 1)])
-    return n / (time.process_time() - t0)
+def host_rate(camera, settings, frames, cache: bool = True, n=2000, repeats=3) -> float:
+    """Frames/s of the C on one core (CPU time), the best of `repeats` runs: the machine is shared, and a
+    run's CPU time grows with the other jobs' cache and core contention."""
+    best = 0.0
+    for _ in range(repeats):
+        vy = CVisualYaw(camera, settings, cache_spectra=cache)
+        vy.process_raw(frames[0])
+        t0 = time.process_time()
+        for i in range(n):
+            vy.process_raw(frames[1 + i % (len(frames) - 1)])
+        best = max(best, n / (time.process_time() - t0))
+    return best
 
 
 def pyref_rate(camera, settings, frames, n=300) -> float:
