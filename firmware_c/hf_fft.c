@@ -6,199 +6,174 @@
 
 #include "hf_trig.h"
 
-/* On a Cortex-M4F the butterflies' inner loops are written out in assembly: one VLDM/VSTM (with write-back)
- * moves a complex value, so a butterfly is 38 instructions instead of the compiler's 52 (issue 12's budget).
- * They do the C loops' float operations in the same order (VMLA/VMLS round the product, then the sum, as the
- * C does without contraction), so both give the same bits; tests/test_visual_arm.py checks it. */
+/* On a Cortex-M4F the butterflies' inner loops are written out in assembly, two elements a step: one
+ * VLDM/VSTM (with write-back) moves two complex values of a row, so a radix-4 butterfly is 33 instructions
+ * instead of the compiler's 52 (issue 12's budget). Each butterfly does the C loop's float operations in the
+ * same order (VMLA/VMLS round the product, then the sum, as the C does without contraction), so both give
+ * the same bits; tests/test_visual_arm.py checks it. A butterfly's outputs land in its input registers (x0
+ * .. x3, two each), s16-s21 are its temporaries. */
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && (__ARM_FP & 4) && defined(__thumb2__) && \
     !defined(HF_FFT_PORTABLE)
 #define HF_FFT_ASM 1
 #define HF_CLOBBERS "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "s12", "s13", \
-    "s14", "s15", "memory", "cc"
+    "s14", "s15", "s16", "s17", "s18", "s19", "s20", "s21", "memory", "cc"
+#define VADD(d, a, b) "vadd.f32 " d ", " a ", " b "\n\t"
+#define VSUB(d, a, b) "vsub.f32 " d ", " a ", " b "\n\t"
+/* (dr, di) = (xr + i xi) (wr + i wi) */
+#define CMUL(dr, di, xr, xi, wr, wi) "vmul.f32 " dr ", " xr ", " wr "\n\t" "vmls.f32 " dr ", " xi ", " wi "\n\t" \
+    "vmul.f32 " di ", " xr ", " wi "\n\t" "vmla.f32 " di ", " xi ", " wr "\n\t"
+
+/* rows4's butterfly: t1, t2, t3 = x1 w1, x2 w2, x3 w3 (t2, t3 into x1, x2), A, B = x0 +- t1, C = t2 + t3,
+ * D = -i (t2 - t3); out A + C, B + D, A - C, B - D. */
+#define BF4(x0r, x0i, x1r, x1i, x2r, x2i, x3r, x3i) \
+    CMUL("s16", "s17", x1r, x1i, "%[ar]", "%[ai]") CMUL(x1r, x1i, x2r, x2i, "%[br]", "%[bi]") \
+    CMUL(x2r, x2i, x3r, x3i, "%[cr]", "%[ci]") \
+    VADD("s18", x0r, "s16") VADD("s19", x0i, "s17") VSUB("s20", x0r, "s16") VSUB("s21", x0i, "s17") \
+    VSUB(x3r, x1i, x2i) VSUB(x3i, x2r, x1r) VADD(x0r, x1r, x2r) VADD(x0i, x1i, x2i) \
+    VSUB(x2r, "s18", x0r) VSUB(x2i, "s19", x0i) VADD(x0r, "s18", x0r) VADD(x0i, "s19", x0i) \
+    VADD(x1r, "s20", x3r) VADD(x1i, "s21", x3i) VSUB(x3r, "s20", x3r) VSUB(x3i, "s21", x3i)
+/* rows4_unit's: a, b = x0 +- x1, c = x2 + x3, d = -i (x2 - x3); out a + c, b + d, a - c, b - d. */
+#define BF4_UNIT(x0r, x0i, x1r, x1i, x2r, x2i, x3r, x3i) \
+    VADD("s16", x0r, x1r) VADD("s17", x0i, x1i) VSUB(x1r, x0r, x1r) VSUB(x1i, x0i, x1i) \
+    VADD(x0r, x2r, x3r) VADD(x0i, x2i, x3i) VSUB("s18", x2i, x3i) VSUB("s19", x3r, x2r) \
+    VSUB(x2r, "s16", x0r) VSUB(x2i, "s17", x0i) VADD(x0r, "s16", x0r) VADD(x0i, "s17", x0i) \
+    VSUB(x3r, x1r, "s18") VSUB(x3i, x1i, "s19") VADD(x1r, x1r, "s18") VADD(x1i, x1i, "s19")
+/* rows4_dif_unit's is rows4_unit's with x1 and x2 exchanged. */
+#define BF4_DIF_UNIT(x0r, x0i, x1r, x1i, x2r, x2i, x3r, x3i) BF4_UNIT(x0r, x0i, x2r, x2i, x1r, x1i, x3r, x3i)
+/* rows4_dif's: a, b = x0 +- x2 (b into x2), c = x1 + x3 (into x0), d = -i (x1 - x3), e = a - c; out a + c,
+ * e w1, (b + d) w2, (b - d) w3. */
+#define BF4_DIF(x0r, x0i, x1r, x1i, x2r, x2i, x3r, x3i) \
+    VADD("s16", x0r, x2r) VADD("s17", x0i, x2i) VSUB(x2r, x0r, x2r) VSUB(x2i, x0i, x2i) \
+    VADD(x0r, x1r, x3r) VADD(x0i, x1i, x3i) VSUB("s18", x1i, x3i) VSUB("s19", x3r, x1r) \
+    VSUB("s20", "s16", x0r) VSUB("s21", "s17", x0i) VADD(x0r, "s16", x0r) VADD(x0i, "s17", x0i) \
+    CMUL(x1r, x1i, "s20", "s21", "%[ar]", "%[ai]") \
+    VADD("s20", x2r, "s18") VADD("s21", x2i, "s19") VSUB("s16", x2r, "s18") VSUB("s17", x2i, "s19") \
+    CMUL(x2r, x2i, "s20", "s21", "%[br]", "%[bi]") CMUL(x3r, x3i, "s16", "s17", "%[cr]", "%[ci]")
+/* A butterfly BF down four rows of w > 0 elements: one element first when w is odd, then two a step. */
+#define ROWS4_LOOP(BF) \
+    "tst %[w], #1\n\t" "beq 2f\n\t" \
+    "vldmia %[p0], {s0-s1}\n\t" "vldmia %[p1], {s4-s5}\n\t" "vldmia %[p2], {s8-s9}\n\t" \
+    "vldmia %[p3], {s12-s13}\n\t" BF("s0", "s1", "s4", "s5", "s8", "s9", "s12", "s13") \
+    "vstmia %[p0]!, {s0-s1}\n\t" "vstmia %[p1]!, {s4-s5}\n\t" "vstmia %[p2]!, {s8-s9}\n\t" \
+    "vstmia %[p3]!, {s12-s13}\n\t" "subs %[w], %[w], #1\n\t" "beq 3f\n" \
+    "2:\n\t" \
+    "vldmia %[p0], {s0-s3}\n\t" "vldmia %[p1], {s4-s7}\n\t" "vldmia %[p2], {s8-s11}\n\t" \
+    "vldmia %[p3], {s12-s15}\n\t" BF("s0", "s1", "s4", "s5", "s8", "s9", "s12", "s13") \
+    BF("s2", "s3", "s6", "s7", "s10", "s11", "s14", "s15") \
+    "vstmia %[p0]!, {s0-s3}\n\t" "vstmia %[p1]!, {s4-s7}\n\t" "vstmia %[p2]!, {s8-s11}\n\t" \
+    "vstmia %[p3]!, {s12-s15}\n\t" "subs %[w], %[w], #2\n\t" "bne 2b\n" \
+    "3:\n\t"
+#define ROWS4_OUT [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
+#define ROWS4_TWIDDLES [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), \
+    [ci] "t"(w3.im)
 
 static void rows4_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
                       HfComplex w2, HfComplex w3)
 {
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[p0], {s0-s1}\n\t"
-        "vldmia %[p1], {s2-s3}\n\t"
-        "vldmia %[p2], {s4-s5}\n\t"
-        "vldmia %[p3], {s6-s7}\n\t"
-        "vmul.f32 s8, s2, %[ar]\n\t"
-        "vmls.f32 s8, s3, %[ai]\n\t"
-        "vmul.f32 s9, s2, %[ai]\n\t"
-        "vmla.f32 s9, s3, %[ar]\n\t"
-        "vmul.f32 s10, s4, %[br]\n\t"
-        "vmls.f32 s10, s5, %[bi]\n\t"
-        "vmul.f32 s11, s4, %[bi]\n\t"
-        "vmla.f32 s11, s5, %[br]\n\t"
-        "vmul.f32 s12, s6, %[cr]\n\t"
-        "vmls.f32 s12, s7, %[ci]\n\t"
-        "vmul.f32 s13, s6, %[ci]\n\t"
-        "vmla.f32 s13, s7, %[cr]\n\t"
-        "vadd.f32 s2, s0, s8\n\t"
-        "vadd.f32 s3, s1, s9\n\t"
-        "vsub.f32 s4, s0, s8\n\t"
-        "vsub.f32 s5, s1, s9\n\t"
-        "vadd.f32 s6, s10, s12\n\t"
-        "vadd.f32 s7, s11, s13\n\t"
-        "vsub.f32 s8, s11, s13\n\t"
-        "vsub.f32 s9, s12, s10\n\t"
-        "vadd.f32 s0, s2, s6\n\t"
-        "vadd.f32 s1, s3, s7\n\t"
-        "vsub.f32 s10, s2, s6\n\t"
-        "vsub.f32 s11, s3, s7\n\t"
-        "vadd.f32 s12, s4, s8\n\t"
-        "vadd.f32 s13, s5, s9\n\t"
-        "vsub.f32 s14, s4, s8\n\t"
-        "vsub.f32 s15, s5, s9\n\t"
-        "vstmia %[p0]!, {s0-s1}\n\t"
-        "vstmia %[p1]!, {s12-s13}\n\t"
-        "vstmia %[p2]!, {s10-s11}\n\t"
-        "vstmia %[p3]!, {s14-s15}\n\t"
-        "subs %[w], %[w], #1\n\t"
-        "bne 1b\n\t"
-        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
-        : [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), [ci] "t"(w3.im)
-        : HF_CLOBBERS);
+    __asm__ volatile(ROWS4_LOOP(BF4) : ROWS4_OUT : ROWS4_TWIDDLES : HF_CLOBBERS);
 }
 
 static void rows4_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
 {
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[p0], {s0-s1}\n\t"
-        "vldmia %[p1], {s2-s3}\n\t"
-        "vldmia %[p2], {s4-s5}\n\t"
-        "vldmia %[p3], {s6-s7}\n\t"
-        "vadd.f32 s8, s0, s2\n\t"
-        "vadd.f32 s9, s1, s3\n\t"
-        "vsub.f32 s10, s0, s2\n\t"
-        "vsub.f32 s11, s1, s3\n\t"
-        "vadd.f32 s12, s4, s6\n\t"
-        "vadd.f32 s13, s5, s7\n\t"
-        "vsub.f32 s14, s5, s7\n\t"
-        "vsub.f32 s15, s6, s4\n\t"
-        "vadd.f32 s0, s8, s12\n\t"
-        "vadd.f32 s1, s9, s13\n\t"
-        "vadd.f32 s2, s10, s14\n\t"
-        "vadd.f32 s3, s11, s15\n\t"
-        "vsub.f32 s4, s8, s12\n\t"
-        "vsub.f32 s5, s9, s13\n\t"
-        "vsub.f32 s6, s10, s14\n\t"
-        "vsub.f32 s7, s11, s15\n\t"
-        "vstmia %[p0]!, {s0-s1}\n\t"
-        "vstmia %[p1]!, {s2-s3}\n\t"
-        "vstmia %[p2]!, {s4-s5}\n\t"
-        "vstmia %[p3]!, {s6-s7}\n\t"
-        "subs %[w], %[w], #1\n\t"
-        "bne 1b\n\t"
-        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
-        :
-        : HF_CLOBBERS);
+    __asm__ volatile(ROWS4_LOOP(BF4_UNIT) : ROWS4_OUT : : HF_CLOBBERS);
 }
 
 static void rows4_dif_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
                           HfComplex w2, HfComplex w3)
 {
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[p0], {s0-s1}\n\t"
-        "vldmia %[p1], {s2-s3}\n\t"
-        "vldmia %[p2], {s4-s5}\n\t"
-        "vldmia %[p3], {s6-s7}\n\t"
-        "vadd.f32 s8, s0, s4\n\t"
-        "vadd.f32 s9, s1, s5\n\t"
-        "vsub.f32 s10, s0, s4\n\t"
-        "vsub.f32 s11, s1, s5\n\t"
-        "vadd.f32 s12, s2, s6\n\t"
-        "vadd.f32 s13, s3, s7\n\t"
-        "vsub.f32 s14, s3, s7\n\t"
-        "vsub.f32 s15, s6, s2\n\t"
-        "vsub.f32 s2, s8, s12\n\t"
-        "vsub.f32 s3, s9, s13\n\t"
-        "vadd.f32 s4, s10, s14\n\t"
-        "vadd.f32 s5, s11, s15\n\t"
-        "vsub.f32 s6, s10, s14\n\t"
-        "vsub.f32 s7, s11, s15\n\t"
-        "vadd.f32 s0, s8, s12\n\t"
-        "vadd.f32 s1, s9, s13\n\t"
-        "vmul.f32 s8, s2, %[ar]\n\t"
-        "vmls.f32 s8, s3, %[ai]\n\t"
-        "vmul.f32 s9, s2, %[ai]\n\t"
-        "vmla.f32 s9, s3, %[ar]\n\t"
-        "vmul.f32 s10, s4, %[br]\n\t"
-        "vmls.f32 s10, s5, %[bi]\n\t"
-        "vmul.f32 s11, s4, %[bi]\n\t"
-        "vmla.f32 s11, s5, %[br]\n\t"
-        "vmul.f32 s12, s6, %[cr]\n\t"
-        "vmls.f32 s12, s7, %[ci]\n\t"
-        "vmul.f32 s13, s6, %[ci]\n\t"
-        "vmla.f32 s13, s7, %[cr]\n\t"
-        "vstmia %[p0]!, {s0-s1}\n\t"
-        "vstmia %[p1]!, {s8-s9}\n\t"
-        "vstmia %[p2]!, {s10-s11}\n\t"
-        "vstmia %[p3]!, {s12-s13}\n\t"
-        "subs %[w], %[w], #1\n\t"
-        "bne 1b\n\t"
-        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
-        : [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), [ci] "t"(w3.im)
-        : HF_CLOBBERS);
+    __asm__ volatile(ROWS4_LOOP(BF4_DIF) : ROWS4_OUT : ROWS4_TWIDDLES : HF_CLOBBERS);
 }
 
 static void rows4_dif_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
 {
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[p0], {s0-s1}\n\t"
-        "vldmia %[p1], {s2-s3}\n\t"
-        "vldmia %[p2], {s4-s5}\n\t"
-        "vldmia %[p3], {s6-s7}\n\t"
-        "vadd.f32 s8, s0, s4\n\t"
-        "vadd.f32 s9, s1, s5\n\t"
-        "vsub.f32 s10, s0, s4\n\t"
-        "vsub.f32 s11, s1, s5\n\t"
-        "vadd.f32 s12, s2, s6\n\t"
-        "vadd.f32 s13, s3, s7\n\t"
-        "vsub.f32 s14, s3, s7\n\t"
-        "vsub.f32 s15, s6, s2\n\t"
-        "vadd.f32 s0, s8, s12\n\t"
-        "vadd.f32 s1, s9, s13\n\t"
-        "vsub.f32 s2, s8, s12\n\t"
-        "vsub.f32 s3, s9, s13\n\t"
-        "vadd.f32 s4, s10, s14\n\t"
-        "vadd.f32 s5, s11, s15\n\t"
-        "vsub.f32 s6, s10, s14\n\t"
-        "vsub.f32 s7, s11, s15\n\t"
-        "vstmia %[p0]!, {s0-s1}\n\t"
-        "vstmia %[p1]!, {s2-s3}\n\t"
-        "vstmia %[p2]!, {s4-s5}\n\t"
-        "vstmia %[p3]!, {s6-s7}\n\t"
-        "subs %[w], %[w], #1\n\t"
-        "bne 1b\n\t"
-        : [p0] "+r"(p0), [p1] "+r"(p1), [p2] "+r"(p2), [p3] "+r"(p3), [w] "+r"(w)
-        :
-        : HF_CLOBBERS);
+    __asm__ volatile(ROWS4_LOOP(BF4_DIF_UNIT) : ROWS4_OUT : : HF_CLOBBERS);
 }
 
+/* a, b = a + b, a - b down two rows of w > 0 elements, two a step after an odd one. */
 static void rows2_asm(HfComplex *a, HfComplex *b, int w)
 {
     __asm__ volatile(
-        "1:\n\t"
+        "tst %[w], #1\n\t"
+        "beq 2f\n\t"
         "vldmia %[a], {s0-s1}\n\t"
-        "vldmia %[b], {s2-s3}\n\t"
-        "vadd.f32 s4, s0, s2\n\t"
-        "vadd.f32 s5, s1, s3\n\t"
-        "vsub.f32 s6, s0, s2\n\t"
-        "vsub.f32 s7, s1, s3\n\t"
-        "vstmia %[a]!, {s4-s5}\n\t"
-        "vstmia %[b]!, {s6-s7}\n\t"
+        "vldmia %[b], {s4-s5}\n\t"
+        VADD("s16", "s0", "s4") VADD("s17", "s1", "s5") VSUB("s4", "s0", "s4") VSUB("s5", "s1", "s5")
+        "vstmia %[a]!, {s16-s17}\n\t"
+        "vstmia %[b]!, {s4-s5}\n\t"
         "subs %[w], %[w], #1\n\t"
-        "bne 1b\n\t"
+        "beq 3f\n"
+        "2:\n\t"
+        "vldmia %[a], {s0-s3}\n\t"
+        "vldmia %[b], {s4-s7}\n\t"
+        VADD("s16", "s0", "s4") VADD("s17", "s1", "s5") VSUB("s4", "s0", "s4") VSUB("s5", "s1", "s5")
+        VADD("s18", "s2", "s6") VADD("s19", "s3", "s7") VSUB("s6", "s2", "s6") VSUB("s7", "s3", "s7")
+        "vstmia %[a]!, {s16-s19}\n\t"
+        "vstmia %[b]!, {s4-s7}\n\t"
+        "subs %[w], %[w], #2\n\t"
+        "bne 2b\n"
+        "3:\n\t"
         : [a] "+r"(a), [b] "+r"(b), [w] "+r"(w)
         :
         : HF_CLOBBERS);
+}
+#endif
+
+/* Elsewhere, with GCC or clang, the same butterflies on vectors of complex values (re, im, re, im, ...: two,
+ * four with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i x is swap(x) (1, -1), the
+ * C's roundings exactly (x + (-y) is x - y, -(a - b) is b - a, a + b is b + a), so the same bits as the
+ * scalar loops that finish an odd row (tests/test_fft.py, test_visual_arm.py against the M4F). */
+#if !defined(HF_FFT_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
+#define HF_FFT_VEC 1
+#ifdef __AVX__
+#define HF_VEC_N 4  /* complex values a vector: four in AVX's 32 bytes */
+#define HF_VEC_LANES(a, b) a, b, a, b, a, b, a, b
+#define HF_VEC_SWAP 1, 0, 3, 2, 5, 4, 7, 6
+#else
+#define HF_VEC_N 2
+#define HF_VEC_LANES(a, b) a, b, a, b
+#define HF_VEC_SWAP 1, 0, 3, 2
+#endif
+typedef float HfV2c __attribute__((vector_size(8 * HF_VEC_N)));
+typedef int HfV2ci __attribute__((vector_size(8 * HF_VEC_N)));
+
+static HfV2c v_load(const HfComplex *p)
+{
+    HfV2c v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+static void v_store(HfComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
+
+static HfV2c v_swap(HfV2c v)
+{
+#if defined(__clang__)
+    return __builtin_shufflevector(v, v, HF_VEC_SWAP);
+#else
+    const HfV2ci order = {HF_VEC_SWAP};
+    return __builtin_shuffle(v, order);
+#endif
+}
+
+/* The factors of a product by w: (w.re, w.re, ...) and (-w.im, w.im, ...). */
+typedef struct {
+    HfV2c re, im;
+} HfV2w;
+
+static HfV2w v_twiddle(HfComplex w)
+{
+    HfV2w t;
+    t.re = (HfV2c){HF_VEC_LANES(w.re, w.re)};
+    t.im = (HfV2c){HF_VEC_LANES(-w.im, w.im)};
+    return t;
+}
+
+static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
+
+static HfV2c v_minus_i(HfV2c x)
+{
+    const HfV2c pm = {HF_VEC_LANES(1.0f, -1.0f)};
+    return v_swap(x) * pm;
 }
 #endif
 
@@ -263,7 +238,15 @@ static void rows2(HfComplex *a, HfComplex *b, int w)
         return;
     }
 #endif
-    for (k = 0; k < w; ++k) {
+    k = 0;
+#ifdef HF_FFT_VEC
+    for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
+        const HfV2c x = v_load(a + k), y = v_load(b + k);
+        v_store(a + k, x + y);
+        v_store(b + k, x - y);
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = a[k].re, ai = a[k].im;
         a[k].re = ar + b[k].re; a[k].im = ai + b[k].im;
         b[k].re = ar - b[k].re; b[k].im = ai - b[k].im;
@@ -281,8 +264,22 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    {
+        const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
+        for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
+            const HfV2c a = v_load(p0 + k), t1 = v_mul(v_load(p1 + k), v1);
+            const HfV2c t2 = v_mul(v_load(p2 + k), v2), t3 = v_mul(v_load(p3 + k), v3);
+            const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i(t2 - t3);
+            v_store(p0 + k, A + C);
+            v_store(p1 + k, B + D);
+            v_store(p2 + k, A - C);
+            v_store(p3 + k, B - D);
+        }
+    }
+#endif
+    for (; k < w; ++k) {
         const float t1r = p1[k].re * w1.re - p1[k].im * w1.im, t1i = p1[k].re * w1.im + p1[k].im * w1.re;
         const float t2r = p2[k].re * w2.re - p2[k].im * w2.im, t2i = p2[k].re * w2.im + p2[k].im * w2.re;
         const float t3r = p3[k].re * w3.re - p3[k].im * w3.im, t3i = p3[k].re * w3.im + p3[k].im * w3.re;
@@ -304,8 +301,18 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
+        const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
+        const HfV2c A = x0 + x1, B = x0 - x1, C = x2 + x3, D = v_minus_i(x2 - x3);
+        v_store(p0 + k, A + C);
+        v_store(p1 + k, B + D);
+        v_store(p2 + k, A - C);
+        v_store(p3 + k, B - D);
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = p0[k].re + p1[k].re, ai = p0[k].im + p1[k].im, br = p0[k].re - p1[k].re;
         const float bi = p0[k].im - p1[k].im, cr = p2[k].re + p3[k].re, ci = p2[k].im + p3[k].im;
         const float dr = p2[k].im - p3[k].im, di = p3[k].re - p2[k].re;
@@ -359,8 +366,21 @@ static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    {
+        const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
+        for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
+            const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
+            const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
+            v_store(p0 + k, A + C);
+            v_store(p1 + k, v_mul(A - C, v1));
+            v_store(p2 + k, v_mul(B + D, v2));
+            v_store(p3 + k, v_mul(B - D, v3));
+        }
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
         const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
         const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;  /* d = -i (p1 - p3) */
@@ -381,8 +401,18 @@ static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComple
         return;
     }
 #endif
-    int k;
-    for (k = 0; k < w; ++k) {
+    int k = 0;
+#ifdef HF_FFT_VEC
+    for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
+        const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
+        const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
+        v_store(p0 + k, A + C);
+        v_store(p1 + k, A - C);
+        v_store(p2 + k, B + D);
+        v_store(p3 + k, B - D);
+    }
+#endif
+    for (; k < w; ++k) {
         const float ar = p0[k].re + p2[k].re, ai = p0[k].im + p2[k].im, br = p0[k].re - p2[k].re;
         const float bi = p0[k].im - p2[k].im, cr = p1[k].re + p3[k].re, ci = p1[k].im + p3[k].im;
         const float dr = p1[k].im - p3[k].im, di = p3[k].re - p1[k].re;
@@ -433,26 +463,22 @@ void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
     }
 }
 
-/* rfft2_rows' split of the pair (k, m - k) for n rows: Z[k], Z[m - k] from za, zb (contiguous), X[k] to ok
- * and X[m - k] to om (strided by h bins). */
+/* rfft2_rows' split of the pair (k, m - k) for n rows, doubled (the visual yaw's spectra: no halving, which
+ * changes no bit of a value but its exponent): Z[k], Z[m - k] from za, zb (contiguous), 2 X[k] to ok and
+ * 2 X[m - k] to om (strided by h bins). */
 static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, HfComplex *om, int n, int h,
                        HfComplex w)
 {
 #ifdef HF_FFT_ASM
-    const float half = 0.5f, mhalf = -0.5f;
     const int step = h * (int)sizeof(HfComplex);
     __asm__ volatile(
         "1:\n\t"
         "vldmia %[za]!, {s0-s1}\n\t"
         "vldmia %[zb]!, {s2-s3}\n\t"
         "vadd.f32 s4, s0, s2\n\t"
-        "vmul.f32 s4, s4, %[half]\n\t"
         "vsub.f32 s5, s1, s3\n\t"
-        "vmul.f32 s5, s5, %[half]\n\t"
         "vadd.f32 s6, s1, s3\n\t"
-        "vmul.f32 s6, s6, %[half]\n\t"
-        "vsub.f32 s7, s0, s2\n\t"
-        "vmul.f32 s7, s7, %[mhalf]\n\t"
+        "vsub.f32 s7, s2, s0\n\t"
         "vmul.f32 s0, s6, %[wr]\n\t"
         "vmls.f32 s0, s7, %[wi]\n\t"
         "vmul.f32 s1, s6, %[wi]\n\t"
@@ -468,14 +494,13 @@ static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, 
         "subs %[n], %[n], #1\n\t"
         "bne 1b\n\t"
         : [za] "+r"(za), [zb] "+r"(zb), [ok] "+r"(ok), [om] "+r"(om), [n] "+r"(n)
-        : [half] "t"(half), [mhalf] "t"(mhalf), [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
+        : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
         : HF_CLOBBERS);
 #else
     int r;
     for (r = 0; r < n; ++r, ok += h, om += h) {
         const HfComplex a = za[r], b = zb[r];
-        const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);
-        const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re);
+        const float er = a.re + b.re, ei = a.im - b.im, orr = a.im + b.im, oi = b.re - a.re;
         const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
         ok->re = er + tr; ok->im = ei + ti;
         om->re = er - tr; om->im = ti - ei;
@@ -533,13 +558,14 @@ static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, 
 static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, int brev)
 {
     const int n = f->n, m = n / 2, h = m + 1;
+    const float half = brev ? 1.0f : 0.5f, dc = brev ? 2.0f : 1.0f;  /* brev: 2 X (exact scalings) */
     int r, k;
     vfft(f, packed, 1, n, done2);
     for (r = 0; r < n; ++r) {
         const HfComplex z = packed[r];
         HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
-        o[0].re = z.re + z.im; o[0].im = 0.0f;
-        o[m].re = z.re - z.im; o[m].im = 0.0f;
+        o[0].re = dc * (z.re + z.im); o[0].im = 0.0f;
+        o[m].re = dc * (z.re - z.im); o[m].im = 0.0f;
     }
     for (k = 1; 2 * k <= m; ++k) {
         const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
@@ -550,8 +576,8 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, i
         }
         for (r = 0; r < n; ++r) {
             const HfComplex a = za[r], b = zb[r];
-            const float er = 0.5f * (a.re + b.re), ei = 0.5f * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
-            const float orr = 0.5f * (a.im + b.im), oi = -0.5f * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
+            const float er = half * (a.re + b.re), ei = half * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
+            const float orr = half * (a.im + b.im), oi = -half * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
             const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
             HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
             o[k].re = er + tr;

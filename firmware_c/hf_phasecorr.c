@@ -13,6 +13,86 @@
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
 #define HF_PC_ASM 1
 #endif
+#if !defined(HF_PC_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
+/* a host's vectors (GCC and clang) for the peak's running maxima: eight lanes with AVX, else four */
+#define HF_PC_VEC 1
+#ifdef __AVX__
+#define HF_PC_LANES 8
+#define HF_PC_IOTA 0, 1, 2, 3, 4, 5, 6, 7
+#else
+#define HF_PC_LANES 4
+#define HF_PC_IOTA 0, 1, 2, 3
+#endif
+typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
+typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
+#endif
+#if defined(__ARM_FEATURE_SIMD32) && !defined(HF_FFT_PORTABLE)
+#include <arm_acle.h>
+#define HF_PC_SIMD32 1
+#endif
+
+#ifdef HF_PC_ASM
+/* The product rows on a Cortex-M4F, two bins a step (one VLDM moves two magnitudes, two bins, two weights;
+ * one VSTM two products) after one bin when the count is odd. A bin: M its |F|, (PR, PI) F, G the weight
+ * g2[kx], (QR, QI) the reference's phasor as integers, (OR, OI) the product; the C's operations in its order.
+ * QSTORE rounds u into the current bytes (T0, T1: two consecutive free registers). */
+#define PC_BIN(M, PR, PI, G, QR, QI, OR, OI, QSTORE) \
+    "vadd.f32 " M ", " M ", %[add]\n\t" "vdiv.f32 " M ", %[one], " M "\n\t" \
+    "vmul.f32 " PR ", " PR ", " M "\n\t" "vmul.f32 " PI ", " PI ", " M "\n\t" QSTORE(PR, PI, OR, OI) \
+    "vmul.f32 " G ", %[wr], " G "\n\t" \
+    "vmul.f32 " OR ", " PI ", " QR "\n\t" "vmls.f32 " OR ", " PR ", " QI "\n\t" "vmul.f32 " OR ", " OR ", " G "\n\t" \
+    "vmul.f32 " OI ", " PR ", " QR "\n\t" "vmla.f32 " OI ", " PI ", " QI "\n\t" "vmul.f32 " OI ", " OI ", " G "\n\t"
+#define PC_CVT2(QR, QI) "vcvt.f32.s32 " QR ", " QR "\n\t" "vcvt.f32.s32 " QI ", " QI "\n\t"
+/* one 8-bit phasor (128 + 127 u) into s8, s9 */
+#define PC_Q8_ONE \
+    "ldrb r0, [%[rq]], #1\n\t" "ldrb r1, [%[rq]], #1\n\t" "sub r0, r0, #128\n\t" "sub r1, r1, #128\n\t" \
+    "vmov s8, s9, r0, r1\n\t" PC_CVT2("s8", "s9")
+/* two into s8 .. s11: one word, each byte's top bit flipped (b ^ 128 is b - 128 as a signed byte) */
+#define PC_Q8_TWO \
+    "ldr r0, [%[rq]], #4\n\t" "eor r0, r0, #0x80808080\n\t" "sxtb r1, r0\n\t" "sxtb r2, r0, ror #8\n\t" \
+    "vmov s8, s9, r1, r2\n\t" "sxtb r1, r0, ror #16\n\t" "asr r2, r0, #24\n\t" "vmov s10, s11, r1, r2\n\t" \
+    PC_CVT2("s8", "s9") PC_CVT2("s10", "s11")
+/* 16-bit phasors (32768 + 32767 u) */
+#define PC_Q16_INTO(QR, QI) \
+    "ldrh r0, [%[rq]], #2\n\t" "ldrh r1, [%[rq]], #2\n\t" "sub r0, r0, #32768\n\t" "sub r1, r1, #32768\n\t" \
+    "vmov " QR ", " QI ", r0, r1\n\t" PC_CVT2(QR, QI)
+#define PC_Q16_ONE PC_Q16_INTO("s8", "s9")
+#define PC_Q16_TWO PC_Q16_INTO("s8", "s9") PC_Q16_INTO("s10", "s11")
+#define PC_NO_STORE(PR, PI, T0, T1)
+/* u's rounded integers: (int)(u scale + offset), as the C's conversion (towards zero) */
+#define PC_ROUND(PR, PI, T0, T1) \
+    "vmul.f32 " T0 ", " PR ", %[qs]\n\t" "vmul.f32 " T1 ", " PI ", %[qs]\n\t" "vadd.f32 " T0 ", " T0 ", %[qo]\n\t" \
+    "vadd.f32 " T1 ", " T1 ", %[qo]\n\t" "vcvt.s32.f32 " T0 ", " T0 "\n\t" "vcvt.s32.f32 " T1 ", " T1 "\n\t" \
+    "vmov r0, r1, " T0 ", " T1 "\n\t"
+#define PC_STORE8(PR, PI, T0, T1) PC_ROUND(PR, PI, T0, T1) "strb r0, [%[cq]], #1\n\t" "strb r1, [%[cq]], #1\n\t"
+#define PC_STORE16(PR, PI, T0, T1) PC_ROUND(PR, PI, T0, T1) "strh r0, [%[cq]], #2\n\t" "strh r1, [%[cq]], #2\n\t"
+#define PC_PRODUCT_LOOP(QONE, QTWO, QSTORE) \
+    "tst %[h], #1\n\t" "beq 2f\n\t" \
+    "vldmia %[mag]!, {s0}\n\t" "vldmia %[p], {s2-s3}\n\t" "vldmia %[g2]!, {s6}\n\t" QONE \
+    PC_BIN("s0", "s2", "s3", "s6", "s8", "s9", "s12", "s13", QSTORE) \
+    "vstmia %[p]!, {s12-s13}\n\t" "subs %[h], %[h], #1\n\t" "beq 3f\n" \
+    "2:\n\t" \
+    "vldmia %[mag]!, {s0-s1}\n\t" "vldmia %[p], {s2-s5}\n\t" "vldmia %[g2]!, {s6-s7}\n\t" QTWO \
+    PC_BIN("s0", "s2", "s3", "s6", "s8", "s9", "s12", "s13", QSTORE) \
+    PC_BIN("s1", "s4", "s5", "s7", "s10", "s11", "s14", "s15", QSTORE) \
+    "vstmia %[p]!, {s12-s15}\n\t" "subs %[h], %[h], #2\n\t" "bne 2b\n" \
+    "3:\n\t"
+#define PC_CLOBBERS "r0", "r1", "r2", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", \
+    "s12", "s13", "s14", "s15", "memory", "cc"
+/* hf_pc_phasors' rows: u = F / (|F| + add) in place and rounded into cq (QSTORE), two bins a step */
+#define PC_NORM(M, PR, PI, T0, T1, QSTORE) \
+    "vadd.f32 " M ", " M ", %[add]\n\t" "vdiv.f32 " M ", %[one], " M "\n\t" \
+    "vmul.f32 " PR ", " PR ", " M "\n\t" "vmul.f32 " PI ", " PI ", " M "\n\t" QSTORE(PR, PI, T0, T1)
+#define PC_NORM_LOOP(QSTORE) \
+    "tst %[h], #1\n\t" "beq 2f\n\t" \
+    "vldmia %[mag]!, {s0}\n\t" "vldmia %[p], {s2-s3}\n\t" PC_NORM("s0", "s2", "s3", "s12", "s13", QSTORE) \
+    "vstmia %[p]!, {s2-s3}\n\t" "subs %[h], %[h], #1\n\t" "beq 3f\n" \
+    "2:\n\t" \
+    "vldmia %[mag]!, {s0-s1}\n\t" "vldmia %[p], {s2-s5}\n\t" PC_NORM("s0", "s2", "s3", "s12", "s13", QSTORE) \
+    PC_NORM("s1", "s4", "s5", "s14", "s15", QSTORE) "vstmia %[p]!, {s2-s5}\n\t" "subs %[h], %[h], #2\n\t" \
+    "bne 2b\n" \
+    "3:\n\t"
+#endif
 
 void hf_pc_hann(int n, float *h)
 {
@@ -48,14 +128,25 @@ void hf_pc_weight(int n, float sigma, float *g)
     }
 }
 
-/* The sum of the n x n bytes at img, four at a time in the two 16-bit lanes of a word (a row of n <= 128
- * bytes adds at most 2 * 32 * 255 < 2^16 to a lane). */
+/* The sum of the n x n bytes at img, four at a time: on a Cortex-M4F with USADA8 (the sum of a word's four
+ * bytes' distances to 0, accumulated), elsewhere in the two 16-bit lanes of a word (a row of n <= 128 bytes
+ * adds at most 2 * 32 * 255 < 2^16 to a lane). Exact integers either way. */
 static uint32_t patch_sum(const uint8_t *img, int stride, int n)
 {
     uint32_t sum = 0;
     int x, y;
     for (y = 0; y < n; ++y) {
         const uint8_t *row = img + (size_t)y * (size_t)stride;
+#ifdef HF_PC_SIMD32
+        for (x = 0; x < n; x += 16) {  /* n is a multiple of 32 */
+            uint32_t w[4];
+            memcpy(w, row + x, sizeof w);
+            sum = __usada8(w[0], 0u, sum);
+            sum = __usada8(w[1], 0u, sum);
+            sum = __usada8(w[2], 0u, sum);
+            sum = __usada8(w[3], 0u, sum);
+        }
+#else
         uint32_t acc = 0;
         for (x = 0; x < n; x += 4) {
             uint32_t w;
@@ -63,6 +154,7 @@ static uint32_t patch_sum(const uint8_t *img, int stride, int n)
             acc += (w & 0x00ff00ffu) + ((w >> 8) & 0x00ff00ffu);
         }
         sum += (acc & 0xffffu) + (acc >> 16);
+#endif
     }
     return sum;
 }
@@ -85,11 +177,69 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
     }
 }
 
+#ifdef HF_PC_ASM
+/* One row of pack_r2 (hy: the register with the row's window value): the bytes p[0], p[1], p[m], p[m + 1] to
+ * floats, minus the mean, times hy h0 .. hy h3, then the radix-2 sums into a and b; p to the next row. */
+#define PACK_R2_ROW(hy) \
+    "ldrb r0, [%[p]]\n\t" "ldrb r1, [%[p], #1]\n\t" "add r2, %[p], %[m]\n\t" "ldrb r3, [r2]\n\t" \
+    "ldrb r2, [r2, #1]\n\t" "vmov s0, s1, r0, r1\n\t" "vmov s2, s3, r3, r2\n\t" \
+    "vcvt.f32.u32 s0, s0\n\t" "vcvt.f32.u32 s1, s1\n\t" "vcvt.f32.u32 s2, s2\n\t" "vcvt.f32.u32 s3, s3\n\t" \
+    "vsub.f32 s0, s0, %[mean]\n\t" "vsub.f32 s1, s1, %[mean]\n\t" "vsub.f32 s2, s2, %[mean]\n\t" \
+    "vsub.f32 s3, s3, %[mean]\n\t" \
+    "vmul.f32 s5, " hy ", %[h0]\n\t" "vmul.f32 s6, " hy ", %[h1]\n\t" "vmul.f32 s7, " hy ", %[h2]\n\t" \
+    "vmul.f32 s8, " hy ", %[h3]\n\t" \
+    "vmul.f32 s0, s0, s5\n\t" "vmul.f32 s1, s1, s6\n\t" "vmul.f32 s2, s2, s7\n\t" "vmul.f32 s3, s3, s8\n\t" \
+    "vadd.f32 s10, s0, s2\n\t" "vadd.f32 s11, s1, s3\n\t" "vsub.f32 s12, s0, s2\n\t" "vsub.f32 s13, s1, s3\n\t" \
+    "vstmia %[a]!, {s10-s11}\n\t" "vstmia %[b]!, {s12-s13}\n\t" "add %[p], %[p], %[stride]\n\t"
+#endif
+
+#ifdef HF_PC_VEC
+/* pack_r2 on a host, row by row: two column pairs a step on four-float vectors (pack_r2's C operations per
+ * value), each result pair stored into its packed row. */
+typedef float HfV4f __attribute__((vector_size(16)));
+
+static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                         HfComplex *packed)
+{
+    const int n = f->n, m = n / 2;
+    const HfV4f mv = {mean, mean, mean, mean};
+    int k, y;
+    for (y = 0; y < n; ++y) {
+        const uint8_t *p = img + (size_t)y * (size_t)stride;
+        const HfV4f hy = {hann[y], hann[y], hann[y], hann[y]};
+        for (k = 0; k < m / 2; k += 2) {
+            HfV4f hz, hw, z, w, A, B;
+            HfComplex t[4];
+            HfComplex *a0 = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)y;
+            HfComplex *a1 = packed + (size_t)(f->rev[k + 1] >> 1) * (size_t)n + (size_t)y;
+            const uint8_t *q = p + 2 * k;
+            memcpy(&hz, hann + 2 * k, sizeof hz);
+            memcpy(&hw, hann + 2 * k + m, sizeof hw);
+            z = (HfV4f){(float)q[0], (float)q[1], (float)q[2], (float)q[3]};
+            w = (HfV4f){(float)q[m], (float)q[m + 1], (float)q[m + 2], (float)q[m + 3]};
+            z = (z - mv) * (hy * hz);
+            w = (w - mv) * (hy * hw);
+            A = z + w;
+            B = z - w;
+            memcpy(t, &A, sizeof A);
+            memcpy(t + 2, &B, sizeof B);
+            a0[0] = t[0];
+            a1[0] = t[1];
+            a0[n] = t[2];
+            a1[n] = t[3];
+        }
+    }
+}
+#endif
+
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
  * stage done on the way. */
 static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
                     HfComplex *packed)
 {
+#ifdef HF_PC_VEC
+    pack_r2_rows(f, img, stride, hann, mean, packed);
+#else
     const int n = f->n, m = n / 2;
     int k, y;
     for (k = 0; k < m / 2; ++k) {
@@ -98,49 +248,19 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
 #ifdef HF_PC_ASM
         const float *hy = hann;
-        y = n;
+        y = n / 2;  /* two rows a step (y is early-clobbered: it must not share m's register, the same value) */
         __asm__ volatile(
             "1:\n\t"
-            "ldrb r0, [%[p]]\n\t"
-            "ldrb r1, [%[p], #1]\n\t"
-            "vmov s0, r0\n\t"
-            "vmov s1, r1\n\t"
-            "add r0, %[p], %[m]\n\t"
-            "ldrb r1, [r0]\n\t"
-            "ldrb r0, [r0, #1]\n\t"
-            "vmov s2, r1\n\t"
-            "vmov s3, r0\n\t"
-            "vcvt.f32.u32 s0, s0\n\t"
-            "vcvt.f32.u32 s1, s1\n\t"
-            "vcvt.f32.u32 s2, s2\n\t"
-            "vcvt.f32.u32 s3, s3\n\t"
-            "vldmia %[hy]!, {s4}\n\t"
-            "vsub.f32 s0, s0, %[mean]\n\t"
-            "vsub.f32 s1, s1, %[mean]\n\t"
-            "vsub.f32 s2, s2, %[mean]\n\t"
-            "vsub.f32 s3, s3, %[mean]\n\t"
-            "vmul.f32 s5, s4, %[h0]\n\t"
-            "vmul.f32 s6, s4, %[h1]\n\t"
-            "vmul.f32 s7, s4, %[h2]\n\t"
-            "vmul.f32 s8, s4, %[h3]\n\t"
-            "vmul.f32 s0, s0, s5\n\t"
-            "vmul.f32 s1, s1, s6\n\t"
-            "vmul.f32 s2, s2, s7\n\t"
-            "vmul.f32 s3, s3, s8\n\t"
-            "vadd.f32 s10, s0, s2\n\t"
-            "vadd.f32 s11, s1, s3\n\t"
-            "vsub.f32 s12, s0, s2\n\t"
-            "vsub.f32 s13, s1, s3\n\t"
-            "vstmia %[a]!, {s10-s11}\n\t"
-            "vstmia %[b]!, {s12-s13}\n\t"
-            "add %[p], %[p], %[stride]\n\t"
+            "vldmia %[hy]!, {s14-s15}\n\t"
+            PACK_R2_ROW("s14")
+            PACK_R2_ROW("s15")
             "subs %[y], %[y], #1\n\t"
             "bne 1b\n\t"
-            : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+r"(y)
+            : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+&r"(y)
             : [m] "r"(m), [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1), [h2] "t"(h2),
               [h3] "t"(h3)
-            : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
-              "s13", "memory", "cc");
+            : "r0", "r1", "r2", "r3", "s0", "s1", "s2", "s3", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
+              "s13", "s14", "s15", "memory", "cc");
 #else
         for (y = 0; y < n; ++y, p += stride) {
             const float hy = hann[y];
@@ -151,6 +271,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         }
 #endif
     }
+#endif
 }
 
 #ifndef HF_PC_ASM
@@ -169,13 +290,14 @@ static void magnitudes(const HfComplex *F, int bins, float *mag)
 #endif
 
 /* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
- * pyref's whitening epsilon 1e-6 mean|F| + 1e-30. */
+ * pyref's whitening epsilon 1e-6 mean|F| + 1e-30, the mean summed in four interleaved partial sums (the same
+ * order on every target; a sequential sum was a 2,112-add dependency chain on a host). */
 static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
                       int brev)
 {
     const int n = f->n, bins = HF_FFT_HALF_BINS(n);
     const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
-    float msum = 0.0f;
+    float msum[4] = {0.0f, 0.0f, 0.0f, 0.0f};  /* bin k's |F| into msum[k % 4] (a host vectorizes them) */
     int k;
     if (hf_fft_rows_r2(f)) {
         pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
@@ -190,31 +312,47 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
         hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
     }
 #ifdef HF_PC_ASM
-    {  /* |F| kept in work (n * n >= bins for n >= 4) */
+    {  /* |F| kept in work (n * n >= bins for n >= 4), four bins a step (bins = n (n/2 + 1), n >= 32) */
         const HfComplex *o = out;
         float *w = work;
-        k = bins;
+        k = bins / 4;
         __asm__ volatile(
             "1:\n\t"
-            "vldmia %[o]!, {s0-s1}\n\t"
-            "vmul.f32 s2, s0, s0\n\t"
-            "vmla.f32 s2, s1, s1\n\t"
-            "vsqrt.f32 s2, s2\n\t"
-            "vadd.f32 %[msum], %[msum], s2\n\t"
-            "vstmia %[w]!, {s2}\n\t"
+            "vldmia %[o]!, {s0-s7}\n\t"
+            "vmul.f32 s8, s0, s0\n\t"
+            "vmla.f32 s8, s1, s1\n\t"
+            "vsqrt.f32 s8, s8\n\t"
+            "vadd.f32 %[msum0], %[msum0], s8\n\t"
+            "vmul.f32 s9, s2, s2\n\t"
+            "vmla.f32 s9, s3, s3\n\t"
+            "vsqrt.f32 s9, s9\n\t"
+            "vadd.f32 %[msum1], %[msum1], s9\n\t"
+            "vmul.f32 s10, s4, s4\n\t"
+            "vmla.f32 s10, s5, s5\n\t"
+            "vsqrt.f32 s10, s10\n\t"
+            "vadd.f32 %[msum2], %[msum2], s10\n\t"
+            "vmul.f32 s11, s6, s6\n\t"
+            "vmla.f32 s11, s7, s7\n\t"
+            "vsqrt.f32 s11, s11\n\t"
+            "vadd.f32 %[msum3], %[msum3], s11\n\t"
+            "vstmia %[w]!, {s8-s11}\n\t"
             "subs %[k], %[k], #1\n\t"
             "bne 1b\n\t"
-            : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum] "+t"(msum)
+            : [o] "+r"(o), [w] "+r"(w), [k] "+r"(k), [msum0] "+t"(msum[0]), [msum1] "+t"(msum[1]),
+              [msum2] "+t"(msum[2]), [msum3] "+t"(msum[3])
             :
-            : "s0", "s1", "s2", "memory", "cc");
+            : "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "memory", "cc");
     }
 #else
     magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
-    for (k = 0; k < bins; ++k) {  /* summed in order, as the M4F does */
-        msum += work[k];
+    for (k = 0; k < bins; k += 4) {  /* bins = n (n/2 + 1) is a multiple of 4; the M4F's order */
+        int l;
+        for (l = 0; l < 4; ++l) {
+            msum[l] += work[k + l];
+        }
     }
 #endif
-    return 1e-6f * (msum / (float)bins) + 1e-30f;
+    return 1e-6f * (((msum[0] + msum[1]) + (msum[2] + msum[3])) / (float)bins) + 1e-30f;
 }
 
 void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
@@ -240,6 +378,31 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
     const int bins = HF_FFT_HALF_BINS(f->n), h = f->n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, out, 1);
     int k, r;
+#ifdef HF_PC_ASM
+    if (q != NULL) {  /* each bin normalized and rounded at once (the same values as the two passes below) */
+        const float one = 1.0f, qs16 = 32767.0f, qo16 = 32768.5f, qs8 = 127.0f, qo8 = 128.5f;
+        const float *mag = work;
+        HfComplex *p = out;
+        for (r = 0; r < f->n; ++r) {
+            uint8_t *cq = q;
+            int fine = f->fine[r], coarse = h - fine;
+            if (fine > 0) {
+                __asm__ volatile(PC_NORM_LOOP(PC_STORE16)
+                                 : [mag] "+r"(mag), [p] "+r"(p), [cq] "+r"(cq), [h] "+r"(fine)
+                                 : [add] "t"(add), [one] "t"(one), [qs] "t"(qs16), [qo] "t"(qo16)
+                                 : PC_CLOBBERS);
+            }
+            if (coarse > 0) {
+                __asm__ volatile(PC_NORM_LOOP(PC_STORE8)
+                                 : [mag] "+r"(mag), [p] "+r"(p), [cq] "+r"(cq), [h] "+r"(coarse)
+                                 : [add] "t"(add), [one] "t"(one), [qs] "t"(qs8), [qo] "t"(qo8)
+                                 : PC_CLOBBERS);
+            }
+            q = cq;
+        }
+        return;
+    }
+#endif
     for (k = 0; k < bins; ++k) {
         const float s = 1.0f / (work[k] + add);
         out[k].re *= s;
@@ -358,46 +521,73 @@ static float column_max(const float *sp, int n, int x, int iy, int block, float 
 }
 
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
- * is written out (4.5 instructions a value instead of the compiler's 11; the same comparisons, so the same
- * result). */
+ * is written out, four values a step (3.75 instructions a value instead of the compiler's 11; the same
+ * comparisons, so the same result). */
+#ifdef HF_PC_ASM
+/* compare lane L (register S) with the maximum; a new maximum branches out to label N, back at R */
+#define RUN_MAX_CMP(S, N) "vcmpe.f32 " S ", %[m]\n\t" "vmrs APSR_nzcv, fpscr\n\t" "bgt " N "f\n"
+#define RUN_MAX_NEW(N, S, L, R) \
+    N ":\n\t" "vmov.f32 %[m], " S "\n\t" "mov %[where], %[left]\n\t" "movs %[lane], #" L "\n\t" "b " R "b\n"
+#endif
 static float run_max(const float *p, int count, int *at)
 {
     float m = p[0];
 #ifdef HF_PC_ASM
-    if ((count & 1) == 0) {  /* two values a step (p[0] is compared with itself: not greater) */
+    if ((count & 3) == 0) {  /* four values a step (p[0] is compared with itself: not greater) */
         const float *q = p;
-        int left = count / 2, where = count / 2, odd = 0;
+        int left = count / 4, where = count / 4, lane = 0;
         __asm__ volatile(
             "1:\n\t"
-            "vldmia %[q]!, {s0-s1}\n\t"
-            "vcmpe.f32 s0, %[m]\n\t"
-            "vmrs APSR_nzcv, fpscr\n\t"
-            "bgt 3f\n"
-            "2:\n\t"
-            "vcmpe.f32 s1, %[m]\n\t"
-            "vmrs APSR_nzcv, fpscr\n\t"
-            "bgt 5f\n"
-            "4:\n\t"
+            "vldmia %[q]!, {s0-s3}\n\t"
+            RUN_MAX_CMP("s0", "3")
+            "2:\n\t" RUN_MAX_CMP("s1", "5")
+            "4:\n\t" RUN_MAX_CMP("s2", "7")
+            "6:\n\t" RUN_MAX_CMP("s3", "9")
+            "8:\n\t"
             "subs %[left], %[left], #1\n\t"
             "bne 1b\n\t"
-            "b 6f\n"
-            "3:\n\t"
-            "vmov.f32 %[m], s0\n\t"
-            "mov %[where], %[left]\n\t"
-            "movs %[odd], #0\n\t"
-            "b 2b\n"
-            "5:\n\t"
-            "vmov.f32 %[m], s1\n\t"
-            "mov %[where], %[left]\n\t"
-            "movs %[odd], #1\n\t"
-            "b 4b\n"
-            "6:\n\t"
-            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where), [odd] "+r"(odd)
+            "b 10f\n"
+            RUN_MAX_NEW("3", "s0", "0", "2")
+            RUN_MAX_NEW("5", "s1", "1", "4")
+            RUN_MAX_NEW("7", "s2", "2", "6")
+            RUN_MAX_NEW("9", "s3", "3", "8")
+            "10:\n\t"
+            : [q] "+r"(q), [m] "+t"(m), [left] "+r"(left), [where] "+r"(where), [lane] "+r"(lane)
             :
-            : "s0", "s1", "cc", "memory");
-        *at = 2 * (count / 2 - where) + odd;
+            : "s0", "s1", "s2", "s3", "cc", "memory");
+        *at = 4 * (count / 4 - where) + lane;
         return m;
     }
+#else
+#ifdef HF_PC_VEC
+    if (count % HF_PC_LANES == 0) {  /* running maxima in lanes, each with its first index; the first overall
+                                      * is the least index among the lanes that hold the maximum: the same
+                                      * index and value */
+        HfVf mv, x;
+        HfVi iv = {HF_PC_IOTA}, cur = {HF_PC_IOTA}, step;
+        int j, l, best = 0, mi[HF_PC_LANES];
+        float mf[HF_PC_LANES];
+        for (l = 0; l < HF_PC_LANES; ++l) {
+            step[l] = HF_PC_LANES;
+        }
+        memcpy(&mv, p, sizeof mv);
+        for (j = HF_PC_LANES; j < count; j += HF_PC_LANES) {
+            HfVi up;
+            memcpy(&x, p + j, sizeof x);
+            cur += step;
+            up = x > mv;
+            iv = (cur & up) | (iv & ~up);
+            mv = (HfVf)(((HfVi)x & up) | ((HfVi)mv & ~up));
+        }
+        memcpy(mf, &mv, sizeof mf);
+        memcpy(mi, &iv, sizeof mi);
+        for (l = 1; l < HF_PC_LANES; ++l) {
+            best = mf[l] > mf[best] || (mf[l] == mf[best] && mi[l] < mi[best]) ? l : best;
+        }
+        *at = mi[best];
+        return p[mi[best]];
+    }
+#endif
 #endif
     {
         int j;
@@ -470,42 +660,17 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
+
 /* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
 static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
                         float add)
 {
 #ifdef HF_PC_ASM
     const float one = 1.0f;
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[mag]!, {s0}\n\t"
-        "vadd.f32 s0, s0, %[add]\n\t"
-        "vdiv.f32 s0, %[one], s0\n\t"
-        "vldmia %[p], {s2-s3}\n\t"
-        "vmul.f32 s2, s2, s0\n\t"
-        "vmul.f32 s3, s3, s0\n\t"
-        "ldrb r0, [%[rq]], #1\n\t"
-        "ldrb r1, [%[rq]], #1\n\t"
-        "sub r0, r0, #128\n\t"
-        "sub r1, r1, #128\n\t"
-        "vmov s4, r0\n\t"
-        "vmov s5, r1\n\t"
-        "vcvt.f32.s32 s4, s4\n\t"
-        "vcvt.f32.s32 s5, s5\n\t"
-        "vldmia %[g2]!, {s6}\n\t"
-        "vmul.f32 s6, %[wr], s6\n\t"
-        "vmul.f32 s7, s3, s4\n\t"
-        "vmls.f32 s7, s2, s5\n\t"
-        "vmul.f32 s7, s7, s6\n\t"
-        "vmul.f32 s8, s2, s4\n\t"
-        "vmla.f32 s8, s3, s5\n\t"
-        "vmul.f32 s8, s8, s6\n\t"
-        "vstmia %[p]!, {s7-s8}\n\t"
-        "subs %[h], %[h], #1\n\t"
-        "bne 1b\n\t"
-        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
-        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
-        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "memory", "cc");
+    __asm__ volatile(PC_PRODUCT_LOOP(PC_Q8_ONE, PC_Q8_TWO, PC_NO_STORE)
+                     : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
+                     : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
+                     : PC_CLOBBERS);
 #else
     int k;
     for (k = 0; k < h; ++k) {
@@ -523,47 +688,11 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
                           float wr, float add)
 {
 #ifdef HF_PC_ASM
-    const float one = 1.0f, c127 = 127.0f, c1285 = 128.5f;
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[mag]!, {s0}\n\t"
-        "vadd.f32 s0, s0, %[add]\n\t"
-        "vdiv.f32 s0, %[one], s0\n\t"
-        "vldmia %[p], {s2-s3}\n\t"
-        "vmul.f32 s2, s2, s0\n\t"
-        "vmul.f32 s3, s3, s0\n\t"
-        "vmul.f32 s9, s2, %[c127]\n\t"
-        "vmul.f32 s10, s3, %[c127]\n\t"
-        "vadd.f32 s9, s9, %[c1285]\n\t"
-        "vadd.f32 s10, s10, %[c1285]\n\t"
-        "vcvt.s32.f32 s9, s9\n\t"
-        "vcvt.s32.f32 s10, s10\n\t"
-        "vmov r0, s9\n\t"
-        "vmov r1, s10\n\t"
-        "strb r0, [%[cq]], #1\n\t"
-        "strb r1, [%[cq]], #1\n\t"
-        "ldrb r0, [%[rq]], #1\n\t"
-        "ldrb r1, [%[rq]], #1\n\t"
-        "sub r0, r0, #128\n\t"
-        "sub r1, r1, #128\n\t"
-        "vmov s4, r0\n\t"
-        "vmov s5, r1\n\t"
-        "vcvt.f32.s32 s4, s4\n\t"
-        "vcvt.f32.s32 s5, s5\n\t"
-        "vldmia %[g2]!, {s6}\n\t"
-        "vmul.f32 s6, %[wr], s6\n\t"
-        "vmul.f32 s7, s3, s4\n\t"
-        "vmls.f32 s7, s2, s5\n\t"
-        "vmul.f32 s7, s7, s6\n\t"
-        "vmul.f32 s8, s2, s4\n\t"
-        "vmla.f32 s8, s3, s5\n\t"
-        "vmul.f32 s8, s8, s6\n\t"
-        "vstmia %[p]!, {s7-s8}\n\t"
-        "subs %[h], %[h], #1\n\t"
-        "bne 1b\n\t"
-        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
-        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [c127] "t"(c127), [c1285] "t"(c1285)
-        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "memory", "cc");
+    const float one = 1.0f, qs = 127.0f, qo = 128.5f;
+    __asm__ volatile(PC_PRODUCT_LOOP(PC_Q8_ONE, PC_Q8_TWO, PC_STORE8)
+                     : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
+                     : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
+                     : PC_CLOBBERS);
 #else
     int k;
     for (k = 0; k < h; ++k) {
@@ -580,40 +709,14 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
 
 /* The 16-bit part of a row (hf_fft.h's fine bins): product_row on 16-bit phasors. */
 static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, const float *g2, int h, float wr,
-                        float add)
+                          float add)
 {
 #ifdef HF_PC_ASM
     const float one = 1.0f;
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[mag]!, {s0}\n\t"
-        "vadd.f32 s0, s0, %[add]\n\t"
-        "vdiv.f32 s0, %[one], s0\n\t"
-        "vldmia %[p], {s2-s3}\n\t"
-        "vmul.f32 s2, s2, s0\n\t"
-        "vmul.f32 s3, s3, s0\n\t"
-        "ldrh r0, [%[rq]], #2\n\t"
-        "ldrh r1, [%[rq]], #2\n\t"
-        "sub r0, r0, #32768\n\t"
-        "sub r1, r1, #32768\n\t"
-        "vmov s4, r0\n\t"
-        "vmov s5, r1\n\t"
-        "vcvt.f32.s32 s4, s4\n\t"
-        "vcvt.f32.s32 s5, s5\n\t"
-        "vldmia %[g2]!, {s6}\n\t"
-        "vmul.f32 s6, %[wr], s6\n\t"
-        "vmul.f32 s7, s3, s4\n\t"
-        "vmls.f32 s7, s2, s5\n\t"
-        "vmul.f32 s7, s7, s6\n\t"
-        "vmul.f32 s8, s2, s4\n\t"
-        "vmla.f32 s8, s3, s5\n\t"
-        "vmul.f32 s8, s8, s6\n\t"
-        "vstmia %[p]!, {s7-s8}\n\t"
-        "subs %[h], %[h], #1\n\t"
-        "bne 1b\n\t"
-        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
-        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
-        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "memory", "cc");
+    __asm__ volatile(PC_PRODUCT_LOOP(PC_Q16_ONE, PC_Q16_TWO, PC_NO_STORE)
+                     : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
+                     : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
+                     : PC_CLOBBERS);
 #else
     int k;
     for (k = 0; k < h; ++k) {
@@ -628,51 +731,14 @@ static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, co
 
 /* The 16-bit part of a row: product_row_q with 16-bit phasors. */
 static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, uint16_t *cq, const float *g2,
-                            int h,
-                          float wr, float add)
+                            int h, float wr, float add)
 {
 #ifdef HF_PC_ASM
-    const float one = 1.0f, c127 = 32767.0f, c1285 = 32768.5f;
-    __asm__ volatile(
-        "1:\n\t"
-        "vldmia %[mag]!, {s0}\n\t"
-        "vadd.f32 s0, s0, %[add]\n\t"
-        "vdiv.f32 s0, %[one], s0\n\t"
-        "vldmia %[p], {s2-s3}\n\t"
-        "vmul.f32 s2, s2, s0\n\t"
-        "vmul.f32 s3, s3, s0\n\t"
-        "vmul.f32 s9, s2, %[c127]\n\t"
-        "vmul.f32 s10, s3, %[c127]\n\t"
-        "vadd.f32 s9, s9, %[c1285]\n\t"
-        "vadd.f32 s10, s10, %[c1285]\n\t"
-        "vcvt.s32.f32 s9, s9\n\t"
-        "vcvt.s32.f32 s10, s10\n\t"
-        "vmov r0, s9\n\t"
-        "vmov r1, s10\n\t"
-        "strh r0, [%[cq]], #2\n\t"
-        "strh r1, [%[cq]], #2\n\t"
-        "ldrh r0, [%[rq]], #2\n\t"
-        "ldrh r1, [%[rq]], #2\n\t"
-        "sub r0, r0, #32768\n\t"
-        "sub r1, r1, #32768\n\t"
-        "vmov s4, r0\n\t"
-        "vmov s5, r1\n\t"
-        "vcvt.f32.s32 s4, s4\n\t"
-        "vcvt.f32.s32 s5, s5\n\t"
-        "vldmia %[g2]!, {s6}\n\t"
-        "vmul.f32 s6, %[wr], s6\n\t"
-        "vmul.f32 s7, s3, s4\n\t"
-        "vmls.f32 s7, s2, s5\n\t"
-        "vmul.f32 s7, s7, s6\n\t"
-        "vmul.f32 s8, s2, s4\n\t"
-        "vmla.f32 s8, s3, s5\n\t"
-        "vmul.f32 s8, s8, s6\n\t"
-        "vstmia %[p]!, {s7-s8}\n\t"
-        "subs %[h], %[h], #1\n\t"
-        "bne 1b\n\t"
-        : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
-        : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [c127] "t"(c127), [c1285] "t"(c1285)
-        : "r0", "r1", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "memory", "cc");
+    const float one = 1.0f, qs = 32767.0f, qo = 32768.5f;
+    __asm__ volatile(PC_PRODUCT_LOOP(PC_Q16_ONE, PC_Q16_TWO, PC_STORE16)
+                     : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
+                     : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
+                     : PC_CLOBBERS);
 #else
     int k;
     for (k = 0; k < h; ++k) {
