@@ -403,9 +403,11 @@ def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float
     return need
 
 
-def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_spectra: bool = True) -> list[str]:
-    """What arm/visual_main.c prints, computed by the host float build (for the bit-exactness check)."""
-    vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra)
+def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_spectra: bool = True,
+               lib: VisualLibrary | None = None) -> list[str]:
+    """What arm/visual_main.c prints, computed by the host float build (for the bit-exactness check); lib:
+    another build of it (default: build())."""
+    vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra, lib=lib)
     hexf = lambda x: f"{int(np.float32(x).view(np.uint32)):08x}"  # noqa: E731
     out = []
     for f in frames:

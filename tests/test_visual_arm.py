@@ -20,14 +20,15 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 
 
-@pytest.mark.parametrize("cache_spectra", [True, False])
-def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path, cache_spectra):
+# every supported patch size: 32^2 and 128^2 run the plain packing and odd-width column transforms
+@pytest.mark.parametrize("patch_size, cache_spectra", [(64, True), (64, False), (32, True), (128, False)])
+def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path, patch_size, cache_spectra):
     seq = simulate(tmp_path / "spin", duration=0.3, seed=6, scenario="spin")
     cam = asl.read_camera(seq / "mav0" / "cam0")
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
     frames.insert(3, np.zeros_like(frames[0]))           # a dark frame
     frames.insert(5, np.random.default_rng(0).integers(0, 256, frames[0].shape, dtype=np.uint8))  # noise
-    settings = VisualYawSettings()
+    settings = VisualYawSettings(patch_size=patch_size)
     work = tmp_path / "firmware_c"
     shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
     write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan, cache_spectra)
@@ -72,7 +73,8 @@ def m4f_counts(tmp_path, settings):
 def test_m4f_instruction_and_ram_budget_of_64_px_patches(tmp_path):
     """Deterministic QEMU counts of the default paper configuration (9 patches of 64^2 at 752x480, cached
     phasors): the module's RAM within issue 12's 192 KB (an STM32F4's), and a per-frame ceiling that guards
-    the measured cost (7.36-7.56 M on this sequence) within issue 12's 8 M."""
+    the measured cost (7.36-7.56 M on this sequence, arm-none-eabi-gcc 12.2.1: another compiler version may
+    move it) within issue 12's 8 M."""
     per_frame, ram = m4f_counts(tmp_path, VisualYawSettings())
     assert ram <= 192 * 1024, ram
     assert max(per_frame[1:]) <= 7_700_000, per_frame
@@ -80,8 +82,8 @@ def test_m4f_instruction_and_ram_budget_of_64_px_patches(tmp_path):
 
 
 def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
-    """9 patches of 32^2 at 752x480 stay well within issue 12's 8 M instructions per frame (1.7-2.4 M here),
-    in 51 KB."""
+    """9 patches of 32^2 at 752x480 stay well within issue 12's 8 M instructions per frame (1.7-2.4 M here,
+    arm-none-eabi-gcc 12.2.1), in 51 KB."""
     per_frame, ram = m4f_counts(tmp_path, VisualYawSettings(patch_size=32))
     assert max(per_frame[1:]) <= 2_500_000, per_frame
     assert min(per_frame[1:]) > 1_500_000  # the frames were processed, not rejected early
