@@ -24,7 +24,8 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from hoverfuse.firmware_c.measure import qemu_marks  # noqa: E402
-from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, CVisualYaw, write_arm_inputs  # noqa: E402
+from hoverfuse.firmware_c.visual_binding import (HERE as FIRMWARE, VISUAL_CFLAGS, CVisualYaw,  # noqa: E402
+                                                 write_arm_inputs)
 from hoverfuse.pyref.datasets import asl  # noqa: E402
 from hoverfuse.pyref.sim.simulator import simulate  # noqa: E402
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings  # noqa: E402
@@ -98,8 +99,9 @@ def main(argv=None) -> int:
     args.work.mkdir(parents=True, exist_ok=True)
     configs = {"9 x 64^2": (VisualYawSettings(), True), "9 x 64^2, no spectra cache": (VisualYawSettings(), False),
                "9 x 32^2": (VisualYawSettings(patch_size=32), True)}
+    print(f"host C built with: {' '.join(VISUAL_CFLAGS)}\n")
     print("| scenario | patches | M4F instructions/frame mean | max | module RAM (buffer + state) | "
-          "host frames/s (C, one core) | pyref frames/s |")
+          "host frames/s (C, one core, best of 3 x 2,000) | pyref frames/s (one run of 300) |")
     print("|---|---|---:|---:|---:|---:|---:|")
     for scenario, start in (("hover", 10.0), ("fast-yaw", 35.0), ("spin", 20.0)):  # fast-yaw: 0.5 rad/s
         camera, frames = frames_of(args.work, scenario, args.frames, start, args.duration)
