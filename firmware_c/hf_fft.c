@@ -119,19 +119,22 @@ static void rows2_asm(HfComplex *a, HfComplex *b, int w)
 #endif
 
 /* Elsewhere, with GCC or clang, the same butterflies on vectors of complex values (re, im, re, im, ...: two,
- * four with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i x is swap(x) (1, -1), the
- * C's roundings exactly (x + (-y) is x - y, -(a - b) is b - a, a + b is b + a), so the same bits as the
- * scalar loops that finish an odd row (tests/test_fft.py, test_visual_arm.py against the M4F). */
+ * four with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i (x - y) takes its lanes
+ * from x - y and y - x (the C's dr = xi - yi, di = yr - xr; negating x - y would give -0 where the C has +0),
+ * the C's roundings exactly (x + (-y) is x - y, a + b is b + a), so the same bits as the scalar loops that
+ * finish an odd row (tests/test_fft.py, test_visual_arm.py against the M4F). */
 #if !defined(HF_FFT_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
 #define HF_FFT_VEC 1
 #ifdef __AVX__
 #define HF_VEC_N 4  /* complex values a vector: four in AVX's 32 bytes */
 #define HF_VEC_LANES(a, b) a, b, a, b, a, b, a, b
 #define HF_VEC_SWAP 1, 0, 3, 2, 5, 4, 7, 6
+#define HF_VEC_MINUS_I 1, 8, 3, 10, 5, 12, 7, 14  /* (a.im, b.re) of each value of a, b */
 #else
 #define HF_VEC_N 2
 #define HF_VEC_LANES(a, b) a, b, a, b
 #define HF_VEC_SWAP 1, 0, 3, 2
+#define HF_VEC_MINUS_I 1, 4, 3, 6
 #endif
 typedef float HfV2c __attribute__((vector_size(8 * HF_VEC_N)));
 typedef int HfV2ci __attribute__((vector_size(8 * HF_VEC_N)));
@@ -170,10 +173,16 @@ static HfV2w v_twiddle(HfComplex w)
 
 static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
 
-static HfV2c v_minus_i(HfV2c x)
+/* -i (x - y) as the C computes it: (xi - yi, yr - xr) */
+static HfV2c v_minus_i_diff(HfV2c x, HfV2c y)
 {
-    const HfV2c pm = {HF_VEC_LANES(1.0f, -1.0f)};
-    return v_swap(x) * pm;
+    const HfV2c a = x - y, b = y - x;
+#if defined(__clang__)
+    return __builtin_shufflevector(a, b, HF_VEC_MINUS_I);
+#else
+    const HfV2ci order = {HF_VEC_MINUS_I};
+    return __builtin_shuffle(a, b, order);
+#endif
 }
 #endif
 
@@ -271,7 +280,7 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
         for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
             const HfV2c a = v_load(p0 + k), t1 = v_mul(v_load(p1 + k), v1);
             const HfV2c t2 = v_mul(v_load(p2 + k), v2), t3 = v_mul(v_load(p3 + k), v3);
-            const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i(t2 - t3);
+            const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i_diff(t2, t3);
             v_store(p0 + k, A + C);
             v_store(p1 + k, B + D);
             v_store(p2 + k, A - C);
@@ -305,7 +314,7 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
 #ifdef HF_FFT_VEC
     for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
         const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
-        const HfV2c A = x0 + x1, B = x0 - x1, C = x2 + x3, D = v_minus_i(x2 - x3);
+        const HfV2c A = x0 + x1, B = x0 - x1, C = x2 + x3, D = v_minus_i_diff(x2, x3);
         v_store(p0 + k, A + C);
         v_store(p1 + k, B + D);
         v_store(p2 + k, A - C);
@@ -372,7 +381,7 @@ static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3
         const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
         for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
             const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
-            const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
+            const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i_diff(x1, x3);
             v_store(p0 + k, A + C);
             v_store(p1 + k, v_mul(A - C, v1));
             v_store(p2 + k, v_mul(B + D, v2));
@@ -405,7 +414,7 @@ static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComple
 #ifdef HF_FFT_VEC
     for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
         const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
-        const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i(x1 - x3);
+        const HfV2c A = x0 + x2, B = x0 - x2, C = x1 + x3, D = v_minus_i_diff(x1, x3);
         v_store(p0 + k, A + C);
         v_store(p1 + k, A - C);
         v_store(p2 + k, B + D);

@@ -26,6 +26,9 @@
 typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
 typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
 #endif
+#if defined(HF_PC_ASM) && defined(__ARM_FEATURE_UNALIGNED)
+#define HF_PC_ASM_Q8 1  /* the 8-bit product rows' unaligned word loads (PC_Q8_TWO); else their C */
+#endif
 #if defined(__ARM_FEATURE_SIMD32) && !defined(HF_FFT_PORTABLE)
 #include <arm_acle.h>
 #define HF_PC_SIMD32 1
@@ -47,7 +50,9 @@ typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
 #define PC_Q8_ONE \
     "ldrb r0, [%[rq]], #1\n\t" "ldrb r1, [%[rq]], #1\n\t" "sub r0, r0, #128\n\t" "sub r1, r1, #128\n\t" \
     "vmov s8, s9, r0, r1\n\t" PC_CVT2("s8", "s9")
-/* two into s8 .. s11: one word, each byte's top bit flipped (b ^ 128 is b - 128 as a signed byte) */
+/* two into s8 .. s11: one word, each byte's top bit flipped (b ^ 128 is b - 128 as a signed byte). The word
+ * is only 2-byte aligned: an unaligned LDR, which a Cortex-M4 does with CCR.UNALIGN_TRP = 0 (the reset
+ * default; hf_phasecorr.h), so the rows that use it (HF_PC_ASM_Q8) need the compiler's unaligned access. */
 #define PC_Q8_TWO \
     "ldr r0, [%[rq]], #4\n\t" "eor r0, r0, #0x80808080\n\t" "sxtb r1, r0\n\t" "sxtb r2, r0, ror #8\n\t" \
     "vmov s8, s9, r1, r2\n\t" "sxtb r1, r0, ror #16\n\t" "asr r2, r0, #24\n\t" "vmov s10, s11, r1, r2\n\t" \
@@ -178,11 +183,17 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
 }
 
 #ifdef HF_PC_ASM
-/* One row of pack_r2 (hy: the register with the row's window value): the bytes p[0], p[1], p[m], p[m + 1] to
- * floats, minus the mean, times hy h0 .. hy h3, then the radix-2 sums into a and b; p to the next row. */
+/* One row of pack_r2 (hy: the register with the row's window value): the bytes p[0], p[1], p[32], p[33] to
+ * floats, minus the mean, times hy h0 .. hy h3, then the radix-2 sums into a and b; p to the next row. The
+ * row offset m = n/2 is the immediate #32: pack_r2 runs only at n = 64 (hf_fft_rows_r2 with n = 32 .. 128),
+ * and an immediate keeps the asm within the core registers left with -mno-unaligned-access or a frame
+ * pointer. */
+#if HF_FFT_MIN_LOG2 < 5 || HF_FFT_MAX_LOG2 > 7
+#error "PACK_R2_ROW's offset #32 assumes hf_fft_rows_r2 only at n = 64"
+#endif
 #define PACK_R2_ROW(hy) \
-    "ldrb r0, [%[p]]\n\t" "ldrb r1, [%[p], #1]\n\t" "add r2, %[p], %[m]\n\t" "ldrb r3, [r2]\n\t" \
-    "ldrb r2, [r2, #1]\n\t" "vmov s0, s1, r0, r1\n\t" "vmov s2, s3, r3, r2\n\t" \
+    "ldrb r0, [%[p]]\n\t" "ldrb r1, [%[p], #1]\n\t" "vmov s0, s1, r0, r1\n\t" \
+    "ldrb r0, [%[p], #32]\n\t" "ldrb r1, [%[p], #33]\n\t" "vmov s2, s3, r0, r1\n\t" \
     "vcvt.f32.u32 s0, s0\n\t" "vcvt.f32.u32 s1, s1\n\t" "vcvt.f32.u32 s2, s2\n\t" "vcvt.f32.u32 s3, s3\n\t" \
     "vsub.f32 s0, s0, %[mean]\n\t" "vsub.f32 s1, s1, %[mean]\n\t" "vsub.f32 s2, s2, %[mean]\n\t" \
     "vsub.f32 s3, s3, %[mean]\n\t" \
@@ -234,6 +245,9 @@ static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const f
 
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
  * stage done on the way. */
+#ifdef HF_PC_ASM
+__attribute__((noinline))  /* its own function: the asm's registers free of spectrum's */
+#endif
 static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
                     HfComplex *packed)
 {
@@ -248,7 +262,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
 #ifdef HF_PC_ASM
         const float *hy = hann;
-        y = n / 2;  /* two rows a step (y is early-clobbered: it must not share m's register, the same value) */
+        y = n / 2;  /* two rows a step (y is early-clobbered: it must not share an input's register) */
         __asm__ volatile(
             "1:\n\t"
             "vldmia %[hy]!, {s14-s15}\n\t"
@@ -257,9 +271,9 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
             "subs %[y], %[y], #1\n\t"
             "bne 1b\n\t"
             : [p] "+r"(p), [a] "+r"(a), [b] "+r"(b), [hy] "+r"(hy), [y] "+&r"(y)
-            : [m] "r"(m), [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1), [h2] "t"(h2),
+            : [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1), [h2] "t"(h2),
               [h3] "t"(h3)
-            : "r0", "r1", "r2", "r3", "s0", "s1", "s2", "s3", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
+            : "r0", "r1", "s0", "s1", "s2", "s3", "s5", "s6", "s7", "s8", "s10", "s11", "s12",
               "s13", "s14", "s15", "memory", "cc");
 #else
         for (y = 0; y < n; ++y, p += stride) {
@@ -660,12 +674,11 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
-
 /* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
 static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
                         float add)
 {
-#ifdef HF_PC_ASM
+#ifdef HF_PC_ASM_Q8
     const float one = 1.0f;
     __asm__ volatile(PC_PRODUCT_LOOP(PC_Q8_ONE, PC_Q8_TWO, PC_NO_STORE)
                      : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
@@ -687,7 +700,7 @@ static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const
 static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
                           float wr, float add)
 {
-#ifdef HF_PC_ASM
+#ifdef HF_PC_ASM_Q8
     const float one = 1.0f, qs = 127.0f, qo = 128.5f;
     __asm__ volatile(PC_PRODUCT_LOOP(PC_Q8_ONE, PC_Q8_TWO, PC_STORE8)
                      : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)

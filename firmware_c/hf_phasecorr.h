@@ -36,7 +36,9 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
 /* hf_pc_phasors of the current patch at img (its compact form into q if not NULL), then the peak of the
  * correlation against ref (compact, as hf_pc_phasors writes it): the product u conj(R) w / n^2, weight
  * w = g2[ky] g2[kx] (g2 = hf_pc_weight's g squared), in one pass over the bins; prod (half-spectrum bins) is
- * spent, work: n * n floats. */
+ * spent, work: n * n floats. Cortex-M4F: built with unaligned access (GCC's default, __ARM_FEATURE_UNALIGNED)
+ * it reads ref's byte pairs a word at a time, 2-byte aligned, so the firmware must keep CCR.UNALIGN_TRP = 0
+ * (the reset value); -mno-unaligned-access builds the byte-wise C instead. */
 void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
                              const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out);
 /* Peak of IFFT(cur conj(ref)) (whitened spectra). prod (half-spectrum bins; may be ref or cur, which is
