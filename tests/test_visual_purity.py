@@ -32,13 +32,15 @@ def assert_pure_and_heap_free(obj):
     assert_float_object(obj, allowed=ALLOWED - HEAP)
 
 
+FAST_PATHS = ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h")  # headers included by their .c only
+
+
 def test_sources_have_no_double_literal():
-    for unit in UNITS:
-        for ext in (".c", ".h"):
-            text = (FIRMWARE / f"{unit}{ext}").read_text()
-            code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
-            bare = re.findall(r"(?<![\w.])(\d+\.\d*(?:e[+-]?\d+)?|\.\d+(?:e[+-]?\d+)?)(?![\w.])", code)
-            assert bare == [], (unit + ext, bare)
+    for name in [f"{unit}{ext}" for unit in UNITS for ext in (".c", ".h")] + list(FAST_PATHS):
+        text = (FIRMWARE / name).read_text()
+        code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+        bare = re.findall(r"(?<![\w.])(\d+\.\d*(?:e[+-]?\d+)?|\.\d+(?:e[+-]?\d+)?)(?![\w.])", code)
+        assert bare == [], (name, bare)
 
 
 @pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])

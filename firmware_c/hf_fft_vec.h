@@ -1,0 +1,75 @@
+/* hf_fft.c's host fast path, included only there (HF_FFT_VEC): the row butterflies on GCC/clang vectors,
+ * faster than the scalar loops and bit-identical to hf_fft.c's portable C. */
+#ifndef HF_FFT_VEC_H
+#define HF_FFT_VEC_H
+
+#include <string.h>
+
+#include "hf_fft.h"
+
+/* Elsewhere, with GCC or clang, the same butterflies on vectors of complex values (re, im, re, im, ...: two,
+ * four with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i (x - y) takes its lanes
+ * from x - y and y - x (the C's dr = xi - yi, di = yr - xr; negating x - y would give -0 where the C has +0),
+ * the C's roundings exactly (x + (-y) is x - y, a + b is b + a), so the same bits as the scalar loops that
+ * finish an odd row (tests/test_fft.py, test_visual_arm.py against the M4F). */
+#ifdef __AVX__
+#define HF_VEC_N 4  /* complex values a vector: four in AVX's 32 bytes */
+#define HF_VEC_LANES(a, b) a, b, a, b, a, b, a, b
+#define HF_VEC_SWAP 1, 0, 3, 2, 5, 4, 7, 6
+#define HF_VEC_MINUS_I 1, 8, 3, 10, 5, 12, 7, 14  /* (a.im, b.re) of each value of a, b */
+#else
+#define HF_VEC_N 2
+#define HF_VEC_LANES(a, b) a, b, a, b
+#define HF_VEC_SWAP 1, 0, 3, 2
+#define HF_VEC_MINUS_I 1, 4, 3, 6
+#endif
+typedef float HfV2c __attribute__((vector_size(8 * HF_VEC_N)));
+typedef int HfV2ci __attribute__((vector_size(8 * HF_VEC_N)));
+
+static HfV2c v_load(const HfComplex *p)
+{
+    HfV2c v;
+    memcpy(&v, p, sizeof v);
+    return v;
+}
+
+static void v_store(HfComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
+
+static HfV2c v_swap(HfV2c v)
+{
+#if defined(__clang__)
+    return __builtin_shufflevector(v, v, HF_VEC_SWAP);
+#else
+    const HfV2ci order = {HF_VEC_SWAP};
+    return __builtin_shuffle(v, order);
+#endif
+}
+
+/* The factors of a product by w: (w.re, w.re, ...) and (-w.im, w.im, ...). */
+typedef struct {
+    HfV2c re, im;
+} HfV2w;
+
+static HfV2w v_twiddle(HfComplex w)
+{
+    HfV2w t;
+    t.re = (HfV2c){HF_VEC_LANES(w.re, w.re)};
+    t.im = (HfV2c){HF_VEC_LANES(-w.im, w.im)};
+    return t;
+}
+
+static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
+
+/* -i (x - y) as the C computes it: (xi - yi, yr - xr) */
+static HfV2c v_minus_i_diff(HfV2c x, HfV2c y)
+{
+    const HfV2c a = x - y, b = y - x;
+#if defined(__clang__)
+    return __builtin_shufflevector(a, b, HF_VEC_MINUS_I);
+#else
+    const HfV2ci order = {HF_VEC_MINUS_I};
+    return __builtin_shuffle(a, b, order);
+#endif
+}
+
+#endif
