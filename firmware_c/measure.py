@@ -86,23 +86,26 @@ def function_ranges(elf: Path) -> list[tuple[int, int, str]]:
     return sorted(ranges)
 
 
-def qemu_address_counts(elf: Path, timeout: float = 1200) -> dict[int, int]:
-    """Executed instructions per address over a whole run of `elf` on the emulated M4F."""
+def qemu_address_counts(elf: Path, timeout: float = 1200) -> tuple[dict[int, int], int]:
+    """Executed instructions per address over a whole run of `elf` on the emulated M4F, and the count the
+    plugin could not place (addresses above its 4 MB code window, arm/qemu_insn_profile.c's "outside")."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "profile.txt"
         _run([*QEMU, "-kernel", str(elf), "-plugin", f"{plugin_path(PROFILE_SOURCE)},out={out}", "-d", "plugin"],
              timeout=timeout)
-        lines = out.read_text().splitlines()
-    return {int(a, 16): int(c) for a, c in (line.split() for line in lines) if a != "outside"}
+        rows = [line.split() for line in out.read_text().splitlines()]
+    outside = sum(int(c) for a, c in rows if a == "outside")
+    return {int(a, 16): int(c) for a, c in rows if a != "outside"}, outside
 
 
 def qemu_profile(elf: Path, timeout: float = 1200, lines: bool = False) -> dict[str, int]:
     """Executed instructions per function over a whole run of `elf` on the emulated M4F (addresses outside
-    every sized symbol count as "?"); static functions the compiler inlined count in their caller. lines:
-    per source line instead (file:line from arm-none-eabi-addr2line; needs an ELF built with -g)."""
+    every sized symbol count as "?", those above the plugin's code window as "outside", if any); static
+    functions the compiler inlined count in their caller. lines: per source line instead (file:line from
+    arm-none-eabi-addr2line; needs an ELF built with -g)."""
     import bisect
 
-    counts = qemu_address_counts(elf, timeout)
+    counts, outside = qemu_address_counts(elf, timeout)
     if lines:
         addrs = sorted(counts)
         out = _run(["arm-none-eabi-addr2line", "-e", str(elf), *(f"{a:x}" for a in addrs)]).splitlines()
@@ -117,6 +120,8 @@ def qemu_profile(elf: Path, timeout: float = 1200, lines: bool = False) -> dict[
     totals: dict[str, int] = {}
     for pc, key in zip(addrs, keys):
         totals[key] = totals.get(key, 0) + counts[pc]
+    if outside:
+        totals["outside"] = outside
     return totals
 
 

@@ -1,0 +1,40 @@
+"""The Cortex-M4F visual yaw's other builds give the host float build's bits too (as tests/test_visual_arm.py
+for the default build): without unaligned access (the 8-bit product rows' C instead of their word loads,
+hf_phasecorr.h) and with HF_FFT_PORTABLE (no assembly at all)."""
+import math
+import shutil
+import subprocess
+
+import pytest
+
+from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, host_lines, write_arm_inputs
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "make")
+missing = [t for t in TOOLS if shutil.which(t) is None]
+pytestmark = pytest.mark.skipif(bool(missing), reason=f"missing {', '.join(missing)}")
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
+        "-kernel"]
+
+
+@pytest.mark.parametrize("flags", ["-mno-unaligned-access", "-DHF_FFT_PORTABLE"])
+def test_qemu_cortex_m4f_variant_equals_host_float_build_bit_for_bit(tmp_path, flags):
+    seq = simulate(tmp_path / "spin", duration=0.3, seed=6, scenario="spin")
+    cam = asl.read_camera(seq / "mav0" / "cam0")
+    frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
+    settings = VisualYawSettings()
+    work = tmp_path / "firmware_c"
+    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan)
+    r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}",
+                        f"ARM_CC=arm-none-eabi-gcc {flags}"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    run = subprocess.run(QEMU + [str(work / "build" / "arm" / "hf_visual_check.elf")], capture_output=True,
+                         text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    host = host_lines(cam.camera, settings, frames, math.nan)
+    assert run.stderr.splitlines() == host
+    statuses = [int(line.split()[0], 16) for line in host]
+    assert statuses[0] == 1 and statuses.count(0) >= len(frames) - 2
