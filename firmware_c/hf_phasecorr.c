@@ -9,8 +9,10 @@
 #include "hf_vmath.h"
 
 /* On a Cortex-M4F the innermost loops are written out in assembly (issue 12's instruction budget), with the
- * C's float operations in the C's order, so both builds give the same bits (tests/test_visual_arm.py). */
-#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE)
+ * C's float operations in the C's order, so both builds give the same bits (tests/test_visual_arm.py). Not at
+ * -O0: its register allocator has too few core registers for the asm's operands (the C's bits instead). */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE) && \
+    defined(__OPTIMIZE__)
 #define HF_PC_ASM 1
 #include "hf_phasecorr_m4.h"  /* the asm pieces */
 #endif

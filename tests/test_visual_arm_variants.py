@@ -1,6 +1,7 @@
 """The Cortex-M4F visual yaw's other builds give the host float build's bits too (as tests/test_visual_arm.py
 for the default build): without unaligned access (the 8-bit product rows' C instead of their word loads,
-hf_phasecorr.h) and with HF_FFT_PORTABLE (no assembly at all)."""
+hf_phasecorr.h), with a frame pointer (the asm's operands in one core register fewer), at -O0 (the phase
+correlation's C) and with HF_FFT_PORTABLE (no assembly at all)."""
 import math
 import shutil
 import subprocess
@@ -19,8 +20,13 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 
 
-@pytest.mark.parametrize("flags", ["-mno-unaligned-access", "-DHF_FFT_PORTABLE"])
-def test_qemu_cortex_m4f_variant_equals_host_float_build_bit_for_bit(tmp_path, flags):
+VARIANTS = {"no-unaligned": ["ARM_CC=arm-none-eabi-gcc -mno-unaligned-access"],
+            "frame-pointer": ["ARM_CC=arm-none-eabi-gcc -fno-omit-frame-pointer"],
+            "O0": ["ARM_VIS_OPT=-O0"], "portable": ["ARM_CC=arm-none-eabi-gcc -DHF_FFT_PORTABLE"]}
+
+
+@pytest.mark.parametrize("variant", sorted(VARIANTS))
+def test_qemu_cortex_m4f_variant_equals_host_float_build_bit_for_bit(tmp_path, variant):
     seq = simulate(tmp_path / "spin", duration=0.3, seed=6, scenario="spin")
     cam = asl.read_camera(seq / "mav0" / "cam0")
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
@@ -29,7 +35,7 @@ def test_qemu_cortex_m4f_variant_equals_host_float_build_bit_for_bit(tmp_path, f
     shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
     write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan)
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}",
-                        f"ARM_CC=arm-none-eabi-gcc {flags}"], capture_output=True, text=True)
+                        *VARIANTS[variant]], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
     run = subprocess.run(QEMU + [str(work / "build" / "arm" / "hf_visual_check.elf")], capture_output=True,
                          text=True, timeout=600)
