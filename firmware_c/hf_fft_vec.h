@@ -7,7 +7,7 @@
 
 #include "hf_fft.h"
 
-/* Elsewhere, with GCC or clang, the same butterflies on vectors of complex values (re, im, re, im, ...: two,
+/* On a host (no M4F assembly), with GCC or clang, the same butterflies on vectors of complex values (re, im, re, im, ...: two,
  * four with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i (x - y) takes its lanes
  * from x - y and y - x (the C's dr = xi - yi, di = yr - xr; negating x - y would give -0 where the C has +0),
  * the C's roundings exactly (x + (-y) is x - y, a + b is b + a), so the same bits as the scalar loops that
