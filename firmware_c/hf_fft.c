@@ -109,13 +109,8 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
     {
         const HfV2w v1 = v_twiddle(w1), v2 = v_twiddle(w2), v3 = v_twiddle(w3);
         for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
-            const HfV2c a = v_load(p0 + k), t1 = v_mul(v_load(p1 + k), v1);
-            const HfV2c t2 = v_mul(v_load(p2 + k), v2), t3 = v_mul(v_load(p3 + k), v3);
-            const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i_diff(t2, t3);
-            v_store(p0 + k, A + C);
-            v_store(p1 + k, B + D);
-            v_store(p2 + k, A - C);
-            v_store(p3 + k, B - D);
+            v_dit4_store(p0, p1, p2, p3, k, v_load(p0 + k), v_mul(v_load(p1 + k), v1), v_mul(v_load(p2 + k), v2),
+                         v_mul(v_load(p3 + k), v3));
         }
     }
 #endif
@@ -144,12 +139,7 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
     int k = 0;
 #ifdef HF_FFT_VEC
     for (; k + HF_VEC_N <= w; k += HF_VEC_N) {
-        const HfV2c x0 = v_load(p0 + k), x1 = v_load(p1 + k), x2 = v_load(p2 + k), x3 = v_load(p3 + k);
-        const HfV2c A = x0 + x1, B = x0 - x1, C = x2 + x3, D = v_minus_i_diff(x2, x3);
-        v_store(p0 + k, A + C);
-        v_store(p1 + k, B + D);
-        v_store(p2 + k, A - C);
-        v_store(p3 + k, B - D);
+        v_dit4_store(p0, p1, p2, p3, k, v_load(p0 + k), v_load(p1 + k), v_load(p2 + k), v_load(p3 + k));
     }
 #endif
     for (; k < w; ++k) {

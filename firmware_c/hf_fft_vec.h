@@ -72,4 +72,15 @@ static HfV2c v_minus_i_diff(HfV2c x, HfV2c y)
 #endif
 }
 
+/* The radix-4 (decimation in time) combination of a and the twiddled t1, t2, t3, stored at k of the rows. */
+static void v_dit4_store(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int k, HfV2c a, HfV2c t1,
+                         HfV2c t2, HfV2c t3)
+{
+    const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i_diff(t2, t3);
+    v_store(p0 + k, A + C);
+    v_store(p1 + k, B + D);
+    v_store(p2 + k, A - C);
+    v_store(p3 + k, B - D);
+}
+
 #endif
