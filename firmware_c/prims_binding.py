@@ -63,23 +63,21 @@ def texture_select(img, P: int, n_windows: int, min_score: float, rel_score: flo
     return out[:n].astype(np.int64)
 
 
+def _map_points(fn, camera, points) -> np.ndarray:
+    """fn(camera, a, b, &c, &d) of each row of points [k, 2] -> [k, 2] float32."""
+    cam, c, d = c_camera(camera), ctypes.c_float(), ctypes.c_float()
+    out = []
+    for a, b in np.asarray(points, dtype=np.float32).reshape(-1, 2):
+        fn(ctypes.byref(cam), ctypes.c_float(a), ctypes.c_float(b), ctypes.byref(c), ctypes.byref(d))
+        out.append((c.value, d.value))
+    return np.array(out, dtype=np.float32).reshape(-1, 2)
+
+
 def camera_distort(camera, xn) -> np.ndarray:
     """hf_camera_distort of each row of xn [k, 2] (normalized) -> pixels [k, 2] float32."""
-    lib, cam = library(), c_camera(camera)
-    u, v = ctypes.c_float(), ctypes.c_float()
-    out = []
-    for x, y in np.asarray(xn, dtype=np.float32).reshape(-1, 2):
-        lib.hf_camera_distort(ctypes.byref(cam), ctypes.c_float(x), ctypes.c_float(y), ctypes.byref(u), ctypes.byref(v))
-        out.append((u.value, v.value))
-    return np.array(out, dtype=np.float32).reshape(-1, 2)
+    return _map_points(library().hf_camera_distort, camera, xn)
 
 
 def camera_normalize(camera, px) -> np.ndarray:
     """hf_camera_normalize of each row of px [k, 2] -> normalized [k, 2] float32."""
-    lib, cam = library(), c_camera(camera)
-    x, y = ctypes.c_float(), ctypes.c_float()
-    out = []
-    for u, v in np.asarray(px, dtype=np.float32).reshape(-1, 2):
-        lib.hf_camera_normalize(ctypes.byref(cam), ctypes.c_float(u), ctypes.c_float(v), ctypes.byref(x), ctypes.byref(y))
-        out.append((x.value, y.value))
-    return np.array(out, dtype=np.float32).reshape(-1, 2)
+    return _map_points(library().hf_camera_normalize, camera, px)

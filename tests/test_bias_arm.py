@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from bias_sequences import hover_with_rest
 
 from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, SETTINGS_FIELDS, CBias, CBiasLibrary
 from hoverfuse.firmware_c.measure import qemu_marks, worst_stack
@@ -108,18 +109,7 @@ def _bits(a):
 
 def _sequence(n, seed):
     """A hover-like sequence with a still phase (rest), headings, and hostile samples."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.005
-    bias = np.array([0.004, -0.003, 0.002])
-    gyro = np.column_stack([0.05 * np.sin(0.7 * t), 0.04 * np.cos(0.5 * t), 0.4 * np.sin(0.2 * t)])
-    gyro += bias + rng.normal(0, 2e-3, (n, 3))
-    acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.3, (n, 3))
-    still = slice(100, 700)
-    gyro[still] = bias + rng.normal(0, 2e-3, (600, 3))
-    acc[still] = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.02, (600, 3))
-    dt = np.full(n, 0.005)
-    yaw = np.full(n, np.nan)
-    yaw[::10] = rng.normal(0, 0.05, len(yaw[::10]))
+    gyro, acc, dt, yaw = hover_with_rest(n, seed, slice(100, 700))
     gyro[900] = [np.nan, 0, 0]
     dt[950] = 0.0
     acc[1000] = 0.0

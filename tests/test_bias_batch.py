@@ -11,6 +11,7 @@ import ctypes
 
 import numpy as np
 import pytest
+from bias_sequences import hover_with_rest
 
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
@@ -20,17 +21,7 @@ GATES = dict(accel_innovation_gate=16.27, heading_innovation_gate=13.82)
 
 def _sequence(n, seed):
     """A hover with a still phase, headings every 10th, hostile samples and gated accelerations."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.005
-    bias = np.array([0.004, -0.003, 0.002])
-    gyro = np.column_stack([0.05 * np.sin(0.7 * t), 0.04 * np.cos(0.5 * t), 0.4 * np.sin(0.2 * t)])
-    gyro += bias + rng.normal(0, 2e-3, (n, 3))
-    acc = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.3, (n, 3))
-    gyro[100:500] = bias + rng.normal(0, 2e-3, (400, 3))
-    acc[100:500] = np.array([0.0, 0.0, 9.81]) + rng.normal(0, 0.02, (400, 3))
-    dt = np.full(n, 0.005)
-    yaw = np.full(n, np.nan)
-    yaw[::10] = rng.normal(0, 0.05, len(yaw[::10]))
+    gyro, acc, dt, yaw = hover_with_rest(n, seed, slice(100, 500))
     gyro[600] = [np.nan, 0, 0]
     gyro[610] = [40.0, 0, 0]
     dt[620] = 0.0
