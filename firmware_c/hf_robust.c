@@ -152,10 +152,11 @@ int hf_homography(const float *x, const float *u, int k, const float scale[2], f
     if (k < 4 || k > HF_ROBUST_MAX) {
         return -1;
     }
-    for (idx[0] = 0; idx[0] < k; ++idx[0])
-        for (idx[1] = idx[0] + 1; idx[1] < k; ++idx[1])
-            for (idx[2] = idx[1] + 1; idx[2] < k; ++idx[2])
-                for (idx[3] = idx[2] + 1; idx[3] < k; ++idx[3]) {
+    /* best < k: once every point is an inlier no later subset can have more, so the search stops there */
+    for (idx[0] = 0; idx[0] < k && best < k; ++idx[0])
+        for (idx[1] = idx[0] + 1; idx[1] < k && best < k; ++idx[1])
+            for (idx[2] = idx[1] + 1; idx[2] < k && best < k; ++idx[2])
+                for (idx[3] = idx[2] + 1; idx[3] < k && best < k; ++idx[3]) {
                     int n;
                     if (degenerate(x, idx, scale, min_cross_px2) || minimal_homography(x, u, idx, Mi) != 0) {
                         continue;
