@@ -436,20 +436,6 @@ static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfP
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
-/* The highest value of column x of a spread surface, outside the rows iy - 2 .. iy + 2 (wrapped) if block. */
-static float column_max(const float *sp, int n, int x, int iy, int block, float best)
-{
-    int y;
-    for (y = 0; y < n; ++y) {
-        const int dy = y - iy < 0 ? y - iy + n : y - iy;
-        const float v = sp[HF_FFT_SPREAD(n, y, x)];
-        if ((!block || (dy > 2 && dy < n - 2)) && v > best) {
-            best = v;
-        }
-    }
-    return best;
-}
-
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
  * is written out, four values a step (3.75 instructions a value instead of the compiler's 11; the same
  * comparisons, so the same result). */
@@ -526,26 +512,96 @@ static float run_max(const float *p, int count, int *at)
     return m;
 }
 
+#ifdef HF_PC_VEC
+/* m = x > m ? x : m, lane by lane */
+#define HF_PC_VMAX(m, x) ((HfVf)(((HfVi)(x) & ((x) > (m))) | ((HfVi)(m) & ~((x) > (m)))))
+
+/* The largest of p[0 .. count) (count a multiple of 4 * HF_PC_LANES) by ">", without its index: four running
+ * maxima in lanes (independent chains). A maximum is the same value in any order (the surface is finite; only
+ * the sign of a zero maximum may differ, and such a value never decides: see pair_maxima). */
+static float lanes_max(const float *p, int count)
+{
+    HfVf m0, m1, m2, m3, x;
+    float mf[HF_PC_LANES], best;
+    int j, l;
+    memcpy(&m0, p, sizeof m0);
+    memcpy(&m1, p + HF_PC_LANES, sizeof m1);
+    memcpy(&m2, p + 2 * HF_PC_LANES, sizeof m2);
+    memcpy(&m3, p + 3 * HF_PC_LANES, sizeof m3);
+    for (j = 4 * HF_PC_LANES; j < count; j += 4 * HF_PC_LANES) {
+        memcpy(&x, p + j, sizeof x);
+        m0 = HF_PC_VMAX(m0, x);
+        memcpy(&x, p + j + HF_PC_LANES, sizeof x);
+        m1 = HF_PC_VMAX(m1, x);
+        memcpy(&x, p + j + 2 * HF_PC_LANES, sizeof x);
+        m2 = HF_PC_VMAX(m2, x);
+        memcpy(&x, p + j + 3 * HF_PC_LANES, sizeof x);
+        m3 = HF_PC_VMAX(m3, x);
+    }
+    m0 = HF_PC_VMAX(m0, m1);
+    m2 = HF_PC_VMAX(m2, m3);
+    m0 = HF_PC_VMAX(m0, m2);
+    memcpy(mf, &m0, sizeof mf);
+    best = mf[0];
+    for (l = 1; l < HF_PC_LANES; ++l) {
+        best = mf[l] > best ? mf[l] : best;
+    }
+    return best;
+}
+#endif
+
+/* The largest value of a pair of columns of a spread surface (2 n values in a row, n >= 32). */
+static float pair_max(const float *pair, int n)
+{
+#ifdef HF_PC_VEC
+    return lanes_max(pair, 2 * n);
+#else
+    int at;
+    return run_max(pair, 2 * n, &at);
+#endif
+}
+
+/* Each column pair's maximum into pmax; the peak: its value, and *best and *at, its pair and index there, of
+ * its first occurrence in storage order (a pair's maximum that only compares equal, a zero of the other sign,
+ * never decides: the peak's own value and index come from run_max's exact search of its pair). */
+static float pair_maxima(const float *sp, int n, float *pmax, int *best, int *at)
+{
+    float c = -INFINITY;
+    int k;
+    *best = 0;
+    for (k = 0; k < n / 2; ++k) {
+#ifdef HF_PC_VEC
+        pmax[k] = lanes_max(sp + 2 * k * n, 2 * n);
+#else
+        int jm;
+        pmax[k] = run_max(sp + 2 * k * n, 2 * n, &jm);
+        if (pmax[k] > c) {
+            *at = jm;
+        }
+#endif
+        if (pmax[k] > c) {
+            c = pmax[k];
+            *best = k;
+        }
+    }
+#ifdef HF_PC_VEC
+    c = run_max(sp + 2 * *best * n, 2 * n, at);
+#endif
+    return c;
+}
+
 /* The peak of a spread surface (hf_irfft2_spread): the first maximum in storage order (column pairs, then rows;
  * an exact tie, as on an all-zero surface of a flat patch, is the only case where this differs from numpy's
  * row-major argmax, and such a peak fails the gates either way). The maximum of each column pair is kept, so
- * the secondary peak outside the 5 x 5 block scans only the pairs the block's columns fall in. */
-static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
+ * the secondary peak outside the 5 x 5 block rescans only the pairs the block's columns fall in, after the block
+ * is overwritten with -inf (the surface is spent). */
+static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
 {
-    float pmax[HF_FFT_MAX_N / 2], c = sp[0], second = -INFINITY;
-    int at[HF_FFT_MAX_N / 2] = {0}, k, best = 0, iy, ix;
-    for (k = 0; k < n / 2; ++k) {
-        int jm;
-        const float m = run_max(sp + 2 * k * n, 2 * n, &jm);
-        pmax[k] = m;
-        at[k] = jm;
-        if (m > c) {
-            c = m;
-            best = k;
-        }
-    }
-    iy = at[best] >> 1;
-    ix = 2 * best + 1 - (at[best] & 1);
+    float pmax[HF_FFT_MAX_N / 2], c, second = -INFINITY;
+    int k, best, at = 0, iy, ix, dy, dx;
+    c = pair_maxima(sp, n, pmax, &best, &at);
+    iy = at >> 1;
+    ix = 2 * best + 1 - (at & 1);
     out->peak = c;
     out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
     out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
@@ -553,14 +609,16 @@ static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
         out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix + n - 1) % n)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) % n)]);
         out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy + n - 1) % n, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) % n, ix)]);
     }
+    for (dy = -2; dy <= 2; ++dy) {
+        for (dx = -2; dx <= 2; ++dx) {
+            sp[HF_FFT_SPREAD(n, (iy + dy + n) % n, (ix + dx + n) % n)] = -INFINITY;
+        }
+    }
     for (k = 0; k < n / 2; ++k) {
         const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
         const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
-        if (free0 && free1) {
-            second = pmax[k] > second ? pmax[k] : second;
-        } else {
-            second = column_max(sp, n, 2 * k, iy, !free0, column_max(sp, n, 2 * k + 1, iy, !free1, second));
-        }
+        const float m = free0 && free1 ? pmax[k] : pair_max(sp + 2 * k * n, n);
+        second = m > second ? m : second;
     }
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }

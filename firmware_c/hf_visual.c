@@ -154,6 +154,11 @@ void hf_visual_reset(HfVisual *v, float yaw)
 #define HF_LOW_BYTE(w) ((w) & 0xffu)
 #endif
 
+#if defined(__GNUC__) && (defined(__SSE2__) || defined(__ARM_NEON)) && !defined(HF_FFT_PORTABLE)
+#define HF_VIS_VEC 1  /* a host's integer vectors (GCC and clang) for the frame gate */
+typedef uint32_t HfVu __attribute__((vector_size(32)));
+#endif
+
 /* Exact integer sums on every 4th pixel of every 4th row, then the mean and std (both modes' gates). */
 int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dark_mean, float saturated_mean,
                          float min_std)
@@ -163,19 +168,29 @@ int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dar
     int x, y;
     for (y = 0; y < H; y += 4) {
         const uint8_t *row = img + (size_t)y * (size_t)stride;
-        for (x = 0; x < W;) {  /* 32-bit partial sums (4,096 squares < 2^32), four samples a step */
+        for (x = 0; x < W;) {  /* 32-bit partial sums (4,096 squares < 2^32) */
             const int end = W - x > 4 * 4096 ? x + 4 * 4096 : W;
             uint32_t s1 = 0, s2 = 0;
-#if defined(__SSE2__) || defined(__ARM_NEON)
-            for (; x + 16 <= end; x += 16) {  /* with integer vectors: the first bytes of four words */
-                uint32_t w[4], l;
-                memcpy(w, row + x, sizeof w);
-                for (l = 0; l < 4; ++l) {
-                    const uint32_t a = HF_LOW_BYTE(w[l]);
-                    s1 += a;
-                    s2 += a * a;
+#ifdef HF_VIS_VEC
+            {  /* the first bytes of eight words a step, in lanes (each a part of the 4,096 samples); the next
+                * sampled row's lines are fetched meanwhile (the gate waits for memory more than it adds) */
+                const uint8_t *next = y + 4 < H ? row + 4 * (size_t)stride : row;
+                HfVu w, v1 = {0}, v2 = {0};
+                uint32_t l1[8], l2[8], l;
+                for (; x + 32 <= end; x += 32) {
+                    __builtin_prefetch(next + x);
+                    memcpy(&w, row + x, sizeof w);
+                    w = HF_LOW_BYTE(w);
+                    v1 += w;
+                    v2 += w * w;
+                    cnt += 8;
                 }
-                cnt += 4;
+                memcpy(l1, &v1, sizeof l1);
+                memcpy(l2, &v2, sizeof l2);
+                for (l = 0; l < 8; ++l) {
+                    s1 += l1[l];
+                    s2 += l2[l];
+                }
             }
 #endif
             for (; x + 12 < end; x += 16) {
