@@ -575,13 +575,13 @@ static float pair_maxima(const float *sp, int n, float *pmax, int *best, int *at
 #else
         int jm;
         pmax[k] = run_max(sp + 2 * k * n, 2 * n, &jm);
-        if (pmax[k] > c) {
-            *at = jm;
-        }
 #endif
         if (pmax[k] > c) {
             c = pmax[k];
             *best = k;
+#ifndef HF_PC_VEC
+            *at = jm;
+#endif
         }
     }
 #ifdef HF_PC_VEC
@@ -597,6 +597,7 @@ static float pair_maxima(const float *sp, int n, float *pmax, int *best, int *at
  * is overwritten with -inf (the surface is spent). */
 static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
 {
+    const int m = n - 1;  /* i & m: i mod n, n a power of two (no division) */
     float pmax[HF_FFT_MAX_N / 2], c, second = -INFINITY;
     int k, best, at = 0, iy, ix, dy, dx;
     c = pair_maxima(sp, n, pmax, &best, &at);
@@ -606,19 +607,19 @@ static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
     out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
     out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
     if (subpixel) {
-        out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix + n - 1) % n)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) % n)]);
-        out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy + n - 1) % n, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) % n, ix)]);
+        out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix - 1) & m)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) & m)]);
+        out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy - 1) & m, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) & m, ix)]);
     }
     for (dy = -2; dy <= 2; ++dy) {
         for (dx = -2; dx <= 2; ++dx) {
-            sp[HF_FFT_SPREAD(n, (iy + dy + n) % n, (ix + dx + n) % n)] = -INFINITY;
+            sp[HF_FFT_SPREAD(n, (iy + dy) & m, (ix + dx) & m)] = -INFINITY;
         }
     }
     for (k = 0; k < n / 2; ++k) {
-        const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
+        const int d0 = (2 * k - ix) & m, d1 = (2 * k + 1 - ix) & m;
         const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
-        const float m = free0 && free1 ? pmax[k] : pair_max(sp + 2 * k * n, n);
-        second = m > second ? m : second;
+        const float pk = free0 && free1 ? pmax[k] : pair_max(sp + 2 * k * n, n);
+        second = pk > second ? pk : second;
     }
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
