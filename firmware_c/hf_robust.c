@@ -219,8 +219,8 @@ int hf_similarity(const float *src, const float *dst, int k, float threshold, fl
     if (k < 2 || k > HF_ROBUST_MAX) {
         return -1;
     }
-    for (i = 0; i < k; ++i) {
-        for (j = i + 1; j < k; ++j) {
+    for (i = 0; i < k && best < k; ++i) {  /* best < k: as hf_homography's search */
+        for (j = i + 1; j < k && best < k; ++j) {
             const float dzx = src[2 * j] - src[2 * i], dzy = src[2 * j + 1] - src[2 * i + 1];
             const float dwx = dst[2 * j] - dst[2 * i], dwy = dst[2 * j + 1] - dst[2 * i + 1];
             const float den = dzx * dzx + dzy * dzy;
