@@ -512,83 +512,132 @@ static float run_max(const float *p, int count, int *at)
     return m;
 }
 
+/* A column pair's maximum of a spread surface (2 n values in a row, n >= 32), as a value by ">": on a host
+ * with vectors kept in lanes (four running maxima, independent chains; reduced only where a value is needed),
+ * else run_max's. A maximum is the same value in any order (the surface is finite; only the sign of a zero
+ * maximum may differ, and such a value never decides: the peak's own value and index come from run_max). */
 #ifdef HF_PC_VEC
-/* m = x > m ? x : m, lane by lane */
-#define HF_PC_VMAX(m, x) ((HfVf)(((HfVi)(x) & ((x) > (m))) | ((HfVi)(m) & ~((x) > (m)))))
+#if defined(__SSE__)
+#include <immintrin.h>  /* v_max's instruction */
+#endif
+typedef HfVf HfPairMax;
 
-/* The largest of p[0 .. count) (count a multiple of 4 * HF_PC_LANES) by ">", without its index: four running
- * maxima in lanes (independent chains). A maximum is the same value in any order (the surface is finite; only
- * the sign of a zero maximum may differ, and such a value never decides: see pair_maxima). */
-static float lanes_max(const float *p, int count)
+/* m = x > m ? x : m, lane by lane: x86's max instruction is exactly that (its second operand on a tie or a
+ * NaN); in plain vector operations GCC makes it a compare, a blend and register copies */
+static HfVf v_max(HfVf m, HfVf x)
+{
+#if defined(__AVX__)
+    return (HfVf)_mm256_max_ps((__m256)x, (__m256)m);
+#elif defined(__SSE__)
+    return (HfVf)_mm_max_ps((__m128)x, (__m128)m);
+#else
+    const HfVi up = x > m;
+    return (HfVf)(((HfVi)x & up) | ((HfVi)m & ~up));
+#endif
+}
+
+static HfPairMax pair_max(const float *p, int n)
 {
     HfVf m0, m1, m2, m3, x;
-    float mf[HF_PC_LANES], best;
-    int j, l;
+    int j;
     memcpy(&m0, p, sizeof m0);
     memcpy(&m1, p + HF_PC_LANES, sizeof m1);
     memcpy(&m2, p + 2 * HF_PC_LANES, sizeof m2);
     memcpy(&m3, p + 3 * HF_PC_LANES, sizeof m3);
-    for (j = 4 * HF_PC_LANES; j < count; j += 4 * HF_PC_LANES) {
+    for (j = 4 * HF_PC_LANES; j < 2 * n; j += 4 * HF_PC_LANES) {
         memcpy(&x, p + j, sizeof x);
-        m0 = HF_PC_VMAX(m0, x);
+        m0 = v_max(m0, x);
         memcpy(&x, p + j + HF_PC_LANES, sizeof x);
-        m1 = HF_PC_VMAX(m1, x);
+        m1 = v_max(m1, x);
         memcpy(&x, p + j + 2 * HF_PC_LANES, sizeof x);
-        m2 = HF_PC_VMAX(m2, x);
+        m2 = v_max(m2, x);
         memcpy(&x, p + j + 3 * HF_PC_LANES, sizeof x);
-        m3 = HF_PC_VMAX(m3, x);
+        m3 = v_max(m3, x);
     }
-    m0 = HF_PC_VMAX(m0, m1);
-    m2 = HF_PC_VMAX(m2, m3);
-    m0 = HF_PC_VMAX(m0, m2);
-    memcpy(mf, &m0, sizeof mf);
+    return v_max(v_max(m0, m1), v_max(m2, m3));
+}
+
+static HfPairMax pair_max_of(HfPairMax a, HfPairMax b) { return v_max(a, b); }
+
+static HfPairMax pair_max_none(void)
+{
+    HfVf m;
+    int l;
+    for (l = 0; l < HF_PC_LANES; ++l) {
+        m[l] = -INFINITY;
+    }
+    return m;
+}
+
+static float pair_max_value(HfPairMax m)
+{
+    float mf[HF_PC_LANES], best;
+    int l;
+    memcpy(mf, &m, sizeof mf);
     best = mf[0];
     for (l = 1; l < HF_PC_LANES; ++l) {
         best = mf[l] > best ? mf[l] : best;
     }
     return best;
 }
-#endif
 
-/* The largest value of a pair of columns of a spread surface (2 n values in a row, n >= 32). */
-static float pair_max(const float *pair, int n)
+/* The pairs' maxima into pm; the peak's pair (the first with the largest maximum: per lane the first pair
+ * that raises it, then the least pair among the lanes that hold the largest) and its value and index there. */
+static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *at)
 {
-#ifdef HF_PC_VEC
-    return lanes_max(pair, 2 * n);
+    HfVf top = pair_max_none();
+    HfVi first = {0}, pair = {0}, one;
+    int k, l, lane = 0, kf[HF_PC_LANES];
+    float tf[HF_PC_LANES];
+    for (l = 0; l < HF_PC_LANES; ++l) {
+        one[l] = 1;
+    }
+    for (k = 0; k < n / 2; ++k, pair += one) {
+        HfVi up;
+        pm[k] = pair_max(sp + 2 * k * n, n);
+        up = pm[k] > top;
+        first = (pair & up) | (first & ~up);
+        top = (HfVf)(((HfVi)pm[k] & up) | ((HfVi)top & ~up));
+    }
+    memcpy(tf, &top, sizeof tf);
+    memcpy(kf, &first, sizeof kf);
+    for (l = 1; l < HF_PC_LANES; ++l) {
+        lane = tf[l] > tf[lane] || (tf[l] == tf[lane] && kf[l] < kf[lane]) ? l : lane;
+    }
+    *best = kf[lane];
+    return run_max(sp + 2 * *best * n, 2 * n, at);
+}
 #else
+typedef float HfPairMax;
+
+static HfPairMax pair_max(const float *p, int n)
+{
     int at;
-    return run_max(pair, 2 * n, &at);
-#endif
+    return run_max(p, 2 * n, &at);
 }
 
-/* Each column pair's maximum into pmax; the peak: its value, and *best and *at, its pair and index there, of
- * its first occurrence in storage order (a pair's maximum that only compares equal, a zero of the other sign,
- * never decides: the peak's own value and index come from run_max's exact search of its pair). */
-static float pair_maxima(const float *sp, int n, float *pmax, int *best, int *at)
+static HfPairMax pair_max_of(HfPairMax a, HfPairMax b) { return b > a ? b : a; }
+static HfPairMax pair_max_none(void) { return -INFINITY; }
+static float pair_max_value(HfPairMax m) { return m; }
+
+/* The pairs' maxima into pm; the peak's pair (the first with the largest maximum), value and index there. */
+static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *at)
 {
     float c = -INFINITY;
     int k;
     *best = 0;
     for (k = 0; k < n / 2; ++k) {
-#ifdef HF_PC_VEC
-        pmax[k] = lanes_max(sp + 2 * k * n, 2 * n);
-#else
         int jm;
-        pmax[k] = run_max(sp + 2 * k * n, 2 * n, &jm);
-#endif
-        if (pmax[k] > c) {
-            c = pmax[k];
+        pm[k] = run_max(sp + 2 * k * n, 2 * n, &jm);
+        if (pm[k] > c) {
+            c = pm[k];
             *best = k;
-#ifndef HF_PC_VEC
             *at = jm;
-#endif
         }
     }
-#ifdef HF_PC_VEC
-    c = run_max(sp + 2 * *best * n, 2 * n, at);
-#endif
     return c;
 }
+#endif
 
 /* The peak of a spread surface (hf_irfft2_spread): the first maximum in storage order (column pairs, then rows;
  * an exact tie, as on an all-zero surface of a flat patch, is the only case where this differs from numpy's
@@ -598,9 +647,10 @@ static float pair_maxima(const float *sp, int n, float *pmax, int *best, int *at
 static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
 {
     const int m = n - 1;  /* i & m: i mod n, n a power of two (no division) */
-    float pmax[HF_FFT_MAX_N / 2], c, second = -INFINITY;
+    HfPairMax pm[HF_FFT_MAX_N / 2], rest = pair_max_none();
+    float c, second;
     int k, best, at = 0, iy, ix, dy, dx;
-    c = pair_maxima(sp, n, pmax, &best, &at);
+    c = pair_maxima(sp, n, pm, &best, &at);
     iy = at >> 1;
     ix = 2 * best + 1 - (at & 1);
     out->peak = c;
@@ -618,9 +668,9 @@ static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
     for (k = 0; k < n / 2; ++k) {
         const int d0 = (2 * k - ix) & m, d1 = (2 * k + 1 - ix) & m;
         const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
-        const float pk = free0 && free1 ? pmax[k] : pair_max(sp + 2 * k * n, n);
-        second = pk > second ? pk : second;
+        rest = pair_max_of(rest, free0 && free1 ? pm[k] : pair_max(sp + 2 * k * n, n));
     }
+    second = pair_max_value(rest);
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
