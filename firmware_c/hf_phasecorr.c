@@ -436,20 +436,6 @@ static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfP
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
-/* The highest value of column x of a spread surface, outside the rows iy - 2 .. iy + 2 (wrapped) if block. */
-static float column_max(const float *sp, int n, int x, int iy, int block, float best)
-{
-    int y;
-    for (y = 0; y < n; ++y) {
-        const int dy = y - iy < 0 ? y - iy + n : y - iy;
-        const float v = sp[HF_FFT_SPREAD(n, y, x)];
-        if ((!block || (dy > 2 && dy < n - 2)) && v > best) {
-            best = v;
-        }
-    }
-    return best;
-}
-
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
  * is written out, four values a step (3.75 instructions a value instead of the compiler's 11; the same
  * comparisons, so the same result). */
@@ -526,42 +512,165 @@ static float run_max(const float *p, int count, int *at)
     return m;
 }
 
+/* A column pair's maximum of a spread surface (2 n values in a row, n >= 32), as a value by ">": on a host
+ * with vectors kept in lanes (four running maxima, independent chains; reduced only where a value is needed),
+ * else run_max's. A maximum is the same value in any order (the surface is finite; only the sign of a zero
+ * maximum may differ, and such a value never decides: the peak's own value and index come from run_max). */
+#ifdef HF_PC_VEC
+#if defined(__SSE__)
+#include <immintrin.h>  /* v_max's instruction */
+#endif
+typedef HfVf HfPairMax;
+
+/* m = x > m ? x : m, lane by lane: x86's max instruction is exactly that (its second operand on a tie or a
+ * NaN); in plain vector operations GCC makes it a compare, a blend and register copies */
+static HfVf v_max(HfVf m, HfVf x)
+{
+#if defined(__AVX__)
+    return (HfVf)_mm256_max_ps((__m256)x, (__m256)m);
+#elif defined(__SSE__)
+    return (HfVf)_mm_max_ps((__m128)x, (__m128)m);
+#else
+    const HfVi up = x > m;
+    return (HfVf)(((HfVi)x & up) | ((HfVi)m & ~up));
+#endif
+}
+
+static HfPairMax pair_max(const float *p, int n)
+{
+    HfVf m0, m1, m2, m3, x;
+    int j;
+    memcpy(&m0, p, sizeof m0);
+    memcpy(&m1, p + HF_PC_LANES, sizeof m1);
+    memcpy(&m2, p + 2 * HF_PC_LANES, sizeof m2);
+    memcpy(&m3, p + 3 * HF_PC_LANES, sizeof m3);
+    for (j = 4 * HF_PC_LANES; j < 2 * n; j += 4 * HF_PC_LANES) {
+        memcpy(&x, p + j, sizeof x);
+        m0 = v_max(m0, x);
+        memcpy(&x, p + j + HF_PC_LANES, sizeof x);
+        m1 = v_max(m1, x);
+        memcpy(&x, p + j + 2 * HF_PC_LANES, sizeof x);
+        m2 = v_max(m2, x);
+        memcpy(&x, p + j + 3 * HF_PC_LANES, sizeof x);
+        m3 = v_max(m3, x);
+    }
+    return v_max(v_max(m0, m1), v_max(m2, m3));
+}
+
+static HfPairMax pair_max_of(HfPairMax a, HfPairMax b) { return v_max(a, b); }
+
+static HfPairMax pair_max_none(void)
+{
+    HfVf m;
+    int l;
+    for (l = 0; l < HF_PC_LANES; ++l) {
+        m[l] = -INFINITY;
+    }
+    return m;
+}
+
+static float pair_max_value(HfPairMax m)
+{
+    float mf[HF_PC_LANES], best;
+    int l;
+    memcpy(mf, &m, sizeof mf);
+    best = mf[0];
+    for (l = 1; l < HF_PC_LANES; ++l) {
+        best = mf[l] > best ? mf[l] : best;
+    }
+    return best;
+}
+
+/* The pairs' maxima into pm; the peak's pair (the first with the largest maximum: per lane the first pair
+ * that raises it, then the least pair among the lanes that hold the largest) and its value and index there. */
+static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *at)
+{
+    HfVf top = pair_max_none();
+    HfVi first = {0}, pair = {0}, one;
+    int k, l, lane = 0, kf[HF_PC_LANES];
+    float tf[HF_PC_LANES];
+    for (l = 0; l < HF_PC_LANES; ++l) {
+        one[l] = 1;
+    }
+    for (k = 0; k < n / 2; ++k, pair += one) {
+        HfVi up;
+        pm[k] = pair_max(sp + 2 * k * n, n);
+        up = pm[k] > top;
+        first = (pair & up) | (first & ~up);
+        top = (HfVf)(((HfVi)pm[k] & up) | ((HfVi)top & ~up));
+    }
+    memcpy(tf, &top, sizeof tf);
+    memcpy(kf, &first, sizeof kf);
+    for (l = 1; l < HF_PC_LANES; ++l) {
+        lane = tf[l] > tf[lane] || (tf[l] == tf[lane] && kf[l] < kf[lane]) ? l : lane;
+    }
+    *best = kf[lane];
+    return run_max(sp + 2 * *best * n, 2 * n, at);
+}
+#else
+typedef float HfPairMax;
+
+static HfPairMax pair_max(const float *p, int n)
+{
+    int at;
+    return run_max(p, 2 * n, &at);
+}
+
+static HfPairMax pair_max_of(HfPairMax a, HfPairMax b) { return b > a ? b : a; }
+static HfPairMax pair_max_none(void) { return -INFINITY; }
+static float pair_max_value(HfPairMax m) { return m; }
+
+/* The pairs' maxima into pm; the peak's pair (the first with the largest maximum), value and index there. */
+static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *at)
+{
+    float c = -INFINITY;
+    int k;
+    *best = 0;
+    for (k = 0; k < n / 2; ++k) {
+        int jm;
+        pm[k] = run_max(sp + 2 * k * n, 2 * n, &jm);
+        if (pm[k] > c) {
+            c = pm[k];
+            *best = k;
+            *at = jm;
+        }
+    }
+    return c;
+}
+#endif
+
 /* The peak of a spread surface (hf_irfft2_spread): the first maximum in storage order (column pairs, then rows;
  * an exact tie, as on an all-zero surface of a flat patch, is the only case where this differs from numpy's
  * row-major argmax, and such a peak fails the gates either way). The maximum of each column pair is kept, so
- * the secondary peak outside the 5 x 5 block scans only the pairs the block's columns fall in. */
-static void peak_spread(const float *sp, int n, int subpixel, HfPeak *out)
+ * the secondary peak outside the 5 x 5 block rescans only the pairs the block's columns fall in, after the block
+ * is overwritten with -inf (the surface is spent). */
+static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
 {
-    float pmax[HF_FFT_MAX_N / 2], c = sp[0], second = -INFINITY;
-    int at[HF_FFT_MAX_N / 2] = {0}, k, best = 0, iy, ix;
-    for (k = 0; k < n / 2; ++k) {
-        int jm;
-        const float m = run_max(sp + 2 * k * n, 2 * n, &jm);
-        pmax[k] = m;
-        at[k] = jm;
-        if (m > c) {
-            c = m;
-            best = k;
-        }
-    }
-    iy = at[best] >> 1;
-    ix = 2 * best + 1 - (at[best] & 1);
+    const int m = n - 1;  /* i & m: i mod n, n a power of two (no division) */
+    HfPairMax pm[HF_FFT_MAX_N / 2], rest = pair_max_none();
+    float c, second;
+    int k, best, at = 0, iy, ix, dy, dx;
+    c = pair_maxima(sp, n, pm, &best, &at);
+    iy = at >> 1;
+    ix = 2 * best + 1 - (at & 1);
     out->peak = c;
     out->d[0] = (float)(ix > n / 2 ? ix - n : ix);
     out->d[1] = (float)(iy > n / 2 ? iy - n : iy);
     if (subpixel) {
-        out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix + n - 1) % n)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) % n)]);
-        out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy + n - 1) % n, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) % n, ix)]);
+        out->d[0] += log_parabola(sp[HF_FFT_SPREAD(n, iy, (ix - 1) & m)], c, sp[HF_FFT_SPREAD(n, iy, (ix + 1) & m)]);
+        out->d[1] += log_parabola(sp[HF_FFT_SPREAD(n, (iy - 1) & m, ix)], c, sp[HF_FFT_SPREAD(n, (iy + 1) & m, ix)]);
     }
-    for (k = 0; k < n / 2; ++k) {
-        const int d0 = (2 * k - ix + n) % n, d1 = (2 * k + 1 - ix + n) % n;
-        const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
-        if (free0 && free1) {
-            second = pmax[k] > second ? pmax[k] : second;
-        } else {
-            second = column_max(sp, n, 2 * k, iy, !free0, column_max(sp, n, 2 * k + 1, iy, !free1, second));
+    for (dy = -2; dy <= 2; ++dy) {
+        for (dx = -2; dx <= 2; ++dx) {
+            sp[HF_FFT_SPREAD(n, (iy + dy) & m, (ix + dx) & m)] = -INFINITY;
         }
     }
+    for (k = 0; k < n / 2; ++k) {
+        const int d0 = (2 * k - ix) & m, d1 = (2 * k + 1 - ix) & m;
+        const int free0 = d0 > 2 && d0 < n - 2, free1 = d1 > 2 && d1 < n - 2;
+        rest = pair_max_of(rest, free0 && free1 ? pm[k] : pair_max(sp + 2 * k * n, n));
+    }
+    second = pair_max_value(rest);
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 

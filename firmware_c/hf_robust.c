@@ -152,10 +152,11 @@ int hf_homography(const float *x, const float *u, int k, const float scale[2], f
     if (k < 4 || k > HF_ROBUST_MAX) {
         return -1;
     }
-    for (idx[0] = 0; idx[0] < k; ++idx[0])
-        for (idx[1] = idx[0] + 1; idx[1] < k; ++idx[1])
-            for (idx[2] = idx[1] + 1; idx[2] < k; ++idx[2])
-                for (idx[3] = idx[2] + 1; idx[3] < k; ++idx[3]) {
+    /* best < k: once every point is an inlier no later subset can have more, so the search stops there */
+    for (idx[0] = 0; idx[0] < k && best < k; ++idx[0])
+        for (idx[1] = idx[0] + 1; idx[1] < k && best < k; ++idx[1])
+            for (idx[2] = idx[1] + 1; idx[2] < k && best < k; ++idx[2])
+                for (idx[3] = idx[2] + 1; idx[3] < k && best < k; ++idx[3]) {
                     int n;
                     if (degenerate(x, idx, scale, min_cross_px2) || minimal_homography(x, u, idx, Mi) != 0) {
                         continue;
@@ -218,8 +219,8 @@ int hf_similarity(const float *src, const float *dst, int k, float threshold, fl
     if (k < 2 || k > HF_ROBUST_MAX) {
         return -1;
     }
-    for (i = 0; i < k; ++i) {
-        for (j = i + 1; j < k; ++j) {
+    for (i = 0; i < k && best < k; ++i) {  /* best < k: as hf_homography's search */
+        for (j = i + 1; j < k && best < k; ++j) {
             const float dzx = src[2 * j] - src[2 * i], dzy = src[2 * j + 1] - src[2 * i + 1];
             const float dwx = dst[2 * j] - dst[2 * i], dwy = dst[2 * j + 1] - dst[2 * i + 1];
             const float den = dzx * dzx + dzy * dzy;
