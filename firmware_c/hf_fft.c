@@ -327,8 +327,19 @@ static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, 
         : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
         : HF_CLOBBERS);
 #else
-    int r;
-    for (r = 0; r < n; ++r, ok += h, om += h) {
+    int r = 0;
+#ifdef HF_FFT_VEC
+    {  /* lane by lane the C below: E = (er, ei), O = (orr, oi), T = O w */
+        const HfV2w tw = v_twiddle(w);
+        for (; r + HF_VEC_N <= n; r += HF_VEC_N, ok += HF_VEC_N * h, om += HF_VEC_N * h) {
+            const HfV2c a = v_load(za + r), b = v_load(zb + r), s = a + b;
+            const HfV2c e = v_re_im(s, a - b), t = v_mul(v_im_re(s, b - a), tw);
+            v_store_strided(ok, h, e + t);
+            v_store_strided(om, h, v_re_im(e - t, t - e));
+        }
+    }
+#endif
+    for (; r < n; ++r, ok += h, om += h) {
         const HfComplex a = za[r], b = zb[r];
         const float er = a.re + b.re, ei = a.im - b.im, orr = a.im + b.im, oi = b.re - a.re;
         const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
@@ -371,8 +382,20 @@ static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, 
         : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
         : HF_CLOBBERS);
 #else
-    int r;
-    for (r = 0; r < n; ++r, sa += h, sb += h) {
+    int r = 0;
+#ifdef HF_FFT_VEC
+    {  /* lane by lane the C below on the unswapped (ai, ar), (bi, br): E = (ei, er), O = (dr, di) conj(w) */
+        const HfComplex wc = {w.re, -w.im};
+        const HfV2w tw = v_twiddle(wc);
+        for (; r + HF_VEC_N <= n; r += HF_VEC_N, sa += HF_VEC_N * h, sb += HF_VEC_N * h) {
+            const HfV2c a = v_load_strided(sa, h), b = v_load_strided(sb, h), s = a + b, d = a - b;
+            const HfV2c e = v_re_im(d, s), o = v_mul(v_im_re(d, s), tw);
+            v_store(za + r, v_re_im(e + o, e - o));
+            v_store(zb + r, v_re_im(o - e, e + o));
+        }
+    }
+#endif
+    for (; r < n; ++r, sa += h, sb += h) {
         const float ar = sa->im, ai = sa->re, br = sb->im, bi = sb->re;
         const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
         const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;

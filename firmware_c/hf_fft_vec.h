@@ -16,12 +16,14 @@
 #define HF_VEC_N 4  /* complex values a vector: four in AVX's 32 bytes */
 #define HF_VEC_LANES(a, b) a, b, a, b, a, b, a, b
 #define HF_VEC_SWAP 1, 0, 3, 2, 5, 4, 7, 6
-#define HF_VEC_MINUS_I 1, 8, 3, 10, 5, 12, 7, 14  /* (a.im, b.re) of each value of a, b */
+#define HF_VEC_IM_RE 1, 8, 3, 10, 5, 12, 7, 14  /* (a.im, b.re) of each value of a, b */
+#define HF_VEC_RE_IM 0, 9, 2, 11, 4, 13, 6, 15  /* (a.re, b.im) */
 #else
 #define HF_VEC_N 2
 #define HF_VEC_LANES(a, b) a, b, a, b
 #define HF_VEC_SWAP 1, 0, 3, 2
-#define HF_VEC_MINUS_I 1, 4, 3, 6
+#define HF_VEC_IM_RE 1, 4, 3, 6
+#define HF_VEC_RE_IM 0, 5, 2, 7
 #endif
 typedef float HfV2c __attribute__((vector_size(8 * HF_VEC_N)));
 typedef int HfV2ci __attribute__((vector_size(8 * HF_VEC_N)));
@@ -60,16 +62,49 @@ static HfV2w v_twiddle(HfComplex w)
 
 static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
 
-/* -i (x - y) as the C computes it: (xi - yi, yr - xr) */
-static HfV2c v_minus_i_diff(HfV2c x, HfV2c y)
+/* (a.im, b.re) and (a.re, b.im) of each value of a and b */
+static HfV2c v_im_re(HfV2c a, HfV2c b)
 {
-    const HfV2c a = x - y, b = y - x;
 #if defined(__clang__)
-    return __builtin_shufflevector(a, b, HF_VEC_MINUS_I);
+    return __builtin_shufflevector(a, b, HF_VEC_IM_RE);
 #else
-    const HfV2ci order = {HF_VEC_MINUS_I};
+    const HfV2ci order = {HF_VEC_IM_RE};
     return __builtin_shuffle(a, b, order);
 #endif
+}
+
+static HfV2c v_re_im(HfV2c a, HfV2c b)
+{
+#if defined(__clang__)
+    return __builtin_shufflevector(a, b, HF_VEC_RE_IM);
+#else
+    const HfV2ci order = {HF_VEC_RE_IM};
+    return __builtin_shuffle(a, b, order);
+#endif
+}
+
+/* -i (x - y) as the C computes it: (xi - yi, yr - xr) */
+static HfV2c v_minus_i_diff(HfV2c x, HfV2c y) { return v_im_re(x - y, y - x); }
+
+/* The values p[0], p[stride], ... of a vector: the real-row split's columns */
+static HfV2c v_load_strided(const HfComplex *p, int stride)
+{
+    HfComplex t[HF_VEC_N];
+    int l;
+    for (l = 0; l < HF_VEC_N; ++l) {
+        t[l] = p[(size_t)l * (size_t)stride];
+    }
+    return v_load(t);
+}
+
+static void v_store_strided(HfComplex *p, int stride, HfV2c v)
+{
+    HfComplex t[HF_VEC_N];
+    int l;
+    v_store(t, v);
+    for (l = 0; l < HF_VEC_N; ++l) {
+        p[(size_t)l * (size_t)stride] = t[l];
+    }
 }
 
 /* The radix-4 (decimation in time) combination of a and the twiddled t1, t2, t3, stored at k of the rows. */
