@@ -18,7 +18,7 @@ CPPFLAGS := -I. -I$(GEN) $(DEFS)
 VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp hf_texture
 VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
 # the FFT's and the phase correlation's fast paths (included by their .c only)
-VIS_HEADERS += hf_fft_m4.h hf_fft_vec.h hf_phasecorr_m4.h
+VIS_HEADERS += hf_fft_m4.h hf_fft_vec.h hf_phasecorr_m4.h hf_phasecorr_vec.h
 # the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
 VIS_UNITS += hf_keyframe hf_level
 VIS_HEADERS += hf_keyframe.h hf_level.h

@@ -29,7 +29,8 @@
 typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
 typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
 #ifdef __AVX2__
-#include <immintrin.h>  /* the packing's byte-to-float conversion */
+#define HF_PC_AVX2 1
+#include "hf_phasecorr_vec.h"  /* the packing and the product rows on AVX2 */
 #endif
 #endif
 #if defined(HF_PC_ASM) && defined(__ARM_FEATURE_UNALIGNED)
@@ -161,85 +162,6 @@ static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const f
     }
 }
 
-#ifdef __AVX__
-/* pack_r2 on AVX, four rows and four column pairs a block: the rows' values as they lie in the frame, then a
- * 4 x 4 transpose of complex values so that every store is four consecutive rows of one packed row, where
- * pack_r2_rows stores one value at a time. The same operations per value. */
-typedef float HfV8f __attribute__((vector_size(32)));
-typedef int HfV8i __attribute__((vector_size(32)));
-typedef uint8_t HfV8b __attribute__((vector_size(8)));
-
-/* (float)q[l] for l = 0 .. 7 (exact): AVX2's zero extension, which GCC 12 does not find for the vector cast */
-static HfV8f bytes8(const uint8_t *q)
-{
-#ifdef __AVX2__
-    long long word;
-    memcpy(&word, q, sizeof word);
-    return (HfV8f)_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_cvtsi64_si128(word)));
-#else
-    HfV8b b;
-    memcpy(&b, q, sizeof b);
-    return __builtin_convertvector(__builtin_convertvector(b, HfV8i), HfV8f);
-#endif
-}
-
-/* ((float)q[l] - mean) * (hy * hx[l]) for l = 0 .. 7 */
-static HfV8f windowed8(const uint8_t *q, const float *hx, float hy, float mean)
-{
-    HfV8f h;
-    memcpy(&h, hx, sizeof h);
-    return (bytes8(q) - mean) * (hy * h);
-}
-
-#if defined(__clang__)
-#define HF_SHUFFLE8(a, b, ...) __builtin_shufflevector(a, b, __VA_ARGS__)
-#else
-#define HF_SHUFFLE8(a, b, ...) __builtin_shuffle(a, b, (HfV8i){__VA_ARGS__})
-#endif
-
-/* r[i] = (c0, c1, c2, c3) of row i -> stored at rows[l] + y: (r0.cl, r1.cl, r2.cl, r3.cl) */
-static void store_transposed(const HfV8f r[4], HfComplex *const rows[4], int y)
-{
-    const HfV8f t0 = HF_SHUFFLE8(r[0], r[1], 0, 1, 8, 9, 4, 5, 12, 13);  /* (r0.c0, r1.c0, r0.c2, r1.c2) */
-    const HfV8f t1 = HF_SHUFFLE8(r[0], r[1], 2, 3, 10, 11, 6, 7, 14, 15);
-    const HfV8f t2 = HF_SHUFFLE8(r[2], r[3], 0, 1, 8, 9, 4, 5, 12, 13);
-    const HfV8f t3 = HF_SHUFFLE8(r[2], r[3], 2, 3, 10, 11, 6, 7, 14, 15);
-    const HfV8f c[4] = {HF_SHUFFLE8(t0, t2, 0, 1, 2, 3, 8, 9, 10, 11),    /* (r0.c0, r1.c0, r2.c0, r3.c0) */
-                        HF_SHUFFLE8(t1, t3, 0, 1, 2, 3, 8, 9, 10, 11),
-                        HF_SHUFFLE8(t0, t2, 4, 5, 6, 7, 12, 13, 14, 15),
-                        HF_SHUFFLE8(t1, t3, 4, 5, 6, 7, 12, 13, 14, 15)};
-    int l;
-    for (l = 0; l < 4; ++l) {
-        memcpy(rows[l] + y, &c[l], sizeof c[l]);
-    }
-}
-
-static void pack_r2_blocks(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
-                           HfComplex *packed)
-{
-    const int n = f->n, m = n / 2;
-    int j, y, r, l;
-    for (j = 0; j < m / 8; ++j) {  /* column pairs k = 4j .. 4j + 3 */
-        HfComplex *a[4], *b[4];
-        for (l = 0; l < 4; ++l) {
-            a[l] = packed + (size_t)(f->rev[4 * j + l] >> 1) * (size_t)n;
-            b[l] = a[l] + n;
-        }
-        for (y = 0; y < n; y += 4) {
-            HfV8f A[4], B[4];
-            for (r = 0; r < 4; ++r) {
-                const uint8_t *p = img + (size_t)(y + r) * (size_t)stride + 8 * j;
-                const HfV8f z = windowed8(p, hann + 8 * j, hann[y + r], mean);
-                const HfV8f w = windowed8(p + m, hann + m + 8 * j, hann[y + r], mean);
-                A[r] = z + w;
-                B[r] = z - w;
-            }
-            store_transposed(A, a, y);
-            store_transposed(B, b, y);
-        }
-    }
-}
-#endif
 #endif
 
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
@@ -251,7 +173,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
                     HfComplex *packed)
 {
 #ifdef HF_PC_VEC
-#ifdef __AVX__
+#ifdef HF_PC_AVX2
     if (f->n % 16 == 0) {  /* whole blocks: n / 2 a multiple of 8 */
         pack_r2_blocks(f, img, stride, hann, mean, packed);
         return;
@@ -684,6 +606,12 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
+#ifdef HF_PC_AVX2
+#define HF_PC_PRODUCT_VEC(...) product_avx(__VA_ARGS__)  /* the leading bins, four a step */
+#else
+#define HF_PC_PRODUCT_VEC(...) 0
+#endif
+
 /* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
 static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
                         float add)
@@ -695,8 +623,8 @@ static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 0);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
         const float s = wr * g2[k];
@@ -717,8 +645,8 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 0);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
         const float s = wr * g2[k];
@@ -741,8 +669,8 @@ static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, co
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 1);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
         const float s = wr * g2[k];
@@ -763,8 +691,8 @@ static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, 
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 1);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
         const float s = wr * g2[k];

@@ -1,6 +1,7 @@
 """The C visual yaw is float-pure and heap-free: no double literal in its sources; on the objects (host at
--O0/-O2/-Os, and the Cortex-M4F build) no double libm symbol, no double instruction, no heap, no globals.
+-O0/-O2/-Os, on x86-64 also the AVX2 fast paths at -O3, and the Cortex-M4F build) no double libm symbol, no double instruction, no heap, no globals.
 """
+import platform
 import re
 import shutil
 import subprocess
@@ -32,7 +33,7 @@ def assert_pure_and_heap_free(obj):
     assert_float_object(obj, allowed=ALLOWED - HEAP)
 
 
-FAST_PATHS = ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h")  # headers included by their .c only
+FAST_PATHS = ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")  # headers included by their .c only
 
 
 def test_sources_have_no_double_literal():
@@ -43,12 +44,15 @@ def test_sources_have_no_double_literal():
         assert bare == [], (name, bare)
 
 
-@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])
+X86 = platform.machine().lower() in ("x86_64", "amd64")
+
+
+@pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"] + (["-O3 -mavx2"] if X86 else []))  # compiled, not run
 def test_host_objects_are_float_pure(tmp_path, opt):
     for unit in UNITS:
         obj = tmp_path / f"{unit}.o"
-        r = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", opt, f"-I{FIRMWARE}", "-c",
-                            str(FIRMWARE / f"{unit}.c"), "-o", str(obj)], capture_output=True, text=True)
+        r = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", *opt.split(), f"-I{FIRMWARE}",
+                            "-c", str(FIRMWARE / f"{unit}.c"), "-o", str(obj)], capture_output=True, text=True)
         assert r.returncode == 0 and r.stderr == "", r.stderr
         assert_pure_and_heap_free(obj)
 
