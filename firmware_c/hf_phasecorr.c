@@ -161,7 +161,6 @@ static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const f
         }
     }
 }
-
 #endif
 
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
