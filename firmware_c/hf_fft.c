@@ -382,20 +382,8 @@ static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, 
         : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
         : HF_CLOBBERS);
 #else
-    int r = 0;
-#ifdef HF_FFT_VEC
-    {  /* lane by lane the C below on the unswapped (ai, ar), (bi, br): E = (ei, er), O = (dr, di) conj(w) */
-        const HfComplex wc = {w.re, -w.im};
-        const HfV2w tw = v_twiddle(wc);
-        for (; r + HF_VEC_N <= n; r += HF_VEC_N, sa += HF_VEC_N * h, sb += HF_VEC_N * h) {
-            const HfV2c a = v_load_strided(sa, h), b = v_load_strided(sb, h), s = a + b, d = a - b;
-            const HfV2c e = v_re_im(d, s), o = v_mul(v_im_re(d, s), tw);
-            v_store(za + r, v_re_im(e + o, e - o));
-            v_store(zb + r, v_re_im(o - e, e + o));
-        }
-    }
-#endif
-    for (; r < n; ++r, sa += h, sb += h) {
+    int r;
+    for (r = 0; r < n; ++r, sa += h, sb += h) {
         const float ar = sa->im, ai = sa->re, br = sb->im, bi = sb->re;
         const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
         const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;

@@ -86,17 +86,7 @@ static HfV2c v_re_im(HfV2c a, HfV2c b)
 /* -i (x - y) as the C computes it: (xi - yi, yr - xr) */
 static HfV2c v_minus_i_diff(HfV2c x, HfV2c y) { return v_im_re(x - y, y - x); }
 
-/* The values p[0], p[stride], ... of a vector: the real-row split's columns */
-static HfV2c v_load_strided(const HfComplex *p, int stride)
-{
-    HfComplex t[HF_VEC_N];
-    int l;
-    for (l = 0; l < HF_VEC_N; ++l) {
-        t[l] = p[(size_t)l * (size_t)stride];
-    }
-    return v_load(t);
-}
-
+/* v stored to p[0], p[stride], ...: the real-row split's columns */
 static void v_store_strided(HfComplex *p, int stride, HfV2c v)
 {
     HfComplex t[HF_VEC_N];
