@@ -327,8 +327,19 @@ static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, 
         : [wr] "t"(w.re), [wi] "t"(w.im), [step] "r"(step)
         : HF_CLOBBERS);
 #else
-    int r;
-    for (r = 0; r < n; ++r, ok += h, om += h) {
+    int r = 0;
+#ifdef HF_FFT_VEC
+    {  /* lane by lane the C below: E = (er, ei), O = (orr, oi), T = O w */
+        const HfV2w tw = v_twiddle(w);
+        for (; r + HF_VEC_N <= n; r += HF_VEC_N, ok += HF_VEC_N * h, om += HF_VEC_N * h) {
+            const HfV2c a = v_load(za + r), b = v_load(zb + r), s = a + b;
+            const HfV2c e = v_re_im(s, a - b), t = v_mul(v_im_re(s, b - a), tw);
+            v_store_strided(ok, h, e + t);
+            v_store_strided(om, h, v_re_im(e - t, t - e));
+        }
+    }
+#endif
+    for (; r < n; ++r, ok += h, om += h) {
         const HfComplex a = za[r], b = zb[r];
         const float er = a.re + b.re, ei = a.im - b.im, orr = a.im + b.im, oi = b.re - a.re;
         const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;

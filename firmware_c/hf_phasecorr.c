@@ -28,6 +28,10 @@
 #endif
 typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
 typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
+#ifdef __AVX2__
+#define HF_PC_AVX2 1
+#include "hf_phasecorr_vec.h"  /* the packing and the product rows on AVX2 */
+#endif
 #endif
 #if defined(HF_PC_ASM) && defined(__ARM_FEATURE_UNALIGNED)
 #define HF_PC_ASM_Q8 1  /* the 8-bit product rows' unaligned word loads (PC_Q8_TWO); else their C */
@@ -168,6 +172,12 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
                     HfComplex *packed)
 {
 #ifdef HF_PC_VEC
+#ifdef HF_PC_AVX2
+    if (f->n % 16 == 0) {  /* whole blocks: n / 2 a multiple of 8 */
+        pack_r2_blocks(f, img, stride, hann, mean, packed);
+        return;
+    }
+#endif
     pack_r2_rows(f, img, stride, hann, mean, packed);
 #else
     const int n = f->n, m = n / 2;
@@ -275,12 +285,23 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     }
 #else
     magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
+#ifdef HF_PC_VEC
+    {  /* the four partial sums as one vector's lanes (GCC 12 left them scalar): the same adds */
+        HfV4f acc = {0.0f, 0.0f, 0.0f, 0.0f}, x;
+        for (k = 0; k < bins; k += 4) {
+            memcpy(&x, work + k, sizeof x);
+            acc += x;
+        }
+        memcpy(msum, &acc, sizeof acc);
+    }
+#else
     for (k = 0; k < bins; k += 4) {  /* bins = n (n/2 + 1) is a multiple of 4; the M4F's order */
         int l;
         for (l = 0; l < 4; ++l) {
             msum[l] += work[k + l];
         }
     }
+#endif
 #endif
     return 1e-6f * (((msum[0] + msum[1]) + (msum[2] + msum[3])) / (float)bins) + 1e-30f;
 }
@@ -693,6 +714,12 @@ void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surf
     hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
+#ifdef HF_PC_AVX2
+#define HF_PC_PRODUCT_VEC(...) product_avx(__VA_ARGS__)  /* the leading bins, four a step */
+#else
+#define HF_PC_PRODUCT_VEC(...) 0
+#endif
+
 /* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
 static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
                         float add)
@@ -704,8 +731,8 @@ static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 0);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
         const float s = wr * g2[k];
@@ -726,8 +753,8 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 0);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
         const float s = wr * g2[k];
@@ -750,8 +777,8 @@ static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, co
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 1);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
         const float s = wr * g2[k];
@@ -772,8 +799,8 @@ static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, 
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
                      : PC_CLOBBERS);
 #else
-    int k;
-    for (k = 0; k < h; ++k) {
+    int k = HF_PC_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 1);
+    for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
         const float s = wr * g2[k];
