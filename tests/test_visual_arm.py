@@ -73,18 +73,18 @@ def m4f_counts(tmp_path, settings):
 def test_m4f_instruction_and_ram_budget_of_64_px_patches(tmp_path):
     """Deterministic QEMU counts of the default paper configuration (9 patches of 64^2 at 752x480, cached
     phasors): the module's RAM within issue 12's 192 KB (an STM32F4's), and a per-frame ceiling that guards
-    the measured cost (7.36-7.56 M on this sequence, arm-none-eabi-gcc 12.2.1: another compiler version may
+    the measured cost (6.99-7.17 M on this sequence, arm-none-eabi-gcc 12.2.1: another compiler version may
     move it) within issue 12's 8 M."""
     per_frame, ram = m4f_counts(tmp_path, VisualYawSettings())
     assert ram <= 192 * 1024, ram
-    assert max(per_frame[1:]) <= 7_700_000, per_frame
+    assert max(per_frame[1:]) <= 7_350_000, per_frame
     assert min(per_frame[1:]) > 6_000_000  # the frames were processed, second pass included
 
 
 def test_m4f_instruction_budget_of_32_px_patches(tmp_path):
-    """9 patches of 32^2 at 752x480 stay well within issue 12's 8 M instructions per frame (1.7-2.4 M here,
-    arm-none-eabi-gcc 12.2.1), in 51 KB."""
+    """9 patches of 32^2 at 752x480 stay well within issue 12's 8 M instructions per frame (at most 2.28 M
+    here, arm-none-eabi-gcc 12.2.1), in 51 KB."""
     per_frame, ram = m4f_counts(tmp_path, VisualYawSettings(patch_size=32))
-    assert max(per_frame[1:]) <= 2_500_000, per_frame
+    assert max(per_frame[1:]) <= 2_350_000, per_frame
     assert min(per_frame[1:]) > 1_500_000  # the frames were processed, not rejected early
     assert ram <= 52 * 1024, ram
