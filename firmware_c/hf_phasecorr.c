@@ -17,21 +17,8 @@
 #include "hf_phasecorr_m4.h"  /* the asm pieces */
 #endif
 #if !defined(HF_PC_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
-/* a host's vectors (GCC and clang) for the peak's running maxima: eight lanes with AVX, else four */
 #define HF_PC_VEC 1
-#ifdef __AVX__
-#define HF_PC_LANES 8
-#define HF_PC_IOTA 0, 1, 2, 3, 4, 5, 6, 7
-#else
-#define HF_PC_LANES 4
-#define HF_PC_IOTA 0, 1, 2, 3
-#endif
-typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
-typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
-#ifdef __AVX2__
-#define HF_PC_AVX2 1
-#include "hf_phasecorr_vec.h"  /* the packing and the product rows on AVX2 */
-#endif
+#include "hf_phasecorr_vec.h"  /* a host's vectors (GCC and clang), with AVX2 more of them */
 #endif
 #if defined(HF_PC_ASM) && defined(__ARM_FEATURE_UNALIGNED)
 #define HF_PC_ASM_Q8 1  /* the 8-bit product rows' unaligned word loads (PC_Q8_TWO); else their C */
@@ -124,44 +111,6 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
     }
 }
 
-#ifdef HF_PC_VEC
-/* pack_r2 on a host, row by row: two column pairs a step on four-float vectors (pack_r2's C operations per
- * value), each result pair stored into its packed row. */
-typedef float HfV4f __attribute__((vector_size(16)));
-
-static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
-                         HfComplex *packed)
-{
-    const int n = f->n, m = n / 2;
-    const HfV4f mv = {mean, mean, mean, mean};
-    int k, y;
-    for (y = 0; y < n; ++y) {
-        const uint8_t *p = img + (size_t)y * (size_t)stride;
-        const HfV4f hy = {hann[y], hann[y], hann[y], hann[y]};
-        for (k = 0; k < m / 2; k += 2) {
-            HfV4f hz, hw, z, w, A, B;
-            HfComplex t[4];
-            HfComplex *a0 = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)y;
-            HfComplex *a1 = packed + (size_t)(f->rev[k + 1] >> 1) * (size_t)n + (size_t)y;
-            const uint8_t *q = p + 2 * k;
-            memcpy(&hz, hann + 2 * k, sizeof hz);
-            memcpy(&hw, hann + 2 * k + m, sizeof hw);
-            z = (HfV4f){(float)q[0], (float)q[1], (float)q[2], (float)q[3]};
-            w = (HfV4f){(float)q[m], (float)q[m + 1], (float)q[m + 2], (float)q[m + 3]};
-            z = (z - mv) * (hy * hz);
-            w = (w - mv) * (hy * hw);
-            A = z + w;
-            B = z - w;
-            memcpy(t, &A, sizeof A);
-            memcpy(t + 2, &B, sizeof B);
-            a0[0] = t[0];
-            a1[0] = t[1];
-            a0[n] = t[2];
-            a1[n] = t[3];
-        }
-    }
-}
-#endif
 
 /* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
  * stage done on the way. */
@@ -173,7 +122,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
 {
 #ifdef HF_PC_VEC
 #ifdef HF_PC_AVX2
-    if (f->n % 16 == 0) {  /* whole blocks: n / 2 a multiple of 8 */
+    if (f->n % 16 == 0) {  /* whole blocks (n / 2 a multiple of 8): a guard, pack_r2's one size is n = 64 */
         pack_r2_blocks(f, img, stride, hann, mean, packed);
         return;
     }
@@ -227,6 +176,19 @@ static void magnitudes(const HfComplex *F, int bins, float *mag)
         mag[k] = sqrtf(F[k].re * F[k].re + F[k].im * F[k].im);
     }
 }
+
+#ifndef HF_PC_VEC  /* else its lanes' form, hf_phasecorr_vec.h */
+/* msum[k % 4] += mag[k] (bins = n (n/2 + 1) is a multiple of 4; the M4F's order) */
+static void partial_sums4(const float *mag, int bins, float msum[4])
+{
+    int k, l;
+    for (k = 0; k < bins; k += 4) {
+        for (l = 0; l < 4; ++l) {
+            msum[l] += mag[k + l];
+        }
+    }
+}
+#endif
 #endif
 
 /* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
@@ -238,7 +200,6 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     const int n = f->n, bins = HF_FFT_HALF_BINS(n);
     const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
     float msum[4] = {0.0f, 0.0f, 0.0f, 0.0f};  /* bin k's |F| into msum[k % 4] (a host vectorizes them) */
-    int k;
     if (hf_fft_rows_r2(f)) {
         pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
     } else {
@@ -255,7 +216,7 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     {  /* |F| kept in work (n * n >= bins for n >= 4), four bins a step (bins = n (n/2 + 1), n >= 32) */
         const HfComplex *o = out;
         float *w = work;
-        k = bins / 4;
+        int k = bins / 4;
         __asm__ volatile(
             "1:\n\t"
             "vldmia %[o]!, {s0-s7}\n\t"
@@ -285,23 +246,7 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     }
 #else
     magnitudes(out, bins, work);  /* |F| kept in work (n * n >= bins for n >= 4) */
-#ifdef HF_PC_VEC
-    {  /* the four partial sums as one vector's lanes (GCC 12 left them scalar): the same adds */
-        HfV4f acc = {0.0f, 0.0f, 0.0f, 0.0f}, x;
-        for (k = 0; k < bins; k += 4) {
-            memcpy(&x, work + k, sizeof x);
-            acc += x;
-        }
-        memcpy(msum, &acc, sizeof acc);
-    }
-#else
-    for (k = 0; k < bins; k += 4) {  /* bins = n (n/2 + 1) is a multiple of 4; the M4F's order */
-        int l;
-        for (l = 0; l < 4; ++l) {
-            msum[l] += work[k + l];
-        }
-    }
-#endif
+    partial_sums4(work, bins, msum);
 #endif
     return 1e-6f * (((msum[0] + msum[1]) + (msum[2] + msum[3])) / (float)bins) + 1e-30f;
 }
@@ -457,6 +402,7 @@ static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfP
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
+#ifndef HF_PC_VEC  /* a host's: lanes_run_max, hf_phasecorr_vec.h */
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
  * is written out, four values a step (3.75 instructions a value instead of the compiler's 11; the same
  * comparisons, so the same result). */
@@ -489,36 +435,6 @@ static float run_max(const float *p, int count, int *at)
         *at = 4 * (count / 4 - where) + lane;
         return m;
     }
-#else
-#ifdef HF_PC_VEC
-    if (count % HF_PC_LANES == 0) {  /* running maxima in lanes, each with its first index; the first overall
-                                      * is the least index among the lanes that hold the maximum: the same
-                                      * index and value */
-        HfVf mv, x;
-        HfVi iv = {HF_PC_IOTA}, cur = {HF_PC_IOTA}, step;
-        int j, l, best = 0, mi[HF_PC_LANES];
-        float mf[HF_PC_LANES];
-        for (l = 0; l < HF_PC_LANES; ++l) {
-            step[l] = HF_PC_LANES;
-        }
-        memcpy(&mv, p, sizeof mv);
-        for (j = HF_PC_LANES; j < count; j += HF_PC_LANES) {
-            HfVi up;
-            memcpy(&x, p + j, sizeof x);
-            cur += step;
-            up = x > mv;
-            iv = (cur & up) | (iv & ~up);
-            mv = (HfVf)(((HfVi)x & up) | ((HfVi)mv & ~up));
-        }
-        memcpy(mf, &mv, sizeof mf);
-        memcpy(mi, &iv, sizeof mi);
-        for (l = 1; l < HF_PC_LANES; ++l) {
-            best = mf[l] > mf[best] || (mf[l] == mf[best] && mi[l] < mi[best]) ? l : best;
-        }
-        *at = mi[best];
-        return p[mi[best]];
-    }
-#endif
 #endif
     {
         int j;
@@ -534,101 +450,10 @@ static float run_max(const float *p, int count, int *at)
 }
 
 /* A column pair's maximum of a spread surface (2 n values in a row, n >= 32), as a value by ">": on a host
- * with vectors kept in lanes (four running maxima, independent chains; reduced only where a value is needed),
- * else run_max's. A maximum is the same value in any order (the surface is finite; only the sign of a zero
- * maximum may differ, and such a value never decides: the peak's own value and index come from run_max). */
-#ifdef HF_PC_VEC
-#if defined(__SSE__)
-#include <immintrin.h>  /* v_max's instruction */
-#endif
-typedef HfVf HfPairMax;
-
-/* m = x > m ? x : m, lane by lane: x86's max instruction is exactly that (its second operand on a tie or a
- * NaN); in plain vector operations GCC makes it a compare, a blend and register copies */
-static HfVf v_max(HfVf m, HfVf x)
-{
-#if defined(__AVX__)
-    return (HfVf)_mm256_max_ps((__m256)x, (__m256)m);
-#elif defined(__SSE__)
-    return (HfVf)_mm_max_ps((__m128)x, (__m128)m);
-#else
-    const HfVi up = x > m;
-    return (HfVf)(((HfVi)x & up) | ((HfVi)m & ~up));
-#endif
-}
-
-static HfPairMax pair_max(const float *p, int n)
-{
-    HfVf m0, m1, m2, m3, x;
-    int j;
-    memcpy(&m0, p, sizeof m0);
-    memcpy(&m1, p + HF_PC_LANES, sizeof m1);
-    memcpy(&m2, p + 2 * HF_PC_LANES, sizeof m2);
-    memcpy(&m3, p + 3 * HF_PC_LANES, sizeof m3);
-    for (j = 4 * HF_PC_LANES; j < 2 * n; j += 4 * HF_PC_LANES) {
-        memcpy(&x, p + j, sizeof x);
-        m0 = v_max(m0, x);
-        memcpy(&x, p + j + HF_PC_LANES, sizeof x);
-        m1 = v_max(m1, x);
-        memcpy(&x, p + j + 2 * HF_PC_LANES, sizeof x);
-        m2 = v_max(m2, x);
-        memcpy(&x, p + j + 3 * HF_PC_LANES, sizeof x);
-        m3 = v_max(m3, x);
-    }
-    return v_max(v_max(m0, m1), v_max(m2, m3));
-}
-
-static HfPairMax pair_max_of(HfPairMax a, HfPairMax b) { return v_max(a, b); }
-
-static HfPairMax pair_max_none(void)
-{
-    HfVf m;
-    int l;
-    for (l = 0; l < HF_PC_LANES; ++l) {
-        m[l] = -INFINITY;
-    }
-    return m;
-}
-
-static float pair_max_value(HfPairMax m)
-{
-    float mf[HF_PC_LANES], best;
-    int l;
-    memcpy(mf, &m, sizeof mf);
-    best = mf[0];
-    for (l = 1; l < HF_PC_LANES; ++l) {
-        best = mf[l] > best ? mf[l] : best;
-    }
-    return best;
-}
-
-/* The pairs' maxima into pm; the peak's pair (the first with the largest maximum: per lane the first pair
- * that raises it, then the least pair among the lanes that hold the largest) and its value and index there. */
-static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *at)
-{
-    HfVf top = pair_max_none();
-    HfVi first = {0}, pair = {0}, one;
-    int k, l, lane = 0, kf[HF_PC_LANES];
-    float tf[HF_PC_LANES];
-    for (l = 0; l < HF_PC_LANES; ++l) {
-        one[l] = 1;
-    }
-    for (k = 0; k < n / 2; ++k, pair += one) {
-        HfVi up;
-        pm[k] = pair_max(sp + 2 * k * n, n);
-        up = pm[k] > top;
-        first = (pair & up) | (first & ~up);
-        top = (HfVf)(((HfVi)pm[k] & up) | ((HfVi)top & ~up));
-    }
-    memcpy(tf, &top, sizeof tf);
-    memcpy(kf, &first, sizeof kf);
-    for (l = 1; l < HF_PC_LANES; ++l) {
-        lane = tf[l] > tf[lane] || (tf[l] == tf[lane] && kf[l] < kf[lane]) ? l : lane;
-    }
-    *best = kf[lane];
-    return run_max(sp + 2 * *best * n, 2 * n, at);
-}
-#else
+ * with vectors kept in lanes (hf_phasecorr_vec.h: four running maxima, independent chains; reduced only where
+ * a value is needed), else run_max's. A maximum is the same value in any order (the surface is finite; only
+ * the sign of a zero maximum may differ, and such a value never decides: the peak's own value and index come
+ * from run_max). */
 typedef float HfPairMax;
 
 static HfPairMax pair_max(const float *p, int n)

@@ -1,14 +1,214 @@
-/* hf_phasecorr.c's AVX2 fast path, included only there (HF_PC_AVX2): the packing of 2^n x 2^n patches and
- * the product rows on eight-float vectors, with the portable C's operations lane by lane, so the same bits
- * (tests/test_visual_host_paths.py against -DHF_FFT_PORTABLE and without AVX). */
+/* hf_phasecorr.c's host fast path, included only there (HF_PC_VEC: GCC or clang, not the M4F's assembly,
+ * not HF_FFT_PORTABLE): its per-value loops on GCC vectors, and with AVX2 on eight-float vectors, with the
+ * portable C's operations lane by lane, so the same bits (tests/test_visual_host_paths.py against
+ * -DHF_FFT_PORTABLE, with and without AVX and AVX2). */
 #ifndef HF_PHASECORR_VEC_H
 #define HF_PHASECORR_VEC_H
 
-#include <immintrin.h>
+#include <math.h>
 #include <stdint.h>
 #include <string.h>
 
 #include "hf_fft.h"
+
+#if defined(__SSE__)
+#include <immintrin.h>  /* x86's max instruction; with AVX2 the byte and word conversions and packs */
+#endif
+
+/* the peak's running maxima: eight lanes with AVX, else four */
+#ifdef __AVX__
+#define HF_PC_LANES 8
+#define HF_PC_IOTA 0, 1, 2, 3, 4, 5, 6, 7
+#else
+#define HF_PC_LANES 4
+#define HF_PC_IOTA 0, 1, 2, 3
+#endif
+typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
+typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
+
+/* up ? a : b, lane by lane (up: all ones or zero) */
+static HfVf v_select(HfVi up, HfVf a, HfVf b) { return (HfVf)(((HfVi)a & up) | ((HfVi)b & ~up)); }
+
+/* The lane holding the largest value, the least index among equals: the first maximum of lanes that each
+ * kept their own first maximum and its index. */
+static int first_max_lane(HfVf value, HfVi index)
+{
+    float vf[HF_PC_LANES];
+    int l, lane = 0, vi[HF_PC_LANES];
+    memcpy(vf, &value, sizeof vf);
+    memcpy(vi, &index, sizeof vi);
+    for (l = 1; l < HF_PC_LANES; ++l) {
+        lane = vf[l] > vf[lane] || (vf[l] == vf[lane] && vi[l] < vi[lane]) ? l : lane;
+    }
+    return vi[lane];
+}
+
+static HfVi v_fill(int x)
+{
+    HfVi v;
+    int l;
+    for (l = 0; l < HF_PC_LANES; ++l) {
+        v[l] = x;
+    }
+    return v;
+}
+
+/* run_max for count a multiple of the lanes: running maxima in lanes, each with its first index (the same
+ * index and value). */
+static float lanes_run_max(const float *p, int count, int *at)
+{
+    const HfVi step = v_fill(HF_PC_LANES);
+    HfVf mv, x;
+    HfVi iv = {HF_PC_IOTA}, cur = {HF_PC_IOTA};
+    int j;
+    memcpy(&mv, p, sizeof mv);
+    for (j = HF_PC_LANES; j < count; j += HF_PC_LANES) {
+        HfVi up;
+        memcpy(&x, p + j, sizeof x);
+        cur += step;
+        up = x > mv;
+        iv = (cur & up) | (iv & ~up);
+        mv = v_select(up, x, mv);
+    }
+    *at = first_max_lane(mv, iv);
+    return p[*at];
+}
+
+/* The column pairs' maxima kept in lanes (hf_phasecorr.c's peak_spread; the scalar forms are there). */
+typedef HfVf HfPairMax;
+
+/* m = x > m ? x : m, lane by lane: x86's max instruction is exactly that (its second operand on a tie or a
+ * NaN); in plain vector operations GCC makes it a compare, a blend and register copies */
+static HfVf v_max(HfVf m, HfVf x)
+{
+#if defined(__AVX__)
+    return (HfVf)_mm256_max_ps((__m256)x, (__m256)m);
+#elif defined(__SSE__)
+    return (HfVf)_mm_max_ps((__m128)x, (__m128)m);
+#else
+    return v_select(x > m, x, m);
+#endif
+}
+
+/* Four running maxima of the pair's 2 n values (independent chains; n >= 32) */
+static HfPairMax pair_max(const float *p, int n)
+{
+    HfVf m0, m1, m2, m3, x;
+    int j;
+    memcpy(&m0, p, sizeof m0);
+    memcpy(&m1, p + HF_PC_LANES, sizeof m1);
+    memcpy(&m2, p + 2 * HF_PC_LANES, sizeof m2);
+    memcpy(&m3, p + 3 * HF_PC_LANES, sizeof m3);
+    for (j = 4 * HF_PC_LANES; j < 2 * n; j += 4 * HF_PC_LANES) {
+        memcpy(&x, p + j, sizeof x);
+        m0 = v_max(m0, x);
+        memcpy(&x, p + j + HF_PC_LANES, sizeof x);
+        m1 = v_max(m1, x);
+        memcpy(&x, p + j + 2 * HF_PC_LANES, sizeof x);
+        m2 = v_max(m2, x);
+        memcpy(&x, p + j + 3 * HF_PC_LANES, sizeof x);
+        m3 = v_max(m3, x);
+    }
+    return v_max(v_max(m0, m1), v_max(m2, m3));
+}
+
+static HfPairMax pair_max_of(HfPairMax a, HfPairMax b) { return v_max(a, b); }
+
+static HfPairMax pair_max_none(void)
+{
+    HfVf m;
+    int l;
+    for (l = 0; l < HF_PC_LANES; ++l) {
+        m[l] = -INFINITY;
+    }
+    return m;
+}
+
+static float pair_max_value(HfPairMax m)
+{
+    float mf[HF_PC_LANES], best;
+    int l;
+    memcpy(mf, &m, sizeof mf);
+    best = mf[0];
+    for (l = 1; l < HF_PC_LANES; ++l) {
+        best = mf[l] > best ? mf[l] : best;
+    }
+    return best;
+}
+
+/* The pairs' maxima into pm; the peak's pair (the first with the largest maximum: per lane the first pair
+ * that raises it, then the least pair among the lanes that hold the largest) and its value and index there
+ * (2 n values a pair: a multiple of the lanes). */
+static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *at)
+{
+    const HfVi one = v_fill(1);
+    HfVf top = pair_max_none();
+    HfVi first = v_fill(0), pair = v_fill(0);
+    int k;
+    for (k = 0; k < n / 2; ++k, pair += one) {
+        HfVi up;
+        pm[k] = pair_max(sp + 2 * k * n, n);
+        up = pm[k] > top;
+        first = (pair & up) | (first & ~up);
+        top = v_select(up, pm[k], top);
+    }
+    *best = first_max_lane(top, first);
+    return lanes_run_max(sp + 2 * *best * n, 2 * n, at);
+}
+
+/* The spectrum's four partial |F| sums (msum[k % 4] += mag[k]) as one vector's lanes: the same adds (GCC 12
+ * left the scalar form scalar). bins: a multiple of 4. */
+static void partial_sums4(const float *mag, int bins, float msum[4])
+{
+    typedef float HfV4 __attribute__((vector_size(16)));
+    HfV4 acc = {0.0f, 0.0f, 0.0f, 0.0f}, x;
+    int k;
+    for (k = 0; k < bins; k += 4) {
+        memcpy(&x, mag + k, sizeof x);
+        acc += x;
+    }
+    memcpy(msum, &acc, sizeof acc);
+}
+
+/* pack_r2 on a host, row by row: two column pairs a step on four-float vectors (pack_r2's C operations per
+ * value), each result pair stored into its packed row. */
+typedef float HfV4f __attribute__((vector_size(16)));
+
+static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
+                         HfComplex *packed)
+{
+    const int n = f->n, m = n / 2;
+    const HfV4f mv = {mean, mean, mean, mean};
+    int k, y;
+    for (y = 0; y < n; ++y) {
+        const uint8_t *p = img + (size_t)y * (size_t)stride;
+        const HfV4f hy = {hann[y], hann[y], hann[y], hann[y]};
+        for (k = 0; k < m / 2; k += 2) {
+            HfV4f hz, hw, z, w, A, B;
+            HfComplex t[4];
+            HfComplex *a0 = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)y;
+            HfComplex *a1 = packed + (size_t)(f->rev[k + 1] >> 1) * (size_t)n + (size_t)y;
+            const uint8_t *q = p + 2 * k;
+            memcpy(&hz, hann + 2 * k, sizeof hz);
+            memcpy(&hw, hann + 2 * k + m, sizeof hw);
+            z = (HfV4f){(float)q[0], (float)q[1], (float)q[2], (float)q[3]};
+            w = (HfV4f){(float)q[m], (float)q[m + 1], (float)q[m + 2], (float)q[m + 3]};
+            z = (z - mv) * (hy * hz);
+            w = (w - mv) * (hy * hw);
+            A = z + w;
+            B = z - w;
+            memcpy(t, &A, sizeof A);
+            memcpy(t + 2, &B, sizeof B);
+            a0[0] = t[0];
+            a1[0] = t[1];
+            a0[n] = t[2];
+            a1[n] = t[3];
+        }
+    }
+}
+
+#ifdef __AVX2__
+#define HF_PC_AVX2 1  /* the packing in blocks and the product rows, below */
 
 typedef float HfV8f __attribute__((vector_size(32)));
 typedef int HfV8i __attribute__((vector_size(32)));
@@ -22,9 +222,7 @@ typedef int HfV8i __attribute__((vector_size(32)));
 /* (float)q[l] for l = 0 .. 7, exact (GCC 12 makes the vector cast from bytes scalar) */
 static HfV8f bytes8(const uint8_t *q)
 {
-    long long word;
-    memcpy(&word, q, sizeof word);
-    return (HfV8f)_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_cvtsi64_si128(word)));
+    return (HfV8f)_mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64((const __m128i *)(const void *)q)));
 }
 
 static HfV8f words8(const uint16_t *q)
@@ -120,12 +318,14 @@ static int product_avx(const float *mag, HfComplex *p, const void *rq, void *cq,
         if (cq != NULL) {
             store_phasors(cq, k, U * scale + offset, q16);
         }
-        X1 = HF_SHUFFLE8(U, U, 1, 0, 3, 2, 5, 4, 7, 6) * HF_SHUFFLE8(Q, Q, 0, 0, 2, 2, 4, 4, 6, 6);  /* (ui qr, ur qr) */
-        X2 = U * HF_SHUFFLE8(Q, Q, 1, 1, 3, 3, 5, 5, 7, 7);                                          /* (ur qi, ui qi) */
+        X1 = HF_SHUFFLE8(U, U, 1, 0, 3, 2, 5, 4, 7, 6) * HF_SHUFFLE8(Q, Q, 0, 0, 2, 2, 4, 4, 6, 6);  /* ui qr, ur qr */
+        X2 = U * HF_SHUFFLE8(Q, Q, 1, 1, 3, 3, 5, 5, 7, 7);                                          /* ur qi, ui qi */
         R = HF_SHUFFLE8(X1 - X2, X1 + X2, 0, 9, 2, 11, 4, 13, 6, 15) * (wr * per_bin4(g2, k));
         memcpy(p + k, &R, sizeof R);
     }
     return k;
 }
+
+#endif
 
 #endif

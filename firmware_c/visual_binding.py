@@ -20,7 +20,8 @@ VISUAL_SOURCES = ("hf_visual.c", "hf_phasecorr.c", "hf_robust.c", "hf_camera.c",
                   "hf_trig.c")
 VISUAL_HEADERS = ("hf_visual.h", "hf_phasecorr.h", "hf_robust.h", "hf_camera.h", "hf_vmath.h", "hf_fft.h",
                   "hf_trig.h", "hf_real.h")
-VISUAL_HEADERS += ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")  # fast paths included by their .c
+# the fast paths, included by their .c
+VISUAL_HEADERS += ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")
 # the improved mode's units: the tracker, levelling, and the reproducible primitives it re-samples and keys with
 VISUAL_SOURCES += ("hf_keyframe.c", "hf_level.c", "hf_warp.c", "hf_texture.c")
 VISUAL_HEADERS += ("hf_keyframe.h", "hf_level.h", "hf_warp.h", "hf_texture.h")

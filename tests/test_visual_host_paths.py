@@ -1,19 +1,23 @@
-"""The host's fast paths of the visual yaw give the portable C's bits: the GCC-vector butterflies, maxima and
-packing (with and without AVX) against -DHF_FFT_PORTABLE (plain C, as a compiler without vector extensions
-builds it), frame by frame, for every supported patch size, cached and uncached. tests/test_visual_arm.py
-proves the M4F's assembly against the host; this closes the chain whatever the CI machine's CPU."""
+"""The host's fast paths of the visual yaw give the portable C's bits: the GCC-vector butterflies, maxima,
+packing and products (with AVX2, AVX alone and SSE2) against -DHF_FFT_PORTABLE (plain C, as a compiler
+without vector extensions builds it), frame by frame, for every supported patch size, cached and uncached,
+flat patches included. tests/test_visual_arm.py proves the M4F's assembly against the host; this closes the
+chain whatever the CI machine's CPU (the AVX2 path where the CPU has it)."""
 import math
 import platform
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from hoverfuse.firmware_c.visual_binding import VisualLibrary, build, host_lines
+from hoverfuse.firmware_c.visual_binding import VISUAL_CFLAGS, VisualLibrary, build, host_lines
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
 
 X86 = platform.machine().lower() in ("x86_64", "amd64")
+CPU_FLAGS = set(next((line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")),
+                     "").split()) if Path("/proc/cpuinfo").exists() else set()
 
 
 @pytest.fixture(scope="module")
@@ -23,6 +27,9 @@ def sequence(tmp_path_factory):
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
     frames.insert(3, np.zeros_like(frames[0]))  # a dark frame
     frames.insert(5, np.random.default_rng(0).integers(0, 256, frames[0].shape, dtype=np.uint8))  # noise
+    half_flat = frames[7].copy()
+    half_flat[:, half_flat.shape[1] // 2:] = 128  # flat patches reach the correlation: all-equal surfaces, ties
+    frames.insert(8, half_flat)
     return cam.camera, frames
 
 
@@ -31,6 +38,8 @@ def builds():
     variants = {"default": (), "portable": ("-DHF_FFT_PORTABLE",)}
     if X86:
         variants["no-avx"] = ("-mno-avx",)  # the SSE2 vectors: two complex values a step
+    if X86 and "avx" in CPU_FLAGS:
+        variants["avx-no-avx2"] = ("-mavx", "-mno-avx2")  # eight-lane maxima, the packing row by row
     return {name: VisualLibrary(build(flags)) for name, flags in variants.items()}
 
 
@@ -45,3 +54,9 @@ def test_host_vector_paths_equal_the_portable_c_bit_for_bit(sequence, builds, pa
     assert statuses[0] == 1 and statuses.count(0) >= len(frames) - 4  # first frame, then measured frames
     for name, got in lines.items():
         assert got == lines["portable"], name
+
+
+@pytest.mark.skipif(not (X86 and "avx2" in CPU_FLAGS), reason="no AVX2 on this CPU: hf_phasecorr_vec.h's AVX2 "
+                    "path is not run here")
+def test_the_default_build_runs_the_avx2_path_where_the_cpu_has_it():
+    assert "-mavx2" in VISUAL_CFLAGS

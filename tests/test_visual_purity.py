@@ -1,5 +1,6 @@
 """The C visual yaw is float-pure and heap-free: no double literal in its sources; on the objects (host at
--O0/-O2/-Os, on x86-64 also the AVX2 fast paths at -O3, and the Cortex-M4F build) no double libm symbol, no double instruction, no heap, no globals.
+-O0/-O2/-Os, on x86-64 also the AVX2 fast paths at -O3, and the Cortex-M4F build) no double libm symbol, no
+double instruction, no heap, no globals.
 """
 import platform
 import re
@@ -33,7 +34,8 @@ def assert_pure_and_heap_free(obj):
     assert_float_object(obj, allowed=ALLOWED - HEAP)
 
 
-FAST_PATHS = ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")  # headers included by their .c only
+# headers included by their .c only
+FAST_PATHS = ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")
 
 
 def test_sources_have_no_double_literal():
