@@ -37,15 +37,13 @@ static HfV2c v_load(const HfComplex *p)
 
 static void v_store(HfComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
 
-static HfV2c v_swap(HfV2c v)
-{
 #if defined(__clang__)
-    return __builtin_shufflevector(v, v, HF_VEC_SWAP);
+#define HF_VEC_SHUFFLE(a, b, ...) __builtin_shufflevector(a, b, __VA_ARGS__)
 #else
-    const HfV2ci order = {HF_VEC_SWAP};
-    return __builtin_shuffle(v, order);
+#define HF_VEC_SHUFFLE(a, b, ...) __builtin_shuffle(a, b, (HfV2ci){__VA_ARGS__})
 #endif
-}
+
+static HfV2c v_swap(HfV2c v) { return HF_VEC_SHUFFLE(v, v, HF_VEC_SWAP); }
 
 /* The factors of a product by w: (w.re, w.re, ...) and (-w.im, w.im, ...). */
 typedef struct {
@@ -63,25 +61,9 @@ static HfV2w v_twiddle(HfComplex w)
 static HfV2c v_mul(HfV2c x, HfV2w w) { return x * w.re + v_swap(x) * w.im; }
 
 /* (a.im, b.re) and (a.re, b.im) of each value of a and b */
-static HfV2c v_im_re(HfV2c a, HfV2c b)
-{
-#if defined(__clang__)
-    return __builtin_shufflevector(a, b, HF_VEC_IM_RE);
-#else
-    const HfV2ci order = {HF_VEC_IM_RE};
-    return __builtin_shuffle(a, b, order);
-#endif
-}
+static HfV2c v_im_re(HfV2c a, HfV2c b) { return HF_VEC_SHUFFLE(a, b, HF_VEC_IM_RE); }
 
-static HfV2c v_re_im(HfV2c a, HfV2c b)
-{
-#if defined(__clang__)
-    return __builtin_shufflevector(a, b, HF_VEC_RE_IM);
-#else
-    const HfV2ci order = {HF_VEC_RE_IM};
-    return __builtin_shuffle(a, b, order);
-#endif
-}
+static HfV2c v_re_im(HfV2c a, HfV2c b) { return HF_VEC_SHUFFLE(a, b, HF_VEC_RE_IM); }
 
 /* -i (x - y) as the C computes it: (xi - yi, yr - xr) */
 static HfV2c v_minus_i_diff(HfV2c x, HfV2c y) { return v_im_re(x - y, y - x); }
