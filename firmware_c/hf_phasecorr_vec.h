@@ -25,6 +25,7 @@
 #endif
 typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
 typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
+typedef float HfV4f __attribute__((vector_size(16)));  /* four floats whatever the lanes */
 
 /* up ? a : b, lane by lane (up: all ones or zero) */
 static HfVf v_select(HfVi up, HfVf a, HfVf b) { return (HfVf)(((HfVi)a & up) | ((HfVi)b & ~up)); }
@@ -160,8 +161,7 @@ static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *
  * left the scalar form scalar). bins: a multiple of 4. */
 static void partial_sums4(const float *mag, int bins, float msum[4])
 {
-    typedef float HfV4 __attribute__((vector_size(16)));
-    HfV4 acc = {0.0f, 0.0f, 0.0f, 0.0f}, x;
+    HfV4f acc = {0.0f, 0.0f, 0.0f, 0.0f}, x;
     int k;
     for (k = 0; k < bins; k += 4) {
         memcpy(&x, mag + k, sizeof x);
@@ -172,7 +172,6 @@ static void partial_sums4(const float *mag, int bins, float msum[4])
 
 /* pack_r2 on a host, row by row: two column pairs a step on four-float vectors (pack_r2's C operations per
  * value), each result pair stored into its packed row. */
-typedef float HfV4f __attribute__((vector_size(16)));
 
 static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
                          HfComplex *packed)
