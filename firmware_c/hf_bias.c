@@ -87,17 +87,6 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(0.0),     /* heading_innovation_gate: off */
 };
 
-static int all_finite(const hf_real *v, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
  * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
 #ifdef HF_DOUBLE
@@ -125,6 +114,19 @@ static HF_INLINE int within(const hf_real *v, hf_real max)
 {
     const hf_bits m = bits2(max);
     return bits2(v[0]) <= m && bits2(v[1]) <= m && bits2(v[2]) <= m;
+}
+
+/* |v_i| <= max for n values (so finite: max = HF_MAX is isfinite's test). */
+static int all_within(const hf_real *v, int n, hf_real max)
+{
+    const hf_bits m = bits2(max);
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (bits2(v[i]) > m) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 /* The settings that must be positive, by offset (a table and a loop: a third of the text of 21 tests);
@@ -307,7 +309,7 @@ static HF_INLINE HfStatus check3(const hf_real v[3], hf_real max)
     if (within(v, max)) {
         return HF_OK;
     }
-    return all_finite(v, 3) ? HF_ERR_RANGE : HF_ERR_NONFINITE;
+    return all_within(v, 3, HF_MAX) ? HF_ERR_RANGE : HF_ERR_NONFINITE;
 }
 
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
@@ -833,7 +835,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) ||
+    if (!all_within(state->q, (int)(sizeof(*state) / sizeof(hf_real)), HF_BIAS_STATE_MAX) ||
         !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
         !within(state->gravity_lp, f->settings.accel_max)) {
         return HF_ERR_NUMERIC;

@@ -68,6 +68,16 @@ extern const HfBiasSettings hf_bias_default_settings;
 #define HF_BIAS_N_MAX 9
 #define HF_BIAS_P_MAX 45 /* upper triangle of the 9x9 error covariance */
 
+/* The largest |word| of a state hf_bias_set_state adopts. Within it no step overflows: a prediction is linear
+ * in P (F P F^T, |F| <= 1 + 3 dt), an update moves a state by at most sqrt(P_ii / r) |nu| (P positive definite).
+ * A running filter stays orders below: its variances (rad^2, (rad/s)^2, (m/s^2)^2) start at the priors, the
+ * biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~300 rad^2 an hour at rest. */
+#ifdef HF_DOUBLE
+#define HF_BIAS_STATE_MAX 1e12
+#else
+#define HF_BIAS_STATE_MAX 1e12f
+#endif
+
 /* The state, laid out as the generated kernels' x vector (hf_bias.c asserts the offsets). P is the
  * covariance of the error [dtheta (world-frame rotation vector, q_true = exp(dtheta) x q), db_g, db_a],
  * upper triangle row by row: 21 entries for HF_MODEL_GYRO_BIAS (the rest 0), 45 with the accel bias. */
@@ -177,9 +187,10 @@ HfStatus hf_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_MODEL
 /* sigma of the world-frame rotation-vector error, per axis (rad) */
 HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3]);
 HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
-/* Adopt a saved state only if it passes the step health check (finite, q unit, P positive definite),
- * its biases and pre-filter are within the sensor ranges and, for HF_MODEL_GYRO_BIAS, b_a and the
- * unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and nothing changes. */
+/* Adopt a saved state only if every word is within +-HF_BIAS_STATE_MAX, it passes the step health check
+ * (q unit, P positive definite), its biases and pre-filter are within the sensor ranges and, for
+ * HF_MODEL_GYRO_BIAS, b_a and the unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and
+ * nothing changes. */
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
 HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);
 HfStatus hf_bias_get_counters(const HfBias *f, HfBiasCounters *counters);

@@ -37,13 +37,13 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
 # from the library's entry points). Issue 11's targets, met and asserted as the budgets: 1,200 instructions
 # for the gyro-bias step (1,144 measured), 2,000 with the accel bias (1,946), 8 KB of text for the
-# gyro-bias build (-DHF_BIAS_WITH_ACCEL_BIAS=0: 8,178 B), 512 B of stack (336 B). NOT met: 8 KB for the
-# accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,820 B, its accel kernel alone 3.1 KB; and
-# both models linked, 16,072 B: ceilings at the measured figures. (The counts have a fraction: the batch
+# gyro-bias build (-DHF_BIAS_WITH_ACCEL_BIAS=0: 8,164 B), 512 B of stack (336 B). NOT met: 8 KB for the
+# accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,806 B, its accel kernel alone 3.1 KB; and
+# both models linked, 16,058 B: ceilings at the measured figures. (The counts have a fraction: the batch
 # call's own entry and exit over its 1,000 samples.) Where they go: docs/bias_filter.md "Cost on the M4F".
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
-# figures have 0-14 B of margin, so another compiler version can fail them without a regression.
-BUDGET = {"step_g": 1200, "step_ga": 2000, "text_g": 8192, "text_ga": 11820, "text_all": 16072, "stack": 512}
+# figures have 0-28 B of margin, so another compiler version can fail them without a regression.
+BUDGET = {"step_g": 1200, "step_ga": 2000, "text_g": 8192, "text_ga": 11806, "text_all": 16058, "stack": 512}
 
 
 def _run(cmd, **kw):

@@ -75,8 +75,9 @@ def test_batch_equals_the_separate_calls_bit_for_bit(accel_bias, precision):
 
 @pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
 def test_a_prediction_that_overflows_is_never_adopted(accel_bias):
-    """A restored state at the edge of float (P's attitude block near 1e38) passes the health test; its
-    prediction overflows. The batch must then do exactly what the two calls do (refuse it)."""
+    """A state at the edge of float (P's attitude block near 1e38) passes the health test; its prediction
+    overflows. The batch must then do exactly what the two calls do (refuse it). hf_bias_set_state refuses
+    such a state (beyond HF_BIAS_STATE_MAX), so it is written into the struct directly."""
     lib = CBiasLibrary("float")
     batch, calls = (CBias(BiasEkfSettings(accel_bias=accel_bias), library=lib) for _ in range(2))
     for f in (batch, calls):
@@ -85,7 +86,10 @@ def test_a_prediction_that_overflows_is_never_adopted(accel_bias):
     n = batch.n
     for i, k in enumerate(np.cumsum([0] + [n - i for i in range(n - 1)])[:3]):  # P's first three diagonal
         st.P[k] = 3e38
-    assert batch.set_state(st) == 0 and calls.set_state(st) == 0
+    for f in (batch, calls):
+        before = f.raw()
+        assert f.set_state(st) == 7 and f.raw() == before  # HF_ERR_NUMERIC, nothing changed
+        f.f.state = st
     gyro, acc, dt, yaw = (np.array([[0.3, -0.2, 0.5]] * 3), np.array([[0.1, 0.2, 9.8]] * 3),
                           np.full(3, 0.005), np.full(3, np.nan))
     _, status, states = batch.run_batch(gyro, acc, dt, yaw, with_state=True)

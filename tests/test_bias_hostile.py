@@ -14,6 +14,8 @@ from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 from sanitized import run_sanitized
 
 NUMERIC = 7
+BOUND = float(np.float32(1e12))  # HF_BIAS_STATE_MAX of the float build
+ABOVE_BOUND = float(np.nextafter(np.float32(1e12), np.float32(np.inf)))
 DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
                                  r"ucomisd|comisd|maxsd|minsd)\b")
 
@@ -58,6 +60,13 @@ def test_a_restored_hostile_state_is_refused(accel_bias):
         "negative variance": lambda s: s.P.__setitem__(k_diag[4], -1e-6),
         "indefinite P": lambda s: s.P.__setitem__(k_01, 2.0 * np.sqrt(s.P[k_diag[0]] * s.P[k_diag[1]])),
         "NaN covariance": lambda s: s.P.__setitem__(k_diag[n - 1], float("nan")),
+        # beyond HF_BIAS_STATE_MAX (1e12): positive definite, but a prediction of 3e38 overflows
+        "attitude variance 3e38": lambda s: s.P.__setitem__(k_diag[0], 3e38),
+        "attitude variance 2e12": lambda s: s.P.__setitem__(k_diag[2], 2e12),
+        "variance just above the bound": lambda s: s.P.__setitem__(k_diag[1], ABOVE_BOUND),
+        "bias variance 2e12": lambda s: s.P.__setitem__(k_diag[3], 2e12),
+        "covariance 2e12": lambda s: s.P.__setitem__(k_01, 2e12),
+        "bias 2e12": lambda s: s.gyro_bias.__setitem__(1, -2e12),
     }
     if not accel_bias:
         corruptions["accel bias in the gyro-bias model"] = lambda s: s.accel_bias.__setitem__(0, 0.1)
@@ -69,6 +78,59 @@ def test_a_restored_hostile_state_is_refused(accel_bias):
         assert f.set_state(bad) == NUMERIC, name
         assert f.raw() == before, name
     assert f.set_state(good) == 0
+
+
+@pytest.mark.parametrize("accel_bias", [False, True])
+def test_a_restored_state_within_the_bound_is_adopted_and_runs(accel_bias):
+    """HF_BIAS_STATE_MAX is inclusive (a variance at 1e12 is adopted), and a filter restored with an unknown
+    attitude (variances 1e6 rad^2, the biases' at their priors) predicts, and its accel updates level it.
+    (Not its headings in float: P - c c^T/s of a yaw variance above ~4e4 rad^2 rounds to 0, so the health
+    test refuses each of them; a running filter takes days without a heading to get there.)"""
+    f = _warm(accel_bias)
+    iu = np.triu_indices(f.n)
+    diag = np.flatnonzero(iu[0] == iu[1])
+    at_bound = f.get_state()
+    at_bound.P[diag[0]] = BOUND
+    assert f.set_state(at_bound) == 0 and f.f.state.P[diag[0]] == BOUND
+    unknown = f.get_state()
+    for i in range(3):  # the attitude block: its variances, no correlations
+        for k in np.flatnonzero((iu[0] == i) | (iu[1] == i)):
+            unknown.P[k] = 1e6 if iu[0][k] == iu[1][k] else 0.0
+    assert f.set_state(unknown) == 0
+    rng = np.random.default_rng(4)
+    predictions, updates = [], []
+    for _ in range(200):
+        predictions.append(f.predict(np.array([0.01, -0.02, 0.1]) + rng.normal(0, 1e-3, 3), 0.005))
+        updates.append(f.update_accel(np.array([0.1, -0.2, 9.8]) + rng.normal(0, 0.05, 3)))
+    assert predictions == [0] * 200 and updates[-100:] == [0] * 100, updates
+    assert np.all(f.sigma()[:2] < 0.05)  # levelled
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+@pytest.mark.parametrize("accel_bias", [False, True])
+def test_no_step_of_a_state_at_the_bound_overflows(accel_bias, precision):
+    """hf_bias.h's HF_BIAS_STATE_MAX argument, on the worst state set_state adopts: every variance at the
+    bound, the biases and pre-filter at the sensor ranges, a prediction at -gyro_max and dt_max, an accel
+    update at accel_max, a heading: every word the kernels write is finite (adopted or not)."""
+    f = CBias(BiasEkfSettings(accel_bias=accel_bias), library=CBiasLibrary(precision))
+    s = f.f.settings
+    assert f.init([0.1, -0.2, 9.8], 0.3) == 0
+    st = f.get_state()
+    iu = np.triu_indices(f.n)
+    for k in range(len(iu[0])):
+        st.P[k] = BOUND if iu[0][k] == iu[1][k] else 0.0
+    st.gyro_bias[:] = [s.gyro_max, -s.gyro_max, s.gyro_max]
+    st.gravity_lp[:] = [s.accel_max, -s.accel_max, s.accel_max]
+    if accel_bias:
+        st.accel_bias[:] = [s.accel_max, -s.accel_max, s.accel_max]
+    assert f.set_state(st) == 0
+    steps = (lambda: f.predict([-s.gyro_max, s.gyro_max, -s.gyro_max], s.dt_max),
+             lambda: f.update_accel([s.accel_max, -s.accel_max, s.accel_max]), lambda: f.update_heading(3.0))
+    for step in steps:
+        assert f.set_state(st) == 0
+        step()
+        scratch = np.frombuffer(bytes(f.f.scratch), dtype=f.L.dtype)
+        assert np.all(np.isfinite(scratch))
 
 
 def test_save_restore_round_trip_continues_identically():
