@@ -735,9 +735,10 @@ static void keep_first(uint8_t *status, HfStatus s)
     }
 }
 
-/* hf_bias_run_batch's optional outputs of sample k. */
-static void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q_out, hf_real *state_out,
-                           uint8_t *status_out)
+/* hf_bias_run_batch's optional outputs of sample k (out of line: inlined, their pointers' setup would be
+ * paid at every call's entry). */
+static HF_NOINLINE void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q_out,
+                                       hf_real *state_out, uint8_t *status_out)
 {
     const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
     if (q_out != NULL) {
@@ -754,7 +755,9 @@ static void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q
 HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out)
 {
-    const int outputs = q_out != NULL || state_out != NULL || status_out != NULL; /* one test a sample */
+    /* one OR, no branches: a one-sample call pays the entry per sample (|| and record_outputs inlined cost
+     * 12 instructions more). A null pointer is 0 as an integer on every ABI this builds for. */
+    const int outputs = ((uintptr_t)q_out | (uintptr_t)state_out | (uintptr_t)status_out) != 0u;
     HfStatus first = HF_OK;
     size_t k;
     if (f == NULL || (n > 0 && (gyro == NULL || acc == NULL || dt == NULL))) {

@@ -8,9 +8,14 @@
  *   HfBiasSettings s = hf_bias_default_settings;  s.model = HF_MODEL_GYRO_ACCEL_BIAS;  // optional
  *   hf_bias_setup(&f, &s);
  *   hf_bias_init(&f, acc, 0.0f);
- *   every IMU sample:   hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
- *   every camera frame: hf_bias_update_heading(&f, yaw);
- *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_at_rest(&f); ...
+ *   every IMU sample:   hf_bias_run_batch(&f, 1, gyro, acc, &dt, &yaw, NULL, NULL, NULL);
+ *                       (yaw NaN when no camera frame came: then no heading update)
+ *   or, the flexible path (a heading with its own sigma, other rates), the separate calls:
+ *                       hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
+ *                       every camera frame: hf_bias_update_heading(&f, yaw);
+ *   M4F instructions a 200 Hz sample (heading every 10th; tests/test_bias_arm.py): the one-sample batch
+ *   1,189 (b_g) / 1,991 (b_a), the separate calls 1,402 / 2,391 (each call its own health test).
+ *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
  *

@@ -36,14 +36,19 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
 # from the library's entry points). Issue 11's targets, met and asserted as the budgets: 1,200 instructions
-# for the gyro-bias step (1,144 measured), 2,000 with the accel bias (1,946), 8 KB of text for the
-# gyro-bias build (-DHF_BIAS_WITH_ACCEL_BIAS=0: 8,164 B), 512 B of stack (336 B). NOT met: 8 KB for the
-# accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,806 B, its accel kernel alone 3.1 KB; and
-# both models linked, 16,058 B: ceilings at the measured figures. (The counts have a fraction: the batch
-# call's own entry and exit over its 1,000 samples.) Where they go: docs/bias_filter.md "Cost on the M4F".
+# for the gyro-bias step (1,144 measured in one call of 1,000 samples, 1,189 in 1,000 calls of one sample,
+# a flight controller's loop: its own loop and call included), 2,000 with the accel bias (1,946; 1,991),
+# 8 KB of text for the gyro-bias build (-DHF_BIAS_WITH_ACCEL_BIAS=0: 8,152 B), 512 B of stack (336 B).
+# NOT met: 8 KB for the accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,794 B, its accel
+# kernel alone 3.1 KB; and both models linked, 16,046 B: ceilings at the measured figures. The separate
+# calls (hf_bias_predict + hf_bias_update_accel, heading every 10th, gates off; each call its own health
+# test): 1,402.3 and 2,391.1, ceilings at the measured figures rounded up. (The counts have a fraction:
+# the batch call's own entry and exit over its 1,000 samples.) Where they go: docs/bias_filter.md "Cost on
+# the M4F".
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
-# figures have 0-28 B of margin, so another compiler version can fail them without a regression.
-BUDGET = {"step_g": 1200, "step_ga": 2000, "text_g": 8192, "text_ga": 11806, "text_all": 16058, "stack": 512}
+# figures have 0-40 B of margin, so another compiler version can fail them without a regression.
+BUDGET = {"step_g": 1200, "step_ga": 2000, "calls_g": 1403, "calls_ga": 2392, "text_g": 8192, "text_ga": 11794,
+          "text_all": 16046, "stack": 512}
 
 
 def _run(cmd, **kw):
@@ -179,7 +184,7 @@ def text_bytes(elf: Path, objects) -> int:
 def bench(arm):
     elfs = {v: _link(arm, v, "bias_bench_main.c", "bench.elf") for v in ("all", "g", "ga")}
     marks = qemu_marks(elfs["all"], timeout=600)
-    phases = ("loop", "predict", "accel", "heading", "full", "batch_gated", "rest")
+    phases = ("loop", "predict", "accel", "heading", "full", "batch_gated", "batch_one", "rest")
     counts = {}
     for m, model in enumerate(("g", "ga")):
         for i, p in enumerate(phases):
@@ -191,9 +196,15 @@ def bench(arm):
 def test_instruction_budget_of_a_full_step(bench, capsys):
     _, counts = bench
     with capsys.disabled():
-        print("\nM4F instructions per call: " + ", ".join(f"{m}/{p} {c:.0f}" for (m, p), c in counts.items()))
+        print("\nM4F instructions per call: " + ", ".join(f"{m}/{p} {c:.1f}" for (m, p), c in counts.items()))
     assert counts[("g", "batch_gated")] <= BUDGET["step_g"]
     assert counts[("ga", "batch_gated")] <= BUDGET["step_ga"]
+    # a flight controller's loop: one hf_bias_run_batch call a sample, the same budgets
+    assert counts[("g", "batch_one")] <= BUDGET["step_g"]
+    assert counts[("ga", "batch_one")] <= BUDGET["step_ga"]
+    # the separate calls (hf_bias_predict, hf_bias_update_accel, heading every 10th): ceilings at the measured
+    assert counts[("g", "full")] <= BUDGET["calls_g"]
+    assert counts[("ga", "full")] <= BUDGET["calls_ga"]
     assert counts[("g", "full")] < counts[("ga", "full")]
 
 

@@ -2,8 +2,9 @@
  * Instruction counts of the bias-aware filter (hf_bias.h) on QEMU mps2-an386 (Cortex-M4F), with the
  * plugin bench/qemu_insn_count.c reporting the running count at every hf_bench_mark(). For each model
  * (gyro bias, then gyro + accel bias) BENCH_K calls per phase: loop overhead, predict, accel update,
- * heading update, full 200 Hz steps (predict + accel, heading every 10th), and those steps through
- * hf_bias_run_batch with both gates on; then BENCH_K full steps at rest (zero-rate update every sample).
+ * heading update, full 200 Hz steps (predict + accel, heading every 10th), those steps through
+ * hf_bias_run_batch with both gates on, first in one call of BENCH_K samples, then in BENCH_K calls of one
+ * sample (a flight controller's loop); then BENCH_K full steps at rest (zero-rate update every sample).
  * Same float-only input generator as bench_main.c (a hover: small rates, near-1 g accelerations).
  */
 #include <math.h>
@@ -97,6 +98,17 @@ NOINLINE void phase_batch_gated(HfBias *f)
     hf_bench_mark();
 }
 
+/* What a flight controller's sample loop does: one sample a call (with the same gates as phase_batch_gated). */
+NOINLINE void phase_batch_one(HfBias *f)
+{
+    int k;
+    hf_bench_mark();
+    for (k = 0; k < BENCH_K; ++k) {
+        (void)hf_bias_run_batch(f, 1u, gyro[k], acc[k], &dt[k], &yaw_sparse[k], NULL, NULL, NULL);
+    }
+    hf_bench_mark();
+}
+
 static void run_model(HfBiasModel model)
 {
     HfBias f;
@@ -116,6 +128,9 @@ static void run_model(HfBiasModel model)
     (void)hf_bias_setup(&f, &s);
     (void)hf_bias_init(&f, acc[0], yaw[0]);
     phase_batch_gated(&f);
+    (void)hf_bias_setup(&f, &s);
+    (void)hf_bias_init(&f, acc[0], yaw[0]);
+    phase_batch_one(&f);
     (void)hf_bias_setup(&f, &s);
     (void)hf_bias_init(&f, acc[0], yaw[0]);
     phase_full(&f, still); /* at rest after 1.5 s: a zero-rate update in most predictions */
