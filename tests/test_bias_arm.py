@@ -112,8 +112,14 @@ def _bits(a):
     return np.ascontiguousarray(a, dtype=np.float32).view(np.uint32)
 
 
+OP_BATCH, OP_CALLS, OP_RESTART, OP_SAVE, OP_RESTORE, OP_RESTORE_P0 = range(6)  # bias_check_main.c's
+
+
 def _sequence(n, seed):
-    """A hover-like sequence with a still phase (rest), headings, and hostile samples."""
+    """A hover with a still phase (rest), headings and hostile samples, and a column of operations
+    (bias_check_main.c): one-sample batches, and separate calls with headings of their own sigma (hostile
+    ones too), restarts, a save, its restore and two restores refused (P[0] beyond HF_BIAS_STATE_MAX).
+    Columns: gyro xyz, acc xyz, dt, yaw, sigma, operation."""
     gyro, acc, dt, yaw = hover_with_rest(n, seed, slice(100, 700))
     gyro[900] = [np.nan, 0, 0]
     dt[950] = 0.0
@@ -122,7 +128,38 @@ def _sequence(n, seed):
     yaw[1100] = np.inf
     yaw[1200] = 1e6
     acc[1300] = [8.0, 0.0, 9.8]  # dynamic: flagged, and the gate below rejects it
-    return np.column_stack([gyro, acc, dt, yaw]).astype(np.float32)
+    rng = np.random.default_rng(seed + 1)
+    sigma = rng.uniform(0.02, 0.2, n)
+    op = np.full(n, OP_BATCH)
+    op[300:400] = op[1400:1450] = OP_CALLS  # at rest, then in motion
+    sigma[[1410, 1420, 1430]] = [0.0, np.nan, -0.1]  # refused: range, non-finite, range
+    op[450] = OP_SAVE  # at rest
+    yaw[[760, 1460, 1470]] = [0.4, 0.1, -0.2]
+    op[[760, 1460, 1470]] = OP_RESTART
+    acc[1460] = 0.0  # refused: zero acc
+    op[780] = OP_RESTORE
+    op[[790, 791]] = OP_RESTORE_P0
+    sigma[[790, 791]] = [3e38, 2e12]
+    return np.column_stack([gyro, acc, dt, yaw, sigma]).astype(np.float32), op
+
+
+def _host_op(f, saved, op, x):
+    """run_op of bias_check_main.c with the host float build: the status, the saved state."""
+    if op == OP_BATCH:
+        return int(f.run_batch(x[None, 0:3], x[None, 3:6], x[6:7], x[7:8])[1][0]), saved
+    if op == OP_CALLS:
+        st = [f.predict(x[0:3], x[6]), f.update_accel(x[3:6])]
+        if not np.isnan(x[7]):
+            st.append(f.update_heading(x[7], x[8]))
+        return next((s for s in st if s != 0), 0), saved
+    if op == OP_RESTART:
+        return f.restart(x[3:6], x[7]), saved
+    if op == OP_SAVE:
+        return 0, f.get_state()
+    bad = f.L.State.from_buffer_copy(bytes(saved))
+    if op == OP_RESTORE_P0:
+        bad.P[0] = x[8]
+    return f.set_state(bad), saved
 
 
 def _settings(accel_bias):
@@ -135,31 +172,39 @@ def _hex(words):
 
 @pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
 def test_qemu_run_equals_host_float_build_bit_for_bit(arm, tmp_path, accel_bias):
-    samples = _sequence(1500, seed=5)
+    samples, ops = _sequence(1500, seed=5)
     host = CBias(_settings(accel_bias), library=CBiasLibrary("float"))
     s = host.f.settings
     words = [int(np.array(s.model, dtype=np.int32).view(np.uint32))] + list(_bits([getattr(s, k) for k in SETTINGS_FIELDS]))
-    rows = ",\n".join("{" + ", ".join(f"0x{int(u):08x}u" for u in _bits(r)) + "}" for r in samples)
+    rows = ",\n".join("{" + ", ".join(f"0x{int(u):08x}u" for u in _bits(r)) + f", {op}u}}"
+                      for r, op in zip(samples, ops))
     acc0, yaw0 = samples[0, 3:6], np.float32(0.0)
     (tmp_path / "hf_bias_check_inputs.h").write_text(
         "#include <stdint.h>\n"
         f"#define HF_CHECK_N {len(samples)}u\n"
         f"static const uint32_t hf_check_settings[24] = {{{', '.join(f'0x{w:08x}u' for w in words)}}};\n"
         f"static const uint32_t hf_check_init[4] = {{{', '.join(f'0x{int(u):08x}u' for u in _bits(list(acc0) + [yaw0]))}}};\n"
-        f"static const uint32_t hf_check_samples[{len(samples)}][8] = {{\n{rows}\n}};\n")
+        f"static const uint32_t hf_check_samples[{len(samples)}][10] = {{\n{rows}\n}};\n")
     elf = _link(arm, "all", "bias_check_main.c", f"check_{int(accel_bias)}.elf", [tmp_path])
     run = subprocess.run(QEMU + [str(elf)], capture_output=True, text=True, timeout=300)
     assert run.returncode == 0, run.stderr[-2000:]
     arm_lines = run.stderr.splitlines()
 
     lines = [f"{host.init(acc0, float(yaw0)):08x}"]
-    _, status, states = host.run_batch(samples[:, 0:3], samples[:, 3:6], samples[:, 6], samples[:, 7], with_state=True)
-    lines += [f"{int(status[k]):08x} " + _hex(_bits(states[k])) for k in range(len(samples))]
+    saved, status, counted = None, {op: set() for op in range(6)}, {"rest_updates": 0, "dynamic": 0}
+    for x, op in zip(samples, ops):
+        st, saved = _host_op(host, saved, op, x)
+        status[op].add(st)
+        counted = {k: max(v, host.counters[k]) for k, v in counted.items()}  # a restart zeroes the counters
+        lines.append(f"{st:08x} " + _hex(_bits(np.frombuffer(bytes(host.f.state), dtype=np.float32))))
     lines.append("ffffffff " + _hex(np.frombuffer(host.raw(), dtype=np.uint32)))
     assert len(arm_lines) == len(lines), arm_lines[-3:]
     for k, (a, h) in enumerate(zip(arm_lines, lines)):
         assert a == h, f"line {k}: Cortex-M4F and host differ\narm:  {a[:200]}\nhost: {h[:200]}"
-    assert set(status) >= {0, 3, 4, 5, 6, 9} and host.counters["rest_updates"] > 0 and host.counters["dynamic"] > 0
+    # every operation ran, adopted and refused: OK, non-finite, dt, range, zero acc, numeric, the gate
+    assert status[OP_BATCH] >= {0, 3, 4, 5, 6, 9} and status[OP_CALLS] >= {0, 3, 5}
+    assert status[OP_RESTART] == {0, 6} and status[OP_RESTORE] == {0} and status[OP_RESTORE_P0] == {7}
+    assert counted["rest_updates"] > 0 and counted["dynamic"] > 0
 
 
 # ------------------------------------------------------------------------------------------ budgets
