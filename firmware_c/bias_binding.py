@@ -78,6 +78,7 @@ class CBiasLibrary:
         self.path = build(precision, **build_kw)
         self.lib = ctypes.CDLL(str(self.path))
         self.Settings, self.State, self.Bias = _structs(self.real)
+        self.Counters = dict(self.Bias._fields_)["counters"]
         r = self.real
         P = ctypes.POINTER
         L = self.lib
@@ -90,7 +91,11 @@ class CBiasLibrary:
                                   P(ctypes.c_uint8)],
             "hf_bias_get_state": [P(self.Bias), P(self.State)], "hf_bias_set_state": [P(self.Bias), P(self.State)],
             "hf_get_gyro_bias": [P(self.Bias), P(r)], "hf_get_accel_bias": [P(self.Bias), P(r)],
-            "hf_bias_get_attitude_sigma": [P(self.Bias), P(r)],
+            "hf_bias_get_attitude_sigma": [P(self.Bias), P(r)], "hf_bias_get_quaternion": [P(self.Bias), P(r)],
+            "hf_bias_get_rest": [P(self.Bias), P(ctypes.c_uint32)],
+            "hf_bias_get_counters": [P(self.Bias), P(self.Counters)],
+            "hf_bias_get_flags": [P(self.Bias), P(ctypes.c_uint32)],
+            "hf_bias_get_accel_innovation": [P(self.Bias), P(r)],
         }
         for name, args in sig.items():
             getattr(L, name).argtypes = args
@@ -202,6 +207,35 @@ class CBias:
         out = (self.L.real * 3)()
         self.L.lib.hf_bias_get_attitude_sigma(ctypes.byref(self.f), out)
         return np.array(out[:], dtype=float)
+
+    # --- the C getters (the properties above read the struct)
+    def _get(self, name, out):
+        arg = out if isinstance(out, ctypes.Array) else ctypes.byref(out)  # an array passes as its first word
+        assert getattr(self.L.lib, name)(ctypes.byref(self.f), arg) == 0, name
+        return out
+
+    def get_gyro_bias(self):
+        return np.array(self._get("hf_get_gyro_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
+
+    def get_accel_bias(self):
+        return np.array(self._get("hf_get_accel_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
+
+    def get_attitude_sigma(self):
+        return np.array(self._get("hf_bias_get_attitude_sigma", (self.L.real * 3)())[:], dtype=self.L.dtype)
+
+    def get_rest(self) -> int:
+        return int(self._get("hf_bias_get_rest", ctypes.c_uint32()).value)
+
+    def get_flags(self) -> int:
+        return int(self._get("hf_bias_get_flags", ctypes.c_uint32()).value)
+
+    def get_counters(self) -> dict:
+        c = self._get("hf_bias_get_counters", self.L.Counters())
+        return {k: int(getattr(c, k)) for k, _ in c._fields_}
+
+    def get_accel_innovation(self):
+        """(y, S upper, nis) of the last accel update: 10 words."""
+        return np.array(self._get("hf_bias_get_accel_innovation", (self.L.real * 10)())[:], dtype=self.L.dtype)
 
     def get_state(self):
         st = self.L.State()

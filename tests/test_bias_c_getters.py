@@ -1,0 +1,127 @@
+"""The bias-aware C filter's getters (hf_bias.h) against values, on constructed sequences (host float build):
+the biases, the attitude sigma, the rest flag and the counters of rest updates, gate rejections and dynamic
+samples.
+
+The sequence, 200 Hz, from a level start: 4 s still (a constant gyro bias, small noise), 1 s turning about
+the vertical (level: the accelerometer still reads g) with five 8 m/s² spikes, 1.5 s still with the
+accelerometer tilted by 0.66 rad (|a| = g: a pull the gate refuses as its innovation grows).
+"""
+import numpy as np
+import pytest
+
+from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
+from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
+
+OK, REJECTED_GATE = 0, 9
+FLAG_DYNAMIC, FLAG_ACCEL_REJECTED, FLAG_REST = 0x02, 0x04, 0x10
+DT, G = 0.005, 9.81
+BIAS = np.array([0.01, -0.006, 0.004])
+STILL, TURN, TILT = range(0, 800), range(800, 1000), range(1000, 1300)
+SPIKES = [820, 850, 880, 910, 940]
+GATE = 16.27
+
+
+def _sequence(seed):
+    rng = np.random.default_rng(seed)
+    n = TILT.stop
+    gyro = BIAS + rng.normal(0, 1e-4, (n, 3))
+    gyro[TURN.start:TURN.stop, 2] += 0.5
+    acc = np.array([0.0, 0.0, G]) + rng.normal(0, 0.01, (n, 3))
+    acc[SPIKES, 0] += 8.0
+    acc[TILT.start:TILT.stop] = [6.0, 0.0, 7.76]
+    return gyro, acc
+
+
+def _run(accel_bias):
+    """The sequence through the separate calls, with what each sample's getters and state said."""
+    f = CBias(BiasEkfSettings(accel_bias=accel_bias, accel_innovation_gate=GATE), library=CBiasLibrary("float"))
+    assert f.init([0.0, 0.0, G], 0.0) == OK
+    s = f.f.settings
+    alpha = np.float32(DT) / (s.accel_tau + np.float32(DT))
+    log = {k: [] for k in ("rest_before", "rest", "flags", "accel_status", "nis", "d2", "counters", "gyro_bias")}
+    gyro, acc = _sequence(seed=7)
+    for k in range(len(gyro)):
+        log["rest_before"].append(f.get_rest())
+        assert f.predict(gyro[k], DT) == OK
+        before = f.get_state()
+        a_c = acc[k] - np.array(before.accel_bias[:])
+        v = np.array(before.gravity_lp[:]) + alpha * (a_c - np.array(before.gravity_lp[:]))  # the pre-filter
+        log["d2"].append(np.sum((a_c - v) ** 2))  # d = |a - b_a - v+|
+        log["accel_status"].append(f.update_accel(acc[k]))
+        log["nis"].append(f.get_accel_innovation()[9])
+        log["rest"].append(f.get_rest())
+        log["flags"].append(f.get_flags())
+        log["counters"].append(f.get_counters())
+        log["gyro_bias"].append(f.get_gyro_bias())
+    return f, {k: np.array(v) if k != "counters" else v for k, v in log.items()}
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["gyro-bias", "gyro-accel-bias"])
+def run(request):
+    return _run(request.param)
+
+
+def test_rest_flag_is_set_after_the_window_and_cleared_by_motion(run):
+    f, log = run
+    rest = log["rest"]
+    window = int(round(f.f.settings.rest_time / DT))  # 300 samples still before the detector says so
+    assert not rest[:window - 1].any() and rest[window + 1:STILL.stop].all()
+    assert not rest[TURN.start:].any()  # turning, then the accelerometer's jump: never at rest again
+    in_still = np.arange(len(rest)) < TURN.start
+    assert np.array_equal((log["flags"] & FLAG_REST) != 0, (log["rest_before"] == 1) & in_still)
+
+
+def test_counters_count_the_constructed_events(run):
+    f, log = run
+    c = log["counters"][-1]
+    assert c == f.get_counters()
+    # a zero-rate update in each still sample's prediction whose detector was at rest (the first turning
+    # sample's gyro clears it first)
+    assert c["rest_updates"] == log["rest_before"][:TURN.start].sum() > 400
+    assert log["rest_before"][TURN.start] == 1 and log["counters"][TURN.start]["rest_updates"] == c["rest_updates"]
+    # the gate: exactly the updates whose NIS is above it (only in the tilted phase)
+    rejected = log["accel_status"] == REJECTED_GATE
+    assert np.array_equal(rejected, log["nis"] > GATE)
+    assert np.array_equal(rejected, (log["flags"] & FLAG_ACCEL_REJECTED) != 0)
+    assert c["accel_rejected"] == rejected.sum() > 100 and not rejected[:TILT.start].any()
+    assert set(log["accel_status"][~rejected]) == {OK}
+    # dynamic: d^2 above dynamic_threshold^2, the five spikes and the tilted phase (d well away from it)
+    threshold2 = f.f.settings.dynamic_threshold ** 2
+    dynamic = log["d2"] > threshold2
+    assert np.all(np.abs(log["d2"] / threshold2 - 1) > 0.05)
+    assert np.array_equal(np.flatnonzero(dynamic[:TILT.start]), SPIKES) and dynamic[TILT.start:].all()
+    assert np.array_equal(dynamic, (log["flags"] & FLAG_DYNAMIC) != 0)
+    assert c["dynamic"] == len(SPIKES) + len(TILT) and c["heading_rejected"] == 0
+
+
+def test_gyro_bias_is_learnt_at_rest_and_read_back(run):
+    f, log = run
+    assert np.array_equal(f.get_gyro_bias(), np.array(f.get_state().gyro_bias[:], dtype=np.float32))
+    learnt = log["gyro_bias"][TURN.start - 1]  # after 2.5 s of zero-rate updates
+    assert np.abs(learnt - BIAS).max() < 2e-4, learnt
+    assert np.abs(log["gyro_bias"][0]).max() < 1e-4  # the prior: 0
+
+
+def test_attitude_sigma_is_the_root_of_the_attitude_variances(run):
+    """hf_bias.h: the sigma of the world-frame rotation-vector error per axis, the square roots of the first
+    three diagonal entries of P (upper triangle row by row: entries 0, n, 2n - 1), correctly rounded."""
+    f, _ = run
+    P = np.array(f.get_state().P[:], dtype=np.float32)
+    n = f.n
+    assert np.array_equal(f.get_attitude_sigma(), np.sqrt(P[[0, n, 2 * n - 1]]))
+    assert np.array_equal(f.get_attitude_sigma().astype(float), np.sqrt(np.diag(f.P)[:3].astype(np.float32)))
+
+
+@pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
+def test_bias_getters_read_a_restored_state(accel_bias):
+    f = CBias(BiasEkfSettings(accel_bias=accel_bias), library=CBiasLibrary("float"))
+    assert f.init([0.1, -0.2, 9.8], 0.3) == OK
+    st = f.get_state()
+    st.gyro_bias[:] = [0.011, -0.007, 0.003]
+    if accel_bias:
+        st.accel_bias[:] = [0.03, -0.02, 0.01]
+    assert f.set_state(st) == OK
+    assert np.array_equal(f.get_gyro_bias(), np.float32([0.011, -0.007, 0.003]))
+    assert np.array_equal(f.get_accel_bias(), np.float32([0.03, -0.02, 0.01] if accel_bias else [0.0, 0.0, 0.0]))
+    diag = np.array(st.P[:], dtype=np.float32)[[0, f.n, 2 * f.n - 1]]
+    assert np.array_equal(f.get_attitude_sigma(), np.sqrt(diag))
