@@ -73,10 +73,11 @@ extern const HfBiasSettings hf_bias_default_settings;
 #define HF_BIAS_N_MAX 9
 #define HF_BIAS_P_MAX 45 /* upper triangle of the 9x9 error covariance */
 
-/* The largest |word| of a state hf_bias_set_state adopts. Within it no step overflows: a prediction is linear
- * in P (F P F^T, |F| <= 1 + 3 dt), an update moves a state by at most sqrt(P_ii / r) |nu| (P positive definite).
- * A running filter stays orders below: its variances (rad^2, (rad/s)^2, (m/s^2)^2) start at the priors, the
- * biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~300 rad^2 an hour at rest. */
+/* The largest |word| of a state hf_bias_set_state adopts. No step of such a state overflows: a prediction is
+ * linear in P (F P F^T, |F| <= 1 + 3 dt: 1e12 (1 + 3 dt)^2 < 3.4e38 for any dt_max below 6e12 s), an update
+ * moves a word by at most sqrt(P_ii / r) |nu| (P positive definite; tests/test_bias_hostile.py runs the worst
+ * state). A running filter stays far below: its variances (rad^2, (rad/s)^2, (m/s^2)^2) start at the priors,
+ * the biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~300 rad^2 an hour at rest. */
 #ifdef HF_DOUBLE
 #define HF_BIAS_STATE_MAX 1e12
 #else
