@@ -87,17 +87,6 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(0.0),     /* heading_innovation_gate: off */
 };
 
-static int all_finite(const hf_real *v, int n)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (!isfinite(v[i])) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
  * bits2(x) <= bits2(max) as unsigned integers, and a NaN's bits2 is above every other value's, +Inf's too. */
 #ifdef HF_DOUBLE
@@ -125,6 +114,19 @@ static HF_INLINE int within(const hf_real *v, hf_real max)
 {
     const hf_bits m = bits2(max);
     return bits2(v[0]) <= m && bits2(v[1]) <= m && bits2(v[2]) <= m;
+}
+
+/* |v_i| <= max for n values (so finite: max = HF_MAX is isfinite's test). */
+static int all_within(const hf_real *v, int n, hf_real max)
+{
+    const hf_bits m = bits2(max);
+    int i;
+    for (i = 0; i < n; ++i) {
+        if (bits2(v[i]) > m) {
+            return 0;
+        }
+    }
+    return 1;
 }
 
 /* The settings that must be positive, by offset (a table and a loop: a third of the text of 21 tests);
@@ -307,7 +309,7 @@ static HF_INLINE HfStatus check3(const hf_real v[3], hf_real max)
     if (within(v, max)) {
         return HF_OK;
     }
-    return all_finite(v, 3) ? HF_ERR_RANGE : HF_ERR_NONFINITE;
+    return all_within(v, 3, HF_MAX) ? HF_ERR_RANGE : HF_ERR_NONFINITE;
 }
 
 static HfStatus check_accel(const HfBias *f, const hf_real acc[3])
@@ -733,9 +735,10 @@ static void keep_first(uint8_t *status, HfStatus s)
     }
 }
 
-/* hf_bias_run_batch's optional outputs of sample k. */
-static void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q_out, hf_real *state_out,
-                           uint8_t *status_out)
+/* hf_bias_run_batch's optional outputs of sample k (out of line: inlined, their pointers' setup would be
+ * paid at every call's entry). */
+static HF_NOINLINE void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q_out,
+                                       hf_real *state_out, uint8_t *status_out)
 {
     const size_t stride = sizeof(HfBiasState) / sizeof(hf_real);
     if (q_out != NULL) {
@@ -752,7 +755,9 @@ static void record_outputs(const HfBias *f, size_t k, uint8_t status, hf_real *q
 HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out)
 {
-    const int outputs = q_out != NULL || state_out != NULL || status_out != NULL; /* one test a sample */
+    /* one OR, no branches: a one-sample call pays the entry per sample (|| and record_outputs inlined cost
+     * 12 instructions more). A null pointer is 0 as an integer on every ABI this builds for. */
+    const int outputs = ((uintptr_t)q_out | (uintptr_t)state_out | (uintptr_t)status_out) != 0u;
     HfStatus first = HF_OK;
     size_t k;
     if (f == NULL || (n > 0 && (gyro == NULL || acc == NULL || dt == NULL))) {
@@ -833,7 +838,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    if (!all_finite(state->q, (int)(sizeof(*state) / sizeof(hf_real))) ||
+    if (!all_within(state->q, (int)(sizeof(*state) / sizeof(hf_real)), HF_BIAS_STATE_MAX) ||
         !within(state->gyro_bias, f->settings.gyro_max) || !within(state->accel_bias, f->settings.accel_max) ||
         !within(state->gravity_lp, f->settings.accel_max)) {
         return HF_ERR_NUMERIC;

@@ -8,9 +8,14 @@
  *   HfBiasSettings s = hf_bias_default_settings;  s.model = HF_MODEL_GYRO_ACCEL_BIAS;  // optional
  *   hf_bias_setup(&f, &s);
  *   hf_bias_init(&f, acc, 0.0f);
- *   every IMU sample:   hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
- *   every camera frame: hf_bias_update_heading(&f, yaw);
- *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_at_rest(&f); ...
+ *   every IMU sample:   hf_bias_run_batch(&f, 1, gyro, acc, &dt, &yaw, NULL, NULL, NULL);
+ *                       (yaw NaN when no camera frame came: then no heading update)
+ *   or, the flexible path (a heading with its own sigma, other rates), the separate calls:
+ *                       hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
+ *                       every camera frame: hf_bias_update_heading(&f, yaw);
+ *   M4F instructions a 200 Hz sample (heading every 10th; tests/test_bias_arm.py): the one-sample batch
+ *   1,189 (b_g) / 1,991 (b_a), the separate calls 1,402 / 2,391 (each call its own health test).
+ *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
  *
@@ -67,6 +72,17 @@ extern const HfBiasSettings hf_bias_default_settings;
 
 #define HF_BIAS_N_MAX 9
 #define HF_BIAS_P_MAX 45 /* upper triangle of the 9x9 error covariance */
+
+/* The largest |word| of a state hf_bias_set_state adopts. No step of such a state overflows: a prediction is
+ * linear in P (F P F^T, |F| <= 1 + 3 dt: 1e12 (1 + 3 dt)^2 < 3.4e38 for any dt_max below 6e12 s), an update
+ * moves a word by at most sqrt(P_ii / r) |nu| (P positive definite; tests/test_bias_hostile.py runs the worst
+ * state). A running filter stays far below: its variances (rad^2, (rad/s)^2, (m/s^2)^2) start at the priors,
+ * the biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~300 rad^2 an hour at rest. */
+#ifdef HF_DOUBLE
+#define HF_BIAS_STATE_MAX 1e12
+#else
+#define HF_BIAS_STATE_MAX 1e12f
+#endif
 
 /* The state, laid out as the generated kernels' x vector (hf_bias.c asserts the offsets). P is the
  * covariance of the error [dtheta (world-frame rotation vector, q_true = exp(dtheta) x q), db_g, db_a],
@@ -177,9 +193,10 @@ HfStatus hf_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_MODEL
 /* sigma of the world-frame rotation-vector error, per axis (rad) */
 HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3]);
 HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
-/* Adopt a saved state only if it passes the step health check (finite, q unit, P positive definite),
- * its biases and pre-filter are within the sensor ranges and, for HF_MODEL_GYRO_BIAS, b_a and the
- * unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and nothing changes. */
+/* Adopt a saved state only if every word is within +-HF_BIAS_STATE_MAX, it passes the step health check
+ * (q unit, P positive definite), its biases and pre-filter are within the sensor ranges and, for
+ * HF_MODEL_GYRO_BIAS, b_a and the unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and
+ * nothing changes. */
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
 HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);
 HfStatus hf_bias_get_counters(const HfBias *f, HfBiasCounters *counters);
