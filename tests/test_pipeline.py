@@ -33,7 +33,7 @@ def test_outputs_are_complete_and_consistent(hover_seq, hover_run):
     np.testing.assert_array_equal(tum.read_tum_ns(hover_run / "fused.tum")[0], seq.imu.t_ns)
     np.testing.assert_allclose(np.linalg.norm(q, axis=1), 1.0, atol=1e-6)
     est = np.loadtxt(hover_run / "estimates.csv", delimiter=",", skiprows=1)
-    assert est.shape == (len(seq.imu.t_ns), 32)  # 22 of the paper filter, then bg, ba, sigma, rest (issue 11)
+    assert est.shape == (len(seq.imu.t_ns), 35)  # 22 of the paper filter, then bg, ba, sigma, rest (issue 11), rho
     np.testing.assert_allclose(est[:, 1:5], q, atol=1e-8)  # the two outputs agree
     vis = np.loadtxt(hover_run / "visual_yaw.csv", delimiter=",", skiprows=1)
     assert len(vis) == len(seq.cam.t_ns)

@@ -141,9 +141,9 @@ class CStepper(AddressStepper):
                     innov_h=self.innov_h, extra=self._paper_extra())
 
     def _paper_extra(self) -> np.ndarray:
-        """bias_model.extra_columns of the 4-state filter for every sample: no biases, σ = 2 √Σ_ii, no rest."""
+        """bias_model.extra_columns of the 4-state filter for every sample: no biases, σ and ρ from Σ, no rest."""
         extra = np.full((len(self._Sigma), len(bias_model.EXTRA_COLUMNS)), np.nan)
-        extra[:, 6:9] = 2.0 * np.sqrt(self._Sigma.astype(np.float64)[:, [0, 4, 8]])
+        extra[:, 6:9], extra[:, 10:13] = bias_model.paper_sigma_rho(self._Sigma.astype(np.float64).reshape(-1, 3, 3))
         extra[:, 9] = np.where(np.isnan(self._Sigma[:, 0]), np.nan, 0.0)
         return extra
 
@@ -192,7 +192,7 @@ class CBiasStepper(AddressStepper):
         extra[:, 0:3] = bg
         if n_err == 9:  # ba stays NaN for the gyro-bias model
             extra[:, 3:6] = ba
-        extra[:, 6:9] = np.sqrt(np.diagonal(P, axis1=1, axis2=2)[:, 0:3])
+        extra[:, 6:9], extra[:, 10:13] = bias_model.sigma_rho(P[:, 0:3, 0:3])
         extra[:, 9] = np.where(kept, (self._rest != 0).astype(np.float64), np.nan)
         a, h = self._accel_d.astype(np.float64), self._heading_d.astype(np.float64)
         return dict(q=q, euler=euler, P_diag=P_diag, innov_a=a[:, [0, 1, 2, -1]], innov_h=h[:, [0, 1, -1]],

@@ -1,11 +1,13 @@
 """Consistency and bias figures of a run (issue 11), for ``hoverfuse evaluate``.
 
-- The error δ of each estimate, q_true = exp(δ) ⊗ q_est (a world-frame rotation vector, to first order
-  2·vec(q_true ⊗ q_est*)), expressed in the estimate's own world frame (the initial-yaw alignment of the
-  evaluation is undone), against the filter's σ columns (sigma_x, sigma_y, sigma_z of estimates.csv):
-  the fraction of samples with |δ_i| ≤ 3σ_i per axis and the mean NEES Σ_i (δ_i/σ_i)² (from the
-  diagonal: the CSV keeps σ, not the correlations; for a consistent filter its mean is about 3), both
-  after a warm-up (10 s).
+- The error δ of each estimate, q_true = exp(δ) ⊗ q_est (a world-frame rotation vector, the exact log of
+  q_true ⊗ q_est*), expressed in the estimate's own world frame (the initial-yaw alignment of the
+  evaluation is undone), against the filter's covariance C of δ from estimates.csv: C = D ρ D with
+  D = diag(sigma_x, sigma_y, sigma_z) and ρ's off-diagonals rho_xy, rho_xz, rho_yz. After a warm-up
+  (10 s): the fraction of samples with |δ_i| ≤ 3σ_i per axis, the mean NEES δᵀ C⁻¹ δ (``mean_nees_full``;
+  for a consistent filter its mean is about 3) and the mean diagonal NEES Σ_i (δ_i/σ_i)²
+  (``mean_nees_diagonal``: ρ = I). An estimates.csv of before the rho columns gives only the diagonal one
+  (``mean_nees_full`` None, ``nees`` "diagonal").
 - The bias estimates (bg_*, ba_*) against the simulator's truth/imu_biases.csv where the sequence has it:
   RMSE and maximum error per axis after the warm-up.
 """
@@ -15,12 +17,14 @@ from pathlib import Path
 
 import numpy as np
 
+from hoverfuse.pyref.app.bias_model import RHO_PAIRS
 from hoverfuse.pyref.evaluation import metrics as m
 from hoverfuse.pyref.sim import truth
 
 WARMUP_S = 10.0
 FILES = {"imu_only": "estimates_imu_only.csv", "fused": "estimates.csv"}
 SIGMA = ("sigma_x", "sigma_y", "sigma_z")
+RHO = ("rho_xy", "rho_xz", "rho_yz")
 
 
 def read_columns(path: Path) -> dict[str, np.ndarray]:
@@ -31,24 +35,62 @@ def read_columns(path: Path) -> dict[str, np.ndarray]:
     return cols
 
 
-def attitude_consistency(t_ns, q_est, sigma, t_gt, q_gt, warmup_s: float = WARMUP_S) -> dict | None:
+def rotation_vector(d: np.ndarray) -> np.ndarray:
+    """The rotation vectors of unit quaternions d (k×4), taken in the w ≥ 0 hemisphere (angle ≤ π)."""
+    d = np.where(d[:, :1] < 0, -d, d)
+    v = d[:, 1:4]
+    n = np.linalg.norm(v, axis=1)
+    scale = np.full(len(d), 2.0)  # the limit of angle/n at n = 0
+    big = n > 0
+    scale[big] = 2.0 * np.arctan2(n[big], d[big, 0]) / n[big]
+    return v * scale[:, None]
+
+
+def covariance(sigma: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """C = D ρ D (k×3×3) from σ (k×3) and ρ_xy, ρ_xz, ρ_yz (k×3)."""
+    R = np.tile(np.eye(3), (len(sigma), 1, 1))
+    i, j = RHO_PAIRS
+    R[:, i, j] = rho
+    R[:, j, i] = rho
+    return sigma[:, :, None] * R * sigma[:, None, :]
+
+
+def world_errors(q_est, q_ref) -> np.ndarray:
+    """δ with q_ref = exp(δ) ⊗ q_est in q_est's world frame: the estimate aligned to q_ref by its initial yaw
+    offset Δψ (as the evaluation does), δ of the aligned one, turned back by R_z(−Δψ)."""
+    q_al, dpsi = m.align_yaw(q_est, q_ref)
+    delta = rotation_vector(m.quat_mul(q_ref, m.quat_conj(q_al)))
+    c, sn = np.cos(dpsi), np.sin(dpsi)
+    return np.column_stack([c * delta[:, 0] + sn * delta[:, 1], -sn * delta[:, 0] + c * delta[:, 1], delta[:, 2]])
+
+
+def nees(delta: np.ndarray, sigma: np.ndarray, rho: np.ndarray | None) -> np.ndarray:
+    """δᵀ C⁻¹ δ per sample, C = D ρ D (ρ = I when rho is None: the diagonal NEES)."""
+    if rho is None:
+        z = delta / sigma
+        return np.sum(z * z, axis=1)
+    return np.einsum("ki,ki->k", delta, np.linalg.solve(covariance(sigma, rho), delta[:, :, None])[:, :, 0])
+
+
+def attitude_consistency(t_ns, q_est, sigma, t_gt, q_gt, rho=None, warmup_s: float = WARMUP_S) -> dict | None:
+    """3σ coverage and mean NEES of δ after the warm-up; rho None: no correlations (the diagonal NEES only)."""
     ok = np.all(np.isfinite(q_est), axis=1) & np.all(np.isfinite(sigma), axis=1)
+    if rho is not None:
+        ok &= np.all(np.isfinite(rho), axis=1)
     q_ref, inside = m.interpolate_groundtruth(t_gt, q_gt, t_ns[ok])
     if len(q_ref) < 2:
         return None
     t, q, s = t_ns[ok][inside], m.quat_normalize(q_est[ok][inside]), sigma[ok][inside]
-    q_al, dpsi = m.align_yaw(q, q_ref)
-    d = m.quat_mul(q_ref, m.quat_conj(q_al))
-    delta = 2.0 * d[:, 1:4] * np.sign(d[:, :1])
-    c, sn = np.cos(dpsi), np.sin(dpsi)  # back into the estimate's world frame: R_z(−Δψ) δ
-    delta = np.column_stack([c * delta[:, 0] + sn * delta[:, 1], -sn * delta[:, 0] + c * delta[:, 1], delta[:, 2]])
+    delta = world_errors(q, q_ref)
     late = (t - t[0]) * 1e-9 >= warmup_s
     if not late.any():
         return None
-    z = delta[late] / s[late]
-    return {"inside_3sigma": [float(v) for v in (np.abs(z) <= 3.0).mean(axis=0)],
-            "mean_nees_diagonal": float(np.mean(np.sum(z * z, axis=1))), "samples": int(late.sum()),
-            "warmup_s": warmup_s}
+    d, s = delta[late], s[late]
+    r = None if rho is None else rho[ok][inside][late]
+    return {"inside_3sigma": [float(v) for v in (np.abs(d) <= 3.0 * s).mean(axis=0)],
+            "mean_nees_full": None if r is None else float(np.mean(nees(d, s, r))),
+            "mean_nees_diagonal": float(np.mean(nees(d, s, None))),
+            "nees": "diagonal" if r is None else "full", "samples": int(late.sum()), "warmup_s": warmup_s}
 
 
 def bias_errors(cols, biases: truth.Biases, warmup_s: float = WARMUP_S) -> dict:
@@ -91,30 +133,58 @@ def evaluate(run_dir, seq_dir, t_gt, q_gt) -> dict:
             continue
         q = np.column_stack([cols[f"q{i}"] for i in range(4)])
         sigma = np.column_stack([cols[k] for k in SIGMA])
-        entry = {"attitude": attitude_consistency(cols["t_ns"], q, sigma, t_gt, q_gt)}
+        rho = np.column_stack([cols[k] for k in RHO]) if all(k in cols for k in RHO) else None  # older runs: none
+        entry = {"attitude": attitude_consistency(cols["t_ns"], q, sigma, t_gt, q_gt, rho)}
         if biases is not None:
             entry["bias"] = bias_errors(cols, biases)
         report[key] = entry
     return report
 
 
+def headline_nees(att: dict | None) -> tuple[float, bool]:
+    """(the mean NEES to show, whether it is the full one): the full NEES, else (older runs) the diagonal."""
+    if not att:
+        return float("nan"), True
+    full = att.get("mean_nees_full")
+    return (full, True) if full is not None else (att["mean_nees_diagonal"], False)
+
+
+def summary_line(key: str, att: dict | None) -> str:
+    """One line of `hoverfuse evaluate`'s output: the 3σ coverage and the mean NEES (which one it is)."""
+    if not att:
+        return f"{key:9s} consistency: no samples after the {WARMUP_S:g} s warm-up"
+    f3 = "/".join(f"{v:.3f}" for v in att["inside_3sigma"])
+    nees, full = headline_nees(att)
+    which = f"(diagonal {att['mean_nees_diagonal']:.2f})" if full else "(diagonal: no rho columns in the run)"
+    return f"{key:9s} within 3σ x/y/z {f3}, mean NEES {nees:.2f} {which}"
+
+
+def _fmt_rmse(x) -> str:
+    return "—" if x is None else " / ".join(f"{v:.2g}" for v in x["rmse"])
+
+
 def markdown(report: dict) -> list[str]:
     if not report:
         return []
     lines = ["## Consistency and biases", "",
-             f"Fraction of samples with |δ_i| ≤ 3σ_i after {WARMUP_S:g} s, mean diagonal NEES (≈ 3 when "
-             "consistent), and bias errors against the simulator's truth (RMSE / max after the warm-up).", "",
-             "| filter | 3σ x | 3σ y | 3σ z | NEES | gyro bias RMSE [rad/s] | accel bias RMSE [m/s²] |",
-             "|---|---:|---:|---:|---:|---|---|"]
+             f"Fraction of samples with |δ_i| ≤ 3σ_i after {WARMUP_S:g} s, mean NEES δᵀC⁻¹δ with the filter's "
+             "C = D ρ D (≈ 3 when consistent) and its diagonal form Σ(δ_i/σ_i)², and bias errors against the "
+             "simulator's truth (RMSE / max after the warm-up).", "",
+             "| filter | 3σ x | 3σ y | 3σ z | NEES | NEES diag. | gyro bias RMSE [rad/s] | accel bias RMSE [m/s²] |",
+             "|---|---:|---:|---:|---:|---:|---|---|"]
+    diagonal_only = []
     for key, e in report.items():
         a, b = e.get("attitude"), e.get("bias") or {}
         f3 = a["inside_3sigma"] if a else [float("nan")] * 3
-        nees = a["mean_nees_diagonal"] if a else float("nan")
-
-        def fmt(x):
-            return "—" if x is None else " / ".join(f"{v:.2g}" for v in x["rmse"])
-        lines.append(f"| {key} | {f3[0]:.3f} | {f3[1]:.3f} | {f3[2]:.3f} | {nees:.2f} | "
-                     f"{fmt(b.get('gyro_bias'))} | {fmt(b.get('accel_bias'))} |")
+        nees, full = headline_nees(a)
+        diag = a["mean_nees_diagonal"] if a else float("nan")
+        if not full:
+            diagonal_only.append(key)
+        lines.append(f"| {key} | {f3[0]:.3f} | {f3[1]:.3f} | {f3[2]:.3f} | {nees:.2f}{'' if full else '*'} | "
+                     f"{diag:.2f} | {_fmt_rmse(b.get('gyro_bias'))} | {_fmt_rmse(b.get('accel_bias'))} |")
+    if diagonal_only:
+        lines += ["", f"\\* {', '.join(diagonal_only)}: diagonal NEES only, the estimates file has no "
+                  "rho_xy, rho_xz, rho_yz columns (a run of before them)."]
     return lines + [""]
 
 

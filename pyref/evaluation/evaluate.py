@@ -487,5 +487,7 @@ def _cmd_evaluate(args) -> int:
         if sec is not None and "errors" in sec:
             y = sec["errors"]["yaw"]
             print(f"{key:9s} yaw max abs {_f(y['max_abs'])} rad, RMSE {_f(y['rmse'])} rad")
+    for key, entry in (r.get("consistency") or {}).items():
+        print(consistency.summary_line(key, entry.get("attitude")))
     print(f"report: {out / 'report.md'}" + (f" (plots skipped: {r['plots_skipped']})" if r["plots_skipped"] else ""))
     return 0
