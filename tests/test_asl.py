@@ -259,13 +259,62 @@ def test_wrong_column_count_in_a_row(tmp_path):
     _error(tmp_path, "line 7", "expected 7 columns, found 8")
 
 
+def _drop_fields(y: Path, *keys) -> None:
+    y.write_text("\n".join(l for l in y.read_text().splitlines() if not l.startswith(keys)) + "\n")
+
+
 def test_missing_sensor_yaml_field_and_file(tmp_path):
     _imu_csv(tmp_path)
     y = tmp_path / "mav0" / "imu0" / "sensor.yaml"
-    y.write_text("\n".join(l for l in y.read_text().splitlines() if not l.startswith("gyroscope_random_walk")))
-    _error(tmp_path, "imu0/sensor.yaml", "gyroscope_random_walk")
+    _drop_fields(y, "gyroscope_noise_density")  # the filters need it: still required
+    _error(tmp_path, "imu0/sensor.yaml", "missing field 'gyroscope_noise_density'")
     y.unlink()
     _error(tmp_path, "imu0/sensor.yaml", "not found")
+
+
+def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, capsys):
+    from hoverfuse.pyref.app import bias_model
+    from hoverfuse.pyref.app.pipeline import RunConfig, run
+    from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
+
+    _imu_csv(tmp_path)
+    stated = bias_model.settings_for(asl.read_imu(tmp_path), RunConfig())
+    assert (stated.gyro_random_walk, stated.accel_random_walk) == (1.9393e-5, 3.0e-3)  # the file's
+    assert capsys.readouterr().err == ""
+    y = tmp_path / "mav0" / "imu0" / "sensor.yaml"
+    _drop_fields(y, "gyroscope_random_walk", "accelerometer_random_walk")
+    imu = asl.read_imu(tmp_path)
+    assert imu.sensor.gyroscope_random_walk is None and imu.sensor.accelerometer_random_walk is None
+    s = bias_model.settings_for(imu, RunConfig())
+    assert (s.gyro_random_walk, s.accel_random_walk) == (1e-4, 1e-3)  # README's documented defaults
+    assert (s.gyro_random_walk, s.accel_random_walk) == (BiasEkfSettings.gyro_random_walk,
+                                                        BiasEkfSettings.accel_random_walk)
+    assert s.gyro_noise_density == 1.6968e-4  # the stated density still reaches the filter
+    err = capsys.readouterr().err.splitlines()
+    assert err == ["hoverfuse run: sensor.yaml has no gyroscope_random_walk: the default 0.0001 rad/s²/√Hz is used",
+                   "hoverfuse run: sensor.yaml has no accelerometer_random_walk: the default 0.001 m/s³/√Hz is used"]
+    summary = run(tmp_path, tmp_path / "out", RunConfig(progress=False))  # and `hoverfuse run`'s filter has them
+    used = summary["filter_settings"]
+    assert (used["gyro_random_walk"], used["accel_random_walk"]) == (1e-4, 1e-3)
+    assert "no gyroscope_random_walk" in capsys.readouterr().err
+    asl.write_imu(tmp_path / "copy", imu)  # an unknown random walk stays absent on a round trip
+    assert "random_walk" not in (tmp_path / "copy" / "mav0" / "imu0" / "sensor.yaml").read_text()
+    y.write_text(y.read_text() + "gyroscope_random_walk: 0\n")  # 0: not known either (a constant-bias simulation)
+    assert bias_model.settings_for(asl.read_imu(tmp_path), RunConfig()).gyro_random_walk == 1e-4
+    assert "states gyroscope_random_walk 0: the default 0.0001" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("key,value,why", [
+    ("gyroscope_random_walk", "abc", "is not a number"), ("gyroscope_random_walk", "-1.9e-5", ">= 0"),
+    ("accelerometer_random_walk", ".nan", ">= 0"), ("accelerometer_random_walk", "-.inf", ">= 0"),
+    ("gyroscope_noise_density", "-1e-4", ">= 0"), ("accelerometer_noise_density", ".inf", ">= 0"),
+    ("gyroscope_random_walk", "[1, 2]", "is not a number")])
+def test_malformed_noise_figures_are_refused(tmp_path, key, value, why):
+    _imu_csv(tmp_path)
+    y = tmp_path / "mav0" / "imu0" / "sensor.yaml"
+    _drop_fields(y, key)
+    y.write_text(y.read_text() + f"{key}: {value}\n")
+    _error(tmp_path, "imu0/sensor.yaml", f"'{key}'", why)
 
 
 def test_missing_camera_yaml_field(tmp_path):

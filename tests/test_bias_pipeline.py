@@ -75,7 +75,8 @@ def _late_rmse(path, biases, prefix):
     t = np.loadtxt(path, delimiter=",", skiprows=1, usecols=0, dtype=np.int64)
     assert np.array_equal(t, biases.t_ns)  # the simulator's truth is per IMU sample
     late = (t - t[0]) * 1e-9 >= WARMUP_S
-    e = np.column_stack([c[f"{prefix}_{a}"] for a in "xyz"])[late] - (biases.gyro if prefix == "bg" else biases.accel)[late]
+    true = biases.gyro if prefix == "bg" else biases.accel
+    e = np.column_stack([c[f"{prefix}_{a}"] for a in "xyz"])[late] - true[late]
     return np.sqrt(np.mean(e * e, axis=0))
 
 
@@ -91,8 +92,8 @@ def test_evaluate_reports_consistency_nees_and_bias_errors(seq, runs):
             assert 0.25 < nees < 6.0
         assert min(att["inside_3sigma"][0:2]) >= 0.95  # issue 11's target: roll and pitch for both filters
         for prefix, field in (("bg", "gyro_bias"), ("ba", "accel_bias")):
-            np.testing.assert_allclose(c[key]["bias"][field]["rmse"], _late_rmse(runs["bias-accel"] / name, b, prefix),
-                                       rtol=1e-9)
+            direct = _late_rmse(runs["bias-accel"] / name, b, prefix)
+            np.testing.assert_allclose(c[key]["bias"][field]["rmse"], direct, rtol=1e-9)
     assert min(c["fused"]["attitude"]["inside_3sigma"]) >= 0.95
     # the vertical gyro bias: observable through the headings (3e-5 rad/s), not without them (3e-3)
     assert c["fused"]["bias"]["gyro_bias"]["rmse"][2] < 1e-4 < 1e-3 < c["imu_only"]["bias"]["gyro_bias"]["rmse"][2]

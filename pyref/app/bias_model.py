@@ -8,6 +8,7 @@ the estimates.csv columns of issue 11 after the existing ones.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -22,16 +23,34 @@ EXTRA_COLUMNS = ("bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "ba_z", "sigma_x", "sig
 RHO_PAIRS = ((0, 0, 1), (1, 2, 2))  # (i, j) of rho_xy, rho_xz, rho_yz
 
 
+def _note(text: str) -> None:
+    print(f"hoverfuse run: {text}", file=sys.stderr)
+
+
+def _stated(value, default: float, key: str, unit: str) -> float:
+    """sensor.yaml's value where it states one (> 0), else the default, noted on stderr when the file has
+    no such field (None) or states 0 (not known), so a run says which figure it assumed."""
+    if value is not None and value > 0:
+        return value
+    if value is not None and value == 0:
+        _note(f"sensor.yaml states {key} 0: the default {default:g} {unit} is used")
+    elif value is None:
+        _note(f"sensor.yaml has no {key}: the default {default:g} {unit} is used")
+    return default
+
+
 def settings_for(imu, config) -> BiasEkfSettings:
     """Noise from sensor.yaml where it states it (> 0), else the documented defaults of BiasEkfSettings;
     the pre-filter's τ from the run's config (the hover's, shorter than the library's)."""
     s, d = imu.sensor, BiasEkfSettings()
     values = dict(accel_bias=config.model == "bias-accel", heading_sigma=config.heading_sigma,
                   accel_tau=config.bias_accel_tau,
-                  gyro_noise_density=s.gyroscope_noise_density if s.gyroscope_noise_density > 0 else d.gyro_noise_density,
-                  gyro_random_walk=s.gyroscope_random_walk if s.gyroscope_random_walk > 0 else d.gyro_random_walk,
-                  accel_random_walk=(s.accelerometer_random_walk if s.accelerometer_random_walk > 0
-                                     else d.accel_random_walk))
+                  gyro_noise_density=_stated(s.gyroscope_noise_density, d.gyro_noise_density,
+                                             "gyroscope_noise_density", "rad/s/√Hz"),
+                  gyro_random_walk=_stated(s.gyroscope_random_walk, d.gyro_random_walk,
+                                           "gyroscope_random_walk", "rad/s²/√Hz"),
+                  accel_random_walk=_stated(s.accelerometer_random_walk, d.accel_random_walk,
+                                            "accelerometer_random_walk", "m/s³/√Hz"))
     values.update(config.filter_overrides)
     return BiasEkfSettings(**values).validate()
 

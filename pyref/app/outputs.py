@@ -21,7 +21,8 @@ ESTIMATE_COLUMNS = (
     (("innov_hc", "innov_hs", "nis_h"), "innov_h"),
 )
 STATUS_COLUMNS = ("status_predict", "status_accel", "status_heading")
-# issue 11's columns, after the statuses: biases, σ of the rotation-vector error, rest flag
+# issue 11's columns, after the statuses: biases, σ of the rotation-vector error, rest flag, then the
+# correlations ρ of that error (rho_xy, rho_xz, rho_yz: its full covariance D ρ D, for evaluate's NEES)
 TRAILING_COLUMNS = (bias_model.EXTRA_COLUMNS, "extra")
 ESTIMATE_HEADER = ",".join(["#timestamp [ns]", *(c for names, _ in ESTIMATE_COLUMNS for c in names), *STATUS_COLUMNS,
                             *TRAILING_COLUMNS[0]])

@@ -52,12 +52,13 @@ class FrameError(SequenceError):
 
 @dataclass(frozen=True)
 class ImuSensor:
-    """imu0/sensor.yaml; T_BS places the IMU in the dataset's body frame B."""
+    """imu0/sensor.yaml; T_BS places the IMU in the dataset's body frame B. The random walks are optional
+    (None when sensor.yaml does not state them: the bias filter then takes its documented defaults)."""
     rate_hz: float
-    gyroscope_noise_density: float      # rad/s/√Hz
-    gyroscope_random_walk: float        # rad/s²/√Hz
-    accelerometer_noise_density: float  # m/s²/√Hz
-    accelerometer_random_walk: float    # m/s³/√Hz
+    gyroscope_noise_density: float              # rad/s/√Hz
+    gyroscope_random_walk: float | None         # rad/s²/√Hz
+    accelerometer_noise_density: float          # m/s²/√Hz
+    accelerometer_random_walk: float | None     # m/s³/√Hz
     T_BS: np.ndarray = field(default_factory=lambda: np.eye(4))
 
 
@@ -238,6 +239,16 @@ def _field(path: Path, data: dict, key: str) -> float:
         raise SequenceError(f"{path}: field '{key}' = {data[key]!r} is not a number") from None
 
 
+def _noise(path: Path, data: dict, key: str, required: bool = True) -> float | None:
+    """A noise figure: a finite number ≥ 0 (0: not known, as an absent optional one, None)."""
+    if key not in data and not required:
+        return None
+    v = _field(path, data, key)
+    if not (math.isfinite(v) and v >= 0):
+        raise SequenceError(f"{path}: field '{key}' = {data[key]!r} must be a finite number >= 0")
+    return v
+
+
 def _T_BS(path: Path, data: dict, required: bool) -> np.ndarray:
     if "T_BS" not in data:
         if required:
@@ -275,10 +286,10 @@ def read_imu(path) -> ImuData:
     data = _read_yaml(y)
     sensor = ImuSensor(
         rate_hz=_field(y, data, "rate_hz"),
-        gyroscope_noise_density=_field(y, data, "gyroscope_noise_density"),
-        gyroscope_random_walk=_field(y, data, "gyroscope_random_walk"),
-        accelerometer_noise_density=_field(y, data, "accelerometer_noise_density"),
-        accelerometer_random_walk=_field(y, data, "accelerometer_random_walk"),
+        gyroscope_noise_density=_noise(y, data, "gyroscope_noise_density"),
+        gyroscope_random_walk=_noise(y, data, "gyroscope_random_walk", required=False),  # the filter's default
+        accelerometer_noise_density=_noise(y, data, "accelerometer_noise_density"),
+        accelerometer_random_walk=_noise(y, data, "accelerometer_random_walk", required=False),
         T_BS=_T_BS(y, data, required=False),
     )
     csv = d / "data.csv"
@@ -407,13 +418,12 @@ def write_imu(seq_root, imu: ImuData) -> Path:
     d = mav0_dir(seq_root) / "imu0"
     _write_csv(d / "data.csv", IMU_HEADER, imu.t_ns, [imu.gyro, imu.accel])
     s = imu.sensor
+    values = {"gyroscope_noise_density": s.gyroscope_noise_density, "gyroscope_random_walk": s.gyroscope_random_walk,
+              "accelerometer_noise_density": s.accelerometer_noise_density,
+              "accelerometer_random_walk": s.accelerometer_random_walk}
     _write_yaml(d / "sensor.yaml", {
-        "sensor_type": "imu", "comment": "written by hoverfuse", "T_BS": _T_yaml(s.T_BS),
-        "rate_hz": float(s.rate_hz),
-        "gyroscope_noise_density": float(s.gyroscope_noise_density),
-        "gyroscope_random_walk": float(s.gyroscope_random_walk),
-        "accelerometer_noise_density": float(s.accelerometer_noise_density),
-        "accelerometer_random_walk": float(s.accelerometer_random_walk),
+        "sensor_type": "imu", "comment": "written by hoverfuse", "T_BS": _T_yaml(s.T_BS), "rate_hz": float(s.rate_hz),
+        **{k: float(v) for k, v in values.items() if v is not None},  # an unknown random walk stays absent
     })
     return d
 

@@ -170,7 +170,8 @@ def markdown(report: dict) -> list[str]:
              f"Fraction of samples with |δ_i| ≤ 3σ_i after {WARMUP_S:g} s, mean NEES δᵀC⁻¹δ with the filter's "
              "C = D ρ D (≈ 3 when consistent) and its diagonal form Σ(δ_i/σ_i)², and bias errors against the "
              "simulator's truth (RMSE / max after the warm-up).", "",
-             "| filter | 3σ x | 3σ y | 3σ z | NEES | NEES diag. | gyro bias RMSE [rad/s] | accel bias RMSE [m/s²] |",
+             "| filter | 3σ x | 3σ y | 3σ z | NEES | NEES diag. | gyro bias RMSE [rad/s] "
+             "| accel bias RMSE [m/s²] |",
              "|---|---:|---:|---:|---:|---:|---|---|"]
     diagonal_only = []
     for key, e in report.items():
@@ -180,8 +181,8 @@ def markdown(report: dict) -> list[str]:
         diag = a["mean_nees_diagonal"] if a else float("nan")
         if not full:
             diagonal_only.append(key)
-        lines.append(f"| {key} | {f3[0]:.3f} | {f3[1]:.3f} | {f3[2]:.3f} | {nees:.2f}{'' if full else '*'} | "
-                     f"{diag:.2f} | {_fmt_rmse(b.get('gyro_bias'))} | {_fmt_rmse(b.get('accel_bias'))} |")
+        lines.append(f"| {key} | {f3[0]:.3f} | {f3[1]:.3f} | {f3[2]:.3f} | {nees:.2f}{'' if full else '*'} "
+                     f"| {diag:.2f} | {_fmt_rmse(b.get('gyro_bias'))} | {_fmt_rmse(b.get('accel_bias'))} |")
     if diagonal_only:
         lines += ["", f"\\* {', '.join(diagonal_only)}: diagonal NEES only, the estimates file has no "
                   "rho_xy, rho_xz, rho_yz columns (a run of before them)."]
