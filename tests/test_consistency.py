@@ -9,10 +9,11 @@ import numpy as np
 import pytest
 
 from hoverfuse.pyref.app import bias_model, c_steppers
+from hoverfuse.pyref.app.steppers import CallStepper
 from hoverfuse.pyref.evaluation import consistency
 from hoverfuse.pyref.evaluation import metrics as m
 from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings, rotation
-from hoverfuse.pyref.reference.ekf import EkfSettings
+from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
 
 T0 = 1_403_636_579_000_000_000
 DT_NS = 5_000_000  # 200 Hz
@@ -134,11 +135,26 @@ def _imu(n, rng):
     return w + [0.01, -0.005, 0.004] + rng.normal(0, 2e-3, (n, 3)), acc, q
 
 
-def _filter(model):
+def _filter(model, backend="c", precision="float"):
     if model == "paper":
         from hoverfuse.firmware_c.binding import CEkf
-        return CEkf(EkfSettings().validate(), precision="float")
-    return bias_model.BiasFilter(BiasEkfSettings(accel_bias=model == "bias-accel").validate(), "c", "float")
+        return Ekf(EkfSettings().validate()) if backend == "python" else CEkf(EkfSettings().validate(), precision)
+    return bias_model.BiasFilter(BiasEkfSettings(accel_bias=model == "bias-accel").validate(), backend, precision)
+
+
+def _drive(steps, gyro, q_true, each=None):
+    """init at sample 2, then predict, accelerometer, a heading every 10th sample, record."""
+    assert steps.init(2, 0.0) == 0
+    for k in range(3, len(gyro)):
+        steps.predict(k, DT_NS * 1e-9)
+        steps.update_accel(k)
+        if k % 10 == 0:  # a heading, so that the yaw block is updated too
+            steps.update_heading(k, float(m.euler_from_quat(q_true[k:k + 1])[0, 2]), None)
+        steps.record(k)
+        if each is not None:
+            each(k)
+    names = list(bias_model.EXTRA_COLUMNS)
+    return steps.columns()["extra"][:, [names.index(c) for c in (*consistency.SIGMA, *consistency.RHO)]]
 
 
 def _expected(f, model):
@@ -150,23 +166,26 @@ def _expected(f, model):
 
 @pytest.mark.parametrize("model", ["bias-accel", "bias", "paper"])
 def test_sigma_and_rho_columns_are_the_filters_world_frame_covariance(model):
-    n, dt = 400, DT_NS * 1e-9
-    gyro, acc, q_true = _imu(n, np.random.default_rng(8))
+    gyro, acc, q_true = _imu(400, np.random.default_rng(8))
     f = _filter(model)
     steps = c_steppers.CStepper(f, gyro, acc) if model == "paper" else c_steppers.CBiasStepper(f, gyro, acc)
-    assert steps.init(2, 0.0) == 0
-    want = np.full((n, 6), np.nan)
-    for k in range(3, n):
-        steps.predict(k, dt)
-        steps.update_accel(k)
-        if k % 10 == 0:  # a heading, so that the yaw block is updated too
-            steps.update_heading(k, float(m.euler_from_quat(q_true[k:k + 1])[0, 2]), None)
-        steps.record(k)
+    want = np.full((len(gyro), 6), np.nan)
+
+    def expected(k):
         want[k] = np.concatenate(_expected(f, model))
-    extra = steps.columns()["extra"]
-    names = list(bias_model.EXTRA_COLUMNS)
-    got = extra[:, [names.index(c) for c in (*consistency.SIGMA, *consistency.RHO)]]
+    got = _drive(steps, gyro, q_true, expected)
     assert np.isnan(got[:3]).all()  # not recorded before the init: NaN like the other columns
     np.testing.assert_allclose(got[3:], want[3:], rtol=1e-12, atol=0)
     assert np.abs(want[3:, 3:]).max() > 0.01  # the rotation correlates the axes: ρ is not trivially 0
     assert np.all(np.abs(want[3:, 3:]) < 1)
+
+
+@pytest.mark.parametrize("model", ["bias-accel", "paper"])
+def test_the_python_backend_gives_the_c_doubles_sigma_and_rho(model):
+    gyro, acc, q_true = _imu(400, np.random.default_rng(9))
+    f_c = _filter(model, "c", "double")
+    fast = c_steppers.CStepper(f_c, gyro, acc) if model == "paper" else c_steppers.CBiasStepper(f_c, gyro, acc)
+    c = _drive(fast, gyro, q_true)
+    py = _drive(CallStepper(_filter(model, "python"), gyro, acc), gyro, q_true)
+    assert np.isnan(py[:3]).all() and np.isfinite(py[3:]).all()
+    np.testing.assert_allclose(py[3:], c[3:], rtol=1e-9, atol=1e-12)
