@@ -8,6 +8,7 @@ the estimates.csv columns of issue 11 after the existing ones.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -16,7 +17,26 @@ from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings, tangent
 from hoverfuse.pyref.reference.ekf import Ekf, error_covariance
 
 MODELS = ("bias", "bias-accel", "paper")
-EXTRA_COLUMNS = ("bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "ba_z", "sigma_x", "sigma_y", "sigma_z", "rest")
+# issue 11's columns, then the correlations of δ (its full covariance with the σ, for the full NEES)
+EXTRA_COLUMNS = ("bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "ba_z", "sigma_x", "sigma_y", "sigma_z", "rest",
+                 "rho_xy", "rho_xz", "rho_yz")
+RHO_PAIRS = ((0, 0, 1), (1, 2, 2))  # (i, j) of rho_xy, rho_xz, rho_yz
+
+
+def _note(text: str) -> None:
+    print(f"hoverfuse run: {text}", file=sys.stderr)
+
+
+def _stated(value, default: float, key: str, unit: str) -> float:
+    """sensor.yaml's value where it states one (> 0), else the default, noted on stderr when the file has
+    no such field (None) or states 0 (not known), so a run says which figure it assumed."""
+    if value is not None and value > 0:
+        return value
+    if value is not None and value == 0:
+        _note(f"sensor.yaml states {key} 0: the default {default:g} {unit} is used")
+    elif value is None:
+        _note(f"sensor.yaml has no {key}: the default {default:g} {unit} is used")
+    return default
 
 
 def settings_for(imu, config) -> BiasEkfSettings:
@@ -25,10 +45,12 @@ def settings_for(imu, config) -> BiasEkfSettings:
     s, d = imu.sensor, BiasEkfSettings()
     values = dict(accel_bias=config.model == "bias-accel", heading_sigma=config.heading_sigma,
                   accel_tau=config.bias_accel_tau,
-                  gyro_noise_density=s.gyroscope_noise_density if s.gyroscope_noise_density > 0 else d.gyro_noise_density,
-                  gyro_random_walk=s.gyroscope_random_walk if s.gyroscope_random_walk > 0 else d.gyro_random_walk,
-                  accel_random_walk=(s.accelerometer_random_walk if s.accelerometer_random_walk > 0
-                                     else d.accel_random_walk))
+                  gyro_noise_density=_stated(s.gyroscope_noise_density, d.gyro_noise_density,
+                                             "gyroscope_noise_density", "rad/s/√Hz"),
+                  gyro_random_walk=_stated(s.gyroscope_random_walk, d.gyro_random_walk,
+                                           "gyroscope_random_walk", "rad/s²/√Hz"),
+                  accel_random_walk=_stated(s.accelerometer_random_walk, d.accel_random_walk,
+                                            "accelerometer_random_walk", "m/s³/√Hz"))
     values.update(config.filter_overrides)
     return BiasEkfSettings(**values).validate()
 
@@ -91,14 +113,28 @@ class BiasFilter:
         return self._innovation("heading")
 
 
+def sigma_rho(C) -> tuple[np.ndarray, np.ndarray]:
+    """σ (…×3) and the correlations ρ_xy, ρ_xz, ρ_yz (…×3) of covariances C (…×3×3): C = D ρ D, D = diag(σ)."""
+    sigma = np.sqrt(np.diagonal(C, axis1=-2, axis2=-1))
+    i, j = RHO_PAIRS
+    return sigma, C[..., i, j] / (sigma[..., i] * sigma[..., j])
+
+
+def paper_sigma_rho(Sigma) -> tuple[np.ndarray, np.ndarray]:
+    """σ and ρ of δ for the paper's filter from its Σ (…×3×3): δ_Σ is half the rotation vector (q + E δ_Σ
+    turns q by 2δ_Σ), so δ = 2 δ_Σ: σ = 2 √Σ_ii, and ρ is Σ's (a scale leaves correlations unchanged)."""
+    sigma, rho = sigma_rho(Sigma)
+    return 2.0 * sigma, rho
+
+
 def extra_columns(f) -> list[float]:
-    """bg (3), ba (3, NaN when not estimated), σ of the world-frame rotation-vector error (3), rest (0/1)."""
+    """bg (3), ba (3, NaN when not estimated), σ of the world-frame rotation-vector error (3), rest (0/1),
+    the correlations of that error (3)."""
     nan3 = [math.nan] * 3
     if isinstance(f, BiasFilter):
         impl = f.impl
         ba = impl.ba
-        sigma = np.sqrt(np.diag(impl.P)[0:3])
-        return [*impl.bg, *(nan3 if ba is None else ba), *sigma, float(bool(impl.rest))]
-    # the paper's filter: δ is half the rotation vector (q + E δ turns q by 2δ), so σ = 2 √Σ_ii
-    Sigma = error_covariance(f.q, f.P) if isinstance(f, Ekf) else f.Sigma
-    return [*nan3, *nan3, *(2.0 * np.sqrt(np.diag(Sigma))), 0.0]
+        sigma, rho = sigma_rho(impl.P[0:3, 0:3])  # δθ is the error state's first block, world frame
+        return [*impl.bg, *(nan3 if ba is None else ba), *sigma, float(bool(impl.rest)), *rho]
+    sigma, rho = paper_sigma_rho(error_covariance(f.q, f.P) if isinstance(f, Ekf) else f.Sigma)
+    return [*nan3, *nan3, *sigma, 0.0, *rho]
