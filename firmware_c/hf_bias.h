@@ -77,7 +77,8 @@ extern const HfBiasSettings hf_bias_default_settings;
  * linear in P (F P F^T, |F| <= 1 + 3 dt: 1e12 (1 + 3 dt)^2 < 3.4e38 for any dt_max below 6e12 s), an update
  * moves a word by at most sqrt(P_ii / r) |nu| (P positive definite; tests/test_bias_hostile.py runs the worst
  * state). A running filter stays far below: its variances (rad^2, (rad/s)^2, (m/s^2)^2) start at the priors,
- * the biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~300 rad^2 an hour at rest. */
+ * the biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~5e-4 rad^2 an hour at rest
+ * (the zero-rate update holds b_z) and 5-21 rad^2 an hour hovering. */
 #ifdef HF_DOUBLE
 #define HF_BIAS_STATE_MAX 1e12
 #else

@@ -293,6 +293,11 @@ def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, caps
     err = capsys.readouterr().err.splitlines()
     assert err == ["hoverfuse run: sensor.yaml has no gyroscope_random_walk: the default 0.0001 rad/s²/√Hz is used",
                    "hoverfuse run: sensor.yaml has no accelerometer_random_walk: the default 0.001 m/s³/√Hz is used"]
+    # only what the model uses and the run does not set itself is noted
+    bias_model.settings_for(imu, RunConfig(model="bias"))
+    assert capsys.readouterr().err.splitlines() == err[:1]
+    bias_model.settings_for(imu, RunConfig(filter_overrides={"gyro_random_walk": 2e-4}))
+    assert capsys.readouterr().err.splitlines() == err[1:]
     summary = run(tmp_path, tmp_path / "out", RunConfig(progress=False))  # and `hoverfuse run`'s filter has them
     used = summary["filter_settings"]
     assert (used["gyro_random_walk"], used["accel_random_walk"]) == (1e-4, 1e-3)

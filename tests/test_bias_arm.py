@@ -40,7 +40,9 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # a flight controller's loop: its own loop and call included), 2,000 with the accel bias (1,946; 1,991),
 # 8 KB of text for the gyro-bias build (-DHF_BIAS_WITH_ACCEL_BIAS=0: 8,152 B), 512 B of stack (336 B).
 # NOT met: 8 KB for the accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,794 B, its accel
-# kernel alone 3.1 KB; and both models linked, 16,046 B: ceilings at the measured figures. The separate
+# kernel alone 3.1 KB; both models linked, 16,046 B; and a program that links every call (bias_api_main.c:
+# save/restore, restart, the getters besides the bench's calls), 8,668 B (b_g) and 12,246 B (b_a): ceilings
+# at the measured figures. The separate
 # calls (hf_bias_predict + hf_bias_update_accel, heading every 10th, gates off; each call its own health
 # test): 1,402.3 and 2,391.1, ceilings at the measured figures rounded up. (The counts have a fraction:
 # the batch call's own entry and exit over its 1,000 samples.) Where they go: docs/bias_filter.md "Cost on
@@ -48,7 +50,7 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
 # figures have 0-40 B of margin, so another compiler version can fail them without a regression.
 BUDGET = {"step_g": 1200, "step_ga": 2000, "calls_g": 1403, "calls_ga": 2392, "text_g": 8192, "text_ga": 11794,
-          "text_all": 16046, "stack": 512}
+          "text_all": 16046, "text_g_api": 8668, "text_ga_api": 12246, "stack": 512}
 
 
 def _run(cmd, **kw):
@@ -257,9 +259,14 @@ def test_text_and_stack_budgets(arm, bench, capsys):
     out, _, objs = arm
     elfs, _ = bench
     text = {v: text_bytes(elfs[v], [objs[(v, u)] for u in UNITS]) for v in ("g", "ga", "all")}
+    # a program that links every call (save/restore, restart, the getters) as well
+    api = {v: text_bytes(_link(arm, v, "bias_api_main.c", "api.elf"), [objs[(v, u)] for u in UNITS])
+           for v in ("g", "ga")}
     stack, chain = worst_stack([out / "all" / f"{u}.ci" for u in UNITS])
     with capsys.disabled():
         print(f"\ntext: gyro-bias model {text['g']} B, accel-bias model {text['ga']} B, both models {text['all']} B;"
+              f" with every call linked {api['g']} B and {api['ga']} B;"
               f" worst stack {stack} B: " + " -> ".join(c.split(":")[-1] for c in chain))
     assert text["g"] <= BUDGET["text_g"] and text["ga"] <= BUDGET["text_ga"] and text["all"] <= BUDGET["text_all"]
+    assert api["g"] <= BUDGET["text_g_api"] and api["ga"] <= BUDGET["text_ga_api"]
     assert stack <= BUDGET["stack"]

@@ -85,7 +85,7 @@ def test_a_restored_state_within_the_bound_is_adopted_and_runs(accel_bias):
     """HF_BIAS_STATE_MAX is inclusive (a variance at 1e12 is adopted), and a filter restored with an unknown
     attitude (variances 1e6 rad^2, the biases' at their priors) predicts, and its accel updates level it.
     (Not its headings in float: P - c c^T/s of a yaw variance above ~4e4 rad^2 rounds to 0, so the health
-    test refuses each of them; a running filter takes days without a heading to get there.)"""
+    test refuses each of them; a running filter would need thousands of hours of hovering without a heading.)"""
     f = _warm(accel_bias)
     iu = np.triu_indices(f.n)
     diag = np.flatnonzero(iu[0] == iu[1])

@@ -86,10 +86,11 @@ def test_evaluate_reports_consistency_nees_and_bias_errors(seq, runs):
     for key, name in (("fused", "estimates.csv"), ("imu_only", "estimates_imu_only.csv")):
         att = c[key]["attitude"]
         assert att["samples"] == 800 and att["nees"] == "full"  # 14 s at 200 Hz, after the 10 s warm-up
-        # bounds a σ off by 2 (either way) or a Σ taken for δ's covariance would fail (measured: full 0.44
-        # fused, 0.88 IMU only; diagonal 0.43, 1.01): this filter is somewhat underconfident on the hover
+        # measured: full 0.44 fused, 0.88 IMU only; diagonal 0.43, 1.01 (somewhat underconfident on the
+        # hover); bounds that a σ off by 2 either way (NEES ×4 or ×¼) fails
+        low, high = (0.25, 1.2) if key == "fused" else (0.4, 2.4)
         for nees in (att["mean_nees_full"], att["mean_nees_diagonal"]):
-            assert 0.25 < nees < 6.0
+            assert low < nees < high
         assert min(att["inside_3sigma"][0:2]) >= 0.95  # issue 11's target: roll and pitch for both filters
         for prefix, field in (("bg", "gyro_bias"), ("ba", "accel_bias")):
             direct = _late_rmse(runs["bias-accel"] / name, b, prefix)

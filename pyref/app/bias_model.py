@@ -43,14 +43,15 @@ def settings_for(imu, config) -> BiasEkfSettings:
     """Noise from sensor.yaml where it states it (> 0), else the documented defaults of BiasEkfSettings;
     the pre-filter's τ from the run's config (the hover's, shorter than the library's)."""
     s, d = imu.sensor, BiasEkfSettings()
-    values = dict(accel_bias=config.model == "bias-accel", heading_sigma=config.heading_sigma,
-                  accel_tau=config.bias_accel_tau,
-                  gyro_noise_density=_stated(s.gyroscope_noise_density, d.gyro_noise_density,
-                                             "gyroscope_noise_density", "rad/s/√Hz"),
-                  gyro_random_walk=_stated(s.gyroscope_random_walk, d.gyro_random_walk,
-                                           "gyroscope_random_walk", "rad/s²/√Hz"),
-                  accel_random_walk=_stated(s.accelerometer_random_walk, d.accel_random_walk,
-                                            "accelerometer_random_walk", "m/s³/√Hz"))
+    accel_bias = config.model == "bias-accel"
+    values = dict(accel_bias=accel_bias, heading_sigma=config.heading_sigma, accel_tau=config.bias_accel_tau)
+    noise = {"gyro_noise_density": (s.gyroscope_noise_density, "gyroscope_noise_density", "rad/s/√Hz"),
+             "gyro_random_walk": (s.gyroscope_random_walk, "gyroscope_random_walk", "rad/s²/√Hz")}
+    if accel_bias:  # the gyro-bias model has no use for it, so a run without it says nothing of it
+        noise["accel_random_walk"] = (s.accelerometer_random_walk, "accelerometer_random_walk", "m/s³/√Hz")
+    for field, (value, key, unit) in noise.items():
+        if field not in config.filter_overrides:
+            values[field] = _stated(value, getattr(d, field), key, unit)
     values.update(config.filter_overrides)
     return BiasEkfSettings(**values).validate()
 

@@ -75,8 +75,9 @@ def nees(delta: np.ndarray, sigma: np.ndarray, rho: np.ndarray | None) -> np.nda
 def attitude_consistency(t_ns, q_est, sigma, t_gt, q_gt, rho=None, warmup_s: float = WARMUP_S) -> dict | None:
     """3σ coverage and mean NEES of δ after the warm-up; rho None: no correlations (the diagonal NEES only)."""
     ok = np.all(np.isfinite(q_est), axis=1) & np.all(np.isfinite(sigma), axis=1)
-    if rho is not None:
-        ok &= np.all(np.isfinite(rho), axis=1)
+    ok &= np.all(sigma > 0, axis=1)
+    if rho is not None:  # |ρ| = 1 (a float P rounded to a singular block) has no NEES: such rows are left out
+        ok &= np.all(np.isfinite(rho), axis=1) & np.all(np.abs(rho) < 1, axis=1)
     q_ref, inside = m.interpolate_groundtruth(t_gt, q_gt, t_ns[ok])
     if len(q_ref) < 2:
         return None
