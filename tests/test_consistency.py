@@ -189,3 +189,18 @@ def test_the_python_backend_gives_the_c_doubles_sigma_and_rho(model):
     py = _drive(CallStepper(_filter(model, "python"), gyro, acc), gyro, q_true)
     assert np.isnan(py[:3]).all() and np.isfinite(py[3:]).all()
     np.testing.assert_allclose(py[3:], c[3:], rtol=1e-9, atol=1e-12)
+
+
+def test_rows_without_a_covariance_are_left_out_not_an_error():
+    """A float P can round an attitude block to singular (|ρ| = 1) or a σ to 0: such a row has no NEES, so
+    it is left out of every figure (as a NaN row is), and the rest are the direct computations."""
+    t_ns, q_gt, q_est, sigma, rho, delta, C = constructed(seconds=12.0)
+    sigma, rho = sigma.copy(), rho.copy()
+    late = np.flatnonzero((t_ns - t_ns[0]) * 1e-9 >= consistency.WARMUP_S)
+    rho[late[3], 0], sigma[late[7], 2] = 1.0, 0.0
+    got = consistency.attitude_consistency(t_ns, q_est, sigma, t_ns, q_gt, rho)
+    keep = np.ones(len(t_ns), bool)
+    keep[[late[3], late[7]]] = False
+    want = direct(t_ns[keep], sigma[keep], delta[keep], C[keep], warmup_s=consistency.WARMUP_S)
+    assert got["samples"] == want["samples"] == len(late) - 2
+    assert got["mean_nees_full"] == pytest.approx(want["full"], rel=1e-9)
