@@ -204,9 +204,8 @@ class CBias:
                 "heading_rejected": c.heading_rejected}
 
     def sigma(self):
-        out = (self.L.real * 3)()
-        self.L.lib.hf_bias_get_attitude_sigma(ctypes.byref(self.f), out)
-        return np.array(out[:], dtype=float)
+        """pyref's sigma(): the C getter's values in float64."""
+        return self.get_attitude_sigma().astype(float)
 
     # --- the C getters (the properties above read the struct)
     def _get(self, name, out):
