@@ -6,7 +6,7 @@
    of firmware_c/arm/bench_main.c) and on the emulated Cortex-M4F (QEMU mps2-an386 with the plugin
    firmware_c/arm/qemu_insn_count.c, which counts every executed guest instruction; Debian's QEMU supports
    plugins but ships none). The M4F measurements come from hoverfuse.firmware_c.measure, which
-   tests/test_arm.py also uses to assert the budgets. Counts are per call, loop and call overhead of the benchmark included;
+   tests/m4f/test_ekf_m4f.py also uses to assert the budgets. Counts are per call, loop and call overhead of the benchmark included;
    both are deterministic.
 2. Cortex-M4F text size of the filter (hf_ekf.o + hf_trig.o + hf_kernels.o, -Os) and its worst stack (the deepest
    call chain from the .ci call graphs of -fcallgraph-info=su, frames from -fstack-usage).

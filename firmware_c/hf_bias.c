@@ -702,7 +702,7 @@ static HF_INLINE void fused_recorded(HfBias *f, hf_real dt, uint32_t at_rest)
  * One sample of hf_bias_run_batch, prediction and accel update with one health test: of the state that is
  * adopted, the accel update of the prediction. The prediction needs none of its own: each word of the
  * state enters its own updated value as a summand (q + ..., b + K y, v + g (a - v), P - K S K^T), so a NaN
- * or Inf in the prediction stays in the update, which the health test refuses (tests/test_bias_batch.py).
+ * or Inf in the prediction stays in the update, which the health test refuses (tests/c/bias/test_bias_batch.py).
  * Returns 0, having changed nothing but the scratch, when the sample cannot be adopted so (an input or the
  * filter refused, an innovation not finite, the gate, a result refused by the health test): it then runs
  * as hf_bias_predict and hf_bias_update_accel, each with its test. So no state is adopted without the full

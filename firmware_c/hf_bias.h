@@ -13,7 +13,7 @@
  *   or, the flexible path (a heading with its own sigma, other rates), the separate calls:
  *                       hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
  *                       every camera frame: hf_bias_update_heading(&f, yaw);
- *   M4F instructions a 200 Hz sample (heading every 10th; tests/test_bias_arm.py): the one-sample batch
+ *   M4F instructions a 200 Hz sample (heading every 10th; tests/m4f/test_bias_m4f.py): the one-sample batch
  *   1,189 (b_g) / 1,991 (b_a), the separate calls 1,402 / 2,391 (each call its own health test).
  *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
@@ -75,7 +75,7 @@ extern const HfBiasSettings hf_bias_default_settings;
 
 /* The largest |word| of a state hf_bias_set_state adopts. No step of such a state overflows: a prediction is
  * linear in P (F P F^T, |F| <= 1 + 3 dt: 1e12 (1 + 3 dt)^2 < 3.4e38 for any dt_max below 6e12 s), an update
- * moves a word by at most sqrt(P_ii / r) |nu| (P positive definite; tests/test_bias_hostile.py runs the worst
+ * moves a word by at most sqrt(P_ii / r) |nu| (P positive definite; tests/c/bias/test_bias_hostile.py runs the worst
  * state). A running filter stays far below: its variances (rad^2, (rad/s)^2, (m/s^2)^2) start at the priors,
  * the biases' stay under their sigma^2 ceiling, a yaw's without headings grows ~5e-4 rad^2 an hour at rest
  * (the zero-rate update holds b_z) and 5-21 rad^2 an hour hovering. */

@@ -167,7 +167,7 @@ static int heading_innovation_finite(const HfHeadingInnovation *d)
  * informative than the prior (huge Sigma after large rates and steps); such a step is refused with
  * HF_ERR_NUMERIC instead of leaving an indefinite Sigma that would make the filter diverge. The margin
  * makes the float test trustworthy (a pivot that small would be mostly rounding error);
- * tests/test_hostile.py drives it to the edge.
+ * tests/c/ekf/test_ekf_hostile.py drives it to the edge.
  */
 static int healthy(const HfState *x)
 {

@@ -10,7 +10,7 @@
  * VLDM/VSTM (with write-back) moves two complex values of a row, so a radix-4 butterfly is 33 instructions
  * instead of the compiler's 52 (issue 12's budget). Each butterfly does the C loop's float operations in the
  * same order (VMLA/VMLS round the product, then the sum, as the C does without contraction), so both give
- * the same bits; tests/test_visual_arm.py checks it. A butterfly's outputs land in its input registers (x0
+ * the same bits; tests/m4f/test_visual_m4f.py checks it. A butterfly's outputs land in its input registers (x0
  * .. x3, two each), s16-s21 are its temporaries. */
 #define HF_CLOBBERS "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "s12", "s13", \
     "s14", "s15", "s16", "s17", "s18", "s19", "s20", "s21", "memory", "cc"

@@ -11,7 +11,7 @@
  * with AVX) a step: a product by a twiddle is x w.re + swap(x) (-w.im, w.im), -i (x - y) takes its lanes
  * from x - y and y - x (the C's dr = xi - yi, di = yr - xr; negating x - y would give -0 where the C has +0),
  * the C's roundings exactly (x + (-y) is x - y, a + b is b + a), so the same bits as the scalar loops that
- * finish an odd row (tests/test_fft.py, test_fft_portable_bits.py, test_visual_arm.py against the M4F). */
+ * finish an odd row (tests/c/visual/test_fft_c.py, test_fft_portable_bits.py, test_visual_m4f.py against the M4F). */
 #ifdef __AVX__
 #define HF_VEC_N 4  /* complex values a vector: four in AVX's 32 bytes */
 #define HF_VEC_LANES(a, b) a, b, a, b, a, b, a, b

@@ -1,6 +1,6 @@
 /* hf_phasecorr.c's host fast path, included only there (HF_PC_VEC: GCC or clang, not the M4F's assembly,
  * not HF_FFT_PORTABLE): its per-value loops on GCC vectors, and with AVX2 on eight-float vectors, with the
- * portable C's operations lane by lane, so the same bits (tests/test_visual_host_paths.py against
+ * portable C's operations lane by lane, so the same bits (tests/c/visual/test_visual_host_paths.py against
  * -DHF_FFT_PORTABLE, with and without AVX and AVX2). */
 #ifndef HF_PHASECORR_VEC_H
 #define HF_PHASECORR_VEC_H

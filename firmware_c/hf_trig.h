@@ -1,7 +1,7 @@
 /*
  * hoverfuse runtime trigonometry (internal to the library). Double builds call libm; float builds use
  * the library's own functions, so the float filter gives the same bits on every target
- * (tests/test_trig.py asserts their accuracy against double libm).
+ * (tests/c/common/test_trig_c.py asserts their accuracy against double libm).
  */
 #ifndef HF_TRIG_H
 #define HF_TRIG_H

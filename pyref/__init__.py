@@ -15,5 +15,5 @@ Subpackages, one concern each, and the flow through them::
 
 ``reference`` and ``vision`` are what the cross-checks compare the C against, so they never import
 ``hoverfuse.model``, ``hoverfuse.codegen``, ``hoverfuse.firmware_c`` or CasADi
-(tests/test_independence.py enforces it).
+(tests/repo/test_repo_independence.py enforces it).
 """

@@ -1,5 +1,5 @@
 /*
- * Every call of hf_bias.h, once: linked (not run) by tests/test_bias_arm.py for the text of a program that
+ * Every call of hf_bias.h, once: linked (not run) by tests/m4f/test_bias_m4f.py for the text of a program that
  * uses the whole library (save/restore, restart, the getters), beside the bench program's per-sample calls.
  */
 #include <math.h>

@@ -1,7 +1,7 @@
 /*
  * Bit-exactness check of the bias-aware filter on QEMU mps2-an386 (Cortex-M4F): the filter over a fixed
  * input sequence, printing after every sample its status and the bits of the whole state (HfBiasState),
- * then the bits of the whole filter struct. tests/test_bias_arm.py runs the same inputs through the host
+ * then the bits of the whole filter struct. tests/m4f/test_bias_m4f.py runs the same inputs through the host
  * float build and compares the text. Inputs in hf_bias_check_inputs.h (written by the test), as float bit
  * patterns: HF_CHECK_N, hf_check_settings[24] (model, then the 23 hf_real settings), hf_check_init[4]
  * (acc, yaw), hf_check_samples[HF_CHECK_N][10] (gyro xyz, acc xyz, dt, yaw, sigma, then the operation as an

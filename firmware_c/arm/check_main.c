@@ -1,7 +1,7 @@
 /*
  * Bit-exactness check, run on QEMU's mps2-an386 (Cortex-M4F): the filter over a fixed input sequence,
  * printing after every sample its status and the bits of q and P as hex (semihosting), then the bits of
- * the whole filter struct. tests/test_arm.py runs the same inputs through the host float build and
+ * the whole filter struct. tests/m4f/test_ekf_m4f.py runs the same inputs through the host float build and
  * compares the text. The inputs come as float bit patterns in hf_check_inputs.h (written by the test):
  *   HF_CHECK_N, hf_check_settings[13], hf_check_init[4] (acc, yaw), hf_check_samples[HF_CHECK_N][8]
  *   (gyro xyz, acc xyz, dt, yaw; yaw NaN = no heading).

@@ -2,7 +2,7 @@
  * The C visual yaw on QEMU's mps2-an386 (Cortex-M4F): a short frame sequence linked in as a raw dump
  * (objcopy -I binary: HF_VIS_N frames of HF_VIS_W x HF_VIS_H bytes), processed frame by frame. Prints per
  * frame its status, the bits of yaw and delta, the counts and the bits of every patch's peak and ratio
- * (semihosting); tests/test_visual_arm.py compares the text with the host float build. hf_bench_mark()
+ * (semihosting); tests/m4f/test_visual_m4f.py compares the text with the host float build. hf_bench_mark()
  * runs before and after every hf_visual_process, so bench/visual_c.py counts instructions per frame with
  * bench/qemu_insn_count.c. Inputs: hf_visual_inputs.h (written by the test or bench) gives HF_VIS_N, W, H,
  * hf_vis_camera (HfCamera initializer) and hf_vis_settings (HfVisualSettings initializer).

@@ -15,7 +15,7 @@ a switch interval (5 ms) per call.
   once in ``columns``, with the same numpy operations that ``BiasFilter`` and ``bias_model.extra_columns``
   apply to one sample.
 
-Each gives CallStepper's record, byte for byte (tests/test_run_speed.py).
+Each gives CallStepper's record, byte for byte (tests/app/test_app_fast_paths.py).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 :class:`CallStepper` works for any filter with the reference's interface (pyref's ``Ekf``, the C binding's
 ``CEkf``, ``bias_model.BiasFilter`` on either backend). The fast paths in ``c_steppers.py`` make the same C
-calls on the same values and must give its record, byte for byte (tests/test_run_speed.py).
+calls on the same values and must give its record, byte for byte (tests/app/test_app_fast_paths.py).
 """
 from __future__ import annotations
 

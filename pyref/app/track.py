@@ -4,7 +4,7 @@ A :class:`Track` owns the filter's time (``t_state``), the split and bridged pre
 and the rejection counts. The calls themselves, and the per-sample record, go through a stepper:
 ``steppers.CallStepper`` (the filter's own methods, any filter) or, for the C filters, the by-address fast
 paths of ``c_steppers.py``, whose outputs are identical to CallStepper's, sample for sample
-(tests/test_run_speed.py).
+(tests/app/test_app_fast_paths.py).
 
 Why not ``hf_run_batch`` between frames: it returns q, P and a sample's first non-OK status, but not the
 accelerometer innovation and NIS nor the Euler angles of each sample, which estimates.csv records, and its

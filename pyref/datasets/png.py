@@ -5,7 +5,7 @@ libpng through ``cv2.imread`` spends most of a 752×480 frame in zlib 1.2's infl
 ``deflate`` package) inflates the same stream ~3× faster and releases the GIL, and the Up filter is a
 running sum down the columns. Anything else (colour, 16 bit, palette, interlace, the Average and Paeth
 filters, a bad CRC or checksum, ``deflate`` not installed) returns None, and the caller decodes the file
-with cv2 as before. PNG is lossless, so both give the same pixels (tests/test_frames.py asserts it).
+with cv2 as before. PNG is lossless, so both give the same pixels (tests/pyref/datasets/test_datasets_frames.py asserts it).
 """
 from __future__ import annotations
 

@@ -2,7 +2,7 @@
 
 Like ``ekf.py`` this imports nothing from ``hoverfuse.model``/``codegen``/``firmware_c``; every Jacobian is
 derived by hand here (docs/bias_filter.md has the derivations) and checked against finite differences
-in tests/test_bias_reference.py.
+in tests/pyref/reference/test_reference_bias_ekf.py.
 
 State and error state:
 - stored: the unit quaternion q (body to world), b_g (rad/s, body), b_a (m/s², body, when enabled),

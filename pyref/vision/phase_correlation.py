@@ -14,7 +14,7 @@ spectrum of two whitened spectra is a plain product: a tracker whitens each fram
 and reuses them as the next frame's reference.
 
 Sub-pixel refinement (``method``) and spectral weighting (``lowpass``), chosen by measurement
-(tests/test_phase_correlation.py, 64 x 64 Hann-windowed texture patches):
+(tests/pyref/vision/test_vision_phase_correlation.py, 64 x 64 Hann-windowed texture patches):
 - for exact (Fourier) shifts and the paper's unweighted spectrum, the sinc-ratio fit of Foroosh et al.
   (2002) ("foroosh", exact for the Dirichlet peak of a pure shift) is best: rms 0.005 px for
   |d| < 0.5 px, vs 0.02 px for a 3x3 weighted centroid, 0.1 px for a parabola, 0.2 px for OpenCV's 5x5;
