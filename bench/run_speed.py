@@ -86,4 +86,5 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from figures import run_and_record  # records the output in docs/figures.md; --no-record: print only
+    sys.exit(run_and_record(main, __file__))

@@ -116,4 +116,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(main())
+    from figures import run_and_record  # records the output in docs/figures.md; --no-record: print only
+    raise SystemExit(run_and_record(main, __file__))
