@@ -13,7 +13,7 @@ import sys
 SUBCOMMANDS = {
     "generate": "hoverfuse.codegen.cli",
     "simulate": "hoverfuse.pyref.sim.simulator",
-    "run": "hoverfuse.pyref.app.pipeline",
+    "run": "hoverfuse.pyref.app.run_command",
     "evaluate": "hoverfuse.pyref.evaluation.evaluate",
     "convert": "hoverfuse.pyref.datasets.rosbag",
     "demo": "hoverfuse.pyref.app.demo",

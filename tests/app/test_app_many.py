@@ -3,7 +3,7 @@ import filecmp
 import json
 
 from hoverfuse.pyref.app.cli import main as cli
-from hoverfuse.pyref.app.many import output_names
+from hoverfuse.pyref.app.run_command import output_names
 from hoverfuse.pyref.sim.simulator import simulate
 
 
