@@ -2,8 +2,8 @@
 
 The pipeline calls a filter through init / predict / update_accel / update_heading and reads q, euler, P
 (the 4×4 covariance of q, for the P00…P33 columns) and the last innovations; ``BiasFilter`` gives the
-bias-aware filter (C through ctypes, or pyref) that interface. ``extra_columns`` adds, for every model,
-the estimates.csv columns of issue 11 after the existing ones.
+bias-aware filter (C through ctypes, or pyref) that interface, and its values of the estimates.csv
+columns that outputs.py adds after the paper filter's (``BiasFilter.extra_columns``).
 """
 from __future__ import annotations
 
@@ -12,15 +12,11 @@ import sys
 
 import numpy as np
 
+from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings, tangent_half
-from hoverfuse.pyref.reference.ekf import Ekf, error_covariance
 
 MODELS = ("bias", "bias-accel", "paper")
-# issue 11's columns, then the correlations of δ (its full covariance with the σ, for the full NEES)
-EXTRA_COLUMNS = ("bg_x", "bg_y", "bg_z", "ba_x", "ba_y", "ba_z", "sigma_x", "sigma_y", "sigma_z", "rest",
-                 "rho_xy", "rho_xz", "rho_yz")
-RHO_PAIRS = ((0, 0, 1), (1, 2, 2))  # (i, j) of rho_xy, rho_xz, rho_yz
 
 
 def _note(text: str) -> None:
@@ -113,29 +109,10 @@ class BiasFilter:
     def heading_innovation(self):
         return self._innovation("heading")
 
-
-def sigma_rho(C) -> tuple[np.ndarray, np.ndarray]:
-    """σ (…×3) and the correlations ρ_xy, ρ_xz, ρ_yz (…×3) of covariances C (…×3×3): C = D ρ D, D = diag(σ)."""
-    sigma = np.sqrt(np.diagonal(C, axis1=-2, axis2=-1))
-    i, j = RHO_PAIRS
-    return sigma, C[..., i, j] / (sigma[..., i] * sigma[..., j])
-
-
-def paper_sigma_rho(Sigma) -> tuple[np.ndarray, np.ndarray]:
-    """σ and ρ of δ for the paper's filter from its Σ (…×3×3): δ_Σ is half the rotation vector (q + E δ_Σ
-    turns q by 2δ_Σ), so δ = 2 δ_Σ: σ = 2 √Σ_ii, and ρ is Σ's (a scale leaves correlations unchanged)."""
-    sigma, rho = sigma_rho(Sigma)
-    return 2.0 * sigma, rho
-
-
-def extra_columns(f) -> list[float]:
-    """bg (3), ba (3, NaN when not estimated), σ of the world-frame rotation-vector error (3), rest (0/1),
-    the correlations of that error (3)."""
-    nan3 = [math.nan] * 3
-    if isinstance(f, BiasFilter):
-        impl = f.impl
+    def extra_columns(self) -> list[float]:
+        """outputs.EXTRA_COLUMNS now: bg (3), ba (3, NaN when not estimated), σ of the world-frame
+        rotation-vector error (3), rest (0/1), the correlations of that error (3)."""
+        impl = self.impl
         ba = impl.ba
-        sigma, rho = sigma_rho(impl.P[0:3, 0:3])  # δθ is the error state's first block, world frame
-        return [*impl.bg, *(nan3 if ba is None else ba), *sigma, float(bool(impl.rest)), *rho]
-    sigma, rho = paper_sigma_rho(error_covariance(f.q, f.P) if isinstance(f, Ekf) else f.Sigma)
-    return [*nan3, *nan3, *sigma, 0.0, *rho]
+        sigma, rho = outputs.sigma_rho(impl.P[0:3, 0:3])  # δθ is the error state's first block, world frame
+        return [*impl.bg, *([math.nan] * 3 if ba is None else ba), *sigma, float(bool(impl.rest)), *rho]

@@ -12,7 +12,7 @@ a switch interval (5 ms) per call.
   and Σ per sample.
 - :class:`CBiasStepper`: the bias-aware filter (``BiasFilter`` on ``CBias``, hf_bias.h); it copies the
   raw state per sample and derives euler, the 4×4 P's diagonal and the extra columns for all samples at
-  once in ``columns``, with the same numpy operations that ``BiasFilter`` and ``bias_model.extra_columns``
+  once in ``columns``, with the same numpy operations that ``BiasFilter`` and ``outputs.extra_columns``
   apply to one sample.
 
 Each gives CallStepper's record, byte for byte (tests/app/test_app_fast_paths.py).
@@ -24,7 +24,7 @@ import ctypes
 import numpy as np
 
 from hoverfuse.firmware_c.bias_binding import state_vector
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app.steppers import INNOVATION_KEPT, CallStepper
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.reference.bias_ekf import quat_mul
@@ -141,9 +141,9 @@ class CStepper(AddressStepper):
                     innov_h=self.innov_h, extra=self._paper_extra())
 
     def _paper_extra(self) -> np.ndarray:
-        """bias_model.extra_columns of the 4-state filter for every sample: no biases, σ and ρ from Σ, no rest."""
-        extra = np.full((len(self._Sigma), len(bias_model.EXTRA_COLUMNS)), np.nan)
-        extra[:, 6:9], extra[:, 10:13] = bias_model.paper_sigma_rho(self._Sigma.astype(np.float64).reshape(-1, 3, 3))
+        """outputs.extra_columns of the 4-state filter for every sample: no biases, σ and ρ from Σ, no rest."""
+        extra = np.full((len(self._Sigma), len(outputs.EXTRA_COLUMNS)), np.nan)
+        extra[:, 6:9], extra[:, 10:13] = outputs.paper_sigma_rho(self._Sigma.astype(np.float64).reshape(-1, 3, 3))
         extra[:, 9] = np.where(np.isnan(self._Sigma[:, 0]), np.nan, 0.0)
         return extra
 
@@ -188,11 +188,11 @@ class CBiasStepper(AddressStepper):
         euler[kept] = np.column_stack(quat.to_euler(q[kept]))
         T = _tangent_half_rows(q[kept])  # BiasFilter.P: T Σ_θθ Tᵀ, the same matrix products per sample
         P_diag[kept] = np.diagonal(T @ P[kept, 0:3, 0:3] @ T.transpose(0, 2, 1), axis1=1, axis2=2)
-        extra = np.full((self._n, len(bias_model.EXTRA_COLUMNS)), np.nan)
+        extra = np.full((self._n, len(outputs.EXTRA_COLUMNS)), np.nan)
         extra[:, 0:3] = bg
         if n_err == 9:  # ba stays NaN for the gyro-bias model
             extra[:, 3:6] = ba
-        extra[:, 6:9], extra[:, 10:13] = bias_model.sigma_rho(P[:, 0:3, 0:3])
+        extra[:, 6:9], extra[:, 10:13] = outputs.sigma_rho(P[:, 0:3, 0:3])
         extra[:, 9] = np.where(kept, (self._rest != 0).astype(np.float64), np.nan)
         a, h = self._accel_d.astype(np.float64), self._heading_d.astype(np.float64)
         return dict(q=q, euler=euler, P_diag=P_diag, innov_a=a[:, [0, 1, 2, -1]], innov_h=h[:, [0, 1, -1]],

@@ -1,8 +1,9 @@
 """The reference stepper: a filter's calls by its own methods, and the per-sample record of what they did.
 
 :class:`CallStepper` works for any filter with the reference's interface (pyref's ``Ekf``, the C binding's
-``CEkf``, ``bias_model.BiasFilter`` on either backend). The fast paths in ``c_steppers.py`` make the same C
-calls on the same values and must give its record, byte for byte (tests/app/test_app_fast_paths.py).
+``CEkf``, ``bias_model.BiasFilter`` on either backend); the columns it records are outputs.py's. The fast
+paths in ``c_steppers.py`` make the same C calls on the same values and must give its record, byte for
+byte (tests/app/test_app_fast_paths.py).
 """
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import math
 
 import numpy as np
 
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.reference.ekf import Ekf, Status
 
 INNOVATION_KEPT = (Status.OK, Status.REJECTED_GATE)  # a gated update still computed its innovation
@@ -36,7 +37,7 @@ class CallStepper:
         self.P_diag = np.full((n, 4), np.nan)
         self.innov_a = np.full((n, 4), np.nan)  # y (3), nis
         self.innov_h = np.full((n, 3), np.nan)  # y (2), nis
-        self.extra = np.full((n, len(bias_model.EXTRA_COLUMNS)), np.nan)  # biases, σ, rest (issue 11)
+        self.extra = np.full((n, len(outputs.EXTRA_COLUMNS)), np.nan)  # biases, σ, rest, ρ
 
     def init(self, k: int, yaw: float) -> int:
         return int(self.f.init(self.acc[k], yaw))
@@ -64,7 +65,7 @@ class CallStepper:
         self.q[k] = self.f.q
         self.euler[k] = self.f.euler
         self.P_diag[k] = np.diag(self.f.P)
-        self.extra[k] = bias_model.extra_columns(self.f)
+        self.extra[k] = outputs.extra_columns(self.f)
 
     def yaw(self) -> float:
         return float(self.f.euler[2])

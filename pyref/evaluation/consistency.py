@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoverfuse.pyref.app.bias_model import RHO_PAIRS
+from hoverfuse.pyref.app.outputs import RHO_PAIRS
 from hoverfuse.pyref.evaluation import metrics as m
 from hoverfuse.pyref.sim import truth
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.pyref.app import bias_model
-from hoverfuse.pyref.app.outputs import ESTIMATE_HEADER
+from hoverfuse.pyref.app.outputs import ESTIMATE_HEADER, EXTRA_COLUMNS
 from hoverfuse.pyref.app.pipeline import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.consistency import WARMUP_S, covariance
@@ -45,7 +45,7 @@ def test_default_model_is_a_bias_filter():
 def test_estimates_gain_the_issue_11_columns_after_the_old_ones(runs, model):
     header, c = _columns(runs[model] / "estimates.csv")
     assert header == ESTIMATE_HEADER
-    assert header.split(",")[-13:] == list(bias_model.EXTRA_COLUMNS)
+    assert header.split(",")[-13:] == list(EXTRA_COLUMNS)
     assert header.startswith("#timestamp [ns],q0,q1,q2,q3,roll,pitch,yaw,P00,P11,P22,P33,innov_ax")
     sigma = np.column_stack([c["sigma_x"], c["sigma_y"], c["sigma_z"]])
     assert np.all(np.isfinite(sigma)) and np.all(sigma > 0)

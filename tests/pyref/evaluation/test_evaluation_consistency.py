@@ -8,7 +8,7 @@ computations on those δ's."""
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.app import bias_model, c_steppers
+from hoverfuse.pyref.app import bias_model, c_steppers, outputs
 from hoverfuse.pyref.app.steppers import CallStepper
 from hoverfuse.pyref.evaluation import consistency
 from hoverfuse.pyref.evaluation import metrics as m
@@ -153,7 +153,7 @@ def _drive(steps, gyro, q_true, each=None):
         steps.record(k)
         if each is not None:
             each(k)
-    names = list(bias_model.EXTRA_COLUMNS)
+    names = list(outputs.EXTRA_COLUMNS)
     return steps.columns()["extra"][:, [names.index(c) for c in (*consistency.SIGMA, *consistency.RHO)]]
 
 
