@@ -10,7 +10,7 @@ a switch interval (5 ms) per call.
 
 - :class:`CStepper`: the paper's 4-state filter (``CEkf``, hf_ekf.h); its getters give q, Euler angles, P
   and Σ per sample.
-- :class:`CBiasStepper`: the bias-aware filter (``BiasFilter`` on ``CBias``, hf_bias.h); it copies the
+- :class:`CBiasStepper`: the bias-aware filter (``estimators.BiasFilter`` on ``CBias``, hf_bias.h); it copies the
   raw state per sample and derives euler, the 4×4 P's diagonal and the extra columns for all samples at
   once in ``columns``, with the same numpy operations that ``BiasFilter`` and ``outputs.extra_columns``
   apply to one sample.

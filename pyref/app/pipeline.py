@@ -21,22 +21,18 @@ from pathlib import Path
 import numpy as np
 
 from hoverfuse.pyref import progress
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app import heading_weight
 from hoverfuse.pyref.app import outputs
-from hoverfuse.pyref.app import visual_backend
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
-from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
-
-VISUAL_MODES = ("paper", "improved")
-
+from hoverfuse.pyref.reference.ekf import EkfSettings, Status
 
 @dataclass
 class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
-    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; bias_model.py) or "paper" (the 4-state
+    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; estimators.py) or "paper" (the 4-state
     # filter). bias-accel: on the simulated hover it is consistent and better in tilt and IMU-only yaw than
     # bias, whose tilt absorbs the accelerometer bias (bench/bias_filter.py --pipeline)
     model: str = "bias-accel"
@@ -66,13 +62,13 @@ class RunConfig:
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
             raise ValueError("backend must be 'c' or 'python'")
-        if self.model not in bias_model.MODELS:
-            raise ValueError(f"model must be one of {bias_model.MODELS}")
+        if self.model not in estimators.MODELS:
+            raise ValueError(f"model must be one of {estimators.MODELS}")
         if self.precision not in ("float", "double"):
             raise ValueError("precision must be 'float' or 'double'")
-        if self.visual_mode not in VISUAL_MODES:
-            raise ValueError(f"visual mode must be one of {VISUAL_MODES}")
-        visual_backend.backend_used(self.visual_backend, self.visual_mode)  # raises if unknown
+        if self.visual_mode not in estimators.VISUAL_MODES:
+            raise ValueError(f"visual mode must be one of {estimators.VISUAL_MODES}")
+        estimators.backend_used(self.visual_backend, self.visual_mode)  # raises if unknown
         if not math.isfinite(self.initial_yaw):
             raise ValueError("initial yaw must be finite")
         if not (math.isfinite(self.visual_correlation_s) and self.visual_correlation_s >= 0):
@@ -82,37 +78,6 @@ class RunConfig:
         if self.decode_threads < 1:
             raise ValueError("decode threads must be at least 1")
         return self
-
-
-def filter_settings(imu: asl.ImuData, config: RunConfig) -> EkfSettings:
-    rate = imu.sensor.rate_hz if imu.sensor.rate_hz > 0 else 200.0
-    density = imu.sensor.gyroscope_noise_density
-    gyro_sigma = math.sqrt(density * density * rate + config.gyro_bias_sigma ** 2)
-    values = dict(gyro_noise_density=max(density, 1e-6), gyro_sigma=gyro_sigma,
-                  accel_sigma=config.accel_sigma, heading_sigma=config.heading_sigma)
-    values.update(config.filter_overrides)
-    return EkfSettings(**values).validate()
-
-
-def model_settings(imu: asl.ImuData, config: RunConfig):
-    """The settings of the --model's filter: the paper filter's EkfSettings, or the bias filter's."""
-    return filter_settings(imu, config) if config.model == "paper" else bias_model.settings_for(imu, config)
-
-
-def make_filter(settings, config: RunConfig):
-    if config.model != "paper":
-        return bias_model.BiasFilter(settings, config.backend, config.precision)
-    if config.backend == "python":
-        return Ekf(settings)
-    from hoverfuse.firmware_c.binding import CEkf  # built with gcc on first use
-
-    return CEkf(settings, precision=config.precision)
-
-
-def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = RunConfig.visual_backend):
-    """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
-    levelled keyframe registration with a per-frame sigma, pyref/vision/keyframe.py) on a --visual-backend."""
-    return visual_backend.make_visual(camera, mode, initial_yaw, backend)
 
 
 @dataclass
@@ -135,8 +100,12 @@ class Fusion:
     def __init__(self, seq: asl.Sequence, config: RunConfig, settings: EkfSettings, frames):
         imu = seq.imu
         self.seq, self.config, self.frames = seq, config, frames
-        self.fused = Track(make_filter(settings, config), imu.gyro, imu.accel, settings.dt_max)
-        self.imu_only = Track(make_filter(settings, config), imu.gyro, imu.accel, settings.dt_max)
+
+        def track() -> Track:
+            f = estimators.make_filter(config.model, settings, config.backend, config.precision)
+            return Track(f, imu.gyro, imu.accel, settings.dt_max)
+
+        self.fused, self.imu_only = track(), track()
         self.tracks = (self.fused, self.imu_only)
         self.log = FrameLog(seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
@@ -179,7 +148,7 @@ class Fusion:
         steps = self.fused.steps
         current_yaw = steps.yaw() if self.fused.initialized else self.config.initial_yaw
         if self.visual is None:  # the world's yaw reference is the filter's: start the chain there
-            self.visual = make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
+            self.visual = estimators.make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
                                       self.config.visual_backend)
         # improved mode levels with the filter's roll/pitch and predicts with its yaw change
         attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None
@@ -226,7 +195,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
     if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
-    settings = model_settings(seq.imu, config)
+    settings = estimators.model_settings(seq.imu, config)
     frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
     with frames:
         fusion = Fusion(seq, config, settings, frames)
@@ -261,7 +230,7 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
         "sequence": str(seq.root),
         "config": asdict(config),
         "filter_settings": asdict(settings),
-        "visual_backend": visual_backend.backend_used(config.visual_backend, config.visual_mode),
+        "visual_backend": estimators.backend_used(config.visual_backend, config.visual_mode),
         "imu_samples": len(seq.imu.t_ns),
         "frames": {"total": n_frames, "valid_visual_yaw": int(log.valid.sum()),
                    "skipped": {r: c for r, c in sorted(log.reasons.items()) if r != "ok"}},

@@ -18,9 +18,8 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from hoverfuse.pyref.app import bias_model
-from hoverfuse.pyref.app import visual_backend
-from hoverfuse.pyref.app.pipeline import VISUAL_MODES, RunConfig, run
+from hoverfuse.pyref.app import estimators
+from hoverfuse.pyref.app.pipeline import RunConfig, run
 from hoverfuse.pyref.datasets import rosbag
 
 
@@ -33,15 +32,15 @@ def register(subparsers) -> None:
     p.add_argument("--backend", choices=("c", "python"), default="c",
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
-    p.add_argument("--model", choices=bias_model.MODELS, default=RunConfig.model,
+    p.add_argument("--model", choices=estimators.MODELS, default=RunConfig.model,
                    help="bias-accel: q, gyro and accelerometer bias (default); bias: q and gyro bias "
                         "(the C library's default, best on real IMU data with sustained accelerations); "
                         "paper: the 4-state filter")
-    p.add_argument("--visual-mode", choices=VISUAL_MODES, default="paper",
+    p.add_argument("--visual-mode", choices=estimators.VISUAL_MODES, default="paper",
                    help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
                         "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
                         "by the predicted motion, texture-aware windows, per-frame sigma for the heading update")
-    p.add_argument("--visual-backend", choices=visual_backend.VISUAL_BACKENDS, default="c",
+    p.add_argument("--visual-backend", choices=estimators.VISUAL_BACKENDS, default="c",
                    help="c: the C visual yaw via ctypes (default; modes paper and improved); "
                         "python: pyref")
     p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")

@@ -1,7 +1,7 @@
 """The reference stepper: a filter's calls by its own methods, and the per-sample record of what they did.
 
 :class:`CallStepper` works for any filter with the reference's interface (pyref's ``Ekf``, the C binding's
-``CEkf``, ``bias_model.BiasFilter`` on either backend); the columns it records are outputs.py's. The fast
+``CEkf``, ``estimators.BiasFilter`` on either backend); the columns it records are outputs.py's. The fast
 paths in ``c_steppers.py`` make the same C calls on the same values and must give its record, byte for
 byte (tests/app/test_app_fast_paths.py).
 """

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.steppers import CallStepper
 from hoverfuse.pyref.reference.ekf import Status
 
@@ -33,7 +33,7 @@ def make_stepper(f, gyro: np.ndarray, acc: np.ndarray) -> CallStepper:
 
     if type(f) is CEkf:
         return c_steppers.CStepper(f, gyro, acc)
-    if type(f) is bias_model.BiasFilter and type(f.impl) is CBias:
+    if type(f) is estimators.BiasFilter and type(f.impl) is CBias:
         return c_steppers.CBiasStepper(f, gyro, acc)
     return CallStepper(f, gyro, acc)
 

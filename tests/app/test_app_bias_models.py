@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.outputs import ESTIMATE_HEADER, EXTRA_COLUMNS
 from hoverfuse.pyref.app.pipeline import RunConfig, run
 from hoverfuse.pyref.datasets import asl
@@ -24,7 +24,7 @@ def seq(tmp_path_factory):
 @pytest.fixture(scope="module")
 def runs(seq, tmp_path_factory):
     out = {}
-    for model in bias_model.MODELS:
+    for model in estimators.MODELS:
         d = tmp_path_factory.mktemp(f"run_{model}")
         run(seq, d, RunConfig(model=model, visual_mode="improved", progress=False))
         out[model] = d
@@ -41,7 +41,7 @@ def test_default_model_is_a_bias_filter():
     assert RunConfig().model == "bias-accel"
 
 
-@pytest.mark.parametrize("model", bias_model.MODELS)
+@pytest.mark.parametrize("model", estimators.MODELS)
 def test_estimates_gain_the_issue_11_columns_after_the_old_ones(runs, model):
     header, c = _columns(runs[model] / "estimates.csv")
     assert header == ESTIMATE_HEADER

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.heading_weight import paper_sigma_for, random_walk_sigma, sigma_scale_for, visual_sigma_scale
 from hoverfuse.pyref.app.pipeline import RunConfig
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
@@ -44,8 +44,8 @@ def test_pipeline_settings_take_the_hover_pre_filter_tau():
     class Imu:
         sensor = Sensor()
 
-    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 0.5
-    assert bias_model.settings_for(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
+    assert estimators.bias_settings(Imu(), RunConfig()).accel_tau == 0.5
+    assert estimators.bias_settings(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
     assert BiasEkfSettings().accel_tau == 3.0  # the library's default (BROAD) is unchanged
 
 

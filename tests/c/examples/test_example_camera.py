@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, CVisualYaw
-from hoverfuse.pyref.app.pipeline import RunConfig, filter_settings, run
+from hoverfuse.pyref.app.estimators import paper_settings
+from hoverfuse.pyref.app.pipeline import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation import metrics as mt
 from hoverfuse.pyref.sim.simulator import simulate
@@ -78,7 +79,7 @@ def test_camera_mode_gives_the_pipelines_estimates(example, tmp_path, mode):
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.t_ns))]
     d = camera_dir(tmp_path / "raw", s.cam, frames, s.cam.t_ns, pgm=False)
     config = RunConfig(model="paper", backend="c", visual_backend="c", visual_mode=mode, progress=False)
-    fs = filter_settings(s.imu, config)
+    fs = paper_settings(s.imu, config)
     r = subprocess.run([str(example), "-g", repr(fs.gyro_sigma), "-a", repr(fs.accel_sigma), "-h",
                         repr(fs.heading_sigma), "-c", str(d), "-v", mode, str(seq / "mav0" / "imu0" / "data.csv")],
                        capture_output=True, text=True, timeout=120)

@@ -22,7 +22,7 @@ from hoverfuse.firmware_c.measure import qemu_marks
 from hoverfuse.firmware_c.visual_binding import (HERE, STRICT_CFLAGS, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw,
                                                  keyframe_host_lines, write_keyframe_arm_inputs)
 from hoverfuse.pyref.app.cli import main as cli
-from hoverfuse.pyref.app.visual_backend import backend_used, make_visual
+from hoverfuse.pyref.app.estimators import backend_used, make_visual
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation import metrics as mt
 from hoverfuse.pyref.sim.render import load_texture

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.prims_binding import HERE, library, warp_cubic as c_warp
-from hoverfuse.pyref.app.pipeline import make_visual
+from hoverfuse.pyref.app.estimators import make_visual
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
 from hoverfuse.pyref.sim.simulator import simulate

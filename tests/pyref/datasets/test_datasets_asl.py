@@ -273,19 +273,19 @@ def test_missing_sensor_yaml_field_and_file(tmp_path):
 
 
 def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, capsys):
-    from hoverfuse.pyref.app import bias_model
+    from hoverfuse.pyref.app import estimators
     from hoverfuse.pyref.app.pipeline import RunConfig, run
     from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
 
     _imu_csv(tmp_path)
-    stated = bias_model.settings_for(asl.read_imu(tmp_path), RunConfig())
+    stated = estimators.bias_settings(asl.read_imu(tmp_path), RunConfig())
     assert (stated.gyro_random_walk, stated.accel_random_walk) == (1.9393e-5, 3.0e-3)  # the file's
     assert capsys.readouterr().err == ""
     y = tmp_path / "mav0" / "imu0" / "sensor.yaml"
     _drop_fields(y, "gyroscope_random_walk", "accelerometer_random_walk")
     imu = asl.read_imu(tmp_path)
     assert imu.sensor.gyroscope_random_walk is None and imu.sensor.accelerometer_random_walk is None
-    s = bias_model.settings_for(imu, RunConfig())
+    s = estimators.bias_settings(imu, RunConfig())
     assert (s.gyro_random_walk, s.accel_random_walk) == (1e-4, 1e-3)  # README's documented defaults
     assert (s.gyro_random_walk, s.accel_random_walk) == (BiasEkfSettings.gyro_random_walk,
                                                         BiasEkfSettings.accel_random_walk)
@@ -294,9 +294,9 @@ def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, caps
     assert err == ["hoverfuse run: sensor.yaml has no gyroscope_random_walk: the default 0.0001 rad/s²/√Hz is used",
                    "hoverfuse run: sensor.yaml has no accelerometer_random_walk: the default 0.001 m/s³/√Hz is used"]
     # only what the model uses and the run does not set itself is noted
-    bias_model.settings_for(imu, RunConfig(model="bias"))
+    estimators.bias_settings(imu, RunConfig(model="bias"))
     assert capsys.readouterr().err.splitlines() == err[:1]
-    bias_model.settings_for(imu, RunConfig(filter_overrides={"gyro_random_walk": 2e-4}))
+    estimators.bias_settings(imu, RunConfig(filter_overrides={"gyro_random_walk": 2e-4}))
     assert capsys.readouterr().err.splitlines() == err[1:]
     summary = run(tmp_path, tmp_path / "out", RunConfig(progress=False))  # and `hoverfuse run`'s filter has them
     used = summary["filter_settings"]
@@ -305,7 +305,7 @@ def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, caps
     asl.write_imu(tmp_path / "copy", imu)  # an unknown random walk stays absent on a round trip
     assert "random_walk" not in (tmp_path / "copy" / "mav0" / "imu0" / "sensor.yaml").read_text()
     y.write_text(y.read_text() + "gyroscope_random_walk: 0\n")  # 0: not known either (a constant-bias simulation)
-    assert bias_model.settings_for(asl.read_imu(tmp_path), RunConfig()).gyro_random_walk == 1e-4
+    assert estimators.bias_settings(asl.read_imu(tmp_path), RunConfig()).gyro_random_walk == 1e-4
     assert "states gyroscope_random_walk 0: the default 0.0001" in capsys.readouterr().err
 
 

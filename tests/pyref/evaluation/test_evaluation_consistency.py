@@ -8,7 +8,7 @@ computations on those δ's."""
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.app import bias_model, c_steppers, outputs
+from hoverfuse.pyref.app import c_steppers, estimators, outputs
 from hoverfuse.pyref.app.steppers import CallStepper
 from hoverfuse.pyref.evaluation import consistency
 from hoverfuse.pyref.evaluation import metrics as m
@@ -139,7 +139,7 @@ def _filter(model, backend="c", precision="float"):
     if model == "paper":
         from hoverfuse.firmware_c.binding import CEkf
         return Ekf(EkfSettings().validate()) if backend == "python" else CEkf(EkfSettings().validate(), precision)
-    return bias_model.BiasFilter(BiasEkfSettings(accel_bias=model == "bias-accel").validate(), backend, precision)
+    return estimators.make_filter(model, BiasEkfSettings(accel_bias=model == "bias-accel").validate(), backend, precision)
 
 
 def _drive(steps, gyro, q_true, each=None):
