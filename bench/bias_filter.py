@@ -156,7 +156,7 @@ def hover(scenario: str, accel_bias: bool, with_heading: bool, seed: int = 0, du
 
 def pipeline_table(work: Path, scenarios, duration: float = 106.0, seed: int = 0, visual_mode: str = "improved"):
     """`hoverfuse run` (C float) of each model on rendered scenarios, evaluated."""
-    from hoverfuse.pyref.app.pipeline import RunConfig, run
+    from hoverfuse.pyref.app.fusion import RunConfig, run
     from hoverfuse.pyref.evaluation.evaluate import evaluate_run
     from hoverfuse.pyref.sim.simulator import simulate
     rows = []

@@ -23,7 +23,7 @@ from hoverfuse.pyref.datasets import asl  # noqa: E402
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run  # noqa: E402
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth  # noqa: E402
 from hoverfuse.pyref.app.estimators import VISUAL_MODES, make_visual  # noqa: E402
-from hoverfuse.pyref.app.pipeline import RunConfig, run  # noqa: E402
+from hoverfuse.pyref.app.fusion import RunConfig, run  # noqa: E402
 from hoverfuse.pyref.sim.simulator import simulate  # noqa: E402
 
 cv2.setNumThreads(1)

@@ -63,7 +63,7 @@ def build_example(work: Path) -> Path:
 
 def _main(args) -> int:
     from hoverfuse.pyref.evaluation.evaluate import evaluate_run
-    from hoverfuse.pyref.app.pipeline import RunConfig, run
+    from hoverfuse.pyref.app.fusion import RunConfig, run
     from hoverfuse.pyref.sim.simulator import simulate
 
     out = Path(args.out)

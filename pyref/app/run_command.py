@@ -1,7 +1,7 @@
 """`hoverfuse run`: the subcommand's flags, one sequence or a ROS bag, and many sequences at once.
 
-The flags make a :class:`~hoverfuse.pyref.app.pipeline.RunConfig`; each source then runs through
-``pipeline.run`` (the fusion loop), and nothing below this module imports it back.
+The flags make a :class:`~hoverfuse.pyref.app.fusion.RunConfig`; each source then runs through
+``fusion.run`` (the fusion loop), and nothing below this module imports it back.
 
 A bag is first written as an ASL sequence into ``OUT/sequence`` (kept: ``hoverfuse evaluate OUT
 --groundtruth OUT/sequence`` then scores it, peers included), then run like any sequence; the conversion's
@@ -19,7 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 from hoverfuse.pyref.app import estimators
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import rosbag
 
 

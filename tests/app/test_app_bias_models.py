@@ -7,7 +7,7 @@ import pytest
 
 from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.outputs import ESTIMATE_HEADER, EXTRA_COLUMNS
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.consistency import WARMUP_S, covariance
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run

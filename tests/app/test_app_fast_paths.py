@@ -6,7 +6,7 @@ import filecmp
 import pytest
 
 from hoverfuse.pyref.app import c_steppers, track
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.sim.simulator import simulate
 from support.sequences import corrupt
 

@@ -8,7 +8,7 @@ import pytest
 
 from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.heading_weight import paper_sigma_for, random_walk_sigma, sigma_scale_for, visual_sigma_scale
-from hoverfuse.pyref.app.pipeline import RunConfig
+from hoverfuse.pyref.app.fusion import RunConfig
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 
 G = 9.81
@@ -119,7 +119,7 @@ def test_shorter_pre_filter_lags_less_while_the_gyro_bias_is_learnt():
 
 
 def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch):
-    from hoverfuse.pyref.app import pipeline, track
+    from hoverfuse.pyref.app import fusion, track
     from hoverfuse.pyref.sim.simulator import simulate
     seq = simulate(tmp_path / "hover", duration=1.0, seed=5, width=376, height=240)
     sigmas = {}
@@ -134,7 +134,7 @@ def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypat
                         ("paper", RunConfig(model="paper", visual_mode="improved", progress=False)),
                         ("walk", RunConfig(visual_mode="paper", progress=False)),
                         ("paper walk", RunConfig(model="paper", visual_mode="paper", progress=False))):
-        pipeline.run(seq, tmp_path / key, config)
+        fusion.run(seq, tmp_path / key, config)
     # the first heading: same frame, same filter state before it, so the visual's σ is the same
     assert sigmas["raw"][0] > 0
     assert sigmas["default"][0] == pytest.approx(sigmas["raw"][0] * math.sqrt(10.0), rel=1e-9)  # 0.5 s at 20 Hz

@@ -8,7 +8,7 @@ from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets import tum
 from hoverfuse.pyref.app.cli import main as cli
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.sim.simulator import simulate
 from support.sequences import corrupt
 

@@ -7,7 +7,7 @@ import pytest
 
 from hoverfuse.firmware_c.visual_binding import CVisualYaw
 from hoverfuse.pyref.app.cli import main as cli
-from hoverfuse.pyref.app.pipeline import RunConfig
+from hoverfuse.pyref.app.fusion import RunConfig
 from hoverfuse.pyref.app.estimators import backend_used, make_visual
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw

@@ -9,7 +9,7 @@ import pytest
 
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, CVisualYaw
 from hoverfuse.pyref.app.estimators import paper_settings
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation import metrics as mt
 from hoverfuse.pyref.sim.simulator import simulate
@@ -69,7 +69,7 @@ def test_camera_mode_runs_the_whole_pipeline_in_c(example, tmp_path):
 
 @pytest.mark.parametrize("mode", ["improved", "paper"])
 def test_camera_mode_gives_the_pipelines_estimates(example, tmp_path, mode):
-    """hf_example interleaves frames and samples as pyref/app/pipeline.py does, feeds the tracker the filter's
+    """hf_example interleaves frames and samples as pyref/app/fusion.py does, feeds the tracker the filter's
     attitude and yaw as the pipeline does, and fuses the improved mode's yaw with its own sigma: the same float
     C calls in the same order as `hoverfuse run --model paper --backend c --visual-backend c --visual-mode
     MODE`, so the estimates agree to the printing: hf_example prints q with %.9f and yaw with %.6f (half a

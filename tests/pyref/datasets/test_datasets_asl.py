@@ -274,7 +274,7 @@ def test_missing_sensor_yaml_field_and_file(tmp_path):
 
 def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, capsys):
     from hoverfuse.pyref.app import estimators
-    from hoverfuse.pyref.app.pipeline import RunConfig, run
+    from hoverfuse.pyref.app.fusion import RunConfig, run
     from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
 
     _imu_csv(tmp_path)

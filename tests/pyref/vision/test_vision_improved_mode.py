@@ -11,7 +11,7 @@ import pytest
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation import metrics as mt
 from hoverfuse.pyref.vision.levelling import fit_similarity, level, robust_fit, tilt_from_up, tilt_matrix
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.sim.render import load_texture
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings

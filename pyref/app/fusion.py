@@ -1,4 +1,7 @@
-"""`hoverfuse run`: the paper's Algorithm 2 over an ASL sequence, with the IMU-only filter alongside.
+"""The fusion loop of `hoverfuse run`: the paper's Algorithm 2 over an ASL sequence, with the IMU-only
+filter alongside. It owns the run's configuration (:class:`RunConfig`), the loop (:class:`Fusion`),
+:func:`run` (one sequence in, the output files and summary.json out) and the summary; the estimators come
+from estimators.py, the per-sample calls from track.py's steppers, the files from outputs.py.
 
 Per IMU sample k (gyro and accelerometer at t_k): predict over (t_state, t_k] with the sample's rate
 (zero-order hold), then the accelerometer update. A camera frame at t_f in (t_{k-1}, t_k] splits that
