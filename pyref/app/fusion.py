@@ -208,23 +208,14 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     timing = {"png_decode_s": frames.decode_s, "frame_wait_s": frames.wait_s, "visual_yaw_s": fusion.visual_s,
               "filter_s": loop_s - frames.wait_s - fusion.visual_s}
     out = Path(out_dir)
-    write_outputs(out, seq, fusion)
+    tracks = {"fused": fusion.fused, "imu_only": fusion.imu_only}
+    records = {name: (track.steps.columns(), track.status) for name, track in tracks.items()}
+    log = fusion.log
+    outputs.write_run(out, seq.imu.t_ns, records, (log.t_ns, log.yaw, log.valid) if seq.cam is not None else None)
     timing["total_s"] = time.perf_counter() - t_start
     summary = run_summary(seq, config, settings, fusion, timing)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
-
-
-def write_outputs(out: Path, seq: asl.Sequence, fusion: Fusion) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    t_ns = seq.imu.t_ns
-    for name, track in (("fused", fusion.fused), ("imu_only", fusion.imu_only)):
-        record = track.steps.columns()
-        outputs.write_trajectory(out / f"{name}.tum", t_ns, record["q"])
-        suffix = "" if name == "fused" else "_imu_only"
-        outputs.write_estimates(out / f"estimates{suffix}.csv", t_ns, record, track.status)
-    if seq.cam is not None:  # a sequence without a camera has no visual yaw (evaluate drops that section)
-        outputs.write_visual(out / "visual_yaw.csv", fusion.log.t_ns, fusion.log.yaw, fusion.log.valid)
 
 
 def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fusion: Fusion, timing: dict) -> dict:

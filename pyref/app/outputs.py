@@ -1,4 +1,4 @@
-"""The files `hoverfuse run` writes: fused.tum, imu_only.tum, estimates*.csv, visual_yaw.csv.
+"""The files `hoverfuse run` writes (:func:`write_run`): fused.tum, imu_only.tum, estimates*.csv, visual_yaw.csv.
 
 This module owns estimates.csv's columns, the bias models' included (EXTRA_COLUMNS: biases, σ and ρ of
 the attitude error, rest flag), and how a covariance becomes its σ and ρ columns. The columns are an
@@ -57,6 +57,19 @@ def extra_columns(f) -> list[float]:
     nan3 = [math.nan] * 3
     sigma, rho = paper_sigma_rho(error_covariance(f.q, f.P) if isinstance(f, Ekf) else f.Sigma)
     return [*nan3, *nan3, *sigma, 0.0, *rho]
+
+
+def write_run(out: Path, t_ns: np.ndarray, records: dict, frames=None) -> None:
+    """A run's files in out: per track ("fused", "imu_only": (record, status)) its TUM trajectory and its
+    estimates[_imu_only].csv; visual_yaw.csv from frames (t_ns, yaw, valid), or none without a camera
+    (evaluate then drops that section)."""
+    out.mkdir(parents=True, exist_ok=True)
+    for name, (record, status) in records.items():
+        write_trajectory(out / f"{name}.tum", t_ns, record["q"])
+        suffix = "" if name == "fused" else "_imu_only"
+        write_estimates(out / f"estimates{suffix}.csv", t_ns, record, status)
+    if frames is not None:
+        write_visual(out / "visual_yaw.csv", *frames)
 
 
 def write_estimates(path: Path, t_ns: np.ndarray, record: dict[str, np.ndarray], status: np.ndarray) -> None:
