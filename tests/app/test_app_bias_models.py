@@ -1,4 +1,4 @@
-"""`hoverfuse run --model` and the issue-11 columns of estimates.csv; `hoverfuse evaluate`'s consistency,
+"""`hoverfuse run --model` and the bias models' columns of estimates.csv; `hoverfuse evaluate`'s consistency,
 NEES and bias errors against the simulator's truth/."""
 import json
 
@@ -42,7 +42,7 @@ def test_default_model_is_a_bias_filter():
 
 
 @pytest.mark.parametrize("model", estimators.MODELS)
-def test_estimates_gain_the_issue_11_columns_after_the_old_ones(runs, model):
+def test_estimates_gain_the_bias_columns_after_the_old_ones(runs, model):
     header, c = _columns(runs[model] / "estimates.csv")
     assert header == ESTIMATE_HEADER
     assert header.split(",")[-13:] == list(EXTRA_COLUMNS)

@@ -37,7 +37,7 @@ def test_run_config_defaults_and_validation():
             RunConfig(**bad).validate()
 
 
-def test_pipeline_settings_take_the_hover_pre_filter_tau():
+def test_bias_settings_take_the_hover_pre_filter_tau():
     class Sensor:
         gyroscope_noise_density = gyroscope_random_walk = accelerometer_random_walk = 0.0
 
@@ -118,7 +118,7 @@ def test_shorter_pre_filter_lags_less_while_the_gyro_bias_is_learnt():
     assert short < 1.0 * 4e-3  # below the steady lag τ·bias (rad) of τ = 1 s: b_g is being learnt
 
 
-def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch):
+def test_fusion_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch):
     from hoverfuse.pyref.app import fusion, track
     from hoverfuse.pyref.sim.simulator import simulate
     seq = simulate(tmp_path / "hover", duration=1.0, seed=5, width=376, height=240)

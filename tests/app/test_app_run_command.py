@@ -1,4 +1,4 @@
-"""`hoverfuse run SEQ1 SEQ2 … --jobs N`: one folder each, the same outputs as one at a time, a table of all."""
+"""run_command: `hoverfuse run SEQ1 SEQ2 … --jobs N`: one folder each, the same outputs as one at a time, a table of all."""
 import filecmp
 import json
 

@@ -1,5 +1,5 @@
-"""`hoverfuse run --visual-backend c|python`: the C visual yaw by default, recorded in summary.json, giving
-pyref's visual yaw within the cross-check's bounds."""
+"""`hoverfuse run --visual-backend c|python` and estimators.make_visual: the C visual yaw by default, recorded
+in summary.json, giving pyref's visual yaw within the cross-check's bounds."""
 import json
 
 import numpy as np
@@ -33,7 +33,7 @@ def test_c_is_the_default_and_agrees_with_python(seq, tmp_path):
     assert np.abs(c[ok, 1] - py[ok, 1]).max() < 1e-3
 
 
-def test_factory():
+def test_make_visual_builds_the_backend_each_mode_runs_on():
     from hoverfuse.pyref.sim.simulator import camera_model
     cam = camera_model()
     assert isinstance(make_visual(cam, "paper", backend="c"), CVisualYaw)

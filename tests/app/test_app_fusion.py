@@ -1,4 +1,4 @@
-"""`hoverfuse run` end to end on short simulated hovers: accuracy, bad data, outputs."""
+"""fusion.run (`hoverfuse run`) end to end on short simulated hovers: accuracy, bad data, outputs."""
 import json
 
 import numpy as np
