@@ -6,7 +6,7 @@ the --visual-mode's visual-yaw estimator on its --visual-backend.
   :class:`BiasFilter` on pyref's ``BiasEkf`` or the C binding's ``CBias`` (hf_bias.h). The C libraries are
   built with gcc on first use.
 - Settings (:func:`model_settings`): noise from sensor.yaml and the run's config.
-- The pipeline calls a filter through init / predict / update_accel / update_heading and reads q, euler, P
+- The fusion loop calls a filter through init / predict / update_accel / update_heading and reads q, euler, P
   (the 4×4 covariance of q, for the P00…P33 columns) and the last innovations; ``BiasFilter`` gives the
   bias-aware filter that interface, and its values of the estimates.csv columns that outputs.py adds
   after the paper filter's (``BiasFilter.extra_columns``).
