@@ -1,13 +1,13 @@
-"""`hoverfuse run --model` and the issue-11 columns of estimates.csv; `hoverfuse evaluate`'s consistency,
+"""`hoverfuse run --model` and the bias models' columns of estimates.csv; `hoverfuse evaluate`'s consistency,
 NEES and bias errors against the simulator's truth/."""
 import json
 
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.app import bias_model
-from hoverfuse.pyref.app.outputs import ESTIMATE_HEADER
-from hoverfuse.pyref.app.pipeline import RunConfig, run
+from hoverfuse.pyref.app import estimators
+from hoverfuse.pyref.app.outputs import ESTIMATE_HEADER, EXTRA_COLUMNS
+from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.consistency import WARMUP_S, covariance
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run
@@ -24,7 +24,7 @@ def seq(tmp_path_factory):
 @pytest.fixture(scope="module")
 def runs(seq, tmp_path_factory):
     out = {}
-    for model in bias_model.MODELS:
+    for model in estimators.MODELS:
         d = tmp_path_factory.mktemp(f"run_{model}")
         run(seq, d, RunConfig(model=model, visual_mode="improved", progress=False))
         out[model] = d
@@ -41,11 +41,11 @@ def test_default_model_is_a_bias_filter():
     assert RunConfig().model == "bias-accel"
 
 
-@pytest.mark.parametrize("model", bias_model.MODELS)
-def test_estimates_gain_the_issue_11_columns_after_the_old_ones(runs, model):
+@pytest.mark.parametrize("model", estimators.MODELS)
+def test_estimates_gain_the_bias_columns_after_the_old_ones(runs, model):
     header, c = _columns(runs[model] / "estimates.csv")
     assert header == ESTIMATE_HEADER
-    assert header.split(",")[-13:] == list(bias_model.EXTRA_COLUMNS)
+    assert header.split(",")[-13:] == list(EXTRA_COLUMNS)
     assert header.startswith("#timestamp [ns],q0,q1,q2,q3,roll,pitch,yaw,P00,P11,P22,P33,innov_ax")
     sigma = np.column_stack([c["sigma_x"], c["sigma_y"], c["sigma_z"]])
     assert np.all(np.isfinite(sigma)) and np.all(sigma > 0)

@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.heading_weight import paper_sigma_for, random_walk_sigma, sigma_scale_for, visual_sigma_scale
-from hoverfuse.pyref.app.pipeline import RunConfig
+from hoverfuse.pyref.app.fusion import RunConfig
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 
 G = 9.81
@@ -37,15 +37,15 @@ def test_run_config_defaults_and_validation():
             RunConfig(**bad).validate()
 
 
-def test_pipeline_settings_take_the_hover_pre_filter_tau():
+def test_bias_settings_take_the_hover_pre_filter_tau():
     class Sensor:
         gyroscope_noise_density = gyroscope_random_walk = accelerometer_random_walk = 0.0
 
     class Imu:
         sensor = Sensor()
 
-    assert bias_model.settings_for(Imu(), RunConfig()).accel_tau == 0.5
-    assert bias_model.settings_for(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
+    assert estimators.bias_settings(Imu(), RunConfig()).accel_tau == 0.5
+    assert estimators.bias_settings(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
     assert BiasEkfSettings().accel_tau == 3.0  # the library's default (BROAD) is unchanged
 
 
@@ -118,8 +118,8 @@ def test_shorter_pre_filter_lags_less_while_the_gyro_bias_is_learnt():
     assert short < 1.0 * 4e-3  # below the steady lag τ·bias (rad) of τ = 1 s: b_g is being learnt
 
 
-def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch):
-    from hoverfuse.pyref.app import pipeline, track
+def test_fusion_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch):
+    from hoverfuse.pyref.app import fusion, track
     from hoverfuse.pyref.sim.simulator import simulate
     seq = simulate(tmp_path / "hover", duration=1.0, seed=5, width=376, height=240)
     sigmas = {}
@@ -134,7 +134,7 @@ def test_pipeline_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypat
                         ("paper", RunConfig(model="paper", visual_mode="improved", progress=False)),
                         ("walk", RunConfig(visual_mode="paper", progress=False)),
                         ("paper walk", RunConfig(model="paper", visual_mode="paper", progress=False))):
-        pipeline.run(seq, tmp_path / key, config)
+        fusion.run(seq, tmp_path / key, config)
     # the first heading: same frame, same filter state before it, so the visual's σ is the same
     assert sigmas["raw"][0] > 0
     assert sigmas["default"][0] == pytest.approx(sigmas["raw"][0] * math.sqrt(10.0), rel=1e-9)  # 0.5 s at 20 Hz

@@ -1,9 +1,9 @@
-"""`hoverfuse run SEQ1 SEQ2 … --jobs N`: one folder each, the same outputs as one at a time, a table of all."""
+"""run_command: `hoverfuse run SEQ1 SEQ2 … --jobs N`: one folder each, the same outputs as one at a time, a table of all."""
 import filecmp
 import json
 
 from hoverfuse.pyref.app.cli import main as cli
-from hoverfuse.pyref.app.many import output_names
+from hoverfuse.pyref.app.run_command import output_names
 from hoverfuse.pyref.sim.simulator import simulate
 
 

@@ -1,4 +1,7 @@
-"""`hoverfuse run`: the paper's Algorithm 2 over an ASL sequence, with the IMU-only filter alongside.
+"""The fusion loop of `hoverfuse run`: the paper's Algorithm 2 over an ASL sequence, with the IMU-only
+filter alongside. It owns the run's configuration (:class:`RunConfig`), the loop (:class:`Fusion`),
+:func:`run` (one sequence in, the output files and summary.json out) and the summary; the estimators come
+from estimators.py, the per-sample calls from track.py's steppers, the files from outputs.py.
 
 Per IMU sample k (gyro and accelerometer at t_k): predict over (t_state, t_k] with the sample's rate
 (zero-order hold), then the accelerometer update. A camera frame at t_f in (t_{k-1}, t_k] splits that
@@ -21,22 +24,18 @@ from pathlib import Path
 import numpy as np
 
 from hoverfuse.pyref import progress
-from hoverfuse.pyref.app import bias_model
+from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app import heading_weight
 from hoverfuse.pyref.app import outputs
-from hoverfuse.pyref.app import visual_backend
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
-from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings, Status
-
-VISUAL_MODES = ("paper", "improved")
-
+from hoverfuse.pyref.reference.ekf import EkfSettings, Status
 
 @dataclass
 class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
-    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; bias_model.py) or "paper" (the 4-state
+    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; estimators.py) or "paper" (the 4-state
     # filter). bias-accel: on the simulated hover it is consistent and better in tilt and IMU-only yaw than
     # bias, whose tilt absorbs the accelerometer bias (bench/bias_filter.py --pipeline)
     model: str = "bias-accel"
@@ -66,13 +65,13 @@ class RunConfig:
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
             raise ValueError("backend must be 'c' or 'python'")
-        if self.model not in bias_model.MODELS:
-            raise ValueError(f"model must be one of {bias_model.MODELS}")
+        if self.model not in estimators.MODELS:
+            raise ValueError(f"model must be one of {estimators.MODELS}")
         if self.precision not in ("float", "double"):
             raise ValueError("precision must be 'float' or 'double'")
-        if self.visual_mode not in VISUAL_MODES:
-            raise ValueError(f"visual mode must be one of {VISUAL_MODES}")
-        visual_backend.backend_used(self.visual_backend, self.visual_mode)  # raises if unknown
+        if self.visual_mode not in estimators.VISUAL_MODES:
+            raise ValueError(f"visual mode must be one of {estimators.VISUAL_MODES}")
+        estimators.backend_used(self.visual_backend, self.visual_mode)  # raises if unknown
         if not math.isfinite(self.initial_yaw):
             raise ValueError("initial yaw must be finite")
         if not (math.isfinite(self.visual_correlation_s) and self.visual_correlation_s >= 0):
@@ -82,37 +81,6 @@ class RunConfig:
         if self.decode_threads < 1:
             raise ValueError("decode threads must be at least 1")
         return self
-
-
-def filter_settings(imu: asl.ImuData, config: RunConfig) -> EkfSettings:
-    rate = imu.sensor.rate_hz if imu.sensor.rate_hz > 0 else 200.0
-    density = imu.sensor.gyroscope_noise_density
-    gyro_sigma = math.sqrt(density * density * rate + config.gyro_bias_sigma ** 2)
-    values = dict(gyro_noise_density=max(density, 1e-6), gyro_sigma=gyro_sigma,
-                  accel_sigma=config.accel_sigma, heading_sigma=config.heading_sigma)
-    values.update(config.filter_overrides)
-    return EkfSettings(**values).validate()
-
-
-def model_settings(imu: asl.ImuData, config: RunConfig):
-    """The settings of the --model's filter: the paper filter's EkfSettings, or the bias filter's."""
-    return filter_settings(imu, config) if config.model == "paper" else bias_model.settings_for(imu, config)
-
-
-def make_filter(settings, config: RunConfig):
-    if config.model != "paper":
-        return bias_model.BiasFilter(settings, config.backend, config.precision)
-    if config.backend == "python":
-        return Ekf(settings)
-    from hoverfuse.firmware_c.binding import CEkf  # built with gcc on first use
-
-    return CEkf(settings, precision=config.precision)
-
-
-def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = RunConfig.visual_backend):
-    """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
-    levelled keyframe registration with a per-frame sigma, pyref/vision/keyframe.py) on a --visual-backend."""
-    return visual_backend.make_visual(camera, mode, initial_yaw, backend)
 
 
 @dataclass
@@ -135,8 +103,12 @@ class Fusion:
     def __init__(self, seq: asl.Sequence, config: RunConfig, settings: EkfSettings, frames):
         imu = seq.imu
         self.seq, self.config, self.frames = seq, config, frames
-        self.fused = Track(make_filter(settings, config), imu.gyro, imu.accel, settings.dt_max)
-        self.imu_only = Track(make_filter(settings, config), imu.gyro, imu.accel, settings.dt_max)
+
+        def track() -> Track:
+            f = estimators.make_filter(config.model, settings, config.backend, config.precision)
+            return Track(f, imu.gyro, imu.accel, settings.dt_max)
+
+        self.fused, self.imu_only = track(), track()
         self.tracks = (self.fused, self.imu_only)
         self.log = FrameLog(seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
@@ -179,7 +151,7 @@ class Fusion:
         steps = self.fused.steps
         current_yaw = steps.yaw() if self.fused.initialized else self.config.initial_yaw
         if self.visual is None:  # the world's yaw reference is the filter's: start the chain there
-            self.visual = make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
+            self.visual = estimators.make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
                                       self.config.visual_backend)
         # improved mode levels with the filter's roll/pitch and predicts with its yaw change
         attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None
@@ -226,7 +198,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
     if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
-    settings = model_settings(seq.imu, config)
+    settings = estimators.model_settings(seq.imu, config)
     frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
     with frames:
         fusion = Fusion(seq, config, settings, frames)
@@ -236,23 +208,14 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     timing = {"png_decode_s": frames.decode_s, "frame_wait_s": frames.wait_s, "visual_yaw_s": fusion.visual_s,
               "filter_s": loop_s - frames.wait_s - fusion.visual_s}
     out = Path(out_dir)
-    write_outputs(out, seq, fusion)
+    tracks = {"fused": fusion.fused, "imu_only": fusion.imu_only}
+    records = {name: (track.steps.columns(), track.status) for name, track in tracks.items()}
+    log = fusion.log
+    outputs.write_run(out, seq.imu.t_ns, records, (log.t_ns, log.yaw, log.valid) if seq.cam is not None else None)
     timing["total_s"] = time.perf_counter() - t_start
     summary = run_summary(seq, config, settings, fusion, timing)
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
-
-
-def write_outputs(out: Path, seq: asl.Sequence, fusion: Fusion) -> None:
-    out.mkdir(parents=True, exist_ok=True)
-    t_ns = seq.imu.t_ns
-    for name, track in (("fused", fusion.fused), ("imu_only", fusion.imu_only)):
-        record = track.steps.columns()
-        outputs.write_trajectory(out / f"{name}.tum", t_ns, record["q"])
-        suffix = "" if name == "fused" else "_imu_only"
-        outputs.write_estimates(out / f"estimates{suffix}.csv", t_ns, record, track.status)
-    if seq.cam is not None:  # a sequence without a camera has no visual yaw (evaluate drops that section)
-        outputs.write_visual(out / "visual_yaw.csv", fusion.log.t_ns, fusion.log.yaw, fusion.log.valid)
 
 
 def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fusion: Fusion, timing: dict) -> dict:
@@ -261,7 +224,7 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
         "sequence": str(seq.root),
         "config": asdict(config),
         "filter_settings": asdict(settings),
-        "visual_backend": visual_backend.backend_used(config.visual_backend, config.visual_mode),
+        "visual_backend": estimators.backend_used(config.visual_backend, config.visual_mode),
         "imu_samples": len(seq.imu.t_ns),
         "frames": {"total": n_frames, "valid_visual_yaw": int(log.valid.sum()),
                    "skipped": {r: c for r, c in sorted(log.reasons.items()) if r != "ok"}},
@@ -272,75 +235,3 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
                    "visual_yaw_ms_per_frame": round(1e3 * timing["visual_yaw_s"] / max(n_frames, 1), 4),
                    "png_decode_ms_per_frame": round(1e3 * timing["png_decode_s"] / max(n_frames, 1), 4)},
     }
-
-
-def register(subparsers) -> None:
-    from hoverfuse.pyref.datasets import rosbag
-
-    p = subparsers.add_parser("run", help="run the IMU+camera EKF and the IMU-only EKF over a sequence or a ROS bag")
-    p.add_argument("sequence", nargs="+", help="ASL/EuRoC folder (containing mav0/), ROS1 .bag or ROS2 bag folder; "
-                                               "several run into OUT/<name> each")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--jobs", type=int, default=1, help="sequences run in parallel processes (default 1)")
-    p.add_argument("--backend", choices=("c", "python"), default="c",
-                   help="c: the generated C filter via ctypes (default); python: the numpy reference")
-    p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
-    p.add_argument("--model", choices=bias_model.MODELS, default=RunConfig.model,
-                   help="bias-accel: q, gyro and accelerometer bias (default); bias: q and gyro bias "
-                        "(the C library's default, best on real IMU data with sustained accelerations); "
-                        "paper: the 4-state filter")
-    p.add_argument("--visual-mode", choices=VISUAL_MODES, default="paper",
-                   help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
-                        "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
-                        "by the predicted motion, texture-aware windows, per-frame sigma for the heading update")
-    p.add_argument("--visual-backend", choices=visual_backend.VISUAL_BACKENDS, default="c",
-                   help="c: the C visual yaw via ctypes (default; modes paper and improved); "
-                        "python: pyref")
-    p.add_argument("--initial-yaw", type=float, default=0.0, help="initial yaw in rad (no compass: default 0)")
-    p.add_argument("--heading-sigma", type=float, default=RunConfig.heading_sigma,
-                   help="rad: every heading without its own sigma (in paper mode with a bias model, the floor of "
-                        "the --visual-walk sigma)")
-    p.add_argument("--visual-correlation", type=float, default=RunConfig.visual_correlation_s,
-                   help="s, improved mode, bias models: the visual sigma is inflated to one independent heading per this "
-                        "time (frames of one keyframe share its error; default %(default)s, 0: none)")
-    p.add_argument("--visual-walk", type=float, default=RunConfig.visual_walk,
-                   help="rad per frame, paper mode, bias models: the frame-to-frame yaw's random-walk step, which sets "
-                        "its heading sigma where its error spectrum meets the gyro's (default %(default)s, 0: the "
-                        "heading sigma)")
-    p.add_argument("--accel-tau", type=float, default=RunConfig.bias_accel_tau,
-                   help="s, the bias models' gravity pre-filter time constant (default %(default)s)")
-    p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma,
-                   help="m/s^2, --model paper only (the bias models use their own tuned default, 0.2)")
-    p.add_argument("--gyro-bias-sigma", type=float, default=RunConfig.gyro_bias_sigma,
-                   help="rad/s of unmodelled gyro bias added to the process noise, --model paper only "
-                        "(the bias models estimate it)")
-    p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
-                   help="threads decoding frames ahead of the visual yaw (default %(default)s)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
-    rosbag.add_bag_arguments(p.add_argument_group("ROS bags"))
-    p.set_defaults(func=_main)
-
-
-def _main(args) -> int:
-    from hoverfuse.pyref.app import many
-    from hoverfuse.pyref.datasets import rosbag
-
-    config = RunConfig(backend=args.backend, precision=args.precision, model=args.model,
-                       visual_mode=args.visual_mode,
-                       visual_backend=args.visual_backend,
-                       initial_yaw=args.initial_yaw, heading_sigma=args.heading_sigma,
-                       visual_correlation_s=args.visual_correlation, visual_walk=args.visual_walk,
-                       bias_accel_tau=args.accel_tau,
-                       accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
-                       decode_threads=args.decode_threads, progress=not args.no_progress).validate()
-    bag = rosbag.bag_options(args)
-    if len(args.sequence) > 1:
-        rows = many.run_many(args.sequence, args.out, config, args.jobs, bag)
-        print(many.render_table(rows), end="")
-        return 1 if any("error" in r for r in rows) else 0
-    summary = many.run_source(args.sequence[0], args.out, config, bag)
-    f = summary["frames"]
-    print(f"{summary['imu_samples']} IMU samples, {f['total']} frames ({f['valid_visual_yaw']} with a visual yaw, "
-          f"skipped: {f['skipped'] or 'none'}), {summary['heading_updates']['used']} heading updates; "
-          f"{summary['timing']['total_s']:.1f} s -> {args.out}")
-    return 0
