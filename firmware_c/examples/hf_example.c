@@ -19,7 +19,7 @@
  * -v: the visual mode, "paper" (hf_visual.h, Algorithm 1; the default) or "improved" (hf_keyframe.h: levelled
  * keyframes, fused with their own sigma).
  *
- * The frames are interleaved as `hoverfuse run` interleaves them (pyref/app/pipeline.py), so both give the
+ * The frames are interleaved as `hoverfuse run` interleaves them (pyref/app/fusion.py), so both give the
  * same estimates: a frame inside (t_prev, t) is measured, then the prediction is split at its time and its
  * yaw fused there; a frame at t is measured after the sample's accelerometer update. The visual chain starts
  * at the filter's yaw, that yaw is the fallback when the chain breaks, and the improved mode is levelled and
