@@ -3,8 +3,8 @@
     python bench/c_filter.py [--broad /work/shared/data/broad/hdf5] [--skip-arm] [--skip-host]
 
 1. Instructions per call on x86-64 (valgrind --tool=callgrind, inclusive counts of the phase_* functions
-   of firmware_c/arm/bench_main.c) and on the emulated Cortex-M4F (QEMU mps2-an386 with the plugin
-   firmware_c/arm/qemu_insn_count.c, which counts every executed guest instruction; Debian's QEMU supports
+   of firmware_c/m4f/bench_main.c) and on the emulated Cortex-M4F (QEMU mps2-an386 with the plugin
+   firmware_c/m4f/qemu_insn_count.c, which counts every executed guest instruction; Debian's QEMU supports
    plugins but ships none). The M4F measurements come from hoverfuse.firmware_c.measure, which
    tests/m4f/test_ekf_m4f.py also uses to assert the budgets. Counts are per call, loop and call overhead of the benchmark included;
    both are deterministic.
@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoverfuse.firmware_c import measure
+from hoverfuse.firmware_c import manifest, measure
 
 REPO = Path(__file__).resolve().parent.parent
 FIRMWARE = REPO / "firmware_c"
@@ -55,10 +55,9 @@ def run(cmd, **kw):
 # ----------------------------------------------------------------------------- instruction counts
 
 def callgrind_counts(work: Path) -> dict[str, float]:
-    gen = FIRMWARE / "generated" / "float"
     exe = work / "bench_host"
-    run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-g", f"-I{FIRMWARE}", f"-I{gen}",
-         str(FIRMWARE / "arm" / "bench_main.c"), str(FIRMWARE / "hf_ekf.c"), str(FIRMWARE / "hf_trig.c"), str(gen / "hf_kernels.c"), "-lm",
+    run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", "-g", *manifest.include_flags("ekf"),
+         str(FIRMWARE / "m4f" / "bench_main.c"), *map(str, manifest.sources("ekf")), "-lm",
          "-o", str(exe)])
     out = work / "callgrind.out"
     run(["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", str(exe)])

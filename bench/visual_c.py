@@ -1,5 +1,5 @@
 """Figures of the C visual yaw (issue 12): Cortex-M4F instructions per frame (QEMU mps2-an386 with
-firmware_c/arm/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s
+firmware_c/m4f/qemu_insn_count.c, as bench/c_filter.py counts the EKF), RAM, M4F code size and host frames/s
 (the C's: the best of three runs of 2,000 frames).
 
     python bench/visual_c.py [--frames 10] [--work /tmp/hoverfuse-bench]

@@ -1,5 +1,5 @@
-"""Where the paper mode's Cortex-M4F instructions go: a per-function profile of arm/visual_main.c under QEMU
-(firmware_c/arm/qemu_insn_profile.c), over the same frames as bench/visual_c.py.
+"""Where the paper mode's Cortex-M4F instructions go: a per-function profile of m4f/visual_main.c under QEMU
+(firmware_c/m4f/qemu_insn_profile.c), over the same frames as bench/visual_c.py.
 
     python bench/visual_profile.py [--scenario spin] [--frames 10] [--patch 64] [--no-cache] [--top 30] [--lines]
 

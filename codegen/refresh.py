@@ -1,4 +1,4 @@
-"""Regenerate the checked-in kernels under firmware_c/generated/, or check them (``--check``).
+"""Regenerate the checked-in kernels under firmware_c/{ekf,bias}/generated/, or check them (``--check``).
 
 Like SymForce's compare_or_update_directory: the test suite runs the check; this rewrites on demand.
 """
@@ -12,11 +12,17 @@ from pathlib import Path
 from . import generate_bias
 from .generate import render
 
-# every generator: the paper's 4-state kernels, and the bias-aware filter's (issue 11)
-RENDERERS = (render, generate_bias.render)
+# every generator and the firmware module it writes into: the paper's 4-state kernels, the bias-aware filter's
+RENDERERS = (("ekf", render), ("bias", generate_bias.render))
 
-GENERATED = Path(__file__).resolve().parent.parent / "firmware_c" / "generated"
+# the firmware folder: each module's kernels go to GENERATED/<module>/generated/<precision>/
+GENERATED = Path(__file__).resolve().parent.parent / "firmware_c"
 PRECISIONS = ("float", "double")
+
+
+def _outputs(precision: str):
+    """(module, file name, text) of every generated file of one precision."""
+    return [(module, name, text) for module, r in RENDERERS for name, text in r(precision).items()]
 
 
 def differences(root: Path | None = None) -> list[str]:
@@ -24,8 +30,8 @@ def differences(root: Path | None = None) -> list[str]:
     root = GENERATED if root is None else Path(root)
     diffs = []
     for precision in PRECISIONS:
-        for name, text in (kv for r in RENDERERS for kv in r(precision).items()):
-            path = root / precision / name
+        for module, name, text in _outputs(precision):
+            path = root / module / "generated" / precision / name
             old = path.read_text() if path.exists() else ""
             if old != text:
                 diffs.append("".join(difflib.unified_diff(
@@ -40,14 +46,14 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     if args.check:
         diffs = differences(GENERATED)
-        sys.stdout.write("".join(diffs) or "firmware_c/generated is up to date\n")
+        sys.stdout.write("".join(diffs) or "firmware_c/{ekf,bias}/generated is up to date\n")
         return 1 if diffs else 0
     for precision in PRECISIONS:
-        out = GENERATED / precision
-        out.mkdir(parents=True, exist_ok=True)
-        for name, text in (kv for r in RENDERERS for kv in r(precision).items()):
+        for module, name, text in _outputs(precision):
+            out = GENERATED / module / "generated" / precision
+            out.mkdir(parents=True, exist_ok=True)
             (out / name).write_bytes(text.encode())
-        print(f"wrote {out}")
+            print(f"wrote {out / name}")
     return 0
 
 

@@ -1,5 +1,5 @@
 # hoverfuse C filter as a CMake library: add_subdirectory(firmware_c) then link the target `hoverfuse`.
-#   HOVERFUSE_DOUBLE=ON     the double-precision variant (generated/double)
+#   HOVERFUSE_DOUBLE=ON     the double-precision variant (ekf/ and bias/generated/double)
 #   HOVERFUSE_EXAMPLES=ON   also the host examples hf_example and hf_simple (default: only when this is
 #                           the top-level project, so a firmware build that adds it gets the library alone)
 # Cross-compiling for a Cortex-M4F: use your toolchain file, e.g. with
@@ -9,21 +9,51 @@ project(hoverfuse C)
 
 option(HOVERFUSE_DOUBLE "build the double-precision filter" OFF)
 if(HOVERFUSE_DOUBLE)
-  set(HF_GEN ${CMAKE_CURRENT_SOURCE_DIR}/generated/double)
+  set(HF_PRECISION double)
 else()
-  set(HF_GEN ${CMAKE_CURRENT_SOURCE_DIR}/generated/float)
+  set(HF_PRECISION float)
 endif()
 
-add_library(hoverfuse STATIC hf_ekf.c hf_trig.c ${HF_GEN}/hf_kernels.c
-            hf_bias.c ${HF_GEN}/hf_bias_kernels.c)  # the bias-aware filter (hf_bias.h)
-if(NOT HOVERFUSE_DOUBLE)  # the visual yaw (hf_visual.h) is float only
-  target_sources(hoverfuse PRIVATE hf_visual.c hf_phasecorr.c hf_robust.c hf_camera.c hf_vmath.c hf_fft.c
-                 hf_warp.c hf_texture.c)  # the improved mode's primitives
+# The source lists: each module's sources.mk (the Makefile includes the same files). Only NAME := and
+# NAME += lines; hf_manifest(DIR) sets each NAME to its files, prefixed with the module folder.
+function(hf_manifest dir)
+  file(STRINGS ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/sources.mk lines REGEX "^[A-Z_]+ *[:+]= ")
+  set(names "")
+  foreach(line IN LISTS lines)
+    string(REGEX REPLACE "#.*$" "" line "${line}")
+    string(REGEX MATCH "^([A-Z_]+) *([:+])= *(.*)$" _ "${line}")
+    set(name ${CMAKE_MATCH_1})
+    separate_arguments(files UNIX_COMMAND "${CMAKE_MATCH_3}")
+    if(CMAKE_MATCH_2 STREQUAL ":" OR NOT DEFINED value_${name})
+      set(value_${name} "")
+    endif()
+    list(APPEND value_${name} ${files})
+    list(APPEND names ${name})
+  endforeach()
+  list(REMOVE_DUPLICATES names)
+  foreach(name IN LISTS names)
+    if(name MATCHES "_GENERATED")
+      list(TRANSFORM value_${name} PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/generated/${HF_PRECISION}/)
+    else()
+      list(TRANSFORM value_${name} PREPEND ${CMAKE_CURRENT_SOURCE_DIR}/${dir}/)
+    endif()
+    set(${name} ${value_${name}} PARENT_SCOPE)
+  endforeach()
+endfunction()
+foreach(module common ekf bias visual)
+  hf_manifest(${module})
+endforeach()
+
+add_library(hoverfuse STATIC ${COMMON_SOURCES} ${EKF_SOURCES} ${EKF_GENERATED}
+            ${BIAS_SOURCES} ${BIAS_GENERATED})  # the bias-aware filter (hf_bias.h)
+if(NOT HOVERFUSE_DOUBLE)  # the visual yaw (hf_visual.h, hf_keyframe.h) is float only
+  target_sources(hoverfuse PRIVATE ${VISUAL_SOURCES})
 endif()
-if(NOT HOVERFUSE_DOUBLE)  # the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
-  target_sources(hoverfuse PRIVATE hf_keyframe.c hf_level.c)
-endif()
-target_include_directories(hoverfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} PRIVATE ${HF_GEN})
+target_include_directories(hoverfuse PUBLIC ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/common
+                           ${CMAKE_CURRENT_SOURCE_DIR}/ekf ${CMAKE_CURRENT_SOURCE_DIR}/bias
+                           ${CMAKE_CURRENT_SOURCE_DIR}/visual
+                           PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/ekf/generated/${HF_PRECISION}
+                           ${CMAKE_CURRENT_SOURCE_DIR}/bias/generated/${HF_PRECISION})
 set_target_properties(hoverfuse PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
 if(HOVERFUSE_DOUBLE)
   target_compile_definitions(hoverfuse PUBLIC HF_DOUBLE)

@@ -8,22 +8,33 @@
 PRECISION ?= float
 CC ?= gcc
 OPT ?= -O2
-GEN := generated/$(PRECISION)
 BUILD := build/$(PRECISION)
 # -ffp-contract=off: no fused multiply-adds, so every target rounds the same way.
 STRICT := -std=c99 -Wall -Wextra -Wpedantic -Wconversion -Wdouble-promotion -Werror -ffp-contract=off
 DEFS := $(if $(filter double,$(PRECISION)),-DHF_DOUBLE,)
-CPPFLAGS := -I. -I$(GEN) $(DEFS)
-# The visual yaw (float only): hf_visual.h and its units.
-VIS_UNITS := hf_visual hf_phasecorr hf_robust hf_camera hf_vmath hf_fft hf_warp hf_texture
-VIS_HEADERS := $(addsuffix .h,$(VIS_UNITS)) hf_trig.h hf_real.h
-# the FFT's and the phase correlation's fast paths (included by their .c only)
-VIS_HEADERS += hf_fft_m4.h hf_fft_vec.h hf_phasecorr_m4.h hf_phasecorr_vec.h
-# the improved mode (hf_keyframe.h): the keyframe tracker and its levelling
-VIS_UNITS += hf_keyframe hf_level
-VIS_HEADERS += hf_keyframe.h hf_level.h
-OBJS := $(BUILD)/hf_ekf.o $(BUILD)/hf_trig.o $(BUILD)/hf_kernels.o $(BUILD)/hf_bias.o $(BUILD)/hf_bias_kernels.o \
-	$(if $(filter float,$(PRECISION)),$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))))
+
+# The source lists: one manifest per module (common/ ekf/ bias/ visual/, each its sources.mk); the visual
+# yaw is float only. Everything below derives from them, so a new .c is one line in its module's manifest.
+include common/sources.mk ekf/sources.mk bias/sources.mk visual/sources.mk
+# module sources and headers, with their folder: $(call hf_files,DIR,LIST)
+hf_files = $(addprefix $(1)/,$(2))
+# the library's sources for a precision: $(call hf_sources,PRECISION)
+hf_sources = $(call hf_files,common,$(COMMON_SOURCES)) $(call hf_files,ekf,$(EKF_SOURCES)) \
+	$(call hf_files,ekf/generated/$(1),$(EKF_GENERATED)) $(call hf_files,bias,$(BIAS_SOURCES)) \
+	$(call hf_files,bias/generated/$(1),$(BIAS_GENERATED))
+hf_headers = $(call hf_files,common,$(COMMON_HEADERS)) $(call hf_files,ekf,$(EKF_HEADERS)) \
+	$(call hf_files,ekf/generated/$(1),$(EKF_GENERATED_HEADERS)) $(call hf_files,bias,$(BIAS_HEADERS)) \
+	$(call hf_files,bias/generated/$(1),$(BIAS_GENERATED_HEADERS)) hoverfuse.h
+VIS_SOURCES := $(call hf_files,visual,$(VISUAL_SOURCES))
+VIS_HEADERS := $(call hf_files,visual,$(VISUAL_HEADERS))
+# include directories: this folder (hoverfuse.h), each module's and the precision's generated kernels
+hf_includes = -I. -Icommon -Iekf -Ibias -Ivisual -Iekf/generated/$(1) -Ibias/generated/$(1)
+CPPFLAGS := $(call hf_includes,$(PRECISION)) $(DEFS)
+# objects by file name (build/<precision>/hf_ekf.o, ...), each with a rule naming its source
+hf_objs = $(addprefix $(2)/,$(notdir $(1:.c=.o)))
+SOURCES := $(call hf_sources,$(PRECISION)) $(if $(filter float,$(PRECISION)),$(VIS_SOURCES))
+HEADERS := $(call hf_headers,$(PRECISION)) $(VIS_HEADERS)
+OBJS := $(call hf_objs,$(SOURCES),$(BUILD))
 
 .PHONY: all clean example-run arm arm-check arm-bench arm-visual
 all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example $(BUILD)/hf_simple
@@ -31,23 +42,9 @@ all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example $(BUILD)/hf_simple
 $(BUILD):
 	mkdir -p $@
 
-$(BUILD)/hf_ekf.o: hf_ekf.c hf_ekf.h hf_real.h hf_trig.h $(GEN)/hf_kernels.h | $(BUILD)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
-
-$(BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(BUILD)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
-
-$(BUILD)/hf_kernels.o: $(GEN)/hf_kernels.c $(GEN)/hf_kernels.h | $(BUILD)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
-
-$(BUILD)/hf_bias.o: hf_bias.c hf_bias.h hf_ekf.h hf_real.h hf_trig.h $(GEN)/hf_bias_kernels.h | $(BUILD)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
-
-$(BUILD)/hf_bias_kernels.o: $(GEN)/hf_bias_kernels.c $(GEN)/hf_bias_kernels.h | $(BUILD)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
-
-$(addprefix $(BUILD)/,$(addsuffix .o,$(VIS_UNITS))): $(BUILD)/%.o: %.c $(VIS_HEADERS) | $(BUILD)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
+$(foreach src,$(SOURCES),$(eval $(call hf_objs,$(src),$(BUILD)): $(src)))
+$(OBJS): $(HEADERS) | $(BUILD)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $(filter %.c,$^) -o $@
 
 $(BUILD)/libhoverfuse.a: $(OBJS)
 	$(AR) rcs $@ $^
@@ -75,11 +72,12 @@ ARM_BUILD ?= build/arm
 ARM_CPU := -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard
 ARM_CFLAGS := $(STRICT) $(ARM_CPU) -Os -fno-math-errno -ffunction-sections -fdata-sections -fstack-usage \
 	-fcallgraph-info=su
-ARM_OBJS := $(ARM_BUILD)/hf_ekf.o $(ARM_BUILD)/hf_trig.o $(ARM_BUILD)/hf_kernels.o $(ARM_BUILD)/hf_bias.o \
-	$(ARM_BUILD)/hf_bias_kernels.o
-ARM_VIS_OBJS := $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(VIS_UNITS)))
-# The visual yaw's per-frame loops (issue 12's instruction budget) at -O2 instead of -Os: the same float
-# operations (no fast-math, no contraction), so the same bits; ARM_VIS_OPT=-Os for the smallest text.
+ARM_SOURCES := $(call hf_sources,float)
+ARM_OBJS := $(call hf_objs,$(ARM_SOURCES),$(ARM_BUILD))
+ARM_VIS_OBJS := $(call hf_objs,$(VIS_SOURCES),$(ARM_BUILD))
+ARM_INCLUDES := $(call hf_includes,float)
+# The visual yaw's per-frame loops at -O2 instead of -Os: the same float operations (no fast-math, no
+# contraction), so the same bits; ARM_VIS_OPT=-Os for the smallest text.
 ARM_VIS_HOT := hf_fft hf_phasecorr hf_visual hf_robust
 ARM_VIS_OPT ?= -O2
 $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(ARM_VIS_HOT))): ARM_UNIT_OPT := $(ARM_VIS_OPT)
@@ -87,23 +85,12 @@ $(addprefix $(ARM_BUILD)/,$(addsuffix .o,$(ARM_VIS_HOT))): ARM_UNIT_OPT := $(ARM
 $(ARM_BUILD):
 	mkdir -p $@
 
-$(ARM_BUILD)/hf_ekf.o: hf_ekf.c hf_ekf.h hf_real.h hf_trig.h generated/float/hf_kernels.h | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
+$(foreach src,$(ARM_SOURCES) $(VIS_SOURCES),$(eval $(call hf_objs,$(src),$(ARM_BUILD)): $(src)))
+$(ARM_OBJS): $(call hf_headers,float) | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_INCLUDES) -c $(filter %.c,$^) -o $@
 
-$(ARM_BUILD)/hf_trig.o: hf_trig.c hf_trig.h hf_real.h | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) -I. -c $< -o $@
-
-$(ARM_BUILD)/hf_kernels.o: generated/float/hf_kernels.c generated/float/hf_kernels.h | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
-
-$(ARM_BUILD)/hf_bias.o: hf_bias.c hf_bias.h hf_ekf.h hf_real.h hf_trig.h generated/float/hf_bias_kernels.h | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
-
-$(ARM_BUILD)/hf_bias_kernels.o: generated/float/hf_bias_kernels.c generated/float/hf_bias_kernels.h | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Igenerated/float -c $< -o $@
-
-$(ARM_VIS_OBJS): $(ARM_BUILD)/%.o: %.c $(VIS_HEADERS) | $(ARM_BUILD)
-	$(ARM_CC) $(ARM_CFLAGS) $(ARM_UNIT_OPT) -I. -c $< -o $@
+$(ARM_VIS_OBJS): $(call hf_headers,float) $(VIS_HEADERS) | $(ARM_BUILD)
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_UNIT_OPT) $(ARM_INCLUDES) -c $(filter %.c,$^) -o $@
 
 $(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS) $(ARM_VIS_OBJS)
 	$(ARM_AR) rcs $@ $^
@@ -111,47 +98,46 @@ $(ARM_BUILD)/libhoverfuse.a: $(ARM_OBJS) $(ARM_VIS_OBJS)
 arm: $(ARM_BUILD)/libhoverfuse.a
 	$(ARM_SIZE) $(ARM_OBJS)
 	@echo "stack (bytes) per function:"
-	@cat $(ARM_BUILD)/hf_ekf.su $(ARM_BUILD)/hf_trig.su $(ARM_BUILD)/hf_kernels.su $(ARM_BUILD)/hf_bias.su \
-		$(ARM_BUILD)/hf_bias_kernels.su
+	@cat $(ARM_OBJS:.o=.su)
 
-# The QEMU test programs: start-up, semihosting and a linker script for mps2-an386 (arm/).
+# The QEMU test programs: start-up, semihosting and a linker script for mps2-an386 (m4f/).
 ARM_INPUTS ?= $(ARM_BUILD)
-ARM_LDFLAGS := $(ARM_CPU) -nostartfiles -T arm/mps2_an386.ld -Wl,--gc-sections --specs=nosys.specs
+ARM_LDFLAGS := $(ARM_CPU) -nostartfiles -T m4f/mps2_an386.ld -Wl,--gc-sections --specs=nosys.specs
 
-$(ARM_BUILD)/hf_check.elf: arm/check_main.c arm/startup.c arm/semihost.h $(ARM_INPUTS)/hf_check_inputs.h \
+$(ARM_BUILD)/hf_check.elf: m4f/check_main.c m4f/startup.c m4f/semihost.h $(ARM_INPUTS)/hf_check_inputs.h \
 		$(ARM_BUILD)/libhoverfuse.a
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/check_main.c arm/startup.c \
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_INCLUDES) -Im4f -I$(ARM_INPUTS) m4f/check_main.c m4f/startup.c \
 		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
 
 arm-check: $(ARM_BUILD)/hf_check.elf
 
-$(ARM_BUILD)/hf_bench.elf: arm/bench_main.c arm/startup.c arm/semihost.h $(ARM_BUILD)/libhoverfuse.a
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm arm/bench_main.c arm/startup.c $(ARM_BUILD)/libhoverfuse.a \
+$(ARM_BUILD)/hf_bench.elf: m4f/bench_main.c m4f/startup.c m4f/semihost.h $(ARM_BUILD)/libhoverfuse.a
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_INCLUDES) -Im4f m4f/bench_main.c m4f/startup.c $(ARM_BUILD)/libhoverfuse.a \
 		$(ARM_LDFLAGS) -lm -o $@
 
 arm-bench: $(ARM_BUILD)/hf_bench.elf
 
-# The visual yaw on QEMU: ARM_INPUTS holds hf_visual_inputs.h and hf_visual_frames.raw (see arm/visual_main.c).
+# The visual yaw on QEMU: ARM_INPUTS holds hf_visual_inputs.h and hf_visual_frames.raw (see m4f/visual_main.c).
 $(ARM_BUILD)/hf_visual_frames.o: $(ARM_INPUTS)/hf_visual_frames.raw | $(ARM_BUILD)
 	cd $(ARM_INPUTS) && arm-none-eabi-objcopy -I binary -O elf32-littlearm -B arm \
 		--rename-section .data=.rodata,alloc,load,readonly,data,contents hf_visual_frames.raw $(abspath $@)
 
-$(ARM_BUILD)/hf_visual_check.elf: arm/visual_main.c arm/startup.c arm/semihost.h $(ARM_INPUTS)/hf_visual_inputs.h \
+$(ARM_BUILD)/hf_visual_check.elf: m4f/visual_main.c m4f/startup.c m4f/semihost.h $(ARM_INPUTS)/hf_visual_inputs.h \
 		$(ARM_BUILD)/hf_visual_frames.o $(ARM_BUILD)/libhoverfuse.a
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/visual_main.c arm/startup.c $(ARM_BUILD)/hf_visual_frames.o \
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_INCLUDES) -Im4f -I$(ARM_INPUTS) m4f/visual_main.c m4f/startup.c $(ARM_BUILD)/hf_visual_frames.o \
 		$(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
 
 arm-visual: $(ARM_BUILD)/hf_visual_check.elf
 
 # The keyframe tracker (improved mode) on QEMU: ARM_INPUTS holds hf_keyframe_inputs.h and hf_keyframe_frames.raw
-# (see arm/keyframe_main.c; written by visual_binding.write_keyframe_arm_inputs).
+# (see m4f/keyframe_main.c; written by visual_binding.write_keyframe_arm_inputs).
 $(ARM_BUILD)/hf_keyframe_frames.o: $(ARM_INPUTS)/hf_keyframe_frames.raw | $(ARM_BUILD)
 	cd $(ARM_INPUTS) && arm-none-eabi-objcopy -I binary -O elf32-littlearm -B arm \
 		--rename-section .data=.rodata,alloc,load,readonly,data,contents hf_keyframe_frames.raw $(abspath $@)
 
-$(ARM_BUILD)/hf_keyframe_check.elf: arm/keyframe_main.c arm/startup.c arm/semihost.h \
+$(ARM_BUILD)/hf_keyframe_check.elf: m4f/keyframe_main.c m4f/startup.c m4f/semihost.h \
 		$(ARM_INPUTS)/hf_keyframe_inputs.h $(ARM_BUILD)/hf_keyframe_frames.o $(ARM_BUILD)/libhoverfuse.a
-	$(ARM_CC) $(ARM_CFLAGS) -I. -Iarm -I$(ARM_INPUTS) arm/keyframe_main.c arm/startup.c \
+	$(ARM_CC) $(ARM_CFLAGS) $(ARM_INCLUDES) -Im4f -I$(ARM_INPUTS) m4f/keyframe_main.c m4f/startup.c \
 		$(ARM_BUILD)/hf_keyframe_frames.o $(ARM_BUILD)/libhoverfuse.a $(ARM_LDFLAGS) -lm -o $@
 
 .PHONY: arm-keyframe

@@ -9,11 +9,10 @@ from pathlib import Path
 import numpy as np
 
 from hoverfuse.firmware_c.binding import BASE_CFLAGS, STRICT_CFLAGS
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
-SOURCES = ("hf_bias.c", "hf_trig.c")
-HEADERS = ("hf_bias.h", "hf_ekf.h", "hf_real.h", "hf_trig.h")
 MODELS = {"g": 0, "ga": 1}
 SETTINGS_FIELDS = (
     "gyro_noise_density", "gyro_random_walk", "gyro_bias_sigma", "accel_random_walk", "accel_bias_sigma",
@@ -28,12 +27,12 @@ STATE_LEN = 13 + 45
 def build(precision: str = "float", extra_cflags=(), out_dir: Path | None = None) -> Path:
     if precision not in ("float", "double"):
         raise ValueError("precision must be 'float' or 'double'")
-    gen = HERE / "generated" / precision
-    sources = [HERE / s for s in SOURCES] + [gen / "hf_bias_kernels.c"]
-    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", f"-I{gen}", *extra_cflags]
+    # common/ and bias/ sources.mk: the runtime, then the kernels of bias/generated/<precision>
+    sources = manifest.sources("bias", precision)
+    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, *manifest.include_flags("bias", precision), *extra_cflags]
     if precision == "double":
         flags.append("-DHF_DOUBLE")
-    headers = [HERE / s for s in HEADERS] + [gen / "hf_bias_kernels.h"]
+    headers = manifest.headers("bias", precision)
     return build_shared_library(f"hoverfuse_bias_{precision}", sources, headers, flags, out_dir)
 
 

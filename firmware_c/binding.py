@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
-RUNTIME_SOURCES = ("hf_ekf.c", "hf_trig.c")
 # -ffp-contract=off: no fused multiply-adds, so every build rounds the same way (host, MCU, tests).
 BASE_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
 STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")
@@ -25,14 +25,26 @@ SETTINGS_FIELDS = (
 )
 
 
+def _with_generated(paths: list[Path], precision: str, generated_dir: Path | None) -> list[Path]:
+    """The manifest's files, those under ekf/generated/<precision> taken from generated_dir instead."""
+    gen = HERE / "ekf" / "generated" / precision
+    return [Path(generated_dir) / p.name if generated_dir and p.parent == gen else p for p in paths]
+
+
 def c_sources(precision: str, generated_dir: Path | None = None) -> list[Path]:
-    gen = Path(generated_dir) if generated_dir else HERE / "generated" / precision
-    return [HERE / s for s in RUNTIME_SOURCES] + [gen / "hf_kernels.c"]
+    """common/ and ekf/ sources.mk: the runtime's .c files, then the kernels (last)."""
+    return _with_generated(manifest.sources("ekf", precision), precision, generated_dir)
+
+
+def c_headers(precision: str, generated_dir: Path | None = None) -> list[Path]:
+    return _with_generated(manifest.headers("ekf", precision), precision, generated_dir)
 
 
 def compile_flags(precision: str, generated_dir: Path | None = None) -> list[str]:
-    gen = Path(generated_dir) if generated_dir else HERE / "generated" / precision
-    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", f"-I{gen}"]
+    gen = HERE / "ekf" / "generated" / precision
+    incs = [f"-I{generated_dir}" if generated_dir and d == gen else f"-I{d}"
+            for d in manifest.include_dirs("ekf", precision)]
+    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, *incs]
     if precision == "double":
         flags.append("-DHF_DOUBLE")
     return flags
@@ -44,7 +56,7 @@ def build(precision: str = "float", generated_dir: Path | None = None, extra_cfl
     if precision not in ("float", "double"):
         raise ValueError("precision must be 'float' or 'double'")
     sources = c_sources(precision, generated_dir)
-    headers = [HERE / "hf_ekf.h", HERE / "hf_real.h", HERE / "hf_trig.h", sources[-1].with_suffix(".h")]
+    headers = c_headers(precision, generated_dir)
     flags = compile_flags(precision, generated_dir) + list(extra_cflags)
     return build_shared_library(f"hoverfuse_{precision}", sources, headers, flags, out_dir)
 

@@ -3,9 +3,9 @@
     from hoverfuse.firmware_c.measure import qemu_marks, arm_text_bytes, worst_stack
 
 - qemu_marks(elf): run a program on qemu-system-arm -M mps2-an386 with the instruction-count plugin
-  (arm/qemu_insn_count.c, built once into a cache folder) and return the executed-instruction count at each
+  (m4f/qemu_insn_count.c, built once into a cache folder) and return the executed-instruction count at each
   call of the program's `hf_bench_mark` function. Differences of marks are exact instruction counts.
-- qemu_profile(elf): the executed instructions of a whole run per function (arm/qemu_insn_profile.c), for
+- qemu_profile(elf): the executed instructions of a whole run per function (m4f/qemu_insn_profile.c), for
   bench/visual_profile.py.
 - arm_text_bytes(objects): the summed .text of objects (arm-none-eabi-size).
 - worst_stack(ci_files): the deepest call chain of -fcallgraph-info=su .ci files, frames from -fstack-usage.
@@ -25,11 +25,11 @@ from pathlib import Path
 from hoverfuse.firmware_c.shared_library import compiler, compiler_identity
 
 HERE = Path(__file__).resolve().parent
-PLUGIN_SOURCE = HERE / "arm" / "qemu_insn_count.c"
-PROFILE_SOURCE = HERE / "arm" / "qemu_insn_profile.c"
+PLUGIN_SOURCE = HERE / "m4f" / "qemu_insn_count.c"
+PROFILE_SOURCE = HERE / "m4f" / "qemu_insn_profile.c"
 MARK_SYMBOL = "hf_bench_mark"
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
-# arm/bench_main.c: each phase is framed by two marks and makes BENCH_K calls, in this order.
+# m4f/bench_main.c: each phase is framed by two marks and makes BENCH_K calls, in this order.
 BENCH_PHASES = ("loop", "predict", "accel", "heading", "full", "batch", "batch_gated")
 BENCH_K = 1000
 
@@ -88,7 +88,7 @@ def function_ranges(elf: Path) -> list[tuple[int, int, str]]:
 
 def qemu_address_counts(elf: Path, timeout: float = 1200) -> tuple[dict[int, int], int]:
     """Executed instructions per address over a whole run of `elf` on the emulated M4F, and the count the
-    plugin could not place (addresses above its 4 MB code window, arm/qemu_insn_profile.c's "outside")."""
+    plugin could not place (addresses above its 4 MB code window, m4f/qemu_insn_profile.c's "outside")."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "profile.txt"
         _run([*QEMU, "-kernel", str(elf), "-plugin", f"{plugin_path(PROFILE_SOURCE)},out={out}", "-d", "plugin"],

@@ -1,7 +1,7 @@
 """ctypes access to the improved mode's reproducible primitives, for the tests: hf_warp (bicubic affine
 re-sampling), hf_texture (key-window selection) and hf_camera (distortion both ways).
 
-Built like visual_binding.py: compiled on first use into shared_library.py's content-keyed cache.
+The functions live in the visual module's library: visual_binding.build, from visual/sources.mk.
 """
 from __future__ import annotations
 
@@ -11,21 +11,16 @@ from pathlib import Path
 
 import numpy as np
 
-from hoverfuse.firmware_c.binding import STRICT_CFLAGS
-from hoverfuse.firmware_c.shared_library import build_shared_library
-from hoverfuse.firmware_c.visual_binding import VISUAL_CFLAGS, c_camera
+from hoverfuse.firmware_c.visual_binding import build, c_camera
 
 HERE = Path(__file__).resolve().parent
-SOURCES = ("hf_warp.c", "hf_texture.c", "hf_camera.c", "hf_trig.c")
-HEADERS = ("hf_warp.h", "hf_texture.h", "hf_camera.h", "hf_trig.h", "hf_real.h")
 MAX_WINDOWS = 16
 
 
 @lru_cache(maxsize=None)
 def library(extra_cflags: tuple[str, ...] = ()) -> ctypes.CDLL:
-    flags = [*VISUAL_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", *extra_cflags]
-    path = build_shared_library("hfprims", [HERE / s for s in SOURCES], [HERE / h for h in HEADERS], flags)
-    return ctypes.CDLL(str(path))
+    """The visual module's library (visual/sources.mk, the same build as visual_binding.build)."""
+    return ctypes.CDLL(str(build(extra_cflags)))
 
 
 def _image(img) -> np.ndarray:

@@ -13,18 +13,14 @@ from pathlib import Path
 import numpy as np
 
 from hoverfuse.firmware_c.binding import STRICT_CFLAGS
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
-VISUAL_SOURCES = ("hf_visual.c", "hf_phasecorr.c", "hf_robust.c", "hf_camera.c", "hf_vmath.c", "hf_fft.c",
-                  "hf_trig.c")
-VISUAL_HEADERS = ("hf_visual.h", "hf_phasecorr.h", "hf_robust.h", "hf_camera.h", "hf_vmath.h", "hf_fft.h",
-                  "hf_trig.h", "hf_real.h")
-# the fast paths, included by their .c
-VISUAL_HEADERS += ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")
-# the improved mode's units: the tracker, levelling, and the reproducible primitives it re-samples and keys with
-VISUAL_SOURCES += ("hf_keyframe.c", "hf_level.c", "hf_warp.c", "hf_texture.c")
-VISUAL_HEADERS += ("hf_keyframe.h", "hf_level.h", "hf_warp.h", "hf_texture.h")
+# common/ and visual/ sources.mk (absolute paths): both modes, their units and the fast paths
+VISUAL_SOURCES = tuple(manifest.sources("visual"))
+VISUAL_HEADERS = tuple(manifest.headers("visual"))
+VISUAL_INCLUDES = tuple(manifest.include_flags("visual"))
 # HfVisualStatus -> pyref's reason names (pyref's "no_image" is the binding's: a missing frame never reaches C)
 REASONS = ("ok", "first_frame", "dark", "saturated", "textureless", "weak_peaks", "too_few_inliers",
            "homography_failed", "error", "out_of_view")
@@ -72,9 +68,8 @@ VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off", "-fno-math-err
 
 def build(extra_cflags=(), out_dir: Path | None = None) -> Path:
     """Compile the visual module into a shared library; return its path (cached by content hash)."""
-    sources = [HERE / s for s in VISUAL_SOURCES]
-    flags = [*VISUAL_CFLAGS, *STRICT_CFLAGS, f"-I{HERE}", *extra_cflags]
-    return build_shared_library("hfvisual", sources, [HERE / s for s in VISUAL_HEADERS], flags, out_dir)
+    flags = [*VISUAL_CFLAGS, *STRICT_CFLAGS, *VISUAL_INCLUDES, *extra_cflags]
+    return build_shared_library("hfvisual", list(VISUAL_SOURCES), list(VISUAL_HEADERS), flags, out_dir)
 
 
 class CFft:
@@ -380,7 +375,7 @@ HF_KF_MAX_WINDOWS = 16
 
 def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float = math.nan,
                      cache_spectra: bool = True) -> int:
-    """hf_visual_inputs.h and hf_visual_frames.raw for arm/visual_main.c (``make arm-visual ARM_INPUTS=folder``);
+    """hf_visual_inputs.h and hf_visual_frames.raw for m4f/visual_main.c (``make arm-visual ARM_INPUTS=folder``);
     returns the buffer bytes the program reserves."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -407,7 +402,7 @@ def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float
 
 def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_spectra: bool = True,
                lib: VisualLibrary | None = None) -> list[str]:
-    """What arm/visual_main.c prints, computed by the host float build (for the bit-exactness check); lib:
+    """What m4f/visual_main.c prints, computed by the host float build (for the bit-exactness check); lib:
     another build of it (default: build())."""
     vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra, lib=lib)
     hexf = lambda x: f"{int(np.float32(x).view(np.uint32)):08x}"  # noqa: E731
@@ -427,7 +422,7 @@ def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_s
 
 
 def write_keyframe_arm_inputs(folder: Path, camera, settings, frames, attitudes, cache_spectra: bool = True) -> int:
-    """hf_keyframe_inputs.h and hf_keyframe_frames.raw for arm/keyframe_main.c (``make arm-keyframe
+    """hf_keyframe_inputs.h and hf_keyframe_frames.raw for m4f/keyframe_main.c (``make arm-keyframe
     ARM_INPUTS=folder``): mode "improved" settings, one attitude (w, x, y, z) per frame; returns the buffer
     bytes the program reserves."""
     folder = Path(folder)
@@ -452,7 +447,7 @@ def write_keyframe_arm_inputs(folder: Path, camera, settings, frames, attitudes,
 
 
 def keyframe_host_lines(camera, settings, frames, attitudes, cache_spectra: bool = True) -> list[str]:
-    """What arm/keyframe_main.c prints, computed by the host float build (for the bit-exactness check)."""
+    """What m4f/keyframe_main.c prints, computed by the host float build (for the bit-exactness check)."""
     vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra)
     hexf = lambda x: f"{int(np.float32(x).view(np.uint32)):08x}"  # noqa: E731
     lib, out = vy.c.lib, []

@@ -55,8 +55,8 @@ def build_example(work: Path) -> Path:
     if work.exists():
         shutil.rmtree(work)
     shutil.copytree(src, work, ignore=shutil.ignore_patterns("build", "__pycache__", "*.py", "generated"))
-    generate(work / "generated" / "float", "float")
-    generate_bias.generate(work / "generated" / "float", "float")  # the library also builds hf_bias.c
+    generate(work / "ekf" / "generated" / "float", "float")
+    generate_bias.generate(work / "bias" / "generated" / "float", "float")  # the library also builds hf_bias.c
     subprocess.run(["make", "-s", "-C", str(work), "PRECISION=float"], check=True)
     return work / "build" / "float" / "hf_example"
 

@@ -54,7 +54,7 @@ def _documented_parameters(comment, section):
 def test_comments_name_the_declared_parameters_with_the_runtime_sizes():
     header = render("float")["hf_kernels.h"]
     # The packed arrays as hf_ekf.h declares them: HfState x, the innovation structs' v.
-    runtime = (FIRMWARE / "hf_ekf.h").read_text()
+    runtime = (FIRMWARE / "ekf" / "hf_ekf.h").read_text()
     state, accel, heading = (int(re.search(p, runtime).group(1)) for p in (
         r"hf_real x\[(\d+)\];", r"hf_real v\[(\d+)\];\s*\} HfAccelInnovation;",
         r"hf_real v\[(\d+)\];\s*\} HfHeadingInnovation;"))
@@ -84,8 +84,9 @@ def test_banner_hash_covers_the_model_and_the_generator(tmp_path):
 
 
 def test_check_prints_a_unified_diff_of_a_stale_copy(tmp_path, monkeypatch, capsys):
-    shutil.copytree(refresh.GENERATED, tmp_path, dirs_exist_ok=True)
-    stale = tmp_path / "double" / "hf_kernels.h"
+    for module in ("ekf", "bias"):
+        shutil.copytree(refresh.GENERATED / module / "generated", tmp_path / module / "generated")
+    stale = tmp_path / "ekf" / "generated" / "double" / "hf_kernels.h"
     lines = stale.read_text().splitlines(True)
     lines[20] = "/* edited by hand */\n"
     stale.write_text("".join(lines))

@@ -8,6 +8,7 @@ import pytest
 
 from hoverfuse.codegen import refresh
 from hoverfuse.codegen.generate import render, source_hash as model_hash
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS
 from hoverfuse.model.ekf import FilterOptions
 from hoverfuse.pyref.app.cli import main as cli
@@ -21,7 +22,7 @@ FLOAT_OK = {name + "f" for name in DOUBLE_LIBM} | {"memcpy", "memset", "hfk_init
 
 def test_checked_in_kernels_equal_a_fresh_generation():
     diffs = refresh.differences()
-    assert not diffs, "firmware_c/generated is stale; run python -m hoverfuse.codegen.refresh\n" + diffs[0][:3000]
+    assert not diffs, "firmware_c/{ekf,bias}/generated is stale; run python -m hoverfuse.codegen.refresh\n" + diffs[0][:3000]
 
 
 def test_generation_is_deterministic_and_bannered(tmp_path):
@@ -70,10 +71,9 @@ def _symbols(obj, which="--undefined-only"):
 def test_float_build_is_warning_free_and_uses_no_double_math(tmp_path, opt):
     """-Werror with -Wconversion -Wdouble-promotion, then the objects themselves: no double libm symbol
     and no double-precision instruction anywhere in the code."""
-    gen = FIRMWARE / "generated" / "float"
-    for src in (FIRMWARE / "hf_ekf.c", FIRMWARE / "hf_trig.c", gen / "hf_kernels.c"):
+    for src in manifest.sources("ekf", "float"):  # common/ and ekf/ sources.mk
         obj = tmp_path / (src.stem + ".o")
-        result = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, opt, f"-I{FIRMWARE}", f"-I{gen}",
+        result = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, opt, *manifest.include_flags("ekf", "float"),
                                  "-c", str(src), "-o", str(obj)], capture_output=True, text=True)
         assert result.returncode == 0 and result.stderr == "", result.stderr
         assert_float_object(obj, allowed=FLOAT_OK)  # tests/support/purity.py: symbols and instructions, any arch

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from support.bias_sequences import hover_with_rest
 
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, SETTINGS_FIELDS, CBias, CBiasLibrary
 from hoverfuse.firmware_c.measure import qemu_marks, worst_stack
 from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
@@ -26,7 +27,7 @@ CPU = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
 CFLAGS = ["-std=c99", "-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror",
           "-ffp-contract=off", *CPU, "-Os", "-fno-math-errno", "-ffunction-sections", "-fdata-sections",
           "-fstack-usage", "-fcallgraph-info=su"]
-LDFLAGS = [*CPU, "-nostartfiles", "-T", str(FIRMWARE / "arm" / "mps2_an386.ld"), "-Wl,--gc-sections",
+LDFLAGS = [*CPU, "-nostartfiles", "-T", str(FIRMWARE / "m4f" / "mps2_an386.ld"), "-Wl,--gc-sections",
            "--specs=nosys.specs"]
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
         "-kernel"]
@@ -60,7 +61,7 @@ def _run(cmd, **kw):
 
 
 def _sources(unit):
-    return FIRMWARE / ("generated/float/" if unit == "hf_bias_kernels" else "") / f"{unit}.c"
+    return next(p for p in manifest.sources("bias") if p.stem == unit)  # common/ and bias/ sources.mk
 
 
 @pytest.fixture(scope="module")
@@ -68,7 +69,7 @@ def arm(tmp_path_factory):
     """Objects of the three builds: all models, the gyro-bias model alone (-DHF_BIAS_WITH_ACCEL_BIAS=0) and
     the accel-bias model alone (-DHF_BIAS_WITH_GYRO_BIAS=0)."""
     out = tmp_path_factory.mktemp("bias_arm")
-    inc = [f"-I{FIRMWARE}", f"-I{FIRMWARE / 'generated' / 'float'}", f"-I{FIRMWARE / 'arm'}"]
+    inc = [*manifest.include_flags("bias"), f"-I{FIRMWARE / 'm4f'}"]
     objs = {}
     for variant, defs in (("all", []), ("g", ["-DHF_BIAS_WITH_ACCEL_BIAS=0"]), ("ga", ["-DHF_BIAS_WITH_GYRO_BIAS=0"])):
         (out / variant).mkdir()
@@ -102,8 +103,8 @@ def test_no_heap_no_double_no_globals(arm):
 def _link(arm, variant, main, name, extra_inc=()):
     out, inc, objs = arm
     elf = out / variant / name
-    _run(["arm-none-eabi-gcc", *CFLAGS, *inc, *[f"-I{d}" for d in extra_inc], str(FIRMWARE / "arm" / main),
-          str(FIRMWARE / "arm" / "startup.c"), *(str(objs[(variant, u)]) for u in UNITS), *LDFLAGS, "-lm",
+    _run(["arm-none-eabi-gcc", *CFLAGS, *inc, *[f"-I{d}" for d in extra_inc], str(FIRMWARE / "m4f" / main),
+          str(FIRMWARE / "m4f" / "startup.c"), *(str(objs[(variant, u)]) for u in UNITS), *LDFLAGS, "-lm",
           "-o", str(elf)], cwd=out / variant)
     return elf
 

@@ -1,5 +1,5 @@
 """The C visual yaw on the emulated Cortex-M4F (QEMU mps2-an386) gives the host float build's bits, frame by
-frame, on a short simulated sequence linked into the program (arm/visual_main.c)."""
+frame, on a short simulated sequence linked into the program (m4f/visual_main.c)."""
 import math
 import shutil
 import subprocess
@@ -49,7 +49,7 @@ def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path
 
 def m4f_counts(tmp_path, settings):
     """(per-frame instruction counts, module RAM = hf_visual_buffer_bytes + sizeof(HfVisual) on the M4F) of
-    arm/visual_main.c over the spinning sequence of test_qemu_... (every patch moves: every frame runs the
+    m4f/visual_main.c over the spinning sequence of test_qemu_... (every patch moves: every frame runs the
     second pass)."""
     seq = simulate(tmp_path / "spin", duration=0.3, seed=6, scenario="spin")
     cam = asl.read_camera(seq / "mav0" / "cam0")

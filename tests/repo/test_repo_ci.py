@@ -90,9 +90,9 @@ def test_a_skip_is_an_error_only_under_ci(tmp_path, ci, outcome):
 
 
 def test_the_package_ships_the_qemu_plugin_source():
-    """hoverfuse.firmware_c.measure builds firmware_c/arm/qemu_insn_count.c: an installed package needs it."""
+    """hoverfuse.firmware_c.measure builds firmware_c/m4f/qemu_insn_count.c: an installed package needs it."""
     import fnmatch
 
     data = _generator().tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
-    assert (REPO / "firmware_c" / "arm" / "qemu_insn_count.c").exists()
-    assert any(fnmatch.fnmatch("arm/qemu_insn_count.c", pattern) for pattern in data["hoverfuse.firmware_c"])
+    assert (REPO / "firmware_c" / "m4f" / "qemu_insn_count.c").exists()
+    assert any(fnmatch.fnmatch("m4f/qemu_insn_count.c", pattern) for pattern in data["hoverfuse.firmware_c"])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.binding import STRICT_CFLAGS
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 from support.sanitized import run_sanitized
@@ -24,10 +25,9 @@ DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="missing gcc")
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
-    gen = FIRMWARE / "generated" / precision
-    flags = [*STRICT_CFLAGS, f"-I{FIRMWARE}", f"-I{gen}", *(["-DHF_DOUBLE"] if precision == "double" else [])]
-    sources = [FIRMWARE / "hf_bias.c", FIRMWARE / "hf_trig.c", gen / "hf_bias_kernels.c",
-               Path(__file__).parent / "hf_bias_stress.c"]
+    flags = [*STRICT_CFLAGS, *manifest.include_flags("bias", precision),
+             *(["-DHF_DOUBLE"] if precision == "double" else [])]
+    sources = [*manifest.sources("bias", precision), Path(__file__).parent / "hf_bias_stress.c"]
     out = run_sanitized(sources, tmp_path / "hf_bias_stress", flags)
     seen = [int(v) for v in re.search(r"statuses:((?: \d+){10})", out).group(1).split()]
     assert all(seen[s] > 0 for s in (0, 3, 4, 5, 7, 9)), seen  # OK, the errors, and the gate
@@ -171,10 +171,9 @@ def test_restart_keeps_the_biases_as_the_reference_does(accel_bias):
 @pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("objdump") is None, reason="missing binutils")
 @pytest.mark.parametrize("opt", ["-O0", "-O2", "-Os"])
 def test_float_objects_have_no_double_math(tmp_path, opt):
-    gen = FIRMWARE / "generated" / "float"
-    for src in (FIRMWARE / "hf_bias.c", gen / "hf_bias_kernels.c"):
+    for src in (FIRMWARE / "bias" / "hf_bias.c", FIRMWARE / "bias" / "generated" / "float" / "hf_bias_kernels.c"):
         obj = tmp_path / (src.stem + ".o")
-        subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", opt, f"-I{FIRMWARE}", f"-I{gen}",
+        subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", opt, *manifest.include_flags("bias"),
                         "-c", str(src), "-o", str(obj)], check=True, capture_output=True, text=True)
         undefined = subprocess.run(["nm", "-u", str(obj)], capture_output=True, text=True, check=True).stdout.split()
         assert not {"sqrt", "sin", "cos", "atan2", "fabs"} & set(undefined), undefined

@@ -10,13 +10,13 @@ import subprocess
 
 import pytest
 
-from hoverfuse.firmware_c.binding import HERE as FIRMWARE
+from hoverfuse.firmware_c import manifest
 
 # The binding's flat name for the C's one-array member (HfState state holds x[10]).
 C_MEMBER = {("HfEkf", "x"): "state"}
 
 
-def c_layout(tmp_path, precision, structs, header="hf_ekf.h", includes=()):
+def c_layout(tmp_path, precision, structs, header="hf_ekf.h", module="ekf"):
     """{(struct, field): offset} and {struct: size} as gcc lays them out for this precision."""
     lines = [f'    printf("{c} {f} %zu\\n", offsetof({c}, {C_MEMBER.get((c, f), f)}));'
              for c, fields in structs.items() for f in fields]
@@ -26,7 +26,7 @@ def c_layout(tmp_path, precision, structs, header="hf_ekf.h", includes=()):
                    + "\n".join(lines) + "\n    return 0;\n}\n")
     exe = tmp_path / "layout"
     defs = ["-DHF_DOUBLE"] if precision == "double" else []
-    incs = [f"-I{FIRMWARE}", *(f"-I{FIRMWARE / i}" for i in includes)]
+    incs = manifest.include_flags(module, precision)
     build = subprocess.run(["gcc", "-std=c99", "-Wall", "-Werror", *defs, *incs, str(src), "-o", str(exe)],
                            capture_output=True, text=True)
     assert build.returncode == 0, build.stderr
@@ -61,7 +61,7 @@ def test_bias_binding_structs_match_the_c_layout(tmp_path, precision):
     py_structs = {"HfBiasSettings": Settings, "HfBiasState": State, "HfBias": Bias,
                   "HfBiasConstants": nested["constants"], "HfBiasRest": nested["rest"],
                   "HfBiasCounters": nested["counters"], "HfBiasScratch": nested["scratch"]}
-    assert_layout(tmp_path, precision, py_structs, header="hf_bias.h", includes=(f"generated/{precision}",))
+    assert_layout(tmp_path, precision, py_structs, header="hf_bias.h", module="bias")
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="missing gcc")
@@ -69,5 +69,5 @@ def test_visual_binding_structs_match_the_c_layout(tmp_path):
     from hoverfuse.firmware_c import visual_binding as vb
 
     py_structs = {"HfVisualSettings": vb.Settings, "HfCamera": vb.Camera, "HfKeyframeSettings": vb.KeyframeSettings}
-    assert_layout(tmp_path, "float", py_structs, header="hf_keyframe.h")
+    assert_layout(tmp_path, "float", py_structs, header="hf_keyframe.h", module="visual")
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-FIRMWARE = Path(__file__).resolve().parents[3] / "firmware_c"
+COMMON = Path(__file__).resolve().parents[3] / "firmware_c" / "common"
 SWEEP = Path(__file__).parent / "trig_accuracy.c"
 
 
@@ -18,8 +18,8 @@ def maxima(tmp_path_factory):
     if shutil.which("gcc") is None:
         pytest.skip("missing gcc")
     exe = tmp_path_factory.mktemp("trig") / "trig_accuracy"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{FIRMWARE}", str(SWEEP),
-                    str(FIRMWARE / "hf_trig.c"), "-lm", "-o", str(exe)], check=True)
+    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{COMMON}", str(SWEEP),
+                    str(COMMON / "hf_trig.c"), "-lm", "-o", str(exe)], check=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     return {k: float(v) for k, v in (line.split() for line in out.splitlines())}
 
@@ -41,9 +41,9 @@ def test_atan2_and_asin_within_three_ulp(maxima):
 def test_sweep_detects_a_wrong_function(maxima, tmp_path):
     """The sweep can fail: a Taylor coefficient off by 2e-4 relative shows as hundreds of ulps."""
     broken = tmp_path / "hf_trig_broken.c"
-    broken.write_text((FIRMWARE / "hf_trig.c").read_text().replace("-1.66666667e-1f", "-1.667e-1f"))
+    broken.write_text((COMMON / "hf_trig.c").read_text().replace("-1.66666667e-1f", "-1.667e-1f"))
     exe = tmp_path / "trig_broken"
-    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{FIRMWARE}", str(SWEEP), str(broken),
+    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{COMMON}", str(SWEEP), str(broken),
                     "-lm", "-o", str(exe)], check=True)
     out = subprocess.run([str(exe)], check=True, capture_output=True, text=True).stdout
     assert float(out.splitlines()[0].split()[1]) > 50

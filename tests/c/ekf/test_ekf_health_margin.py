@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from support.tools import require_tools
-from hoverfuse.firmware_c.binding import HERE as FIRMWARE, CEkf, CLibrary, compile_flags
+from hoverfuse.firmware_c.binding import HERE as FIRMWARE, CEkf, CLibrary, c_sources, compile_flags
 
 OK, ERR_NUMERIC = 0, 7
 FLOOR = {"float": 1e-6, "double": 1e-10}
@@ -70,14 +70,14 @@ def test_a_pivot_below_the_floor_is_refused_and_one_above_accepted(clib_float, c
 def test_the_check_fails_on_a_runtime_without_the_floor(tmp_path, precision):
     """The same check against hf_ekf.c with HF_PIVOT_MIN set to 0: it must fail, or it proves nothing."""
     require_tools("gcc")
-    source = (FIRMWARE / "hf_ekf.c").read_text()
+    source = (FIRMWARE / "ekf" / "hf_ekf.c").read_text()
     patched, n = re.subn(r"(#define HF_PIVOT_MIN )\S+", r"\g<1>0", source)
     assert n == 2, "hf_ekf.c no longer defines HF_PIVOT_MIN once per precision"
     (tmp_path / "hf_ekf.c").write_text(patched)
-    gen = FIRMWARE / "generated" / precision
     lib_path = tmp_path / f"libfloor0_{precision}.so"
-    subprocess.run(["gcc", *compile_flags(precision), "-shared", "-o", str(lib_path), str(tmp_path / "hf_ekf.c"),
-                    str(FIRMWARE / "hf_trig.c"), str(gen / "hf_kernels.c"), "-lm"], check=True)
+    sources = [tmp_path / "hf_ekf.c" if p.name == "hf_ekf.c" else p for p in c_sources(precision)]
+    subprocess.run(["gcc", *compile_flags(precision), "-shared", "-o", str(lib_path), *map(str, sources), "-lm"],
+                   check=True)
     lib = CLibrary(precision, path=lib_path)
     for pivot in (1, 2):
         with pytest.raises(AssertionError, match="was accepted"):

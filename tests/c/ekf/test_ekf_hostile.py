@@ -17,6 +17,7 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 
 from support.tools import require_tools
 from support.sanitized import run_sanitized
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS, CEkf
 
 OK, ERR_ARG, ERR_NOT_INITIALIZED, ERR_NONFINITE, ERR_DT, ERR_RANGE, ERR_ZERO_ACCEL, ERR_NUMERIC = range(8)
@@ -194,7 +195,7 @@ def test_double_build_survives_the_same(clib_double):
 def test_sanitizers_clean_run_of_every_entry_point(tmp_path, precision):
     """tests/c/ekf/hf_ekf_stress.c: NULLs, calls before init, getters, batch, 200,000 hostile calls."""
     require_tools("gcc")
-    gen = FIRMWARE / "generated" / precision
-    flags = [*STRICT_CFLAGS, f"-I{FIRMWARE}", f"-I{gen}", *(["-DHF_DOUBLE"] if precision == "double" else [])]
-    sources = [FIRMWARE / "hf_ekf.c", FIRMWARE / "hf_trig.c", gen / "hf_kernels.c", Path(__file__).parent / "hf_ekf_stress.c"]
+    flags = [*STRICT_CFLAGS, *manifest.include_flags("ekf", precision),
+             *(["-DHF_DOUBLE"] if precision == "double" else [])]
+    sources = [*manifest.sources("ekf", precision), Path(__file__).parent / "hf_ekf_stress.c"]
     assert "0 failures" in run_sanitized(sources, tmp_path / "hf_ekf_stress", flags, timeout=120)

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.measure import qemu_marks
-from hoverfuse.firmware_c.visual_binding import (HERE, STRICT_CFLAGS, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw,
+from hoverfuse.firmware_c.visual_binding import (HERE, STRICT_CFLAGS, VISUAL_INCLUDES, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw,
                                                  keyframe_host_lines, write_keyframe_arm_inputs)
 from hoverfuse.pyref.app.cli import main as cli
 from hoverfuse.pyref.app.visual_backend import backend_used, make_visual
@@ -222,8 +222,8 @@ def hostile_lines(tmp_path_factory):
         pytest.skip("no gcc")
     exe = tmp_path_factory.mktemp("kf_hostile") / "keyframe_hostile"
     # the driver's texture generator converts freely (no -Wconversion); the library is built strict
-    flags = [f for f in STRICT_CFLAGS if f != "-Wconversion"] + [f"-I{HERE}"]
-    out = run_sanitized([DRIVER, *(HERE / s for s in VISUAL_SOURCES)], exe, flags)
+    flags = [f for f in STRICT_CFLAGS if f != "-Wconversion"] + list(VISUAL_INCLUDES)
+    out = run_sanitized([DRIVER, *VISUAL_SOURCES], exe, flags)
     return [line.split() for line in out.splitlines()]
 
 
@@ -264,7 +264,7 @@ ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "m
 
 @pytest.mark.skipif(any(shutil.which(t) is None for t in ARM_TOOLS), reason="no ARM toolchain or QEMU")
 def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_budget(tmp_path):
-    """arm/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
+    """m4f/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
     frames, a dark one); the deterministic instruction counts are held to a budget (bench/keyframe_m4f.py
     reports them: 11.7-13.3 M per frame at 9 x 64^2, 20.4 M with the second pass)."""
     seq = simulate(tmp_path / "spin", duration=0.2, seed=6, scenario="spin")

@@ -11,12 +11,15 @@ import cv2
 import numpy as np
 import pytest
 
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.measure import qemu_marks
 from hoverfuse.firmware_c.prims_binding import HERE, library, texture_select
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.texture import box_sums_at, candidates, half_sums, scores, select_windows, sobel
 from support.sanitized import run_sanitized
+
+VISUAL = HERE / "visual"
 
 SETTINGS = dict(P=64, n_windows=9, min_score=4.0, rel_score=0.1)  # KeyframeSettings' defaults
 
@@ -197,7 +200,8 @@ int main(void) {
 
 def test_sanitizers_clean_over_sizes_patches_and_counts(tmp_path):
     (tmp_path / "drv.c").write_text(SANITIZER_DRIVER)
-    out = run_sanitized([tmp_path / "drv.c", HERE / "hf_texture.c"], tmp_path / "drv", [f"-I{HERE}"], timeout=120)
+    out = run_sanitized([tmp_path / "drv.c", VISUAL / "hf_texture.c"], tmp_path / "drv", manifest.include_flags("visual"),
+                        timeout=120)
     assert int(out) > 0
 
 
@@ -275,12 +279,12 @@ def test_m4f_equals_host_bit_for_bit_within_instruction_budgets(tmp_path):
     (tmp_path / "drv.c").write_text(M4F_DRIVER)
     elf, host = tmp_path / "drv.elf", tmp_path / "drv"
     cpu = ["-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard"]
-    subprocess.run(["arm-none-eabi-gcc", "-std=c99", "-Os", "-ffp-contract=off", *cpu, f"-I{work}", f"-I{work / 'arm'}",
-                    str(tmp_path / "drv.c"), str(work / "arm" / "startup.c"), str(work / "build" / "arm" / "libhoverfuse.a"),
-                    "-nostartfiles", "-T", str(work / "arm" / "mps2_an386.ld"), "-Wl,--gc-sections",
+    subprocess.run(["arm-none-eabi-gcc", "-std=c99", "-Os", "-ffp-contract=off", *cpu, *manifest.include_flags("visual", root=work),
+                    f"-I{work / 'm4f'}", str(tmp_path / "drv.c"), str(work / "m4f" / "startup.c"), str(work / "build" / "arm" / "libhoverfuse.a"),
+                    "-nostartfiles", "-T", str(work / "m4f" / "mps2_an386.ld"), "-Wl,--gc-sections",
                     "--specs=nosys.specs", "-lm", "-o", str(elf)], check=True, capture_output=True, text=True)
-    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", f"-I{HERE}", str(tmp_path / "drv.c"),
-                    str(HERE / "hf_texture.c"), str(HERE / "hf_warp.c"), "-lm", "-o", str(host)],
+    subprocess.run(["gcc", "-std=c99", "-O2", "-ffp-contract=off", *manifest.include_flags("visual"),
+                    str(tmp_path / "drv.c"), str(VISUAL / "hf_texture.c"), str(VISUAL / "hf_warp.c"), "-lm", "-o", str(host)],
                    check=True, capture_output=True, text=True)
     qemu = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
     arm = subprocess.run([*qemu, "-kernel", str(elf)], capture_output=True, text=True, timeout=300)

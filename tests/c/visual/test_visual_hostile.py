@@ -4,7 +4,7 @@ import shutil
 
 import pytest
 
-from hoverfuse.firmware_c.visual_binding import HERE, STRICT_CFLAGS, VISUAL_SOURCES
+from hoverfuse.firmware_c.visual_binding import STRICT_CFLAGS, VISUAL_INCLUDES, VISUAL_SOURCES
 from pathlib import Path
 
 from support.sanitized import run_sanitized
@@ -19,8 +19,8 @@ def lines(tmp_path_factory):
         pytest.skip("no gcc")
     exe = tmp_path_factory.mktemp("hostile") / "visual_hostile"
     # the driver's texture generator converts freely (no -Wconversion); the library is built strict
-    flags = [f for f in STRICT_CFLAGS if f != "-Wconversion"] + [f"-I{HERE}"]
-    out = run_sanitized([DRIVER, *(HERE / s for s in VISUAL_SOURCES)], exe, flags)
+    flags = [f for f in STRICT_CFLAGS if f != "-Wconversion"] + list(VISUAL_INCLUDES)
+    out = run_sanitized([DRIVER, *VISUAL_SOURCES], exe, flags)
     return [line.split() for line in out.splitlines()]
 
 

@@ -9,7 +9,8 @@ import subprocess
 
 import pytest
 
-from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, STRICT_CFLAGS
+from hoverfuse.firmware_c import manifest
+from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, STRICT_CFLAGS, VISUAL_INCLUDES
 from support.purity import assert_float_object
 
 UNITS = ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft",
@@ -35,12 +36,13 @@ def assert_pure_and_heap_free(obj):
 
 
 # headers included by their .c only
-FAST_PATHS = ("hf_fft_m4.h", "hf_fft_vec.h", "hf_phasecorr_m4.h", "hf_phasecorr_vec.h")
+FAST_PATHS = ("simd/hf_fft_m4.h", "simd/hf_fft_vec.h", "simd/hf_phasecorr_m4.h", "simd/hf_phasecorr_vec.h")
+VISUAL = FIRMWARE / "visual"
 
 
 def test_sources_have_no_double_literal():
     for name in [f"{unit}{ext}" for unit in UNITS for ext in (".c", ".h")] + list(FAST_PATHS):
-        text = (FIRMWARE / name).read_text()
+        text = (VISUAL / name).read_text()
         code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
         bare = re.findall(r"(?<![\w.])(\d+\.\d*(?:e[+-]?\d+)?|\.\d+(?:e[+-]?\d+)?)(?![\w.])", code)
         assert bare == [], (name, bare)
@@ -53,8 +55,8 @@ X86 = platform.machine().lower() in ("x86_64", "amd64")
 def test_host_objects_are_float_pure(tmp_path, opt):
     for unit in UNITS:
         obj = tmp_path / f"{unit}.o"
-        r = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", *opt.split(), f"-I{FIRMWARE}",
-                            "-c", str(FIRMWARE / f"{unit}.c"), "-o", str(obj)], capture_output=True, text=True)
+        r = subprocess.run(["gcc", "-std=c99", *STRICT_CFLAGS, "-ffp-contract=off", *opt.split(), *VISUAL_INCLUDES,
+                            "-c", str(VISUAL / f"{unit}.c"), "-o", str(obj)], capture_output=True, text=True)
         assert r.returncode == 0 and r.stderr == "", r.stderr
         assert_pure_and_heap_free(obj)
 

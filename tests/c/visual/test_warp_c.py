@@ -8,6 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
+from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.prims_binding import HERE, library, warp_cubic as c_warp
 from hoverfuse.pyref.app.pipeline import make_visual
 from hoverfuse.pyref.datasets import asl
@@ -159,7 +160,8 @@ int main(void) {
 
 def test_sanitizers_clean_on_hostile_maps_and_tiny_images(tmp_path):
     (tmp_path / "drv.c").write_text(SANITIZER_DRIVER)
-    out = run_sanitized([tmp_path / "drv.c", HERE / "hf_warp.c"], tmp_path / "drv", [f"-I{HERE}"], timeout=120)
+    out = run_sanitized([tmp_path / "drv.c", HERE / "visual" / "hf_warp.c"], tmp_path / "drv",
+                        manifest.include_flags("visual"), timeout=120)
     assert float(out) > 0
 
 

@@ -14,11 +14,11 @@
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE) && \
     defined(__OPTIMIZE__)
 #define HF_PC_ASM 1
-#include "hf_phasecorr_m4.h"  /* the asm pieces */
+#include "simd/hf_phasecorr_m4.h"  /* the asm pieces */
 #endif
 #if !defined(HF_PC_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
 #define HF_PC_VEC 1
-#include "hf_phasecorr_vec.h"  /* a host's vectors (GCC and clang), with AVX2 more of them */
+#include "simd/hf_phasecorr_vec.h"  /* a host's vectors (GCC and clang), with AVX2 more of them */
 #endif
 #if defined(HF_PC_ASM) && defined(__ARM_FEATURE_UNALIGNED)
 #define HF_PC_ASM_Q8 1  /* the 8-bit product rows' unaligned word loads (PC_Q8_TWO); else their C */

@@ -4,7 +4,7 @@
  * per frame, processed frame by frame. Prints per frame its status, the bits of yaw, delta and sigma, the
  * counts, the switch flag and the bits of every key window's peak and ratio (semihosting), for the
  * comparison with the host float build (visual_binding.keyframe_host_lines). hf_bench_mark() runs before and
- * after every hf_keyframe_process, so instructions per frame are counted with arm/qemu_insn_count.c
+ * after every hf_keyframe_process, so instructions per frame are counted with m4f/qemu_insn_count.c
  * (bench/keyframe_m4f.py). Inputs: hf_keyframe_inputs.h (visual_binding.write_keyframe_arm_inputs) gives
  * HF_KF_N, HF_KF_W, HF_KF_H, HF_KF_BUFFER, hf_kf_camera, hf_kf_settings and hf_kf_attitudes.
  */

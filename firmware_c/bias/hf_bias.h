@@ -19,7 +19,7 @@
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
  *
- * Every call returns an HfStatus (hf_ekf.h). An error (HF_ERR_*) leaves the struct bit-identical but for
+ * Every call returns an HfStatus (hf_status.h). An error (HF_ERR_*) leaves the struct bit-identical but for
  * its scratch (the kernels' results before the health test); HF_REJECTED_GATE keeps q, the biases and P,
  * and records the innovation, the pre-filter, the rest detector and the counters.
  */
@@ -29,8 +29,8 @@
 #include <stddef.h>
 #include <stdint.h>
 
-#include "hf_ekf.h"
 #include "hf_real.h"
+#include "hf_status.h"
 
 #ifdef __cplusplus
 extern "C" {

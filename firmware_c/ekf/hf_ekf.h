@@ -18,7 +18,7 @@
  * Every call but hf_get_flags returns an HfStatus. Anything but HF_OK leaves the state (q and Sigma, so
  * P) bit-identical (a gated update also records its innovation, flags and counters); an error (HF_ERR_*)
  * leaves the whole struct bit-identical.
- * Build with -DHF_DOUBLE for the double-precision variant (against generated/double).
+ * Build with -DHF_DOUBLE for the double-precision variant (against ekf/generated/double).
  */
 #ifndef HF_EKF_H
 #define HF_EKF_H
@@ -27,23 +27,11 @@
 #include <stdint.h>
 
 #include "hf_real.h"
+#include "hf_status.h"
 
 #ifdef __cplusplus
 extern "C" {
 #endif
-
-typedef enum {
-    HF_OK = 0,
-    HF_ERR_ARG = 1,             /* NULL pointer or invalid settings */
-    HF_ERR_NOT_INITIALIZED = 2, /* hf_init has not succeeded yet */
-    HF_ERR_NONFINITE = 3,       /* NaN or Inf in an argument */
-    HF_ERR_DT = 4,              /* dt <= 0 or dt > settings.dt_max */
-    HF_ERR_RANGE = 5,           /* |gyro_i| > gyro_max or |acc_i| > accel_max */
-    HF_ERR_ZERO_ACCEL = 6,      /* acceleration (0, 0, 0): no direction */
-    HF_ERR_NUMERIC = 7,         /* the step's result is not finite, q not unit or Sigma not positive definite */
-    HF_SKIPPED_DYNAMIC = 8,     /* |a| too far from g: dynamic acceleration, update skipped */
-    HF_REJECTED_GATE = 9        /* innovation failed the chi-square gate, update rejected */
-} HfStatus;
 
 typedef struct {
     hf_real gyro_noise_density;      /* rad/s/sqrt(Hz); per-sample variance density^2/dt */

@@ -11,10 +11,10 @@
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && (__ARM_FP & 4) && defined(__thumb2__) && \
     !defined(HF_FFT_PORTABLE)
 #define HF_FFT_ASM 1
-#include "hf_fft_m4.h"
+#include "simd/hf_fft_m4.h"
 #elif !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
 #define HF_FFT_VEC 1
-#include "hf_fft_vec.h"
+#include "simd/hf_fft_vec.h"
 #endif
 
 unsigned hf_fft_sizeof(void) { return (unsigned)sizeof(HfFft); }
