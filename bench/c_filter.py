@@ -37,9 +37,9 @@ REPO = Path(__file__).resolve().parent.parent
 FIRMWARE = REPO / "firmware_c"
 PHASES = measure.BENCH_PHASES
 PHASE_TEXT = {
-    "loop": "loop overhead (no filter call)", "predict": "hf_predict", "accel": "hf_update_accel",
-    "heading": "hf_update_heading", "full": "full 200 Hz step (predict + accel, heading 1/10)",
-    "batch": "full step via hf_run_batch", "batch_gated": "full step via hf_run_batch, all gates on",
+    "loop": "loop overhead (no filter call)", "predict": "hf_ekf_predict", "accel": "hf_ekf_update_accel",
+    "heading": "hf_ekf_update_heading", "full": "full 200 Hz step (predict + accel, heading 1/10)",
+    "batch": "full step via hf_ekf_run_batch", "batch_gated": "full step via hf_ekf_run_batch, all gates on",
 }
 K = measure.BENCH_K  # calls per phase (BENCH_K in bench_main.c)
 TARGETS = {"full_step_m4": 900, "text": 6 * 1024, "stack": 256, "speedup_vs_vqf": 2.0}
@@ -119,8 +119,8 @@ def throughput():
             f = CEkf(library=lib)
             f.init(acc[0], 0.0)
             f.run_batch(args[0], args[1], args[2], yaw)
-        rows.append((f"hoverfuse C {precision}, hf_run_batch, IMU only", best_of(lambda: ours(None)) / n))
-        rows.append((f"hoverfuse C {precision}, hf_run_batch, heading 1/10", best_of(lambda: ours(args[3])) / n))
+        rows.append((f"hoverfuse C {precision}, hf_ekf_run_batch, IMU only", best_of(lambda: ours(None)) / n))
+        rows.append((f"hoverfuse C {precision}, hf_ekf_run_batch, heading 1/10", best_of(lambda: ours(args[3])) / n))
     g64, a64 = np.ascontiguousarray(gyro, dtype=np.float64), np.ascontiguousarray(acc, dtype=np.float64)
     rows.append(("vqf VQF.updateBatch (6D)", best_of(lambda: vqf.VQF(0.005).updateBatch(g64, a64)) / n))
     g_deg, a_g = np.degrees(g64), a64 / 9.81
@@ -249,7 +249,7 @@ def main(argv=None) -> int:
         print(f"|{'-' * 57}|{'-' * 11}|")
         for name, t in rows:
             print(f"| {name:55} | {t * 1e6:9.3f} |")
-        ours = dict(rows)["hoverfuse C float, hf_run_batch, IMU only"]
+        ours = dict(rows)["hoverfuse C float, hf_ekf_run_batch, IMU only"]
         print(f"\nspeed-up of hoverfuse float (IMU only) over vqf updateBatch: "
               f"{dict(rows)['vqf VQF.updateBatch (6D)'] / ours:.2f}x (target >= {TARGETS['speedup_vs_vqf']}x)")
     if args.broad.is_dir():

@@ -89,7 +89,7 @@ class CBiasLibrary:
             "hf_bias_run_batch": [P(self.Bias), ctypes.c_size_t, P(r), P(r), P(r), P(r), P(r), P(r),
                                   P(ctypes.c_uint8)],
             "hf_bias_get_state": [P(self.Bias), P(self.State)], "hf_bias_set_state": [P(self.Bias), P(self.State)],
-            "hf_get_gyro_bias": [P(self.Bias), P(r)], "hf_get_accel_bias": [P(self.Bias), P(r)],
+            "hf_bias_get_gyro_bias": [P(self.Bias), P(r)], "hf_bias_get_accel_bias": [P(self.Bias), P(r)],
             "hf_bias_get_attitude_sigma": [P(self.Bias), P(r)], "hf_bias_get_quaternion": [P(self.Bias), P(r)],
             "hf_bias_get_rest": [P(self.Bias), P(ctypes.c_uint32)],
             "hf_bias_get_counters": [P(self.Bias), P(self.Counters)],
@@ -213,10 +213,10 @@ class CBias:
         return out
 
     def get_gyro_bias(self):
-        return np.array(self._get("hf_get_gyro_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
+        return np.array(self._get("hf_bias_get_gyro_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
 
     def get_accel_bias(self):
-        return np.array(self._get("hf_get_accel_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
+        return np.array(self._get("hf_bias_get_accel_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
 
     def get_attitude_sigma(self):
         return np.array(self._get("hf_bias_get_attitude_sigma", (self.L.real * 3)())[:], dtype=self.L.dtype)

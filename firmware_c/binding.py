@@ -67,7 +67,7 @@ def _structs(real):
 
     class Ekf(ctypes.Structure):
         _fields_ = [
-            # HfState x: q (4), then Σ's upper triangle (6); innovations: y, S's upper triangle, NIS
+            # HfEkfState x: q (4), then Σ's upper triangle (6); innovations: y, S's upper triangle, NIS
             ("settings", Settings), ("x", real * 10), ("accel", real * 10), ("heading", real * 6),
             ("flags", ctypes.c_uint32), ("n_accel_skipped", ctypes.c_uint32),
             ("n_accel_rejected", ctypes.c_uint32), ("n_heading_rejected", ctypes.c_uint32),
@@ -89,22 +89,22 @@ class CLibrary:
         ekf = ctypes.POINTER(self.Ekf)
         u32 = ctypes.POINTER(ctypes.c_uint32)
         sig = {
-            "hf_settings_check": (ctypes.c_int, [ctypes.POINTER(self.Settings)]),
-            "hf_setup": (ctypes.c_int, [ekf, ctypes.POINTER(self.Settings)]),
-            "hf_init": (ctypes.c_int, [ekf, vec, self.real]),
-            "hf_predict": (ctypes.c_int, [ekf, vec, self.real]),
-            "hf_update_accel": (ctypes.c_int, [ekf, vec]),
-            "hf_update_heading": (ctypes.c_int, [ekf, self.real]),
-            "hf_update_heading_sigma": (ctypes.c_int, [ekf, self.real, self.real]),
-            "hf_get_quaternion": (ctypes.c_int, [ekf, vec]),
-            "hf_get_covariance": (ctypes.c_int, [ekf, vec]),
-            "hf_get_error_covariance": (ctypes.c_int, [ekf, vec]),
-            "hf_get_euler": (ctypes.c_int, [ekf, vec]),
-            "hf_get_accel_innovation": (ctypes.c_int, [ekf, vec, vec, vec]),
-            "hf_get_heading_innovation": (ctypes.c_int, [ekf, vec, vec, vec]),
-            "hf_get_flags": (ctypes.c_uint32, [ekf]),
-            "hf_get_counters": (ctypes.c_int, [ekf, u32, u32, u32]),
-            "hf_run_batch": (ctypes.c_int, [ekf, ctypes.c_size_t, vec, vec, vec, vec, vec, vec,
+            "hf_ekf_settings_check": (ctypes.c_int, [ctypes.POINTER(self.Settings)]),
+            "hf_ekf_setup": (ctypes.c_int, [ekf, ctypes.POINTER(self.Settings)]),
+            "hf_ekf_init": (ctypes.c_int, [ekf, vec, self.real]),
+            "hf_ekf_predict": (ctypes.c_int, [ekf, vec, self.real]),
+            "hf_ekf_update_accel": (ctypes.c_int, [ekf, vec]),
+            "hf_ekf_update_heading": (ctypes.c_int, [ekf, self.real]),
+            "hf_ekf_update_heading_sigma": (ctypes.c_int, [ekf, self.real, self.real]),
+            "hf_ekf_get_quaternion": (ctypes.c_int, [ekf, vec]),
+            "hf_ekf_get_covariance": (ctypes.c_int, [ekf, vec]),
+            "hf_ekf_get_error_covariance": (ctypes.c_int, [ekf, vec]),
+            "hf_ekf_get_euler": (ctypes.c_int, [ekf, vec]),
+            "hf_ekf_get_accel_innovation": (ctypes.c_int, [ekf, vec, vec, vec]),
+            "hf_ekf_get_heading_innovation": (ctypes.c_int, [ekf, vec, vec, vec]),
+            "hf_ekf_get_flags": (ctypes.c_int, [ekf, ctypes.POINTER(ctypes.c_uint32)]),
+            "hf_ekf_get_counters": (ctypes.c_int, [ekf, u32, u32, u32]),
+            "hf_ekf_run_batch": (ctypes.c_int, [ekf, ctypes.c_size_t, vec, vec, vec, vec, vec, vec,
                                             ctypes.POINTER(ctypes.c_uint8)]),
         }
         for name, (restype, argtypes) in sig.items():
@@ -116,7 +116,7 @@ class CLibrary:
 
         ``None`` for gyro_sigma (the Python reference's "use the density") maps to the C's 0.
         """
-        s = self.Settings.in_dll(self.lib, "hf_default_settings")
+        s = self.Settings.in_dll(self.lib, "hf_ekf_default_settings")
         out = self.Settings()
         ctypes.pointer(out)[0] = s
         for name in SETTINGS_FIELDS:
@@ -133,7 +133,7 @@ class CEkf:
         self.c = library or CLibrary(precision)
         self._ekf = self.c.Ekf()
         self._ptr = ctypes.byref(self._ekf)
-        status = self.c.lib.hf_setup(self._ptr, ctypes.byref(self.c.settings(settings, **overrides)))
+        status = self.c.lib.hf_ekf_setup(self._ptr, ctypes.byref(self.c.settings(settings, **overrides)))
         if status != 0:
             raise ValueError(f"the C filter rejected the settings (status {status})")
 
@@ -148,7 +148,7 @@ class CEkf:
         return a, a.ctypes.data_as(ctypes.POINTER(self.c.real))
 
     def _call_getter(self, getter, *outputs) -> None:
-        """An hf_get_* call on this filter; its status is 0 unless the binding itself is broken."""
+        """An hf_ekf_get_* call on this filter; its status is 0 unless the binding itself is broken."""
         status = getter(self._ptr, *outputs)
         if status != 0:
             raise RuntimeError(f"{getter.__name__} returned status {status}")
@@ -160,24 +160,24 @@ class CEkf:
 
     def init(self, acc, yaw=0.0) -> int:
         _, p = self._vec(acc, 3)
-        return self.c.lib.hf_init(self._ptr, p, yaw)
+        return self.c.lib.hf_ekf_init(self._ptr, p, yaw)
 
     def predict(self, gyro, dt) -> int:
         _, p = self._vec(gyro, 3)
-        return self.c.lib.hf_predict(self._ptr, p, dt)
+        return self.c.lib.hf_ekf_predict(self._ptr, p, dt)
 
     def update_accel(self, acc) -> int:
         _, p = self._vec(acc, 3)
-        return self.c.lib.hf_update_accel(self._ptr, p)
+        return self.c.lib.hf_ekf_update_accel(self._ptr, p)
 
     def update_heading(self, yaw, sigma=None) -> int:
         """Heading update with the settings' sigma, or this measurement's own (rad)."""
         if sigma is None:
-            return self.c.lib.hf_update_heading(self._ptr, yaw)
-        return self.c.lib.hf_update_heading_sigma(self._ptr, yaw, sigma)
+            return self.c.lib.hf_ekf_update_heading(self._ptr, yaw)
+        return self.c.lib.hf_ekf_update_heading_sigma(self._ptr, yaw, sigma)
 
     def run_batch(self, gyro, acc, dt, yaw=None, with_P: bool = False):
-        """Run n samples in C (hf_run_batch): predict, accel update, heading update where yaw is not NaN.
+        """Run n samples in C (hf_ekf_run_batch): predict, accel update, heading update where yaw is not NaN.
 
         gyro, acc: (n, 3); dt: (n,); yaw: (n,) or None. Returns (q (n, 4), status (n,) uint8), plus the
         upper triangles of P (n, 10) when with_P. Arrays are in the build's precision.
@@ -197,26 +197,26 @@ class CEkf:
         P = np.empty((n, 10), dtype=self.c.dtype) if with_P else None
         status = np.empty(n, dtype=np.uint8)
         ptr = (lambda a: None if a is None else a.ctypes.data_as(real))
-        self.c.lib.hf_run_batch(self._ptr, n, ptr(gyro), ptr(acc), ptr(dt), ptr(yaw), ptr(q), ptr(P),
+        self.c.lib.hf_ekf_run_batch(self._ptr, n, ptr(gyro), ptr(acc), ptr(dt), ptr(yaw), ptr(q), ptr(P),
                                 status.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8)))
         return (q, status, P) if with_P else (q, status)
 
     @property
     def q(self) -> np.ndarray:
-        return self._get(self.c.lib.hf_get_quaternion, 4)
+        return self._get(self.c.lib.hf_ekf_get_quaternion, 4)
 
     @property
     def P(self) -> np.ndarray:
-        return self._get(self.c.lib.hf_get_covariance, 16).reshape(4, 4)
+        return self._get(self.c.lib.hf_ekf_get_covariance, 16).reshape(4, 4)
 
     @property
     def Sigma(self) -> np.ndarray:
         """The state's 3×3 world-frame error covariance (P = E Σ Eᵀ + NORM_VAR q qᵀ)."""
-        return self._get(self.c.lib.hf_get_error_covariance, 9).reshape(3, 3)
+        return self._get(self.c.lib.hf_ekf_get_error_covariance, 9).reshape(3, 3)
 
     @property
     def euler(self) -> np.ndarray:
-        return self._get(self.c.lib.hf_get_euler, 3)
+        return self._get(self.c.lib.hf_ekf_get_euler, 3)
 
     def _innovation(self, getter, n):
         y, py = self._out(n)
@@ -228,15 +228,17 @@ class CEkf:
     @property
     def accel_innovation(self):
         """(y, S, nis) of the last accelerometer update."""
-        return self._innovation(self.c.lib.hf_get_accel_innovation, 3)
+        return self._innovation(self.c.lib.hf_ekf_get_accel_innovation, 3)
 
     @property
     def heading_innovation(self):
-        return self._innovation(self.c.lib.hf_get_heading_innovation, 2)
+        return self._innovation(self.c.lib.hf_ekf_get_heading_innovation, 2)
 
     @property
     def flags(self) -> int:
-        return int(self.c.lib.hf_get_flags(self._ptr))
+        flags = ctypes.c_uint32(0)
+        self.c.lib.hf_ekf_get_flags(self._ptr, ctypes.byref(flags))
+        return int(flags.value)
 
     @property
     def initialized(self) -> bool:
@@ -246,7 +248,7 @@ class CEkf:
     def counters(self) -> tuple[int, int, int]:
         """(accel skipped as dynamic, accel rejected by the gate, heading rejected by the gate)."""
         a, b, c = ctypes.c_uint32(), ctypes.c_uint32(), ctypes.c_uint32()
-        self._call_getter(self.c.lib.hf_get_counters, ctypes.byref(a), ctypes.byref(b), ctypes.byref(c))
+        self._call_getter(self.c.lib.hf_ekf_get_counters, ctypes.byref(a), ctypes.byref(b), ctypes.byref(c))
         return a.value, b.value, c.value
 
     def state_bytes(self) -> bytes:

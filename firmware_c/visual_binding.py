@@ -89,7 +89,7 @@ class CFft:
             raise ValueError(f"expected {self.n}x{self.n}, got {x.shape}")
         out = np.empty((self.n, self.n // 2 + 1), np.complex64)
         scratch = np.empty(self.n * self.n // 2, np.complex64)
-        self.lib.hf_rfft2(self._f, x.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p),
+        self.lib.hf_fft_rfft2(self._f, x.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p),
                           scratch.ctypes.data_as(ctypes.c_void_p))
         return out
 
@@ -98,7 +98,7 @@ class CFft:
         if s.shape != (self.n, self.n // 2 + 1):
             raise ValueError(f"expected {self.n}x{self.n // 2 + 1}, got {s.shape}")
         out = np.empty((self.n, self.n), np.float32)
-        self.lib.hf_irfft2(self._f, s.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p))
+        self.lib.hf_fft_irfft2(self._f, s.ctypes.data_as(ctypes.c_void_p), out.ctypes.data_as(ctypes.c_void_p))
         return out
 
 
@@ -186,12 +186,12 @@ class VisualLibrary:
                                                ctypes.c_size_t, ctypes.c_float]),
             "hf_visual_process": (ctypes.c_int, [p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, ctypes.c_float]),
             "hf_visual_reset": (None, [p, ctypes.c_float]),
-            "hf_visual_yaw": (ctypes.c_float, [p]),
-            "hf_visual_delta": (ctypes.c_float, [p]),
-            "hf_visual_sigma": (ctypes.c_float, [p]),
-            "hf_visual_status": (ctypes.c_int, [p]),
-            "hf_visual_counts": (None, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p]),
-            "hf_visual_status_count": (ctypes.c_uint32, [p, ctypes.c_int]),
+            "hf_visual_get_yaw": (ctypes.c_int, [p, p]),
+            "hf_visual_get_delta": (ctypes.c_int, [p, p]),
+            "hf_visual_get_sigma": (ctypes.c_int, [p, p]),
+            "hf_visual_get_status": (ctypes.c_int, [p, p]),
+            "hf_visual_get_counts": (ctypes.c_int, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p]),
+            "hf_visual_get_status_count": (ctypes.c_int, [p, ctypes.c_int, ctypes.POINTER(ctypes.c_uint32)]),
         }
         sig.update({
             "hf_keyframe_sizeof": (ctypes.c_size_t, []),
@@ -202,18 +202,33 @@ class VisualLibrary:
             "hf_keyframe_process": (ctypes.c_int, [p, p, ctypes.c_int, ctypes.c_int, ctypes.c_int, p, p,
                                                    ctypes.c_float]),
             "hf_keyframe_reset": (None, [p, ctypes.c_float]),
-            "hf_keyframe_yaw": (ctypes.c_float, [p]),
-            "hf_keyframe_delta": (ctypes.c_float, [p]),
-            "hf_keyframe_sigma": (ctypes.c_float, [p]),
-            "hf_keyframe_status": (ctypes.c_int, [p]),
-            "hf_keyframe_switched": (ctypes.c_int, [p]),
-            "hf_keyframe_counts": (ctypes.c_int, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p]),
-            "hf_keyframe_status_count": (ctypes.c_uint32, [p, ctypes.c_int]),
-            "hf_keyframe_n_keys": (ctypes.c_uint32, [p]),
+            "hf_keyframe_get_yaw": (ctypes.c_int, [p, p]),
+            "hf_keyframe_get_delta": (ctypes.c_int, [p, p]),
+            "hf_keyframe_get_sigma": (ctypes.c_int, [p, p]),
+            "hf_keyframe_get_status": (ctypes.c_int, [p, p]),
+            "hf_keyframe_get_switched": (ctypes.c_int, [p, p]),
+            "hf_keyframe_get_counts": (ctypes.c_int, [p, ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int), p, p,
+                                                      ctypes.POINTER(ctypes.c_int)]),
+            "hf_keyframe_get_status_count": (ctypes.c_int, [p, ctypes.c_int, ctypes.POINTER(ctypes.c_uint32)]),
+            "hf_keyframe_get_n_keys": (ctypes.c_int, [p, p]),
         })
         for name, (restype, argtypes) in sig.items():
             fn = getattr(self.lib, name)
             fn.restype, fn.argtypes = restype, argtypes
+
+    def get(self, name: str, state, ctype=ctypes.c_float):
+        """A getter's value: HfStatus hf_<module>_get_<thing>(state, &out); NaN (or 0) if it refused."""
+        out = ctype(math.nan) if ctype is ctypes.c_float else ctype(0)
+        getattr(self.lib, name)(state, ctypes.byref(out))
+        return out.value
+
+    def counts(self, module: str, state, n_used, n_inl, peaks, ratios) -> int:
+        """hf_<module>_get_counts; the per-window entries written (the keyframe tracker's n_entries)."""
+        n = ctypes.c_int(0)
+        extra = (ctypes.byref(n),) if module == "keyframe" else ()
+        getattr(self.lib, f"hf_{module}_get_counts")(state, ctypes.byref(n_used), ctypes.byref(n_inl), peaks.ctypes.data,
+                                                      ratios.ctypes.data, *extra)
+        return n.value
 
     def default_settings(self) -> Settings:
         out = Settings()
@@ -263,7 +278,7 @@ class CVisualYaw:
 
     @property
     def yaw(self) -> float:
-        return float(self.c.lib.hf_visual_yaw(self._state))
+        return float(self.c.get("hf_visual_get_yaw", self._state))
 
     def process_raw(self, frame: np.ndarray, fallback_yaw: float | None = None) -> int:
         """hf_visual_process on a 2-D uint8 array (any row stride); the status."""
@@ -286,11 +301,10 @@ class CVisualYaw:
         self.counts[reason] += 1
         n_used, n_inl = ctypes.c_int(), ctypes.c_int()
         peaks, ratios = np.zeros(self.n_patches, np.float32), np.zeros(self.n_patches, np.float32)
-        self.c.lib.hf_visual_counts(self._state, ctypes.byref(n_used), ctypes.byref(n_inl),
-                                    peaks.ctypes.data, ratios.ctypes.data)
+        self.c.counts("visual", self._state, n_used, n_inl, peaks, ratios)
         ok = st == 0
         return YawMeasurement(valid=ok, yaw=self.yaw if ok else math.nan,
-                              delta=float(self.c.lib.hf_visual_delta(self._state)) if ok else math.nan,
+                              delta=float(self.c.get("hf_visual_get_delta", self._state)) if ok else math.nan,
                               reason=reason, n_patches_used=n_used.value, n_inliers=n_inl.value,
                               peaks=peaks.astype(float) if st > 1 else np.zeros(0),
                               peak_ratios=ratios.astype(float) if st > 1 else np.zeros(0))
@@ -326,7 +340,7 @@ class CKeyframeYaw(CVisualYaw):
 
     @property
     def yaw(self) -> float:
-        return float(self.c.lib.hf_keyframe_yaw(self._state))
+        return float(self.c.get("hf_keyframe_get_yaw", self._state))
 
     def process_raw(self, frame: np.ndarray, fallback_yaw: float | None = None, up_body=None, attitude=None) -> int:
         """hf_keyframe_process on a 2-D uint8 array (any row stride); the status."""
@@ -352,25 +366,24 @@ class CKeyframeYaw(CVisualYaw):
         reason = REASONS[st]
         self.counts[reason] += 1
         n_used, n_inl = ctypes.c_int(), ctypes.c_int()
-        peaks = np.zeros(HF_KF_MAX_WINDOWS, np.float32)
-        ratios = np.zeros(HF_KF_MAX_WINDOWS, np.float32)
-        n = self.c.lib.hf_keyframe_counts(self._state, ctypes.byref(n_used), ctypes.byref(n_inl), peaks.ctypes.data,
-                                          ratios.ctypes.data)
+        peaks = np.zeros(HF_KEYFRAME_MAX_WINDOWS, np.float32)
+        ratios = np.zeros(HF_KEYFRAME_MAX_WINDOWS, np.float32)
+        n = self.c.counts("keyframe", self._state, n_used, n_inl, peaks, ratios)
         ok = st == 0
         m = YawMeasurement(valid=ok, yaw=self.yaw if ok else math.nan,
-                           delta=float(self.c.lib.hf_keyframe_delta(self._state)) if ok else math.nan,
+                           delta=float(self.c.get("hf_keyframe_get_delta", self._state)) if ok else math.nan,
                            reason=reason, n_patches_used=n_used.value, n_inliers=n_inl.value,
                            peaks=peaks[:n].astype(float), peak_ratios=ratios[:n].astype(float))
         if ok:
-            m.sigma = float(self.c.lib.hf_keyframe_sigma(self._state))
-            m.keyframe_switched = bool(self.c.lib.hf_keyframe_switched(self._state))
+            m.sigma = float(self.c.get("hf_keyframe_get_sigma", self._state))
+            m.keyframe_switched = bool(self.c.get("hf_keyframe_get_switched", self._state, ctypes.c_int))
         return m
 
     def reset(self, yaw: float | None = None) -> None:
         self.c.lib.hf_keyframe_reset(self._state, math.nan if yaw is None else float(yaw))
 
 
-HF_KF_MAX_WINDOWS = 16
+HF_KEYFRAME_MAX_WINDOWS = 16
 
 
 def write_arm_inputs(folder: Path, camera, settings, frames, fallback_yaw: float = math.nan,
@@ -411,9 +424,9 @@ def host_lines(camera, settings, frames, fallback_yaw: float = math.nan, cache_s
         st = vy.process_raw(np.ascontiguousarray(f, dtype=np.uint8), fallback_yaw)
         n_used, n_inl = ctypes.c_int(), ctypes.c_int()
         peaks, ratios = np.zeros(vy.n_patches, np.float32), np.zeros(vy.n_patches, np.float32)
-        vy.c.lib.hf_visual_counts(vy._state, ctypes.byref(n_used), ctypes.byref(n_inl), peaks.ctypes.data,
-                                  ratios.ctypes.data)
-        words = [f"{st:08x}", hexf(vy.c.lib.hf_visual_yaw(vy._state)), hexf(vy.c.lib.hf_visual_delta(vy._state)),
+        vy.c.counts("visual", vy._state, n_used, n_inl, peaks, ratios)
+        get = lambda name: hexf(vy.c.get(name, vy._state))  # noqa: E731
+        words = [f"{st:08x}", get("hf_visual_get_yaw"), get("hf_visual_get_delta"),
                  f"{n_used.value * 256 + n_inl.value:08x}"]
         for p, r in zip(peaks, ratios):
             words += [hexf(p), hexf(r)]
@@ -450,16 +463,16 @@ def keyframe_host_lines(camera, settings, frames, attitudes, cache_spectra: bool
     """What m4f/keyframe_main.c prints, computed by the host float build (for the bit-exactness check)."""
     vy = CVisualYaw(camera, settings, cache_spectra=cache_spectra)
     hexf = lambda x: f"{int(np.float32(x).view(np.uint32)):08x}"  # noqa: E731
-    lib, out = vy.c.lib, []
+    out = []
     for f, q in zip(frames, attitudes):
         st = vy.process_raw(np.ascontiguousarray(f, dtype=np.uint8), None, None, q)
         n_used, n_inl = ctypes.c_int(), ctypes.c_int()
-        peaks, ratios = np.zeros(HF_KF_MAX_WINDOWS, np.float32), np.zeros(HF_KF_MAX_WINDOWS, np.float32)
-        n = lib.hf_keyframe_counts(vy._state, ctypes.byref(n_used), ctypes.byref(n_inl), peaks.ctypes.data,
-                                   ratios.ctypes.data)
-        words = [f"{st:08x}", hexf(lib.hf_keyframe_yaw(vy._state)), hexf(lib.hf_keyframe_delta(vy._state)),
-                 hexf(lib.hf_keyframe_sigma(vy._state)),
-                 f"{n_used.value * 256 + n_inl.value + 65536 * lib.hf_keyframe_switched(vy._state):08x}"]
+        peaks, ratios = np.zeros(HF_KEYFRAME_MAX_WINDOWS, np.float32), np.zeros(HF_KEYFRAME_MAX_WINDOWS, np.float32)
+        n = vy.c.counts("keyframe", vy._state, n_used, n_inl, peaks, ratios)
+        get = lambda name: hexf(vy.c.get(name, vy._state))  # noqa: E731
+        switched = vy.c.get("hf_keyframe_get_switched", vy._state, ctypes.c_int)
+        words = [f"{st:08x}", get("hf_keyframe_get_yaw"), get("hf_keyframe_get_delta"), get("hf_keyframe_get_sigma"),
+                 f"{n_used.value * 256 + n_inl.value + 65536 * switched:08x}"]
         for p, r in zip(peaks[:n], ratios[:n]):
             words += [hexf(p), hexf(r)]
         out.append(" ".join(words))

@@ -7,6 +7,7 @@
 #include <string.h>
 
 #include "hf_bias_kernels.h"
+#include "hf_macros.h"
 #include "hf_trig.h"
 
 /* Compile out the gyro+accel-bias model (-DHF_BIAS_WITH_ACCEL_BIAS=0) or the gyro-bias model
@@ -21,22 +22,6 @@
 #error "hf_bias.c: at least one model must be compiled in"
 #endif
 
-#ifdef HF_DOUBLE
-#define HF_R(x) (x)
-#define hf_sqrt sqrt
-#define hf_fabs fabs
-#define HF_NORM_TOL 1e-12
-#define HF_PIVOT_MIN 1e-10
-#define HF_MAX 1.7976931348623157e308
-#else
-#define HF_R(x) (x##f)
-#define hf_sqrt sqrtf
-#define hf_fabs fabsf
-#define HF_NORM_TOL 1e-6f
-#define HF_PIVOT_MIN 1e-6f
-#define HF_MAX 3.40282347e38f
-#endif
-
 /* Small helpers on the per-sample path: -Os would call them (a call and its register saves cost more than
  * their bodies). */
 #if defined(__GNUC__)
@@ -48,20 +33,19 @@
 #endif
 
 /* The kernels take the state as one array: the named fields must sit where model/bias_ekf.py puts them. */
-#define STATIC_ASSERT(name, cond) typedef char name[(cond) ? 1 : -1]
-STATIC_ASSERT(q_at_0, offsetof(HfBiasState, q) == 0);
-STATIC_ASSERT(gyro_bias_at_4, offsetof(HfBiasState, gyro_bias) == 4 * sizeof(hf_real));
-STATIC_ASSERT(gravity_lp_at_7, offsetof(HfBiasState, gravity_lp) == 7 * sizeof(hf_real));
-STATIC_ASSERT(accel_bias_at_10, offsetof(HfBiasState, accel_bias) == 10 * sizeof(hf_real));
-STATIC_ASSERT(P_at_13, offsetof(HfBiasState, P) == 13 * sizeof(hf_real));
-STATIC_ASSERT(state_size, sizeof(HfBiasState) == (13 + HF_BIAS_P_MAX) * sizeof(hf_real));
-STATIC_ASSERT(accel_d, sizeof(HfBiasAccelInnovation) == 10 * sizeof(hf_real));
-STATIC_ASSERT(heading_d, sizeof(HfBiasHeadingInnovation) == 6 * sizeof(hf_real));
-STATIC_ASSERT(at_rest_after_still_time,
+HF_STATIC_ASSERT(q_at_0, offsetof(HfBiasState, q) == 0);
+HF_STATIC_ASSERT(gyro_bias_at_4, offsetof(HfBiasState, gyro_bias) == 4 * sizeof(hf_real));
+HF_STATIC_ASSERT(gravity_lp_at_7, offsetof(HfBiasState, gravity_lp) == 7 * sizeof(hf_real));
+HF_STATIC_ASSERT(accel_bias_at_10, offsetof(HfBiasState, accel_bias) == 10 * sizeof(hf_real));
+HF_STATIC_ASSERT(P_at_13, offsetof(HfBiasState, P) == 13 * sizeof(hf_real));
+HF_STATIC_ASSERT(state_size, sizeof(HfBiasState) == (13 + HF_BIAS_P_MAX) * sizeof(hf_real));
+HF_STATIC_ASSERT(accel_d, sizeof(HfBiasAccelInnovation) == 10 * sizeof(hf_real));
+HF_STATIC_ASSERT(heading_d, sizeof(HfBiasHeadingInnovation) == 6 * sizeof(hf_real));
+HF_STATIC_ASSERT(at_rest_after_still_time,
               offsetof(HfBiasRest, at_rest) == offsetof(HfBiasRest, still_time) + sizeof(hf_real));
 
 const HfBiasSettings hf_bias_default_settings = {
-    HF_BIAS_WITH_GYRO_BIAS ? HF_MODEL_GYRO_BIAS : HF_MODEL_GYRO_ACCEL_BIAS, /* the model a build has */
+    HF_BIAS_WITH_GYRO_BIAS ? HF_BIAS_MODEL_GYRO_BIAS : HF_BIAS_MODEL_GYRO_ACCEL_BIAS, /* the model a build has */
     HF_R(1.7e-4),  /* gyro_noise_density: ADIS16448-class */
     HF_R(1e-4),    /* gyro_random_walk */
     HF_R(0.02),    /* gyro_bias_sigma */
@@ -96,7 +80,7 @@ typedef int64_t hf_sbits;
 typedef uint32_t hf_bits;
 typedef int32_t hf_sbits;
 #endif
-STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real) && sizeof(hf_sbits) == sizeof(hf_real));
+HF_STATIC_ASSERT(bits_of_a_real, sizeof(hf_bits) == sizeof(hf_real) && sizeof(hf_sbits) == sizeof(hf_real));
 static HF_INLINE hf_bits bits(hf_real x)
 {
     hf_bits u;
@@ -139,7 +123,7 @@ static const unsigned char positive_settings[] = {
     SETTING(rest_gyro_threshold), SETTING(rest_accel_threshold), SETTING(rest_time), SETTING(rest_sigma),
     SETTING(gravity), SETTING(initial_tilt_sigma), SETTING(initial_yaw_sigma), SETTING(dt_max),
     SETTING(gyro_max), SETTING(accel_max)};
-STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
+HF_STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
 
 static hf_real setting(const HfBiasSettings *s, unsigned char offset)
 {
@@ -151,9 +135,9 @@ static hf_real setting(const HfBiasSettings *s, unsigned char offset)
 HfStatus hf_bias_settings_check(const HfBiasSettings *s)
 {
     size_t i;
-    if (s == NULL || (s->model != HF_MODEL_GYRO_BIAS && s->model != HF_MODEL_GYRO_ACCEL_BIAS) ||
-        (s->model == HF_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS) ||
-        (s->model == HF_MODEL_GYRO_BIAS && !HF_BIAS_WITH_GYRO_BIAS)) {
+    if (s == NULL || (s->model != HF_BIAS_MODEL_GYRO_BIAS && s->model != HF_BIAS_MODEL_GYRO_ACCEL_BIAS) ||
+        (s->model == HF_BIAS_MODEL_GYRO_ACCEL_BIAS && !HF_BIAS_WITH_ACCEL_BIAS) ||
+        (s->model == HF_BIAS_MODEL_GYRO_BIAS && !HF_BIAS_WITH_GYRO_BIAS)) {
         return HF_ERR_ARG;
     }
     for (i = 0; i < sizeof(positive_settings); ++i) {
@@ -204,7 +188,7 @@ static int n_error(const HfBias *f)
     if (!HF_BIAS_WITH_GYRO_BIAS) {
         return 9;
     }
-    return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
+    return HF_BIAS_WITH_ACCEL_BIAS && f->settings.model == HF_BIAS_MODEL_GYRO_ACCEL_BIAS ? 9 : 6;
 }
 static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIALIZED) != 0u; }
 
@@ -214,7 +198,7 @@ static int initialized(const HfBias *f) { return (f->flags & HF_BIAS_FLAG_INITIA
 #elif HF_BIAS_WITH_ACCEL_BIAS
 #define KERNEL(f, name, ...)                                                                                  \
     do {                                                                                                      \
-        if ((f)->settings.model == HF_MODEL_GYRO_ACCEL_BIAS) {                                                \
+        if ((f)->settings.model == HF_BIAS_MODEL_GYRO_ACCEL_BIAS) {                                                \
             hfk_bias_##name##_ga(__VA_ARGS__);                                                                \
         } else {                                                                                              \
             hfk_bias_##name##_g(__VA_ARGS__);                                                                 \
@@ -354,9 +338,9 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     for (i = 0; i < 3; ++i) {
         a_c[i] = keep ? acc[i] - f->state.accel_bias[i] : acc[i];
     }
-    hf_sincos(HF_R(0.5) * hf_atan2(acc[1], acc[2]), &half[1], &half[0]);
-    hf_sincos(HF_R(0.5) * hf_atan2(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
-    hf_sincos(HF_R(0.5) * yaw, &half[5], &half[4]);
+    hf_trig_sincos(HF_R(0.5) * hf_trig_atan2(acc[1], acc[2]), &half[1], &half[0]);
+    hf_trig_sincos(HF_R(0.5) * hf_trig_atan2(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
+    hf_trig_sincos(HF_R(0.5) * yaw, &half[5], &half[4]);
     var[0] = s->initial_tilt_sigma * s->initial_tilt_sigma;
     var[1] = s->initial_yaw_sigma * s->initial_yaw_sigma;
     var[2] = s->gyro_bias_sigma * s->gyro_bias_sigma;
@@ -624,7 +608,7 @@ static HfStatus update_heading(HfBias *f, hf_real yaw, hf_real sigma)
     if (sigma <= HF_R(0.0)) {
         return HF_ERR_RANGE;
     }
-    hf_sincos(yaw, &z[1], &z[0]);
+    hf_trig_sincos(yaw, &z[1], &z[0]);
     correct_heading(f, z, sigma * sigma);
     if (!finite_sum(SUM3(w->d) + SUM3(w->d + 3))) {
         return HF_ERR_NUMERIC;
@@ -791,7 +775,7 @@ HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4])
     return HF_OK;
 }
 
-HfStatus hf_get_gyro_bias(const HfBias *f, hf_real b[3])
+HfStatus hf_bias_get_gyro_bias(const HfBias *f, hf_real b[3])
 {
     if (f == NULL || b == NULL) {
         return HF_ERR_ARG;
@@ -800,7 +784,7 @@ HfStatus hf_get_gyro_bias(const HfBias *f, hf_real b[3])
     return HF_OK;
 }
 
-HfStatus hf_get_accel_bias(const HfBias *f, hf_real b[3])
+HfStatus hf_bias_get_accel_bias(const HfBias *f, hf_real b[3])
 {
     if (f == NULL || b == NULL) {
         return HF_ERR_ARG;

@@ -5,7 +5,7 @@
  *
  * Usage:
  *   HfBias f;
- *   HfBiasSettings s = hf_bias_default_settings;  s.model = HF_MODEL_GYRO_ACCEL_BIAS;  // optional
+ *   HfBiasSettings s = hf_bias_default_settings;  s.model = HF_BIAS_MODEL_GYRO_ACCEL_BIAS;  // optional
  *   hf_bias_setup(&f, &s);
  *   hf_bias_init(&f, acc, 0.0f);
  *   every IMU sample:   hf_bias_run_batch(&f, 1, gyro, acc, &dt, &yaw, NULL, NULL, NULL);
@@ -15,7 +15,7 @@
  *                       every camera frame: hf_bias_update_heading(&f, yaw);
  *   M4F instructions a 200 Hz sample (heading every 10th; tests/m4f/test_bias_m4f.py): the one-sample batch
  *   1,189 (b_g) / 1,991 (b_a), the separate calls 1,402 / 2,391 (each call its own health test).
- *   hf_bias_get_quaternion(&f, q); hf_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
+ *   hf_bias_get_quaternion(&f, q); hf_bias_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
  *
@@ -37,8 +37,8 @@ extern "C" {
 #endif
 
 typedef enum {
-    HF_MODEL_GYRO_BIAS = 0,      /* error state [dtheta, db_g]: n = 6 */
-    HF_MODEL_GYRO_ACCEL_BIAS = 1 /* error state [dtheta, db_g, db_a]: n = 9 */
+    HF_BIAS_MODEL_GYRO_BIAS = 0,      /* error state [dtheta, db_g]: n = 6 */
+    HF_BIAS_MODEL_GYRO_ACCEL_BIAS = 1 /* error state [dtheta, db_g, db_a]: n = 9 */
 } HfBiasModel;
 
 typedef struct {
@@ -87,17 +87,17 @@ extern const HfBiasSettings hf_bias_default_settings;
 
 /* The state, laid out as the generated kernels' x vector (hf_bias.c asserts the offsets). P is the
  * covariance of the error [dtheta (world-frame rotation vector, q_true = exp(dtheta) x q), db_g, db_a],
- * upper triangle row by row: 21 entries for HF_MODEL_GYRO_BIAS (the rest 0), 45 with the accel bias. */
+ * upper triangle row by row: 21 entries for HF_BIAS_MODEL_GYRO_BIAS (the rest 0), 45 with the accel bias. */
 typedef struct {
     hf_real q[4];          /* body to world, scalar first */
     hf_real gyro_bias[3];  /* rad/s, body frame */
     hf_real gravity_lp[3]; /* m/s^2, body frame: the pre-filtered specific force */
-    hf_real accel_bias[3]; /* m/s^2, body frame; 0 for HF_MODEL_GYRO_BIAS */
+    hf_real accel_bias[3]; /* m/s^2, body frame; 0 for HF_BIAS_MODEL_GYRO_BIAS */
     hf_real P[HF_BIAS_P_MAX];
 } HfBiasState;
 
 typedef struct {             /* laid out as the kernels' d output */
-    hf_real y[3];            /* m/s^2: world axes for HF_MODEL_GYRO_BIAS, body axes with the accel bias */
+    hf_real y[3];            /* m/s^2: world axes for HF_BIAS_MODEL_GYRO_BIAS, body axes with the accel bias */
     hf_real S[6];            /* upper triangle */
     hf_real nis;
 } HfBiasAccelInnovation;
@@ -189,14 +189,14 @@ HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_re
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out);
 
 HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4]);
-HfStatus hf_get_gyro_bias(const HfBias *f, hf_real b[3]);
-HfStatus hf_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_MODEL_GYRO_BIAS */
+HfStatus hf_bias_get_gyro_bias(const HfBias *f, hf_real b[3]);
+HfStatus hf_bias_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_BIAS_MODEL_GYRO_BIAS */
 /* sigma of the world-frame rotation-vector error, per axis (rad) */
 HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3]);
 HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
 /* Adopt a saved state only if every word is within +-HF_BIAS_STATE_MAX, it passes the step health check
  * (q unit, P positive definite), its biases and pre-filter are within the sensor ranges and, for
- * HF_MODEL_GYRO_BIAS, b_a and the unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and
+ * HF_BIAS_MODEL_GYRO_BIAS, b_a and the unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and
  * nothing changes. */
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
 HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);

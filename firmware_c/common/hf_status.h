@@ -11,7 +11,7 @@ extern "C" {
 typedef enum {
     HF_OK = 0,
     HF_ERR_ARG = 1,             /* NULL pointer or invalid settings */
-    HF_ERR_NOT_INITIALIZED = 2, /* hf_init has not succeeded yet */
+    HF_ERR_NOT_INITIALIZED = 2, /* the filter's init has not succeeded yet */
     HF_ERR_NONFINITE = 3,       /* NaN or Inf in an argument */
     HF_ERR_DT = 4,              /* dt <= 0 or dt > settings.dt_max */
     HF_ERR_RANGE = 5,           /* |gyro_i| > gyro_max or |acc_i| > accel_max */

@@ -5,13 +5,13 @@
 
 #ifdef HF_DOUBLE
 /* Double: libm, the same functions the Python reference calls. */
-void hf_sincos(hf_real x, hf_real *s, hf_real *c)
+void hf_trig_sincos(hf_real x, hf_real *s, hf_real *c)
 {
     *s = sin(x);
     *c = cos(x);
 }
-hf_real hf_atan2(hf_real y, hf_real x) { return atan2(y, x); }
-hf_real hf_asin(hf_real x) { return asin(x); }
+hf_real hf_trig_atan2(hf_real y, hf_real x) { return atan2(y, x); }
+hf_real hf_trig_asin(hf_real x) { return asin(x); }
 #else
 /*
  * Float: own sin/cos/atan2, because newlib's and glibc's sinf/cosf/atan2f differ in the last bit
@@ -22,7 +22,7 @@ hf_real hf_asin(hf_real x) { return asin(x); }
  * reduction is exact; beyond, the reduction error grows like ulp(x), the input's own resolution.
  * atan2 within 2.8 ulp.
  */
-void hf_sincos(float x, float *s, float *c)
+void hf_trig_sincos(float x, float *s, float *c)
 {
     /* x = k pi/2 + r, |r| <= pi/4; pi/2 in three parts, the first two with 12 bits, so k*part is exact
      * for |k| < 2^12. Adding and subtracting 1.5*2^23 rounds v to an integer (|v| < 2^22). */
@@ -53,7 +53,7 @@ static float atan_small(float t)
                                                                                     u * -0.0602951013f))));
 }
 
-float hf_atan2(float y, float x)
+float hf_trig_atan2(float y, float x)
 {
     const float ax = fabsf(x), ay = fabsf(y);
     const float hi = ax > ay ? ax : ay, lo = ax > ay ? ay : ax;
@@ -68,5 +68,5 @@ float hf_atan2(float y, float x)
     return y < 0.0f ? -a : a;
 }
 
-float hf_asin(float x) { return hf_atan2(x, sqrtf((1.0f - x) * (1.0f + x))); }
+float hf_trig_asin(float x) { return hf_trig_atan2(x, sqrtf((1.0f - x) * (1.0f + x))); }
 #endif

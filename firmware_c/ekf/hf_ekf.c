@@ -5,9 +5,10 @@
 #include <string.h>
 
 #include "hf_kernels.h"
+#include "hf_macros.h"
 #include "hf_trig.h"
 
-/* q and Sigma inside an HfState; y, S and the NIS inside an innovation (see hf_ekf.h). */
+/* q and Sigma inside an HfEkfState; y, S and the NIS inside an innovation (see hf_ekf.h). */
 #define STATE_Q(s) ((s)->x)
 #define STATE_SIGMA(s) ((s)->x + 4)
 #define ACCEL_S 3
@@ -15,23 +16,7 @@
 #define HEADING_S 2
 #define HEADING_NIS 5
 
-#ifdef HF_DOUBLE
-#define HF_R(x) (x)
-#define hf_sqrt sqrt
-#define hf_fabs fabs
-#define HF_NORM_TOL 1e-12 /* |q.q - 1| accepted after a step (renormalization leaves ~1e-16) */
-#define HF_PIVOT_MIN 1e-10 /* smallest LDL^T pivot of Sigma relative to its diagonal entry (healthy) */
-#define HF_MAX 1.7976931348623157e308
-#else
-#define HF_R(x) (x##f)
-#define hf_sqrt sqrtf
-#define hf_fabs fabsf
-#define HF_NORM_TOL 1e-6f /* float renormalization leaves ~2e-7 */
-#define HF_PIVOT_MIN 1e-6f /* ~4x above the rounding error of a float pivot (~4 eps P_ii) */
-#define HF_MAX 3.40282347e38f
-#endif
-
-const HfSettings hf_default_settings = {
+const HfEkfSettings hf_ekf_default_settings = {
     HF_R(1.7e-4), /* gyro_noise_density: ADIS16448-class MEMS gyro */
     HF_R(0.0),    /* gyro_sigma: use the density */
     HF_R(0.5),    /* accel_sigma: covers vibration and small manoeuvres in hover */
@@ -58,11 +43,10 @@ static int all_finite(const hf_real *v, int n)
     return 1;
 }
 
-/* firmware_c/binding.py mirrors HfSettings as SETTINGS_FIELDS, in this order; a reordered or inserted
+/* firmware_c/binding.py mirrors HfEkfSettings as SETTINGS_FIELDS, in this order; a reordered or inserted
  * field must fail the build here rather than shift every value the binding writes. */
-#define HF_STATIC_ASSERT(name, condition) typedef char hf_static_assert_##name[(condition) ? 1 : -1]
 #define HF_SETTINGS_FIELD_AT(field, index) \
-    HF_STATIC_ASSERT(field, offsetof(HfSettings, field) == (index) * sizeof(hf_real))
+    HF_STATIC_ASSERT(field, offsetof(HfEkfSettings, field) == (index) * sizeof(hf_real))
 HF_SETTINGS_FIELD_AT(gyro_noise_density, 0);
 HF_SETTINGS_FIELD_AT(gyro_sigma, 1);
 HF_SETTINGS_FIELD_AT(accel_sigma, 2);
@@ -76,7 +60,7 @@ HF_SETTINGS_FIELD_AT(accel_max, 9);
 HF_SETTINGS_FIELD_AT(accel_norm_gate, 10);
 HF_SETTINGS_FIELD_AT(accel_innovation_gate, 11);
 HF_SETTINGS_FIELD_AT(heading_innovation_gate, 12);
-HF_STATIC_ASSERT(settings_size, sizeof(HfSettings) == 13 * sizeof(hf_real));
+HF_STATIC_ASSERT(settings_size, sizeof(HfEkfSettings) == 13 * sizeof(hf_real));
 
 /* All n values finite and >= 0, or > 0 when strict. */
 static int all_non_negative(const hf_real *v, int n, int strict)
@@ -91,7 +75,7 @@ static int all_non_negative(const hf_real *v, int n, int strict)
 }
 
 /* The rules of hf_ekf.h, field by field: the sigmas, gravity and the limits > 0, densities and gates >= 0. */
-static int settings_in_range(const HfSettings *s)
+static int settings_in_range(const HfEkfSettings *s)
 {
     const hf_real positive[8] = {s->accel_sigma, s->heading_sigma, s->gravity, s->initial_tilt_sigma,
                                  s->initial_yaw_sigma, s->dt_max, s->gyro_max, s->accel_max};
@@ -100,7 +84,7 @@ static int settings_in_range(const HfSettings *s)
     return all_non_negative(positive, 8, 1) && all_non_negative(non_negative, 5, 0);
 }
 
-HfStatus hf_settings_check(const HfSettings *s)
+HfStatus hf_ekf_settings_check(const HfEkfSettings *s)
 {
     if (s == NULL || !settings_in_range(s)) {
         return HF_ERR_ARG;
@@ -111,10 +95,10 @@ HfStatus hf_settings_check(const HfSettings *s)
     return HF_OK;
 }
 
-HfStatus hf_setup(HfEkf *ekf, const HfSettings *settings)
+HfStatus hf_ekf_setup(HfEkf *ekf, const HfEkfSettings *settings)
 {
-    const HfSettings *s = settings != NULL ? settings : &hf_default_settings;
-    if (ekf == NULL || hf_settings_check(s) != HF_OK) {
+    const HfEkfSettings *s = settings != NULL ? settings : &hf_ekf_default_settings;
+    if (ekf == NULL || hf_ekf_settings_check(s) != HF_OK) {
         return HF_ERR_ARG;
     }
     memset(ekf, 0, sizeof(*ekf));
@@ -145,14 +129,14 @@ static HfStatus check_accel(const HfEkf *ekf, const hf_real acc[3])
 
 /* x * 0 is 0 for finite x and NaN for NaN and +-Inf: a branch-free finiteness test of a few values.
  * The accelerometer innovation y = a - h(q) needs none: a is checked and h is bounded for a unit q. */
-static int accel_innovation_finite(const HfAccelInnovation *d)
+static int accel_innovation_finite(const HfEkfAccelInnovation *d)
 {
     const hf_real *S = d->v + ACCEL_S;
     return (S[0] * HF_R(0.0) + S[1] * HF_R(0.0) + S[2] * HF_R(0.0) + S[3] * HF_R(0.0) + S[4] * HF_R(0.0) +
             S[5] * HF_R(0.0) + S[6] * HF_R(0.0)) == HF_R(0.0); /* S[6] is the NIS */
 }
 
-static int heading_innovation_finite(const HfHeadingInnovation *d)
+static int heading_innovation_finite(const HfEkfHeadingInnovation *d)
 {
     const hf_real *v = d->v;
     return (v[0] * HF_R(0.0) + v[1] * HF_R(0.0) + v[2] * HF_R(0.0) + v[3] * HF_R(0.0) + v[4] * HF_R(0.0) +
@@ -169,7 +153,7 @@ static int heading_innovation_finite(const HfHeadingInnovation *d)
  * makes the float test trustworthy (a pivot that small would be mostly rounding error);
  * tests/c/ekf/test_ekf_hostile.py drives it to the edge.
  */
-static int healthy(const HfState *x)
+static int healthy(const HfEkfState *x)
 {
     const hf_real *q = STATE_Q(x), *S = STATE_SIGMA(x);
     const hf_real qq = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
@@ -184,7 +168,7 @@ static int healthy(const HfState *x)
 }
 
 /* Copy a finished step into the filter only if it is healthy, so a bad step never corrupts the state. */
-static HfStatus commit(HfEkf *ekf, const HfState *x)
+static HfStatus commit(HfEkf *ekf, const HfEkfState *x)
 {
     if (!healthy(x)) {
         return HF_ERR_NUMERIC;
@@ -193,10 +177,10 @@ static HfStatus commit(HfEkf *ekf, const HfState *x)
     return HF_OK;
 }
 
-HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
+HfStatus hf_ekf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
 {
     hf_real tilt_var, yaw_var, half[6];
-    HfState x;
+    HfEkfState x;
     HfStatus status;
     if (ekf == NULL || acc == NULL) {
         return HF_ERR_ARG;
@@ -209,26 +193,26 @@ HfStatus hf_init(HfEkf *ekf, const hf_real acc[3], hf_real yaw)
         return status;
     }
     /* [cos, sin] of half the roll, pitch and yaw; |acc_i| <= accel_max, so the squares cannot overflow. */
-    hf_sincos(HF_R(0.5) * hf_atan2(acc[1], acc[2]), &half[1], &half[0]);
-    hf_sincos(HF_R(0.5) * hf_atan2(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
-    hf_sincos(HF_R(0.5) * yaw, &half[5], &half[4]);
+    hf_trig_sincos(HF_R(0.5) * hf_trig_atan2(acc[1], acc[2]), &half[1], &half[0]);
+    hf_trig_sincos(HF_R(0.5) * hf_trig_atan2(-acc[0], hf_sqrt(acc[1] * acc[1] + acc[2] * acc[2])), &half[3], &half[2]);
+    hf_trig_sincos(HF_R(0.5) * yaw, &half[5], &half[4]);
     tilt_var = ekf->settings.initial_tilt_sigma * ekf->settings.initial_tilt_sigma;
     yaw_var = ekf->settings.initial_yaw_sigma * ekf->settings.initial_yaw_sigma;
     hfk_init(half, tilt_var, yaw_var, x.x);
     status = commit(ekf, &x);
     if (status == HF_OK) {
-        ekf->flags = HF_FLAG_INITIALIZED;
+        ekf->flags = HF_EKF_FLAG_INITIALIZED;
     }
     return status;
 }
 
-static int initialized(const HfEkf *ekf) { return (ekf->flags & HF_FLAG_INITIALIZED) != 0u; }
+static int initialized(const HfEkf *ekf) { return (ekf->flags & HF_EKF_FLAG_INITIALIZED) != 0u; }
 
-/* The steps after the NULL and initialization checks, which hf_run_batch makes once per batch. */
+/* The steps after the NULL and initialization checks, which hf_ekf_run_batch makes once per batch. */
 static HfStatus predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
 {
     hf_real gyro_var, max;
-    HfState x;
+    HfEkfState x;
     int i;
     max = ekf->settings.gyro_max;
     /* Fast path (every comparison is false for NaN; Inf fails the range), else the checks in order. */
@@ -254,7 +238,7 @@ static HfStatus predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
     return commit(ekf, &x);
 }
 
-HfStatus hf_predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
+HfStatus hf_ekf_predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
 {
     if (ekf == NULL || gyro == NULL) {
         return HF_ERR_ARG;
@@ -265,9 +249,9 @@ HfStatus hf_predict(HfEkf *ekf, const hf_real gyro[3], hf_real dt)
 static HfStatus update_accel(HfEkf *ekf, const hf_real acc[3])
 {
     hf_real accel_var, norm, deviation;
-    HfState x;
-    HfAccelInnovation d;
-    const HfSettings *s;
+    HfEkfState x;
+    HfEkfAccelInnovation d;
+    const HfEkfSettings *s;
     HfStatus status;
     status = check_accel(ekf, acc);
     if (status != HF_OK) {
@@ -279,7 +263,7 @@ static HfStatus update_accel(HfEkf *ekf, const hf_real acc[3])
         norm = hf_sqrt(acc[0] * acc[0] + acc[1] * acc[1] + acc[2] * acc[2]);
         deviation = hf_fabs(norm / s->gravity - HF_R(1.0));
         if (deviation > s->accel_norm_gate) {
-            ekf->flags |= HF_FLAG_ACCEL_SKIPPED;
+            ekf->flags |= HF_EKF_FLAG_ACCEL_SKIPPED;
             ekf->n_accel_skipped++;
             return HF_SKIPPED_DYNAMIC;
         }
@@ -290,9 +274,9 @@ static HfStatus update_accel(HfEkf *ekf, const hf_real acc[3])
         return HF_ERR_NUMERIC;
     }
     ekf->accel = d;
-    ekf->flags &= ~(HF_FLAG_ACCEL_SKIPPED | HF_FLAG_ACCEL_REJECTED);
+    ekf->flags &= ~(HF_EKF_FLAG_ACCEL_SKIPPED | HF_EKF_FLAG_ACCEL_REJECTED);
     if (s->accel_innovation_gate > HF_R(0.0) && d.v[ACCEL_NIS] > s->accel_innovation_gate) {
-        ekf->flags |= HF_FLAG_ACCEL_REJECTED;
+        ekf->flags |= HF_EKF_FLAG_ACCEL_REJECTED;
         ekf->n_accel_rejected++;
         return HF_REJECTED_GATE;
     }
@@ -300,7 +284,7 @@ static HfStatus update_accel(HfEkf *ekf, const hf_real acc[3])
     return HF_OK;
 }
 
-HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3])
+HfStatus hf_ekf_update_accel(HfEkf *ekf, const hf_real acc[3])
 {
     if (ekf == NULL || acc == NULL) {
         return HF_ERR_ARG;
@@ -311,9 +295,9 @@ HfStatus hf_update_accel(HfEkf *ekf, const hf_real acc[3])
 static HfStatus update_heading(HfEkf *ekf, hf_real yaw, hf_real sigma)
 {
     hf_real heading_var, z[2];
-    HfState x;
-    HfHeadingInnovation d;
-    const HfSettings *s;
+    HfEkfState x;
+    HfEkfHeadingInnovation d;
+    const HfEkfSettings *s;
     if (!isfinite(yaw) || !isfinite(sigma)) {
         return HF_ERR_NONFINITE;
     }
@@ -322,16 +306,16 @@ static HfStatus update_heading(HfEkf *ekf, hf_real yaw, hf_real sigma)
     }
     s = &ekf->settings;
     /* The yaw enters as a point on the unit circle, so its +-pi wrap never shows in the innovation. */
-    hf_sincos(yaw, &z[1], &z[0]);
+    hf_trig_sincos(yaw, &z[1], &z[0]);
     heading_var = sigma * sigma;
     hfk_update_heading(ekf->state.x, z, heading_var, x.x, d.v);
     if (!healthy(&x) || !heading_innovation_finite(&d)) {
         return HF_ERR_NUMERIC;
     }
     ekf->heading = d;
-    ekf->flags &= ~HF_FLAG_HEADING_REJECTED;
+    ekf->flags &= ~HF_EKF_FLAG_HEADING_REJECTED;
     if (s->heading_innovation_gate > HF_R(0.0) && d.v[HEADING_NIS] > s->heading_innovation_gate) {
-        ekf->flags |= HF_FLAG_HEADING_REJECTED;
+        ekf->flags |= HF_EKF_FLAG_HEADING_REJECTED;
         ekf->n_heading_rejected++;
         return HF_REJECTED_GATE;
     }
@@ -339,7 +323,7 @@ static HfStatus update_heading(HfEkf *ekf, hf_real yaw, hf_real sigma)
     return HF_OK;
 }
 
-HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw)
+HfStatus hf_ekf_update_heading(HfEkf *ekf, hf_real yaw)
 {
     if (ekf == NULL) {
         return HF_ERR_ARG;
@@ -347,7 +331,7 @@ HfStatus hf_update_heading(HfEkf *ekf, hf_real yaw)
     return initialized(ekf) ? update_heading(ekf, yaw, ekf->settings.heading_sigma) : HF_ERR_NOT_INITIALIZED;
 }
 
-HfStatus hf_update_heading_sigma(HfEkf *ekf, hf_real yaw, hf_real sigma)
+HfStatus hf_ekf_update_heading_sigma(HfEkf *ekf, hf_real yaw, hf_real sigma)
 {
     if (ekf == NULL) {
         return HF_ERR_ARG;
@@ -368,7 +352,7 @@ static void unpack_symmetric(const hf_real *upper, int n, hf_real *full)
     }
 }
 
-HfStatus hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
+HfStatus hf_ekf_get_quaternion(const HfEkf *ekf, hf_real q[4])
 {
     if (ekf == NULL || q == NULL) {
         return HF_ERR_ARG;
@@ -377,7 +361,7 @@ HfStatus hf_get_quaternion(const HfEkf *ekf, hf_real q[4])
     return HF_OK;
 }
 
-HfStatus hf_get_covariance(const HfEkf *ekf, hf_real P[16])
+HfStatus hf_ekf_get_covariance(const HfEkf *ekf, hf_real P[16])
 {
     hf_real upper[10];
     if (ekf == NULL || P == NULL) {
@@ -388,7 +372,7 @@ HfStatus hf_get_covariance(const HfEkf *ekf, hf_real P[16])
     return HF_OK;
 }
 
-HfStatus hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
+HfStatus hf_ekf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
 {
     if (ekf == NULL || Sigma == NULL) {
         return HF_ERR_ARG;
@@ -397,7 +381,7 @@ HfStatus hf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
     return HF_OK;
 }
 
-HfStatus hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
+HfStatus hf_ekf_get_euler(const HfEkf *ekf, hf_real rpy[3])
 {
     const hf_real *q;
     hf_real sin_pitch;
@@ -405,13 +389,13 @@ HfStatus hf_get_euler(const HfEkf *ekf, hf_real rpy[3])
         return HF_ERR_ARG;
     }
     q = STATE_Q(&ekf->state);
-    rpy[0] = hf_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
+    rpy[0] = hf_trig_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
                      q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
     sin_pitch = HF_R(2.0) * (q[0] * q[2] - q[1] * q[3]);
     /* Rounding can push |sin| a hair past 1 at +-90 deg pitch; asin would return NaN there. */
     sin_pitch = sin_pitch > HF_R(1.0) ? HF_R(1.0) : (sin_pitch < HF_R(-1.0) ? HF_R(-1.0) : sin_pitch);
-    rpy[1] = hf_asin(sin_pitch);
-    rpy[2] = hf_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
+    rpy[1] = hf_trig_asin(sin_pitch);
+    rpy[2] = hf_trig_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
                      q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
     return HF_OK;
 }
@@ -430,7 +414,7 @@ static void get_innovation(const hf_real *v, int m, hf_real *y, hf_real *S, hf_r
     }
 }
 
-HfStatus hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
+HfStatus hf_ekf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], hf_real *nis)
 {
     if (ekf == NULL) {
         return HF_ERR_ARG;
@@ -439,7 +423,7 @@ HfStatus hf_get_accel_innovation(const HfEkf *ekf, hf_real y[3], hf_real S[9], h
     return HF_OK;
 }
 
-HfStatus hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis)
+HfStatus hf_ekf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4], hf_real *nis)
 {
     if (ekf == NULL) {
         return HF_ERR_ARG;
@@ -448,9 +432,16 @@ HfStatus hf_get_heading_innovation(const HfEkf *ekf, hf_real y[2], hf_real S[4],
     return HF_OK;
 }
 
-uint32_t hf_get_flags(const HfEkf *ekf) { return ekf != NULL ? ekf->flags : 0u; }
+HfStatus hf_ekf_get_flags(const HfEkf *ekf, uint32_t *flags)
+{
+    if (ekf == NULL || flags == NULL) {
+        return HF_ERR_ARG;
+    }
+    *flags = ekf->flags;
+    return HF_OK;
+}
 
-HfStatus hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
+HfStatus hf_ekf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *accel_rejected,
                          uint32_t *heading_rejected)
 {
     if (ekf == NULL) {
@@ -468,7 +459,7 @@ HfStatus hf_get_counters(const HfEkf *ekf, uint32_t *accel_skipped, uint32_t *ac
     return HF_OK;
 }
 
-HfStatus hf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
+HfStatus hf_ekf_run_batch(HfEkf *ekf, size_t n, const hf_real *gyro, const hf_real *acc, const hf_real *dt,
                       const hf_real *yaw, hf_real *q_out, hf_real *P_out, uint8_t *status_out)
 {
     HfStatus first = HF_OK;

@@ -8,7 +8,7 @@
  * (status: the first non-OK status of that sample's calls, 0 when all succeeded).
  *
  * Usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [-c CAMERA_DIR [-v paper|improved]]
- * [FILE]   (default: stdin and the library's default settings; sigmas as in HfSettings).
+ * [FILE]   (default: stdin and the library's default settings; sigmas as in HfEkfSettings).
  *
  * -c CAMERA_DIR (float build): the visual yaw in C too, so the whole pipeline runs without Python. The
  * folder holds camera.txt (one line: width height fu fv cu cv model k1 k2 p1 p2 k3 and R_BS's 9 entries
@@ -121,9 +121,9 @@ static int setup_visual(Camera *c)
         return -1;
     }
     if (c->improved) {
-        return hf_keyframe_setup(&c->k, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VIS_OK ? 0 : -1;
+        return hf_keyframe_setup(&c->k, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VISUAL_OK ? 0 : -1;
     }
-    return hf_visual_setup(&c->v, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VIS_OK ? 0 : -1;
+    return hf_visual_setup(&c->v, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VISUAL_OK ? 0 : -1;
 }
 
 /* The next data.csv line's time and file name; t_next -1 at the end. */
@@ -197,8 +197,8 @@ static int measure(Camera *c, const Filter *f, float *yaw, float *sigma)
     const int w = c->cam.width, h = c->cam.height;
     int st;
     if (f->started) {
-        hf_get_quaternion(&f->ekf, q);
-        hf_get_euler(&f->ekf, rpy);
+        hf_ekf_get_quaternion(&f->ekf, q);
+        hf_ekf_get_euler(&f->ekf, rpy);
     }
     if (c->seen++ == 0u) {  /* the chain starts at the filter's yaw */
         hf_keyframe_reset(&c->k, rpy[2]);
@@ -206,12 +206,12 @@ static int measure(Camera *c, const Filter *f, float *yaw, float *sigma)
     }
     if (c->improved) {
         st = (int)hf_keyframe_process(&c->k, c->frame, w, h, w, f->started ? q : NULL, NULL, rpy[2]);
-        *yaw = hf_keyframe_yaw(&c->k);
-        *sigma = hf_keyframe_sigma(&c->k);
+        (void)hf_keyframe_get_yaw(&c->k, yaw);
+        (void)hf_keyframe_get_sigma(&c->k, sigma);
     } else {
         st = (int)hf_visual_process(&c->v, c->frame, w, h, w, rpy[2]);
-        *yaw = hf_visual_yaw(&c->v);
-        *sigma = hf_visual_sigma(&c->v);
+        (void)hf_visual_get_yaw(&c->v, yaw);
+        (void)hf_visual_get_sigma(&c->v, sigma);
     }
     return st;
 }
@@ -221,17 +221,17 @@ static int camera_frame(Camera *c, Filter *f, const float gyro[3])
 {
     const long long t_f = c->t_next;
     float yaw = 0.0f, sigma = 0.0f;
-    const int st = load_frame(c) == 0 ? measure(c, f, &yaw, &sigma) : HF_VIS_ERR_ARG;
+    const int st = load_frame(c) == 0 ? measure(c, f, &yaw, &sigma) : HF_VISUAL_ERR_ARG;
     if (!f->started || t_f < f->t_state) {  /* before the filter's time: measured, not fused */
         return st;
     }
     if (t_f > f->t_state) {  /* split the sample's prediction at the frame */
-        keep_status(f, hf_predict(&f->ekf, gyro, seconds(t_f - f->t_state)));
+        keep_status(f, hf_ekf_predict(&f->ekf, gyro, seconds(t_f - f->t_state)));
         f->t_state = t_f;
     }
-    if (st == HF_VIS_OK) {
-        keep_status(f, sigma == sigma ? (int)hf_update_heading_sigma(&f->ekf, yaw, sigma)  /* NaN != NaN */
-                                      : (int)hf_update_heading(&f->ekf, yaw));
+    if (st == HF_VISUAL_OK) {
+        keep_status(f, sigma == sigma ? (int)hf_ekf_update_heading_sigma(&f->ekf, yaw, sigma)  /* NaN != NaN */
+                                      : (int)hf_ekf_update_heading(&f->ekf, yaw));
     }
     return st;
 }
@@ -257,7 +257,7 @@ static int usage(void)
 
 /* Options into settings, the input file, the camera folder (NULL: none) and the visual mode; 0, or the exit
  * code. */
-static int parse_args(int argc, char **argv, HfSettings *settings, FILE **in, const char **camera_dir,
+static int parse_args(int argc, char **argv, HfEkfSettings *settings, FILE **in, const char **camera_dir,
                       int *improved)
 {
     int arg;
@@ -321,10 +321,10 @@ static int parse_sample(char *line, unsigned long line_no, long long *t, hf_real
     return next_field(&cursor, yaw) && *yaw == *yaw; /* yaw == yaw is false for NaN */
 }
 
-/* The first sample's hf_init (the yaw column, if any, as the initial yaw); retried until it succeeds. */
+/* The first sample's hf_ekf_init (the yaw column, if any, as the initial yaw); retried until it succeeds. */
 static void filter_init(Filter *f, const hf_real acc[3], long long t, int has_yaw, hf_real yaw)
 {
-    const int status = hf_init(&f->ekf, acc, has_yaw ? yaw : (hf_real)0);
+    const int status = hf_ekf_init(&f->ekf, acc, has_yaw ? yaw : (hf_real)0);
     keep_status(f, status);
     f->started = status == HF_OK;
     f->t_state = t;
@@ -335,19 +335,19 @@ static void filter_init(Filter *f, const hf_real acc[3], long long t, int has_ya
 static void filter_step(Filter *f, const hf_real gyro[3], const hf_real acc[3], long long t, int has_yaw,
                         hf_real yaw)
 {
-    keep_status(f, hf_predict(&f->ekf, gyro, seconds(t - f->t_state)));
+    keep_status(f, hf_ekf_predict(&f->ekf, gyro, seconds(t - f->t_state)));
     f->t_state = t;
-    keep_status(f, hf_update_accel(&f->ekf, acc));
+    keep_status(f, hf_ekf_update_accel(&f->ekf, acc));
     if (has_yaw) {
-        keep_status(f, hf_update_heading(&f->ekf, yaw));
+        keep_status(f, hf_ekf_update_heading(&f->ekf, yaw));
     }
 }
 
 static void print_estimate(const Filter *f, long long t, int with_camera, int visual)
 {
     hf_real q[4], rpy[3];
-    hf_get_quaternion(&f->ekf, q);
-    hf_get_euler(&f->ekf, rpy);
+    hf_ekf_get_quaternion(&f->ekf, q);
+    hf_ekf_get_euler(&f->ekf, rpy);
     printf("%lld,%.9f,%.9f,%.9f,%.9f,%.6f,%.6f,%.6f,%d", t, (double)q[0], (double)q[1], (double)q[2],
            (double)q[3], (double)rpy[0], (double)rpy[1], (double)rpy[2], f->status);
     if (with_camera) {
@@ -361,7 +361,7 @@ int main(int argc, char **argv)
     char line[512];
     FILE *in = stdin;
     static Filter f;
-    HfSettings settings = hf_default_settings;
+    HfEkfSettings settings = hf_ekf_default_settings;
     const char *camera_dir = NULL;
     unsigned long line_no = 0;
     int improved = 0, code;
@@ -378,7 +378,7 @@ int main(int argc, char **argv)
         return 1;
     }
 #endif
-    if (hf_setup(&f.ekf, &settings) != HF_OK) {
+    if (hf_ekf_setup(&f.ekf, &settings) != HF_OK) {
         fprintf(stderr, "hf_example: invalid settings\n");
         return 2;
     }

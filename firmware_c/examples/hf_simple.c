@@ -14,17 +14,17 @@ int main(void)
     hf_real rpy[3];
     HfEkf ekf;
     int k;
-    if (hf_setup(&ekf, NULL) != HF_OK || hf_init(&ekf, acc, 0) != HF_OK) {
+    if (hf_ekf_setup(&ekf, NULL) != HF_OK || hf_ekf_init(&ekf, acc, 0) != HF_OK) {
         return 1;
     }
     for (k = 1; k <= 2000; ++k) { /* each IMU sample: predict with the gyro, correct with gravity */
-        if (hf_predict(&ekf, gyro, (hf_real)SAMPLE_PERIOD) != HF_OK || hf_update_accel(&ekf, acc) != HF_OK) {
+        if (hf_ekf_predict(&ekf, gyro, (hf_real)SAMPLE_PERIOD) != HF_OK || hf_ekf_update_accel(&ekf, acc) != HF_OK) {
             return 1;
         }
-        if (k % 10 == 0 && hf_update_heading(&ekf, (hf_real)(YAW_RATE * SAMPLE_PERIOD * k)) != HF_OK) {
+        if (k % 10 == 0 && hf_ekf_update_heading(&ekf, (hf_real)(YAW_RATE * SAMPLE_PERIOD * k)) != HF_OK) {
             return 1; /* each camera frame: its visual yaw (here the true one) */
         }
-        if (k % 200 == 0 && hf_get_euler(&ekf, rpy) == HF_OK) {
+        if (k % 200 == 0 && hf_ekf_get_euler(&ekf, rpy) == HF_OK) {
             printf("t %.1f s: roll %.6f, pitch %.6f, yaw %.6f rad\n", SAMPLE_PERIOD * k, (double)rpy[0],
                    (double)rpy[1], (double)rpy[2]);
         }

@@ -25,8 +25,8 @@ int main(void)
     bad |= hf_bias_update_heading_sigma(&f, 0.0f, 0.01f) != HF_OK;
     bad |= hf_bias_run_batch(&f, 1, gyro, acc, &dt, &yaw, NULL, NULL, NULL) != HF_OK;
     bad |= hf_bias_get_quaternion(&f, q) != HF_OK;
-    bad |= hf_get_gyro_bias(&f, b) != HF_OK;
-    bad |= hf_get_accel_bias(&f, b) != HF_OK;
+    bad |= hf_bias_get_gyro_bias(&f, b) != HF_OK;
+    bad |= hf_bias_get_accel_bias(&f, b) != HF_OK;
     bad |= hf_bias_get_attitude_sigma(&f, b) != HF_OK;
     bad |= hf_bias_get_rest(&f, &word) != HF_OK;
     bad |= hf_bias_get_counters(&f, &counters) != HF_OK;

@@ -154,7 +154,7 @@ int main(void)
         yaw[k] = 0.0005f * (float)k + noise(0.01f);
         yaw_sparse[k] = k % 10 == 0 ? yaw[k] : (float)NAN;
     }
-    run_model(HF_MODEL_GYRO_BIAS);
-    run_model(HF_MODEL_GYRO_ACCEL_BIAS);
+    run_model(HF_BIAS_MODEL_GYRO_BIAS);
+    run_model(HF_BIAS_MODEL_GYRO_ACCEL_BIAS);
     return 0;
 }

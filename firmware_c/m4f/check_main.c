@@ -13,8 +13,8 @@
 #include "hf_ekf.h"
 #include "semihost.h"
 
-/* HfSettings is 13 floats in declaration order, as the bit patterns are. */
-typedef char hf_settings_are_13_floats[sizeof(HfSettings) == sizeof(hf_check_settings) ? 1 : -1];
+/* HfEkfSettings is 13 floats in declaration order, as the bit patterns are. */
+typedef char hf_settings_are_13_floats[sizeof(HfEkfSettings) == sizeof(hf_check_settings) ? 1 : -1];
 
 static float from_bits(uint32_t u)
 {
@@ -37,7 +37,7 @@ static void put_words(char **cursor, const void *data, size_t n_words)
 int main(void)
 {
     HfEkf ekf;
-    HfSettings settings;
+    HfEkfSettings settings;
     float init[4], sample[8], q[4], P[10];
     uint8_t status;
     char line[16 + 9 * (sizeof(HfEkf) / 4u) + 2];
@@ -48,11 +48,11 @@ int main(void)
     for (i = 0; i < 4u; ++i) {
         init[i] = from_bits(hf_check_init[i]);
     }
-    if (hf_setup(&ekf, &settings) != HF_OK) {
+    if (hf_ekf_setup(&ekf, &settings) != HF_OK) {
         sh_write0("setup failed\n");
         return 1;
     }
-    s = hf_init(&ekf, init, init[3]);
+    s = hf_ekf_init(&ekf, init, init[3]);
     c = line;
     sh_hex32(&c, (uint32_t)s);
     *c++ = '\n';
@@ -62,7 +62,7 @@ int main(void)
         for (i = 0; i < 8u; ++i) {
             sample[i] = from_bits(hf_check_samples[k][i]);
         }
-        (void)hf_run_batch(&ekf, 1u, &sample[0], &sample[3], &sample[6], &sample[7], q, P, &status);
+        (void)hf_ekf_run_batch(&ekf, 1u, &sample[0], &sample[3], &sample[6], &sample[7], q, P, &status);
         c = line;
         sh_hex32(&c, status);
         put_words(&c, q, 4u);

@@ -22,7 +22,7 @@ __attribute__((noinline)) void hf_bench_mark(void) { __asm__ volatile("" ::: "me
 
 static uint8_t buffer[HF_KF_BUFFER];
 static HfKeyframe k;
-static char line[64 + 18 * HF_KF_MAX_WINDOWS + 64];
+static char line[64 + 18 * HF_KEYFRAME_MAX_WINDOWS + 64];
 static const float attitudes[HF_KF_N][4] = hf_kf_attitudes;
 
 static void put(char **c, float f)
@@ -37,9 +37,10 @@ int main(void)
 {
     const HfCamera cam = hf_kf_camera;
     const HfKeyframeSettings s = hf_kf_settings;
-    float peaks[HF_KF_MAX_WINDOWS], ratios[HF_KF_MAX_WINDOWS];
-    int f, i, n, n_used, n_inl, st;
-    if (hf_keyframe_setup(&k, &s, &cam, buffer, sizeof buffer, 0.0f) != HF_VIS_OK) {
+    float peaks[HF_KEYFRAME_MAX_WINDOWS], ratios[HF_KEYFRAME_MAX_WINDOWS];
+    float yaw, delta, sigma;
+    int f, i, n, n_used, n_inl, st, switched;
+    if (hf_keyframe_setup(&k, &s, &cam, buffer, sizeof buffer, 0.0f) != HF_VISUAL_OK) {
         sh_write0("setup failed\n");
         return 1;
     }
@@ -49,13 +50,17 @@ int main(void)
         hf_bench_mark();
         st = (int)hf_keyframe_process(&k, frame, HF_KF_W, HF_KF_H, HF_KF_W, attitudes[f], NULL, NAN);
         hf_bench_mark();
-        n = hf_keyframe_counts(&k, &n_used, &n_inl, peaks, ratios);
+        (void)hf_keyframe_get_counts(&k, &n_used, &n_inl, peaks, ratios, &n);
+        (void)hf_keyframe_get_yaw(&k, &yaw);
+        (void)hf_keyframe_get_delta(&k, &delta);
+        (void)hf_keyframe_get_sigma(&k, &sigma);
+        (void)hf_keyframe_get_switched(&k, &switched);
         sh_hex32(&c, (uint32_t)st);
-        put(&c, hf_keyframe_yaw(&k));
-        put(&c, hf_keyframe_delta(&k));
-        put(&c, hf_keyframe_sigma(&k));
+        put(&c, yaw);
+        put(&c, delta);
+        put(&c, sigma);
         *c++ = ' ';
-        sh_hex32(&c, (uint32_t)(n_used * 256 + n_inl + 65536 * hf_keyframe_switched(&k)));
+        sh_hex32(&c, (uint32_t)(n_used * 256 + n_inl + 65536 * switched));
         for (i = 0; i < n; ++i) {
             put(&c, peaks[i]);
             put(&c, ratios[i]);

@@ -20,7 +20,7 @@ __attribute__((noinline)) void hf_bench_mark(void) { __asm__ volatile("" ::: "me
 
 static uint8_t buffer[HF_VIS_BUFFER];
 static HfVisual v;
-static char line[32 + 18 * HF_VIS_MAX_PATCHES + 64];
+static char line[32 + 18 * HF_VISUAL_MAX_PATCHES + 64];
 
 static void put(char **c, float f)
 {
@@ -34,9 +34,10 @@ int main(void)
 {
     const HfCamera cam = hf_vis_camera;
     const HfVisualSettings s = hf_vis_settings;
-    float peaks[HF_VIS_MAX_PATCHES], ratios[HF_VIS_MAX_PATCHES];
+    float peaks[HF_VISUAL_MAX_PATCHES], ratios[HF_VISUAL_MAX_PATCHES];
+    float yaw, delta;
     int k, i, n_used, n_inl, st;
-    if (hf_visual_setup(&v, &s, &cam, buffer, sizeof buffer, 0.0f) != HF_VIS_OK) {
+    if (hf_visual_setup(&v, &s, &cam, buffer, sizeof buffer, 0.0f) != HF_VISUAL_OK) {
         sh_write0("setup failed\n");
         return 1;
     }
@@ -46,10 +47,12 @@ int main(void)
         hf_bench_mark();
         st = (int)hf_visual_process(&v, frame, HF_VIS_W, HF_VIS_H, HF_VIS_W, HF_VIS_FALLBACK);
         hf_bench_mark();
-        hf_visual_counts(&v, &n_used, &n_inl, peaks, ratios);
+        (void)hf_visual_get_counts(&v, &n_used, &n_inl, peaks, ratios);
+        (void)hf_visual_get_yaw(&v, &yaw);
+        (void)hf_visual_get_delta(&v, &delta);
         sh_hex32(&c, (uint32_t)st);
-        put(&c, hf_visual_yaw(&v));
-        put(&c, hf_visual_delta(&v));
+        put(&c, yaw);
+        put(&c, delta);
         *c++ = ' ';
         sh_hex32(&c, (uint32_t)(n_used * 256 + n_inl));
         for (i = 0; i < v.n_patches; ++i) {

@@ -14,25 +14,25 @@ static int pinhole(const float *k)
     return k[0] == 0.0f && k[1] == 0.0f && k[2] == 0.0f && k[3] == 0.0f && k[4] == 0.0f;
 }
 
-int hf_camera_check(const HfCamera *cam)
+HfStatus hf_camera_check(const HfCamera *cam)
 {
     int i;
     if (cam == NULL || cam->width <= 0 || cam->height <= 0 || !(cam->fu > 0.0f) || !(cam->fv > 0.0f) ||
         !finite(cam->fu) || !finite(cam->fv) || !finite(cam->cu) || !finite(cam->cv) ||
         (cam->model != HF_CAM_RADTAN && cam->model != HF_CAM_EQUIDISTANT)) {
-        return -1;
+        return HF_ERR_ARG;
     }
     for (i = 0; i < 5; ++i) {
         if (!finite(cam->dist[i])) {
-            return -1;
+            return HF_ERR_ARG;
         }
     }
     for (i = 0; i < 9; ++i) {
         if (!finite(cam->R_BS[i])) {
-            return -1;
+            return HF_ERR_ARG;
         }
     }
-    return fabsf(cam->R_BS[8]) >= 0.5f ? 0 : -1;
+    return fabsf(cam->R_BS[8]) >= 0.5f ? HF_OK : HF_ERR_ARG;
 }
 
 static void radtan(const float *k, float xd, float yd, float *x, float *y)
@@ -68,7 +68,7 @@ static void equidistant(const float *k, float xd, float yd, float *x, float *y)
         const float df = 1.0f + t2 * (3.0f * k[0] + t2 * (5.0f * k[1] + t2 * (7.0f * k[2] + t2 * 9.0f * k[3])));
         th -= f / df;
     }
-    hf_sincos(th, &s, &c);
+    hf_trig_sincos(th, &s, &c);
     *x = xd * (s / c / rd);
     *y = yd * (s / c / rd);
 }
@@ -96,7 +96,7 @@ void hf_camera_distort(const HfCamera *cam, float x, float y, float *u, float *v
     } else if (cam->model == HF_CAM_EQUIDISTANT) {
         const float r = sqrtf(x * x + y * y);
         if (!(r <= 1e-8f)) {  /* NaN takes this branch: NaN in both coordinates, as in pyref */
-            const float th = hf_atan2(r, 1.0f), t2 = th * th;
+            const float th = hf_trig_atan2(r, 1.0f), t2 = th * th;
             const float s = th * (1.0f + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))) / r;
             xd = x * s;
             yd = y * s;

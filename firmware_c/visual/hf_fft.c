@@ -40,7 +40,7 @@ int hf_fft_setup(HfFft *f, int log2n)
     f->n = 1 << log2n;
     for (k = 0; k < 3 * f->n / 4; ++k) {
         float s, c;
-        hf_sincos(-6.28318531f * (float)k / (float)f->n, &s, &c);
+        hf_trig_sincos(-6.28318531f * (float)k / (float)f->n, &s, &c);
         f->tw[k].re = c;
         f->tw[k].im = s;
     }
@@ -280,7 +280,7 @@ static void vfft_dif(const HfFft *f, HfComplex *x, int shift, int w)
     }
 }
 
-void hf_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
+void hf_fft_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
 {
     const int n = f->n, m = n / 2;
     int r, k;
@@ -436,21 +436,21 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, i
     }
 }
 
-void hf_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0, 0); }
+void hf_fft_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0, 0); }
 
-void hf_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1, 0); }
+void hf_fft_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1, 0); }
 
-void hf_rfft2_packed_brev(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
+void hf_fft_rfft2_packed_brev(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
 {
     rfft2_rows(f, packed, out, done2, 1);
 }
 
 int hf_fft_rows_r2(const HfFft *f) { return (f->log2n - 1) & 1; }
 
-void hf_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
+void hf_fft_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
 {
-    hf_rfft2_pack(f, in, scratch);
-    hf_rfft2_packed(f, scratch, out);
+    hf_fft_rfft2_pack(f, in, scratch);
+    hf_fft_rfft2_packed(f, scratch, out);
 }
 
 /* Each row's n/2 + 1 bins S (re and im swapped, as the columns leave them) -> Z[k] = E[k] + i O[k],
@@ -489,7 +489,7 @@ static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
     }
 }
 
-float *hf_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+float *hf_fft_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
 {
     vfft(f, prepared, 0, f->n / 2 + 1, 0);  /* the columns */
     inverse_rows(f, prepared, scratch);
@@ -497,7 +497,7 @@ float *hf_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
     return (float *)(void *)scratch;
 }
 
-float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+float *hf_fft_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
 {
     const int n = f->n, m = n / 2;
     float *x = (float *)(void *)prepared;
@@ -514,7 +514,7 @@ float *hf_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
     return x;
 }
 
-void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
+void hf_fft_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
 {
     const int n = f->n, h = n / 2 + 1;
     int r, k;
@@ -530,14 +530,14 @@ void hf_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
             a[k].re = tb.im; a[k].im = tb.re;
         }
     }
-    memcpy(out, hf_irfft2_prepared(f, spec, (HfComplex *)(void *)out), (size_t)(n * n) * sizeof(float));
+    memcpy(out, hf_fft_irfft2_prepared(f, spec, (HfComplex *)(void *)out), (size_t)(n * n) * sizeof(float));
 }
 
-void hf_irfft2(HfFft *f, HfComplex *spec, float *out)
+void hf_fft_irfft2(HfFft *f, HfComplex *spec, float *out)
 {
     const float scale = 1.0f / (float)(f->n * f->n);  /* a power of two: exact */
     int k;
-    hf_irfft2_unscaled(f, spec, out);
+    hf_fft_irfft2_unscaled(f, spec, out);
     for (k = 0; k < f->n * f->n; ++k) {
         out[k] *= scale;
     }

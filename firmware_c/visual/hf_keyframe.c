@@ -18,10 +18,10 @@ const HfKeyframeSettings hf_keyframe_default_settings = {
 
 static int finite(float x) { return x - x == 0.0f; }
 
-int hf_keyframe_settings_check(const HfKeyframeSettings *s)
+HfStatus hf_keyframe_settings_check(const HfKeyframeSettings *s)
 {
     if (s == NULL || s->log2_patch < HF_FFT_MIN_LOG2 || s->log2_patch > HF_FFT_MAX_LOG2 || s->n_windows < 2 ||
-        s->n_windows > HF_KF_MAX_WINDOWS || s->min_inliers < 2 || s->min_inliers > s->n_windows ||
+        s->n_windows > HF_KEYFRAME_MAX_WINDOWS || s->min_inliers < 2 || s->min_inliers > s->n_windows ||
         s->min_in_view < 1 || s->max_failures < 1 || !(s->threshold_px > 0.0f) ||
         !(s->min_peak >= 0.0f && s->min_peak < 1.0f) || !(s->min_peak_ratio >= 1.0f) ||
         !(s->max_scale_change > 0.0f && s->max_scale_change < 0.5f) || !(s->max_innovation > 0.0f) ||
@@ -30,15 +30,15 @@ int hf_keyframe_settings_check(const HfKeyframeSettings *s)
         !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
         !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1)) {
-        return -1;
+        return HF_ERR_ARG;
     }
-    return 0;
+    return HF_OK;
 }
 
 size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam)
 {
     size_t P, bins, key, candidates;
-    if (hf_keyframe_settings_check(s) != 0 || hf_camera_check(cam) != 0) {
+    if (hf_keyframe_settings_check(s) != HF_OK || hf_camera_check(cam) != HF_OK) {
         return 0;
     }
     P = (size_t)1 << s->log2_patch;
@@ -69,18 +69,18 @@ HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, con
     }
     need = hf_keyframe_buffer_bytes(s, cam);
     if (k == NULL || buffer == NULL || need == 0 || bytes < need || !finite(initial_yaw)) {
-        return HF_VIS_ERR_ARG;
+        return HF_VISUAL_ERR_ARG;
     }
     memset(&t, 0, sizeof t);
     if (hf_fft_setup(&t.fft, s->log2_patch) != 0) {
-        return HF_VIS_ERR_ARG;
+        return HF_VISUAL_ERR_ARG;
     }
-    t.s = *s;
+    t.settings = *s;
     t.cam = *cam;
     t.patch = 1 << s->log2_patch;
     t.f = 0.5f * (cam->fu + cam->fv);
-    hf_pc_hann(t.patch, t.hann);
-    hf_pc_weight(t.patch, s->lowpass, t.weight);
+    hf_phasecorr_hann(t.patch, t.hann);
+    hf_phasecorr_weight(t.patch, s->lowpass, t.weight);
     t.yaw = t.last_yaw = initial_yaw;
     t.delta = t.sigma = NAN;
     t.status = -1;
@@ -93,7 +93,7 @@ HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, con
     t.spectra = (HfComplex *)(void *)(t.work_scratch + (size_t)t.patch * (size_t)t.patch);  /* cache_spectra */
     t.key_pixels = (uint8_t *)(void *)t.spectra;                                         /* or not */
     *k = t;
-    return HF_VIS_OK;
+    return HF_VISUAL_OK;
 }
 
 void hf_keyframe_reset(HfKeyframe *k, float yaw)
@@ -134,14 +134,14 @@ static void level_pixel(const HfKeyframe *k, const float M[9], float u, float v,
 static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], float px[2])
 {
     float xn[2];
-    if (!hf_unlevel_point(M, p, xn) || !finite(xn[0]) || !finite(xn[1])) {
+    if (!hf_level_unlevel_point(M, p, xn) || !finite(xn[0]) || !finite(xn[1])) {
         px[0] = px[1] = NAN;
         return;
     }
     hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
 }
 
-/* Whitened half spectrum of a float P x P patch (destroyed), as hf_pc_features does for 8-bit patches:
+/* Whitened half spectrum of a float P x P patch (destroyed), as hf_phasecorr_features does for 8-bit patches:
  * mean removed, Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). */
 static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
 {
@@ -157,7 +157,7 @@ static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
         total += row;
     }
     mean = total / (float)(n * n);
-    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_rfft2_packed's layout (hf_rfft2_pack's, fused) */
+    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_fft_rfft2_packed's layout (hf_fft_rfft2_pack's, fused) */
         const float *row = patch + y * n;
         for (x = 0; x < n; x += 2) {
             HfComplex *z = packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n + (size_t)y;
@@ -165,7 +165,7 @@ static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
             z->im = (row[x + 1] - mean) * (k->hann[y] * k->hann[x + 1]);
         }
     }
-    hf_rfft2_packed(&k->fft, packed, out);
+    hf_fft_rfft2_packed(&k->fft, packed, out);
     for (x = 0; x < bins; ++x) {  /* |F| kept in the patch (bins <= n * n) */
         patch[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
         msum += patch[x];
@@ -197,10 +197,10 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
     const int P = k->patch;
     const float half = 0.5f * (float)(P - 1);
     const size_t bins = (size_t)HF_FFT_HALF_BINS(P);
-    int origins[HF_KF_MAX_WINDOWS][2], n, i;
-    n = hf_texture_select(img, k->cam.width, k->cam.height, stride, P, k->s.n_windows, k->s.min_score,
-                          k->s.rel_score, origins);
-    if (n < k->s.min_inliers || n > k->s.n_windows) {
+    int origins[HF_KEYFRAME_MAX_WINDOWS][2], n, i;
+    n = hf_texture_select(img, k->cam.width, k->cam.height, stride, P, k->settings.n_windows, k->settings.min_score,
+                          k->settings.rel_score, origins);
+    if (n < k->settings.min_inliers || n > k->settings.n_windows) {
         return 0;
     }
     for (i = 0; i < n; ++i) {
@@ -208,8 +208,8 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
         k->origin[i][0] = origins[i][0];
         k->origin[i][1] = origins[i][1];
         const uint8_t *win = img + (size_t)origins[i][1] * (size_t)stride + (size_t)origins[i][0];
-        if (k->s.cache_spectra) {
-            hf_pc_features(&k->fft, win, stride, k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
+        if (k->settings.cache_spectra) {
+            hf_phasecorr_features(&k->fft, win, stride, k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
         } else {
             copy_window(k->key_pixels + (size_t)i * (size_t)P * (size_t)P, win, stride, P);
         }
@@ -257,7 +257,7 @@ static void maps(const HfKeyframe *k, const HfSimilarity *sim, const float M[9],
     for (i = 0; i < k->n_key; ++i) {
         float q[3][2], px[3][2];
         for (a = 0; a < 3; ++a) {
-            hf_similarity_apply(sim, k->p[i][a], q[a]);
+            hf_level_similarity_apply(sim, k->p[i][a], q[a]);
             pixel_of(k, M, q[a], px[a]);
         }
         for (a = 0; a < 2; ++a) {
@@ -286,7 +286,7 @@ static int in_view(const HfKeyframe *k, const WindowMap *w)
 
 static int count_in_view(const HfKeyframe *k, const HfSimilarity *sim, const float M[9])
 {
-    WindowMap w[HF_KF_MAX_WINDOWS];
+    WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
     int i, n = 0;
     maps(k, sim, M, w);
     for (i = 0; i < k->n_key; ++i) {
@@ -299,7 +299,7 @@ typedef struct {
     int status, n_used, have_fit, correlated;
     HfRigidFit fit;
     float moved;
-    HfPeak peaks[HF_KF_MAX_WINDOWS];
+    HfPeak peaks[HF_KEYFRAME_MAX_WINDOWS];
 } Pass;
 
 /* Re-sample window i from the frame under its local map and phase-correlate it against the key. */
@@ -313,24 +313,24 @@ static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int 
     A[3] = w->J[1][0]; A[4] = w->J[1][1]; A[5] = (w->J[1][0] * o + w->J[1][1] * o) + w->m[1];
     (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, k->work_patch);
     float_features(k, k->work_patch, k->work_cur);
-    if (k->s.cache_spectra) {
+    if (k->settings.cache_spectra) {
         memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfComplex));
     } else {  /* the same function on the same pixels: the same bits as the cached spectrum */
-        hf_pc_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch, k->hann,
+        hf_phasecorr_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch, k->hann,
                        k->weight, k->work_patch, k->work_ref);
     }
-    hf_pc_correlate(&k->fft, k->work_ref, k->work_cur, k->work_patch, 1, out);
+    hf_phasecorr_correlate(&k->fft, k->work_ref, k->work_cur, k->work_patch, 1, out);
 }
 
 /* The levelled fit of the strong windows' corrected correspondences; the pass's status. */
 static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *ps)
 {
-    float a[2 * HF_KF_MAX_WINDOWS], b[2 * HF_KF_MAX_WINDOWS], dmax[HF_KF_MAX_WINDOWS];
+    float a[2 * HF_KEYFRAME_MAX_WINDOWS], b[2 * HF_KEYFRAME_MAX_WINDOWS], dmax[HF_KEYFRAME_MAX_WINDOWS];
     int i, n = 0;
     for (i = 0; i < k->n_key; ++i) {
         const HfPeak *pk = &ps->peaks[i];
         float px, py, p[2];
-        if (!(pk->peak >= k->s.min_peak && pk->ratio >= k->s.min_peak_ratio)) {
+        if (!(pk->peak >= k->settings.min_peak && pk->ratio >= k->settings.min_peak_ratio)) {
             continue;
         }
         px = w[i].m[0] + (w[i].J[0][0] * pk->d[0] + w[i].J[0][1] * pk->d[1]);  /* key(x) = frame(A(x + d)) */
@@ -346,9 +346,9 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
         dmax[n] = fabsf(pk->d[0]) > fabsf(pk->d[1]) ? fabsf(pk->d[0]) : fabsf(pk->d[1]);
         ++n;
     }
-    if (hf_level_robust_fit(a, b, n, k->s.threshold_px / k->f, k->s.min_inliers, k->s.sigma_floor_px / k->f,
+    if (hf_level_robust_fit(a, b, n, k->settings.threshold_px / k->f, k->settings.min_inliers, k->settings.sigma_floor_px / k->f,
                             &ps->fit) == 0) {
-        return HF_VIS_TOO_FEW_INLIERS;
+        return HF_VISUAL_TOO_FEW_INLIERS;
     }
     ps->have_fit = 1;
     ps->moved = 0.0f;
@@ -357,15 +357,15 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
             ps->moved = dmax[i];
         }
     }
-    return HF_VIS_OK;
+    return HF_VISUAL_OK;
 }
 
 /* One pass (pyref's _measure) with the key -> frame similarity sim. */
 static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfSimilarity *sim, const float M[9],
                     Pass *ps)
 {
-    WindowMap w[HF_KF_MAX_WINDOWS];
-    uint8_t view[HF_KF_MAX_WINDOWS];
+    WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
+    uint8_t view[HF_KEYFRAME_MAX_WINDOWS];
     int i, n_view = 0;
     memset(ps, 0, sizeof *ps);
     maps(k, sim, M, w);
@@ -373,18 +373,18 @@ static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfSimil
         view[i] = (uint8_t)in_view(k, &w[i]);
         n_view += view[i];
     }
-    if (n_view < k->s.min_inliers) {
-        ps->status = HF_VIS_OUT_OF_VIEW;
+    if (n_view < k->settings.min_inliers) {
+        ps->status = HF_VISUAL_OUT_OF_VIEW;
         return;
     }
     ps->correlated = 1;
     for (i = 0; i < k->n_key; ++i) {
         if (view[i]) {
             correlate_window(k, img, stride, i, &w[i], &ps->peaks[i]);
-            ps->n_used += ps->peaks[i].peak >= k->s.min_peak && ps->peaks[i].ratio >= k->s.min_peak_ratio;
+            ps->n_used += ps->peaks[i].peak >= k->settings.min_peak && ps->peaks[i].ratio >= k->settings.min_peak_ratio;
         }
     }
-    ps->status = ps->n_used < k->s.min_inliers ? HF_VIS_WEAK_PEAKS : fit_pass(k, M, w, ps);
+    ps->status = ps->n_used < k->settings.min_inliers ? HF_VISUAL_WEAK_PEAKS : fit_pass(k, M, w, ps);
 }
 
 static HfVisualStatus record(HfKeyframe *k, int status, const Pass *ps)
@@ -396,7 +396,7 @@ static HfVisualStatus record(HfKeyframe *k, int status, const Pass *ps)
     for (i = 0; i < k->n_peaks; ++i) {
         k->peaks[i] = ps->peaks[i];
     }
-    if (status != HF_VIS_OK) {
+    if (status != HF_VISUAL_OK) {
         k->n_inliers = k->switched = 0;
         k->delta = k->sigma = NAN;
     }
@@ -410,7 +410,7 @@ static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, cons
 {
     k->failures += 1;
     k->gap += 1;
-    if (ps->status == HF_VIS_OUT_OF_VIEW || k->failures >= k->s.max_failures) {
+    if (ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) {
         if (finite(filter_yaw) && finite(k->key_filter_yaw)) {
             k->yaw = k->key_yaw + wrap(filter_yaw - k->key_filter_yaw);  /* bridged by the gyro */
         } else if (finite(fallback_yaw)) {
@@ -418,8 +418,8 @@ static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, cons
         }
     }
     record(k, ps->status, ps);  /* the peaks of the old key's windows, before a new key replaces them */
-    if (ps->status == HF_VIS_OUT_OF_VIEW || k->failures >= k->s.max_failures) {
-        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, k->key_var + k->s.sigma_rekey * k->s.sigma_rekey);
+    if (ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) {
+        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey);
     }
     return (HfVisualStatus)ps->status;
 }
@@ -430,13 +430,13 @@ static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, co
 {
     const HfSimilarity *sim = &ps->fit.sim;
     const float var_fit = ps->fit.sigma_beta * ps->fit.sigma_beta;
-    const int by_share = (k->s.min_in_view * k->n_key + 8) / 9;  /* ceil(min_in_view / 9 * n) */
-    const int need0 = k->s.min_inliers > by_share ? k->s.min_inliers : by_share;
-    const int need = k->s.min_in_view < need0 ? k->s.min_in_view : need0;
+    const int by_share = (k->settings.min_in_view * k->n_key + 8) / 9;  /* ceil(min_in_view / 9 * n) */
+    const int need0 = k->settings.min_inliers > by_share ? k->settings.min_inliers : by_share;
+    const int need = k->settings.min_in_view < need0 ? k->settings.min_in_view : need0;
     const float key_var = k->key_var;
     HfSimilarity nxt;
     k->yaw = k->key_yaw - sim->beta;
-    k->sigma = sqrtf(key_var + var_fit + k->s.sigma_model * k->s.sigma_model);
+    k->sigma = sqrtf(key_var + var_fit + k->settings.sigma_model * k->settings.sigma_model);
     k->delta = k->yaw - k->last_yaw;
     k->last_yaw = k->yaw;
     k->n_inliers = ps->fit.n_inliers;
@@ -453,13 +453,13 @@ static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, co
     nxt.beta += k->vel_beta;
     nxt.t[0] += k->vel_t[0];
     nxt.t[1] += k->vel_t[1];
-    record(k, HF_VIS_OK, ps);  /* the peaks of this frame's windows, before a new key replaces them */
+    record(k, HF_VISUAL_OK, ps);  /* the peaks of this frame's windows, before a new key replaces them */
     k->switched = 0;
-    if (count_in_view(k, &nxt, M) < need || fabsf(sim->s - 1.0f) > k->s.max_scale_change) {
+    if (count_in_view(k, &nxt, M) < need || fabsf(sim->s - 1.0f) > k->settings.max_scale_change) {
         /* switch now, while this frame still registers well; no texture here: keep the old key */
         k->switched = make_key(k, img, stride, M, k->yaw, filter_yaw, key_var + var_fit);
     }
-    return HF_VIS_OK;
+    return HF_VISUAL_OK;
 }
 
 /* M = T R_BS and the filter's heading (NaN without an attitude); -1 for a bad attitude or up vector. */
@@ -495,33 +495,33 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
     int st;
     if (k == NULL || frame == NULL || k->patch == 0 || width != k->cam.width || height != k->cam.height ||
         stride < width || levelling(k, q, up, M, &filter_yaw) != 0) {
-        return HF_VIS_ERR_ARG;
+        return HF_VISUAL_ERR_ARG;
     }
-    st = hf_visual_frame_gate(frame, width, height, stride, k->s.dark_mean, k->s.saturated_mean, k->s.min_std);
-    if (st != HF_VIS_OK) {  /* a bad frame gives no measurement and keeps the key */
+    st = hf_visual_frame_gate(frame, width, height, stride, k->settings.dark_mean, k->settings.saturated_mean, k->settings.min_std);
+    if (st != HF_VISUAL_OK) {  /* a bad frame gives no measurement and keeps the key */
         return record(k, st, NULL);
     }
     if (!k->have_key) {
-        const float var = k->n_keys == 0u ? 0.0f : k->s.sigma_rekey * k->s.sigma_rekey;
+        const float var = k->n_keys == 0u ? 0.0f : k->settings.sigma_rekey * k->settings.sigma_rekey;
         if (!make_key(k, frame, stride, M, k->yaw, filter_yaw, var)) {
-            return record(k, HF_VIS_WEAK_PEAKS, NULL);
+            return record(k, HF_VISUAL_WEAK_PEAKS, NULL);
         }
         k->last_yaw = k->yaw;
-        return record(k, HF_VIS_FIRST_FRAME, NULL);
+        return record(k, HF_VISUAL_FIRST_FRAME, NULL);
     }
     pred = predict(k, filter_yaw);
     measure(k, frame, stride, &pred, M, &ps);
-    if (ps.have_fit && ps.moved > k->s.second_pass_px) {  /* poor prediction: measure again */
+    if (ps.have_fit && ps.moved > k->settings.second_pass_px) {  /* poor prediction: measure again */
         measure(k, frame, stride, &ps.fit.sim, M, &again);
         if (again.have_fit) {
             ps = again;
         }
     }
-    if (ps.have_fit && (fabsf(ps.fit.sim.s - 1.0f) > 2.0f * k->s.max_scale_change ||
+    if (ps.have_fit && (fabsf(ps.fit.sim.s - 1.0f) > 2.0f * k->settings.max_scale_change ||
                         (finite(filter_yaw) && finite(k->key_filter_yaw) &&
-                         fabsf(wrap(ps.fit.sim.beta - pred.beta)) > k->s.max_innovation))) {
+                         fabsf(wrap(ps.fit.sim.beta - pred.beta)) > k->settings.max_innovation))) {
         ps.have_fit = 0;
-        ps.status = HF_VIS_NOT_ROTATION;
+        ps.status = HF_VISUAL_NOT_ROTATION;
     }
     if (!ps.have_fit) {
         return failed(k, frame, stride, M, filter_yaw, fallback_yaw, &ps);
@@ -529,17 +529,69 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
     return accepted(k, frame, stride, M, filter_yaw, &ps);
 }
 
-float hf_keyframe_yaw(const HfKeyframe *k) { return k->yaw; }
-float hf_keyframe_delta(const HfKeyframe *k) { return k->delta; }
-float hf_keyframe_sigma(const HfKeyframe *k) { return k->sigma; }
-int hf_keyframe_status(const HfKeyframe *k) { return k->status; }
-int hf_keyframe_switched(const HfKeyframe *k) { return k->switched; }
-uint32_t hf_keyframe_n_keys(const HfKeyframe *k) { return k->n_keys; }
+HfStatus hf_keyframe_get_yaw(const HfKeyframe *k, float *yaw)
+{
+    if (k == NULL || yaw == NULL) {
+        return HF_ERR_ARG;
+    }
+    *yaw = k->yaw;
+    return HF_OK;
+}
+
+HfStatus hf_keyframe_get_delta(const HfKeyframe *k, float *delta)
+{
+    if (k == NULL || delta == NULL) {
+        return HF_ERR_ARG;
+    }
+    *delta = k->delta;
+    return HF_OK;
+}
+
+HfStatus hf_keyframe_get_sigma(const HfKeyframe *k, float *sigma)
+{
+    if (k == NULL || sigma == NULL) {
+        return HF_ERR_ARG;
+    }
+    *sigma = k->sigma;
+    return HF_OK;
+}
+
+HfStatus hf_keyframe_get_status(const HfKeyframe *k, int *status)
+{
+    if (k == NULL || status == NULL) {
+        return HF_ERR_ARG;
+    }
+    *status = k->status;
+    return HF_OK;
+}
+
+HfStatus hf_keyframe_get_switched(const HfKeyframe *k, int *switched)
+{
+    if (k == NULL || switched == NULL) {
+        return HF_ERR_ARG;
+    }
+    *switched = k->switched;
+    return HF_OK;
+}
+
+HfStatus hf_keyframe_get_n_keys(const HfKeyframe *k, uint32_t *n_keys)
+{
+    if (k == NULL || n_keys == NULL) {
+        return HF_ERR_ARG;
+    }
+    *n_keys = k->n_keys;
+    return HF_OK;
+}
+
 size_t hf_keyframe_sizeof(void) { return sizeof(HfKeyframe); }
 
-int hf_keyframe_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *peaks, float *ratios)
+HfStatus hf_keyframe_get_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *peaks, float *ratios,
+                                int *n_entries)
 {
     int i;
+    if (k == NULL) {
+        return HF_ERR_ARG;
+    }
     if (n_used != NULL) {
         *n_used = k->n_used;
     }
@@ -554,10 +606,17 @@ int hf_keyframe_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *
             ratios[i] = k->peaks[i].ratio;
         }
     }
-    return k->n_peaks;
+    if (n_entries != NULL) {
+        *n_entries = k->n_peaks;
+    }
+    return HF_OK;
 }
 
-uint32_t hf_keyframe_status_count(const HfKeyframe *k, int status)
+HfStatus hf_keyframe_get_status_count(const HfKeyframe *k, int status, uint32_t *count)
 {
-    return status >= 0 && status < HF_KF_N_STATUS ? k->counts[status] : 0u;
+    if (k == NULL || count == NULL || status < 0 || status >= HF_KEYFRAME_N_STATUS) {
+        return HF_ERR_ARG;
+    }
+    *count = k->counts[status];
+    return HF_OK;
 }

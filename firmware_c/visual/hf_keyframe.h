@@ -7,7 +7,8 @@
  *   size_t bytes = hf_keyframe_buffer_bytes(&s, &cam);    // the caller's buffer (static, any alignment)
  *   HfKeyframe k;  hf_keyframe_setup(&k, &s, &cam, buffer, bytes, initial_yaw);
  *   every frame: st = hf_keyframe_process(&k, pixels, width, height, stride, q, NULL, fallback_yaw);
- *                if (st == HF_VIS_OK) fuse hf_keyframe_yaw(&k) with sigma hf_keyframe_sigma(&k);
+ *                if (st == HF_VISUAL_OK) fuse the yaw of hf_keyframe_get_yaw(&k, &yaw) with the sigma of
+ *                hf_keyframe_get_sigma(&k, &sigma);
  *   q: the filter's attitude (w, x, y, z), body to world: it levels the rays and predicts the rotation;
  *   or q NULL and up (world up in the body frame) or NULL (level).
  *
@@ -29,8 +30,10 @@
  * hf_keyframe_buffer_bytes gives the exact figure for any configuration. The frame itself is the caller's.
  * Stack on the M4F: 10,792 bytes at most (making a key: hf_texture_select's candidate table), 3,200 in setup.
  *
- * Statuses are hf_visual.h's HfVisualStatus, plus HF_VIS_OUT_OF_VIEW (too few key windows in view: the
- * tracker re-keys on this frame). A status of HF_VIS_ERR_ARG leaves the whole state untouched.
+ * Statuses are hf_visual.h's HfVisualStatus, plus HF_VISUAL_OUT_OF_VIEW (too few key windows in view: the
+ * tracker re-keys on this frame). A status of HF_VISUAL_ERR_ARG leaves the whole state untouched.
+ * hf_keyframe_setup and hf_keyframe_process return it as the frame's outcome, as hf_visual.h's do (the
+ * caller acts on each); the checks and getters return an HfStatus.
  */
 #ifndef HF_KEYFRAME_H
 #define HF_KEYFRAME_H
@@ -48,12 +51,12 @@
 extern "C" {
 #endif
 
-#define HF_KF_MAX_WINDOWS HF_LEVEL_MAX_POINTS
-#define HF_KF_N_STATUS (HF_VIS_OUT_OF_VIEW + 1)
+#define HF_KEYFRAME_MAX_WINDOWS HF_LEVEL_MAX_POINTS
+#define HF_KEYFRAME_N_STATUS (HF_VISUAL_OUT_OF_VIEW + 1)
 
 typedef struct {
     int log2_patch;          /* window side 2^log2_patch, HF_FFT_MIN_LOG2..HF_FFT_MAX_LOG2 (6: 64 px) */
-    int n_windows;           /* key windows, 2..HF_KF_MAX_WINDOWS (9) */
+    int n_windows;           /* key windows, 2..HF_KEYFRAME_MAX_WINDOWS (9) */
     int min_in_view;         /* switch the key when fewer of its windows (scaled to n / 9) stay in view (7) */
     int min_inliers;         /* 2..n_windows (3) */
     float threshold_px;      /* consensus threshold, pixels at the image centre (1) */
@@ -77,7 +80,7 @@ typedef struct {
 extern const HfKeyframeSettings hf_keyframe_default_settings;
 
 typedef struct {
-    HfKeyframeSettings s;
+    HfKeyframeSettings settings;
     HfCamera cam;
     HfFft fft;
     float hann[HF_FFT_MAX_N], weight[HF_FFT_MAX_N];
@@ -85,8 +88,8 @@ typedef struct {
     float f;                                    /* 0.5 (fu + fv): the threshold's pixels */
     /* the key */
     int have_key, n_key;
-    int origin[HF_KF_MAX_WINDOWS][2];           /* window top-left (x, y) */
-    float p[HF_KF_MAX_WINDOWS][3][2];           /* levelled points of the centre, centre + (8, 0), + (0, 8) */
+    int origin[HF_KEYFRAME_MAX_WINDOWS][2];           /* window top-left (x, y) */
+    float p[HF_KEYFRAME_MAX_WINDOWS][3][2];           /* levelled points of the centre, centre + (8, 0), + (0, 8) */
     float key_yaw, key_filter_yaw, key_var;     /* key_filter_yaw NaN: keyed without an attitude */
     /* motion since the key */
     int have_last, gap, failures;
@@ -97,40 +100,44 @@ typedef struct {
     /* last frame's results */
     int status, n_used, n_inliers, switched, n_peaks;
     float delta, sigma;
-    HfPeak peaks[HF_KF_MAX_WINDOWS];            /* per key window (0 where not in view) */
-    uint32_t counts[HF_KF_N_STATUS];
+    HfPeak peaks[HF_KEYFRAME_MAX_WINDOWS];            /* per key window (0 where not in view) */
+    uint32_t counts[HF_KEYFRAME_N_STATUS];
     /* the caller's buffer */
     HfComplex *spectra, *work_cur, *work_ref;   /* spectra: cache_spectra only */
     float *work_patch, *work_scratch;
     uint8_t *key_pixels;                        /* without cache_spectra: the key windows, P x P each */
 } HfKeyframe;
 
-/* 0 if the settings are valid. */
-int hf_keyframe_settings_check(const HfKeyframeSettings *s);
+/* HF_OK if the settings are valid, else HF_ERR_ARG. */
+HfStatus hf_keyframe_settings_check(const HfKeyframeSettings *s);
 /* Bytes of buffer hf_keyframe_setup needs; 0 if the settings or the camera are invalid, a window does not
  * fit the image, or the image has more window candidates than hf_texture.h's HF_TEXTURE_MAX_CANDIDATES. */
 size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam);
-/* Set up k over the caller's buffer (NULL settings: the defaults); HF_VIS_ERR_ARG if anything is invalid. */
+/* Set up k over the caller's buffer (NULL settings: the defaults); HF_VISUAL_ERR_ARG if anything is invalid. */
 HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
                                  size_t bytes, float initial_yaw);
 /* One frame (8-bit grey, row stride in bytes >= width). q: attitude (w, x, y, z) or NULL; up: world up in
  * the body frame, used when q is NULL (NULL: level); fallback_yaw (NaN: none) bridges the yaw at a re-key
- * without an attitude. HF_VIS_ERR_ARG (state untouched) also for a zero or non-finite q or up. */
+ * without an attitude. HF_VISUAL_ERR_ARG (state untouched) also for a zero or non-finite q or up. */
 HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int width, int height, int stride,
                                    const float *q, const float *up, float fallback_yaw);
 /* Forget the key (the next frame is a first frame); set the yaw if finite. */
 void hf_keyframe_reset(HfKeyframe *k, float yaw);
 
-float hf_keyframe_yaw(const HfKeyframe *k);     /* body yaw, rad (unwrapped) */
-float hf_keyframe_delta(const HfKeyframe *k);   /* change since the last valid measurement; NaN if not valid */
-float hf_keyframe_sigma(const HfKeyframe *k);   /* rad, of this frame's yaw; NaN if not valid */
-int hf_keyframe_status(const HfKeyframe *k);
-int hf_keyframe_switched(const HfKeyframe *k);  /* 1: this valid frame became the new key */
-/* Windows that passed the peak gates and the fit's inliers; per key window peaks and ratios (may be NULL,
- * HF_KF_MAX_WINDOWS entries). Returns the number of per-window entries written (0: no correlation ran). */
-int hf_keyframe_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *peaks, float *ratios);
-uint32_t hf_keyframe_status_count(const HfKeyframe *k, int status);
-uint32_t hf_keyframe_n_keys(const HfKeyframe *k);
+/* The getters return HF_ERR_ARG (and write nothing) for a NULL state or a NULL required output, else HF_OK. */
+HfStatus hf_keyframe_get_yaw(const HfKeyframe *k, float *yaw);     /* body yaw, rad (unwrapped) */
+HfStatus hf_keyframe_get_delta(const HfKeyframe *k, float *delta); /* change since the last valid measurement; NaN if not valid */
+HfStatus hf_keyframe_get_sigma(const HfKeyframe *k, float *sigma); /* rad, of this frame's yaw; NaN if not valid */
+HfStatus hf_keyframe_get_status(const HfKeyframe *k, int *status); /* last frame's HfVisualStatus */
+HfStatus hf_keyframe_get_switched(const HfKeyframe *k, int *switched); /* 1: this valid frame became the new key */
+/* Windows that passed the peak gates and the fit's inliers; per key window peaks and ratios
+ * (HF_KEYFRAME_MAX_WINDOWS entries) and the number of per-window entries written (0: no correlation ran).
+ * Every output is optional (NULL). */
+HfStatus hf_keyframe_get_counts(const HfKeyframe *k, int *n_used, int *n_inliers, float *peaks, float *ratios,
+                                int *n_entries);
+/* Frames that ended with this status since setup; HF_ERR_ARG for a status outside 0..HF_KEYFRAME_N_STATUS-1. */
+HfStatus hf_keyframe_get_status_count(const HfKeyframe *k, int status, uint32_t *count);
+HfStatus hf_keyframe_get_n_keys(const HfKeyframe *k, uint32_t *n_keys); /* keys made since setup */
 size_t hf_keyframe_sizeof(void);
 
 #ifdef __cplusplus

@@ -35,9 +35,9 @@ void hf_level_mul(const float A[9], const float B[9], float C[9])
 
 void hf_level_tilt_matrix(const float R_WB[9], float T[9], float *psi)
 {
-    const float a = hf_atan2(R_WB[3], R_WB[0]);
+    const float a = hf_trig_atan2(R_WB[3], R_WB[0]);
     float s, c, Z[9];
-    hf_sincos(a, &s, &c);
+    hf_trig_sincos(a, &s, &c);
     Z[0] = c;  Z[1] = s; Z[2] = 0.0f;
     Z[3] = -s; Z[4] = c; Z[5] = 0.0f;
     Z[6] = 0.0f; Z[7] = 0.0f; Z[8] = 1.0f;
@@ -92,7 +92,7 @@ int hf_level_point(const float M[9], float x, float y, float p[2])
     return 1;
 }
 
-int hf_unlevel_point(const float M[9], const float p[2], float xn[2])
+int hf_level_unlevel_point(const float M[9], const float p[2], float xn[2])
 {
     /* M^T (px, py, -1) */
     const float rx = M[0] * p[0] + M[3] * p[1] - M[6], ry = M[1] * p[0] + M[4] * p[1] - M[7];
@@ -106,10 +106,10 @@ int hf_unlevel_point(const float M[9], const float p[2], float xn[2])
     return 1;
 }
 
-void hf_similarity_apply(const HfSimilarity *sim, const float p[2], float out[2])
+void hf_level_similarity_apply(const HfSimilarity *sim, const float p[2], float out[2])
 {
     float sn, c;
-    hf_sincos(sim->beta, &sn, &c);
+    hf_trig_sincos(sim->beta, &sn, &c);
     out[0] = sim->s * (c * p[0] - sn * p[1]) + sim->t[0];
     out[1] = sim->s * (sn * p[0] + c * p[1]) + sim->t[1];
 }
@@ -141,7 +141,7 @@ void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_
     k[0] = num[0] / den;
     k[1] = num[1] / den;
     out->s = sqrtf(k[0] * k[0] + k[1] * k[1]);
-    out->beta = hf_atan2(k[1], k[0]);
+    out->beta = hf_trig_atan2(k[1], k[0]);
     out->t[0] = mb[0] - (k[0] * ma[0] - k[1] * ma[1]);
     out->t[1] = mb[1] - (k[0] * ma[1] + k[1] * ma[0]);
 }
@@ -175,7 +175,7 @@ static int refit(const float *a, const float *b, int n, float threshold, HfSimil
     hf_level_fit_similarity(a, b, n, inl, sim);
     for (i = 0; i < n; ++i) {
         float p[2], ex, ey;
-        hf_similarity_apply(sim, &a[2 * i], p);
+        hf_level_similarity_apply(sim, &a[2 * i], p);
         ex = p[0] - b[2 * i];
         ey = p[1] - b[2 * i + 1];
         inl[i] = (uint8_t)(sqrtf(ex * ex + ey * ey) <= threshold);
@@ -220,7 +220,7 @@ int hf_level_robust_fit(const float *a, const float *b, int n, float threshold, 
         fit->inliers[i] = best[i];
         if (best[i]) {
             float p[2], ex, ey;
-            hf_similarity_apply(&fit->sim, &a[2 * i], p);
+            hf_level_similarity_apply(&fit->sim, &a[2 * i], p);
             ex = p[0] - b[2 * i];
             ey = p[1] - b[2 * i + 1];
             sq += ex * ex + ey * ey;

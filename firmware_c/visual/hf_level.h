@@ -40,9 +40,9 @@ void hf_level_mul(const float A[9], const float B[9], float C[9]);
  * the horizon (p NaN), else 1. */
 int hf_level_point(const float M[9], float x, float y, float p[2]);
 /* Inverse: floor point p -> normalized camera coordinates; 0 if behind the camera (NaN), else 1. */
-int hf_unlevel_point(const float M[9], const float p[2], float xn[2]);
+int hf_level_unlevel_point(const float M[9], const float p[2], float xn[2]);
 /* out = s R(beta) p + t */
-void hf_similarity_apply(const HfSimilarity *sim, const float p[2], float out[2]);
+void hf_level_similarity_apply(const HfSimilarity *sim, const float p[2], float out[2]);
 /* Least-squares similarity b ~ s R a + t over the points with mask[i] != 0 (mask NULL: all), as pyref's
  * fit_similarity (closed form, complex numbers). */
 void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfSimilarity *out);

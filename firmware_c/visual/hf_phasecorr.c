@@ -13,34 +13,34 @@
  * -O0: its register allocator has too few core registers for the asm's operands (the C's bits instead). */
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE) && \
     defined(__OPTIMIZE__)
-#define HF_PC_ASM 1
+#define HF_PHASECORR_ASM 1
 #include "simd/hf_phasecorr_m4.h"  /* the asm pieces */
 #endif
-#if !defined(HF_PC_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
-#define HF_PC_VEC 1
+#if !defined(HF_PHASECORR_ASM) && !defined(HF_FFT_PORTABLE) && defined(__GNUC__)
+#define HF_PHASECORR_VEC 1
 #include "simd/hf_phasecorr_vec.h"  /* a host's vectors (GCC and clang), with AVX2 more of them */
 #endif
-#if defined(HF_PC_ASM) && defined(__ARM_FEATURE_UNALIGNED)
-#define HF_PC_ASM_Q8 1  /* the 8-bit product rows' unaligned word loads (PC_Q8_TWO); else their C */
+#if defined(HF_PHASECORR_ASM) && defined(__ARM_FEATURE_UNALIGNED)
+#define HF_PHASECORR_ASM_Q8 1  /* the 8-bit product rows' unaligned word loads (PC_Q8_TWO); else their C */
 #endif
 #if defined(__ARM_FEATURE_SIMD32) && !defined(HF_FFT_PORTABLE)
 #include <arm_acle.h>
-#define HF_PC_SIMD32 1
+#define HF_PHASECORR_SIMD32 1
 #endif
 
-void hf_pc_hann(int n, float *h)
+void hf_phasecorr_hann(int n, float *h)
 {
     int k;
     for (k = 0; k < n; ++k) {
         float s, c;
-        hf_sincos(6.28318531f * (float)k / (float)(n - 1), &s, &c);
+        hf_trig_sincos(6.28318531f * (float)k / (float)(n - 1), &s, &c);
         h[k] = 0.5f - 0.5f * c;
     }
 }
 
 static float signed_freq(int k, int n) { return (float)(k < n / 2 ? k : k - n) / (float)n; }
 
-void hf_pc_weight(int n, float sigma, float *g)
+void hf_phasecorr_weight(int n, float sigma, float *g)
 {
     float mean = 0.0f, scale;
     int k;
@@ -52,7 +52,7 @@ void hf_pc_weight(int n, float sigma, float *g)
     }
     for (k = 0; k < n; ++k) {
         const float fk = signed_freq(k, n);
-        g[k] = hf_expf(-fk * fk / (4.0f * sigma * sigma));  /* the square root of the 1-D weight */
+        g[k] = hf_vmath_expf(-fk * fk / (4.0f * sigma * sigma));  /* the square root of the 1-D weight */
         mean += g[k] * g[k];
     }
     /* w = w1(fy) w1(fx) / mean(w1)^2, so sqrt(w) = g(fy) g(fx) / mean(w1) */
@@ -71,7 +71,7 @@ static uint32_t patch_sum(const uint8_t *img, int stride, int n)
     int x, y;
     for (y = 0; y < n; ++y) {
         const uint8_t *row = img + (size_t)y * (size_t)stride;
-#ifdef HF_PC_SIMD32
+#ifdef HF_PHASECORR_SIMD32
         for (x = 0; x < n; x += 16) {  /* n is a multiple of 32 */
             uint32_t w[4];
             memcpy(w, row + x, sizeof w);
@@ -93,7 +93,7 @@ static uint32_t patch_sum(const uint8_t *img, int stride, int n)
     return sum;
 }
 
-/* The mean-removed, Hann-windowed patch in hf_rfft2_packed's layout, column pair k outer so that each packed
+/* The mean-removed, Hann-windowed patch in hf_fft_rfft2_packed's layout, column pair k outer so that each packed
  * row is written in order. */
 static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
                        HfComplex *packed)
@@ -112,16 +112,16 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
 }
 
 
-/* The same in hf_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
+/* The same in hf_fft_rfft2_packed_r2's layout: the pairs of columns 2k and 2k + n/2 with the rows' first radix-2
  * stage done on the way. */
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
 __attribute__((noinline))  /* its own function: the asm's registers free of spectrum's */
 #endif
 static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
                     HfComplex *packed)
 {
-#ifdef HF_PC_VEC
-#ifdef HF_PC_AVX2
+#ifdef HF_PHASECORR_VEC
+#ifdef HF_PHASECORR_AVX2
     if (f->n % 16 == 0) {  /* whole blocks (n / 2 a multiple of 8): a guard, pack_r2's one size is n = 64 */
         pack_r2_blocks(f, img, stride, hann, mean, packed);
         return;
@@ -135,7 +135,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
         HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n, *b = a + n;
         const uint8_t *p = img + 2 * k;
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
         const float *hy = hann;
         y = n / 2;  /* two rows a step (y is early-clobbered: it must not share an input's register) */
         __asm__ volatile(
@@ -163,7 +163,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
 #endif
 }
 
-#ifndef HF_PC_ASM
+#ifndef HF_PHASECORR_ASM
 /* |F| of every bin, in a loop of its own so that a host compiler can vectorize the square roots (errno is
  * never set: the arguments are sums of squares). */
 #if defined(__GNUC__) && !defined(__clang__)
@@ -177,7 +177,7 @@ static void magnitudes(const HfComplex *F, int bins, float *mag)
     }
 }
 
-#ifndef HF_PC_VEC  /* else its lanes' form, hf_phasecorr_vec.h */
+#ifndef HF_PHASECORR_VEC  /* else its lanes' form, hf_phasecorr_vec.h */
 /* msum[k % 4] += mag[k] (bins = n (n/2 + 1) is a multiple of 4; the M4F's order) */
 static void partial_sums4(const float *mag, int bins, float msum[4])
 {
@@ -206,13 +206,13 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
         pack_plain(f, img, stride, hann, mean, (HfComplex *)(void *)work);
     }
     if (brev) {
-        hf_rfft2_packed_brev(f, (HfComplex *)(void *)work, out, hf_fft_rows_r2(f));
+        hf_fft_rfft2_packed_brev(f, (HfComplex *)(void *)work, out, hf_fft_rows_r2(f));
     } else if (hf_fft_rows_r2(f)) {
-        hf_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
+        hf_fft_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
     } else {
-        hf_rfft2_packed(f, (HfComplex *)(void *)work, out);
+        hf_fft_rfft2_packed(f, (HfComplex *)(void *)work, out);
     }
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
     {  /* |F| kept in work (n * n >= bins for n >= 4), four bins a step (bins = n (n/2 + 1), n >= 32) */
         const HfComplex *o = out;
         float *w = work;
@@ -251,7 +251,7 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
     return 1e-6f * (((msum[0] + msum[1]) + (msum[2] + msum[3])) / (float)bins) + 1e-30f;
 }
 
-void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
+void hf_phasecorr_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
                     HfComplex *out)
 {
     const int n = f->n, h = n / 2 + 1;
@@ -268,13 +268,13 @@ void hf_pc_features(HfFft *f, const uint8_t *img, int stride, const float *hann,
     }
 }
 
-void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+void hf_phasecorr_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
                    uint8_t *q)
 {
     const int bins = HF_FFT_HALF_BINS(f->n), h = f->n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, out, 1);
     int k, r;
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
     if (q != NULL) {  /* each bin normalized and rounded at once (the same values as the two passes below) */
         const float one = 1.0f, qs16 = 32767.0f, qo16 = 32768.5f, qs8 = 127.0f, qo8 = 128.5f;
         const float *mag = work;
@@ -322,8 +322,8 @@ void hf_pc_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, 
 /* "gaussian": the parabola through the logarithms of the peak and its two neighbours, clipped to +-1. */
 static float log_parabola(float m, float c, float p)
 {
-    const float lc = hf_logf(c > 1e-12f ? c : 1e-12f);
-    const float lm = hf_logf(m > 1e-12f ? m : 1e-12f), lp = hf_logf(p > 1e-12f ? p : 1e-12f);
+    const float lc = hf_vmath_logf(c > 1e-12f ? c : 1e-12f);
+    const float lm = hf_vmath_logf(m > 1e-12f ? m : 1e-12f), lp = hf_vmath_logf(p > 1e-12f ? p : 1e-12f);
     const float den = lm - 2.0f * lc + lp;
     float o;
     if (!(den < 0.0f)) {
@@ -363,7 +363,7 @@ static float second_peak(const float *r, int n, int iy, int ix)
 }
 
 /* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows of prod with re and im
- * swapped: hf_irfft2_prepared's layout. prod may be ref or cur: each bin pair is read before it is written. */
+ * swapped: hf_fft_irfft2_prepared's layout. prod may be ref or cur: each bin pair is read before it is written. */
 static void cross_pair(HfComplex *pa, HfComplex *pb, const HfComplex *ra, const HfComplex *rb, const HfComplex *ca,
                        const HfComplex *cb, int h)
 {
@@ -376,12 +376,12 @@ static void cross_pair(HfComplex *pa, HfComplex *pb, const HfComplex *ra, const 
     }
 }
 
-/* The peak of the correlation surface of the prepared product prod (hf_irfft2_prepared's layout). */
+/* The peak of the correlation surface of the prepared product prod (hf_fft_irfft2_prepared's layout). */
 static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfPeak *out)
 {
     const int n = f->n;
     float c, second;
-    float *surface = hf_irfft2_prepared(f, prod, (HfComplex *)(void *)scratch);  /* the result lies over prod */
+    float *surface = hf_fft_irfft2_prepared(f, prod, (HfComplex *)(void *)scratch);  /* the result lies over prod */
     int k, best = 0, iy, ix;
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
@@ -402,14 +402,14 @@ static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfP
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
-#ifndef HF_PC_VEC  /* a host's: lanes_run_max, hf_phasecorr_vec.h */
+#ifndef HF_PHASECORR_VEC  /* a host's: lanes_run_max, hf_phasecorr_vec.h */
 /* The largest of p[0 .. count) (count >= 1) and the index of its first occurrence. On a Cortex-M4F the loop
  * is written out, four values a step (3.75 instructions a value instead of the compiler's 11; the same
  * comparisons, so the same result). */
 static float run_max(const float *p, int count, int *at)
 {
     float m = p[0];
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
     if ((count & 3) == 0) {  /* four values a step (p[0] is compared with itself: not greater) */
         const float *q = p;
         int left = count / 4, where = count / 4, lane = 0;
@@ -485,7 +485,7 @@ static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *
 }
 #endif
 
-/* The peak of a spread surface (hf_irfft2_spread): the first maximum in storage order (column pairs, then rows;
+/* The peak of a spread surface (hf_fft_irfft2_spread): the first maximum in storage order (column pairs, then rows;
  * an exact tie, as on an all-zero surface of a flat patch, is the only case where this differs from numpy's
  * row-major argmax, and such a peak fails the gates either way). The maximum of each column pair is kept, so
  * the secondary peak outside the 5 x 5 block rescans only the pairs the block's columns fall in, after the block
@@ -520,7 +520,7 @@ static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
-void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
+void hf_phasecorr_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
                           int subpixel, HfPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
@@ -534,29 +534,29 @@ void hf_pc_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, 
     peak_of(f, prod, scratch, subpixel, out);
 }
 
-void hf_pc_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+void hf_phasecorr_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
 {
-    hf_pc_correlate_into(f, ref, cur, ref, surface, subpixel, out);
+    hf_phasecorr_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
 
-#ifdef HF_PC_AVX2
-#define HF_PC_PRODUCT_VEC(...) product_avx(__VA_ARGS__)  /* the leading bins, four a step */
+#ifdef HF_PHASECORR_AVX2
+#define HF_PHASECORR_PRODUCT_VEC(...) product_avx(__VA_ARGS__)  /* the leading bins, four a step */
 #else
-#define HF_PC_PRODUCT_VEC(...) 0
+#define HF_PHASECORR_PRODUCT_VEC(...) 0
 #endif
 
-/* One row of hf_pc_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
+/* One row of hf_phasecorr_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
 static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
                         float add)
 {
-#ifdef HF_PC_ASM_Q8
+#ifdef HF_PHASECORR_ASM_Q8
     const float one = 1.0f;
     __asm__ volatile(PC_PRODUCT_LOOP(PC_Q8_ONE, PC_Q8_TWO, PC_NO_STORE)
                      : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
                      : PC_CLOBBERS);
 #else
-    int k = HF_PC_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 0);
+    int k = HF_PHASECORR_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 0);
     for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
@@ -567,18 +567,18 @@ static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const
 #endif
 }
 
-/* One row of hf_pc_phasors_correlate with the bytes: the product, and u's bytes into cq. */
+/* One row of hf_phasecorr_phasors_correlate with the bytes: the product, and u's bytes into cq. */
 static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
                           float wr, float add)
 {
-#ifdef HF_PC_ASM_Q8
+#ifdef HF_PHASECORR_ASM_Q8
     const float one = 1.0f, qs = 127.0f, qo = 128.5f;
     __asm__ volatile(PC_PRODUCT_LOOP(PC_Q8_ONE, PC_Q8_TWO, PC_STORE8)
                      : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
                      : PC_CLOBBERS);
 #else
-    int k = HF_PC_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 0);
+    int k = HF_PHASECORR_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 0);
     for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 128), qi = (float)((int)rq[2 * k + 1] - 128);
@@ -595,14 +595,14 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
 static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, const float *g2, int h, float wr,
                           float add)
 {
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
     const float one = 1.0f;
     __asm__ volatile(PC_PRODUCT_LOOP(PC_Q16_ONE, PC_Q16_TWO, PC_NO_STORE)
                      : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [g2] "+r"(g2), [h] "+r"(h)
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr)
                      : PC_CLOBBERS);
 #else
-    int k = HF_PC_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 1);
+    int k = HF_PHASECORR_PRODUCT_VEC(mag, p, rq, NULL, g2, h, wr, add, 1);
     for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
@@ -617,14 +617,14 @@ static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, co
 static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, uint16_t *cq, const float *g2,
                             int h, float wr, float add)
 {
-#ifdef HF_PC_ASM
+#ifdef HF_PHASECORR_ASM
     const float one = 1.0f, qs = 32767.0f, qo = 32768.5f;
     __asm__ volatile(PC_PRODUCT_LOOP(PC_Q16_ONE, PC_Q16_TWO, PC_STORE16)
                      : [mag] "+r"(mag), [p] "+r"(p), [rq] "+r"(rq), [cq] "+r"(cq), [g2] "+r"(g2), [h] "+r"(h)
                      : [add] "t"(add), [one] "t"(one), [wr] "t"(wr), [qs] "t"(qs), [qo] "t"(qo)
                      : PC_CLOBBERS);
 #else
-    int k = HF_PC_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 1);
+    int k = HF_PHASECORR_PRODUCT_VEC(mag, p, rq, cq, g2, h, wr, add, 1);
     for (; k < h; ++k) {
         const float su = 1.0f / (mag[k] + add), ur = p[k].re * su, ui = p[k].im * su;
         const float qr = (float)((int)rq[2 * k] - 32768), qi = (float)((int)rq[2 * k + 1] - 32768);
@@ -637,7 +637,7 @@ static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, 
 #endif
 }
 
-/* One row of hf_pc_phasors_correlate: the 16-bit part, then the 8-bit part (either may be empty); the bytes
+/* One row of hf_phasecorr_phasors_correlate: the 16-bit part, then the 8-bit part (either may be empty); the bytes
  * of u into cq if it is not NULL. wr: the row's weight over 127 (the 8-bit scale); the 16-bit part's is
  * wr 127 / 32767. */
 static void phasor_row(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
@@ -656,17 +656,17 @@ static void phasor_row(const float *mag, HfComplex *p, const uint8_t *rq, uint8_
     }
 }
 
-void hf_pc_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
+void hf_phasecorr_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
                              const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, prod, 1), scale = 1.0f / (127.0f * (float)(n * n));
     int r;
-    for (r = 0; r < n; ++r) {  /* hf_pc_phasors' u, its bytes, then the product, bin by bin */
+    for (r = 0; r < n; ++r) {  /* hf_phasecorr_phasors' u, its bytes, then the product, bin by bin */
         const int bytes = 4 * f->fine[r] + 2 * (h - f->fine[r]);
         phasor_row(work + r * h, prod + r * h, ref, q, g2, h, f->fine[r], g2[f->rev[r]] * scale, add);
         ref += bytes;
         q = q == NULL ? NULL : q + bytes;
     }
-    peak_spread(hf_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);
+    peak_spread(hf_fft_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);
 }

@@ -142,7 +142,7 @@ static int minimal_homography(const float *x, const float *u, const int idx[4], 
     return 0;
 }
 
-int hf_homography(const float *x, const float *u, int k, const float scale[2], float threshold_px,
+int hf_robust_homography(const float *x, const float *u, int k, const float scale[2], float threshold_px,
                   float min_cross_px2, float M[9], uint8_t *inlier)
 {
     const float thr2 = threshold_px * threshold_px;
@@ -184,7 +184,7 @@ int hf_homography(const float *x, const float *u, int k, const float scale[2], f
     return best;
 }
 
-void hf_fit_similarity(const float *src, const float *dst, int k, const uint8_t *mask, float a[2], float t[2])
+void hf_robust_fit_similarity(const float *src, const float *dst, int k, const uint8_t *mask, float a[2], float t[2])
 {
     float zx = 0.0f, zy = 0.0f, wx = 0.0f, wy = 0.0f, q = 0.0f, sr = 0.0f, si = 0.0f;
     int i, n = 0;
@@ -210,7 +210,7 @@ void hf_fit_similarity(const float *src, const float *dst, int k, const uint8_t 
     t[1] = wy - (a[0] * zy + a[1] * zx);
 }
 
-int hf_similarity(const float *src, const float *dst, int k, float threshold, float A[6], uint8_t *inlier)
+int hf_robust_similarity(const float *src, const float *dst, int k, float threshold, float A[6], uint8_t *inlier)
 {
     const float thr2 = threshold * threshold;
     int i, j, l, best = 0;
@@ -219,7 +219,7 @@ int hf_similarity(const float *src, const float *dst, int k, float threshold, fl
     if (k < 2 || k > HF_ROBUST_MAX) {
         return -1;
     }
-    for (i = 0; i < k && best < k; ++i) {  /* best < k: as hf_homography's search */
+    for (i = 0; i < k && best < k; ++i) {  /* best < k: as hf_robust_homography's search */
         for (j = i + 1; j < k && best < k; ++j) {
             const float dzx = src[2 * j] - src[2 * i], dzy = src[2 * j + 1] - src[2 * i + 1];
             const float dwx = dst[2 * j] - dst[2 * i], dwy = dst[2 * j + 1] - dst[2 * i + 1];
@@ -247,7 +247,7 @@ int hf_similarity(const float *src, const float *dst, int k, float threshold, fl
     if (best == 0) {
         return -1;
     }
-    hf_fit_similarity(src, dst, k, inlier, a, t);
+    hf_robust_fit_similarity(src, dst, k, inlier, a, t);
     A[0] = a[0]; A[1] = -a[1]; A[2] = t[0];
     A[3] = a[1]; A[4] = a[0]; A[5] = t[1];
     return best;

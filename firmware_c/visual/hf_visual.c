@@ -13,20 +13,20 @@ const HfVisualSettings hf_visual_default_settings = {
     6, 3, 3, 0, 1, 1, 1.0f / 6.0f, 1.0f, 5, 0.1f, 1.3f, 8.0f, 247.0f, 2.0f, 0.2f, 0.1f, 3.0f, 1,
 };
 
-int hf_visual_settings_check(const HfVisualSettings *s)
+HfStatus hf_visual_settings_check(const HfVisualSettings *s)
 {
     const int n = s == NULL ? 0 : s->grid_cols * s->grid_rows;
     if (s == NULL || s->log2_patch < HF_FFT_MIN_LOG2 || s->log2_patch > HF_FFT_MAX_LOG2 || s->grid_cols < 1 ||
-        s->grid_rows < 1 || n < 4 || n > HF_VIS_MAX_PATCHES || s->margin_px < 0 || s->min_inliers < 4 ||
+        s->grid_rows < 1 || n < 4 || n > HF_VISUAL_MAX_PATCHES || s->margin_px < 0 || s->min_inliers < 4 ||
         s->min_inliers > n || !(s->ransac_threshold_px > 0.0f) || !(s->min_peak >= 0.0f && s->min_peak < 1.0f) ||
         !(s->min_peak_ratio >= 1.0f) || !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean &&
                                           s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !(s->max_scale_change > 0.0f && s->max_scale_change < 1.0f) ||
         !(s->max_perspective > 0.0f) || !(s->hover_check_px > 0.0f) || s->lowpass != s->lowpass ||
         (s->cache_spectra != 0 && s->cache_spectra != 1)) {
-        return -1;
+        return HF_ERR_ARG;
     }
-    return 0;
+    return HF_OK;
 }
 
 /* numpy.linspace(lo, lo + span, count).round() (ties to even), exactly, in integers. */
@@ -87,7 +87,7 @@ static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam
 size_t hf_visual_buffer_bytes(const HfVisualSettings *s, const HfCamera *cam)
 {
     HfVisual tmp;
-    if (hf_visual_settings_check(s) != 0 || hf_camera_check(cam) != 0) {
+    if (hf_visual_settings_check(s) != HF_OK || hf_camera_check(cam) != HF_OK) {
         return 0;
     }
     return layout(&tmp, s, cam);
@@ -103,19 +103,19 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
     if (s == NULL) {
         s = &hf_visual_default_settings;
     }
-    if (v == NULL || buffer == NULL || hf_visual_settings_check(s) != 0 || hf_camera_check(cam) != 0 ||
+    if (v == NULL || buffer == NULL || hf_visual_settings_check(s) != HF_OK || hf_camera_check(cam) != HF_OK ||
         initial_yaw - initial_yaw != 0.0f) {
-        return HF_VIS_ERR_ARG;
+        return HF_VISUAL_ERR_ARG;
     }
     memset(&t, 0, sizeof t);
     need = layout(&t, s, cam);
     if (need == 0 || bytes < need || hf_fft_setup(&t.fft, s->log2_patch) != 0) {
-        return HF_VIS_ERR_ARG;
+        return HF_VISUAL_ERR_ARG;
     }
-    t.s = *s;
+    t.settings = *s;
     t.cam = *cam;
-    hf_pc_hann(t.patch, t.hann);
-    hf_pc_weight(t.patch, s->lowpass, t.weight);
+    hf_phasecorr_hann(t.patch, t.hann);
+    hf_phasecorr_weight(t.patch, s->lowpass, t.weight);
     for (i = 0; i < t.patch; ++i) {
         t.weight[i] *= t.weight[i];  /* the product's weight: g^2 */
     }
@@ -129,11 +129,11 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
     t.work_real = (float *)(void *)(t.work + bins);
     t.q = (uint8_t *)(void *)(t.work_real + (size_t)t.patch * (size_t)t.patch);
     t.ref_pixels = base;  /* win_offset[] count from the start of the buffer */
-    for (i = 0; i < HF_VIS_MAX_PATCHES; ++i) {
+    for (i = 0; i < HF_VISUAL_MAX_PATCHES; ++i) {
         t.peaks[i].d[0] = t.peaks[i].d[1] = t.peaks[i].peak = t.peaks[i].ratio = 0.0f;
     }
     *v = t;
-    return HF_VIS_OK;
+    return HF_VISUAL_OK;
 }
 
 void hf_visual_reset(HfVisual *v, float yaw)
@@ -155,7 +155,7 @@ void hf_visual_reset(HfVisual *v, float yaw)
 #endif
 
 #if defined(__GNUC__) && (defined(__SSE2__) || defined(__ARM_NEON)) && !defined(HF_FFT_PORTABLE)
-#define HF_VIS_VEC 1  /* a host's integer vectors (GCC and clang) for the frame gate */
+#define HF_VISUAL_VEC 1  /* a host's integer vectors (GCC and clang) for the frame gate */
 typedef uint32_t HfVu __attribute__((vector_size(32)));
 #endif
 
@@ -171,7 +171,7 @@ int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dar
         for (x = 0; x < W;) {  /* 32-bit partial sums (4,096 squares < 2^32) */
             const int end = W - x > 4 * 4096 ? x + 4 * 4096 : W;
             uint32_t s1 = 0, s2 = 0;
-#ifdef HF_VIS_VEC
+#ifdef HF_VISUAL_VEC
             {  /* the first bytes of eight words a step, in lanes (each a part of the 4,096 samples); the next
                 * sampled row's lines are fetched meanwhile (the gate waits for memory more than it adds) */
                 const uint8_t *next = y + 4 < H ? row + 4 * (size_t)stride : row;
@@ -211,18 +211,18 @@ int hf_visual_frame_gate(const uint8_t *img, int W, int H, int stride, float dar
     mean = (float)sum / (float)cnt;
     var = (float)(sq * cnt - sum * sum) / ((float)cnt * (float)cnt);
     if (mean < dark_mean) {
-        return HF_VIS_DARK;
+        return HF_VISUAL_DARK;
     }
     if (mean > saturated_mean) {
-        return HF_VIS_SATURATED;
+        return HF_VISUAL_SATURATED;
     }
-    return sqrtf(var) < min_std ? HF_VIS_TEXTURELESS : HF_VIS_OK;
+    return sqrtf(var) < min_std ? HF_VISUAL_TEXTURELESS : HF_VISUAL_OK;
 }
 
 static HfVisualStatus record(HfVisual *v, int status, float delta)
 {
     v->status = status;
-    v->delta = status == HF_VIS_OK ? delta : NAN;
+    v->delta = status == HF_VISUAL_OK ? delta : NAN;
     v->counts[status] += 1u;
     return (HfVisualStatus)status;
 }
@@ -242,7 +242,7 @@ static const uint8_t *cur_at(const uint8_t *img, int stride, int x, int y)
 static uint8_t *q_of(const HfVisual *v, int set, int i)
 {
     const size_t slot = (size_t)v->fft.phasor_bytes;
-    return v->s.cache_spectra ? v->q + ((size_t)set * (size_t)v->n_patches + (size_t)i) * slot : v->q;
+    return v->settings.cache_spectra ? v->q + ((size_t)set * (size_t)v->n_patches + (size_t)i) * slot : v->q;
 }
 
 static uint8_t *ref_q(const HfVisual *v, int i) { return q_of(v, v->ref_set, i); }
@@ -250,7 +250,7 @@ static uint8_t *ref_q(const HfVisual *v, int i) { return q_of(v, v->ref_set, i);
 /* The phasors of the n x n patch at (x, y) of the reference's window i into work and q. */
 static void ref_phasors(HfVisual *v, int i, int x, int y, uint8_t *q)
 {
-    hf_pc_phasors(&v->fft, ref_at(v, i, x, y), v->win[i][2], v->hann, v->work_real, v->work, q);
+    hf_phasecorr_phasors(&v->fft, ref_at(v, i, x, y), v->win[i][2], v->hann, v->work_real, v->work, q);
 }
 
 /* First pass: the current frame's phasors at the grid against the reference's: the cached ones (kept for the
@@ -260,18 +260,18 @@ static void first_pass(HfVisual *v, const uint8_t *img, int stride)
     int i;
     for (i = 0; i < v->n_patches; ++i) {
         const uint8_t *at = cur_at(img, stride, v->origin[i][0], v->origin[i][1]);
-        if (!v->s.cache_spectra && !v->have_ref) {
+        if (!v->settings.cache_spectra && !v->have_ref) {
             continue;  /* the first frame: only its windows are kept */
         }
-        if (!v->s.cache_spectra) {
+        if (!v->settings.cache_spectra) {
             ref_phasors(v, i, v->origin[i][0], v->origin[i][1], ref_q(v, i));
         }
         if (v->have_ref) {
-            hf_pc_phasors_correlate(&v->fft, at, stride, v->hann, v->weight, ref_q(v, i), v->work_real, v->work,
-                                    v->s.cache_spectra ? q_of(v, 1 - v->ref_set, i) : NULL, v->s.subpixel,
+            hf_phasecorr_phasors_correlate(&v->fft, at, stride, v->hann, v->weight, ref_q(v, i), v->work_real, v->work,
+                                    v->settings.cache_spectra ? q_of(v, 1 - v->ref_set, i) : NULL, v->settings.subpixel,
                                     &v->peaks[i]);
         } else {  /* the first frame (with the cache): only its bytes */
-            hf_pc_phasors(&v->fft, at, stride, v->hann, v->work_real, v->work, q_of(v, 1 - v->ref_set, i));
+            hf_phasecorr_phasors(&v->fft, at, stride, v->hann, v->work_real, v->work, q_of(v, 1 - v->ref_set, i));
         }
     }
 }
@@ -292,11 +292,11 @@ static float centre(const HfVisual *v, int i, int axis)
  * points with peak >= min_peak; 0 if fewer than 3 such points or inliers. */
 static int guide(const HfVisual *v, float pred[][2])
 {
-    float src[2 * HF_VIS_MAX_PATCHES], dst[2 * HF_VIS_MAX_PATCHES], A[6];
-    uint8_t inl[HF_VIS_MAX_PATCHES];
+    float src[2 * HF_VISUAL_MAX_PATCHES], dst[2 * HF_VISUAL_MAX_PATCHES], A[6];
+    uint8_t inl[HF_VISUAL_MAX_PATCHES];
     int i, k = 0;
     for (i = 0; i < v->n_patches; ++i) {
-        if (v->peaks[i].peak >= v->s.min_peak) {
+        if (v->peaks[i].peak >= v->settings.min_peak) {
             src[2 * k] = centre(v, i, 0);
             src[2 * k + 1] = centre(v, i, 1);
             dst[2 * k] = src[2 * k] + v->peaks[i].d[0];
@@ -304,7 +304,7 @@ static int guide(const HfVisual *v, float pred[][2])
             ++k;
         }
     }
-    if (k < 3 || hf_similarity(src, dst, k, 3.0f, A, inl) < 3) {
+    if (k < 3 || hf_robust_similarity(src, dst, k, 3.0f, A, inl) < 3) {
         return 0;
     }
     for (i = 0; i < v->n_patches; ++i) {
@@ -335,11 +335,11 @@ static int second_pass(HfVisual *v, const uint8_t *img, int stride, int i, const
             return 0;  /* outside the kept window (cannot happen with the layout's reach) */
         }
     }
-    if (!v->s.cache_spectra || prev_o[0] != v->origin[i][0] || prev_o[1] != v->origin[i][1]) {
+    if (!v->settings.cache_spectra || prev_o[0] != v->origin[i][0] || prev_o[1] != v->origin[i][1]) {
         ref_phasors(v, i, prev_o[0], prev_o[1], ref_q(v, i));  /* re-cut (the cached one is not needed after) */
     }
-    hf_pc_phasors_correlate(&v->fft, cur_at(img, stride, cur_o[0], cur_o[1]), stride, v->hann, v->weight,
-                            ref_q(v, i), v->work_real, v->work, NULL, v->s.subpixel, &pk);
+    hf_phasecorr_phasors_correlate(&v->fft, cur_at(img, stride, cur_o[0], cur_o[1]), stride, v->hann, v->weight,
+                            ref_q(v, i), v->work_real, v->work, NULL, v->settings.subpixel, &pk);
     if (!(fabsf(pk.d[0]) <= 3.0f && fabsf(pk.d[1]) <= 3.0f) || (!guided && !(pk.peak >= v->peaks[i].peak))) {
         return 0;
     }
@@ -354,8 +354,8 @@ static int second_pass(HfVisual *v, const uint8_t *img, int stride, int i, const
 /* Reference points and displacements of every patch, after the refinement if it is on. */
 static void correspondences(HfVisual *v, const uint8_t *img, int stride, float prev_pt[][2], float d[][2])
 {
-    float pred[HF_VIS_MAX_PATCHES][2];
-    const int guided = v->s.refine ? guide(v, pred) : 0;
+    float pred[HF_VISUAL_MAX_PATCHES][2];
+    const int guided = v->settings.refine ? guide(v, pred) : 0;
     int i, a;
     for (i = 0; i < v->n_patches; ++i) {
         int n[2];
@@ -364,9 +364,9 @@ static void correspondences(HfVisual *v, const uint8_t *img, int stride, float p
             d[i][a] = v->peaks[i].d[a];
             float p = guided ? pred[i][a] : d[i][a];
             p = fabsf(p) <= (float)(2 * v->patch) ? p : (float)(2 * v->patch);  /* beyond reach, also NaN */
-            n[a] = (int)hf_rintf(p);
+            n[a] = (int)hf_vmath_rintf(p);
         }
-        if (v->s.refine) {
+        if (v->settings.refine) {
             (void)second_pass(v, img, stride, i, n, guided, prev_pt[i], d[i]);
         }
     }
@@ -387,7 +387,7 @@ static int hovering(const HfVisualSettings *s, const float M[9], const float *pr
           sqrtf(M[6] * M[6] + M[7] * M[7]) <= s->max_perspective)) {
         return 0;
     }
-    hf_fit_similarity(prev, cur, k, NULL, a, t);
+    hf_robust_fit_similarity(prev, cur, k, NULL, a, t);
     for (i = 0; i < k; ++i) {
         const float x = prev[2 * i], y = prev[2 * i + 1];
         const float ex = a[0] * x - a[1] * y + t[0] - cur[2 * i];
@@ -399,14 +399,14 @@ static int hovering(const HfVisualSettings *s, const float M[9], const float *pr
     return 1;
 }
 
-/* Peak gates, undistortion, homography and the hovering gates; the body yaw change in *delta when HF_VIS_OK. */
+/* Peak gates, undistortion, homography and the hovering gates; the body yaw change in *delta when HF_VISUAL_OK. */
 static int register_frame(HfVisual *v, float prev_pt[][2], float d[][2], float *delta)
 {
-    const HfVisualSettings *s = &v->s;
+    const HfVisualSettings *s = &v->settings;
     const float scale[2] = {v->cam.fu, v->cam.fv};
-    float x[2 * HF_VIS_MAX_PATCHES], u[2 * HF_VIS_MAX_PATCHES], M[9];
-    float px[2 * HF_VIS_MAX_PATCHES], pu[2 * HF_VIS_MAX_PATCHES];
-    uint8_t inl[HF_VIS_MAX_PATCHES];
+    float x[2 * HF_VISUAL_MAX_PATCHES], u[2 * HF_VISUAL_MAX_PATCHES], M[9];
+    float px[2 * HF_VISUAL_MAX_PATCHES], pu[2 * HF_VISUAL_MAX_PATCHES];
+    uint8_t inl[HF_VISUAL_MAX_PATCHES];
     int i, k = 0, m = 0;
     for (i = 0; i < v->n_patches; ++i) {
         if (v->peaks[i].peak >= s->min_peak && v->peaks[i].ratio >= s->min_peak_ratio) {
@@ -418,21 +418,21 @@ static int register_frame(HfVisual *v, float prev_pt[][2], float d[][2], float *
     v->n_used = k;
     v->n_inliers = 0;
     if (k < 4 || k < s->min_inliers) {
-        return HF_VIS_WEAK_PEAKS;
+        return HF_VISUAL_WEAK_PEAKS;
     }
-    v->n_inliers = hf_homography(x, u, k, scale, s->ransac_threshold_px, 0.25f * (float)(v->patch * v->patch), M, inl);
+    v->n_inliers = hf_robust_homography(x, u, k, scale, s->ransac_threshold_px, 0.25f * (float)(v->patch * v->patch), M, inl);
     if (v->n_inliers < 0) {
         v->n_inliers = 0;
-        return HF_VIS_NOT_ROTATION;
+        return HF_VISUAL_NOT_ROTATION;
     }
     for (i = 0; i < 9; ++i) {
         if (M[i] - M[i] != 0.0f) {
             v->n_inliers = 0;
-            return HF_VIS_NOT_ROTATION;
+            return HF_VISUAL_NOT_ROTATION;
         }
     }
     if (v->n_inliers < s->min_inliers) {
-        return HF_VIS_TOO_FEW_INLIERS;
+        return HF_VISUAL_TOO_FEW_INLIERS;
     }
     for (i = 0; i < k; ++i) {
         if (inl[i]) {
@@ -444,11 +444,11 @@ static int register_frame(HfVisual *v, float prev_pt[][2], float d[][2], float *
         }
     }
     if (!hovering(s, M, px, pu, m)) {
-        return HF_VIS_NOT_ROTATION;
+        return HF_VISUAL_NOT_ROTATION;
     }
     /* Eq. 8 / 15: the content's rotation alpha, then through the mounting: dpsi = -alpha / w */
-    *delta = -hf_atan2(M[3] - M[1], M[0] + M[4]) / v->axis_z;
-    return *delta - *delta == 0.0f ? HF_VIS_OK : HF_VIS_NOT_ROTATION;
+    *delta = -hf_trig_atan2(M[3] - M[1], M[0] + M[4]) / v->axis_z;
+    return *delta - *delta == 0.0f ? HF_VISUAL_OK : HF_VISUAL_NOT_ROTATION;
 }
 
 static void save_windows(HfVisual *v, const uint8_t *img, int stride)
@@ -465,36 +465,36 @@ static void save_windows(HfVisual *v, const uint8_t *img, int stride)
 HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, int height, int stride,
                                  float fallback_yaw)
 {
-    float prev_pt[HF_VIS_MAX_PATCHES][2], d[HF_VIS_MAX_PATCHES][2], delta = 0.0f;
+    float prev_pt[HF_VISUAL_MAX_PATCHES][2], d[HF_VISUAL_MAX_PATCHES][2], delta = 0.0f;
     int st, i;
     if (v == NULL || frame == NULL || v->patch == 0 || width != v->cam.width || height != v->cam.height ||
         stride < width) {
-        return HF_VIS_ERR_ARG;
+        return HF_VISUAL_ERR_ARG;
     }
     v->n_used = v->n_inliers = 0;
-    st = hf_visual_frame_gate(frame, width, height, stride, v->s.dark_mean, v->s.saturated_mean, v->s.min_std);
-    if (st != HF_VIS_OK) {  /* a bad frame gives no measurement and keeps the reference */
+    st = hf_visual_frame_gate(frame, width, height, stride, v->settings.dark_mean, v->settings.saturated_mean, v->settings.min_std);
+    if (st != HF_VISUAL_OK) {  /* a bad frame gives no measurement and keeps the reference */
         return record(v, st, delta);
     }
     first_pass(v, frame, stride);
     if (!v->have_ref) {
         save_windows(v, frame, stride);
-        if (v->s.cache_spectra) {
+        if (v->settings.cache_spectra) {
             keep_current_spectra(v);
         }
         v->have_ref = 1;
         for (i = 0; i < v->n_patches; ++i) {
             v->peaks[i].d[0] = v->peaks[i].d[1] = v->peaks[i].peak = v->peaks[i].ratio = 0.0f;
         }
-        return record(v, HF_VIS_FIRST_FRAME, delta);
+        return record(v, HF_VISUAL_FIRST_FRAME, delta);
     }
     correspondences(v, frame, stride, prev_pt, d);
     st = register_frame(v, prev_pt, d, &delta);
     save_windows(v, frame, stride);  /* this frame is the next reference, whatever the outcome */
-    if (v->s.cache_spectra) {
+    if (v->settings.cache_spectra) {
         keep_current_spectra(v);
     }
-    if (st == HF_VIS_OK) {
+    if (st == HF_VISUAL_OK) {
         const float y = delta - v->yaw_lo, t = v->yaw + y;  /* compensated sum */
         v->yaw_lo = (t - v->yaw) - y;
         v->yaw = t;
@@ -505,15 +505,50 @@ HfVisualStatus hf_visual_process(HfVisual *v, const uint8_t *frame, int width, i
     return record(v, st, delta);
 }
 
-float hf_visual_yaw(const HfVisual *v) { return v->yaw - v->yaw_lo; }
-float hf_visual_delta(const HfVisual *v) { return v->delta; }
-float hf_visual_sigma(const HfVisual *v) { (void)v; return NAN; }
-int hf_visual_status(const HfVisual *v) { return v->status; }
+HfStatus hf_visual_get_yaw(const HfVisual *v, float *yaw)
+{
+    if (v == NULL || yaw == NULL) {
+        return HF_ERR_ARG;
+    }
+    *yaw = v->yaw - v->yaw_lo;
+    return HF_OK;
+}
+
+HfStatus hf_visual_get_delta(const HfVisual *v, float *delta)
+{
+    if (v == NULL || delta == NULL) {
+        return HF_ERR_ARG;
+    }
+    *delta = v->delta;
+    return HF_OK;
+}
+
+HfStatus hf_visual_get_sigma(const HfVisual *v, float *sigma)
+{
+    if (v == NULL || sigma == NULL) {
+        return HF_ERR_ARG;
+    }
+    *sigma = NAN;
+    return HF_OK;
+}
+
+HfStatus hf_visual_get_status(const HfVisual *v, int *status)
+{
+    if (v == NULL || status == NULL) {
+        return HF_ERR_ARG;
+    }
+    *status = v->status;
+    return HF_OK;
+}
+
 size_t hf_visual_sizeof(void) { return sizeof(HfVisual); }
 
-void hf_visual_counts(const HfVisual *v, int *n_used, int *n_inliers, float *peaks, float *ratios)
+HfStatus hf_visual_get_counts(const HfVisual *v, int *n_used, int *n_inliers, float *peaks, float *ratios)
 {
     int i;
+    if (v == NULL) {
+        return HF_ERR_ARG;
+    }
     if (n_used != NULL) {
         *n_used = v->n_used;
     }
@@ -528,9 +563,14 @@ void hf_visual_counts(const HfVisual *v, int *n_used, int *n_inliers, float *pea
             ratios[i] = v->peaks[i].ratio;
         }
     }
+    return HF_OK;
 }
 
-uint32_t hf_visual_status_count(const HfVisual *v, int status)
+HfStatus hf_visual_get_status_count(const HfVisual *v, int status, uint32_t *count)
 {
-    return status >= 0 && status < HF_VIS_N_STATUS ? v->counts[status] : 0u;
+    if (v == NULL || count == NULL || status < 0 || status >= HF_VISUAL_N_STATUS) {
+        return HF_ERR_ARG;
+    }
+    *count = v->counts[status];
+    return HF_OK;
 }

@@ -18,13 +18,13 @@ static uint32_t to_bits(float f)
     return u;
 }
 
-float hf_rintf(float x)
+float hf_vmath_rintf(float x)
 {
     /* adding and subtracting 1.5 * 2^23 rounds to an integer in the current (nearest-even) mode */
     return (x + 12582912.0f) - 12582912.0f;
 }
 
-float hf_expf(float x)
+float hf_vmath_expf(float x)
 {
     float k, r, p;
     if (!(x > -87.0f)) {
@@ -34,7 +34,7 @@ float hf_expf(float x)
         return from_bits(0x7f800000u);
     }
     /* x = k ln2 + r, |r| <= ln2 / 2; ln2 in two parts so k * hi is exact */
-    k = hf_rintf(x * 1.44269504f);
+    k = hf_vmath_rintf(x * 1.44269504f);
     r = (x - k * 0.693145752f) - k * 1.42860677e-6f;
     p = 1.0f + r * (1.0f + r * (0.5f + r * (1.66666667e-1f + r * (4.16666667e-2f + r * (8.33333333e-3f +
                                                             r * (1.38888889e-3f + r * 1.98412698e-4f))))));
@@ -45,7 +45,7 @@ float hf_expf(float x)
     }
 }
 
-float hf_logf(float x)
+float hf_vmath_logf(float x)
 {
     uint32_t u = to_bits(x);
     int e;

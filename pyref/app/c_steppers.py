@@ -96,15 +96,15 @@ class CStepper(AddressStepper):
 
     def __init__(self, f, gyro: np.ndarray, acc: np.ndarray):
         real = f.c.real
-        prototypes = (("hf_predict", ctypes.c_int, (VP, VP, real)), ("hf_update_accel", ctypes.c_int, (VP, VP)),
-                      ("hf_update_heading", ctypes.c_int, (VP, real)),
-                      ("hf_update_heading_sigma", ctypes.c_int, (VP, real, real)),
-                      ("hf_get_quaternion", None, (VP, VP)), ("hf_get_euler", None, (VP, VP)),
-                      ("hf_get_covariance", ctypes.c_int, (VP, VP)),
-                      ("hf_get_error_covariance", ctypes.c_int, (VP, VP)),
-                      ("hf_get_accel_innovation", None, (VP, VP, VP, VP)),
-                      ("hf_get_heading_innovation", None, (VP, VP, VP, VP)))
-        calls = ("hf_predict", "hf_update_accel", "hf_update_heading", "hf_update_heading_sigma")
+        prototypes = (("hf_ekf_predict", ctypes.c_int, (VP, VP, real)), ("hf_ekf_update_accel", ctypes.c_int, (VP, VP)),
+                      ("hf_ekf_update_heading", ctypes.c_int, (VP, real)),
+                      ("hf_ekf_update_heading_sigma", ctypes.c_int, (VP, real, real)),
+                      ("hf_ekf_get_quaternion", None, (VP, VP)), ("hf_ekf_get_euler", None, (VP, VP)),
+                      ("hf_ekf_get_covariance", ctypes.c_int, (VP, VP)),
+                      ("hf_ekf_get_error_covariance", ctypes.c_int, (VP, VP)),
+                      ("hf_ekf_get_accel_innovation", None, (VP, VP, VP, VP)),
+                      ("hf_ekf_get_heading_innovation", None, (VP, VP, VP, VP)))
+        calls = ("hf_ekf_predict", "hf_ekf_update_accel", "hf_ekf_update_heading", "hf_ekf_update_heading_sigma")
         super().__init__(f, gyro, acc, f.c.path, real, ctypes.addressof(f._ekf), calls, prototypes)
         self._q, self._euler, self._P, self._Sigma = self._array(4), self._array(3), self._array(16), self._array(9)
         self._innov = self._array(4)
@@ -112,27 +112,27 @@ class CStepper(AddressStepper):
 
     def _keep_accel(self, k: int) -> None:
         row = self._row(self._innov, k)
-        self._fn["hf_get_accel_innovation"](self._handle, row, None, row + 3 * self._size)
+        self._fn["hf_ekf_get_accel_innovation"](self._handle, row, None, row + 3 * self._size)
 
     def _keep_heading(self, k: int) -> None:
         base = self._base[id(self._scratch)]
-        self._fn["hf_get_heading_innovation"](self._handle, base, None, base + 2 * self._size)
+        self._fn["hf_ekf_get_heading_innovation"](self._handle, base, None, base + 2 * self._size)
         self.innov_h[k] = self._scratch[:3]
 
     def yaw(self) -> float:
-        self._fn["hf_get_euler"](self._handle, self._base[id(self._scratch)])
+        self._fn["hf_ekf_get_euler"](self._handle, self._base[id(self._scratch)])
         return float(self._scratch[2])
 
     def quaternion(self) -> np.ndarray:
-        self._fn["hf_get_quaternion"](self._handle, self._base[id(self._scratch)])
+        self._fn["hf_ekf_get_quaternion"](self._handle, self._base[id(self._scratch)])
         return self._scratch[:4].astype(np.float64)
 
     def record(self, k: int) -> None:
         fn, h = self._fn, self._handle
-        fn["hf_get_quaternion"](h, self._row(self._q, k))
-        fn["hf_get_euler"](h, self._row(self._euler, k))
-        fn["hf_get_covariance"](h, self._row(self._P, k))
-        fn["hf_get_error_covariance"](h, self._row(self._Sigma, k))
+        fn["hf_ekf_get_quaternion"](h, self._row(self._q, k))
+        fn["hf_ekf_get_euler"](h, self._row(self._euler, k))
+        fn["hf_ekf_get_covariance"](h, self._row(self._P, k))
+        fn["hf_ekf_get_error_covariance"](h, self._row(self._Sigma, k))
 
     def columns(self) -> dict[str, np.ndarray]:
         P = self._P.astype(np.float64).reshape(-1, 4, 4)

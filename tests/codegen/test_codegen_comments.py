@@ -53,11 +53,11 @@ def _documented_parameters(comment, section):
 
 def test_comments_name_the_declared_parameters_with_the_runtime_sizes():
     header = render("float")["hf_kernels.h"]
-    # The packed arrays as hf_ekf.h declares them: HfState x, the innovation structs' v.
+    # The packed arrays as hf_ekf.h declares them: HfEkfState x, the innovation structs' v.
     runtime = (FIRMWARE / "ekf" / "hf_ekf.h").read_text()
     state, accel, heading = (int(re.search(p, runtime).group(1)) for p in (
-        r"hf_real x\[(\d+)\];", r"hf_real v\[(\d+)\];\s*\} HfAccelInnovation;",
-        r"hf_real v\[(\d+)\];\s*\} HfHeadingInnovation;"))
+        r"hf_real x\[(\d+)\];", r"hf_real v\[(\d+)\];\s*\} HfEkfAccelInnovation;",
+        r"hf_real v\[(\d+)\];\s*\} HfEkfHeadingInnovation;"))
     packed = {"x": state, "x_out": state, "update_accel.d": accel, "update_heading.d": heading}
     for decl in re.finditer(r"^void (hfk_(\w+))\((.*)\);$", header, re.M):
         name, kernel, params = decl.groups()

@@ -32,7 +32,7 @@ LDFLAGS = [*CPU, "-nostartfiles", "-T", str(FIRMWARE / "m4f" / "mps2_an386.ld"),
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
-ALLOWED = {"memcpy", "memset", "sqrtf", "hf_sincos", "hf_atan2", "hf_asin"}
+ALLOWED = {"memcpy", "memset", "sqrtf", "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin"}
 UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack

@@ -24,7 +24,7 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
 ALLOWED = {"memcpy", "memset", "sqrtf", "hfk_init", "hfk_predict", "hfk_update_accel", "hfk_update_heading",
-           "hfk_covariance", "hf_sincos", "hf_atan2", "hf_asin"}
+           "hfk_covariance", "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin"}
 N_STEPS = 2000
 
 
@@ -55,7 +55,7 @@ def test_arm_build_is_warning_free_and_reports_size_and_stack(arm_build):
     sizes = {m.group(2): int(m.group(1)) for m in re.finditer(r"^\s*(\d+)\s+\d+\s+\d+\s+\d+\s+\w+\s+(\S+)$",
                                                               result.stdout, re.M)}
     assert any(p.endswith("hf_ekf.o") for p in sizes) and any(p.endswith("hf_kernels.o") for p in sizes)
-    assert re.search(r"hf_update_accel\s+\d+\s+static", result.stdout)  # -fstack-usage, bounded frames
+    assert re.search(r"hf_ekf_update_accel\s+\d+\s+static", result.stdout)  # -fstack-usage, bounded frames
     assert (build / "hf_ekf.su").exists() and (build / "libhoverfuse.a").exists()
 
 
@@ -135,7 +135,7 @@ def test_qemu_cortex_m4f_run_equals_host_float_build_bit_for_bit(arm_build, tmp_
 
 # Budgets from deterministic measurements (hoverfuse.firmware_c.measure; no timing). The instruction budgets
 # are the figures measured when they were set (python bench/c_filter.py --skip-host: 616 per full step,
-# 626 through hf_run_batch, 643 with every gate on) plus 5 %; text and stack are issue 5's targets.
+# 626 through hf_ekf_run_batch, 643 with every gate on) plus 5 %; text and stack are issue 5's targets.
 BUDGET_INSTRUCTIONS = {"full": 646, "batch": 657, "batch_gated": 675}
 BUDGET_TEXT = 6144
 BUDGET_STACK = 256
@@ -151,7 +151,7 @@ def m4_counts(arm_build):
 
 @pytest.mark.parametrize("phase", sorted(BUDGET_INSTRUCTIONS))
 def test_m4f_instructions_per_200hz_step_within_budget(m4_counts, phase):
-    """Predict + accel update every step, heading every 10th: direct calls (no gates), hf_run_batch without
+    """Predict + accel update every step, heading every 10th: direct calls (no gates), hf_ekf_run_batch without
     and with all gates. Each step really ran the filter: far more than the loop's own overhead."""
     assert m4_counts["loop"] < 30 and m4_counts[phase] > 400, m4_counts
     assert m4_counts[phase] <= BUDGET_INSTRUCTIONS[phase], m4_counts

@@ -1,4 +1,4 @@
-/* hf_phasecorr.c's Cortex-M4F fast path, included only there (HF_PC_ASM): the inline-assembly pieces of its
+/* hf_phasecorr.c's Cortex-M4F fast path, included only there (HF_PHASECORR_ASM): the inline-assembly pieces of its
  * per-bin loops (the product and normalization rows, pack_r2's rows, the running maximum), faster than the
  * compiler's code (issue 12's instruction budget) and bit-identical to hf_phasecorr.c's portable C. */
 #ifndef HF_PHASECORR_M4_H
@@ -23,7 +23,7 @@
     "vmov s8, s9, r0, r1\n\t" PC_CVT2("s8", "s9")
 /* two into s8 .. s11: one word, each byte's top bit flipped (b ^ 128 is b - 128 as a signed byte). The word
  * is only 2-byte aligned: an unaligned LDR, which a Cortex-M4 does with CCR.UNALIGN_TRP = 0 (the reset
- * default; hf_phasecorr.h), so the rows that use it (HF_PC_ASM_Q8) need the compiler's unaligned access. */
+ * default; hf_phasecorr.h), so the rows that use it (HF_PHASECORR_ASM_Q8) need the compiler's unaligned access. */
 #define PC_Q8_TWO \
     "ldr r0, [%[rq]], #4\n\t" "eor r0, r0, #0x80808080\n\t" "sxtb r1, r0\n\t" "sxtb r2, r0, ror #8\n\t" \
     "vmov s8, s9, r1, r2\n\t" "sxtb r1, r0, ror #16\n\t" "asr r2, r0, #24\n\t" "vmov s10, s11, r1, r2\n\t" \
@@ -55,7 +55,7 @@
     "3:\n\t"
 #define PC_CLOBBERS "r0", "r1", "r2", "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", \
     "s12", "s13", "s14", "s15", "memory", "cc"
-/* hf_pc_phasors' rows: u = F / (|F| + add) in place and rounded into cq (QSTORE), two bins a step */
+/* hf_phasecorr_phasors' rows: u = F / (|F| + add) in place and rounded into cq (QSTORE), two bins a step */
 #define PC_NORM(M, PR, PI, T0, T1, QSTORE) \
     "vadd.f32 " M ", " M ", %[add]\n\t" "vdiv.f32 " M ", %[one], " M "\n\t" \
     "vmul.f32 " PR ", " PR ", " M "\n\t" "vmul.f32 " PI ", " PI ", " M "\n\t" QSTORE(PR, PI, T0, T1)

@@ -1,4 +1,4 @@
-/* hf_phasecorr.c's host fast path, included only there (HF_PC_VEC: GCC or clang, not the M4F's assembly,
+/* hf_phasecorr.c's host fast path, included only there (HF_PHASECORR_VEC: GCC or clang, not the M4F's assembly,
  * not HF_FFT_PORTABLE): its per-value loops on GCC vectors, and with AVX2 on eight-float vectors, with the
  * portable C's operations lane by lane, so the same bits (tests/c/visual/test_visual_host_paths.py against
  * -DHF_FFT_PORTABLE, with and without AVX and AVX2). */
@@ -17,14 +17,14 @@
 
 /* the peak's running maxima: eight lanes with AVX, else four */
 #ifdef __AVX__
-#define HF_PC_LANES 8
-#define HF_PC_IOTA 0, 1, 2, 3, 4, 5, 6, 7
+#define HF_PHASECORR_LANES 8
+#define HF_PHASECORR_IOTA 0, 1, 2, 3, 4, 5, 6, 7
 #else
-#define HF_PC_LANES 4
-#define HF_PC_IOTA 0, 1, 2, 3
+#define HF_PHASECORR_LANES 4
+#define HF_PHASECORR_IOTA 0, 1, 2, 3
 #endif
-typedef float HfVf __attribute__((vector_size(4 * HF_PC_LANES)));
-typedef int HfVi __attribute__((vector_size(4 * HF_PC_LANES)));
+typedef float HfVf __attribute__((vector_size(4 * HF_PHASECORR_LANES)));
+typedef int HfVi __attribute__((vector_size(4 * HF_PHASECORR_LANES)));
 typedef float HfV4f __attribute__((vector_size(16)));  /* four floats whatever the lanes */
 
 /* up ? a : b, lane by lane (up: all ones or zero) */
@@ -34,11 +34,11 @@ static HfVf v_select(HfVi up, HfVf a, HfVf b) { return (HfVf)(((HfVi)a & up) | (
  * kept their own first maximum and its index. */
 static int first_max_lane(HfVf value, HfVi index)
 {
-    float vf[HF_PC_LANES];
-    int l, lane = 0, vi[HF_PC_LANES];
+    float vf[HF_PHASECORR_LANES];
+    int l, lane = 0, vi[HF_PHASECORR_LANES];
     memcpy(vf, &value, sizeof vf);
     memcpy(vi, &index, sizeof vi);
-    for (l = 1; l < HF_PC_LANES; ++l) {
+    for (l = 1; l < HF_PHASECORR_LANES; ++l) {
         lane = vf[l] > vf[lane] || (vf[l] == vf[lane] && vi[l] < vi[lane]) ? l : lane;
     }
     return vi[lane];
@@ -48,7 +48,7 @@ static HfVi v_fill(int x)
 {
     HfVi v;
     int l;
-    for (l = 0; l < HF_PC_LANES; ++l) {
+    for (l = 0; l < HF_PHASECORR_LANES; ++l) {
         v[l] = x;
     }
     return v;
@@ -58,12 +58,12 @@ static HfVi v_fill(int x)
  * index and value). */
 static float lanes_run_max(const float *p, int count, int *at)
 {
-    const HfVi step = v_fill(HF_PC_LANES);
+    const HfVi step = v_fill(HF_PHASECORR_LANES);
     HfVf mv, x;
-    HfVi iv = {HF_PC_IOTA}, cur = {HF_PC_IOTA};
+    HfVi iv = {HF_PHASECORR_IOTA}, cur = {HF_PHASECORR_IOTA};
     int j;
     memcpy(&mv, p, sizeof mv);
-    for (j = HF_PC_LANES; j < count; j += HF_PC_LANES) {
+    for (j = HF_PHASECORR_LANES; j < count; j += HF_PHASECORR_LANES) {
         HfVi up;
         memcpy(&x, p + j, sizeof x);
         cur += step;
@@ -97,17 +97,17 @@ static HfPairMax pair_max(const float *p, int n)
     HfVf m0, m1, m2, m3, x;
     int j;
     memcpy(&m0, p, sizeof m0);
-    memcpy(&m1, p + HF_PC_LANES, sizeof m1);
-    memcpy(&m2, p + 2 * HF_PC_LANES, sizeof m2);
-    memcpy(&m3, p + 3 * HF_PC_LANES, sizeof m3);
-    for (j = 4 * HF_PC_LANES; j < 2 * n; j += 4 * HF_PC_LANES) {
+    memcpy(&m1, p + HF_PHASECORR_LANES, sizeof m1);
+    memcpy(&m2, p + 2 * HF_PHASECORR_LANES, sizeof m2);
+    memcpy(&m3, p + 3 * HF_PHASECORR_LANES, sizeof m3);
+    for (j = 4 * HF_PHASECORR_LANES; j < 2 * n; j += 4 * HF_PHASECORR_LANES) {
         memcpy(&x, p + j, sizeof x);
         m0 = v_max(m0, x);
-        memcpy(&x, p + j + HF_PC_LANES, sizeof x);
+        memcpy(&x, p + j + HF_PHASECORR_LANES, sizeof x);
         m1 = v_max(m1, x);
-        memcpy(&x, p + j + 2 * HF_PC_LANES, sizeof x);
+        memcpy(&x, p + j + 2 * HF_PHASECORR_LANES, sizeof x);
         m2 = v_max(m2, x);
-        memcpy(&x, p + j + 3 * HF_PC_LANES, sizeof x);
+        memcpy(&x, p + j + 3 * HF_PHASECORR_LANES, sizeof x);
         m3 = v_max(m3, x);
     }
     return v_max(v_max(m0, m1), v_max(m2, m3));
@@ -119,7 +119,7 @@ static HfPairMax pair_max_none(void)
 {
     HfVf m;
     int l;
-    for (l = 0; l < HF_PC_LANES; ++l) {
+    for (l = 0; l < HF_PHASECORR_LANES; ++l) {
         m[l] = -INFINITY;
     }
     return m;
@@ -127,11 +127,11 @@ static HfPairMax pair_max_none(void)
 
 static float pair_max_value(HfPairMax m)
 {
-    float mf[HF_PC_LANES], best;
+    float mf[HF_PHASECORR_LANES], best;
     int l;
     memcpy(mf, &m, sizeof mf);
     best = mf[0];
-    for (l = 1; l < HF_PC_LANES; ++l) {
+    for (l = 1; l < HF_PHASECORR_LANES; ++l) {
         best = mf[l] > best ? mf[l] : best;
     }
     return best;
@@ -207,7 +207,7 @@ static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const f
 }
 
 #ifdef __AVX2__
-#define HF_PC_AVX2 1  /* the packing in blocks and the product rows, below */
+#define HF_PHASECORR_AVX2 1  /* the packing in blocks and the product rows, below */
 
 typedef float HfV8f __attribute__((vector_size(32)));
 typedef int HfV8i __attribute__((vector_size(32)));

@@ -81,8 +81,8 @@ static void nulls(void)
     expect(hf_bias_init(&f, NULL, 0) == HF_ERR_ARG && hf_bias_restart(NULL, v, 0) == HF_ERR_ARG, "init NULL");
     expect(hf_bias_predict(&f, NULL, (hf_real)0.005) == HF_ERR_ARG && hf_bias_update_accel(NULL, v) == HF_ERR_ARG, "NULL");
     expect(hf_bias_run_batch(&f, 3, NULL, v, v, NULL, NULL, NULL, NULL) == HF_ERR_ARG, "batch NULL");
-    expect(hf_bias_get_quaternion(NULL, v) == HF_ERR_ARG && hf_get_gyro_bias(&f, NULL) == HF_ERR_ARG, "getters");
-    expect(hf_get_accel_bias(NULL, v) == HF_ERR_ARG && hf_bias_get_attitude_sigma(&f, NULL) == HF_ERR_ARG, "getters");
+    expect(hf_bias_get_quaternion(NULL, v) == HF_ERR_ARG && hf_bias_get_gyro_bias(&f, NULL) == HF_ERR_ARG, "getters");
+    expect(hf_bias_get_accel_bias(NULL, v) == HF_ERR_ARG && hf_bias_get_attitude_sigma(&f, NULL) == HF_ERR_ARG, "getters");
     expect(hf_bias_get_state(&f, NULL) == HF_ERR_ARG && hf_bias_set_state(NULL, &st) == HF_ERR_ARG, "state NULL");
     expect(hf_bias_get_rest(&f, NULL) == HF_ERR_ARG && hf_bias_get_counters(NULL, &c) == HF_ERR_ARG, "rest NULL");
     expect(hf_bias_get_flags(&f, &u) == HF_OK && hf_bias_get_accel_innovation(&f, NULL) == HF_ERR_ARG, "flags");
@@ -190,8 +190,8 @@ int main(void)
 {
     int i;
     nulls();
-    run(HF_MODEL_GYRO_BIAS);
-    run(HF_MODEL_GYRO_ACCEL_BIAS);
+    run(HF_BIAS_MODEL_GYRO_BIAS);
+    run(HF_BIAS_MODEL_GYRO_ACCEL_BIAS);
     printf("statuses:");
     for (i = 0; i < 10; ++i) {
         printf(" %ld", seen[i]);

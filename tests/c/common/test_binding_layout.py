@@ -12,7 +12,7 @@ import pytest
 
 from hoverfuse.firmware_c import manifest
 
-# The binding's flat name for the C's one-array member (HfState state holds x[10]).
+# The binding's flat name for the C's one-array member (HfEkfState state holds x[10]).
 C_MEMBER = {("HfEkf", "x"): "state"}
 
 
@@ -38,7 +38,7 @@ def c_layout(tmp_path, precision, structs, header="hf_ekf.h", module="ekf"):
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_binding_structs_match_the_c_layout(tmp_path, clib_float, clib_double, precision):
     lib = clib_float if precision == "float" else clib_double
-    assert_layout(tmp_path, precision, {"HfSettings": lib.Settings, "HfEkf": lib.Ekf})
+    assert_layout(tmp_path, precision, {"HfEkfSettings": lib.Settings, "HfEkf": lib.Ekf})
 
 
 def assert_layout(tmp_path, precision, py_structs, **kw):

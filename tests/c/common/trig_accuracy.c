@@ -24,7 +24,7 @@ int main(void)
         double ws, wc, wa;
         s = next(s);
         x = uniform(s, i < 1000000 ? 4.0f : 6434.0f); /* dense near 0, then the whole exact-reduction range */
-        hf_sincos(x, &sn, &cs);
+        hf_trig_sincos(x, &sn, &cs);
         ws = sin((double)x), wc = cos((double)x);
         if (fabs(ws) > 0.1) sin_ulp = fmax(sin_ulp, fabs(sn - ws) / ulp_of(ws));
         if (fabs(wc) > 0.1) cos_ulp = fmax(cos_ulp, fabs(cs - wc) / ulp_of(wc));
@@ -32,10 +32,10 @@ int main(void)
         s = next(s);
         y = uniform(s, 10.0f);
         wa = atan2((double)y, (double)x);
-        atan2_ulp = fmax(atan2_ulp, fabs(hf_atan2(y, x) - wa) / ulp_of(wa));
+        atan2_ulp = fmax(atan2_ulp, fabs(hf_trig_atan2(y, x) - wa) / ulp_of(wa));
         x = uniform(s, 1.0f);
         wa = asin((double)x);
-        if (fabs(wa) > 1e-30) asin_ulp = fmax(asin_ulp, fabs(hf_asin(x) - wa) / ulp_of(wa));
+        if (fabs(wa) > 1e-30) asin_ulp = fmax(asin_ulp, fabs(hf_trig_asin(x) - wa) / ulp_of(wa));
     }
     printf("sin_ulp %.4f\ncos_ulp %.4f\nabs_err %.4e\natan2_ulp %.4f\nasin_ulp %.4f\n", sin_ulp, cos_ulp, abs_err,
            atan2_ulp, asin_ulp);

@@ -65,7 +65,7 @@ def test_counters_match_pyref(clib_double):
 
 
 def test_batch_equals_single_calls(clib_float):
-    """hf_run_batch is the same calls in a C loop: identical bits, first non-OK status per sample."""
+    """hf_ekf_run_batch is the same calls in a C loop: identical bits, first non-OK status per sample."""
     seq = gated_sequence(1000, seed=2)
     gyro, acc, dt, yaw, acc0, yaw0 = seq
     settings = EkfSettings(**GATED)

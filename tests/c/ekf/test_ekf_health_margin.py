@@ -68,16 +68,16 @@ def test_a_pivot_below_the_floor_is_refused_and_one_above_accepted(clib_float, c
 
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_the_check_fails_on_a_runtime_without_the_floor(tmp_path, precision):
-    """The same check against hf_ekf.c with HF_PIVOT_MIN set to 0: it must fail, or it proves nothing."""
+    """The same check against hf_ekf.c with HF_PIVOT_MIN (common/hf_macros.h) set to 0: it must fail, or it
+    proves nothing. The patched header comes first on the include path."""
     require_tools("gcc")
-    source = (FIRMWARE / "ekf" / "hf_ekf.c").read_text()
+    source = (FIRMWARE / "common" / "hf_macros.h").read_text()
     patched, n = re.subn(r"(#define HF_PIVOT_MIN )\S+", r"\g<1>0", source)
-    assert n == 2, "hf_ekf.c no longer defines HF_PIVOT_MIN once per precision"
-    (tmp_path / "hf_ekf.c").write_text(patched)
+    assert n == 2, "common/hf_macros.h no longer defines HF_PIVOT_MIN once per precision"
+    (tmp_path / "hf_macros.h").write_text(patched)
     lib_path = tmp_path / f"libfloor0_{precision}.so"
-    sources = [tmp_path / "hf_ekf.c" if p.name == "hf_ekf.c" else p for p in c_sources(precision)]
-    subprocess.run(["gcc", *compile_flags(precision), "-shared", "-o", str(lib_path), *map(str, sources), "-lm"],
-                   check=True)
+    subprocess.run(["gcc", f"-I{tmp_path}", *compile_flags(precision), "-shared", "-o", str(lib_path),
+                    *map(str, c_sources(precision)), "-lm"], check=True)
     lib = CLibrary(precision, path=lib_path)
     for pivot in (1, 2):
         with pytest.raises(AssertionError, match="was accepted"):

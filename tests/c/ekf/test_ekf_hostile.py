@@ -70,15 +70,15 @@ def _check_sequence(lib, seed, p_bad, wide, gated, max_rate):
         op = ops[k]
         if op == 0:
             vec3[:] = gyro[k]
-            s = fn.hf_predict(ptr, vec3, dt[k])
+            s = fn.hf_ekf_predict(ptr, vec3, dt[k])
         elif op == 1:
             vec3[:] = acc[k]
-            s = fn.hf_update_accel(ptr, vec3)
+            s = fn.hf_ekf_update_accel(ptr, vec3)
         elif op == 2:
-            s = fn.hf_update_heading(ptr, yaw[k])
+            s = fn.hf_ekf_update_heading(ptr, yaw[k])
         else:
             vec3[:] = acc[k]
-            s = fn.hf_init(ptr, vec3, yaw[k])
+            s = fn.hf_ekf_init(ptr, vec3, yaw[k])
         after = ekf.state_bytes()
         if ERR_ARG <= s <= NUMERIC:
             assert after == before, f"call {k} (op {op}) returned {s} but changed the state"
@@ -115,8 +115,8 @@ CASES = [
     ("ok: predict", {}, lambda e, big: e.predict([0.1, -0.2, 0.3], 0.005), OK),
     ("ok: accel update", {}, lambda e, big: e.update_accel([0.2, -0.1, 9.7]), OK),
     ("ok: heading update", {}, lambda e, big: e.update_heading(0.35), OK),
-    ("arg: NULL gyro", {}, lambda e, big: e.c.lib.hf_predict(e._ptr, None, 0.005), ERR_ARG),
-    ("arg: NULL filter", {}, lambda e, big: e.c.lib.hf_update_heading(None, 0.1), ERR_ARG),
+    ("arg: NULL gyro", {}, lambda e, big: e.c.lib.hf_ekf_predict(e._ptr, None, 0.005), ERR_ARG),
+    ("arg: NULL filter", {}, lambda e, big: e.c.lib.hf_ekf_update_heading(None, 0.1), ERR_ARG),
     ("not initialized", {"init": False}, lambda e, big: e.predict([0.0, 0.0, 0.0], 0.005), ERR_NOT_INITIALIZED),
     ("nonfinite: NaN gyro", {}, lambda e, big: e.predict([np.nan, 0.0, 0.0], 0.005), ERR_NONFINITE),
     ("nonfinite: Inf dt", {}, lambda e, big: e.predict([0.0, 0.0, 0.0], np.inf), ERR_NONFINITE),

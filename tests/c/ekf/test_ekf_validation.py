@@ -33,7 +33,7 @@ MUST_BE_POSITIVE = {"accel_sigma", "heading_sigma", "gravity", "initial_tilt_sig
 def test_each_setting_is_checked_by_its_own_rule(lib, field):
     def accepted(value):
         s = lib.settings(**{"gyro_sigma": 0.01, field: value})  # process noise even with no density
-        return lib.lib.hf_settings_check(ctypes.byref(s)) == OK
+        return lib.lib.hf_ekf_settings_check(ctypes.byref(s)) == OK
     assert accepted(1.0)
     assert accepted(0.0) == (field not in MUST_BE_POSITIVE)
     assert not accepted(-1e-3) and not accepted(math.nan) and not accepted(math.inf)
@@ -44,8 +44,8 @@ def test_settings_are_checked(lib):
                 {"gyro_sigma": 0.0, "gyro_noise_density": 0.0}, {"accel_norm_gate": -0.1}):
         with pytest.raises(ValueError):
             CEkf(library=lib, **bad)
-    assert lib.lib.hf_setup(None, None) == ERR_ARG
-    assert lib.lib.hf_settings_check(None) == ERR_ARG
+    assert lib.lib.hf_ekf_setup(None, None) == ERR_ARG
+    assert lib.lib.hf_ekf_settings_check(None) == ERR_ARG
 
 
 def test_calls_before_init_are_refused(lib):
@@ -115,10 +115,10 @@ def test_null_pointers_are_refused(lib):
     ekf = started(lib)
     before = ekf.state_bytes()
     ptr = ctypes.byref(ekf._ekf)
-    assert lib.lib.hf_init(ptr, None, 0.0) == ERR_ARG
-    assert lib.lib.hf_predict(ptr, None, 0.005) == ERR_ARG
-    assert lib.lib.hf_update_accel(ptr, None) == ERR_ARG
-    assert lib.lib.hf_update_heading(None, 0.0) == ERR_ARG
+    assert lib.lib.hf_ekf_init(ptr, None, 0.0) == ERR_ARG
+    assert lib.lib.hf_ekf_predict(ptr, None, 0.005) == ERR_ARG
+    assert lib.lib.hf_ekf_update_accel(ptr, None) == ERR_ARG
+    assert lib.lib.hf_ekf_update_heading(None, 0.0) == ERR_ARG
     assert ekf.state_bytes() == before
 
 
@@ -126,16 +126,19 @@ def test_getters_refuse_null_and_fill_their_outputs(lib):
     ekf = started(lib)
     ptr = ctypes.byref(ekf._ekf)
     out = (lib.real * 16)()
-    for name in ("hf_get_quaternion", "hf_get_covariance", "hf_get_error_covariance", "hf_get_euler"):
+    for name in ("hf_ekf_get_quaternion", "hf_ekf_get_covariance", "hf_ekf_get_error_covariance", "hf_ekf_get_euler"):
         getter = getattr(lib.lib, name)
         assert getter(None, out) == ERR_ARG and getter(ptr, None) == ERR_ARG, name
         assert getter(ptr, out) == OK, name
-    for name in ("hf_get_accel_innovation", "hf_get_heading_innovation"):
+    for name in ("hf_ekf_get_accel_innovation", "hf_ekf_get_heading_innovation"):
         assert getattr(lib.lib, name)(None, out, out, out) == ERR_ARG
         assert getattr(lib.lib, name)(ptr, None, None, None) == OK  # every output is optional
-    assert lib.lib.hf_get_counters(None, None, None, None) == ERR_ARG
-    assert lib.lib.hf_get_counters(ptr, None, None, None) == OK
-    assert lib.lib.hf_get_flags(None) == 0
+    assert lib.lib.hf_ekf_get_counters(None, None, None, None) == ERR_ARG
+    assert lib.lib.hf_ekf_get_counters(ptr, None, None, None) == OK
+    flags = ctypes.c_uint32(7)
+    assert lib.lib.hf_ekf_get_flags(None, ctypes.byref(flags)) == ERR_ARG and flags.value == 7  # left untouched
+    assert lib.lib.hf_ekf_get_flags(ptr, None) == ERR_ARG
+    assert lib.lib.hf_ekf_get_flags(ptr, ctypes.byref(flags)) == OK and flags.value == ekf.flags
     # The quaternion getter copies the stored q.
     np.testing.assert_array_equal(ekf.q, np.asarray(ekf._ekf.x[:4], dtype=np.float64))
 

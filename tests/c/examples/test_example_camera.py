@@ -57,7 +57,7 @@ def test_camera_mode_runs_the_whole_pipeline_in_c(example, tmp_path):
     visual = rows[:, 9].astype(int)
     vy = CVisualYaw(s.cam.camera)
     expected = [vy.process_raw(f) for f in frames]
-    # the first frame falls on the first IMU sample and is processed there, after the filter's hf_init
+    # the first frame falls on the first IMU sample and is processed there, after the filter's hf_ekf_init
     assert visual[visual >= 0].tolist() == expected and expected.count(0) == len(frames) - 1
     q_gt, _ = mt.interpolate_groundtruth(s.groundtruth.t_ns, s.groundtruth.q, s.imu.t_ns)
     yaw_gt = np.unwrap(mt.euler_from_quat(q_gt)[:, 2])

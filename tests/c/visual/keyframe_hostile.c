@@ -20,10 +20,25 @@ static uint32_t next(void) { rng ^= rng << 13; rng ^= rng >> 17; rng ^= rng << 5
 static HfKeyframe k, copy;
 static uint8_t frame[H][W + 16], noise[H][W];
 
+static float yaw_of(const HfKeyframe *x)
+{
+    float yaw = NAN;
+    (void)hf_keyframe_get_yaw(x, &yaw);
+    return yaw;
+}
+
+/* frames that ended with this status; 0 for a status the getter refuses (its output is left untouched) */
+static unsigned count_of(const HfKeyframe *x, int status)
+{
+    uint32_t n = 0u;
+    (void)hf_keyframe_get_status_count(x, status, &n);
+    return (unsigned)n;
+}
+
 static void report(const char *name, int status, int must_keep)
 {
     const int same = memcmp(&k, &copy, sizeof k) == 0;
-    printf("%s %d %d %d\n", name, status, same, isfinite(hf_keyframe_yaw(&k)) ? 1 : 0);
+    printf("%s %d %d %d\n", name, status, same, isfinite(yaw_of(&k)) ? 1 : 0);
     if (must_keep && !same) {
         printf("STATE CHANGED %s\n", name);
     }
@@ -98,7 +113,7 @@ int main(void)
         for (x = 0; x < W; ++x) noise[y][x] = (uint8_t)next();
     printf("buffer_bytes %lu 1 1\n", (unsigned long)hf_keyframe_buffer_bytes(&hf_keyframe_default_settings, &cam));
     setup_cases(&cam, buffer, sizeof buffer);
-    if (hf_keyframe_setup(&k, NULL, &cam, buffer, sizeof buffer, 0.5f) != HF_VIS_OK) {
+    if (hf_keyframe_setup(&k, NULL, &cam, buffer, sizeof buffer, 0.5f) != HF_VISUAL_OK) {
         return 1;
     }
     texture(0, 0);
@@ -125,7 +140,7 @@ int main(void)
     report("after_reset", hf_keyframe_process(&k, &frame[0][0], W, H, W + 16, NULL, NULL, NAN), 0);
     texture(-3, 2);
     report("after_reset_moved", hf_keyframe_process(&k, &frame[0][0], W, H, W + 16, NULL, NULL, NAN), 0);
-    printf("counts %u %u %u\n", (unsigned)hf_keyframe_status_count(&k, HF_VIS_OK),
-           (unsigned)hf_keyframe_status_count(&k, HF_VIS_DARK), (unsigned)hf_keyframe_status_count(&k, 99));
+    printf("counts %u %u %u\n", count_of(&k, HF_VISUAL_OK),
+           count_of(&k, HF_VISUAL_DARK), count_of(&k, 99));
     return 0;
 }

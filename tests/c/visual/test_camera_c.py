@@ -57,7 +57,7 @@ def test_c_distort_equals_opencv_and_pyref_to_float_precision(name):
     xn = normalized_points(cam, 300, seed=2)
     c = camera_distort(cam, xn)
     ref = cam.pixels(xn.astype(np.float32).astype(np.float64))  # the C sees float inputs
-    # float: |u| < 800 px (ulp 6e-5) over ~20 roundings; hf_atan2 within 3 ulp
+    # float: |u| < 800 px (ulp 6e-5) over ~20 roundings; hf_trig_atan2 within 3 ulp
     assert np.abs(c - ref).max() < 1e-3
     assert np.abs(c - opencv_pixels(cam, xn)).max() < 2e-3
 

@@ -67,8 +67,8 @@ def call(f, name, *arrays, extra=()):
 
 @pytest.mark.parametrize("log2n", SIZES)
 def test_phasor_path_transforms_match_numpy(ffts, log2n):
-    """The visual yaw's own entries: hf_rfft2_packed_brev (decimation-in-frequency columns) gives twice numpy's
-    spectrum with its rows in bit-reversed order, and hf_irfft2_spread takes such a spectrum (re and im
+    """The visual yaw's own entries: hf_fft_rfft2_packed_brev (decimation-in-frequency columns) gives twice numpy's
+    spectrum with its rows in bit-reversed order, and hf_fft_irfft2_spread takes such a spectrum (re and im
     swapped) to n^2 irfft2 in its spread layout."""
     f, rng = ffts[log2n], np.random.default_rng(20 + log2n)
     n, rev = f.n, bit_reversal(f.n)
@@ -76,14 +76,14 @@ def test_phasor_path_transforms_match_numpy(ffts, log2n):
         x32 = x.astype(np.float32)
         packed = np.empty(n * n // 2, np.complex64)
         out = np.empty((n, n // 2 + 1), np.complex64)
-        call(f, "hf_rfft2_pack", x32, packed)
-        call(f, "hf_rfft2_packed_brev", packed, out, extra=(0,))
+        call(f, "hf_fft_rfft2_pack", x32, packed)
+        call(f, "hf_fft_rfft2_packed_brev", packed, out, extra=(0,))
         ref = np.fft.rfft2(x32.astype(np.float64))
         assert np.abs(out - 2 * ref[rev]).max() / np.abs(2 * ref).max() < TOL, name
         prepared = np.ascontiguousarray(ref[rev].astype(np.complex64))
         prepared = (prepared.imag + 1j * prepared.real).astype(np.complex64)  # re and im swapped
         scratch = np.empty(n * n // 2, np.complex64)
-        call(f, "hf_irfft2_spread", prepared, scratch)
+        call(f, "hf_fft_irfft2_spread", prepared, scratch)
         spread = scratch.view(np.float32)
         want = np.fft.irfft2(ref, s=(n, n)) * n * n
         y, xx = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")

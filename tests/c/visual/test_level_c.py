@@ -33,7 +33,7 @@ def lib():
         "hf_level_tilt_from_up": (ctypes.c_int, [F, F]),
         "hf_level_mul": (None, [F, F, F]),
         "hf_level_point": (ctypes.c_int, [F, ctypes.c_float, ctypes.c_float, F]),
-        "hf_unlevel_point": (ctypes.c_int, [F, F, F]),
+        "hf_level_unlevel_point": (ctypes.c_int, [F, F, F]),
         "hf_level_fit_similarity": (None, [F, F, ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(Sim)]),
         "hf_level_robust_fit": (ctypes.c_int, [F, F, ctypes.c_int, ctypes.c_float, ctypes.c_int, ctypes.c_float,
                                                ctypes.POINTER(Fit)]),
@@ -100,7 +100,7 @@ def test_level_and_unlevel_match_pyref_and_invert_each_other(lib):
         ok = lib.hf_level_point(ptr(M), float(x), float(y), ptr(got[i:i + 1]))
         assert ok == int(np.isfinite(want[i]).all())
         if ok:
-            assert lib.hf_unlevel_point(ptr(M), ptr(got[i:i + 1]), ptr(back[i:i + 1])) == 1
+            assert lib.hf_level_unlevel_point(ptr(M), ptr(got[i:i + 1]), ptr(back[i:i + 1])) == 1
     fin = np.isfinite(want).all(axis=1)
     assert fin.sum() >= 40 and not fin.all() and np.isnan(got[~fin]).all()
     assert np.abs(got[fin] - want[fin]).max() < 1e-5

@@ -16,18 +16,18 @@ from support.purity import assert_float_object
 UNITS = ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft",
          "hf_warp", "hf_texture")  # the improved mode's primitives
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
-ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_sincos", "hf_atan2", "__aeabi_ul2f", "__floatundisf"} | {
-    f"hf_{n}" for n in ("fft_setup", "rfft2", "rfft2_pack", "rfft2_packed", "irfft2", "irfft2_unscaled",
-                        "irfft2_prepared", "expf", "logf", "rintf", "camera_check", "camera_normalize",
-                        "camera_distort", "warp_cubic", "texture_select",
-                        "homography", "similarity", "fit_similarity", "pc_hann", "pc_weight", "pc_features",
-                        "pc_correlate")}
+ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_trig_sincos", "hf_trig_atan2", "__aeabi_ul2f", "__floatundisf"} | {
+    f"hf_{n}" for n in ("fft_setup", "fft_rfft2", "fft_rfft2_pack", "fft_rfft2_packed", "fft_irfft2",
+                        "fft_irfft2_unscaled", "fft_irfft2_prepared", "vmath_expf", "vmath_logf", "vmath_rintf",
+                        "camera_check", "camera_normalize", "camera_distort", "warp_cubic", "texture_select",
+                        "robust_homography", "robust_similarity", "robust_fit_similarity", "phasecorr_hann",
+                        "phasecorr_weight", "phasecorr_features", "phasecorr_correlate")}
 
 # the improved mode (hf_keyframe.h): the tracker and its levelling
 UNITS += ("hf_keyframe", "hf_level")
 ALLOWED |= {"hf_warp_cubic", "hf_texture_select", "hf_camera_distort", "hf_level_rotation", "hf_level_tilt_matrix",
-            "hf_level_tilt_from_up", "hf_level_mul", "hf_level_point", "hf_unlevel_point", "hf_similarity_apply",
-            "hf_level_fit_similarity", "hf_level_robust_fit", "hf_visual_frame_gate"}
+            "hf_level_tilt_from_up", "hf_level_mul", "hf_level_point", "hf_level_unlevel_point",
+            "hf_level_similarity_apply", "hf_level_fit_similarity", "hf_level_robust_fit", "hf_visual_frame_gate"}
 
 
 def assert_pure_and_heap_free(obj):
@@ -74,6 +74,6 @@ def test_cortex_m4f_objects_are_float_pure_without_globals(tmp_path):
     for line in out.splitlines()[1:]:
         _, data, bss = (int(x) for x in line.split()[:3])
         assert data == 0 and bss == 0, line
-# the compact-phasor path of the visual yaw and the FFT's staged entry (issue 12's M4F budget)
-ALLOWED |= {f"hf_{n}" for n in ("pc_phasors", "rfft2_packed_r2", "fft_rows_r2", "rfft2_packed_brev",
-                                 "irfft2_spread", "pc_phasors_correlate", "fft_phasor_bytes")}
+# the compact-phasor path of the visual yaw and the FFT's staged entry (the M4F budget's)
+ALLOWED |= {f"hf_{n}" for n in ("phasecorr_phasors", "fft_rfft2_packed_r2", "fft_rows_r2", "fft_rfft2_packed_brev",
+                                 "fft_irfft2_spread", "phasecorr_phasors_correlate", "fft_phasor_bytes")}

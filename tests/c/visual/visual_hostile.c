@@ -19,10 +19,25 @@ static uint32_t next(void) { rng ^= rng << 13; rng ^= rng >> 17; rng ^= rng << 5
 static HfVisual v, copy;
 static uint8_t frame[H][W + 16], noise[H][W];
 
+static float yaw_of(const HfVisual *x)
+{
+    float yaw = NAN;
+    (void)hf_visual_get_yaw(x, &yaw);
+    return yaw;
+}
+
+/* frames that ended with this status; 0 for a status the getter refuses (its output is left untouched) */
+static unsigned count_of(const HfVisual *x, int status)
+{
+    uint32_t n = 0u;
+    (void)hf_visual_get_status_count(x, status, &n);
+    return (unsigned)n;
+}
+
 static void report(const char *name, int status, int must_keep)
 {
     const int same = memcmp(&v, &copy, sizeof v) == 0;
-    printf("%s %d %d %d\n", name, status, same, isfinite(hf_visual_yaw(&v)) ? 1 : 0);
+    printf("%s %d %d %d\n", name, status, same, isfinite(yaw_of(&v)) ? 1 : 0);
     if (must_keep && !same) {
         printf("STATE CHANGED %s\n", name);
     }
@@ -61,7 +76,7 @@ int main(void)
     printf("setup_image_smaller_than_patch %d 1 1\n", hf_visual_setup(&v, &s, &bad, buffer, sizeof buffer, 0.0f));
     printf("setup_small_buffer %d 1 1\n", hf_visual_setup(&v, &s, &cam, buffer, need - 9, 0.0f));
     printf("setup_null %d 1 1\n", hf_visual_setup(NULL, &s, &cam, buffer, sizeof buffer, 0.0f));
-    if (hf_visual_setup(&v, NULL, &cam, buffer, sizeof buffer, 0.5f) != HF_VIS_OK) {
+    if (hf_visual_setup(&v, NULL, &cam, buffer, sizeof buffer, 0.5f) != HF_VISUAL_OK) {
         return 1;
     }
     texture(0, 0);
@@ -90,12 +105,12 @@ int main(void)
             for (x = 0; x < W; ++x) frame[y][x] = (uint8_t)next();
         report("random_bytes", hf_visual_process(&v, &frame[0][0], W, H, W + 16, NAN), 0);
     }
-    printf("counts %u %u %u\n", (unsigned)hf_visual_status_count(&v, HF_VIS_OK),
-           (unsigned)hf_visual_status_count(&v, HF_VIS_WEAK_PEAKS), (unsigned)hf_visual_status_count(&v, 99));
+    printf("counts %u %u %u\n", count_of(&v, HF_VISUAL_OK),
+           count_of(&v, HF_VISUAL_WEAK_PEAKS), count_of(&v, 99));
     /* the lean configuration (no spectra cache) in a buffer of exactly its size */
     s.cache_spectra = 0;
     need = hf_visual_buffer_bytes(&s, &cam);
-    if (hf_visual_setup(&v, &s, &cam, buffer + sizeof buffer - need, need, 0.0f) != HF_VIS_OK) {
+    if (hf_visual_setup(&v, &s, &cam, buffer + sizeof buffer - need, need, 0.0f) != HF_VISUAL_OK) {
         return 1;
     }
     texture(0, 0);

@@ -1,0 +1,49 @@
+"""The C API convention (docs/c_api.md), read from the public headers the manifests list: every public
+function and extern object starts with its header's name (hf_<basename>_) or its module's prefix
+(hf_<module>_); every getter (*_get_*) and every check (*_check) returns an HfStatus."""
+import re
+
+import pytest
+
+from hoverfuse.firmware_c import manifest
+
+INTERNAL = {"hf_macros.h"}  # shared by the .c files, included by no public header
+DECLARATION = re.compile(r"(?:^|;|\})\s*(?:extern\s+)?([A-Za-z_][\w\s\*]*?)\b(hf_\w+)\s*(\(|;|\[)", re.S)
+
+
+def public_headers():
+    """(module, header path) of every header a manifest lists, without the fast paths, the generated kernels'
+    and the internal ones: those directly in a module folder."""
+    headers = {h for m in manifest.MODULES for h in manifest.headers(m)}
+    return sorted((h.parent.name, h) for h in headers if h.parent.parent == manifest.HERE and h.name not in INTERNAL)
+
+
+def declarations(text):
+    """(return type, name) of each top-level function or object declaration named hf_*."""
+    code = re.sub(r"/\*.*?\*/", "", text, flags=re.S)
+    code = re.sub(r"^\s*#.*$", "", code, flags=re.M)
+    return [((m.group(1).replace("*", " ").split() or [""])[-1], m.group(2)) for m in DECLARATION.finditer(code)
+            if "typedef" not in m.group(1)]
+
+
+@pytest.mark.parametrize("module,header", public_headers(), ids=lambda x: getattr(x, "name", x))
+def test_public_names_carry_their_file_or_module_prefix(module, header):
+    prefixes = (f"{header.stem}_", f"hf_{module}_")
+    names = [name for _, name in declarations(header.read_text())]
+    assert [n for n in names if not n.startswith(prefixes)] == [], header.name
+
+
+@pytest.mark.parametrize("module,header", public_headers(), ids=lambda x: getattr(x, "name", x))
+def test_getters_and_checks_return_a_status(module, header):
+    decls = declarations(header.read_text())
+    wrong = [(t, n) for t, n in decls if ("_get_" in n or n.endswith("_check")) and t != "HfStatus"]
+    assert wrong == [], header.name
+
+
+def test_the_declaration_reader_finds_what_it_must():
+    """The reader above on a written-out header: functions, an extern object, pointers; not typedefs."""
+    text = ("/* int hf_in_comment(void); */\nextern const HfX hf_x_default;\n"
+            "typedef struct { int a; } HfX;\nHfStatus hf_x_get_a(const HfX *x, int *a);\n"
+            "float *hf_y_ptr(void);\nuint32_t hf_x_get_b(const HfX *x);\n")
+    assert declarations(text) == [("HfX", "hf_x_default"), ("HfStatus", "hf_x_get_a"), ("float", "hf_y_ptr"),
+                                  ("uint32_t", "hf_x_get_b")]
