@@ -1,5 +1,5 @@
 /*
- * hoverfuse bias-aware filter (issue 11): q, gyro bias and optionally accelerometer bias, with rest
+ * hoverfuse bias-aware filter: q, gyro bias and optionally accelerometer bias, with rest
  * detection, a zero-rate update and a pre-filtered gravity measurement. C99, no heap, no mutable globals.
  * Conventions as hf_ekf.h; the paper's 4-state filter (hf_ekf.h) is unchanged and stays available.
  *
@@ -13,8 +13,8 @@
  *   or, the flexible path (a heading with its own sigma, other rates), the separate calls:
  *                       hf_bias_predict(&f, gyro, dt); hf_bias_update_accel(&f, acc);
  *                       every camera frame: hf_bias_update_heading(&f, yaw);
- *   M4F instructions a 200 Hz sample (heading every 10th; tests/m4f/test_bias_m4f.py): the one-sample batch
- *   1,189 (b_g) / 1,991 (b_a), the separate calls 1,402 / 2,391 (each call its own health test).
+ *   the one-sample batch costs fewer M4F instructions than the separate calls (each call runs its own
+ *   health test); the counts (tests/m4f/test_bias_m4f.py) are in docs/figures.md.
  *   hf_bias_get_quaternion(&f, q); hf_bias_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.

@@ -23,12 +23,10 @@
  *   buffer = N * 8 bins (the key windows' whitened half spectra; without cache_spectra N P^2, their pixels)
  *          + 2 * 8 bins + 2 * 4 P^2 (work: the frame window's and a key copy's spectra, a patch, scratch)
  *          + 8 alignment;
- *   plus sizeof(HfKeyframe) (3,168 bytes on the M4F: FFT tables, window, key geometry, results).
- *   752x480, 9 x 64^2: 152,064 + 33,792 + 32,768 + 8 = 218,632 bytes (+ the state: 221,800 in all);
- *   without cache_spectra: 36,864 + 33,792 + 32,768 + 8 = 103,432 bytes, which an STM32F4's 192 KB holds;
- *   9 x 32^2: 39,168 + 8,704 + 8,192 + 8 = 56,072 bytes (26,120 without cache_spectra).
+ *   plus hf_keyframe_sizeof() (FFT tables, window, key geometry, results).
  * hf_keyframe_buffer_bytes gives the exact figure for any configuration. The frame itself is the caller's.
- * Stack on the M4F: 10,792 bytes at most (making a key: hf_texture_select's candidate table), 3,200 in setup.
+ * The deepest stack is making a key (hf_texture_select's candidate table). The figures for the default
+ * configurations (buffer, state, stack, instructions on the M4F) are in docs/figures.md.
  *
  * Statuses are hf_visual.h's HfVisualStatus, plus HF_VISUAL_OUT_OF_VIEW (too few key windows in view: the
  * tracker re-keys on this frame). A status of HF_VISUAL_ERR_ARG leaves the whole state untouched.

@@ -8,7 +8,7 @@
 #include "hf_trig.h"
 #include "hf_vmath.h"
 
-/* On a Cortex-M4F the innermost loops are written out in assembly (issue 12's instruction budget), with the
+/* On a Cortex-M4F the innermost loops are written out in assembly (the M4F instruction budget), with the
  * C's float operations in the C's order, so both builds give the same bits (tests/m4f/test_visual_m4f.py). Not at
  * -O0: its register allocator has too few core registers for the asm's operands (the C's bits instead). */
 #if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE) && \

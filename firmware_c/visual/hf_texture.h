@@ -29,12 +29,10 @@
  * Cost: no half-resolution image or gradient buffer: the tensors are summed straight from the pixels (a
  * rolling 3-row cache of 2x2 sums, about 40 integer operations per half-res pixel). For P % 8 == 0 a
  * candidate's box is exactly 2 x 2 tiles of (P/4)^2 on a shared grid, so each tile is summed once (tile
- * rows stream, two rows kept) instead of four times; other P sum each box directly. Measured on the
- * Cortex-M4F (-Os, QEMU mps2-an386, tests/c/visual/test_texture_c.py), 752 x 480, 9 windows: 5.84 M instructions at
- * P = 64 (273 candidates), 8.43 M at P = 32 (1260 candidates; the heapsort is 0.39 M of it). It runs only
- * when a key is made. Stack: 4 * 1280 (scores) + 2 * 1280 (order) + 2 * 24 * HF_TEXTURE_MAX_TILE_COLS
- * (tile rows) and the box's row cache and column indices: the M4F build's -fstack-usage gives 8,400 bytes
- * for hf_texture_select + 1,304 for box_tensor + 24, i.e. ~9.8 KB deepest; no heap, no globals. */
+ * rows stream, two rows kept) instead of four times; other P sum each box directly. It runs only when a key
+ * is made. Stack: 4 * 1280 (scores) + 2 * 1280 (order) + 2 * 24 * HF_TEXTURE_MAX_TILE_COLS (tile rows) and
+ * the box's row cache and column indices; no heap, no globals. The instruction counts on the Cortex-M4F
+ * (tests/c/visual/test_texture_c.py) and the stack are in docs/figures.md. */
 int hf_texture_select(const uint8_t *img, int width, int height, int stride, int P, int n_windows,
                       float min_score, float rel_score, int origins[][2]);
 

@@ -11,25 +11,21 @@
  *
  * Memory (bytes), P = patch side, N = patches, bins = P (P/2 + 1), Q = hf_fft_phasor_bytes (a patch's
  * compact whitened spectrum: 16 bits a component over the disc that carries 95 % of the spectral weight's
- * square, 8 elsewhere; 5,346 at 64^2, 1,384 at 32^2):
+ * square, 8 elsewhere):
  *   buffer = 8 bins + 4 P^2 (work: one half spectrum, one real patch)
  *          + 2 N Q with cache_spectra (the reference's and the current frame's phasors), else Q
  *          + the reference frame's patch windows, each grown by P/2 towards the image interior where it lies
  *            within P/2 of a border (the refinement's reach; with the cache, a window that did not grow is
  *            not kept): at most N (3P/2)^2
  *          + 8 (alignment)
- *   plus sizeof(HfVisual) (3,032 bytes on the M4F: FFT tables, grid, results).
- *   752x480, 9 x 64^2: 33,280 + 96,228 + 61,440 + 8 = 190,956 bytes with the cache (193,988 with the state:
- *   within an STM32F4's 192 KiB), 33,280 + 5,346 + 65,536 + 8 = 104,170 without it (more instructions);
- *   9 x 32^2: 48,728 (51,760 with the state) with the cache.
- * hf_visual_buffer_bytes gives the exact figure for any configuration. Cost on a Cortex-M4F (QEMU counts,
- * bench/visual_c.py): 8.9-9.2 M instructions a frame at 9 x 64^2 when every patch runs the second pass,
- * 2.0-2.8 M at 9 x 32^2.
+ *   plus hf_visual_sizeof() (FFT tables, grid, results).
+ * hf_visual_buffer_bytes gives the exact figure for any configuration; the figures for the default
+ * configurations and the cost per frame on a Cortex-M4F (bench/visual_c.py) are in docs/figures.md.
  *
- * Feeding a 752x480 frame (361 KB) on a 192 KB part: the module reads only the patch windows (and every
+ * Feeding a whole frame on a part whose RAM does not hold it: the module reads only the patch windows (and every
  * 4th pixel of every 4th row for the frame gates), so the frame need not be in RAM at once; the present
  * API takes a whole frame (e.g. in external SRAM or a camera's own buffer), or a binned 376x240 frame
- * (90 KB, intrinsics halved) with 32^2 patches covering the same floor area. docs/visual_yaw.md details a
+ * (intrinsics halved) with 32^2 patches covering the same floor area. docs/visual_yaw.md details a
  * band-by-band feed (not implemented).
  *
  * hf_visual_setup and hf_visual_process return an HfVisualStatus, the frame's outcome (a valid yaw, a gated

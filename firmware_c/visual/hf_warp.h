@@ -13,10 +13,9 @@
  * so every input is defined. Returns 0, or -1 (out untouched) for NULL pointers, width/height/P <= 0
  * or stride < width.
  * Cost: when the map's corners keep every tap inside (the tracker's windows), a clamp-free loop of about
- * 60 float operations and 16 byte loads per output pixel; measured on the Cortex-M4F (-Os, QEMU
- * mps2-an386, tests/c/visual/test_texture_c.py): 571 k instructions per 64 x 64 window (139 per pixel), 143 k per
- * 32 x 32, so 5.1 M for 9 windows of 64^2. Other maps take the clamped path (same bits, ~2x slower).
- * No scratch memory; 152 bytes of stack (M4F -fstack-usage). */
+ * 60 float operations and 16 byte loads per output pixel; other maps take the clamped path (same bits,
+ * slower). No scratch memory. The instruction counts on the Cortex-M4F (tests/c/visual/test_texture_c.py)
+ * and the stack are in docs/figures.md. */
 int hf_warp_cubic(const uint8_t *img, int width, int height, int stride, const float A[6], int P, float *out);
 
 #endif

@@ -1,5 +1,5 @@
 /* hf_fft.c's Cortex-M4F fast path, included only there (HF_FFT_ASM): the row butterflies in inline assembly,
- * faster than the compiler's code (issue 12's instruction budget) and bit-identical to hf_fft.c's portable C.
+ * faster than the compiler's code (the M4F instruction budget) and bit-identical to hf_fft.c's portable C.
  */
 #ifndef HF_FFT_M4_H
 #define HF_FFT_M4_H
@@ -7,8 +7,8 @@
 #include "hf_fft.h"
 
 /* On a Cortex-M4F the butterflies' inner loops are written out in assembly, two elements a step: one
- * VLDM/VSTM (with write-back) moves two complex values of a row, so a radix-4 butterfly is 33 instructions
- * instead of the compiler's 52 (issue 12's budget). Each butterfly does the C loop's float operations in the
+ * VLDM/VSTM (with write-back) moves two complex values of a row, so a radix-4 butterfly takes fewer
+ * instructions than the compiler's (the M4F budget). Each butterfly does the C loop's float operations in the
  * same order (VMLA/VMLS round the product, then the sum, as the C does without contraction), so both give
  * the same bits; tests/m4f/test_visual_m4f.py checks it. A butterfly's outputs land in its input registers (x0
  * .. x3, two each), s16-s21 are its temporaries. */

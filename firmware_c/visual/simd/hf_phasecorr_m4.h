@@ -1,6 +1,6 @@
 /* hf_phasecorr.c's Cortex-M4F fast path, included only there (HF_PHASECORR_ASM): the inline-assembly pieces of its
  * per-bin loops (the product and normalization rows, pack_r2's rows, the running maximum), faster than the
- * compiler's code (issue 12's instruction budget) and bit-identical to hf_phasecorr.c's portable C. */
+ * compiler's code (the M4F instruction budget) and bit-identical to hf_phasecorr.c's portable C. */
 #ifndef HF_PHASECORR_M4_H
 #define HF_PHASECORR_M4_H
 
