@@ -19,7 +19,7 @@ HfStatus hf_camera_check(const HfCamera *cam)
     int i;
     if (cam == NULL || cam->width <= 0 || cam->height <= 0 || !(cam->fu > 0.0f) || !(cam->fv > 0.0f) ||
         !finite(cam->fu) || !finite(cam->fv) || !finite(cam->cu) || !finite(cam->cv) ||
-        (cam->model != HF_CAM_RADTAN && cam->model != HF_CAM_EQUIDISTANT)) {
+        (cam->model != HF_CAMERA_RADTAN && cam->model != HF_CAMERA_EQUIDISTANT)) {
         return HF_ERR_ARG;
     }
     for (i = 0; i < 5; ++i) {
@@ -39,7 +39,7 @@ static void radtan(const float *k, float xd, float yd, float *x, float *y)
 {
     float px = xd, py = yd;
     int it;
-    for (it = 0; it < HF_UNDISTORT_ITERATIONS; ++it) {
+    for (it = 0; it < HF_CAMERA_UNDISTORT_ITERATIONS; ++it) {
         const float r2 = px * px + py * py;
         const float radial = 1.0f + r2 * (k[0] + r2 * (k[1] + r2 * k[4]));
         const float dx = 2.0f * k[2] * px * py + k[3] * (r2 + 2.0f * px * px);
@@ -62,7 +62,7 @@ static void equidistant(const float *k, float xd, float yd, float *x, float *y)
         *y = yd;
         return;
     }
-    for (it = 0; it < HF_UNDISTORT_ITERATIONS; ++it) {
+    for (it = 0; it < HF_CAMERA_UNDISTORT_ITERATIONS; ++it) {
         const float t2 = th * th;
         const float f = th * (1.0f + t2 * (k[0] + t2 * (k[1] + t2 * (k[2] + t2 * k[3])))) - rd;
         const float df = 1.0f + t2 * (3.0f * k[0] + t2 * (5.0f * k[1] + t2 * (7.0f * k[2] + t2 * 9.0f * k[3])));
@@ -80,7 +80,7 @@ void hf_camera_normalize(const HfCamera *cam, float u, float v, float *x, float 
     if (pinhole(k)) {
         *x = xd;
         *y = yd;
-    } else if (cam->model == HF_CAM_EQUIDISTANT) {
+    } else if (cam->model == HF_CAMERA_EQUIDISTANT) {
         equidistant(k, xd, yd, x, y);
     } else {
         radtan(k, xd, yd, x, y);
@@ -93,7 +93,7 @@ void hf_camera_distort(const HfCamera *cam, float x, float y, float *u, float *v
     float xd = x, yd = y;
     if (pinhole(k)) {
         /* xd, yd = x, y */
-    } else if (cam->model == HF_CAM_EQUIDISTANT) {
+    } else if (cam->model == HF_CAMERA_EQUIDISTANT) {
         const float r = sqrtf(x * x + y * y);
         if (!(r <= 1e-8f)) {  /* NaN takes this branch: NaN in both coordinates, as in pyref */
             const float th = hf_trig_atan2(r, 1.0f), t2 = th * th;

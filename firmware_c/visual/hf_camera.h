@@ -4,14 +4,14 @@
 
 #include "hf_status.h"
 
-#define HF_CAM_RADTAN 0       /* radial-tangential k1 k2 p1 p2 [k3] (OpenCV, EuRoC) */
-#define HF_CAM_EQUIDISTANT 1  /* Kannala-Brandt k1..k4 (OpenCV fisheye) */
-#define HF_UNDISTORT_ITERATIONS 20
+#define HF_CAMERA_RADTAN 0       /* radial-tangential k1 k2 p1 p2 [k3] (OpenCV, EuRoC) */
+#define HF_CAMERA_EQUIDISTANT 1  /* Kannala-Brandt k1..k4 (OpenCV fisheye) */
+#define HF_CAMERA_UNDISTORT_ITERATIONS 20
 
 typedef struct {
     int width, height;        /* pixels */
     float fu, fv, cu, cv;     /* pixels; fu, fv > 0 */
-    int model;                /* HF_CAM_RADTAN or HF_CAM_EQUIDISTANT */
+    int model;                /* HF_CAMERA_RADTAN or HF_CAMERA_EQUIDISTANT */
     float dist[5];            /* coefficients, unused ones 0 */
     float R_BS[9];            /* camera-to-body rotation (row-major), from T_BS */
 } HfCamera;
@@ -20,7 +20,7 @@ typedef struct {
  * rotation whose optical axis is within 60 deg of body z (|w| >= 0.5, w = (R_BS e_z).e_z); else HF_ERR_ARG. */
 HfStatus hf_camera_check(const HfCamera *cam);
 /* Undistorted normalized coordinates (x, y) of pixel (u, v): OpenCV's models with a fixed
- * HF_UNDISTORT_ITERATIONS fixed-point (radtan) or Newton (equidistant) steps, as pyref's
+ * HF_CAMERA_UNDISTORT_ITERATIONS fixed-point (radtan) or Newton (equidistant) steps, as pyref's
  * CameraModel.normalized. */
 void hf_camera_normalize(const HfCamera *cam, float u, float v, float *x, float *y);
 /* Pixel (u, v) of undistorted normalized coordinates (x, y): the forward map, as cv2.projectPoints

@@ -69,7 +69,7 @@ int hf_fft_phasor_bytes(int log2n)
 }
 
 /* One radix-2 butterfly (unit twiddle) across two rows of w elements. */
-static void rows2(HfComplex *a, HfComplex *b, int w)
+static void rows2(HfFftComplex *a, HfFftComplex *b, int w)
 {
     int k;
 #ifdef HF_FFT_ASM
@@ -95,8 +95,8 @@ static void rows2(HfComplex *a, HfComplex *b, int w)
 
 /* One radix-4 butterfly across four rows of w elements (twiddles w1 on p1, w2 on p2, w3 on p3). With
  * bit-reversed input, p0, p1, p2, p3 hold the sub-transforms of the residues 0, 2, 1, 3. */
-static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
-                  HfComplex w3)
+static void rows4(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w, HfFftComplex w1, HfFftComplex w2,
+                  HfFftComplex w3)
 {
 #ifdef HF_FFT_ASM
     if (w > 0) {
@@ -128,7 +128,7 @@ static void rows4(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, in
 }
 
 /* rows4 with unit twiddles (the first butterfly of every stage): no multiplications, same sums. */
-static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+static void rows4_unit(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w)
 {
 #ifdef HF_FFT_ASM
     if (w > 0) {
@@ -159,7 +159,7 @@ static void rows4_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p
  * already did it: done2), then radix-4 stages; W_{4 len}^k = tw[k n / (4 len)]. The inner loop runs along a
  * contiguous row with the twiddles in registers. The inverse is this on swapped re/im
  * (swap(FFT(swap(x))) = L IFFT(x)): one code path. */
-static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
+static void vfft(const HfFft *f, HfFftComplex *x, int shift, int w, int done2)
 {
     const int L = f->n >> shift;
     int i, j, len = 1;
@@ -172,13 +172,13 @@ static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
     for (; len < L; len *= 4) {
         const int step = f->n / (4 * len);
         for (i = 0; i < L; i += 4 * len) {
-            HfComplex *p = x + (size_t)i * (size_t)w;
+            HfFftComplex *p = x + (size_t)i * (size_t)w;
             rows4_unit(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w);
         }
         for (j = 1; j < len; ++j) {
-            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
+            const HfFftComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
             for (i = j; i < L; i += 4 * len) {
-                HfComplex *p = x + (size_t)i * (size_t)w;
+                HfFftComplex *p = x + (size_t)i * (size_t)w;
                 rows4(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
             }
         }
@@ -187,8 +187,8 @@ static void vfft(const HfFft *f, HfComplex *x, int shift, int w, int done2)
 
 /* The radix-4 decimation-in-frequency butterfly, the transpose of rows4: sums first, then the twiddles on the
  * outputs; residues 0, 2, 1, 3 of the output go to p0, p1, p2, p3 (so the output comes out bit-reversed). */
-static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1, HfComplex w2,
-                      HfComplex w3)
+static void rows4_dif(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w, HfFftComplex w1, HfFftComplex w2,
+                      HfFftComplex w3)
 {
 #ifdef HF_FFT_ASM
     if (w > 0) {
@@ -223,7 +223,7 @@ static void rows4_dif(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3
 }
 
 /* rows4_dif with unit twiddles. */
-static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+static void rows4_dif_unit(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w)
 {
 #ifdef HF_FFT_ASM
     if (w > 0) {
@@ -255,20 +255,20 @@ static void rows4_dif_unit(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComple
 
 /* vfft's transpose: the rows of x in natural order in, the transforms' bins in bit-reversed row order out
  * (radix-4 stages of quarter span len = L/4, L/16, ..., then a radix-2 stage when log2 L is odd). */
-static void vfft_dif(const HfFft *f, HfComplex *x, int shift, int w)
+static void vfft_dif(const HfFft *f, HfFftComplex *x, int shift, int w)
 {
     const int L = f->n >> shift;
     int i, j, len;
     for (len = L / 4; len >= 1; len /= 4) {
         const int step = f->n / (4 * len);
         for (i = 0; i < L; i += 4 * len) {
-            HfComplex *p = x + (size_t)i * (size_t)w;
+            HfFftComplex *p = x + (size_t)i * (size_t)w;
             rows4_dif_unit(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w);
         }
         for (j = 1; j < len; ++j) {
-            const HfComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
+            const HfFftComplex w1 = f->tw[2 * j * step], w2 = f->tw[j * step], w3 = f->tw[3 * j * step];
             for (i = 0; i < L; i += 4 * len) {
-                HfComplex *p = x + (size_t)(i + j) * (size_t)w;
+                HfFftComplex *p = x + (size_t)(i + j) * (size_t)w;
                 rows4_dif(p, p + len * w, p + 2 * len * w, p + 3 * len * w, w, w1, w2, w3);
             }
         }
@@ -280,13 +280,13 @@ static void vfft_dif(const HfFft *f, HfComplex *x, int shift, int w)
     }
 }
 
-void hf_fft_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
+void hf_fft_rfft2_pack(const HfFft *f, const float *in, HfFftComplex *packed)
 {
     const int n = f->n, m = n / 2;
     int r, k;
     for (r = 0; r < n; ++r) {
         for (k = 0; k < m; ++k) {
-            HfComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
+            HfFftComplex *z = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)r;
             z->re = in[r * n + 2 * k];
             z->im = in[r * n + 2 * k + 1];
         }
@@ -296,11 +296,11 @@ void hf_fft_rfft2_pack(const HfFft *f, const float *in, HfComplex *packed)
 /* rfft2_rows' split of the pair (k, m - k) for n rows, doubled (the visual yaw's spectra: no halving, which
  * changes no bit of a value but its exponent): Z[k], Z[m - k] from za, zb (contiguous), 2 X[k] to ok and
  * 2 X[m - k] to om (strided by h bins). */
-static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, HfComplex *om, int n, int h,
-                       HfComplex w)
+static void split_pair(const HfFftComplex *za, const HfFftComplex *zb, HfFftComplex *ok, HfFftComplex *om, int n, int h,
+                       HfFftComplex w)
 {
 #ifdef HF_FFT_ASM
-    const int step = h * (int)sizeof(HfComplex);
+    const int step = h * (int)sizeof(HfFftComplex);
     __asm__ volatile(
         "1:\n\t"
         "vldmia %[za]!, {s0-s1}\n\t"
@@ -340,7 +340,7 @@ static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, 
     }
 #endif
     for (; r < n; ++r, ok += h, om += h) {
-        const HfComplex a = za[r], b = zb[r];
+        const HfFftComplex a = za[r], b = zb[r];
         const float er = a.re + b.re, ei = a.im - b.im, orr = a.im + b.im, oi = b.re - a.re;
         const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
         ok->re = er + tr; ok->im = ei + ti;
@@ -351,11 +351,11 @@ static void split_pair(const HfComplex *za, const HfComplex *zb, HfComplex *ok, 
 
 /* inverse_rows' pair (k, m - k) for n rows: X[k], X[m - k] from sa, sb (strided by h bins, re and im swapped),
  * Z[k] to za and Z[m - k] to zb (contiguous, swapped). */
-static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, HfComplex *zb, int n, int h,
-                       HfComplex w)
+static void merge_pair(const HfFftComplex *sa, const HfFftComplex *sb, HfFftComplex *za, HfFftComplex *zb, int n, int h,
+                       HfFftComplex w)
 {
 #ifdef HF_FFT_ASM
-    const int step = h * (int)sizeof(HfComplex);
+    const int step = h * (int)sizeof(HfFftComplex);
     __asm__ volatile(
         "1:\n\t"
         "vldmia %[sa], {s0-s1}\n\t"
@@ -396,31 +396,31 @@ static void merge_pair(const HfComplex *sa, const HfComplex *sb, HfComplex *za, 
 /* Every row's z = x[even] + i x[odd] transformed (Z, n/2 points), then X[k] = (Z[k] + conj Z[m-k]) / 2
  * - i/2 W_n^k (Z[k] - conj Z[m-k]) = E + W^k O, and X[m-k] = conj(E - W^k O) from the same E and O; each
  * row's spectrum into its bit-reversed row for the columns. */
-static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, int brev)
+static void rfft2_rows(HfFft *f, HfFftComplex *packed, HfFftComplex *out, int done2, int brev)
 {
     const int n = f->n, m = n / 2, h = m + 1;
     const float half = brev ? 1.0f : 0.5f, dc = brev ? 2.0f : 1.0f;  /* brev: 2 X (exact scalings) */
     int r, k;
     vfft(f, packed, 1, n, done2);
     for (r = 0; r < n; ++r) {
-        const HfComplex z = packed[r];
-        HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
+        const HfFftComplex z = packed[r];
+        HfFftComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
         o[0].re = dc * (z.re + z.im); o[0].im = 0.0f;
         o[m].re = dc * (z.re - z.im); o[m].im = 0.0f;
     }
     for (k = 1; 2 * k <= m; ++k) {
-        const HfComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
-        const HfComplex w = f->tw[k];
+        const HfFftComplex *za = packed + (size_t)k * (size_t)n, *zb = packed + (size_t)(m - k) * (size_t)n;
+        const HfFftComplex w = f->tw[k];
         if (brev && 2 * k < m) {  /* rows in order: the pair's kernel */
             split_pair(za, zb, out + k, out + (m - k), n, h, w);
             continue;
         }
         for (r = 0; r < n; ++r) {
-            const HfComplex a = za[r], b = zb[r];
+            const HfFftComplex a = za[r], b = zb[r];
             const float er = half * (a.re + b.re), ei = half * (a.im - b.im);   /* (Z[k] + conj Z[m-k]) / 2 */
             const float orr = half * (a.im + b.im), oi = -half * (a.re - b.re); /* -i (Z[k] - conj Z[m-k]) / 2 */
             const float tr = orr * w.re - oi * w.im, ti = orr * w.im + oi * w.re;
-            HfComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
+            HfFftComplex *o = out + (size_t)(brev ? r : f->rev[r]) * (size_t)h;
             o[k].re = er + tr;
             o[k].im = ei + ti;
             if (2 * k < m) {
@@ -436,18 +436,18 @@ static void rfft2_rows(HfFft *f, HfComplex *packed, HfComplex *out, int done2, i
     }
 }
 
-void hf_fft_rfft2_packed(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 0, 0); }
+void hf_fft_rfft2_packed(HfFft *f, HfFftComplex *packed, HfFftComplex *out) { rfft2_rows(f, packed, out, 0, 0); }
 
-void hf_fft_rfft2_packed_r2(HfFft *f, HfComplex *packed, HfComplex *out) { rfft2_rows(f, packed, out, 1, 0); }
+void hf_fft_rfft2_packed_r2(HfFft *f, HfFftComplex *packed, HfFftComplex *out) { rfft2_rows(f, packed, out, 1, 0); }
 
-void hf_fft_rfft2_packed_brev(HfFft *f, HfComplex *packed, HfComplex *out, int done2)
+void hf_fft_rfft2_packed_brev(HfFft *f, HfFftComplex *packed, HfFftComplex *out, int done2)
 {
     rfft2_rows(f, packed, out, done2, 1);
 }
 
 int hf_fft_rows_r2(const HfFft *f) { return (f->log2n - 1) & 1; }
 
-void hf_fft_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
+void hf_fft_rfft2(HfFft *f, const float *in, HfFftComplex *out, HfFftComplex *scratch)
 {
     hf_fft_rfft2_pack(f, in, scratch);
     hf_fft_rfft2_packed(f, scratch, out);
@@ -457,25 +457,25 @@ void hf_fft_rfft2(HfFft *f, const float *in, HfComplex *out, HfComplex *scratch)
  * E = X[k] + conj X[m-k], O = W_n^{-k} (X[k] - conj X[m-k]), and Z[m-k] = conj E + i conj O from the same E
  * and O; stored swapped and bit-reversed in packed. The imaginary parts of X[0] and X[m] are ignored (as numpy
  * does). */
-static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
+static void inverse_rows(const HfFft *f, HfFftComplex *spec, HfFftComplex *packed)
 {
     const int n = f->n, m = n / 2, h = m + 1;
     int r, k;
     for (r = 0; r < n; ++r) {
-        HfComplex *S = spec + (size_t)r * (size_t)h;
+        HfFftComplex *S = spec + (size_t)r * (size_t)h;
         S[0].re = 0.0f;
         S[m].re = 0.0f;
     }
     for (k = 0; 2 * k <= m; ++k) {
-        const HfComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
-        HfComplex *za = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
-        HfComplex *zb = packed + (size_t)(f->rev[m - k] >> 1) * (size_t)n;
+        const HfFftComplex w = f->tw[k];  /* O = conj(w) (dr + i di) */
+        HfFftComplex *za = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
+        HfFftComplex *zb = packed + (size_t)(f->rev[m - k] >> 1) * (size_t)n;
         if (k > 0 && 2 * k < m) {
             merge_pair(spec + k, spec + (m - k), za, zb, n, h, w);
             continue;
         }
         for (r = 0; r < n; ++r) {
-            const HfComplex *S = spec + (size_t)r * (size_t)h;
+            const HfFftComplex *S = spec + (size_t)r * (size_t)h;
             const float ar = S[k].im, ai = S[k].re, br = S[m - k].im, bi = S[m - k].re;
             const float er = ar + br, ei = ai - bi, dr = ar - br, di = ai + bi;
             const float orr = dr * w.re + di * w.im, oi = di * w.re - dr * w.im;
@@ -489,7 +489,7 @@ static void inverse_rows(const HfFft *f, HfComplex *spec, HfComplex *packed)
     }
 }
 
-float *hf_fft_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+float *hf_fft_irfft2_spread(HfFft *f, HfFftComplex *prepared, HfFftComplex *scratch)
 {
     vfft(f, prepared, 0, f->n / 2 + 1, 0);  /* the columns */
     inverse_rows(f, prepared, scratch);
@@ -497,7 +497,7 @@ float *hf_fft_irfft2_spread(HfFft *f, HfComplex *prepared, HfComplex *scratch)
     return (float *)(void *)scratch;
 }
 
-float *hf_fft_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
+float *hf_fft_irfft2_prepared(HfFft *f, HfFftComplex *prepared, HfFftComplex *scratch)
 {
     const int n = f->n, m = n / 2;
     float *x = (float *)(void *)prepared;
@@ -514,26 +514,26 @@ float *hf_fft_irfft2_prepared(HfFft *f, HfComplex *prepared, HfComplex *scratch)
     return x;
 }
 
-void hf_fft_irfft2_unscaled(HfFft *f, HfComplex *spec, float *out)
+void hf_fft_irfft2_unscaled(HfFft *f, HfFftComplex *spec, float *out)
 {
     const int n = f->n, h = n / 2 + 1;
     int r, k;
     for (r = 0; r < n; ++r) {  /* prepare: rows to their bit-reversed places, re and im swapped */
         const int s = f->rev[r];
-        HfComplex *a = spec + r * h, *b = spec + s * h;
+        HfFftComplex *a = spec + r * h, *b = spec + s * h;
         if (s < r) {
             continue;
         }
         for (k = 0; k < h; ++k) {
-            const HfComplex ta = a[k], tb = b[k];
+            const HfFftComplex ta = a[k], tb = b[k];
             b[k].re = ta.im; b[k].im = ta.re;
             a[k].re = tb.im; a[k].im = tb.re;
         }
     }
-    memcpy(out, hf_fft_irfft2_prepared(f, spec, (HfComplex *)(void *)out), (size_t)(n * n) * sizeof(float));
+    memcpy(out, hf_fft_irfft2_prepared(f, spec, (HfFftComplex *)(void *)out), (size_t)(n * n) * sizeof(float));
 }
 
-void hf_fft_irfft2(HfFft *f, HfComplex *spec, float *out)
+void hf_fft_irfft2(HfFft *f, HfFftComplex *spec, float *out)
 {
     const float scale = 1.0f / (float)(f->n * f->n);  /* a power of two: exact */
     int k;

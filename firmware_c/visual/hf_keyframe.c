@@ -54,8 +54,8 @@ size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam
     }
     bins = (size_t)HF_FFT_HALF_BINS(P);
     /* the key windows as whitened spectra, or as pixels (then their spectra are recomputed every pass) */
-    key = s->cache_spectra ? bins * sizeof(HfComplex) : P * P;
-    return (size_t)s->n_windows * key + 2u * bins * sizeof(HfComplex) + 2u * P * P * sizeof(float) + 8u;
+    key = s->cache_spectra ? bins * sizeof(HfFftComplex) : P * P;
+    return (size_t)s->n_windows * key + 2u * bins * sizeof(HfFftComplex) + 2u * P * P * sizeof(float) + 8u;
 }
 
 HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
@@ -86,11 +86,11 @@ HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, con
     t.status = -1;
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
-    t.work_cur = (HfComplex *)(void *)base;
+    t.work_cur = (HfFftComplex *)(void *)base;
     t.work_ref = t.work_cur + bins;
     t.work_patch = (float *)(void *)(t.work_ref + bins);
     t.work_scratch = t.work_patch + (size_t)t.patch * (size_t)t.patch;
-    t.spectra = (HfComplex *)(void *)(t.work_scratch + (size_t)t.patch * (size_t)t.patch);  /* cache_spectra */
+    t.spectra = (HfFftComplex *)(void *)(t.work_scratch + (size_t)t.patch * (size_t)t.patch);  /* cache_spectra */
     t.key_pixels = (uint8_t *)(void *)t.spectra;                                         /* or not */
     *k = t;
     return HF_VISUAL_OK;
@@ -143,10 +143,10 @@ static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], fl
 
 /* Whitened half spectrum of a float P x P patch (destroyed), as hf_phasecorr_features does for 8-bit patches:
  * mean removed, Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). */
-static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
+static void float_features(HfKeyframe *k, float *patch, HfFftComplex *out)
 {
     const int n = k->patch, h = n / 2 + 1, bins = n * h;
-    HfComplex *packed = (HfComplex *)(void *)k->work_scratch;
+    HfFftComplex *packed = (HfFftComplex *)(void *)k->work_scratch;
     float total = 0.0f, mean, msum = 0.0f, add;
     int x, y;
     for (y = 0; y < n; ++y) {  /* row sums first: a pairwise-like order keeps the mean close to numpy's */
@@ -160,7 +160,7 @@ static void float_features(HfKeyframe *k, float *patch, HfComplex *out)
     for (y = 0; y < n; ++y) {  /* windowed, straight into hf_fft_rfft2_packed's layout (hf_fft_rfft2_pack's, fused) */
         const float *row = patch + y * n;
         for (x = 0; x < n; x += 2) {
-            HfComplex *z = packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n + (size_t)y;
+            HfFftComplex *z = packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n + (size_t)y;
             z->re = (row[x] - mean) * (k->hann[y] * k->hann[x]);
             z->im = (row[x + 1] - mean) * (k->hann[y] * k->hann[x + 1]);
         }
@@ -230,10 +230,10 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
 }
 
 /* The predicted key -> frame similarity (pyref's _predict). */
-static HfSimilarity predict(const HfKeyframe *k, float filter_yaw)
+static HfLevelSimilarity predict(const HfKeyframe *k, float filter_yaw)
 {
     const float g = (float)(k->gap + 1);
-    HfSimilarity sim = {1.0f, 0.0f, {0.0f, 0.0f}};
+    HfLevelSimilarity sim = {1.0f, 0.0f, {0.0f, 0.0f}};
     if (k->have_last) {
         sim.s = k->last.s;
         sim.beta = k->last.beta + k->vel_beta * g;
@@ -251,7 +251,7 @@ typedef struct {
     float m[2], J[2][2];
 } WindowMap;
 
-static void maps(const HfKeyframe *k, const HfSimilarity *sim, const float M[9], WindowMap *w)
+static void maps(const HfKeyframe *k, const HfLevelSimilarity *sim, const float M[9], WindowMap *w)
 {
     int i, a;
     for (i = 0; i < k->n_key; ++i) {
@@ -284,7 +284,7 @@ static int in_view(const HfKeyframe *k, const WindowMap *w)
     return 1;
 }
 
-static int count_in_view(const HfKeyframe *k, const HfSimilarity *sim, const float M[9])
+static int count_in_view(const HfKeyframe *k, const HfLevelSimilarity *sim, const float M[9])
 {
     WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
     int i, n = 0;
@@ -297,14 +297,14 @@ static int count_in_view(const HfKeyframe *k, const HfSimilarity *sim, const flo
 
 typedef struct {
     int status, n_used, have_fit, correlated;
-    HfRigidFit fit;
+    HfLevelRigidFit fit;
     float moved;
-    HfPeak peaks[HF_KEYFRAME_MAX_WINDOWS];
+    HfPhasecorrPeak peaks[HF_KEYFRAME_MAX_WINDOWS];
 } Pass;
 
 /* Re-sample window i from the frame under its local map and phase-correlate it against the key. */
 static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int i, const WindowMap *w,
-                             HfPeak *out)
+                             HfPhasecorrPeak *out)
 {
     const float o = -0.5f * (float)(k->patch - 1);  /* window pixel (0, 0) relative to its centre */
     const size_t bins = (size_t)HF_FFT_HALF_BINS(k->patch);
@@ -314,7 +314,7 @@ static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int 
     (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, k->work_patch);
     float_features(k, k->work_patch, k->work_cur);
     if (k->settings.cache_spectra) {
-        memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfComplex));
+        memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfFftComplex));
     } else {  /* the same function on the same pixels: the same bits as the cached spectrum */
         hf_phasecorr_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch, k->hann,
                        k->weight, k->work_patch, k->work_ref);
@@ -328,7 +328,7 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
     float a[2 * HF_KEYFRAME_MAX_WINDOWS], b[2 * HF_KEYFRAME_MAX_WINDOWS], dmax[HF_KEYFRAME_MAX_WINDOWS];
     int i, n = 0;
     for (i = 0; i < k->n_key; ++i) {
-        const HfPeak *pk = &ps->peaks[i];
+        const HfPhasecorrPeak *pk = &ps->peaks[i];
         float px, py, p[2];
         if (!(pk->peak >= k->settings.min_peak && pk->ratio >= k->settings.min_peak_ratio)) {
             continue;
@@ -361,7 +361,7 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
 }
 
 /* One pass (pyref's _measure) with the key -> frame similarity sim. */
-static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfSimilarity *sim, const float M[9],
+static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfLevelSimilarity *sim, const float M[9],
                     Pass *ps)
 {
     WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
@@ -428,13 +428,13 @@ static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, cons
 static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
                                const Pass *ps)
 {
-    const HfSimilarity *sim = &ps->fit.sim;
+    const HfLevelSimilarity *sim = &ps->fit.sim;
     const float var_fit = ps->fit.sigma_beta * ps->fit.sigma_beta;
     const int by_share = (k->settings.min_in_view * k->n_key + 8) / 9;  /* ceil(min_in_view / 9 * n) */
     const int need0 = k->settings.min_inliers > by_share ? k->settings.min_inliers : by_share;
     const int need = k->settings.min_in_view < need0 ? k->settings.min_in_view : need0;
     const float key_var = k->key_var;
-    HfSimilarity nxt;
+    HfLevelSimilarity nxt;
     k->yaw = k->key_yaw - sim->beta;
     k->sigma = sqrtf(key_var + var_fit + k->settings.sigma_model * k->settings.sigma_model);
     k->delta = k->yaw - k->last_yaw;
@@ -490,7 +490,7 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
                                    const float *q, const float *up, float fallback_yaw)
 {
     float M[9], filter_yaw;
-    HfSimilarity pred;
+    HfLevelSimilarity pred;
     Pass ps, again;
     int st;
     if (k == NULL || frame == NULL || k->patch == 0 || width != k->cam.width || height != k->cam.height ||

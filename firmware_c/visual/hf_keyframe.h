@@ -91,17 +91,17 @@ typedef struct {
     float key_yaw, key_filter_yaw, key_var;     /* key_filter_yaw NaN: keyed without an attitude */
     /* motion since the key */
     int have_last, gap, failures;
-    HfSimilarity last;                          /* key -> last accepted frame */
+    HfLevelSimilarity last;                          /* key -> last accepted frame */
     float vel_beta, vel_t[2];                   /* per-frame velocity */
     uint32_t n_keys;
     float yaw, last_yaw;                        /* the tracker's yaw; the last measurement's (for delta) */
     /* last frame's results */
     int status, n_used, n_inliers, switched, n_peaks;
     float delta, sigma;
-    HfPeak peaks[HF_KEYFRAME_MAX_WINDOWS];            /* per key window (0 where not in view) */
+    HfPhasecorrPeak peaks[HF_KEYFRAME_MAX_WINDOWS];            /* per key window (0 where not in view) */
     uint32_t counts[HF_KEYFRAME_N_STATUS];
     /* the caller's buffer */
-    HfComplex *spectra, *work_cur, *work_ref;   /* spectra: cache_spectra only */
+    HfFftComplex *spectra, *work_cur, *work_ref;   /* spectra: cache_spectra only */
     float *work_patch, *work_scratch;
     uint8_t *key_pixels;                        /* without cache_spectra: the key windows, P x P each */
 } HfKeyframe;

@@ -106,7 +106,7 @@ int hf_level_unlevel_point(const float M[9], const float p[2], float xn[2])
     return 1;
 }
 
-void hf_level_similarity_apply(const HfSimilarity *sim, const float p[2], float out[2])
+void hf_level_similarity_apply(const HfLevelSimilarity *sim, const float p[2], float out[2])
 {
     float sn, c;
     hf_trig_sincos(sim->beta, &sn, &c);
@@ -114,7 +114,7 @@ void hf_level_similarity_apply(const HfSimilarity *sim, const float p[2], float 
     out[1] = sim->s * (sn * p[0] + c * p[1]) + sim->t[1];
 }
 
-void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfSimilarity *out)
+void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfLevelSimilarity *out)
 {
     float ma[2] = {0.0f, 0.0f}, mb[2] = {0.0f, 0.0f}, num[2] = {0.0f, 0.0f}, den = 0.0f, k[2];
     int i, m = 0;
@@ -169,7 +169,7 @@ static int pair_inliers(const float *a, const float *b, int n, int i, int j, flo
     return cnt;
 }
 
-static int refit(const float *a, const float *b, int n, float threshold, HfSimilarity *sim, uint8_t *inl)
+static int refit(const float *a, const float *b, int n, float threshold, HfLevelSimilarity *sim, uint8_t *inl)
 {
     int i, cnt = 0;
     hf_level_fit_similarity(a, b, n, inl, sim);
@@ -185,7 +185,7 @@ static int refit(const float *a, const float *b, int n, float threshold, HfSimil
 }
 
 int hf_level_robust_fit(const float *a, const float *b, int n, float threshold, int min_inliers,
-                        float sigma_floor, HfRigidFit *fit)
+                        float sigma_floor, HfLevelRigidFit *fit)
 {
     const int need = min_inliers > 2 ? min_inliers : 2;
     uint8_t best[HF_LEVEL_MAX_POINTS], cur[HF_LEVEL_MAX_POINTS];

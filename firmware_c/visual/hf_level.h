@@ -17,15 +17,15 @@
 /* p_B = s R(beta) p_A + t */
 typedef struct {
     float s, beta, t[2];
-} HfSimilarity;
+} HfLevelSimilarity;
 
 typedef struct {
-    HfSimilarity sim;
+    HfLevelSimilarity sim;
     uint8_t inliers[HF_LEVEL_MAX_POINTS];
     int n_inliers;
     float rms;         /* residual rms over the inliers (levelled-plane units) */
     float sigma_beta;  /* standard error of the rotation, rad */
-} HfRigidFit;
+} HfLevelRigidFit;
 
 /* R(q), body-to-world, of the quaternion q = (w, x, y, z) normalized first; -1 (R untouched) if q is zero or
  * not finite. */
@@ -42,14 +42,14 @@ int hf_level_point(const float M[9], float x, float y, float p[2]);
 /* Inverse: floor point p -> normalized camera coordinates; 0 if behind the camera (NaN), else 1. */
 int hf_level_unlevel_point(const float M[9], const float p[2], float xn[2]);
 /* out = s R(beta) p + t */
-void hf_level_similarity_apply(const HfSimilarity *sim, const float p[2], float out[2]);
+void hf_level_similarity_apply(const HfLevelSimilarity *sim, const float p[2], float out[2]);
 /* Least-squares similarity b ~ s R a + t over the points with mask[i] != 0 (mask NULL: all), as pyref's
  * fit_similarity (closed form, complex numbers). */
-void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfSimilarity *out);
+void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfLevelSimilarity *out);
 /* Consensus over every point pair (lexicographic, the first with the most inliers), least squares on its
  * inliers twice, then rms and sigma_beta, as pyref's robust_fit; n <= HF_LEVEL_MAX_POINTS. Returns the
  * inlier count, or 0 (fit undefined) when fewer than max(2, min_inliers) points or inliers remain. */
 int hf_level_robust_fit(const float *a, const float *b, int n, float threshold, int min_inliers,
-                        float sigma_floor, HfRigidFit *fit);
+                        float sigma_floor, HfLevelRigidFit *fit);
 
 #endif

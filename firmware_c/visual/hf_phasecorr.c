@@ -96,12 +96,12 @@ static uint32_t patch_sum(const uint8_t *img, int stride, int n)
 /* The mean-removed, Hann-windowed patch in hf_fft_rfft2_packed's layout, column pair k outer so that each packed
  * row is written in order. */
 static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
-                       HfComplex *packed)
+                       HfFftComplex *packed)
 {
     const int n = f->n;
     int k, y;
     for (k = 0; k < n / 2; ++k) {
-        HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
+        HfFftComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n;
         const uint8_t *p = img + 2 * k;
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1];
         for (y = 0; y < n; ++y, p += stride) {
@@ -118,7 +118,7 @@ static void pack_plain(const HfFft *f, const uint8_t *img, int stride, const flo
 __attribute__((noinline))  /* its own function: the asm's registers free of spectrum's */
 #endif
 static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
-                    HfComplex *packed)
+                    HfFftComplex *packed)
 {
 #ifdef HF_PHASECORR_VEC
 #ifdef HF_PHASECORR_AVX2
@@ -132,7 +132,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
     const int n = f->n, m = n / 2;
     int k, y;
     for (k = 0; k < m / 2; ++k) {
-        HfComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n, *b = a + n;
+        HfFftComplex *a = packed + (size_t)(f->rev[k] >> 1) * (size_t)n, *b = a + n;
         const uint8_t *p = img + 2 * k;
         const float h0 = hann[2 * k], h1 = hann[2 * k + 1], h2 = hann[2 * k + m], h3 = hann[2 * k + m + 1];
 #ifdef HF_PHASECORR_ASM
@@ -169,7 +169,7 @@ static void pack_r2(const HfFft *f, const uint8_t *img, int stride, const float 
 #if defined(__GNUC__) && !defined(__clang__)
 __attribute__((optimize("no-math-errno")))
 #endif
-static void magnitudes(const HfComplex *F, int bins, float *mag)
+static void magnitudes(const HfFftComplex *F, int bins, float *mag)
 {
     int k;
     for (k = 0; k < bins; ++k) {
@@ -194,27 +194,27 @@ static void partial_sums4(const float *mag, int bins, float msum[4])
 /* The half spectrum of the mean-removed, Hann-windowed patch into out, |F| of every bin into work; returns
  * pyref's whitening epsilon 1e-6 mean|F| + 1e-30, the mean summed in four interleaved partial sums (the same
  * order on every target; a sequential sum was a 2,112-add dependency chain on a host). */
-static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfFftComplex *out,
                       int brev)
 {
     const int n = f->n, bins = HF_FFT_HALF_BINS(n);
     const float mean = (float)patch_sum(img, stride, n) / (float)(n * n);  /* exact: < 2^24, n^2 = 2^k */
     float msum[4] = {0.0f, 0.0f, 0.0f, 0.0f};  /* bin k's |F| into msum[k % 4] (a host vectorizes them) */
     if (hf_fft_rows_r2(f)) {
-        pack_r2(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+        pack_r2(f, img, stride, hann, mean, (HfFftComplex *)(void *)work);
     } else {
-        pack_plain(f, img, stride, hann, mean, (HfComplex *)(void *)work);
+        pack_plain(f, img, stride, hann, mean, (HfFftComplex *)(void *)work);
     }
     if (brev) {
-        hf_fft_rfft2_packed_brev(f, (HfComplex *)(void *)work, out, hf_fft_rows_r2(f));
+        hf_fft_rfft2_packed_brev(f, (HfFftComplex *)(void *)work, out, hf_fft_rows_r2(f));
     } else if (hf_fft_rows_r2(f)) {
-        hf_fft_rfft2_packed_r2(f, (HfComplex *)(void *)work, out);
+        hf_fft_rfft2_packed_r2(f, (HfFftComplex *)(void *)work, out);
     } else {
-        hf_fft_rfft2_packed(f, (HfComplex *)(void *)work, out);
+        hf_fft_rfft2_packed(f, (HfFftComplex *)(void *)work, out);
     }
 #ifdef HF_PHASECORR_ASM
     {  /* |F| kept in work (n * n >= bins for n >= 4), four bins a step (bins = n (n/2 + 1), n >= 32) */
-        const HfComplex *o = out;
+        const HfFftComplex *o = out;
         float *w = work;
         int k = bins / 4;
         __asm__ volatile(
@@ -252,7 +252,7 @@ static float spectrum(HfFft *f, const uint8_t *img, int stride, const float *han
 }
 
 void hf_phasecorr_features(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g, float *work,
-                    HfComplex *out)
+                    HfFftComplex *out)
 {
     const int n = f->n, h = n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, out, 0);
@@ -268,7 +268,7 @@ void hf_phasecorr_features(HfFft *f, const uint8_t *img, int stride, const float
     }
 }
 
-void hf_phasecorr_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfComplex *out,
+void hf_phasecorr_phasors(HfFft *f, const uint8_t *img, int stride, const float *hann, float *work, HfFftComplex *out,
                    uint8_t *q)
 {
     const int bins = HF_FFT_HALF_BINS(f->n), h = f->n / 2 + 1;
@@ -278,7 +278,7 @@ void hf_phasecorr_phasors(HfFft *f, const uint8_t *img, int stride, const float 
     if (q != NULL) {  /* each bin normalized and rounded at once (the same values as the two passes below) */
         const float one = 1.0f, qs16 = 32767.0f, qo16 = 32768.5f, qs8 = 127.0f, qo8 = 128.5f;
         const float *mag = work;
-        HfComplex *p = out;
+        HfFftComplex *p = out;
         for (r = 0; r < f->n; ++r) {
             uint8_t *cq = q;
             int fine = f->fine[r], coarse = h - fine;
@@ -305,7 +305,7 @@ void hf_phasecorr_phasors(HfFft *f, const uint8_t *img, int stride, const float 
         out[k].im *= s;
     }
     for (r = 0; q != NULL && r < f->n; ++r) {  /* round half up: 16-bit 1..65535, 8-bit 1..255 (|u| <= 1) */
-        const HfComplex *u = out + r * h;
+        const HfFftComplex *u = out + r * h;
         uint16_t *q16 = (uint16_t *)(void *)q;
         for (k = 0; k < f->fine[r]; ++k) {
             q16[2 * k] = (uint16_t)(int)(u[k].re * 32767.0f + 32768.5f);
@@ -364,8 +364,8 @@ static float second_peak(const float *r, int n, int iy, int ix)
 
 /* cur * conj(ref) of rows a and b (a may equal b), written to each other's rows of prod with re and im
  * swapped: hf_fft_irfft2_prepared's layout. prod may be ref or cur: each bin pair is read before it is written. */
-static void cross_pair(HfComplex *pa, HfComplex *pb, const HfComplex *ra, const HfComplex *rb, const HfComplex *ca,
-                       const HfComplex *cb, int h)
+static void cross_pair(HfFftComplex *pa, HfFftComplex *pb, const HfFftComplex *ra, const HfFftComplex *rb, const HfFftComplex *ca,
+                       const HfFftComplex *cb, int h)
 {
     int k;
     for (k = 0; k < h; ++k) {
@@ -377,11 +377,11 @@ static void cross_pair(HfComplex *pa, HfComplex *pb, const HfComplex *ra, const 
 }
 
 /* The peak of the correlation surface of the prepared product prod (hf_fft_irfft2_prepared's layout). */
-static void peak_of(HfFft *f, HfComplex *prod, float *scratch, int subpixel, HfPeak *out)
+static void peak_of(HfFft *f, HfFftComplex *prod, float *scratch, int subpixel, HfPhasecorrPeak *out)
 {
     const int n = f->n;
     float c, second;
-    float *surface = hf_fft_irfft2_prepared(f, prod, (HfComplex *)(void *)scratch);  /* the result lies over prod */
+    float *surface = hf_fft_irfft2_prepared(f, prod, (HfFftComplex *)(void *)scratch);  /* the result lies over prod */
     int k, best = 0, iy, ix;
     for (k = 1; k < n * n; ++k) {  /* the first maximum, as numpy's argmax */
         if (surface[k] > surface[best]) {
@@ -490,7 +490,7 @@ static float pair_maxima(const float *sp, int n, HfPairMax *pm, int *best, int *
  * row-major argmax, and such a peak fails the gates either way). The maximum of each column pair is kept, so
  * the secondary peak outside the 5 x 5 block rescans only the pairs the block's columns fall in, after the block
  * is overwritten with -inf (the surface is spent). */
-static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
+static void peak_spread(float *sp, int n, int subpixel, HfPhasecorrPeak *out)
 {
     const int m = n - 1;  /* i & m: i mod n, n a power of two (no division) */
     HfPairMax pm[HF_FFT_MAX_N / 2], rest = pair_max_none();
@@ -520,8 +520,8 @@ static void peak_spread(float *sp, int n, int subpixel, HfPeak *out)
     out->ratio = second > 0.0f ? c / second : INFINITY;
 }
 
-void hf_phasecorr_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex *cur, HfComplex *prod, float *scratch,
-                          int subpixel, HfPeak *out)
+void hf_phasecorr_correlate_into(HfFft *f, const HfFftComplex *ref, const HfFftComplex *cur, HfFftComplex *prod, float *scratch,
+                          int subpixel, HfPhasecorrPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
     int r;
@@ -534,7 +534,7 @@ void hf_phasecorr_correlate_into(HfFft *f, const HfComplex *ref, const HfComplex
     peak_of(f, prod, scratch, subpixel, out);
 }
 
-void hf_phasecorr_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, float *surface, int subpixel, HfPeak *out)
+void hf_phasecorr_correlate(HfFft *f, HfFftComplex *ref, const HfFftComplex *cur, float *surface, int subpixel, HfPhasecorrPeak *out)
 {
     hf_phasecorr_correlate_into(f, ref, cur, ref, surface, subpixel, out);
 }
@@ -546,7 +546,7 @@ void hf_phasecorr_correlate(HfFft *f, HfComplex *ref, const HfComplex *cur, floa
 #endif
 
 /* One row of hf_phasecorr_phasors_correlate without the bytes: p = u conj(R) w, re and im swapped. */
-static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
+static void product_row(const float *mag, HfFftComplex *p, const uint8_t *rq, const float *g2, int h, float wr,
                         float add)
 {
 #ifdef HF_PHASECORR_ASM_Q8
@@ -568,7 +568,7 @@ static void product_row(const float *mag, HfComplex *p, const uint8_t *rq, const
 }
 
 /* One row of hf_phasecorr_phasors_correlate with the bytes: the product, and u's bytes into cq. */
-static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
+static void product_row_q(const float *mag, HfFftComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
                           float wr, float add)
 {
 #ifdef HF_PHASECORR_ASM_Q8
@@ -592,7 +592,7 @@ static void product_row_q(const float *mag, HfComplex *p, const uint8_t *rq, uin
 }
 
 /* The 16-bit part of a row (hf_fft.h's fine bins): product_row on 16-bit phasors. */
-static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, const float *g2, int h, float wr,
+static void product_seg16(const float *mag, HfFftComplex *p, const uint16_t *rq, const float *g2, int h, float wr,
                           float add)
 {
 #ifdef HF_PHASECORR_ASM
@@ -614,7 +614,7 @@ static void product_seg16(const float *mag, HfComplex *p, const uint16_t *rq, co
 }
 
 /* The 16-bit part of a row: product_row_q with 16-bit phasors. */
-static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, uint16_t *cq, const float *g2,
+static void product_seg16_q(const float *mag, HfFftComplex *p, const uint16_t *rq, uint16_t *cq, const float *g2,
                             int h, float wr, float add)
 {
 #ifdef HF_PHASECORR_ASM
@@ -640,7 +640,7 @@ static void product_seg16_q(const float *mag, HfComplex *p, const uint16_t *rq, 
 /* One row of hf_phasecorr_phasors_correlate: the 16-bit part, then the 8-bit part (either may be empty); the bytes
  * of u into cq if it is not NULL. wr: the row's weight over 127 (the 8-bit scale); the 16-bit part's is
  * wr 127 / 32767. */
-static void phasor_row(const float *mag, HfComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
+static void phasor_row(const float *mag, HfFftComplex *p, const uint8_t *rq, uint8_t *cq, const float *g2, int h,
                        int fine, float wr, float add)
 {
     const float w16 = wr * (127.0f / 32767.0f);
@@ -657,7 +657,7 @@ static void phasor_row(const float *mag, HfComplex *p, const uint8_t *rq, uint8_
 }
 
 void hf_phasecorr_phasors_correlate(HfFft *f, const uint8_t *img, int stride, const float *hann, const float *g2,
-                             const uint8_t *ref, float *work, HfComplex *prod, uint8_t *q, int subpixel, HfPeak *out)
+                             const uint8_t *ref, float *work, HfFftComplex *prod, uint8_t *q, int subpixel, HfPhasecorrPeak *out)
 {
     const int n = f->n, h = n / 2 + 1;
     const float add = spectrum(f, img, stride, hann, work, prod, 1), scale = 1.0f / (127.0f * (float)(n * n));
@@ -668,5 +668,5 @@ void hf_phasecorr_phasors_correlate(HfFft *f, const uint8_t *img, int stride, co
         ref += bytes;
         q = q == NULL ? NULL : q + bytes;
     }
-    peak_spread(hf_fft_irfft2_spread(f, prod, (HfComplex *)(void *)work), n, subpixel, out);
+    peak_spread(hf_fft_irfft2_spread(f, prod, (HfFftComplex *)(void *)work), n, subpixel, out);
 }

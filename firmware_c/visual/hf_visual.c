@@ -68,7 +68,7 @@ static size_t layout(HfVisual *v, const HfVisualSettings *s, const HfCamera *cam
     v->n_patches = s->grid_cols * s->grid_rows;
     /* work: one half spectrum and one real patch; then the phasor bytes (2 a bin) of the reference's and the
      * current frame's patches with the cache, else one re-cut reference's; then the windows */
-    bytes = bins * sizeof(HfComplex) + (size_t)P * (size_t)P * sizeof(float) +
+    bytes = bins * sizeof(HfFftComplex) + (size_t)P * (size_t)P * sizeof(float) +
             (s->cache_spectra ? 2u * (size_t)v->n_patches : 1u) * (size_t)hf_fft_phasor_bytes(s->log2_patch);
     for (i = 0; i < v->n_patches; ++i) {
         const int c = i % s->grid_cols, r = i / s->grid_cols;
@@ -125,7 +125,7 @@ HfVisualStatus hf_visual_setup(HfVisual *v, const HfVisualSettings *s, const HfC
     t.status = -1;
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
-    t.work = (HfComplex *)(void *)base;
+    t.work = (HfFftComplex *)(void *)base;
     t.work_real = (float *)(void *)(t.work + bins);
     t.q = (uint8_t *)(void *)(t.work_real + (size_t)t.patch * (size_t)t.patch);
     t.ref_pixels = base;  /* win_offset[] count from the start of the buffer */
@@ -324,7 +324,7 @@ static int second_pass(HfVisual *v, const uint8_t *img, int stride, int i, const
     const int P = v->patch, R = P / 2;
     const int reach = abs(n[0]) > abs(n[1]) ? abs(n[0]) : abs(n[1]);
     int cur_o[2], prev_o[2], a;
-    HfPeak pk;
+    HfPhasecorrPeak pk;
     if (reach == 0 || reach > R) {
         return 0;
     }

@@ -102,10 +102,10 @@ typedef struct {
     /* last frame's results */
     float delta;
     int status, n_used, n_inliers;
-    HfPeak peaks[HF_VISUAL_MAX_PATCHES];
+    HfPhasecorrPeak peaks[HF_VISUAL_MAX_PATCHES];
     uint32_t counts[HF_VISUAL_N_STATUS];
     /* the caller's buffer */
-    HfComplex *work;                     /* one half spectrum */
+    HfFftComplex *work;                     /* one half spectrum */
     float *work_real;                    /* one real patch */
     uint8_t *q;                          /* phasor bytes: two sets of patches (the reference's is ref_set) */
     int ref_set;

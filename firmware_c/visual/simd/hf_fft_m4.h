@@ -64,30 +64,30 @@
 #define ROWS4_TWIDDLES [ar] "t"(w1.re), [ai] "t"(w1.im), [br] "t"(w2.re), [bi] "t"(w2.im), [cr] "t"(w3.re), \
     [ci] "t"(w3.im)
 
-static void rows4_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
-                      HfComplex w2, HfComplex w3)
+static void rows4_asm(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w, HfFftComplex w1,
+                      HfFftComplex w2, HfFftComplex w3)
 {
     __asm__ volatile(ROWS4_LOOP(BF4) : ROWS4_OUT : ROWS4_TWIDDLES : HF_CLOBBERS);
 }
 
-static void rows4_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+static void rows4_unit_asm(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w)
 {
     __asm__ volatile(ROWS4_LOOP(BF4_UNIT) : ROWS4_OUT : : HF_CLOBBERS);
 }
 
-static void rows4_dif_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w, HfComplex w1,
-                          HfComplex w2, HfComplex w3)
+static void rows4_dif_asm(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w, HfFftComplex w1,
+                          HfFftComplex w2, HfFftComplex w3)
 {
     __asm__ volatile(ROWS4_LOOP(BF4_DIF) : ROWS4_OUT : ROWS4_TWIDDLES : HF_CLOBBERS);
 }
 
-static void rows4_dif_unit_asm(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int w)
+static void rows4_dif_unit_asm(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int w)
 {
     __asm__ volatile(ROWS4_LOOP(BF4_DIF_UNIT) : ROWS4_OUT : : HF_CLOBBERS);
 }
 
 /* a, b = a + b, a - b down two rows of w > 0 elements, two a step after an odd one. */
-static void rows2_asm(HfComplex *a, HfComplex *b, int w)
+static void rows2_asm(HfFftComplex *a, HfFftComplex *b, int w)
 {
     __asm__ volatile(
         "tst %[w], #1\n\t"

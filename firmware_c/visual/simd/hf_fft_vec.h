@@ -28,14 +28,14 @@
 typedef float HfV2c __attribute__((vector_size(8 * HF_VEC_N)));
 typedef int HfV2ci __attribute__((vector_size(8 * HF_VEC_N)));
 
-static HfV2c v_load(const HfComplex *p)
+static HfV2c v_load(const HfFftComplex *p)
 {
     HfV2c v;
     memcpy(&v, p, sizeof v);
     return v;
 }
 
-static void v_store(HfComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
+static void v_store(HfFftComplex *p, HfV2c v) { memcpy(p, &v, sizeof v); }
 
 #if defined(__clang__)
 #define HF_VEC_SHUFFLE(a, b, ...) __builtin_shufflevector(a, b, __VA_ARGS__)
@@ -50,7 +50,7 @@ typedef struct {
     HfV2c re, im;
 } HfV2w;
 
-static HfV2w v_twiddle(HfComplex w)
+static HfV2w v_twiddle(HfFftComplex w)
 {
     HfV2w t;
     t.re = (HfV2c){HF_VEC_LANES(w.re, w.re)};
@@ -69,9 +69,9 @@ static HfV2c v_re_im(HfV2c a, HfV2c b) { return HF_VEC_SHUFFLE(a, b, HF_VEC_RE_I
 static HfV2c v_minus_i_diff(HfV2c x, HfV2c y) { return v_im_re(x - y, y - x); }
 
 /* v stored to p[0], p[stride], ...: the real-row split's columns */
-static void v_store_strided(HfComplex *p, int stride, HfV2c v)
+static void v_store_strided(HfFftComplex *p, int stride, HfV2c v)
 {
-    HfComplex t[HF_VEC_N];
+    HfFftComplex t[HF_VEC_N];
     int l;
     v_store(t, v);
     for (l = 0; l < HF_VEC_N; ++l) {
@@ -80,7 +80,7 @@ static void v_store_strided(HfComplex *p, int stride, HfV2c v)
 }
 
 /* The radix-4 (decimation in time) combination of a and the twiddled t1, t2, t3, stored at k of the rows. */
-static void v_dit4_store(HfComplex *p0, HfComplex *p1, HfComplex *p2, HfComplex *p3, int k, HfV2c a, HfV2c t1,
+static void v_dit4_store(HfFftComplex *p0, HfFftComplex *p1, HfFftComplex *p2, HfFftComplex *p3, int k, HfV2c a, HfV2c t1,
                          HfV2c t2, HfV2c t3)
 {
     const HfV2c A = a + t1, B = a - t1, C = t2 + t3, D = v_minus_i_diff(t2, t3);

@@ -174,7 +174,7 @@ static void partial_sums4(const float *mag, int bins, float msum[4])
  * value), each result pair stored into its packed row. */
 
 static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
-                         HfComplex *packed)
+                         HfFftComplex *packed)
 {
     const int n = f->n, m = n / 2;
     const HfV4f mv = {mean, mean, mean, mean};
@@ -184,9 +184,9 @@ static void pack_r2_rows(const HfFft *f, const uint8_t *img, int stride, const f
         const HfV4f hy = {hann[y], hann[y], hann[y], hann[y]};
         for (k = 0; k < m / 2; k += 2) {
             HfV4f hz, hw, z, w, A, B;
-            HfComplex t[4];
-            HfComplex *a0 = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)y;
-            HfComplex *a1 = packed + (size_t)(f->rev[k + 1] >> 1) * (size_t)n + (size_t)y;
+            HfFftComplex t[4];
+            HfFftComplex *a0 = packed + (size_t)(f->rev[k] >> 1) * (size_t)n + (size_t)y;
+            HfFftComplex *a1 = packed + (size_t)(f->rev[k + 1] >> 1) * (size_t)n + (size_t)y;
             const uint8_t *q = p + 2 * k;
             memcpy(&hz, hann + 2 * k, sizeof hz);
             memcpy(&hw, hann + 2 * k + m, sizeof hw);
@@ -238,7 +238,7 @@ static HfV8f windowed8(const uint8_t *q, const float *hx, float hy, float mean)
 }
 
 /* r[i] = (c0, c1, c2, c3) of row i -> stored at rows[l] + y: (r0.cl, r1.cl, r2.cl, r3.cl) */
-static void store_transposed(const HfV8f r[4], HfComplex *const rows[4], int y)
+static void store_transposed(const HfV8f r[4], HfFftComplex *const rows[4], int y)
 {
     const HfV8f t0 = HF_SHUFFLE8(r[0], r[1], 0, 1, 8, 9, 4, 5, 12, 13);  /* (r0.c0, r1.c0, r0.c2, r1.c2) */
     const HfV8f t1 = HF_SHUFFLE8(r[0], r[1], 2, 3, 10, 11, 6, 7, 14, 15);
@@ -258,12 +258,12 @@ static void store_transposed(const HfV8f r[4], HfComplex *const rows[4], int y)
  * transpose of complex values, so that every store is four consecutive rows of one packed row (n / 2 a
  * multiple of 8). */
 static void pack_r2_blocks(const HfFft *f, const uint8_t *img, int stride, const float *hann, float mean,
-                           HfComplex *packed)
+                           HfFftComplex *packed)
 {
     const int n = f->n, m = n / 2;
     int j, y, r, l;
     for (j = 0; j < m / 8; ++j) {  /* column pairs k = 4j .. 4j + 3 */
-        HfComplex *a[4], *b[4];
+        HfFftComplex *a[4], *b[4];
         for (l = 0; l < 4; ++l) {
             a[l] = packed + (size_t)(f->rev[4 * j + l] >> 1) * (size_t)n;
             b[l] = a[l] + n;
@@ -304,7 +304,7 @@ static void store_phasors(void *cq, int k, HfV8f v, int q16)
 /* The product rows' bins 0 .. 4 floor(h / 4) - 1, four a step; returns the bins done. Per bin as the C:
  * u = F / (|F| + add), s = wr g2[k], p = ((ui qr - ur qi) s, (ur qr + ui qi) s) with q the reference's
  * phasor (16-bit if q16, else 8-bit), and u's integers into cq if it is not NULL. */
-static int product_avx(const float *mag, HfComplex *p, const void *rq, void *cq, const float *g2, int h, float wr,
+static int product_avx(const float *mag, HfFftComplex *p, const void *rq, void *cq, const float *g2, int h, float wr,
                        float add, int q16)
 {
     const float zero = q16 ? 32768.0f : 128.0f, scale = q16 ? 32767.0f : 127.0f, offset = q16 ? 32768.5f : 128.5f;

@@ -106,7 +106,7 @@ static void random_frame(void)
 int main(void)
 {
     static uint8_t buffer[300000];
-    const HfCamera cam = {W, H, 458.0f, 458.0f, 367.0f, 248.0f, HF_CAM_RADTAN, {0}, {1, 0, 0, 0, -1, 0, 0, 0, -1}};
+    const HfCamera cam = {W, H, 458.0f, 458.0f, 367.0f, 248.0f, HF_CAMERA_RADTAN, {0}, {1, 0, 0, 0, -1, 0, 0, 0, -1}};
     const float level_q[4] = {1.0f, 0.0f, 0.0f, 0.0f}, tilted_q[4] = {0.99f, 0.05f, -0.03f, 0.1f};
     int x, y, i;
     for (y = 0; y < H; ++y)

@@ -58,7 +58,7 @@ static void texture(int dx, int dy)
 int main(void)
 {
     static uint8_t buffer[400000];
-    HfCamera cam = {W, H, 458.0f, 458.0f, 367.0f, 248.0f, HF_CAM_RADTAN, {0}, {1, 0, 0, 0, -1, 0, 0, 0, -1}};
+    HfCamera cam = {W, H, 458.0f, 458.0f, 367.0f, 248.0f, HF_CAMERA_RADTAN, {0}, {1, 0, 0, 0, -1, 0, 0, 0, -1}};
     HfCamera bad = cam;
     HfVisualSettings s = hf_visual_default_settings;
     int x, y, st;
