@@ -34,6 +34,8 @@ from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.sim import truth
+from hoverfuse.pyref.sim import vibration as vibration_model
+from hoverfuse.pyref.sim.vibration import Vibration
 from hoverfuse.pyref.sim.trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
 
 T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
@@ -82,6 +84,8 @@ class ImuSimulation:
     position: np.ndarray    # ground truth at t_ns
     velocity: np.ndarray
     q: np.ndarray
+    vibration_accel: np.ndarray | None = None  # (N, 3) the vibration inside accel/gyro, None without
+    vibration_gyro: np.ndarray | None = None
 
 
 def imu_timestamps(duration: float, rate_hz: float, t0_ns: int = T0_NS) -> np.ndarray:
@@ -90,8 +94,13 @@ def imu_timestamps(duration: float, rate_hz: float, t0_ns: int = T0_NS) -> np.nd
 
 
 def synthesize_imu(traj: Trajectory, t_ns: np.ndarray, rng: np.random.Generator,
-                   noise: ImuNoise = ImuNoise(), t0_ns: int = T0_NS) -> ImuSimulation:
-    """True and measured IMU samples along ``traj`` at ``t_ns`` (trajectory time 0 = ``t0_ns``)."""
+                   noise: ImuNoise = ImuNoise(), t0_ns: int = T0_NS, vibration: Vibration | None = None,
+                   vibration_rng: np.random.Generator | None = None) -> ImuSimulation:
+    """True and measured IMU samples along ``traj`` at ``t_ns`` (trajectory time 0 = ``t0_ns``).
+
+    ``vibration``: propeller vibration added to both sensors (``vibration.py``), drawn from
+    ``vibration_rng`` (its own stream: the other draws, and so a run without vibration, do not change).
+    """
     t_ns = np.asarray(t_ns, dtype=np.int64)
     step = int(t_ns[1] - t_ns[0]) if len(t_ns) > 1 else 5_000_000
     t_ext = np.insert(t_ns, 0, t_ns[0] - step)  # one earlier pose: sample 0 has a preceding interval too
@@ -116,8 +125,12 @@ def synthesize_imu(traj: Trajectory, t_ns: np.ndarray, rng: np.random.Generator,
     # white noise: per-sample std = density · √rate
     gyro = omega + bg + noise.gyroscope_noise_density * np.sqrt(rate) * rng.standard_normal((n, 3))
     accel = force + ba + noise.accelerometer_noise_density * np.sqrt(rate) * rng.standard_normal((n, 3))
-    return ImuSimulation(t_ns=t_ns, gyro=gyro, accel=accel, omega=omega, force=force, gyro_bias=bg,
-                         accel_bias=ba, position=traj.position(t_s), velocity=traj.velocity(t_s), q=q)
+    sim = ImuSimulation(t_ns=t_ns, gyro=gyro, accel=accel, omega=omega, force=force, gyro_bias=bg,
+                        accel_bias=ba, position=traj.position(t_s), velocity=traj.velocity(t_s), q=q)
+    if vibration is not None:
+        va, vg = vibration_model.synthesize(vibration, traj.acceleration, t_s, vibration_rng)
+        sim.accel, sim.gyro, sim.vibration_accel, sim.vibration_gyro = accel + va, gyro + vg, va, vg
+    return sim
 
 
 def camera_model(width: int = 752, height: int = 480, roll_deg: float = 0.0, rate_hz: float = 20.0) -> CameraModel:
@@ -208,16 +221,19 @@ def _load_render():
 def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.PathLike | None = None,
              scenario: str = "hover", imu_rate: float = 200.0, cam_rate: float = 20.0, width: int = 752,
              height: int = 480, camera_roll_deg: float = 0.0, exposure_ms: float | None = None,
-             noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None) -> Path:
+             noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None,
+             vibration: Vibration | float | None = None) -> Path:
     """Simulate a flight into ``out_dir`` (an ASL sequence root) and return it.
 
-    ``texture`` and ``exposure_ms`` default to the scenario's (SCENARIO_DEFAULTS). An existing
-    ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
+    ``texture``, ``exposure_ms`` and ``vibration`` default to the scenario's (SCENARIO_DEFAULTS).
+    ``vibration``: a ``Vibration``, or its accel RMS in m/s² (the default spectrum scaled; 0 = none).
+    An existing ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
     """
     every = _check_arguments(scenario, duration, imu_rate, cam_rate)
     defaults = SCENARIO_DEFAULTS[scenario]
     texture = defaults["texture"] if texture is None else texture
     exposure_ms = defaults["exposure_ms"] if exposure_ms is None else float(exposure_ms)
+    vibration = _vibration(defaults.get("vibration") if vibration is None else vibration)
     out = _prepare_output(Path(out_dir), overwrite)
 
     motion_rng, imu_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
@@ -225,7 +241,8 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
     t_ns = imu_timestamps(duration, imu_rate)
     if len(t_ns) < 2:
         raise ValueError("duration too short for two IMU samples")
-    sim = synthesize_imu(traj, t_ns, imu_rng, noise)
+    sim = synthesize_imu(traj, t_ns, imu_rng, noise, vibration=vibration,
+                         vibration_rng=np.random.default_rng([seed, 5]))
     _write_imu_and_truth(out, sim, imu_rate, noise)
     mpt, effects = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
                                   exposure_ms, seed, workers)
@@ -242,8 +259,19 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
                    "noise_sigma": effects.noise_sigma, "max_subframes": effects.subframes,
                    "subframe_step_px": effects.subframe_step_px},
     }
+    if vibration is not None:  # only then: the files of a run without it stay as they were
+        meta["vibration"] = vibration.as_dict()
     (out / "simulation.yaml").write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return out
+
+
+def _vibration(v) -> Vibration | None:
+    """None (no vibration) for None or an amplitude of 0; a number scales the default spectrum."""
+    if v is None or isinstance(v, Vibration):
+        return v
+    if not float(v) >= 0:
+        raise ValueError(f"vibration amplitude must be >= 0 m/s² (got {v})")
+    return Vibration().scaled(float(v)) if float(v) > 0 else None
 
 
 def _check_arguments(scenario: str, duration: float, imu_rate: float, cam_rate: float) -> int:
@@ -324,6 +352,9 @@ def register(subparsers) -> None:
     p.add_argument("--camera-roll-deg", type=float, default=0.0, help="camera rotation about its optical axis")
     p.add_argument("--exposure-ms", type=float, default=None,
                    help="motion-blur exposure (default: 5 for fast-yaw, else 0 = none)")
+    p.add_argument("--vibration", type=float, default=None, metavar="AMPL",
+                   help="propeller vibration, accel RMS per axis in m/s² (gyro 0.015 rad/s per m/s²; "
+                        "0 = none; default: the scenario's)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/mav0")
     p.set_defaults(func=_run)
 
@@ -332,7 +363,8 @@ def _run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     out = simulate(args.out, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
                    imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
-                   camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite)
+                   camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite,
+                   vibration=args.vibration)
     seq = asl.read_sequence(out)
     print(f"hoverfuse simulate: {args.scenario}, {len(seq.imu.t_ns)} IMU samples, {len(seq.cam.t_ns)} frames "
           f"-> {out} ({time.perf_counter() - start:.1f} s)")
