@@ -143,15 +143,8 @@ def _texels_per_pixel(M: np.ndarray, x: float, y: float) -> float:
     return float(np.sqrt(abs(np.linalg.det(J))))
 
 
-def render_floor(texture: np.ndarray, camera: CameraModel, R_WC: np.ndarray, p_WC: np.ndarray,
-                 metres_per_texel: float, supersample: int = 2,
-                 origin: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
-    """The floor seen by ``camera`` at pose (R_WC, p_WC); float32 image (height x width), 0..255.
-
-    Texel (column c, row r) is centred on the floor point (X, Y) = origin + metres_per_texel * (c, r),
-    the texture mirror-repeated (_entry) and mip-mapped (_period). Pixels above the horizon are 0.
-    """
-    texture = np.asarray(texture)
+def _check_render(texture: np.ndarray, metres_per_texel: float, supersample: int, rows, height: int):
+    """render_floor's arguments checked; returns (supersample, first row, end row)."""
     if texture.ndim != 2 or min(texture.shape) < 2:
         raise ValueError("render_floor: texture must be a 2-D grey image")
     if not metres_per_texel > 0:
@@ -159,6 +152,24 @@ def render_floor(texture: np.ndarray, camera: CameraModel, R_WC: np.ndarray, p_W
     s = int(supersample)
     if s < 1:
         raise ValueError("render_floor: supersample must be >= 1")
+    r0, r1 = (0, height) if rows is None else (int(rows[0]), int(rows[1]))
+    if not 0 <= r0 < r1 <= height:
+        raise ValueError(f"render_floor: rows must satisfy 0 <= r0 < r1 <= height (got {rows})")
+    return s, r0, r1
+
+
+def render_floor(texture: np.ndarray, camera: CameraModel, R_WC: np.ndarray, p_WC: np.ndarray,
+                 metres_per_texel: float, supersample: int = 2,
+                 origin: tuple[float, float] = (0.0, 0.0), rows: tuple[int, int] | None = None) -> np.ndarray:
+    """The floor seen by ``camera`` at pose (R_WC, p_WC); float32 image (height x width), 0..255.
+
+    Texel (column c, row r) is centred on the floor point (X, Y) = origin + metres_per_texel * (c, r),
+    the texture mirror-repeated (_entry) and mip-mapped (_period). Pixels above the horizon are 0.
+    ``rows=(r0, r1)``: only image rows r0 … r1−1 ((r1 − r0) x width; the rolling shutter renders bands);
+    the mip level is the whole image's, so bands of one pose tile the whole image's render.
+    """
+    texture = np.asarray(texture)
+    s, r0, r1 = _check_render(texture, metres_per_texel, supersample, rows, camera.height)
     W, Hh = camera.width, camera.height
     H = floor_to_image_homography(camera, R_WC, p_WC)
 
@@ -173,6 +184,9 @@ def render_floor(texture: np.ndarray, camera: CameraModel, R_WC: np.ndarray, p_W
     cx, cy = (W * s - 1) / 2.0, (Hh * s - 1) / 2.0
     scale = _texels_per_pixel(M, cx, cy)
     level = int(np.floor(np.log2(scale))) if scale >= 2.0 else 0
+    if r0 > 0:  # the band's first supersampled row is the image's row r0·s
+        M = M @ np.array([[1.0, 0.0, 0.0], [0.0, 1.0, float(r0 * s)], [0.0, 0.0, 1.0]])
+    Hh = r1 - r0
     entry = _entry(texture)
     h0, w0 = _period(entry, 0).shape
     ph, pw = _period(entry, level).shape
@@ -200,6 +214,6 @@ def render_floor(texture: np.ndarray, camera: CameraModel, R_WC: np.ndarray, p_W
         out = cv2.resize(out, (W, Hh), interpolation=cv2.INTER_AREA)
     if sky_in_view:
         u = np.arange(W, dtype=np.float64)
-        v = np.arange(Hh, dtype=np.float64)
+        v = np.arange(r0, r1, dtype=np.float64)
         out[(H_inv[2, 0] * u[None, :] + H_inv[2, 1] * v[:, None] + H_inv[2, 2]) <= 0.0] = 0.0
     return out

@@ -36,7 +36,7 @@ from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.sim import truth
 from hoverfuse.pyref.sim import vibration as vibration_model
 from hoverfuse.pyref.sim.vibration import Vibration
-from hoverfuse.pyref.sim.trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
+from hoverfuse.pyref.sim.trajectory import G, NOMINAL_DURATION, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
 
 T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
 
@@ -155,6 +155,8 @@ class ImageEffects:
     exposure_s: float = 0.0       # > 0: average up to ``subframes`` renders over the exposure (motion blur)
     subframes: int = 5
     subframe_step_px: float = 0.5  # sub-frames so the image moves ≤ this between them (1 if it moves less)
+    rolling_shutter_s: float = 0.0  # > 0: readout time; row r is exposed around t + r · readout / height
+    row_step_px: float = 0.25      # rolling shutter: row bands so the image moves ≤ this across a band
 
 
 class FrameRenderer:
@@ -175,21 +177,60 @@ class FrameRenderer:
         fx = self.fx
         if not (fx.exposure_s > 0 and fx.subframes > 1):
             return 1
-        qa, qb = self.traj.quaternion(t - fx.exposure_s / 2), self.traj.quaternion(t + fx.exposure_s / 2)
-        angle = float(np.linalg.norm(quat_log(quat.multiply(quat.conjugate(qa), qb))))
-        shift = float(np.linalg.norm(self.traj.position(t + fx.exposure_s / 2) - self.traj.position(t - fx.exposure_s / 2)))
-        focal = max(self.camera.fu, self.camera.fv, 0.5 * np.hypot(self.camera.width, self.camera.height))
-        motion_px = angle * focal + shift * self.camera.fu / 0.5  # translation seen from ≥ 0.5 m
+        t = t + fx.rolling_shutter_s / 2  # the middle row's exposure (t itself without rolling shutter)
+        motion_px = self.motion_px(t - fx.exposure_s / 2, t + fx.exposure_s / 2)
         if motion_px < fx.subframe_step_px:
             return 1  # blur below the step is invisible
         return int(min(fx.subframes, 1 + np.ceil(motion_px / fx.subframe_step_px)))
 
-    def _render_at(self, t: float) -> np.ndarray:
+    def motion_px(self, ta: float, tb: float) -> float:
+        """Bound on how far the image moves from ta to tb (px): the rotation angle × the focal length,
+        plus the translation seen from ≥ 0.5 m."""
+        qa, qb = self.traj.quaternion(ta), self.traj.quaternion(tb)
+        angle = float(np.linalg.norm(quat_log(quat.multiply(quat.conjugate(qa), qb))))
+        shift = float(np.linalg.norm(self.traj.position(tb) - self.traj.position(ta)))
+        focal = max(self.camera.fu, self.camera.fv, 0.5 * np.hypot(self.camera.width, self.camera.height))
+        return angle * focal + shift * self.camera.fu / 0.5  # translation seen from ≥ 0.5 m
+
+    def band_rows(self, t: float) -> int:
+        """Rolling shutter: rows per band, so the image moves ≤ row_step_px across a band (each band is
+        rendered at its middle row's time: the geometric error is ≤ row_step_px / 2)."""
+        height, readout = self.camera.height, self.fx.rolling_shutter_s
+        per_row = self.motion_px(t, t + readout) / height
+        if per_row * height <= self.fx.row_step_px:
+            return height  # too little motion: one render at the middle row's time
+        return int(max(1, np.floor(self.fx.row_step_px / per_row)))
+
+    def _pose(self, t):
+        """Camera pose(s) (R_WC, p_WC) at time(s) t."""
         R_WB = quat.to_rotation_matrix(self.traj.quaternion(t))
         p_WB = self.traj.position(t)
         R_WC = R_WB @ self.camera.R_BS
         p_WC = p_WB + R_WB @ self.camera.T_BS[:3, 3]
+        return R_WC, p_WC
+
+    def _render_at(self, t: float) -> np.ndarray:
+        if self.fx.rolling_shutter_s > 0:
+            return self._render_rolling(t)
+        R_WC, p_WC = self._pose(t)
         return self.render_floor(self.texture, self.camera, R_WC, p_WC, self.mpt, supersample=2)
+
+    def _render_rolling(self, t: float) -> np.ndarray:
+        """Row r seen at t + r · line_time (line_time = readout / height), rendered per band of rows."""
+        height = self.camera.height
+        line_time = self.fx.rolling_shutter_s / height
+        band = self.band_rows(t)
+        starts = np.arange(0, height, band)
+        ends = np.minimum(starts + band, height)
+        times = t + 0.5 * (starts + ends - 1) * line_time
+        R_WC, p_WC = self._pose(times)
+        if len(starts) == 1:
+            return self.render_floor(self.texture, self.camera, R_WC[0], p_WC[0], self.mpt, supersample=2)
+        out = np.empty((height, self.camera.width), np.float32)
+        for r0, r1, R, p in zip(starts, ends, R_WC, p_WC):
+            out[r0:r1] = self.render_floor(self.texture, self.camera, R, p, self.mpt, supersample=2,
+                                           rows=(int(r0), int(r1)))
+        return out
 
     def __call__(self, i: int, t: float) -> np.ndarray:
         fx = self.fx
@@ -218,22 +259,25 @@ def _load_render():
     return render
 
 
-def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.PathLike | None = None,
+def simulate(out_dir, duration: float | None = None, seed: int = 0, texture: str | os.PathLike | None = None,
              scenario: str = "hover", imu_rate: float = 200.0, cam_rate: float = 20.0, width: int = 752,
              height: int = 480, camera_roll_deg: float = 0.0, exposure_ms: float | None = None,
              noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None,
-             vibration: Vibration | float | None = None) -> Path:
+             vibration: Vibration | float | None = None, rolling_shutter_ms: float | None = None) -> Path:
     """Simulate a flight into ``out_dir`` (an ASL sequence root) and return it.
 
-    ``texture``, ``exposure_ms`` and ``vibration`` default to the scenario's (SCENARIO_DEFAULTS).
+    ``duration``, ``texture``, ``exposure_ms``, ``vibration`` and ``rolling_shutter_ms`` default to the
+    scenario's (SCENARIO_DEFAULTS; duration: 106 s, or the scenario's ``duration_s``).
     ``vibration``: a ``Vibration``, or its accel RMS in m/s² (the default spectrum scaled; 0 = none).
     An existing ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
     """
+    defaults = SCENARIO_DEFAULTS.get(scenario, {})
+    duration = float(defaults.get("duration_s", NOMINAL_DURATION) if duration is None else duration)
     every = _check_arguments(scenario, duration, imu_rate, cam_rate)
-    defaults = SCENARIO_DEFAULTS[scenario]
     texture = defaults["texture"] if texture is None else texture
     exposure_ms = defaults["exposure_ms"] if exposure_ms is None else float(exposure_ms)
     vibration = _vibration(defaults.get("vibration") if vibration is None else vibration)
+    effects = _effects(defaults, exposure_ms, rolling_shutter_ms)
     out = _prepare_output(Path(out_dir), overwrite)
 
     motion_rng, imu_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
@@ -244,8 +288,8 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
     sim = synthesize_imu(traj, t_ns, imu_rng, noise, vibration=vibration,
                          vibration_rng=np.random.default_rng([seed, 5]))
     _write_imu_and_truth(out, sim, imu_rate, noise)
-    mpt, effects = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
-                                  exposure_ms, seed, workers)
+    mpt = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
+                         effects, seed, workers)
     meta = {
         "generator": "hoverfuse simulate", "scenario": scenario, "seed": int(seed), "duration_s": float(duration),
         "imu_rate_hz": float(imu_rate), "cam_rate_hz": float(cam_rate), "t0_ns": T0_NS,
@@ -259,10 +303,28 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
                    "noise_sigma": effects.noise_sigma, "max_subframes": effects.subframes,
                    "subframe_step_px": effects.subframe_step_px},
     }
-    if vibration is not None:  # only then: the files of a run without it stay as they were
-        meta["vibration"] = vibration.as_dict()
+    _add_conditions(meta, traj, vibration, effects)
     (out / "simulation.yaml").write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return out
+
+
+def _effects(defaults: dict, exposure_ms: float, rolling_shutter_ms: float | None) -> ImageEffects:
+    rs_ms = defaults.get("rolling_shutter_ms", 0.0) if rolling_shutter_ms is None else float(rolling_shutter_ms)
+    if not (rs_ms >= 0 and exposure_ms >= 0):
+        raise ValueError("exposure_ms and rolling_shutter_ms must be >= 0")
+    return ImageEffects(exposure_s=exposure_ms * 1e-3, rolling_shutter_s=rs_ms * 1e-3,
+                        subframes=int(defaults.get("max_subframes", ImageEffects.subframes)))
+
+
+def _add_conditions(meta: dict, traj: Trajectory, vibration: Vibration | None, effects: ImageEffects) -> None:
+    """The conditions a run has beyond the original scenarios' (only then: their files stay as they were)."""
+    if effects.rolling_shutter_s > 0:
+        meta["images"].update(rolling_shutter_ms=effects.rolling_shutter_s * 1e3, row_step_px=effects.row_step_px,
+                              row_time="frame stamp + row * rolling_shutter_ms / height")
+    if vibration is not None:
+        meta["vibration"] = vibration.as_dict()
+    if getattr(traj, "climbs", ()):
+        meta["climbs"] = [{"t_start": c.t_start, "t_end": c.t_end, "height_change": c.delta} for c in traj.climbs]
 
 
 def _vibration(v) -> Vibration | None:
@@ -309,8 +371,8 @@ def _write_imu_and_truth(out: Path, sim: ImuSimulation, imu_rate: float, noise: 
 
 
 def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, width: int, height: int,
-                   camera_roll_deg: float, cam_rate: float, exposure_ms: float, seed: int, workers: int | None):
-    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns (metres per texel, effects)."""
+                   camera_roll_deg: float, cam_rate: float, effects: ImageEffects, seed: int, workers: int | None):
+    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns the metres per texel."""
     render = _load_render()
     camera = camera_model(width, height, camera_roll_deg, cam_rate)
     mpt = TEXTURE_SIZE_M / 512.0
@@ -319,7 +381,6 @@ def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, widt
         mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
     names = [f"{int(t)}.png" for t in cam_t]
     cam_dir = asl.write_camera_index(out, cam_t, names, camera)
-    effects = ImageEffects(exposure_s=exposure_ms * 1e-3)
     renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
 
     def one(i: int) -> None:
@@ -331,7 +392,7 @@ def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, widt
     n_workers = workers or min(4, os.cpu_count() or 1)
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         list(pool.map(one, range(1, len(cam_t))))
-    return mpt, effects
+    return mpt
 
 
 # ------------------------------------------------------------------------------------------- CLI
@@ -340,7 +401,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("simulate", help="write a synthetic hovering flight as an ASL/EuRoC folder",
                               description=__doc__.splitlines()[0])
     p.add_argument("out", metavar="OUT", help="sequence folder to create (gets OUT/mav0/...)")
-    p.add_argument("--duration", type=float, default=106.0, help="seconds (default 106, like hoveringDown)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds (default: 106, like hoveringDown; 60 for flight and aggressive)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scenario", choices=SCENARIOS, default="hover")
     p.add_argument("--texture", default=None, metavar="NAME|PATH",
@@ -355,6 +417,9 @@ def register(subparsers) -> None:
     p.add_argument("--vibration", type=float, default=None, metavar="AMPL",
                    help="propeller vibration, accel RMS per axis in m/s² (gyro 0.015 rad/s per m/s²; "
                         "0 = none; default: the scenario's)")
+    p.add_argument("--rolling-shutter-ms", type=float, default=None, metavar="MS",
+                   help="readout time first to last row; row r is seen at stamp + r·MS/height "
+                        "(default: 24 for flight and aggressive, else 0 = global shutter)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/mav0")
     p.set_defaults(func=_run)
 
@@ -364,7 +429,7 @@ def _run(args: argparse.Namespace) -> int:
     out = simulate(args.out, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
                    imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
                    camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite,
-                   vibration=args.vibration)
+                   vibration=args.vibration, rolling_shutter_ms=args.rolling_shutter_ms)
     seq = asl.read_sequence(out)
     print(f"hoverfuse simulate: {args.scenario}, {len(seq.imu.t_ns)} IMU samples, {len(seq.cam.t_ns)} frames "
           f"-> {out} ({time.perf_counter() - start:.1f} s)")
