@@ -46,6 +46,9 @@ SCENARIO_DEFAULTS = {
     "fast-yaw": {"texture": "brick", "exposure_ms": 5.0},
     "low-texture": {"texture": "tiles", "exposure_ms": 0.0},
     "spin": {"texture": "brick", "exposure_ms": 0.0},
+    "vibration": {"texture": "brick", "exposure_ms": 0.0},
+    "flight": {"texture": "brick", "exposure_ms": 0.0, "duration_s": 60.0},
+    "aggressive": {"texture": "brick", "exposure_ms": 0.0, "duration_s": 60.0},
 }
 
 # EuRoC cam0 (752x480) intrinsics, no distortion
@@ -323,7 +326,7 @@ def _add_conditions(meta: dict, traj: Trajectory, vibration: Vibration | None, e
                               row_time="frame stamp + row * rolling_shutter_ms / height")
     if vibration is not None:
         meta["vibration"] = vibration.as_dict()
-    if getattr(traj, "climbs", ()):
+    if traj.climbs:
         meta["climbs"] = [{"t_start": c.t_start, "t_end": c.t_end, "height_change": c.delta} for c in traj.climbs]
 
 

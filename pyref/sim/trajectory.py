@@ -1,8 +1,10 @@
-"""Smooth analytic hovering flights (position, roll, pitch, yaw as functions of time), and the exact body
-rates and specific force an ideal IMU measures along them.
+"""Smooth analytic flights (position, roll, pitch, yaw as functions of time), and the exact body rates and
+specific force an ideal IMU measures along them.
 
 Position, roll and pitch are sums of sinusoids; yaw adds constant-rate turns with smooth corners
-(``YawSegment``). Everything has analytic derivatives, so the simulated IMU carries no integration error.
+(``YawSegment``) and the height climbs and descents (``Climb``, quintic steps). Everything has analytic
+derivatives, so the simulated IMU carries no integration error. Roll and pitch are not derived from the
+horizontal acceleration (no multirotor thrust model): the accelerometer sees the tilted gravity.
 """
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ import numpy as np
 
 from hoverfuse.pyref.reference import quaternion as quat
 
-__all__ = ["Sinusoids", "YawSegment", "Trajectory", "make_trajectory", "quat_exp", "quat_log", "body_rates",
+__all__ = ["Sinusoids", "YawSegment", "Climb", "Trajectory", "make_trajectory", "quat_exp", "quat_log", "body_rates",
            "specific_force", "NOMINAL_DURATION", "G"]
 
 G = 9.81
@@ -108,6 +110,30 @@ class YawSegment:
 
 
 @dataclass(frozen=True)
+class Climb:
+    """Height change of ``delta`` m from t_start to t_end: Δ·S(u), u = (t − t_start)/(t_end − t_start), with
+    S the quintic smoothstep (zero velocity and acceleration at both ends; peak speed 1.875 Δ/length)."""
+    t_start: float
+    t_end: float
+    delta: float
+
+    def _u(self, t):
+        return np.clip((np.asarray(t, dtype=float) - self.t_start) / (self.t_end - self.t_start), 0.0, 1.0)
+
+    def value(self, t):
+        u = self._u(t)
+        return self.delta * u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
+
+    def rate(self, t):
+        u = self._u(t)
+        return self.delta * 30.0 * u * u * (1.0 - u) ** 2 / (self.t_end - self.t_start)
+
+    def accel(self, t):
+        u = self._u(t)
+        return self.delta * 60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / (self.t_end - self.t_start) ** 2
+
+
+@dataclass(frozen=True)
 class Trajectory:
     x: Sinusoids
     y: Sinusoids
@@ -116,15 +142,20 @@ class Trajectory:
     pitch: Sinusoids
     yaw_wander: Sinusoids
     yaw_segments: tuple[YawSegment, ...] = ()
+    climbs: tuple[Climb, ...] = ()
+
+    def _z(self, t, part: str):
+        z = getattr(self.z, part)(t)
+        return z + sum((getattr(c, part)(t) for c in self.climbs), np.zeros(np.shape(t))) if self.climbs else z
 
     def position(self, t) -> np.ndarray:
-        return np.stack([self.x.value(t), self.y.value(t), self.z.value(t)], axis=-1)
+        return np.stack([self.x.value(t), self.y.value(t), self._z(t, "value")], axis=-1)
 
     def velocity(self, t) -> np.ndarray:
-        return np.stack([self.x.rate(t), self.y.rate(t), self.z.rate(t)], axis=-1)
+        return np.stack([self.x.rate(t), self.y.rate(t), self._z(t, "rate")], axis=-1)
 
     def acceleration(self, t) -> np.ndarray:
-        return np.stack([self.x.accel(t), self.y.accel(t), self.z.accel(t)], axis=-1)
+        return np.stack([self.x.accel(t), self.y.accel(t), self._z(t, "accel")], axis=-1)
 
     def yaw(self, t) -> np.ndarray:
         """Unwrapped yaw (rad)."""
@@ -166,13 +197,77 @@ FAST_YAW = tuple((30.0 + t0, length, rate) for t0, length, rate in (
 SPIN_RATE = 0.6  # rad/s: 0.03 rad between 20 Hz frames; ~8.6 turns over the 106 s flight
 SPIN_YAW0 = 2.9  # rad: start just short of +π so the first wrap comes early even in short runs
 
-SCENARIOS = ("hover", "fast-yaw", "low-texture", "spin")
+# The conditions of a real flight (nominal 60 s): (nominal start s, length s, rate rad/s) turns and
+# (nominal start s, length s, height change m) climbs; the start times shrink for shorter runs.
+FLIGHT_S = 60.0
+FLIGHT_YAW = ((8.0, 2.0, +0.6), (18.0, 2.5, +1.2), (24.0, 2.0, -1.2), (30.0, 3.0, +0.8), (38.0, 2.0, -0.9),
+              (48.0, 3.0, +0.5))  # turns up to 1.2 rad/s
+FLIGHT_CLIMBS = ((4.0, 10.0, +2.4), (44.0, 10.0, -2.4))  # take-off 0.6 → 3 m, descent 3 → 0.6 m
+FLIGHT_TILT_DEG = 11.0
+AGGRESSIVE_YAW = ((-2.0, 4.0, +1.0), (6.0, 2.0, +1.6), (10.0, 1.5, -1.8), (20.0, 2.0, +2.0), (30.0, 1.5, -1.5),
+                  (40.0, 2.0, +1.8), (50.0, 1.5, -2.0))  # turning at t = 0 already; turns of 1.5–2 rad/s
+AGGRESSIVE_CLIMBS = ((-1.0, 6.0, +3.5), (14.0, 5.0, -3.5), (26.0, 4.0, +2.0), (36.0, 3.0, -2.0),
+                     (45.0, 5.0, +3.5), (53.0, 5.0, -3.5))  # 0.5 ↔ 4 m, climbing at t = 0 already
+AGGRESSIVE_TILT_DEG = 15.0
+
+SCENARIOS = ("hover", "fast-yaw", "low-texture", "spin", "vibration", "flight", "aggressive")
+
+
+def _climbs(duration: float, schedule, nominal: float) -> tuple[Climb, ...]:
+    """Like _segments: start times after 0 shrink for runs shorter than ``nominal``, lengths and heights do
+    not (so the state at t = 0 is the same for any duration)."""
+    k = min(1.0, duration / nominal)
+    return tuple(Climb(_start(t0, k), _start(t0, k) + length, dz) for t0, length, dz in schedule)
+
+
+def _start(t0: float, k: float) -> float:
+    return t0 * k if t0 > 0 else t0
+
+
+def inclination(roll, pitch) -> np.ndarray:
+    """Angle between body z and world z for Z-Y-X Euler angles: arccos(cos φ cos θ)."""
+    return np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0))
+
+
+def _tilted(roll: Sinusoids, pitch: Sinusoids, peak_deg: float, nominal: float) -> tuple[Sinusoids, Sinusoids]:
+    """roll and pitch scaled together so that the inclination peaks at ``peak_deg`` over [0, nominal]
+    (independent of the run's duration, so a short run is the start of the long one)."""
+    t = np.arange(0.0, nominal, 0.005)
+    k = 1.0
+    for _ in range(4):  # the inclination is nearly linear in the scale: a few fixed-point steps
+        r, p = (Sinusoids(tuple(k * a for a in s.amplitude), s.freq_hz, s.phase) for s in (roll, pitch))
+        k *= np.radians(peak_deg) / float(inclination(r.value(t), p.value(t)).max())
+    return tuple(Sinusoids(tuple(k * a for a in s.amplitude), s.freq_hz, s.phase) for s in (roll, pitch))
+
+
+def _real_flight(scenario: str, duration: float, rng: np.random.Generator) -> Trajectory:
+    """flight: a 60 s flight (take-off, turns to 1.2 rad/s, tilts to 11°, descent); aggressive: faster
+    turns (≥ 1.5 rad/s), tilts to 15°, climbs 0.5 ↔ 4 m, and already turning and climbing at t = 0."""
+    aggressive = scenario == "aggressive"
+    x = _sines(rng, (0.6, 0.25, 0.03), (0.011, 0.047, 0.31))
+    y = _sines(rng, (0.5, 0.3, 0.03), (0.015, 0.039, 0.27))
+    z = _sines(rng, (0.015, 0.005), (0.13, 0.7), offset=0.52 if aggressive else 0.62)
+    freq = (0.07, 0.23, 0.9, 1.7) if aggressive else (0.05, 0.17, 0.6, 1.3)
+    roll = _sines(rng, (1.0, 0.6, 0.25, 0.08), freq)
+    pitch = _sines(rng, (0.9, 0.7, 0.25, 0.08), tuple(f * 1.13 for f in freq))
+    roll, pitch = _tilted(roll, pitch, AGGRESSIVE_TILT_DEG if aggressive else FLIGHT_TILT_DEG, FLIGHT_S)
+    wander = _sines(rng, (0.02, 0.006), (0.025, 0.15), offset=0.3)
+    k = min(1.0, duration / FLIGHT_S)
+    schedule = AGGRESSIVE_YAW if aggressive else FLIGHT_YAW
+    corner = 0.3 if aggressive else 0.5
+    segments = tuple(YawSegment(_start(t0, k), _start(t0, k) + length, rate, min(corner, length / 2))
+                     for t0, length, rate in schedule)
+    climbs = _climbs(duration, AGGRESSIVE_CLIMBS if aggressive else FLIGHT_CLIMBS, FLIGHT_S)
+    return Trajectory(x, y, z, roll, pitch, wander, segments, climbs)
 
 
 def make_trajectory(scenario: str, duration: float, rng: np.random.Generator) -> Trajectory:
     """The motion of a scenario; ``rng`` draws the sinusoid phases (the schedule itself is fixed)."""
     if scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario '{scenario}' (one of: {', '.join(SCENARIOS)})")
+    if scenario in ("flight", "aggressive"):
+        return _real_flight(scenario, duration, rng)
+    # "vibration" flies the hover's motion (its IMU adds the vibration).
     # slow horizontal drift of tens of cm, ~1 m height, roll/pitch of a few degrees
     x = _sines(rng, (0.15, 0.06, 0.010), (0.009, 0.031, 0.17))
     y = _sines(rng, (0.12, 0.07, 0.010), (0.012, 0.027, 0.21))

@@ -53,7 +53,7 @@ def _sim(scenario="hover", duration=106.0, seed=0, noise=ImuNoise()):
     return traj, t, simulator.synthesize_imu(traj, t, np.random.default_rng(seed + 100), noise)
 
 
-@pytest.mark.parametrize("scenario", ["hover", "spin"])
+@pytest.mark.parametrize("scenario", ["hover", "spin", "aggressive"])
 def test_true_rates_integrate_back_to_groundtruth(scenario):
     traj, t, sim = _sim(scenario, 40.0)
     q = sim.q[0].copy()
