@@ -14,6 +14,11 @@ IMU sample) and OUT/simulation.yaml (what was simulated).
   ``render.render_floor``; then blur σ 0.5 px, slow gain drift (±5 %), noise σ 2 grey levels, uint8 PNG.
   The fast-yaw scenario averages sub-frame renders over a 5 ms exposure (motion blur; up to 5, as
   many as the motion during the exposure needs, so hovering frames still cost one render).
+- Conditions of a real flight (docs/simulator.md): propeller vibration on the IMU (``vibration.py``),
+  a rolling shutter (row r seen at the frame stamp + r · readout / height, rendered per band of rows),
+  exposure blur, climbs, fast turns and tilts; the scenarios vibration, flight and aggressive set them,
+  and --vibration, --rolling-shutter-ms and --exposure-ms set each on any scenario. The ground truth
+  stays the true motion.
 Everything random comes from ``seed``, so the same arguments give byte-identical files.
 """
 from __future__ import annotations
@@ -38,6 +43,11 @@ from hoverfuse.pyref.sim import vibration as vibration_model
 from hoverfuse.pyref.sim.vibration import Vibration
 from hoverfuse.pyref.sim.trajectory import G, NOMINAL_DURATION, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
 
+# Seeds for the condition scenarios: tune on these, and evaluate on the held-out ones, which no tuning,
+# threshold or default may look at (docs/simulator.md).
+TUNING_SEEDS = (0, 1, 2)
+HELD_OUT_SEEDS = (10, 11, 12, 13, 14)
+
 T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
 
 # Scenario defaults; explicit arguments override them.
@@ -46,9 +56,12 @@ SCENARIO_DEFAULTS = {
     "fast-yaw": {"texture": "brick", "exposure_ms": 5.0},
     "low-texture": {"texture": "tiles", "exposure_ms": 0.0},
     "spin": {"texture": "brick", "exposure_ms": 0.0},
-    "vibration": {"texture": "brick", "exposure_ms": 0.0},
-    "flight": {"texture": "brick", "exposure_ms": 0.0, "duration_s": 60.0},
-    "aggressive": {"texture": "brick", "exposure_ms": 0.0, "duration_s": 60.0},
+    # the conditions of a real flight (docs/simulator.md)
+    "vibration": {"texture": "brick", "exposure_ms": 0.0, "vibration": 2.0},
+    "flight": {"texture": "brick", "exposure_ms": 8.0, "rolling_shutter_ms": 24.0, "vibration": 2.0,
+               "duration_s": 60.0, "max_subframes": 9},
+    "aggressive": {"texture": "brick", "exposure_ms": 8.0, "rolling_shutter_ms": 24.0, "vibration": 2.0,
+                   "duration_s": 60.0, "max_subframes": 9},
 }
 
 # EuRoC cam0 (752x480) intrinsics, no distortion
