@@ -15,7 +15,7 @@ Model (per sensor, per axis j, with the axis' own random phases φ_hj):
 - Synthesis: the phase ∫f is integrated (trapezoid) on an internal grid of ``oversample`` × the IMU rate,
   and the IMU takes every ``oversample``-th internal sample (point sampling: NO anti-alias filter, the case
   of a MEMS IMU whose digital low-pass is set wide). So a line at f is recorded at its alias
-  |((f + rate/2) mod rate) − rate/2|: with f = 90 Hz at 200 Hz, 90, 180 → 20 and 270 → 70 Hz; a second
+  |((f + rate/2) mod rate) − rate/2|: with f = 88 Hz at 200 Hz, 88, 176 → 24 and 264 → 64 Hz; a second
   harmonic that crosses 200 Hz (f near 100 Hz) is recorded near DC, as a slowly varying offset.
 
 ``rms`` is the per-axis RMS of the recorded vibration (the lines' A_h²/2 plus σ_b²), accel in m/s² and
@@ -36,11 +36,11 @@ class Vibration:
     """Settings of the propeller vibration (defaults: a small quadrotor's, ~2 m/s² per accel axis)."""
     accel_rms: float = 2.0                 # m/s² per axis, as recorded
     gyro_rms: float = 0.03                 # rad/s per axis, as recorded
-    hover_hz: float = 90.0                 # rotor line at hover thrust (T = g)
+    hover_hz: float = 88.0                 # rotor line at hover thrust (T = g)
     band_hz: tuple[float, float] = (70.0, 120.0)  # the line stays inside
     harmonics: tuple[float, ...] = (1.0, 0.5, 0.25)  # relative power of the fundamental, 2nd, 3rd, ...
     broadband_fraction: float = 0.2        # share of the variance that is white broadband noise
-    wander_hz: float = 4.0                 # amplitude of the slow speed wander
+    wander_hz: float = 10.0                # amplitude of the slow speed wander (load, battery, control)
     oversample: int = 20                   # internal rate = oversample × IMU rate (4 kHz at 200 Hz)
 
     def scaled(self, accel_rms: float, gyro_rms: float | None = None) -> "Vibration":

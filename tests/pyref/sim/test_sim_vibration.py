@@ -70,8 +70,8 @@ def test_recorded_rms_matches_the_setting_on_a_hover():
 
 def test_rotor_line_follows_square_root_of_thrust_inside_its_band():
     vib = Vibration(wander_hz=0.0)
-    a = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [3.0, 0.0, 0.0], [0.0, 0.0, -4.0], [0.0, 0.0, 9.0]])
+    a = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 2.0], [3.0, 0.0, 0.0], [0.0, 0.0, -4.5], [0.0, 0.0, 9.0]])
     thrust = np.sqrt(a[:, 0] ** 2 + (a[:, 2] + 9.81) ** 2)
-    expected = np.clip(90.0 * np.sqrt(thrust / 9.81), 70.0, 120.0)
+    expected = np.clip(88.0 * np.sqrt(thrust / 9.81), 70.0, 120.0)
     np.testing.assert_allclose(vibration.rotor_hz(vib, a, np.zeros(5), 0.0), expected, rtol=1e-12)
     assert expected[3] == 70.0 and expected[4] == 120.0  # the clip acts at both ends
