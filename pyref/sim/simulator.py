@@ -14,6 +14,11 @@ IMU sample) and OUT/simulation.yaml (what was simulated).
   ``render.render_floor``; then blur σ 0.5 px, slow gain drift (±5 %), noise σ 2 grey levels, uint8 PNG.
   The fast-yaw scenario averages sub-frame renders over a 5 ms exposure (motion blur; up to 5, as
   many as the motion during the exposure needs, so hovering frames still cost one render).
+- Conditions of a real flight (docs/simulator.md): propeller vibration on the IMU (``vibration.py``),
+  a rolling shutter (row r seen at the frame stamp + r · readout / height, rendered per band of rows),
+  exposure blur, climbs, fast turns and tilts; the scenarios vibration, flight and aggressive set them,
+  and --vibration, --rolling-shutter-ms and --exposure-ms set each on any scenario. The ground truth
+  stays the true motion.
 Everything random comes from ``seed``, so the same arguments give byte-identical files.
 """
 from __future__ import annotations
@@ -34,7 +39,14 @@ from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.sim import truth
-from hoverfuse.pyref.sim.trajectory import G, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
+from hoverfuse.pyref.sim import vibration as vibration_model
+from hoverfuse.pyref.sim.vibration import Vibration
+from hoverfuse.pyref.sim.trajectory import G, NOMINAL_DURATION, SCENARIOS, Trajectory, body_rates, make_trajectory, quat_log, specific_force
+
+# Seeds for the condition scenarios: tune on these, and evaluate on the held-out ones, which no tuning,
+# threshold or default may look at (docs/simulator.md).
+TUNING_SEEDS = (0, 1, 2)
+HELD_OUT_SEEDS = (10, 11, 12, 13, 14)
 
 T0_NS = 1_600_000_000_000_000_000  # first IMU timestamp (EuRoC-like epoch ns; exercises int64 handling)
 
@@ -44,6 +56,12 @@ SCENARIO_DEFAULTS = {
     "fast-yaw": {"texture": "brick", "exposure_ms": 5.0},
     "low-texture": {"texture": "tiles", "exposure_ms": 0.0},
     "spin": {"texture": "brick", "exposure_ms": 0.0},
+    # the conditions of a real flight (docs/simulator.md)
+    "vibration": {"texture": "brick", "exposure_ms": 0.0, "vibration": 2.0},
+    "flight": {"texture": "brick", "exposure_ms": 8.0, "rolling_shutter_ms": 24.0, "vibration": 2.0,
+               "duration_s": 60.0, "max_subframes": 9},
+    "aggressive": {"texture": "brick", "exposure_ms": 8.0, "rolling_shutter_ms": 24.0, "vibration": 2.0,
+                   "duration_s": 60.0, "max_subframes": 9},
 }
 
 # EuRoC cam0 (752x480) intrinsics, no distortion
@@ -82,6 +100,8 @@ class ImuSimulation:
     position: np.ndarray    # ground truth at t_ns
     velocity: np.ndarray
     q: np.ndarray
+    vibration_accel: np.ndarray | None = None  # (N, 3) the vibration inside accel/gyro, None without
+    vibration_gyro: np.ndarray | None = None
 
 
 def imu_timestamps(duration: float, rate_hz: float, t0_ns: int = T0_NS) -> np.ndarray:
@@ -90,8 +110,13 @@ def imu_timestamps(duration: float, rate_hz: float, t0_ns: int = T0_NS) -> np.nd
 
 
 def synthesize_imu(traj: Trajectory, t_ns: np.ndarray, rng: np.random.Generator,
-                   noise: ImuNoise = ImuNoise(), t0_ns: int = T0_NS) -> ImuSimulation:
-    """True and measured IMU samples along ``traj`` at ``t_ns`` (trajectory time 0 = ``t0_ns``)."""
+                   noise: ImuNoise = ImuNoise(), t0_ns: int = T0_NS, vibration: Vibration | None = None,
+                   vibration_rng: np.random.Generator | None = None) -> ImuSimulation:
+    """True and measured IMU samples along ``traj`` at ``t_ns`` (trajectory time 0 = ``t0_ns``).
+
+    ``vibration``: propeller vibration added to both sensors (``vibration.py``), drawn from
+    ``vibration_rng`` (its own stream: the other draws, and so a run without vibration, do not change).
+    """
     t_ns = np.asarray(t_ns, dtype=np.int64)
     step = int(t_ns[1] - t_ns[0]) if len(t_ns) > 1 else 5_000_000
     t_ext = np.insert(t_ns, 0, t_ns[0] - step)  # one earlier pose: sample 0 has a preceding interval too
@@ -116,8 +141,12 @@ def synthesize_imu(traj: Trajectory, t_ns: np.ndarray, rng: np.random.Generator,
     # white noise: per-sample std = density · √rate
     gyro = omega + bg + noise.gyroscope_noise_density * np.sqrt(rate) * rng.standard_normal((n, 3))
     accel = force + ba + noise.accelerometer_noise_density * np.sqrt(rate) * rng.standard_normal((n, 3))
-    return ImuSimulation(t_ns=t_ns, gyro=gyro, accel=accel, omega=omega, force=force, gyro_bias=bg,
-                         accel_bias=ba, position=traj.position(t_s), velocity=traj.velocity(t_s), q=q)
+    sim = ImuSimulation(t_ns=t_ns, gyro=gyro, accel=accel, omega=omega, force=force, gyro_bias=bg,
+                        accel_bias=ba, position=traj.position(t_s), velocity=traj.velocity(t_s), q=q)
+    if vibration is not None:
+        va, vg = vibration_model.synthesize(vibration, traj.acceleration, t_s, vibration_rng)
+        sim.accel, sim.gyro, sim.vibration_accel, sim.vibration_gyro = accel + va, gyro + vg, va, vg
+    return sim
 
 
 def camera_model(width: int = 752, height: int = 480, roll_deg: float = 0.0, rate_hz: float = 20.0) -> CameraModel:
@@ -142,6 +171,8 @@ class ImageEffects:
     exposure_s: float = 0.0       # > 0: average up to ``subframes`` renders over the exposure (motion blur)
     subframes: int = 5
     subframe_step_px: float = 0.5  # sub-frames so the image moves ≤ this between them (1 if it moves less)
+    rolling_shutter_s: float = 0.0  # > 0: readout time; row r is exposed around t + r · readout / height
+    row_step_px: float = 0.25      # rolling shutter: row bands so the image moves ≤ this across a band
 
 
 class FrameRenderer:
@@ -162,21 +193,60 @@ class FrameRenderer:
         fx = self.fx
         if not (fx.exposure_s > 0 and fx.subframes > 1):
             return 1
-        qa, qb = self.traj.quaternion(t - fx.exposure_s / 2), self.traj.quaternion(t + fx.exposure_s / 2)
-        angle = float(np.linalg.norm(quat_log(quat.multiply(quat.conjugate(qa), qb))))
-        shift = float(np.linalg.norm(self.traj.position(t + fx.exposure_s / 2) - self.traj.position(t - fx.exposure_s / 2)))
-        focal = max(self.camera.fu, self.camera.fv, 0.5 * np.hypot(self.camera.width, self.camera.height))
-        motion_px = angle * focal + shift * self.camera.fu / 0.5  # translation seen from ≥ 0.5 m
+        t = t + fx.rolling_shutter_s / 2  # the middle row's exposure (t itself without rolling shutter)
+        motion_px = self.motion_px(t - fx.exposure_s / 2, t + fx.exposure_s / 2)
         if motion_px < fx.subframe_step_px:
             return 1  # blur below the step is invisible
         return int(min(fx.subframes, 1 + np.ceil(motion_px / fx.subframe_step_px)))
 
-    def _render_at(self, t: float) -> np.ndarray:
+    def motion_px(self, ta: float, tb: float) -> float:
+        """Bound on how far the image moves from ta to tb (px): the rotation angle × the focal length,
+        plus the translation seen from ≥ 0.5 m."""
+        qa, qb = self.traj.quaternion(ta), self.traj.quaternion(tb)
+        angle = float(np.linalg.norm(quat_log(quat.multiply(quat.conjugate(qa), qb))))
+        shift = float(np.linalg.norm(self.traj.position(tb) - self.traj.position(ta)))
+        focal = max(self.camera.fu, self.camera.fv, 0.5 * np.hypot(self.camera.width, self.camera.height))
+        return angle * focal + shift * self.camera.fu / 0.5  # translation seen from ≥ 0.5 m
+
+    def band_rows(self, t: float) -> int:
+        """Rolling shutter: rows per band, so the image moves ≤ row_step_px across a band (each band is
+        rendered at its middle row's time: the geometric error is ≤ row_step_px / 2)."""
+        height, readout = self.camera.height, self.fx.rolling_shutter_s
+        per_row = self.motion_px(t, t + readout) / height
+        if per_row * height <= self.fx.row_step_px:
+            return height  # too little motion: one render at the middle row's time
+        return int(max(1, np.floor(self.fx.row_step_px / per_row)))
+
+    def _pose(self, t):
+        """Camera pose(s) (R_WC, p_WC) at time(s) t."""
         R_WB = quat.to_rotation_matrix(self.traj.quaternion(t))
         p_WB = self.traj.position(t)
         R_WC = R_WB @ self.camera.R_BS
         p_WC = p_WB + R_WB @ self.camera.T_BS[:3, 3]
+        return R_WC, p_WC
+
+    def _render_at(self, t: float) -> np.ndarray:
+        if self.fx.rolling_shutter_s > 0:
+            return self._render_rolling(t)
+        R_WC, p_WC = self._pose(t)
         return self.render_floor(self.texture, self.camera, R_WC, p_WC, self.mpt, supersample=2)
+
+    def _render_rolling(self, t: float) -> np.ndarray:
+        """Row r seen at t + r · line_time (line_time = readout / height), rendered per band of rows."""
+        height = self.camera.height
+        line_time = self.fx.rolling_shutter_s / height
+        band = self.band_rows(t)
+        starts = np.arange(0, height, band)
+        ends = np.minimum(starts + band, height)
+        times = t + 0.5 * (starts + ends - 1) * line_time
+        R_WC, p_WC = self._pose(times)
+        if len(starts) == 1:
+            return self.render_floor(self.texture, self.camera, R_WC[0], p_WC[0], self.mpt, supersample=2)
+        out = np.empty((height, self.camera.width), np.float32)
+        for r0, r1, R, p in zip(starts, ends, R_WC, p_WC):
+            out[r0:r1] = self.render_floor(self.texture, self.camera, R, p, self.mpt, supersample=2,
+                                           rows=(int(r0), int(r1)))
+        return out
 
     def __call__(self, i: int, t: float) -> np.ndarray:
         fx = self.fx
@@ -205,19 +275,25 @@ def _load_render():
     return render
 
 
-def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.PathLike | None = None,
+def simulate(out_dir, duration: float | None = None, seed: int = 0, texture: str | os.PathLike | None = None,
              scenario: str = "hover", imu_rate: float = 200.0, cam_rate: float = 20.0, width: int = 752,
              height: int = 480, camera_roll_deg: float = 0.0, exposure_ms: float | None = None,
-             noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None) -> Path:
+             noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None,
+             vibration: Vibration | float | None = None, rolling_shutter_ms: float | None = None) -> Path:
     """Simulate a flight into ``out_dir`` (an ASL sequence root) and return it.
 
-    ``texture`` and ``exposure_ms`` default to the scenario's (SCENARIO_DEFAULTS). An existing
-    ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
+    ``duration``, ``texture``, ``exposure_ms``, ``vibration`` and ``rolling_shutter_ms`` default to the
+    scenario's (SCENARIO_DEFAULTS; duration: 106 s, or the scenario's ``duration_s``).
+    ``vibration``: a ``Vibration``, or its accel RMS in m/s² (the default spectrum scaled; 0 = none).
+    An existing ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
     """
+    defaults = SCENARIO_DEFAULTS.get(scenario, {})
+    duration = float(defaults.get("duration_s", NOMINAL_DURATION) if duration is None else duration)
     every = _check_arguments(scenario, duration, imu_rate, cam_rate)
-    defaults = SCENARIO_DEFAULTS[scenario]
     texture = defaults["texture"] if texture is None else texture
     exposure_ms = defaults["exposure_ms"] if exposure_ms is None else float(exposure_ms)
+    vibration = _vibration(defaults.get("vibration") if vibration is None else vibration)
+    effects = _effects(defaults, exposure_ms, rolling_shutter_ms)
     out = _prepare_output(Path(out_dir), overwrite)
 
     motion_rng, imu_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
@@ -225,10 +301,11 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
     t_ns = imu_timestamps(duration, imu_rate)
     if len(t_ns) < 2:
         raise ValueError("duration too short for two IMU samples")
-    sim = synthesize_imu(traj, t_ns, imu_rng, noise)
+    sim = synthesize_imu(traj, t_ns, imu_rng, noise, vibration=vibration,
+                         vibration_rng=np.random.default_rng([seed, 5]))
     _write_imu_and_truth(out, sim, imu_rate, noise)
-    mpt, effects = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
-                                  exposure_ms, seed, workers)
+    mpt = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
+                         effects, seed, workers)
     meta = {
         "generator": "hoverfuse simulate", "scenario": scenario, "seed": int(seed), "duration_s": float(duration),
         "imu_rate_hz": float(imu_rate), "cam_rate_hz": float(cam_rate), "t0_ns": T0_NS,
@@ -242,8 +319,37 @@ def simulate(out_dir, duration: float = 106.0, seed: int = 0, texture: str | os.
                    "noise_sigma": effects.noise_sigma, "max_subframes": effects.subframes,
                    "subframe_step_px": effects.subframe_step_px},
     }
+    _add_conditions(meta, traj, vibration, effects)
     (out / "simulation.yaml").write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return out
+
+
+def _effects(defaults: dict, exposure_ms: float, rolling_shutter_ms: float | None) -> ImageEffects:
+    rs_ms = defaults.get("rolling_shutter_ms", 0.0) if rolling_shutter_ms is None else float(rolling_shutter_ms)
+    if not (rs_ms >= 0 and exposure_ms >= 0):
+        raise ValueError("exposure_ms and rolling_shutter_ms must be >= 0")
+    return ImageEffects(exposure_s=exposure_ms * 1e-3, rolling_shutter_s=rs_ms * 1e-3,
+                        subframes=int(defaults.get("max_subframes", ImageEffects.subframes)))
+
+
+def _add_conditions(meta: dict, traj: Trajectory, vibration: Vibration | None, effects: ImageEffects) -> None:
+    """The conditions a run has beyond the original scenarios' (only then: their files stay as they were)."""
+    if effects.rolling_shutter_s > 0:
+        meta["images"].update(rolling_shutter_ms=effects.rolling_shutter_s * 1e3, row_step_px=effects.row_step_px,
+                              row_time="frame stamp + row * rolling_shutter_ms / height")
+    if vibration is not None:
+        meta["vibration"] = vibration.as_dict()
+    if traj.climbs:
+        meta["climbs"] = [{"t_start": c.t_start, "t_end": c.t_end, "height_change": c.delta} for c in traj.climbs]
+
+
+def _vibration(v) -> Vibration | None:
+    """None (no vibration) for None or an amplitude of 0; a number scales the default spectrum."""
+    if v is None or isinstance(v, Vibration):
+        return v
+    if not float(v) >= 0:
+        raise ValueError(f"vibration amplitude must be >= 0 m/s² (got {v})")
+    return Vibration().scaled(float(v)) if float(v) > 0 else None
 
 
 def _check_arguments(scenario: str, duration: float, imu_rate: float, cam_rate: float) -> int:
@@ -281,8 +387,8 @@ def _write_imu_and_truth(out: Path, sim: ImuSimulation, imu_rate: float, noise: 
 
 
 def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, width: int, height: int,
-                   camera_roll_deg: float, cam_rate: float, exposure_ms: float, seed: int, workers: int | None):
-    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns (metres per texel, effects)."""
+                   camera_roll_deg: float, cam_rate: float, effects: ImageEffects, seed: int, workers: int | None):
+    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns the metres per texel."""
     render = _load_render()
     camera = camera_model(width, height, camera_roll_deg, cam_rate)
     mpt = TEXTURE_SIZE_M / 512.0
@@ -291,7 +397,6 @@ def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, widt
         mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
     names = [f"{int(t)}.png" for t in cam_t]
     cam_dir = asl.write_camera_index(out, cam_t, names, camera)
-    effects = ImageEffects(exposure_s=exposure_ms * 1e-3)
     renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
 
     def one(i: int) -> None:
@@ -303,7 +408,7 @@ def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, widt
     n_workers = workers or min(4, os.cpu_count() or 1)
     with ThreadPoolExecutor(max_workers=n_workers) as pool:
         list(pool.map(one, range(1, len(cam_t))))
-    return mpt, effects
+    return mpt
 
 
 # ------------------------------------------------------------------------------------------- CLI
@@ -312,7 +417,8 @@ def register(subparsers) -> None:
     p = subparsers.add_parser("simulate", help="write a synthetic hovering flight as an ASL/EuRoC folder",
                               description=__doc__.splitlines()[0])
     p.add_argument("out", metavar="OUT", help="sequence folder to create (gets OUT/mav0/...)")
-    p.add_argument("--duration", type=float, default=106.0, help="seconds (default 106, like hoveringDown)")
+    p.add_argument("--duration", type=float, default=None,
+                   help="seconds (default: 106, like hoveringDown; 60 for flight and aggressive)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scenario", choices=SCENARIOS, default="hover")
     p.add_argument("--texture", default=None, metavar="NAME|PATH",
@@ -324,6 +430,12 @@ def register(subparsers) -> None:
     p.add_argument("--camera-roll-deg", type=float, default=0.0, help="camera rotation about its optical axis")
     p.add_argument("--exposure-ms", type=float, default=None,
                    help="motion-blur exposure (default: 5 for fast-yaw, else 0 = none)")
+    p.add_argument("--vibration", type=float, default=None, metavar="AMPL",
+                   help="propeller vibration, accel RMS per axis in m/s² (gyro 0.015 rad/s per m/s²; "
+                        "0 = none; default: the scenario's)")
+    p.add_argument("--rolling-shutter-ms", type=float, default=None, metavar="MS",
+                   help="readout time first to last row; row r is seen at stamp + r·MS/height "
+                        "(default: 24 for flight and aggressive, else 0 = global shutter)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/mav0")
     p.set_defaults(func=_run)
 
@@ -332,7 +444,8 @@ def _run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     out = simulate(args.out, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
                    imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
-                   camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite)
+                   camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite,
+                   vibration=args.vibration, rolling_shutter_ms=args.rolling_shutter_ms)
     seq = asl.read_sequence(out)
     print(f"hoverfuse simulate: {args.scenario}, {len(seq.imu.t_ns)} IMU samples, {len(seq.cam.t_ns)} frames "
           f"-> {out} ({time.perf_counter() - start:.1f} s)")
