@@ -41,7 +41,7 @@ class RunConfig:
     model: str = "bias-accel"
     precision: str = "float"        # C build
     visual_mode: str = "paper"
-    visual_backend: str = "c"       # "c": firmware_c/hf_visual.c / hf_keyframe.c through ctypes; "python": pyref
+    visual_backend: str = "c"       # "c": firmware_c/visual/hf_visual.c / hf_keyframe.c through ctypes; "python": pyref
     initial_yaw: float = 0.0
     # --model paper only. Its filter has no gyro-bias state, so its process noise must also cover the bias
     # drift between camera frames: per-sample gyro variance = density²·rate + bias_sigma².

@@ -6,7 +6,7 @@ and the rejection counts. The calls themselves, and the per-sample record, go th
 paths of ``c_steppers.py``, whose outputs are identical to CallStepper's, sample for sample
 (tests/app/test_app_fast_paths.py).
 
-Why not ``hf_run_batch`` between frames: it returns q, P and a sample's first non-OK status, but not the
+Why not ``hf_ekf_run_batch`` between frames: it returns q, P and a sample's first non-OK status, but not the
 accelerometer innovation and NIS nor the Euler angles of each sample, which estimates.csv records, and its
 fixed Δt per sample cannot express the pipeline's bridging of IMU gaps and re-tried intervals after a
 rejected prediction.

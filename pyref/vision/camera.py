@@ -41,7 +41,7 @@ class CameraModel:
 
     def normalized(self, pts) -> np.ndarray:
         """Undistorted normalized coordinates [k, 2] of pixel points [k, 2] (OpenCV's models and iterations,
-        with a fixed count so the C (firmware_c/hf_camera.c) repeats them)."""
+        with a fixed count so the C (firmware_c/visual/hf_camera.c) repeats them)."""
         p = np.asarray(pts, dtype=float).reshape(-1, 2)
         xd, yd = (p[:, 0] - self.cu) / self.fu, (p[:, 1] - self.cv) / self.fv
         if not self.has_distortion:

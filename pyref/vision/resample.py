@@ -3,7 +3,7 @@
 Replaces ``cv2.warpAffine(img, A, (P, P), INTER_CUBIC | WARP_INVERSE_MAP)`` in the keyframe tracker:
 OpenCV rounds every coordinate to 1/32 px and reads its weights from tables, which a C port would have to
 copy bit for bit to agree. Here the weights are computed at the exact coordinate, with OpenCV's kernel
-(Keys, a = -0.75) and the same weight formulas as firmware_c/hf_warp.c, so both agree to float precision.
+(Keys, a = -0.75) and the same weight formulas as firmware_c/visual/hf_warp.c, so both agree to float precision.
 
 out[r, c] = sum_{i,j} w_i(fy) w_j(fx) img[y0 - 1 + i, x0 - 1 + j],
 x = A[0,0] c + A[0,1] r + A[0,2],  y = A[1,0] c + A[1,1] r + A[1,2],  x0 = floor(x), fx = x - x0.

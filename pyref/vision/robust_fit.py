@@ -3,7 +3,7 @@ exhaustive RANSAC over every minimal sample in a fixed order, then least squares
 
 With at most a few dozen points (the patch grid) trying every 4-subset (9 points: 126) or pair is
 cheap, gives the same answer on every run and can be repeated step for step by the C
-(firmware_c/hf_robust.c), which OpenCV's randomly sampled ``findHomography`` cannot.
+(firmware_c/visual/hf_robust.c), which OpenCV's randomly sampled ``findHomography`` cannot.
 Rules shared with the C (docs/visual_yaw.md):
 - a 4-subset with three nearly collinear points (twice the triangle's area below (P/2)^2 px^2) is skipped;
 - a model's inliers are the points it maps within the threshold (pixels); the first model with the most

@@ -1,4 +1,4 @@
-"""Texture-chosen key windows for the improved mode, computed so a float C (firmware_c/hf_texture.c) makes
+"""Texture-chosen key windows for the improved mode, computed so a float C (firmware_c/visual/hf_texture.c) makes
 the same choice.
 
 Candidates sit on a half-window grid; each is scored by the smaller eigenvalue of the structure tensor

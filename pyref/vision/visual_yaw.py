@@ -92,7 +92,7 @@ class VisualYawSettings:
 
 
 def compact_phasors(u: np.ndarray) -> np.ndarray:
-    """The reference's unit phasors [k, n, n/2 + 1] as the C caches them (hf_pc_phasors): each component rounded
+    """The reference's unit phasors [k, n, n/2 + 1] as the C caches them (hf_phasecorr_phasors): each component rounded
     half up to 16 bits (32767 u) over the disc kx^2 + ky^2 <= (0.29 n)^2, which carries 95 % of the default
     weight's square, and to 8 bits (127 u) elsewhere; in float32 as the C rounds."""
     n = u.shape[-2]

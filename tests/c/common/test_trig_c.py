@@ -1,4 +1,4 @@
-"""Accuracy of the float runtime's own trigonometry (firmware_c/hf_trig.c) against double libm.
+"""Accuracy of the float runtime's own trigonometry (firmware_c/common/hf_trig.c) against double libm.
 
 The float filter uses its own sin/cos/atan2 so that the MCU and the host give the same bits; this
 asserts that they are also accurate: a dense sweep of 2,000,000 arguments, max error in ulps.

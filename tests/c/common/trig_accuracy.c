@@ -1,4 +1,4 @@
-/* Sweep the float runtime trigonometry (firmware_c/hf_trig.c) against double libm; tests/c/common/test_trig_c.py
+/* Sweep the float runtime trigonometry (firmware_c/common/hf_trig.c) against double libm; tests/c/common/test_trig_c.py
  * reads the printed maxima. A fixed LCG makes the sweep the same on every machine. */
 #include <math.h>
 #include <stdio.h>

@@ -1,4 +1,4 @@
-"""The C visual module's real 2-D FFT (firmware_c/hf_fft.c) against numpy.fft, every supported size."""
+"""The C visual module's real 2-D FFT (firmware_c/visual/hf_fft.c) against numpy.fft, every supported size."""
 import numpy as np
 import pytest
 

@@ -1,4 +1,4 @@
-"""The C keyframe tracker (firmware_c/hf_keyframe.c, mode "improved") against pyref's VisualYaw(mode="improved")
+"""The C keyframe tracker (firmware_c/visual/hf_keyframe.c, mode "improved") against pyref's VisualYaw(mode="improved")
 frame by frame, on short simulated scenarios (full length: bench/visual_cross_check.py --mode improved), on
 rendered views with bad frames, settings, attitudes and an abrupt bank out of the key's view, through the
 pipeline, and on hostile inputs under ASan/UBSan.

@@ -1,4 +1,4 @@
-"""firmware_c/hf_level.c (float) against pyref/vision/levelling.py (double): the tilt from a quaternion and from an
+"""firmware_c/visual/hf_level.c (float) against pyref/vision/levelling.py (double): the tilt from a quaternion and from an
 up vector, levelling and its inverse, the closed-form similarity and the robust fit."""
 import ctypes
 import math

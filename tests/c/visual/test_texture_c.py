@@ -1,5 +1,5 @@
 """Texture-chosen key windows: pyref/vision/texture.py's select_windows against OpenCV step by step and
-against the former cv2-based selection, and the C (firmware_c/hf_texture.c) choosing exactly pyref's windows
+against the former cv2-based selection, and the C (firmware_c/visual/hf_texture.c) choosing exactly pyref's windows
 on simulated frames, random images, exact ties and near-ties, and small images where the borders reflect.
 """
 import ctypes

@@ -1,4 +1,4 @@
-"""The C visual yaw (firmware_c/hf_visual.c, paper mode) against pyref's VisualYaw frame by frame, on the
+"""The C visual yaw (firmware_c/visual/hf_visual.c, paper mode) against pyref's VisualYaw frame by frame, on the
 simulator's scenarios (short here; full length: bench/visual_cross_check.py), and on rendered mountings.
 
 Bounds (issue 12): the same valid/invalid decision on >= 99.5 % of frames, |delta yaw change| <= 1e-4 rad per

@@ -1,4 +1,4 @@
-"""The visual module's own float exp, log and round (firmware_c/hf_vmath.c) against numpy in double."""
+"""The visual module's own float exp, log and round (firmware_c/visual/hf_vmath.c) against numpy in double."""
 import ctypes
 
 import numpy as np

@@ -1,5 +1,5 @@
 """Bicubic affine re-sampling: pyref/vision/resample.py's warp_cubic (numpy, exact coordinates) against the C
-(firmware_c/hf_warp.c) to float precision, against cv2.warpAffine INTER_CUBIC within OpenCV's 1/32 px coordinate
+(firmware_c/visual/hf_warp.c) to float precision, against cv2.warpAffine INTER_CUBIC within OpenCV's 1/32 px coordinate
 quantization, and exactly the shifted pixels on integer translations.
 """
 import ctypes
