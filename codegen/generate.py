@@ -121,7 +121,7 @@ def _share_reciprocals(body: str) -> str:
     return decl + body
 
 
-# Arguments the runtime keeps side by side in one struct (HfState: q then Σ; the innovation structs:
+# Arguments the runtime keeps side by side in one struct (HfEkfState: q then Σ; the innovation structs:
 # y, S, nis) travel as one pointer with offsets: a Cortex-M4F passes four pointers in registers, so no
 # kernel takes an argument on the stack, and the caller sets up fewer.
 _PACKED_IN = {("q", "Sigma"): "x"}
