@@ -149,8 +149,6 @@ def test_no_issue_numbers_in_readme_and_docs():
     assert found == {}
 
 
-@pytest.mark.xfail(strict=True, reason="firmware_c's comments still name issues on this branch; the firmware "
-                                       "move removes them: then delete this marker")
 def test_no_issue_numbers_in_firmware_c():
     found = {p.relative_to(REPO).as_posix(): refs for p, text in text_files(REPO / "firmware_c")
              if (refs := issue_references(text, markdown=p.suffix == ".md"))}
