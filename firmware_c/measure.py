@@ -14,15 +14,13 @@ Needs arm-none-eabi-gcc/binutils, qemu-system-arm and a host gcc; a missing one 
 """
 from __future__ import annotations
 
-import hashlib
-import os
 import re
 import shutil
 import subprocess
 import tempfile
 from pathlib import Path
 
-from hoverfuse.firmware_c.shared_library import compiler, compiler_identity
+from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
 PLUGIN_SOURCE = HERE / "m4f" / "qemu_insn_count.c"
@@ -44,16 +42,8 @@ def _run(cmd, **kw) -> str:
 
 
 def plugin_path(source: Path = PLUGIN_SOURCE) -> Path:
-    """A QEMU plugin, built on first use into a folder keyed by its source and the host compiler."""
-    cc = compiler()
-    key = hashlib.sha256(source.read_bytes() + compiler_identity(cc).encode()).hexdigest()[:16]
-    lib = Path(tempfile.gettempdir()) / f"hoverfuse-qemu-plugin-{key}" / f"lib{source.stem}.so"
-    if not lib.exists():
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        tmp = lib.with_suffix(f".{os.getpid()}.tmp")
-        _run([*cc, "-shared", "-fPIC", "-O2", str(source), "-o", str(tmp)])
-        tmp.replace(lib)  # atomic: a parallel run never loads a half-written plugin
-    return lib
+    """A QEMU plugin, built on first use into the per-user build cache (shared_library.py)."""
+    return build_shared_library(source.stem, [source], [], ["-fPIC", "-O2"])
 
 
 def symbol_address(elf: Path, name: str) -> int:
