@@ -262,7 +262,17 @@ def emit(kernels: list[ca.Function], api_outs: list[list[str]], precision: str, 
         code = to_float(code)
     code, header = annotate(code, header, _kernel_parameters(kernels, api_outs))
     header = f"#ifndef {guard}\n#define {guard}\n{header}#endif /* {guard} */\n"
+    code = _include_own_header(code, basename)
     return {f"{basename}.c": top + code, f"{basename}.h": top + header}
+
+
+def _include_own_header(code: str, basename: str) -> str:
+    """The .c includes its own header, so each definition follows its prototype (-Wmissing-prototypes) and
+    a prototype that drifted from its definition is a compile error."""
+    anchor = "#include <math.h>\n"
+    if anchor not in code:
+        raise ValueError("generated C without #include <math.h>: where its own header goes is unknown")
+    return code.replace(anchor, f'{anchor}#include "{basename}.h"\n', 1)
 
 
 def generate(out_dir, precision: str = "float", prefix: str = "hfk_",
