@@ -8,8 +8,16 @@
 
 #include "hf_real.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 void hf_trig_sincos(hf_real x, hf_real *s, hf_real *c);
 hf_real hf_trig_atan2(hf_real y, hf_real x);
 hf_real hf_trig_asin(hf_real x);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

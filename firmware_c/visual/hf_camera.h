@@ -4,6 +4,10 @@
 
 #include "hf_status.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define HF_CAMERA_RADTAN 0       /* radial-tangential k1 k2 p1 p2 [k3] (OpenCV, EuRoC) */
 #define HF_CAMERA_EQUIDISTANT 1  /* Kannala-Brandt k1..k4 (OpenCV fisheye) */
 #define HF_CAMERA_UNDISTORT_ITERATIONS 20
@@ -29,5 +33,9 @@ void hf_camera_normalize(const HfCamera *cam, float u, float v, float *x, float 
  * CameraModel.pixels. All-zero coefficients are the plain pinhole. About 20 (radtan) or 40 (equidistant,
  * with hf_trig_atan2) float operations. */
 void hf_camera_distort(const HfCamera *cam, float x, float y, float *u, float *v);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -12,6 +12,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define HF_FFT_MIN_LOG2 5
 #define HF_FFT_MAX_LOG2 7
 #define HF_FFT_MAX_N (1 << HF_FFT_MAX_LOG2)
@@ -73,5 +77,9 @@ float *hf_fft_irfft2_prepared(HfFft *f, HfFftComplex *prepared, HfFftComplex *sc
  * HF_FFT_SPREAD(n, y, x) of the returned floats (column pairs outer, rows inner); prepared is spent. */
 float *hf_fft_irfft2_spread(HfFft *f, HfFftComplex *prepared, HfFftComplex *scratch);
 #define HF_FFT_SPREAD(n, y, x) (2 * (((x) >> 1) * (n) + (y)) + 1 - ((x) & 1))
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -12,6 +12,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define HF_LEVEL_MAX_POINTS 16
 
 /* p_B = s R(beta) p_A + t */
@@ -51,5 +55,9 @@ void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_
  * inlier count, or 0 (fit undefined) when fewer than max(2, min_inliers) points or inliers remain. */
 int hf_level_robust_fit(const float *a, const float *b, int n, float threshold, int min_inliers,
                         float sigma_floor, HfLevelRigidFit *fit);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

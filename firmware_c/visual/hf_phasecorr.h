@@ -10,6 +10,10 @@
 
 #include "hf_fft.h"
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 typedef struct {
     float d[2];   /* displacement (dx, dy) of the current patch relative to the reference, px */
     float peak;   /* correlation peak height (1 for an exact circular shift) */
@@ -48,5 +52,9 @@ void hf_phasecorr_correlate_into(HfFft *f, const HfFftComplex *ref, const HfFftC
                           int subpixel, HfPhasecorrPeak *out);
 /* The same with prod = ref (overwritten) and scratch = surface (n * n floats). */
 void hf_phasecorr_correlate(HfFft *f, HfFftComplex *ref, const HfFftComplex *cur, float *surface, int subpixel, HfPhasecorrPeak *out);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -8,6 +8,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define HF_ROBUST_MAX 16
 
 /* Homography u ~ M x (M22 = 1) between normalized points; scale (fu, fv) turns normalized distances into
@@ -21,5 +25,9 @@ int hf_robust_homography(const float *x, const float *u, int k, const float scal
 int hf_robust_similarity(const float *src, const float *dst, int k, float threshold, float A[6], uint8_t *inlier);
 /* Least-squares similarity over the points with mask[i] != 0 (mask NULL: all), as complex a and t. */
 void hf_robust_fit_similarity(const float *src, const float *dst, int k, const uint8_t *mask, float a[2], float t[2]);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

@@ -6,6 +6,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 #define HF_TEXTURE_MAX_WINDOWS 16
 #define HF_TEXTURE_MAX_P 128            /* patch sizes 32, 64, 128 (any P in 4..128 works) */
 #define HF_TEXTURE_MAX_CANDIDATES 1280  /* 752 x 480: 273 candidates at P = 64, 1260 at P = 32 */
@@ -35,5 +39,9 @@
  * (tests/c/visual/test_texture_c.py) and the stack are in docs/figures.md. */
 int hf_texture_select(const uint8_t *img, int width, int height, int stride, int P, int n_windows,
                       float min_score, float rel_score, int origins[][2]);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif

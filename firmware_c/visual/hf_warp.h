@@ -5,6 +5,10 @@
 
 #include <stdint.h>
 
+#ifdef __cplusplus
+extern "C" {
+#endif
+
 /* out[r * P + c] = bicubic (Keys a = -0.75, OpenCV's INTER_CUBIC kernel and weight formulas) of img at
  *   x = A[0] c + A[1] r + A[2],  y = A[3] c + A[4] r + A[5]   (A row-major 2x3, OpenCV's inverse map).
  * Unlike OpenCV, the coordinates are not rounded to 1/32 px and no weight table is used, so the C and
@@ -17,5 +21,9 @@
  * slower). No scratch memory. The instruction counts on the Cortex-M4F (tests/c/visual/test_texture_c.py)
  * and the stack are in docs/figures.md. */
 int hf_warp_cubic(const uint8_t *img, int width, int height, int stride, const float A[6], int P, float *out);
+
+#ifdef __cplusplus
+}
+#endif
 
 #endif
