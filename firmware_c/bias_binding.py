@@ -91,6 +91,7 @@ class CBiasLibrary:
             "hf_bias_get_state": [P(self.Bias), P(self.State)], "hf_bias_set_state": [P(self.Bias), P(self.State)],
             "hf_bias_get_gyro_bias": [P(self.Bias), P(r)], "hf_bias_get_accel_bias": [P(self.Bias), P(r)],
             "hf_bias_get_attitude_sigma": [P(self.Bias), P(r)], "hf_bias_get_quaternion": [P(self.Bias), P(r)],
+            "hf_bias_get_euler": [P(self.Bias), P(r)],
             "hf_bias_get_rest": [P(self.Bias), P(ctypes.c_uint32)],
             "hf_bias_get_counters": [P(self.Bias), P(self.Counters)],
             "hf_bias_get_flags": [P(self.Bias), P(ctypes.c_uint32)],
@@ -217,6 +218,10 @@ class CBias:
 
     def get_accel_bias(self):
         return np.array(self._get("hf_bias_get_accel_bias", (self.L.real * 3)())[:], dtype=self.L.dtype)
+
+    def get_euler(self):
+        """roll, pitch, yaw (Z-Y-X, rad) from hf_bias_get_euler."""
+        return np.array(self._get("hf_bias_get_euler", (self.L.real * 3)())[:], dtype=self.L.dtype)
 
     def get_attitude_sigma(self):
         return np.array(self._get("hf_bias_get_attitude_sigma", (self.L.real * 3)())[:], dtype=self.L.dtype)

@@ -775,6 +775,15 @@ HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4])
     return HF_OK;
 }
 
+HfStatus hf_bias_get_euler(const HfBias *f, hf_real rpy[3])
+{
+    if (f == NULL || rpy == NULL) {
+        return HF_ERR_ARG;
+    }
+    hf_trig_euler(f->state.q, rpy);
+    return HF_OK;
+}
+
 HfStatus hf_bias_get_gyro_bias(const HfBias *f, hf_real b[3])
 {
     if (f == NULL || b == NULL) {

@@ -15,7 +15,8 @@
  *                       every camera frame: hf_bias_update_heading(&f, yaw);
  *   the one-sample batch costs fewer M4F instructions than the separate calls (each call runs its own
  *   health test); the counts (tests/m4f/test_bias_m4f.py) are in docs/figures.md.
- *   hf_bias_get_quaternion(&f, q); hf_bias_get_gyro_bias(&f, bg); hf_bias_get_rest(&f, &at_rest); ...
+ *   hf_bias_get_quaternion(&f, q); hf_bias_get_euler(&f, rpy); hf_bias_get_gyro_bias(&f, bg);
+ *   hf_bias_get_rest(&f, &at_rest); ...
  *   save the learnt state: hf_bias_get_state(&f, &st); at the next boot hf_bias_set_state(&f, &st)
  *   (validated like every step), or hf_bias_restart(&f, acc, yaw) to re-level keeping the biases.
  *
@@ -189,6 +190,7 @@ HfStatus hf_bias_run_batch(HfBias *f, size_t n, const hf_real *gyro, const hf_re
                            const hf_real *yaw, hf_real *q_out, hf_real *state_out, uint8_t *status_out);
 
 HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4]);
+HfStatus hf_bias_get_euler(const HfBias *f, hf_real rpy[3]); /* roll, pitch, yaw (Z-Y-X), rad */
 HfStatus hf_bias_get_gyro_bias(const HfBias *f, hf_real b[3]);
 HfStatus hf_bias_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_BIAS_MODEL_GYRO_BIAS */
 /* sigma of the world-frame rotation-vector error, per axis (rad) */

@@ -3,6 +3,8 @@
 
 #include <math.h>
 
+#include "hf_macros.h"
+
 #ifdef HF_DOUBLE
 /* Double: libm, the same functions the Python reference calls. */
 void hf_trig_sincos(hf_real x, hf_real *s, hf_real *c)
@@ -70,3 +72,15 @@ float hf_trig_atan2(float y, float x)
 
 float hf_trig_asin(float x) { return hf_trig_atan2(x, sqrtf((1.0f - x) * (1.0f + x))); }
 #endif
+
+void hf_trig_euler(const hf_real q[4], hf_real rpy[3])
+{
+    hf_real sin_pitch = HF_R(2.0) * (q[0] * q[2] - q[1] * q[3]);
+    /* Rounding can push |sin| a hair past 1 at +-90 deg pitch; asin would return NaN there. */
+    sin_pitch = sin_pitch > HF_R(1.0) ? HF_R(1.0) : (sin_pitch < -HF_R(1.0) ? -HF_R(1.0) : sin_pitch);
+    rpy[0] = hf_trig_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
+                           q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
+    rpy[1] = hf_trig_asin(sin_pitch);
+    rpy[2] = hf_trig_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
+                           q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
+}

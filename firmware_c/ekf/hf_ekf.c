@@ -383,20 +383,10 @@ HfStatus hf_ekf_get_error_covariance(const HfEkf *ekf, hf_real Sigma[9])
 
 HfStatus hf_ekf_get_euler(const HfEkf *ekf, hf_real rpy[3])
 {
-    const hf_real *q;
-    hf_real sin_pitch;
     if (ekf == NULL || rpy == NULL) {
         return HF_ERR_ARG;
     }
-    q = STATE_Q(&ekf->state);
-    rpy[0] = hf_trig_atan2(HF_R(2.0) * (q[0] * q[1] + q[2] * q[3]),
-                     q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3]);
-    sin_pitch = HF_R(2.0) * (q[0] * q[2] - q[1] * q[3]);
-    /* Rounding can push |sin| a hair past 1 at +-90 deg pitch; asin would return NaN there. */
-    sin_pitch = sin_pitch > HF_R(1.0) ? HF_R(1.0) : (sin_pitch < HF_R(-1.0) ? HF_R(-1.0) : sin_pitch);
-    rpy[1] = hf_trig_asin(sin_pitch);
-    rpy[2] = hf_trig_atan2(HF_R(2.0) * (q[0] * q[3] + q[1] * q[2]),
-                     q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3]);
+    hf_trig_euler(STATE_Q(&ekf->state), rpy);
     return HF_OK;
 }
 

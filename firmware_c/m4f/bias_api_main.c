@@ -25,6 +25,7 @@ int main(void)
     bad |= hf_bias_update_heading_sigma(&f, 0.0f, 0.01f) != HF_OK;
     bad |= hf_bias_run_batch(&f, 1, gyro, acc, &dt, &yaw, NULL, NULL, NULL) != HF_OK;
     bad |= hf_bias_get_quaternion(&f, q) != HF_OK;
+    bad |= hf_bias_get_euler(&f, b) != HF_OK;
     bad |= hf_bias_get_gyro_bias(&f, b) != HF_OK;
     bad |= hf_bias_get_accel_bias(&f, b) != HF_OK;
     bad |= hf_bias_get_attitude_sigma(&f, b) != HF_OK;

@@ -32,7 +32,7 @@ LDFLAGS = [*CPU, "-nostartfiles", "-T", str(FIRMWARE / "m4f" / "mps2_an386.ld"),
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
-ALLOWED = {"memcpy", "memset", "sqrtf", "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin"}
+ALLOWED = {"memcpy", "memset", "sqrtf", "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin", "hf_trig_euler"}
 UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
@@ -42,8 +42,8 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # 8 KB of text for the gyro-bias build (-DHF_BIAS_WITH_ACCEL_BIAS=0: 8,152 B), 512 B of stack (336 B).
 # NOT met: 8 KB for the accel-bias model built alone (-DHF_BIAS_WITH_GYRO_BIAS=0): 11,794 B, its accel
 # kernel alone 3.1 KB; both models linked, 16,046 B; and a program that links every call (bias_api_main.c:
-# save/restore, restart, the getters besides the bench's calls), 8,668 B (b_g) and 12,246 B (b_a): ceilings
-# at the measured figures. The separate
+# save/restore, restart, the getters besides the bench's calls), 8,882 B (b_g) and 12,460 B (b_a): ceilings
+# at the measured figures (the Euler getter added 214 B: hf_trig_euler and the asin it links). The separate
 # calls (hf_bias_predict + hf_bias_update_accel, heading every 10th, gates off; each call its own health
 # test): 1,402.3 and 2,391.1, ceilings at the measured figures rounded up. (The counts have a fraction:
 # the batch call's own entry and exit over its 1,000 samples.) Where they go: docs/bias_filter.md "Cost on
@@ -51,7 +51,7 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
 # figures have 0-40 B of margin, so another compiler version can fail them without a regression.
 BUDGET = {"step_g": 1200, "step_ga": 2000, "calls_g": 1403, "calls_ga": 2392, "text_g": 8192, "text_ga": 11794,
-          "text_all": 16046, "text_g_api": 8668, "text_ga_api": 12246, "stack": 512}
+          "text_all": 16046, "text_g_api": 8882, "text_ga_api": 12460, "stack": 512}
 
 
 def _run(cmd, **kw):

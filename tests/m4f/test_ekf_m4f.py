@@ -24,7 +24,7 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 HEAP = {"malloc", "free", "calloc", "realloc", "_malloc_r", "_free_r", "sbrk", "_sbrk"}
 ALLOWED = {"memcpy", "memset", "sqrtf", "hfk_init", "hfk_predict", "hfk_update_accel", "hfk_update_heading",
-           "hfk_covariance", "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin"}
+           "hfk_covariance", "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin", "hf_trig_euler"}
 N_STEPS = 2000
 
 

@@ -1,18 +1,22 @@
 """The bias-aware C filter's getters (hf_bias.h) against values, on constructed sequences (host float build):
-the biases, the attitude sigma, the rest flag and the counters of rest updates, gate rejections and dynamic
+the biases, the Euler angles, the attitude sigma, the rest flag and the counters of rest updates, gate rejections and dynamic
 samples.
 
 The sequence, 200 Hz, from a level start: 4 s still (a constant gyro bias, small noise), 1 s turning about
 the vertical (level: the accelerometer still reads g) with five 8 m/s² spikes, 1.5 s still with the
 accelerometer tilted by 0.66 rad (|a| = g: a pull the gate refuses as its innovation grows).
 """
+import ctypes
+
 import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
+from support.views import body_R, quat_of
 
 OK, REJECTED_GATE = 0, 9
+ERR_ARG = 1
 FLAG_DYNAMIC, FLAG_ACCEL_REJECTED, FLAG_REST = 0x02, 0x04, 0x10
 DT, G = 0.005, 9.81
 BIAS = np.array([0.01, -0.006, 0.004])
@@ -125,3 +129,25 @@ def test_bias_getters_read_a_restored_state(accel_bias):
     assert np.array_equal(f.get_accel_bias(), np.float32([0.03, -0.02, 0.01] if accel_bias else [0.0, 0.0, 0.0]))
     diag = np.array(st.P[:], dtype=np.float32)[[0, f.n, 2 * f.n - 1]]
     assert np.array_equal(f.get_attitude_sigma(), np.sqrt(diag))
+
+
+@pytest.mark.parametrize("precision,tol", [("float", 2e-6), ("double", 1e-12)])
+def test_euler_getter_returns_the_angles_the_attitude_was_made_from(precision, tol):
+    """hf_bias_get_euler of q = quat(Rz(yaw) Ry(pitch) Rx(roll)) gives (roll, pitch, yaw) back, within a few
+    float ulps (the runtime's atan2 is within 2.8 ulp); at pitch ±90° the sine rounds past 1 and the angle
+    is clamped to ±π/2, not NaN; a NULL output is HF_ERR_ARG."""
+    rng = np.random.default_rng(7)
+    f = CBias(BiasEkfSettings(), library=CBiasLibrary(precision))
+    assert f.init([0.0, 0.0, G], 0.0) == OK
+    cases = [rng.uniform([-np.pi, -1.5, -np.pi], [np.pi, 1.5, np.pi]) for _ in range(20)]
+    for roll, pitch, yaw in cases:
+        f.f.state.q[:] = quat_of(body_R(yaw, roll, pitch))
+        np.testing.assert_allclose(f.get_euler(), [roll, pitch, yaw], rtol=0, atol=tol)
+    # ±90° pitch with q0 = |q2| one ulp above sqrt(1/2): the sine 2 q0 q2 rounds past ±1; clamped, the pitch
+    # is ±π/2 (asin(1) = atan2(1, 0)) to the precision's rounding of π/2, where unclamped it is NaN
+    half = np.nextafter(f.L.dtype(np.sqrt(0.5)), f.L.dtype(1.0))
+    for sign in (1.0, -1.0):
+        f.f.state.q[:] = [half, 0.0, sign * half, 0.0]
+        assert 2 * half * half > 1 and abs(f.get_euler()[1] - sign * np.pi / 2) <= 2 * np.finfo(f.L.dtype).eps
+    assert f.L.lib.hf_bias_get_euler(ctypes.byref(f.f), None) == ERR_ARG
+    assert f.L.lib.hf_bias_get_euler(None, (f.L.real * 3)()) == ERR_ARG
