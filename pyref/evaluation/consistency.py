@@ -190,6 +190,33 @@ def markdown(report: dict) -> list[str]:
     return lines + [""]
 
 
+AXIS_COLOURS = {"x": "tab:red", "y": "tab:green", "z": "tab:blue"}  # bias.png: one colour per axis
+FILTER_LINES = {"imu_only": dict(ls=":", lw=1.0), "fused": dict(ls="-", lw=1.0)}  # truth: dashed
+
+
+def bias_figure(plt, series: dict, biases):
+    """bias.png's figure: each filter's bias estimates (colour per axis, line style per filter) and the
+    simulator's truth (dashed, in the axis colour) when there is one; legends beside the axes."""
+    fig, axes = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    t0 = min(c["t_ns"][0] for c in series.values())
+    for ax, prefix, label, true in ((axes[0], "bg", "gyro bias [rad/s]", None if biases is None else biases.gyro),
+                                    (axes[1], "ba", "accel bias [m/s²]", None if biases is None else biases.accel)):
+        for key, c in series.items():
+            for axis in "xyz":
+                ax.plot((c["t_ns"] - t0) * 1e-9, c[f"{prefix}_{axis}"], color=AXIS_COLOURS[axis],
+                        label=f"{key} {axis}", **FILTER_LINES.get(key, dict(ls="-.", lw=1.0)))
+        if true is not None:
+            for i, axis in enumerate("xyz"):
+                ax.plot((biases.t_ns - t0) * 1e-9, true[:, i], ls="--", lw=1.6, color=AXIS_COLOURS[axis],
+                        alpha=0.7, label=f"truth {axis}")
+        ax.set_ylabel(label)
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+    axes[0].set_title("Bias estimates" + (" against the simulator's truth" if biases is not None else ""))
+    axes[1].set_xlabel("time [s]")
+    fig.tight_layout()
+    return fig
+
+
 def write_figures(run_dir, seq_dir, out_dir) -> list[str]:
     """bias.png: the bias estimates of each filter, with the truth where there is one."""
     import matplotlib
@@ -200,20 +227,7 @@ def write_figures(run_dir, seq_dir, out_dir) -> list[str]:
     series = {k: c for k, c in series.items() if "bg_x" in c and np.isfinite(c["bg_x"]).any()}
     if not series:
         return []
-    fig, axes = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
-    t0 = min(c["t_ns"][0] for c in series.values())
-    for ax, prefix, label, true in ((axes[0], "bg", "gyro bias [rad/s]", None if biases is None else biases.gyro),
-                                    (axes[1], "ba", "accel bias [m/s²]", None if biases is None else biases.accel)):
-        for key, c in series.items():
-            for i, axis in enumerate("xyz"):
-                ax.plot((c["t_ns"] - t0) * 1e-9, c[f"{prefix}_{axis}"], lw=0.8, label=f"{key} {axis}")
-        if true is not None:
-            for i, axis in enumerate("xyz"):
-                ax.plot((biases.t_ns - t0) * 1e-9, true[:, i], "k--", lw=0.6, label="truth" if i == 0 else None)
-        ax.set_ylabel(label)
-        ax.legend(fontsize=6, ncol=4)
-    axes[1].set_xlabel("t [s]")
-    fig.tight_layout()
+    fig = bias_figure(plt, series, biases)
     fig.savefig(Path(out_dir) / "bias.png", dpi=100)
     plt.close(fig)
     return ["bias.png"]

@@ -15,6 +15,13 @@ STYLE = {"imu_only": dict(ls="--", lw=1.0, color="tab:red", label="IMU EKF"),
 PEER_COLOURS = ("tab:green", "tab:orange", "tab:purple", "tab:brown", "tab:pink", "tab:olive")
 GT_STYLE = dict(ls="-", lw=0.8, color="k", label="Ground truth", zorder=5)  # thin, on top
 MAX_POINTS = 20000  # plotting every sample of an hour-long log only makes the PNG slow to draw
+# Fig. 9's y-scale: the initial P gives a ±3σ spike at t = 0 that would flatten the rest, so the limits
+# come from the samples after the first SKIP_S seconds: ±MARGIN × their PCT-th percentile of |value|
+SKIP_S, PCT, MARGIN = 5.0, 99.0, 1.2
+# legends beside the axes, never over the data (Fig. 7, bias.png)
+OUTSIDE = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0, fontsize=8)
+MARKERS = ("o", "s", "^", "v", "D", "x", "+", "*")  # errors_rpy: one per estimator, so coinciding lines show
+MARKS = 15  # errors_rpy: markers per line
 # file name -> what it shows (report.md's captions)
 CAPTIONS = {
     "fig4_visual_yaw.png": "Fig. 4 — the visual yaw against the ground truth, and its absolute error.",
@@ -24,7 +31,7 @@ CAPTIONS = {
     "fig8_yaw_errors.png": "Fig. 8 — yaw absolute error and mean accumulated error of both filters.",
     "fig9_quaternion_errors.png": "Fig. 9 — quaternion errors against ±3σ of the filter's P.",
     "errors_rpy.png": "Roll, pitch and yaw error over time of every estimator, peers included.",
-    "bias.png": "Estimated gyro and accelerometer biases against the simulator's truth (issue 11).",
+    "bias.png": "Estimated gyro and accelerometer biases against the simulator's truth.",
 }
 
 
@@ -42,17 +49,45 @@ def style_of(key: str, peers: list[str]) -> dict:
     return dict(ls="-", lw=0.8, color=colour, label=key)
 
 
+def rpy_style(key: str, peers: list[str], j: int, n: int, points: int) -> dict:
+    """errors_rpy's style of the j-th of n estimators (a line of ``points`` points): its colour and dashes,
+    a marker of its own on MARKS points of it (staggered, so coinciding lines still show every marker) and
+    a z-order that falls with the line width (thinner lines drawn over thicker ones)."""
+    s = style_of(key, peers)
+    step = max(1, points // MARKS)
+    return dict(s, marker=MARKERS[j % len(MARKERS)], markersize=4, markevery=(j * step // n, step),
+                zorder=3.0 - s["lw"] / 10.0)
+
+
 class _Figures:
     """Saves figures into one folder and keeps the names written."""
 
-    def __init__(self, plt, out_dir: Path):
+    def __init__(self, plt, out_dir: Path, keep: bool = False):
         self.plt, self.out_dir, self.written = plt, out_dir, []
+        self.kept = {} if keep else None  # keep=True: the figures stay open, by name (tests inspect them)
 
     def save(self, fig, name: str) -> None:
         fig.tight_layout()
         fig.savefig(self.out_dir / name, dpi=110)
-        self.plt.close(fig)
+        if self.kept is None:
+            self.plt.close(fig)
+        else:
+            self.kept[name] = fig
         self.written.append(name)
+
+
+def robust_limit(t: np.ndarray, *values: np.ndarray) -> float | None:
+    """Half-height of a symmetric y-range that shows ``values`` after the first SKIP_S seconds of ``t``:
+    MARGIN × the PCT-th percentile of their |value| (all samples when the series is shorter)."""
+    late = (t - t[0]) >= SKIP_S
+    if late.sum() < 10:
+        late = np.ones(len(t), dtype=bool)
+    v = np.abs(np.concatenate([np.asarray(x)[late] for x in values]))
+    v = v[np.isfinite(v)]
+    if len(v) == 0:
+        return None
+    lim = MARGIN * float(np.percentile(v, PCT))
+    return lim if lim > 0 else None
 
 
 def fig_visual(figs: _Figures, vis: dict) -> None:
@@ -87,13 +122,13 @@ def fig_quaternion(figs: _Figures, series: dict, filters: list[str]) -> None:
 
 def fig_euler(figs: _Figures, series: dict, filters: list[str]) -> None:
     ref = series[filters[-1]]
-    fig, axes = figs.plt.subplots(3, 1, figsize=(8, 8), sharex=True)
+    fig, axes = figs.plt.subplots(3, 1, figsize=(11, 8), sharex=True)
     for i, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"))):
         ax.plot(*_thin(ref["t"], ref["euler_gt"][:, i]), **GT_STYLE)
         for k in filters:
             s = dict(STYLE[k], label=f"{STYLE[k]['label']} (α = {series[k]['alpha'][name]:.5f})")
             ax.plot(*_thin(series[k]["t"], series[k]["euler_est"][:, i]), **s)
-        ax.set_ylabel(f"{name} [rad]"), ax.legend(fontsize=8)
+        ax.set_ylabel(f"{name} [rad]"), ax.legend(**OUTSIDE)
     axes[0].set_title("Fig. 7 — Euler angles"), axes[-1].set_xlabel("time [s]")
     figs.save(fig, "fig7_euler.png")
 
@@ -118,8 +153,12 @@ def fig_sigma(figs: _Figures, series: dict, with_p: list[str]) -> None:
             ax.plot(tt, ee, color=STYLE[k]["color"], lw=0.8, label="error")
             ax.plot(tt, ss, "k--", lw=0.8, label="±3σ")
             ax.plot(tt, -ss, "k--", lw=0.8)
+            lim = robust_limit(t, qe[:, i], s3[:, i])
+            if lim is not None:
+                ax.set_ylim(-lim, lim)
             ax.set_ylabel(f"q{i}")
-        axes[0, c].set_title(f"Fig. 9 — {STYLE[k]['label']}: error and ±3σ")
+        axes[0, c].set_title(f"Fig. 9 — {STYLE[k]['label']}: error and ±3σ\n"
+                             f"(y-scale: {PCT:g}th percentile after the first {SKIP_S:g} s)", fontsize=10)
         axes[0, c].legend(fontsize=8), axes[-1, c].set_xlabel("time [s]")
     figs.save(fig, "fig9_quaternion_errors.png")
 
@@ -128,9 +167,9 @@ def fig_errors_rpy(figs: _Figures, series: dict, keys: list[str], peers: list[st
     """Roll, pitch and yaw error over time, one line per estimator (each aligned by its initial yaw)."""
     fig, axes = figs.plt.subplots(3, 1, figsize=(8, 8), sharex=True)
     for i, (ax, name) in enumerate(zip(axes, ("roll", "pitch", "yaw"))):
-        for k in keys:
-            err = series[k]["euler_est"][:, i] - series[k]["euler_gt"][:, i]
-            ax.plot(*_thin(series[k]["t"], err), **style_of(k, peers))
+        for j, k in enumerate(keys):
+            tt, err = _thin(series[k]["t"], series[k]["euler_est"][:, i] - series[k]["euler_gt"][:, i])
+            ax.plot(tt, err, **rpy_style(k, peers, j, len(keys), len(tt)))
         ax.set_ylabel(f"{name} error [rad]")
     axes[0].legend(fontsize=8), axes[0].set_title("Attitude errors over time")
     axes[-1].set_xlabel("time [s]")
