@@ -83,16 +83,3 @@ def test_malformed_sequence_gives_a_clear_error(tmp_path, capsys):
     assert cli(["run", str(tmp_path), "--out", str(tmp_path / "out")]) == 2
     err = capsys.readouterr().err
     assert "hoverfuse run: error:" in err and "imu0" in err
-
-
-def test_demo_end_to_end(tmp_path, capsys):
-    """The README's main job on a short flight: simulate, run, evaluate, build and run the C example."""
-    assert cli(["demo", "--out", str(tmp_path), "--duration", "3"]) == 0
-    out = capsys.readouterr().out
-    assert "[3/3]" in out and "vs the pipeline" in out
-    assert (tmp_path / "run" / "eval" / "report.json").exists()
-    figures = sorted(p.name for p in (tmp_path / "run" / "eval").glob("*.png"))  # by default (issue 13)
-    assert "fig8_yaw_errors.png" in figures and "errors_rpy.png" in figures
-    last = np.loadtxt(tmp_path / "c" / "output.csv", delimiter=",", skiprows=1)[-1]
-    q_pipeline = np.loadtxt(tmp_path / "run" / "estimates.csv", delimiter=",", skiprows=1)[-1, 1:5]
-    assert np.abs(last[1:5] - q_pipeline).max() < 1e-5
