@@ -18,7 +18,7 @@ from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.vision.camera import CameraModel
 
 __all__ = [
-    "SequenceError", "FrameError", "ImuSensor", "ImuData", "CameraData", "GroundTruth", "Sequence",
+    "SequenceError", "FrameError", "FrameSizeError", "ImuSensor", "ImuData", "CameraData", "GroundTruth", "Sequence",
     "read_sequence", "read_imu", "read_camera", "read_groundtruth", "load_frame",
     "write_imu", "write_camera_index", "write_groundtruth", "mav0_dir",
 ]
@@ -48,6 +48,11 @@ class SequenceError(ValueError):
 
 class FrameError(SequenceError):
     """One camera frame cannot be used (missing, unreadable, wrong size)."""
+
+
+class FrameSizeError(FrameError):
+    """A frame that is not the size cam0/sensor.yaml states: the calibration does not fit it, so a run stops
+    (a missing or unreadable frame is a counted skip instead)."""
 
 
 @dataclass(frozen=True)
@@ -407,7 +412,7 @@ def load_frame(cam: CameraData, i: int) -> np.ndarray:
         raise FrameError(f"{f}: frame {i} is {img.dtype}, expected 8-bit grey")
     h, w = img.shape
     if (w, h) != (cam.camera.width, cam.camera.height):
-        raise FrameError(f"{f}: frame {i} is {w}x{h}, sensor.yaml says {cam.camera.width}x{cam.camera.height}")
+        raise FrameSizeError(f"{f}: frame {i} is {w}x{h}, sensor.yaml says {cam.camera.width}x{cam.camera.height}")
     return img
 
 

@@ -1,8 +1,9 @@
 """Camera frames decoded ahead of use in a thread pool, handed out in order.
 
 Decoding is the one part of a run that depends on nothing else, so it overlaps the visual yaw and the
-filter: libdeflate and OpenCV release the GIL while they work. A frame that is missing, unreadable or of
-the wrong size comes back as None with the reason, exactly as :func:`asl.load_frame` reports it.
+filter: libdeflate and OpenCV release the GIL while they work. A frame that is missing or unreadable comes
+back as None with the reason, exactly as :func:`asl.load_frame` reports it; a frame of the wrong size
+raises its :class:`asl.FrameSizeError` from ``get`` (the calibration does not fit it: the run stops).
 """
 from __future__ import annotations
 
@@ -33,6 +34,8 @@ def _decode(cam, i) -> tuple[np.ndarray | None, str | None, float]:
     t0 = time.perf_counter()
     try:
         image, error = read_frame(cam, i), None
+    except asl.FrameSizeError:
+        raise  # not a skip: get() raises it in the caller's thread
     except asl.FrameError as exc:
         image, error = None, str(exc)
     return image, error, time.perf_counter() - t0

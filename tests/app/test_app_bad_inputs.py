@@ -1,0 +1,40 @@
+"""`hoverfuse run` on inputs that would silently degrade it: each says so on the console or stops.
+
+Each test damages a copy of one short simulated hover (tests/support/sequences.py style) and compares the
+exit code, the console lines and the files written with what docs/pipeline.md states for that case.
+"""
+import shutil
+
+import cv2
+import numpy as np
+import pytest
+
+from hoverfuse.pyref.app.cli import main as cli
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.sim.simulator import simulate
+
+
+@pytest.fixture(scope="module")
+def seq(tmp_path_factory):
+    return simulate(tmp_path_factory.mktemp("badseq") / "hover", duration=2.0, seed=5)
+
+
+def copy(seq, tmp_path, name="copy"):
+    return shutil.copytree(seq, tmp_path / name)
+
+
+def run(src, out, *extra):
+    return cli(["run", str(src), "--out", str(out), "--no-progress", *extra])
+
+
+def test_a_wrong_size_frame_stops_naming_the_file_and_both_sizes(seq, tmp_path, capsys):
+    """One frame 64x48 in a 752x480 sequence: exit 2, the message names that file and both sizes."""
+    src = copy(seq, tmp_path)
+    cam = asl.read_camera(src / "mav0" / "cam0")
+    rng = np.random.default_rng(3)
+    cv2.imwrite(str(cam.files[6]), rng.integers(0, 255, (48, 64), dtype=np.uint8))
+    assert run(src, tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert f"{cam.files[6]}: frame 6" in err
+    assert f"is 64x48, sensor.yaml says {cam.camera.width}x{cam.camera.height}" in err
+    assert not (tmp_path / "out" / "fused.tum").exists()
