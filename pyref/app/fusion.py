@@ -10,13 +10,14 @@ registered frame to frame (Algorithm 1); a frame without a valid yaw gives no he
 gyro carries on.
 
 Bad data never stops the run: a rejected call (NaN sample, implausible value) leaves the filter as it
-was and is counted; a gap longer than the filter's dt_max is bridged in dt_max steps; an unreadable
+was and is counted (NaN/Inf IMU rows also get a console warning); a gap longer than the filter's dt_max is bridged in dt_max steps; an unreadable
 frame is a counted skip.
 """
 from __future__ import annotations
 
 import json
 import math
+import sys
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -191,13 +192,28 @@ class _NoFrames:
         return None
 
 
+def say(line: str) -> None:
+    """A console line of `hoverfuse run` (stderr: stdout keeps the result line)."""
+    print(f"hoverfuse run: {line}", file=sys.stderr)
+
+
+def _read(seq_path) -> asl.Sequence:
+    """The sequence, with a console warning for NaN/Inf IMU rows."""
+    seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
+    if len(seq.imu.t_ns) < 2:
+        raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
+    imu = seq.imu
+    if imu.n_nan:
+        say(f"warning: {imu.n_nan} IMU row(s) hold NaN or Inf, the first at line {imu.first_nan_line} of "
+            f"{imu.source}; the filters reject those samples (counted in summary.json)")
+    return seq
+
+
 def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
     """Run both filters over the sequence, write the outputs into out_dir, return the summary."""
     config = (config or RunConfig()).validate()
     t_start = time.perf_counter()
-    seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
-    if len(seq.imu.t_ns) < 2:
-        raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
+    seq = _read(seq_path)
     settings = estimators.model_settings(seq.imu, config)
     frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
     with frames:

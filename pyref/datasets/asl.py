@@ -74,6 +74,8 @@ class ImuData:
     accel: np.ndarray  # (N, 3) m/s², IMU frame (specific force)
     sensor: ImuSensor
     n_nan: int = 0     # samples with a non-finite gyro/accel value (kept; the filter rejects them)
+    first_nan_line: int | None = None  # data.csv line of the first of them
+    source: Path | None = None         # the data.csv read
 
 
 @dataclass
@@ -301,8 +303,9 @@ def read_imu(path) -> ImuData:
     names, rows = _read_csv(csv, IMU_COLUMNS)
     t = _timestamps(csv, rows)
     v = _floats(csv, rows, 1, 6, names, finite=False)
-    return ImuData(t_ns=t, gyro=v[:, :3].copy(), accel=v[:, 3:].copy(), sensor=sensor,
-                   n_nan=int(np.count_nonzero(~np.isfinite(v).all(axis=1))))
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    return ImuData(t_ns=t, gyro=v[:, :3].copy(), accel=v[:, 3:].copy(), sensor=sensor, n_nan=len(bad),
+                   first_nan_line=rows[bad[0]][0] if len(bad) else None, source=csv)
 
 
 def read_camera(path, name: str = "cam0") -> CameraData:

@@ -38,3 +38,20 @@ def test_a_wrong_size_frame_stops_naming_the_file_and_both_sizes(seq, tmp_path, 
     assert f"{cam.files[6]}: frame 6" in err
     assert f"is 64x48, sensor.yaml says {cam.camera.width}x{cam.camera.height}" in err
     assert not (tmp_path / "out" / "fused.tum").exists()
+
+
+def test_nan_and_inf_imu_rows_warn_with_the_count_and_the_first_line(seq, tmp_path, capsys):
+    """NaN in line 41, Inf in line 90: one warning naming 2 rows and line 41; the run still succeeds."""
+    src = copy(seq, tmp_path)
+    csv = src / "mav0" / "imu0" / "data.csv"
+    lines = csv.read_text().splitlines()
+    for number, value in ((41, "nan"), (90, "inf")):
+        cells = lines[number - 1].split(",")
+        cells[4] = value
+        lines[number - 1] = ",".join(cells)
+    csv.write_text("\n".join(lines) + "\n")
+    assert run(src, tmp_path / "out") == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "NaN or Inf" in line]
+    assert len(warnings) == 1
+    assert "warning: 2 IMU row(s) hold NaN or Inf, the first at line 41 of" in warnings[0]
+    assert str(csv.resolve()) in warnings[0] or str(csv) in warnings[0]
