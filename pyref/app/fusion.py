@@ -9,9 +9,13 @@ prediction at t_f, so its heading update is applied at the time it was taken. Th
 registered frame to frame (Algorithm 1); a frame without a valid yaw gives no heading update and the
 gyro carries on.
 
-Bad data never stops the run: a rejected call (NaN sample, implausible value) leaves the filter as it
-was and is counted (NaN/Inf IMU rows also get a console warning); a gap longer than the filter's dt_max is bridged in dt_max steps; an unreadable
-frame is a counted skip.
+Bad samples do not stop the run: a rejected call (NaN sample, implausible value) leaves the filter as it
+was and is counted (NaN/Inf IMU rows also get a console warning); a gap longer than the filter's dt_max is
+bridged in dt_max steps; a missing or unreadable frame is a counted skip. What would silently make the
+"fused" output an IMU-only one is said or stops the run: a sequence without cam0 (or ``imu_only``) runs
+IMU-only and says so on the console; a run in which no frame gives a visual yaw raises
+:class:`NoVisualYaw` with the counts, before writing anything; a frame of the wrong size raises
+:class:`~hoverfuse.pyref.datasets.asl.FrameSizeError`.
 """
 from __future__ import annotations
 
@@ -32,6 +36,11 @@ from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
 from hoverfuse.pyref.reference.ekf import EkfSettings, Status
+
+
+class NoVisualYaw(ValueError):
+    """No frame of the run gave a visual yaw: its "fused" output would be the IMU-only one."""
+
 
 @dataclass
 class RunConfig:
@@ -197,8 +206,8 @@ def say(line: str) -> None:
     print(f"hoverfuse run: {line}", file=sys.stderr)
 
 
-def _read(seq_path) -> asl.Sequence:
-    """The sequence, with a console warning for NaN/Inf IMU rows."""
+def _read(seq_path, imu_only: bool) -> asl.Sequence:
+    """The sequence, with the console lines for what degrades it: NaN/Inf IMU rows, no camera."""
     seq = asl.read_sequence(seq_path, groundtruth=False)  # the run uses none (evaluate reads it): 0.3 s saved
     if len(seq.imu.t_ns) < 2:
         raise ValueError(f"{seq_path}: the IMU stream needs at least 2 samples")
@@ -206,14 +215,31 @@ def _read(seq_path) -> asl.Sequence:
     if imu.n_nan:
         say(f"warning: {imu.n_nan} IMU row(s) hold NaN or Inf, the first at line {imu.first_nan_line} of "
             f"{imu.source}; the filters reject those samples (counted in summary.json)")
+    if imu_only:
+        say(f"IMU-only run (--imu-only): the camera of {seq.root} is not used; fused = IMU-only")
+        seq.cam = None
+    elif seq.cam is None:
+        say(f"IMU-only run: {seq.root} has no mav0/cam0, so no heading update; fused = IMU-only")
     return seq
 
 
-def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
-    """Run both filters over the sequence, write the outputs into out_dir, return the summary."""
+def _check_visual(seq_path, log: FrameLog) -> None:
+    """Raise NoVisualYaw when frames were given and none had a visual yaw."""
+    if len(log.t_ns) and not log.valid.any():
+        counts = ", ".join(f"{r} {c}" for r, c in sorted(log.reasons.items())) or "none processed"
+        raise NoVisualYaw(f"{seq_path}: no frame gave a visual yaw ({len(log.t_ns)} frames: {counts}), so the "
+                          f"fused output would be IMU-only; nothing written (give --imu-only to run "
+                          f"without the camera on purpose)")
+
+
+def run(seq_path, out_dir, config: RunConfig | None = None, imu_only: bool = False) -> dict:
+    """Run both filters over the sequence, write the outputs into out_dir, return the summary.
+
+    ``imu_only``: leave the camera out on purpose (said on the console). Without it, a sequence whose
+    frames give no visual yaw raises :class:`NoVisualYaw` before anything is written."""
     config = (config or RunConfig()).validate()
     t_start = time.perf_counter()
-    seq = _read(seq_path)
+    seq = _read(seq_path, imu_only)
     settings = estimators.model_settings(seq.imu, config)
     frames = FramePrefetcher(seq.cam, config.decode_threads) if seq.cam is not None else _NoFrames()
     with frames:
@@ -221,6 +247,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None) -> dict:
         t_loop = time.perf_counter()
         fusion.run(show_progress=config.progress)
         loop_s = time.perf_counter() - t_loop
+    _check_visual(seq_path, fusion.log)
     timing = {"png_decode_s": frames.decode_s, "frame_wait_s": frames.wait_s, "visual_yaw_s": fusion.visual_s,
               "filter_s": loop_s - frames.wait_s - fusion.visual_s}
     out = Path(out_dir)

@@ -63,6 +63,9 @@ def register(subparsers) -> None:
                         "(the bias models estimate it)")
     p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
                    help="threads decoding frames ahead of the visual yaw (default %(default)s)")
+    p.add_argument("--imu-only", action="store_true",
+                   help="leave the camera out on purpose (said on the console); without it, a run in which no "
+                        "frame gives a visual yaw stops with the counts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
     rosbag.add_bag_arguments(p.add_argument_group("ROS bags"))
     p.set_defaults(func=_main)
@@ -79,10 +82,10 @@ def _main(args) -> int:
                        decode_threads=args.decode_threads, progress=not args.no_progress).validate()
     bag = rosbag.bag_options(args)
     if len(args.sequence) > 1:
-        rows = run_many(args.sequence, args.out, config, args.jobs, bag)
+        rows = run_many(args.sequence, args.out, config, args.jobs, bag, imu_only=args.imu_only)
         print(render_table(rows), end="")
         return 1 if any("error" in r for r in rows) else 0
-    summary = run_source(args.sequence[0], args.out, config, bag)
+    summary = run_source(args.sequence[0], args.out, config, bag, imu_only=args.imu_only)
     f = summary["frames"]
     print(f"{summary['imu_samples']} IMU samples, {f['total']} frames ({f['valid_visual_yaw']} with a visual yaw, "
           f"skipped: {f['skipped'] or 'none'}), {summary['heading_updates']['used']} heading updates; "
@@ -90,14 +93,14 @@ def _main(args) -> int:
     return 0
 
 
-def run_source(source, out_dir, config: RunConfig, bag_options: dict | None = None) -> dict:
+def run_source(source, out_dir, config: RunConfig, bag_options: dict | None = None, imu_only: bool = False) -> dict:
     """Run an ASL folder, or a bag through its ASL conversion; return the summary."""
     out = Path(out_dir)
     if not rosbag.is_bag(source):
-        return run(source, out, config)
+        return run(source, out, config, imu_only=imu_only)
     converted = rosbag.convert(source, out / "sequence", overwrite=True,
                                progress=config.progress, **(bag_options or {}))
-    summary = run(out / "sequence", out, config)
+    summary = run(out / "sequence", out, config, imu_only=imu_only)
     summary["bag"] = converted
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -116,10 +119,10 @@ def output_names(sources) -> list[str]:
     return names
 
 
-def _job(source: str, out: str, config: RunConfig, bag_options: dict) -> dict:
+def _job(source: str, out: str, config: RunConfig, bag_options: dict, imu_only: bool = False) -> dict:
     t0 = time.perf_counter()
     try:
-        s = run_source(source, out, config, bag_options)
+        s = run_source(source, out, config, bag_options, imu_only)
     except (ValueError, OSError) as exc:  # the CLI's own error classes: report, go on with the others
         return {"sequence": source, "out": out, "error": str(exc), "seconds": time.perf_counter() - t0}
     return {"sequence": source, "out": out, "imu_samples": s["imu_samples"], "frames": s["frames"]["total"],
@@ -128,14 +131,16 @@ def _job(source: str, out: str, config: RunConfig, bag_options: dict) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
-def run_many(sources, out_dir, config: RunConfig, jobs: int = 1, bag_options: dict | None = None) -> list[dict]:
+def run_many(sources, out_dir, config: RunConfig, jobs: int = 1, bag_options: dict | None = None,
+             imu_only: bool = False) -> list[dict]:
     """Run every source into out_dir/<name>, ``jobs`` at a time; return one table row per source."""
     if jobs < 1:
         raise ValueError("--jobs must be at least 1")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     quiet = RunConfig(**{**vars(config), "progress": False})  # many bars on one terminal only garble it
-    args = [(str(s), str(out / name), quiet, bag_options or {}) for s, name in zip(sources, output_names(sources))]
+    args = [(str(s), str(out / name), quiet, bag_options or {}, imu_only)
+            for s, name in zip(sources, output_names(sources))]
     if jobs == 1:
         rows = [_job(*a) for a in args]
     else:

@@ -3,6 +3,7 @@
 Each test damages a copy of one short simulated hover (tests/support/sequences.py style) and compares the
 exit code, the console lines and the files written with what docs/pipeline.md states for that case.
 """
+import filecmp
 import shutil
 
 import cv2
@@ -25,6 +26,35 @@ def copy(seq, tmp_path, name="copy"):
 
 def run(src, out, *extra):
     return cli(["run", str(src), "--out", str(out), "--no-progress", *extra])
+
+
+def test_a_sequence_without_cam0_says_it_runs_imu_only(seq, tmp_path, capsys):
+    """No cam0: exit 0 and one console line that the run is IMU-only (fused = IMU-only files)."""
+    src = copy(seq, tmp_path)
+    shutil.rmtree(src / "mav0" / "cam0")
+    assert run(src, tmp_path / "out") == 0
+    err = capsys.readouterr().err.splitlines()
+    assert [line for line in err if "IMU-only" in line] == [
+        f"hoverfuse run: IMU-only run: {src.resolve()} has no mav0/cam0, so no heading update; fused = IMU-only"]
+    assert filecmp.cmp(tmp_path / "out" / "fused.tum", tmp_path / "out" / "imu_only.tum", shallow=False)
+
+
+def test_no_visual_yaw_stops_with_the_counts_unless_imu_only(seq, tmp_path, capsys):
+    """Every frame unreadable: exit 2 naming the counts, nothing written; --imu-only: exit 0, said so."""
+    src = copy(seq, tmp_path)
+    cam = asl.read_camera(src / "mav0" / "cam0")
+    for f in cam.files:
+        f.write_bytes(b"not a png")
+    n = len(cam.files)
+    assert run(src, tmp_path / "out") == 2
+    err = capsys.readouterr().err
+    assert f"no frame gave a visual yaw ({n} frames: no_image {n})" in err and "--imu-only" in err
+    assert not (tmp_path / "out" / "fused.tum").exists()
+    assert run(src, tmp_path / "out2", "--imu-only") == 0
+    err = capsys.readouterr().err
+    assert "IMU-only run (--imu-only)" in err
+    assert filecmp.cmp(tmp_path / "out2" / "fused.tum", tmp_path / "out2" / "imu_only.tum", shallow=False)
+    assert not (tmp_path / "out2" / "visual_yaw.csv").exists()
 
 
 def test_a_wrong_size_frame_stops_naming_the_file_and_both_sizes(seq, tmp_path, capsys):
