@@ -1,8 +1,10 @@
 """ROS bags (ROS1 ``.bag``, ROS2 folders) into ASL sequences, with ``rosbags`` (pure Python, no ROS needed).
 
 - IMU: ``sensor_msgs/Imu`` (angular_velocity, linear_acceleration).
-- Frames: ``sensor_msgs/Image`` (mono8, bgr8, rgb8) or ``CompressedImage``, written as grey PNGs (lossless,
-  so a raw or PNG-compressed frame keeps its pixels).
+- Frames: ``sensor_msgs/Image`` (mono8, mono16, rgb8, bgr8, rgba8, bgra8, yuv422; :data:`RAW_ENCODINGS`) or
+  ``CompressedImage`` (PNG or JPEG), written as 8-bit grey PNGs (lossless, so a raw mono8 or PNG-compressed
+  frame keeps its pixels; colour becomes OpenCV's grey, yuv422 its luma Y, 16 bits their high byte:
+  :func:`to_grey8`). Any other encoding or compressed format stops the conversion with an error naming it.
 - Ground truth: ``geometry_msgs/PoseStamped``, ``TransformStamped`` or ``nav_msgs/Odometry`` (the body's pose
   in the world).
 - Camera calibration: a cam0 ``sensor.yaml`` (``--calibration``), else the first ``CameraInfo``, whose mounting
@@ -12,7 +14,8 @@
 Topics are chosen by message type when one topic of the type exists. Times are the header stamps; within a
 topic, messages out of stamp order are sorted (counted), a repeated stamp keeps the first (counted), and an
 image that cannot be decoded keeps its index entry without a file, so ``hoverfuse run`` reports it as a
-missing frame (counted here as ``corrupt_image``).
+missing frame (counted here as ``corrupt_image``); a frame that is not the calibrated size stops the
+conversion.
 """
 from __future__ import annotations
 
@@ -88,25 +91,54 @@ def _stamp(msg) -> int:
     return int(s.sec) * 1_000_000_000 + int(s.nanosec)
 
 
+# raw Image encodings: (channels, bytes per channel, cv2 conversion to grey or None)
+RAW_ENCODINGS = {
+    "mono8": (1, 1, None), "8UC1": (1, 1, None), "mono16": (1, 2, None), "16UC1": (1, 2, None),
+    "rgb8": (3, 1, cv2.COLOR_RGB2GRAY), "bgr8": (3, 1, cv2.COLOR_BGR2GRAY),
+    "rgba8": (4, 1, cv2.COLOR_RGBA2GRAY), "bgra8": (4, 1, cv2.COLOR_BGRA2GRAY),
+    "yuv422": (2, 1, cv2.COLOR_YUV2GRAY_UYVY), "yuv422_yuy2": (2, 1, cv2.COLOR_YUV2GRAY_YUY2),
+}
+COMPRESSED_FORMATS = ("png", "jpeg", "jpg")
+
+
+def to_grey8(img: np.ndarray) -> np.ndarray:
+    """A 16-bit grey frame as 8 bits: the high byte (v >> 8), full scale to full scale, as OpenCV's 8-bit
+    read of a 16-bit PNG. A sensor that uses fewer than 16 bits reads dark (counted as such by the run)."""
+    return (img >> 8).astype(np.uint8) if img.dtype == np.uint16 else img
+
+
+def _decode_compressed(msg, data: np.ndarray) -> np.ndarray | None:
+    fmt = str(getattr(msg, "format", "") or "")
+    if fmt and not any(k in fmt.lower() for k in COMPRESSED_FORMATS):
+        raise BagError(f"CompressedImage format '{fmt}' is not supported (PNG or JPEG)")
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    if img is None or img.dtype not in (np.uint8, np.uint16):
+        return None
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+    return to_grey8(img)
+
+
 def decode_image(msg, msgtype: str) -> np.ndarray | None:
-    """The frame as uint8 grey, or None when it cannot be decoded (bad size, unknown encoding, corrupt)."""
+    """The frame as uint8 grey, or None when its data cannot be decoded (short, corrupt). An encoding (or
+    compressed format) not in RAW_ENCODINGS / PNG or JPEG raises BagError naming it."""
     data = np.asarray(msg.data, dtype=np.uint8)
     if msgtype.endswith("CompressedImage"):
-        img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
-        if img is None or img.dtype != np.uint8:
-            return None
-        if img.ndim == 2:
-            return img
-        return cv2.cvtColor(img, cv2.COLOR_BGRA2GRAY if img.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
-    channels = {"mono8": 1, "8UC1": 1, "bgr8": 3, "rgb8": 3}.get(msg.encoding)
+        return _decode_compressed(msg, data)
+    if msg.encoding not in RAW_ENCODINGS:
+        raise BagError(f"image encoding '{msg.encoding}' is not supported "
+                       f"(supported: {', '.join(RAW_ENCODINGS)}; CompressedImage PNG or JPEG)")
+    channels, size, code = RAW_ENCODINGS[msg.encoding]
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
-    if channels is None or h == 0 or step < w * channels or data.size != h * step:
+    if h == 0 or step < w * channels * size or data.size != h * step:
         return None
-    rows = data.reshape(h, step)[:, :w * channels]
-    if channels == 1:
+    rows = data.reshape(h, step)[:, :w * channels * size]
+    if size == 2:
+        big = bool(getattr(msg, "is_bigendian", 0))
+        return to_grey8(np.ascontiguousarray(rows).view(">u2" if big else "<u2").astype(np.uint16))
+    if code is None:
         return np.ascontiguousarray(rows)
-    code = cv2.COLOR_BGR2GRAY if msg.encoding == "bgr8" else cv2.COLOR_RGB2GRAY
-    return cv2.cvtColor(rows.reshape(h, w, 3), code)
+    return cv2.cvtColor(np.ascontiguousarray(rows).reshape(h, w, channels), code)
 
 
 @dataclass
@@ -299,11 +331,13 @@ def _write_frames(bag: Path, out: Path, conv: _Converter, calibration):
         source = f"{conv.topics.camera_info} (CameraInfo); mounting assumed downward: give --calibration for T_BS"
     else:
         raise BagError(f"{bag}: no camera calibration: give --calibration cam0/sensor.yaml or record CameraInfo")
-    wrong = [e[0] for e in entries if e[1] is not None and e[1] != (camera.height, camera.width)]
-    for name in wrong:  # not the calibrated size: like a corrupt frame, an index entry without a file
-        (conv.data_dir / name).unlink()
+    wrong = [e for e in entries if e[1] is not None and e[1] != (camera.height, camera.width)]
+    if wrong:  # the calibration does not fit it: stop, as a wrong-size frame of an ASL sequence does
+        (name, (h, w)), n = wrong[0], len(wrong)
+        raise BagError(f"{bag}: {conv.topics.image} frame {name.removesuffix('.png')} ns is {w}x{h}, "
+                       f"the calibration says {camera.width}x{camera.height} ({n} frame(s) of the wrong size)")
     asl.write_camera_index(out, t_f, [e[0] for e in entries], camera)
-    counts = {"frames": len(t_f), "corrupt_image": conv.corrupt, "wrong_size": len(wrong), **conv.frames.counts()}
+    counts = {"frames": len(t_f), "corrupt_image": conv.corrupt, **conv.frames.counts()}
     return counts, source
 
 
