@@ -31,6 +31,13 @@ FILTERS = {  # report key -> (estimates file, TUM fallback, label)
 
 VISUAL_FILE = "visual_yaw.csv"
 GROUNDTRUTH_TUM = "groundtruth.tum"
+# the run's time span the ground truth must cover: less is most likely the wrong sequence, whose "errors"
+# would be meaningless; --allow-partial-groundtruth scores the covered part, with a loud warning
+MIN_GROUNDTRUTH_COVERAGE = 0.9
+
+
+class PartialGroundTruth(ValueError):
+    """The ground truth covers less than MIN_GROUNDTRUTH_COVERAGE of the run's time span."""
 
 # --------------------------------------------------------------------------- input files
 
@@ -284,11 +291,40 @@ def _report_head(run_dir: Path, gt_path, t_gt, estimates: dict, visual) -> dict:
     }
 
 
-def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True, peer_names=None) -> dict:
+def groundtruth_coverage(head: dict) -> float:
+    """The fraction of the run's time span (report head's ``time_span``) that the ground truth's covers."""
+    (r0, r1), (g0, g1) = head["time_span"]["run"], head["time_span"]["groundtruth"]
+    if r1 <= r0:
+        return float(g0 <= r0 <= g1)
+    return max(0.0, min(r1, g1) - max(r0, g0)) / (r1 - r0)
+
+
+def _check_coverage(report: dict, allow_partial: bool) -> None:
+    """Raise PartialGroundTruth below MIN_GROUNDTRUTH_COVERAGE; with ``allow_partial`` warn on stderr and
+    record the coverage in the report instead."""
+    c = groundtruth_coverage(report)
+    if c >= MIN_GROUNDTRUTH_COVERAGE:
+        return
+    (_, r1), (g0, g1) = report["time_span"]["run"], report["time_span"]["groundtruth"]
+    what = (f"{report['groundtruth']}: the ground truth covers {100 * c:.1f} % of the run (run 0 … {r1:.3f} s, "
+            f"ground truth {g0:.3f} … {g1:.3f} s since the run's first timestamp; at least "
+            f"{100 * MIN_GROUNDTRUTH_COVERAGE:.0f} % needed)")
+    if not allow_partial:
+        raise PartialGroundTruth(f"{what}: is it the run's sequence? --allow-partial-groundtruth scores the "
+                                 f"covered part only")
+    print(f"hoverfuse evaluate: WARNING: {what}; scoring the covered part only (--allow-partial-groundtruth)",
+          file=sys.stderr)
+    report["groundtruth_coverage"] = c
+
+
+def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True, peer_names=None,
+                 allow_partial_groundtruth: bool = False) -> dict:
     """Evaluate ``run_dir`` against the ground truth of ``seq_dir``; write the report into ``out_dir``.
 
     ``out_dir`` defaults to ``run_dir/eval``. ``peer_names``: other 6D filters (:mod:`peers`) to run on
     the sequence's IMU samples and score alongside. Returns the report dict (also written as report.json).
+    A ground truth covering less than MIN_GROUNDTRUTH_COVERAGE of the run raises PartialGroundTruth,
+    unless ``allow_partial_groundtruth`` (then a warning on stderr, and the coverage in the report).
     """
     run_dir = Path(run_dir)
     names = peers.parse(peer_names)
@@ -296,6 +332,7 @@ def evaluate_run(run_dir, seq_dir, out_dir=None, plots: bool = True, peer_names=
     out_dir = Path(out_dir) if out_dir is not None else run_dir / "eval"
     t_gt, q_gt, gt_path = _load_groundtruth(Path(seq_dir))
     report = _report_head(run_dir, gt_path, t_gt, estimates, visual)
+    _check_coverage(report, allow_partial_groundtruth)
     t_ref = report["t_ref_ns"]
     series = {}
     if visual is not None:
@@ -421,6 +458,9 @@ def _md_head(r: dict) -> list[str]:
              f"- time span [s, since the first run timestamp]: run {_f(r['time_span']['run'][1], 3)} s; "
              f"ground truth {_f(r['time_span']['groundtruth'][0], 3)} … {_f(r['time_span']['groundtruth'][1], 3)}",
              f"- alignment: {r['alignment']}"]
+    if "groundtruth_coverage" in r:
+        lines.append(f"- **WARNING: the ground truth covers only {100 * r['groundtruth_coverage']:.1f} % of the "
+                     f"run** (--allow-partial-groundtruth): the figures are of the covered part only")
     if "visual" in r:
         fr = r["visual"]["frames"]
         lines.append(f"- visual frames: {fr['total']} total, {fr['valid']} valid, {fr['invalid']} invalid")
@@ -476,12 +516,16 @@ def register(subparsers) -> None:
     p.add_argument("--peers", default="", metavar="NAMES",
                    help=f"comma-separated 6D filters run on the sequence's IMU samples and scored alongside: "
                         f"{', '.join(peers.PEERS)} (pip install 'hoverfuse[bench]')")
+    p.add_argument("--allow-partial-groundtruth", action="store_true",
+                   help=f"score a run whose ground truth covers less than {100 * MIN_GROUNDTRUTH_COVERAGE:.0f} %% "
+                        f"of it (a loud warning; without it, an error: most likely the wrong sequence)")
     p.set_defaults(func=_cmd_evaluate)
 
 
 def _cmd_evaluate(args) -> int:
     out = Path(args.out) if args.out else Path(args.run_dir) / "eval"
-    r = evaluate_run(args.run_dir, args.groundtruth, out, plots=not args.no_plots, peer_names=args.peers)
+    r = evaluate_run(args.run_dir, args.groundtruth, out, plots=not args.no_plots, peer_names=args.peers,
+                     allow_partial_groundtruth=args.allow_partial_groundtruth)
     sections = [(key, r.get(key)) for key in ("visual", *FILTERS)] + list((r.get("peers") or {}).items())
     for key, sec in sections:
         if sec is not None and "errors" in sec:
