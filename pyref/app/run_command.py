@@ -8,16 +8,22 @@ A bag is first written as an ASL sequence into ``OUT/sequence`` (kept: ``hoverfu
 counts go into summary.json under ``"bag"``.
 
 Several sequences run in ``--jobs`` worker processes, each into ``OUT/<sequence name>``; one failing
-sequence is reported in the table and does not stop the others. ``OUT/runs.md`` and ``OUT/runs.json``
-hold the table of all of them.
+sequence is reported in the table (its folder removed) and does not stop the others. ``OUT/runs.md`` and
+``OUT/runs.json`` hold the table of all of them.
+
+OUT follows the one output rule (:mod:`hoverfuse.pyref.output_folder`): a non-empty OUT needs
+``--overwrite``, which replaces what a run writes (RUN_OWNED, a stale ``eval/`` included, and the folders
+of a previous many-sequence run); the run is built next to OUT and renamed onto it when it succeeds.
 """
 from __future__ import annotations
 
 import json
+import shutil
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from hoverfuse.pyref import output_folder
 from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import rosbag
@@ -67,6 +73,7 @@ def register(subparsers) -> None:
                    help="leave the camera out on purpose (said on the console); without it, a run in which no "
                         "frame gives a visual yaw stops with the counts")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
+    output_folder.add_overwrite_argument(p, "run")
     rosbag.add_bag_arguments(p.add_argument_group("ROS bags"))
     p.set_defaults(func=_main)
 
@@ -81,11 +88,14 @@ def _main(args) -> int:
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
                        decode_threads=args.decode_threads, progress=not args.no_progress).validate()
     bag = rosbag.bag_options(args)
+    with output_folder.building(args.out, args.overwrite, "run", run_owned) as tmp:
+        if len(args.sequence) > 1:
+            rows = run_many(args.sequence, tmp, config, args.jobs, bag, imu_only=args.imu_only, final_dir=args.out)
+        else:
+            summary = run_source(args.sequence[0], tmp, config, bag, imu_only=args.imu_only, final_dir=args.out)
     if len(args.sequence) > 1:
-        rows = run_many(args.sequence, args.out, config, args.jobs, bag, imu_only=args.imu_only)
         print(render_table(rows), end="")
         return 1 if any("error" in r for r in rows) else 0
-    summary = run_source(args.sequence[0], args.out, config, bag, imu_only=args.imu_only)
     f = summary["frames"]
     print(f"{summary['imu_samples']} IMU samples, {f['total']} frames ({f['valid_visual_yaw']} with a visual yaw, "
           f"skipped: {f['skipped'] or 'none'}), {summary['heading_updates']['used']} heading updates; "
@@ -93,14 +103,29 @@ def _main(args) -> int:
     return 0
 
 
-def run_source(source, out_dir, config: RunConfig, bag_options: dict | None = None, imu_only: bool = False) -> dict:
-    """Run an ASL folder, or a bag through its ASL conversion; return the summary."""
+# what `hoverfuse run` writes into OUT (outputs.py's files, a bag's sequence/, a many-sequence table), and
+# evaluate's default eval/, stale once the run is replaced
+RUN_OWNED = ("fused.tum", "imu_only.tum", "estimates.csv", "estimates_imu_only.csv", "visual_yaw.csv",
+             "summary.json", "sequence", "eval", "runs.json", "runs.md")
+
+
+def run_owned(entry: Path) -> bool:
+    """An entry of OUT that a previous run wrote: RUN_OWNED, or a folder of a many-sequence run."""
+    return entry.name in RUN_OWNED or (entry.is_dir() and (entry / "summary.json").is_file())
+
+
+def run_source(source, out_dir, config: RunConfig, bag_options: dict | None = None, imu_only: bool = False,
+               final_dir=None) -> dict:
+    """Run an ASL folder, or a bag through its ASL conversion; return the summary.
+
+    ``final_dir``: where out_dir will be renamed to (a bag's summary names its sequence there)."""
     out = Path(out_dir)
     if not rosbag.is_bag(source):
         return run(source, out, config, imu_only=imu_only)
     converted = rosbag.convert(source, out / "sequence", overwrite=True,
                                progress=config.progress, **(bag_options or {}))
     summary = run(out / "sequence", out, config, imu_only=imu_only)
+    summary["sequence"] = str((Path(final_dir or out) / "sequence").resolve())
     summary["bag"] = converted
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     return summary
@@ -119,27 +144,32 @@ def output_names(sources) -> list[str]:
     return names
 
 
-def _job(source: str, out: str, config: RunConfig, bag_options: dict, imu_only: bool = False) -> dict:
+def _job(source: str, out: str, config: RunConfig, bag_options: dict, imu_only: bool = False,
+         final: str | None = None) -> dict:
+    """One source of run_many into ``out`` (later renamed to ``final``, the row's "out")."""
     t0 = time.perf_counter()
     try:
-        s = run_source(source, out, config, bag_options, imu_only)
+        s = run_source(source, out, config, bag_options, imu_only, final)
     except (ValueError, OSError) as exc:  # the CLI's own error classes: report, go on with the others
-        return {"sequence": source, "out": out, "error": str(exc), "seconds": time.perf_counter() - t0}
-    return {"sequence": source, "out": out, "imu_samples": s["imu_samples"], "frames": s["frames"]["total"],
+        shutil.rmtree(out, ignore_errors=True)  # nothing half-written (a bag's sequence/)
+        return {"sequence": source, "out": final or out, "error": str(exc), "seconds": time.perf_counter() - t0}
+    return {"sequence": source, "out": final or out, "imu_samples": s["imu_samples"], "frames": s["frames"]["total"],
             "valid_visual_yaw": s["frames"]["valid_visual_yaw"], "heading_updates": s["heading_updates"]["used"],
             "rejected_calls": sum(sum(c.values()) for c in s["rejected_calls"]["fused"].values()),
             "seconds": time.perf_counter() - t0}
 
 
 def run_many(sources, out_dir, config: RunConfig, jobs: int = 1, bag_options: dict | None = None,
-             imu_only: bool = False) -> list[dict]:
-    """Run every source into out_dir/<name>, ``jobs`` at a time; return one table row per source."""
+             imu_only: bool = False, final_dir=None) -> list[dict]:
+    """Run every source into out_dir/<name>, ``jobs`` at a time; return one table row per source
+    (``final_dir``: where out_dir will be renamed to, which the rows name)."""
     if jobs < 1:
         raise ValueError("--jobs must be at least 1")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    final = Path(final_dir or out)
     quiet = RunConfig(**{**vars(config), "progress": False})  # many bars on one terminal only garble it
-    args = [(str(s), str(out / name), quiet, bag_options or {}, imu_only)
+    args = [(str(s), str(out / name), quiet, bag_options or {}, imu_only, str(final / name))
             for s, name in zip(sources, output_names(sources))]
     if jobs == 1:
         rows = [_job(*a) for a in args]

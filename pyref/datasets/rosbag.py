@@ -27,6 +27,7 @@ import cv2
 import numpy as np
 import yaml
 
+from hoverfuse.pyref import output_folder
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.vision.camera import CameraModel
 
@@ -364,12 +365,18 @@ def register(subparsers) -> None:
     p.add_argument("bag", help="ROS1 .bag file or ROS2 bag folder")
     p.add_argument("out", help="output folder (gets mav0/)")
     add_bag_arguments(p)
-    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/mav0")
+    output_folder.add_overwrite_argument(p, "convert")
     p.set_defaults(func=_main)
 
 
+def _converted(entry: Path) -> bool:
+    """An entry of OUT that convert writes (--overwrite replaces it)."""
+    return entry.name == "mav0"
+
+
 def _main(args) -> int:
-    report = convert(args.bag, args.out, progress=True, overwrite=args.overwrite, **bag_options(args))
+    with output_folder.building(args.out, args.overwrite, "convert", _converted) as tmp:
+        report = convert(args.bag, tmp, progress=True, **bag_options(args))
     frames = report.get("frames", {})
     print(f"{report['imu']['samples']} IMU samples, {frames.get('frames', 0)} frames "
           f"({frames.get('corrupt_image', 0)} corrupt), ground truth: "

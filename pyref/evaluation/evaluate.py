@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from hoverfuse.pyref import output_folder
 from hoverfuse.pyref.datasets import tum
 from hoverfuse.pyref.evaluation import consistency
 from hoverfuse.pyref.evaluation import metrics as m
@@ -516,16 +517,25 @@ def register(subparsers) -> None:
     p.add_argument("--peers", default="", metavar="NAMES",
                    help=f"comma-separated 6D filters run on the sequence's IMU samples and scored alongside: "
                         f"{', '.join(peers.PEERS)} (pip install 'hoverfuse[bench]')")
+    output_folder.add_overwrite_argument(p, "evaluate")
     p.add_argument("--allow-partial-groundtruth", action="store_true",
                    help=f"score a run whose ground truth covers less than {100 * MIN_GROUNDTRUTH_COVERAGE:.0f} %% "
                         f"of it (a loud warning; without it, an error: most likely the wrong sequence)")
     p.set_defaults(func=_cmd_evaluate)
 
 
+def _evaluated(entry: Path) -> bool:
+    """An entry of OUTDIR that evaluate writes (--overwrite replaces it)."""
+    return entry.name in ("report.json", "report.md", GROUNDTRUTH_TUM) or entry.suffix == ".png"
+
+
 def _cmd_evaluate(args) -> int:
     out = Path(args.out) if args.out else Path(args.run_dir) / "eval"
-    r = evaluate_run(args.run_dir, args.groundtruth, out, plots=not args.no_plots, peer_names=args.peers,
-                     allow_partial_groundtruth=args.allow_partial_groundtruth)
+    if not Path(args.run_dir).is_dir():  # before building OUTDIR inside it
+        raise FileNotFoundError(f"run folder not found: {args.run_dir}")
+    with output_folder.building(out, args.overwrite, "evaluate", _evaluated) as tmp:
+        r = evaluate_run(args.run_dir, args.groundtruth, tmp, plots=not args.no_plots, peer_names=args.peers,
+                         allow_partial_groundtruth=args.allow_partial_groundtruth)
     sections = [(key, r.get(key)) for key in ("visual", *FILTERS)] + list((r.get("peers") or {}).items())
     for key, sec in sections:
         if sec is not None and "errors" in sec:

@@ -35,6 +35,7 @@ import cv2
 import numpy as np
 import yaml
 
+from hoverfuse.pyref import output_folder
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.vision.camera import CameraModel
@@ -436,16 +437,23 @@ def register(subparsers) -> None:
     p.add_argument("--rolling-shutter-ms", type=float, default=None, metavar="MS",
                    help="readout time first to last row; row r is seen at stamp + r·MS/height "
                         "(default: 24 for flight and aggressive, else 0 = global shutter)")
-    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/mav0")
+    output_folder.add_overwrite_argument(p, "simulate")
     p.set_defaults(func=_run)
+
+
+def _simulated(entry: Path) -> bool:
+    """An entry of OUT that simulate writes (--overwrite replaces it)."""
+    return entry.name in ("mav0", truth.FOLDER, "simulation.yaml")
 
 
 def _run(args: argparse.Namespace) -> int:
     start = time.perf_counter()
-    out = simulate(args.out, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
-                   imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
-                   camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms, overwrite=args.overwrite,
-                   vibration=args.vibration, rolling_shutter_ms=args.rolling_shutter_ms)
+    with output_folder.building(args.out, args.overwrite, "simulate", _simulated) as tmp:
+        simulate(tmp, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
+                 imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
+                 camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms,
+                 vibration=args.vibration, rolling_shutter_ms=args.rolling_shutter_ms)
+    out = Path(args.out)
     seq = asl.read_sequence(out)
     print(f"hoverfuse simulate: {args.scenario}, {len(seq.imu.t_ns)} IMU samples, {len(seq.cam.t_ns)} frames "
           f"-> {out} ({time.perf_counter() - start:.1f} s)")
