@@ -51,6 +51,7 @@ def building(out, overwrite: bool, command: str, owned: Callable[[Path], bool]) 
     exception it is removed and ``out`` is left as it was."""
     check(Path(out), overwrite, command)
     out = Path(os.path.abspath(out))
+    made = [p for p in out.parents if not p.exists()]  # parents made here, removed again on failure
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = _sibling(out, "partial")
     tmp.mkdir()  # mode from the umask, as the folder it becomes
@@ -58,6 +59,11 @@ def building(out, overwrite: bool, command: str, owned: Callable[[Path], bool]) 
         yield tmp
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
+        for p in made:  # innermost first
+            try:
+                p.rmdir()
+            except OSError:  # no longer empty: someone else's now
+                break
         raise
     commit(tmp, out, owned)
 

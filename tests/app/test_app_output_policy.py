@@ -92,9 +92,10 @@ def test_a_failing_run_leaves_nothing_half_written(seq, tmp_path):
 
 
 def test_a_failing_convert_leaves_nothing(seq, tmp_path):
+    """Not even the parent folders it had to make for OUT."""
     bag = write_bag(seq, tmp_path / "hover.bag", ros=1, images="mono8")
-    assert cli(["convert", str(bag), str(tmp_path / "asl")]) == 2  # no calibration
-    assert not (tmp_path / "asl").exists() and leftovers(tmp_path) == []
+    assert cli(["convert", str(bag), str(tmp_path / "new" / "deep" / "asl")]) == 2  # no calibration
+    assert not (tmp_path / "new").exists() and leftovers(tmp_path) == []
 
 
 def test_convert_follows_the_rule(seq, tmp_path, capsys):
