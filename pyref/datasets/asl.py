@@ -18,7 +18,7 @@ from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.vision.camera import CameraModel
 
 __all__ = [
-    "SequenceError", "FrameError", "ImuSensor", "ImuData", "CameraData", "GroundTruth", "Sequence",
+    "SequenceError", "FrameError", "FrameSizeError", "ImuSensor", "ImuData", "CameraData", "GroundTruth", "Sequence",
     "read_sequence", "read_imu", "read_camera", "read_groundtruth", "load_frame",
     "write_imu", "write_camera_index", "write_groundtruth", "mav0_dir",
 ]
@@ -50,6 +50,11 @@ class FrameError(SequenceError):
     """One camera frame cannot be used (missing, unreadable, wrong size)."""
 
 
+class FrameSizeError(FrameError):
+    """A frame that is not the size cam0/sensor.yaml states: the calibration does not fit it, so a run stops
+    (a missing or unreadable frame is a counted skip instead)."""
+
+
 @dataclass(frozen=True)
 class ImuSensor:
     """imu0/sensor.yaml; T_BS places the IMU in the dataset's body frame B. The random walks are optional
@@ -69,6 +74,8 @@ class ImuData:
     accel: np.ndarray  # (N, 3) m/s², IMU frame (specific force)
     sensor: ImuSensor
     n_nan: int = 0     # samples with a non-finite gyro/accel value (kept; the filter rejects them)
+    first_nan_line: int | None = None  # data.csv line of the first of them
+    source: Path | None = None         # the data.csv read
 
 
 @dataclass
@@ -296,8 +303,9 @@ def read_imu(path) -> ImuData:
     names, rows = _read_csv(csv, IMU_COLUMNS)
     t = _timestamps(csv, rows)
     v = _floats(csv, rows, 1, 6, names, finite=False)
-    return ImuData(t_ns=t, gyro=v[:, :3].copy(), accel=v[:, 3:].copy(), sensor=sensor,
-                   n_nan=int(np.count_nonzero(~np.isfinite(v).all(axis=1))))
+    bad = np.flatnonzero(~np.isfinite(v).all(axis=1))
+    return ImuData(t_ns=t, gyro=v[:, :3].copy(), accel=v[:, 3:].copy(), sensor=sensor, n_nan=len(bad),
+                   first_nan_line=rows[bad[0]][0] if len(bad) else None, source=csv)
 
 
 def read_camera(path, name: str = "cam0") -> CameraData:
@@ -407,7 +415,7 @@ def load_frame(cam: CameraData, i: int) -> np.ndarray:
         raise FrameError(f"{f}: frame {i} is {img.dtype}, expected 8-bit grey")
     h, w = img.shape
     if (w, h) != (cam.camera.width, cam.camera.height):
-        raise FrameError(f"{f}: frame {i} is {w}x{h}, sensor.yaml says {cam.camera.width}x{cam.camera.height}")
+        raise FrameSizeError(f"{f}: frame {i} is {w}x{h}, sensor.yaml says {cam.camera.width}x{cam.camera.height}")
     return img
 
 
