@@ -17,7 +17,8 @@ from support.purity import DOUBLE_LIBM, assert_float_object
 # What the float units may call: float libm, memcpy/memset, and each other.
 FLOAT_OK = {name + "f" for name in DOUBLE_LIBM} | {"memcpy", "memset", "hfk_init", "hfk_predict",
                                                    "hfk_update_accel", "hfk_update_heading", "hfk_covariance",
-                                                   "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin"}
+                                                   "hf_trig_sincos", "hf_trig_atan2", "hf_trig_asin",
+                                                   "hf_trig_euler"}
 
 
 def test_checked_in_kernels_equal_a_fresh_generation():
