@@ -8,7 +8,9 @@
  * (status: the first non-OK status of that sample's calls, 0 when all succeeded).
  *
  * Usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [-c CAMERA_DIR [-v paper|improved]]
- * [FILE]   (default: stdin and the library's default settings; sigmas as in HfEkfSettings).
+ * [FILE]   (default: stdin and the library's default settings; sigmas as in HfEkfSettings). --help, or -h with
+ * no value after it, prints the options and exits 0; an unknown option or a value that is not a number is
+ * named on stderr, exit 2.
  *
  * -c CAMERA_DIR (float build): the visual yaw in C too, so the whole pipeline runs without Python. The
  * folder holds camera.txt (one line: width height fu fv cu cv model k1 k2 p1 p2 k3 and R_BS's 9 entries
@@ -248,56 +250,115 @@ static int camera_until(Camera *c, Filter *f, long long t, int at_t, const float
 }
 #endif
 
+#define USAGE "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] [-c CAMERA_DIR [-v paper|improved]] [FILE]\n"
+#define HELP_SHOWN (-1) /* parse_args: --help printed, exit 0 */
+
 static int usage(void)
 {
-    fprintf(stderr, "usage: hf_example [-g gyro_sigma] [-a accel_sigma] [-h heading_sigma] "
-                    "[-c CAMERA_DIR [-v paper|improved]] [FILE]\n");
+    fprintf(stderr, USAGE "(hf_example --help for the options)\n");
     return 2;
 }
 
-/* Options into settings, the input file, the camera folder (NULL: none) and the visual mode; 0, or the exit
- * code. */
+static int help(void)
+{
+    printf(USAGE
+           "Runs the filter over FILE (default stdin), lines timestamp_ns,gx,gy,gz,ax,ay,az[,yaw] (rad/s, m/s^2,\n"
+           "rad; a '#' line is a header), and prints timestamp_ns,q0,q1,q2,q3,roll,pitch,yaw,status per line.\n"
+           "  -g, -a, -h SIGMA  gyro, accelerometer and heading noise (default: HfEkfSettings' defaults)\n"
+           "  -c CAMERA_DIR     the visual yaw in C as well (float build): camera.txt, data.csv and the frames;\n"
+           "                    `hoverfuse export-c-input SEQ DIR` writes such a folder from a sequence\n"
+           "  -v paper|improved the visual mode (default paper)\n"
+           "  -h (alone), --help  this text\n");
+    return HELP_SHOWN;
+}
+
+/* A number option's value into *target: 0, or the exit code after naming the problem. */
+static int option_value(const char *option, const char *text, hf_real *target)
+{
+    char *end;
+    if (text == NULL) {
+        fprintf(stderr, "hf_example: %s needs a value\n", option);
+        return usage();
+    }
+    *target = parse_real(text, &end);
+    if (end == text || *end != '\0') {
+        fprintf(stderr, "hf_example: %s takes a number, not '%s'\n", option, text);
+        return usage();
+    }
+    return 0;
+}
+
+/* -c DIR and -v MODE (float build; the double build names them as unavailable): 0, or the exit code. */
+static int camera_option(const char *option, const char *value, const char **camera_dir, int *improved)
+{
+#ifndef HF_DOUBLE
+    if (value == NULL) {
+        fprintf(stderr, "hf_example: %s needs a value\n", option);
+        return usage();
+    }
+    if (option[1] == 'c') {
+        *camera_dir = value;
+    } else if (strcmp(value, "paper") == 0 || strcmp(value, "improved") == 0) {
+        *improved = value[0] == 'i';
+    } else {
+        fprintf(stderr, "hf_example: -v takes paper or improved, not '%s'\n", value);
+        return usage();
+    }
+    return 0;
+#else
+    (void)value;
+    (void)camera_dir;
+    (void)improved;
+    fprintf(stderr, "hf_example: %s needs the float build (the visual yaw is float only)\n", option);
+    return 2;
+#endif
+}
+
+/* The input file (one; "-" is stdin): 0, or the exit code. */
+static int open_input(const char *name, FILE **in, int *have_file)
+{
+    if (*have_file) {
+        fprintf(stderr, "hf_example: one input file only, '%s' is a second\n", name);
+        return usage();
+    }
+    *have_file = 1;
+    if (strcmp(name, "-") == 0) {
+        return 0;
+    }
+    *in = fopen(name, "r");
+    if (*in == NULL) {
+        fprintf(stderr, "hf_example: cannot open %s\n", name);
+        return 1;
+    }
+    return 0;
+}
+
+/* Options into settings, the input file, the camera folder (NULL: none) and the visual mode; 0, HELP_SHOWN,
+ * or the exit code. -h is the heading sigma when a value follows, else (the last argument) the help. */
 static int parse_args(int argc, char **argv, HfEkfSettings *settings, FILE **in, const char **camera_dir,
                       int *improved)
 {
-    int arg;
-    for (arg = 1; arg < argc; ++arg) {
-        hf_real *target = NULL;
-#ifndef HF_DOUBLE
-        if ((strcmp(argv[arg], "-c") == 0 || strcmp(argv[arg], "-v") == 0) && arg + 1 < argc) {
-            if (argv[arg][1] == 'c') {
-                *camera_dir = argv[++arg];
-            } else if (strcmp(argv[++arg], "paper") == 0 || strcmp(argv[arg], "improved") == 0) {
-                *improved = argv[arg][0] == 'i';
-            } else {
-                return usage();
-            }
-            continue;
+    int arg, code = 0, have_file = 0;
+    for (arg = 1; arg < argc && code == 0; ++arg) {
+        const char *a = argv[arg], *value = arg + 1 < argc ? argv[arg + 1] : NULL;
+        if (strcmp(a, "--help") == 0 || (strcmp(a, "-h") == 0 && value == NULL)) {
+            return help();
+        } else if (strcmp(a, "-g") == 0 || strcmp(a, "-a") == 0 || strcmp(a, "-h") == 0) {
+            code = option_value(a, value, a[1] == 'g'   ? &settings->gyro_sigma
+                                          : a[1] == 'a' ? &settings->accel_sigma
+                                                        : &settings->heading_sigma);
+            arg += value != NULL;
+        } else if (strcmp(a, "-c") == 0 || strcmp(a, "-v") == 0) {
+            code = camera_option(a, value, camera_dir, improved);
+            arg += value != NULL;
+        } else if (a[0] == '-' && a[1] != '\0') {
+            fprintf(stderr, "hf_example: unknown option %s\n", a);
+            code = usage();
+        } else {
+            code = open_input(a, in, &have_file);
         }
-#else
-        (void)camera_dir;
-        (void)improved;
-#endif
-        if (strcmp(argv[arg], "-g") == 0) {
-            target = &settings->gyro_sigma;
-        } else if (strcmp(argv[arg], "-a") == 0) {
-            target = &settings->accel_sigma;
-        } else if (strcmp(argv[arg], "-h") == 0) {
-            target = &settings->heading_sigma;
-        } else if (*in == stdin) {
-            *in = fopen(argv[arg], "r");
-            if (*in == NULL) {
-                fprintf(stderr, "hf_example: cannot open %s\n", argv[arg]);
-                return 1;
-            }
-            continue;
-        }
-        if (target == NULL || ++arg >= argc) {
-            return usage();
-        }
-        *target = parse_real(argv[arg], NULL);
     }
-    return 0;
+    return code;
 }
 
 /* One input line: -1 (reported) if malformed, else whether it has a yaw. */
@@ -370,7 +431,7 @@ int main(int argc, char **argv)
 #endif
     code = parse_args(argc, argv, &settings, &in, &camera_dir, &improved);
     if (code != 0) {
-        return code;
+        return code == HELP_SHOWN ? 0 : code;
     }
 #ifndef HF_DOUBLE
     if (camera_dir != NULL && read_camera(&camera, camera_dir, improved) != 0) {
