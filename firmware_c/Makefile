@@ -1,7 +1,7 @@
 # hoverfuse C filter: a static library and two host example programs.
 #   make                     float build in build/float/ (libhoverfuse.a, hf_example, hf_simple)
 #   make PRECISION=double    double build in build/double/
-#   make example-run         run the example on examples/hover.csv
+#   make example-run         run the example on examples/hover.csv (a checked-in 2 s simulated hover)
 #   make arm                 Cortex-M4F library in build/arm/ (arm-none-eabi-gcc), with sizes and stack use
 #   make arm-check ARM_INPUTS=dir   bit-exactness program build/arm/hf_check.elf for QEMU mps2-an386
 #   make arm-visual ARM_INPUTS=dir  the visual yaw over linked-in frames, build/arm/hf_visual_check.elf
@@ -55,7 +55,7 @@ $(BUILD)/hf_example: examples/hf_example.c $(BUILD)/libhoverfuse.a
 $(BUILD)/hf_simple: examples/hf_simple.c $(BUILD)/libhoverfuse.a
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) $< $(BUILD)/libhoverfuse.a -lm -o $@
 
-example-run: $(BUILD)/hf_example
+example-run: $(BUILD)/hf_example examples/hover.csv
 	$(BUILD)/hf_example examples/hover.csv
 
 clean:
