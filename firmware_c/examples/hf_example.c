@@ -15,8 +15,9 @@
  * -c CAMERA_DIR (float build): the visual yaw in C too, so the whole pipeline runs without Python. The
  * folder holds camera.txt (one line: width height fu fv cu cv model k1 k2 p1 p2 k3 and R_BS's 9 entries
  * row-major; model 0 radial-tangential, 1 equidistant) and data.csv (lines timestamp_ns[,file]: an 8-bit
- * binary PGM per frame, e.g. PNGs converted by the Python side, or no file: the frames follow each other in
- * frames.raw, width * height bytes each). A valid visual yaw is a heading update (the yaw column is then
+ * binary PGM per frame, or no file: the frames follow each other in frames.raw, width * height bytes each);
+ * `hoverfuse export-c-input SEQ DIR [--raw]` writes such a folder, and DIR/imu.csv, from a sequence. A valid
+ * visual yaw is a heading update (the yaw column is then
  * ignored). The output gains a column: the visual status of the last frame at that sample (-1: none).
  * -v: the visual mode, "paper" (hf_visual.h, Algorithm 1; the default) or "improved" (hf_keyframe.h: levelled
  * keyframes, fused with their own sigma).

@@ -21,6 +21,7 @@ SUBCOMMANDS = {
     "evaluate": "hoverfuse.pyref.evaluation.evaluate",
     "convert": "hoverfuse.pyref.datasets.rosbag",
     "demo": "hoverfuse.pyref.app.demo",
+    "export-c-input": "hoverfuse.pyref.app.c_input",
 }
 
 

@@ -35,6 +35,8 @@ def usage(command: str) -> list[str]:
      "hoverfuse run: error: unrecognized option: --visul-mode (did you mean --visual-mode?)"),
     (["evaluate", "r", "--groundtruth", "s", "--pears", "vqf"], "usage: hoverfuse evaluate [-h]",
      "hoverfuse evaluate: error: unrecognized option: --pears (did you mean --peers?)"),
+    (["export-c-input", "seq", "dir", "--rw"], "usage: hoverfuse export-c-input [-h] [--raw] [--overwrite]",
+     "hoverfuse export-c-input: error: unrecognized option: --rw (did you mean --raw?)"),
     (["convert", "a.bag", "out", "--overwite", "--imu-topc", "/imu"], "usage: hoverfuse convert [-h]",
      "hoverfuse convert: error: unrecognized options: --overwite (did you mean --overwrite?), "
      "--imu-topc (did you mean --imu-topic?)"),
@@ -78,11 +80,13 @@ def test_an_extra_argument_gets_its_subcommands_usage(capsys):
 
 @pytest.mark.parametrize("command, error", [
     ("rn", "hoverfuse: error: unknown command rn (did you mean run?); the commands: "
-           "generate, simulate, run, evaluate, convert, demo"),
+           "generate, simulate, run, evaluate, convert, demo, export-c-input"),
     ("simulat", "hoverfuse: error: unknown command simulat (did you mean simulate?); the commands: "
-                "generate, simulate, run, evaluate, convert, demo"),
+                "generate, simulate, run, evaluate, convert, demo, export-c-input"),
+    ("export-c", "hoverfuse: error: unknown command export-c (did you mean export-c-input?); the commands: "
+                 "generate, simulate, run, evaluate, convert, demo, export-c-input"),
     ("xyzzy", "hoverfuse: error: unknown command xyzzy; the commands: "
-              "generate, simulate, run, evaluate, convert, demo"),
+              "generate, simulate, run, evaluate, convert, demo, export-c-input"),
 ])
 def test_a_mistyped_subcommand_gets_a_suggestion(capsys, command, error):
     err = parse_error(capsys, [command, "x"])

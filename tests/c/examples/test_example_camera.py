@@ -1,60 +1,46 @@
 """hf_example -c CAMERA_DIR [-v paper|improved]: the whole pipeline in C (filter and visual yaw), no Python at run
-time, on a short simulated hover given as PGM frames or as one raw dump, and the same estimates as `hoverfuse run`."""
-import shutil
+time, on a short simulated hover given as PGM frames or as one raw dump, and the same estimates as `hoverfuse run`.
+The folders are written by pyref/app/c_input.py, the code behind `hoverfuse export-c-input`."""
 import subprocess
 
-import cv2
 import numpy as np
 import pytest
 
-from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, CVisualYaw
-from hoverfuse.pyref.app.estimators import paper_settings
+from hoverfuse.firmware_c.visual_binding import CVisualYaw
+from hoverfuse.pyref.app import cli
+from hoverfuse.pyref.app.c_input import example_command, write_camera_dir
 from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation import metrics as mt
 from hoverfuse.pyref.sim.simulator import simulate
 
 
-@pytest.fixture(scope="module")
-def example(tmp_path_factory):
-    work = tmp_path_factory.mktemp("ex") / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    r = subprocess.run(["make", "-C", str(work), "build/float/hf_example"], capture_output=True, text=True)
+def run_example(example, *args) -> str:
+    r = subprocess.run([str(example), *map(str, args)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr
-    return work / "build" / "float" / "hf_example"
+    return r.stdout
 
 
-def camera_dir(path, cam, frames, t_ns, pgm):
-    path.mkdir()
-    c = cam.camera
-    values = [c.width, c.height, c.fu, c.fv, c.cu, c.cv, 1 if c.distortion_model == "equidistant" else 0,
-              *(list(c.distortion) + [0.0] * 5)[:5], *np.asarray(c.R_BS).ravel()]
-    (path / "camera.txt").write_text(" ".join(str(int(v)) if i in (0, 1, 6) else repr(float(v))
-                                              for i, v in enumerate(values)))
-    lines = []
-    for i, (t, f) in enumerate(zip(t_ns, frames)):
-        if pgm:
-            assert cv2.imwrite(str(path / f"{i:05d}.pgm"), f)
-        lines.append(f"{int(t)},{i:05d}.pgm" if pgm else f"{int(t)}")
-    (path / "data.csv").write_text("#timestamp [ns],file\n" + "\n".join(lines) + "\n")
-    if not pgm:
-        (path / "frames.raw").write_bytes(np.stack(frames).tobytes())
-    return path
+def estimates(stdout: str) -> np.ndarray:
+    return np.array([[float(x) for x in line.split(",")] for line in stdout.splitlines()[1:]])
 
 
-def test_camera_mode_runs_the_whole_pipeline_in_c(example, tmp_path):
-    seq = simulate(tmp_path / "hover", duration=4.0, seed=21)
+@pytest.fixture(scope="module")
+def hover(tmp_path_factory, example):
+    """The 4 s hover, its decoded frames, and hf_example's output on its folder of PGM frames."""
+    folder = tmp_path_factory.mktemp("hover")
+    seq = simulate(folder / "hover", duration=4.0, seed=21)
     s = asl.read_sequence(seq)
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.t_ns))]
-    outs = {}
-    for pgm in (True, False):
-        d = camera_dir(tmp_path / ("pgm" if pgm else "raw"), s.cam, frames, s.cam.t_ns, pgm)
-        r = subprocess.run([str(example), "-c", str(d), str(seq / "mav0" / "imu0" / "data.csv")],
-                           capture_output=True, text=True, timeout=120)
-        assert r.returncode == 0, r.stderr
-        outs[pgm] = r.stdout
-    assert outs[True] == outs[False]  # PGM and raw frames give the same run
-    rows = np.array([[float(x) for x in line.split(",")] for line in outs[True].splitlines()[1:]])
+    d = write_camera_dir(folder / "pgm", s.cam.camera, s.cam.t_ns, frames)
+    return seq, s, frames, run_example(example, "-c", d, seq / "mav0" / "imu0" / "data.csv")
+
+
+def test_camera_mode_runs_the_whole_pipeline_in_c(example, hover, tmp_path):
+    seq, s, frames, out_pgm = hover
+    d = write_camera_dir(tmp_path / "raw", s.cam.camera, s.cam.t_ns, frames, raw=True)
+    assert run_example(example, "-c", d, seq / "mav0" / "imu0" / "data.csv") == out_pgm  # PGM and raw alike
+    rows = estimates(out_pgm)
     visual = rows[:, 9].astype(int)
     vy = CVisualYaw(s.cam.camera)
     expected = [vy.process_raw(f) for f in frames]
@@ -67,24 +53,37 @@ def test_camera_mode_runs_the_whole_pipeline_in_c(example, tmp_path):
     assert rows[:, 8].max() == 0  # every filter call succeeded
 
 
+@pytest.mark.parametrize("raw", [False, True])
+def test_export_c_input_gives_the_same_run(example, hover, tmp_path, capsys, raw):
+    """`hoverfuse export-c-input SEQ DIR [--raw]` (the CLI, frames decoded as `hoverfuse run` decodes them,
+    DIR/imu.csv a copy of the sequence's): hf_example's stdout on DIR equals, byte for byte, its stdout on
+    the folder of the test above, so the same yaws and visual statuses."""
+    seq, _, frames, out_pgm = hover
+    d = tmp_path / "c-input"
+    assert cli.main(["export-c-input", str(seq), str(d), *(["--raw"] if raw else [])]) == 0
+    printed = capsys.readouterr().out
+    assert printed.splitlines()[0].startswith(f"{len(frames)} frames (752x480), 800 IMU samples -> {d}")
+    frame_files = ["frames.raw"] if raw else [f"{i:05d}.pgm" for i in range(len(frames))]
+    assert {p.name for p in d.iterdir()} == {"camera.txt", "data.csv", "imu.csv", *frame_files}
+    assert run_example(example, "-c", d, d / "imu.csv") == out_pgm
+    assert f"-c {d} -v paper {d / 'imu.csv'}" in printed  # the command it suggests, checked below
+
+
 @pytest.mark.parametrize("mode", ["improved", "paper"])
 def test_camera_mode_gives_the_pipelines_estimates(example, tmp_path, mode):
     """hf_example interleaves frames and samples as pyref/app/fusion.py does, feeds the tracker the filter's
     attitude and yaw as the pipeline does, and fuses the improved mode's yaw with its own sigma: the same float
     C calls in the same order as `hoverfuse run --model paper --backend c --visual-backend c --visual-mode
     MODE`, so the estimates agree to the printing: hf_example prints q with %.9f and yaw with %.6f (half a
-    last digit: 5e-10, 5e-7), estimates.csv %.10g."""
+    last digit: 5e-10, 5e-7), estimates.csv %.10g. hf_example's flags are export-c-input's suggestion."""
     seq = simulate(tmp_path / "seq", duration=3.0, seed=22, scenario="fast-yaw")
     s = asl.read_sequence(seq)
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.t_ns))]
-    d = camera_dir(tmp_path / "raw", s.cam, frames, s.cam.t_ns, pgm=False)
+    d = write_camera_dir(tmp_path / "raw", s.cam.camera, s.cam.t_ns, frames, raw=True)
+    command = example_command(d, s.imu, mode)
+    assert command[:1] == ["hf_example"] and command[-5:] == ["-c", str(d), "-v", mode, str(d / "imu.csv")]
+    rows = estimates(run_example(example, *command[1:-1], seq / "mav0" / "imu0" / "data.csv"))
     config = RunConfig(model="paper", backend="c", visual_backend="c", visual_mode=mode, progress=False)
-    fs = paper_settings(s.imu, config)
-    r = subprocess.run([str(example), "-g", repr(fs.gyro_sigma), "-a", repr(fs.accel_sigma), "-h",
-                        repr(fs.heading_sigma), "-c", str(d), "-v", mode, str(seq / "mav0" / "imu0" / "data.csv")],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode == 0, r.stderr
-    rows = np.array([[float(x) for x in line.split(",")] for line in r.stdout.splitlines()[1:]])
     summary = run(seq, tmp_path / "out", config)
     est = np.loadtxt(tmp_path / "out" / "estimates.csv", delimiter=",", comments="#")
     vis = np.loadtxt(tmp_path / "out" / "visual_yaw.csv", delimiter=",", comments="#")
