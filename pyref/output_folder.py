@@ -1,4 +1,5 @@
-"""One output rule for every command that writes a folder (`simulate`, `run`, `convert`, `evaluate`).
+"""One output rule for every command that writes a folder (`simulate`, `run`, `convert`, `evaluate`,
+`export-c-input`).
 
 - OUT naming an existing file is an error saying so.
 - A non-empty OUT is refused unless ``--overwrite``.
