@@ -1,9 +1,12 @@
 """The C visual yaw (firmware_c/visual/hf_visual.c, paper mode) against pyref's VisualYaw frame by frame, on the
 simulator's scenarios (short here; full length: bench/visual_cross_check.py), and on rendered mountings.
 
-Bounds (issue 12): the same valid/invalid decision on >= 99.5 % of frames, |delta yaw change| <= 1e-4 rad per
-frame, accumulated |delta yaw| <= 1e-3 rad. The C computes in float, pyref in float32 spectra and double
-fits; a differing decision can only come from a float rounding on a gate's or the RANSAC's threshold.
+Bounds: the same valid/invalid decision on >= 99.5 % of frames (a differing decision can only come from a
+float rounding on a gate's or the RANSAC's threshold), |delta yaw change| <= 5e-6 rad per frame and
+accumulated |delta yaw| <= 1e-5 rad. The C computes in float, pyref in float32 spectra and double fits: the
+largest gaps measured over every case below are 7.7e-7 rad per frame and 1.3e-6 rad accumulated (both on
+the low-texture floor, 46 frames; 1.3e-7 and 8.4e-7 on the textured scenarios), so the bounds are 6.5x and
+7.7x them. A 10 % error in the sub-pixel offset moves a frame's yaw change by 1e-4 rad or more.
 """
 import math
 
@@ -17,6 +20,8 @@ from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 from support.views import EUROC_DISTORTION, MOUNTS, make_camera, view
+
+DELTA_BOUND, YAW_BOUND = 5e-6, 1e-5  # rad: 6.5x and 7.7x the largest measured gaps (module docstring)
 
 
 def compare(camera, frames, settings=None, fallback=None):
@@ -35,20 +40,32 @@ def assert_agree(pairs, min_valid):
     both = [(a, b) for a, b in pairs if a.valid and b.valid]
     assert len(both) >= min_valid
     for a, b in both:
-        assert abs(a.delta - b.delta) <= 1e-4
-        assert abs(a.yaw - b.yaw) <= 1e-3
+        assert abs(a.delta - b.delta) <= DELTA_BOUND
+        assert abs(a.yaw - b.yaw) <= YAW_BOUND
         assert a.n_inliers == b.n_inliers and a.n_patches_used == b.n_patches_used
 
 
-@pytest.mark.parametrize("scenario", ["hover", "fast-yaw", "low-texture", "spin"])
+@pytest.mark.parametrize("scenario", ["hover", "fast-yaw", "spin"])
 def test_c_equals_pyref_on_simulated_scenarios(tmp_path, scenario):
     seq = simulate(tmp_path / scenario, duration=3.0, seed=3, scenario=scenario)
     cam = asl.read_camera(seq / "mav0" / "cam0")
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
     pairs = compare(cam.camera, frames)
-    assert_agree(pairs, 0 if scenario == "low-texture" else len(frames) - 1)
+    assert_agree(pairs, len(frames) - 1)
     if scenario == "spin":  # it does turn: the accumulated yaw moved
         assert abs(pairs[-1][0].yaw) > 0.5
+
+
+def test_c_equals_pyref_on_low_texture(tmp_path):
+    """The low-texture floor with the defaults gives few valid frames (1 of 60 in 3 s), too few to compare
+    the measurements; a 4 x 4 grid with 4 inliers required keeps the same floor and gates but gives
+    about 18 valid frames in 3 s, so 6.5 s gives at least 30 (46 measured), every frame's decision compared."""
+    seq = simulate(tmp_path / "low-texture", duration=6.5, seed=3, scenario="low-texture")
+    cam = asl.read_camera(seq / "mav0" / "cam0")
+    frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
+    pairs = compare(cam.camera, frames, VisualYawSettings(grid=(4, 4), min_inliers=4))
+    assert_agree(pairs, 30)
+    assert sum(not a.valid for a, _ in pairs) >= 30  # and its rejections: the texture is low
 
 
 @pytest.mark.parametrize("mount", list(MOUNTS))
