@@ -1,6 +1,6 @@
 # hoverfuse C filter as a CMake library: add_subdirectory(firmware_c) then link the target `hoverfuse`.
 #   HOVERFUSE_DOUBLE=ON     the double-precision variant (ekf/ and bias/generated/double)
-#   HOVERFUSE_EXAMPLES=ON   also the host examples hf_example and hf_simple (default: only when this is
+#   HOVERFUSE_EXAMPLES=ON   also the host examples hf_example, hf_simple and hf_bias_simple (default: only when this is
 #                           the top-level project, so a firmware build that adds it gets the library alone)
 # Cross-compiling for a Cortex-M4F: use your toolchain file, e.g. with
 #   -mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard (the float variant is float-pure).
@@ -74,7 +74,7 @@ else()
 endif()
 option(HOVERFUSE_EXAMPLES "build the host examples" ${HF_TOP_LEVEL})
 if(HOVERFUSE_EXAMPLES)
-  foreach(example hf_example hf_simple)
+  foreach(example hf_example hf_simple hf_bias_simple)
     add_executable(${example} examples/${example}.c)
     target_link_libraries(${example} PRIVATE hoverfuse)
     set_target_properties(${example} PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)

@@ -1,5 +1,5 @@
-# hoverfuse C filter: a static library and two host example programs.
-#   make                     float build in build/float/ (libhoverfuse.a, hf_example, hf_simple)
+# hoverfuse C filter: a static library and three host example programs.
+#   make                     float build in build/float/ (libhoverfuse.a, hf_example, hf_simple, hf_bias_simple)
 #   make PRECISION=double    double build in build/double/
 #   make example-run         run the example on examples/hover.csv (a checked-in 2 s simulated hover)
 #   make arm                 Cortex-M4F library in build/arm/ (arm-none-eabi-gcc), with sizes and stack use
@@ -37,7 +37,7 @@ HEADERS := $(call hf_headers,$(PRECISION)) $(VIS_HEADERS)
 OBJS := $(call hf_objs,$(SOURCES),$(BUILD))
 
 .PHONY: all clean example-run arm arm-check arm-bench arm-visual
-all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example $(BUILD)/hf_simple
+all: $(BUILD)/libhoverfuse.a $(BUILD)/hf_example $(BUILD)/hf_simple $(BUILD)/hf_bias_simple
 
 $(BUILD):
 	mkdir -p $@
@@ -53,6 +53,9 @@ $(BUILD)/hf_example: examples/hf_example.c $(BUILD)/libhoverfuse.a
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) $< $(BUILD)/libhoverfuse.a -lm -o $@
 
 $(BUILD)/hf_simple: examples/hf_simple.c $(BUILD)/libhoverfuse.a
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) $< $(BUILD)/libhoverfuse.a -lm -o $@
+
+$(BUILD)/hf_bias_simple: examples/hf_bias_simple.c $(BUILD)/libhoverfuse.a
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) $< $(BUILD)/libhoverfuse.a -lm -o $@
 
 example-run: $(BUILD)/hf_example examples/hover.csv

@@ -46,7 +46,7 @@ def test_cmake_builds_both_examples(sources, tmp_path):
     for cmd in (["cmake", "-S", str(sources), "-B", str(out)], ["cmake", "--build", str(out)]):
         result = subprocess.run(cmd, capture_output=True, text=True)
         assert result.returncode == 0, result.stdout + result.stderr
-    assert (out / "hf_example").exists()
+    assert (out / "hf_example").exists() and (out / "hf_bias_simple").exists()
     run = subprocess.run([str(out / "hf_simple")], capture_output=True, text=True)
     assert run.returncode == 0, run.stderr
     check_output(run.stdout)
