@@ -13,6 +13,9 @@ from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS
 from hoverfuse.model.ekf import FilterOptions
 from hoverfuse.pyref.app.cli import main as cli
 from support.purity import DOUBLE_LIBM, assert_float_object
+from support.tools import require_tools
+
+KERNEL_FILES = ["hf_bias_kernels.c", "hf_bias_kernels.h", "hf_kernels.c", "hf_kernels.h"]  # generate's output
 
 # What the float units may call: float libm, memcpy/memset, and each other.
 FLOAT_OK = {name + "f" for name in DOUBLE_LIBM} | {"memcpy", "memset", "hfk_init", "hfk_predict",
@@ -29,7 +32,8 @@ def test_checked_in_kernels_equal_a_fresh_generation():
 def test_generation_is_deterministic_and_bannered(tmp_path):
     assert cli(["generate", "--out", str(tmp_path / "a")]) == 0
     assert cli(["generate", "--out", str(tmp_path / "b")]) == 0
-    for name in ("hf_kernels.c", "hf_kernels.h"):
+    assert sorted(p.name for p in (tmp_path / "a").iterdir()) == KERNEL_FILES  # every kernel set
+    for name in KERNEL_FILES:
         a = (tmp_path / "a" / name).read_bytes()
         assert a == (tmp_path / "b" / name).read_bytes()
         head = a.decode().splitlines()[:3]
@@ -39,10 +43,32 @@ def test_generation_is_deterministic_and_bannered(tmp_path):
 
 def test_prefix_option_renames_every_external_symbol(tmp_path):
     assert cli(["generate", "--out", str(tmp_path), "--precision", "double", "--prefix", "alt_"]) == 0
-    obj = tmp_path / "k.o"
-    subprocess.run(["gcc", "-std=c99", "-c", str(tmp_path / "hf_kernels.c"), "-o", str(obj)], check=True)
-    defined = _symbols(obj, "--defined-only")
-    assert defined and all(s.startswith("alt_") for s in defined), defined
+    for source in ("hf_kernels.c", "hf_bias_kernels.c"):
+        obj = tmp_path / f"{source}.o"
+        subprocess.run(["gcc", "-std=c99", "-c", str(tmp_path / source), "-o", str(obj)], check=True)
+        defined = _symbols(obj, "--defined-only")
+        assert defined and all(s.startswith("alt_") for s in defined), (source, defined)
+
+
+@pytest.mark.parametrize("precision", ["float", "double"])
+def test_generated_kernels_link_with_the_runtime(tmp_path, precision):
+    """`hoverfuse generate`'s output, put where the runtime expects its kernels, builds the library and both
+    filters' examples, which then run and track their motion (the examples' own tests check the figures)."""
+    require_tools("make", "gcc")
+    work = tmp_path / "firmware_c"
+    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__", "generated"))
+    out = tmp_path / "generated"
+    assert cli(["generate", "--out", str(out), "--precision", precision]) == 0
+    for module, names in (("ekf", ("hf_kernels.c", "hf_kernels.h")), ("bias", ("hf_bias_kernels.c", "hf_bias_kernels.h"))):
+        (work / module / "generated" / precision).mkdir(parents=True)
+        for name in names:
+            shutil.copy(out / name, work / module / "generated" / precision / name)
+    for example in ("hf_simple", "hf_bias_simple"):
+        target = f"build/{precision}/{example}"
+        build = subprocess.run(["make", "-C", str(work), f"PRECISION={precision}", target], capture_output=True, text=True)
+        assert build.returncode == 0, build.stderr
+        run = subprocess.run([str(work / target)], capture_output=True, text=True)
+        assert run.returncode == 0 and run.stdout.count("yaw") == 10, run.stdout + run.stderr
 
 
 def test_options_change_the_kernels():
