@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 
@@ -96,3 +97,25 @@ def test_the_package_ships_the_qemu_plugin_source():
     data = _generator().tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     assert (REPO / "firmware_c" / "m4f" / "qemu_insn_count.c").exists()
     assert any(fnmatch.fnmatch("m4f/qemu_insn_count.c", pattern) for pattern in data["hoverfuse.firmware_c"])
+
+
+def tools_the_tests_require(root):
+    """Every tool a test asks for by name, through require_tools or shutil.which (skipif guards); not the
+    made-up names of the tests that check the missing-tool path, nor this file's own sample."""
+    names = set()
+    for path in root.rglob("*.py"):
+        if path.resolve() == Path(__file__).resolve():
+            continue
+        text = path.read_text(encoding="utf-8")
+        for call in re.findall(r"require_tools\(([^)]*)\)", text):
+            names |= set(re.findall(r'"([\w.+-]+)"', call.split("hint=")[0]))
+        names |= set(re.findall(r'shutil\.which\("([\w.+-]+)"\)', text))
+    return {n for n in names if not n.startswith("no-such-")}
+
+
+def test_ci_run_installs_every_tool_the_tests_require(tmp_path):
+    """A fresh machine gets every tool a test requires (a missing one is an error under CI=true)."""
+    known = set(re.findall(r"\[([\w.+-]+)\]=", CI_RUN.read_text()))
+    assert tools_the_tests_require(REPO / "tests") - known == set()
+    (tmp_path / "test_x.py").write_text('require_tools("gcc", "valgrind")\nshutil.which("cmake")\n')
+    assert tools_the_tests_require(tmp_path) == {"gcc", "valgrind", "cmake"}  # the reader finds them
