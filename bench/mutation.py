@@ -193,6 +193,11 @@ _EKF_LINES = [("init", "a4=(a2*a3);", "a4=(a2/a3);"), ("predict", "a01=(a01*a02)
               ("accel", "a08=(a04-a07);", "a08=(a04+a07);"), ("heading", "a02=(a02+a04);", "a02=(a02-a04);")]
 _BIAS_LINES = [("predict", "a001=(a001*a002);", "a001=(a001/a002);"), ("row", "a001=(a027*a001);", "a001=(a027/a001);"),
                ("accel", "a005=(a008-a005);", "a005=(a008+a005);"), ("accel-ga", "a004=(a000-a003);", "a004=(a000+a003);")]
+# hfk_bias_accel_g's acc[2] - x[12]: the gyro-bias-only model never estimates the accelerometer bias x[10..12],
+# which stays 0 from hf_bias_init, so acc[2] + x[12] gives the same bits; only hf_bias_set_state with a
+# non-zero accelerometer bias in that model could tell them apart.
+_BIAS_EQUIVALENT = {"accel": "x[12], the accelerometer bias, is 0 in the gyro-bias-only model (hf_bias_init's, "
+                             "carried unchanged): acc[2] - 0 == acc[2] + 0; only hf_bias_set_state could make it not"}
 
 
 def _generated() -> list[Mutant]:
@@ -205,7 +210,8 @@ def _generated() -> list[Mutant]:
         for kernel, old, new in _BIAS_LINES:
             out.append(Mutant(f"bias-gen-{prec}-{kernel}", BIAS_GEN.format(prec), "\n  " + old + "\n",
                               "\n  " + new + "\n", T_BIAS,
-                              f"generated bias kernel {kernel} ({prec}): the state or P differs from pyref's"))
+                              f"generated bias kernel {kernel} ({prec}): the state or P differs from pyref's",
+                              equivalent=_BIAS_EQUIVALENT.get(kernel, "")))
     return out
 
 
