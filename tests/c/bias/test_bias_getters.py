@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
-from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
+from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 from support.views import body_R, quat_of
 
 OK, REJECTED_GATE = 0, 9
@@ -151,3 +151,31 @@ def test_euler_getter_returns_the_angles_the_attitude_was_made_from(precision, t
         assert 2 * half * half > 1 and abs(f.get_euler()[1] - sign * np.pi / 2) <= 2 * np.finfo(f.L.dtype).eps
     assert f.L.lib.hf_bias_get_euler(ctypes.byref(f.f), None) == ERR_ARG
     assert f.L.lib.hf_bias_get_euler(None, (f.L.real * 3)()) == ERR_ARG
+
+
+def test_rest_detector_follows_pyrefs_with_a_learnt_bias():
+    """The rest detector of the C (double) and of pyref, sample by sample, on a still IMU whose gyro reads
+    a bias the filter already holds (0.027 rad/s, near the 0.035 rad/s threshold) with small seeded noise:
+    the low-passed gyro and accelerometer equal pyref's to double rounding, the rest flags agree, and the
+    detector says still after rest_time (the bias is removed before the test, so |w| ~ 0)."""
+    rng = np.random.default_rng(11)
+    bias = np.array([0.02, -0.015, 0.01])
+    settings = BiasEkfSettings()
+    py = BiasEkf(settings)
+    c = CBias(settings, library=CBiasLibrary("double"))
+    acc0 = np.array([0.0, 0.0, G])
+    assert py.init(acc0) == OK and c.init(acc0, 0.0) == OK
+    py.bg = bias.copy()
+    st = c.get_state()
+    st.gyro_bias[:] = bias
+    assert c.set_state(st) == OK
+    n = int((settings.rest_time + 1.0) / DT)
+    for k in range(n):
+        gyro, acc = bias + rng.normal(0, 2e-4, 3), acc0 + rng.normal(0, 0.02, 3)
+        assert py.predict(gyro, DT) == OK and c.predict(gyro, DT) == OK
+        assert py.update_accel(acc) == c.update_accel(acc)
+        r = c.f.rest
+        np.testing.assert_allclose(r.gyro_lp[:], py.rest_detector.gyro_lp, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(r.accel_lp[:], py.rest_detector.accel_lp, rtol=0, atol=1e-12)
+        assert bool(r.at_rest) == py.rest, k
+    assert py.rest and c.get_rest() == 1
