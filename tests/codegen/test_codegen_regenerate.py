@@ -9,11 +9,11 @@ import pytest
 from hoverfuse.codegen import refresh
 from hoverfuse.codegen.generate import render, source_hash as model_hash
 from hoverfuse.firmware_c import manifest
-from hoverfuse.firmware_c.binding import HERE as FIRMWARE, STRICT_CFLAGS
+from hoverfuse.firmware_c.binding import STRICT_CFLAGS
 from hoverfuse.model.ekf import FilterOptions
 from hoverfuse.pyref.app.cli import main as cli
 from support.purity import DOUBLE_LIBM, assert_float_object
-from support.tools import require_tools
+from support.tools import copy_firmware, require_tools
 
 KERNEL_FILES = ["hf_bias_kernels.c", "hf_bias_kernels.h", "hf_kernels.c", "hf_kernels.h"]  # generate's output
 
@@ -56,7 +56,7 @@ def test_generated_kernels_link_with_the_runtime(tmp_path, precision):
     filters' examples, which then run and track their motion (the examples' own tests check the figures)."""
     require_tools("make", "gcc")
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__", "generated"))
+    copy_firmware(work, "generated")
     out = tmp_path / "generated"
     assert cli(["generate", "--out", str(out), "--precision", precision]) == 0
     for module, names in (("ekf", ("hf_kernels.c", "hf_kernels.h")), ("bias", ("hf_bias_kernels.c", "hf_bias_kernels.h"))):
@@ -108,7 +108,7 @@ def test_float_build_is_warning_free_and_uses_no_double_math(tmp_path, opt):
 
 def test_makefile_builds_library_and_example_warning_free(tmp_path):
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     for precision in ("float", "double"):
         result = subprocess.run(["make", "-C", str(work), f"PRECISION={precision}"],
                                 capture_output=True, text=True)

@@ -7,16 +7,15 @@ and the M4F would place differently) and the float runtime does its own sin/cos/
 differ in the last bit); +, -, *, / and sqrt are correctly rounded on both.
 """
 import re
-import shutil
 import subprocess
 
 import numpy as np
 import pytest
 
 from hoverfuse.firmware_c import measure
-from hoverfuse.firmware_c.binding import HERE as FIRMWARE, SETTINGS_FIELDS, CEkf
+from hoverfuse.firmware_c.binding import SETTINGS_FIELDS, CEkf
 from hoverfuse.pyref.reference.ekf import EkfSettings
-from support.tools import ARM_TOOLS as TOOLS, require_tools
+from support.tools import copy_firmware, ARM_TOOLS as TOOLS, require_tools
 from support.purity import assert_float_object
 from support.ekf_runs import GATED, gated_sequence
 
@@ -38,7 +37,7 @@ def arm_tools():
 def arm_build(arm_tools, tmp_path_factory):
     """A copy of firmware_c built with `make arm`; returns (firmware dir, build dir, make output)."""
     work = tmp_path_factory.mktemp("arm") / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     build = work / "build" / "arm"
     result = subprocess.run(["make", "-C", str(work), "arm"], capture_output=True, text=True)
     assert result.returncode == 0, result.stdout + result.stderr

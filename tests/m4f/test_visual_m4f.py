@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.measure import qemu_marks
-from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, host_lines, write_arm_inputs
+from hoverfuse.firmware_c.visual_binding import host_lines, write_arm_inputs
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+from support.tools import copy_firmware
 
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "make")
 missing = [t for t in TOOLS if shutil.which(t) is None]
@@ -30,7 +31,7 @@ def test_qemu_cortex_m4f_visual_yaw_equals_host_float_build_bit_for_bit(tmp_path
     frames.insert(5, np.random.default_rng(0).integers(0, 256, frames[0].shape, dtype=np.uint8))  # noise
     settings = VisualYawSettings(patch_size=patch_size)
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan, cache_spectra)
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)
@@ -55,7 +56,7 @@ def m4f_counts(tmp_path, settings):
     cam = asl.read_camera(seq / "mav0" / "cam0")
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     buffer = write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan)
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)

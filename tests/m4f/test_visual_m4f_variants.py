@@ -8,10 +8,11 @@ import subprocess
 
 import pytest
 
-from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, host_lines, write_arm_inputs
+from hoverfuse.firmware_c.visual_binding import host_lines, write_arm_inputs
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+from support.tools import copy_firmware
 
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "make")
 missing = [t for t in TOOLS if shutil.which(t) is None]
@@ -32,7 +33,7 @@ def test_qemu_cortex_m4f_variant_equals_host_float_build_bit_for_bit(tmp_path, v
     frames = [asl.load_frame(cam, i) for i in range(len(cam.files))]
     settings = VisualYawSettings()
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     write_arm_inputs(tmp_path / "inputs", cam.camera, settings, frames, math.nan)
     r = subprocess.run(["make", "-C", str(work), "arm-visual", f"ARM_INPUTS={tmp_path / 'inputs'}",
                         *VARIANTS[variant]], capture_output=True, text=True)

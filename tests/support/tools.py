@@ -33,3 +33,11 @@ def require_tools(*tools: str, hint: str = ""):
     missing = [t for t in tools if shutil.which(t) is None]
     if missing:
         skip_or_fail(f"missing {', '.join(missing)}" + (f" ({hint})" if hint else ""))
+
+
+def copy_firmware(dest: Path, *also_ignore: str) -> Path:
+    """A copy of the package's firmware_c at dest as a fresh clone has it (no build/, no caches), for the
+    tests that build it with make, CMake or the cross compiler; also_ignore: more names to leave out."""
+    from hoverfuse.firmware_c import manifest
+    shutil.copytree(manifest.HERE, dest, ignore=shutil.ignore_patterns("build", "__pycache__", *also_ignore))
+    return dest

@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from hoverfuse.firmware_c import binding, bias_binding, manifest, visual_binding
-from support.tools import require_tools
+from support.tools import copy_firmware, require_tools
 
 FIRMWARE = manifest.HERE
 PRECISIONS = ("float", "double")
@@ -80,7 +80,7 @@ def test_a_new_source_is_one_manifest_line(tmp_path):
     manifest reader all pick it up."""
     require_tools("make")
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     (work / "visual" / "hf_extra.c").write_text("int hf_extra_answer(void);\nint hf_extra_answer(void) { return 42; }\n")
     with open(work / "visual" / "sources.mk", "a") as f:
         f.write("VISUAL_SOURCES += hf_extra.c\n")

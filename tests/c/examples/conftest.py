@@ -1,18 +1,15 @@
 """The host examples' shared fixtures: firmware_c copied once per session (its build/ left out) and hf_example
 made there in each precision, so the tests of tests/c/examples build each once."""
-import shutil
 import subprocess
 
 import pytest
 
-from hoverfuse.firmware_c.binding import HERE as FIRMWARE
+from support.tools import copy_firmware as copy_firmware_to
 
 
 def copy_firmware(folder):
     """A fresh copy of firmware_c (no build/, no caches) at folder/firmware_c."""
-    work = folder / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
-    return work
+    return copy_firmware_to(folder / "firmware_c")
 
 
 @pytest.fixture

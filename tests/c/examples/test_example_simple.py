@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from hoverfuse.firmware_c.binding import HERE as FIRMWARE
+from support.tools import copy_firmware
 
 LINE = re.compile(r"t (\S+) s: roll (\S+), pitch (\S+), yaw (\S+) rad")
 
@@ -25,7 +25,7 @@ def check_output(stdout):
 @pytest.fixture
 def sources(tmp_path):
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     return work
 
 

@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.measure import qemu_marks
-from hoverfuse.firmware_c.visual_binding import (HERE, STRICT_CFLAGS, VISUAL_INCLUDES, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw,
+from hoverfuse.firmware_c.visual_binding import (STRICT_CFLAGS, VISUAL_INCLUDES, VISUAL_SOURCES, CKeyframeYaw, CVisualYaw,
                                                  keyframe_host_lines, write_keyframe_arm_inputs)
 from hoverfuse.pyref.app.cli import main as cli
 from hoverfuse.pyref.app.estimators import backend_used, make_visual
@@ -31,6 +31,7 @@ from hoverfuse.pyref.vision.camera import CameraModel
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 from support.sanitized import run_sanitized
 from support.views import EUROC_DISTORTION, body_R, make_camera, quat_of, view
+from support.tools import copy_firmware
 
 IMPROVED = VisualYawSettings(mode="improved")
 DRIVER = Path(__file__).parent / "keyframe_hostile.c"
@@ -273,7 +274,7 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     frames.insert(2, np.zeros_like(frames[0]))
     q = [q[0], q[1], q[1], *q[2:]]
     work = tmp_path / "firmware_c"
-    shutil.copytree(HERE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     buffer = write_keyframe_arm_inputs(tmp_path / "inputs", s.cam.camera, IMPROVED, frames, q)
     r = subprocess.run(["make", "-C", str(work), "arm-keyframe", f"ARM_INPUTS={tmp_path / 'inputs'}"],
                        capture_output=True, text=True)

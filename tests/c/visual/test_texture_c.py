@@ -18,6 +18,7 @@ from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.texture import box_sums_at, candidates, half_sums, scores, select_windows, sobel
 from support.sanitized import run_sanitized
+from support.tools import copy_firmware
 
 VISUAL = HERE / "visual"
 
@@ -273,7 +274,7 @@ def test_m4f_equals_host_bit_for_bit_within_instruction_budgets(tmp_path):
     and warped bits; deterministic instruction counts (measured: select 5.84 M at P = 64, 8.43 M at
     P = 32; warp 571 k per 64^2 window, 143 k per 32^2) stay within budgets ~10 % above."""
     work = tmp_path / "firmware_c"
-    shutil.copytree(HERE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     r = subprocess.run(["make", "-C", str(work), "build/arm/libhoverfuse.a"], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr[-3000:]
     (tmp_path / "drv.c").write_text(M4F_DRIVER)

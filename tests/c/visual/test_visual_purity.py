@@ -12,6 +12,7 @@ import pytest
 from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.visual_binding import HERE as FIRMWARE, STRICT_CFLAGS, VISUAL_INCLUDES
 from support.purity import assert_float_object
+from support.tools import copy_firmware
 
 UNITS = ("hf_visual", "hf_phasecorr", "hf_robust", "hf_camera", "hf_vmath", "hf_fft",
          "hf_warp", "hf_texture")  # the improved mode's primitives
@@ -64,7 +65,7 @@ def test_host_objects_are_float_pure(tmp_path, opt):
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None, reason="no arm-none-eabi-gcc")
 def test_cortex_m4f_objects_are_float_pure_without_globals(tmp_path):
     work = tmp_path / "firmware_c"
-    shutil.copytree(FIRMWARE, work, ignore=shutil.ignore_patterns("build", "__pycache__"))
+    copy_firmware(work)
     r = subprocess.run(["make", "-C", str(work), "build/arm/libhoverfuse.a"], capture_output=True, text=True)
     assert r.returncode == 0 and "warning" not in r.stderr.lower(), r.stderr
     objs = [work / "build" / "arm" / f"{u}.o" for u in UNITS]
