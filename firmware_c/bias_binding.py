@@ -1,5 +1,5 @@
-"""The bias-aware C filter (hf_bias.c) from Python through ctypes, built on first use like binding.build
-(shared_library.py's content-keyed cache)."""
+"""The bias-aware C filter (hf_bias.c) from Python through ctypes, prebuilt or built on first use like
+binding.build (shared_library.py)."""
 from __future__ import annotations
 
 import ctypes
@@ -8,8 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hoverfuse.firmware_c.binding import BASE_CFLAGS, STRICT_CFLAGS
-from hoverfuse.firmware_c import manifest
+from hoverfuse.firmware_c import libraries, manifest  # noqa: F401 (manifest: the lists libraries.bias reads)
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
@@ -25,15 +24,9 @@ STATE_LEN = 13 + 45
 
 
 def build(precision: str = "float", extra_cflags=(), out_dir: Path | None = None) -> Path:
-    if precision not in ("float", "double"):
-        raise ValueError("precision must be 'float' or 'double'")
-    # common/ and bias/ sources.mk: the runtime, then the kernels of bias/generated/<precision>
-    sources = manifest.sources("bias", precision)
-    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, *manifest.include_flags("bias", precision), *extra_cflags]
-    if precision == "double":
-        flags.append("-DHF_DOUBLE")
-    headers = manifest.headers("bias", precision)
-    return build_shared_library(f"hoverfuse_bias_{precision}", sources, headers, flags, out_dir)
+    """common/ and bias/ sources.mk (the runtime, then the kernels of bias/generated/<precision>) as a shared
+    library: the wheel's prebuilt one when its key matches, else shared_library.py's cache."""
+    return build_shared_library(*libraries.bias(precision, extra_cflags), out_dir)
 
 
 def _structs(real):

@@ -1,7 +1,7 @@
 """Build the C filter with gcc and drive it from Python through ctypes.
 
-The library is compiled on first use into a cache folder keyed by the compiler, flags, sources and headers
-(shared_library.py).
+The library is the wheel's prebuilt one when its sources and flags match, else compiled on first use into a
+cache folder keyed by the compiler, flags, sources and headers (shared_library.py).
 """
 from __future__ import annotations
 
@@ -10,55 +10,25 @@ from pathlib import Path
 
 import numpy as np
 
-from hoverfuse.firmware_c import manifest
+from hoverfuse.firmware_c import libraries
+from hoverfuse.firmware_c.libraries import BASE_CFLAGS, STRICT_CFLAGS  # noqa: F401 (imported from here)
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
-# -ffp-contract=off: no fused multiply-adds, so every build rounds the same way (host, MCU, tests).
-BASE_CFLAGS = ("-std=c99", "-O2", "-fPIC", "-ffp-contract=off")
-STRICT_CFLAGS = ("-Wall", "-Wextra", "-Wpedantic", "-Wconversion", "-Wdouble-promotion", "-Werror")
-
 SETTINGS_FIELDS = (
     "gyro_noise_density", "gyro_sigma", "accel_sigma", "heading_sigma", "gravity",
     "initial_tilt_sigma", "initial_yaw_sigma", "dt_max", "gyro_max", "accel_max",
     "accel_norm_gate", "accel_innovation_gate", "heading_innovation_gate",
 )
-
-
-def _with_generated(paths: list[Path], precision: str, generated_dir: Path | None) -> list[Path]:
-    """The manifest's files, those under ekf/generated/<precision> taken from generated_dir instead."""
-    gen = HERE / "ekf" / "generated" / precision
-    return [Path(generated_dir) / p.name if generated_dir and p.parent == gen else p for p in paths]
-
-
-def c_sources(precision: str, generated_dir: Path | None = None) -> list[Path]:
-    """common/ and ekf/ sources.mk: the runtime's .c files, then the kernels (last)."""
-    return _with_generated(manifest.sources("ekf", precision), precision, generated_dir)
-
-
-def c_headers(precision: str, generated_dir: Path | None = None) -> list[Path]:
-    return _with_generated(manifest.headers("ekf", precision), precision, generated_dir)
-
-
-def compile_flags(precision: str, generated_dir: Path | None = None) -> list[str]:
-    gen = HERE / "ekf" / "generated" / precision
-    incs = [f"-I{generated_dir}" if generated_dir and d == gen else f"-I{d}"
-            for d in manifest.include_dirs("ekf", precision)]
-    flags = [*BASE_CFLAGS, *STRICT_CFLAGS, *incs]
-    if precision == "double":
-        flags.append("-DHF_DOUBLE")
-    return flags
+# the sources and flags live in libraries.py (numpy-free, for setup.py's prebuilt libraries); kept here by name
+c_sources, c_headers, compile_flags = libraries.ekf_sources, libraries.ekf_headers, libraries.ekf_flags
 
 
 def build(precision: str = "float", generated_dir: Path | None = None, extra_cflags=(),
           out_dir: Path | None = None) -> Path:
-    """Compile runtime + kernels into a shared library (shared_library.py's content-keyed cache)."""
-    if precision not in ("float", "double"):
-        raise ValueError("precision must be 'float' or 'double'")
-    sources = c_sources(precision, generated_dir)
-    headers = c_headers(precision, generated_dir)
-    flags = compile_flags(precision, generated_dir) + list(extra_cflags)
-    return build_shared_library(f"hoverfuse_{precision}", sources, headers, flags, out_dir)
+    """Runtime + kernels as a shared library: the wheel's prebuilt one when its key matches, else
+    shared_library.py's content-keyed cache."""
+    return build_shared_library(*libraries.ekf(precision, generated_dir, extra_cflags), out_dir)
 
 
 def _structs(real):

@@ -1,13 +1,27 @@
-"""Compile C sources into a shared library for ctypes, cached by content in a private per-user folder.
+"""Compile C sources into a shared library for ctypes, or find it prebuilt or cached, without a compiler
+when it is found.
 
-The cache folder is keyed by a hash of the compiler (its command, resolved path and --version), the
-flags, the sources and the headers, so an edited source, a regenerated kernel or another compiler is
-always rebuilt. Every binding (filter, bias filter, visual yaw) and the QEMU plugin build through here.
+Every library has a content key: the sha256 of its flags and of each source's and header's name and bytes,
+with this folder's path written as <firmware_c>, so the key is the same wherever the package is installed.
+Every binding (filter, bias filter, visual yaw) and the QEMU plugin build through build_shared_library,
+which looks in this order:
 
-The cache is $XDG_CACHE_HOME/hoverfuse (else ~/.cache/hoverfuse), created 0700. Loading a library runs its
-code, so a folder or library that another user could have written (not ours, writable by group or others,
-or a symbolic link) is refused before use, and a library is compiled under a unique temporary name and
-renamed into place, so a concurrent build of the same library never exposes a half-written file.
+1. prebuilt/<key>/ beside this file: what setup.py compiled into the wheel (libraries.prebuilt()), used
+   when the key written beside it (lib<name>.key) is this library's. Like the package's Python files, it
+   is trusted as installed (no owner check: a system-wide install belongs to root).
+2. the per-user cache, $XDG_CACHE_HOME/hoverfuse (else ~/.cache/hoverfuse), created 0700, in the folder
+   <key>-<compiler>, the second part a hash of the compiler's command, resolved path and --version: an
+   edited source, a regenerated kernel, other flags or another compiler is always a new folder.
+3. with no compiler on PATH (nor $CC), a cached build of the same key by any compiler, the newest: the
+   same sources and flags, only the compiler that built it may be another than the one now configured. A
+   stale cache entry, one whose sources or flags changed, can never be found (its key is another); a
+   build by an older compiler is reused only when there is none to build with. Else NoCompiler, one line
+   that names the Python backends.
+
+Loading a library runs its code, so a cache folder or library that another user could have written (not
+ours, writable by group or others, or a symbolic link) is refused before use, and a library is compiled
+under a unique temporary name and renamed into place, so a concurrent build of the same library never
+exposes a half-written file.
 """
 from __future__ import annotations
 
@@ -21,9 +35,18 @@ import tempfile
 from pathlib import Path
 
 
+HERE = Path(__file__).resolve().parent
+PREBUILT = HERE / "prebuilt"
+PORTABLE_ROOT = "<firmware_c>"
+
+
+class NoCompiler(RuntimeError):
+    """A library neither prebuilt nor cached for its key, and no C compiler to build it (one line)."""
+
+
 def compiler() -> list[str]:
     """The C compiler command: $CC (which may carry arguments, e.g. "ccache gcc") or gcc."""
-    return shlex.split(os.environ.get("CC") or "gcc")
+    return shlex.split(os.environ.get("CC", "")) or ["gcc"]
 
 
 def compiler_identity(cc: list[str]) -> str:
@@ -60,24 +83,97 @@ def private_folder(path: Path) -> Path:
     return path
 
 
+def _portable(text: str) -> str:
+    return text.replace(str(HERE), PORTABLE_ROOT)
+
+
+def content_key(sources: list[Path], headers: list[Path], flags: list[str]) -> str:
+    """The sha256 of the flags and of each file's name and bytes, this folder's path as <firmware_c>."""
+    h = hashlib.sha256(_portable(" ".join(flags)).encode() + b"\n")
+    for path in [*sources, *headers]:
+        h.update(_portable(str(path)).encode() + b"\0")
+        h.update(hashlib.sha256(Path(path).read_bytes()).digest())
+    return h.hexdigest()
+
+
+def key_description(sources: list[Path], headers: list[Path], flags: list[str]) -> str:
+    """What content_key hashes, for people: the flags, then each file's sha256 and name."""
+    files = [f"{hashlib.sha256(Path(p).read_bytes()).hexdigest()}  {_portable(str(p))}"
+             for p in [*sources, *headers]]
+    return "\n".join([_portable(" ".join(flags)), *files]) + "\n"
+
+
+def prebuilt_library(name: str, key: str) -> Path | None:
+    """PREBUILT/<key[:16]>/lib{name}.so when lib{name}.key beside it starts with the whole key, else None."""
+    folder = PREBUILT / key[:16]
+    try:
+        written = (folder / f"lib{name}.key").read_text().split("\n", 1)[0]
+    except OSError:
+        return None
+    lib = folder / f"lib{name}.so"
+    return lib if written == key and lib.is_file() else None
+
+
+def write_key(lib: Path, key: str, description: str = "") -> Path:
+    """lib{name}.key beside lib: the whole key on its first line, then what it was made of (for people)."""
+    stamp = lib.with_suffix(".key")
+    stamp.write_text(f"{key}\n{description}")
+    return stamp
+
+
+def cached_by_any_compiler(name: str, key: str) -> Path | None:
+    """The newest cached lib{name}.so of this key, whichever compiler built it (checked as private)."""
+    root = cache_root()
+    if not root.is_dir():
+        return None
+    check_private(root)
+    libs = sorted(root.glob(f"{key[:16]}-*/lib{name}.so"), key=lambda p: os.lstat(p).st_mtime_ns)
+    if not libs:
+        return None
+    check_private(libs[-1].parent)
+    check_private(libs[-1])
+    return libs[-1]
+
+
+def _no_compiler(name: str, cc: list[str]) -> NoCompiler:
+    return NoCompiler(f"lib{name}.so is not prebuilt for these sources and flags, and there is no C compiler "
+                      f"{cc[0]!r} to build it: install gcc or set CC, or run with "
+                      f"--backend python --visual-backend python")
+
+
 def build_shared_library(name: str, sources: list[Path], headers: list[Path], flags: list[str],
                          out_dir: Path | None = None) -> Path:
-    """lib{name}.so from the sources; returns its path, reused while nothing in its key changed.
+    """lib{name}.so from the sources: prebuilt, cached or compiled now (the module's docstring has the order).
 
-    out_dir: where to build instead of the per-user cache (checked the same way)."""
+    out_dir: where to build instead of the per-user cache (checked the same way; never the prebuilt one)."""
+    key = content_key(sources, headers, flags)
+    found = prebuilt_library(name, key) if out_dir is None else None
+    if found:
+        return found
     cc = compiler()
-    h = hashlib.sha256(compiler_identity(cc).encode())
-    h.update(" ".join(flags).encode())
-    for src in [*sources, *headers]:
-        h.update(Path(src).read_bytes())
+    if shutil.which(cc[0]) is None:  # what is already built, without asking the compiler anything
+        lib = Path(out_dir or ".") / f"lib{name}.so"
+        found = cached_by_any_compiler(name, key) if out_dir is None else lib if lib.is_file() else None
+        if found is None:
+            raise _no_compiler(name, cc)
+        check_private(found.parent)
+        check_private(found)
+        return found
     if out_dir is None:
-        out = private_folder(private_folder(cache_root()) / h.hexdigest()[:16])
+        ident = hashlib.sha256(compiler_identity(cc).encode()).hexdigest()
+        out = private_folder(private_folder(cache_root()) / f"{key[:16]}-{ident[:16]}")
     else:
         out = private_folder(Path(out_dir))
     lib = out / f"lib{name}.so"
     if lib.exists() or lib.is_symlink():
         check_private(lib)
         return lib
+    _compile(cc, name, sources, flags, out, lib)
+    return lib
+
+
+def _compile(cc: list[str], name: str, sources: list[Path], flags: list[str], out: Path, lib: Path) -> None:
+    """cc -shared into a unique temporary file of out, renamed to lib once whole."""
     fd, tmp = tempfile.mkstemp(prefix=f".lib{name}.", suffix=".tmp", dir=out)  # unique, 0600, ours
     os.close(fd)
     try:
@@ -90,4 +186,3 @@ def build_shared_library(name: str, sources: list[Path], headers: list[Path], fl
     finally:
         if os.path.exists(tmp):
             os.unlink(tmp)
-    return lib

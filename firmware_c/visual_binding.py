@@ -1,26 +1,24 @@
 """Build the C visual yaw (float) with gcc and drive it from Python through ctypes: mode "paper" (hf_visual.h)
 and mode "improved" (hf_keyframe.h, the levelled keyframe tracker).
 
-Built like binding.py's filter library: compiled on first use into shared_library.py's content-keyed cache.
+Loaded like binding.py's filter library: the wheel's prebuilt build, or compiled on first use into
+shared_library.py's content-keyed cache.
 """
 from __future__ import annotations
 
 import ctypes
 import math
-import platform
 from pathlib import Path
 
 import numpy as np
 
-from hoverfuse.firmware_c.binding import STRICT_CFLAGS
-from hoverfuse.firmware_c import manifest
+from hoverfuse.firmware_c import libraries
+# the sources and flags live in libraries.py (numpy-free, for setup.py's prebuilt libraries); kept here by name
+from hoverfuse.firmware_c.libraries import (STRICT_CFLAGS, VISUAL_CFLAGS, VISUAL_HEADERS,  # noqa: F401
+                                            VISUAL_INCLUDES, VISUAL_SOURCES)
 from hoverfuse.firmware_c.shared_library import build_shared_library
 
 HERE = Path(__file__).resolve().parent
-# common/ and visual/ sources.mk (absolute paths): both modes, their units and the fast paths
-VISUAL_SOURCES = tuple(manifest.sources("visual"))
-VISUAL_HEADERS = tuple(manifest.headers("visual"))
-VISUAL_INCLUDES = tuple(manifest.include_flags("visual"))
 # HfVisualStatus -> pyref's reason names (pyref's "no_image" is the binding's: a missing frame never reaches C)
 REASONS = ("ok", "first_frame", "dark", "saturated", "textureless", "weak_peaks", "too_few_inliers",
            "homography_failed", "error", "out_of_view")
@@ -47,29 +45,10 @@ class Camera(ctypes.Structure):
                 ("dist", ctypes.c_float * 5), ("R_BS", ctypes.c_float * 9)]
 
 
-def _host_vector_flags() -> tuple[str, ...]:
-    """-mavx2 on an x86-64 host that has it (Linux /proc/cpuinfo): the vector loops in 3-operand form, 1.2-1.4x
-    the frames/s here, the same bits. Not -mfma or -march=native: with FMA available GCC 12 fuses its
-    complex-multiply pattern despite -ffp-contract=off (the host lines then differ from the M4F's)."""
-    if platform.machine().lower() not in ("x86_64", "amd64"):
-        return ()
-    try:
-        flags = next((line for line in Path("/proc/cpuinfo").read_text().splitlines() if line.startswith("flags")),
-                     "")
-    except OSError:
-        return ()
-    return ("-mavx2",) if " avx2" in flags else ()
-
-
-# -O3: vectorized element-wise loops, the same IEEE results (no reassociation, no fused multiply-adds);
-# -fno-math-errno: sqrtf becomes the (vectorizable) square-root instruction, correctly rounded either way
-VISUAL_CFLAGS = ("-std=c99", "-O3", "-fPIC", "-ffp-contract=off", "-fno-math-errno", *_host_vector_flags())
-
-
 def build(extra_cflags=(), out_dir: Path | None = None) -> Path:
-    """Compile the visual module into a shared library; return its path (cached by content hash)."""
-    flags = [*VISUAL_CFLAGS, *STRICT_CFLAGS, *VISUAL_INCLUDES, *extra_cflags]
-    return build_shared_library("hfvisual", list(VISUAL_SOURCES), list(VISUAL_HEADERS), flags, out_dir)
+    """The visual module as a shared library: the wheel's prebuilt one when its key matches, else
+    shared_library.py's content-keyed cache."""
+    return build_shared_library(*libraries.visual(extra_cflags), out_dir)
 
 
 class CFft:

@@ -55,7 +55,8 @@ def test_the_key_changes_with_the_version_alone(tmp_path):
     assert one != two and "cc 1.0" in one and "cc 2.0" in two
 
 
-def test_a_missing_compiler_is_a_clear_error(monkeypatch):
+def test_a_missing_compiler_is_a_clear_error(tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # an empty cache: a cached build would load without one
     monkeypatch.setenv("CC", "no-such-compiler-hoverfuse")
     assert shutil.which("no-such-compiler-hoverfuse") is None
     with pytest.raises(RuntimeError, match="no C compiler"):
