@@ -13,6 +13,8 @@ import difflib
 import importlib
 import sys
 
+from hoverfuse.firmware_c.shared_library import NoCompiler  # a C build with no compiler: one line, as below
+
 # subcommand -> module that provides register(subparsers) and sets args.func
 SUBCOMMANDS = {
     "generate": "hoverfuse.codegen.cli",
@@ -101,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
     try:
         return int(args.func(args) or 0)
-    except (ValueError, FileNotFoundError, OSError) as exc:
+    except (ValueError, FileNotFoundError, OSError, NoCompiler) as exc:
         print(f"hoverfuse {args.command}: error: {exc}", file=sys.stderr)
         return 2
 
