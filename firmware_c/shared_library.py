@@ -12,8 +12,8 @@ which looks in this order:
 2. the per-user cache, $XDG_CACHE_HOME/hoverfuse (else ~/.cache/hoverfuse), created 0700, in the folder
    <key>-<compiler>, the second part a hash of the compiler's command, resolved path and --version: an
    edited source, a regenerated kernel, other flags or another compiler is always a new folder.
-3. with no compiler on PATH (nor $CC), a cached build of the same key by any compiler, the newest: the
-   same sources and flags, only the compiler that built it may be another than the one now configured. A
+3. when the compiler ($CC, else gcc) is not found on PATH, the newest cached build of the same key by any
+   compiler: the same sources and flags, only the compiler that built it may differ from the configured one. A
    stale cache entry, one whose sources or flags changed, can never be found (its key is another); a
    build by an older compiler is reused only when there is none to build with. Else NoCompiler, one line
    that names the Python backends.
