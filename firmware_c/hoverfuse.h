@@ -7,6 +7,7 @@
 #include "hf_real.h"
 #include "hf_status.h"
 #include "hf_trig.h"
+#include "hf_heading_delay.h"
 
 #include "hf_ekf.h"
 
