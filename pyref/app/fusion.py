@@ -30,6 +30,7 @@ import numpy as np
 
 from hoverfuse.pyref import progress
 from hoverfuse.pyref.app import estimators
+from hoverfuse.pyref.app import heading_latency
 from hoverfuse.pyref.app import heading_weight
 from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app.track import Track
@@ -70,6 +71,10 @@ class RunConfig:
     bias_accel_tau: float = 0.5     # s
     progress: bool = True           # a progress bar, on a terminal only
     decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
+    # each heading fused this long (s) after its frame's capture, compensated to its capture time
+    # (latency_compensation "on") or fused as if current ("off"): heading_latency.py
+    heading_latency: float = 0.0
+    latency_compensation: str = "on"
     filter_overrides: dict = field(default_factory=dict)
 
     def validate(self) -> "RunConfig":
@@ -90,6 +95,10 @@ class RunConfig:
             raise ValueError("visual walk must be finite and >= 0")
         if self.decode_threads < 1:
             raise ValueError("decode threads must be at least 1")
+        if not (math.isfinite(self.heading_latency) and self.heading_latency >= 0):
+            raise ValueError("heading latency must be finite and >= 0")
+        if self.latency_compensation not in heading_latency.COMPENSATION:
+            raise ValueError(f"latency compensation must be one of {heading_latency.COMPENSATION}")
         return self
 
 
@@ -126,6 +135,9 @@ class Fusion:
         self.sigma_scale = heading_weight.sigma_scale_for(config.model, self.log.t_ns, config.visual_correlation_s)
         self.walk_sigma = heading_weight.paper_sigma_for(config.model, config.visual_mode, self.log.t_ns,
                                                          config.visual_walk, settings)
+        self.delayed = None if config.heading_latency == 0 else heading_latency.DelayedHeadings(
+            self.fused, config.heading_latency, config.latency_compensation, settings, config.backend,
+            config.precision, imu.t_ns, self.log.headings)
 
     def run(self, show_progress: bool) -> None:
         """Every IMU sample in order, each frame at its own time, then the frames after the last sample."""
@@ -145,12 +157,16 @@ class Fusion:
                 while j < len(frames_t) and frames_t[j] == t_k:  # with this sample: after its accel update
                     self.fuse_frame(j, k)
                     j += 1
+                if self.delayed is not None:  # late headings available by now, after the accel update
+                    self.delayed.fuse_due(k, t_k)
                 for track in self.tracks:
                     if track.initialized:
                         track.steps.record(k)
                 if k % 2000 == 1999:
                     bar.update(2000)
             bar.update(len(t_ns) % 2000)
+        if self.delayed is not None:
+            self.delayed.finish()
         for i in range(j, len(frames_t)):  # frames after the last IMU sample: measured, not fused
             self.frame_yaw(i)
 
@@ -185,7 +201,9 @@ class Fusion:
             return
         for track in self.tracks:
             track.first_failure(k, 0, track.predict_to(k, t_f))
-        if not math.isnan(yaw):
+        if not math.isnan(yaw) and self.delayed is not None:  # fused later, when it becomes available
+            self.delayed.capture(t_f, yaw, sigma)
+        elif not math.isnan(yaw):
             status = self.fused.heading(k, yaw, sigma)
             headings["used" if status == Status.OK else "rejected_by_filter"] += 1
 

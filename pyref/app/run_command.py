@@ -69,6 +69,12 @@ def register(subparsers) -> None:
                         "(the bias models estimate it)")
     p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
                    help="threads decoding frames ahead of the visual yaw (default %(default)s)")
+    p.add_argument("--heading-latency", type=float, default=RunConfig.heading_latency, metavar="S",
+                   help="s: each heading becomes available this long after its frame's capture and is fused then "
+                        "(the IMU loop runs on meanwhile; default %(default)s)")
+    p.add_argument("--latency-compensation", choices=("on", "off"), default=RunConfig.latency_compensation,
+                   help="on: a late heading is fused at its capture time, through the history of the filter's "
+                        "predicted yaw increments (default); off: fused as if it were current (naive)")
     p.add_argument("--imu-only", action="store_true",
                    help="leave the camera out on purpose (said on the console); without it, a run in which no "
                         "frame gives a visual yaw stops with the counts")
@@ -86,7 +92,9 @@ def _main(args) -> int:
                        visual_correlation_s=args.visual_correlation, visual_walk=args.visual_walk,
                        bias_accel_tau=args.accel_tau,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
-                       decode_threads=args.decode_threads, progress=not args.no_progress).validate()
+                       decode_threads=args.decode_threads, progress=not args.no_progress,
+                       heading_latency=args.heading_latency,
+                       latency_compensation=args.latency_compensation).validate()
     bag = rosbag.bag_options(args)
     with output_folder.building(args.out, args.overwrite, "run", run_owned) as tmp:
         if len(args.sequence) > 1:
