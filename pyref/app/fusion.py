@@ -8,6 +8,8 @@ Per IMU sample k (gyro and accelerometer at t_k): predict over (t_state, t_k] wi
 prediction at t_f, so its heading update is applied at the time it was taken. The visual yaw is
 registered frame to frame (Algorithm 1); a frame without a valid yaw gives no heading update and the
 gyro carries on.
+With ``heading_latency`` S > 0 a frame's heading is fused S after its capture instead, at the first IMU
+sample by then, moved to the present or not (``latency_compensation``; heading_latency.py).
 
 Bad samples do not stop the run: a rejected call (NaN sample, implausible value) leaves the filter as it
 was and is counted (NaN/Inf IMU rows also get a console warning); a gap longer than the filter's dt_max is
