@@ -118,3 +118,26 @@ class _no_raise:
 
     def __exit__(self, *exc):
         return False
+
+
+@pytest.mark.parametrize("model", ["paper", "bias-accel"])
+def test_late_headings_on_bad_data_through_the_fast_and_the_per_call_path(tmp_path, monkeypatch, model):
+    """A short hover with NaN IMU rows (refused predictions: not pushed) and a 0.3 s gap (bridged: each
+    bridge step pushed): the C fast stepper and the filter's own method calls give the same files and
+    counts with late compensated headings."""
+    import filecmp
+
+    from hoverfuse.pyref.app import track
+    from hoverfuse.pyref.app.fusion import RunConfig, run
+    from support.sequences import corrupt
+
+    seq = simulate(tmp_path / "hover", duration=6.0, seed=21)
+    corrupt(seq, tmp_path / "bad")
+    config = RunConfig(model=model, heading_latency=LATENCY, progress=False)
+    fast = run(tmp_path / "bad", tmp_path / "fast", config)
+    monkeypatch.setattr(track, "make_stepper", track.CallStepper)
+    slow = run(tmp_path / "bad", tmp_path / "calls", config)
+    for name in ("fused.tum", "estimates.csv"):
+        assert filecmp.cmp(tmp_path / "fast" / name, tmp_path / "calls" / name, shallow=False), name
+    assert fast["heading_updates"] == slow["heading_updates"] and fast["heading_updates"]["used"] > 80
+    assert fast["rejected_calls"]["fused"]["predict"] == {"ERR_NONFINITE": 3} and fast["imu_gaps_bridged"] == 1
