@@ -84,6 +84,8 @@ class CameraData:
     files: list[Path]   # absolute paths of the frames
     camera: CameraModel
     n_missing: int = 0  # index entries whose image file does not exist (load_frame raises for them)
+    # sensor.yaml's timeshift_cam_imu (s, Kalibr's: t_imu = t_cam + S), None when it states none
+    timeshift_cam_imu: float | None = None
 
 
 @dataclass
@@ -312,8 +314,9 @@ def read_camera(path, name: str = "cam0") -> CameraData:
     """``mav0/cam0`` index and model; ``T_BS`` as the sensor.yaml gives it (relative to the dataset's B)."""
     d = _sensor_dir(path, name)
     y = d / "sensor.yaml"
+    data = _read_yaml(y)
     try:
-        camera = CameraModel.from_sensor_yaml(_read_yaml(y))
+        camera = CameraModel.from_sensor_yaml(data)
     except SequenceError:
         raise
     except (ValueError, TypeError, KeyError) as exc:
@@ -328,7 +331,17 @@ def read_camera(path, name: str = "cam0") -> CameraData:
             raise SequenceError(f"{csv}: line {n}, column 2: empty filename")
         files.append(base / cells[1])
     n_missing = sum(not f.is_file() for f in files)
-    return CameraData(t_ns=t, files=files, camera=camera, n_missing=n_missing)
+    return CameraData(t_ns=t, files=files, camera=camera, n_missing=n_missing, timeshift_cam_imu=_timeshift(y, data))
+
+
+def _timeshift(path: Path, data: dict) -> float | None:
+    """sensor.yaml's ``timeshift_cam_imu`` (Kalibr's camchain key: t_imu = t_cam + S, in s), None if absent."""
+    if "timeshift_cam_imu" not in data:
+        return None
+    v = _field(path, data, "timeshift_cam_imu")
+    if not math.isfinite(v):
+        raise SequenceError(f"{path}: field 'timeshift_cam_imu' = {data['timeshift_cam_imu']!r} is not finite")
+    return v
 
 
 def read_groundtruth(path) -> GroundTruth:
