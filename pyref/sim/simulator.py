@@ -19,6 +19,10 @@ IMU sample) and OUT/simulation.yaml (what was simulated).
   exposure blur, climbs, fast turns and tilts; the scenarios vibration, flight and aggressive set them,
   and --vibration, --rolling-shutter-ms and --exposure-ms set each on any scenario. The ground truth
   stays the true motion.
+- Camera–IMU time offset (--cam-time-offset S, Kalibr's t_imu = t_cam + S): the frame rendered at the true
+  (IMU-clock) time t is stamped t − S; the truth S goes into OUT/truth/cam_time_offset.yaml and
+  simulation.yaml, never into cam0/sensor.yaml (the run must not know it). 0, the default, writes the files
+  of a run without the option.
 Everything random comes from ``seed``, so the same arguments give byte-identical files.
 """
 from __future__ import annotations
@@ -280,17 +284,20 @@ def simulate(out_dir, duration: float | None = None, seed: int = 0, texture: str
              scenario: str = "hover", imu_rate: float = 200.0, cam_rate: float = 20.0, width: int = 752,
              height: int = 480, camera_roll_deg: float = 0.0, exposure_ms: float | None = None,
              noise: ImuNoise = ImuNoise(), overwrite: bool = False, workers: int | None = None,
-             vibration: Vibration | float | None = None, rolling_shutter_ms: float | None = None) -> Path:
+             vibration: Vibration | float | None = None, rolling_shutter_ms: float | None = None,
+             cam_time_offset: float = 0.0) -> Path:
     """Simulate a flight into ``out_dir`` (an ASL sequence root) and return it.
 
     ``duration``, ``texture``, ``exposure_ms``, ``vibration`` and ``rolling_shutter_ms`` default to the
     scenario's (SCENARIO_DEFAULTS; duration: 106 s, or the scenario's ``duration_s``).
     ``vibration``: a ``Vibration``, or its accel RMS in m/s² (the default spectrum scaled; 0 = none).
+    ``cam_time_offset``: S in s (t_imu = t_cam + S): frames rendered at t are stamped t − S.
     An existing ``out_dir/mav0`` is an error unless ``overwrite`` (which deletes it first).
     """
     defaults = SCENARIO_DEFAULTS.get(scenario, {})
     duration = float(defaults.get("duration_s", NOMINAL_DURATION) if duration is None else duration)
     every = _check_arguments(scenario, duration, imu_rate, cam_rate)
+    shift_ns = truth.offset_ns(cam_time_offset)
     texture = defaults["texture"] if texture is None else texture
     exposure_ms = defaults["exposure_ms"] if exposure_ms is None else float(exposure_ms)
     vibration = _vibration(defaults.get("vibration") if vibration is None else vibration)
@@ -306,7 +313,7 @@ def simulate(out_dir, duration: float | None = None, seed: int = 0, texture: str
                          vibration_rng=np.random.default_rng([seed, 5]))
     _write_imu_and_truth(out, sim, imu_rate, noise)
     mpt = _render_frames(out, traj, t_ns[::every], texture, width, height, camera_roll_deg, cam_rate,
-                         effects, seed, workers)
+                         effects, seed, workers, shift_ns)
     meta = {
         "generator": "hoverfuse simulate", "scenario": scenario, "seed": int(seed), "duration_s": float(duration),
         "imu_rate_hz": float(imu_rate), "cam_rate_hz": float(cam_rate), "t0_ns": T0_NS,
@@ -321,6 +328,9 @@ def simulate(out_dir, duration: float | None = None, seed: int = 0, texture: str
                    "subframe_step_px": effects.subframe_step_px},
     }
     _add_conditions(meta, traj, vibration, effects)
+    if shift_ns:
+        meta["cam_time_offset_s"] = shift_ns * 1e-9  # the truth; cam0/sensor.yaml does not state it
+        truth.write_time_offset(out, shift_ns * 1e-9)
     (out / "simulation.yaml").write_text(yaml.safe_dump(meta, sort_keys=False), encoding="utf-8")
     return out
 
@@ -388,16 +398,20 @@ def _write_imu_and_truth(out: Path, sim: ImuSimulation, imu_rate: float, noise: 
 
 
 def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, width: int, height: int,
-                   camera_roll_deg: float, cam_rate: float, effects: ImageEffects, seed: int, workers: int | None):
-    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns the metres per texel."""
+                   camera_roll_deg: float, cam_rate: float, effects: ImageEffects, seed: int, workers: int | None,
+                   shift_ns: int = 0):
+    """mav0/cam0: one PNG per frame time, rendered on up to 4 threads; returns the metres per texel.
+
+    ``cam_t``: the true (IMU-clock) times the frames are rendered at; they are stamped ``cam_t − shift_ns``."""
     render = _load_render()
     camera = camera_model(width, height, camera_roll_deg, cam_rate)
     mpt = TEXTURE_SIZE_M / 512.0
     tex = render.load_texture(texture, mpt)  # (only the procedural "tiles" uses mpt)
     if str(texture) not in render.NAMED_TEXTURES:
         mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
-    names = [f"{int(t)}.png" for t in cam_t]
-    cam_dir = asl.write_camera_index(out, cam_t, names, camera)
+    stamps = cam_t - np.int64(shift_ns)
+    names = [f"{int(t)}.png" for t in stamps]
+    cam_dir = asl.write_camera_index(out, stamps, names, camera)
     renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
 
     def one(i: int) -> None:
@@ -437,6 +451,9 @@ def register(subparsers) -> None:
     p.add_argument("--rolling-shutter-ms", type=float, default=None, metavar="MS",
                    help="readout time first to last row; row r is seen at stamp + r·MS/height "
                         "(default: 24 for flight and aggressive, else 0 = global shutter)")
+    p.add_argument("--cam-time-offset", type=float, default=0.0, metavar="S",
+                   help="camera-IMU time offset in s, Kalibr's t_imu = t_cam + S: the frame seen at t is stamped "
+                        "t - S; recorded in OUT/truth/cam_time_offset.yaml, not in cam0/sensor.yaml (default 0)")
     output_folder.add_overwrite_argument(p, "simulate")
     p.set_defaults(func=_run)
 
@@ -452,7 +469,8 @@ def _run(args: argparse.Namespace) -> int:
         simulate(tmp, duration=args.duration, seed=args.seed, texture=args.texture, scenario=args.scenario,
                  imu_rate=args.imu_rate, cam_rate=args.cam_rate, width=args.width, height=args.height,
                  camera_roll_deg=args.camera_roll_deg, exposure_ms=args.exposure_ms,
-                 vibration=args.vibration, rolling_shutter_ms=args.rolling_shutter_ms)
+                 vibration=args.vibration, rolling_shutter_ms=args.rolling_shutter_ms,
+                 cam_time_offset=args.cam_time_offset)
     out = Path(args.out)
     seq = asl.read_sequence(out)
     print(f"hoverfuse simulate: {args.scenario}, {len(seq.imu.t_ns)} IMU samples, {len(seq.cam.t_ns)} frames "

@@ -1,5 +1,7 @@
 """The simulator's truth beside the ASL folder: OUT/truth/imu_biases.csv, the true sensor biases at every
-IMU sample, so tests and ``hoverfuse evaluate`` can score a filter's bias estimates.
+IMU sample, so tests and ``hoverfuse evaluate`` can score a filter's bias estimates; and, when simulated
+with one, OUT/truth/cam_time_offset.yaml, the true camera–IMU time offset (``timeshift_cam_imu: S`` in s,
+t_imu = t_cam + S), for scoring ``hoverfuse calibrate-time``.
 
 Format (CSV, one header line, one row per IMU timestamp of mav0/imu0/data.csv):
     #timestamp [ns],bg_x [rad s^-1],bg_y [rad s^-1],bg_z [rad s^-1],ba_x [m s^-2],ba_y [m s^-2],ba_z [m s^-2]
@@ -14,6 +16,7 @@ import numpy as np
 
 FOLDER = "truth"
 BIASES = "imu_biases.csv"
+TIME_OFFSET = "cam_time_offset.yaml"
 HEADER = ("#timestamp [ns],bg_x [rad s^-1],bg_y [rad s^-1],bg_z [rad s^-1],"
           "ba_x [m s^-2],ba_y [m s^-2],ba_z [m s^-2]")
 
@@ -51,3 +54,30 @@ def read_biases(seq_dir) -> Biases | None:
     t = np.array([int(r[0]) for r in rows], dtype=np.int64)
     v = np.array([[float(x) for x in r[1:]] for r in rows], dtype=float).reshape(-1, 6)
     return Biases(t_ns=t, gyro=v[:, 0:3], accel=v[:, 3:6])
+
+
+def offset_ns(offset_s: float) -> int:
+    """A time offset in s as whole ns (the stamps' unit); a non-finite one is an error."""
+    if not np.isfinite(offset_s):
+        raise ValueError(f"the camera time offset must be a finite number of seconds (got {offset_s})")
+    return int(round(float(offset_s) * 1e9))
+
+
+def write_time_offset(seq_dir, offset_s: float) -> Path:
+    folder = Path(seq_dir) / FOLDER
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / TIME_OFFSET
+    path.write_text("# the simulated camera-IMU time offset (s), Kalibr's convention t_imu = t_cam + S\n"
+                    f"timeshift_cam_imu: {float(offset_s)!r}\n", encoding="utf-8")
+    return path
+
+
+def read_time_offset(seq_dir) -> float | None:
+    """The sequence's true camera-IMU time offset (s), or None when it has none (real data, or 0)."""
+    path = Path(seq_dir) / FOLDER / TIME_OFFSET
+    if not path.exists():
+        return None
+    for line in path.read_text(encoding="utf-8").splitlines():
+        if line.startswith("timeshift_cam_imu:"):
+            return float(line.split(":", 1)[1])
+    raise ValueError(f"{path}: no 'timeshift_cam_imu:' line")
