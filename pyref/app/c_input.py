@@ -7,7 +7,8 @@ DIR gets what ``firmware_c/examples/hf_example.c`` reads:
 - ``camera.txt``: one line, ``width height fu fv cu cv model k1 k2 p1 p2 k3`` and R_BS's 9 entries row-major
   (model 0 radial-tangential, 1 equidistant), the camera as the pipeline gives it to the C (relative to the
   IMU, as ``asl.read_sequence`` re-expresses it);
-- ``data.csv``: ``timestamp_ns,file`` per frame, with one 8-bit binary PGM per frame (``00000.pgm``, …), or
+- ``data.csv``: ``timestamp_ns,file`` per frame (on the IMU's clock: the stamp plus the cam0 sensor.yaml's
+  ``timeshift_cam_imu``, as ``hoverfuse run`` uses it), with one 8-bit binary PGM per frame (``00000.pgm``, …), or
   with ``--raw`` ``timestamp_ns`` lines and the frames one after the other in ``frames.raw``;
 - ``imu.csv``: the sequence's ``mav0/imu0/data.csv`` as it is (hf_example's input format already).
 
@@ -24,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from hoverfuse.pyref import output_folder
+from hoverfuse.pyref.app import time_offset
 
 FILES = ("camera.txt", "data.csv", "imu.csv", "frames.raw")  # and *.pgm: everything this command writes
 
@@ -79,7 +81,8 @@ def export(seq_dir, out, raw: bool = False, overwrite: bool = False) -> dict:
         raise ValueError(f"{seq.root}: no camera frames (mav0/cam0) to export")
     with output_folder.building(out, overwrite, "export-c-input", _exported) as tmp:
         frames = (read_frame(seq.cam, i) for i in range(len(seq.cam.t_ns)))
-        write_camera_dir(tmp, seq.cam.camera, seq.cam.t_ns, frames, raw=raw)
+        t_imu = time_offset.frame_times(seq.cam.t_ns, time_offset.resolve(seq.cam, None)[0])
+        write_camera_dir(tmp, seq.cam.camera, t_imu, frames, raw=raw)
         shutil.copyfile(seq.root / "mav0" / "imu0" / "data.csv", tmp / "imu.csv")
     c = seq.cam.camera
     return {"frames": len(seq.cam.t_ns), "imu_samples": len(seq.imu.t_ns), "size": f"{c.width}x{c.height}",

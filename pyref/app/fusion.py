@@ -32,6 +32,7 @@ from hoverfuse.pyref import progress
 from hoverfuse.pyref.app import estimators
 from hoverfuse.pyref.app import heading_weight
 from hoverfuse.pyref.app import outputs
+from hoverfuse.pyref.app import time_offset
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
@@ -71,6 +72,9 @@ class RunConfig:
     progress: bool = True           # a progress bar, on a terminal only
     decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
     filter_overrides: dict = field(default_factory=dict)
+    # s, Kalibr's t_imu = t_cam + S: a frame is used at its stamp + S (time_offset.py); None: the cam0
+    # sensor.yaml's timeshift_cam_imu, else 0
+    cam_time_offset: float | None = None
 
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
@@ -90,6 +94,7 @@ class RunConfig:
             raise ValueError("visual walk must be finite and >= 0")
         if self.decode_threads < 1:
             raise ValueError("decode threads must be at least 1")
+        time_offset.resolve(None, self.cam_time_offset)  # raises if not finite
         return self
 
 
@@ -120,7 +125,10 @@ class Fusion:
 
         self.fused, self.imu_only = track(), track()
         self.tracks = (self.fused, self.imu_only)
-        self.log = FrameLog(seq.cam.t_ns if seq.cam is not None else np.zeros(0, np.int64))
+        # every frame time below (association, visual_yaw.csv, the evaluation) is on the IMU's clock
+        self.cam_offset = time_offset.resolve(seq.cam, config.cam_time_offset)
+        self.log = FrameLog(time_offset.frame_times(seq.cam.t_ns, self.cam_offset[0]) if seq.cam is not None
+                            else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
         self.sigma_scale = heading_weight.sigma_scale_for(config.model, self.log.t_ns, config.visual_correlation_s)
@@ -272,6 +280,7 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
         "frames": {"total": n_frames, "valid_visual_yaw": int(log.valid.sum()),
                    "skipped": {r: c for r, c in sorted(log.reasons.items()) if r != "ok"}},
         "heading_updates": log.headings,
+        "cam_time_offset": {"s": fusion.cam_offset[0], "source": fusion.cam_offset[1]},
         "rejected_calls": {"fused": fusion.fused.rejections, "imu_only": fusion.imu_only.rejections},
         "imu_gaps_bridged": int(np.count_nonzero(np.diff(seq.imu.t_ns) > settings.dt_max * 1e9)),
         "timing": {**{k: round(v, 4) for k, v in timing.items()},

@@ -69,6 +69,10 @@ def register(subparsers) -> None:
                         "(the bias models estimate it)")
     p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
                    help="threads decoding frames ahead of the visual yaw (default %(default)s)")
+    p.add_argument("--cam-time-offset", type=float, default=None, metavar="S",
+                   help="s, the camera-IMU time offset in Kalibr's convention t_imu = t_cam + S (timeshift_cam_imu; "
+                        "hoverfuse calibrate-time estimates it): each frame is used at its stamp + S (default: the "
+                        "cam0 sensor.yaml's timeshift_cam_imu, else 0)")
     p.add_argument("--imu-only", action="store_true",
                    help="leave the camera out on purpose (said on the console); without it, a run in which no "
                         "frame gives a visual yaw stops with the counts")
@@ -86,7 +90,8 @@ def _main(args) -> int:
                        visual_correlation_s=args.visual_correlation, visual_walk=args.visual_walk,
                        bias_accel_tau=args.accel_tau,
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
-                       decode_threads=args.decode_threads, progress=not args.no_progress).validate()
+                       decode_threads=args.decode_threads, progress=not args.no_progress,
+                       cam_time_offset=args.cam_time_offset).validate()
     bag = rosbag.bag_options(args)
     with output_folder.building(args.out, args.overwrite, "run", run_owned) as tmp:
         if len(args.sequence) > 1:
