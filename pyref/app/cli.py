@@ -22,6 +22,7 @@ SUBCOMMANDS = {
     "convert": "hoverfuse.pyref.datasets.rosbag",
     "demo": "hoverfuse.pyref.app.demo",
     "export-c-input": "hoverfuse.pyref.app.c_input",
+    "calibrate-time": "hoverfuse.pyref.app.time_offset",
 }
 
 

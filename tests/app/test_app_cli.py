@@ -80,13 +80,13 @@ def test_an_extra_argument_gets_its_subcommands_usage(capsys):
 
 @pytest.mark.parametrize("command, error", [
     ("rn", "hoverfuse: error: unknown command rn (did you mean run?); the commands: "
-           "generate, simulate, run, evaluate, convert, demo, export-c-input"),
+           "generate, simulate, run, evaluate, convert, demo, export-c-input, calibrate-time"),
     ("simulat", "hoverfuse: error: unknown command simulat (did you mean simulate?); the commands: "
-                "generate, simulate, run, evaluate, convert, demo, export-c-input"),
+                "generate, simulate, run, evaluate, convert, demo, export-c-input, calibrate-time"),
     ("export-c", "hoverfuse: error: unknown command export-c (did you mean export-c-input?); the commands: "
-                 "generate, simulate, run, evaluate, convert, demo, export-c-input"),
+                 "generate, simulate, run, evaluate, convert, demo, export-c-input, calibrate-time"),
     ("xyzzy", "hoverfuse: error: unknown command xyzzy; the commands: "
-              "generate, simulate, run, evaluate, convert, demo, export-c-input"),
+              "generate, simulate, run, evaluate, convert, demo, export-c-input, calibrate-time"),
 ])
 def test_a_mistyped_subcommand_gets_a_suggestion(capsys, command, error):
     err = parse_error(capsys, [command, "x"])

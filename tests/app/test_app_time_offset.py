@@ -1,4 +1,5 @@
-"""The camera–IMU time offset of a run (pyref/app/time_offset.py), Kalibr's t_imu = t_cam + S.
+"""The camera–IMU time offset (pyref/app/time_offset.py), Kalibr's t_imu = t_cam + S: the run's, and
+calibrate-time's estimate against simulated truths and constructed increments.
 
 A sequence simulated with frames stamped S early, run with --cam-time-offset S (or the cam0 sensor.yaml's
 timeshift_cam_imu), is compared with the same simulation stamped on time, run without: the frames are the
@@ -8,8 +9,11 @@ from __future__ import annotations
 
 import filecmp
 import json
+import re
 import shutil
+from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -18,6 +22,7 @@ from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run
 from hoverfuse.pyref.sim import simulator
+from hoverfuse.pyref.sim import truth as sim_truth
 
 OFFSET_S = 0.012
 OUTPUTS = ("fused.tum", "imu_only.tum", "estimates.csv", "estimates_imu_only.csv", "visual_yaw.csv")
@@ -100,3 +105,88 @@ def test_export_c_input_writes_the_frames_at_their_imu_time(sequences, tmp_path)
     for name, s in (("a", plain), ("b", seq)):
         assert cli.main(["export-c-input", str(s), str(tmp_path / name), "--raw"]) == 0
     assert (tmp_path / "a" / "data.csv").read_text() == (tmp_path / "b" / "data.csv").read_text()
+
+
+# ------------------------------------------------------------------------------------------ calibrate-time
+
+def _calibrated(capsys, seq) -> float:
+    assert cli.main(["calibrate-time", str(seq)]) == 0
+    last = capsys.readouterr().out.splitlines()[-1]
+    assert re.fullmatch(r"timeshift_cam_imu: -?\d+\.\d{6}", last), last
+    return float(last.split(":")[1])
+
+
+def test_calibrate_time_finds_the_simulated_offset(sequences, capsys):
+    """The estimate against the simulated truth (truth/cam_time_offset.yaml): within the target's 1 ms
+    (measured 0.2 ms on this sequence). The two sequences hold the same images, their stamps 12 ms apart,
+    and the search grid moves by whole steps: the two estimates differ by 12 ms up to the refinement's
+    tolerance (1e-7 s, at each end)."""
+    plain, shifted = sequences
+    truth = sim_truth.read_time_offset(shifted)
+    assert truth == OFFSET_S
+    s_shifted, s_plain = _calibrated(capsys, shifted), _calibrated(capsys, plain)
+    assert abs(s_shifted - truth) < 1e-3
+    assert abs(s_plain) < 1e-3
+    assert abs((s_shifted - s_plain) - OFFSET_S) <= 2e-6  # 2 x 1e-7 tolerance, plus the printed 1 µs rounding
+
+
+def test_calibrate_time_refuses_a_sequence_without_turns(tmp_path, capsys):
+    hover = simulator.simulate(tmp_path / "hover", duration=3.0, seed=1, width=376, height=240)
+    assert cli.main(["calibrate-time", str(hover)]) == 2
+    err = capsys.readouterr().err
+    assert "too little rotation" in err and "0.5 rad/s" in err
+
+
+def _synthetic(offset_s: float, noise: float, seed: int, bias: float = 0.003):
+    """An IMU turning at 1.2 sin(2π 0.4 t) rad/s about body z (its samples the exact interval means, plus a
+    gyro bias) and the visual increments a camera stamped offset_s early would give, plus white noise."""
+    rng = np.random.default_rng(seed)
+    A, w = 1.2, 2 * np.pi * 0.4
+    angle = lambda t: A / w * (1 - np.cos(w * t))  # noqa: E731
+    t = np.arange(2000) * 0.005
+    gyro = np.zeros((len(t), 3))
+    gyro[1:, 2] = np.diff(angle(t)) / 0.005 + bias
+    t0 = 1_600_000_000_000_000_000
+    imu = asl.ImuData(t0 + np.arange(2000, dtype=np.int64) * 5_000_000, gyro, np.zeros((len(t), 3)),
+                      asl.ImuSensor(200.0, 1e-4, None, 1e-3, None))
+    cam = asl.CameraData(t_ns=None, files=[], camera=simulator.camera_model(64, 48))
+    seq = asl.Sequence(root=Path("synthetic"), imu=imu, cam=cam, groundtruth=None)
+    tb = np.arange(0.2, 9.8, 0.05)  # true (IMU-clock) times of the frames
+    d = angle(tb) - angle(tb - 0.05) + rng.normal(0.0, noise, len(tb))
+    stamp = lambda x: t0 + np.round((x - offset_s) * 1e9).astype(np.int64)  # noqa: E731
+    rate_change = A * np.sin(w * tb) - A * np.sin(w * (tb - 0.05))
+    return seq, time_offset.Increments(stamp(tb - 0.05), stamp(tb), d, len(tb)), rate_change
+
+
+def test_the_fit_recovers_an_offset_from_exact_increments():
+    """Without noise, against the shift the increments were made with: the gyro's integral is exact at
+    its stamps and linear between them, whose error (θ'' dt²/8 ≤ 5e-6 rad) nearly cancels between the two
+    ends of a 50 ms interval, each as far into its IMU interval; bound: the refinement's tolerance,
+    1e-7 s (measured 1.7e-8 s). The fitted bias rate against the gyro's bias, within 2e-8 rad/s (10x
+    the measured 1.8e-9)."""
+    seq, inc, _ = _synthetic(0.0173, 0.0, seed=0)
+    fit = time_offset.estimate(seq, inc)
+    assert abs(fit.offset_s - 0.0173) < time_offset.REFINE_TOL_S
+    assert fit.bias == pytest.approx(0.003, abs=2e-8)
+    assert fit.peak_rate == pytest.approx(1.2, abs=0.01) and fit.dropped == 0
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_the_fit_and_its_standard_error_with_noisy_increments(seed):
+    """With white noise σ on each increment, the estimate against the truth, within 4 standard errors;
+    its standard error against σ / √Σ Δr² (Δr the rate's change over each frame interval: the linearised
+    least-squares fit's), within 20 % (4 x the 5 % standard error of a σ estimated from 192 residuals,
+    1/√(2·192); measured 0.91-1.04)."""
+    sigma = 1e-4
+    seq, inc, dr = _synthetic(0.0173, sigma, seed)
+    fit = time_offset.estimate(seq, inc)
+    expected = sigma / np.sqrt(np.sum(dr ** 2))
+    assert fit.sigma_s == pytest.approx(expected, rel=0.2)
+    assert abs(fit.offset_s - 0.0173) < 4 * expected
+
+
+def test_an_offset_beyond_the_search_range_is_refused():
+    seq, inc, _ = _synthetic(0.15, 0.0, seed=0)
+    with pytest.raises(ValueError, match="edge"):
+        time_offset.estimate(seq, inc, search_s=0.1)
+    assert abs(time_offset.estimate(seq, inc, search_s=0.2).offset_s - 0.15) < time_offset.REFINE_TOL_S
