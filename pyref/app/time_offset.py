@@ -23,8 +23,9 @@ over the image, is then that of the middle rows, and the estimate the middle row
 the one a run needs, which takes a frame as seen at one instant.
 
 Only the rate's changes carry the shift (a constant rate turns every interval by the same angle, whatever
-S): the estimate needs turns (≥ MIN_TURN_RATE, 0.5 rad/s) that start and stop. A sequence whose fastest
-frame-interval rate is below it is refused with an error, as is a minimum on the search range's edge.
+S): the estimate needs turns of 0.5 rad/s that start and stop. A sequence whose fastest frame-interval
+rate is below MIN_TURN_RATE (0.45 rad/s: 0.5 less a margin for the gyro's bias and noise) is refused
+with an error, as is a minimum on the search range's edge.
 """
 from __future__ import annotations
 
@@ -39,7 +40,9 @@ from hoverfuse.pyref.datasets import asl
 SEARCH_S = 0.1          # ± search range (s)
 GRID_STEP_S = 1e-3      # the grid's step (s); the refinement goes below it
 REFINE_TOL_S = 1e-7     # golden-section stop (s)
-MIN_TURN_RATE = 0.5     # rad/s: the fastest mean rate over a frame interval must reach it
+# rad/s: the fastest mean rate over a frame interval must reach it: turns of 0.5 rad/s, less 10 % for a
+# 0.5 rad/s turn seen through the gyro's bias and noise (a sequence turning at exactly 0.5 rad/s passes)
+MIN_TURN_RATE = 0.45
 OUTLIER_MADS = 5.0      # residuals beyond this many robust sigmas (1.4826 MAD) are dropped once
 # frame gates that keep the reference frame (the frame is not registered and does not become one)
 GATE_REASONS = ("no_image", "dark", "saturated", "textureless")
@@ -196,7 +199,8 @@ def estimate(seq: asl.Sequence, inc: Increments, search_s: float = SEARCH_S, ste
     if not peak >= min_turn_rate:
         raise TooLittleRotation(
             f"{seq.root}: too little rotation to estimate the time offset: the fastest turn is {peak:.3f} rad/s "
-            f"(mean over a frame interval), at least {min_turn_rate:g} rad/s needed (turns that start and stop)")
+            f"(mean over a frame interval), below {min_turn_rate:g} rad/s; it needs turns of 0.5 rad/s that "
+            f"start and stop")
     s = _minimise(p, search_s, step_s)
     r, _ = p.residual(s)
     scale = 1.4826 * float(np.median(np.abs(r - np.median(r))))
@@ -234,7 +238,7 @@ def register(subparsers) -> None:
     p = subparsers.add_parser(
         "calibrate-time", help="estimate the camera-IMU time offset (Kalibr's timeshift_cam_imu) of a sequence",
         description="Estimate S in t_imu = t_cam + S from the paper-mode visual yaw and the gyro; needs turns "
-                    f"of at least {MIN_TURN_RATE:g} rad/s that start and stop. The last line reads "
+                    "of 0.5 rad/s that start and stop. The last line reads "
                     "'timeshift_cam_imu: <seconds>'.")
     p.add_argument("sequence", help="ASL/EuRoC folder (containing mav0/ with imu0 and cam0)")
     p.add_argument("--range", type=float, default=SEARCH_S, metavar="S",
