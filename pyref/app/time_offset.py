@@ -19,8 +19,10 @@ with b a constant gyro-bias term solved in closed form at each S: first on a gri
 then once more after dropping the increments whose residual exceeds OUTLIER_MADS robust sigmas.
 
 A rolling shutter reads the rows one after another from the stamp on; the visual yaw, from patches all
-over the image, is then that of the middle rows, and the estimate the middle row's offset, S + readout/2:
-the one a run needs, which takes a frame as seen at one instant.
+over the image, is then that of the middle rows, and the fit gives the middle row's offset, S + readout/2.
+Given the readout (``--readout-ms``), calibrate-time subtracts readout/2 and reports the stamp's offset S,
+the first row's, which is what the simulator's truth states and what the run was measured to need in paper
+mode (docs/time_offset.md).
 
 Only the rate's changes carry the shift (a constant rate turns every interval by the same angle, whatever
 S): the estimate needs turns of 0.5 rad/s that start and stop. A sequence whose fastest frame-interval
@@ -31,7 +33,7 @@ from __future__ import annotations
 
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -126,6 +128,12 @@ class Fit:
     used: int               # increments in the final fit
     dropped: int            # outliers dropped
     peak_rate: float        # the fastest mean rate over a frame interval (rad/s)
+    readout_s: float = 0.0  # the rolling shutter's readout given: offset_s is then the first row's
+
+    @property
+    def mid_row_s(self) -> float:
+        """The middle row's offset, which the fit measures: offset_s + readout_s / 2."""
+        return self.offset_s + self.readout_s / 2
 
 
 class TooLittleRotation(ValueError):
@@ -223,13 +231,17 @@ def _fit(p: _Problem, s: float, r: np.ndarray, bias: float, peak: float) -> Fit:
 
 
 def calibrate(seq_path, search_s: float = SEARCH_S, backend: str = "c", min_turn_rate: float = MIN_TURN_RATE,
-              decode_threads: int = 2) -> tuple[Fit, Increments, asl.Sequence]:
-    """Read the sequence, run the visual yaw and fit the shift."""
+              decode_threads: int = 2, readout_s: float = 0.0) -> tuple[Fit, Increments, asl.Sequence]:
+    """Read the sequence, run the visual yaw and fit the shift; with a rolling shutter's ``readout_s``, the
+    Fit's offset is the first row's (the stamp's), the fitted middle row's less readout_s / 2."""
+    if not (math.isfinite(readout_s) and readout_s >= 0):
+        raise ValueError("the readout time must be a finite number >= 0")
     seq = asl.read_sequence(seq_path, groundtruth=False)
     if seq.cam is None:
         raise ValueError(f"{seq_path}: no mav0/cam0: nothing to calibrate against the IMU")
     inc = visual_increments(seq, backend, decode_threads)
-    return estimate(seq, inc, search_s, GRID_STEP_S, min_turn_rate), inc, seq
+    fit = estimate(seq, inc, search_s, GRID_STEP_S, min_turn_rate)
+    return replace(fit, offset_s=fit.offset_s - readout_s / 2, readout_s=readout_s), inc, seq
 
 
 # ------------------------------------------------------------------------------------------ CLI
@@ -245,13 +257,17 @@ def register(subparsers) -> None:
                    help="search the offset in [-S, +S] seconds (default %(default)s)")
     p.add_argument("--visual-backend", choices=("c", "python"), default="c",
                    help="the paper-mode visual yaw's implementation (default c, fast)")
+    p.add_argument("--readout-ms", type=float, default=0.0, metavar="MS",
+                   help="rolling shutter: first to last row (ms); the result is then the stamp's (first row's) "
+                        "offset, the fitted middle row's less MS/2 (default 0: a global shutter)")
     p.add_argument("--min-turn-rate", type=float, default=MIN_TURN_RATE, metavar="RAD_S",
                    help="refuse a sequence whose fastest turn is slower (rad/s, default %(default)s)")
     p.set_defaults(func=_main)
 
 
 def _main(args) -> int:
-    fit, inc, seq = calibrate(args.sequence, args.range, args.visual_backend, args.min_turn_rate)
+    fit, inc, seq = calibrate(args.sequence, args.range, args.visual_backend, args.min_turn_rate,
+                              readout_s=args.readout_ms * 1e-3)
     stated = seq.cam.timeshift_cam_imu
     print(f"hoverfuse calibrate-time: {inc.frames} frames, {fit.used} visual yaw changes fitted "
           f"({fit.dropped} outliers dropped), fastest turn {fit.peak_rate:.2f} rad/s, search ±{args.range * 1e3:.0f} ms",
@@ -259,5 +275,8 @@ def _main(args) -> int:
     print(f"hoverfuse calibrate-time: residual rms {fit.rms:.2e} rad, gyro-minus-visual rate {fit.bias:+.2e} "
           f"rad/s, standard error {fit.sigma_s * 1e3:.3f} ms"
           + (f"; sensor.yaml states {stated:.6f} s" if stated is not None else ""), file=sys.stderr)
+    if fit.readout_s > 0:
+        print(f"hoverfuse calibrate-time: middle row's offset {fit.mid_row_s:.6f} s, less half the "
+              f"{args.readout_ms:g} ms readout: the stamp's", file=sys.stderr)
     print(f"timeshift_cam_imu: {fit.offset_s:.6f}")
     return 0

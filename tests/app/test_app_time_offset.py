@@ -109,8 +109,8 @@ def test_export_c_input_writes_the_frames_at_their_imu_time(sequences, tmp_path)
 
 # ------------------------------------------------------------------------------------------ calibrate-time
 
-def _calibrated(capsys, seq) -> float:
-    assert cli.main(["calibrate-time", str(seq)]) == 0
+def _calibrated(capsys, seq, *options) -> float:
+    assert cli.main(["calibrate-time", str(seq), *options]) == 0
     last = capsys.readouterr().out.splitlines()[-1]
     assert re.fullmatch(r"timeshift_cam_imu: -?\d+\.\d{6}", last), last
     return float(last.split(":")[1])
@@ -128,6 +128,8 @@ def test_calibrate_time_finds_the_simulated_offset(sequences, capsys):
     assert abs(s_shifted - truth) < 1e-3
     assert abs(s_plain) < 1e-3
     assert abs((s_shifted - s_plain) - OFFSET_S) <= 2e-6  # 2 x 1e-7 tolerance, plus the printed 1 µs rounding
+    # a rolling shutter's readout: the first row's offset, half the readout before the fitted middle row's
+    assert abs(_calibrated(capsys, shifted, "--readout-ms", "10") - (s_shifted - 0.005)) <= 1e-6  # printed 1 µs
 
 
 def test_calibrate_time_refuses_a_sequence_without_turns(tmp_path, capsys):
