@@ -12,9 +12,9 @@ the same change over the shifted interval: G(t_b + S) − G(t_a + S), G the inte
 the axis the visual yaw measures (ω · R_BS e_z / (R_BS e_z)_z: body z for a camera looking down). G is
 exactly piecewise linear, since a gyro sample is the mean rate over its interval. The shift minimises
 
-    J(S) = Σ_i (dψ_i − G(t_b,i + S) + G(t_a,i + S) − b (t_b,i − t_a,i))²
+    J(S) = Σ_i (G(t_b,i + S) − G(t_a,i + S) − dψ_i − b (t_b,i − t_a,i))²
 
-with b a constant gyro-bias term solved in closed form at each S: first on a grid of GRID_STEP_S over
+with b a constant gyro-minus-visual rate (the gyro's bias) solved in closed form at each S: first on a grid of GRID_STEP_S over
 [−range, +range] (default ±100 ms), then by golden-section search within one grid step of the best node,
 then once more after dropping the increments whose residual exceeds OUTLIER_MADS robust sigmas.
 
