@@ -75,6 +75,10 @@ def register(subparsers) -> None:
     p.add_argument("--latency-compensation", choices=("on", "off"), default=RunConfig.latency_compensation,
                    help="on: a late heading is fused at its capture time, through the history of the filter's "
                         "predicted yaw increments (default); off: fused as if it were current (naive)")
+    p.add_argument("--cam-time-offset", type=float, default=None, metavar="S",
+                   help="s, the camera-IMU time offset in Kalibr's convention t_imu = t_cam + S (timeshift_cam_imu; "
+                        "hoverfuse calibrate-time estimates it): each frame is used at its stamp + S (default: the "
+                        "cam0 sensor.yaml's timeshift_cam_imu, else 0)")
     p.add_argument("--imu-only", action="store_true",
                    help="leave the camera out on purpose (said on the console); without it, a run in which no "
                         "frame gives a visual yaw stops with the counts")
@@ -94,7 +98,8 @@ def _main(args) -> int:
                        accel_sigma=args.accel_sigma, gyro_bias_sigma=args.gyro_bias_sigma,
                        decode_threads=args.decode_threads, progress=not args.no_progress,
                        heading_latency=args.heading_latency,
-                       latency_compensation=args.latency_compensation).validate()
+                       latency_compensation=args.latency_compensation,
+                       cam_time_offset=args.cam_time_offset).validate()
     bag = rosbag.bag_options(args)
     with output_folder.building(args.out, args.overwrite, "run", run_owned) as tmp:
         if len(args.sequence) > 1:
