@@ -19,7 +19,7 @@ SETTINGS_FIELDS = (
     "accel_sigma", "accel_tau", "dynamic_sigma", "dynamic_threshold", "heading_sigma", "rest_tau",
     "rest_gyro_threshold", "rest_accel_threshold", "rest_time", "rest_sigma", "gravity",
     "initial_tilt_sigma", "initial_yaw_sigma", "dt_max", "gyro_max", "accel_max",
-    "accel_innovation_gate", "heading_innovation_gate",
+    "accel_innovation_gate", "heading_innovation_gate", "accel_spread_tau", "level_time",
 )
 STATE_LEN = 13 + 45
 
@@ -59,12 +59,14 @@ def _structs(real):
 
     class Scratch(ctypes.Structure):
         _fields_ = [("x", State), ("spare", State), ("d", real * 10), ("dynamic2", real), ("detector", Rest),
-                    ("par", real * 4)]
+                    ("par", real * 4), ("spread2", real), ("accel_prev", real * 3)]
 
     class Bias(ctypes.Structure):
         _fields_ = [("settings", Settings), ("constants", Constants), ("state", State), ("rest", Rest),
                     ("accel", real * 10),
-                    ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("flags", ctypes.c_uint32),
+                    ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("spread2", real), ("accel_prev", real * 3),
+                    ("level_elapsed", real), ("level_sum2", real), ("level_count", ctypes.c_uint32),
+                    ("flags", ctypes.c_uint32),
                     ("counters", Counters), ("scratch", Scratch)]
     return Settings, State, Bias
 
@@ -203,6 +205,17 @@ class CBias:
         return {"dynamic": c.dynamic, "rest_updates": c.rest_updates, "accel_rejected": c.accel_rejected,
                 "heading_rejected": c.heading_rejected}
 
+    def attitude_covariance(self):
+        """pyref's attitude_covariance() from the C state's P and the settings (the C getter of σ adds the same
+        floor: tests/c/bias/test_bias_getters.py)."""
+        return self.P[0:3, 0:3] + self.attitude_floor()
+
+    def attitude_floor(self):
+        """The gyro-bias model's (σ_ba/g)² on x and y that the C's σ getter adds (0 with b_a estimated)."""
+        s = self.f.settings
+        floor = 0.0 if self.n == 9 else (float(s.accel_bias_sigma) / float(s.gravity)) ** 2
+        return np.diag([floor, floor, 0.0])
+
     def sigma(self):
         """pyref's sigma(): the C getter's values in float64."""
         return self.get_attitude_sigma().astype(float)
@@ -225,6 +238,9 @@ class CBias:
 
     def get_attitude_sigma(self):
         return np.array(self._get("hf_bias_get_attitude_sigma", (self.L.real * 3)())[:], dtype=self.L.dtype)
+
+    def get_levelling(self) -> int:
+        return int(self._get("hf_bias_get_levelling", ctypes.c_uint32()).value)
 
     def get_rest(self) -> int:
         return int(self._get("hf_bias_get_rest", ctypes.c_uint32()).value)

@@ -69,6 +69,8 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(160.0),   /* accel_max */
     HF_R(0.0),     /* accel_innovation_gate: off */
     HF_R(0.0),     /* heading_innovation_gate: off */
+    HF_R(1.0),     /* accel_spread_tau: a few rotor-speed changes long */
+    HF_R(1.0),     /* level_time */
 };
 
 /* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
@@ -122,7 +124,7 @@ static const unsigned char positive_settings[] = {
     SETTING(dynamic_sigma), SETTING(dynamic_threshold), SETTING(heading_sigma), SETTING(rest_tau),
     SETTING(rest_gyro_threshold), SETTING(rest_accel_threshold), SETTING(rest_time), SETTING(rest_sigma),
     SETTING(gravity), SETTING(initial_tilt_sigma), SETTING(initial_yaw_sigma), SETTING(dt_max),
-    SETTING(gyro_max), SETTING(accel_max)};
+    SETTING(gyro_max), SETTING(accel_max), SETTING(accel_spread_tau)};
 HF_STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
 
 static hf_real setting(const HfBiasSettings *s, unsigned char offset)
@@ -147,7 +149,8 @@ HfStatus hf_bias_settings_check(const HfBiasSettings *s)
         }
     }
     if (!(s->accel_innovation_gate >= HF_R(0.0) && s->accel_innovation_gate <= HF_MAX &&
-          s->heading_innovation_gate >= HF_R(0.0) && s->heading_innovation_gate <= HF_MAX)) {
+          s->heading_innovation_gate >= HF_R(0.0) && s->heading_innovation_gate <= HF_MAX &&
+          s->level_time >= HF_R(0.0) && s->level_time <= HF_MAX)) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -358,8 +361,13 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     memcpy(f->rest.accel_lp, a_c, sizeof(a_c));
     f->last_dt = HF_R(0.0);
     f->dynamic2 = HF_R(0.0);
+    f->spread2 = HF_R(0.0);
+    memcpy(f->accel_prev, a_c, sizeof(a_c));
+    f->level_elapsed = HF_R(0.0);
+    f->level_sum2 = HF_R(0.0);
+    f->level_count = s->level_time > HF_R(0.0) ? 1u : 0u; /* the init sample is the window's first */
     memset(&f->counters, 0, sizeof(f->counters));
-    f->flags = HF_BIAS_FLAG_INITIALIZED;
+    f->flags = HF_BIAS_FLAG_INITIALIZED | (f->level_count ? HF_BIAS_FLAG_LEVELLING : 0u);
     return HF_OK;
 }
 
@@ -523,6 +531,10 @@ static hf_real correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasStat
     a_c[1] = acc[1] - x->accel_bias[1];
     a_c[2] = acc[2] - x->accel_bias[2];
     rest_accel(&w->detector, f, a_c, dt);
+    /* the spread: white noise of variance s^2 per axis gives E|a_k - a_k-1|^2 = 6 s^2, a smooth motion ~0 */
+    w->spread2 = f->spread2 + dt / (s->accel_spread_tau + dt) * (dist2(a_c, f->accel_prev) / HF_R(6.0) - f->spread2);
+    memcpy(w->accel_prev, a_c, sizeof(a_c));
+    w->par[0] = f->constants.accel_var + f->spread2; /* R_a: the setting plus the spread measured */
     w->par[1] = dt / (s->accel_tau + dt); /* the others are hf_bias_setup's */
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
     return SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9];
@@ -533,10 +545,18 @@ static int accel_gated(const HfBias *f)
     return f->settings.accel_innovation_gate > HF_R(0.0) && f->scratch.d[9] > f->settings.accel_innovation_gate;
 }
 
+/* The accel update's spread and sample, adopted with it. */
+static HF_INLINE void spread(HfBias *f)
+{
+    f->spread2 = f->scratch.spread2;
+    memcpy(f->accel_prev, f->scratch.accel_prev, sizeof(f->accel_prev));
+}
+
 /* What an accel update records besides the state, adopted (HF_OK) or refused by the gate. */
 static HfStatus accel_recorded(HfBias *f, HfStatus status)
 {
     const HfBiasScratch *w = &f->scratch;
+    spread(f);
     f->rest = w->detector;
     f->accel = *(const HfBiasAccelInnovation *)(const void *)w->d; /* a struct of the same words: ldm/stm */
     f->dynamic2 = w->dynamic2;
@@ -552,6 +572,95 @@ static HfStatus accel_recorded(HfBias *f, HfStatus status)
     return status;
 }
 
+/* q turned by the smallest world-frame rotation that makes its gravity direction v's: u = R(q) v / |v| is the
+ * measured up in the world, dq = [1 + u_z, u_y, -u_x, 0] (normalized) the half-way quaternion taking u to e_z,
+ * q' = dq x q. No trigonometry. Beyond 120 degrees (1 + u_z < 0.5, never between two means of a window) q
+ * stays. */
+static void relevel(const hf_real q[4], const hf_real v[3], hf_real out[4])
+{
+    const hf_real q0 = q[0], q1 = q[1], q2 = q[2], q3 = q[3];
+    const hf_real ux = (HF_R(1.0) - HF_R(2.0) * (q2 * q2 + q3 * q3)) * v[0] + HF_R(2.0) * (q1 * q2 - q0 * q3) * v[1] +
+                       HF_R(2.0) * (q1 * q3 + q0 * q2) * v[2];
+    const hf_real uy = HF_R(2.0) * (q1 * q2 + q0 * q3) * v[0] + (HF_R(1.0) - HF_R(2.0) * (q1 * q1 + q3 * q3)) * v[1] +
+                       HF_R(2.0) * (q2 * q3 - q0 * q1) * v[2];
+    const hf_real uz = HF_R(2.0) * (q1 * q3 - q0 * q2) * v[0] + HF_R(2.0) * (q2 * q3 + q0 * q1) * v[1] +
+                       (HF_R(1.0) - HF_R(2.0) * (q1 * q1 + q2 * q2)) * v[2];
+    const hf_real nu = hf_sqrt(ux * ux + uy * uy + uz * uz);
+    hf_real p0, p1, p2, np, r[4], nr;
+    int i;
+    memcpy(out, q, 4 * sizeof(hf_real));
+    if (!(nu > HF_R(0.0)) || HF_R(1.0) + uz / nu < HF_R(0.5)) {
+        return;
+    }
+    p0 = HF_R(1.0) + uz / nu;
+    p1 = uy / nu;
+    p2 = -ux / nu;
+    np = hf_sqrt(p0 * p0 + p1 * p1 + p2 * p2);
+    p0 /= np;
+    p1 /= np;
+    p2 /= np;
+    r[0] = p0 * q0 - p1 * q1 - p2 * q2;
+    r[1] = p0 * q1 + p1 * q0 + p2 * q3;
+    r[2] = p0 * q2 - p1 * q3 + p2 * q0;
+    r[3] = p0 * q3 + p1 * q2 - p2 * q1;
+    nr = hf_sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]);
+    for (i = 0; i < 4; ++i) {
+        out[i] = r[i] / nr;
+    }
+}
+
+/* The levelling window's tilt variance: the spread over its independent samples (one per
+ * HF_BIAS_LEVEL_CORRELATION seconds), plus the accelerometer bias a mean cannot tell from a tilt, (sigma_ba/g)^2. */
+#define HF_BIAS_LEVEL_CORRELATION HF_R(0.1)
+static hf_real level_tilt_var(const HfBiasSettings *s, hf_real spread2, hf_real elapsed)
+{
+    const hf_real g2 = s->gravity * s->gravity, n_eff = elapsed / HF_BIAS_LEVEL_CORRELATION;
+    return spread2 / (g2 * (n_eff > HF_R(1.0) ? n_eff : HF_R(1.0))) + s->accel_bias_sigma * s->accel_bias_sigma / g2;
+}
+
+/* A sample of the levelling window (docs/bias_filter.md "Levelling"): v the running mean of the
+ * bias-corrected specific force in the gyro-propagated frame, q re-levelled onto it, the tilt rows of P
+ * replaced by the variance the spread gives. Cold: the first level_time seconds only. */
+static HF_NOINLINE HfStatus level(HfBias *f, const hf_real acc[3], hf_real dt)
+{
+    const int n = n_error(f);
+    HfBiasScratch *w = &f->scratch;
+    HfBiasState *x = &w->x;
+    const hf_real count = (hf_real)(f->level_count + 1u);
+    hf_real a_c[3], sum2, elapsed;
+    int i;
+    *x = f->state;
+    for (i = 0; i < 3; ++i) {
+        a_c[i] = acc[i] - f->state.accel_bias[i];
+        x->gravity_lp[i] += (a_c[i] - x->gravity_lp[i]) / count;
+    }
+    sum2 = f->level_sum2 + dist2(a_c, x->gravity_lp) / HF_R(3.0);
+    elapsed = f->level_elapsed + dt;
+    relevel(f->state.q, x->gravity_lp, x->q);
+    for (i = 0; i < 2 * n - 1; ++i) { /* rows 0 and 1 of the upper triangle: the tilt's */
+        x->P[i] = HF_R(0.0);
+    }
+    x->P[0] = x->P[n] = level_tilt_var(&f->settings, sum2 / count, elapsed);
+    w->detector = f->rest;
+    rest_accel(&w->detector, f, a_c, dt);
+    if (commit(f, x, HF_R(0.0)) != HF_OK) {
+        return HF_ERR_NUMERIC;
+    }
+    f->rest = w->detector;
+    memcpy(f->accel_prev, a_c, sizeof(a_c));
+    f->level_sum2 = sum2;
+    f->level_elapsed = elapsed;
+    f->level_count++;
+    /* levelled at the sample nearest level_time (half a step early: a float sum of dt must end the window
+     * where a double one does), the pre-filter going on from the mean */
+    if (elapsed + HF_R(0.5) * dt >= f->settings.level_time) {
+        f->level_count = 0u;
+        f->spread2 = sum2 / count;
+        f->flags &= ~HF_BIAS_FLAG_LEVELLING;
+    }
+    return HF_OK;
+}
+
 static HfStatus update_accel(HfBias *f, const hf_real acc[3])
 {
     const hf_real dt = f->last_dt > HF_R(0.0) ? f->last_dt : HF_R(1e-3);
@@ -559,6 +668,9 @@ static HfStatus update_accel(HfBias *f, const hf_real acc[3])
     HfStatus status = check_accel(f, acc);
     if (status != HF_OK) {
         return status;
+    }
+    if (f->level_count != 0u) {
+        return level(f, acc, dt);
     }
     w->detector = f->rest;
     if (!finite_sum(correct_accel(f, w, &f->state, acc, dt))) {
@@ -667,6 +779,7 @@ static HF_INLINE void fused_recorded(HfBias *f, hf_real dt, uint32_t at_rest)
 {
     const HfBiasScratch *w = &f->scratch;
     uint32_t flags = f->flags & ~(HF_BIAS_FLAG_REST | HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
+    spread(f);
     f->last_dt = dt;
     f->counters.rest_updates += at_rest;
     f->rest = w->detector;
@@ -699,7 +812,7 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
     HfBiasScratch *w = &f->scratch;
     uint32_t at_rest;
     hf_real innovation;
-    if (!initialized(f) || !inputs_ok(f, gyro, dt, acc)) {
+    if (!initialized(f) || f->level_count != 0u || !inputs_ok(f, gyro, dt, acc)) {
         return 0;
     }
     propagate(f, gyro, dt);
@@ -805,12 +918,16 @@ HfStatus hf_bias_get_accel_bias(const HfBias *f, hf_real b[3])
 HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3])
 {
     int n;
+    hf_real floor;
     if (f == NULL || sigma == NULL) {
         return HF_ERR_ARG;
     }
     n = n_error(f);
-    sigma[0] = hf_sqrt(f->state.P[0]);
-    sigma[1] = hf_sqrt(f->state.P[n]);
+    /* the gyro-bias model leaves b_a out: a constant b_a tilts every gravity update alike, an error of
+     * (accel_bias_sigma / g)^2 on each horizontal axis that no update removes (docs/bias_filter.md) */
+    floor = n == 6 ? f->settings.accel_bias_sigma / f->settings.gravity : HF_R(0.0);
+    sigma[0] = hf_sqrt(f->state.P[0] + floor * floor);
+    sigma[1] = hf_sqrt(f->state.P[n] + floor * floor);
     sigma[2] = hf_sqrt(f->state.P[2 * n - 1]);
     return HF_OK;
 }
@@ -848,7 +965,8 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
     if (commit(f, state, HF_R(0.0)) != HF_OK) {
         return HF_ERR_NUMERIC;
     }
-    f->flags |= HF_BIAS_FLAG_INITIALIZED;
+    f->level_count = 0u; /* a saved state is a levelled one */
+    f->flags = (f->flags | HF_BIAS_FLAG_INITIALIZED) & ~HF_BIAS_FLAG_LEVELLING;
     return HF_OK;
 }
 
@@ -858,6 +976,15 @@ HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest)
         return HF_ERR_ARG;
     }
     *at_rest = f->rest.at_rest;
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_levelling(const HfBias *f, uint32_t *levelling)
+{
+    if (f == NULL || levelling == NULL) {
+        return HF_ERR_ARG;
+    }
+    *levelling = f->level_count != 0u ? 1u : 0u;
     return HF_OK;
 }
 

@@ -7,7 +7,7 @@
  *   HfBias f;
  *   HfBiasSettings s = hf_bias_default_settings;  s.model = HF_BIAS_MODEL_GYRO_ACCEL_BIAS;  // optional
  *   hf_bias_setup(&f, &s);
- *   hf_bias_init(&f, acc, 0.0f);
+ *   hf_bias_init(&f, acc, 0.0f);   (then level_time seconds of accel samples level it: their mean)
  *   every IMU sample:   hf_bias_run_batch(&f, 1, gyro, acc, &dt, &yaw, NULL, NULL, NULL);
  *                       (yaw NaN when no camera frame came: then no heading update)
  *   or, the flexible path (a heading with its own sigma, other rates), the separate calls:
@@ -67,6 +67,8 @@ typedef struct {
     hf_real accel_max;            /* m/s^2 per axis */
     hf_real accel_innovation_gate;   /* chi-square (3 dof) on the accel NIS; 0 = off */
     hf_real heading_innovation_gate; /* chi-square (2 dof) on the heading NIS; 0 = off */
+    hf_real accel_spread_tau;     /* s: low-pass of |a_k - a_k-1|^2/6, the measured spread R_a adds (vibration) */
+    hf_real level_time;           /* s: after init, level from the mean of this window (0: the one sample) */
 } HfBiasSettings;
 
 extern const HfBiasSettings hf_bias_default_settings;
@@ -128,6 +130,7 @@ typedef struct {
 #define HF_BIAS_FLAG_ACCEL_REJECTED   0x04u
 #define HF_BIAS_FLAG_HEADING_REJECTED 0x08u
 #define HF_BIAS_FLAG_REST             0x10u /* the rest detector says still */
+#define HF_BIAS_FLAG_LEVELLING        0x20u /* inside the levelling window: the accel updates average */
 
 /* Where the kernels write a step's result before the health test decides whether it is adopted: in the
  * struct rather than on the stack (an MCU's stack budget). Meaningless between calls, but for par (below). */
@@ -139,7 +142,9 @@ typedef struct {
     hf_real dynamic2;  /* the accel update's d^2 */
     HfBiasRest detector; /* the rest detector after this sample */
     hf_real par[4];    /* the accel kernel's parameters (here, not on the stack: the deepest call chain);
-                          all but par[1], the filter gain, set by hf_bias_setup and kept between calls */
+                          par[2] and par[3] set by hf_bias_setup and kept between calls */
+    hf_real spread2;   /* the accel update's new spread */
+    hf_real accel_prev[3]; /* its bias-corrected sample */
 } HfBiasScratch;
 
 /* The per-sample path's constants, derived from the settings by hf_bias_setup (once, by the expressions
@@ -165,6 +170,11 @@ typedef struct {
     HfBiasHeadingInnovation heading;
     hf_real last_dt;   /* s, of the last prediction: the accel update's filter step */
     hf_real dynamic2;  /* d^2 of the last accel update, (m/s^2)^2 */
+    hf_real spread2;   /* (m/s^2)^2 per axis: low-passed |a_k - a_k-1|^2/6, added to accel_sigma^2 in R_a */
+    hf_real accel_prev[3]; /* m/s^2: the last bias-corrected accel sample */
+    hf_real level_elapsed; /* s of the levelling window so far */
+    hf_real level_sum2;    /* sum of the window's d^2/3 */
+    uint32_t level_count;  /* samples averaged in the levelling window; 0 once levelled */
     uint32_t flags;
     HfBiasCounters counters;
     HfBiasScratch scratch; /* last: an error may change it, and only it */
@@ -193,7 +203,8 @@ HfStatus hf_bias_get_quaternion(const HfBias *f, hf_real q[4]);
 HfStatus hf_bias_get_euler(const HfBias *f, hf_real rpy[3]); /* roll, pitch, yaw (Z-Y-X), rad */
 HfStatus hf_bias_get_gyro_bias(const HfBias *f, hf_real b[3]);
 HfStatus hf_bias_get_accel_bias(const HfBias *f, hf_real b[3]); /* zeros for HF_BIAS_MODEL_GYRO_BIAS */
-/* sigma of the world-frame rotation-vector error, per axis (rad) */
+/* sigma of the world-frame rotation-vector error, per axis (rad); for HF_BIAS_MODEL_GYRO_BIAS the x and y
+ * include the tilt an unestimated accelerometer bias leaves, accel_bias_sigma / gravity */
 HfStatus hf_bias_get_attitude_sigma(const HfBias *f, hf_real sigma[3]);
 HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
 /* Adopt a saved state only if every word is within +-HF_BIAS_STATE_MAX, it passes the step health check
@@ -202,6 +213,8 @@ HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
  * nothing changes. */
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
 HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);
+/* 1 inside the levelling window that follows init and restart (level_time), else 0 */
+HfStatus hf_bias_get_levelling(const HfBias *f, uint32_t *levelling);
 HfStatus hf_bias_get_counters(const HfBias *f, HfBiasCounters *counters);
 HfStatus hf_bias_get_flags(const HfBias *f, uint32_t *flags);
 HfStatus hf_bias_get_accel_innovation(const HfBias *f, HfBiasAccelInnovation *d);

@@ -192,7 +192,7 @@ class CBiasStepper(AddressStepper):
         extra[:, 0:3] = bg
         if n_err == 9:  # ba stays NaN for the gyro-bias model
             extra[:, 3:6] = ba
-        extra[:, 6:9], extra[:, 10:13] = outputs.sigma_rho(P[:, 0:3, 0:3])
+        extra[:, 6:9], extra[:, 10:13] = outputs.sigma_rho(P[:, 0:3, 0:3] + self.f.impl.attitude_floor())
         extra[:, 9] = np.where(kept, (self._rest != 0).astype(np.float64), np.nan)
         a, h = self._accel_d.astype(np.float64), self._heading_d.astype(np.float64)
         return dict(q=q, euler=euler, P_diag=P_diag, innov_a=a[:, [0, 1, 2, -1]], innov_h=h[:, [0, 1, -1]],

@@ -158,7 +158,7 @@ class BiasFilter:
         rotation-vector error (3), rest (0/1), the correlations of that error (3)."""
         impl = self.impl
         ba = impl.ba
-        sigma, rho = outputs.sigma_rho(impl.P[0:3, 0:3])  # δθ is the error state's first block, world frame
+        sigma, rho = outputs.sigma_rho(impl.attitude_covariance())  # δθ's, world frame (with the b_a floor)
         return [*impl.bg, *([math.nan] * 3 if ba is None else ba), *sigma, float(bool(impl.rest)), *rho]
 
 

@@ -127,6 +127,8 @@ class BiasEkfSettings:
     accel_max: float = 160.0
     accel_innovation_gate: float = 0.0
     heading_innovation_gate: float = 0.0
+    accel_spread_tau: float = 1.0        # s: low-pass of |Δa|²/6, the measured spread R_a adds (vibration)
+    level_time: float = 1.0              # s: level from the mean of this window after init (0: one sample)
 
     @property
     def n(self) -> int:
@@ -141,8 +143,9 @@ class BiasEkfSettings:
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{f.name} must be a finite number, got {v!r}")
-            if f.name.endswith("_gate") and v < 0 or not f.name.endswith("_gate") and v <= 0:
-                raise ValueError(f"{f.name} must be {'>= 0' if f.name.endswith('_gate') else '> 0'}, got {v!r}")
+            zero_ok = f.name.endswith("_gate") or f.name == "level_time"
+            if zero_ok and v < 0 or not zero_ok and v <= 0:
+                raise ValueError(f"{f.name} must be {'>= 0' if zero_ok else '> 0'}, got {v!r}")
         return self
 
 
@@ -283,6 +286,49 @@ def init_state(acc, yaw, s: BiasEkfSettings):
     return q, np.diag(d)
 
 
+def relevel(q, v) -> np.ndarray:
+    """q turned by the smallest world-frame rotation that makes its gravity direction v's: with u the unit
+    R(q) v (the measured up in the world), δq = normalize([1 + u_z, u × e_z]) = normalize([1 + u_z, u_y, −u_x,
+    0]) takes u to e_z (the half-way quaternion, no trigonometry), q' = normalize(δq ⊗ q). Beyond 120° (1 + u_z
+    < 0.5, never between two means of a window) q stays."""
+    u = rotation(q) @ v
+    nu = math.sqrt(float(u @ u))
+    if not nu > 0 or 1.0 + u[2] / nu < 0.5:
+        return np.array(q, dtype=float)
+    u = u / nu
+    dq = np.array([1.0 + u[2], u[1], -u[0], 0.0])
+    dq = dq / math.sqrt(float(dq @ dq))
+    qn = quat_mul(dq, q)
+    return qn / math.sqrt(float(qn @ qn))
+
+
+LEVEL_CORRELATION = 0.1  # s: the levelling window's disturbances count as one independent sample per 0.1 s
+
+
+def level_tilt_var(spread2, elapsed, s: BiasEkfSettings) -> float:
+    """Tilt variance of the window's mean: the measured spread over its independent samples, plus the
+    accelerometer bias the mean cannot tell from a tilt, (σ_ba/g)² (docs/bias_filter.md "Levelling")."""
+    g2 = s.gravity * s.gravity
+    n_eff = max(elapsed / LEVEL_CORRELATION, 1.0)
+    return spread2 / (g2 * n_eff) + s.accel_bias_sigma * s.accel_bias_sigma / g2
+
+
+def reset_tilt(P, var) -> np.ndarray:
+    """P with the tilt rows and columns (δθ_x, δθ_y) replaced: variance var, no correlation."""
+    P = P.copy()
+    P[0:2, :] = 0.0
+    P[:, 0:2] = 0.0
+    P[0, 0] = P[1, 1] = var
+    return P
+
+
+def attitude_floor(s: BiasEkfSettings) -> np.ndarray:
+    """The gyro-bias model's consider covariance of the unestimated b_a: (σ_ba/g)² on the world x and y
+    (an isotropic body b_a is isotropic in the world); 0 when b_a is estimated."""
+    f = 0.0 if s.accel_bias else (s.accel_bias_sigma / s.gravity) ** 2
+    return np.diag([f, f, 0.0])
+
+
 NORM_TOL = 1e-12
 PIVOT_MIN = 1e-10
 
@@ -353,6 +399,10 @@ class BiasEkf:
 
     def _reset_aux(self, acc) -> None:
         self.v = np.array(acc, dtype=float)
+        self.a_prev = np.array(acc, dtype=float)  # the last bias-corrected accel sample
+        self.spread2 = 0.0  # (m/s²)² per axis: the accelerometer's sample-to-sample spread, which R_a adds
+        # the levelling window: samples averaged (0: done), seconds elapsed, sum of their d²/3
+        self.level_n, self.level_elapsed, self.level_sum2 = (1 if self._s.level_time > 0 else 0), 0.0, 0.0
         self.rest_detector = RestDetector(accel_lp=np.array(acc, dtype=float))
         self.last_dt = 0.0
         self.dynamic = False
@@ -365,12 +415,22 @@ class BiasEkf:
         return dataclasses.replace(self._s)
 
     @property
+    def levelling(self) -> bool:
+        return self.level_n > 0
+
+    @property
     def rest(self) -> bool:
         return self.rest_detector.rest
 
+    def attitude_covariance(self) -> np.ndarray:
+        """The covariance of the world-frame rotation-vector error δθ: P's block, plus for the gyro-bias model
+        the tilt a constant unestimated b_a leaves, (σ_ba/g)² on x and y (it tilts every gravity update
+        alike; docs/bias_filter.md "Levelling and the measured spread")."""
+        return self.P[0:3, 0:3] + attitude_floor(self._s)
+
     def sigma(self) -> np.ndarray:
-        """Standard deviations of the world-frame rotation-vector error δθ."""
-        return np.sqrt(np.diag(self.P)[0:3])
+        """Standard deviations of the world-frame rotation-vector error δθ (attitude_covariance)."""
+        return np.sqrt(np.diag(self.attitude_covariance()))
 
     def _check_accel(self, a) -> Status:
         if np.any(np.abs(a) > self._s.accel_max):
@@ -433,17 +493,42 @@ class BiasEkf:
         a_c = a if self.ba is None else a - self.ba
         rest = dataclasses.replace(self.rest_detector)
         rest.accel(a_c, dt, s)
+        if self.level_n > 0:
+            return self._level(a_c, dt, rest)
         v = prefilter_blend(self.v, a_c, dt, s.accel_tau)
         d2 = float((a_c - v) @ (a_c - v))
         sustained = math.sqrt(float(v @ v)) - s.gravity  # what the pre-filter did not average out
-        r = s.accel_sigma ** 2 * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
+        r = (s.accel_sigma ** 2 + self.spread2) * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
         y = v - h_gravity(self.q, None, s.gravity)  # z − h: the b_a in z = v + b_a and in h cancel
         st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate,
                          consider=vertical_gyro_bias(self.q, s.n))
         if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
             self.v, self.rest_detector, self.dynamic = v, rest, d2 > s.dynamic_threshold ** 2
             self.n_dynamic += int(self.dynamic)
+            e = a_c - self.a_prev  # white noise σ² per axis gives E|e|² = 6σ²; a smooth motion almost 0
+            self.spread2 += dt / (s.accel_spread_tau + dt) * (float(e @ e) / 6.0 - self.spread2)
+            self.a_prev = a_c
         return st
+
+    def _level(self, a_c, dt, rest) -> Status:
+        """A sample of the levelling window: v the running mean of the bias-corrected specific force in the
+        gyro-propagated frame, q re-levelled onto it, the tilt's variance from the spread measured."""
+        s, n = self._s, self.level_n + 1
+        v = self.v + (a_c - self.v) / n
+        d = a_c - v
+        sum2, elapsed = self.level_sum2 + float(d @ d) / 3.0, self.level_elapsed + dt
+        q = relevel(self.q, v)
+        P = reset_tilt(self.P, level_tilt_var(sum2 / n, elapsed, s))
+        if not (finite(q, v, P) and healthy(q, P)):
+            return Status.ERR_NUMERIC
+        self.q, self.P, self.v, self.rest_detector, self.a_prev = q, P, v, rest, a_c
+        self.level_sum2, self.level_elapsed = sum2, elapsed
+        if elapsed + 0.5 * dt >= s.level_time:  # done at the sample nearest level_time (as the C: its float
+            # sum of dt must end where this one does); the pre-filter goes on from the mean, R_a from its spread
+            self.level_n, self.spread2 = 0, sum2 / n
+        else:
+            self.level_n = n
+        return Status.OK
 
     def update_heading(self, yaw, sigma=None) -> Status:
         sigma = self._s.heading_sigma if sigma is None else float(sigma)
@@ -490,10 +575,13 @@ class BiasEkf:
     def get_state(self) -> dict:
         return {"q": self.q.copy(), "bg": self.bg.copy(), "ba": None if self.ba is None else self.ba.copy(),
                 "P": self.P.copy(), "v": self.v.copy(), "rest": dataclasses.replace(self.rest_detector),
-                "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized}
+                "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized,
+                "spread2": self.spread2, "a_prev": self.a_prev.copy(), "level": (self.level_n, self.level_elapsed, self.level_sum2)}
 
     def set_state(self, st: dict) -> None:
         self.q, self.bg, self.P, self.v = st["q"].copy(), st["bg"].copy(), st["P"].copy(), st["v"].copy()
         self.ba = None if st["ba"] is None else st["ba"].copy()
         self.rest_detector = dataclasses.replace(st["rest"])
         self.last_dt, self.dynamic, self.initialized = st["last_dt"], st["dynamic"], st["initialized"]
+        self.spread2, self.a_prev = st.get("spread2", 0.0), st.get("a_prev", self.v).copy()
+        self.level_n, self.level_elapsed, self.level_sum2 = st.get("level", (0, 0.0, 0.0))

@@ -185,7 +185,7 @@ def test_qemu_run_equals_host_float_build_bit_for_bit(arm, tmp_path, accel_bias)
     (tmp_path / "hf_bias_check_inputs.h").write_text(
         "#include <stdint.h>\n"
         f"#define HF_CHECK_N {len(samples)}u\n"
-        f"static const uint32_t hf_check_settings[24] = {{{', '.join(f'0x{w:08x}u' for w in words)}}};\n"
+        f"static const uint32_t hf_check_settings[26] = {{{', '.join(f'0x{w:08x}u' for w in words)}}};\n"
         f"static const uint32_t hf_check_init[4] = {{{', '.join(f'0x{int(u):08x}u' for u in _bits(list(acc0) + [yaw0]))}}};\n"
         f"static const uint32_t hf_check_samples[{len(samples)}][10] = {{\n{rows}\n}};\n")
     elf = _link(arm, "all", "bias_check_main.c", f"check_{int(accel_bias)}.elf", [tmp_path])

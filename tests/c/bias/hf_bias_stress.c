@@ -127,7 +127,9 @@ static HfStatus batch_equals_calls(HfBias *f, const hf_real g[3], const hf_real 
     return r;
 }
 
-static void run(int model)
+/* spread_off: the spread that R_a adds and the levelling window off, so that the gate refuses some updates
+ * (the spread widens R_a under these hostile accelerations, by design); on: both as the defaults. */
+static void run(int model, int spread_off)
 {
     HfBias f, before;
     HfBiasSettings s = hf_bias_default_settings;
@@ -138,12 +140,16 @@ static void run(int model)
     int i;
     s.model = model;
     s.accel_innovation_gate = 16.3f;
+    if (spread_off) {
+        s.accel_spread_tau = (hf_real)1e30;
+        s.level_time = (hf_real)0.0;
+    }
     expect(hf_bias_setup(&f, &s) == HF_OK, "setup");
     a[0] = (hf_real)0.1;
     a[1] = (hf_real)-0.2;
     a[2] = (hf_real)9.8;
     expect(hf_bias_init(&f, a, (hf_real)0.3) == HF_OK, "init");
-    for (k = 0; k < 100000; ++k) {
+    for (k = 0; k < 50000; ++k) {
         HfStatus r;
         double op = uniform();
         for (i = 0; i < 3; ++i) {
@@ -190,8 +196,10 @@ int main(void)
 {
     int i;
     nulls();
-    run(HF_BIAS_MODEL_GYRO_BIAS);
-    run(HF_BIAS_MODEL_GYRO_ACCEL_BIAS);
+    run(HF_BIAS_MODEL_GYRO_BIAS, 0);
+    run(HF_BIAS_MODEL_GYRO_BIAS, 1);
+    run(HF_BIAS_MODEL_GYRO_ACCEL_BIAS, 0);
+    run(HF_BIAS_MODEL_GYRO_ACCEL_BIAS, 1);
     printf("statuses:");
     for (i = 0; i < 10; ++i) {
         printf(" %ld", seen[i]);

@@ -16,7 +16,9 @@ from support.bias_sequences import hover_with_rest
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
 
-GATES = dict(accel_innovation_gate=16.27, heading_innovation_gate=13.82)
+# the spread off and no levelling window, so that the gate refuses the tilted phase (the spread widens R_a
+# there, by design) and every sample goes through the fused step
+GATES = dict(accel_innovation_gate=16.27, heading_innovation_gate=13.82, accel_spread_tau=1e30, level_time=0.0)
 
 
 def _sequence(n, seed):
@@ -74,12 +76,26 @@ def test_batch_equals_the_separate_calls_bit_for_bit(accel_bias, precision):
 
 
 @pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
+def test_batch_equals_the_separate_calls_with_the_defaults(accel_bias):
+    """The defaults' levelling window (the separate calls inside the batch) and the spread (in both paths):
+    the batch is still the separate calls bit for bit."""
+    gyro, acc, dt, yaw = _sequence(1200, seed=12)
+    lib = CBiasLibrary("float")
+    batch, calls = (CBias(BiasEkfSettings(accel_bias=accel_bias), library=lib) for _ in range(2))
+    assert batch.init(acc[0], 0.0) == calls.init(acc[0], 0.0) == 0
+    _, status, states = batch.run_batch(gyro, acc, dt, yaw, with_state=True)
+    status_ref, states_ref = _two_calls(calls, gyro, acc, dt, yaw)
+    assert np.array_equal(status, status_ref) and np.array_equal(states.view(np.uint8), states_ref.view(np.uint8))
+    assert _public(batch) == _public(calls) and batch.f.spread2 > 0 and batch.get_levelling() == 0
+
+
+@pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
 def test_a_prediction_that_overflows_is_never_adopted(accel_bias):
     """A state at the edge of float (P's attitude block near 1e38) passes the health test; its prediction
     overflows. The batch must then do exactly what the two calls do (refuse it). hf_bias_set_state refuses
     such a state (beyond HF_BIAS_STATE_MAX), so it is written into the struct directly."""
     lib = CBiasLibrary("float")
-    batch, calls = (CBias(BiasEkfSettings(accel_bias=accel_bias), library=lib) for _ in range(2))
+    batch, calls = (CBias(BiasEkfSettings(accel_bias=accel_bias, level_time=0.0), library=lib) for _ in range(2))
     for f in (batch, calls):
         assert f.init([0.0, 0.0, 9.81], 0.0) == 0
     st = batch.get_state()

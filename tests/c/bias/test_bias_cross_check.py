@@ -5,8 +5,9 @@ gravity pre-filter v and the covariance P.
 
 Bounds (docs/bias_filter.md, "Float against double"):
 - double: 1e-12 on q and the biases, 1e-10 on P relative to √(P_ii P_jj);
-- float (about 2-3x the 6.0e-6, 1.4e-6, 1.4e-4, 3.5e-4, 7.2e-4 measured when derived, now 6.0e-6, 1.4e-6,
-  5.9e-5, 5.5e-5, 6.9e-4; docs/bias_filter.md): q 1e-5, b_g 5e-6 rad/s,
+- float (about 2-3x the 6.0e-6, 1.4e-6, 1.4e-4, 3.5e-4, 7.2e-4 measured when derived; with the levelling
+  window and the measured spread 5.9e-6, 1.4e-6, 3.0e-5, 2.6e-5, 4.4e-4; docs/bias_filter.md):
+  q 1e-5, b_g 5e-6 rad/s,
   b_a 3e-4 m/s², v 1e-3 m/s², P 2e-3 relative. Float keeps q, b and v to
   ~6e-8 relative per step; the accelerometer pulls the tilt back every sample, but the yaw and the vertical
   bias only return through the heading updates and b_a only as the yaw turns, so their rounding
@@ -121,7 +122,8 @@ def test_recorded_innovations_match_pyref(inputs, accel_bias):
     for k in range(1500):  # the first still phase ends at 800
         assert r.predict(gyro[k], DT) == c.predict(gyro[k], DT) == 0
         assert r.update_accel(acc[k]) == c.update_accel(acc[k]) == 0
-        records = [(r.last_accel_innovation, _recorded(c.f.accel))]
+        assert r.levelling == bool(c.get_levelling()) == (k < 199)  # 1 s: the init sample and 199 more
+        records = [] if r.levelling or k < 200 else [(r.last_accel_innovation, _recorded(c.f.accel))]
         if not math.isnan(yaw[k]):
             assert r.update_heading(yaw[k]) == c.update_heading(yaw[k]) == 0
             records.append((r.last_heading_innovation, _recorded(c.f.heading)))

@@ -23,6 +23,7 @@ BIAS = np.array([0.01, -0.006, 0.004])
 STILL, TURN, TILT = range(0, 800), range(800, 1000), range(1000, 1300)
 SPIKES = [820, 850, 880, 910, 940]
 GATE = 16.27
+NO_SPREAD = dict(level_time=0.0, accel_spread_tau=1e30)
 
 
 def _sequence(seed):
@@ -38,7 +39,10 @@ def _sequence(seed):
 
 def _run(accel_bias):
     """The sequence through the separate calls, with what each sample's getters and state said."""
-    f = CBias(BiasEkfSettings(accel_bias=accel_bias, accel_innovation_gate=GATE), library=CBiasLibrary("float"))
+    # the levelling window and the spread off: this sequence builds the gate's and the counters' events from
+    # its first sample, and the spread would widen R_a under the tilted phase (test_bias_level.py has both)
+    f = CBias(BiasEkfSettings(accel_bias=accel_bias, accel_innovation_gate=GATE, **NO_SPREAD),
+              library=CBiasLibrary("float"))
     assert f.init([0.0, 0.0, G], 0.0) == OK
     s = f.f.settings
     alpha = np.float32(DT) / (s.accel_tau + np.float32(DT))
@@ -108,12 +112,17 @@ def test_gyro_bias_is_learnt_at_rest_and_read_back(run):
 
 def test_attitude_sigma_is_the_root_of_the_attitude_variances(run):
     """hf_bias.h: the sigma of the world-frame rotation-vector error per axis, the square roots of the first
-    three diagonal entries of P (upper triangle row by row: entries 0, n, 2n - 1), correctly rounded."""
+    three diagonal entries of P (upper triangle row by row: entries 0, n, 2n - 1), correctly rounded; for the
+    gyro-bias model x and y add (accel_bias_sigma / gravity)^2, the tilt an unestimated b_a leaves."""
     f, _ = run
+    s = f.f.settings
     P = np.array(f.get_state().P[:], dtype=np.float32)
     n = f.n
-    assert np.array_equal(f.get_attitude_sigma(), np.sqrt(P[[0, n, 2 * n - 1]]))
-    assert np.array_equal(f.get_attitude_sigma().astype(float), np.sqrt(np.diag(f.P)[:3].astype(np.float32)))
+    floor = np.float32(0.0) if n == 9 else np.float32(s.accel_bias_sigma) / np.float32(s.gravity)
+    expected = np.sqrt(P[[0, n, 2 * n - 1]] + np.array([floor * floor, floor * floor, 0], dtype=np.float32))
+    assert np.array_equal(f.get_attitude_sigma(), expected)
+    assert (floor > 0.005) == (n == 6)  # 0.05 / 9.81: the gyro-bias model's, above its P's tilt sigma here
+    assert np.allclose(f.get_attitude_sigma(), np.sqrt(np.diag(f.attitude_covariance())), rtol=1e-6, atol=0)
 
 
 @pytest.mark.parametrize("accel_bias", [False, True], ids=["gyro-bias", "gyro-accel-bias"])
@@ -128,7 +137,8 @@ def test_bias_getters_read_a_restored_state(accel_bias):
     assert np.array_equal(f.get_gyro_bias(), np.float32([0.011, -0.007, 0.003]))
     assert np.array_equal(f.get_accel_bias(), np.float32([0.03, -0.02, 0.01] if accel_bias else [0.0, 0.0, 0.0]))
     diag = np.array(st.P[:], dtype=np.float32)[[0, f.n, 2 * f.n - 1]]
-    assert np.array_equal(f.get_attitude_sigma(), np.sqrt(diag))
+    # the gyro-bias model's b_a floor on x and y (test_attitude_sigma_is_the_root_of_the_attitude_variances)
+    assert np.allclose(f.get_attitude_sigma() ** 2, diag + np.diag(f.attitude_floor()), rtol=1e-6, atol=0)
 
 
 @pytest.mark.parametrize("precision,tol", [("float", 2e-6), ("double", 1e-12)])
@@ -160,7 +170,7 @@ def test_rest_detector_follows_pyrefs_with_a_learnt_bias():
     detector says still after rest_time (the bias is removed before the test, so |w| ~ 0)."""
     rng = np.random.default_rng(11)
     bias = np.array([0.02, -0.015, 0.01])
-    settings = BiasEkfSettings()
+    settings = BiasEkfSettings(level_time=0.0)  # levelled at once: the bias is then written into the state
     py = BiasEkf(settings)
     c = CBias(settings, library=CBiasLibrary("double"))
     acc0 = np.array([0.0, 0.0, G])

@@ -135,10 +135,14 @@ def test_no_step_of_a_state_at_the_bound_overflows(accel_bias, precision):
 
 
 def test_save_restore_round_trip_continues_identically():
+    """A restored state continues as the saved filter would; the accelerometer's spread is not part of the
+    state (it is measured again within accel_spread_tau), so the saved filter's is cleared for the comparison."""
     a = _warm()
     saved = a.get_state()
     b = CBias(BiasEkfSettings(), library=CBiasLibrary("float"))
-    assert b.set_state(saved) == 0  # at the next boot: no init needed
+    assert b.set_state(saved) == 0 and b.get_levelling() == 0  # at the next boot: no init, no window
+    assert a.f.spread2 > 0
+    a.f.spread2 = 0.0
     for f in (a, b):
         f.predict([0.02, 0.0, -0.05], 0.005)
         f.update_accel([0.0, 0.1, 9.81])
