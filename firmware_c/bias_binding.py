@@ -19,7 +19,7 @@ SETTINGS_FIELDS = (
     "accel_sigma", "accel_tau", "dynamic_sigma", "dynamic_threshold", "heading_sigma", "rest_tau",
     "rest_gyro_threshold", "rest_accel_threshold", "rest_time", "rest_sigma", "gravity",
     "initial_tilt_sigma", "initial_yaw_sigma", "dt_max", "gyro_max", "accel_max",
-    "accel_innovation_gate", "heading_innovation_gate", "accel_spread_tau", "level_time",
+    "accel_innovation_gate", "heading_innovation_gate", "spread_tau", "level_time",
 )
 STATE_LEN = 13 + 45
 
@@ -59,12 +59,13 @@ def _structs(real):
 
     class Scratch(ctypes.Structure):
         _fields_ = [("x", State), ("spare", State), ("d", real * 10), ("dynamic2", real), ("detector", Rest),
-                    ("par", real * 4), ("spread2", real), ("accel_prev", real * 3)]
+                    ("par", real * 4), ("spread2", real), ("accel_prev", real * 3), ("gyro_spread2", real)]
 
     class Bias(ctypes.Structure):
         _fields_ = [("settings", Settings), ("constants", Constants), ("state", State), ("rest", Rest),
                     ("accel", real * 10),
-                    ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("spread2", real), ("accel_prev", real * 3),
+                    ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("spread2", real),
+                    ("accel_prev", real * 3), ("gyro_spread2", real), ("gyro_prev", real * 3),
                     ("level_elapsed", real), ("level_sum2", real), ("level_count", ctypes.c_uint32),
                     ("flags", ctypes.c_uint32),
                     ("counters", Counters), ("scratch", Scratch)]

@@ -69,7 +69,7 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(160.0),   /* accel_max */
     HF_R(0.0),     /* accel_innovation_gate: off */
     HF_R(0.0),     /* heading_innovation_gate: off */
-    HF_R(1.0),     /* accel_spread_tau: a few rotor-speed changes long */
+    HF_R(1.0),     /* spread_tau: a few rotor-speed changes long */
     HF_R(1.0),     /* level_time */
 };
 
@@ -124,7 +124,7 @@ static const unsigned char positive_settings[] = {
     SETTING(dynamic_sigma), SETTING(dynamic_threshold), SETTING(heading_sigma), SETTING(rest_tau),
     SETTING(rest_gyro_threshold), SETTING(rest_accel_threshold), SETTING(rest_time), SETTING(rest_sigma),
     SETTING(gravity), SETTING(initial_tilt_sigma), SETTING(initial_yaw_sigma), SETTING(dt_max),
-    SETTING(gyro_max), SETTING(accel_max), SETTING(accel_spread_tau)};
+    SETTING(gyro_max), SETTING(accel_max), SETTING(spread_tau)};
 HF_STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
 
 static hf_real setting(const HfBiasSettings *s, unsigned char offset)
@@ -362,6 +362,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     f->last_dt = HF_R(0.0);
     f->dynamic2 = HF_R(0.0);
     f->spread2 = HF_R(0.0);
+    f->gyro_spread2 = HF_R(0.0);
     memcpy(f->accel_prev, a_c, sizeof(a_c));
     f->level_elapsed = HF_R(0.0);
     f->level_sum2 = HF_R(0.0);
@@ -480,13 +481,21 @@ static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
         zero_rate(f, gyro, &f->scratch.spare);
         from = f->scratch.spare.q;
     }
-    KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt, c->noise, f->scratch.x.q);
+    KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt + f->gyro_spread2, c->noise, f->scratch.x.q);
+    /* the gyro's spread as the accelerometer's, from the second sample since init on (last_dt 0 before) */
+    f->scratch.gyro_spread2 = f->gyro_spread2;
+    if (f->last_dt > HF_R(0.0)) {
+        f->scratch.gyro_spread2 += dt / (f->settings.spread_tau + dt) *
+                                   (dist2(gyro, f->gyro_prev) / HF_R(6.0) - f->gyro_spread2);
+    }
 }
 
 /* What an adopted prediction records besides the state and the rest detector: at_rest is the detector's
  * after the sample's gyro half (the one the prediction used). */
-static void predicted(HfBias *f, hf_real dt, uint32_t at_rest)
+static void predicted(HfBias *f, const hf_real gyro[3], hf_real dt, uint32_t at_rest)
 {
+    f->gyro_spread2 = f->scratch.gyro_spread2;
+    memcpy(f->gyro_prev, gyro, sizeof(f->gyro_prev));
     f->last_dt = dt;
     f->counters.rest_updates += at_rest;
     f->flags = at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
@@ -504,7 +513,7 @@ static HfStatus predict(HfBias *f, const hf_real gyro[3], hf_real dt)
         return status;
     }
     f->rest = f->scratch.detector;
-    predicted(f, dt, f->rest.at_rest);
+    predicted(f, gyro, dt, f->rest.at_rest);
     return HF_OK;
 }
 
@@ -532,7 +541,7 @@ static hf_real correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasStat
     a_c[2] = acc[2] - x->accel_bias[2];
     rest_accel(&w->detector, f, a_c, dt);
     /* the spread: white noise of variance s^2 per axis gives E|a_k - a_k-1|^2 = 6 s^2, a smooth motion ~0 */
-    w->spread2 = f->spread2 + dt / (s->accel_spread_tau + dt) * (dist2(a_c, f->accel_prev) / HF_R(6.0) - f->spread2);
+    w->spread2 = f->spread2 + dt / (s->spread_tau + dt) * (dist2(a_c, f->accel_prev) / HF_R(6.0) - f->spread2);
     memcpy(w->accel_prev, a_c, sizeof(a_c));
     w->par[0] = f->constants.accel_var + f->spread2; /* R_a: the setting plus the spread measured */
     w->par[1] = dt / (s->accel_tau + dt); /* the others are hf_bias_setup's */
@@ -572,41 +581,43 @@ static HfStatus accel_recorded(HfBias *f, HfStatus status)
     return status;
 }
 
-/* q turned by the smallest world-frame rotation that makes its gravity direction v's: u = R(q) v / |v| is the
- * measured up in the world, dq = [1 + u_z, u_y, -u_x, 0] (normalized) the half-way quaternion taking u to e_z,
- * q' = dq x q. No trigonometry. Beyond 120 degrees (1 + u_z < 0.5, never between two means of a window) q
- * stays. */
+/* cos and sin of half an angle from its cos c and sin s (c^2 + s^2 = 1), no trigonometry: the larger of
+ * cos(x/2) = sqrt((1 + c)/2) and |sin(x/2)| = sqrt((1 - c)/2) by its root, the other from sin x = 2 sin cos. */
+static void half_angle(hf_real c, hf_real s, hf_real *ch, hf_real *sh)
+{
+    if (c >= HF_R(0.0)) {
+        *ch = hf_sqrt(HF_R(0.5) * (HF_R(1.0) + c));
+        *sh = s / (HF_R(2.0) * *ch);
+    } else {
+        *sh = s < HF_R(0.0) ? -hf_sqrt(HF_R(0.5) * (HF_R(1.0) - c)) : hf_sqrt(HF_R(0.5) * (HF_R(1.0) - c));
+        *ch = s / (HF_R(2.0) * *sh);
+    }
+}
+
+/* q with the roll and pitch of the specific force v and its own Z-Y-X yaw (levelling must not move the
+ * heading), as hf_bias_init builds it but from cosines: pitch cos = sqrt(v_y^2 + v_z^2)/|v|, sin = -v_x/|v|;
+ * roll cos, sin = v_z, v_y over sqrt(v_y^2 + v_z^2); yaw cos, sin = R00, R10 over their norm. Within 0.6 deg
+ * of a vertical body x axis (v_y^2 + v_z^2 < 1e-4 |v|^2: the yaw undefined) q stays. */
 static void relevel(const hf_real q[4], const hf_real v[3], hf_real out[4])
 {
-    const hf_real q0 = q[0], q1 = q[1], q2 = q[2], q3 = q[3];
-    const hf_real ux = (HF_R(1.0) - HF_R(2.0) * (q2 * q2 + q3 * q3)) * v[0] + HF_R(2.0) * (q1 * q2 - q0 * q3) * v[1] +
-                       HF_R(2.0) * (q1 * q3 + q0 * q2) * v[2];
-    const hf_real uy = HF_R(2.0) * (q1 * q2 + q0 * q3) * v[0] + (HF_R(1.0) - HF_R(2.0) * (q1 * q1 + q3 * q3)) * v[1] +
-                       HF_R(2.0) * (q2 * q3 - q0 * q1) * v[2];
-    const hf_real uz = HF_R(2.0) * (q1 * q3 - q0 * q2) * v[0] + HF_R(2.0) * (q2 * q3 + q0 * q1) * v[1] +
-                       (HF_R(1.0) - HF_R(2.0) * (q1 * q1 + q2 * q2)) * v[2];
-    const hf_real nu = hf_sqrt(ux * ux + uy * uy + uz * uz);
-    hf_real p0, p1, p2, np, r[4], nr;
-    int i;
+    const hf_real yz2 = v[1] * v[1] + v[2] * v[2], vv = yz2 + v[0] * v[0];
+    const hf_real r00 = q[0] * q[0] + q[1] * q[1] - q[2] * q[2] - q[3] * q[3];
+    const hf_real r10 = HF_R(2.0) * (q[1] * q[2] + q[0] * q[3]);
+    const hf_real rho = hf_sqrt(r00 * r00 + r10 * r10);
+    hf_real yz, nv, h[6];
     memcpy(out, q, 4 * sizeof(hf_real));
-    if (!(nu > HF_R(0.0)) || HF_R(1.0) + uz / nu < HF_R(0.5)) {
+    if (!(yz2 >= HF_R(1e-4) * vv) || !(rho > HF_R(0.0))) {
         return;
     }
-    p0 = HF_R(1.0) + uz / nu;
-    p1 = uy / nu;
-    p2 = -ux / nu;
-    np = hf_sqrt(p0 * p0 + p1 * p1 + p2 * p2);
-    p0 /= np;
-    p1 /= np;
-    p2 /= np;
-    r[0] = p0 * q0 - p1 * q1 - p2 * q2;
-    r[1] = p0 * q1 + p1 * q0 + p2 * q3;
-    r[2] = p0 * q2 - p1 * q3 + p2 * q0;
-    r[3] = p0 * q3 + p1 * q2 - p2 * q1;
-    nr = hf_sqrt(r[0] * r[0] + r[1] * r[1] + r[2] * r[2] + r[3] * r[3]);
-    for (i = 0; i < 4; ++i) {
-        out[i] = r[i] / nr;
-    }
+    yz = hf_sqrt(yz2);
+    nv = hf_sqrt(vv);
+    half_angle(v[2] / yz, v[1] / yz, &h[0], &h[1]); /* roll */
+    half_angle(yz / nv, -v[0] / nv, &h[2], &h[3]);  /* pitch */
+    half_angle(r00 / rho, r10 / rho, &h[4], &h[5]); /* yaw */
+    out[0] = h[0] * h[2] * h[4] + h[1] * h[3] * h[5];
+    out[1] = h[1] * h[2] * h[4] - h[0] * h[3] * h[5];
+    out[2] = h[0] * h[3] * h[4] + h[1] * h[2] * h[5];
+    out[3] = h[0] * h[2] * h[5] - h[1] * h[3] * h[4];
 }
 
 /* The levelling window's tilt variance: the spread over its independent samples (one per
@@ -775,11 +786,13 @@ static HF_INLINE int fused_gated(const HfBias *f)
 }
 
 /* predicted then accel_recorded(HF_OK), with one write of the flags. */
-static HF_INLINE void fused_recorded(HfBias *f, hf_real dt, uint32_t at_rest)
+static HF_INLINE void fused_recorded(HfBias *f, const hf_real gyro[3], hf_real dt, uint32_t at_rest)
 {
     const HfBiasScratch *w = &f->scratch;
     uint32_t flags = f->flags & ~(HF_BIAS_FLAG_REST | HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
     spread(f);
+    f->gyro_spread2 = w->gyro_spread2;
+    memcpy(f->gyro_prev, gyro, sizeof(f->gyro_prev));
     f->last_dt = dt;
     f->counters.rest_updates += at_rest;
     f->rest = w->detector;
@@ -821,7 +834,7 @@ static int fused_step(HfBias *f, const hf_real gyro[3], hf_real dt, const hf_rea
     if (fused_gated(f) || commit(f, &w->spare, innovation) != HF_OK) {
         return 0;
     }
-    fused_recorded(f, dt, at_rest);
+    fused_recorded(f, gyro, dt, at_rest);
     return 1;
 }
 

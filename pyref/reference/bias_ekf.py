@@ -32,6 +32,10 @@ Steps (README "The bias-aware filter"):
   deviations below thresholds for rest_time seconds; while at rest each predict first makes the
   zero-rate update z = ω_m, h = b_g, H = [0, I(, 0)], R = σ_zr² I.
 - every update: δx = K y, K = P Hᵀ S⁻¹, P⁺ = (I − KH) P; q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
+- levelling window (level_time after init): v the running mean of the specific force in the gyro-propagated
+  frame, q re-levelled on it at every sample (its yaw kept), the tilt variance from the spread measured.
+- measured spreads (spread_tau): R_a = (σa² + lp(|Δa|²/6))(1 + …) and the rate variance n²/Δt + lp(|Δω|²/6),
+  what vibration adds to the sensor's noise densities (docs/bias_filter.md "Levelling and the spreads").
 """
 from __future__ import annotations
 
@@ -127,7 +131,7 @@ class BiasEkfSettings:
     accel_max: float = 160.0
     accel_innovation_gate: float = 0.0
     heading_innovation_gate: float = 0.0
-    accel_spread_tau: float = 1.0        # s: low-pass of |Δa|²/6, the measured spread R_a adds (vibration)
+    spread_tau: float = 1.0              # s: low-pass of |Δa|²/6 and |Δω|²/6, the spreads R_a and Q add
     level_time: float = 1.0              # s: level from the mean of this window after init (0: one sample)
 
     @property
@@ -172,13 +176,14 @@ def markov_factor(dt, sigma0, rw) -> float:
     return 1.0 - dt * rw * rw / (2.0 * sigma0 * sigma0)
 
 
-def predict(q, bg, P, w_m, dt, s: BiasEkfSettings):
-    """One time update; returns (q⁻, P⁻, δq) (δq also carries the gravity pre-filter)."""
+def predict(q, bg, P, w_m, dt, s: BiasEkfSettings, gyro_spread2: float = 0.0):
+    """One time update; returns (q⁻, P⁻, δq) (δq also carries the gravity pre-filter). The rate's variance
+    is the noise density's n²/Δt plus the gyro's measured spread."""
     n = P.shape[0]
     dq = increment(np.asarray(w_m, float) - bg, dt)
     qn = quat_mul(q, dq)
     qn = qn / math.sqrt(float(qn @ qn))
-    gyro_var = s.gyro_noise_density ** 2 / dt
+    gyro_var = s.gyro_noise_density ** 2 / dt + gyro_spread2
     a_g = markov_factor(dt, s.gyro_bias_sigma, s.gyro_random_walk)
     a_a = markov_factor(dt, s.accel_bias_sigma, s.accel_random_walk)
     F = transition(q, dt, n, a_g, a_a)
@@ -272,14 +277,19 @@ def inject(q, bg, ba, dx):
 
 # -------------------------------------------------------------------------------------------- init
 
-def init_state(acc, yaw, s: BiasEkfSettings):
-    """q from the accelerometer's roll/pitch and a yaw; P0 = diag(σt², σt², σψ², σbg² I, (σba² I))."""
+def level_quaternion(acc, yaw) -> np.ndarray:
+    """q of the accelerometer's roll/pitch (Z-Y-X) and a yaw."""
     ax, ay, az = acc
     roll, pitch = math.atan2(ay, az), math.atan2(-ax, math.hypot(ay, az))
     cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    q = np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                  cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+def init_state(acc, yaw, s: BiasEkfSettings):
+    """q from the accelerometer's roll/pitch and a yaw; P0 = diag(σt², σt², σψ², σbg² I, (σba² I))."""
+    q = level_quaternion(acc, yaw)
     d = [s.initial_tilt_sigma ** 2] * 2 + [s.initial_yaw_sigma ** 2] + [s.gyro_bias_sigma ** 2] * 3
     if s.accel_bias:
         d += [s.accel_bias_sigma ** 2] * 3
@@ -287,19 +297,17 @@ def init_state(acc, yaw, s: BiasEkfSettings):
 
 
 def relevel(q, v) -> np.ndarray:
-    """q turned by the smallest world-frame rotation that makes its gravity direction v's: with u the unit
-    R(q) v (the measured up in the world), δq = normalize([1 + u_z, u × e_z]) = normalize([1 + u_z, u_y, −u_x,
-    0]) takes u to e_z (the half-way quaternion, no trigonometry), q' = normalize(δq ⊗ q). Beyond 120° (1 + u_z
-    < 0.5, never between two means of a window) q stays."""
-    u = rotation(q) @ v
-    nu = math.sqrt(float(u @ u))
-    if not nu > 0 or 1.0 + u[2] / nu < 0.5:
+    """q with the roll and pitch of the specific force v (init_state's) and its own Z-Y-X yaw: levelling must
+    not move the heading (a minimal rotation would, by roll·pitch). Within 0.6° of a vertical body x axis
+    (u_y² + u_z² < 1e-4 of |v|², the yaw undefined) q stays."""
+    v = np.asarray(v, dtype=float)
+    if not float(v[1] * v[1] + v[2] * v[2]) >= 1e-4 * float(v @ v):
         return np.array(q, dtype=float)
-    u = u / nu
-    dq = np.array([1.0 + u[2], u[1], -u[0], 0.0])
-    dq = dq / math.sqrt(float(dq @ dq))
-    qn = quat_mul(dq, q)
-    return qn / math.sqrt(float(qn @ qn))
+    R = rotation(q)
+    if not math.hypot(R[0, 0], R[1, 0]) > 0:
+        return np.array(q, dtype=float)
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    return level_quaternion(v, yaw)
 
 
 LEVEL_CORRELATION = 0.1  # s: the levelling window's disturbances count as one independent sample per 0.1 s
@@ -400,6 +408,7 @@ class BiasEkf:
     def _reset_aux(self, acc) -> None:
         self.v = np.array(acc, dtype=float)
         self.a_prev = np.array(acc, dtype=float)  # the last bias-corrected accel sample
+        self.gyro_spread2, self.w_prev = 0.0, np.zeros(3)  # (rad/s)² per axis, the last gyro sample
         self.spread2 = 0.0  # (m/s²)² per axis: the accelerometer's sample-to-sample spread, which R_a adds
         # the levelling window: samples averaged (0: done), seconds elapsed, sum of their d²/3
         self.level_n, self.level_elapsed, self.level_sum2 = (1 if self._s.level_time > 0 else 0), 0.0, 0.0
@@ -471,10 +480,14 @@ class BiasEkf:
             q, bg, ba = inject(q, bg, ba, dx)
             if not (finite(q, bg, P) and healthy(q, P)):
                 return Status.ERR_NUMERIC
-        q, P, dq = predict(q, bg, P, w, dt, s)
+        q, P, dq = predict(q, bg, P, w, dt, s, self.gyro_spread2)
         if not (finite(q, P) and healthy(q, P)):
             return Status.ERR_NUMERIC
         self.q, self.bg, self.ba, self.P = q, bg, ba, P
+        if self.last_dt > 0:  # a previous sample since init: the gyro's spread as the accelerometer's
+            e = w - self.w_prev
+            self.gyro_spread2 += dt / (s.spread_tau + dt) * (float(e @ e) / 6.0 - self.gyro_spread2)
+        self.w_prev = w
         self.v, self.last_dt, self.rest_detector = prefilter_rotate(self.v, dq), dt, rest
         self.n_rest_updates += int(rest.rest)
         return Status.OK
@@ -506,7 +519,7 @@ class BiasEkf:
             self.v, self.rest_detector, self.dynamic = v, rest, d2 > s.dynamic_threshold ** 2
             self.n_dynamic += int(self.dynamic)
             e = a_c - self.a_prev  # white noise σ² per axis gives E|e|² = 6σ²; a smooth motion almost 0
-            self.spread2 += dt / (s.accel_spread_tau + dt) * (float(e @ e) / 6.0 - self.spread2)
+            self.spread2 += dt / (s.spread_tau + dt) * (float(e @ e) / 6.0 - self.spread2)
             self.a_prev = a_c
         return st
 
@@ -576,7 +589,8 @@ class BiasEkf:
         return {"q": self.q.copy(), "bg": self.bg.copy(), "ba": None if self.ba is None else self.ba.copy(),
                 "P": self.P.copy(), "v": self.v.copy(), "rest": dataclasses.replace(self.rest_detector),
                 "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized,
-                "spread2": self.spread2, "a_prev": self.a_prev.copy(), "level": (self.level_n, self.level_elapsed, self.level_sum2)}
+                "spread2": self.spread2, "a_prev": self.a_prev.copy(), "gyro_spread2": self.gyro_spread2,
+                "w_prev": self.w_prev.copy(), "level": (self.level_n, self.level_elapsed, self.level_sum2)}
 
     def set_state(self, st: dict) -> None:
         self.q, self.bg, self.P, self.v = st["q"].copy(), st["bg"].copy(), st["P"].copy(), st["v"].copy()
@@ -584,4 +598,5 @@ class BiasEkf:
         self.rest_detector = dataclasses.replace(st["rest"])
         self.last_dt, self.dynamic, self.initialized = st["last_dt"], st["dynamic"], st["initialized"]
         self.spread2, self.a_prev = st.get("spread2", 0.0), st.get("a_prev", self.v).copy()
+        self.gyro_spread2, self.w_prev = st.get("gyro_spread2", 0.0), st.get("w_prev", np.zeros(3)).copy()
         self.level_n, self.level_elapsed, self.level_sum2 = st.get("level", (0, 0.0, 0.0))

@@ -141,7 +141,7 @@ static void run(int model, int spread_off)
     s.model = model;
     s.accel_innovation_gate = 16.3f;
     if (spread_off) {
-        s.accel_spread_tau = (hf_real)1e30;
+        s.spread_tau = (hf_real)1e30;
         s.level_time = (hf_real)0.0;
     }
     expect(hf_bias_setup(&f, &s) == HF_OK, "setup");

@@ -18,7 +18,7 @@ from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
 
 # the spread off and no levelling window, so that the gate refuses the tilted phase (the spread widens R_a
 # there, by design) and every sample goes through the fused step
-GATES = dict(accel_innovation_gate=16.27, heading_innovation_gate=13.82, accel_spread_tau=1e30, level_time=0.0)
+GATES = dict(accel_innovation_gate=16.27, heading_innovation_gate=13.82, spread_tau=1e30, level_time=0.0)
 
 
 def _sequence(n, seed):

@@ -23,7 +23,7 @@ BIAS = np.array([0.01, -0.006, 0.004])
 STILL, TURN, TILT = range(0, 800), range(800, 1000), range(1000, 1300)
 SPIKES = [820, 850, 880, 910, 940]
 GATE = 16.27
-NO_SPREAD = dict(level_time=0.0, accel_spread_tau=1e30)
+NO_SPREAD = dict(level_time=0.0, spread_tau=1e30)
 
 
 def _sequence(seed):

@@ -136,7 +136,7 @@ def test_no_step_of_a_state_at_the_bound_overflows(accel_bias, precision):
 
 def test_save_restore_round_trip_continues_identically():
     """A restored state continues as the saved filter would; the accelerometer's spread is not part of the
-    state (it is measured again within accel_spread_tau), so the saved filter's is cleared for the comparison."""
+    state (it is measured again within spread_tau), so the saved filter's is cleared for the comparison."""
     a = _warm()
     saved = a.get_state()
     b = CBias(BiasEkfSettings(), library=CBiasLibrary("float"))
