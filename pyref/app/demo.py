@@ -1,7 +1,7 @@
 """`hoverfuse demo`: the whole job on a built-in default, from nothing to the paper's comparison.
 
 1. simulate the default 106 s hover (an ASL folder with ground truth);
-2. `hoverfuse run` it with `hoverfuse run`'s defaults (the bias-accel filter) and `hoverfuse evaluate` it;
+2. `hoverfuse run` it with `hoverfuse run`'s defaults (the C library's: the gyro-bias filter, improved visual mode) and `hoverfuse evaluate` it;
 3. the same with the paper's configuration (the 4-state filter, paper visual mode), evaluated likewise;
 4. generate the C kernels afresh, build the host example with make, feed it the paper run's IMU samples
    and visual yaws, and check that its final attitude equals the pipeline's (the host example is the
@@ -157,7 +157,8 @@ def comment(reports: dict) -> list[str]:
         text += (", which Fig. 9 shows as errors leaving the ±3σ band. Its 4-state model has no bias state: the "
                  "simulated IMU's gyro and accelerometer biases become attitude errors (a steady tilt of about "
                  "b_a/g) that its covariance does not describe")
-    return [text + f". The default configuration (the bias-accel filter) estimates both biases: mean NEES "
+    return [text + f". The default configuration (the gyro-bias filter, whose σ adds the tilt an unestimated b_a "
+            f"leaves) estimates the gyro bias and levels from a window: mean NEES "
             f"{nees_d:.2f}, inside ±3σ x/y/z {fmt(cov_d)}."]
 
 

@@ -162,6 +162,14 @@ class BiasFilter:
         return [*impl.bg, *([math.nan] * 3 if ba is None else ba), *sigma, float(bool(impl.rest)), *rho]
 
 
+def tilt_sigma(f) -> float:
+    """The larger σ of a bias model's roll and pitch error (world x, y of δθ, from P); 0 for the paper
+    model, which has no levelling window and whose tilt improved mode always levels with."""
+    if isinstance(f, BiasFilter):
+        return float(math.sqrt(max(f.impl.P[0, 0], f.impl.P[1, 1])))
+    return 0.0
+
+
 def backend_used(backend: str, mode: str) -> str:
     """The visual backend that runs: "c" for a mode the C module has, else "python"."""
     if backend not in VISUAL_BACKENDS:

@@ -35,6 +35,7 @@ from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
+from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
 from hoverfuse.pyref.reference.ekf import EkfSettings, Status
 
 
@@ -45,29 +46,30 @@ class NoVisualYaw(ValueError):
 @dataclass
 class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
-    # "bias-accel" (q, gyro and accel bias), "bias" (q, gyro bias; estimators.py) or "paper" (the 4-state
-    # filter). bias-accel: on the simulated hover it is consistent and better in tilt and IMU-only yaw than
-    # bias, whose tilt absorbs the accelerometer bias (bench/bias_filter.py --pipeline)
-    model: str = "bias-accel"
+    # "bias" (q, gyro bias: the C library's default), "bias-accel" (q, gyro and accel bias; estimators.py)
+    # or "paper" (the 4-state filter). The defaults are the C library's (hf_bias_default_settings, improved
+    # visual mode): the best on every scenario and on BROAD (docs/figures.md, "robustness"); bias-accel lets
+    # sustained hand-held accelerations into b_a
+    model: str = "bias"
     precision: str = "float"        # C build
-    visual_mode: str = "paper"
+    visual_mode: str = "improved"
     visual_backend: str = "c"       # "c": firmware_c/visual/hf_visual.c / hf_keyframe.c through ctypes; "python": pyref
     initial_yaw: float = 0.0
     # --model paper only. Its filter has no gyro-bias state, so its process noise must also cover the bias
     # drift between camera frames: per-sample gyro variance = density²·rate + bias_sigma².
     gyro_bias_sigma: float = 0.02   # rad/s
     accel_sigma: float = 0.1        # m/s²: sensor noise plus hover manoeuvres (tuned on the simulator)
-    heading_sigma: float = 0.01     # rad
+    # rad: the σ of a heading that comes without its own, i.e. the paper visual mode's (a property of that
+    # measurement, not of the filter: improved mode gives every heading its σ)
+    heading_sigma: float = 0.01
     # improved mode, bias models: the heading update's σ is the visual's own times √(this / frame interval),
     # one independent measurement per correlation time of the visual error (heading_weight.py)
     visual_correlation_s: float = 0.5
     # paper mode, bias models: the frame-to-frame yaw's random-walk step per frame (rad; measured on the
     # simulated hovers), which sets its heading σ (heading_weight.random_walk_sigma); 0: heading_sigma
     visual_walk: float = 1e-4
-    # the bias models' gravity pre-filter time constant (the C library's default is 3 s, for hand-held
-    # motion): its lag, τ·g·|δb_g|, is the hover's largest tilt error while the gyro bias is being learnt
-    # (docs/bias_filter.md, "Hover")
-    bias_accel_tau: float = 0.5     # s
+    # the bias models' gravity pre-filter time constant, the C library's default (s)
+    bias_accel_tau: float = BiasEkfSettings.accel_tau
     progress: bool = True           # a progress bar, on a terminal only
     decode_threads: int = 2         # frames decoded ahead, overlapping the visual yaw and the filter
     filter_overrides: dict = field(default_factory=dict)
@@ -157,6 +159,9 @@ class Fusion:
     def frame_yaw(self, i: int) -> tuple[float, float | None]:
         """(visual yaw, its sigma or None for the filter's own) of frame i; yaw NaN when not valid."""
         image, _ = self.frames.get(i)
+        first_keyframe = image is not None and self.visual is None and self.config.visual_mode == "improved"
+        if first_keyframe and not self._tilt_known():
+            return self._skipped(i, "tilt_unknown")  # a first keyframe levelled with a wrong tilt keeps its error
         t0 = time.perf_counter()
         steps = self.fused.steps
         current_yaw = steps.yaw() if self.fused.initialized else self.config.initial_yaw
@@ -175,6 +180,15 @@ class Fusion:
             return math.nan, None
         return m.yaw, (m.sigma * self.sigma_scale if math.isfinite(m.sigma) else self.walk_sigma)
 
+    def _tilt_known(self) -> bool:
+        return self.fused.initialized and estimators.tilt_sigma(self.fused.f) <= LEVEL_TILT_SIGMA
+
+    def _skipped(self, i: int, reason: str) -> tuple[float, None]:
+        log = self.log
+        log.reasons[reason] = log.reasons.get(reason, 0) + 1
+        log.valid[i], log.yaw[i] = False, np.nan
+        return math.nan, None
+
     def fuse_frame(self, i: int, k: int) -> None:
         """Visual yaw of frame i, and its heading update at the frame's own time (IMU sample k's interval)."""
         t_f = int(self.log.t_ns[i])
@@ -188,6 +202,12 @@ class Fusion:
         if not math.isnan(yaw):
             status = self.fused.heading(k, yaw, sigma)
             headings["used" if status == Status.OK else "rejected_by_filter"] += 1
+
+
+# rad: improved mode's first keyframe waits until the filter's tilt sigma is below this. A first vibrating
+# sample's tilt is 0.15-0.3 rad off, and a keyframe levelled with it kept 0.007 rad of yaw error in the
+# vibrating hover; a clean start is below it from the second sample on (docs/visual_yaw.md)
+LEVEL_TILT_SIGMA = 0.02
 
 
 class _NoFrames:

@@ -39,13 +39,13 @@ def register(subparsers) -> None:
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
     p.add_argument("--model", choices=estimators.MODELS, default=RunConfig.model,
-                   help="bias-accel: q, gyro and accelerometer bias (default); bias: q and gyro bias "
-                        "(the C library's default, best on real IMU data with sustained accelerations); "
-                        "paper: the 4-state filter")
-    p.add_argument("--visual-mode", choices=estimators.VISUAL_MODES, default="paper",
-                   help="paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1); "
-                        "improved: keyframe registration levelled with the filter's roll/pitch, patches re-sampled "
-                        "by the predicted motion, texture-aware windows, per-frame sigma for the heading update")
+                   help="bias: q and gyro bias (default, the C library's: the best on every scenario and on real "
+                        "hand-held IMU data); bias-accel: q, gyro and accelerometer bias (sustained accelerations "
+                        "enter b_a); paper: the 4-state filter")
+    p.add_argument("--visual-mode", choices=estimators.VISUAL_MODES, default=RunConfig.visual_mode,
+                   help="improved (default): keyframe registration levelled with the filter's roll/pitch, "
+                        "patches re-sampled by the predicted motion, texture-aware windows, per-frame sigma for the "
+                        "heading update; paper: frame-to-frame homography with sub-pixel peaks (Algorithm 1)")
     p.add_argument("--visual-backend", choices=estimators.VISUAL_BACKENDS, default="c",
                    help="c: the C visual yaw via ctypes (default; modes paper and improved); "
                         "python: pyref")
@@ -63,7 +63,7 @@ def register(subparsers) -> None:
     p.add_argument("--accel-tau", type=float, default=RunConfig.bias_accel_tau,
                    help="s, the bias models' gravity pre-filter time constant (default %(default)s)")
     p.add_argument("--accel-sigma", type=float, default=RunConfig.accel_sigma,
-                   help="m/s^2, --model paper only (the bias models use their own tuned default, 0.2)")
+                   help="m/s^2, --model paper only (the bias models use the C library's 0.2 plus the measured spread)")
     p.add_argument("--gyro-bias-sigma", type=float, default=RunConfig.gyro_bias_sigma,
                    help="rad/s of unmodelled gyro bias added to the process noise, --model paper only "
                         "(the bias models estimate it)")

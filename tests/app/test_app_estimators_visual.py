@@ -28,7 +28,8 @@ def test_c_is_the_default_and_agrees_with_python(seq, tmp_path):
     assert runs["default"][0]["visual_backend"] == "c" and runs["default"][0]["config"]["visual_backend"] == "c"
     assert runs["python"][0]["visual_backend"] == "python"
     c, py = runs["default"][1], runs["python"][1]
-    assert np.array_equal(c[:, 2], py[:, 2]) and c[:, 2].sum() == len(c) - 1
+    # all but two: improved mode's first keyframe waits a frame for the filter's tilt (fusion.LEVEL_TILT_SIGMA)
+    assert np.array_equal(c[:, 2], py[:, 2]) and c[:, 2].sum() == len(c) - 2
     ok = c[:, 2] == 1
     assert np.abs(c[ok, 1] - py[ok, 1]).max() < 1e-3
 

@@ -14,7 +14,7 @@ OUTPUTS = ("fused.tum", "imu_only.tum", "estimates.csv", "estimates_imu_only.csv
 # gates that fire on this flight, so skipped and gated updates are compared too (the bias filters have no
 # accelerometer-norm gate, and their pre-filtered accelerometer needs tighter χ² gates to be refused)
 GATES = {"paper": dict(accel_norm_gate=0.007, accel_innovation_gate=0.8, heading_innovation_gate=0.2),
-         "bias": dict(accel_innovation_gate=0.05, heading_innovation_gate=0.05),
+         "bias": dict(accel_innovation_gate=0.05, heading_innovation_gate=0.02),
          "bias-accel": dict(accel_innovation_gate=0.005, heading_innovation_gate=0.02)}
 # each model in both builds; paper visual mode: heading updates with the settings' σ (visual_walk 0: not the
 # bias models' random-walk σ, which goes through update_heading_sigma as improved mode does), improved: with

@@ -37,7 +37,10 @@ def test_outputs_are_complete_and_consistent(hover_seq, hover_run):
     vis = np.loadtxt(hover_run / "visual_yaw.csv", delimiter=",", skiprows=1)
     assert len(vis) == len(seq.cam.t_ns)
     summary = json.loads((hover_run / "summary.json").read_text())
-    assert summary["frames"]["valid_visual_yaw"] == len(seq.cam.t_ns) - 1  # all but the first
+    # all but the first two: improved mode's first keyframe waits a frame for the filter's tilt (the init
+    # sample's σ is initial_tilt_sigma; fusion.LEVEL_TILT_SIGMA), then is the reference
+    assert summary["frames"]["valid_visual_yaw"] == len(seq.cam.t_ns) - 2
+    assert summary["frames"]["skipped"] == {"tilt_unknown": 1, "first_frame": 1}
     assert summary["heading_updates"]["used"] == summary["frames"]["valid_visual_yaw"]
     # heading updates happen exactly on the frames' samples
     heading_rows = est[:, 21] == 0
@@ -66,7 +69,7 @@ def test_python_backend_agrees_with_the_c_backend(hover_seq, hover_run, tmp_path
 def test_bad_data_is_counted_and_never_corrupts_the_estimate(hover_seq, tmp_path):
     corrupt(hover_seq, tmp_path / "bad")
     summary = run(tmp_path / "bad", tmp_path / "out", RunConfig(progress=False))
-    assert summary["frames"]["skipped"] == {"first_frame": 1, "no_image": 1, "dark": 1}
+    assert summary["frames"]["skipped"] == {"tilt_unknown": 1, "first_frame": 1, "no_image": 1, "dark": 1}
     assert summary["rejected_calls"]["fused"]["predict"] == {"ERR_NONFINITE": 3}
     assert summary["imu_gaps_bridged"] == 1
     q = tum.read_tum(tmp_path / "out" / "fused.tum")[2]

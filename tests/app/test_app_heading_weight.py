@@ -30,23 +30,22 @@ def test_scale_is_the_square_root_of_the_frames_per_correlation_time():
 
 def test_run_config_defaults_and_validation():
     c = RunConfig()
-    assert c.visual_correlation_s == 0.5 and c.bias_accel_tau == 0.5 and c.visual_walk == 1e-4
+    assert c.visual_correlation_s == 0.5 and c.bias_accel_tau == 3.0 and c.visual_walk == 1e-4
     for bad in (dict(visual_correlation_s=math.nan), dict(visual_correlation_s=-1.0),
                 dict(visual_walk=math.inf), dict(visual_walk=-1e-4)):
         with pytest.raises(ValueError):
             RunConfig(**bad).validate()
 
 
-def test_bias_settings_take_the_hover_pre_filter_tau():
+def test_bias_settings_take_the_librarys_pre_filter_tau():
     class Sensor:
         gyroscope_noise_density = gyroscope_random_walk = accelerometer_random_walk = 0.0
 
     class Imu:
         sensor = Sensor()
 
-    assert estimators.bias_settings(Imu(), RunConfig()).accel_tau == 0.5
-    assert estimators.bias_settings(Imu(), RunConfig(bias_accel_tau=3.0)).accel_tau == 3.0
-    assert BiasEkfSettings().accel_tau == 3.0  # the library's default (BROAD) is unchanged
+    assert estimators.bias_settings(Imu(), RunConfig()).accel_tau == BiasEkfSettings().accel_tau == 3.0
+    assert estimators.bias_settings(Imu(), RunConfig(bias_accel_tau=0.5)).accel_tau == 0.5  # the option
 
 
 def _keyframe_heading(rng, n_frames, per_key=20, key_sigma=6e-4, white=1e-4):
@@ -100,7 +99,7 @@ def test_inflated_visual_sigma_covers_a_keyframe_correlated_heading_error(per_ke
 def _peak_tilt_error(tau, bias=4e-3, seconds=6.0):
     """Level, still body; the gyro reads a constant x bias the filter starts without (rest off): the
     pre-filtered gravity lags the gyro-propagated frame by about τ·g·bias until b_g is learnt."""
-    s = BiasEkfSettings(accel_tau=tau, rest_gyro_threshold=1e-9)
+    s = BiasEkfSettings(accel_tau=tau, rest_gyro_threshold=1e-9, level_time=0.0)  # the lag from the first sample
     f = BiasEkf(s)
     f.init(np.array([0.0, 0.0, G]), 0.0)
     worst = 0.0
@@ -143,8 +142,10 @@ def test_fusion_hands_the_filter_the_inflated_visual_sigma(tmp_path, monkeypatch
     walk = random_walk_sigma(np.arange(20) * 50_000_000, 1e-4, 1.6968e-4, 1.9393e-5)
     assert len(sigmas["walk"]) > 10 and sigmas["walk"] == pytest.approx([walk] * len(sigmas["walk"]), rel=1e-6)
     assert set(sigmas["paper walk"]) == {None}
-    # the 4-state filter: not inflated (its own attitude levels the frame, hence not bit-identical)
-    assert sigmas["paper"][0] == pytest.approx(sigmas["raw"][0], rel=1e-3)
+    # the 4-state filter: not inflated. Its first keyframe is a frame earlier (no levelling window to wait
+    # for) and its own attitude levels the frames, so the σ are other frames': equal medians within 20 %,
+    # where the inflation would make them √10 = 3.2 times
+    assert np.median(sigmas["paper"]) == pytest.approx(np.median(sigmas["raw"]), rel=0.2)
 
 
 def test_random_walk_sigma_puts_the_filters_yaw_loop_at_the_spectral_crossover():

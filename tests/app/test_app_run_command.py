@@ -18,7 +18,7 @@ def test_parallel_runs_equal_single_runs_and_are_tabled(tmp_path, capsys):
         assert filecmp.cmp(tmp_path / "single" / name, tmp_path / "all" / "hover_2" / name, shallow=False)
     rows = json.loads((tmp_path / "all" / "runs.json").read_text())
     assert [r["out"].rsplit("/", 1)[-1] for r in rows] == ["hover", "hover_2", "nowhere"]
-    assert rows[0]["imu_samples"] == 400 and rows[1]["heading_updates"] == 39
+    assert rows[0]["imu_samples"] == 400 and rows[1]["heading_updates"] == 38
     assert "error" in rows[2] and "nowhere" in rows[2]["error"]
     assert (tmp_path / "all" / "runs.md").read_text() == table
     assert "error:" in table
