@@ -158,8 +158,16 @@ class BiasFilter:
         rotation-vector error (3), rest (0/1), the correlations of that error (3)."""
         impl = self.impl
         ba = impl.ba
-        sigma, rho = outputs.sigma_rho(impl.P[0:3, 0:3])  # δθ is the error state's first block, world frame
+        sigma, rho = outputs.sigma_rho(impl.attitude_covariance())  # δθ's, world frame (with the b_a floor)
         return [*impl.bg, *([math.nan] * 3 if ba is None else ba), *sigma, float(bool(impl.rest)), *rho]
+
+
+def tilt_sigma(f) -> float:
+    """The larger σ of a bias model's roll and pitch error (world x, y of δθ, from P); 0 for the paper
+    model, which has no levelling window and whose tilt improved mode always levels with."""
+    if isinstance(f, BiasFilter):
+        return float(math.sqrt(max(f.impl.P[0, 0], f.impl.P[1, 1])))
+    return 0.0
 
 
 def backend_used(backend: str, mode: str) -> str:

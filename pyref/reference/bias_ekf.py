@@ -32,6 +32,10 @@ Steps (README "The bias-aware filter"):
   deviations below thresholds for rest_time seconds; while at rest each predict first makes the
   zero-rate update z = ω_m, h = b_g, H = [0, I(, 0)], R = σ_zr² I.
 - every update: δx = K y, K = P Hᵀ S⁻¹, P⁺ = (I − KH) P; q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
+- levelling window (level_time after init): v the running mean of the specific force in the gyro-propagated
+  frame, q re-levelled on it at every sample (its yaw kept), the tilt variance from the spread measured.
+- measured spreads (spread_tau): R_a = (σa² + lp(|Δa|²/6))(1 + …) and the rate variance n²/Δt + lp(|Δω|²/6),
+  what vibration adds to the sensor's noise densities (docs/bias_filter.md "Levelling and the spreads").
 """
 from __future__ import annotations
 
@@ -127,6 +131,8 @@ class BiasEkfSettings:
     accel_max: float = 160.0
     accel_innovation_gate: float = 0.0
     heading_innovation_gate: float = 0.0
+    spread_tau: float = 1.0              # s: low-pass of |Δa|²/6 and |Δω|²/6, the spreads R_a and Q add
+    level_time: float = 1.0              # s: level from the mean of this window after init (0: one sample)
 
     @property
     def n(self) -> int:
@@ -141,8 +147,9 @@ class BiasEkfSettings:
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
                 raise ValueError(f"{f.name} must be a finite number, got {v!r}")
-            if f.name.endswith("_gate") and v < 0 or not f.name.endswith("_gate") and v <= 0:
-                raise ValueError(f"{f.name} must be {'>= 0' if f.name.endswith('_gate') else '> 0'}, got {v!r}")
+            zero_ok = f.name.endswith("_gate") or f.name == "level_time"
+            if zero_ok and v < 0 or not zero_ok and v <= 0:
+                raise ValueError(f"{f.name} must be {'>= 0' if zero_ok else '> 0'}, got {v!r}")
         return self
 
 
@@ -169,13 +176,14 @@ def markov_factor(dt, sigma0, rw) -> float:
     return 1.0 - dt * rw * rw / (2.0 * sigma0 * sigma0)
 
 
-def predict(q, bg, P, w_m, dt, s: BiasEkfSettings):
-    """One time update; returns (q⁻, P⁻, δq) (δq also carries the gravity pre-filter)."""
+def predict(q, bg, P, w_m, dt, s: BiasEkfSettings, gyro_spread2: float = 0.0):
+    """One time update; returns (q⁻, P⁻, δq) (δq also carries the gravity pre-filter). The rate's variance
+    is the noise density's n²/Δt plus the gyro's measured spread."""
     n = P.shape[0]
     dq = increment(np.asarray(w_m, float) - bg, dt)
     qn = quat_mul(q, dq)
     qn = qn / math.sqrt(float(qn @ qn))
-    gyro_var = s.gyro_noise_density ** 2 / dt
+    gyro_var = s.gyro_noise_density ** 2 / dt + gyro_spread2
     a_g = markov_factor(dt, s.gyro_bias_sigma, s.gyro_random_walk)
     a_a = markov_factor(dt, s.accel_bias_sigma, s.accel_random_walk)
     F = transition(q, dt, n, a_g, a_a)
@@ -269,18 +277,64 @@ def inject(q, bg, ba, dx):
 
 # -------------------------------------------------------------------------------------------- init
 
-def init_state(acc, yaw, s: BiasEkfSettings):
-    """q from the accelerometer's roll/pitch and a yaw; P0 = diag(σt², σt², σψ², σbg² I, (σba² I))."""
+def level_quaternion(acc, yaw) -> np.ndarray:
+    """q of the accelerometer's roll/pitch (Z-Y-X) and a yaw."""
     ax, ay, az = acc
     roll, pitch = math.atan2(ay, az), math.atan2(-ax, math.hypot(ay, az))
     cr, sr, cp, sp = math.cos(roll / 2), math.sin(roll / 2), math.cos(pitch / 2), math.sin(pitch / 2)
     cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    q = np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
-                  cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+    return np.array([cr * cp * cy + sr * sp * sy, sr * cp * cy - cr * sp * sy,
+                     cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy])
+
+
+def init_state(acc, yaw, s: BiasEkfSettings):
+    """q from the accelerometer's roll/pitch and a yaw; P0 = diag(σt², σt², σψ², σbg² I, (σba² I))."""
+    q = level_quaternion(acc, yaw)
     d = [s.initial_tilt_sigma ** 2] * 2 + [s.initial_yaw_sigma ** 2] + [s.gyro_bias_sigma ** 2] * 3
     if s.accel_bias:
         d += [s.accel_bias_sigma ** 2] * 3
     return q, np.diag(d)
+
+
+def relevel(q, v) -> np.ndarray:
+    """q with the roll and pitch of the specific force v (init_state's) and its own Z-Y-X yaw: levelling must
+    not move the heading (a minimal rotation would, by roll·pitch). Within 0.6° of a vertical body x axis
+    (u_y² + u_z² < 1e-4 of |v|², the yaw undefined) q stays."""
+    v = np.asarray(v, dtype=float)
+    if not float(v[1] * v[1] + v[2] * v[2]) >= 1e-4 * float(v @ v):
+        return np.array(q, dtype=float)
+    R = rotation(q)
+    if not math.hypot(R[0, 0], R[1, 0]) > 0:
+        return np.array(q, dtype=float)
+    yaw = math.atan2(R[1, 0], R[0, 0])
+    return level_quaternion(v, yaw)
+
+
+LEVEL_CORRELATION = 0.1  # s: the levelling window's disturbances count as one independent sample per 0.1 s
+
+
+def level_tilt_var(spread2, elapsed, s: BiasEkfSettings) -> float:
+    """Tilt variance of the window's mean: the measured spread over its independent samples, plus the
+    accelerometer bias the mean cannot tell from a tilt, (σ_ba/g)² (docs/bias_filter.md "Levelling")."""
+    g2 = s.gravity * s.gravity
+    n_eff = max(elapsed / LEVEL_CORRELATION, 1.0)
+    return spread2 / (g2 * n_eff) + s.accel_bias_sigma * s.accel_bias_sigma / g2
+
+
+def reset_tilt(P, var) -> np.ndarray:
+    """P with the tilt rows and columns (δθ_x, δθ_y) replaced: variance var, no correlation."""
+    P = P.copy()
+    P[0:2, :] = 0.0
+    P[:, 0:2] = 0.0
+    P[0, 0] = P[1, 1] = var
+    return P
+
+
+def attitude_floor(s: BiasEkfSettings) -> np.ndarray:
+    """The gyro-bias model's consider covariance of the unestimated b_a: (σ_ba/g)² on the world x and y
+    (an isotropic body b_a is isotropic in the world); 0 when b_a is estimated."""
+    f = 0.0 if s.accel_bias else (s.accel_bias_sigma / s.gravity) ** 2
+    return np.diag([f, f, 0.0])
 
 
 NORM_TOL = 1e-12
@@ -353,6 +407,11 @@ class BiasEkf:
 
     def _reset_aux(self, acc) -> None:
         self.v = np.array(acc, dtype=float)
+        self.a_prev = np.array(acc, dtype=float)  # the last bias-corrected accel sample
+        self.gyro_spread2, self.w_prev = 0.0, np.zeros(3)  # (rad/s)² per axis, the last gyro sample
+        self.spread2 = 0.0  # (m/s²)² per axis: the accelerometer's sample-to-sample spread, which R_a adds
+        # the levelling window: samples averaged (0: done), seconds elapsed, sum of their d²/3
+        self.level_n, self.level_elapsed, self.level_sum2 = (1 if self._s.level_time > 0 else 0), 0.0, 0.0
         self.rest_detector = RestDetector(accel_lp=np.array(acc, dtype=float))
         self.last_dt = 0.0
         self.dynamic = False
@@ -365,12 +424,22 @@ class BiasEkf:
         return dataclasses.replace(self._s)
 
     @property
+    def levelling(self) -> bool:
+        return self.level_n > 0
+
+    @property
     def rest(self) -> bool:
         return self.rest_detector.rest
 
+    def attitude_covariance(self) -> np.ndarray:
+        """The covariance of the world-frame rotation-vector error δθ: P's block, plus for the gyro-bias model
+        the tilt a constant unestimated b_a leaves, (σ_ba/g)² on x and y (it tilts every gravity update
+        alike; docs/bias_filter.md "Levelling and the measured spread")."""
+        return self.P[0:3, 0:3] + attitude_floor(self._s)
+
     def sigma(self) -> np.ndarray:
-        """Standard deviations of the world-frame rotation-vector error δθ."""
-        return np.sqrt(np.diag(self.P)[0:3])
+        """Standard deviations of the world-frame rotation-vector error δθ (attitude_covariance)."""
+        return np.sqrt(np.diag(self.attitude_covariance()))
 
     def _check_accel(self, a) -> Status:
         if np.any(np.abs(a) > self._s.accel_max):
@@ -411,10 +480,14 @@ class BiasEkf:
             q, bg, ba = inject(q, bg, ba, dx)
             if not (finite(q, bg, P) and healthy(q, P)):
                 return Status.ERR_NUMERIC
-        q, P, dq = predict(q, bg, P, w, dt, s)
+        q, P, dq = predict(q, bg, P, w, dt, s, self.gyro_spread2)
         if not (finite(q, P) and healthy(q, P)):
             return Status.ERR_NUMERIC
         self.q, self.bg, self.ba, self.P = q, bg, ba, P
+        if self.last_dt > 0:  # a previous sample since init: the gyro's spread as the accelerometer's
+            e = w - self.w_prev
+            self.gyro_spread2 += dt / (s.spread_tau + dt) * (float(e @ e) / 6.0 - self.gyro_spread2)
+        self.w_prev = w
         self.v, self.last_dt, self.rest_detector = prefilter_rotate(self.v, dq), dt, rest
         self.n_rest_updates += int(rest.rest)
         return Status.OK
@@ -433,17 +506,42 @@ class BiasEkf:
         a_c = a if self.ba is None else a - self.ba
         rest = dataclasses.replace(self.rest_detector)
         rest.accel(a_c, dt, s)
+        if self.level_n > 0:
+            return self._level(a_c, dt, rest)
         v = prefilter_blend(self.v, a_c, dt, s.accel_tau)
         d2 = float((a_c - v) @ (a_c - v))
         sustained = math.sqrt(float(v @ v)) - s.gravity  # what the pre-filter did not average out
-        r = s.accel_sigma ** 2 * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
+        r = (s.accel_sigma ** 2 + self.spread2) * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
         y = v - h_gravity(self.q, None, s.gravity)  # z − h: the b_a in z = v + b_a and in h cancel
         st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate,
                          consider=vertical_gyro_bias(self.q, s.n))
         if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
             self.v, self.rest_detector, self.dynamic = v, rest, d2 > s.dynamic_threshold ** 2
             self.n_dynamic += int(self.dynamic)
+            e = a_c - self.a_prev  # white noise σ² per axis gives E|e|² = 6σ²; a smooth motion almost 0
+            self.spread2 += dt / (s.spread_tau + dt) * (float(e @ e) / 6.0 - self.spread2)
+            self.a_prev = a_c
         return st
+
+    def _level(self, a_c, dt, rest) -> Status:
+        """A sample of the levelling window: v the running mean of the bias-corrected specific force in the
+        gyro-propagated frame, q re-levelled onto it, the tilt's variance from the spread measured."""
+        s, n = self._s, self.level_n + 1
+        v = self.v + (a_c - self.v) / n
+        d = a_c - v
+        sum2, elapsed = self.level_sum2 + float(d @ d) / 3.0, self.level_elapsed + dt
+        q = relevel(self.q, v)
+        P = reset_tilt(self.P, level_tilt_var(sum2 / n, elapsed, s))
+        if not (finite(q, v, P) and healthy(q, P)):
+            return Status.ERR_NUMERIC
+        self.q, self.P, self.v, self.rest_detector, self.a_prev = q, P, v, rest, a_c
+        self.level_sum2, self.level_elapsed = sum2, elapsed
+        if elapsed + 0.5 * dt >= s.level_time:  # done at the sample nearest level_time (as the C: its float
+            # sum of dt must end where this one does); the pre-filter goes on from the mean, R_a from its spread
+            self.level_n, self.spread2 = 0, sum2 / n
+        else:
+            self.level_n = n
+        return Status.OK
 
     def update_heading(self, yaw, sigma=None) -> Status:
         sigma = self._s.heading_sigma if sigma is None else float(sigma)
@@ -490,10 +588,15 @@ class BiasEkf:
     def get_state(self) -> dict:
         return {"q": self.q.copy(), "bg": self.bg.copy(), "ba": None if self.ba is None else self.ba.copy(),
                 "P": self.P.copy(), "v": self.v.copy(), "rest": dataclasses.replace(self.rest_detector),
-                "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized}
+                "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized,
+                "spread2": self.spread2, "a_prev": self.a_prev.copy(), "gyro_spread2": self.gyro_spread2,
+                "w_prev": self.w_prev.copy(), "level": (self.level_n, self.level_elapsed, self.level_sum2)}
 
     def set_state(self, st: dict) -> None:
         self.q, self.bg, self.P, self.v = st["q"].copy(), st["bg"].copy(), st["P"].copy(), st["v"].copy()
         self.ba = None if st["ba"] is None else st["ba"].copy()
         self.rest_detector = dataclasses.replace(st["rest"])
         self.last_dt, self.dynamic, self.initialized = st["last_dt"], st["dynamic"], st["initialized"]
+        self.spread2, self.a_prev = st.get("spread2", 0.0), st.get("a_prev", self.v).copy()
+        self.gyro_spread2, self.w_prev = st.get("gyro_spread2", 0.0), st.get("w_prev", np.zeros(3)).copy()
+        self.level_n, self.level_elapsed, self.level_sum2 = st.get("level", (0, 0.0, 0.0))
