@@ -42,6 +42,24 @@ void sh_hex32(char **cursor, uint32_t v)
     }
 }
 
+int sh_open(const char *path)
+{
+    const uint32_t args[3] = {(uint32_t)(uintptr_t)path, 1u /* "rb" */, (uint32_t)strlen(path)};
+    return (int)semihost(0x01u, args);
+}
+
+uint32_t sh_read(int handle, void *buf, uint32_t n)
+{
+    const uint32_t args[3] = {(uint32_t)handle, (uint32_t)(uintptr_t)buf, n};
+    return semihost(0x06u, args);
+}
+
+void sh_close(int handle)
+{
+    const uint32_t args[1] = {(uint32_t)handle};
+    (void)semihost(0x02u, args);
+}
+
 static void fault_handler(void)
 {
     sh_write0("FAULT\n");
