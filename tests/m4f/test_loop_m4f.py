@@ -7,7 +7,10 @@ within 60 % of a 168 MHz M4F. Builds and the schedule: bench/m4f_loop.py.
 Needs arm-none-eabi-gcc (with newlib), qemu-system-arm, make and gcc; without them these tests skip (fail in CI).
 """
 import importlib.util
+import math
 import sys
+
+import numpy as np
 
 import pytest
 
@@ -56,10 +59,26 @@ def test_qemu_loop_equals_the_host_replay_bit_for_bit(built):
     # each valid frame's heading is released LATENCY_TICKS later, found at that age and fused (status 0)
     expect = {k + loop.LATENCY_TICKS: loop.LATENCY_TICKS << 8 for k in valid if k + loop.LATENCY_TICKS < len(words)}
     assert released == expect and len(expect) >= len(valid) - 1
+    gap = max(abs(yaw_of(words[k]) - word_float(words[k][11])) for k in valid)
+    print(f"filter yaw - visual yaw at the exposures: at most {gap:.4f} rad")
+    # the fused filter follows the visual yaw it was given: measured 0.0012 rad on this second (both start
+    # together at the first frame), the bound about 8x that. Fusing the released headings as if current
+    # (age 0 given to the compensation) measured 0.0207 rad: the bound tells the two apart.
+    assert gap <= 0.01, gap
 
 
 def w_int(word: str) -> int:
     return int(word, 16)
+
+
+def word_float(word: str) -> float:
+    return float(np.uint32(int(word, 16)).view(np.float32))
+
+
+def yaw_of(words) -> float:
+    """The Z-Y-X yaw of a line's quaternion words (w x y z)."""
+    w, x, y, z = (word_float(s) for s in words[1:5])
+    return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def test_instructions_per_second_within_the_budget(built):
