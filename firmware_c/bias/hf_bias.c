@@ -979,6 +979,10 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
         return HF_ERR_NUMERIC;
     }
     f->level_count = 0u; /* a saved state is a levelled one */
+    /* the spreads are not saved: measured again from here, the pre-filter standing for the last sample */
+    f->spread2 = HF_R(0.0);
+    f->gyro_spread2 = HF_R(0.0);
+    memcpy(f->accel_prev, state->gravity_lp, sizeof(f->accel_prev));
     f->flags = (f->flags | HF_BIAS_FLAG_INITIALIZED) & ~HF_BIAS_FLAG_LEVELLING;
     return HF_OK;
 }

@@ -214,7 +214,7 @@ HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
 /* Adopt a saved state only if every word is within +-HF_BIAS_STATE_MAX, it passes the step health check
  * (q unit, P positive definite), its biases and pre-filter are within the sensor ranges and, for
  * HF_BIAS_MODEL_GYRO_BIAS, b_a and the unused P entries are 0; else HF_ERR_NUMERIC (HF_ERR_ARG for NULL) and
- * nothing changes. */
+ * nothing changes. The state is levelled (no window follows) and the measured spreads start again at 0. */
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
 HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);
 /* 1 inside the levelling window that follows init and restart (level_time), else 0 */

@@ -141,8 +141,9 @@ def test_save_restore_round_trip_continues_identically():
     saved = a.get_state()
     b = CBias(BiasEkfSettings(), library=CBiasLibrary("float"))
     assert b.set_state(saved) == 0 and b.get_levelling() == 0  # at the next boot: no init, no window
-    assert a.f.spread2 > 0
-    a.f.spread2 = 0.0
+    assert a.f.spread2 > 0 and a.f.gyro_spread2 > 0
+    a.f.spread2 = a.f.gyro_spread2 = 0.0  # a restored filter's spreads start at 0
+    a.f.accel_prev[:] = a.f.state.gravity_lp[:]  # and its previous accel sample is the saved pre-filter
     for f in (a, b):
         f.predict([0.02, 0.0, -0.05], 0.005)
         f.update_accel([0.0, 0.1, 9.81])
