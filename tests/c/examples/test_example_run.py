@@ -27,7 +27,7 @@ def hover(tmp_path_factory):
     """The steps hover.csv's header names: the 2 s hover, its paper-model run, the example's input."""
     folder = tmp_path_factory.mktemp("hover")
     seq = simulate(folder / "seq", duration=2.0, seed=0)
-    run(seq, folder / "run", RunConfig(model="paper", progress=False))
+    run(seq, folder / "run", RunConfig(model="paper", visual_mode="paper", progress=False))
     example_input(seq, folder / "run", folder / "hover.csv")
     return seq, folder / "hover.csv"
 

@@ -278,14 +278,14 @@ def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, caps
     from hoverfuse.pyref.reference.bias_ekf import BiasEkfSettings
 
     _imu_csv(tmp_path)
-    stated = estimators.bias_settings(asl.read_imu(tmp_path), RunConfig())
+    stated = estimators.bias_settings(asl.read_imu(tmp_path), RunConfig(model="bias-accel"))  # both walks
     assert (stated.gyro_random_walk, stated.accel_random_walk) == (1.9393e-5, 3.0e-3)  # the file's
     assert capsys.readouterr().err == ""
     y = tmp_path / "mav0" / "imu0" / "sensor.yaml"
     _drop_fields(y, "gyroscope_random_walk", "accelerometer_random_walk")
     imu = asl.read_imu(tmp_path)
     assert imu.sensor.gyroscope_random_walk is None and imu.sensor.accelerometer_random_walk is None
-    s = estimators.bias_settings(imu, RunConfig())
+    s = estimators.bias_settings(imu, RunConfig(model="bias-accel"))
     assert (s.gyro_random_walk, s.accel_random_walk) == (1e-4, 1e-3)  # README's documented defaults
     assert (s.gyro_random_walk, s.accel_random_walk) == (BiasEkfSettings.gyro_random_walk,
                                                         BiasEkfSettings.accel_random_walk)
@@ -296,9 +296,9 @@ def test_absent_random_walks_take_the_filters_documented_defaults(tmp_path, caps
     # only what the model uses and the run does not set itself is noted
     estimators.bias_settings(imu, RunConfig(model="bias"))
     assert capsys.readouterr().err.splitlines() == err[:1]
-    estimators.bias_settings(imu, RunConfig(filter_overrides={"gyro_random_walk": 2e-4}))
+    estimators.bias_settings(imu, RunConfig(model="bias-accel", filter_overrides={"gyro_random_walk": 2e-4}))
     assert capsys.readouterr().err.splitlines() == err[1:]
-    summary = run(tmp_path, tmp_path / "out", RunConfig(progress=False))  # and `hoverfuse run`'s filter has them
+    summary = run(tmp_path, tmp_path / "out", RunConfig(model="bias-accel", progress=False))  # the run's filter
     used = summary["filter_settings"]
     assert (used["gyro_random_walk"], used["accel_random_walk"]) == (1e-4, 1e-3)
     assert "no gyroscope_random_walk" in capsys.readouterr().err

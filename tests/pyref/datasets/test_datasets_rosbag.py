@@ -71,7 +71,8 @@ def test_a_corrupt_image_is_a_counted_missing_frame(seq, tmp_path, ros, images):
     assert run_bag(bag, tmp_path / "out", *calibration(seq)) == 0
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["bag"]["frames"]["corrupt_image"] == 1
-    assert summary["frames"]["skipped"] == {"first_frame": 1, "no_image": 1}
+    # improved mode's first keyframe waits a frame for the filter's tilt (fusion.LEVEL_TILT_SIGMA)
+    assert summary["frames"]["skipped"] == {"tilt_unknown": 1, "first_frame": 1, "no_image": 1}
     vis = np.loadtxt(tmp_path / "out" / "visual_yaw.csv", delimiter=",", skiprows=1)
     assert vis[4, 2] == 0 and np.isnan(vis[4, 1]) and vis[5:, 2].all()
 

@@ -159,7 +159,8 @@ def _drive(steps, gyro, q_true, each=None):
 
 def _expected(f, model):
     """σ and ρ of δ from the filter's own covariance (read from its struct, not the stepper's copy)."""
-    C = f.Sigma * 4.0 if model == "paper" else f.impl.P[0:3, 0:3]  # paper: δ = 2 δ_Σ
+    # paper: δ = 2 δ_Σ; the gyro-bias model adds the tilt an unestimated b_a leaves (attitude_covariance)
+    C = f.Sigma * 4.0 if model == "paper" else f.impl.attitude_covariance()
     s = np.sqrt(np.diag(C))
     return s, np.array([C[0, 1] / (s[0] * s[1]), C[0, 2] / (s[0] * s[2]), C[1, 2] / (s[1] * s[2])])
 

@@ -154,9 +154,10 @@ def test_spin_across_the_wrap_has_no_jump(tmp_path):
 
 def test_pipeline_improved_mode(short_hover, tmp_path):
     summary = run(short_hover, tmp_path, RunConfig(visual_mode="improved", backend="python", progress=False))
-    assert summary["frames"]["valid_visual_yaw"] == summary["frames"]["total"] - 1
+    # all but two: the first keyframe waits a frame for the filter's tilt (fusion.LEVEL_TILT_SIGMA)
+    assert summary["frames"]["valid_visual_yaw"] == summary["frames"]["total"] - 2
     vis = np.loadtxt(tmp_path / "visual_yaw.csv", delimiter=",", skiprows=1)
     s = asl.read_sequence(short_hover)
     q_gt, _ = mt.interpolate_groundtruth(s.groundtruth.t_ns, s.groundtruth.q, s.cam.t_ns)
-    e = vis[1:, 1] - np.unwrap(mt.euler_from_quat(q_gt)[:, 2])[1:]
+    e = vis[2:, 1] - np.unwrap(mt.euler_from_quat(q_gt)[:, 2])[2:]  # from the first keyframe, frame 1
     assert np.abs(e - e[0]).max() < 2e-3  # levelled with the filter's (not the true) attitude
