@@ -4,11 +4,15 @@ detection and zero-rate updates) and a heading every 10th sample, on every state
 gravity pre-filter v and the covariance P.
 
 Bounds (docs/bias_filter.md, "Float against double"):
-- double: 1e-12 on q and the biases, 1e-10 on P relative to √(P_ii P_jj);
+- double: condition · √N · ε · scale (tests/support/rounding.py), scale 1 for q, b_g (rad/s) and P relative to
+  √(P_ii P_jj), g for b_a and v (made of accelerometer readings); the conditions (DOUBLE_CONDITION) are
+  round numbers 4-7x the measured ones, per model: measured q 2.1e-15 / 1.2e-14, b_g 1.8e-15 / 1.7e-15,
+  b_a 0 (not a state) / 6.9e-13, v 6.6e-13 / 3.6e-13, P 3.2e-14 / 2.6e-13 (b_g / b_g+b_a), i.e. conditions
+  0.065 / 0.37, 0.055 / 0.052, - / 2.2, 2.1 / 1.1, 1.0 / 8.0;
 - float (about 2-3x the 6.0e-6, 1.4e-6, 1.4e-4, 3.5e-4, 7.2e-4 measured when derived; with the levelling
-  window and the measured spread 5.9e-6, 1.4e-6, 3.0e-5, 2.6e-5, 4.4e-4; docs/bias_filter.md):
-  q 1e-5, b_g 5e-6 rad/s,
-  b_a 3e-4 m/s², v 1e-3 m/s², P 2e-3 relative. Float keeps q, b and v to
+  window and the measured spread 5.9e-6, 1.4e-6, 3.0e-5, 2.6e-5, 4.4e-4; now 5.1e-6, 1.5e-6, 2.0e-5, 2.1e-5,
+  4.0e-4, docs/bias_filter.md): q 1e-5, b_g 5e-6 rad/s, b_a 1.5e-4 m/s² and v 1.5e-4 m/s² (7x the measured:
+  3e-4 and 1e-3 had become 15x and 48x), P 2e-3 relative. Float keeps q, b and v to
   ~6e-8 relative per step; the accelerometer pulls the tilt back every sample, but the yaw and the vertical
   bias only return through the heading updates and b_a only as the yaw turns, so their rounding
   random-walks over those time constants (hundreds to thousands of steps: ~6e-8·√2000 ≈ 3e-6 rad); P's
@@ -24,12 +28,26 @@ from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 from hoverfuse.pyref.sim.simulator import ImuNoise, imu_timestamps, synthesize_imu
 from hoverfuse.pyref.sim.trajectory import make_trajectory
+from support.rounding import double_walk, in_eps
 
 N = 21388
 DT = 0.005
 STILL = ((0, 800), (12000, 13000))  # samples: 4 s at the start, 5 s in the middle
-BOUNDS = {"double": dict(q=1e-12, bg=1e-12, ba=1e-12, v=1e-12 * 10, P=1e-10),
-          "float": dict(q=1e-5, bg=5e-6, ba=3e-4, v=1e-3, P=2e-3)}
+G = 9.81
+# double: condition · √N · ε · scale per state and model (docstring: the measured conditions and gaps)
+DOUBLE_CONDITION = {False: dict(q=0.3, bg=0.3, ba=0.0, v=10.0, P=5.0),  # b_g: b_a is not a state, 0 = 0
+                    True: dict(q=2.0, bg=0.3, ba=10.0, v=5.0, P=50.0)}  # b_g + b_a
+SCALE = dict(q=1.0, bg=1.0, ba=G, v=G, P=1.0)
+FLOAT_BOUNDS = dict(q=1e-5, bg=5e-6, ba=1.5e-4, v=1.5e-4, P=2e-3)
+# the recorded innovations (y, S, NIS relative to 1 + their size) over 1500 steps of double, scale g (y is a
+# difference of accelerometer-sized vectors): measured 7.0e-13 / 4.0e-13 (b_g / b_g+b_a), conditions 8.3 / 4.8
+INNOVATION_CONDITION = {False: 50.0, True: 30.0}
+
+
+def bounds(precision, accel_bias):
+    if precision == "float":
+        return FLOAT_BOUNDS
+    return {k: double_walk(N, SCALE[k], c) for k, c in DOUBLE_CONDITION[accel_bias].items()}
 
 
 @pytest.fixture(scope="module")
@@ -88,9 +106,11 @@ def test_c_matches_pyref_step_by_step(inputs, reference, precision, capsys):
            "v": np.abs(v - ref["v"]).max(), "P": (np.abs(P - ref["P"]) / scale).max()}
     with capsys.disabled():
         print(f"\n{'b_g+b_a' if accel_bias else 'b_g'} {precision} C vs pyref, {N} steps: "
-              + ", ".join(f"max|d{k}| {e:.1e}" for k, e in err.items()))
+              + ", ".join(f"max|d{k}| {e:.1e}" + (f" ({in_eps(e, N, SCALE[k]):.2g} √N·ε·scale)"
+                                                  if precision == "double" else "") for k, e in err.items()))
+    bound = bounds(precision, accel_bias)
     for k, e in err.items():
-        assert e <= BOUNDS[precision][k], (k, e)
+        assert e <= bound[k], (k, e, bound[k])
 
 
 def test_c_defaults_are_the_reference_defaults():
@@ -130,4 +150,5 @@ def test_recorded_innovations_match_pyref(inputs, accel_bias):
         for (y, S, nis), d in records:
             ref = np.concatenate([y, _upper(S), [nis]])
             worst = max(worst, float(np.abs(np.asarray(d) - ref).max() / (1.0 + np.abs(ref).max())))
-    assert worst <= 1e-9, worst
+    print(f"\nrecorded innovations, double C vs pyref, 1500 steps: {worst:.1e} ({in_eps(worst, 1500, G):.2g} √n·ε·g)")
+    assert worst <= double_walk(1500, G, INNOVATION_CONDITION[accel_bias]), worst
