@@ -4,22 +4,41 @@ import numpy as np
 from hoverfuse.pyref.reference.ekf import error_covariance
 from hoverfuse.pyref.sim.simulator import imu_timestamps, synthesize_imu
 from hoverfuse.pyref.sim.trajectory import make_trajectory
+from support.rounding import double_walk
 
-# Tolerances (issue #2). Double: both sides round the same exact algebra in double, and the filter is
-# contractive, so differences stay at a few ulps of q and P. Float: storing q in float adds ~6e-8 of
-# rounding per step in every direction. Tilt rounding is pulled back by every accelerometer update, but
-# yaw rounding only by the heading updates, so it random-walks with their time constant τ (in steps):
-# |Δq| ~ 6e-8·√(τ/2). With the pipeline's settings (test_ekf_cross_check.SETTINGS) τ ≈ 300 and the gap stays ~1e-6; with
-# 20x less process noise and 2x more heading noise, τ ≈ 5000 and it reaches ~1e-5.
-DOUBLE_TOL = 1e-12
-FLOAT_TOL = 1e-5
+# Tolerances. Double: both sides round the same exact algebra in double, in a different order, and the
+# filter is contractive in tilt, so the gaps stay at the rounding model of tests/support/rounding.py,
+# condition · √n · ε (scale 1: a unit q; P and Σ relative to each step's max|P_ref|, tests/support/compare.py).
+# The conditions (q, P and Σ) per run, round numbers 4-7x the measured ones (gap / √n·ε, printed by the tests):
+DOUBLE_CONDITION = {
+    "hover": (0.2, 8.0),     # test_ekf_cross_check, 21,388 steps: measured q 0.041, P 1.1, Σ 1.4
+    "options": (0.5, 20.0),  # its kernel options, 2,000 steps: q 0.13 / 0.07, P 3.3 / 2.8, Σ 4.2 / 3.5
+    "gated": (0.3, 50.0),    # test_ekf_gating_cross_check, 3,000 steps: q 0.064, P 8, Σ 10
+    "broad": (1.0, 30.0),    # test_ekf_real_imu, BROAD's 4,000 samples: q 0.18, P 4.7
+    "short": (1.0, 20.0),    # test_state_is_the_references_error_covariance, 400 steps: Σ 3.6 (q unused)
+}
 
-# Covariances (P and Σ), relative to each step's max|P_ref| (tests/support/compare.py). Double: measured 4e-14 here
-# (1e-10 is the issue's bound, a 1000x margin that still sees any change of formula). Float: Σ carries the
-# same random walk of ~6e-8 relative rounding per step as q, and P = E(q) Σ E(q)ᵀ adds 2|Δq|; measured
-# 8e-6 on this run, 2.5e-5 on the gated one: 1e-4 bounds both, 10x below the issue's 1e-3.
-DOUBLE_COV_TOL = 1e-10
-FLOAT_COV_TOL = 1e-4
+
+def double_tol(n_steps, run):
+    """The bound on max|Δq| of the double C against pyref after n_steps of the named run."""
+    return double_walk(n_steps, 1.0, DOUBLE_CONDITION[run][0])
+
+
+def double_cov_tol(n_steps, run):
+    """The bound on the per-step relative ΔP and ΔΣ of the double C against pyref after n_steps."""
+    return double_walk(n_steps, 1.0, DOUBLE_CONDITION[run][1])
+
+
+# Float: storing q in float adds ~6e-8 of rounding per step in every direction. Tilt rounding is pulled back
+# by every accelerometer update, but yaw rounding only by the heading updates, so it random-walks with their
+# time constant τ (in steps): |Δq| ~ 6e-8·√(τ/2). With the pipeline's settings (test_ekf_cross_check.SETTINGS)
+# τ ≈ 300 and the gap stays ~1e-6: measured 7.4e-7 on the hover, 5.8e-7 on the gated run; 5e-6 is 7x and 9x
+# (1e-5, for 20x less process noise and 2x more heading noise, τ ≈ 5000, had become 14x and 17x).
+FLOAT_TOL = 5e-6
+# Float covariances: Σ carries the same random walk of ~6e-8 relative rounding per step as q, and
+# P = E(q) Σ E(q)ᵀ adds 2|Δq|; measured P 6.0e-6, Σ 8.3e-6 on the hover (bound 5e-5: 6x) and P 2.5e-5,
+# Σ 5.1e-5 on the gated run (bound 1e-4: 2x).
+FLOAT_COV_TOL = {"hover": 5e-5, "gated": 1e-4}
 
 
 def hover(n, seed=3):

@@ -150,5 +150,6 @@ def test_recorded_innovations_match_pyref(inputs, accel_bias):
         for (y, S, nis), d in records:
             ref = np.concatenate([y, _upper(S), [nis]])
             worst = max(worst, float(np.abs(np.asarray(d) - ref).max() / (1.0 + np.abs(ref).max())))
-    print(f"\nrecorded innovations, double C vs pyref, 1500 steps: {worst:.1e} ({in_eps(worst, 1500, G):.2g} √n·ε·g)")
+    print(f"\nrecorded innovations, double C vs pyref, 1500 steps: {worst:.1e} "
+          f"({in_eps(worst, 1500, G):.2g} √n·ε·g)")
     assert worst <= double_walk(1500, G, INNOVATION_CONDITION[accel_bias]), worst

@@ -6,8 +6,9 @@ random walk and noise; prediction and accelerometer update every sample, a headi
 import numpy as np
 import pytest
 
-from support.compare import assert_relative
-from support.ekf_runs import DOUBLE_COV_TOL, DOUBLE_TOL, FLOAT_COV_TOL, FLOAT_TOL, hover, sigma_of
+from support.compare import assert_relative, relative_gaps
+from support.ekf_runs import FLOAT_COV_TOL, FLOAT_TOL, double_cov_tol, double_tol, hover, sigma_of
+from support.rounding import in_eps
 from hoverfuse.codegen.generate import generate
 from hoverfuse.firmware_c.binding import CEkf, CLibrary, build
 from hoverfuse.model.ekf import FilterOptions
@@ -50,18 +51,19 @@ def test_double_build_matches_reference_at_every_step(paper_length_run):
     (q_ref, q_dbl, _), (P_ref, P_dbl, _), (S_ref, S_dbl, _), statuses = paper_length_run
     assert set(statuses) == {0}
     dq = np.abs(q_dbl - q_ref).max()
-    gP = assert_relative(P_dbl, P_ref, DOUBLE_COV_TOL, "double P")
-    gS = assert_relative(S_dbl, S_ref, DOUBLE_COV_TOL, "double Σ")
-    print(f"\ndouble build vs pyref over {N_PAPER} steps: max|Δq| = {dq:.2e}, relative ΔP {gP.max():.2e}, "
-          f"ΔΣ {gS.max():.2e}")
-    assert dq <= DOUBLE_TOL
+    print(f"\ndouble build vs pyref over {N_PAPER} steps: max|Δq| = {dq:.2e} ({in_eps(dq, N_PAPER):.2g} √n·ε)")
+    gP = assert_relative(P_dbl, P_ref, double_cov_tol(N_PAPER, "hover"), "double P")
+    gS = assert_relative(S_dbl, S_ref, double_cov_tol(N_PAPER, "hover"), "double Σ")
+    print(f"relative ΔP {gP.max():.2e} ({in_eps(gP.max(), N_PAPER):.2g} √n·ε), "
+          f"ΔΣ {gS.max():.2e} ({in_eps(gS.max(), N_PAPER):.2g} √n·ε)")
+    assert dq <= double_tol(N_PAPER, "hover")
 
 
 def test_float_build_matches_reference_over_the_whole_run(paper_length_run):
     (q_ref, _, q_flt), (P_ref, _, P_flt), (S_ref, _, S_flt), _ = paper_length_run
     dq = np.abs(q_flt - q_ref).max(axis=1)
-    gP = assert_relative(P_flt, P_ref, FLOAT_COV_TOL, "float P")
-    gS = assert_relative(S_flt, S_ref, FLOAT_COV_TOL, "float Σ")
+    gP = assert_relative(P_flt, P_ref, FLOAT_COV_TOL["hover"], "float P")
+    gS = assert_relative(S_flt, S_ref, FLOAT_COV_TOL["hover"], "float Σ")
     print(f"\nfloat build vs pyref: max|Δq| = {dq.max():.2e} (median {np.median(dq):.2e}), "
           f"relative ΔP {gP.max():.2e}, ΔΣ {gS.max():.2e}")
     assert dq.max() <= FLOAT_TOL
@@ -92,9 +94,13 @@ def test_kernel_options_match_reference(tmp_path, transition, heading):
     (q_ref, q_c), (P_ref, P_c), (S_ref, S_c), statuses = run_side_by_side(
         [Ekf(settings), CEkf(settings, library=lib)], t_ns, gyro, accel, heading_meas)
     assert set(statuses) == {0}
-    assert np.abs(q_c - q_ref).max() <= DOUBLE_TOL
-    assert_relative(P_c, P_ref, DOUBLE_COV_TOL, "double P")
-    assert_relative(S_c, S_ref, DOUBLE_COV_TOL, "double Σ")
+    n, dq = len(t_ns), np.abs(q_c - q_ref).max()
+    gP, gS = relative_gaps(P_c, P_ref).max(), relative_gaps(S_c, S_ref).max()
+    print(f"\n{transition}/{heading} double vs pyref, {n} steps: conditions q {in_eps(dq, n):.2g}, "
+          f"P {in_eps(gP, n):.2g}, Σ {in_eps(gS, n):.2g} (of √n·ε)")
+    assert dq <= double_tol(n, "options")
+    assert_relative(P_c, P_ref, double_cov_tol(n, "options"), "double P")
+    assert_relative(S_c, S_ref, double_cov_tol(n, "options"), "double Σ")
 
 
 def test_state_is_the_references_error_covariance(clib_double):
@@ -103,7 +109,9 @@ def test_state_is_the_references_error_covariance(clib_double):
     t_ns, gyro, accel, heading = hover(400, seed=11)
     run_side_by_side([ref, c], t_ns, gyro, accel, heading)
     Sigma = error_covariance(ref.q, ref.P)
-    np.testing.assert_allclose(c.Sigma, Sigma, rtol=0, atol=1e-12 * np.abs(Sigma).max())
+    gap = np.abs(c.Sigma - Sigma).max() / np.abs(Sigma).max()
+    print(f"\nΣ after 400 steps, double C vs pyref: {gap:.1e} of max|Σ| ({in_eps(gap, 400):.2g} √n·ε)")
+    assert gap <= double_cov_tol(400, "short")
     E = tangent_basis(ref.q)
     np.testing.assert_allclose(ref.P, E @ Sigma @ E.T + NORM_VAR * np.outer(ref.q, ref.q), atol=1e-17)
     assert Sigma[2, 2] > 2 * max(Sigma[0, 0], Sigma[1, 1])  # the yaw, least observed, has the largest variance

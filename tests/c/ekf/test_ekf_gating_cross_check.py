@@ -5,9 +5,10 @@ import pytest
 
 from hoverfuse.firmware_c.binding import CEkf
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
-from support.compare import assert_relative
-from support.ekf_runs import (DOUBLE_COV_TOL, DOUBLE_TOL, FLOAT_COV_TOL, FLOAT_TOL, GATED, gated_sequence,
+from support.compare import assert_relative, relative_gaps
+from support.ekf_runs import (FLOAT_COV_TOL, FLOAT_TOL, GATED, double_cov_tol, double_tol, gated_sequence,
                               sigma_of)
+from support.rounding import in_eps
 
 OK, SKIPPED, REJECTED = 0, 8, 9
 
@@ -42,14 +43,21 @@ def test_the_sequence_exercises_every_gate(runs):
     assert set(st) == {OK, SKIPPED, REJECTED}
 
 
-@pytest.mark.parametrize("which, tol, cov_tol", [("double", DOUBLE_TOL, DOUBLE_COV_TOL),
-                                                 ("float", FLOAT_TOL, FLOAT_COV_TOL)])
-def test_c_and_pyref_agree_on_every_status_and_state(runs, which, tol, cov_tol):
-    """q absolutely; P and Σ relative to each step's size (tests/support/compare.py; tolerances: test_cross_check)."""
+@pytest.mark.parametrize("which", ["double", "float"])
+def test_c_and_pyref_agree_on_every_status_and_state(runs, which):
+    """q absolutely; P and Σ relative to each step's size (tests/support/compare.py; tolerances:
+    tests/support/ekf_runs.py)."""
     _, (st_ref, q_ref, P_ref, S_ref), dbl, flt = runs
     st, q, P, S = dbl if which == "double" else flt
+    n = len(q_ref)
+    tol, cov_tol = ((double_tol(n, "gated"), double_cov_tol(n, "gated")) if which == "double"
+                    else (FLOAT_TOL, FLOAT_COV_TOL["gated"]))
     np.testing.assert_array_equal(st, st_ref)
-    assert np.abs(q - q_ref).max() <= tol
+    dq, gP, gS = np.abs(q - q_ref).max(), relative_gaps(P, P_ref).max(), relative_gaps(S, S_ref).max()
+    cond = (lambda g: f" ({in_eps(g, n):.2g} √n·ε)") if which == "double" else (lambda g: "")
+    print(f"\ngated {which} C vs pyref, {n} steps: max|dq| {dq:.1e}{cond(dq)}, relative dP {gP:.1e}{cond(gP)}, "
+          f"dΣ {gS:.1e}{cond(gS)}")
+    assert dq <= tol
     assert_relative(P, P_ref, cov_tol, f"{which} P")
     assert_relative(S, S_ref, cov_tol, f"{which} Σ")
 

@@ -5,7 +5,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from support.compare import assert_relative
+from support.compare import assert_relative, relative_gaps
+from support.ekf_runs import double_cov_tol, double_tol
+from support.rounding import in_eps
 from hoverfuse.firmware_c.binding import CEkf
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
 
@@ -44,11 +46,12 @@ def reference_run(broad):
     return q, P
 
 
-# P relative to each step's max|P_ref| (tests/support/compare.py). Double: measured 7e-14. Float: measured 8e-5,
-# 10x the simulated hover's (8e-6): fast real rotations and accel_sigma = 1 give the float rounding a longer
-# memory to random-walk in (see test_cross_check); 1e-3, the float bound, leaves 12x.
-@pytest.mark.parametrize("precision, tol, cov_tol", [("double", 1e-12, 1e-10), ("float", 2e-5, 1e-3)])
-def test_c_matches_pyref_on_real_data(broad, reference_run, clib_float, clib_double, precision, tol, cov_tol):
+# P relative to each step's max|P_ref| (tests/support/compare.py). Double: tests/support/ekf_runs.py's
+# rounding model, run "broad" (measured q 2.5e-15, P 6.6e-14). Float: measured q 8.3e-7, P 8.4e-5, 10x the
+# simulated hover's (8e-6): fast real rotations and accel_sigma = 1 give the float rounding a longer memory to
+# random-walk in (see test_ekf_cross_check); the bounds 5e-6 and 5e-4 are 6x (2e-5 and 1e-3 had become 24x, 12x).
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_c_matches_pyref_on_real_data(broad, reference_run, clib_float, clib_double, precision):
     gyr, acc, _, _, rate = broad
     c = CEkf(TUNED, library=clib_double if precision == "double" else clib_float)
     assert c.init(acc[0], 0.0) == 0
@@ -60,8 +63,13 @@ def test_c_matches_pyref_on_real_data(broad, reference_run, clib_float, clib_dou
     P = np.empty((len(gyr), 4, 4))
     P[:, iu[0], iu[1]] = P_upper
     P[:, iu[1], iu[0]] = P_upper
-    gaps = assert_relative(P, P_ref, cov_tol, f"{precision} P")
-    print(f"\n{precision} C vs pyref on BROAD (fast rotation): max|dq| = {dq:.1e}, relative dP {gaps.max():.1e}")
+    n = len(gyr)
+    tol, cov_tol = (double_tol(n, "broad"), double_cov_tol(n, "broad")) if precision == "double" else (5e-6, 5e-4)
+    gP = relative_gaps(P, P_ref).max()
+    cond = (lambda g: f" ({in_eps(g, n):.2g} √n·ε)") if precision == "double" else (lambda g: "")
+    print(f"\n{precision} C vs pyref on BROAD (fast rotation): max|dq| = {dq:.1e}{cond(dq)}, "
+          f"relative dP {gP:.1e}{cond(gP)}")
+    assert_relative(P, P_ref, cov_tol, f"{precision} P")
     assert dq <= tol
 
 
