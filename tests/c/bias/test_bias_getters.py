@@ -13,6 +13,7 @@ import pytest
 
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+from support.rounding import double_walk, in_eps
 from support.views import body_R, quat_of
 
 OK, REJECTED_GATE = 0, 9
@@ -24,6 +25,10 @@ STILL, TURN, TILT = range(0, 800), range(800, 1000), range(1000, 1300)
 SPIKES = [820, 850, 880, 910, 940]
 GATE = 16.27
 NO_SPREAD = dict(level_time=0.0, spread_tau=1e30)
+# the rest detector's low-passes, double C against pyref: condition · √n · ε · scale (tests/support/rounding.py),
+# scale the gyro noise σ (the bias removed, the low-passed rate is of that size) and g: measured 2.4e-18 rad/s
+# (condition 2.4) and 0 (the same operations in the same order) over 500 steps; the condition 10 is 4x
+REST_CONDITION = 10.0
 
 
 def _sequence(seed):
@@ -180,12 +185,16 @@ def test_rest_detector_follows_pyrefs_with_a_learnt_bias():
     st.gyro_bias[:] = bias
     assert c.set_state(st) == OK
     n = int((settings.rest_time + 1.0) / DT)
+    gaps, scale = np.zeros(2), np.array([2e-4, G])  # the low-passed gyro (rad/s) and accelerometer: their scales
     for k in range(n):
-        gyro, acc = bias + rng.normal(0, 2e-4, 3), acc0 + rng.normal(0, 0.02, 3)
+        gyro, acc = bias + rng.normal(0, scale[0], 3), acc0 + rng.normal(0, 0.02, 3)
         assert py.predict(gyro, DT) == OK and c.predict(gyro, DT) == OK
         assert py.update_accel(acc) == c.update_accel(acc)
         r = c.f.rest
-        np.testing.assert_allclose(r.gyro_lp[:], py.rest_detector.gyro_lp, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(r.accel_lp[:], py.rest_detector.accel_lp, rtol=0, atol=1e-12)
+        gaps = np.maximum(gaps, [np.abs(np.array(r.gyro_lp[:]) - py.rest_detector.gyro_lp).max(),
+                                 np.abs(np.array(r.accel_lp[:]) - py.rest_detector.accel_lp).max()] / scale)
         assert bool(r.at_rest) == py.rest, k
     assert py.rest and c.get_rest() == 1
+    print(f"\nrest detector, double C vs pyref over {n} steps: gyro_lp {gaps[0] * scale[0]:.1e} rad/s, accel_lp "
+          f"{gaps[1] * scale[1]:.1e} m/s² ({in_eps(gaps.max(), n):.2g} √n·ε·scale)")
+    assert gaps.max() <= double_walk(n, 1.0, REST_CONDITION)

@@ -13,9 +13,17 @@ from hoverfuse.firmware_c.binding import STRICT_CFLAGS
 from hoverfuse.firmware_c import manifest
 from hoverfuse.firmware_c.bias_binding import HERE as FIRMWARE, CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+from support.rounding import double_walk, in_eps
 from support.sanitized import run_sanitized
 
 NUMERIC = 7
+G = 9.81
+# the restart test, double C against pyref after STEPS steps and the restart: condition · √n · ε
+# (tests/support/rounding.py; q absolute, P relative to max|P|, v in g). Measured conditions (b_g / b_g+b_a):
+# q 0 / 0 (levelled afresh by the same operations; the bound 0.2 is 4 ε), P 0.049 / 1.1, v 0 / 1.8; the
+# conditions 5 and 10 are 4.5x and 5.5x (np.allclose's default rtol of 1e-5 had let q, P and v be 1e-5 off)
+STEPS = 400
+RESTART_CONDITION = dict(q=0.2, P=5.0, v=10.0)
 BOUND = float(np.float32(1e12))  # HF_BIAS_STATE_MAX of the float build
 ABOVE_BOUND = float(np.nextafter(np.float32(1e12), np.float32(np.inf)))
 DOUBLE_INSTRUCTIONS = re.compile(r"\b(cvtss2sd|cvtsd2ss|cvtsi2sd\w*|addsd|subsd|mulsd|divsd|sqrtsd|"
@@ -159,7 +167,7 @@ def test_restart_keeps_the_biases_as_the_reference_does(accel_bias):
     rng = np.random.default_rng(2)
     for f in (c, r):
         assert f.init([0.1, -0.2, 9.8], 0.3) == 0
-    for _ in range(400):
+    for _ in range(STEPS):
         w, a = np.array([0.01, -0.02, 0.1]) + rng.normal(0, 1e-3, 3), np.array([0.1, -0.2, 9.8]) + rng.normal(0, 0.05, 3)
         for f in (c, r):
             f.predict(w, 0.005)
@@ -168,8 +176,13 @@ def test_restart_keeps_the_biases_as_the_reference_does(accel_bias):
     assert np.abs(bg).max() > 1e-4  # something was learnt
     assert c.restart([0.0, 0.0, 9.81], 1.0) == 0 and r.init([0.0, 0.0, 9.81], 1.0, keep_biases=True) == 0
     assert np.array_equal(c.bg, bg)
-    assert np.allclose(c.q, r.q, atol=1e-15) and np.allclose(c.P, r.P, atol=1e-18)
-    assert np.allclose(c.v, r.v, atol=1e-13) and c.counters["rest_updates"] == 0
+    gaps = {"q": np.abs(c.q - r.q).max(), "P": np.abs(c.P - r.P).max() / np.abs(r.P).max(),
+            "v": np.abs(c.v - r.v).max() / G}
+    print(f"\nrestart after {STEPS} steps, double C vs pyref: "
+          + ", ".join(f"{k} {g:.1e} ({in_eps(g, STEPS):.2g} √n·ε)" for k, g in gaps.items()))
+    for k, g in gaps.items():
+        assert g <= double_walk(STEPS, 1.0, RESTART_CONDITION[k]), (k, g)
+    assert c.counters["rest_updates"] == 0
     assert np.all(c.P[0:3, 3:] == 0)
 
 

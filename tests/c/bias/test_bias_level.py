@@ -16,9 +16,16 @@ import pytest
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
 from hoverfuse.pyref.reference import quaternion as quat
+from support.rounding import EPS, double_walk, in_eps
 
 DT, G = 0.005, 9.81
 TILT = np.array([0.06, -0.04])  # roll, pitch of the still body, rad
+# double C against pyref, q through the window and after: condition · √n · ε (tests/support/rounding.py),
+# measured 2.8e-15 / 2.4e-15 over 400 steps (conditions 0.64 / 0.54, b_g / b_g+b_a); the condition 3 is 5x
+Q_CONDITION = 3.0
+# the spreads after 2,000 steps, relative: double measured 0 (the same operations in the same order), bound
+# 4 ε for a multiply-add contracted on one side; float measured 2.2e-7 and 1.9e-7, bound 1.5e-6 (7x; 1e-4 was 450x)
+SPREAD_BOUND = {"double": 4 * EPS, "float": 1.5e-6}
 
 
 def _still(n, seed, accel_sigma, gyro_sigma, yaw=0.7):
@@ -58,7 +65,9 @@ def test_the_window_levels_on_the_mean_and_ends_at_level_time(accel_bias):
     # the init sample and 199 more make level_time = 1 s at 200 Hz: the flag falls at the 199th update
     assert not c["levelling"][199:].any() and c["levelling"][:198].all()
     assert np.array_equal(c["levelling"], r["levelling"])
-    np.testing.assert_allclose(c["q"], r["q"], rtol=0, atol=1e-12)  # double C = pyref, window and after
+    gap, n = np.abs(c["q"] - r["q"]).max(), len(gyro)  # double C = pyref, window and after
+    print(f"\nlevelling, double C vs pyref, q over {n} steps: {gap:.1e} ({in_eps(gap, n):.2g} √n·ε)")
+    assert gap <= double_walk(n, 1.0, Q_CONDITION)
     first = _tilt_error(quat.from_euler(*quat.to_euler(c["q"][0])), q_true)
     levelled = _tilt_error(c["q"][198], q_true)
     # the mean of 200 samples of σ 2 m/s² per axis: its tilt error ~ 2/√200/g = 0.014 rad per axis, 0.02
@@ -88,9 +97,10 @@ def test_the_spreads_measure_the_noise(precision):
     assert abs(out["spread"][-1] / sa ** 2 - 1) < 0.15
     assert abs(out["gyro_spread"][-1] / sg ** 2 - 1) < 0.15
     r = _run(BiasEkf(), gyro, acc)
-    rel = 1e-12 if precision == "double" else 1e-4
-    np.testing.assert_allclose(out["spread"][-1], r["spread"][-1], rtol=rel)
-    np.testing.assert_allclose(out["gyro_spread"][-1], r["gyro_spread"][-1], rtol=rel)
+    gaps = [abs(out[k][-1] / r[k][-1] - 1) for k in ("spread", "gyro_spread")]
+    n = len(gyro)
+    print(f"\nspreads, {precision} C vs pyref after {n} steps: relative {gaps[0]:.1e}, {gaps[1]:.1e}")
+    assert max(gaps) <= SPREAD_BOUND[precision]
 
 
 def test_the_spread_weakens_the_gravity_update():

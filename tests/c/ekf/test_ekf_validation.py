@@ -6,9 +6,14 @@ import numpy as np
 import pytest
 
 from hoverfuse.firmware_c.binding import SETTINGS_FIELDS, CEkf
+from support.rounding import double_walk
 
 OK, ERR_ARG, NOT_INIT, NONFINITE, ERR_DT, ERR_RANGE, ZERO_ACCEL, NUMERIC, SKIPPED, REJECTED = range(10)
 LEVEL = [0.0, 0.0, 9.81]
+# test_heading_with_its_own_sigma, C against pyref after init, predict and two updates: float measured 2.3e-8,
+# bound 2e-7 (9x, 3 float ulps of 1; 1e-6 was 43x); double measured 3.5e-18 (one last bit of a small
+# component), bound √4·ε (tests/support/rounding.py, condition 1: a rounding a call; 1e-13 was 3e4x)
+HEADING_SIGMA_TOL = {"float": 2e-7, "double": double_walk(4)}
 
 
 @pytest.fixture(params=["float", "double"])
@@ -195,8 +200,9 @@ def test_heading_with_its_own_sigma(lib):
     assert weak.update_heading(0.6, 0.5) == OK and strong.update_heading(0.6, 0.005) == OK
     assert ref.update_heading(0.6, 0.005) == OK
     assert abs(strong.euler[2] - 0.6) < 0.1 * abs(weak.euler[2] - 0.6)
-    tol = 1e-6 if lib.precision == "float" else 1e-13
-    np.testing.assert_allclose(strong.q, ref.q, atol=tol)
+    gap = np.abs(strong.q - ref.q).max()
+    print(f"\nheading sigma, {lib.precision} C vs pyref after 4 calls: max|dq| {gap:.1e}")
+    assert gap <= HEADING_SIGMA_TOL[lib.precision]
     for sigma, status in ((math.nan, NONFINITE), (0.0, ERR_RANGE)):
         assert ref.update_heading(0.5, sigma) == status
 
