@@ -189,7 +189,7 @@ def test_the_python_backend_gives_the_c_doubles_sigma_and_rho(model):
     c = _drive(fast, gyro, q_true)
     py = _drive(CallStepper(_filter(model, "python"), gyro, acc), gyro, q_true)
     assert np.isnan(py[:3]).all() and np.isfinite(py[3:]).all()
-    np.testing.assert_allclose(py[3:], c[3:], rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(py[3:], c[3:], rtol=0, atol=3 * 20 * 2.2e-16)  # 3√n·ε, n = 400: measured 0.49√n·ε
 
 
 def test_rows_without_a_covariance_are_left_out_not_an_error():
