@@ -13,7 +13,7 @@ import pytest
 
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
-from support.rounding import double_walk, in_eps
+from support.rounding import EPS, double_walk, in_eps
 from support.views import body_R, quat_of
 
 OK, REJECTED_GATE = 0, 9
@@ -146,7 +146,10 @@ def test_bias_getters_read_a_restored_state(accel_bias):
     assert np.allclose(f.get_attitude_sigma() ** 2, diag + np.diag(f.attitude_floor()), rtol=1e-6, atol=0)
 
 
-@pytest.mark.parametrize("precision,tol", [("float", 2e-6), ("double", 1e-12)])
+# float: measured 5.1e-7, 4x. Double: measured 3.4e-15 (15 ε): the pitch's asin amplifies the sine's rounding
+# by 1/cos(pitch), 14 at |pitch| 1.5; the bound is 4 such ε (3.6x; 1e-12 was 290x)
+@pytest.mark.parametrize("precision,tol", [("float", 2e-6), ("double", 4 * EPS / np.cos(1.5))],
+                         ids=["float", "double"])
 def test_euler_getter_returns_the_angles_the_attitude_was_made_from(precision, tol):
     """hf_bias_get_euler of q = quat(Rz(yaw) Ry(pitch) Rx(roll)) gives (roll, pitch, yaw) back, within a few
     float ulps (the runtime's atan2 is within 2.8 ulp); at pitch ±90° the sine rounds past 1 and the angle
