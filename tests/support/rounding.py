@@ -11,8 +11,9 @@ at most
 with ε = 2.2e-16, scale the size of the quantity (1 for a unit quaternion or a relative covariance, g for
 what is made of accelerometer readings) and condition the number of ε a step adds, times the filter's
 amplification of them. Each test states its condition, chosen as a round number from the gap it measures
-and prints, so that the bound is 3-10x that gap (docs/measurements.md, "The double cross-checks"). A wrong
-formula or constant moves the states by far more: a constant off by 1e-9 relative already fails them.
+and prints, so that the bound is 4-7x that gap (docs/measurements.md, "The double cross-checks"); a gap of
+zero or one rounding gets a few ε. A wrong formula or constant moves the states by far more: a constant of
+the C off by 1e-9 relative fails them, unless its term is itself below ε of what it is added to.
 """
 import math
 
