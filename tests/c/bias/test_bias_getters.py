@@ -13,6 +13,7 @@ import pytest
 
 from hoverfuse.firmware_c.bias_binding import CBias, CBiasLibrary
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings
+from support.rounding import EPS, double_walk, in_eps
 from support.views import body_R, quat_of
 
 OK, REJECTED_GATE = 0, 9
@@ -24,6 +25,10 @@ STILL, TURN, TILT = range(0, 800), range(800, 1000), range(1000, 1300)
 SPIKES = [820, 850, 880, 910, 940]
 GATE = 16.27
 NO_SPREAD = dict(level_time=0.0, spread_tau=1e30)
+# the rest detector's low-passes, double C against pyref: condition · √n · ε · scale (tests/support/rounding.py),
+# scale the gyro noise σ (the bias removed, the low-passed rate is of that size) and g: measured 2.4e-18 rad/s
+# (condition 2.4) and 0 (the same operations in the same order) over 500 steps; the condition 10 is 4x
+REST_CONDITION = 10.0
 
 
 def _sequence(seed):
@@ -141,7 +146,10 @@ def test_bias_getters_read_a_restored_state(accel_bias):
     assert np.allclose(f.get_attitude_sigma() ** 2, diag + np.diag(f.attitude_floor()), rtol=1e-6, atol=0)
 
 
-@pytest.mark.parametrize("precision,tol", [("float", 2e-6), ("double", 1e-12)])
+# float: measured 5.1e-7, 4x. Double: measured 3.4e-15 (15 ε): the pitch's asin amplifies the sine's rounding
+# by 1/cos(pitch), 14 at |pitch| 1.5; the bound is 4 such ε (3.6x; 1e-12 was 290x)
+@pytest.mark.parametrize("precision,tol", [("float", 2e-6), ("double", 4 * EPS / np.cos(1.5))],
+                         ids=["float", "double"])
 def test_euler_getter_returns_the_angles_the_attitude_was_made_from(precision, tol):
     """hf_bias_get_euler of q = quat(Rz(yaw) Ry(pitch) Rx(roll)) gives (roll, pitch, yaw) back, within a few
     float ulps (the runtime's atan2 is within 2.8 ulp); at pitch ±90° the sine rounds past 1 and the angle
@@ -180,12 +188,16 @@ def test_rest_detector_follows_pyrefs_with_a_learnt_bias():
     st.gyro_bias[:] = bias
     assert c.set_state(st) == OK
     n = int((settings.rest_time + 1.0) / DT)
+    gaps, scale = np.zeros(2), np.array([2e-4, G])  # the low-passed gyro (rad/s) and accelerometer: their scales
     for k in range(n):
-        gyro, acc = bias + rng.normal(0, 2e-4, 3), acc0 + rng.normal(0, 0.02, 3)
+        gyro, acc = bias + rng.normal(0, scale[0], 3), acc0 + rng.normal(0, 0.02, 3)
         assert py.predict(gyro, DT) == OK and c.predict(gyro, DT) == OK
         assert py.update_accel(acc) == c.update_accel(acc)
         r = c.f.rest
-        np.testing.assert_allclose(r.gyro_lp[:], py.rest_detector.gyro_lp, rtol=0, atol=1e-12)
-        np.testing.assert_allclose(r.accel_lp[:], py.rest_detector.accel_lp, rtol=0, atol=1e-12)
+        gaps = np.maximum(gaps, [np.abs(np.array(r.gyro_lp[:]) - py.rest_detector.gyro_lp).max(),
+                                 np.abs(np.array(r.accel_lp[:]) - py.rest_detector.accel_lp).max()] / scale)
         assert bool(r.at_rest) == py.rest, k
     assert py.rest and c.get_rest() == 1
+    print(f"\nrest detector, double C vs pyref over {n} steps: gyro_lp {gaps[0] * scale[0]:.1e} rad/s, accel_lp "
+          f"{gaps[1] * scale[1]:.1e} m/s² ({in_eps(gaps.max(), n):.2g} √n·ε·scale)")
+    assert gaps.max() <= double_walk(n, 1.0, REST_CONDITION)
