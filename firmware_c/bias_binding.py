@@ -66,6 +66,7 @@ def _structs(real):
                     ("accel", real * 10),
                     ("heading", real * 6), ("last_dt", real), ("dynamic2", real), ("spread2", real),
                     ("accel_prev", real * 3), ("gyro_spread2", real), ("gyro_prev", real * 3),
+                    ("gyro_prev2", real * 3), ("gyro_count", ctypes.c_uint32),
                     ("level_elapsed", real), ("level_sum2", real), ("level_count", ctypes.c_uint32),
                     ("flags", ctypes.c_uint32),
                     ("counters", Counters), ("scratch", Scratch)]

@@ -363,6 +363,7 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     f->dynamic2 = HF_R(0.0);
     f->spread2 = HF_R(0.0);
     f->gyro_spread2 = HF_R(0.0);
+    f->gyro_count = 0u;
     memcpy(f->accel_prev, a_c, sizeof(a_c));
     f->level_elapsed = HF_R(0.0);
     f->level_sum2 = HF_R(0.0);
@@ -482,20 +483,32 @@ static void propagate(HfBias *f, const hf_real gyro[3], hf_real dt)
         from = f->scratch.spare.q;
     }
     KERNEL(f, predict, from, gyro, dt, c->gyro_density2 / dt + f->gyro_spread2, c->noise, f->scratch.x.q);
-    /* the gyro's spread as the accelerometer's, from the second sample since init on (last_dt 0 before) */
+    /* the gyro's spread from its second difference (white noise s^2 per axis gives 18 s^2; a turn's rate
+     * ramp nothing, where the first difference took BROAD's hand-held angular accelerations for noise) */
     f->scratch.gyro_spread2 = f->gyro_spread2;
-    if (f->last_dt > HF_R(0.0)) {
+    if (f->gyro_count >= 2u) {
+        const hf_real e0 = gyro[0] - HF_R(2.0) * f->gyro_prev[0] + f->gyro_prev2[0];
+        const hf_real e1 = gyro[1] - HF_R(2.0) * f->gyro_prev[1] + f->gyro_prev2[1];
+        const hf_real e2 = gyro[2] - HF_R(2.0) * f->gyro_prev[2] + f->gyro_prev2[2];
         f->scratch.gyro_spread2 += dt / (f->settings.spread_tau + dt) *
-                                   (dist2(gyro, f->gyro_prev) / HF_R(6.0) - f->gyro_spread2);
+                                   ((e0 * e0 + e1 * e1 + e2 * e2) / HF_R(18.0) - f->gyro_spread2);
     }
 }
 
 /* What an adopted prediction records besides the state and the rest detector: at_rest is the detector's
  * after the sample's gyro half (the one the prediction used). */
-static void predicted(HfBias *f, const hf_real gyro[3], hf_real dt, uint32_t at_rest)
+/* The gyro spread and the last two samples of an adopted prediction. */
+static void gyro_recorded(HfBias *f, const hf_real gyro[3])
 {
     f->gyro_spread2 = f->scratch.gyro_spread2;
+    memcpy(f->gyro_prev2, f->gyro_prev, sizeof(f->gyro_prev2));
     memcpy(f->gyro_prev, gyro, sizeof(f->gyro_prev));
+    f->gyro_count = f->gyro_count < 2u ? f->gyro_count + 1u : 2u;
+}
+
+static void predicted(HfBias *f, const hf_real gyro[3], hf_real dt, uint32_t at_rest)
+{
+    gyro_recorded(f, gyro);
     f->last_dt = dt;
     f->counters.rest_updates += at_rest;
     f->flags = at_rest ? (f->flags | HF_BIAS_FLAG_REST) : (f->flags & ~HF_BIAS_FLAG_REST);
@@ -791,8 +804,7 @@ static HF_INLINE void fused_recorded(HfBias *f, const hf_real gyro[3], hf_real d
     const HfBiasScratch *w = &f->scratch;
     uint32_t flags = f->flags & ~(HF_BIAS_FLAG_REST | HF_BIAS_FLAG_DYNAMIC | HF_BIAS_FLAG_ACCEL_REJECTED);
     spread(f);
-    f->gyro_spread2 = w->gyro_spread2;
-    memcpy(f->gyro_prev, gyro, sizeof(f->gyro_prev));
+    gyro_recorded(f, gyro);
     f->last_dt = dt;
     f->counters.rest_updates += at_rest;
     f->rest = w->detector;
@@ -982,6 +994,7 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
     /* the spreads are not saved: measured again from here, the pre-filter standing for the last sample */
     f->spread2 = HF_R(0.0);
     f->gyro_spread2 = HF_R(0.0);
+    f->gyro_count = 0u;
     memcpy(f->accel_prev, state->gravity_lp, sizeof(f->accel_prev));
     f->flags = (f->flags | HF_BIAS_FLAG_INITIALIZED) & ~HF_BIAS_FLAG_LEVELLING;
     return HF_OK;

@@ -67,7 +67,7 @@ typedef struct {
     hf_real accel_max;            /* m/s^2 per axis */
     hf_real accel_innovation_gate;   /* chi-square (3 dof) on the accel NIS; 0 = off */
     hf_real heading_innovation_gate; /* chi-square (2 dof) on the heading NIS; 0 = off */
-    hf_real spread_tau;           /* s: low-pass of |a_k - a_k-1|^2/6 and |w_k - w_k-1|^2/6, the measured
+    hf_real spread_tau;           /* s: low-pass of |a_k - a_k-1|^2/6 and |w_k - 2 w_k-1 + w_k-2|^2/18, the measured
                                      spreads R_a and the rate variance add (vibration) */
     hf_real level_time;           /* s: after init, level from the mean of this window (0: the one sample) */
 } HfBiasSettings;
@@ -174,8 +174,11 @@ typedef struct {
     hf_real dynamic2;  /* d^2 of the last accel update, (m/s^2)^2 */
     hf_real spread2;   /* (m/s^2)^2 per axis: low-passed |a_k - a_k-1|^2/6, added to accel_sigma^2 in R_a */
     hf_real accel_prev[3]; /* m/s^2: the last bias-corrected accel sample */
-    hf_real gyro_spread2;  /* (rad/s)^2 per axis: low-passed |w_k - w_k-1|^2/6, added to the rate variance */
+    hf_real gyro_spread2;  /* (rad/s)^2 per axis: low-passed |w_k - 2 w_k-1 + w_k-2|^2/18, added to the rate
+                              variance */
     hf_real gyro_prev[3];  /* rad/s: the last gyro sample */
+    hf_real gyro_prev2[3]; /* rad/s: the one before */
+    uint32_t gyro_count;   /* gyro samples since init, up to 2 */
     hf_real level_elapsed; /* s of the levelling window so far */
     hf_real level_sum2;    /* sum of the window's d^2/3 */
     uint32_t level_count;  /* samples averaged in the levelling window; 0 once levelled */

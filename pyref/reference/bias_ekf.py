@@ -34,7 +34,7 @@ Steps (README "The bias-aware filter"):
 - every update: δx = K y, K = P Hᵀ S⁻¹, P⁺ = (I − KH) P; q⁺ = normalize(q + ½ [0, δθ] ⊗ q), b⁺ = b + δb.
 - levelling window (level_time after init): v the running mean of the specific force in the gyro-propagated
   frame, q re-levelled on it at every sample (its yaw kept), the tilt variance from the spread measured.
-- measured spreads (spread_tau): R_a = (σa² + lp(|Δa|²/6))(1 + …) and the rate variance n²/Δt + lp(|Δω|²/6),
+- measured spreads (spread_tau): R_a = (σa² + lp(|Δa|²/6))(1 + …) and the rate variance n²/Δt + lp(|Δ²ω|²/18),
   what vibration adds to the sensor's noise densities (docs/bias_filter.md "Levelling and the spreads").
 """
 from __future__ import annotations
@@ -131,7 +131,7 @@ class BiasEkfSettings:
     accel_max: float = 160.0
     accel_innovation_gate: float = 0.0
     heading_innovation_gate: float = 0.0
-    spread_tau: float = 1.0              # s: low-pass of |Δa|²/6 and |Δω|²/6, the spreads R_a and Q add
+    spread_tau: float = 1.0              # s: low-pass of |Δa|²/6 and |Δ²ω|²/18, the spreads R_a and Q add
     level_time: float = 1.0              # s: level from the mean of this window after init (0: one sample)
 
     @property
@@ -408,7 +408,8 @@ class BiasEkf:
     def _reset_aux(self, acc) -> None:
         self.v = np.array(acc, dtype=float)
         self.a_prev = np.array(acc, dtype=float)  # the last bias-corrected accel sample
-        self.gyro_spread2, self.w_prev = 0.0, np.zeros(3)  # (rad/s)² per axis, the last gyro sample
+        # (rad/s)² per axis; the last two gyro samples since init and how many there are (up to 2)
+        self.gyro_spread2, self.w_prev, self.w_prev2, self.n_w = 0.0, np.zeros(3), np.zeros(3), 0
         self.spread2 = 0.0  # (m/s²)² per axis: the accelerometer's sample-to-sample spread, which R_a adds
         # the levelling window: samples averaged (0: done), seconds elapsed, sum of their d²/3
         self.level_n, self.level_elapsed, self.level_sum2 = (1 if self._s.level_time > 0 else 0), 0.0, 0.0
@@ -484,10 +485,10 @@ class BiasEkf:
         if not (finite(q, P) and healthy(q, P)):
             return Status.ERR_NUMERIC
         self.q, self.bg, self.ba, self.P = q, bg, ba, P
-        if self.last_dt > 0:  # a previous sample since init: the gyro's spread as the accelerometer's
-            e = w - self.w_prev
-            self.gyro_spread2 += dt / (s.spread_tau + dt) * (float(e @ e) / 6.0 - self.gyro_spread2)
-        self.w_prev = w
+        if self.n_w >= 2:  # the second difference: white noise σ² per axis gives 18σ², a turn's rate ramp 0
+            e = w - 2.0 * self.w_prev + self.w_prev2
+            self.gyro_spread2 += dt / (s.spread_tau + dt) * (float(e @ e) / 18.0 - self.gyro_spread2)
+        self.w_prev2, self.w_prev, self.n_w = self.w_prev, w, min(self.n_w + 1, 2)
         self.v, self.last_dt, self.rest_detector = prefilter_rotate(self.v, dq), dt, rest
         self.n_rest_updates += int(rest.rest)
         return Status.OK
@@ -590,7 +591,7 @@ class BiasEkf:
                 "P": self.P.copy(), "v": self.v.copy(), "rest": dataclasses.replace(self.rest_detector),
                 "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized,
                 "spread2": self.spread2, "a_prev": self.a_prev.copy(), "gyro_spread2": self.gyro_spread2,
-                "w_prev": self.w_prev.copy(), "level": (self.level_n, self.level_elapsed, self.level_sum2)}
+                "w_prev": self.w_prev.copy(), "w_prev2": self.w_prev2.copy(), "n_w": self.n_w, "level": (self.level_n, self.level_elapsed, self.level_sum2)}
 
     def set_state(self, st: dict) -> None:
         self.q, self.bg, self.P, self.v = st["q"].copy(), st["bg"].copy(), st["P"].copy(), st["v"].copy()
@@ -599,4 +600,5 @@ class BiasEkf:
         self.last_dt, self.dynamic, self.initialized = st["last_dt"], st["dynamic"], st["initialized"]
         self.spread2, self.a_prev = st.get("spread2", 0.0), st.get("a_prev", self.v).copy()
         self.gyro_spread2, self.w_prev = st.get("gyro_spread2", 0.0), st.get("w_prev", np.zeros(3)).copy()
+        self.w_prev2, self.n_w = st.get("w_prev2", np.zeros(3)).copy(), st.get("n_w", 0)
         self.level_n, self.level_elapsed, self.level_sum2 = st.get("level", (0, 0.0, 0.0))

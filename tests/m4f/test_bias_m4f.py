@@ -37,21 +37,21 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
 # from the library's entry points). The default model's targets (the gyro-bias model: a step <= 2,000
-# instructions, text <= 12 KB, stack <= 512 B) are met: 1,339 measured in one call of 1,000 samples, 1,384
-# in 1,000 calls of one sample (a flight controller's loop: its own loop and call included), 10,234 B of
+# instructions, text <= 12 KB, stack <= 512 B) are met: 1,360 measured in one call of 1,000 samples, 1,405
+# in 1,000 calls of one sample (a flight controller's loop: its own loop and call included), 10,382 B of
 # text with every call linked, 352 B of stack. The budgets are ceilings a little above the measured figures
-# (the levelling window and the measured spreads added 195 instructions and 1.3 KB to the gyro-bias model;
-# the older 1,200-instruction and 8 KB targets of this model are no longer met): steps 1,400 (b_g) and
-# 2,150 (b_a: 2,087; 2,132), the separate calls (hf_bias_predict + hf_bias_update_accel, heading every 10th,
-# gates off; each call its own health test) 1,540 and 2,530 (1,538.5; 2,526.3), text 9,500 B (b_g built
-# alone, -DHF_BIAS_WITH_ACCEL_BIAS=0: 9,472 B), 13,150 B (b_a alone: 13,110 B), 17,400 B (both: 17,376 B),
-# every call linked (bias_api_main.c: save/restore, restart, the getters) 10,250 B and 13,820 B (10,234 B;
-# 13,800 B). (The counts have a fraction: the batch call's own entry and exit over its 1,000 samples.)
+# (the levelling window and the measured spreads added 216 instructions and 1.4 KB to the gyro-bias model;
+# the older 1,200-instruction and 8 KB targets of this model are no longer met): steps 1,420 (b_g) and
+# 2,170 (b_a: 2,108; 2,153), the separate calls (hf_bias_predict + hf_bias_update_accel, heading every 10th,
+# gates off; each call its own health test) 1,570 and 2,560 (1,559.8; 2,547.6), text 9,600 B (b_g built
+# alone, -DHF_BIAS_WITH_ACCEL_BIAS=0: 9,584 B), 13,250 B (b_a alone: 13,222 B), 17,500 B (both: 17,488 B),
+# every call linked (bias_api_main.c: save/restore, restart, the getters) 10,400 B and 13,980 B (10,382 B;
+# 13,956 B). (The counts have a fraction: the batch call's own entry and exit over its 1,000 samples.)
 # Where they go: docs/bias_filter.md "Cost on the M4F".
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
 # figures have 0-40 B of margin, so another compiler version can fail them without a regression.
-BUDGET = {"step_g": 1400, "step_ga": 2150, "calls_g": 1540, "calls_ga": 2530, "text_g": 9500, "text_ga": 13150,
-          "text_all": 17400, "text_g_api": 10250, "text_ga_api": 13820, "stack": 512}
+BUDGET = {"step_g": 1420, "step_ga": 2170, "calls_g": 1570, "calls_ga": 2560, "text_g": 9600, "text_ga": 13250,
+          "text_all": 17500, "text_g_api": 10400, "text_ga_api": 13980, "stack": 512}
 
 
 def _run(cmd, **kw):
