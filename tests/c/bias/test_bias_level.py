@@ -87,15 +87,16 @@ def test_relevelling_keeps_the_yaw():
 
 @pytest.mark.parametrize("precision", ["float", "double"])
 def test_the_spreads_measure_the_noise(precision):
-    """White noise of σ per axis: lp(|Δa|²/6) and lp(|Δω|²/6) converge to σ². |Δx|² = 2σ² χ²₃ has a
+    """White noise of σ per axis: lp(|Δa|²/6) and lp(|Δ²ω|²/18) converge to σ². |Δa|² = 2σ² χ²₃ has a
     relative variance of 2/3, neighbouring differences share a sample (their squares correlate by 1/4:
     ×1.5), and the one-pole low-pass (τ = 1 s) averages 2τ/Δt = 400 of them: a relative σ of
-    √(2/3 · 1.5 / 400) = 5 %; the bound is 3σ (measured 0.7 % and 6 %)."""
+    √(2/3 · 1.5 / 400) = 5 %. The second differences' squares correlate by 4/9 and 1/36 at lags 1 and 2
+    (×1.94): 5.7 %. The bounds are 3σ: 15 % and 17 % (measured 0.7 % and 5.3 %)."""
     sa, sg = 1.5, 0.02
     gyro, acc, _ = _still(2000, seed=5, accel_sigma=sa, gyro_sigma=sg)
     out = _run(CBias(library=CBiasLibrary(precision)), gyro, acc)
     assert abs(out["spread"][-1] / sa ** 2 - 1) < 0.15
-    assert abs(out["gyro_spread"][-1] / sg ** 2 - 1) < 0.15
+    assert abs(out["gyro_spread"][-1] / sg ** 2 - 1) < 0.17
     r = _run(BiasEkf(), gyro, acc)
     gaps = [abs(out[k][-1] / r[k][-1] - 1) for k in ("spread", "gyro_spread")]
     n = len(gyro)
