@@ -52,8 +52,8 @@ class RunConfig:
     backend: str = "c"              # "c": the generated C through ctypes; "python": pyref
     # "bias" (q, gyro bias: the C library's default), "bias-accel" (q, gyro and accel bias; estimators.py)
     # or "paper" (the 4-state filter). The defaults are the C library's (hf_bias_default_settings, improved
-    # visual mode): the best on every scenario and on BROAD (docs/figures.md, "robustness"); bias-accel lets
-    # sustained hand-held accelerations into b_a
+    # visual mode): the best of these on the simulated flights, on a par with VQF on BROAD (docs/figures.md,
+    # "robustness"); bias-accel lets sustained hand-held accelerations into b_a
     model: str = "bias"
     precision: str = "float"        # C build
     visual_mode: str = "improved"

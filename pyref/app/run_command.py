@@ -39,9 +39,9 @@ def register(subparsers) -> None:
                    help="c: the generated C filter via ctypes (default); python: the numpy reference")
     p.add_argument("--precision", choices=("float", "double"), default="float", help="C build (default float)")
     p.add_argument("--model", choices=estimators.MODELS, default=RunConfig.model,
-                   help="bias: q and gyro bias (default, the C library's: the best on every scenario and on real "
-                        "hand-held IMU data); bias-accel: q, gyro and accelerometer bias (sustained accelerations "
-                        "enter b_a); paper: the 4-state filter")
+                   help="bias: q and gyro bias (default, the C library's: the best of the three on the simulated "
+                        "flights and on real hand-held IMU data); bias-accel: q, gyro and accelerometer bias "
+                        "(sustained accelerations enter b_a); paper: the 4-state filter")
     p.add_argument("--visual-mode", choices=estimators.VISUAL_MODES, default=RunConfig.visual_mode,
                    help="improved (default): keyframe registration levelled with the filter's roll/pitch, "
                         "patches re-sampled by the predicted motion, texture-aware windows, per-frame sigma for the "
