@@ -124,6 +124,11 @@ class FrameLog:
         self.yaw = np.full(len(self.t_ns), np.nan)
         self.valid = np.zeros(len(self.t_ns), dtype=bool)
 
+    def record(self, i: int, reason: str, valid: bool = False, yaw: float = math.nan) -> None:
+        """Frame i's outcome: its reason counted, and its visual yaw when valid (else NaN)."""
+        self.reasons[reason] = self.reasons.get(reason, 0) + 1
+        self.valid[i], self.yaw[i] = valid, yaw if valid else math.nan
+
 
 class Fusion:
     """Algorithm 2 over one sequence: the IMU+camera track, the IMU-only track and the visual yaw."""
@@ -198,10 +203,7 @@ class Fusion:
         attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None
         m = self.visual.process(image, fallback_yaw=current_yaw, attitude=attitude)
         self.visual_s += time.perf_counter() - t0
-        log = self.log
-        log.reasons[m.reason] = log.reasons.get(m.reason, 0) + 1
-        log.valid[i] = m.valid
-        log.yaw[i] = m.yaw if m.valid else np.nan
+        self.log.record(i, m.reason, m.valid, m.yaw)
         if not m.valid:
             return math.nan, None
         return m.yaw, (m.sigma * self.sigma_scale if math.isfinite(m.sigma) else self.walk_sigma)
@@ -210,9 +212,7 @@ class Fusion:
         return self.fused.initialized and estimators.tilt_sigma(self.fused.f) <= LEVEL_TILT_SIGMA
 
     def _skipped(self, i: int, reason: str) -> tuple[float, None]:
-        log = self.log
-        log.reasons[reason] = log.reasons.get(reason, 0) + 1
-        log.valid[i], log.yaw[i] = False, np.nan
+        self.log.record(i, reason)
         return math.nan, None
 
     def fuse_frame(self, i: int, k: int) -> None:
