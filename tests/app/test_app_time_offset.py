@@ -71,12 +71,17 @@ def test_the_corrected_run_equals_the_run_on_time_stamps(sequences, tmp_path, ca
     assert not filecmp.cmp(ref / "visual_yaw.csv", late / "visual_yaw.csv", shallow=False)
 
 
-def test_the_sensor_yaml_offset_applies_and_the_option_overrides_it(sequences, tmp_path):
-    plain, shifted = sequences
-    seq = tmp_path / "stated"
+def _stating_the_offset(shifted, seq):
+    """A copy of the shifted sequence whose cam0 sensor.yaml states the offset (timeshift_cam_imu)."""
     shutil.copytree(shifted, seq)
     y = seq / "mav0" / "cam0" / "sensor.yaml"
     y.write_text(yaml.safe_dump({**yaml.safe_load(y.read_text()), "timeshift_cam_imu": OFFSET_S}))
+    return seq
+
+
+def test_the_sensor_yaml_offset_applies_and_the_option_overrides_it(sequences, tmp_path):
+    plain, shifted = sequences
+    seq = _stating_the_offset(shifted, tmp_path / "stated")
     ref = _run(plain, tmp_path / "ref")
     assert _same(ref, _run(seq, tmp_path / "stated_run"))
     assert _same(_run(shifted, tmp_path / "late"), _run(seq, tmp_path / "zero", offset=0.0))
@@ -98,10 +103,7 @@ def test_the_evaluation_scores_the_frames_at_their_imu_time(sequences, tmp_path)
 
 def test_export_c_input_writes_the_frames_at_their_imu_time(sequences, tmp_path):
     plain, shifted = sequences
-    seq = tmp_path / "stated"
-    shutil.copytree(shifted, seq)
-    y = seq / "mav0" / "cam0" / "sensor.yaml"
-    y.write_text(yaml.safe_dump({**yaml.safe_load(y.read_text()), "timeshift_cam_imu": OFFSET_S}))
+    seq = _stating_the_offset(shifted, tmp_path / "stated")
     for name, s in (("a", plain), ("b", seq)):
         assert cli.main(["export-c-input", str(s), str(tmp_path / name), "--raw"]) == 0
     assert (tmp_path / "a" / "data.csv").read_text() == (tmp_path / "b" / "data.csv").read_text()
