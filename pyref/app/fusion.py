@@ -36,6 +36,7 @@ from hoverfuse.pyref.app import heading_latency
 from hoverfuse.pyref.app import heading_weight
 from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.app import time_offset
+from hoverfuse.pyref.app import yaw_anchor
 from hoverfuse.pyref.app.track import Track
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.datasets.frames import FramePrefetcher
@@ -149,6 +150,8 @@ class Fusion:
                             else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
+        self.anchor = yaw_anchor.YawAnchor(getattr(settings, "gyro_noise_density", 0.0))
+        self.anchor_sigma = 0.0  # rad: the anchor's σ at the first heading, set when the run is written
         self.sigma_scale = heading_weight.sigma_scale_for(config.model, self.log.t_ns, config.visual_correlation_s)
         self.walk_sigma = heading_weight.paper_sigma_for(config.model, config.visual_mode, self.log.t_ns,
                                                          config.visual_walk, settings)
@@ -165,6 +168,8 @@ class Fusion:
                 for track in self.tracks:
                     if not track.initialized:
                         track.try_init(k, t_k, self.config.initial_yaw)
+                        if track is self.fused and track.initialized:
+                            self.anchor.at_init(track.f, t_k)
                 while j < len(frames_t) and frames_t[j] < t_k:  # inside (t_{k-1}, t_k): split the prediction
                     self.fuse_frame(j, k)
                     j += 1
@@ -199,6 +204,7 @@ class Fusion:
         if self.visual is None:  # the world's yaw reference is the filter's: start the chain there
             self.visual = estimators.make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
                                       self.config.visual_backend)
+            self.anchor.start(self.fused.f if self.fused.initialized else None, self.fused.t_state)
         # improved mode levels with the filter's roll/pitch and predicts with its yaw change
         attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None
         m = self.visual.process(image, fallback_yaw=current_yaw, attitude=attitude)
@@ -225,6 +231,8 @@ class Fusion:
             return
         for track in self.tracks:
             track.first_failure(k, 0, track.predict_to(k, t_f))
+        if not math.isnan(yaw):  # the chain's anchor offset known by now (yaw_anchor.py)
+            yaw = self.anchor.heading(self.fused.f, k, yaw)
         if not math.isnan(yaw) and self.delayed is not None:  # fused later, when it becomes available
             self.delayed.capture(t_f, yaw, sigma)
         elif not math.isnan(yaw):
@@ -301,6 +309,7 @@ def run(seq_path, out_dir, config: RunConfig | None = None, imu_only: bool = Fal
     out = Path(out_dir)
     tracks = {"fused": fusion.fused, "imu_only": fusion.imu_only}
     records = {name: (track.steps.columns(), track.status) for name, track in tracks.items()}
+    fusion.anchor_sigma = fusion.anchor.widen(records["fused"][0]["extra"])  # its σ_z: yaw_anchor.py
     log = fusion.log
     outputs.write_run(out, seq.imu.t_ns, records, (log.t_ns, log.yaw, log.valid) if seq.cam is not None else None)
     timing["total_s"] = time.perf_counter() - t_start
@@ -320,6 +329,7 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
         "frames": {"total": n_frames, "valid_visual_yaw": int(log.valid.sum()),
                    "skipped": {r: c for r, c in sorted(log.reasons.items()) if r != "ok"}},
         "heading_updates": log.headings,
+        "yaw_anchor_sigma": fusion.anchor_sigma,
         "cam_time_offset": {"s": fusion.cam_offset[0], "source": fusion.cam_offset[1]},
         "rejected_calls": {"fused": fusion.fused.rejections, "imu_only": fusion.imu_only.rejections},
         "imu_gaps_bridged": int(np.count_nonzero(np.diff(seq.imu.t_ns) > settings.dt_max * 1e9)),

@@ -86,11 +86,12 @@ def test_evaluate_reports_consistency_nees_and_bias_errors(seq, runs):
     for key, name in (("fused", "estimates.csv"), ("imu_only", "estimates_imu_only.csv")):
         att = c[key]["attitude"]
         assert att["samples"] == 800 and att["nees"] == "full"  # 14 s at 200 Hz, after the 10 s warm-up
-        # measured: full 0.26 fused, 0.14 IMU only; diagonal 0.26, 0.17: underconfident on this clean 14 s
+        # measured: full 0.81 fused, 0.14 IMU only; diagonal 0.79, 0.17: underconfident on this clean 14 s
         # hover, whose tilt errors are below the (σ_ba/g)² the levelling window's variance holds for the
-        # accelerometer bias (docs/bias_filter.md "Levelling and the measured spreads"); bounds that a σ off
-        # by 2 either way (NEES ×4 or ×¼) fails
-        low, high = (0.066, 1.06) if key == "fused" else (0.035, 0.68)
+        # accelerometer bias (docs/bias_filter.md "Levelling and the measured spreads"); the fused yaw's
+        # NEES is the chain anchor's (pyref/app/yaw_anchor.py: 0.26 before its offset was removed); bounds
+        # that a σ off by 2 either way (NEES ×4 or ×¼) fails
+        low, high = (0.2, 3.2) if key == "fused" else (0.035, 0.68)
         for nees in (att["mean_nees_full"], att["mean_nees_diagonal"]):
             assert low < nees < high
         assert min(att["inside_3sigma"][0:2]) >= 0.95  # issue 11's target: roll and pitch for both filters
