@@ -18,7 +18,7 @@ SETTINGS_FIELDS = (
     "accel_sigma", "accel_tau", "dynamic_sigma", "dynamic_threshold", "heading_sigma", "rest_tau",
     "rest_gyro_threshold", "rest_accel_threshold", "rest_time", "rest_sigma", "gravity",
     "initial_tilt_sigma", "initial_yaw_sigma", "dt_max", "gyro_max", "accel_max",
-    "accel_innovation_gate", "heading_innovation_gate", "spread_tau", "level_time",
+    "accel_innovation_gate", "heading_innovation_gate", "spread_tau", "level_time", "accel_bias_yaw_rate",
 )
 STATE_LEN = 13 + 45
 
@@ -52,7 +52,8 @@ def _structs(real):
 
     class Scratch(ctypes.Structure):
         _fields_ = [("x", State), ("spare", State), ("d", real * 10), ("dynamic2", real), ("detector", Rest),
-                    ("par", real * 4), ("spread2", real), ("accel_prev", real * 3), ("gyro_spread2", real)]
+                    ("par", real * 4), ("spread2", real), ("accel_prev", real * 3), ("gyro_spread2", real),
+                    ("yaw_excitation", real), ("accel_bias_learning", ctypes.c_uint32)]
 
     class Bias(ctypes.Structure):
         _fields_ = [("settings", Settings), ("constants", Constants), ("state", State), ("rest", Rest),
@@ -61,7 +62,7 @@ def _structs(real):
                     ("accel_prev", real * 3), ("gyro_spread2", real), ("gyro_prev", real * 3),
                     ("gyro_prev2", real * 3), ("gyro_count", ctypes.c_uint32),
                     ("level_elapsed", real), ("level_sum2", real), ("level_count", ctypes.c_uint32),
-                    ("flags", ctypes.c_uint32),
+                    ("yaw_excitation", real), ("accel_bias_learning", ctypes.c_uint32), ("flags", ctypes.c_uint32),
                     ("counters", Counters), ("scratch", Scratch)]
     return Settings, State, Bias
 
@@ -90,6 +91,7 @@ class CBiasLibrary:
             "hf_bias_get_attitude_sigma": [P(self.Bias), P(r)], "hf_bias_get_quaternion": [P(self.Bias), P(r)],
             "hf_bias_get_euler": [P(self.Bias), P(r)],
             "hf_bias_get_rest": [P(self.Bias), P(ctypes.c_uint32)],
+            "hf_bias_get_accel_bias_learning": [P(self.Bias), P(ctypes.c_uint32)],
             "hf_bias_get_counters": [P(self.Bias), P(self.Counters)],
             "hf_bias_get_flags": [P(self.Bias), P(ctypes.c_uint32)],
             "hf_bias_get_accel_innovation": [P(self.Bias), P(r)],
@@ -239,6 +241,10 @@ class CBias:
 
     def get_rest(self) -> int:
         return int(self._get("hf_bias_get_rest", ctypes.c_uint32()).value)
+
+    def get_accel_bias_learning(self) -> int:
+        """Bit i: the last accel update learnt b_a axis i (hf_bias_get_accel_bias_learning)."""
+        return int(self._get("hf_bias_get_accel_bias_learning", ctypes.c_uint32()).value)
 
     def get_flags(self) -> int:
         return int(self._get("hf_bias_get_flags", ctypes.c_uint32()).value)

@@ -71,6 +71,7 @@ const HfBiasSettings hf_bias_default_settings = {
     HF_R(0.0),     /* heading_innovation_gate: off */
     HF_R(1.0),     /* spread_tau: a few rotor-speed changes long */
     HF_R(1.0),     /* level_time */
+    HF_R(0.5),     /* accel_bias_yaw_rate: a 1.5 rad turn within accel_tau, not fitted to any data */
 };
 
 /* The words of a value, shifted left by one: the sign gone, so for a positive max |x| <= max exactly when
@@ -124,7 +125,7 @@ static const unsigned char positive_settings[] = {
     SETTING(dynamic_sigma), SETTING(dynamic_threshold), SETTING(heading_sigma), SETTING(rest_tau),
     SETTING(rest_gyro_threshold), SETTING(rest_accel_threshold), SETTING(rest_time), SETTING(rest_sigma),
     SETTING(gravity), SETTING(initial_tilt_sigma), SETTING(initial_yaw_sigma), SETTING(dt_max),
-    SETTING(gyro_max), SETTING(accel_max), SETTING(spread_tau)};
+    SETTING(gyro_max), SETTING(accel_max), SETTING(spread_tau), SETTING(accel_bias_yaw_rate)};
 HF_STATIC_ASSERT(settings_fit_a_byte, sizeof(HfBiasSettings) < 256);
 
 static hf_real setting(const HfBiasSettings *s, unsigned char offset)
@@ -368,6 +369,8 @@ static HfStatus start(HfBias *f, const hf_real acc[3], hf_real yaw, int keep)
     f->level_elapsed = HF_R(0.0);
     f->level_sum2 = HF_R(0.0);
     f->level_count = s->level_time > HF_R(0.0) ? 1u : 0u; /* the init sample is the window's first */
+    f->yaw_excitation = HF_R(0.0);
+    f->accel_bias_learning = 0u;
     memset(&f->counters, 0, sizeof(f->counters));
     f->flags = HF_BIAS_FLAG_INITIALIZED | (f->level_count ? HF_BIAS_FLAG_LEVELLING : 0u);
     return HF_OK;
@@ -430,6 +433,38 @@ static void rest_accel(HfBiasRest *r, const HfBias *f, const hf_real a[3], hf_re
     }
 }
 
+/* Index of P[i][j], i <= j, in the upper triangle of the 9 x 9 P (row by row). */
+static HF_INLINE int upper9(int i, int j) { return i * 9 - i * (i - 1) / 2 + (j - i); }
+
+/* A one-row update (the zero-rate's components, the heading) made a consider update of the b_a axes the
+ * last accel update did not learn: for one row the Joseph form of the gain without those rows differs from
+ * the row kernel's P - c c^T / s only in their block, which keeps P's; their correction stays. */
+static HF_NOINLINE void unlearnt_kept(uint32_t learning, const hf_real *P_from, hf_real *P_to,
+                                       const hf_real *delta_from, hf_real *delta_to)
+{
+    int a, b;
+    for (a = 0; a < 3; ++a) {
+        if (learning & (1u << a)) {
+            continue;
+        }
+        delta_to[6 + a] = delta_from[6 + a];
+        for (b = a; b < 3; ++b) {
+            if (!(learning & (1u << b))) {
+                P_to[upper9(6 + a, 6 + b)] = P_from[upper9(6 + a, 6 + b)];
+            }
+        }
+    }
+}
+
+/* The callers' test, inline: the gyro-bias model and an accel-bias model learning every axis pay only it. */
+static HF_INLINE void keep_unlearnt(const HfBias *f, const hf_real *P_from, hf_real *P_to, const hf_real *delta_from,
+                                    hf_real *delta_to)
+{
+    if (n_error(f) == 9 && f->accel_bias_learning != 7u) {
+        unlearnt_kept(f->accel_bias_learning, P_from, P_to, delta_from, delta_to);
+    }
+}
+
 /* Column k of the n x n symmetric P from its upper triangle (row by row): P[a][k] for a < k, then row k. */
 static void gather_column(const hf_real *P, int n, int k, hf_real *c)
 {
@@ -460,6 +495,7 @@ static HF_NOINLINE void zero_rate(HfBias *f, const hf_real gyro[3], HfBiasState 
         const hf_real nu = (gyro[i] - f->state.gyro_bias[i]) - from[3 + i];
         gather_column(P, n, 3 + i, c);
         KERNEL(f, row, P, c, c[3 + i], f->constants.rest_var, nu, from, P_to[i], delta[(i + 1) & 1]);
+        keep_unlearnt(f, P, P_to[i], from, delta[(i + 1) & 1]);
         P = P_to[i];
     }
     KERNEL(f, inject, f->state.q, delta[1], out->q);
@@ -538,6 +574,61 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
     return initialized(f) ? predict(f, gyro, dt) : HF_ERR_NOT_INITIALIZED;
 }
 
+/* Which b_a axes the accel update may learn (docs/bias_filter.md "Learning b_a where it is observable"):
+ * gravity tells a body-fixed b_a from a world-fixed tilt only along the vertical, so an axis within 15 deg
+ * of it (|R(q)_2i| > cos 15 deg, as PX4 EKF2 without aiding), and every axis while the yaw turns the body
+ * (the yaw excitation: |u . lp(w)| low-passed over accel_tau, u the body's vertical, at least
+ * accel_bias_yaw_rate). Into w's excitation and learning bits; u out. Cold: the model with b_a only. */
+static HF_NOINLINE void accel_bias_observable(const HfBias *f, HfBiasScratch *w, const HfBiasState *x, hf_real u[3])
+{
+    const hf_real *lp = w->detector.gyro_lp, *q = x->q;
+    const int still = dist2(w->detector.accel_lp, x->gravity_lp) < f->constants.rest_accel2;
+    hf_real rate, e;
+    uint32_t learning = 0u;
+    int i;
+    u[0] = HF_R(2.0) * (q[1] * q[3] - q[0] * q[2]);
+    u[1] = HF_R(2.0) * (q[2] * q[3] + q[0] * q[1]);
+    u[2] = q[0] * q[0] - q[1] * q[1] - q[2] * q[2] + q[3] * q[3];
+    rate = u[0] * lp[0] + u[1] * lp[1] + u[2] * lp[2];
+    e = f->yaw_excitation + w->par[1] * (hf_fabs(rate) - f->yaw_excitation);
+    for (i = 0; i < 3; ++i) {
+        if (still && (e >= f->settings.accel_bias_yaw_rate || hf_fabs(u[i]) > HF_R(0.96592582628906831))) {
+            learning |= 1u << i;
+        }
+    }
+    w->yaw_excitation = e;
+    w->accel_bias_learning = learning;
+}
+
+/* The accel update out of x, made a Schmidt consider update of the b_a axes not learnt as well: the gain
+ * (I - Pi) K with Pi = w w^T + sum e_a e_a^T (w the kernel's vertical gyro bias [0, u, 0]) has the Joseph
+ * form P+ = P - M + Pi M Pi (M = P - P+ off the w block), which differs from the kernel's (Pi = w w^T) by
+ * restoring the unlearnt axes' block of P and adding w (w^T M e_a) to column a; the estimate keeps their b_a.
+ * Exact, so the kernel stays as generated and the gyro-bias model pays nothing. */
+static HF_NOINLINE void consider_accel_bias(const HfBiasState *x, HfBiasState *out, const hf_real u[3],
+                                            uint32_t learning)
+{
+    int a, b, k;
+    for (a = 0; a < 3; ++a) {
+        hf_real t = HF_R(0.0);
+        if (learning & (1u << a)) {
+            continue;
+        }
+        out->accel_bias[a] = x->accel_bias[a];
+        for (k = 0; k < 3; ++k) {
+            t += u[k] * (x->P[upper9(3 + k, 6 + a)] - out->P[upper9(3 + k, 6 + a)]);
+        }
+        for (k = 0; k < 3; ++k) {
+            out->P[upper9(3 + k, 6 + a)] += u[k] * t;
+        }
+        for (b = a; b < 3; ++b) {
+            if (!(learning & (1u << b))) {
+                out->P[upper9(6 + a, 6 + b)] = x->P[upper9(6 + a, 6 + b)];
+            }
+        }
+    }
+}
+
 /* The accel update of x (its b_a corrects acc) with the filter step dt into scratch.spare, the innovation
  * and d^2 into the scratch w (f's: a parameter, so its words are addressed from it, not at offsets from f
  * beyond vldr's reach), the rest detector's accel half on scratch.detector. Returns the sum of the innovation's
@@ -559,6 +650,13 @@ static hf_real correct_accel(const HfBias *f, HfBiasScratch *w, const HfBiasStat
     w->par[0] = f->constants.accel_var + f->spread2; /* R_a: the setting plus the spread measured */
     w->par[1] = dt / (s->accel_tau + dt); /* the others are hf_bias_setup's */
     KERNEL(f, accel, x->q, acc, w->par, out->q, w->d, &w->dynamic2);
+    if (n_error(f) == 9) {
+        hf_real u[3];
+        accel_bias_observable(f, w, x, u);
+        if (w->accel_bias_learning != 7u) {
+            consider_accel_bias(x, out, u, w->accel_bias_learning);
+        }
+    }
     return SUM3(w->d) + SUM3(w->d + 3) + SUM3(w->d + 6) + w->d[9];
 }
 
@@ -572,6 +670,10 @@ static HF_INLINE void spread(HfBias *f)
 {
     f->spread2 = f->scratch.spread2;
     memcpy(f->accel_prev, f->scratch.accel_prev, sizeof(f->accel_prev));
+    if (n_error(f) == 9) {
+        f->yaw_excitation = f->scratch.yaw_excitation;
+        f->accel_bias_learning = f->scratch.accel_bias_learning;
+    }
 }
 
 /* What an accel update records besides the state, adopted (HF_OK) or refused by the gate. */
@@ -730,6 +832,7 @@ static HF_NOINLINE void correct_heading(HfBias *f, const hf_real z[2], hf_real v
     HfBiasScratch *w = &f->scratch;
     KERNEL(f, heading_row, f->state.q, z, var, row, w->d);
     KERNEL(f, row, f->state.P, row, row[n], var, row[n + 1], delta[0], w->x.P, delta[1]);
+    keep_unlearnt(f, f->state.P, w->x.P, delta[0], delta[1]);
     KERNEL(f, inject, f->state.q, delta[1], w->x.q);
 }
 
@@ -995,6 +1098,8 @@ HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state)
     f->spread2 = HF_R(0.0);
     f->gyro_spread2 = HF_R(0.0);
     f->gyro_count = 0u;
+    f->yaw_excitation = HF_R(0.0); /* not saved either: no horizontal b_a is learnt before a turn */
+    f->accel_bias_learning = 0u;
     memcpy(f->accel_prev, state->gravity_lp, sizeof(f->accel_prev));
     f->flags = (f->flags | HF_BIAS_FLAG_INITIALIZED) & ~HF_BIAS_FLAG_LEVELLING;
     return HF_OK;
@@ -1006,6 +1111,15 @@ HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest)
         return HF_ERR_ARG;
     }
     *at_rest = f->rest.at_rest;
+    return HF_OK;
+}
+
+HfStatus hf_bias_get_accel_bias_learning(const HfBias *f, uint32_t *axes)
+{
+    if (f == NULL || axes == NULL) {
+        return HF_ERR_ARG;
+    }
+    *axes = f->accel_bias_learning;
     return HF_OK;
 }
 

@@ -70,6 +70,9 @@ typedef struct {
     hf_real spread_tau;           /* s: low-pass of |a_k - a_k-1|^2/6 and |w_k - 2 w_k-1 + w_k-2|^2/18, the measured
                                      spreads R_a and the rate variance add (vibration) */
     hf_real level_time;           /* s: after init, level from the mean of this window (0: the one sample) */
+    hf_real accel_bias_yaw_rate;  /* rad/s, HF_BIAS_MODEL_GYRO_ACCEL_BIAS: a b_a axis is learnt only when it is
+                                     within 15 deg of the vertical, or while the yaw rate (low-passed over
+                                     accel_tau) is at least this (docs/bias_filter.md "Learning b_a") */
 } HfBiasSettings;
 
 extern const HfBiasSettings hf_bias_default_settings;
@@ -147,6 +150,8 @@ typedef struct {
     hf_real spread2;   /* the accel update's new spread */
     hf_real accel_prev[3]; /* its bias-corrected sample */
     hf_real gyro_spread2;  /* the prediction's new gyro spread */
+    hf_real yaw_excitation; /* the accel update's new yaw excitation */
+    uint32_t accel_bias_learning; /* and the b_a axes it learnt */
 } HfBiasScratch;
 
 /* The per-sample path's constants, derived from the settings by hf_bias_setup (once, by the expressions
@@ -182,6 +187,8 @@ typedef struct {
     hf_real level_elapsed; /* s of the levelling window so far */
     hf_real level_sum2;    /* sum of the window's d^2/3 */
     uint32_t level_count;  /* samples averaged in the levelling window; 0 once levelled */
+    hf_real yaw_excitation; /* rad/s, with b_a: |yaw rate| (the rest detector's low-pass) low-passed over accel_tau */
+    uint32_t accel_bias_learning; /* with b_a: bit i set when the last accel update learnt b_a axis i */
     uint32_t flags;
     HfBiasCounters counters;
     HfBiasScratch scratch; /* last: an error may change it, and only it */
@@ -220,6 +227,8 @@ HfStatus hf_bias_get_state(const HfBias *f, HfBiasState *state);
  * nothing changes. The state is levelled (no window follows) and the measured spreads start again at 0. */
 HfStatus hf_bias_set_state(HfBias *f, const HfBiasState *state);
 HfStatus hf_bias_get_rest(const HfBias *f, uint32_t *at_rest);
+/* The b_a axes the last accel update learnt (bit i: body axis i); 0 for HF_BIAS_MODEL_GYRO_BIAS. */
+HfStatus hf_bias_get_accel_bias_learning(const HfBias *f, uint32_t *axes);
 /* 1 inside the levelling window that follows init and restart (level_time), else 0 */
 HfStatus hf_bias_get_levelling(const HfBias *f, uint32_t *levelling);
 HfStatus hf_bias_get_counters(const HfBias *f, HfBiasCounters *counters);

@@ -30,6 +30,7 @@ int main(void)
     bad |= hf_bias_get_accel_bias(&f, b) != HF_OK;
     bad |= hf_bias_get_attitude_sigma(&f, b) != HF_OK;
     bad |= hf_bias_get_rest(&f, &word) != HF_OK;
+    bad |= hf_bias_get_accel_bias_learning(&f, &word) != HF_OK;
     bad |= hf_bias_get_counters(&f, &counters) != HF_OK;
     bad |= hf_bias_get_flags(&f, &word) != HF_OK;
     bad |= hf_bias_get_accel_innovation(&f, &innovation) != HF_OK;

@@ -3,7 +3,7 @@
  * input sequence, printing after every sample its status and the bits of the whole state (HfBiasState),
  * then the bits of the whole filter struct. tests/m4f/test_bias_m4f.py runs the same inputs through the host
  * float build and compares the text. Inputs in hf_bias_check_inputs.h (written by the test), as float bit
- * patterns: HF_CHECK_N, hf_check_settings[26] (model, then the 25 hf_real settings), hf_check_init[4]
+ * patterns: HF_CHECK_N, hf_check_settings[27] (model, then the 26 hf_real settings), hf_check_init[4]
  * (acc, yaw), hf_check_samples[HF_CHECK_N][10] (gyro xyz, acc xyz, dt, yaw, sigma, then the operation as an
  * integer; yaw NaN = no heading). The operations (enum below): a one-sample hf_bias_run_batch; the separate
  * calls with hf_bias_update_heading_sigma(yaw, sigma); hf_bias_restart(acc, yaw); hf_bias_get_state into a
@@ -19,7 +19,7 @@
 
 enum { OP_BATCH, OP_CALLS, OP_RESTART, OP_SAVE, OP_RESTORE, OP_RESTORE_P0 };
 
-typedef char hf_bias_settings_are_26_words[sizeof(HfBiasSettings) == sizeof(hf_check_settings) ? 1 : -1];
+typedef char hf_bias_settings_are_27_words[sizeof(HfBiasSettings) == sizeof(hf_check_settings) ? 1 : -1];
 
 static float from_bits(uint32_t u)
 {

@@ -133,6 +133,9 @@ class BiasEkfSettings:
     heading_innovation_gate: float = 0.0
     spread_tau: float = 1.0              # s: low-pass of |Δa|²/6 and |Δ²ω|²/18, the spreads R_a and Q add
     level_time: float = 1.0              # s: level from the mean of this window after init (0: one sample)
+    # rad/s, with b_a: an axis is learnt only within 15° of the vertical, or while the yaw rate (low-passed
+    # over accel_tau) is at least this (accel_bias_observable)
+    accel_bias_yaw_rate: float = 0.5
 
     @property
     def n(self) -> int:
@@ -244,8 +247,9 @@ def update(P, y, H, r, consider=None):
     """EKF update in error coordinates with R = r I: returns (δx, P⁺, S, nis).
 
     consider: a unit direction w of the error state the update must not estimate (a Schmidt "consider"
-    update): the gain loses its component along w, K' = (I − w wᵀ) K, and P⁺ is the Joseph form of that
-    gain, (I − K'H) P (I − K'H)ᵀ + r K'K'ᵀ, valid for any gain, so P⁺ stays the covariance of the error.
+    update), or orthonormal directions as the columns of a matrix W: the gain loses its component along
+    them, K' = (I − W Wᵀ) K, and P⁺ is the Joseph form of that gain, (I − K'H) P (I − K'H)ᵀ + r K'K'ᵀ, valid
+    for any gain, so P⁺ stays the covariance of the error.
     """
     P = _sym(P)
     PHt = P @ H.T
@@ -254,10 +258,29 @@ def update(P, y, H, r, consider=None):
     nis = float(y @ np.linalg.solve(S, y))
     if consider is None:
         return K @ y, _sym(P - K @ PHt.T), S, nis
-    w = np.asarray(consider, float)
-    K = K - np.outer(w, w @ K)
+    W = np.asarray(consider, float).reshape(len(P), -1)
+    K = K - W @ (W.T @ K)
     A = np.eye(P.shape[0]) - K @ H
     return K @ y, _sym(A @ P @ A.T + r * K @ K.T), S, nis
+
+
+COS_15_DEG = 0.96592582628906831
+
+
+def accel_bias_observable(q, v, rest: "RestDetector", excitation, dt, s: BiasEkfSettings):
+    """(the new yaw excitation, which b_a axes the accel update may learn): only while the specific force is
+    steady, its fast low-pass (the rest detector's, τ_rest) within rest_accel_threshold of the pre-filter v
+    (a hand-held move or a climb otherwise enters b_a; vibration averages out of both), and there gravity
+    tells a body-fixed b_a from a world-fixed tilt only along the vertical: an axis within 15° of it
+    (|R(q)_2i| > cos 15°, as PX4 EKF2 without aiding), every axis while the yaw turns the body, the
+    excitation |u·lp(ω)| (u the body's vertical, lp(ω) the detector's) low-passed over accel_tau at least
+    accel_bias_yaw_rate (docs/bias_filter.md "Learning b_a where it is observable")."""
+    u = rotation(q)[2, :]
+    e = excitation + dt / (s.accel_tau + dt) * (abs(float(u @ rest.gyro_lp)) - excitation)
+    d = rest.accel_lp - v
+    still = float(d @ d) < s.rest_accel_threshold ** 2
+    turning = e >= s.accel_bias_yaw_rate
+    return e, tuple(bool(still and (turning or abs(u[i]) > COS_15_DEG)) for i in range(3))
 
 
 def vertical_gyro_bias(q, n) -> np.ndarray:
@@ -411,6 +434,8 @@ class BiasEkf:
         # (rad/s)² per axis; the last two gyro samples since init and how many there are (up to 2)
         self.gyro_spread2, self.w_prev, self.w_prev2, self.n_w = 0.0, np.zeros(3), np.zeros(3), 0
         self.spread2 = 0.0  # (m/s²)² per axis: the accelerometer's sample-to-sample spread, which R_a adds
+        # with b_a: |yaw rate| low-passed over accel_tau (rad/s), and the axes the last accel update learnt
+        self.yaw_excitation, self.accel_bias_learning = 0.0, (False, False, False)
         # the levelling window: samples averaged (0: done), seconds elapsed, sum of their d²/3
         self.level_n, self.level_elapsed, self.level_sum2 = (1 if self._s.level_time > 0 else 0), 0.0, 0.0
         self.rest_detector = RestDetector(accel_lp=np.array(acc, dtype=float))
@@ -477,7 +502,7 @@ class BiasEkf:
         rest.gyro(w - self.bg, dt, s)
         q, bg, ba, P = self.q, self.bg, self.ba, self.P
         if rest.rest:  # still: the gyro reads its bias (the zero-rate update)
-            dx, P, _, _ = update(P, w - bg, H_zero_rate(s.n), s.rest_sigma ** 2)
+            dx, P, _, _ = update(P, w - bg, H_zero_rate(s.n), s.rest_sigma ** 2, self._unlearnt())
             q, bg, ba = inject(q, bg, ba, dx)
             if not (finite(q, bg, P) and healthy(q, P)):
                 return Status.ERR_NUMERIC
@@ -514,9 +539,15 @@ class BiasEkf:
         sustained = math.sqrt(float(v @ v)) - s.gravity  # what the pre-filter did not average out
         r = (s.accel_sigma ** 2 + self.spread2) * (1.0 + sustained ** 2 / s.dynamic_sigma ** 2)
         y = v - h_gravity(self.q, None, s.gravity)  # z − h: the b_a in z = v + b_a and in h cancel
+        consider, learning = [vertical_gyro_bias(self.q, s.n)], None
+        if self.ba is not None:
+            excitation, learning = accel_bias_observable(self.q, self.v, rest, self.yaw_excitation, dt, s)
+            consider += [np.eye(s.n)[6 + i] for i in range(3) if not learning[i]]
         st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate,
-                         consider=vertical_gyro_bias(self.q, s.n))
+                         consider=np.column_stack(consider))
         if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
+            if learning is not None:
+                self.yaw_excitation, self.accel_bias_learning = excitation, learning
             self.v, self.rest_detector, self.dynamic = v, rest, d2 > s.dynamic_threshold ** 2
             self.n_dynamic += int(self.dynamic)
             e = a_c - self.a_prev  # white noise σ² per axis gives E|e|² = 6σ²; a smooth motion almost 0
@@ -554,7 +585,14 @@ class BiasEkf:
             return Status.ERR_RANGE
         y = np.array([math.cos(yaw), math.sin(yaw)]) - h_heading(self.q, "full")
         return self._apply("heading", y, H_heading_error(self.q, self._s.n), sigma ** 2,
-                           self._s.heading_innovation_gate)
+                           self._s.heading_innovation_gate, self._unlearnt())
+
+    def _unlearnt(self):
+        """The b_a axes the last accel update did not learn, as consider directions (None: every axis
+        learnt, or no b_a): no other update learns them either (accel_bias_observable)."""
+        if self.ba is None or all(self.accel_bias_learning):
+            return None
+        return np.column_stack([np.eye(9)[6 + i] for i in range(3) if not self.accel_bias_learning[i]])
 
     def _apply(self, kind, y, H, r, gate, consider=None) -> Status:
         """An update: record its NIS, apply the χ² gate, commit if the result is healthy (as the C)."""
@@ -591,7 +629,8 @@ class BiasEkf:
                 "P": self.P.copy(), "v": self.v.copy(), "rest": dataclasses.replace(self.rest_detector),
                 "last_dt": self.last_dt, "dynamic": self.dynamic, "initialized": self.initialized,
                 "spread2": self.spread2, "a_prev": self.a_prev.copy(), "gyro_spread2": self.gyro_spread2,
-                "w_prev": self.w_prev.copy(), "w_prev2": self.w_prev2.copy(), "n_w": self.n_w, "level": (self.level_n, self.level_elapsed, self.level_sum2)}
+                "w_prev": self.w_prev.copy(), "w_prev2": self.w_prev2.copy(), "n_w": self.n_w, "level": (self.level_n, self.level_elapsed, self.level_sum2),
+                "yaw_excitation": self.yaw_excitation, "accel_bias_learning": self.accel_bias_learning}
 
     def set_state(self, st: dict) -> None:
         self.q, self.bg, self.P, self.v = st["q"].copy(), st["bg"].copy(), st["P"].copy(), st["v"].copy()
@@ -602,3 +641,5 @@ class BiasEkf:
         self.gyro_spread2, self.w_prev = st.get("gyro_spread2", 0.0), st.get("w_prev", np.zeros(3)).copy()
         self.w_prev2, self.n_w = st.get("w_prev2", np.zeros(3)).copy(), st.get("n_w", 0)
         self.level_n, self.level_elapsed, self.level_sum2 = st.get("level", (0, 0.0, 0.0))
+        self.yaw_excitation = st.get("yaw_excitation", 0.0)  # absent: 0, as the C's set_state
+        self.accel_bias_learning = st.get("accel_bias_learning", (False, False, False))

@@ -37,21 +37,23 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # Budgets (M4F instructions per full 200 Hz step through hf_bias_run_batch with both gates: predict + accel
 # update, heading every 10th, rest detection; linked text of runtime + trigonometry + kernels; worst stack
 # from the library's entry points). The default model's targets (the gyro-bias model: a step <= 2,000
-# instructions, text <= 12 KB, stack <= 512 B) are met: 1,360 measured in one call of 1,000 samples, 1,405
-# in 1,000 calls of one sample (a flight controller's loop: its own loop and call included), 10,382 B of
-# text with every call linked, 352 B of stack. The budgets are ceilings a little above the measured figures
+# instructions, text <= 12 KB, stack <= 512 B) are met: 1,366 measured in one call of 1,000 samples, 1,411
+# in 1,000 calls of one sample (a flight controller's loop: its own loop and call included), 10,424 B of
+# text with every call linked, 376 B of stack. The budgets are ceilings a little above the measured figures
 # (the levelling window and the measured spreads added 216 instructions and 1.4 KB to the gyro-bias model;
-# the older 1,200-instruction and 8 KB targets of this model are no longer met): steps 1,420 (b_g) and
-# 2,170 (b_a: 2,108; 2,153), the separate calls (hf_bias_predict + hf_bias_update_accel, heading every 10th,
-# gates off; each call its own health test) 1,570 and 2,560 (1,559.8; 2,547.6), text 9,600 B (b_g built
-# alone, -DHF_BIAS_WITH_ACCEL_BIAS=0: 9,584 B), 13,250 B (b_a alone: 13,222 B), 17,500 B (both: 17,488 B),
-# every call linked (bias_api_main.c: save/restore, restart, the getters) 10,400 B and 13,980 B (10,382 B;
-# 13,956 B). (The counts have a fraction: the batch call's own entry and exit over its 1,000 samples.)
+# the older 1,200-instruction and 8 KB targets of this model are no longer met; learning b_a only where it
+# is observable added ~250 instructions and 0.7 KB to the b_a model, 6 and 42 B to the other): steps 1,420
+# (b_g) and 2,450 (b_a: 2,358; 2,403), the separate calls (hf_bias_predict + hf_bias_update_accel, heading
+# every 10th, gates off; each call its own health test) 1,580 and 2,900 (1,567.0; 2,856.5), text 9,620 B (b_g
+# built alone, -DHF_BIAS_WITH_ACCEL_BIAS=0: 9,600 B), 14,000 B (b_a alone: 13,960 B), 18,300 B (both:
+# 18,250 B), every call linked (bias_api_main.c: save/restore, restart, the getters) 10,440 B and 14,760 B
+# (10,424 B; 14,720 B). (The counts have a fraction: the batch call's own entry and exit over its 1,000
+# samples.)
 # Where they go: docs/bias_filter.md "Cost on the M4F".
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
 # figures have 0-40 B of margin, so another compiler version can fail them without a regression.
-BUDGET = {"step_g": 1420, "step_ga": 2170, "calls_g": 1570, "calls_ga": 2560, "text_g": 9600, "text_ga": 13250,
-          "text_all": 17500, "text_g_api": 10400, "text_ga_api": 13980, "stack": 512}
+BUDGET = {"step_g": 1420, "step_ga": 2450, "calls_g": 1580, "calls_ga": 2900, "text_g": 9620, "text_ga": 14000,
+          "text_all": 18300, "text_g_api": 10440, "text_ga_api": 14760, "stack": 512}
 
 
 def _run(cmd, **kw):
@@ -185,7 +187,7 @@ def test_qemu_run_equals_host_float_build_bit_for_bit(arm, tmp_path, accel_bias)
     (tmp_path / "hf_bias_check_inputs.h").write_text(
         "#include <stdint.h>\n"
         f"#define HF_CHECK_N {len(samples)}u\n"
-        f"static const uint32_t hf_check_settings[26] = {{{', '.join(f'0x{w:08x}u' for w in words)}}};\n"
+        f"static const uint32_t hf_check_settings[27] = {{{', '.join(f'0x{w:08x}u' for w in words)}}};\n"
         f"static const uint32_t hf_check_init[4] = {{{', '.join(f'0x{int(u):08x}u' for u in _bits(list(acc0) + [yaw0]))}}};\n"
         f"static const uint32_t hf_check_samples[{len(samples)}][10] = {{\n{rows}\n}};\n")
     elf = _link(arm, "all", "bias_check_main.c", f"check_{int(accel_bias)}.elf", [tmp_path])

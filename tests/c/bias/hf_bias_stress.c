@@ -85,6 +85,8 @@ static void nulls(void)
     expect(hf_bias_get_accel_bias(NULL, v) == HF_ERR_ARG && hf_bias_get_attitude_sigma(&f, NULL) == HF_ERR_ARG, "getters");
     expect(hf_bias_get_state(&f, NULL) == HF_ERR_ARG && hf_bias_set_state(NULL, &st) == HF_ERR_ARG, "state NULL");
     expect(hf_bias_get_rest(&f, NULL) == HF_ERR_ARG && hf_bias_get_counters(NULL, &c) == HF_ERR_ARG, "rest NULL");
+    expect(hf_bias_get_accel_bias_learning(&f, NULL) == HF_ERR_ARG &&
+           hf_bias_get_accel_bias_learning(NULL, &u) == HF_ERR_ARG, "learning NULL");
     expect(hf_bias_get_flags(&f, &u) == HF_OK && hf_bias_get_accel_innovation(&f, NULL) == HF_ERR_ARG, "flags");
 }
 

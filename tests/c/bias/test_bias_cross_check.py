@@ -12,8 +12,10 @@ Bounds (docs/bias_filter.md, "Float against double"):
 - float (about 2-3x the 6.0e-6, 1.4e-6, 1.4e-4, 3.5e-4, 7.2e-4 measured when derived; with the levelling
   window and the measured spread 5.9e-6, 1.4e-6, 3.0e-5, 2.6e-5, 4.4e-4; now 5.1e-6, 1.5e-6, 2.0e-5, 2.1e-5,
   4.0e-4, docs/bias_filter.md): q 1e-5, b_g 5e-6 rad/s, b_a 1.5e-4 m/s² and v 1.5e-4 m/s² (7x the measured:
-  3e-4 and 1e-3 had become 15x and 48x), P 2e-3 relative (b_g model: b_a 0, not a state, and P 5e-4,
-  7x its 7.1e-5, where 2e-3 was 28x). Float keeps q, b and v to
+  3e-4 and 1e-3 had become 15x and 48x), P 5e-3 relative (2.5x the 2.0e-3 since b_a is learnt only where
+  observable: the unlearnt axes' columns are restored from differences of nearly equal P entries, whose
+  tilt–b_a correlations approach ±1; b_g model: b_a 0, not a state, and P 5e-4, 7x its 7.1e-5, where 2e-3
+  was 28x). Float keeps q, b and v to
   ~6e-8 relative per step; the accelerometer pulls the tilt back every sample, but the yaw and the vertical
   bias only return through the heading updates and b_a only as the yaw turns, so their rounding
   random-walks over those time constants (hundreds to thousands of steps: ~6e-8·√2000 ≈ 3e-6 rad); P's
@@ -40,7 +42,7 @@ DOUBLE_CONDITION = {False: dict(q=0.3, bg=0.3, ba=0.0, v=10.0, P=5.0),  # b_g: b
                     True: dict(q=2.0, bg=0.3, ba=10.0, v=5.0, P=50.0)}  # b_g + b_a
 SCALE = dict(q=1.0, bg=1.0, ba=G, v=G, P=1.0)
 FLOAT_BOUNDS = {False: dict(q=1e-5, bg=5e-6, ba=0.0, v=1.5e-4, P=5e-4),  # b_a not a state; P 7.1e-5 measured
-                True: dict(q=1e-5, bg=5e-6, ba=1.5e-4, v=1.5e-4, P=2e-3)}
+                True: dict(q=1e-5, bg=5e-6, ba=1.5e-4, v=1.5e-4, P=5e-3)}
 # the recorded innovations (y, S, NIS relative to 1 + their size) over 1500 steps of double, scale g (y is a
 # difference of accelerometer-sized vectors): measured 7.0e-13 / 4.0e-13 (b_g / b_g+b_a), conditions 8.3 / 4.8
 INNOVATION_CONDITION = {False: 50.0, True: 30.0}
