@@ -20,7 +20,8 @@ from hoverfuse.pyref.vision.camera import CameraModel
 __all__ = [
     "SequenceError", "FrameError", "FrameSizeError", "ImuSensor", "ImuData", "CameraData", "GroundTruth", "Sequence",
     "read_sequence", "read_imu", "read_camera", "read_groundtruth", "load_frame",
-    "write_imu", "write_camera_index", "write_groundtruth", "mav0_dir",
+    "write_imu", "write_camera_index", "write_groundtruth", "mav0_dir", "camera_timing", "check_readout",
+    "frame_interval",
 ]
 
 IMU_COLUMNS = ["timestamp", "w_RS_S_x", "w_RS_S_y", "w_RS_S_z", "a_RS_S_x", "a_RS_S_y", "a_RS_S_z"]
@@ -86,6 +87,14 @@ class CameraData:
     n_missing: int = 0  # index entries whose image file does not exist (load_frame raises for them)
     # sensor.yaml's timeshift_cam_imu (s, Kalibr's: t_imu = t_cam + S), None when it states none
     timeshift_cam_imu: float | None = None
+    # sensor.yaml's line_delay (s per row, Kalibr's rolling-shutter key: row y is read at the stamp + y ·
+    # line_delay), None when it states none: a global shutter, as 0 is
+    line_delay: float | None = None
+
+    @property
+    def readout_s(self) -> float:
+        """The rolling shutter's readout, first row to last (s): line_delay × rows; 0 for a global shutter."""
+        return 0.0 if not self.line_delay else float(self.line_delay) * int(self.camera.height)
 
 
 @dataclass
@@ -331,17 +340,49 @@ def read_camera(path, name: str = "cam0") -> CameraData:
             raise SequenceError(f"{csv}: line {n}, column 2: empty filename")
         files.append(base / cells[1])
     n_missing = sum(not f.is_file() for f in files)
-    return CameraData(t_ns=t, files=files, camera=camera, n_missing=n_missing, timeshift_cam_imu=_timeshift(y, data))
+    timing = camera_timing(y, data, camera.height, frame_interval(t, camera.rate_hz))
+    return CameraData(t_ns=t, files=files, camera=camera, n_missing=n_missing, **timing)
 
 
-def _timeshift(path: Path, data: dict) -> float | None:
-    """sensor.yaml's ``timeshift_cam_imu`` (Kalibr's camchain key: t_imu = t_cam + S, in s), None if absent."""
-    if "timeshift_cam_imu" not in data:
-        return None
-    v = _field(path, data, "timeshift_cam_imu")
-    if not math.isfinite(v):
-        raise SequenceError(f"{path}: field 'timeshift_cam_imu' = {data['timeshift_cam_imu']!r} is not finite")
-    return v
+def camera_timing(path, data: dict, rows: int, frame_interval_s: float) -> dict:
+    """A cam0 sensor.yaml's timing fields, checked: ``timeshift_cam_imu`` (Kalibr's camchain key, t_imu =
+    t_cam + S, in s; any finite number) and ``line_delay`` (Kalibr's rolling-shutter key, s per row; finite,
+    ≥ 0, and its readout line_delay × rows shorter than the frame interval). Each is None when absent."""
+    path = Path(path)
+    out = {"timeshift_cam_imu": None, "line_delay": None}
+    if "timeshift_cam_imu" in data:
+        v = _field(path, data, "timeshift_cam_imu")
+        if not math.isfinite(v):
+            raise SequenceError(f"{path}: field 'timeshift_cam_imu' = {data['timeshift_cam_imu']!r} is not finite")
+        out["timeshift_cam_imu"] = v
+    if "line_delay" in data:
+        v = _field(path, data, "line_delay")
+        try:
+            check_readout(v * rows, frame_interval_s)
+        except ValueError as exc:
+            raise SequenceError(f"{path}: field 'line_delay' = {data['line_delay']!r} s per row: {exc}") from None
+        out["line_delay"] = v
+    return out
+
+
+def check_readout(readout_s: float, frame_interval_s: float) -> float:
+    """A rolling shutter's readout (s), returned when finite, ≥ 0 and shorter than the frame interval (a
+    sensor reads one frame's rows before the next frame starts); ValueError saying which it is not."""
+    if not math.isfinite(readout_s):
+        raise ValueError(f"the readout {readout_s} s is not finite")
+    if readout_s < 0:
+        raise ValueError(f"the readout {readout_s} s is negative")
+    if readout_s >= frame_interval_s:
+        raise ValueError(f"the readout {readout_s * 1e3:.6g} ms is not shorter than the frame interval "
+                         f"{frame_interval_s * 1e3:.6g} ms")
+    return float(readout_s)
+
+
+def frame_interval(t_ns: np.ndarray, rate_hz: float) -> float:
+    """The frames' interval (s): the median of their stamps' steps, or 1 / rate_hz with fewer than 2 frames."""
+    if t_ns is not None and len(t_ns) >= 2:
+        return float(np.median(np.diff(np.asarray(t_ns, dtype=np.int64)))) * 1e-9
+    return 1.0 / float(rate_hz)
 
 
 def read_groundtruth(path) -> GroundTruth:
@@ -449,8 +490,11 @@ def write_imu(seq_root, imu: ImuData) -> Path:
     return d
 
 
-def write_camera_index(seq_root, t_ns, filenames, camera: CameraModel) -> Path:
-    """``mav0/cam0/{data.csv, sensor.yaml}`` and an empty ``data/`` folder for the images; returns cam0."""
+def write_camera_index(seq_root, t_ns, filenames, camera: CameraModel, timing: dict | None = None) -> Path:
+    """``mav0/cam0/{data.csv, sensor.yaml}`` and an empty ``data/`` folder for the images; returns cam0.
+
+    ``timing``: sensor.yaml's timing fields (``timeshift_cam_imu``, ``line_delay``: :func:`camera_timing`),
+    written after the camera's when not None."""
     d = mav0_dir(seq_root) / "cam0"
     names = [str(n) for n in filenames]
     t = [int(v) for v in np.asarray(t_ns, dtype=np.int64)]
@@ -461,7 +505,8 @@ def write_camera_index(seq_root, t_ns, filenames, camera: CameraModel) -> Path:
     (d / "data").mkdir(parents=True, exist_ok=True)
     (d / "data.csv").write_text(CAM_HEADER + "\n" + "".join(f"{a},{b}\n" for a, b in zip(t, names)),
                                 encoding="utf-8", newline="")
-    _write_yaml(d / "sensor.yaml", camera.to_sensor_yaml())
+    fields = {k: float(v) for k, v in (timing or {}).items() if v is not None}
+    _write_yaml(d / "sensor.yaml", {**camera.to_sensor_yaml(), **fields})
     return d
 
 
