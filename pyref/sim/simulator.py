@@ -15,7 +15,8 @@ IMU sample) and OUT/simulation.yaml (what was simulated).
   The fast-yaw scenario averages sub-frame renders over a 5 ms exposure (motion blur; up to 5, as
   many as the motion during the exposure needs, so hovering frames still cost one render).
 - Conditions of a real flight (docs/simulator.md): propeller vibration on the IMU (``vibration.py``),
-  a rolling shutter (row r seen at the frame stamp + r · readout / height, rendered per band of rows),
+  a rolling shutter (row r seen at the frame stamp + r · readout / height, rendered per band of rows; the
+  per-row time goes into cam0/sensor.yaml as Kalibr's ``line_delay``, as a calibrated camera states it),
   exposure blur, climbs, fast turns and tilts; the scenarios vibration, flight and aggressive set them,
   and --vibration, --rolling-shutter-ms and --exposure-ms set each on any scenario. The ground truth
   stays the true motion.
@@ -237,9 +238,10 @@ class FrameRenderer:
         return self.render_floor(self.texture, self.camera, R_WC, p_WC, self.mpt, supersample=2)
 
     def _render_rolling(self, t: float) -> np.ndarray:
-        """Row r seen at t + r · line_time (line_time = readout / height), rendered per band of rows."""
+        """Row r seen at t + r · line_time (line_time = readout / height, sensor.yaml's line_delay), rendered
+        per band of rows."""
         height = self.camera.height
-        line_time = self.fx.rolling_shutter_s / height
+        line_time = line_delay(self.fx, self.camera)
         band = self.band_rows(t)
         starts = np.arange(0, height, band)
         ends = np.minimum(starts + band, height)
@@ -273,6 +275,13 @@ class FrameRenderer:
             cv2.randn(noise, 0.0, float(fx.noise_sigma))
             img += noise
         return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+
+def line_delay(effects: ImageEffects, camera: CameraModel) -> float | None:
+    """cam0/sensor.yaml's line_delay (Kalibr's rolling-shutter key, s per row): the renderer's line time,
+    readout / height, with which row r is seen at the stamp + r · line_delay; None (not written) for a global
+    shutter, so those sensor.yaml files stay as they were."""
+    return effects.rolling_shutter_s / camera.height if effects.rolling_shutter_s > 0 else None
 
 
 def _load_render():
@@ -411,7 +420,7 @@ def _render_frames(out: Path, traj: Trajectory, cam_t: np.ndarray, texture, widt
         mpt = TEXTURE_SIZE_M / max(tex.shape)  # an image file also spans ~1 m
     stamps = cam_t - np.int64(shift_ns)
     names = [f"{int(t)}.png" for t in stamps]
-    cam_dir = asl.write_camera_index(out, stamps, names, camera)
+    cam_dir = asl.write_camera_index(out, stamps, names, camera, {"line_delay": line_delay(effects, camera)})
     renderer = FrameRenderer(traj, camera, tex, mpt, effects, seed, render.render_floor)
 
     def one(i: int) -> None:
