@@ -8,7 +8,8 @@ DIR gets what ``firmware_c/examples/hf_example.c`` reads:
   (model 0 radial-tangential, 1 equidistant), the camera as the pipeline gives it to the C (relative to the
   IMU, as ``asl.read_sequence`` re-expresses it);
 - ``data.csv``: ``timestamp_ns,file`` per frame (on the IMU's clock: the stamp plus the cam0 sensor.yaml's
-  ``timeshift_cam_imu``, as ``hoverfuse run`` uses it), with one 8-bit binary PGM per frame (``00000.pgm``, …), or
+  ``timeshift_cam_imu`` and half its rolling-shutter readout, ``line_delay`` x rows, as ``hoverfuse run`` uses
+  them), with one 8-bit binary PGM per frame (``00000.pgm``, …), or
   with ``--raw`` ``timestamp_ns`` lines and the frames one after the other in ``frames.raw``;
 - ``imu.csv``: the sequence's ``mav0/imu0/data.csv`` as it is (hf_example's input format already).
 
@@ -81,7 +82,8 @@ def export(seq_dir, out, raw: bool = False, overwrite: bool = False) -> dict:
         raise ValueError(f"{seq.root}: no camera frames (mav0/cam0) to export")
     with output_folder.building(out, overwrite, "export-c-input", _exported) as tmp:
         frames = (read_frame(seq.cam, i) for i in range(len(seq.cam.t_ns)))
-        t_imu = time_offset.frame_times(seq.cam.t_ns, time_offset.resolve(seq.cam, None)[0])
+        t_imu = time_offset.frame_times(seq.cam.t_ns, time_offset.resolve(seq.cam, None)[0],
+                                        time_offset.resolve_readout(seq.cam, None)[0])
         write_camera_dir(tmp, seq.cam.camera, t_imu, frames, raw=raw)
         shutil.copyfile(seq.root / "mav0" / "imu0" / "data.csv", tmp / "imu.csv")
     c = seq.cam.camera

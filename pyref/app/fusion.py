@@ -84,6 +84,9 @@ class RunConfig:
     # s, Kalibr's t_imu = t_cam + S: a frame is used at its stamp + S (time_offset.py); None: the cam0
     # sensor.yaml's timeshift_cam_imu, else 0
     cam_time_offset: float | None = None
+    # s, a rolling shutter's readout, first row to last: a frame is used at its middle row's time, stamp + S +
+    # readout/2 (time_offset.py); None: the cam0 sensor.yaml's line_delay x rows, else 0 (a global shutter)
+    cam_readout: float | None = None
 
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
@@ -108,6 +111,7 @@ class RunConfig:
         if self.latency_compensation not in heading_latency.COMPENSATION:
             raise ValueError(f"latency compensation must be one of {heading_latency.COMPENSATION}")
         time_offset.resolve(None, self.cam_time_offset)  # raises if not finite
+        time_offset.resolve_readout(None, self.cam_readout)  # raises if not finite or negative
         return self
 
 
@@ -145,8 +149,9 @@ class Fusion:
         self.tracks = (self.fused, self.imu_only)
         # every frame time below (association, visual_yaw.csv, the evaluation) is on the IMU's clock
         self.cam_offset = time_offset.resolve(seq.cam, config.cam_time_offset)
-        self.log = FrameLog(time_offset.frame_times(seq.cam.t_ns, self.cam_offset[0]) if seq.cam is not None
-                            else np.zeros(0, np.int64))
+        self.cam_readout = time_offset.resolve_readout(seq.cam, config.cam_readout)
+        self.log = FrameLog(time_offset.frame_times(seq.cam.t_ns, self.cam_offset[0], self.cam_readout[0])
+                            if seq.cam is not None else np.zeros(0, np.int64))
         self.visual = None  # made at the first frame, from the filter's yaw then
         self.visual_s = 0.0
         self.sigma_scale = heading_weight.sigma_scale_for(config.model, self.log.t_ns, config.visual_correlation_s)
@@ -321,6 +326,7 @@ def run_summary(seq: asl.Sequence, config: RunConfig, settings: EkfSettings, fus
                    "skipped": {r: c for r, c in sorted(log.reasons.items()) if r != "ok"}},
         "heading_updates": log.headings,
         "cam_time_offset": {"s": fusion.cam_offset[0], "source": fusion.cam_offset[1]},
+        "cam_readout": {"s": fusion.cam_readout[0], "source": fusion.cam_readout[1]},
         "rejected_calls": {"fused": fusion.fused.rejections, "imu_only": fusion.imu_only.rejections},
         "imu_gaps_bridged": int(np.count_nonzero(np.diff(seq.imu.t_ns) > settings.dt_max * 1e9)),
         "timing": {**{k: round(v, 4) for k, v in timing.items()},

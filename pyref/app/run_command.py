@@ -79,6 +79,9 @@ def register(subparsers) -> None:
                    help="s, the camera-IMU time offset in Kalibr's convention t_imu = t_cam + S (timeshift_cam_imu; "
                         "hoverfuse calibrate-time estimates it): each frame is used at its stamp + S (default: the "
                         "cam0 sensor.yaml's timeshift_cam_imu, else 0)")
+    p.add_argument("--readout", type=float, default=None, metavar="S",
+                   help="s, a rolling shutter's readout, first row to last: each frame is used at its middle row, "
+                        "stamp + offset + S/2 (default: the cam0 sensor.yaml's line_delay x rows, else 0: global shutter)")
     p.add_argument("--imu-only", action="store_true",
                    help="leave the camera out on purpose (said on the console); without it, a run in which no "
                         "frame gives a visual yaw stops with the counts")
@@ -99,7 +102,7 @@ def _main(args) -> int:
                        decode_threads=args.decode_threads, progress=not args.no_progress,
                        heading_latency=args.heading_latency,
                        latency_compensation=args.latency_compensation,
-                       cam_time_offset=args.cam_time_offset).validate()
+                       cam_time_offset=args.cam_time_offset, cam_readout=args.readout).validate()
     bag = rosbag.bag_options(args)
     with output_folder.building(args.out, args.overwrite, "run", run_owned) as tmp:
         if len(args.sequence) > 1:

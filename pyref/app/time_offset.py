@@ -4,7 +4,9 @@ Convention (Kalibr's ``timeshift_cam_imu``): ``t_imu = t_cam + S``. A frame stam
 was taken at ``t_cam + S`` on the IMU's clock, so a run places it there (:func:`frame_times`): the frame ->
 IMU-sample association, the visual_yaw.csv times and so the evaluation of the visual yaw against the ground
 truth (whose clock is the IMU's) all use the shifted time. S comes from ``hoverfuse run --cam-time-offset S``,
-else from the cam0 sensor.yaml's ``timeshift_cam_imu``, else 0 (:func:`resolve`).
+else from the cam0 sensor.yaml's ``timeshift_cam_imu``, else 0 (:func:`resolve`). A rolling shutter's frame
+is used at its middle row's time, readout/2 later (``--readout``, else the sensor.yaml's ``line_delay`` x
+rows, Kalibr's per-row key, else 0: :func:`resolve_readout`).
 
 The estimate (:func:`estimate`): the paper-mode visual yaw (Algorithm 1, the C backend by default) gives each
 frame's body-yaw change since its reference frame, dψ_i over the camera interval (t_a, t_b]. The gyro gives
@@ -20,9 +22,10 @@ then once more after dropping the increments whose residual exceeds OUTLIER_MADS
 
 A rolling shutter reads the rows one after another from the stamp on; the visual yaw, from patches all
 over the image, is then that of the middle rows, and the fit gives the middle row's offset, S + readout/2.
-Given the readout (``--readout-ms``), calibrate-time subtracts readout/2 and reports the stamp's offset S,
-the first row's, which is what the simulator's truth states and what the run was measured to need in paper
-mode (docs/time_offset.md).
+Given the readout (``--readout``, else the cam0 sensor.yaml's ``line_delay`` x rows: :func:`resolve_readout`),
+calibrate-time subtracts readout/2 and reports the stamp's offset S, the first row's: the offset on top of
+the readout, which is what the simulator's truth states and what a run given the same readout needs, since
+the run itself adds readout/2 to every frame time (:func:`frame_times`; docs/time_offset.md).
 
 Only the rate's changes carry the shift (a constant rate turns every interval by the same angle, whatever
 S): the estimate needs turns of 0.5 rad/s that start and stop. A sequence whose fastest frame-interval
@@ -55,9 +58,10 @@ def to_ns(offset_s: float) -> int:
     return int(round(float(offset_s) * 1e9))
 
 
-def frame_times(t_cam_ns: np.ndarray, offset_s: float) -> np.ndarray:
-    """Frame stamps on the IMU's clock: t_imu = t_cam + S (int64 ns)."""
-    return np.asarray(t_cam_ns, dtype=np.int64) + np.int64(to_ns(offset_s))
+def frame_times(t_cam_ns: np.ndarray, offset_s: float, readout_s: float = 0.0) -> np.ndarray:
+    """The times the frames were seen, on the IMU's clock (int64 ns): t_cam + S, and with a rolling shutter
+    whose rows are read over ``readout_s`` from the stamp on, the middle row's, t_cam + S + readout/2."""
+    return np.asarray(t_cam_ns, dtype=np.int64) + np.int64(to_ns(offset_s + readout_s / 2))
 
 
 def resolve(cam: asl.CameraData | None, override: float | None) -> tuple[float, str]:
@@ -70,6 +74,21 @@ def resolve(cam: asl.CameraData | None, override: float | None) -> tuple[float, 
     if cam is not None and cam.timeshift_cam_imu is not None:
         return float(cam.timeshift_cam_imu), "cam0/sensor.yaml timeshift_cam_imu"
     return 0.0, "none (0)"
+
+
+def resolve_readout(cam: asl.CameraData | None, override: float | None) -> tuple[float, str]:
+    """(the rolling shutter's readout in s, where it came from): ``override`` (--readout), else the cam0
+    sensor.yaml's line_delay × rows, else 0 (a global shutter). An override is checked as the file's field
+    is (asl.check_readout: finite, ≥ 0, shorter than the frame interval)."""
+    if override is not None:
+        interval = math.inf if cam is None or cam.camera is None else asl.frame_interval(cam.t_ns, cam.camera.rate_hz)
+        try:
+            return asl.check_readout(float(override), interval), "--readout"
+        except ValueError as exc:
+            raise ValueError(f"--readout {override}: {exc}") from None
+    if cam is not None and cam.line_delay:
+        return cam.readout_s, f"cam0/sensor.yaml line_delay x {cam.camera.height} rows"
+    return 0.0, "none (0: global shutter)"
 
 
 # ------------------------------------------------------------------------------------------ estimate
@@ -231,17 +250,18 @@ def _fit(p: _Problem, s: float, r: np.ndarray, bias: float, peak: float) -> Fit:
 
 
 def calibrate(seq_path, search_s: float = SEARCH_S, backend: str = "c", min_turn_rate: float = MIN_TURN_RATE,
-              decode_threads: int = 2, readout_s: float = 0.0) -> tuple[Fit, Increments, asl.Sequence]:
-    """Read the sequence, run the visual yaw and fit the shift; with a rolling shutter's ``readout_s``, the
-    Fit's offset is the first row's (the stamp's), the fitted middle row's less readout_s / 2."""
-    if not (math.isfinite(readout_s) and readout_s >= 0):
-        raise ValueError("the readout time must be a finite number >= 0")
+              decode_threads: int = 2, readout_s: float | None = None) -> tuple[Fit, Increments, asl.Sequence]:
+    """Read the sequence, run the visual yaw and fit the shift. With a rolling shutter's readout
+    (``readout_s``, else the cam0 sensor.yaml's line_delay x rows: :func:`resolve_readout`), the Fit's offset
+    is the first row's (the stamp's), the fitted middle row's less readout / 2: the offset on top of the
+    readout, the one a run given the same readout needs."""
     seq = asl.read_sequence(seq_path, groundtruth=False)
     if seq.cam is None:
         raise ValueError(f"{seq_path}: no mav0/cam0: nothing to calibrate against the IMU")
+    readout, _ = resolve_readout(seq.cam, readout_s)
     inc = visual_increments(seq, backend, decode_threads)
     fit = estimate(seq, inc, search_s, GRID_STEP_S, min_turn_rate)
-    return replace(fit, offset_s=fit.offset_s - readout_s / 2, readout_s=readout_s), inc, seq
+    return replace(fit, offset_s=fit.offset_s - readout / 2, readout_s=readout), inc, seq
 
 
 # ------------------------------------------------------------------------------------------ CLI
@@ -257,17 +277,21 @@ def register(subparsers) -> None:
                    help="search the offset in [-S, +S] seconds (default %(default)s)")
     p.add_argument("--visual-backend", choices=("c", "python"), default="c",
                    help="the paper-mode visual yaw's implementation (default c, fast)")
-    p.add_argument("--readout-ms", type=float, default=0.0, metavar="MS",
-                   help="rolling shutter: first to last row (ms); the result is then the stamp's (first row's) "
-                        "offset, the fitted middle row's less MS/2 (default 0: a global shutter)")
+    readout = p.add_mutually_exclusive_group()
+    readout.add_argument("--readout", type=float, default=None, metavar="S",
+                         help="s, a rolling shutter's readout, first row to last; the result is then the stamp's "
+                              "(first row's) offset, on top of the readout: the fitted middle row's less S/2 "
+                              "(default: the cam0 sensor.yaml's line_delay x rows, else 0: a global shutter)")
+    readout.add_argument("--readout-ms", type=float, default=None, metavar="MS", help="--readout in ms")
     p.add_argument("--min-turn-rate", type=float, default=MIN_TURN_RATE, metavar="RAD_S",
                    help="refuse a sequence whose fastest turn is slower (rad/s, default %(default)s)")
     p.set_defaults(func=_main)
 
 
 def _main(args) -> int:
+    readout = args.readout if args.readout_ms is None else args.readout_ms * 1e-3
     fit, inc, seq = calibrate(args.sequence, args.range, args.visual_backend, args.min_turn_rate,
-                              readout_s=args.readout_ms * 1e-3)
+                              readout_s=readout)
     stated = seq.cam.timeshift_cam_imu
     print(f"hoverfuse calibrate-time: {inc.frames} frames, {fit.used} visual yaw changes fitted "
           f"({fit.dropped} outliers dropped), fastest turn {fit.peak_rate:.2f} rad/s, search ±{args.range * 1e3:.0f} ms",
@@ -275,8 +299,13 @@ def _main(args) -> int:
     print(f"hoverfuse calibrate-time: residual rms {fit.rms:.2e} rad, gyro-minus-visual rate {fit.bias:+.2e} "
           f"rad/s, standard error {fit.sigma_s * 1e3:.3f} ms"
           + (f"; sensor.yaml states {stated:.6f} s" if stated is not None else ""), file=sys.stderr)
+    source = resolve_readout(seq.cam, readout)[1]
     if fit.readout_s > 0:
-        print(f"hoverfuse calibrate-time: middle row's offset {fit.mid_row_s:.6f} s, less half the "
-              f"{args.readout_ms:g} ms readout: the stamp's", file=sys.stderr)
+        print(f"hoverfuse calibrate-time: rolling shutter, readout {fit.readout_s * 1e3:g} ms ({source}): the "
+              f"result is the stamp's (first row's) offset, on top of the readout: the middle row's fitted "
+              f"{fit.mid_row_s:.6f} s less half the readout", file=sys.stderr)
+    else:
+        print(f"hoverfuse calibrate-time: global shutter (readout {source}): the result is the frames' "
+              f"offset", file=sys.stderr)
     print(f"timeshift_cam_imu: {fit.offset_s:.6f}")
     return 0
