@@ -8,7 +8,8 @@
 - Ground truth: ``geometry_msgs/PoseStamped``, ``TransformStamped`` or ``nav_msgs/Odometry`` (the body's pose
   in the world).
 - Camera calibration: a cam0 ``sensor.yaml`` (``--calibration``), else the first ``CameraInfo``, whose mounting
-  is then assumed downward (camera x = body x, z = −body z) and said so in the report. IMU noise: an imu0
+  is then assumed downward (camera x = body x, z = −body z) and said so in the report. The calibration's
+  ``timeshift_cam_imu`` and ``line_delay`` (Kalibr's keys) go into the sequence's cam0 sensor.yaml. IMU noise: an imu0
   ``sensor.yaml`` (``--imu-calibration``), else EuRoC's ADIS16448 figures.
 
 Topics are chosen by message type when one topic of the type exists. Times are the header stamps; within a
@@ -324,9 +325,16 @@ def _write_sequence(bag: Path, out: Path, conv: _Converter, calibration, imu_cal
 def _write_frames(bag: Path, out: Path, conv: _Converter, calibration):
     t_f, entries = conv.frames.sorted()
     rate = _rate(t_f, 20.0)
+    timing = None
     if calibration is not None:
-        camera = CameraModel.from_sensor_yaml(_read_yaml(calibration))
+        data = _read_yaml(calibration)
+        camera = CameraModel.from_sensor_yaml(data)
         source = str(calibration)
+        try:  # the time offset and the rolling shutter's line delay go over as they are (checked)
+            timing = asl.camera_timing(calibration, data, camera.height,
+                                       asl.frame_interval(t_f, camera.rate_hz))
+        except asl.SequenceError as exc:
+            raise BagError(str(exc)) from None
     elif conv.info is not None:
         camera = camera_from_info(conv.info, rate)
         source = f"{conv.topics.camera_info} (CameraInfo); mounting assumed downward: give --calibration for T_BS"
@@ -337,7 +345,7 @@ def _write_frames(bag: Path, out: Path, conv: _Converter, calibration):
         (name, (h, w)), n = wrong[0], len(wrong)
         raise BagError(f"{bag}: {conv.topics.image} frame {name.removesuffix('.png')} ns is {w}x{h}, "
                        f"the calibration says {camera.width}x{camera.height} ({n} frame(s) of the wrong size)")
-    asl.write_camera_index(out, t_f, [e[0] for e in entries], camera)
+    asl.write_camera_index(out, t_f, [e[0] for e in entries], camera, timing)
     counts = {"frames": len(t_f), "corrupt_image": conv.corrupt, **conv.frames.counts()}
     return counts, source
 
