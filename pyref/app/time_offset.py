@@ -49,6 +49,10 @@ REFINE_TOL_S = 1e-7     # golden-section stop (s)
 # 0.5 rad/s turn seen through the gyro's bias and noise (a sequence turning at exactly 0.5 rad/s passes)
 MIN_TURN_RATE = 0.45
 OUTLIER_MADS = 5.0      # residuals beyond this many robust sigmas (1.4826 MAD) are dropped once
+# neighbouring frames' visual errors are correlated (the paper-mode yaw's error follows the motion: lag-1
+# correlation 0.56-0.61 on the aggressive flights, docs/time_offset.md); the correlated standard error
+# sums the score's autocovariances up to this many frames, with Bartlett weights (Newey-West)
+CORRELATION_LAGS = 3
 # frame gates that keep the reference frame (the frame is not registered and does not become one)
 GATE_REASONS = ("no_image", "dark", "saturated", "textureless")
 
@@ -148,6 +152,8 @@ class Fit:
     dropped: int            # outliers dropped
     peak_rate: float        # the fastest mean rate over a frame interval (rad/s)
     readout_s: float = 0.0  # the rolling shutter's readout given: offset_s is then the first row's
+    # the standard error allowing for residuals correlated over CORRELATION_LAGS neighbouring frames
+    sigma_corr_s: float = math.nan
 
     @property
     def mid_row_s(self) -> float:
@@ -246,7 +252,20 @@ def _fit(p: _Problem, s: float, r: np.ndarray, bias: float, peak: float) -> Fit:
     sigma_r = math.sqrt(float(np.dot(r[m], r[m])) / max(n - 2, 1))
     info = float(np.dot(slope[m], slope[m]))
     return Fit(offset_s=s, sigma_s=sigma_r / math.sqrt(info) if info > 0 else math.inf, bias=bias,
-               rms=math.sqrt(float(np.mean(r[m] ** 2))), used=n, dropped=int((~m).sum()), peak_rate=peak)
+               rms=math.sqrt(float(np.mean(r[m] ** 2))), used=n, dropped=int((~m).sum()), peak_rate=peak,
+               sigma_corr_s=_correlated_sigma(slope[m] * r[m], info))
+
+
+def _correlated_sigma(score: np.ndarray, info: float) -> float:
+    """Newey-West standard error of S: √(Σ_l w_l Σ_i u_i u_{i+l}) / Σ g², u = g·r the increments' scores
+    (g = ∂predicted/∂S), w_0 = 1 and w_l = 2 (1 − l / (L + 1)) for l = 1..L. Equal to σ_S's white-noise
+    form, up to the scatter's estimate, when the residuals are independent."""
+    if not info > 0:
+        return math.inf
+    var = float(np.dot(score, score))
+    for lag in range(1, CORRELATION_LAGS + 1):
+        var += 2.0 * (1.0 - lag / (CORRELATION_LAGS + 1)) * float(np.dot(score[:-lag], score[lag:]))
+    return math.sqrt(max(var, 0.0)) / info
 
 
 def calibrate(seq_path, search_s: float = SEARCH_S, backend: str = "c", min_turn_rate: float = MIN_TURN_RATE,
@@ -297,7 +316,8 @@ def _main(args) -> int:
           f"({fit.dropped} outliers dropped), fastest turn {fit.peak_rate:.2f} rad/s, search ±{args.range * 1e3:.0f} ms",
           file=sys.stderr)
     print(f"hoverfuse calibrate-time: residual rms {fit.rms:.2e} rad, gyro-minus-visual rate {fit.bias:+.2e} "
-          f"rad/s, standard error {fit.sigma_s * 1e3:.3f} ms"
+          f"rad/s, standard error {fit.sigma_s * 1e3:.3f} ms ({fit.sigma_corr_s * 1e3:.3f} ms allowing for errors "
+          f"correlated over {CORRELATION_LAGS} frames)"
           + (f"; sensor.yaml states {stated:.6f} s" if stated is not None else ""), file=sys.stderr)
     source = resolve_readout(seq.cam, readout)[1]
     if fit.readout_s > 0:
