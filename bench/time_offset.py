@@ -6,12 +6,15 @@ estimate against the run on time stamps.
 Each case (scenario:seed[:gs], gs = global shutter, --rolling-shutter-ms 0) is simulated once on time;
 each offset S is then the same sequence with its frames stamped S early, exactly what ``hoverfuse
 simulate --cam-time-offset S`` writes (tests/pyref/sim/test_sim_time_offset.py: the same images, the stamps
-S earlier), linked rather than rendered again. Per offset: calibrate-time's estimate against S, given the
-rolling shutter's readout (``--readout-ms``, from simulation.yaml) where there is one, with the middle row's
-offset that the fit measures beside it (S + readout/2 expected); and the fused yaw max error (`hoverfuse
-evaluate`) of the runs: on time stamps without an offset, on the shifted stamps uncorrected, on the
-shifted stamps with the estimate, and with a rolling shutter also with the middle row's offset. The targets: the estimate within 1 ms; the run with it within 1.1x +
-0.002 rad of the run on time stamps.
+S earlier), linked rather than rendered again. Per offset: calibrate-time's estimate against S, with the
+rolling shutter's readout where there is one taken from the sequence's cam0 sensor.yaml (line_delay x rows,
+which simulate writes: checked against simulation.yaml's readout), so the estimate is the offset on top of
+the readout; the middle row's offset that the fit measures is beside it (S + readout/2 expected). And the
+fused yaw max error (`hoverfuse evaluate`) of the runs, each with the readout from sensor.yaml: on time
+stamps without an offset, on the shifted stamps uncorrected, on the shifted stamps with the estimate; with
+a rolling shutter also with the estimate and --readout 0 (the frames at their stamps' time, as before the
+readout was known). The targets: the estimate within 1 ms; the run with it within 1.1x + 0.002 rad of the
+run on time stamps.
 The flights run 30 s (their turns and climbs start earlier in a shorter run) to keep the bench short.
 """
 from __future__ import annotations
@@ -45,7 +48,11 @@ def simulate_case(case: str, root: Path) -> tuple[Path, float]:
     kw = {"rolling_shutter_ms": 0.0} if "gs" in flags else {}
     simulator.simulate(out, duration=DURATION.get(scenario), seed=int(seed), scenario=scenario, **kw)
     meta = yaml.safe_load((out / "simulation.yaml").read_text())
-    return out, float(meta["images"].get("rolling_shutter_ms", 0.0)) * 1e-3
+    readout = float(meta["images"].get("rolling_shutter_ms", 0.0)) * 1e-3
+    stated = asl.read_camera(out / "mav0" / "cam0").readout_s  # what calibrate-time and the run read
+    if abs(stated - readout) > 1e-12:
+        raise RuntimeError(f"{out}: cam0/sensor.yaml states a {stated} s readout, simulation.yaml {readout} s")
+    return out, readout
 
 
 def shifted(seq: Path, offset_s: float, out: Path) -> Path:
@@ -65,8 +72,8 @@ def shifted(seq: Path, offset_s: float, out: Path) -> Path:
     return out
 
 
-def yaw_max(seq: Path, out: Path, offset: float | None, groundtruth: Path) -> float:
-    run(seq, out, RunConfig(progress=False, cam_time_offset=offset))
+def yaw_max(seq: Path, out: Path, offset: float | None, groundtruth: Path, readout: float | None = None) -> float:
+    run(seq, out, RunConfig(progress=False, cam_time_offset=offset, cam_readout=readout))
     return float(evaluate_run(out, groundtruth, plots=False)["fused"]["errors"]["yaw"]["max_abs"])
 
 
@@ -77,14 +84,15 @@ def bench_case(case: str, offsets_ms: list[float], root: Path) -> list[dict]:
     for ms in offsets_ms:
         s = ms * 1e-3
         var = shifted(seq, s, root / f"{seq.name}_{ms:g}ms")
-        fit, _, _ = time_offset.calibrate(var, readout_s=readout)
+        fit, _, _ = time_offset.calibrate(var)  # the readout from cam0/sensor.yaml
         rows.append({"case": case, "readout_ms": readout * 1e3, "true_ms": ms, "mid_ms": fit.mid_row_s * 1e3,
                      "estimate_ms": fit.offset_s * 1e3, "error_ms": (fit.offset_s - s) * 1e3,
-                     "sigma_ms": fit.sigma_s * 1e3, "peak": fit.peak_rate, "on_time": on_time,
+                     "sigma_ms": fit.sigma_s * 1e3, "sigma_corr_ms": fit.sigma_corr_s * 1e3, "peak": fit.peak_rate,
+                     "on_time": on_time,
                      "late": yaw_max(var, root / "run_late", None, seq),
                      "fixed": yaw_max(var, root / "run_fixed", fit.offset_s, seq),
-                     "mid": yaw_max(var, root / "run_mid", fit.mid_row_s, seq) if readout > 0 else None})
-        for d in ("run_late", "run_fixed", "run_mid"):
+                     "stamp": yaw_max(var, root / "run_stamp", fit.offset_s, seq, 0.0) if readout > 0 else None})
+        for d in ("run_late", "run_fixed", "run_stamp"):
             shutil.rmtree(root / d, ignore_errors=True)
     shutil.rmtree(root / "run_on_time")
     return rows
@@ -93,19 +101,22 @@ def bench_case(case: str, offsets_ms: list[float], root: Path) -> list[dict]:
 def render(rows: list[dict]) -> list[str]:
     lines = ["## calibrate-time against the simulated offset, and the fused yaw max error of the runs [rad]", "",
              "| case | readout [ms] | fastest turn [rad/s] | S [ms] | middle row, fitted [ms] | estimate [ms] | error [ms] "
-             "| σ [ms] | on time | shifted, uncorrected | shifted, estimate | estimate / on time "
-             "| shifted, middle row's |",
-             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "| σ [ms] | σ, correlated [ms] | on time | shifted, uncorrected | shifted, estimate | estimate / on time "
+             "| shifted, estimate, --readout 0 |",
+             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         lines.append(f"| {r['case']} | {r['readout_ms']:.0f} | {r['peak']:.2f} | {r['true_ms']:g} | "
                      f"{r['mid_ms']:.3f} | {r['estimate_ms']:.3f} | {r['error_ms']:+.3f} | {r['sigma_ms']:.3f} | "
+                     f"{r['sigma_corr_ms']:.3f} | "
                      f"{r['on_time']:.4f} | {r['late']:.4f} | {r['fixed']:.4f} | {r['fixed'] / r['on_time']:.3f} | "
-                     + ("—" if r["mid"] is None else f"{r['mid']:.4f}") + " |")
+                     + ("—" if r["stamp"] is None else f"{r['stamp']:.4f}") + " |")
     worst = max(abs(r["error_ms"]) for r in rows)
+    z = max(abs(r["error_ms"]) / r["sigma_corr_ms"] for r in rows)
     ok_runs = all(r["fixed"] <= TARGET_RATIO * r["on_time"] + TARGET_ABS for r in rows)
-    lines += ["", "estimate: the fitted middle row's offset less readout/2 (calibrate-time --readout-ms)",
+    lines += ["", "estimate: the fitted middle row's offset less readout/2, the readout from cam0/sensor.yaml's "
+              "line_delay; every run but the last column's adds readout/2 to the frame times",
               f"worst |estimate - S|: {worst:.3f} ms (target <= {TARGET_MS:g} ms): "
-              f"{'met' if worst <= TARGET_MS else 'NOT met'}",
+              f"{'met' if worst <= TARGET_MS else 'NOT met'}; worst |estimate - S| / correlated σ: {z:.2f}",
               f"run with the estimate within {TARGET_RATIO}x + {TARGET_ABS} rad of the run on time stamps in every "
               f"row: {'met' if ok_runs else 'NOT met'}"]
     return lines
