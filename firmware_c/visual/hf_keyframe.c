@@ -55,7 +55,10 @@ size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam
     bins = (size_t)HF_FFT_HALF_BINS(P);
     /* the key windows as whitened spectra, or as pixels (then their spectra are recomputed every pass) */
     key = s->cache_spectra ? bins * sizeof(HfFftComplex) : P * P;
-    return (size_t)s->n_windows * key + 2u * bins * sizeof(HfFftComplex) + 2u * P * P * sizeof(float) + 8u;
+    /* work: the frame window (its pixels, then its spectrum, then the product), a scratch; and without the
+     * cache the key window's recomputed spectrum */
+    return (size_t)s->n_windows * key + (s->cache_spectra ? 1u : 2u) * bins * sizeof(HfFftComplex) +
+           P * P * sizeof(float) + 8u;
 }
 
 HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
@@ -87,9 +90,8 @@ HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, con
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
     t.work_cur = (HfFftComplex *)(void *)base;
-    t.work_ref = t.work_cur + bins;
-    t.work_patch = (float *)(void *)(t.work_ref + bins);
-    t.work_scratch = t.work_patch + (size_t)t.patch * (size_t)t.patch;
+    t.work_ref = s->cache_spectra ? NULL : t.work_cur + bins;  /* the cached spectrum is read in place */
+    t.work_scratch = (float *)(void *)(t.work_cur + (s->cache_spectra ? 1u : 2u) * bins);
     t.spectra = (HfFftComplex *)(void *)(t.work_scratch + (size_t)t.patch * (size_t)t.patch);  /* cache_spectra */
     t.key_pixels = (uint8_t *)(void *)t.spectra;                                         /* or not */
     *k = t;
@@ -141,13 +143,14 @@ static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], fl
     hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
 }
 
-/* Whitened half spectrum of a float P x P patch (destroyed), as hf_phasecorr_features does for 8-bit patches:
- * mean removed, Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). */
-static void float_features(HfKeyframe *k, float *patch, HfFftComplex *out)
+/* Whitened half spectrum of a float P x P patch, as hf_phasecorr_features does for 8-bit patches: mean removed,
+ * Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). The patch may lie
+ * over out (it is read whole before the transform writes out); the scratch holds the packed rows, then |F|. */
+static void float_features(HfKeyframe *k, const float *patch, HfFftComplex *out)
 {
     const int n = k->patch, h = n / 2 + 1, bins = n * h;
     HfFftComplex *packed = (HfFftComplex *)(void *)k->work_scratch;
-    float total = 0.0f, mean, msum = 0.0f, add;
+    float *mag = k->work_scratch, total = 0.0f, mean, msum = 0.0f, add;
     int x, y;
     for (y = 0; y < n; ++y) {  /* row sums first: a pairwise-like order keeps the mean close to numpy's */
         float row = 0.0f;
@@ -166,15 +169,15 @@ static void float_features(HfKeyframe *k, float *patch, HfFftComplex *out)
         }
     }
     hf_fft_rfft2_packed(&k->fft, packed, out);
-    for (x = 0; x < bins; ++x) {  /* |F| kept in the patch (bins <= n * n) */
-        patch[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
-        msum += patch[x];
+    for (x = 0; x < bins; ++x) {  /* |F| kept in the scratch, spent by the transform (bins <= n * n) */
+        mag[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
+        msum += mag[x];
     }
     add = 1e-6f * (msum / (float)bins) + 1e-30f;
     for (y = 0; y < n; ++y) {
         const float gy = k->weight[y] * (1.0f / (float)n);
         for (x = 0; x < h; ++x) {
-            const float sc = (1.0f / (patch[y * h + x] + add)) * (gy * k->weight[x]);
+            const float sc = (1.0f / (mag[y * h + x] + add)) * (gy * k->weight[x]);
             out[y * h + x].re *= sc;
             out[y * h + x].im *= sc;
         }
@@ -209,7 +212,8 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
         k->origin[i][1] = origins[i][1];
         const uint8_t *win = img + (size_t)origins[i][1] * (size_t)stride + (size_t)origins[i][0];
         if (k->settings.cache_spectra) {
-            hf_phasecorr_features(&k->fft, win, stride, k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
+            hf_phasecorr_features(&k->fft, win, stride, k->hann, k->weight, k->work_scratch,
+                                  k->spectra + (size_t)i * bins);
         } else {
             copy_window(k->key_pixels + (size_t)i * (size_t)P * (size_t)P, win, stride, P);
         }
@@ -302,24 +306,28 @@ typedef struct {
     HfPhasecorrPeak peaks[HF_KEYFRAME_MAX_WINDOWS];
 } Pass;
 
-/* Re-sample window i from the frame under its local map and phase-correlate it against the key. */
+/* Re-sample window i from the frame under its local map and phase-correlate it against the key: the patch,
+ * its spectrum and the product all in work_cur (P^2 floats fit in its bins), the key's spectrum read where it
+ * is cached (or recomputed into work_ref from the key's pixels). */
 static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int i, const WindowMap *w,
                              HfPhasecorrPeak *out)
 {
     const float o = -0.5f * (float)(k->patch - 1);  /* window pixel (0, 0) relative to its centre */
     const size_t bins = (size_t)HF_FFT_HALF_BINS(k->patch);
+    const HfFftComplex *ref;
     float A[6];
     A[0] = w->J[0][0]; A[1] = w->J[0][1]; A[2] = (w->J[0][0] * o + w->J[0][1] * o) + w->m[0];
     A[3] = w->J[1][0]; A[4] = w->J[1][1]; A[5] = (w->J[1][0] * o + w->J[1][1] * o) + w->m[1];
-    (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, k->work_patch);
-    float_features(k, k->work_patch, k->work_cur);
+    (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, (float *)(void *)k->work_cur);
+    float_features(k, (const float *)(const void *)k->work_cur, k->work_cur);
     if (k->settings.cache_spectra) {
-        memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfFftComplex));
+        ref = k->spectra + (size_t)i * bins;
     } else {  /* the same function on the same pixels: the same bits as the cached spectrum */
-        hf_phasecorr_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch, k->hann,
-                       k->weight, k->work_patch, k->work_ref);
+        hf_phasecorr_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch,
+                              k->hann, k->weight, k->work_scratch, k->work_ref);
+        ref = k->work_ref;
     }
-    hf_phasecorr_correlate(&k->fft, k->work_ref, k->work_cur, k->work_patch, 1, out);
+    hf_phasecorr_correlate_into(&k->fft, ref, k->work_cur, k->work_cur, k->work_scratch, 1, out);
 }
 
 /* The levelled fit of the strong windows' corrected correspondences; the pass's status. */

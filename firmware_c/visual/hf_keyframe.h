@@ -21,7 +21,8 @@
  *
  * Memory (bytes), P = patch side, N = n_windows, bins = P (P/2 + 1):
  *   buffer = N * 8 bins (the key windows' whitened half spectra; without cache_spectra N P^2, their pixels)
- *          + 2 * 8 bins + 2 * 4 P^2 (work: the frame window's and a key copy's spectra, a patch, scratch)
+ *          + 8 bins + 4 P^2 (work: the frame window's pixels, spectrum and product in turn; a scratch)
+ *          + 8 bins more without cache_spectra (the key window's recomputed spectrum)
  *          + 8 alignment;
  *   plus hf_keyframe_sizeof() (FFT tables, window, key geometry, results).
  * hf_keyframe_buffer_bytes gives the exact figure for any configuration. The frame itself is the caller's.
@@ -101,8 +102,8 @@ typedef struct {
     HfPhasecorrPeak peaks[HF_KEYFRAME_MAX_WINDOWS];            /* per key window (0 where not in view) */
     uint32_t counts[HF_KEYFRAME_N_STATUS];
     /* the caller's buffer */
-    HfFftComplex *spectra, *work_cur, *work_ref;   /* spectra: cache_spectra only */
-    float *work_patch, *work_scratch;
+    HfFftComplex *spectra, *work_cur, *work_ref;   /* spectra: cache_spectra only; work_ref: without it */
+    float *work_scratch;
     uint8_t *key_pixels;                        /* without cache_spectra: the key windows, P x P each */
 } HfKeyframe;
 

@@ -169,8 +169,8 @@ def test_settings_are_honoured():
               VisualYawSettings(mode="improved", grid=(2, 3), lowpass=None),
               VisualYawSettings(mode="improved", patch_size=128, grid=(3, 2))):
         assert_agree(compare(cam, frames, s), 4)
-    assert CVisualYaw(cam, IMPROVED).buffer_bytes == 218_632
-    assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 56_072
+    assert CVisualYaw(cam, IMPROVED).buffer_bytes == 185_352
+    assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 47_624
 
 
 def test_a_camera_too_small_to_ever_make_a_key_is_refused_at_setup():
@@ -190,7 +190,7 @@ def test_uncached_key_spectra_give_the_same_bits_in_less_memory():
     frames = [view(tex, cam, 0.2 + 0.03 * i, p=(0.3 + 0.006 * i, -0.2, 1.0)) for i in range(6)]
     frames.insert(3, np.zeros_like(frames[0]))
     cached, lean = CVisualYaw(cam, IMPROVED), CVisualYaw(cam, IMPROVED, cache_spectra=False)
-    assert lean.buffer_bytes == 103_432 and cached.buffer_bytes == 218_632
+    assert lean.buffer_bytes == 87_048 and cached.buffer_bytes == 185_352
     for i, f in enumerate(frames):
         q = quat_of(body_R(0.2 + 0.03 * i))
         a, b = cached.process(f, attitude=q), lean.process(f, attitude=q)
@@ -294,7 +294,8 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     assert max(valid) <= 30_000_000 and min(valid) > 8_000_000, per_frame
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
-    assert state == [3_168] and buffer + state[0] == 221_800  # the RAM hf_keyframe.h and the docs state
+    # the RAM hf_keyframe.h's formula gives (185,352 + the state), under the 192 KiB an M4F target allows
+    assert state == [3_164] and buffer + state[0] == 188_516 <= 196_608
 
 
 def test_out_of_view_rekeys_match():
