@@ -143,44 +143,170 @@ static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], fl
     hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
 }
 
+/* On a Cortex-M4F float_features' loops are written out in assembly, with the C's float operations in the C's
+ * order (the same bits as the host's C; tests/c/visual/test_keyframe_c.py's QEMU run compares them). */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE) && \
+    defined(__OPTIMIZE__)
+#define HF_KEYFRAME_ASM 1
+#endif
+
+/* The sum of the patch, row by row, each row's values in order (n a multiple of 4). */
+static float patch_total(const float *patch, int n)
+{
+    float total = 0.0f;
+    int y;
+    for (y = 0; y < n; ++y) {
+        const float *p = patch + (size_t)y * (size_t)n;
+        float row = 0.0f;
+#ifdef HF_KEYFRAME_ASM
+        int c = n / 4;
+        __asm__ volatile(
+            "1:\n\t"
+            "vldmia %[p]!, {s0-s3}\n\t"
+            "vadd.f32 %[row], %[row], s0\n\t"
+            "vadd.f32 %[row], %[row], s1\n\t"
+            "vadd.f32 %[row], %[row], s2\n\t"
+            "vadd.f32 %[row], %[row], s3\n\t"
+            "subs %[c], %[c], #1\n\t"
+            "bne 1b\n\t"
+            : [p] "+r"(p), [row] "+t"(row), [c] "+r"(c)
+            :
+            : "s0", "s1", "s2", "s3", "memory", "cc");
+#else
+        int x;
+        for (x = 0; x < n; ++x) {
+            row += p[x];
+        }
+#endif
+        total += row;
+    }
+    return total;
+}
+
+/* Columns x, x + 1 mean-removed and windowed into packed row z (hf_fft_rfft2_packed's layout). */
+static void pack_pair(const float *p, const float *hann, int n, float mean, float h0, float h1, HfFftComplex *z)
+{
+#ifdef HF_KEYFRAME_ASM
+    const int stride = n * (int)sizeof(float);
+    int y = n;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[hy]!, {s4}\n\t"
+        "vldmia %[p], {s0-s1}\n\t"
+        "vsub.f32 s0, s0, %[mean]\n\t"
+        "vsub.f32 s1, s1, %[mean]\n\t"
+        "vmul.f32 s2, s4, %[h0]\n\t"
+        "vmul.f32 s3, s4, %[h1]\n\t"
+        "vmul.f32 s0, s0, s2\n\t"
+        "vmul.f32 s1, s1, s3\n\t"
+        "vstmia %[z]!, {s0-s1}\n\t"
+        "add %[p], %[p], %[stride]\n\t"
+        "subs %[y], %[y], #1\n\t"
+        "bne 1b\n\t"
+        : [p] "+r"(p), [hy] "+r"(hann), [z] "+r"(z), [y] "+r"(y)
+        : [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1)
+        : "s0", "s1", "s2", "s3", "s4", "memory", "cc");
+#else
+    int y;
+    for (y = 0; y < n; ++y, p += n) {
+        z[y].re = (p[0] - mean) * (hann[y] * h0);
+        z[y].im = (p[1] - mean) * (hann[y] * h1);
+    }
+#endif
+}
+
+/* |F| of every bin into mag; returns their sum, in order (bins a multiple of 4). */
+static float magnitudes(const HfFftComplex *F, int bins, float *mag)
+{
+    float msum = 0.0f;
+#ifdef HF_KEYFRAME_ASM
+    int c = bins / 4;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[F]!, {s0-s7}\n\t"
+        "vmul.f32 s8, s0, s0\n\t"
+        "vmla.f32 s8, s1, s1\n\t"
+        "vsqrt.f32 s8, s8\n\t"
+        "vadd.f32 %[ms], %[ms], s8\n\t"
+        "vmul.f32 s9, s2, s2\n\t"
+        "vmla.f32 s9, s3, s3\n\t"
+        "vsqrt.f32 s9, s9\n\t"
+        "vadd.f32 %[ms], %[ms], s9\n\t"
+        "vmul.f32 s10, s4, s4\n\t"
+        "vmla.f32 s10, s5, s5\n\t"
+        "vsqrt.f32 s10, s10\n\t"
+        "vadd.f32 %[ms], %[ms], s10\n\t"
+        "vmul.f32 s11, s6, s6\n\t"
+        "vmla.f32 s11, s7, s7\n\t"
+        "vsqrt.f32 s11, s11\n\t"
+        "vadd.f32 %[ms], %[ms], s11\n\t"
+        "vstmia %[mag]!, {s8-s11}\n\t"
+        "subs %[c], %[c], #1\n\t"
+        "bne 1b\n\t"
+        : [F] "+r"(F), [mag] "+r"(mag), [ms] "+t"(msum), [c] "+r"(c)
+        :
+        : "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "memory", "cc");
+#else
+    int x;
+    for (x = 0; x < bins; ++x) {
+        mag[x] = sqrtf(F[x].re * F[x].re + F[x].im * F[x].im);
+        msum += mag[x];
+    }
+#endif
+    return msum;
+}
+
+/* One spectrum row whitened: o[x] *= (1 / (mag[x] + add)) (gy w[x]). */
+static void whiten_row(HfFftComplex *o, const float *mag, const float *w, int h, float gy, float add)
+{
+#ifdef HF_KEYFRAME_ASM
+    const float one = 1.0f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vldmia %[w]!, {s1}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vmul.f32 s1, %[gy], s1\n\t"
+        "vmul.f32 s0, s0, s1\n\t"
+        "vldmia %[o], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "vstmia %[o]!, {s2-s3}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [o] "+r"(o), [mag] "+r"(mag), [w] "+r"(w), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [gy] "t"(gy)
+        : "s0", "s1", "s2", "s3", "memory", "cc");
+#else
+    int x;
+    for (x = 0; x < h; ++x) {
+        const float sc = (1.0f / (mag[x] + add)) * (gy * w[x]);
+        o[x].re *= sc;
+        o[x].im *= sc;
+    }
+#endif
+}
+
 /* Whitened half spectrum of a float P x P patch, as hf_phasecorr_features does for 8-bit patches: mean removed,
  * Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). The patch may lie
- * over out (it is read whole before the transform writes out); the scratch holds the packed rows, then |F|. */
+ * over out (it is read whole before the transform writes out); the scratch holds the packed rows, then |F|.
+ * The row sums first: a pairwise-like order keeps the mean close to numpy's. */
 static void float_features(HfKeyframe *k, const float *patch, HfFftComplex *out)
 {
     const int n = k->patch, h = n / 2 + 1, bins = n * h;
     HfFftComplex *packed = (HfFftComplex *)(void *)k->work_scratch;
-    float *mag = k->work_scratch, total = 0.0f, mean, msum = 0.0f, add;
+    float *mag = k->work_scratch, mean, add;
     int x, y;
-    for (y = 0; y < n; ++y) {  /* row sums first: a pairwise-like order keeps the mean close to numpy's */
-        float row = 0.0f;
-        for (x = 0; x < n; ++x) {
-            row += patch[y * n + x];
-        }
-        total += row;
-    }
-    mean = total / (float)(n * n);
-    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_fft_rfft2_packed's layout (hf_fft_rfft2_pack's, fused) */
-        const float *row = patch + y * n;
-        for (x = 0; x < n; x += 2) {
-            HfFftComplex *z = packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n + (size_t)y;
-            z->re = (row[x] - mean) * (k->hann[y] * k->hann[x]);
-            z->im = (row[x + 1] - mean) * (k->hann[y] * k->hann[x + 1]);
-        }
+    mean = patch_total(patch, n) / (float)(n * n);
+    for (x = 0; x < n; x += 2) {  /* windowed, straight into hf_fft_rfft2_packed's layout (hf_fft_rfft2_pack's, fused) */
+        pack_pair(patch + x, k->hann, n, mean, k->hann[x], k->hann[x + 1],
+                  packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n);
     }
     hf_fft_rfft2_packed(&k->fft, packed, out);
-    for (x = 0; x < bins; ++x) {  /* |F| kept in the scratch, spent by the transform (bins <= n * n) */
-        mag[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
-        msum += mag[x];
-    }
-    add = 1e-6f * (msum / (float)bins) + 1e-30f;
+    add = 1e-6f * (magnitudes(out, bins, mag) / (float)bins) + 1e-30f;  /* |F| in the spent scratch */
     for (y = 0; y < n; ++y) {
-        const float gy = k->weight[y] * (1.0f / (float)n);
-        for (x = 0; x < h; ++x) {
-            const float sc = (1.0f / (mag[y * h + x] + add)) * (gy * k->weight[x]);
-            out[y * h + x].re *= sc;
-            out[y * h + x].im *= sc;
-        }
+        whiten_row(out + y * h, mag + y * h, k->weight, h, k->weight[y] * (1.0f / (float)n), add);
     }
 }
 
