@@ -267,7 +267,7 @@ ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "m
 def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_budget(tmp_path):
     """m4f/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
     frames, a dark one); the deterministic instruction counts are held to a budget (bench/keyframe_m4f.py
-    reports them: 11.7-13.3 M per frame at 9 x 64^2, 20.4 M with the second pass)."""
+    reports them, docs/figures.md; tests/m4f/test_keyframe_m4f.py holds them to the M4F's)."""
     seq = simulate(tmp_path / "spin", duration=0.2, seed=6, scenario="spin")
     s, q = truth_attitude(seq)
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
@@ -291,7 +291,9 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     marks = qemu_marks(elf, timeout=600)
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
-    assert max(valid) <= 30_000_000 and min(valid) > 8_000_000, per_frame
+    # a pass of 9 x 64^2 windows is 7.7-8.7 M (measured), a frame at most two passes; a count below half a pass
+    # would mean the marks missed the work
+    assert max(valid) <= 2 * 9_000_000 and min(valid) > 4_000_000, per_frame
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
     # the RAM hf_keyframe.h's formula gives (185,352 + the state), under the 192 KiB an M4F target allows

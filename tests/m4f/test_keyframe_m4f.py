@@ -1,0 +1,91 @@
+"""The improved visual mode (the C keyframe tracker, 9 x 64^2 windows at 752 x 480) on the Cortex-M4F: the
+module's RAM and the instructions of every frame, counted under QEMU mps2-an386 (deterministic counts, marks
+around every hf_keyframe_process in m4f/keyframe_main.c), against the budget of a 168 MHz M4F at 20 Hz
+(8,000,000 instructions a frame at one a cycle, 192 KiB of RAM), with the M4F output bit-identical to the host
+float build's on the same frames.
+
+Needs arm-none-eabi-gcc (with newlib) and qemu-system-arm; without them these tests skip. bench/keyframe_m4f.py
+reports the same counts on longer scenarios (docs/figures.md, section keyframe_m4f).
+"""
+import shutil
+import subprocess
+from dataclasses import replace
+
+import pytest
+
+from hoverfuse.firmware_c.measure import qemu_marks
+from hoverfuse.firmware_c.visual_binding import keyframe_host_lines, write_keyframe_arm_inputs
+from hoverfuse.pyref.datasets import asl
+from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+from support.tools import copy_firmware
+
+TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "qemu-system-arm")
+missing = [t for t in TOOLS if shutil.which(t) is None]
+pytestmark = pytest.mark.skipif(bool(missing), reason=f"missing {', '.join(missing)}")
+QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native",
+        "-kernel"]
+FRAME_BUDGET = 8_000_000  # 168 MHz / 20 Hz, one instruction a cycle
+RAM_BUDGET = 192 * 1024   # buffer + state
+DEFAULT = VisualYawSettings(mode="improved")  # 9 x 64^2
+ONE_PASS = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_px=1e9))  # never a second pass
+
+
+@pytest.fixture(scope="module")
+def spin(tmp_path_factory):
+    """8 frames of the simulated spin (fast yaw: the prediction is poor after the key, so the default
+    settings measure some frames twice) and their ground-truth attitudes."""
+    seq = simulate(tmp_path_factory.mktemp("kf") / "spin", duration=0.4, seed=6, scenario="spin")
+    s = asl.read_sequence(seq)
+    q, _ = interpolate_groundtruth(s.groundtruth.t_ns, s.groundtruth.q, s.cam.t_ns)
+    return s.cam.camera, [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))], list(q)
+
+
+def run_m4f(tmp_path, camera, settings, frames, q):
+    """(per-frame instructions, buffer bytes + sizeof(HfKeyframe)) of m4f/keyframe_main.c, after checking
+    that its printed bits equal the host float build's frame by frame."""
+    work = tmp_path / "firmware_c"
+    copy_firmware(work)
+    buffer = write_keyframe_arm_inputs(tmp_path / "inputs", camera, settings, frames, q)
+    r = subprocess.run(["make", "-C", str(work), "arm-keyframe", f"ARM_INPUTS={tmp_path / 'inputs'}"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-3000:]
+    elf = work / "build" / "arm" / "hf_keyframe_check.elf"
+    run = subprocess.run([*QEMU, str(elf)], capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stderr.splitlines() == keyframe_host_lines(camera, settings, frames, q)
+    marks = qemu_marks(elf, timeout=600)
+    nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
+    state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
+    assert len(state) == 1
+    return [b - a for a, b in zip(marks[0::2], marks[1::2])], buffer + state[0]
+
+
+def test_the_key_frame_and_the_ram_fit_the_m4f_budget_one_pass_frames_come_close(tmp_path, spin):
+    """With one pass per frame: the key frame (texture selection and 9 key spectra) is compared with 8 M
+    instructions, the module's RAM (buffer + state) with 192 KiB (188,516 B: hf_keyframe.h's formula, 185,352,
+    + the state), and the measured frames (9 windows re-sampled and correlated) with 9.0 M, a ceiling a little
+    above the 8.67 M measured: the 8 M target is missed by 8 % there, the bicubic warp taking more than half
+    of it (docs/visual_yaw.md, "Cost on the M4F")."""
+    camera, frames, q = spin
+    per_frame, ram = run_m4f(tmp_path, camera, ONE_PASS, frames, q)
+    assert len(per_frame) == len(frames) == 8
+    assert per_frame[0] <= FRAME_BUDGET, per_frame
+    assert max(per_frame[1:]) <= 9_000_000, per_frame
+    assert ram == 188_516 <= RAM_BUDGET
+
+
+def test_a_second_pass_costs_at_most_a_second_frame(tmp_path, spin):
+    """The default settings measure a frame again when an inlier moved more than second_pass_px: such a frame
+    is compared with twice the most expensive one-pass frame of the same sequence (it repeats every window's
+    re-sampling and correlation once), and the key frame with the 8 M budget. The 8 M target is not met on
+    these frames: docs/visual_yaw.md, "Cost on the M4F"."""
+    camera, frames, q = spin
+    one, _ = run_m4f(tmp_path / "one", camera, ONE_PASS, frames, q)
+    default, ram = run_m4f(tmp_path / "default", camera, DEFAULT, frames, q)
+    assert default[0] == one[0] <= FRAME_BUDGET  # the key: no measurement yet
+    twice = [k for k, (a, b) in enumerate(zip(default, one)) if a > 1.5 * b]
+    assert twice, (default, one)  # the spin does trigger second passes (else this test compares nothing)
+    assert max(default) <= 2 * max(one), (default, one)
+    assert ram <= RAM_BUDGET
