@@ -181,7 +181,7 @@ class KeyframeTracker:
         for k, i in enumerate(idx):
             o = key.origins[i] - key.centres[i]  # window pixel (0, 0) relative to its centre
             A = np.column_stack([J[i], J[i] @ o + m[i]])
-            patches[k] = warp_cubic(img, A, P)  # exact coordinates, as hf_warp_cubic
+            patches[k] = warp_cubic(img, A, P)  # 1/256 px, Q14 weights: as hf_warp_cubic
         d, peaks, ratios = phase_correlate_many(key.spectra[idx], self._spectra(patches), True,
                                                 s.subpixel_method, whitened=True, with_ratio=True)
         strong = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio)

@@ -1,17 +1,28 @@
-"""Bicubic re-sampling of an image under an affine map, at exact coordinates.
+"""Bicubic re-sampling of an image under an affine map, OpenCV-style in integers, as the C does it.
 
-Replaces ``cv2.warpAffine(img, A, (P, P), INTER_CUBIC | WARP_INVERSE_MAP)`` in the keyframe tracker:
-OpenCV rounds every coordinate to 1/32 px and reads its weights from tables, which a C port would have to
-copy bit for bit to agree. Here the weights are computed at the exact coordinate, with OpenCV's kernel
-(Keys, a = -0.75) and the same weight formulas as firmware_c/visual/hf_warp.c, so both agree to float precision.
+Replaces ``cv2.warpAffine(img, A, (P, P), INTER_CUBIC | WARP_INVERSE_MAP)`` in the keyframe tracker, with
+OpenCV's kernel (Keys, a = -0.75) and its kind of arithmetic: the map in fixed point, every coordinate's
+fraction quantized to 2^-12 px (OpenCV: 1/32) and the tap weights read from a table of Q14 integers
+(weight_table: cubic_weights at f = i / 4096, rounded, each row summing to 2^14 so a constant stays
+constant). So the C (firmware_c/visual/hf_warp.c, which carries the same table) evaluates a pixel in exact
+integer arithmetic, two 16-bit products an instruction on a Cortex-M4F, and gives this module's values
+given the same map. For an 8-bit image:
 
-out[r, c] = sum_{i,j} w_i(fy) w_j(fx) img[y0 - 1 + i, x0 - 1 + j],
-x = A[0,0] c + A[0,1] r + A[0,2],  y = A[1,0] c + A[1,1] r + A[1,2],  x0 = floor(x), fx = x - x0.
+Q = floor(2^20 A) (Q20, limited to +-2^30, NaN as -2^30),
+X = Q[0,0] c + Q[0,1] r + Q[0,2],  Y = Q[1,0] c + Q[1,1] r + Q[1,2]   (exact integers, 2^-20 px),
+x0 = X >> 20, fx = (X >> 8) & 4095 (the same for y);
+s_i = sum_j W[fx, j] img[y0 - 1 + i, x0 - 1 + j]   (exact integers),
+out[r, c] = floor(sum_i W[fy, i] s_i / 2^14) / 2^14.
 
-Taps outside the image take the nearest edge pixel (replicate). The tracker never relies on it (its
-_in_view keeps the 4x4 footprint 2 px inside the frame); it only makes every input defined. For the
-same reason coordinates are first clamped to [-2, size + 1] (which changes no finite result: beyond
-that every tap is already the edge pixel), and a NaN coordinate counts as -2, as in the C.
+Why 2^-20 and 2^-12: the tracker's maps are float32 in the C and float64 here, so their fixed-point
+coefficients can differ by a unit, and a pixel whose coordinate lies that close to a table step is
+re-sampled one step apart; both resolutions keep that well below the cross-check's bounds (at Q16 or with
+a 1/256 px table the per-window peaks of C and pyref differ by more than 1e-3; here by about 2e-4, against
+4e-5 with exact float coordinates). Taps outside the image take the nearest edge pixel (replicate). The
+tracker never relies on it (its _in_view keeps the 4x4 footprint 2 px inside the frame); it only makes
+every input defined. For the same reason coordinates are first clamped to [-2, size + 1] px (which changes
+no finite result: beyond that every tap is already the edge pixel), as in the C. A float image (tests
+only) is re-sampled with the same coordinates and weights in float64, without the floor.
 """
 from __future__ import annotations
 
@@ -54,6 +65,23 @@ def _horner(x: np.ndarray, c: tuple, out: np.ndarray) -> None:
     out += c[3]
 
 
+FRAC_BITS = 12     # the weights tabulated every 2^-FRAC_BITS px
+COORD_BITS = 20    # the map and the coordinates in Q20 (2^-20 px)
+WEIGHT_BITS = 14   # the weights' fixed point: each table row sums to 2^WEIGHT_BITS
+
+
+@lru_cache(maxsize=1)
+def weight_table() -> np.ndarray:
+    """(4096, 4) int64: the Q14 tap weights of f = i / 4096, cubic_weights rounded to nearest, the difference
+    of the row's sum from 2^14 added to its largest weight (the first of equal ones). The C's table holds
+    these numbers (tests/c/visual/test_warp_c.py compares them)."""
+    n, one = 1 << FRAC_BITS, 1 << WEIGHT_BITS
+    q = np.round(cubic_weights(np.arange(n) / n) * one).astype(np.int64)
+    q[np.arange(n), np.argmax(q, axis=1)] += one - q.sum(axis=1)
+    q.setflags(write=False)
+    return q
+
+
 def warp_cubic(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
     """(P, P) float64: img re-sampled bicubically at A [col, row, 1] for every output pixel (see above)."""
     return warp_cubic_many(img, np.asarray(A, dtype=np.float64).reshape(1, 2, 3), P)[0]
@@ -62,29 +90,26 @@ def warp_cubic(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
 def warp_cubic_many(img: np.ndarray, A: np.ndarray, P: int) -> np.ndarray:
     """(n, P, P) float64: warp_cubic for each of the n maps A (n, 2, 3), in one vectorized pass.
 
-    Why it is shaped so: a 64^2 window is only 4,096 pixels, so numpy's per-call overhead dominates; the x and
-    y weights are computed in one pass, and the 16 taps of every pixel are read with one gather (a 4 x 4 table
-    of flat offsets added to each pixel's top-left tap) instead of 16, converted to double once. The sums run
-    in a fixed order: along x tap by tap, then the rows weighted in turn."""
+    Why it is shaped so: a 64^2 window is only 4,096 pixels, so numpy's per-call overhead dominates; the 16
+    taps of every pixel are read with one gather (a 4 x 4 table of flat offsets added to each pixel's top-left
+    tap) instead of 16, and the weights with one table look-up per axis."""
     img = np.asarray(img)
     A = np.asarray(A, dtype=np.float64).reshape(-1, 2, 3)
     h, w = img.shape
-    c, r = _grid(int(P))
-    x = _clamp(A[:, 0, 0:1] * c + (A[:, 0, 1:2] * r + A[:, 0, 2:3]), w).ravel()  # the C's order
-    y = _clamp(A[:, 1, 0:1] * c + (A[:, 1, 1:2] * r + A[:, 1, 2:3]), h).ravel()
-    n = len(x)
-    xy = np.concatenate([x, y])
-    xy0 = np.floor(xy)
-    wxy = _weights(xy - xy0)
-    wx, wy = wxy[:, :n], wxy[:, n:]  # (4, N): tap j's weight of every pixel
-    taps = _gather(img.ravel(), xy0[:n].astype(np.intp), xy0[n:].astype(np.intp), h, w)  # (4, 4, N): row, col
-    taps = taps.astype(np.float64)  # converted once: the products below then run on contiguous doubles
-    along = taps[:, 0] * wx[0]  # each tap row interpolated along x
-    for j in range(1, 4):
-        along += taps[:, j] * wx[j]
-    out = along[0] * wy[0]
-    for i in range(1, 4):
-        out += along[i] * wy[i]
+    c, r = (v.astype(np.int64) for v in _grid(int(P)))
+    Q = _fixed(A)
+    X = _clamp(Q[:, 0, 0:1] * c + Q[:, 0, 1:2] * r + Q[:, 0, 2:3], w).ravel()  # Q20, exact integers
+    Y = _clamp(Q[:, 1, 0:1] * c + Q[:, 1, 1:2] * r + Q[:, 1, 2:3], h).ravel()
+    mask, tab, shift = (1 << FRAC_BITS) - 1, weight_table(), COORD_BITS - FRAC_BITS
+    wx, wy = tab[(X >> shift) & mask].T, tab[(Y >> shift) & mask].T  # (4, N): tap j's weight of every pixel
+    taps = _gather(img.ravel(), X >> COORD_BITS, Y >> COORD_BITS, h, w)  # (4, 4, N): row, col
+    if np.issubdtype(taps.dtype, np.integer):  # exact integers, as the C
+        along = (taps.astype(np.int64) * wx[None]).sum(axis=1)  # (4, N): each tap row along x
+        out = ((along * wy).sum(axis=0) >> WEIGHT_BITS) / float(1 << WEIGHT_BITS)
+    else:
+        scale = 1.0 / (1 << WEIGHT_BITS)
+        along = (taps.astype(np.float64) * (wx[None] * scale)).sum(axis=1)
+        out = (along * (wy * scale)).sum(axis=0)
     return out.reshape(-1, P, P)
 
 
@@ -113,7 +138,13 @@ def _grid(P: int) -> tuple[np.ndarray, np.ndarray]:
     return c.ravel(), r.ravel()
 
 
-def _clamp(x: np.ndarray, size: int) -> np.ndarray:
-    """x limited to [-2, size + 1], NaN to -2 (the C's !(x >= -2) test)."""
-    x = np.where(x >= -2.0, x, -2.0)
-    return np.where(x <= size + 1.0, x, size + 1.0)
+def _fixed(A: np.ndarray) -> np.ndarray:
+    """The map in Q20 (int64): floor(2^20 a), limited to +-2^30, NaN as -2^30 (the C's fixed)."""
+    a = np.asarray(A, dtype=np.float64) * float(1 << COORD_BITS)
+    a = np.where(a >= -2.0 ** 30, a, -2.0 ** 30)
+    return np.floor(np.where(a <= 2.0 ** 30, a, 2.0 ** 30)).astype(np.int64)
+
+
+def _clamp(X: np.ndarray, size: int) -> np.ndarray:
+    """Q20 coordinates limited to [-2, size + 1] px (the C's clamp_coordinate)."""
+    return np.clip(X, -2 << COORD_BITS, (size + 1) << COORD_BITS)

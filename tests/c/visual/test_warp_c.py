@@ -1,8 +1,10 @@
-"""Bicubic affine re-sampling: pyref/vision/resample.py's warp_cubic (numpy, exact coordinates) against the C
-(firmware_c/visual/hf_warp.c) to float precision, against cv2.warpAffine INTER_CUBIC within OpenCV's 1/32 px coordinate
-quantization, and exactly the shifted pixels on integer translations.
+"""Bicubic affine re-sampling: pyref/vision/resample.py's warp_cubic (numpy) against the C
+(firmware_c/visual/hf_warp.c): the same Q20 coordinates, Q14 weight table and integers, so the same values; against
+cv2.warpAffine INTER_CUBIC within OpenCV's 1/32 px coordinate quantization, and exactly the shifted pixels on
+integer translations.
 """
 import ctypes
+import re
 
 import cv2
 import numpy as np
@@ -15,7 +17,7 @@ from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision import keyframe
-from hoverfuse.pyref.vision.resample import cubic_weights, warp_cubic
+from hoverfuse.pyref.vision.resample import FRAC_BITS, WEIGHT_BITS, cubic_weights, warp_cubic, weight_table
 from support.sanitized import run_sanitized
 
 P = 32
@@ -44,18 +46,29 @@ def test_weights_are_opencvs_kernel_and_sum_to_one():
     assert np.abs(w.sum(axis=1) - 1).max() < 1e-15
 
 
-def float_bound(img, A, size=P):
-    """What float coordinates allow: 3 ulps of the image's largest dimension (a coordinate takes 3 roundings)
-    times the interpolant's slope, plus the float sums (values < 300: ulp 3e-5 grey)."""
-    ulp = float(np.spacing(np.float32(max(np.asarray(img).shape))))
-    return 3 * ulp * slope(img, np.asarray(A, dtype=np.float64), size) + 2e-4
+def test_weight_table_is_the_kernel_rounded_to_q14_and_each_row_sums_to_2_14():
+    """The table against cubic_weights at f = i / 4096: rounding is at most half a unit, and the row's rounding
+    error put into its largest weight at most 2 units more (4 roundings of half a unit each)."""
+    t = weight_table()
+    exact = cubic_weights(np.arange(1 << FRAC_BITS) / (1 << FRAC_BITS)) * (1 << WEIGHT_BITS)
+    assert t.shape == (1 << FRAC_BITS, 4) and np.all(t.sum(axis=1) == 1 << WEIGHT_BITS)
+    assert np.abs(t - exact).max() <= 2.5
+    assert np.array_equal(t[0], [0, 1 << WEIGHT_BITS, 0, 0])  # integer coordinates: the pixel itself
 
 
-def slope(img, A, size=P, h=1e-3):
-    """|d out / dx| + |d out / dy| per output pixel (central differences of the exact interpolant)."""
-    def shifted(dx, dy):
-        return warp_cubic(img, A + [[0, 0, dx], [0, 0, dy]], size)
-    return (np.abs(shifted(h, 0) - shifted(-h, 0)) + np.abs(shifted(0, h) - shifted(0, -h))) / (2 * h)
+def test_the_c_table_is_pyrefs():
+    """hf_warp.c's HF_WARP_W literal, row by row in its (w0, w2, w1, w3) order, against weight_table()."""
+    src = (HERE / "visual" / "hf_warp.c").read_text()
+    body = src[src.index("HF_WARP_W[1 << FRAC_BITS][4] = {"):]
+    body = body[body.index("=") + 1:body.index("};")]
+    rows = np.array([[int(v) for v in r.split(",")] for r in re.findall(r"\{([^{}]*)\}", body)])
+    assert np.array_equal(rows[:, [0, 2, 1, 3]], weight_table())
+
+
+def assert_same(out, img, A, size=P):
+    """The C's window equals pyref's value for value: the same Q20 map, table and integers (the C's float32
+    output holds the multiples of 2^-14 grey exactly)."""
+    assert np.array_equal(out, warp_cubic(img, np.asarray(A, dtype=np.float64), size))
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -64,9 +77,7 @@ def test_c_equals_pyref_on_random_images_and_maps(seed):
     img = rng.integers(0, 256, (120, 160), dtype=np.uint8)
     for _ in range(5):
         A = random_affine(rng, img.shape, P).astype(np.float32)  # the map both see
-        ref = warp_cubic(img.astype(np.float32), A.astype(np.float64), P)
-        out = c_warp(img, A, P)
-        assert np.all(np.abs(out - ref) <= float_bound(img, A))  # slopes up to ~500 grey/px on noise
+        assert_same(c_warp(img, A, P), img, A)
 
 
 def test_c_reads_a_strided_view_and_replicates_out_of_range_taps():
@@ -74,9 +85,7 @@ def test_c_reads_a_strided_view_and_replicates_out_of_range_taps():
     big = rng.integers(0, 256, (60, 90), dtype=np.uint8)
     view = big[5:45, 7:67]  # stride 90, width 60
     A = np.array([[1.3, 0.2, -20.0], [-0.1, 0.9, -15.0]], np.float32)  # partly far outside the image
-    ref = warp_cubic(view, A.astype(np.float64), P)
-    out = c_warp(view, A, P)
-    assert np.all(np.abs(out - ref) <= float_bound(view, A))
+    assert_same(c_warp(view, A, P), view, A)
     # far outside every tap is the corner pixel: the value is that pixel
     far = warp_cubic(view, [[0.0, 0.0, -50.0], [0.0, 0.0, -50.0]], 4)
     assert np.all(far == view[0, 0])
@@ -174,12 +183,12 @@ def test_c_inside_and_clamped_paths_give_the_same_bits():
     inside = c_warp(img, A, 40)             # corners within [2, size - 4]
     clamped = c_warp(img, A, 90)            # its far corner leaves the image
     assert np.array_equal(clamped[:40, :40], inside)
-    assert np.abs(inside - warp_cubic(img, A.astype(np.float64), 40)).max() < 0.05
+    assert_same(inside, img, A, 40)
 
 
 def test_c_equals_pyref_on_the_trackers_own_maps(tmp_path, monkeypatch):
     """The maps the improved mode builds on a simulated spin (rotation, scale, sub-pixel shifts), recorded
-    from keyframe.py's calls, re-sampled by the C: pyref's windows to float precision."""
+    from keyframe.py's calls, re-sampled by the C: pyref's windows, value for value."""
     seq = simulate(tmp_path / "spin", duration=0.3, seed=4, scenario="spin")
     cam = asl.read_camera(seq / "mav0" / "cam0")
     gt = asl.read_sequence(seq).groundtruth
@@ -197,6 +206,4 @@ def test_c_equals_pyref_on_the_trackers_own_maps(tmp_path, monkeypatch):
     for img, A, P in calls[::3]:
         u8 = img.astype(np.uint8)
         assert np.array_equal(u8, img)  # 8-bit frames: the C sees the same pixels
-        ref = warp_cubic(img, A.astype(np.float64), P)
-        err = np.abs(c_warp(u8, A, P) - ref)
-        assert np.all(err <= float_bound(img, A, P)), err.max()
+        assert_same(c_warp(u8, A, P), u8, A, P)
