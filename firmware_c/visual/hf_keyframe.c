@@ -13,7 +13,7 @@
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
-    8.0f, 247.0f, 2.0f, 1,
+    8.0f, 247.0f, 2.0f, 1, 2,
 };
 
 static int finite(float x) { return x - x == 0.0f; }
@@ -29,7 +29,7 @@ HfStatus hf_keyframe_settings_check(const HfKeyframeSettings *s)
         !(s->sigma_rekey >= 0.0f) || !(s->min_score >= 0.0f) || !(s->rel_score >= 0.0f) || !finite(s->lowpass) ||
         !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
-        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1)) {
+        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1) || s->second_pass_windows < 1) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -494,11 +494,10 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
     return HF_VISUAL_OK;
 }
 
-/* One pass (pyref's _measure) with the key -> frame similarity sim. */
+/* One pass (pyref's _measure) with the key -> frame similarity sim; the windows' maps into w. */
 static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfLevelSimilarity *sim, const float M[9],
-                    Pass *ps)
+                    Pass *ps, WindowMap *w)
 {
-    WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
     uint8_t view[HF_KEYFRAME_MAX_WINDOWS];
     int i, n_view = 0;
     memset(ps, 0, sizeof *ps);
@@ -517,6 +516,61 @@ static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfLevel
             correlate_window(k, img, stride, i, &w[i], &ps->peaks[i]);
             ps->n_used += ps->peaks[i].peak >= k->settings.min_peak && ps->peaks[i].ratio >= k->settings.min_peak_ratio;
         }
+    }
+    ps->status = ps->n_used < k->settings.min_inliers ? HF_VISUAL_WEAK_PEAKS : fit_pass(k, M, w, ps);
+}
+
+static int strong(const HfKeyframe *k, const HfPhasecorrPeak *pk)
+{
+    return pk->peak >= k->settings.min_peak && pk->ratio >= k->settings.min_peak_ratio;
+}
+
+static float shift(const HfPhasecorrPeak *pk) { return fabsf(pk->d[0]) > fabsf(pk->d[1]) ? fabsf(pk->d[0]) : fabsf(pk->d[1]); }
+
+/* The windows a partial second pass re-samples (pyref's _chosen): of the strong first-pass windows whose
+ * shift exceeded second_pass_px, the second_pass_windows largest (ties: the lower index). */
+static void choose(const HfKeyframe *k, const Pass *first, uint8_t chosen[HF_KEYFRAME_MAX_WINDOWS])
+{
+    int i, n;
+    memset(chosen, 0, HF_KEYFRAME_MAX_WINDOWS);
+    for (n = 0; n < k->settings.second_pass_windows; ++n) {
+        int best = -1;
+        for (i = 0; i < k->n_key; ++i) {
+            const HfPhasecorrPeak *pk = &first->peaks[i];
+            if (chosen[i] || !strong(k, pk) || !(shift(pk) > k->settings.second_pass_px)) {
+                continue;
+            }
+            if (best < 0 || shift(pk) > shift(&first->peaks[best])) {
+                best = i;
+            }
+        }
+        if (best < 0) {
+            return;
+        }
+        chosen[best] = 1;
+    }
+}
+
+/* The second pass with the first pass's fit sim, re-sampling only the chosen windows (those still in view
+ * under sim); every other window keeps its first-pass map and peak (pyref's _measure with prev). */
+static void measure_again(HfKeyframe *k, const uint8_t *img, int stride, const HfLevelSimilarity *sim,
+                          const float M[9], const Pass *first, const WindowMap *w1, Pass *ps)
+{
+    WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
+    uint8_t chosen[HF_KEYFRAME_MAX_WINDOWS];
+    int i;
+    choose(k, first, chosen);
+    *ps = *first;
+    ps->have_fit = 0;
+    ps->n_used = 0;
+    maps(k, sim, M, w);
+    for (i = 0; i < k->n_key; ++i) {
+        if (chosen[i] && in_view(k, &w[i])) {
+            correlate_window(k, img, stride, i, &w[i], &ps->peaks[i]);
+        } else {
+            w[i] = w1[i];
+        }
+        ps->n_used += strong(k, &ps->peaks[i]);
     }
     ps->status = ps->n_used < k->settings.min_inliers ? HF_VISUAL_WEAK_PEAKS : fit_pass(k, M, w, ps);
 }
@@ -625,6 +679,7 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
 {
     float M[9], filter_yaw;
     HfLevelSimilarity pred;
+    WindowMap w[HF_KEYFRAME_MAX_WINDOWS], w2[HF_KEYFRAME_MAX_WINDOWS];
     Pass ps, again;
     int st;
     if (k == NULL || frame == NULL || k->patch == 0 || width != k->cam.width || height != k->cam.height ||
@@ -644,9 +699,13 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
         return record(k, HF_VISUAL_FIRST_FRAME, NULL);
     }
     pred = predict(k, filter_yaw);
-    measure(k, frame, stride, &pred, M, &ps);
+    measure(k, frame, stride, &pred, M, &ps, w);
     if (ps.have_fit && ps.moved > k->settings.second_pass_px) {  /* poor prediction: measure again */
-        measure(k, frame, stride, &ps.fit.sim, M, &again);
+        if (k->settings.second_pass_windows >= k->n_key) {
+            measure(k, frame, stride, &ps.fit.sim, M, &again, w2);
+        } else {
+            measure_again(k, frame, stride, &ps.fit.sim, M, &ps, w, &again);
+        }
         if (again.have_fit) {
             ps = again;
         }

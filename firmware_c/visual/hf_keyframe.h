@@ -16,7 +16,7 @@
  * the key, else constant velocity), re-sample each key window from the frame under the predicted local affine
  * map (hf_warp_cubic), phase-correlate it against the key's whitened spectrum, gate the peaks, fit a
  * similarity to the levelled correspondences (hf_level_robust_fit), measure again with the fit if an inlier
- * moved more than second_pass_px, gate scale and innovation; yaw = key yaw - beta. Keys are chosen by texture
+ * moved more than second_pass_px (only the second_pass_windows that moved most), gate scale and innovation; yaw = key yaw - beta. Keys are chosen by texture
  * (hf_texture_select), switched before they leave the view, and re-made after max_failures failures.
  *
  * Memory (bytes), P = patch side, N = n_windows, bins = P (P/2 + 1):
@@ -74,6 +74,9 @@ typedef struct {
     float dark_mean, saturated_mean, min_std;  /* VisualYaw's frame gates (8, 247, 2) */
     int cache_spectra;       /* 1: keep the key windows' whitened spectra; 0: keep their pixels and recompute
                               * the spectra every pass (the same bits, less RAM, ~9 more FFTs a pass) (1) */
+    int second_pass_windows; /* the second pass re-samples at most this many windows: the strong ones whose
+                              * shift exceeded second_pass_px, largest first (the others keep their first
+                              * pass); >= n_windows: every window in view, a whole second pass (2) */
 } HfKeyframeSettings;
 
 extern const HfKeyframeSettings hf_keyframe_default_settings;

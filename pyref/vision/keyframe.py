@@ -56,6 +56,8 @@ class KeyframeSettings:
     max_innovation: float = 0.1    # rad: |fitted - predicted rotation| (filter prediction only)
     max_failures: int = 10         # consecutive rejected frames before re-keying
     second_pass_px: float = 0.3    # re-sample and measure again if an inlier moved more than this
+    second_pass_windows: int = 2   # at most this many windows (the strong ones that moved most); >= n_windows:
+                                   # every window (the M4F's budget: docs/visual_yaw.md, "Cost on the M4F")
     sigma_floor_px: float = 0.03   # floor of the per-point noise in the fit
     sigma_model: float = 2e-4      # rad, added to every sigma
     sigma_rekey: float = 0.003     # rad, added to the chain at a re-key (the gyro's drift over <= 0.5 s)
@@ -170,24 +172,56 @@ class KeyframeTracker:
         return ok & np.all((foot[..., 0] >= 2) & (foot[..., 0] <= self.W - 3)
                            & (foot[..., 1] >= 2) & (foot[..., 1] <= self.H - 3), axis=1)
 
-    def _measure(self, img, sim, T, s):
-        """One pass: (fit or None, reason, idx, d, peaks, ratios, n_used)."""
-        key, P = self.key, self.s.patch_size
+    def _measure(self, img, sim, T, s, prev=None):
+        """One pass: (fit or None, reason, idx, d, peaks, ratios, n_used, m, J). With prev (a first pass's
+        result), a partial second pass: only the windows _chosen from it that are in view under sim are
+        re-sampled; every other window keeps prev's map and peak (the C's measure_again)."""
         m, J = self._maps(sim, T)
-        idx = np.flatnonzero(self._in_view(m, J))
-        if len(idx) < s.min_inliers:
-            return None, "out_of_view", idx, None, None, None, 0
-        patches = np.empty((len(idx), P, P), np.float32)
-        for k, i in enumerate(idx):
+        view = self._in_view(m, J)
+        if prev is None:
+            idx = np.flatnonzero(view)
+            if len(idx) < s.min_inliers:
+                return None, "out_of_view", idx, None, None, None, 0, m, J
+            redo = idx
+            d, peaks, ratios = np.zeros((len(idx), 2)), np.zeros(len(idx)), np.zeros(len(idx))
+        else:
+            idx, d, peaks, ratios, m_prev, J_prev = (prev[2], prev[3].copy(), prev[4].copy(), prev[5].copy(),
+                                                     prev[7], prev[8])
+            redo = np.array([i for i in self._chosen(idx, d, peaks, ratios, s) if view[i]], dtype=int)
+            keep = np.setdiff1d(np.arange(len(m)), redo)
+            m, J = m.copy(), J.copy()
+            m[keep], J[keep] = m_prev[keep], J_prev[keep]
+        if len(redo):
+            pos = np.searchsorted(idx, redo)
+            d[pos], peaks[pos], ratios[pos] = self._correlate(img, redo, m, J, s)
+        return self._fit(idx, d, peaks, ratios, m, J, T, s)
+
+    def _chosen(self, idx, d, peaks, ratios, s) -> list:
+        """The windows a partial second pass re-samples: of the strong first-pass windows whose shift
+        max(|dx|, |dy|) exceeded second_pass_px, the second_pass_windows largest (ties: the lower index)."""
+        moved = np.maximum(np.abs(d[:, 0]), np.abs(d[:, 1]))
+        ok = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio) & (moved > s.second_pass_px)
+        order = np.lexsort((idx, -moved))
+        return [int(idx[j]) for j in order if ok[j]][:s.second_pass_windows]
+
+    def _correlate(self, img, windows, m, J, s):
+        """(d, peaks, ratios) of the key windows `windows` re-sampled under their maps m, J."""
+        key, P = self.key, self.s.patch_size
+        patches = np.empty((len(windows), P, P), np.float32)
+        for k, i in enumerate(windows):
             o = key.origins[i] - key.centres[i]  # window pixel (0, 0) relative to its centre
             A = np.column_stack([J[i], J[i] @ o + m[i]])
-            patches[k] = warp_cubic(img, A, P)  # 1/256 px, Q14 weights: as hf_warp_cubic
-        d, peaks, ratios = phase_correlate_many(key.spectra[idx], self._spectra(patches), True,
-                                                s.subpixel_method, whitened=True, with_ratio=True)
+            patches[k] = warp_cubic(img, A, P)  # Q20 map, 2^-12 px table, Q14 weights: as hf_warp_cubic
+        return phase_correlate_many(key.spectra[windows], self._spectra(patches), True, s.subpixel_method,
+                                    whitened=True, with_ratio=True)
+
+    def _fit(self, idx, d, peaks, ratios, m, J, T, s):
+        """The levelled fit of the strong windows' correspondences (_measure's result)."""
+        key = self.key
         strong = (peaks >= s.min_peak) & (ratios >= s.min_peak_ratio)
         n_used = int(strong.sum())
         if n_used < s.min_inliers:
-            return None, "weak_peaks", idx, d, peaks, ratios, n_used
+            return None, "weak_peaks", idx, d, peaks, ratios, n_used, m, J
         sel = idx[strong]
         cur_px = m[sel] + np.einsum("nij,nj->ni", J[sel], d[strong])  # key(x) = frame(A(x + d))
         p_cur = level(self._normalized(cur_px), self.R_BS, T)
@@ -195,9 +229,9 @@ class KeyframeTracker:
         fit = robust_fit(key.p[sel][ok], p_cur[ok], s.threshold_px / self.f, s.min_inliers,
                          s.sigma_floor_px / self.f)
         if fit is None:
-            return None, "too_few_inliers", idx, d, peaks, ratios, n_used
+            return None, "too_few_inliers", idx, d, peaks, ratios, n_used, m, J
         fit.moved = float(np.abs(d[strong][ok][fit.inliers]).max())
-        return fit, "ok", idx, d, peaks, ratios, n_used
+        return fit, "ok", idx, d, peaks, ratios, n_used, m, J
 
     def process(self, img: np.ndarray, T: np.ndarray, filter_yaw: float | None,
                 fallback_yaw: float | None) -> Outcome:
@@ -206,11 +240,13 @@ class KeyframeTracker:
             ok = self._make_key(img, T, self.yaw, filter_yaw, 0.0 if self.n_keys == 0 else s.sigma_rekey ** 2)
             return Outcome("first_frame" if ok else "weak_peaks")
         pred = self._predict(filter_yaw)
-        fit, reason, idx, d, peaks, ratios, n_used = self._measure(img, pred, T, s)
+        first = self._measure(img, pred, T, s)
+        fit, reason, idx, d, peaks, ratios, n_used = first[:7]
         if fit is not None and fit.moved > s.second_pass_px:  # poor prediction: measure again
-            fit2, reason2, idx2, d2, peaks2, ratios2, n_used2 = self._measure(img, fit.sim, T, s)
-            if fit2 is not None:
-                fit, reason, idx, d, peaks, ratios, n_used = fit2, reason2, idx2, d2, peaks2, ratios2, n_used2
+            whole = s.second_pass_windows >= len(self.key.centres)  # else only the windows that moved most
+            again = self._measure(img, fit.sim, T, s, prev=None if whole else first)
+            if again[0] is not None:
+                fit, reason, idx, d, peaks, ratios, n_used = again[:7]
         if fit is not None:
             if abs(fit.sim.s - 1.0) > 2 * s.max_scale_change:
                 fit, reason = None, "homography_failed"

@@ -30,6 +30,7 @@ FRAME_BUDGET = 8_000_000  # 168 MHz / 20 Hz, one instruction a cycle
 RAM_BUDGET = 192 * 1024   # buffer + state
 DEFAULT = VisualYawSettings(mode="improved")  # 9 x 64^2
 ONE_PASS = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_px=1e9))  # never a second pass
+WHOLE = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_windows=9))  # every window again
 
 
 @pytest.fixture(scope="module")
@@ -62,30 +63,28 @@ def run_m4f(tmp_path, camera, settings, frames, q):
     return [b - a for a, b in zip(marks[0::2], marks[1::2])], buffer + state[0]
 
 
-def test_the_key_frame_and_the_ram_fit_the_m4f_budget_one_pass_frames_come_close(tmp_path, spin):
-    """With one pass per frame: the key frame (texture selection and 9 key spectra) is compared with 8 M
-    instructions, the module's RAM (buffer + state) with 192 KiB (188,516 B: hf_keyframe.h's formula, 185,352,
-    + the state), and the measured frames (9 windows re-sampled and correlated) with 9.0 M, a ceiling a little
-    above the 8.67 M measured: the 8 M target is missed by 8 % there, the bicubic warp taking more than half
-    of it (docs/visual_yaw.md, "Cost on the M4F")."""
+def test_every_frame_fits_the_m4f_budget_in_192_kib(tmp_path, spin):
+    """The default settings on the spin: every frame (the key, one-pass frames and frames measured again) is
+    compared with 8 M instructions, and the module's RAM (buffer + state) with 192 KiB (188,520 B:
+    hf_keyframe.h's formula, 185,352, + the state). A frame that switches the key also makes a new one (a key
+    frame's cost more); none does here: docs/visual_yaw.md, "Cost on the M4F"."""
     camera, frames, q = spin
-    per_frame, ram = run_m4f(tmp_path, camera, ONE_PASS, frames, q)
+    per_frame, ram = run_m4f(tmp_path, camera, DEFAULT, frames, q)
     assert len(per_frame) == len(frames) == 8
-    assert per_frame[0] <= FRAME_BUDGET, per_frame
-    assert max(per_frame[1:]) <= 9_000_000, per_frame
-    assert ram == 188_516 <= RAM_BUDGET
+    assert max(per_frame) <= FRAME_BUDGET, per_frame
+    assert ram == 188_520 <= RAM_BUDGET
 
 
-def test_a_second_pass_costs_at_most_a_second_frame(tmp_path, spin):
-    """The default settings measure a frame again when an inlier moved more than second_pass_px: such a frame
-    is compared with twice the most expensive one-pass frame of the same sequence (it repeats every window's
-    re-sampling and correlation once), and the key frame with the 8 M budget. The 8 M target is not met on
-    these frames: docs/visual_yaw.md, "Cost on the M4F"."""
+def test_a_second_pass_costs_its_windows(tmp_path, spin):
+    """A frame measured again re-samples and correlates at most second_pass_windows (2) of the 9 windows: it
+    is compared with 11/9 of the costliest one-pass frame (second_pass_px so large that no frame is measured
+    again); a whole second pass (second_pass_windows = 9) with twice that frame. The spin does trigger second
+    passes (else nothing is compared): some default frames cost more than every one-pass frame."""
     camera, frames, q = spin
     one, _ = run_m4f(tmp_path / "one", camera, ONE_PASS, frames, q)
-    default, ram = run_m4f(tmp_path / "default", camera, DEFAULT, frames, q)
-    assert default[0] == one[0] <= FRAME_BUDGET  # the key: no measurement yet
-    twice = [k for k, (a, b) in enumerate(zip(default, one)) if a > 1.5 * b]
-    assert twice, (default, one)  # the spin does trigger second passes (else this test compares nothing)
-    assert max(default) <= 2 * max(one), (default, one)
-    assert ram <= RAM_BUDGET
+    default, _ = run_m4f(tmp_path / "default", camera, DEFAULT, frames, q)
+    whole, _ = run_m4f(tmp_path / "whole", camera, WHOLE, frames, q)
+    assert default[0] == one[0] == whole[0] <= FRAME_BUDGET  # the key: no measurement yet
+    assert max(default) > max(one[1:]) and max(whole) > max(default), (one, default, whole)
+    assert max(default) <= 11 / 9 * max(one), (one, default)
+    assert max(whole) <= 2 * max(one), (one, whole)

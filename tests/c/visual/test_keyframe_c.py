@@ -297,7 +297,7 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
     # the RAM hf_keyframe.h's formula gives (185,352 + the state), under the 192 KiB an M4F target allows
-    assert state == [3_164] and buffer + state[0] == 188_516 <= 196_608
+    assert state == [3_168] and buffer + state[0] == 188_520 <= 196_608
 
 
 def test_out_of_view_rekeys_match():
