@@ -16,7 +16,7 @@
 #endif
 
 #define FRAC_BITS 12  /* the weights tabulated every 2^-FRAC_BITS px */
-#define COORD_BITS 20   /* the map and the coordinates in Q20 (2^-20 px): images up to 2047 px stay in int32 */
+#define COORD_BITS 20   /* the map and the coordinates in Q20 (2^-20 px): images up to 2000 px stay in int32 */
 #define WEIGHT_BITS 14  /* Q14 weights, each row summing to 2^14 */
 
 /* HF_WARP_W[i]: the Q14 weights of the taps at x0 - 1, x0 + 1, x0, x0 + 2 (in that order: the pairs a dual
@@ -612,20 +612,52 @@ static float sample_clamped(const uint8_t *img, int width, int height, int strid
     return combine(s[0], s[1], s[2], s[3], wy);
 }
 
-/* One output row whose 4 x 4 taps are all inside: sample_clamped's arithmetic without the clamps, the
- * coordinates stepped by their Q20 increments (the same integers as the products). */
-static void row_inside(const uint8_t *img, int stride, const int32_t Q[6], int r, int P, float *o)
+/* n output pixels whose 4 x 4 taps are all inside, from the Q20 coordinate (X, Y) in steps (dX, dY):
+ * sample_clamped's arithmetic without the clamps (X + k dX is the pixel's coordinate, in int32 range). */
+static void run_inside(const uint8_t *img, int stride, int32_t X, int32_t Y, int32_t dX, int32_t dY, int n, float *o)
 {
     const uint8_t *base = img - stride - 1;
-    int32_t X = Q[2] + Q[1] * r, Y = Q[5] + Q[4] * r;
-    int c;
-    for (c = 0; c < P; ++c, X += Q[0], Y += Q[3]) {
-        const int16_t *wx = HF_WARP_W[(X >> (COORD_BITS - FRAC_BITS)) & ((1 << FRAC_BITS) - 1)];
-        const int16_t *wy = HF_WARP_W[(Y >> (COORD_BITS - FRAC_BITS)) & ((1 << FRAC_BITS) - 1)];
-        const uint8_t *p = base + (ptrdiff_t)(Y >> COORD_BITS) * stride + (X >> COORD_BITS);
+    int k;
+    for (k = 0; k < n; ++k) {
+        const int32_t x = X + k * dX, y = Y + k * dY;
+        const int16_t *wx = HF_WARP_W[(x >> (COORD_BITS - FRAC_BITS)) & ((1 << FRAC_BITS) - 1)];
+        const int16_t *wy = HF_WARP_W[(y >> (COORD_BITS - FRAC_BITS)) & ((1 << FRAC_BITS) - 1)];
+        const uint8_t *p = base + (ptrdiff_t)(y >> COORD_BITS) * stride + (x >> COORD_BITS);
         const int32_t s0 = along(p, wx), s1 = along(p + stride, wx);
         const int32_t s2 = along(p + 2 * stride, wx), s3 = along(p + 3 * stride, wx);
-        o[c] = combine(s0, s1, s2, s3, wy);
+        o[k] = combine(s0, s1, s2, s3, wy);
+    }
+}
+
+/* Whether the 4 x 4 taps of the Q20 coordinate (X, Y) are inside the image. */
+static int taps_inside(int64_t X, int64_t Y, int width, int height)
+{
+    const int64_t x0 = X >> COORD_BITS, y0 = Y >> COORD_BITS;
+    return x0 >= 1 && x0 <= width - 3 && y0 >= 1 && y0 <= height - 3;
+}
+
+/* A row of a map whose footprint leaves the image: its pixels with every tap inside are one run (the
+ * coordinates are affine in the column), taken by run_inside; the others clamped. The same values. */
+static void row_clamped(const uint8_t *img, int width, int height, int stride, const int32_t Q[6], int r, int P,
+                        float *o)
+{
+    const int64_t X0 = (int64_t)Q[2] + (int64_t)Q[1] * r, Y0 = (int64_t)Q[5] + (int64_t)Q[4] * r;
+    const int small = width <= 2000 && height <= 2000;  /* a run's int32 coordinates cannot overflow */
+    int lo = 0, hi = P - 1, c;
+    while (small && lo < P && !taps_inside(X0 + (int64_t)Q[0] * lo, Y0 + (int64_t)Q[3] * lo, width, height)) {
+        ++lo;
+    }
+    while (small && hi >= lo && !taps_inside(X0 + (int64_t)Q[0] * hi, Y0 + (int64_t)Q[3] * hi, width, height)) {
+        --hi;
+    }
+    for (c = 0; c < P; ++c) {
+        if (small && c == lo && lo <= hi) {
+            run_inside(img, stride, (int32_t)(X0 + (int64_t)Q[0] * lo), (int32_t)(Y0 + (int64_t)Q[3] * lo), Q[0],
+                       Q[3], hi - lo + 1, o + lo);
+            c = hi;
+            continue;
+        }
+        o[c] = sample_clamped(img, width, height, stride, X0 + (int64_t)Q[0] * c, Y0 + (int64_t)Q[3] * c);
     }
 }
 
@@ -639,7 +671,7 @@ static int footprint_inside(const float A[6], int P, int width, int height)
     int k;
     for (k = 0; k < 4; ++k) {
         if (!(xs[k] >= 2.0f && xs[k] <= (float)width - 4.0f && ys[k] >= 2.0f && ys[k] <= (float)height - 4.0f) ||
-            width >= 2047 || height >= 2047) {  /* beyond, a Q20 coordinate needs 64 bits: the clamped path */
+            width > 2000 || height > 2000) {  /* beyond, a Q20 coordinate may need 64 bits: the clamped path */
             return 0;
         }
     }
@@ -649,7 +681,7 @@ static int footprint_inside(const float A[6], int P, int width, int height)
 int hf_warp_cubic(const uint8_t *img, int width, int height, int stride, const float A[6], int P, float *out)
 {
     int32_t Q[6];
-    int r, c, k, inside;
+    int r, k, inside;
     if (img == NULL || A == NULL || out == NULL || width <= 0 || height <= 0 || stride < width || P <= 0) {
         return -1;
     }
@@ -659,13 +691,9 @@ int hf_warp_cubic(const uint8_t *img, int width, int height, int stride, const f
     inside = footprint_inside(A, P, width, height);
     for (r = 0; r < P; ++r) {
         if (inside) {
-            row_inside(img, stride, Q, r, P, out + r * P);
-            continue;
-        }
-        for (c = 0; c < P; ++c) {  /* the coordinates exactly as row_inside steps them, in 64 bits */
-            const int64_t X = (int64_t)Q[2] + (int64_t)Q[1] * r + (int64_t)Q[0] * c;
-            const int64_t Y = (int64_t)Q[5] + (int64_t)Q[4] * r + (int64_t)Q[3] * c;
-            out[r * P + c] = sample_clamped(img, width, height, stride, X, Y);
+            run_inside(img, stride, Q[2] + Q[1] * r, Q[5] + Q[4] * r, Q[0], Q[3], P, out + r * P);
+        } else {
+            row_clamped(img, width, height, stride, Q, r, P, out + r * P);
         }
     }
     return 0;
