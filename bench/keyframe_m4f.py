@@ -1,13 +1,15 @@
 """Cortex-M4F cost of the C keyframe tracker (mode "improved"), counted under QEMU as bench/visual_c.py counts the
 paper mode, and its bit-exactness against the host float build.
 
-    python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin] [--patch 64] [--no-cache]
-                                 [--work /tmp/hoverfuse-bench]
+    python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin spin-switch] [--patch 64]
+                                 [--no-cache] [--work /tmp/hoverfuse-bench]
 
-Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s) of bench/visual_pipeline.py's cached 106 s sequence,
-with the ground-truth attitude; instructions per frame after the first (the key) and of the first, the module's
-RAM (buffer + state), whether QEMU printed the host's bits, and the host rates (C and pyref, one core, CPU time,
-cycling through the frames with their attitudes). Figures, not pass/fail.
+Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s; spin-switch: the spin from 22 s, whose 7th frame
+switches the key at 9 x 64^2) of bench/visual_pipeline.py's cached 106 s sequence, with the ground-truth
+attitude; instructions per frame after the first (the key) and of the first, the most of a frame that switched
+the key (it also makes a new one; "-": none did), the module's RAM (buffer + state), whether QEMU printed the
+host's bits, and the host rates (C and pyref, one core, CPU time, cycling through the frames with their
+attitudes). Figures, not pass/fail.
 """
 from __future__ import annotations
 
@@ -75,26 +77,32 @@ def rate(make, camera, settings, frames, q, n: int, **kw) -> float:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=8, help="at most ~11: they are linked into 4 MB of code memory")
-    ap.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "spin"])
+    ap.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "spin", "spin-switch"])
     ap.add_argument("--patch", type=int, default=64)
     ap.add_argument("--no-cache", action="store_true", help="keep the key windows' pixels, not their spectra")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
     args = ap.parse_args(argv)
     settings = VisualYawSettings(mode="improved", patch_size=args.patch)
-    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | module RAM | bit-exact |"
-          " host frames/s (C / pyref) |")
-    print("|---|---|---:|---:|---:|---|---:|")
-    for scenario, start in (("hover", 10.0), ("fast-yaw", 35.0), ("spin", 20.0)):
-        if scenario not in args.scenarios:
+    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | key switch frame |"
+          " module RAM | bit-exact | host frames/s (C / pyref) |")
+    print("|---|---|---:|---:|---:|---:|---|---:|")
+    for name, scenario, start in (("hover", "hover", 10.0), ("fast-yaw", "fast-yaw", 35.0), ("spin", "spin", 20.0),
+                                  ("spin-switch", "spin", 22.0)):
+        if name not in args.scenarios:
             continue
         camera, frames, q = frames_of(args.work, scenario, args.frames, start)
         cache = not args.no_cache
         elf, need, state = build(args.work, camera, settings, frames, q, cache)
         marks = qemu_marks(elf, timeout=1200)
         per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
-        same = qemu_lines(elf) == keyframe_host_lines(camera, settings, frames, q, cache)
-        print(f"| {scenario} | 9 x {args.patch}^2{'' if cache else ', no spectra cache'} | {np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
-              f"{need + state:,} B ({need:,} + {state:,}) | {'yes' if same else 'NO'} | "
+        lines = qemu_lines(elf)
+        same = lines == keyframe_host_lines(camera, settings, frames, q, cache)
+        switched = [n for n, line in zip(per, lines) if int(line.split()[4], 16) >> 16]  # the counts' switch bit
+        label = name if name == scenario else f"{scenario} from {start:g} s"
+        print(f"| {label} | 9 x {args.patch}^2{'' if cache else ', no spectra cache'} | "
+              f"{np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
+              f"{f'{max(switched):,}' if switched else '-'} | {need + state:,} B ({need:,} + {state:,}) | "
+              f"{'yes' if same else 'NO'} | "
               f"{rate(CVisualYaw, camera, settings, frames, q, 500, cache_spectra=cache):,.0f} / "
               f"{rate(VisualYaw, camera, settings, frames, q, 60):,.0f} |", flush=True)
     return 0
