@@ -3,6 +3,12 @@
 
 #include <math.h>
 #include <stddef.h>
+#include <string.h>
+
+#if defined(__ARM_FEATURE_SIMD32) && defined(__ARM_FEATURE_UNALIGNED) && !defined(HF_FFT_PORTABLE)
+#include <arm_acle.h>
+#define HF_TEXTURE_SIMD32 1  /* cached_row's 2 x 2 sums two at a time (the same integers) */
+#endif
 
 typedef struct {
     const uint8_t *img;
@@ -82,7 +88,22 @@ static const int32_t *cached_row(const Half *h, const Columns *cols, RowCache *r
         }
     }
     rc->tag[s] = t;
-    for (c = cols->lo; c <= cols->hi; ++c) {
+    c = cols->lo;
+#ifdef HF_TEXTURE_SIMD32
+    {  /* two q values from a word of each of the two image rows: the same sums, two 16-bit lanes at a time */
+        const uint8_t *p0 = h->img + (ptrdiff_t)(2 * t) * h->stride, *p1 = p0 + h->stride;
+        for (; c + 1 <= cols->hi; c += 2) {
+            uint32_t x, y, q2;
+            memcpy(&x, p0 + 2 * c, sizeof x);
+            memcpy(&y, p1 + 2 * c, sizeof y);
+            q2 = __uadd16(__uadd16(__uxtb16(x), __uxtb16((x >> 8) | (x << 24))),
+                          __uadd16(__uxtb16(y), __uxtb16((y >> 8) | (y << 24))));  /* lanes <= 1020 */
+            rc->q[s][c - cols->lo] = (int32_t)(q2 & 0xffffu);
+            rc->q[s][c + 1 - cols->lo] = (int32_t)(q2 >> 16);
+        }
+    }
+#endif
+    for (; c <= cols->hi; ++c) {
         rc->q[s][c - cols->lo] = qsum(h, t, c);
     }
     return rc->q[s];
@@ -93,15 +114,50 @@ typedef struct {
     int64_t xx, xy, yy;
 } Tensor;
 
+/* One box row's sums when its columns are contiguous (left, mid, right = j, j + 1, j + 2: no reflection):
+ * per column the vertical sums a = up + 2 row + down and b = down - up, slid through registers, so
+ * gx = a[r] - a[l] and gy = b[l] + 2 b[m] + b[r]: box_tensor's integers (the same sums regrouped, exact). */
+static void row_contiguous(const int32_t *up, const int32_t *row, const int32_t *down, int k, int32_t *rxx,
+                           int32_t *rxy, int32_t *ryy)
+{
+    int32_t a0 = up[0] + 2 * row[0] + down[0], a1 = up[1] + 2 * row[1] + down[1];
+    int32_t b0 = down[0] - up[0], b1 = down[1] - up[1];
+    int32_t sxx = 0, sxy = 0, syy = 0;
+    int j;
+    for (j = 2; j < k + 2; ++j) {
+        const int32_t a2 = up[j] + 2 * row[j] + down[j], b2 = down[j] - up[j];
+        const int32_t gx = a2 - a0, gy = (b0 + 2 * b1) + b2;
+        sxx += gx * gx;
+        sxy += gx * gy;
+        syy += gy * gy;
+        a0 = a1; a1 = a2; b0 = b1; b1 = b2;
+    }
+    *rxx = sxx;
+    *rxy = sxy;
+    *ryy = syy;
+}
+
+static int contiguous(const Columns *cols, int k)
+{
+    int j;
+    for (j = 0; j < k; ++j) {
+        if (cols->left[j] != j || cols->mid[j] != j + 1 || cols->right[j] != j + 2) {
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* The sums over the k x k box rows cy - k/2 .. cy - k/2 + k - 1 (columns alike), reflect-101. */
 static void box_tensor(const Half *h, int cy, int cx, int k, Tensor *out)
 {
     Columns cols;
     RowCache rc;
     int64_t sxx = 0, sxy = 0, syy = 0;
-    int i, j;
+    int i, j, fast;
     rc.tag[0] = rc.tag[1] = rc.tag[2] = -1;
     box_columns(h, cx - k / 2, k, &cols);
+    fast = contiguous(&cols, k);
     for (i = 0; i < k; ++i) {
         const int g = reflect101(cy - k / 2 + i, h->h2);
         const int need[3] = {reflect101(g - 1, h->h2), g, reflect101(g + 1, h->h2)};
@@ -109,7 +165,10 @@ static void box_tensor(const Half *h, int cy, int cx, int k, Tensor *out)
         const int32_t *row = cached_row(h, &cols, &rc, need[1], need);
         const int32_t *down = cached_row(h, &cols, &rc, need[2], need);
         int32_t rxx = 0, rxy = 0, ryy = 0;  /* |g| <= 4 * 1020: a row of <= 64 products fits in int32 */
-        for (j = 0; j < k; ++j) {
+        if (fast) {
+            row_contiguous(up, row, down, k, &rxx, &rxy, &ryy);
+        }
+        for (j = 0; !fast && j < k; ++j) {
             const int l = cols.left[j], m = cols.mid[j], r = cols.right[j];
             const int32_t gx = (up[r] - up[l]) + 2 * (row[r] - row[l]) + (down[r] - down[l]);
             const int32_t gy = (down[l] + 2 * down[m] + down[r]) - (up[l] + 2 * up[m] + up[r]);
