@@ -291,9 +291,9 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     marks = qemu_marks(elf, timeout=600)
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
-    # a pass of 9 x 64^2 windows is 7.7-8.7 M (measured), a frame at most two passes; a count below half a pass
-    # would mean the marks missed the work
-    assert max(valid) <= 2 * 9_000_000 and min(valid) > 4_000_000, per_frame
+    # a pass of 9 x 64^2 windows is 5.3-6.0 M (measured; bench/keyframe_m4f.py), a frame at most a pass, a partial
+    # second pass and a new key (6.7 M); a count below half a pass would mean the marks missed the work
+    assert max(valid) <= 6_000_000 + 2_000_000 + 6_700_000 and min(valid) > 2_600_000, per_frame
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
     # the RAM hf_keyframe.h's formula gives (185,352 + the state), under the 192 KiB an M4F target allows
