@@ -56,6 +56,16 @@ static int32_t qsum(const Half *h, int r, int c)
 static void box_columns(const Half *h, int c0, int k, Columns *cols)
 {
     int j, lo = h->w2, hi = -1;
+    if (c0 >= 1 && c0 + k < h->w2) {  /* no column reflects: what the loops below give, without reflect101 */
+        cols->lo = c0 - 1;
+        cols->hi = c0 + k;
+        for (j = 0; j < k; ++j) {
+            cols->left[j] = (int16_t)j;
+            cols->mid[j] = (int16_t)(j + 1);
+            cols->right[j] = (int16_t)(j + 2);
+        }
+        return;
+    }
     for (j = 0; j < k; ++j) {
         const int g = reflect101(c0 + j, h->w2);
         lo = g < lo ? g : lo;
