@@ -13,7 +13,7 @@
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
-    8.0f, 247.0f, 2.0f, 1,
+    8.0f, 247.0f, 2.0f, 1, 2,
 };
 
 static int finite(float x) { return x - x == 0.0f; }
@@ -29,7 +29,7 @@ HfStatus hf_keyframe_settings_check(const HfKeyframeSettings *s)
         !(s->sigma_rekey >= 0.0f) || !(s->min_score >= 0.0f) || !(s->rel_score >= 0.0f) || !finite(s->lowpass) ||
         !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
-        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1)) {
+        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1) || s->second_pass_windows < 1) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -55,7 +55,10 @@ size_t hf_keyframe_buffer_bytes(const HfKeyframeSettings *s, const HfCamera *cam
     bins = (size_t)HF_FFT_HALF_BINS(P);
     /* the key windows as whitened spectra, or as pixels (then their spectra are recomputed every pass) */
     key = s->cache_spectra ? bins * sizeof(HfFftComplex) : P * P;
-    return (size_t)s->n_windows * key + 2u * bins * sizeof(HfFftComplex) + 2u * P * P * sizeof(float) + 8u;
+    /* work: the frame window (its pixels, then its spectrum, then the product), a scratch; and without the
+     * cache the key window's recomputed spectrum */
+    return (size_t)s->n_windows * key + (s->cache_spectra ? 1u : 2u) * bins * sizeof(HfFftComplex) +
+           P * P * sizeof(float) + 8u;
 }
 
 HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, const HfCamera *cam, void *buffer,
@@ -87,9 +90,8 @@ HfVisualStatus hf_keyframe_setup(HfKeyframe *k, const HfKeyframeSettings *s, con
     base = (uint8_t *)buffer + ((8u - ((uintptr_t)buffer & 7u)) & 7u);
     bins = (size_t)HF_FFT_HALF_BINS(t.patch);
     t.work_cur = (HfFftComplex *)(void *)base;
-    t.work_ref = t.work_cur + bins;
-    t.work_patch = (float *)(void *)(t.work_ref + bins);
-    t.work_scratch = t.work_patch + (size_t)t.patch * (size_t)t.patch;
+    t.work_ref = s->cache_spectra ? NULL : t.work_cur + bins;  /* the cached spectrum is read in place */
+    t.work_scratch = (float *)(void *)(t.work_cur + (s->cache_spectra ? 1u : 2u) * bins);
     t.spectra = (HfFftComplex *)(void *)(t.work_scratch + (size_t)t.patch * (size_t)t.patch);  /* cache_spectra */
     t.key_pixels = (uint8_t *)(void *)t.spectra;                                         /* or not */
     *k = t;
@@ -141,43 +143,170 @@ static void pixel_of(const HfKeyframe *k, const float M[9], const float p[2], fl
     hf_camera_distort(&k->cam, xn[0], xn[1], &px[0], &px[1]);
 }
 
-/* Whitened half spectrum of a float P x P patch (destroyed), as hf_phasecorr_features does for 8-bit patches:
- * mean removed, Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). */
-static void float_features(HfKeyframe *k, float *patch, HfFftComplex *out)
+/* On a Cortex-M4F float_features' loops are written out in assembly, with the C's float operations in the C's
+ * order (the same bits as the host's C; tests/c/visual/test_keyframe_c.py's QEMU run compares them). */
+#if defined(__ARM_ARCH_7EM__) && defined(__ARM_FP) && defined(__thumb2__) && !defined(HF_FFT_PORTABLE) && \
+    defined(__OPTIMIZE__)
+#define HF_KEYFRAME_ASM 1
+#endif
+
+/* The sum of the patch, row by row, each row's values in order (n a multiple of 4). */
+static float patch_total(const float *patch, int n)
+{
+    float total = 0.0f;
+    int y;
+    for (y = 0; y < n; ++y) {
+        const float *p = patch + (size_t)y * (size_t)n;
+        float row = 0.0f;
+#ifdef HF_KEYFRAME_ASM
+        int c = n / 4;
+        __asm__ volatile(
+            "1:\n\t"
+            "vldmia %[p]!, {s0-s3}\n\t"
+            "vadd.f32 %[row], %[row], s0\n\t"
+            "vadd.f32 %[row], %[row], s1\n\t"
+            "vadd.f32 %[row], %[row], s2\n\t"
+            "vadd.f32 %[row], %[row], s3\n\t"
+            "subs %[c], %[c], #1\n\t"
+            "bne 1b\n\t"
+            : [p] "+r"(p), [row] "+t"(row), [c] "+r"(c)
+            :
+            : "s0", "s1", "s2", "s3", "memory", "cc");
+#else
+        int x;
+        for (x = 0; x < n; ++x) {
+            row += p[x];
+        }
+#endif
+        total += row;
+    }
+    return total;
+}
+
+/* Columns x, x + 1 mean-removed and windowed into packed row z (hf_fft_rfft2_packed's layout). */
+static void pack_pair(const float *p, const float *hann, int n, float mean, float h0, float h1, HfFftComplex *z)
+{
+#ifdef HF_KEYFRAME_ASM
+    const int stride = n * (int)sizeof(float);
+    int y = n;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[hy]!, {s4}\n\t"
+        "vldmia %[p], {s0-s1}\n\t"
+        "vsub.f32 s0, s0, %[mean]\n\t"
+        "vsub.f32 s1, s1, %[mean]\n\t"
+        "vmul.f32 s2, s4, %[h0]\n\t"
+        "vmul.f32 s3, s4, %[h1]\n\t"
+        "vmul.f32 s0, s0, s2\n\t"
+        "vmul.f32 s1, s1, s3\n\t"
+        "vstmia %[z]!, {s0-s1}\n\t"
+        "add %[p], %[p], %[stride]\n\t"
+        "subs %[y], %[y], #1\n\t"
+        "bne 1b\n\t"
+        : [p] "+r"(p), [hy] "+r"(hann), [z] "+r"(z), [y] "+r"(y)
+        : [stride] "r"(stride), [mean] "t"(mean), [h0] "t"(h0), [h1] "t"(h1)
+        : "s0", "s1", "s2", "s3", "s4", "memory", "cc");
+#else
+    int y;
+    for (y = 0; y < n; ++y, p += n) {
+        z[y].re = (p[0] - mean) * (hann[y] * h0);
+        z[y].im = (p[1] - mean) * (hann[y] * h1);
+    }
+#endif
+}
+
+/* |F| of every bin into mag; returns their sum, in order (bins a multiple of 4). */
+static float magnitudes(const HfFftComplex *F, int bins, float *mag)
+{
+    float msum = 0.0f;
+#ifdef HF_KEYFRAME_ASM
+    int c = bins / 4;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[F]!, {s0-s7}\n\t"
+        "vmul.f32 s8, s0, s0\n\t"
+        "vmla.f32 s8, s1, s1\n\t"
+        "vsqrt.f32 s8, s8\n\t"
+        "vadd.f32 %[ms], %[ms], s8\n\t"
+        "vmul.f32 s9, s2, s2\n\t"
+        "vmla.f32 s9, s3, s3\n\t"
+        "vsqrt.f32 s9, s9\n\t"
+        "vadd.f32 %[ms], %[ms], s9\n\t"
+        "vmul.f32 s10, s4, s4\n\t"
+        "vmla.f32 s10, s5, s5\n\t"
+        "vsqrt.f32 s10, s10\n\t"
+        "vadd.f32 %[ms], %[ms], s10\n\t"
+        "vmul.f32 s11, s6, s6\n\t"
+        "vmla.f32 s11, s7, s7\n\t"
+        "vsqrt.f32 s11, s11\n\t"
+        "vadd.f32 %[ms], %[ms], s11\n\t"
+        "vstmia %[mag]!, {s8-s11}\n\t"
+        "subs %[c], %[c], #1\n\t"
+        "bne 1b\n\t"
+        : [F] "+r"(F), [mag] "+r"(mag), [ms] "+t"(msum), [c] "+r"(c)
+        :
+        : "s0", "s1", "s2", "s3", "s4", "s5", "s6", "s7", "s8", "s9", "s10", "s11", "memory", "cc");
+#else
+    int x;
+    for (x = 0; x < bins; ++x) {
+        mag[x] = sqrtf(F[x].re * F[x].re + F[x].im * F[x].im);
+        msum += mag[x];
+    }
+#endif
+    return msum;
+}
+
+/* One spectrum row whitened: o[x] *= (1 / (mag[x] + add)) (gy w[x]). */
+static void whiten_row(HfFftComplex *o, const float *mag, const float *w, int h, float gy, float add)
+{
+#ifdef HF_KEYFRAME_ASM
+    const float one = 1.0f;
+    __asm__ volatile(
+        "1:\n\t"
+        "vldmia %[mag]!, {s0}\n\t"
+        "vldmia %[w]!, {s1}\n\t"
+        "vadd.f32 s0, s0, %[add]\n\t"
+        "vdiv.f32 s0, %[one], s0\n\t"
+        "vmul.f32 s1, %[gy], s1\n\t"
+        "vmul.f32 s0, s0, s1\n\t"
+        "vldmia %[o], {s2-s3}\n\t"
+        "vmul.f32 s2, s2, s0\n\t"
+        "vmul.f32 s3, s3, s0\n\t"
+        "vstmia %[o]!, {s2-s3}\n\t"
+        "subs %[h], %[h], #1\n\t"
+        "bne 1b\n\t"
+        : [o] "+r"(o), [mag] "+r"(mag), [w] "+r"(w), [h] "+r"(h)
+        : [add] "t"(add), [one] "t"(one), [gy] "t"(gy)
+        : "s0", "s1", "s2", "s3", "memory", "cc");
+#else
+    int x;
+    for (x = 0; x < h; ++x) {
+        const float sc = (1.0f / (mag[x] + add)) * (gy * w[x]);
+        o[x].re *= sc;
+        o[x].im *= sc;
+    }
+#endif
+}
+
+/* Whitened half spectrum of a float P x P patch, as hf_phasecorr_features does for 8-bit patches: mean removed,
+ * Hann-windowed, rfft2, F / (|F| + 1e-6 mean|F| + 1e-30) * sqrt(w) / P (pyref's _spectra). The patch may lie
+ * over out (it is read whole before the transform writes out); the scratch holds the packed rows, then |F|.
+ * The row sums first: a pairwise-like order keeps the mean close to numpy's. */
+static void float_features(HfKeyframe *k, const float *patch, HfFftComplex *out)
 {
     const int n = k->patch, h = n / 2 + 1, bins = n * h;
     HfFftComplex *packed = (HfFftComplex *)(void *)k->work_scratch;
-    float total = 0.0f, mean, msum = 0.0f, add;
+    float *mag = k->work_scratch, mean, add;
     int x, y;
-    for (y = 0; y < n; ++y) {  /* row sums first: a pairwise-like order keeps the mean close to numpy's */
-        float row = 0.0f;
-        for (x = 0; x < n; ++x) {
-            row += patch[y * n + x];
-        }
-        total += row;
-    }
-    mean = total / (float)(n * n);
-    for (y = 0; y < n; ++y) {  /* windowed, straight into hf_fft_rfft2_packed's layout (hf_fft_rfft2_pack's, fused) */
-        const float *row = patch + y * n;
-        for (x = 0; x < n; x += 2) {
-            HfFftComplex *z = packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n + (size_t)y;
-            z->re = (row[x] - mean) * (k->hann[y] * k->hann[x]);
-            z->im = (row[x + 1] - mean) * (k->hann[y] * k->hann[x + 1]);
-        }
+    mean = patch_total(patch, n) / (float)(n * n);
+    for (x = 0; x < n; x += 2) {  /* windowed, straight into hf_fft_rfft2_packed's layout (hf_fft_rfft2_pack's, fused) */
+        pack_pair(patch + x, k->hann, n, mean, k->hann[x], k->hann[x + 1],
+                  packed + (size_t)(k->fft.rev[x / 2] >> 1) * (size_t)n);
     }
     hf_fft_rfft2_packed(&k->fft, packed, out);
-    for (x = 0; x < bins; ++x) {  /* |F| kept in the patch (bins <= n * n) */
-        patch[x] = sqrtf(out[x].re * out[x].re + out[x].im * out[x].im);
-        msum += patch[x];
-    }
-    add = 1e-6f * (msum / (float)bins) + 1e-30f;
+    add = 1e-6f * (magnitudes(out, bins, mag) / (float)bins) + 1e-30f;  /* |F| in the spent scratch */
     for (y = 0; y < n; ++y) {
-        const float gy = k->weight[y] * (1.0f / (float)n);
-        for (x = 0; x < h; ++x) {
-            const float sc = (1.0f / (patch[y * h + x] + add)) * (gy * k->weight[x]);
-            out[y * h + x].re *= sc;
-            out[y * h + x].im *= sc;
-        }
+        whiten_row(out + y * h, mag + y * h, k->weight, h, k->weight[y] * (1.0f / (float)n), add);
     }
 }
 
@@ -209,7 +338,8 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
         k->origin[i][1] = origins[i][1];
         const uint8_t *win = img + (size_t)origins[i][1] * (size_t)stride + (size_t)origins[i][0];
         if (k->settings.cache_spectra) {
-            hf_phasecorr_features(&k->fft, win, stride, k->hann, k->weight, k->work_patch, k->spectra + (size_t)i * bins);
+            hf_phasecorr_features(&k->fft, win, stride, k->hann, k->weight, k->work_scratch,
+                                  k->spectra + (size_t)i * bins);
         } else {
             copy_window(k->key_pixels + (size_t)i * (size_t)P * (size_t)P, win, stride, P);
         }
@@ -302,24 +432,28 @@ typedef struct {
     HfPhasecorrPeak peaks[HF_KEYFRAME_MAX_WINDOWS];
 } Pass;
 
-/* Re-sample window i from the frame under its local map and phase-correlate it against the key. */
+/* Re-sample window i from the frame under its local map and phase-correlate it against the key: the patch,
+ * its spectrum and the product all in work_cur (P^2 floats fit in its bins), the key's spectrum read where it
+ * is cached (or recomputed into work_ref from the key's pixels). */
 static void correlate_window(HfKeyframe *k, const uint8_t *img, int stride, int i, const WindowMap *w,
                              HfPhasecorrPeak *out)
 {
     const float o = -0.5f * (float)(k->patch - 1);  /* window pixel (0, 0) relative to its centre */
     const size_t bins = (size_t)HF_FFT_HALF_BINS(k->patch);
+    const HfFftComplex *ref;
     float A[6];
     A[0] = w->J[0][0]; A[1] = w->J[0][1]; A[2] = (w->J[0][0] * o + w->J[0][1] * o) + w->m[0];
     A[3] = w->J[1][0]; A[4] = w->J[1][1]; A[5] = (w->J[1][0] * o + w->J[1][1] * o) + w->m[1];
-    (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, k->work_patch);
-    float_features(k, k->work_patch, k->work_cur);
+    (void)hf_warp_cubic(img, k->cam.width, k->cam.height, stride, A, k->patch, (float *)(void *)k->work_cur);
+    float_features(k, (const float *)(const void *)k->work_cur, k->work_cur);
     if (k->settings.cache_spectra) {
-        memcpy(k->work_ref, k->spectra + (size_t)i * bins, bins * sizeof(HfFftComplex));
+        ref = k->spectra + (size_t)i * bins;
     } else {  /* the same function on the same pixels: the same bits as the cached spectrum */
-        hf_phasecorr_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch, k->hann,
-                       k->weight, k->work_patch, k->work_ref);
+        hf_phasecorr_features(&k->fft, k->key_pixels + (size_t)i * (size_t)k->patch * (size_t)k->patch, k->patch,
+                              k->hann, k->weight, k->work_scratch, k->work_ref);
+        ref = k->work_ref;
     }
-    hf_phasecorr_correlate(&k->fft, k->work_ref, k->work_cur, k->work_patch, 1, out);
+    hf_phasecorr_correlate_into(&k->fft, ref, k->work_cur, k->work_cur, k->work_scratch, 1, out);
 }
 
 /* The levelled fit of the strong windows' corrected correspondences; the pass's status. */
@@ -360,11 +494,10 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
     return HF_VISUAL_OK;
 }
 
-/* One pass (pyref's _measure) with the key -> frame similarity sim. */
+/* One pass (pyref's _measure) with the key -> frame similarity sim; the windows' maps into w. */
 static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfLevelSimilarity *sim, const float M[9],
-                    Pass *ps)
+                    Pass *ps, WindowMap *w)
 {
-    WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
     uint8_t view[HF_KEYFRAME_MAX_WINDOWS];
     int i, n_view = 0;
     memset(ps, 0, sizeof *ps);
@@ -383,6 +516,61 @@ static void measure(HfKeyframe *k, const uint8_t *img, int stride, const HfLevel
             correlate_window(k, img, stride, i, &w[i], &ps->peaks[i]);
             ps->n_used += ps->peaks[i].peak >= k->settings.min_peak && ps->peaks[i].ratio >= k->settings.min_peak_ratio;
         }
+    }
+    ps->status = ps->n_used < k->settings.min_inliers ? HF_VISUAL_WEAK_PEAKS : fit_pass(k, M, w, ps);
+}
+
+static int strong(const HfKeyframe *k, const HfPhasecorrPeak *pk)
+{
+    return pk->peak >= k->settings.min_peak && pk->ratio >= k->settings.min_peak_ratio;
+}
+
+static float shift(const HfPhasecorrPeak *pk) { return fabsf(pk->d[0]) > fabsf(pk->d[1]) ? fabsf(pk->d[0]) : fabsf(pk->d[1]); }
+
+/* The windows a partial second pass re-samples (pyref's _chosen): of the strong first-pass windows whose
+ * shift exceeded second_pass_px, the second_pass_windows largest (ties: the lower index). */
+static void choose(const HfKeyframe *k, const Pass *first, uint8_t chosen[HF_KEYFRAME_MAX_WINDOWS])
+{
+    int i, n;
+    memset(chosen, 0, HF_KEYFRAME_MAX_WINDOWS);
+    for (n = 0; n < k->settings.second_pass_windows; ++n) {
+        int best = -1;
+        for (i = 0; i < k->n_key; ++i) {
+            const HfPhasecorrPeak *pk = &first->peaks[i];
+            if (chosen[i] || !strong(k, pk) || !(shift(pk) > k->settings.second_pass_px)) {
+                continue;
+            }
+            if (best < 0 || shift(pk) > shift(&first->peaks[best])) {
+                best = i;
+            }
+        }
+        if (best < 0) {
+            return;
+        }
+        chosen[best] = 1;
+    }
+}
+
+/* The second pass with the first pass's fit sim, re-sampling only the chosen windows (those still in view
+ * under sim); every other window keeps its first-pass map and peak (pyref's _measure with prev). */
+static void measure_again(HfKeyframe *k, const uint8_t *img, int stride, const HfLevelSimilarity *sim,
+                          const float M[9], const Pass *first, const WindowMap *w1, Pass *ps)
+{
+    WindowMap w[HF_KEYFRAME_MAX_WINDOWS];
+    uint8_t chosen[HF_KEYFRAME_MAX_WINDOWS];
+    int i;
+    choose(k, first, chosen);
+    *ps = *first;
+    ps->have_fit = 0;
+    ps->n_used = 0;
+    maps(k, sim, M, w);
+    for (i = 0; i < k->n_key; ++i) {
+        if (chosen[i] && in_view(k, &w[i])) {
+            correlate_window(k, img, stride, i, &w[i], &ps->peaks[i]);
+        } else {
+            w[i] = w1[i];
+        }
+        ps->n_used += strong(k, &ps->peaks[i]);
     }
     ps->status = ps->n_used < k->settings.min_inliers ? HF_VISUAL_WEAK_PEAKS : fit_pass(k, M, w, ps);
 }
@@ -491,6 +679,7 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
 {
     float M[9], filter_yaw;
     HfLevelSimilarity pred;
+    WindowMap w[HF_KEYFRAME_MAX_WINDOWS], w2[HF_KEYFRAME_MAX_WINDOWS];
     Pass ps, again;
     int st;
     if (k == NULL || frame == NULL || k->patch == 0 || width != k->cam.width || height != k->cam.height ||
@@ -510,9 +699,13 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
         return record(k, HF_VISUAL_FIRST_FRAME, NULL);
     }
     pred = predict(k, filter_yaw);
-    measure(k, frame, stride, &pred, M, &ps);
+    measure(k, frame, stride, &pred, M, &ps, w);
     if (ps.have_fit && ps.moved > k->settings.second_pass_px) {  /* poor prediction: measure again */
-        measure(k, frame, stride, &ps.fit.sim, M, &again);
+        if (k->settings.second_pass_windows >= k->n_key) {
+            measure(k, frame, stride, &ps.fit.sim, M, &again, w2);
+        } else {
+            measure_again(k, frame, stride, &ps.fit.sim, M, &ps, w, &again);
+        }
         if (again.have_fit) {
             ps = again;
         }

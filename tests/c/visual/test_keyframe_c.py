@@ -169,8 +169,8 @@ def test_settings_are_honoured():
               VisualYawSettings(mode="improved", grid=(2, 3), lowpass=None),
               VisualYawSettings(mode="improved", patch_size=128, grid=(3, 2))):
         assert_agree(compare(cam, frames, s), 4)
-    assert CVisualYaw(cam, IMPROVED).buffer_bytes == 218_632
-    assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 56_072
+    assert CVisualYaw(cam, IMPROVED).buffer_bytes == 185_352
+    assert CVisualYaw(cam, VisualYawSettings(mode="improved", patch_size=32)).buffer_bytes == 47_624
 
 
 def test_a_camera_too_small_to_ever_make_a_key_is_refused_at_setup():
@@ -190,7 +190,7 @@ def test_uncached_key_spectra_give_the_same_bits_in_less_memory():
     frames = [view(tex, cam, 0.2 + 0.03 * i, p=(0.3 + 0.006 * i, -0.2, 1.0)) for i in range(6)]
     frames.insert(3, np.zeros_like(frames[0]))
     cached, lean = CVisualYaw(cam, IMPROVED), CVisualYaw(cam, IMPROVED, cache_spectra=False)
-    assert lean.buffer_bytes == 103_432 and cached.buffer_bytes == 218_632
+    assert lean.buffer_bytes == 87_048 and cached.buffer_bytes == 185_352
     for i, f in enumerate(frames):
         q = quat_of(body_R(0.2 + 0.03 * i))
         a, b = cached.process(f, attitude=q), lean.process(f, attitude=q)
@@ -267,7 +267,7 @@ ARM_TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-objcopy", "qemu-system-arm", "m
 def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_budget(tmp_path):
     """m4f/keyframe_main.c on QEMU mps2-an386 prints the host float build's bits frame by frame (a key, valid
     frames, a dark one); the deterministic instruction counts are held to a budget (bench/keyframe_m4f.py
-    reports them: 11.7-13.3 M per frame at 9 x 64^2, 20.4 M with the second pass)."""
+    reports them, docs/figures.md; tests/m4f/test_keyframe_m4f.py holds them to the M4F's)."""
     seq = simulate(tmp_path / "spin", duration=0.2, seed=6, scenario="spin")
     s, q = truth_attitude(seq)
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
@@ -291,10 +291,13 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     marks = qemu_marks(elf, timeout=600)
     per_frame = [b - a for a, b in zip(marks[0::2], marks[1::2])]
     valid = [n for k, n in enumerate(per_frame) if k not in (0, 2)]
-    assert max(valid) <= 30_000_000 and min(valid) > 8_000_000, per_frame
+    # a pass of 9 x 64^2 windows is 5.3-6.0 M (measured; bench/keyframe_m4f.py), a frame at most a pass, a partial
+    # second pass and a new key (6.7 M); a count below half a pass would mean the marks missed the work
+    assert max(valid) <= 6_000_000 + 2_000_000 + 6_700_000 and min(valid) > 2_600_000, per_frame
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
-    assert state == [3_168] and buffer + state[0] == 221_800  # the RAM hf_keyframe.h and the docs state
+    # the RAM hf_keyframe.h's formula gives (185,352 + the state), under the 192 KiB an M4F target allows
+    assert state == [3_168] and buffer + state[0] == 188_520 <= 196_608
 
 
 def test_out_of_view_rekeys_match():
