@@ -4,7 +4,7 @@
                             [--visual-modes paper improved] [--durations aggressive=20 fast-yaw=30]
                             [--seeds 0 1 2 10 11 12 13 14]
 
-For each scenario and seed: simulate it (cached in --work), run it (C backend, float, --model bias-accel)
+For each scenario and seed: simulate it (cached in --work), run it (C backend, float, the default model)
 in each visual mode with each heading fused S after its capture, compensated to its capture time
 (`--latency-compensation on`) and naive (`off`), evaluate against the ground truth. The tuning seeds (0-2)
 and the held-out seeds (10-14, pyref/sim/simulator.py) are reported apart: mean and worst over the seeds of
@@ -43,7 +43,7 @@ def sequence(work: Path, scenario: str, duration: float, seed: int) -> Path:
 
 def errors(seq: Path, out: Path, mode: str, latency_s: float, compensation: str) -> tuple[float, ...]:
     """(fused yaw max, roll RMSE, pitch RMSE, visual yaw max) of one run."""
-    config = RunConfig(model="bias-accel", visual_mode=mode, heading_latency=latency_s,
+    config = RunConfig(visual_mode=mode, heading_latency=latency_s,
                        latency_compensation=compensation, progress=False)
     run(seq, out, config)
     r = evaluate_run(out, seq, out / "eval", plots=False)
@@ -100,7 +100,7 @@ def main(argv=None) -> int:
     durations = {**DURATIONS, **{k: float(v) for k, v in (d.split("=", 1) for d in args.durations)}}
     if 0.0 not in args.latencies_ms:
         ap.error("--latencies-ms needs 0, the reference of the target check")
-    print(f"`hoverfuse run` C float, --model bias-accel; durations "
+    print(f"`hoverfuse run` C float, --model {RunConfig().model}; durations "
           f"{', '.join(f'{s} {durations[s]:g} s' for s in args.scenarios)}; each heading fused at the first IMU "
           f"sample at or after capture + latency")
     for scenario in args.scenarios:
