@@ -12,7 +12,8 @@ the vertical gyro bias the filter did not know, c = Δt u·(b_g − b̂_a) + w, 
 body frame, b̂_a the filter's bias then and w the gyro's white noise (variance n_g² Δt). Once the headings
 have taught the filter b_g, the offset is known: each later heading is fused as z − Δt u·(b̂ − b̂_a), and
 what stays of c has the variance V = Δt² uᵀ P_bg u + n_g² Δt, which shrinks as b_g is learnt. The paper's
-4-state filter has no bias state: nothing is removed and V is the growth of its yaw variance to the anchor.
+4-state filter has no bias state: nothing is removed and V is the growth of its yaw variance to the anchor;
+nor is it when the body turned before the chain started (STILL_TURN): the offset is then not the bias's alone.
 V is independent of the errors the filter's own covariance describes after the anchor (approximately: the
 bias error is shared), so the reported covariance is the filter's plus V on the world z; the filter's P is
 unchanged.
@@ -31,6 +32,10 @@ SIGMA_Z, RHO_XZ, RHO_YZ = (outputs.EXTRA_COLUMNS.index(c) for c in ("sigma_z", "
 
 # the offset is removed once its variance left is this fraction of its variance at the start (σ / 10)
 KNOWN = 0.01
+# rad: removed only if the yaw turned less than this before the chain started. The offset is then the bias's;
+# in a turn the tilt and b̂'s own errors, times Δt, are not (the aggressive scenario's start, turning at
+# 1 rad/s: removing it took seed 0's fused yaw max from 0.035 to 0.070 rad)
+STILL_TURN = 0.1
 
 
 def _world_z_variance(f) -> float:
@@ -43,7 +48,7 @@ class YawAnchor:
 
     def __init__(self, gyro_noise_density: float):
         self.gyro_noise = gyro_noise_density
-        self.init_var = math.nan
+        self.init_var, self.init_yaw = math.nan, 0.0
         self.t_init_ns = None
         self.dt = 0.0          # s from init to the chain's start
         self.u = None          # the body frame's world vertical then (bias models)
@@ -53,7 +58,7 @@ class YawAnchor:
         self.notes = []        # (sample, V) at each heading
 
     def at_init(self, f, t_ns: int) -> None:
-        self.init_var, self.t_init_ns = _world_z_variance(f), t_ns
+        self.init_var, self.t_init_ns, self.init_yaw = _world_z_variance(f), t_ns, float(f.euler[2])
 
     def start(self, f, t_ns: int) -> None:
         """The chain starts now, at the fused filter's yaw (f None or not initialized: the initial yaw)."""
@@ -62,7 +67,8 @@ class YawAnchor:
         self.dt = max(0.0, (t_ns - self.t_init_ns) * 1e-9)
         self.growth = max(0.0, _world_z_variance(f) - self.init_var)
         bias = getattr(getattr(f, "impl", None), "bg", None)
-        if bias is not None:
+        turned = abs(math.remainder(float(f.euler[2]) - self.init_yaw, 2 * math.pi))
+        if bias is not None and turned <= STILL_TURN:
             self.u = quat.to_rotation_matrix(f.q)[2, :]  # Rᵀ e_z
             self.b_anchor = float(self.u @ np.asarray(bias))
 

@@ -8,7 +8,7 @@ import pytest
 
 from hoverfuse.pyref.app import outputs, yaw_anchor
 from hoverfuse.pyref.app.fusion import RunConfig, run
-from hoverfuse.pyref.app.yaw_anchor import KNOWN, YawAnchor
+from hoverfuse.pyref.app.yaw_anchor import KNOWN, STILL_TURN, YawAnchor
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.sim.simulator import simulate
@@ -22,12 +22,12 @@ def _bias_filter(q, bg, P_bg, sigma_z):
     P[3:6, 3:6] = P_bg
     extra = [0.0] * N_EXTRA
     extra[yaw_anchor.SIGMA_Z] = sigma_z
-    return SimpleNamespace(q=np.asarray(q, float), impl=SimpleNamespace(bg=np.asarray(bg, float), P=P),
-                           extra_columns=lambda: extra)
+    return SimpleNamespace(q=np.asarray(q, float), euler=np.array(quat.to_euler(q)),
+                           impl=SimpleNamespace(bg=np.asarray(bg, float), P=P), extra_columns=lambda: extra)
 
 
 def test_the_offset_is_removed_once_the_bias_is_known_and_then_stays():
-    q = quat.from_euler(0.1, -0.2, 0.7)
+    q = quat.from_euler(0.1, -0.2, 0.03)  # the yaw turned by less than STILL_TURN since init (yaw 0)
     u = quat.to_rotation_matrix(q)[2, :]  # the body frame's world vertical, computed here
     a = YawAnchor(gyro_noise_density=2e-4)
     a.at_init(_bias_filter(q, [0, 0, 0], np.eye(3) * 4e-4, sigma_z=0.05), t_ns=0)
@@ -45,10 +45,20 @@ def test_the_offset_is_removed_once_the_bias_is_known_and_then_stays():
     assert [v for _, v in a.notes] == pytest.approx([growth, left, left], rel=1e-12)
 
 
+def test_a_start_after_a_turn_keeps_its_headings_and_adds_the_variance_growth():
+    a = YawAnchor(gyro_noise_density=2e-4)
+    a.at_init(_bias_filter(quat.from_euler(0, 0, 0.0), [0, 0, 0], np.eye(3) * 4e-4, sigma_z=0.05), t_ns=0)
+    turned = quat.from_euler(0, 0, STILL_TURN + 0.05)  # the body turned before the chain started
+    a.start(_bias_filter(turned, [0.001, 0, 0], np.eye(3) * 4e-4, sigma_z=0.06), t_ns=2_000_000_000)
+    known = _bias_filter(turned, [0.004, 0.001, -0.002], np.eye(3) * 1e-9, 0.01)
+    assert a.heading(known, 20, 1.0) == 1.0
+    assert a.notes == [(20, pytest.approx(0.06 ** 2 - 0.05 ** 2))]
+
+
 def test_a_filter_without_bias_keeps_its_headings_and_adds_its_yaw_variance_growth():
-    plain = SimpleNamespace(extra_columns=lambda: [0.0] * 8 + [0.02] + [0.0] * (N_EXTRA - 9))
+    plain = SimpleNamespace(euler=np.zeros(3), extra_columns=lambda: [0.0] * 8 + [0.02] + [0.0] * (N_EXTRA - 9))
     a = YawAnchor(gyro_noise_density=0.0)
-    a.at_init(SimpleNamespace(extra_columns=lambda: [0.0] * 8 + [0.01] + [0.0] * (N_EXTRA - 9)), 0)
+    a.at_init(SimpleNamespace(euler=np.zeros(3), extra_columns=lambda: [0.0] * 8 + [0.01] + [0.0] * (N_EXTRA - 9)), 0)
     a.start(plain, 1_000_000_000)
     assert a.heading(plain, 5, -0.3) == -0.3
     assert a.notes == [(5, pytest.approx(0.02 ** 2 - 0.01 ** 2))]
