@@ -2,7 +2,10 @@
 paper mode, and its bit-exactness against the host float build.
 
     python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin spin-switch] [--patch 64]
-                                 [--no-cache] [--work /tmp/hoverfuse-bench]
+                                 [--no-cache] [--second-pass-windows 2] [--work /tmp/hoverfuse-bench]
+
+The M4F's real-time configuration: at most 2 windows measured again (the library's default, 9, measures
+a frame whose inliers moved again whole).
 
 Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s; spin-switch: the spin from 22 s, whose 7th frame
 switches the key at 9 x 64^2) of bench/visual_pipeline.py's cached 106 s sequence, with the ground-truth
@@ -14,6 +17,7 @@ attitudes). Figures, not pass/fail.
 from __future__ import annotations
 
 import argparse
+from dataclasses import replace
 import shutil
 import subprocess
 import tempfile
@@ -80,9 +84,12 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "spin", "spin-switch"])
     ap.add_argument("--patch", type=int, default=64)
     ap.add_argument("--no-cache", action="store_true", help="keep the key windows' pixels, not their spectra")
+    ap.add_argument("--second-pass-windows", type=int, default=2,
+                    help="the M4F's real-time configuration (2); 9 is the library's default, a whole second pass")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
     args = ap.parse_args(argv)
     settings = VisualYawSettings(mode="improved", patch_size=args.patch)
+    settings = replace(settings, keyframe=replace(settings.keyframe, second_pass_windows=args.second_pass_windows))
     print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | key switch frame |"
           " module RAM | bit-exact | host frames/s (C / pyref) |")
     print("|---|---|---:|---:|---:|---:|---|---:|")

@@ -13,7 +13,7 @@
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
-    8.0f, 247.0f, 2.0f, 1, 2,
+    8.0f, 247.0f, 2.0f, 1, HF_KEYFRAME_MAX_WINDOWS,
 };
 
 static int finite(float x) { return x - x == 0.0f; }

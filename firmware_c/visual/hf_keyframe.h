@@ -76,7 +76,9 @@ typedef struct {
                               * the spectra every pass (the same bits, less RAM, ~9 more FFTs a pass) (1) */
     int second_pass_windows; /* the second pass re-samples at most this many windows: the strong ones whose
                               * shift exceeded second_pass_px, largest first (the others keep their first
-                              * pass); >= n_windows: every window in view, a whole second pass (2) */
+                              * pass); >= n_windows: every window in view, a whole second pass (9: the
+                              * whole pass; 2 fits a 20 Hz 168 MHz M4F, at a cost in fast turns:
+                              * docs/visual_yaw.md "Cost on the M4F") */
 } HfKeyframeSettings;
 
 extern const HfKeyframeSettings hf_keyframe_default_settings;

@@ -56,8 +56,9 @@ class KeyframeSettings:
     max_innovation: float = 0.1    # rad: |fitted - predicted rotation| (filter prediction only)
     max_failures: int = 10         # consecutive rejected frames before re-keying
     second_pass_px: float = 0.3    # re-sample and measure again if an inlier moved more than this
-    second_pass_windows: int = 2   # at most this many windows (the strong ones that moved most); >= n_windows:
-                                   # every window (the M4F's budget: docs/visual_yaw.md, "Cost on the M4F")
+    second_pass_windows: int = 9   # at most this many windows (the strong ones that moved most); >= n_windows:
+                                   # every window; 2 fits the M4F's budget at a cost in fast turns
+                                   # (docs/visual_yaw.md, "Cost on the M4F")
     sigma_floor_px: float = 0.03   # floor of the per-point noise in the fit
     sigma_model: float = 2e-4      # rad, added to every sigma
     sigma_rekey: float = 0.003     # rad, added to the chain at a re-key (the gyro's drift over <= 0.5 s)

@@ -28,9 +28,11 @@ QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-confi
         "-kernel"]
 FRAME_BUDGET = 8_000_000  # 168 MHz / 20 Hz, one instruction a cycle
 RAM_BUDGET = 192 * 1024   # buffer + state
-DEFAULT = VisualYawSettings(mode="improved")  # 9 x 64^2
+_LIBRARY = VisualYawSettings(mode="improved")  # 9 x 64^2, the library's default: a whole second pass
+WHOLE = _LIBRARY
+# the M4F's real-time configuration: at most 2 windows measured again (docs/visual_yaw.md "Cost on the M4F")
+DEFAULT = replace(_LIBRARY, keyframe=replace(_LIBRARY.keyframe, second_pass_windows=2))
 ONE_PASS = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_px=1e9))  # never a second pass
-WHOLE = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_windows=9))  # every window again
 
 
 @pytest.fixture(scope="module")
