@@ -439,19 +439,25 @@ static HF_INLINE int upper9(int i, int j) { return i * 9 - i * (i - 1) / 2 + (j 
 /* A one-row update (the zero-rate's components, the heading) made a consider update of the b_a axes the
  * last accel update did not learn: for one row the Joseph form of the gain without those rows differs from
  * the row kernel's P - c c^T / s only in their block, which keeps P's; their correction stays. */
+/* Row a of the unlearnt b_a axes' block of P (b >= a, both unlearnt) back to P_from's. */
+static HF_INLINE void unlearnt_row_kept(uint32_t learning, int a, const hf_real *P_from, hf_real *P_to)
+{
+    int b;
+    for (b = a; b < 3; ++b) {
+        if (!(learning & (1u << b))) {
+            P_to[upper9(6 + a, 6 + b)] = P_from[upper9(6 + a, 6 + b)];
+        }
+    }
+}
+
 static HF_NOINLINE void unlearnt_kept(uint32_t learning, const hf_real *P_from, hf_real *P_to,
                                        const hf_real *delta_from, hf_real *delta_to)
 {
-    int a, b;
+    int a;
     for (a = 0; a < 3; ++a) {
-        if (learning & (1u << a)) {
-            continue;
-        }
-        delta_to[6 + a] = delta_from[6 + a];
-        for (b = a; b < 3; ++b) {
-            if (!(learning & (1u << b))) {
-                P_to[upper9(6 + a, 6 + b)] = P_from[upper9(6 + a, 6 + b)];
-            }
+        if (!(learning & (1u << a))) {
+            delta_to[6 + a] = delta_from[6 + a];
+            unlearnt_row_kept(learning, a, P_from, P_to);
         }
     }
 }
@@ -575,7 +581,8 @@ HfStatus hf_bias_predict(HfBias *f, const hf_real gyro[3], hf_real dt)
 }
 
 /* Which b_a axes the accel update may learn (docs/bias_filter.md "Learning b_a where it is observable"):
- * gravity tells a body-fixed b_a from a world-fixed tilt only along the vertical, so an axis within 15 deg
+ * only while the force is steady (the rest detector's fast low-pass within rest_accel_threshold of the
+ * pre-filter), and there gravity tells a body-fixed b_a from a world-fixed tilt only along the vertical, so an axis within 15 deg
  * of it (|R(q)_2i| > cos 15 deg, as PX4 EKF2 without aiding), and every axis while the yaw turns the body
  * (the yaw excitation: |u . lp(w)| low-passed over accel_tau, u the body's vertical, at least
  * accel_bias_yaw_rate). Into w's excitation and learning bits; u out. Cold: the model with b_a only. */
@@ -608,7 +615,7 @@ static HF_NOINLINE void accel_bias_observable(const HfBias *f, HfBiasScratch *w,
 static HF_NOINLINE void consider_accel_bias(const HfBiasState *x, HfBiasState *out, const hf_real u[3],
                                             uint32_t learning)
 {
-    int a, b, k;
+    int a, k;
     for (a = 0; a < 3; ++a) {
         hf_real t = HF_R(0.0);
         if (learning & (1u << a)) {
@@ -621,11 +628,7 @@ static HF_NOINLINE void consider_accel_bias(const HfBiasState *x, HfBiasState *o
         for (k = 0; k < 3; ++k) {
             out->P[upper9(3 + k, 6 + a)] += u[k] * t;
         }
-        for (b = a; b < 3; ++b) {
-            if (!(learning & (1u << b))) {
-                out->P[upper9(6 + a, 6 + b)] = x->P[upper9(6 + a, 6 + b)];
-            }
-        }
+        unlearnt_row_kept(learning, a, x->P, out->P);
     }
 }
 

@@ -39,15 +39,15 @@ UNITS = ("hf_bias", "hf_trig", "hf_bias_kernels")
 # from the library's entry points). The default model's targets (the gyro-bias model: a step <= 2,000
 # instructions, text <= 12 KB, stack <= 512 B) are met: 1,366 measured in one call of 1,000 samples, 1,411
 # in 1,000 calls of one sample (a flight controller's loop: its own loop and call included), 10,424 B of
-# text with every call linked, 376 B of stack. The budgets are ceilings a little above the measured figures
+# text with every call linked, 380 B of stack. The budgets are ceilings a little above the measured figures
 # (the levelling window and the measured spreads added 216 instructions and 1.4 KB to the gyro-bias model;
 # the older 1,200-instruction and 8 KB targets of this model are no longer met; learning b_a only where it
 # is observable added ~250 instructions and 0.7 KB to the b_a model, 6 and 42 B to the other): steps 1,420
 # (b_g) and 2,450 (b_a: 2,358; 2,403), the separate calls (hf_bias_predict + hf_bias_update_accel, heading
 # every 10th, gates off; each call its own health test) 1,580 and 2,900 (1,567.0; 2,856.5), text 9,620 B (b_g
-# built alone, -DHF_BIAS_WITH_ACCEL_BIAS=0: 9,600 B), 14,000 B (b_a alone: 13,960 B), 18,300 B (both:
-# 18,250 B), every call linked (bias_api_main.c: save/restore, restart, the getters) 10,440 B and 14,760 B
-# (10,424 B; 14,720 B). (The counts have a fraction: the batch call's own entry and exit over its 1,000
+# built alone, -DHF_BIAS_WITH_ACCEL_BIAS=0: 9,600 B), 14,000 B (b_a alone: 13,964 B), 18,300 B (both:
+# 18,254 B), every call linked (bias_api_main.c: save/restore, restart, the getters) 10,440 B and 14,760 B
+# (10,424 B; 14,724 B). (The counts have a fraction: the batch call's own entry and exit over its 1,000
 # samples.)
 # Where they go: docs/bias_filter.md "Cost on the M4F".
 # Measured with arm-none-eabi-gcc 12.2.1 (Debian 12's gcc-arm-none-eabi, what .ci/run installs): the text
