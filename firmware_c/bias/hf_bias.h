@@ -70,9 +70,10 @@ typedef struct {
     hf_real spread_tau;           /* s: low-pass of |a_k - a_k-1|^2/6 and |w_k - 2 w_k-1 + w_k-2|^2/18, the measured
                                      spreads R_a and the rate variance add (vibration) */
     hf_real level_time;           /* s: after init, level from the mean of this window (0: the one sample) */
-    hf_real accel_bias_yaw_rate;  /* rad/s, HF_BIAS_MODEL_GYRO_ACCEL_BIAS: a b_a axis is learnt only when it is
-                                     within 15 deg of the vertical, or while the yaw rate (low-passed over
-                                     accel_tau) is at least this (docs/bias_filter.md "Learning b_a") */
+    hf_real accel_bias_yaw_rate;  /* rad/s, HF_BIAS_MODEL_GYRO_ACCEL_BIAS: a b_a axis is learnt only while the
+                                     force is steady and it is within 15 deg of the vertical, or the yaw rate
+                                     (low-passed over accel_tau) is at least this (docs/bias_filter.md
+                                     "Learning b_a") */
 } HfBiasSettings;
 
 extern const HfBiasSettings hf_bias_default_settings;

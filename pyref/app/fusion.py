@@ -54,7 +54,7 @@ class RunConfig:
     # "bias" (q, gyro bias: the C library's default), "bias-accel" (q, gyro and accel bias; estimators.py)
     # or "paper" (the 4-state filter). The defaults are the C library's (hf_bias_default_settings, improved
     # visual mode): the best of these on the simulated flights, on a par with VQF on BROAD (docs/figures.md,
-    # "robustness"); bias-accel lets sustained hand-held accelerations into b_a
+    # "robustness"); bias-accel's tilt takes more of a sustained hand-held acceleration (docs/bias_filter.md)
     model: str = "bias"
     precision: str = "float"        # C build
     visual_mode: str = "improved"

@@ -133,8 +133,8 @@ class BiasEkfSettings:
     heading_innovation_gate: float = 0.0
     spread_tau: float = 1.0              # s: low-pass of |Δa|²/6 and |Δ²ω|²/18, the spreads R_a and Q add
     level_time: float = 1.0              # s: level from the mean of this window after init (0: one sample)
-    # rad/s, with b_a: an axis is learnt only within 15° of the vertical, or while the yaw rate (low-passed
-    # over accel_tau) is at least this (accel_bias_observable)
+    # rad/s, with b_a: an axis is learnt only while the force is steady and it is within 15° of the vertical,
+    # or the yaw rate (low-passed over accel_tau) is at least this (accel_bias_observable)
     accel_bias_yaw_rate: float = 0.5
 
     @property
