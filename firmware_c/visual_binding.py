@@ -117,7 +117,7 @@ KEYFRAME_FIELDS = (
     ("sigma_model", ctypes.c_float), ("sigma_rekey", ctypes.c_float), ("min_score", ctypes.c_float),
     ("rel_score", ctypes.c_float), ("lowpass", ctypes.c_float), ("dark_mean", ctypes.c_float),
     ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float), ("cache_spectra", ctypes.c_int),
-    ("second_pass_windows", ctypes.c_int),
+    ("second_pass_windows", ctypes.c_int), ("readout_frames", ctypes.c_float),
 )
 
 

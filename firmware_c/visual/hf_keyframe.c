@@ -13,7 +13,7 @@
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
-    8.0f, 247.0f, 2.0f, 1, HF_KEYFRAME_MAX_WINDOWS,
+    8.0f, 247.0f, 2.0f, 1, HF_KEYFRAME_MAX_WINDOWS, 0.0f,
 };
 
 static int finite(float x) { return x - x == 0.0f; }
@@ -29,7 +29,8 @@ HfStatus hf_keyframe_settings_check(const HfKeyframeSettings *s)
         !(s->sigma_rekey >= 0.0f) || !(s->min_score >= 0.0f) || !(s->rel_score >= 0.0f) || !finite(s->lowpass) ||
         !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
-        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1) || s->second_pass_windows < 1) {
+        !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1) || s->second_pass_windows < 1 ||
+        !(s->readout_frames >= 0.0f && s->readout_frames <= 1.0f)) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -320,8 +321,25 @@ static void copy_window(uint8_t *dst, const uint8_t *img, int stride, int P)
 
 /* A new key on this frame (pyref's _make_key); 0 (nothing changed) if fewer than min_inliers windows have
  * texture. */
+/* A levelled point p seen at image row `row`, moved to the frame's time (its middle row's) along the flow:
+ * p - delta V(p), delta = (row / H - 1/2) readout_frames (pyref's _unroll); p itself with a global shutter. */
+static void unroll(const HfKeyframe *k, float row, float p[2])
+{
+    float delta, v0, v1;
+    if (k->settings.readout_frames == 0.0f) {
+        return;
+    }
+    delta = (row / (float)k->cam.height - 0.5f) * k->settings.readout_frames;
+    v0 = k->flow_w * -p[1] + k->flow_c[0];
+    v1 = k->flow_w * p[0] + k->flow_c[1];
+    p[0] -= delta * v0;
+    p[1] -= delta * v1;
+}
+
+/* A key on img. carry_flow: the image motion measured up to it stays (a switch); else it is forgotten (a first
+ * key, or a re-key after failures, when it is not known). */
 static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float yaw, float filter_yaw,
-                    float var)
+                    float var, int carry_flow)
 {
     const int P = k->patch;
     const float half = 0.5f * (float)(P - 1);
@@ -331,6 +349,9 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
                           k->settings.rel_score, origins);
     if (n < k->settings.min_inliers || n > k->settings.n_windows) {
         return 0;
+    }
+    if (!carry_flow) {
+        k->flow_w = k->flow_c[0] = k->flow_c[1] = 0.0f;
     }
     for (i = 0; i < n; ++i) {
         const float cx = (float)origins[i][0] + half, cy = (float)origins[i][1] + half;
@@ -346,6 +367,9 @@ static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M
         level_pixel(k, M, cx, cy, k->p[i][0]);
         level_pixel(k, M, cx + JACOBIAN_STEP, cy, k->p[i][1]);
         level_pixel(k, M, cx, cy + JACOBIAN_STEP, k->p[i][2]);
+        k->p_fit[i][0] = k->p[i][0][0];
+        k->p_fit[i][1] = k->p[i][0][1];
+        unroll(k, cy, k->p_fit[i]);
     }
     k->have_key = 1;
     k->n_key = n;
@@ -470,11 +494,12 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
         px = w[i].m[0] + (w[i].J[0][0] * pk->d[0] + w[i].J[0][1] * pk->d[1]);  /* key(x) = frame(A(x + d)) */
         py = w[i].m[1] + (w[i].J[1][0] * pk->d[0] + w[i].J[1][1] * pk->d[1]);
         level_pixel(k, M, px, py, p);
-        if (!finite(p[0]) || !finite(p[1]) || !finite(k->p[i][0][0]) || !finite(k->p[i][0][1])) {
+        unroll(k, py, p);
+        if (!finite(p[0]) || !finite(p[1]) || !finite(k->p_fit[i][0]) || !finite(k->p_fit[i][1])) {
             continue;
         }
-        a[2 * n] = k->p[i][0][0];
-        a[2 * n + 1] = k->p[i][0][1];
+        a[2 * n] = k->p_fit[i][0];
+        a[2 * n + 1] = k->p_fit[i][1];
         b[2 * n] = p[0];
         b[2 * n + 1] = p[1];
         dmax[n] = fabsf(pk->d[0]) > fabsf(pk->d[1]) ? fabsf(pk->d[0]) : fabsf(pk->d[1]);
@@ -607,7 +632,8 @@ static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, cons
     }
     record(k, ps->status, ps);  /* the peaks of the old key's windows, before a new key replaces them */
     if (ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) {
-        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey);
+        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey,
+                       0);
     }
     return (HfVisualStatus)ps->status;
 }
@@ -633,6 +659,10 @@ static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, co
         k->vel_beta = (sim->beta - k->last.beta) / g;
         k->vel_t[0] = (sim->t[0] - k->last.t[0]) / g;
         k->vel_t[1] = (sim->t[1] - k->last.t[1]) / g;
+        /* V(x) = w J (x - t) + dt/dn: c = dt/dn - w J t (pyref's _update_flow) */
+        k->flow_w = k->vel_beta;
+        k->flow_c[0] = k->vel_t[0] + k->vel_beta * sim->t[1];
+        k->flow_c[1] = k->vel_t[1] - k->vel_beta * sim->t[0];
     }
     k->last = *sim;
     k->have_last = 1;
@@ -645,7 +675,7 @@ static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, co
     k->switched = 0;
     if (count_in_view(k, &nxt, M) < need || fabsf(sim->s - 1.0f) > k->settings.max_scale_change) {
         /* switch now, while this frame still registers well; no texture here: keep the old key */
-        k->switched = make_key(k, img, stride, M, k->yaw, filter_yaw, key_var + var_fit);
+        k->switched = make_key(k, img, stride, M, k->yaw, filter_yaw, key_var + var_fit, 1);
     }
     return HF_VISUAL_OK;
 }
@@ -692,7 +722,7 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
     }
     if (!k->have_key) {
         const float var = k->n_keys == 0u ? 0.0f : k->settings.sigma_rekey * k->settings.sigma_rekey;
-        if (!make_key(k, frame, stride, M, k->yaw, filter_yaw, var)) {
+        if (!make_key(k, frame, stride, M, k->yaw, filter_yaw, var, 0)) {
             return record(k, HF_VISUAL_WEAK_PEAKS, NULL);
         }
         k->last_yaw = k->yaw;

@@ -79,6 +79,10 @@ typedef struct {
                               * pass); >= n_windows: every window in view, a whole second pass (9: the
                               * whole pass; 2 fits a 20 Hz 168 MHz M4F, at a cost in fast turns:
                               * docs/visual_yaw.md "Cost on the M4F") */
+    float readout_frames;    /* a rolling shutter's readout, first row to last, in frame intervals (Kalibr's
+                              * line_delay x rows x frame rate), 0..1: each window's point is moved to the
+                              * frame's time, its middle row's, along the measured image motion (0: a global
+                              * shutter; docs/visual_yaw.md "Rolling shutter") */
 } HfKeyframeSettings;
 
 extern const HfKeyframeSettings hf_keyframe_default_settings;
@@ -94,11 +98,13 @@ typedef struct {
     int have_key, n_key;
     int origin[HF_KEYFRAME_MAX_WINDOWS][2];           /* window top-left (x, y) */
     float p[HF_KEYFRAME_MAX_WINDOWS][3][2];           /* levelled points of the centre, centre + (8, 0), + (0, 8) */
+    float p_fit[HF_KEYFRAME_MAX_WINDOWS][2];          /* the centre's at the key's middle-row time: the fit's */
     float key_yaw, key_filter_yaw, key_var;     /* key_filter_yaw NaN: keyed without an attitude */
     /* motion since the key */
     int have_last, gap, failures;
     HfLevelSimilarity last;                          /* key -> last accepted frame */
     float vel_beta, vel_t[2];                   /* per-frame velocity */
+    float flow_w, flow_c[2];                    /* the levelled image's motion a frame: V(x) = w J x + c */
     uint32_t n_keys;
     float yaw, last_yaw;                        /* the tracker's yaw; the last measurement's (for delta) */
     /* last frame's results */

@@ -177,11 +177,13 @@ def backend_used(backend: str, mode: str) -> str:
     return "c" if backend == "c" and mode in C_MODES else "python"
 
 
-def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = "c"):
+def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = "c", readout_frames: float = 0.0):
     """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
     levelled keyframe registration with a per-frame sigma, pyref/vision/keyframe.py) on a --visual-backend
-    ("c", the default as in the CLI, or "python")."""
+    ("c", the default as in the CLI, or "python"). ``readout_frames``: the rolling shutter's readout in frame
+    intervals, which improved mode undoes (KeyframeSettings.readout_frames); paper mode ignores it."""
     settings = VisualYawSettings(mode=mode)
+    settings.keyframe.readout_frames = float(readout_frames)
     if backend_used(backend, mode) == "c":
         from hoverfuse.firmware_c.visual_binding import CVisualYaw  # built with gcc on first use
 

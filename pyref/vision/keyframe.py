@@ -66,6 +66,13 @@ class KeyframeSettings:
     rel_score: float = 0.1         # noise alone ~0.2, brick 15-190) and at least this times the best
     lowpass: float | None = 1.0 / 6.0
     subpixel_method: str = "gaussian"
+    # a rolling shutter's readout, first row to last, in frame intervals (0: a global shutter): each window's
+    # point is moved to the frame's time, its middle row's, along the measured image motion (_unroll)
+    readout_frames: float = 0.0
+
+    def __post_init__(self):
+        if not 0.0 <= self.readout_frames <= 1.0:  # NaN fails too
+            raise ValueError(f"readout_frames must be in [0, 1] frame intervals (got {self.readout_frames})")
 
 
 @dataclass
@@ -75,6 +82,7 @@ class Keyframe:
     centres: np.ndarray      # (n, 2) pixel centres
     spectra: np.ndarray      # whitened window spectra
     p: np.ndarray            # (n, 2) levelled floor points of the centres
+    p_fit: np.ndarray        # (n, 2) the same at the key's time (its middle row's): the fit's key points
     T: np.ndarray            # tilt matrix of the key
     yaw: float               # visual yaw at the key
     filter_yaw: float | None  # the caller's (filter's) yaw at the key
@@ -106,6 +114,7 @@ class KeyframeTracker:
         self.key: Keyframe | None = None
         self.last: Similarity | None = None     # key -> last accepted frame
         self.vel = (0.0, np.zeros(2))           # per-frame (beta, t) velocity
+        self.flow = (0.0, np.zeros(2))          # the levelled image's motion a frame, V(x) = w J x + c (_unroll)
         self.gap = 0                            # frames since the last accepted one
         self.failures = 0
         self.n_keys = 0
@@ -128,19 +137,40 @@ class KeyframeTracker:
         patches = patches - patches.mean(axis=(1, 2), keepdims=True)
         return whiten(rfft2(patches * self.window), self.s.lowpass)
 
-    def _make_key(self, img, T, yaw, filter_yaw, var) -> bool:
+    def _make_key(self, img, T, yaw, filter_yaw, var, carry_flow: bool = False) -> bool:
+        """A key on img; ``carry_flow``: the image motion measured up to it stays (a switch), else it is
+        forgotten (a first key or a re-key after failures, when it is not known)."""
         P = self.s.patch_size
         origins = self._select(img)
         if len(origins) < self.s.min_inliers:
             self.key = None
             return False
+        if not carry_flow:
+            self.flow = (0.0, np.zeros(2))
         centres = origins + (P - 1) / 2.0
         patches = np.stack([img[y:y + P, x:x + P] for x, y in origins]).astype(np.float32)
+        p = level(self._normalized(centres), self.R_BS, T)
         self.key = Keyframe(np.array(img, dtype=np.float32, copy=True), origins, centres, self._spectra(patches),
-                            level(self._normalized(centres), self.R_BS, T), T, float(yaw), filter_yaw, float(var))
+                            p, self._unroll(p, centres[:, 1]), T, float(yaw), filter_yaw, float(var))
         self.last, self.vel, self.gap, self.failures = None, (0.0, np.zeros(2)), 0, 0
         self.n_keys += 1
         return True
+
+    def _unroll(self, p: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Levelled points p (n, 2) seen at image rows ``rows``, moved to the frame's time: p - delta V(p),
+        with delta = (row / H - 1/2) readout_frames the row's time after the middle row's (frames) and
+        V(x) = w J x + c the flow (J the rotation by +90 degrees); p itself with a global shutter."""
+        if self.s.readout_frames == 0.0:
+            return p
+        w, c = self.flow
+        delta = (np.asarray(rows, dtype=float) / self.H - 0.5) * self.s.readout_frames
+        v = w * np.column_stack([-p[:, 1], p[:, 0]]) + c
+        return p - delta[:, None] * v
+
+    def _update_flow(self, sim: Similarity) -> None:
+        """The flow of the velocity just measured at sim: V(x) = w J (x - t) + dt/dn, so c = dt/dn - w J t."""
+        w, dt = self.vel
+        self.flow = (w, np.array([dt[0] + w * sim.t[1], dt[1] - w * sim.t[0]]))
 
     # ------------------------------------------------------------------ registration
     def _predict(self, filter_yaw) -> Similarity:
@@ -225,9 +255,9 @@ class KeyframeTracker:
             return None, "weak_peaks", idx, d, peaks, ratios, n_used, m, J
         sel = idx[strong]
         cur_px = m[sel] + np.einsum("nij,nj->ni", J[sel], d[strong])  # key(x) = frame(A(x + d))
-        p_cur = level(self._normalized(cur_px), self.R_BS, T)
+        p_cur = self._unroll(level(self._normalized(cur_px), self.R_BS, T), cur_px[:, 1])
         ok = np.all(np.isfinite(p_cur), axis=1)
-        fit = robust_fit(key.p[sel][ok], p_cur[ok], s.threshold_px / self.f, s.min_inliers,
+        fit = robust_fit(key.p_fit[sel][ok], p_cur[ok], s.threshold_px / self.f, s.min_inliers,
                          s.sigma_floor_px / self.f)
         if fit is None:
             return None, "too_few_inliers", idx, d, peaks, ratios, n_used, m, J
@@ -266,6 +296,7 @@ class KeyframeTracker:
         if self.last is not None:
             g = self.gap + 1
             self.vel = ((fit.sim.beta - self.last.beta) / g, (fit.sim.t - self.last.t) / g)
+            self._update_flow(fit.sim)
         self.last, self.gap, self.failures = fit.sim, 0, 0
         # switch now, while this frame still registers well, if the key is about to leave the view
         nxt = Similarity(fit.sim.s, fit.sim.beta + self.vel[0], fit.sim.t + self.vel[1])
@@ -273,7 +304,7 @@ class KeyframeTracker:
         m, J = self._maps(nxt, T)
         if int(self._in_view(m, J).sum()) < need or abs(fit.sim.s - 1.0) > s.max_scale_change:
             last = self.last
-            if self._make_key(img, T, self.yaw, filter_yaw, key.var + var_fit):
+            if self._make_key(img, T, self.yaw, filter_yaw, key.var + var_fit, carry_flow=True):
                 out.switched = True
             else:  # no texture to key on here: keep the old key
                 self.key, self.last = key, last

@@ -1,11 +1,11 @@
 """A rolling shutter's readout in the run (pyref/app/time_offset.py): a frame is used at its middle row's
 time, stamp + timeshift_cam_imu + readout/2, the readout from --readout, else the cam0 sensor.yaml's
-line_delay x rows (Kalibr's per-row key), else 0.
+line_delay x rows (Kalibr's per-row key), else 0; improved mode also undoes the rows' skew with it.
 
 On a short simulated aggressive sequence (24 ms readout, which simulate writes into sensor.yaml): the run
-that reads the readout from sensor.yaml is compared, file for file, with the run given the same middle-row
-times another way (--readout on a copy without the field; --readout 0 with --cam-time-offset readout/2),
-which must be byte-identical; its visual_yaw.csv times with the stamps, 12 ms later exactly; its visual
+that reads the readout from sensor.yaml is compared, file for file, with the run given the same readout
+another way (--readout on a copy without the field), and in paper mode with the run given the same middle-row
+times as an offset (--readout 0 with --cam-time-offset readout/2): byte-identical; its visual_yaw.csv times with the stamps, 12 ms later exactly; its visual
 yaw's error against the ground truth with that of the run told nothing of the readout (--readout 0).
 calibrate-time's offset, with the readout from sensor.yaml, against the one given the readout by hand."""
 from __future__ import annotations
@@ -19,7 +19,7 @@ import numpy as np
 import pytest
 import yaml
 
-from hoverfuse.pyref.app import cli, time_offset
+from hoverfuse.pyref.app import cli, estimators, time_offset
 from hoverfuse.pyref.app.fusion import RunConfig
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.evaluate import evaluate_run
@@ -80,7 +80,10 @@ def test_the_readout_moves_each_frame_to_its_middle_row(seq, tmp_path):
     assert summary["cam_readout"]["s"] == pytest.approx(READOUT_S, abs=1e-17)
     copy = _without_line_delay(seq, tmp_path / "copy")
     assert _same(ref, _run(copy, tmp_path / "given", "--readout", repr(READOUT_S)))
-    assert _same(ref, _run(seq, tmp_path / "as_offset", "--readout", "0", "--cam-time-offset", repr(READOUT_S / 2)))
+    # in paper mode the readout only moves the frame's time; improved mode also undoes the rows' skew (below)
+    paper = ("--visual-mode", "paper")
+    assert _same(_run(seq, tmp_path / "paper", *paper), _run(seq, tmp_path / "as_offset", *paper, "--readout", "0",
+                                                             "--cam-time-offset", repr(READOUT_S / 2)))
     t = np.loadtxt(ref / "visual_yaw.csv", delimiter=",", comments="#", usecols=0, dtype=np.int64)
     assert np.array_equal(t, asl.read_camera(seq / "mav0" / "cam0").t_ns + 12_000_000)
 
@@ -99,6 +102,17 @@ def test_the_visual_yaw_is_closer_to_the_truth_at_the_middle_row(seq, tmp_path):
     rate = float(np.max(np.abs(imu.gyro[:, 2])))
     assert 2.5 < rate < 3.0  # the turn the docstring states
     assert scores["stamp"] > scores["middle_row"] + 0.25 * rate * READOUT_S / 2
+
+
+def test_improved_mode_is_given_the_readout_in_frame_intervals(seq, tmp_path, monkeypatch):
+    """The tracker undoes the rows' skew with readout / frame interval (24 ms at 20 Hz: 0.48); 0 with
+    --readout 0 (docs/visual_yaw.md, "Rolling shutter")."""
+    given = []
+    make = estimators.make_visual
+    monkeypatch.setattr(estimators, "make_visual", lambda *a: given.append(a[4]) or make(*a))
+    _run(seq, tmp_path / "sensor_yaml")
+    _run(seq, tmp_path / "global", "--readout", "0")
+    assert given == [pytest.approx(READOUT_S / 0.05, abs=1e-12), 0.0]
 
 
 def _calibrated(capsys, seq, *options) -> tuple[float, str]:

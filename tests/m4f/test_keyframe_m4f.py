@@ -67,14 +67,14 @@ def run_m4f(tmp_path, camera, settings, frames, q):
 
 def test_every_frame_fits_the_m4f_budget_in_192_kib(tmp_path, spin):
     """The default settings on the spin: every frame (the key, one-pass frames and frames measured again) is
-    compared with 8 M instructions, and the module's RAM (buffer + state) with 192 KiB (188,520 B:
+    compared with 8 M instructions, and the module's RAM (buffer + state) with 192 KiB (188,664 B:
     hf_keyframe.h's formula, 185,352, + the state). A frame that switches the key also makes a new one (a key
     frame's cost more); none does here: docs/visual_yaw.md, "Cost on the M4F"."""
     camera, frames, q = spin
     per_frame, ram = run_m4f(tmp_path, camera, DEFAULT, frames, q)
     assert len(per_frame) == len(frames) == 8
     assert max(per_frame) <= FRAME_BUDGET, per_frame
-    assert ram == 188_520 <= RAM_BUDGET
+    assert ram == 188_664 <= RAM_BUDGET
 
 
 def test_a_second_pass_costs_its_windows(tmp_path, spin):

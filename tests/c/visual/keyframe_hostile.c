@@ -77,6 +77,11 @@ static void setup_cases(const HfCamera *cam, uint8_t *buffer, size_t size)
     printf("setup_nan_yaw %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, NAN));
     s.n_windows = 0;
     printf("setup_bad_settings %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, 0.0f));
+    s = hf_keyframe_default_settings;
+    s.readout_frames = 1.5f;  /* a readout longer than the frame interval */
+    printf("setup_long_readout %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, 0.0f));
+    s.readout_frames = NAN;
+    printf("setup_nan_readout %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, 0.0f));
 }
 
 static void argument_cases(void)

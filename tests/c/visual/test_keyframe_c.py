@@ -11,6 +11,7 @@ so the remaining differences are float rounding: ~3e-7 rad per frame on these se
 """
 import json
 import math
+from dataclasses import replace
 import shutil
 import subprocess
 from pathlib import Path
@@ -87,6 +88,23 @@ def test_c_equals_pyref_on_simulated_scenarios(tmp_path, scenario, with_attitude
         py_yaw = [a.yaw for a, _ in pairs if a.valid]
         c_yaw = [b.yaw for _, b in pairs if b.valid]
         assert abs(py_yaw[-1] - c_yaw[-1]) <= 1e-4
+
+
+def test_c_equals_pyref_under_a_rolling_shutter(tmp_path):
+    """readout_frames on (the flight's 24 ms readout at 20 Hz): both move the points by the same flow."""
+    seq = simulate(tmp_path / "flight", duration=4.0, seed=3, scenario="flight")
+    s, q = truth_attitude(seq)
+    frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
+    settings = VisualYawSettings(mode="improved")
+    settings.keyframe = replace(settings.keyframe, readout_frames=0.48)
+    pairs = compare(s.cam.camera, frames, settings, attitude=lambda i: q[i])
+    assert_agree(pairs, 70)
+    assert sum(b.keyframe_switched for _, b in pairs) >= 3
+    off = VisualYaw(s.cam.camera, IMPROVED)
+    last_off = [off.process(f, attitude=q[i]) for i, f in enumerate(frames)][-1]
+    # the correction is at work: it moves the last yaw by 0.014 rad (measured), far more than the C and pyref
+    # differ (1e-3 above)
+    assert abs(last_off.yaw - pairs[-1][1].yaw) > 5e-3
 
 
 def test_bad_frames_failures_rekeys_and_reset_match():
@@ -236,7 +254,7 @@ def test_hostile_setup_is_rejected(hostile_lines):
     assert got == {k: ERR_ARG for k in ("setup_zero_focal", "setup_negative_focal", "setup_nan_focal",
                                          "setup_image_smaller_than_window", "setup_too_many_candidates",
                                          "setup_small_buffer", "setup_null", "setup_null_buffer", "setup_nan_yaw",
-                                         "setup_bad_settings")}
+                                         "setup_bad_settings", "setup_long_readout", "setup_nan_readout")}
 
 
 def test_hostile_arguments_leave_the_state_bit_identical(hostile_lines):
@@ -299,8 +317,8 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     assert max(valid) <= 6_000_000 + 2_000_000 + 6_700_000 and min(valid) > 2_600_000, per_frame
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
-    # the RAM hf_keyframe.h's formula gives (185,352 + the state), under the 192 KiB an M4F target allows
-    assert state == [3_168] and buffer + state[0] == 188_520 <= 196_608
+    # the RAM hf_keyframe.h's formula gives (185,352 + the state, 3,312 B), under the 192 KiB an M4F target allows
+    assert state == [3_312] and buffer + state[0] == 188_664 <= 196_608
 
 
 def test_out_of_view_rekeys_match():
