@@ -15,7 +15,8 @@
  * Per frame: predict the key -> frame similarity of the levelled floor points (the filter's yaw change since
  * the key, else constant velocity), re-sample each key window from the frame under the predicted local affine
  * map (hf_warp_cubic), phase-correlate it against the key's whitened spectrum, gate the peaks, fit a
- * similarity to the levelled correspondences (hf_level_robust_fit), measure again with the fit if an inlier
+ * similarity to the levelled correspondences (hf_level_robust_fit; with readout_frames, each point moved to the
+ * frame's middle-row time first), measure again with the fit if an inlier
  * moved more than second_pass_px (only the second_pass_windows that moved most), gate scale and innovation; yaw = key yaw - beta. Keys are chosen by texture
  * (hf_texture_select), switched before they leave the view, and re-made after max_failures failures.
  *
