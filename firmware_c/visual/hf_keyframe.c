@@ -509,7 +509,6 @@ static int fit_pass(HfKeyframe *k, const float M[9], const WindowMap *w, Pass *p
                             &ps->fit) == 0) {
         return HF_VISUAL_TOO_FEW_INLIERS;
     }
-    (void)hf_level_refine_tilt(a, b, n, k->settings.sigma_floor_px / k->f, &ps->fit);  /* free of the tilt errors */
     ps->have_fit = 1;
     ps->moved = 0.0f;
     for (i = 0; i < n; ++i) {

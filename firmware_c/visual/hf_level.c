@@ -114,10 +114,9 @@ void hf_level_similarity_apply(const HfLevelSimilarity *sim, const float p[2], f
     out[1] = sim->s * (sn * p[0] + c * p[1]) + sim->t[1];
 }
 
-/* k (complex, s e^{i beta}) and t of the least-squares b ~ k a + t over the masked points (pyref's _similarity_k). */
-static void similarity_k(const float *a, const float *b, int n, const uint8_t *mask, float k[2], float t[2])
+void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfLevelSimilarity *out)
 {
-    float ma[2] = {0.0f, 0.0f}, mb[2] = {0.0f, 0.0f}, num[2] = {0.0f, 0.0f}, den = 0.0f;
+    float ma[2] = {0.0f, 0.0f}, mb[2] = {0.0f, 0.0f}, num[2] = {0.0f, 0.0f}, den = 0.0f, k[2];
     int i, m = 0;
     for (i = 0; i < n; ++i) {
         if (mask == NULL || mask[i]) {
@@ -141,16 +140,10 @@ static void similarity_k(const float *a, const float *b, int n, const uint8_t *m
     den = den > 1e-30f ? den : 1e-30f;
     k[0] = num[0] / den;
     k[1] = num[1] / den;
-    t[0] = mb[0] - (k[0] * ma[0] - k[1] * ma[1]);
-    t[1] = mb[1] - (k[0] * ma[1] + k[1] * ma[0]);
-}
-
-void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_t *mask, HfLevelSimilarity *out)
-{
-    float k[2];
-    similarity_k(a, b, n, mask, k, out->t);
     out->s = sqrtf(k[0] * k[0] + k[1] * k[1]);
     out->beta = hf_trig_atan2(k[1], k[0]);
+    out->t[0] = mb[0] - (k[0] * ma[0] - k[1] * ma[1]);
+    out->t[1] = mb[1] - (k[0] * ma[1] + k[1] * ma[0]);
 }
 
 /* Inliers of the exact similarity through points i and j (k = db / da); -1 if they coincide. */
@@ -249,125 +242,4 @@ int hf_level_robust_fit(const float *a, const float *b, int n, float threshold, 
     sigma_pt = sigma_pt > sigma_floor ? sigma_pt : sigma_floor;
     fit->sigma_beta = sigma_pt / (fit->sim.s * sqrtf(spread > 1e-30f ? spread : 1e-30f));
     return cnt;
-}
-
-/* The perspective fields a small tilt error adds to levelled points (x, y): Q_g = (x^2, xy), Q_h = (xy, y^2). */
-static void tilt_fields(const float *a, int n, float *qg, float *qh)
-{
-    int i;
-    for (i = 0; i < n; ++i) {
-        const float x = a[2 * i], y = a[2 * i + 1];
-        qg[2 * i] = x * x;
-        qg[2 * i + 1] = x * y;
-        qh[2 * i] = x * y;
-        qh[2 * i + 1] = y * y;
-    }
-}
-
-/* v minus its least-squares similarity of a, over the masked points (what no similarity fits), into r. */
-static void similarity_rest(const float *a, const float *v, int n, const uint8_t *mask, float *r)
-{
-    HfLevelSimilarity sim;
-    int i;
-    hf_level_fit_similarity(a, v, n, mask, &sim);
-    for (i = 0; i < n; ++i) {
-        float p[2];
-        hf_level_similarity_apply(&sim, &a[2 * i], p);
-        r[2 * i] = mask[i] ? v[2 * i] - p[0] : 0.0f;
-        r[2 * i + 1] = mask[i] ? v[2 * i + 1] - p[1] : 0.0f;
-    }
-}
-
-static float dot(const float *u, const float *v, int n)
-{
-    float d = 0.0f;
-    int i;
-    for (i = 0; i < 2 * n; ++i) {
-        d += u[i] * v[i];
-    }
-    return d;
-}
-
-/* sigma_pt^2 from the residuals of sim on the masked points (2 inliers - 6 dof), floored; and their mean square. */
-static float refit_noise(const float *a, const float *target, int n, const uint8_t *mask, int cnt,
-                         const HfLevelSimilarity *sim, float sigma_floor, float *rms)
-{
-    float sq = 0.0f, sigma_pt;
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (mask[i]) {
-            float p[2], ex, ey;
-            hf_level_similarity_apply(sim, &a[2 * i], p);
-            ex = p[0] - target[2 * i];
-            ey = p[1] - target[2 * i + 1];
-            sq += ex * ex + ey * ey;
-        }
-    }
-    *rms = sqrtf(sq / (float)cnt);
-    sigma_pt = sqrtf(sq / (float)(2 * cnt - 6));
-    sigma_pt = sigma_pt > sigma_floor ? sigma_pt : sigma_floor;
-    return sigma_pt * sigma_pt;
-}
-
-/* sum |a_i - mean a|^2 over the cnt masked points. */
-static float inlier_spread(const float *a, int n, const uint8_t *mask, int cnt)
-{
-    float ma[2] = {0.0f, 0.0f}, spread = 0.0f;
-    int i;
-    for (i = 0; i < n; ++i) {
-        if (mask[i]) {
-            ma[0] += a[2 * i];
-            ma[1] += a[2 * i + 1];
-        }
-    }
-    ma[0] /= (float)cnt;
-    ma[1] /= (float)cnt;
-    for (i = 0; i < n; ++i) {
-        if (mask[i]) {
-            const float dx = a[2 * i] - ma[0], dy = a[2 * i + 1] - ma[1];
-            spread += dx * dx + dy * dy;
-        }
-    }
-    return spread;
-}
-
-int hf_level_refine_tilt(const float *a, const float *b, int n, float sigma_floor, HfLevelRigidFit *fit)
-{
-    float qg[2 * HF_LEVEL_MAX_POINTS], qh[2 * HF_LEVEL_MAX_POINTS], rb[2 * HF_LEVEL_MAX_POINTS];
-    float rg[2 * HF_LEVEL_MAX_POINTS], rh[2 * HF_LEVEL_MAX_POINTS], target[2 * HF_LEVEL_MAX_POINTS];
-    float G00, G01, G11, det, g, h, kt[2], kg[2], kh[2], t[2], jg, jh, spread;
-    float var_pt, kk;
-    int i, cnt = fit->n_inliers;
-    if (cnt < 4 || n < cnt || n > HF_LEVEL_MAX_POINTS) {
-        return 0;
-    }
-    tilt_fields(a, n, qg, qh);
-    similarity_rest(a, b, n, fit->inliers, rb);
-    similarity_rest(a, qg, n, fit->inliers, rg);
-    similarity_rest(a, qh, n, fit->inliers, rh);
-    G00 = dot(rg, rg, n);
-    G01 = dot(rg, rh, n);
-    G11 = dot(rh, rh, n);
-    det = G00 * G11 - G01 * G01;
-    if (!(det > HF_LEVEL_TILT_MIN_DET * (G00 + G11) * (G00 + G11))) {
-        return 0;  /* the points cannot tell a tilt from a similarity */
-    }
-    g = (G11 * dot(rg, rb, n) - G01 * dot(rh, rb, n)) / det;
-    h = (G00 * dot(rh, rb, n) - G01 * dot(rg, rb, n)) / det;
-    for (i = 0; i < 2 * n; ++i) {
-        target[i] = b[i] - g * qg[i] - h * qh[i];
-    }
-    hf_level_fit_similarity(a, target, n, fit->inliers, &fit->sim);
-    var_pt = refit_noise(a, target, n, fit->inliers, cnt, &fit->sim, sigma_floor, &fit->rms);
-    spread = inlier_spread(a, n, fit->inliers, cnt);
-    /* d beta / d(g, h) = Im(k_Q / k): the rotation's sensitivity to the tilt terms */
-    similarity_k(a, target, n, fit->inliers, kt, t);
-    similarity_k(a, qg, n, fit->inliers, kg, t);
-    similarity_k(a, qh, n, fit->inliers, kh, t);
-    kk = kt[0] * kt[0] + kt[1] * kt[1];
-    jg = (kg[1] * kt[0] - kg[0] * kt[1]) / kk;
-    jh = (kh[1] * kt[0] - kh[0] * kt[1]) / kk;
-    fit->sigma_beta = sqrtf(var_pt / (fit->sim.s * fit->sim.s * (spread > 1e-30f ? spread : 1e-30f)) +
-                            var_pt * (G11 * jg * jg - 2.0f * G01 * jg * jh + G00 * jh * jh) / det);
-    return 1;
 }

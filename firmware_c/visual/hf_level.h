@@ -55,12 +55,6 @@ void hf_level_fit_similarity(const float *a, const float *b, int n, const uint8_
  * inlier count, or 0 (fit undefined) when fewer than max(2, min_inliers) points or inliers remain. */
 int hf_level_robust_fit(const float *a, const float *b, int n, float threshold, int min_inliers,
                         float sigma_floor, HfLevelRigidFit *fit);
-/* The tilt refit's 2 x 2 system is refused below this det / trace^2 (pyref's TILT_MIN_DET). */
-#define HF_LEVEL_TILT_MIN_DET 2.5e-4f
-/* fit again on its inliers with the two levelled planes' relative tilt free, as pyref's refine_tilt:
- * b ~ S(a) + g (x^2, xy) + h (xy, y^2); sim, rms and sigma_beta replaced. Returns 1, or 0 (fit untouched)
- * with fewer than 4 inliers or a layout that cannot tell a tilt from a similarity. */
-int hf_level_refine_tilt(const float *a, const float *b, int n, float sigma_floor, HfLevelRigidFit *fit);
 
 #ifdef __cplusplus
 }

@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hoverfuse.pyref.vision.levelling import Similarity, level, refine_tilt, robust_fit, unlevel
+from hoverfuse.pyref.vision.levelling import Similarity, level, robust_fit, unlevel
 from hoverfuse.pyref.vision.phase_correlation import hann_window, phase_correlate_many, rfft2, whiten
 from hoverfuse.pyref.vision.resample import warp_cubic
 from hoverfuse.pyref.vision.texture import select_windows
@@ -259,8 +259,6 @@ class KeyframeTracker:
         ok = np.all(np.isfinite(p_cur), axis=1)
         fit = robust_fit(key.p_fit[sel][ok], p_cur[ok], s.threshold_px / self.f, s.min_inliers,
                          s.sigma_floor_px / self.f)
-        if fit is not None:  # the rotation free of the key's and the frame's tilt errors
-            fit = refine_tilt(key.p_fit[sel][ok], p_cur[ok], fit, s.sigma_floor_px / self.f)
         if fit is None:
             return None, "too_few_inliers", idx, d, peaks, ratios, n_used, m, J
         fit.moved = float(np.abs(d[strong][ok][fit.inliers]).max())

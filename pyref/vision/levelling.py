@@ -72,17 +72,12 @@ class Similarity:
         return self.s * p @ np.array([[c, sn], [-sn, c]]) + self.t
 
 
-def _similarity_k(a: np.ndarray, b: np.ndarray) -> tuple[complex, complex]:
-    """(k, t) of the least-squares b ~ k a + t in complex numbers: k = s e^{i beta}."""
-    za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]
-    ma, mb = za.mean(), zb.mean()
-    k = np.vdot(za - ma, zb - mb) / max(np.vdot(za - ma, za - ma).real, 1e-300)
-    return k, mb - k * ma
-
-
 def fit_similarity(a: np.ndarray, b: np.ndarray) -> Similarity:
     """Least-squares similarity b ~ s R a + t (closed form via complex numbers; >= 2 points)."""
-    k, t = _similarity_k(a, b)
+    za, zb = a[:, 0] + 1j * a[:, 1], b[:, 0] + 1j * b[:, 1]
+    ma, mb = za.mean(), zb.mean()
+    k = np.vdot(za - ma, zb - mb) / max(np.vdot(za - ma, za - ma).real, 1e-300)  # s e^{i beta}
+    t = mb - k * ma
     return Similarity(float(abs(k)), float(np.angle(k)), np.array([t.real, t.imag]))
 
 
@@ -93,42 +88,6 @@ class RigidFit:
     rms: float              # residual rms over the inliers (levelled-plane units)
     sigma_beta: float       # standard error of the rotation (rad)
     moved: float = 0.0      # largest residual shift of an inlier window (px), set by the caller
-
-
-# the tilt refit's 2 x 2 system: refused below this det / trace^2 (a condition number of ~4000, far from
-# float rounding, so the C and this decide alike), where the points cannot tell a tilt from a similarity
-TILT_MIN_DET = 2.5e-4
-
-
-def refine_tilt(a: np.ndarray, b: np.ndarray, fit: RigidFit, sigma_floor: float) -> RigidFit:
-    """The fit again on its inliers, with the two levelled planes' relative tilt free (docs/visual_yaw.md,
-    "Improved mode and the filter's tilt"): b ~ S(a) + g (x^2, xy) + h (xy, y^2), the perspective terms a
-    small tilt error (h, -g) adds to a levelled point (x, y). (g, h) by least squares on what the
-    similarity cannot fit, then S on b - g Q_g - h Q_h; sigma_beta adds (g, h)'s variance through the
-    rotation's sensitivity to them. ``fit`` itself with fewer than 4 inliers or a degenerate layout."""
-    inl = fit.inliers
-    k = int(inl.sum())
-    if k < 4:
-        return fit
-    A, B = a[inl], b[inl]
-    x, y = A[:, 0], A[:, 1]
-    Qg, Qh = np.column_stack([x * x, x * y]), np.column_stack([x * y, y * y])
-    rest = [v - fit_similarity(A, v).apply(A) for v in (B, Qg, Qh)]  # what no similarity of A fits
-    G = np.array([[np.sum(u * v) for v in rest[1:]] for u in rest[1:]])
-    det = G[0, 0] * G[1, 1] - G[0, 1] * G[1, 0]
-    if not det > TILT_MIN_DET * (G[0, 0] + G[1, 1]) ** 2:
-        return fit
-    rhs = np.array([np.sum(rest[1] * rest[0]), np.sum(rest[2] * rest[0])])
-    g, h = np.linalg.solve(G, rhs)
-    target = B - g * Qg - h * Qh
-    kt, _ = _similarity_k(A, target)
-    sim = fit_similarity(A, target)
-    res = sim.apply(A) - target
-    sigma_pt = max(math.sqrt(float(np.sum(res ** 2)) / (2 * k - 6)), sigma_floor)
-    spread = float(np.sum((A - A.mean(axis=0)) ** 2))
-    jac = np.array([(_similarity_k(A, Q)[0] / kt).imag for Q in (Qg, Qh)])  # d beta / d (g, h), sign aside
-    var = sigma_pt ** 2 / (sim.s ** 2 * max(spread, 1e-300)) + sigma_pt ** 2 * float(jac @ np.linalg.solve(G, jac))
-    return RigidFit(sim, inl, float(np.sqrt(np.mean(np.sum(res ** 2, axis=1)))), math.sqrt(var))
 
 
 def robust_fit(a: np.ndarray, b: np.ndarray, threshold: float, min_inliers: int,

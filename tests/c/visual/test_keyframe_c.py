@@ -82,8 +82,9 @@ def test_c_equals_pyref_on_simulated_scenarios(tmp_path, scenario, with_attitude
     frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
     pairs = compare(s.cam.camera, frames, attitude=(lambda i: q[i]) if with_attitude else None)
     assert_agree(pairs, 40)
-    if scenario == "spin":  # it does turn, switching keys on the way (with the attitude's prediction or without)
-        assert abs(pairs[-1][0].yaw) > 0.5 and any(b.keyframe_switched for _, b in pairs)
+    if scenario == "spin":  # it does turn, switching keys on the way (with the attitude's prediction; without, it
+        # loses the key at the start of the spin and re-keys after max_failures)
+        assert abs(pairs[-1][0].yaw) > 0.5 and any(b.keyframe_switched for _, b in pairs) == with_attitude
         py_yaw = [a.yaw for a, _ in pairs if a.valid]
         c_yaw = [b.yaw for _, b in pairs if b.valid]
         assert abs(py_yaw[-1] - c_yaw[-1]) <= 1e-4

@@ -8,8 +8,8 @@ import pytest
 
 from hoverfuse.firmware_c.visual_binding import library
 from hoverfuse.pyref.reference import quaternion as quat
-from hoverfuse.pyref.vision.levelling import (Similarity, fit_similarity, level, refine_tilt, robust_fit,
-                                               tilt_from_up, tilt_matrix, unlevel)
+from hoverfuse.pyref.vision.levelling import (Similarity, fit_similarity, level, robust_fit, tilt_from_up,
+                                               tilt_matrix, unlevel)
 from support.rotations import rx, ry, rz
 
 F = ctypes.POINTER(ctypes.c_float)
@@ -37,7 +37,6 @@ def lib():
         "hf_level_fit_similarity": (None, [F, F, ctypes.c_int, ctypes.c_void_p, ctypes.POINTER(Sim)]),
         "hf_level_robust_fit": (ctypes.c_int, [F, F, ctypes.c_int, ctypes.c_float, ctypes.c_int, ctypes.c_float,
                                                ctypes.POINTER(Fit)]),
-        "hf_level_refine_tilt": (ctypes.c_int, [F, F, ctypes.c_int, ctypes.c_float, ctypes.POINTER(Fit)]),
     }
     for name, (res, args) in sig.items():
         getattr(lib, name).restype, getattr(lib, name).argtypes = res, args
@@ -151,42 +150,3 @@ def test_robust_fit_matches_pyref(lib):
         assert fit.sigma_beta == pytest.approx(want.sigma_beta, rel=1e-3, abs=1e-7)
     assert lib.hf_level_robust_fit(ptr(f32(np.zeros((2, 2)))), ptr(f32(np.zeros((2, 2)))), 2, thr, 3, floor,
                                    ctypes.byref(Fit())) == 0  # fewer points than min_inliers
-
-
-def test_tilt_refit_matches_pyref(lib):
-    """Similar points plus the perspective terms of a tilt error (g, h up to 0.02) and noise: the C's refit
-    of the C's robust fit against pyref's of pyref's, on the same float inputs; and both leave a fit on a
-    line (which cannot tell a tilt from a similarity) and one of 3 inliers as they were."""
-    rng = np.random.default_rng(6)
-    thr, floor = 1.0 / 458.0, 0.03 / 458.0
-    refined = 0
-    for trial in range(40):
-        n = int(rng.integers(4, 13))
-        a, b = similar_points(rng, n, rng.uniform(0.95, 1.05), rng.uniform(-1, 1), rng.normal(0, 0.05, 2),
-                              rng.uniform(1e-5, 6e-4))
-        g, h = rng.uniform(-0.02, 0.02, 2)
-        b = b + (g * a[:, :1] + h * a[:, 1:]) * a
-        a, b = f32(a).astype(float), f32(b).astype(float)
-        want = robust_fit(a, b, 5 * thr, 3, floor)
-        fit = Fit()
-        if lib.hf_level_robust_fit(ptr(f32(a)), ptr(f32(b)), n, 5 * thr, 3, floor, ctypes.byref(fit)) == 0:
-            assert want is None, trial
-            continue
-        got = lib.hf_level_refine_tilt(ptr(f32(a)), ptr(f32(b)), n, floor, ctypes.byref(fit))
-        tilt_free = refine_tilt(a, b, want, floor)
-        assert got == (tilt_free is not want), trial
-        refined += got
-        # 10x the largest differences measured over these trials: 1.0e-7 rad, 1.2e-4 of sigma_beta
-        assert abs(fit.sim.beta - tilt_free.sim.beta) < 1e-6 and abs(fit.sim.s - tilt_free.sim.s) < 1e-6, trial
-        assert fit.sigma_beta == pytest.approx(tilt_free.sigma_beta, rel=1.2e-3), trial
-    assert refined >= 30
-    line = np.c_[np.linspace(-0.5, 0.5, 6), 0.3 * np.linspace(-0.5, 0.5, 6)]
-    for a in (line, line[:3]):
-        b = Similarity(1.0, 0.1, np.zeros(2)).apply(a)
-        fit = Fit()
-        assert lib.hf_level_robust_fit(ptr(f32(a)), ptr(f32(b)), len(a), thr, 3, floor, ctypes.byref(fit)) == len(a)
-        before = bytes(fit)
-        assert lib.hf_level_refine_tilt(ptr(f32(a)), ptr(f32(b)), len(a), floor, ctypes.byref(fit)) == 0
-        assert bytes(fit) == before
-        want = robust_fit(a, b, thr, 3, floor)
-        assert refine_tilt(a, b, want, floor) is want

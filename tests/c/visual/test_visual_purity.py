@@ -28,7 +28,7 @@ ALLOWED = {"memcpy", "memset", "sqrtf", "abs", "hf_trig_sincos", "hf_trig_atan2"
 UNITS += ("hf_keyframe", "hf_level")
 ALLOWED |= {"hf_warp_cubic", "hf_texture_select", "hf_camera_distort", "hf_level_rotation", "hf_level_tilt_matrix",
             "hf_level_tilt_from_up", "hf_level_mul", "hf_level_point", "hf_level_unlevel_point",
-            "hf_level_similarity_apply", "hf_level_fit_similarity", "hf_level_robust_fit", "hf_level_refine_tilt", "hf_visual_frame_gate",
+            "hf_level_similarity_apply", "hf_level_fit_similarity", "hf_level_robust_fit", "hf_visual_frame_gate",
             "hf_phasecorr_correlate_into"}
 
 

@@ -10,8 +10,7 @@ import pytest
 
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation import metrics as mt
-from hoverfuse.pyref.vision.levelling import (fit_similarity, level, refine_tilt, robust_fit, tilt_from_up,
-                                               tilt_matrix)
+from hoverfuse.pyref.vision.levelling import fit_similarity, level, robust_fit, tilt_from_up, tilt_matrix
 from hoverfuse.pyref.app.fusion import RunConfig, run
 from hoverfuse.pyref.sim.render import load_texture
 from hoverfuse.pyref.sim.simulator import simulate
@@ -50,35 +49,6 @@ def test_levelling_recovers_the_exact_yaw_under_tilt():
         # neglecting the tilt (the paper's assumption) errs by much more
         unlev = fit_similarity(level(xa, cam.R_BS, np.eye(3)), level(xb, cam.R_BS, np.eye(3)))
         assert abs(math.remainder(-unlev.beta - (yb - ya), 2 * math.pi)) > 1e-3
-
-
-def test_the_tilt_refit_frees_the_rotation_of_a_levelling_error():
-    """Key and frame levelled with tilts 0.01 rad off (a vibrating filter's error) and windows off-centre,
-    as texture chooses them: the similarity takes the perspective terms for a rotation; the tilt refit
-    removes most of it (what stays is the key's tilt error times the key-to-frame shift, a linear term
-    the two-parameter model leaves out: docs/visual_yaw.md), and its sigma_beta matches the scatter."""
-    rng = np.random.default_rng(2)
-    cam = make_camera()
-    Ra, Rb = body_R(0.2, 0.02, -0.01), body_R(0.5, -0.015, 0.03)
-    pos_a, pos_b = np.array([0.0, 0.0, 1.0]), np.array([0.05, 0.02, 1.05])
-    X = np.c_[rng.uniform(0.0, 0.5, (9, 2)), np.zeros(9)]  # all on one side of the camera
-    xa, xb = project(cam, Ra, pos_a, X), project(cam, Rb, pos_b, X)
-    wrong_a, wrong_b = body_R(0.2, 0.03, -0.01), body_R(0.5, -0.015, 0.02)  # 0.01 rad off in roll, pitch
-    a, b = level(xa, cam.R_BS, tilt_matrix(wrong_a)), level(xb, cam.R_BS, tilt_matrix(wrong_b))
-    fit = robust_fit(a, b, threshold=0.05, min_inliers=3, sigma_floor=0.0)
-    tilt_free = refine_tilt(a, b, fit, sigma_floor=0.0)
-    truth = 0.5 - 0.2
-    plain_err = abs(math.remainder(-fit.sim.beta - truth, 2 * math.pi))
-    refit_err = abs(math.remainder(-tilt_free.sim.beta - truth, 2 * math.pi))
-    assert plain_err > 5e-4  # measured 1.17e-3, 0.117 rad per rad of tilt error
-    assert refit_err < plain_err / 2  # measured 4.2e-4, 2.8x smaller
-    sig = 1e-3
-    betas = []
-    for _ in range(300):
-        noisy = b + rng.normal(0.0, sig, b.shape)
-        betas.append(refine_tilt(a, noisy, robust_fit(a, noisy, 0.05, 3, 0.0), 0.0).sim.beta)
-    want = refine_tilt(a, b + rng.normal(0.0, sig, b.shape), fit, sigma_floor=sig).sigma_beta
-    assert np.std(betas) == pytest.approx(want, rel=0.35)  # 300 draws: the std's own error is ~4 %
 
 
 def test_robust_fit_rejects_outliers_and_reports_the_rotation_error():
