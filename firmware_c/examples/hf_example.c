@@ -13,8 +13,9 @@
  * named on stderr, exit 2.
  *
  * -c CAMERA_DIR (float build): the visual yaw in C too, so the whole pipeline runs without Python. The
- * folder holds camera.txt (one line: width height fu fv cu cv model k1 k2 p1 p2 k3 and R_BS's 9 entries
- * row-major; model 0 radial-tangential, 1 equidistant) and data.csv (lines timestamp_ns[,file]: an 8-bit
+ * folder holds camera.txt (one line: width height fu fv cu cv model k1 k2 p1 p2 k3, R_BS's 9 entries
+ * row-major and optionally the rolling shutter's readout in frame intervals, else 0; model 0
+ * radial-tangential, 1 equidistant) and data.csv (lines timestamp_ns[,file]: an 8-bit
  * binary PGM per frame, or no file: the frames follow each other in frames.raw, width * height bytes each);
  * `hoverfuse export-c-input SEQ DIR [--raw]` writes such a folder, and DIR/imu.csv, from a sequence. A valid
  * visual yaw is a heading update (the yaw column is then
@@ -83,6 +84,7 @@ typedef struct {
     FILE *list, *raw;
     int improved;     /* -v improved: the keyframe tracker k, else the paper mode v */
     HfCamera cam;
+    float readout_frames; /* camera.txt's optional last value: improved mode undoes the rows' skew */
     HfVisual v;
     HfKeyframe k;
     uint8_t *frame, *buffer;
@@ -91,8 +93,8 @@ typedef struct {
     unsigned long seen;
 } Camera;
 
-/* camera.txt: 0 on success. */
-static int read_intrinsics(const char *dir, HfCamera *cam)
+/* camera.txt: 0 on success (a readout that is there but not a number is an error). */
+static int read_intrinsics(const char *dir, HfCamera *cam, float *readout_frames)
 {
     char path[512];
     FILE *f;
@@ -110,6 +112,10 @@ static int read_intrinsics(const char *dir, HfCamera *cam)
     for (i = 0; i < 9 && ok; ++i) {
         ok = fscanf(f, "%f", &cam->R_BS[i]) == 1;
     }
+    *readout_frames = 0.0f;
+    if (ok && fscanf(f, "%f", readout_frames) == 0) {
+        ok = 0;
+    }
     fclose(f);
     return ok ? 0 : -1;
 }
@@ -124,7 +130,9 @@ static int setup_visual(Camera *c)
         return -1;
     }
     if (c->improved) {
-        return hf_keyframe_setup(&c->k, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VISUAL_OK ? 0 : -1;
+        HfKeyframeSettings s = hf_keyframe_default_settings;
+        s.readout_frames = c->readout_frames;
+        return hf_keyframe_setup(&c->k, &s, &c->cam, c->buffer, bytes, 0.0f) == HF_VISUAL_OK ? 0 : -1;
     }
     return hf_visual_setup(&c->v, NULL, &c->cam, c->buffer, bytes, 0.0f) == HF_VISUAL_OK ? 0 : -1;
 }
@@ -155,7 +163,7 @@ static int read_camera(Camera *c, const char *dir, int improved)
     memset(c, 0, sizeof *c);
     snprintf(c->dir, sizeof c->dir, "%s", dir);
     c->improved = improved;
-    if (read_intrinsics(dir, &c->cam) != 0 || setup_visual(c) != 0) {
+    if (read_intrinsics(dir, &c->cam, &c->readout_frames) != 0 || setup_visual(c) != 0) {
         return -1;
     }
     c->frame = malloc((size_t)c->cam.width * (size_t)c->cam.height);

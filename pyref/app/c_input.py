@@ -4,9 +4,11 @@ With it, ``hf_example -c DIR DIR/imu.csv`` runs the filter and the visual yaw in
 
 DIR gets what ``firmware_c/examples/hf_example.c`` reads:
 
-- ``camera.txt``: one line, ``width height fu fv cu cv model k1 k2 p1 p2 k3`` and R_BS's 9 entries row-major
+- ``camera.txt``: one line, ``width height fu fv cu cv model k1 k2 p1 p2 k3``, R_BS's 9 entries row-major
   (model 0 radial-tangential, 1 equidistant), the camera as the pipeline gives it to the C (relative to the
-  IMU, as ``asl.read_sequence`` re-expresses it);
+  IMU, as ``asl.read_sequence`` re-expresses it), and the rolling shutter's readout in frame intervals
+  (``line_delay`` x rows x frame rate; 0 for a global shutter), which improved mode undoes as ``hoverfuse
+  run`` does;
 - ``data.csv``: ``timestamp_ns,file`` per frame (on the IMU's clock: the stamp plus the cam0 sensor.yaml's
   ``timeshift_cam_imu`` and half its rolling-shutter readout, ``line_delay`` x rows, as ``hoverfuse run`` uses
   them), with one 8-bit binary PGM per frame (``00000.pgm``, …), or
@@ -31,11 +33,13 @@ from hoverfuse.pyref.app import time_offset
 FILES = ("camera.txt", "data.csv", "imu.csv", "frames.raw")  # and *.pgm: everything this command writes
 
 
-def camera_line(camera) -> str:
-    """camera.txt's line for a pyref CameraModel: the HfCamera that visual_binding.c_camera gives the C."""
+def camera_line(camera, readout_frames: float = 0.0) -> str:
+    """camera.txt's line for a pyref CameraModel: the HfCamera that visual_binding.c_camera gives the C, then
+    the readout in frame intervals that improved mode undoes (0: a global shutter)."""
     values = [camera.width, camera.height, camera.fu, camera.fv, camera.cu, camera.cv,
               1 if camera.distortion_model == "equidistant" else 0,
-              *(list(camera.distortion) + [0.0] * 5)[:5], *np.asarray(camera.R_BS, dtype=float).ravel()]
+              *(list(camera.distortion) + [0.0] * 5)[:5], *np.asarray(camera.R_BS, dtype=float).ravel(),
+              readout_frames]
     return " ".join(str(int(v)) if i in (0, 1, 6) else repr(float(v)) for i, v in enumerate(values))
 
 
@@ -45,12 +49,12 @@ def pgm(frame: np.ndarray) -> bytes:
     return f"P5\n{w} {h}\n255\n".encode() + np.ascontiguousarray(frame, dtype=np.uint8).tobytes()
 
 
-def write_camera_dir(path, camera, t_ns, frames, raw: bool = False) -> Path:
+def write_camera_dir(path, camera, t_ns, frames, raw: bool = False, readout_frames: float = 0.0) -> Path:
     """camera.txt, data.csv and the frames (an iterable of uint8 grey arrays, one per time in t_ns, written
     as they come) into the folder path (created if absent)."""
     path = Path(path)
     path.mkdir(parents=True, exist_ok=True)
-    (path / "camera.txt").write_text(camera_line(camera) + "\n")
+    (path / "camera.txt").write_text(camera_line(camera, readout_frames) + "\n")
     lines = []
     with open(path / "frames.raw", "wb") if raw else nullcontext() as dump:
         for i, (t, frame) in enumerate(zip(t_ns, frames, strict=True)):
@@ -82,9 +86,10 @@ def export(seq_dir, out, raw: bool = False, overwrite: bool = False) -> dict:
         raise ValueError(f"{seq.root}: no camera frames (mav0/cam0) to export")
     with output_folder.building(out, overwrite, "export-c-input", _exported) as tmp:
         frames = (read_frame(seq.cam, i) for i in range(len(seq.cam.t_ns)))
-        t_imu = time_offset.frame_times(seq.cam.t_ns, time_offset.resolve(seq.cam, None)[0],
-                                        time_offset.resolve_readout(seq.cam, None)[0])
-        write_camera_dir(tmp, seq.cam.camera, t_imu, frames, raw=raw)
+        readout = time_offset.resolve_readout(seq.cam, None)[0]
+        t_imu = time_offset.frame_times(seq.cam.t_ns, time_offset.resolve(seq.cam, None)[0], readout)
+        write_camera_dir(tmp, seq.cam.camera, t_imu, frames, raw=raw,
+                         readout_frames=time_offset.readout_frames(seq.cam, readout))
         shutil.copyfile(seq.root / "mav0" / "imu0" / "data.csv", tmp / "imu.csv")
     c = seq.cam.camera
     return {"frames": len(seq.cam.t_ns), "imu_samples": len(seq.imu.t_ns), "size": f"{c.width}x{c.height}",

@@ -208,7 +208,8 @@ class Fusion:
         current_yaw = steps.yaw() if self.fused.initialized else self.config.initial_yaw
         if self.visual is None:  # the world's yaw reference is the filter's: start the chain there
             self.visual = estimators.make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
-                                                 self.config.visual_backend, self._readout_frames())
+                                                 self.config.visual_backend,
+                                                 time_offset.readout_frames(self.seq.cam, self.cam_readout[0]))
             self.anchor.start(self.fused.f if self.fused.initialized else None, self.fused.t_state)
         # improved mode levels with the filter's roll/pitch and predicts with its yaw change
         attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None
@@ -218,11 +219,6 @@ class Fusion:
         if not m.valid:
             return math.nan, None
         return m.yaw, (m.sigma * self.sigma_scale if math.isfinite(m.sigma) else self.walk_sigma)
-
-    def _readout_frames(self) -> float:
-        """The readout in frame intervals (below 1: asl.check_readout), 0 without a frame interval."""
-        interval = asl.frame_interval(self.log.t_ns, self.seq.cam.camera.rate_hz)
-        return min(1.0, self.cam_readout[0] / interval) if interval > 0 else 0.0
 
     def _tilt_known(self) -> bool:
         return self.fused.initialized and estimators.tilt_sigma(self.fused.f) <= LEVEL_TILT_SIGMA

@@ -95,6 +95,13 @@ def resolve_readout(cam: asl.CameraData | None, override: float | None) -> tuple
     return 0.0, "none (0: global shutter)"
 
 
+def readout_frames(cam: asl.CameraData, readout_s: float) -> float:
+    """The readout in frame intervals, as improved mode takes it (KeyframeSettings.readout_frames): below 1
+    (asl.check_readout), 0 without a frame interval."""
+    interval = asl.frame_interval(cam.t_ns, cam.camera.rate_hz)
+    return min(1.0, readout_s / interval) if interval > 0 else 0.0
+
+
 # ------------------------------------------------------------------------------------------ estimate
 
 @dataclass

@@ -79,8 +79,10 @@ def test_camera_line_is_the_pipelines_hf_camera():
     assert [int(v) for v in values[:2]] + [int(values[6])] == [c.width, c.height, c.model] == [640, 400, 1]
     np.testing.assert_array_equal(np.float32([float(v) for v in values[2:6]]), np.float32([c.fu, c.fv, c.cu, c.cv]))
     np.testing.assert_array_equal(np.float32([float(v) for v in values[7:12]]), np.float32(list(c.dist)))
-    np.testing.assert_array_equal(np.float32([float(v) for v in values[12:]]), np.float32(list(c.R_BS)))
-    assert len(values) == 21 and c_input.camera_line(CameraModel(8, 4, 1, 1, 4, 2)).split(" ")[6] == "0"
+    np.testing.assert_array_equal(np.float32([float(v) for v in values[12:21]]), np.float32(list(c.R_BS)))
+    assert len(values) == 22 and values[21] == "0.0"  # a global shutter: no readout to undo
+    assert c_input.camera_line(CameraModel(8, 4, 1, 1, 4, 2)).split(" ")[6] == "0"
+    assert c_input.camera_line(cam, 0.48).split(" ")[21] == "0.48"
 
 
 def test_pgm_is_read_back_as_the_frame(tmp_path):
