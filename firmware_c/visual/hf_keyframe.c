@@ -319,8 +319,6 @@ static void copy_window(uint8_t *dst, const uint8_t *img, int stride, int P)
     }
 }
 
-/* A new key on this frame (pyref's _make_key); 0 (nothing changed) if fewer than min_inliers windows have
- * texture. */
 /* A levelled point p seen at image row `row`, moved to the frame's time (its middle row's) along the flow:
  * p - delta V(p), delta = (row / H - 1/2) readout_frames (pyref's _unroll); p itself with a global shutter. */
 static void unroll(const HfKeyframe *k, float row, float p[2])
@@ -336,8 +334,9 @@ static void unroll(const HfKeyframe *k, float row, float p[2])
     p[1] -= delta * v1;
 }
 
-/* A key on img. carry_flow: the image motion measured up to it stays (a switch); else it is forgotten (a first
- * key, or a re-key after failures, when it is not known). */
+/* A new key on this frame (pyref's _make_key); 0 (nothing changed) if fewer than min_inliers windows have
+ * texture. carry_flow: the image motion measured up to it stays (a switch); else it is forgotten (a first key,
+ * or a re-key after failures, when it is not known). */
 static int make_key(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float yaw, float filter_yaw,
                     float var, int carry_flow)
 {
