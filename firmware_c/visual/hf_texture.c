@@ -53,7 +53,8 @@ static int32_t qsum(const Half *h, int r, int c)
     return (int32_t)p[0] + (int32_t)p[1] + (int32_t)p[h->stride] + (int32_t)p[h->stride + 1];
 }
 
-static void box_columns(const Half *h, int c0, int k, Columns *cols)
+/* The box's columns into cols; 1 when none reflects, so left, mid, right = j, j + 1, j + 2 (contiguous). */
+static int box_columns(const Half *h, int c0, int k, Columns *cols)
 {
     int j, lo = h->w2, hi = -1;
     if (c0 >= 1 && c0 + k < h->w2) {  /* no column reflects: what the loops below give, without reflect101 */
@@ -64,7 +65,7 @@ static void box_columns(const Half *h, int c0, int k, Columns *cols)
             cols->mid[j] = (int16_t)(j + 1);
             cols->right[j] = (int16_t)(j + 2);
         }
-        return;
+        return 1;
     }
     for (j = 0; j < k; ++j) {
         const int g = reflect101(c0 + j, h->w2);
@@ -81,6 +82,7 @@ static void box_columns(const Half *h, int c0, int k, Columns *cols)
         cols->mid[j] = (int16_t)(g - lo);
         cols->right[j] = (int16_t)(reflect101(g + 1, h->w2) - lo);
     }
+    return 0;
 }
 
 /* The cached q row of half-res row t, filling a slot not needed now (tags need[3]) if it is missing. */
@@ -147,17 +149,6 @@ static void row_contiguous(const int32_t *up, const int32_t *row, const int32_t 
     *ryy = syy;
 }
 
-static int contiguous(const Columns *cols, int k)
-{
-    int j;
-    for (j = 0; j < k; ++j) {
-        if (cols->left[j] != j || cols->mid[j] != j + 1 || cols->right[j] != j + 2) {
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* The sums over the k x k box rows cy - k/2 .. cy - k/2 + k - 1 (columns alike), reflect-101. */
 static void box_tensor(const Half *h, int cy, int cx, int k, Tensor *out)
 {
@@ -166,8 +157,7 @@ static void box_tensor(const Half *h, int cy, int cx, int k, Tensor *out)
     int64_t sxx = 0, sxy = 0, syy = 0;
     int i, j, fast;
     rc.tag[0] = rc.tag[1] = rc.tag[2] = -1;
-    box_columns(h, cx - k / 2, k, &cols);
-    fast = contiguous(&cols, k);
+    fast = box_columns(h, cx - k / 2, k, &cols);
     for (i = 0; i < k; ++i) {
         const int g = reflect101(cy - k / 2 + i, h->h2);
         const int need[3] = {reflect101(g - 1, h->h2), g, reflect101(g + 1, h->h2)};
