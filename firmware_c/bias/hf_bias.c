@@ -436,9 +436,6 @@ static void rest_accel(HfBiasRest *r, const HfBias *f, const hf_real a[3], hf_re
 /* Index of P[i][j], i <= j, in the upper triangle of the 9 x 9 P (row by row). */
 static HF_INLINE int upper9(int i, int j) { return i * 9 - i * (i - 1) / 2 + (j - i); }
 
-/* A one-row update (the zero-rate's components, the heading) made a consider update of the b_a axes the
- * last accel update did not learn: for one row the Joseph form of the gain without those rows differs from
- * the row kernel's P - c c^T / s only in their block, which keeps P's; their correction stays. */
 /* Row a of the unlearnt b_a axes' block of P (b >= a, both unlearnt) back to P_from's. */
 static HF_INLINE void unlearnt_row_kept(uint32_t learning, int a, const hf_real *P_from, hf_real *P_to)
 {
@@ -450,6 +447,9 @@ static HF_INLINE void unlearnt_row_kept(uint32_t learning, int a, const hf_real 
     }
 }
 
+/* A one-row update (the zero-rate's components, the heading) made a consider update of the b_a axes the
+ * last accel update did not learn: for one row the Joseph form of the gain without those rows differs from
+ * the row kernel's P - c c^T / s only in their block, which keeps P's; their correction stays. */
 static HF_NOINLINE void unlearnt_kept(uint32_t learning, const hf_real *P_from, hf_real *P_to,
                                        const hf_real *delta_from, hf_real *delta_to)
 {

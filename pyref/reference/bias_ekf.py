@@ -283,6 +283,11 @@ def accel_bias_observable(q, v, rest: "RestDetector", excitation, dt, s: BiasEkf
     return e, tuple(bool(still and (turning or abs(u[i]) > COS_15_DEG)) for i in range(3))
 
 
+def unlearnt_axes(learning) -> list:
+    """The error-state directions (n = 9) of the b_a axes ``learning`` leaves out: the consider directions."""
+    return [np.eye(9)[6 + i] for i in range(3) if not learning[i]]
+
+
 def vertical_gyro_bias(q, n) -> np.ndarray:
     """The error-state direction [0, R(q)ᵀ e_z, 0]: the gyro bias about the world vertical, which gravity
     cannot see (docs/bias_filter.md "Observability choices")."""
@@ -542,7 +547,7 @@ class BiasEkf:
         consider, learning = [vertical_gyro_bias(self.q, s.n)], None
         if self.ba is not None:
             excitation, learning = accel_bias_observable(self.q, self.v, rest, self.yaw_excitation, dt, s)
-            consider += [np.eye(s.n)[6 + i] for i in range(3) if not learning[i]]
+            consider += unlearnt_axes(learning)
         st = self._apply("accel", y, H_gravity(self.q, s.gravity, s.n), r, s.accel_innovation_gate,
                          consider=np.column_stack(consider))
         if st in (Status.OK, Status.REJECTED_GATE):  # the pre-filter and the detector move on either way
@@ -592,7 +597,7 @@ class BiasEkf:
         learnt, or no b_a): no other update learns them either (accel_bias_observable)."""
         if self.ba is None or all(self.accel_bias_learning):
             return None
-        return np.column_stack([np.eye(9)[6 + i] for i in range(3) if not self.accel_bias_learning[i]])
+        return np.column_stack(unlearnt_axes(self.accel_bias_learning))
 
     def _apply(self, kind, y, H, r, gate, consider=None) -> Status:
         """An update: record its NIS, apply the χ² gate, commit if the result is healthy (as the C)."""
