@@ -96,10 +96,10 @@ def resolve_readout(cam: asl.CameraData | None, override: float | None) -> tuple
 
 
 def readout_frames(cam: asl.CameraData, readout_s: float) -> float:
-    """The readout in frame intervals, as improved mode takes it (KeyframeSettings.readout_frames): below 1
-    (asl.check_readout), 0 without a frame interval."""
+    """The readout in frame intervals, as improved mode takes it (KeyframeSettings.readout_frames): below 1,
+    since resolve_readout and asl.camera_timing keep it shorter than the interval; 0 without an interval."""
     interval = asl.frame_interval(cam.t_ns, cam.camera.rate_hz)
-    return min(1.0, readout_s / interval) if interval > 0 else 0.0
+    return readout_s / interval if interval > 0 else 0.0
 
 
 # ------------------------------------------------------------------------------------------ estimate
