@@ -2,16 +2,17 @@
 paper mode, and its bit-exactness against the host float build.
 
     python bench/keyframe_m4f.py [--frames 8] [--scenarios hover fast-yaw spin spin-switch] [--patch 64]
-                                 [--no-cache] [--second-pass-windows 2] [--work /tmp/hoverfuse-bench]
+                                 [--no-cache] [--second-pass-windows 2] [--at-once] [--work /tmp/hoverfuse-bench]
 
 The M4F's real-time configuration: at most 2 windows measured again (the library's default, 9, measures
-a frame whose inliers moved again whole).
+a frame whose inliers moved again whole), and a key made on the frame after the one that asked for it
+(defer_key; --at-once: on that frame, as the library's default does).
 
 Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s; spin-switch: the spin from 22 s, whose 7th frame
 switches the key at 9 x 64^2) of bench/visual_pipeline.py's cached 106 s sequence, with the ground-truth
-attitude; instructions per frame after the first (the key) and of the first, the most of a frame that switched
-the key (it also makes a new one; "-": none did), the module's RAM (buffer + state), whether QEMU printed the
-host's bits, and the host rates (C and pyref, one core, CPU time, cycling through the frames with their
+attitude; instructions per frame after the first (the key) and of the first, the most of a later frame that made
+a key (deferred: the frame after a switch, unmeasured; --at-once: the switching frame, measured too; "-": none),
+the module's RAM (buffer + state), whether QEMU printed the host's bits, and the host rates (C and pyref, one core, CPU time, cycling through the frames with their
 attitudes). Figures, not pass/fail.
 """
 from __future__ import annotations
@@ -86,11 +87,14 @@ def main(argv=None) -> int:
     ap.add_argument("--no-cache", action="store_true", help="keep the key windows' pixels, not their spectra")
     ap.add_argument("--second-pass-windows", type=int, default=2,
                     help="the M4F's real-time configuration (2); 9 is the library's default, a whole second pass")
+    ap.add_argument("--at-once", action="store_true",
+                    help="make a switch's key on the switching frame (the library's default), not on the next")
     ap.add_argument("--work", type=Path, default=Path(tempfile.gettempdir()) / "hoverfuse-bench")
     args = ap.parse_args(argv)
     settings = VisualYawSettings(mode="improved", patch_size=args.patch)
-    settings = replace(settings, keyframe=replace(settings.keyframe, second_pass_windows=args.second_pass_windows))
-    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | key switch frame |"
+    settings = replace(settings, keyframe=replace(settings.keyframe, second_pass_windows=args.second_pass_windows,
+                                                  defer_key=not args.at_once))
+    print("| scenario | windows | M4F instructions/frame mean (max) | first frame (key) | a later key's frame |"
           " module RAM | bit-exact | host frames/s (C / pyref) |")
     print("|---|---|---:|---:|---:|---:|---|---:|")
     for name, scenario, start in (("hover", "hover", 10.0), ("fast-yaw", "fast-yaw", 35.0), ("spin", "spin", 20.0),
@@ -104,11 +108,12 @@ def main(argv=None) -> int:
         per = [marks[2 * i + 1] - marks[2 * i] for i in range(len(marks) // 2)]
         lines = qemu_lines(elf)
         same = lines == keyframe_host_lines(camera, settings, frames, q, cache)
-        switched = [n for n, line in zip(per, lines) if int(line.split()[4], 16) >> 16]  # the counts' switch bit
+        keyed = [n for i, (n, line) in enumerate(zip(per, lines))  # status first_frame, or the counts' switch bit
+                 if i > 0 and (int(line.split()[0], 16) == 1 or int(line.split()[4], 16) >> 16)]
         label = name if name == scenario else f"{scenario} from {start:g} s"
         print(f"| {label} | 9 x {args.patch}^2{'' if cache else ', no spectra cache'} | "
               f"{np.mean(per[1:]):,.0f} ({max(per[1:]):,}) | {per[0]:,} | "
-              f"{f'{max(switched):,}' if switched else '-'} | {need + state:,} B ({need:,} + {state:,}) | "
+              f"{f'{max(keyed):,}' if keyed else '-'} | {need + state:,} B ({need:,} + {state:,}) | "
               f"{'yes' if same else 'NO'} | "
               f"{rate(CVisualYaw, camera, settings, frames, q, 500, cache_spectra=cache):,.0f} / "
               f"{rate(VisualYaw, camera, settings, frames, q, 60):,.0f} |", flush=True)

@@ -118,6 +118,7 @@ KEYFRAME_FIELDS = (
     ("rel_score", ctypes.c_float), ("lowpass", ctypes.c_float), ("dark_mean", ctypes.c_float),
     ("saturated_mean", ctypes.c_float), ("min_std", ctypes.c_float), ("cache_spectra", ctypes.c_int),
     ("second_pass_windows", ctypes.c_int), ("readout_frames", ctypes.c_float),
+    ("defer_key", ctypes.c_int),
 )
 
 

@@ -13,7 +13,7 @@
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
-    8.0f, 247.0f, 2.0f, 1, HF_KEYFRAME_MAX_WINDOWS, 0.0f,
+    8.0f, 247.0f, 2.0f, 1, HF_KEYFRAME_MAX_WINDOWS, 0.0f, 0,
 };
 
 static int finite(float x) { return x - x == 0.0f; }
@@ -30,7 +30,7 @@ HfStatus hf_keyframe_settings_check(const HfKeyframeSettings *s)
         !(s->dark_mean >= 0.0f && s->dark_mean < s->saturated_mean && s->saturated_mean <= 255.0f) ||
         !(s->min_std >= 0.0f) || !finite(s->sigma_model) || !finite(s->sigma_rekey) || !finite(s->min_score) ||
         !finite(s->rel_score) || (s->cache_spectra != 0 && s->cache_spectra != 1) || s->second_pass_windows < 1 ||
-        !(s->readout_frames >= 0.0f && s->readout_frames <= 1.0f)) {
+        !(s->readout_frames >= 0.0f && s->readout_frames <= 1.0f) || (s->defer_key != 0 && s->defer_key != 1)) {
         return HF_ERR_ARG;
     }
     return HF_OK;
@@ -103,6 +103,7 @@ void hf_keyframe_reset(HfKeyframe *k, float yaw)
 {
     if (k != NULL) {
         k->have_key = 0;
+        k->pending = 0;
         if (finite(yaw)) {
             k->yaw = yaw;
         }
@@ -616,12 +617,48 @@ static HfVisualStatus record(HfKeyframe *k, int status, const Pass *ps)
     return (HfVisualStatus)status;
 }
 
+/* defer_key: the key to make on the next frame, its yaw bridged from yaw (pyref's PendingKey). */
+static void defer(HfKeyframe *k, int kind, float yaw, float filter_yaw, float hold_yaw, float var)
+{
+    k->pending = kind;
+    k->pend_yaw = yaw;
+    k->pend_filter_yaw = filter_yaw;
+    k->pend_hold_yaw = hold_yaw;
+    k->pend_var = var;
+}
+
+/* The deferred key, made on this frame without measuring it (pyref's _make_pending): the yaw bridged by the
+ * filter's yaw change, else a re-key's fallback, else held; with nothing to key on the old key stays. */
+static HfVisualStatus make_pending(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
+                                   float fallback_yaw)
+{
+    const int is_switch = k->pending == 1;
+    k->pending = 0;
+    if (finite(filter_yaw) && finite(k->pend_filter_yaw)) {
+        k->yaw = k->pend_yaw + wrap(filter_yaw - k->pend_filter_yaw);
+    } else if (!is_switch && finite(fallback_yaw)) {
+        k->yaw = fallback_yaw;
+    } else {
+        k->yaw = k->pend_hold_yaw;
+    }
+    if (make_key(k, img, stride, M, k->yaw, filter_yaw, k->pend_var, is_switch)) {
+        k->last_yaw = k->yaw;  /* a first frame's: delta counts from the key (pyref's VisualYaw) */
+        return record(k, HF_VISUAL_FIRST_FRAME, NULL);
+    }
+    k->gap += 1;
+    return record(k, HF_VISUAL_WEAK_PEAKS, NULL);
+}
+
 /* A rejected frame (pyref's _failed): keep the key, or re-key after max_failures or out of view. */
 static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
                              float fallback_yaw, const Pass *ps)
 {
     k->failures += 1;
     k->gap += 1;
+    if ((ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) && k->settings.defer_key) {
+        defer(k, 2, k->key_yaw, k->key_filter_yaw, k->yaw, k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey);
+        return record(k, ps->status, ps);
+    }
     if (ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) {
         if (finite(filter_yaw) && finite(k->key_filter_yaw)) {
             k->yaw = k->key_yaw + wrap(filter_yaw - k->key_filter_yaw);  /* bridged by the gyro */
@@ -673,6 +710,10 @@ static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, co
     record(k, HF_VISUAL_OK, ps);  /* the peaks of this frame's windows, before a new key replaces them */
     k->switched = 0;
     if (count_in_view(k, &nxt, M) < need || fabsf(sim->s - 1.0f) > k->settings.max_scale_change) {
+        if (k->settings.defer_key) {  /* yaw = key yaw - beta: a frame's yaw change is -vel_beta */
+            defer(k, 1, k->yaw, filter_yaw, k->yaw - k->vel_beta, key_var + var_fit);
+            return HF_VISUAL_OK;
+        }
         /* switch now, while this frame still registers well; no texture here: keep the old key */
         k->switched = make_key(k, img, stride, M, k->yaw, filter_yaw, key_var + var_fit, 1);
     }
@@ -718,6 +759,9 @@ HfVisualStatus hf_keyframe_process(HfKeyframe *k, const uint8_t *frame, int widt
     st = hf_visual_frame_gate(frame, width, height, stride, k->settings.dark_mean, k->settings.saturated_mean, k->settings.min_std);
     if (st != HF_VISUAL_OK) {  /* a bad frame gives no measurement and keeps the key */
         return record(k, st, NULL);
+    }
+    if (k->pending) {
+        return make_pending(k, frame, stride, M, filter_yaw, fallback_yaw);
     }
     if (!k->have_key) {
         const float var = k->n_keys == 0u ? 0.0f : k->settings.sigma_rekey * k->settings.sigma_rekey;

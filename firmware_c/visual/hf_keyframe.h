@@ -18,7 +18,8 @@
  * similarity to the levelled correspondences (hf_level_robust_fit; with readout_frames, each point moved to the
  * frame's middle-row time first), measure again with the fit if an inlier
  * moved more than second_pass_px (only the second_pass_windows that moved most), gate scale and innovation; yaw = key yaw - beta. Keys are chosen by texture
- * (hf_texture_select), switched before they leave the view, and re-made after max_failures failures.
+ * (hf_texture_select), switched before they leave the view, and re-made after max_failures failures; with
+ * defer_key, on the next frame, which is then not measured (HF_VISUAL_FIRST_FRAME).
  *
  * Memory (bytes), P = patch side, N = n_windows, bins = P (P/2 + 1):
  *   buffer = N * 8 bins (the key windows' whitened half spectra; without cache_spectra N P^2, their pixels)
@@ -84,6 +85,10 @@ typedef struct {
                               * line_delay x rows x frame rate), 0..1: each window's point is moved to the
                               * frame's time, its middle row's, along the measured image motion (0: a global
                               * shutter; docs/visual_yaw.md "Rolling shutter") */
+    int defer_key;           /* 1: a key asked for on a frame is made on the next one, which is not measured
+                              * (its yaw bridged by the filter's yaw change), so that no frame both measures
+                              * and keys: the M4F's real-time configuration (docs/visual_yaw.md "Cost on the
+                              * M4F") (0) */
 } HfKeyframeSettings;
 
 extern const HfKeyframeSettings hf_keyframe_default_settings;
@@ -107,6 +112,9 @@ typedef struct {
     float vel_beta, vel_t[2];                   /* per-frame velocity */
     float flow_w, flow_c[2];                    /* the levelled image's motion a frame: V(x) = w J x + c */
     uint32_t n_keys;
+    /* defer_key: the key to make on the next frame (pyref's PendingKey) */
+    int pending;                                /* 0 none, 1 a switch, 2 a re-key after failures */
+    float pend_yaw, pend_filter_yaw, pend_hold_yaw, pend_var;
     float yaw, last_yaw;                        /* the tracker's yaw; the last measurement's (for delta) */
     /* last frame's results */
     int status, n_used, n_inliers, switched, n_peaks;

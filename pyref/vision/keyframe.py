@@ -19,7 +19,8 @@ The keyframe is replaced by the current frame once fewer than ``min_in_view`` of
 stay inside the image, or its scale drifts; the new key takes the frame's measured yaw, so the yaw is
 continuous. A frame that fails gives no measurement and keeps the key (the gyro carries on); after
 ``max_failures`` in a row, or when the key is out of view, the tracker re-keys on the current frame,
-bridging the yaw with the filter's yaw change (or the caller's fallback).
+bridging the yaw with the filter's yaw change (or the caller's fallback). With ``defer_key`` either key is
+made on the next frame instead, which is then not measured (``_make_pending``).
 
 Key windows are chosen by texture: candidates on a half-window grid are scored by the smaller
 eigenvalue of their structure tensor (Shi-Tomasi: high only with gradients in two directions, so a
@@ -69,10 +70,15 @@ class KeyframeSettings:
     # a rolling shutter's readout, first row to last, in frame intervals (0: a global shutter): each window's
     # point is moved to the frame's time, its middle row's, along the measured image motion (_unroll)
     readout_frames: float = 0.0
+    # make a key asked for on a frame on the next frame, without measuring that one (its yaw bridged by the
+    # filter's yaw change): no frame both measures and keys, which a 20 Hz M4F cannot afford (_make_pending)
+    defer_key: bool = False
 
     def __post_init__(self):
         if not 0.0 <= self.readout_frames <= 1.0:  # NaN fails too
             raise ValueError(f"readout_frames must be in [0, 1] frame intervals (got {self.readout_frames})")
+        if self.defer_key not in (False, True):  # the C's flag is 0 or 1
+            raise ValueError(f"defer_key must be a bool (got {self.defer_key!r})")
 
 
 @dataclass
@@ -101,6 +107,16 @@ class Outcome:
     switched: bool = False
 
 
+@dataclass
+class PendingKey:
+    """A key asked for (defer_key) and made on the next frame, with the yaw bridged from ``yaw``."""
+    yaw: float                # where the bridge starts: the switching frame's yaw, or the old key's
+    filter_yaw: float | None  # the filter's yaw there
+    hold_yaw: float           # the yaw without a filter yaw (a switch: its constant velocity; a re-key: as is)
+    var: float                # the new key's chain variance
+    switch: bool              # a switch (the flow carries over); else a re-key after failures
+
+
 class KeyframeTracker:
     def __init__(self, camera, settings: KeyframeSettings, yaw: float = 0.0):
         self.cam = camera
@@ -118,6 +134,7 @@ class KeyframeTracker:
         self.gap = 0                            # frames since the last accepted one
         self.failures = 0
         self.n_keys = 0
+        self.pending: PendingKey | None = None  # defer_key: the key to make on the next frame
 
     # ------------------------------------------------------------------ camera
     def _normalized(self, px: np.ndarray) -> np.ndarray:
@@ -267,6 +284,8 @@ class KeyframeTracker:
     def process(self, img: np.ndarray, T: np.ndarray, filter_yaw: float | None,
                 fallback_yaw: float | None) -> Outcome:
         s = self.s
+        if self.pending is not None:
+            return self._make_pending(img, T, filter_yaw, fallback_yaw)
         if self.key is None:
             ok = self._make_key(img, T, self.yaw, filter_yaw, 0.0 if self.n_keys == 0 else s.sigma_rekey ** 2)
             return Outcome("first_frame" if ok else "weak_peaks")
@@ -303,6 +322,9 @@ class KeyframeTracker:
         need = min(s.min_in_view, max(s.min_inliers, math.ceil(s.min_in_view / 9 * len(key.centres))))
         m, J = self._maps(nxt, T)
         if int(self._in_view(m, J).sum()) < need or abs(fit.sim.s - 1.0) > s.max_scale_change:
+            if s.defer_key:  # yaw = key yaw - beta: a frame's yaw change is -vel beta
+                self.pending = PendingKey(self.yaw, filter_yaw, self.yaw - self.vel[0], key.var + var_fit, True)
+                return out
             last = self.last
             if self._make_key(img, T, self.yaw, filter_yaw, key.var + var_fit, carry_flow=True):
                 out.switched = True
@@ -315,6 +337,9 @@ class KeyframeTracker:
         self.gap += 1
         if out.reason == "out_of_view" or self.failures >= self.s.max_failures:
             key = self.key
+            if self.s.defer_key:
+                self.pending = PendingKey(key.yaw, key.filter_yaw, self.yaw, key.var + self.s.sigma_rekey ** 2, False)
+                return out
             if filter_yaw is not None and key.filter_yaw is not None:
                 self.yaw = key.yaw + _wrap(filter_yaw - key.filter_yaw)  # bridged by the gyro
             elif fallback_yaw is not None and math.isfinite(fallback_yaw):
@@ -322,6 +347,25 @@ class KeyframeTracker:
             if not self._make_key(img, T, self.yaw, filter_yaw, key.var + self.s.sigma_rekey ** 2):
                 self.key = key  # nothing to key on: keep trying the old one
         return out
+
+    def _make_pending(self, img, T, filter_yaw, fallback_yaw) -> Outcome:
+        """The deferred key, made on this frame without measuring it. Its yaw is bridged by the filter's yaw
+        change since the bridge's start (one frame for a switch: the gyro's, plus the filter's own update on
+        the switching frame), else by a re-key's fallback, else held. With nothing to key on, the old key
+        stays and the next frame is measured against it."""
+        p, self.pending = self.pending, None
+        if filter_yaw is not None and p.filter_yaw is not None:
+            self.yaw = p.yaw + _wrap(filter_yaw - p.filter_yaw)
+        elif not p.switch and fallback_yaw is not None and math.isfinite(fallback_yaw):
+            self.yaw = float(fallback_yaw)
+        else:
+            self.yaw = p.hold_yaw
+        key, last = self.key, self.last
+        if self._make_key(img, T, self.yaw, filter_yaw, p.var, carry_flow=p.switch):
+            return Outcome("first_frame")
+        self.key, self.last = key, last
+        self.gap += 1
+        return Outcome("weak_peaks")
 
 
 def _wrap(a: float) -> float:

@@ -430,6 +430,7 @@ class VisualYaw:
             self.yaw = float(yaw)
         if self._tracker is not None:
             self._tracker.key = None
+            self._tracker.pending = None
             self._tracker.yaw = self.yaw
 
 

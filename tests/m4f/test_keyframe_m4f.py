@@ -19,7 +19,9 @@ from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
+from hoverfuse.pyref.sim.render import load_texture
 from support.tools import copy_firmware
+from support.views import body_R, make_camera, quat_of, view
 
 TOOLS = ("arm-none-eabi-gcc", "arm-none-eabi-nm", "qemu-system-arm")
 missing = [t for t in TOOLS if shutil.which(t) is None]
@@ -30,8 +32,10 @@ FRAME_BUDGET = 8_000_000  # 168 MHz / 20 Hz, one instruction a cycle
 RAM_BUDGET = 192 * 1024   # buffer + state
 _LIBRARY = VisualYawSettings(mode="improved")  # 9 x 64^2, the library's default: a whole second pass
 WHOLE = _LIBRARY
-# the M4F's real-time configuration: at most 2 windows measured again (docs/visual_yaw.md "Cost on the M4F")
-DEFAULT = replace(_LIBRARY, keyframe=replace(_LIBRARY.keyframe, second_pass_windows=2))
+# the M4F's real-time configuration: at most 2 windows measured again, and a key made on the frame after the one
+# that asked for it (docs/visual_yaw.md "Cost on the M4F")
+DEFAULT = replace(_LIBRARY, keyframe=replace(_LIBRARY.keyframe, second_pass_windows=2, defer_key=True))
+AT_ONCE = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, defer_key=False))  # a switching frame also keys
 ONE_PASS = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_px=1e9))  # never a second pass
 
 
@@ -43,6 +47,16 @@ def spin(tmp_path_factory):
     s = asl.read_sequence(seq)
     q, _ = interpolate_groundtruth(s.groundtruth.t_ns, s.groundtruth.q, s.cam.t_ns)
     return s.cam.camera, [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))], list(q)
+
+
+@pytest.fixture(scope="module")
+def turn():
+    """Ten rendered views of gravel turning 0.08 rad a frame (1.6 rad/s at 20 Hz) and their attitudes: the key
+    is about to leave the view on frame 6, which switches it (deferred: frame 7 makes the new key)."""
+    tex, cam = load_texture("gravel"), make_camera()
+    yaws = [0.08 * i for i in range(10)]
+    frames = [view(tex, cam, y, p=(0.3 + 0.01 * i, -0.2, 1.0)) for i, y in enumerate(yaws)]
+    return cam, frames, [quat_of(body_R(y)) for y in yaws]
 
 
 def run_m4f(tmp_path, camera, settings, frames, q):
@@ -67,14 +81,25 @@ def run_m4f(tmp_path, camera, settings, frames, q):
 
 def test_every_frame_fits_the_m4f_budget_in_192_kib(tmp_path, spin):
     """The default settings on the spin: every frame (the key, one-pass frames and frames measured again) is
-    compared with 8 M instructions, and the module's RAM (buffer + state) with 192 KiB (188,664 B:
-    hf_keyframe.h's formula, 185,352, + the state). A frame that switches the key also makes a new one (a key
-    frame's cost more); none does here: docs/visual_yaw.md, "Cost on the M4F"."""
+    compared with 8 M instructions, and the module's RAM (buffer + state) with 192 KiB (188,688 B:
+    hf_keyframe.h's formula, 185,352, + the state). No frame switches the key here; the next test has
+    switches."""
     camera, frames, q = spin
     per_frame, ram = run_m4f(tmp_path, camera, DEFAULT, frames, q)
     assert len(per_frame) == len(frames) == 8
     assert max(per_frame) <= FRAME_BUDGET, per_frame
-    assert ram == 188_664 <= RAM_BUDGET
+    assert ram == 188_688 <= RAM_BUDGET
+
+
+def test_a_deferred_key_keeps_every_frame_of_a_switch_in_budget(tmp_path, turn):
+    """A frame that measures and then switches the key pays for both: over the budget (11.6 M on the spin,
+    docs/visual_yaw.md "Cost on the M4F"). With defer_key the next frame makes the key and is not measured, so
+    the costliest frame is one or the other, and every frame fits; the switching frame is then an ordinary one."""
+    camera, frames, q = turn
+    at_once, _ = run_m4f(tmp_path / "at_once", camera, AT_ONCE, frames, q)
+    deferred, _ = run_m4f(tmp_path / "deferred", camera, DEFAULT, frames, q)
+    assert at_once[6] > FRAME_BUDGET >= max(deferred), (at_once, deferred)
+    assert deferred[6] < at_once[6] and deferred[7] <= deferred[0] * 1.1, (at_once, deferred)
 
 
 def test_a_second_pass_costs_its_windows(tmp_path, spin):

@@ -82,6 +82,9 @@ static void setup_cases(const HfCamera *cam, uint8_t *buffer, size_t size)
     printf("setup_long_readout %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, 0.0f));
     s.readout_frames = NAN;
     printf("setup_nan_readout %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, 0.0f));
+    s = hf_keyframe_default_settings;
+    s.defer_key = 2;  /* a flag: 0 or 1 */
+    printf("setup_bad_defer_key %d 1 1\n", hf_keyframe_setup(&k, &s, cam, buffer, size, 0.0f));
 }
 
 static void argument_cases(void)

@@ -29,12 +29,14 @@ from hoverfuse.pyref.evaluation import metrics as mt
 from hoverfuse.pyref.sim.render import load_texture
 from hoverfuse.pyref.sim.simulator import simulate
 from hoverfuse.pyref.vision.camera import CameraModel
+from hoverfuse.pyref.vision.keyframe import KeyframeSettings
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 from support.sanitized import run_sanitized
 from support.views import EUROC_DISTORTION, body_R, make_camera, quat_of, view
 from support.tools import copy_firmware
 
 IMPROVED = VisualYawSettings(mode="improved")
+DEFERRED = replace(IMPROVED, keyframe=replace(IMPROVED.keyframe, defer_key=True))
 DRIVER = Path(__file__).parent / "keyframe_hostile.c"
 ERR_ARG, OUT_OF_VIEW = 8, 9
 
@@ -254,7 +256,8 @@ def test_hostile_setup_is_rejected(hostile_lines):
     assert got == {k: ERR_ARG for k in ("setup_zero_focal", "setup_negative_focal", "setup_nan_focal",
                                          "setup_image_smaller_than_window", "setup_too_many_candidates",
                                          "setup_small_buffer", "setup_null", "setup_null_buffer", "setup_nan_yaw",
-                                         "setup_bad_settings", "setup_long_readout", "setup_nan_readout")}
+                                         "setup_bad_settings", "setup_long_readout", "setup_nan_readout",
+                                         "setup_bad_defer_key")}
 
 
 def test_hostile_arguments_leave_the_state_bit_identical(hostile_lines):
@@ -317,8 +320,18 @@ def test_qemu_cortex_m4f_keyframe_tracker_equals_host_float_build_and_stays_in_b
     assert max(valid) <= 6_000_000 + 2_000_000 + 6_700_000 and min(valid) > 2_600_000, per_frame
     nm = subprocess.run(["arm-none-eabi-nm", "-S", str(elf)], capture_output=True, text=True, check=True).stdout
     state = [int(line.split()[1], 16) for line in nm.splitlines() if line.split()[-1:] == ["k"]]
-    # the RAM hf_keyframe.h's formula gives (185,352 + the state, 3,312 B), under the 192 KiB an M4F target allows
-    assert state == [3_312] and buffer + state[0] == 188_664 <= 196_608
+    # the RAM hf_keyframe.h's formula gives (185,352 + the state, 3,336 B), under the 192 KiB an M4F target allows
+    assert state == [3_336] and buffer + state[0] == 188_688 <= 196_608
+
+
+def bank_views():
+    """Twelve views of gravel turning 0.02 rad a frame, banked by 0.8 rad on frames 4-7: (camera, frames, body
+    rotations, yaws)."""
+    tex, cam = load_texture("gravel"), make_camera()
+    rolls = [0.0] * 4 + [0.8] * 4 + [0.0] * 4
+    yaws = [0.02 * i for i in range(len(rolls))]
+    frames = [view(tex, cam, y, roll=r, p=(0.3 + 0.003 * i, -0.2, 1.0)) for i, (y, r) in enumerate(zip(yaws, rolls))]
+    return cam, frames, [body_R(y, r) for y, r in zip(yaws, rolls)], yaws
 
 
 def test_out_of_view_rekeys_match():
@@ -328,11 +341,7 @@ def test_out_of_view_rekeys_match():
     that the attitude (or the up vector) reports. Both trackers find fewer than min_inliers key windows in
     the predicted view, re-key on that frame (yaw bridged by the filter's heading change; with the up vector
     only, the fallback), and measure from the new key; the same statuses and yaws frame by frame."""
-    tex, cam = load_texture("gravel"), make_camera()
-    rolls = [0.0] * 4 + [0.8] * 4 + [0.0] * 4
-    yaws = [0.02 * i for i in range(len(rolls))]
-    frames = [view(tex, cam, y, roll=r, p=(0.3 + 0.003 * i, -0.2, 1.0)) for i, (y, r) in enumerate(zip(yaws, rolls))]
-    R = [body_R(y, r) for y, r in zip(yaws, rolls)]
+    cam, frames, R, yaws = bank_views()
     expected = ["first_frame", "ok", "ok", "ok", "out_of_view", "ok", "ok", "ok", "out_of_view", "ok", "ok", "ok"]
     with_q = compare(cam, frames, attitude=lambda i: quat_of(R[i]), fallback=lambda i: 5.0)
     assert [b.reason for _, b in with_q] == expected
@@ -343,3 +352,49 @@ def test_out_of_view_rekeys_match():
     assert_agree(with_up, 9)
     # re-keyed at frame 8 on the fallback 5.8, then three frames of 0.02 rad
     assert with_up[-1][1].yaw == pytest.approx(5.8 + 0.06, abs=1e-3)
+
+
+def test_deferred_switches_match_and_no_frame_both_measures_and_keys(tmp_path):
+    """defer_key: a key asked for on a frame is made on the next one, which gives no measurement
+    ("first_frame"), its yaw bridged by the attitude's yaw change. On the spin (the first test's, which switches
+    keys) both trackers agree frame by frame; no valid frame switched, each key after the first follows a
+    measured frame, and the chain stays on the truth: its last yaw within 1e-3 rad of it (measured 1.6e-4; with
+    the switches made at once 0.8e-4)."""
+    seq = simulate(tmp_path / "spin", duration=3.0, seed=3, scenario="spin")
+    s, q = truth_attitude(seq)
+    frames = [asl.load_frame(s.cam, i) for i in range(len(s.cam.files))]
+    pairs = compare(s.cam.camera, frames, DEFERRED, attitude=lambda i: q[i])
+    assert_agree(pairs, 40)
+    reasons = [b.reason for _, b in pairs]
+    keyed = [i for i, r in enumerate(reasons) if r == "first_frame"]
+    assert keyed[0] == 0 and len(keyed) >= 2 and all(reasons[i - 1] == "ok" for i in keyed[1:]), reasons
+    assert not any(b.keyframe_switched for _, b in pairs)
+    truth = np.unwrap(np.arctan2(2 * (q[:, 0] * q[:, 3] + q[:, 1] * q[:, 2]),
+                                 q[:, 0] ** 2 + q[:, 1] ** 2 - q[:, 2] ** 2 - q[:, 3] ** 2))
+    last = max(i for i, (_, b) in enumerate(pairs) if b.valid)
+    assert abs(truth[last] - truth[0]) > 0.5  # it turned
+    assert pairs[last][1].yaw == pytest.approx(truth[last] - truth[0], abs=1e-3)
+
+
+def test_deferred_out_of_view_rekeys_match():
+    """The banks of test_out_of_view_rekeys_match with defer_key: each out-of-view frame asks for a key that the
+    next frame makes without being measured, so the statuses shift by one frame. With the attitude the re-key
+    is bridged by its yaw change and loses nothing; with the up vector only, it takes the keying frame's
+    fallback (5.9 on frame 9), then two frames of 0.02 rad."""
+    cam, frames, R, yaws = bank_views()
+    expected = ["first_frame", "ok", "ok", "ok", "out_of_view", "first_frame", "ok", "ok", "out_of_view",
+                "first_frame", "ok", "ok"]
+    with_q = compare(cam, frames, DEFERRED, attitude=lambda i: quat_of(R[i]), fallback=lambda i: 5.0)
+    assert [b.reason for _, b in with_q] == expected
+    assert_agree(with_q, 7)
+    assert with_q[-1][1].yaw == pytest.approx(yaws[-1], abs=1e-3)
+    with_up = compare(cam, frames, DEFERRED, up=lambda i: R[i].T @ [0.0, 0.0, 1.0], fallback=lambda i: 5.0 + 0.1 * i)
+    assert [b.reason for _, b in with_up] == expected
+    assert_agree(with_up, 7)
+    assert with_up[-1][1].yaw == pytest.approx(5.9 + 0.04, abs=1e-3)
+
+
+def test_a_defer_key_other_than_a_flag_is_refused_as_the_c_refuses_it():
+    """The C takes 0 or 1 (setup_bad_defer_key above); pyref refuses the same rather than reading 2 as true."""
+    with pytest.raises(ValueError, match="defer_key"):
+        KeyframeSettings(defer_key=2)
