@@ -10,6 +10,8 @@
 
 #define JACOBIAN_STEP 8.0f  /* px: the finite difference of the local affine map (pyref's h) */
 #define PI_F 3.14159265f
+#define PENDING_SWITCH 1  /* HfKeyframe.pending: a switch's key, the flow carried over */
+#define PENDING_REKEY 2   /* a re-key after failures or out of view */
 
 const HfKeyframeSettings hf_keyframe_default_settings = {
     6, 9, 7, 3, 1.0f, 0.25f, 2.0f, 0.1f, 0.1f, 10, 0.3f, 0.03f, 2e-4f, 0.003f, 4.0f, 0.1f, 1.0f / 6.0f,
@@ -632,7 +634,7 @@ static void defer(HfKeyframe *k, int kind, float yaw, float filter_yaw, float ho
 static HfVisualStatus make_pending(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
                                    float fallback_yaw)
 {
-    const int is_switch = k->pending == 1;
+    const int is_switch = k->pending == PENDING_SWITCH;
     k->pending = 0;
     if (finite(filter_yaw) && finite(k->pend_filter_yaw)) {
         k->yaw = k->pend_yaw + wrap(filter_yaw - k->pend_filter_yaw);
@@ -653,13 +655,16 @@ static HfVisualStatus make_pending(HfKeyframe *k, const uint8_t *img, int stride
 static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, const float M[9], float filter_yaw,
                              float fallback_yaw, const Pass *ps)
 {
+    const float var_rekey = k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey;
+    int rekey;
     k->failures += 1;
     k->gap += 1;
-    if ((ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) && k->settings.defer_key) {
-        defer(k, 2, k->key_yaw, k->key_filter_yaw, k->yaw, k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey);
+    rekey = ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures;
+    if (rekey && k->settings.defer_key) {
+        defer(k, PENDING_REKEY, k->key_yaw, k->key_filter_yaw, k->yaw, var_rekey);
         return record(k, ps->status, ps);
     }
-    if (ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) {
+    if (rekey) {
         if (finite(filter_yaw) && finite(k->key_filter_yaw)) {
             k->yaw = k->key_yaw + wrap(filter_yaw - k->key_filter_yaw);  /* bridged by the gyro */
         } else if (finite(fallback_yaw)) {
@@ -667,9 +672,8 @@ static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, cons
         }
     }
     record(k, ps->status, ps);  /* the peaks of the old key's windows, before a new key replaces them */
-    if (ps->status == HF_VISUAL_OUT_OF_VIEW || k->failures >= k->settings.max_failures) {
-        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, k->key_var + k->settings.sigma_rekey * k->settings.sigma_rekey,
-                       0);
+    if (rekey) {
+        (void)make_key(k, img, stride, M, k->yaw, filter_yaw, var_rekey, 0);
     }
     return (HfVisualStatus)ps->status;
 }
@@ -711,7 +715,7 @@ static HfVisualStatus accepted(HfKeyframe *k, const uint8_t *img, int stride, co
     k->switched = 0;
     if (count_in_view(k, &nxt, M) < need || fabsf(sim->s - 1.0f) > k->settings.max_scale_change) {
         if (k->settings.defer_key) {  /* yaw = key yaw - beta: a frame's yaw change is -vel_beta */
-            defer(k, 1, k->yaw, filter_yaw, k->yaw - k->vel_beta, key_var + var_fit);
+            defer(k, PENDING_SWITCH, k->yaw, filter_yaw, k->yaw - k->vel_beta, key_var + var_fit);
             return HF_VISUAL_OK;
         }
         /* switch now, while this frame still registers well; no texture here: keep the old key */

@@ -113,7 +113,7 @@ typedef struct {
     float flow_w, flow_c[2];                    /* the levelled image's motion a frame: V(x) = w J x + c */
     uint32_t n_keys;
     /* defer_key: the key to make on the next frame (pyref's PendingKey) */
-    int pending;                                /* 0 none, 1 a switch, 2 a re-key after failures */
+    int pending;                                /* 0 none, else a switch's key or a re-key */
     float pend_yaw, pend_filter_yaw, pend_hold_yaw, pend_var;
     float yaw, last_yaw;                        /* the tracker's yaw; the last measurement's (for delta) */
     /* last frame's results */
