@@ -128,6 +128,8 @@ def main() -> int:
     p.add_argument("--cases", nargs="+", default=list(CASES), help="scenario:seed[:gs] (gs: global shutter)")
     p.add_argument("--keep", type=Path, help="simulate into this folder and keep it (default: a temporary one)")
     args = p.parse_args()
+    if args.keep is not None:
+        args.keep.mkdir(parents=True, exist_ok=True)  # mkdtemp needs its folder
     rows = []
     for case in args.cases:
         root = Path(tempfile.mkdtemp(prefix="time_offset_", dir=args.keep))
