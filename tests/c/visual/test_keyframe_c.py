@@ -398,3 +398,15 @@ def test_a_defer_key_other_than_a_flag_is_refused_as_the_c_refuses_it():
     """The C takes 0 or 1 (setup_bad_defer_key above); pyref refuses the same rather than reading 2 as true."""
     with pytest.raises(ValueError, match="defer_key"):
         KeyframeSettings(defer_key=2)
+
+
+def test_a_deferred_switch_without_an_attitude_is_bridged_at_constant_velocity():
+    """No attitude: the skipped frame's yaw change is the measured velocity's. Views turning 0.03 rad and moving
+    4 cm a frame switch keys twice (deferred: frames 4 and 12 make them); both trackers agree, and the last yaw
+    is the truth within 1e-3 rad (measured 2e-5; without the bridge a frame's 0.03 rad would be missing)."""
+    tex, cam = load_texture("gravel"), make_camera()
+    frames = [view(tex, cam, 0.03 * i, p=(0.3 + 0.04 * i, -0.2, 1.0)) for i in range(14)]
+    pairs = compare(cam, frames, DEFERRED)
+    assert_agree(pairs, 10)
+    assert [i for i, (_, b) in enumerate(pairs) if b.reason == "first_frame"] == [0, 4, 12]
+    assert pairs[-1][1].yaw == pytest.approx(0.03 * 13, abs=1e-3)
