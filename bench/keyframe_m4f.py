@@ -12,8 +12,8 @@ Per scenario: the frames from 10 s (fast-yaw 35 s, spin 20 s; spin-switch: the s
 switches the key at 9 x 64^2) of bench/visual_pipeline.py's cached 106 s sequence, with the ground-truth
 attitude; instructions per frame after the first (the key) and of the first, the most of a later frame that made
 a key (deferred: the frame after a switch, unmeasured; --at-once: the switching frame, measured too; "-": none),
-the module's RAM (buffer + state), whether QEMU printed the host's bits, and the host rates (C and pyref, one core, CPU time, cycling through the frames with their
-attitudes). Figures, not pass/fail.
+the module's RAM (buffer + state), whether QEMU printed the host's bits, and the host rates (C and pyref, one
+core, CPU time, cycling through the frames with their attitudes). Figures, not pass/fail.
 """
 from __future__ import annotations
 
