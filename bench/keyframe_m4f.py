@@ -33,6 +33,7 @@ from hoverfuse.firmware_c.visual_binding import (HERE as FIRMWARE, CVisualYaw, k
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
 from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.keyframe import M4F_REALTIME
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 
 QEMU = ["qemu-system-arm", "-M", "mps2-an386", "-nographic", "-semihosting-config", "enable=on,target=native"]
@@ -85,7 +86,7 @@ def main(argv=None) -> int:
     ap.add_argument("--scenarios", nargs="+", default=["hover", "fast-yaw", "spin", "spin-switch"])
     ap.add_argument("--patch", type=int, default=64)
     ap.add_argument("--no-cache", action="store_true", help="keep the key windows' pixels, not their spectra")
-    ap.add_argument("--second-pass-windows", type=int, default=2,
+    ap.add_argument("--second-pass-windows", type=int, default=M4F_REALTIME["second_pass_windows"],
                     help="the M4F's real-time configuration (2); 9 is the library's default, a whole second pass")
     ap.add_argument("--at-once", action="store_true",
                     help="make a switch's key on the switching frame (the library's default), not on the next")

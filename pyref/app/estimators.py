@@ -26,6 +26,7 @@ from hoverfuse.pyref.app import outputs
 from hoverfuse.pyref.reference import quaternion as quat
 from hoverfuse.pyref.reference.bias_ekf import BiasEkf, BiasEkfSettings, tangent_half
 from hoverfuse.pyref.reference.ekf import Ekf, EkfSettings
+from hoverfuse.pyref.vision import keyframe
 from hoverfuse.pyref.vision.visual_yaw import VisualYaw, VisualYawSettings
 
 MODELS = ("bias", "bias-accel", "paper")
@@ -177,12 +178,16 @@ def backend_used(backend: str, mode: str) -> str:
     return "c" if backend == "c" and mode in C_MODES else "python"
 
 
-def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = "c", readout_frames: float = 0.0):
+def make_visual(camera, mode: str, initial_yaw: float = 0.0, backend: str = "c", readout_frames: float = 0.0,
+                m4f_realtime: bool = False):
     """The visual-yaw estimator of a --visual-mode ("paper": Algorithm 1 frame to frame; "improved":
     levelled keyframe registration with a per-frame sigma, pyref/vision/keyframe.py) on a --visual-backend
     ("c", the default as in the CLI, or "python"). ``readout_frames``: the rolling shutter's readout in frame
-    intervals, which improved mode undoes (KeyframeSettings.readout_frames); paper mode ignores it."""
+    intervals, which improved mode undoes (KeyframeSettings.readout_frames); ``m4f_realtime``: improved mode in
+    the M4F's real-time configuration (keyframe.M4F_REALTIME). Paper mode ignores both."""
     settings = VisualYawSettings(mode=mode)
+    if m4f_realtime:
+        settings.keyframe = keyframe.m4f_realtime(settings.keyframe)
     settings.keyframe.readout_frames = float(readout_frames)
     if backend_used(backend, mode) == "c":
         from hoverfuse.firmware_c.visual_binding import CVisualYaw  # built with gcc on first use

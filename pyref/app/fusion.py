@@ -88,6 +88,9 @@ class RunConfig:
     # s, a rolling shutter's readout, first row to last: a frame is used at its middle row's time, stamp + S +
     # readout/2 (time_offset.py); None: the cam0 sensor.yaml's line_delay x rows, else 0 (a global shutter)
     cam_readout: float | None = None
+    # improved mode in the M4F's real-time configuration (pyref/vision/keyframe.py M4F_REALTIME): what a
+    # 20 Hz, 168 MHz flight controller runs, for a replay that shows its accuracy
+    m4f_realtime: bool = False
 
     def validate(self) -> "RunConfig":
         if self.backend not in ("c", "python"):
@@ -209,7 +212,8 @@ class Fusion:
         if self.visual is None:  # the world's yaw reference is the filter's: start the chain there
             self.visual = estimators.make_visual(self.seq.cam.camera, self.config.visual_mode, current_yaw,
                                                  self.config.visual_backend,
-                                                 time_offset.readout_frames(self.seq.cam, self.cam_readout[0]))
+                                                 time_offset.readout_frames(self.seq.cam, self.cam_readout[0]),
+                                                 self.config.m4f_realtime)
             self.anchor.start(self.fused.f if self.fused.initialized else None, self.fused.t_state)
         # improved mode levels with the filter's roll/pitch and predicts with its yaw change
         attitude = steps.quaternion() if self.config.visual_mode == "improved" and self.fused.initialized else None

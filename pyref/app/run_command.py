@@ -69,6 +69,19 @@ def register(subparsers) -> None:
                         "(the bias models estimate it)")
     p.add_argument("--decode-threads", type=int, default=RunConfig.decode_threads,
                    help="threads decoding frames ahead of the visual yaw (default %(default)s)")
+    _add_camera_timing_arguments(p)
+    p.add_argument("--imu-only", action="store_true",
+                   help="leave the camera out on purpose (said on the console); without it, a run in which no "
+                        "frame gives a visual yaw stops with the counts")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
+    output_folder.add_overwrite_argument(p, "run")
+    rosbag.add_bag_arguments(p.add_argument_group("ROS bags"))
+    p.set_defaults(func=_main)
+
+
+def _add_camera_timing_arguments(p) -> None:
+    """When each frame's heading counts: its latency, the camera-IMU offset, the readout; and the M4F's
+    real-time configuration of improved mode."""
     p.add_argument("--heading-latency", type=float, default=RunConfig.heading_latency, metavar="S",
                    help="s: each heading becomes available this long after its frame's capture and is fused then "
                         "(the IMU loop runs on meanwhile; default %(default)s)")
@@ -82,13 +95,9 @@ def register(subparsers) -> None:
     p.add_argument("--readout", type=float, default=None, metavar="S",
                    help="s, a rolling shutter's readout, first row to last: each frame is used at its middle row, "
                         "stamp + offset + S/2 (default: the cam0 sensor.yaml's line_delay x rows, else 0: global shutter)")
-    p.add_argument("--imu-only", action="store_true",
-                   help="leave the camera out on purpose (said on the console); without it, a run in which no "
-                        "frame gives a visual yaw stops with the counts")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (there is none off a terminal)")
-    output_folder.add_overwrite_argument(p, "run")
-    rosbag.add_bag_arguments(p.add_argument_group("ROS bags"))
-    p.set_defaults(func=_main)
+    p.add_argument("--m4f-realtime", action="store_true",
+                   help="improved mode as a 20 Hz, 168 MHz M4F runs it: at most 2 windows measured again, and a "
+                        "switch's key made on the next frame, which gives no heading (docs/firmware.md)")
 
 
 def _main(args) -> int:
@@ -102,7 +111,8 @@ def _main(args) -> int:
                        decode_threads=args.decode_threads, progress=not args.no_progress,
                        heading_latency=args.heading_latency,
                        latency_compensation=args.latency_compensation,
-                       cam_time_offset=args.cam_time_offset, cam_readout=args.readout).validate()
+                       cam_time_offset=args.cam_time_offset, cam_readout=args.readout,
+                       m4f_realtime=args.m4f_realtime).validate()
     bag = rosbag.bag_options(args)
     with output_folder.building(args.out, args.overwrite, "run", run_owned) as tmp:
         if len(args.sequence) > 1:

@@ -33,6 +33,7 @@ sigma_fit^2, each re-key a bridging term) and sigma_model a floor for unmodelled
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -79,6 +80,16 @@ class KeyframeSettings:
             raise ValueError(f"readout_frames must be in [0, 1] frame intervals (got {self.readout_frames})")
         if self.defer_key not in (False, True):  # the C's flag is 0 or 1
             raise ValueError(f"defer_key must be a bool (got {self.defer_key!r})")
+
+
+# The M4F's real-time configuration (docs/visual_yaw.md "Cost on the M4F"): at most 2 windows measured again,
+# and a switch's key made on the next frame, so that every frame of a 20 Hz, 168 MHz M4F stays under 8 M
+M4F_REALTIME = dict(second_pass_windows=2, defer_key=True)
+
+
+def m4f_realtime(settings: KeyframeSettings) -> KeyframeSettings:
+    """``settings`` in the M4F's real-time configuration (M4F_REALTIME)."""
+    return dataclasses.replace(settings, **M4F_REALTIME)
 
 
 @dataclass

@@ -17,9 +17,10 @@ from hoverfuse.firmware_c.measure import qemu_marks
 from hoverfuse.firmware_c.visual_binding import keyframe_host_lines, write_keyframe_arm_inputs
 from hoverfuse.pyref.datasets import asl
 from hoverfuse.pyref.evaluation.metrics import interpolate_groundtruth
-from hoverfuse.pyref.sim.simulator import simulate
-from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
 from hoverfuse.pyref.sim.render import load_texture
+from hoverfuse.pyref.sim.simulator import simulate
+from hoverfuse.pyref.vision.keyframe import m4f_realtime
+from hoverfuse.pyref.vision.visual_yaw import VisualYawSettings
 from support.tools import copy_firmware
 from support.views import body_R, make_camera, quat_of, view
 
@@ -34,7 +35,7 @@ _LIBRARY = VisualYawSettings(mode="improved")  # 9 x 64^2, the library's default
 WHOLE = _LIBRARY
 # the M4F's real-time configuration: at most 2 windows measured again, and a key made on the frame after the one
 # that asked for it (docs/visual_yaw.md "Cost on the M4F")
-DEFAULT = replace(_LIBRARY, keyframe=replace(_LIBRARY.keyframe, second_pass_windows=2, defer_key=True))
+DEFAULT = replace(_LIBRARY, keyframe=m4f_realtime(_LIBRARY.keyframe))
 AT_ONCE = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, defer_key=False))  # a switching frame also keys
 ONE_PASS = replace(DEFAULT, keyframe=replace(DEFAULT.keyframe, second_pass_px=1e9))  # never a second pass
 
