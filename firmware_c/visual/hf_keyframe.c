@@ -619,6 +619,16 @@ static HfVisualStatus record(HfKeyframe *k, int status, const Pass *ps)
     return (HfVisualStatus)status;
 }
 
+/* The yaw bridged from from_yaw (a key's, or a switching frame's): by the filter's yaw change since, else the
+ * fallback (NaN: none), else hold (pyref's _bridged). */
+static float bridged(float from_yaw, float from_filter_yaw, float filter_yaw, float fallback_yaw, float hold)
+{
+    if (finite(filter_yaw) && finite(from_filter_yaw)) {
+        return from_yaw + wrap(filter_yaw - from_filter_yaw);  /* bridged by the gyro */
+    }
+    return finite(fallback_yaw) ? fallback_yaw : hold;
+}
+
 /* defer_key: the key to make on the next frame, its yaw bridged from yaw (pyref's PendingKey). */
 static void defer(HfKeyframe *k, int kind, float yaw, float filter_yaw, float hold_yaw, float var)
 {
@@ -636,13 +646,7 @@ static HfVisualStatus make_pending(HfKeyframe *k, const uint8_t *img, int stride
 {
     const int is_switch = k->pending == PENDING_SWITCH;
     k->pending = 0;
-    if (finite(filter_yaw) && finite(k->pend_filter_yaw)) {
-        k->yaw = k->pend_yaw + wrap(filter_yaw - k->pend_filter_yaw);
-    } else if (!is_switch && finite(fallback_yaw)) {
-        k->yaw = fallback_yaw;
-    } else {
-        k->yaw = k->pend_hold_yaw;
-    }
+    k->yaw = bridged(k->pend_yaw, k->pend_filter_yaw, filter_yaw, is_switch ? NAN : fallback_yaw, k->pend_hold_yaw);
     if (make_key(k, img, stride, M, k->yaw, filter_yaw, k->pend_var, is_switch)) {
         k->last_yaw = k->yaw;  /* a first frame's: delta counts from the key (pyref's VisualYaw) */
         return record(k, HF_VISUAL_FIRST_FRAME, NULL);
@@ -665,11 +669,7 @@ static HfVisualStatus failed(HfKeyframe *k, const uint8_t *img, int stride, cons
         return record(k, ps->status, ps);
     }
     if (rekey) {
-        if (finite(filter_yaw) && finite(k->key_filter_yaw)) {
-            k->yaw = k->key_yaw + wrap(filter_yaw - k->key_filter_yaw);  /* bridged by the gyro */
-        } else if (finite(fallback_yaw)) {
-            k->yaw = fallback_yaw;
-        }
+        k->yaw = bridged(k->key_yaw, k->key_filter_yaw, filter_yaw, fallback_yaw, k->yaw);
     }
     record(k, ps->status, ps);  /* the peaks of the old key's windows, before a new key replaces them */
     if (rekey) {

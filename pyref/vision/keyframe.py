@@ -123,7 +123,7 @@ class PendingKey:
     """A key asked for (defer_key) and made on the next frame, with the yaw bridged from ``yaw``."""
     yaw: float                # where the bridge starts: the switching frame's yaw, or the old key's
     filter_yaw: float | None  # the filter's yaw there
-    hold_yaw: float           # the yaw without a filter yaw (a switch: its constant velocity; a re-key: as is)
+    hold_yaw: float           # the yaw without a filter yaw or fallback (a switch: at its constant velocity)
     var: float                # the new key's chain variance
     switch: bool              # a switch (the flow carries over); else a re-key after failures
 
@@ -351,10 +351,7 @@ class KeyframeTracker:
             if self.s.defer_key:
                 self.pending = PendingKey(key.yaw, key.filter_yaw, self.yaw, key.var + self.s.sigma_rekey ** 2, False)
                 return out
-            if filter_yaw is not None and key.filter_yaw is not None:
-                self.yaw = key.yaw + _wrap(filter_yaw - key.filter_yaw)  # bridged by the gyro
-            elif fallback_yaw is not None and math.isfinite(fallback_yaw):
-                self.yaw = float(fallback_yaw)
+            self.yaw = _bridged(key.yaw, key.filter_yaw, filter_yaw, fallback_yaw, self.yaw)
             if not self._make_key(img, T, self.yaw, filter_yaw, key.var + self.s.sigma_rekey ** 2):
                 self.key = key  # nothing to key on: keep trying the old one
         return out
@@ -365,18 +362,23 @@ class KeyframeTracker:
         the switching frame), else by a re-key's fallback, else held. With nothing to key on, the old key
         stays and the next frame is measured against it."""
         p, self.pending = self.pending, None
-        if filter_yaw is not None and p.filter_yaw is not None:
-            self.yaw = p.yaw + _wrap(filter_yaw - p.filter_yaw)
-        elif not p.switch and fallback_yaw is not None and math.isfinite(fallback_yaw):
-            self.yaw = float(fallback_yaw)
-        else:
-            self.yaw = p.hold_yaw
+        self.yaw = _bridged(p.yaw, p.filter_yaw, filter_yaw, None if p.switch else fallback_yaw, p.hold_yaw)
         key, last = self.key, self.last
         if self._make_key(img, T, self.yaw, filter_yaw, p.var, carry_flow=p.switch):
             return Outcome("first_frame")
         self.key, self.last = key, last
         self.gap += 1
         return Outcome("weak_peaks")
+
+
+def _bridged(from_yaw, from_filter_yaw, filter_yaw, fallback_yaw, hold: float) -> float:
+    """The yaw bridged from ``from_yaw`` (a key's, or a switching frame's): by the filter's yaw change since
+    (the gyro), else the fallback (None or NaN: none), else ``hold``."""
+    if filter_yaw is not None and from_filter_yaw is not None:
+        return from_yaw + _wrap(filter_yaw - from_filter_yaw)
+    if fallback_yaw is not None and math.isfinite(fallback_yaw):
+        return float(fallback_yaw)
+    return hold
 
 
 def _wrap(a: float) -> float:
